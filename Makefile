@@ -1,0 +1,35 @@
+# The README's two commands: `make report` and `make test`. Each sets up .venv from nothing.
+PYTHON ?= python3
+VENV   := .venv
+BIN    := $(VENV)/bin
+STAMP  := $(VENV)/.installed
+
+.PHONY: setup report test golden bench lint clean
+
+setup: $(STAMP)
+
+$(STAMP): pyproject.toml requirements.lock
+	test -x $(BIN)/python || $(PYTHON) -m venv $(VENV)
+	$(BIN)/python -m pip install --quiet --upgrade pip
+	$(BIN)/python -m pip install --quiet -r requirements.lock
+	$(BIN)/python -m pip install --quiet --no-deps -e .
+	touch $(STAMP)
+
+report: setup
+	$(BIN)/hystctl report
+
+test: setup
+	$(BIN)/python -m pytest -q
+
+golden: setup
+	$(BIN)/python -m pytest -q tests --force-regen -p no:cacheprovider || true
+	@echo "Golden tables regenerated: review 'git diff tests/' before committing."
+
+bench: setup
+	$(BIN)/python benchmarks/run_all.py
+
+lint: setup
+	$(BIN)/ruff check .
+
+clean:
+	rm -rf $(VENV) build *.egg-info .pytest_cache

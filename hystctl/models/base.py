@@ -1,0 +1,171 @@
+"""The small base every hysteresis model derives from.
+
+A model is a forward map with state: ``y, state = model.predict(u, dt=..., state=...)``.
+The public methods validate; a subclass implements the hooks ``_predict``, ``_state_size``,
+``_params`` and ``_from_params``. The model never keeps the state of a run: the caller passes
+it in and gets it back, so one model object can drive many runs.
+
+Direction
+---------
+``"forward"`` models map actuator input to output (``u`` [V] -> ``y`` [um]); ``"inverse"``
+models map a desired output to the input that produces it, as the DEA paper identifies the
+MPIM (displacement -> voltage, DIHC). The maths is the same; the direction and the units say
+what the signals mean.
+"""
+
+from __future__ import annotations
+
+from abc import ABC, abstractmethod
+from dataclasses import dataclass, field
+from typing import Any, ClassVar
+
+import numpy as np
+
+from hystctl.errors import InputError
+
+__all__ = ["HysteresisModel", "Signal"]
+
+
+@dataclass(frozen=True)
+class Signal:
+    """Name and unit of a model's input or output (e.g. ``Signal("u", "V")``)."""
+
+    name: str = "u"
+    unit: str = ""
+
+
+@dataclass
+class HysteresisModel(ABC):
+    """Base of PI, MPIM and rate-dependent PI models.
+
+    Attributes
+    ----------
+    thresholds : ndarray, shape (m,)
+        Operator thresholds ``r_i`` in input units, ascending, ``>= 0``.
+    weights : ndarray, shape (m,)
+        Operator weights (output units per input unit).
+    direction : {"forward", "inverse"}
+    input, output : Signal
+    notes : str
+        Free text kept in the model file (e.g. how it was identified).
+    """
+
+    kind: ClassVar[str] = ""
+    #: model takes ``dt`` (rate-dependent)
+    needs_dt: ClassVar[bool] = False
+
+    thresholds: np.ndarray
+    weights: np.ndarray
+    direction: str = "forward"
+    input: Signal = field(default_factory=lambda: Signal("u", ""))
+    output: Signal = field(default_factory=lambda: Signal("y", ""))
+    notes: str = ""
+
+    def __post_init__(self) -> None:
+        from hystctl.operators import check_thresholds
+
+        self.thresholds = check_thresholds(self.thresholds, name=f"{self.kind}.thresholds")
+        self.weights = np.atleast_1d(np.asarray(self.weights, dtype=float))
+        if self.weights.shape != self.thresholds.shape:
+            raise InputError(
+                f"{self.kind}.weights: expected {self.thresholds.size} values (one per threshold), "
+                f"got {self.weights.size}"
+            )
+        if not np.all(np.isfinite(self.weights)):
+            raise InputError(f"{self.kind}.weights: every weight must be a finite number")
+        if self.direction not in ("forward", "inverse"):
+            raise InputError(
+                f"{self.kind}.direction: {self.direction!r} is not valid; use 'forward' or 'inverse'"
+            )
+        self._check()
+
+    # -- hooks ---------------------------------------------------------------------------
+    def _check(self) -> None:
+        """Validate the kind's own parameters (override)."""
+
+    @abstractmethod
+    def _predict(self, u: np.ndarray, dt: float | None, state: np.ndarray):
+        """Return ``(y, state)``; ``u`` is validated, ``state`` has ``state_size`` values."""
+
+    @abstractmethod
+    def _params(self) -> dict[str, Any]:
+        """The kind's own parameters for the model file (plain lists and floats)."""
+
+    def _initial_state(self, u0: float, convention) -> np.ndarray:
+        from hystctl.operators import initial_state
+
+        return initial_state(self.thresholds, u0, convention)
+
+    # -- public --------------------------------------------------------------------------
+    @property
+    def n_operators(self) -> int:
+        """Number of play operators ``m``."""
+        return int(self.thresholds.size)
+
+    def initial_state(self, u0: float = 0.0, convention="zero") -> np.ndarray:
+        """State before the first sample (see :mod:`hystctl.operators` for the conventions)."""
+        return self._initial_state(float(u0), convention)
+
+    def predict(self, u, *, dt: float | None = None, state=None) -> tuple[np.ndarray, np.ndarray]:
+        """Model output for the input ``u``.
+
+        Parameters
+        ----------
+        u : array_like, shape (n,)
+            Input samples in the model's input units.
+        dt : float, optional
+            Sample time in s; required by rate-dependent models.
+        state : {"zero", "input"} or ndarray, optional
+            Initial state: a convention or the state returned by an earlier call
+            (default ``"zero"``, the papers' convention).
+
+        Returns
+        -------
+        y : ndarray, shape (n,)
+            Output in the model's output units.
+        state : ndarray
+            Final state, to continue the run with another call.
+        """
+        u = np.ascontiguousarray(u, dtype=float)
+        if u.ndim != 1 or u.size == 0:
+            raise InputError(f"{self.kind}.predict: expected a non-empty 1-D input, got {u.shape}")
+        if not np.all(np.isfinite(u)):
+            raise InputError(f"{self.kind}.predict: the input contains NaN or infinite values")
+        if self.needs_dt:
+            if dt is None or not np.isfinite(dt) or dt <= 0:
+                raise InputError(f"{self.kind}.predict: a sample time dt > 0 (s) is required")
+        if state is None or isinstance(state, str):
+            state = self.initial_state(u[0], state or "zero")
+        else:
+            state = np.array(state, dtype=float)
+            expected = self.initial_state(u[0], "zero").shape
+            if state.shape != expected:
+                raise InputError(
+                    f"{self.kind}.predict: state has shape {state.shape}, expected {expected}"
+                )
+        return self._predict(u, dt, state)
+
+    def __call__(self, u, **kw) -> np.ndarray:
+        """Shorthand for ``predict(u, **kw)[0]``."""
+        return self.predict(u, **kw)[0]
+
+    def to_dict(self) -> dict[str, Any]:
+        """Plain-data form written to a model file (see :mod:`hystctl.models.io`)."""
+        d: dict[str, Any] = {
+            "kind": self.kind,
+            "direction": self.direction,
+            "input": {"name": self.input.name, "unit": self.input.unit},
+            "output": {"name": self.output.name, "unit": self.output.unit},
+            "thresholds": [float(x) for x in self.thresholds],
+            "weights": [float(x) for x in self.weights],
+        }
+        d.update(self._params())
+        if self.notes:
+            d["notes"] = self.notes
+        return d
+
+    def copy(self, **changes):
+        """A copy with some fields replaced (``model.copy(weights=...)``)."""
+        import dataclasses
+
+        return dataclasses.replace(self, **changes)

@@ -1,0 +1,61 @@
+"""Classical Prandtl–Ishlinskii model (piezo paper eq. 5) with input and output offsets."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Any, ClassVar
+
+import numpy as np
+
+from hystctl.models.base import HysteresisModel
+from hystctl.operators import play_sum
+
+__all__ = ["PIModel"]
+
+
+@dataclass
+class PIModel(HysteresisModel):
+    """Classical PI model: weighted symmetric plays plus offsets.
+
+    .. math:: z(k) = \\sum_i w_i\\, p_{r_i}[u - u_b](k) + z_b
+
+    with ``p_r`` the play operator of eq. (4), ``u_b = input_bias`` and ``z_b = bias``.
+    The input offset exists so that the analytical inverse of a PI model
+    (:func:`hystctl.inverse.pi_inverse`) is again a PI model.
+
+    Attributes
+    ----------
+    thresholds : ndarray, shape (m,)
+        ``r_i`` in input units (e.g. V).
+    weights : ndarray, shape (m,)
+        ``w_i`` in output units per input unit (e.g. um/V).
+    bias : float
+        Output offset ``z_b`` in output units.
+    input_bias : float
+        Input offset ``u_b`` in input units.
+    """
+
+    kind: ClassVar[str] = "pi"
+
+    bias: float = 0.0
+    input_bias: float = 0.0
+
+    def _check(self) -> None:
+        self.bias = float(self.bias)
+        self.input_bias = float(self.input_bias)
+
+    def _predict(self, u, dt, state):
+        z, s = play_sum(u - self.input_bias, self.thresholds, self.weights, state)
+        return z + self.bias, s
+
+    def _initial_state(self, u0, convention):
+        from hystctl.operators import initial_state
+
+        return initial_state(self.thresholds, u0 - self.input_bias, convention)
+
+    def _params(self) -> dict[str, Any]:
+        return {"bias": self.bias, "input_bias": self.input_bias}
+
+    def cumulative_weights(self) -> np.ndarray:
+        """``sum_{j<=i} w_j``: the slope of each branch segment (eq. 18's denominators)."""
+        return np.cumsum(self.weights)
