@@ -148,7 +148,9 @@ def initial_state(r, u0: float = 0.0, convention="zero") -> np.ndarray:
         )
     s = np.array(convention, dtype=float).ravel()
     if s.shape != r.shape:
-        raise InputError(f"initial state: expected {r.shape[0]} values (one per threshold), got {s.size}")
+        raise InputError(
+            f"initial state: expected {r.shape[0]} values (one per threshold), got {s.size}"
+        )
     if not np.all(np.isfinite(s)):
         raise InputError("initial state: every value must be finite")
     return s

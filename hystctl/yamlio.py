@@ -15,7 +15,7 @@ from pathlib import Path
 from typing import Any, TypeVar
 
 import yaml
-from pydantic import BaseModel, ValidationError
+from pydantic import BaseModel, TypeAdapter, ValidationError
 
 from hystctl.errors import HystctlError
 
@@ -74,7 +74,9 @@ def _index_lines(node: yaml.Node, path: Path_t, out: dict[Path_t, int]) -> None:
             _index_lines(item, child, out)
 
 
-def load_yaml(text_or_path: str | Path, *, source: str | None = None, error=HystctlError) -> YamlDoc:
+def load_yaml(
+    text_or_path: str | Path, *, source: str | None = None, error=HystctlError
+) -> YamlDoc:
     """Parse YAML safely, keeping the line of every key and list item.
 
     Parameters
@@ -126,11 +128,14 @@ def load_yaml(text_or_path: str | Path, *, source: str | None = None, error=Hyst
     return YamlDoc(data, src, lines)
 
 
-def format_validation_error(exc: ValidationError, doc: YamlDoc) -> str:
-    """One line per problem: ``file:line: field.path: message``."""
+def format_validation_error(exc: ValidationError, doc: YamlDoc, prefix: Path_t = ()) -> str:
+    """One line per problem: ``file:line: field.path: message``.
+
+    ``prefix`` is the path in ``doc`` of the value that was validated (``()`` for the root).
+    """
     out = []
     for err in exc.errors(include_url=False):
-        loc = tuple(err.get("loc", ()))
+        loc = tuple(prefix) + tuple(err.get("loc", ()))
         # pydantic inserts the discriminator tag into loc (e.g. ('plant', 'dea_twin', 'x')):
         # keep only the parts that exist in the document for the line lookup and the name.
         doc_path: list[str | int] = []
@@ -155,12 +160,28 @@ def format_validation_error(exc: ValidationError, doc: YamlDoc) -> str:
     return "\n".join(out)
 
 
-def validate(model: type[M], doc: YamlDoc, *, error=HystctlError) -> M:
-    """Validate ``doc.data`` against ``model``; raise ``error`` with ``file:line`` messages."""
+def validate(model, doc: YamlDoc, *, error=HystctlError, path: Path_t = ()):
+    """Validate the value at ``path`` of ``doc`` against ``model``.
+
+    Parameters
+    ----------
+    model : type of pydantic.BaseModel, or pydantic.TypeAdapter
+        What the value must be (a model class, or an adapter for a union).
+    doc : YamlDoc
+    error : type of HystctlError
+        Raised with one ``file:line: field.path: message`` line per problem.
+    path : tuple
+        Where the value sits in the document (field paths in messages are full paths).
+    """
+    data = doc.data
+    for part in path:
+        data = data[part]
     try:
-        return model.model_validate(doc.data)
+        if isinstance(model, TypeAdapter):
+            return model.validate_python(data)
+        return model.model_validate(data)
     except ValidationError as exc:
-        raise error(format_validation_error(exc, doc)) from None
+        raise error(format_validation_error(exc, doc, path)) from None
 
 
 def dump_yaml(data: Any) -> str:

@@ -75,12 +75,13 @@ class HysteresisModel(ABC):
             raise InputError(f"{self.kind}.weights: every weight must be a finite number")
         if self.direction not in ("forward", "inverse"):
             raise InputError(
-                f"{self.kind}.direction: {self.direction!r} is not valid; use 'forward' or 'inverse'"
+                f"{self.kind}.direction: {self.direction!r} is not valid; "
+                "use 'forward' or 'inverse'"
             )
         self._check()
 
     # -- hooks ---------------------------------------------------------------------------
-    def _check(self) -> None:
+    def _check(self) -> None:  # noqa: B027 - optional hook, empty by default
         """Validate the kind's own parameters (override)."""
 
     @abstractmethod

@@ -21,7 +21,7 @@ from __future__ import annotations
 from pathlib import Path
 from typing import Annotated, Any, Literal
 
-from pydantic import BaseModel, ConfigDict, Field
+from pydantic import BaseModel, ConfigDict, Field, TypeAdapter
 
 from hystctl.errors import HystctlError, ModelFileError
 from hystctl.models.base import HysteresisModel, Signal
@@ -78,8 +78,7 @@ class RDPISpec(_Common):
 ModelSpec = Annotated[PISpec | MPIMSpec | RDPISpec, Field(discriminator="kind")]
 
 
-class _ModelFile(_Strict):
-    model: ModelSpec
+_MODEL_ADAPTER = TypeAdapter(ModelSpec)
 
 
 def _build(spec: BaseModel) -> HysteresisModel:
@@ -104,7 +103,9 @@ def _check_kind(doc: YamlDoc, base: tuple = ()) -> None:
     for part in base:
         data = data[part]
     if not isinstance(data, dict):
-        raise ModelFileError(f"{doc.where(base)}: expected a mapping with 'kind', 'thresholds', ...")
+        raise ModelFileError(
+            f"{doc.where(base)}: expected a mapping with 'kind', 'thresholds', ..."
+        )
     kind = data.get("kind")
     if kind not in MODEL_KINDS:
         where = doc.where((*base, "kind"))
@@ -115,13 +116,7 @@ def _check_kind(doc: YamlDoc, base: tuple = ()) -> None:
 def model_spec(doc: YamlDoc, path: tuple = ()) -> HysteresisModel:
     """Build a model from the mapping at ``path`` of a parsed document (used by specs too)."""
     _check_kind(doc, path)
-    sub = doc.data
-    for part in path:
-        sub = sub[part]
-    wrapped = YamlDoc({"model": sub}, doc.source, {("model", *k[len(path):]): v
-                                                   for k, v in doc.lines.items()
-                                                   if k[: len(path)] == path})
-    spec = validate(_ModelFile, wrapped, error=ModelFileError).model
+    spec = validate(_MODEL_ADAPTER, doc, error=ModelFileError, path=path)
     try:
         return _build(spec)
     except HystctlError as exc:
@@ -150,7 +145,9 @@ def load_model(path: str | Path) -> HysteresisModel:
     return model_spec(doc)
 
 
-def save_model(model: HysteresisModel, path: str | Path, *, fit: dict[str, Any] | None = None) -> None:
+def save_model(
+    model: HysteresisModel, path: str | Path, *, fit: dict[str, Any] | None = None
+) -> None:
     """Write ``model`` (and optional fit information) as a model file, atomically."""
     data = model.to_dict()
     if fit:
