@@ -1,0 +1,20 @@
+"""Parameter identification of PI, MPIM and rate-dependent PI models.
+
+==========================  ================================================================
+:func:`fit`                 identify a model from input/output data (any method, constraint)
+:class:`FitResult`          the identified ``model_`` and its fit errors, condition, time
+:func:`evaluate`            fit errors of a model on data (% of the output's range)
+:func:`uniform_thresholds`  evenly spaced thresholds over the input's range
+==========================  ================================================================
+
+Modules: :mod:`~hystctl.identify.regressors` (regressor matrices), :mod:`~.linear` (column-
+scaled least squares), :mod:`~.constraints` (non-negative and invertible fits),
+:mod:`~.varpro` (free thresholds, variable projection), :mod:`~.multistart` (the DEA paper's
+procedure, for comparison), :mod:`~.thresholds`, :mod:`~.result`.
+"""
+
+from hystctl.identify.fitting import fit
+from hystctl.identify.result import FitResult, evaluate
+from hystctl.identify.thresholds import uniform_thresholds
+
+__all__ = ["fit", "FitResult", "evaluate", "uniform_thresholds"]

@@ -1,0 +1,115 @@
+"""The result of an identification, and the fit errors of a model on data."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+
+from hystctl.errors import InputError
+from hystctl.models import HysteresisModel
+
+__all__ = ["FitResult", "evaluate", "errors"]
+
+
+def errors(y: np.ndarray, y_hat: np.ndarray) -> dict[str, float]:
+    """RMS and maximum absolute error of ``y_hat`` against ``y``, also in % of ``ptp(y)``.
+
+    The percentages follow DEA eqs. (6)-(7) with ``|y - y_hat|`` and the measured output's
+    peak-to-peak range as the denominator.
+    """
+    e = np.abs(y - y_hat)
+    rms = float(np.sqrt(np.mean(e * e)))
+    max_abs = float(e.max())
+    span = float(y.max() - y.min())
+    if not span > 0.0:
+        raise InputError("output: the measured output is constant; errors in % of its range "
+                         "are undefined")
+    return {"rms_pct": 100.0 * rms / span, "max_pct": 100.0 * max_abs / span, "rms": rms,
+            "max_abs": max_abs}
+
+
+def evaluate(model: HysteresisModel, u, y, *, dt: float | None = None) -> dict[str, float]:
+    """Errors of ``model`` predicting ``y`` from ``u`` (papers' zero initial state).
+
+    Parameters
+    ----------
+    model : HysteresisModel
+    u : array_like, shape (n,)
+        Input samples in the model's input units.
+    y : array_like, shape (n,)
+        Measured output in the model's output units.
+    dt : float, optional
+        Sample time in s (rate-dependent models).
+
+    Returns
+    -------
+    dict
+        ``rms_pct``, ``max_pct`` (% of ``max(y) - min(y)``), ``rms``, ``max_abs`` (output
+        units).
+    """
+    u = np.asarray(u, dtype=float)
+    y = np.asarray(y, dtype=float)
+    if y.ndim != 1 or u.ndim != 1 or u.shape != y.shape:
+        raise InputError(f"evaluate: input and output must be 1-D of equal length, got "
+                         f"{u.shape} and {y.shape}")
+    if not np.all(np.isfinite(y)):
+        raise InputError("evaluate: the output contains NaN or infinite values")
+    y_hat, _ = model.predict(u, dt=dt)
+    return errors(y, y_hat)
+
+
+@dataclass
+class FitResult:
+    """An identified model and how well it fits its data.
+
+    Attributes
+    ----------
+    model_ : HysteresisModel
+        The identified model.
+    method : str
+        ``"lsq"``, ``"varpro"`` or ``"multistart"``.
+    rms_pct, max_pct : float
+        RMS and maximum absolute fit error in % of the output's peak-to-peak range.
+    rms, max_abs : float
+        The same in output units.
+    cond : float
+        Condition number of the column-scaled regressor at the final thresholds.
+    seconds : float
+        Wall time of the fit in s.
+    n_samples : int
+    notes : str
+        How the model was obtained (merged terms, constraints, solver details).
+    """
+
+    model_: HysteresisModel
+    method: str
+    rms_pct: float
+    max_pct: float
+    rms: float
+    max_abs: float
+    cond: float
+    seconds: float
+    n_samples: int
+    notes: str = ""
+
+    def to_dict(self) -> dict[str, Any]:
+        """Plain data (floats, int, str): the ``fit:`` block of a model file."""
+        return {
+            "method": self.method,
+            "rms_pct": float(self.rms_pct),
+            "max_pct": float(self.max_pct),
+            "rms": float(self.rms),
+            "max_abs": float(self.max_abs),
+            "cond": float(self.cond),
+            "seconds": float(self.seconds),
+            "n_samples": int(self.n_samples),
+            "notes": self.notes,
+        }
+
+    def to_pandas(self):
+        """One-row :class:`pandas.DataFrame` of :meth:`to_dict` plus the model kind."""
+        import pandas as pd
+
+        return pd.DataFrame([{"kind": self.model_.kind, **self.to_dict()}])
