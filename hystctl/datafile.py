@@ -226,7 +226,8 @@ def read_table(
     -------
     pandas.DataFrame
         ``t`` first (when known) and the selected columns, float64. ``attrs`` holds
-        ``source`` (the path) and ``dt`` (the median sample time in s, when ``t`` is known).
+        ``source`` (the path), ``names`` (output column -> the file's column or variable
+        name) and ``dt`` (the median sample time in s, when ``t`` is known).
 
     Raises
     ------
@@ -253,6 +254,7 @@ def read_table(
 
     out: dict[str, np.ndarray] = {}
     where: dict[str, str] = {}
+    names_of: dict[str, str] = {}
     lines: list[int] | None = None
     if path.suffix.lower() in MAT_SUFFIXES:
         data = _read_mat(path, src)
@@ -260,6 +262,7 @@ def read_table(
             key = name or str(sel)
             out[key] = _mat_column(data, sel, src, what)
             where[key] = f"variable {sel!r}"
+            names_of[key] = str(sel)
         lengths = {k: v.size for k, v in out.items()}
         if len(set(lengths.values())) > 1:
             desc = ", ".join(f"{where[k]} has {n}" for k, n in lengths.items())
@@ -271,6 +274,7 @@ def read_table(
             key = name or names[j]
             out[key] = _to_float([r[j] for r in rows], lines, src, names[j])
             where[key] = f"column {names[j]!r}"
+            names_of[key] = names[j]
 
     n = next(iter(out.values())).size if out else 0
     if n < min_samples:
@@ -291,14 +295,24 @@ def read_table(
         df = df[["t"] + [c for c in df.columns if c != "t"]]
         df.attrs["dt"] = float(np.median(np.diff(df["t"].to_numpy())))
     df.attrs["source"] = src
+    df.attrs["names"] = names_of
     return df
+
+
+def _fixed_mat_header(path: str) -> None:
+    # MAT 5 files start with 116 bytes of free text that scipy fills with the creation time;
+    # a fixed text makes the same data give the same bytes (reproducible data/ files).
+    text = b"MATLAB 5.0 MAT-file, written by hystctl"
+    with open(path, "r+b") as fh:
+        fh.write(text.ljust(116, b" "))
 
 
 def write_table(df: pd.DataFrame, path: str | Path) -> None:
     """Write a table atomically: a temporary file in the same folder, then a rename.
 
     ``.csv`` is comma separated, ``.tsv``/``.txt`` tab separated, ``.mat`` one variable per
-    column. Floats are written at full precision (they read back bit for bit).
+    column (MAT 5 with a fixed header text, so equal data give equal bytes). Floats are written
+    at full precision (they read back bit for bit).
 
     Raises
     ------
@@ -321,6 +335,7 @@ def write_table(df: pd.DataFrame, path: str | Path) -> None:
             scipy.io.savemat(
                 tmp, {c: df[c].to_numpy(dtype=float) for c in df.columns}, oned_as="column"
             )
+            _fixed_mat_header(tmp)
         else:
             df.to_csv(tmp, sep="," if suffix == ".csv" else "\t", index=False, lineterminator="\n")
         os.replace(tmp, path)

@@ -1,0 +1,146 @@
+"""Regenerate every example data file under data/ from the models' maths (deterministic).
+
+Run from the repository root::
+
+    .venv/bin/python data/make_data.py            # rewrites data/*.csv and data/*.mat
+    .venv/bin/python data/make_data.py --check    # verifies the shipped files are unchanged
+
+The files are synthetic: no measurement is involved. See data/README.md for what each file
+holds, its units and sample rate. The DEA files use the published MPIM of the DEA paper
+(Table I, ``hystctl.models.TABLE_I``) and its exact inverse; the piezo files use the classical
+PI model of the piezo paper's Table 2. Noise, where added, comes from a fixed seed.
+"""
+
+from __future__ import annotations
+
+import argparse
+import hashlib
+import sys
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+
+from hystctl import signals
+from hystctl.datafile import write_table
+from hystctl.inverse.kernels import solve_sequence
+from hystctl.models import TABLE_I, PIModel, Signal
+
+HERE = Path(__file__).resolve().parent
+
+#: normalization of the DEA voltage: the peak of the eq. 1 staircase, 3.5 kV
+V_MAX_KV = 3.5
+#: DEA sampling: computed at 1 ms, stored at 10 ms (every 10th sample; see _decimate)
+DT_DEA, DECIMATE = 1e-3, 10
+#: sensor noise of the noisy DEA file: 0.16 % of the displacement range (DESIGN.md), seed 0
+NOISE_FRACTION, SEED = 0.0016, 0
+#: piezo sampling, 10 kHz
+DT_PIEZO = 1e-4
+
+#: the classical PI model of the piezo paper, Table 2 (u in V -> z in the table's output
+#: units, nominally um; DESIGN.md notes that 50 V gives about 44.5 of them)
+TABLE_2_PI = PIModel(
+    thresholds=np.array([0.0, 5.0, 10.0, 15.0, 20.0, 25.0, 45.0]),
+    weights=np.array([0.644080, 0.124298, 0.121281, 0.089255, 0.080102, -0.254660, 0.543367]),
+    input=Signal("u", "V"),
+    output=Signal("z", "um"),
+    notes="piezo paper, Table 2, classical PI (published values)",
+)
+
+
+def dea_displacement(v_n: np.ndarray) -> np.ndarray:
+    """Normalized displacement ``y`` whose Table I MPIM voltage is ``v_n`` (exact inverse).
+
+    Table I maps displacement to voltage (the DIHC direction), so a voltage-driven actuator
+    that *is* this hysteresis moves by its inverse; the compiled solver advances the operator
+    states exactly as the forward model does, so ``TABLE_I(y) == v_n`` to rounding.
+    """
+    g1, g2, g3 = TABLE_I.poly
+    y, _ = solve_sequence(
+        np.ascontiguousarray(v_n), TABLE_I.thresholds, TABLE_I.weights, g1, g2, g3,
+        np.zeros(TABLE_I.n_operators), True, 1.0, 0.0,
+    )
+    back, _ = TABLE_I.predict(y)
+    assert np.max(np.abs(back - v_n)) < 1e-12, "MPIM inverse is not exact"
+    return y
+
+
+def _decimate(df: pd.DataFrame) -> pd.DataFrame:
+    # Exact for these signals: the play operators are rate independent and every extremum of
+    # the input (t = k/(2f)) lies on the coarse grid, so between stored samples the input is
+    # monotone and the operator states at stored samples are unchanged (checked below).
+    return df.iloc[::DECIMATE].reset_index(drop=True)
+
+
+def dea_frame(t: np.ndarray, v_kv: np.ndarray) -> pd.DataFrame:
+    v_n = v_kv / V_MAX_KV
+    y = dea_displacement(v_n)
+    df = _decimate(pd.DataFrame({"t": t, "V_kV": v_kv, "V": v_n, "y": y}))
+    back, _ = TABLE_I.predict(df["y"].to_numpy())
+    assert np.max(np.abs(back - df["V"].to_numpy())) < 1e-12, "decimation changed the loops"
+    return df
+
+
+def make_all(out: Path) -> dict[str, pd.DataFrame]:
+    files: dict[str, pd.DataFrame] = {}
+    # DEA identification data: eq. 1 staircase at 0.1 Hz (50 s)
+    t, v = signals.staircase(0.1, DT_DEA)
+    stair = dea_frame(t, v)
+    files["dea_staircase.csv"] = stair
+    noisy = stair.copy()
+    rng = np.random.default_rng(SEED)
+    span = float(stair["y"].max() - stair["y"].min())
+    noisy["y"] = stair["y"] + rng.normal(0.0, NOISE_FRACTION * span, size=len(stair))
+    files["dea_staircase_noisy.csv"] = noisy
+    # DEA held-out data: 3 cycles of a 0.2 Hz sine between 0.8 and 3.2 kV
+    t = signals.time_vector(15.0, DT_DEA)
+    v = signals.sine(t, amplitude=1.2, offset=2.0, frequency=0.2, phase=-np.pi / 2)
+    files["dea_validation.csv"] = dea_frame(t, v)
+    # piezo identification data: Fig. 4b multi-loop voltage through the Table 2 PI model
+    t, u = signals.multi_loop(DT_PIEZO)
+    z, _ = TABLE_2_PI.predict(u)
+    multi = pd.DataFrame({"t": t, "u": u, "z": z})
+    files["piezo_multiloop.csv"] = multi
+    files["piezo_multiloop.mat"] = multi
+    # piezo held-out data: the paper's identification excitation 50 sin(5 pi t), 0..0.2 s
+    t = signals.time_vector(0.2, DT_PIEZO, endpoint=True)
+    u = signals.sine(t, amplitude=50.0, frequency=2.5)
+    z, _ = TABLE_2_PI.predict(u)
+    files["piezo_validation.csv"] = pd.DataFrame({"t": t, "u": u, "z": z})
+    return files
+
+
+def _digest(path: Path) -> str:
+    return hashlib.sha256(path.read_bytes()).hexdigest()
+
+
+def main(argv: list[str] | None = None) -> int:
+    p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    p.add_argument("--out", type=Path, default=HERE, help="folder to write (default: data/)")
+    p.add_argument("--check", action="store_true",
+                   help="regenerate into a temporary folder and compare with the shipped files")
+    args = p.parse_args(argv)
+    if args.check:
+        import tempfile
+
+        with tempfile.TemporaryDirectory() as tmp:
+            files = make_all(Path(tmp))
+            bad = []
+            for name, df in files.items():
+                write_table(df, Path(tmp) / name)
+                if not (HERE / name).exists() or _digest(HERE / name) != _digest(Path(tmp) / name):
+                    bad.append(name)
+        if bad:
+            print("differ from the shipped files:", ", ".join(bad))
+            return 1
+        print(f"all {len(files)} files reproduce byte for byte")
+        return 0
+    for name, df in make_all(args.out).items():
+        write_table(df, args.out / name)
+        size = (args.out / name).stat().st_size
+        print(f"{name}: {len(df)} rows, {size / 1024:.0f} KiB")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,549 @@
+"""The ``hystctl`` command: the only place that prints or exits.
+
+Commands are thin: they parse options, call the core (identification, inverses, data files)
+and print. Core code raises :class:`~hystctl.errors.HystctlError`; :func:`handle_errors` turns
+it into one red message on stderr and the error's exit code (2 for bad input), never a
+traceback. Everything heavy (numpy, numba kernels, scipy, pandas) is imported inside the
+commands so that ``hystctl --help`` starts fast.
+
+Adding a command: decorate it ``@app.command()`` then ``@handle_errors``, take options as
+``Annotated[..., typer.Option(help=...)]`` with enums for choices, and write output files only
+at the end (atomically) so that a failed command leaves nothing behind.
+"""
+
+from __future__ import annotations
+
+import functools
+import sys
+from collections.abc import Callable
+from enum import StrEnum
+from pathlib import Path
+from typing import Annotated, Any, TypeVar
+
+import typer
+
+from hystctl import __version__
+from hystctl.errors import HystctlError, InputError
+
+__all__ = ["app", "main", "handle_errors", "print_error"]
+
+F = TypeVar("F", bound=Callable[..., Any])
+
+app = typer.Typer(
+    name="hystctl",
+    help="Hysteresis identification, inverse compensation and tracking experiments.",
+    no_args_is_help=True,
+    add_completion=False,
+    pretty_exceptions_show_locals=False,
+    rich_markup_mode="markdown",
+)
+
+
+# -- choices ----------------------------------------------------------------------------------
+class ModelKind(StrEnum):
+    """Model kinds ``identify`` can fit."""
+
+    pi = "pi"
+    mpim = "mpim"
+    rdpi = "rdpi"
+
+
+class Method(StrEnum):
+    """Identification methods (see :func:`hystctl.identify.fit`)."""
+
+    lsq = "lsq"
+    varpro = "varpro"
+    multistart = "multistart"
+
+
+class Constraint(StrEnum):
+    """Constraints on the identified weights."""
+
+    none = "none"
+    nonneg = "nonneg"
+    invertible = "invertible"
+
+
+class Direction(StrEnum):
+    """What the identified map means: actuator input -> output, or its inverse (DIHC)."""
+
+    forward = "forward"
+    inverse = "inverse"
+
+
+class InvertMethod(StrEnum):
+    """How ``invert`` builds the inverse (see :func:`hystctl.inverse.invert`)."""
+
+    auto = "auto"
+    analytic = "analytic"
+    numerical = "numerical"
+
+
+# -- errors and output ------------------------------------------------------------------------
+def print_error(message: str) -> None:
+    """One red message on stderr (no markup interpretation: messages contain ``[...]``)."""
+    from rich.console import Console
+    from rich.text import Text
+
+    Console(stderr=True, highlight=False, soft_wrap=True).print(
+        Text(f"error: {message}", style="bold red")
+    )
+
+
+def handle_errors(func: F) -> F:
+    """Decorator for commands: a :class:`HystctlError` becomes a message and an exit code."""
+
+    @functools.wraps(func)
+    def wrapper(*args: Any, **kwargs: Any) -> Any:
+        try:
+            return func(*args, **kwargs)
+        except HystctlError as exc:
+            print_error(exc.message)
+            raise typer.Exit(exc.exit_code) from None
+
+    return wrapper  # type: ignore[return-value]
+
+
+def _console():
+    from rich.console import Console
+
+    return Console(highlight=False, soft_wrap=True)
+
+
+def _version(value: bool) -> None:
+    if value:
+        typer.echo(f"hystctl {__version__}")
+        raise typer.Exit(0)
+
+
+@app.callback()
+def _root(
+    version: Annotated[
+        bool,
+        typer.Option(
+            "--version", help="Print the version and exit.", callback=_version, is_eager=True
+        ),
+    ] = False,
+) -> None:
+    """Hysteresis identification, inverse compensation and tracking experiments."""
+
+
+# -- helpers ----------------------------------------------------------------------------------
+def _check_out(path: Path, option: str = "--out", *, not_same_as: Path | None = None) -> Path:
+    """Fail before any work when ``path`` cannot be written."""
+    if path.is_dir():
+        raise InputError(f"{option}: {path} is a directory; give a file name")
+    if not path.parent.is_dir():
+        raise InputError(f"{option}: folder {str(path.parent)!r} of {path} does not exist")
+    if not_same_as is not None and path.resolve() == not_same_as.resolve():
+        raise InputError(f"{option}: {path} is the input file; write the result to another file")
+    return path
+
+
+def _parse_thresholds(text: str) -> list[float]:
+    parts = [p for p in text.replace(",", " ").split() if p]
+    if not parts:
+        raise InputError("--thresholds: expected a comma-separated list such as 0,0.1,0.2")
+    values = []
+    for p in parts:
+        try:
+            values.append(float(p))
+        except ValueError:
+            raise InputError(f"--thresholds: {p!r} is not a number") from None
+    from hystctl.operators import check_thresholds
+
+    return [float(x) for x in check_thresholds(values, name="--thresholds")]
+
+
+def _fmt(x: float) -> str:
+    return f"{x:.6g}"
+
+
+def _model_tables(model) -> list:
+    """Rich tables of a model's parameters."""
+    return _param_tables(model.to_dict())
+
+
+def _param_tables(d: dict) -> list:
+    """One row per operator, then the scalars; an inverse model's forward model follows."""
+    from rich.table import Table
+
+    inp, outp = d.get("input") or {}, d.get("output") or {}
+    title = f"{d.get('kind', '?')} model ({d.get('direction', 'forward')}"
+    if inp or outp:
+        title += (f": {inp.get('name', '?')} [{inp.get('unit', '')}] -> "
+                  f"{outp.get('name', '?')} [{outp.get('unit', '')}]")
+    title += ")"
+    tables: list = []
+    per_op: list[str] = []
+    thresholds = d.get("thresholds")
+    if isinstance(thresholds, list):
+        m = len(thresholds)
+        per_op = [k for k, v in d.items() if isinstance(v, list) and len(v) == m and k != "poly"]
+        t = Table(title=title, title_justify="left")
+        t.add_column("i", justify="right")
+        for k in per_op:
+            t.add_column(k, justify="right")
+        for i in range(m):
+            t.add_row(str(i + 1), *(_fmt(d[k][i]) for k in per_op))
+        tables.append(t)
+    s = Table(show_header=False, box=None, title=None if per_op else title, title_justify="left")
+    for k, v in d.items():
+        if k in per_op or k in ("kind", "direction", "input", "output", "notes", "fit", "model"):
+            continue
+        if k == "poly" and d.get("kind") == "mpim" and len(v) == 3:
+            for name, x in zip(("g1", "g2", "g3"), v, strict=True):
+                s.add_row(name, _fmt(x))
+        elif isinstance(v, float):
+            s.add_row(k, _fmt(v))
+        elif isinstance(v, (str, int)):
+            s.add_row(k, str(v))
+    if d.get("notes"):
+        s.add_row("notes", str(d["notes"]))
+    tables.append(s)
+    if isinstance(d.get("model"), dict):
+        tables.extend(_param_tables(d["model"]))
+    return tables
+
+
+def _fit_table(result, validation: dict | None = None, validation_file: str | None = None):
+    from rich.table import Table
+
+    t = Table(title="fit", title_justify="left")
+    t.add_column("", justify="left")
+    t.add_column("rms error", justify="right")
+    t.add_column("max error", justify="right")
+    unit = result.model_.output.unit or "output units"
+    t.add_row(
+        f"identification ({result.n_samples} samples)",
+        f"{result.rms_pct:.4g} %  ({_fmt(result.rms)} {unit})",
+        f"{result.max_pct:.4g} %  ({_fmt(result.max_abs)} {unit})",
+    )
+    if validation is not None:
+        t.add_row(
+            f"held out: {validation_file}",
+            f"{validation['rms_pct']:.4g} %  ({_fmt(validation['rms'])} {unit})",
+            f"{validation['max_pct']:.4g} %  ({_fmt(validation['max_abs'])} {unit})",
+        )
+    t.caption = (
+        f"errors in % of the measured output's peak-to-peak range; method {result.method}, "
+        f"condition number {result.cond:.3g}, {result.seconds:.3g} s"
+        + (f"; {result.notes}" if result.notes else "")
+    )
+    t.caption_justify = "left"
+    return t
+
+
+def _read_io(path: Path, cols: dict[str, str], sample_rate, time, min_samples: int = 2):
+    from hystctl.datafile import read_table
+
+    return read_table(path, columns=cols, sample_rate=sample_rate, time=time,
+                      min_samples=min_samples)
+
+
+def _dt(df, model_kind: str, needs_dt: bool, path: Path) -> float | None:
+    dt = df.attrs.get("dt")
+    if needs_dt and dt is None:
+        raise InputError(
+            f"--sample-rate/--time: the {model_kind} model is rate-dependent and needs the "
+            f"sample time of {path}; give --sample-rate HZ or --time COLUMN"
+        )
+    return dt
+
+
+# -- options shared by commands -----------------------------------------------------------------
+DataFile = Annotated[
+    Path,
+    typer.Option("--data", help="Data file: CSV/TSV (with or without header) or MATLAB .mat.",
+                 exists=True, dir_okay=False),
+]
+InputCol = Annotated[
+    str, typer.Option("--input", help="Input column: header name, 0-based index or .mat variable.")
+]
+SampleRate = Annotated[
+    float | None,
+    typer.Option("--sample-rate", help="Samples per second (Hz), if the file has no time column."),
+]
+TimeCol = Annotated[
+    str | None, typer.Option("--time", help="Time column (s, strictly increasing).")
+]
+
+
+# -- identify ---------------------------------------------------------------------------------
+@app.command()
+@handle_errors
+def identify(
+    spec: Annotated[
+        Path | None,
+        typer.Argument(
+            help="An experiment spec (YAML) with identification runs; instead of --data.",
+            exists=True, dir_okay=False, show_default=False,
+        ),
+    ] = None,
+    data: Annotated[
+        Path | None,
+        typer.Option("--data", help="Data file: CSV/TSV (with or without header) or MATLAB .mat.",
+                     exists=True, dir_okay=False),
+    ] = None,
+    input_col: Annotated[
+        str | None, typer.Option("--input", help="Input column (name, 0-based index, variable).")
+    ] = None,
+    output_col: Annotated[
+        str | None, typer.Option("--output", help="Output column (name, 0-based index, variable).")
+    ] = None,
+    model: Annotated[
+        ModelKind | None, typer.Option("--model", help="Model kind to fit.", case_sensitive=False)
+    ] = None,
+    operators: Annotated[
+        int | None,
+        typer.Option("--operators", min=1, help="Number of play operators (uniform thresholds)."),
+    ] = None,
+    thresholds: Annotated[
+        str | None,
+        typer.Option("--thresholds", help="Fixed thresholds, comma separated, e.g. 0,0.1,0.2,0.4."),
+    ] = None,
+    method: Annotated[Method, typer.Option("--method", help="Identification method.")] = Method.lsq,
+    constraint: Annotated[
+        Constraint, typer.Option("--constraint", help="Constraint on the weights.")
+    ] = Constraint.none,
+    direction: Annotated[
+        Direction,
+        typer.Option("--direction", help="forward: input -> output; inverse: identified as DIHC."),
+    ] = Direction.forward,
+    sample_rate: SampleRate = None,
+    time: TimeCol = None,
+    input_unit: Annotated[str, typer.Option("--input-unit", help="Unit of the input.")] = "",
+    output_unit: Annotated[str, typer.Option("--output-unit", help="Unit of the output.")] = "",
+    seed: Annotated[int, typer.Option("--seed", help="Seed of the multistart method.")] = 0,
+    validate: Annotated[
+        Path | None,
+        typer.Option("--validate", help="Held-out data file (same columns) to report errors on.",
+                     exists=True, dir_okay=False),
+    ] = None,
+    out: Annotated[
+        Path | None,
+        typer.Option("--out", help="Model file to write (with --data); output folder with SPEC."),
+    ] = None,
+) -> None:
+    """Identify a hysteresis model from measured data and write it as a model file.
+
+    Prints the parameters and the fit errors (rms and max, in % of the output's peak-to-peak
+    range), the regressor's condition number and the fit time; with --validate also the
+    errors on held-out data.
+    """
+    console = _console()
+    if spec is not None:
+        given = [name for name, v in [("--data", data), ("--input", input_col),
+                                      ("--output", output_col), ("--model", model),
+                                      ("--validate", validate)] if v is not None]
+        if given:
+            raise InputError(
+                f"SPEC and {', '.join(given)}: give either a spec file or --data/--input/"
+                "--output/--model, not both"
+            )
+        try:
+            from hystctl.runner import identify_spec
+        except ModuleNotFoundError as exc:
+            if exc.name not in ("hystctl.runner",):
+                raise
+            raise HystctlError(
+                f"{spec}: identification from a spec needs hystctl.runner, which is not part of "
+                "this installation yet; use hystctl identify --data FILE --input COL "
+                "--output COL --model KIND --out MODEL.yaml",
+                exit_code=1,
+            ) from None
+        result = identify_spec(spec, out)
+        for t in _model_tables(result.model_):
+            console.print(t)
+        console.print(_fit_table(result))
+        return
+
+    missing = [name for name, v in [("--data", data), ("--input", input_col),
+                                    ("--output", output_col), ("--model", model),
+                                    ("--out", out)] if v is None]
+    if missing:
+        raise InputError(
+            f"{', '.join(missing)}: required (hystctl identify --data FILE --input COL "
+            "--output COL --model KIND --out MODEL.yaml, or hystctl identify SPEC)"
+        )
+    assert data is not None and out is not None and model is not None  # for type checkers
+    assert input_col is not None and output_col is not None
+    _check_out(out)
+    if operators is not None and thresholds is not None:
+        raise InputError("--operators and --thresholds: give one of them, not both")
+    thr = _parse_thresholds(thresholds) if thresholds is not None else None
+
+    from hystctl.models import MODEL_KINDS, Signal, save_model
+
+    kind = model.value
+    needs_dt = MODEL_KINDS[kind].needs_dt
+    cols = {"u": input_col, "y": output_col}
+    df = _read_io(data, cols, sample_rate, time, min_samples=10)
+    dt = _dt(df, kind, needs_dt, data)
+    names = df.attrs["names"]
+    vdf = None
+    if validate is not None:
+        vdf = _read_io(validate, cols, sample_rate, time, min_samples=2)
+        vdt = _dt(vdf, kind, needs_dt, validate)
+
+    from hystctl.identify import evaluate, fit
+
+    result = fit(
+        kind, df["u"].to_numpy(), df["y"].to_numpy(),
+        thresholds=thr, n_operators=operators, method=method.value,
+        constraint=constraint.value, dt=dt, seed=seed,
+        input=Signal(names["u"], input_unit), output=Signal(names["y"], output_unit),
+        direction=direction.value,
+    )
+    block = result.to_dict()
+    block["data"] = {"file": str(data), "input": input_col, "output": output_col}
+    if time is not None:
+        block["data"]["time"] = time
+    if sample_rate is not None:
+        block["data"]["sample_rate"] = float(sample_rate)
+    held = None
+    if vdf is not None:
+        held = evaluate(result.model_, vdf["u"].to_numpy(), vdf["y"].to_numpy(), dt=vdt)
+        block["validation"] = {"file": str(validate), **{k: float(v) for k, v in held.items()}}
+
+    save_model(result.model_, out, fit=block)
+    for t in _model_tables(result.model_):
+        console.print(t)
+    console.print(_fit_table(result, held, str(validate) if validate else None))
+    console.print(f"wrote {out}")
+
+
+# -- predict ----------------------------------------------------------------------------------
+@app.command()
+@handle_errors
+def predict(
+    model_file: Annotated[
+        Path, typer.Argument(help="Model file (YAML).", exists=True, dir_okay=False,
+                             show_default=False)
+    ],
+    data: DataFile,
+    input_col: InputCol,
+    output_col: Annotated[
+        str | None,
+        typer.Option("--output", help="Measured output column: also print the errors."),
+    ] = None,
+    sample_rate: SampleRate = None,
+    time: TimeCol = None,
+    out: Annotated[
+        Path | None,
+        typer.Option("--out", help="CSV/TSV/.mat to write; without it the CSV goes to stdout."),
+    ] = None,
+) -> None:
+    """The model's output on measured input.
+
+    Writes the columns t (when known), the input (named as in the data file) and the
+    prediction, named after the model's output with a ``_pred`` suffix.
+    """
+    if out is not None:
+        _check_out(out, not_same_as=data)
+    from hystctl.models import load_model
+
+    m = load_model(model_file)
+    cols = {"u": input_col}
+    if output_col is not None:
+        cols["y"] = output_col
+    df = _read_io(data, cols, sample_rate, time)
+    dt = _dt(df, m.kind, getattr(m, "needs_dt", False), data)
+    u = df["u"].to_numpy()
+    y_hat, _ = m.predict(u, dt=dt)
+
+    import pandas as pd
+
+    in_name = df.attrs["names"]["u"]
+    out_sig = getattr(m, "output", None)
+    unit = getattr(out_sig, "unit", "")
+    pred_name = f"{getattr(out_sig, 'name', '') or 'y'}_pred"
+    table: dict[str, Any] = {}
+    if "t" in df:
+        table["t"] = df["t"].to_numpy()
+    table[in_name if in_name not in ("t", pred_name) else "input"] = u
+    table[pred_name] = y_hat
+    res = pd.DataFrame(table)
+    if out is None:
+        sys.stdout.write(res.to_csv(index=False, lineterminator="\n"))
+        return
+
+    from hystctl.datafile import write_table
+
+    write_table(res, out)
+    console = _console()
+    console.print(
+        f"{m.kind} model {model_file} on {data}: {len(u)} samples, "
+        f"{pred_name} in [{_fmt(y_hat.min())}, {_fmt(y_hat.max())}] {unit}"
+    )
+    if output_col is not None:
+        from hystctl import metrics
+
+        y = df["y"].to_numpy()
+        ab = metrics.abs_errors(y, y_hat)
+        console.print(
+            f"errors vs column {df.attrs['names']['y']!r}: rms {metrics.e_rms(y, y_hat):.4g} %, "
+            f"max {metrics.e_m(y, y_hat):.4g} % of its peak-to-peak range "
+            f"(max {_fmt(ab['max'])}, mean {_fmt(ab['mean'])} {unit})"
+        )
+    console.print(f"wrote {out}")
+
+
+# -- invert -----------------------------------------------------------------------------------
+@app.command()
+@handle_errors
+def invert(
+    model_file: Annotated[
+        Path, typer.Argument(help="Model file (YAML) to invert.", exists=True, dir_okay=False,
+                             show_default=False)
+    ],
+    out: Annotated[Path, typer.Option("--out", help="Inverse model file to write.")],
+    method: Annotated[
+        InvertMethod,
+        typer.Option("--method", help="auto: analytic for pi/rdpi, numerical for mpim."),
+    ] = InvertMethod.auto,
+    input_range: Annotated[
+        str | None,
+        typer.Option("--input-range",
+                     help="LO,HI: check invertibility on this range of the model's input."),
+    ] = None,
+) -> None:
+    """Invert a model and write the inverse as a model file.
+
+    PI: analytic (piezo eqs. 16-18); rate-dependent PI: analytic, evaluated online
+    (eqs. 19-21); MPIM: exact numerical inverse. A model whose inverse does not exist is
+    refused with the operator or input range at fault.
+    """
+    _check_out(out, not_same_as=model_file)
+    rng = None
+    if input_range is not None:
+        parts = input_range.replace(",", " ").split()
+        try:
+            rng = tuple(float(p) for p in parts)
+        except ValueError:
+            rng = ()
+        if len(rng) != 2 or not rng[0] < rng[1]:
+            raise InputError(f"--input-range: expected LO,HI with LO < HI, got {input_range!r}")
+
+    from hystctl.models import load_model, save_model
+
+    m = load_model(model_file)
+    from hystctl.inverse import check_invertible
+    from hystctl.inverse import invert as invert_model
+
+    check_invertible(m, input_range=rng)
+    inv = invert_model(m, method=method.value)
+    save_model(inv, out)
+    console = _console()
+    for t in _model_tables(inv):
+        console.print(t)
+    console.print(f"wrote {out} (inverse of {model_file})")
+
+
+def main() -> None:
+    """Entry point of the ``hystctl`` script."""
+    try:
+        app()
+    except HystctlError as exc:  # a command without @handle_errors
+        print_error(exc.message)
+        sys.exit(exc.exit_code)
