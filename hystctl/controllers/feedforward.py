@@ -1,0 +1,137 @@
+"""Kind ``feedforward``: direct inverse hysteresis compensation (DIHC, DEA Fig. 9)."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Any, ClassVar
+
+import numpy as np
+
+from hystctl.controllers.base import FF_EVAL, FF_INVERT, Controller
+from hystctl.errors import InputError, NotInvertibleError
+from hystctl.models import MPIM, PIModel
+
+__all__ = ["Feedforward", "feedforward_arrays"]
+
+
+def feedforward_arrays(model) -> tuple:
+    """How the loop applies ``model`` as feedforward: ``(mode, r, a, g1, g2, g3, one_sided,
+    in_bias, forward_model)``.
+
+    * an inverse-direction MPIM or PI model (normalized displacement -> normalized voltage,
+      as the DEA paper identifies it) is *evaluated* on the reference (DIHC);
+    * a forward-direction MPIM or PI model (voltage -> displacement) is *inverted* sample by
+      sample with the exact solve :func:`hystctl.inverse.kernels.solve_step`;
+    * a ``kind: inverse`` model wrapping a forward model (``InverseModel.model``) likewise.
+    """
+    if getattr(model, "kind", None) == "inverse" and hasattr(model, "model"):
+        model = model.model
+        direction = "forward"
+    else:
+        direction = getattr(model, "direction", None)
+    if isinstance(model, MPIM):
+        g1, g2, g3 = (float(x) for x in model.poly)
+        one_sided, in_bias = True, 0.0
+    elif isinstance(model, PIModel):
+        g1, g2, g3 = 0.0, 0.0, float(model.bias)
+        one_sided, in_bias = False, float(model.input_bias)
+    else:
+        raise InputError(
+            "feedforward.model: the compiled loop supports models of kind 'mpim' and 'pi' "
+            f"(or 'inverse' wrapping one), got {getattr(model, 'kind', type(model).__name__)!r}"
+        )
+    if direction == "forward":
+        _check_invertible(model)
+    mode = FF_EVAL if direction == "inverse" else FF_INVERT
+    r = np.ascontiguousarray(model.thresholds, dtype=float)
+    a = np.ascontiguousarray(model.weights, dtype=float)
+    return mode, r, a, g1, g2, g3, one_sided, in_bias, model
+
+
+def _check_invertible(model) -> None:
+    if isinstance(model, MPIM):
+        slope = model.min_slope(-0.2, 1.2)
+        if slope <= 0:
+            raise NotInvertibleError(
+                "feedforward.model: the forward MPIM is not increasing on the normalized range "
+                f"[-0.2, 1.2] for every history (smallest slope {slope:.4g}); it has no unique "
+                "inverse"
+            )
+    else:
+        cw = model.cumulative_weights()
+        bad = np.flatnonzero(cw <= 0)
+        if bad.size:
+            raise NotInvertibleError(
+                f"feedforward.model: the PI model's cumulative weight sum is <= 0 at operator "
+                f"{int(bad[0]) + 1} ({cw[bad[0]]:.4g}); it has no inverse (piezo eq. 18)"
+            )
+
+
+@dataclass
+class Feedforward(Controller):
+    """DIHC: the identified hysteresis model applied to the normalized reference.
+
+    ``v = FF(r_n)``, ``u = clip(u_zero + u_span v)`` in kV. With the DEA paper's inverse-
+    direction MPIM (DEA eq. 4, identified displacement -> voltage) ``FF`` is the model itself;
+    with a forward model it is that model's exact inverse. Operator states start at 0
+    (DEA eq. 3).
+
+    Parameters
+    ----------
+    model : MPIM or PIModel
+        In the normalized units of :attr:`normalization`.
+    """
+
+    kind: ClassVar[str] = "feedforward"
+
+    model: Any = None
+
+    def _setup(self) -> None:
+        if self.model is None:
+            raise InputError(f"{self.kind}: a model is required (the identified MPIM)")
+        (
+            self._mode,
+            self._r,
+            self._a,
+            self._g1,
+            self._g2,
+            self._g3,
+            self._one_sided,
+            self._in_bias,
+            self._fwd,
+        ) = feedforward_arrays(self.model)
+
+    def _ff_n_states(self) -> int:
+        return int(self._r.size)
+
+    def _ff_params(self) -> tuple:
+        return (
+            self._mode,
+            self._r,
+            self._a,
+            self._g1,
+            self._g2,
+            self._g3,
+            self._one_sided,
+            self._in_bias,
+        )
+
+    def _ff_step(self, r_n: float) -> float:
+        if self._mode == FF_EVAL:
+            # the model's own (compiled) forward map, one sample, explicit state
+            v, s = self._fwd.predict(np.array([r_n]), state=self._ff_state)
+            self._ff_state = s
+            return float(v[0])
+        from hystctl.inverse.kernels import solve_step
+
+        s = self._ff_state.copy()
+        x = solve_step(
+            r_n - 0.0, self._ff_prev, self._r, self._a, self._g1, self._g2, self._g3, s,
+            self._one_sided, 1.0,
+        )
+        self._ff_state = s
+        self._ff_prev = x
+        return x + self._in_bias
+
+    def _params(self) -> dict[str, Any]:
+        return {"model": self.model.to_dict()}

@@ -1,0 +1,286 @@
+"""Simulated dielectric elastomer actuator (the DEA paper's conical DEA), the default plant.
+
+Signal chain per sample ``k`` (``Ts`` = ``dt``, 1 ms in the paper)::
+
+    U(k)   = clip(u(k), 0.5, 3.5) kV               amplifier output (dSPACE signal x 2000),
+                                                     kept in the paper's 0.5–3.5 kV window
+    V_n(k) = (U(k) - 0.5 kV) / 3 kV                 normalized voltage
+    h(k)   : MPIM(h)(k) = V_n(k)                    hysteresis = exact inverse of the MPIM
+                                                     (DEA eq. 4, Table I by default)
+    creep  : tau_c x_c' = h - x_c                    slow first-order creep
+             q = (1 - kappa) h + kappa x_c           (fraction kappa of the response)
+    mode   : p'' + 2 zeta w p' + w^2 p = w^2 q       lightly damped mode, unit DC gain
+    y(k)   = y_range * (p(k) + sigma * n(k)) mm      laser sensor with white noise n ~ N(0, 1)
+
+The MPIM of the paper is identified in the inverse direction (displacement -> voltage), so the
+physical hysteresis of the twin is its inverse, computed each sample by the compiled exact
+solve :func:`hystctl.inverse.kernels.solve_step` (``MPIM(h) = V_n`` to rounding, any history).
+
+Discretization
+--------------
+Creep and mode form one linear system ``x' = A x + B h`` with ``x = (x_c, p, p')`` and output
+``p``; it is discretized *exactly* for a zero-order-hold input (``h`` constant over a sample,
+as the dSPACE DAC holds it): ``[[Ad, Bd], [0, 1]] = expm([[A, B], [0, 0]] Ts)``
+(:func:`scipy.linalg.expm`). Without the mode (``mode_hz=None``) the output is the creep
+stage delayed by one sample, ``y(k) = q(k-1)``, so the twin never has a direct feed-through:
+the measurement ``y(k)`` is taken before ``u(k)`` acts, and the closed loop is causal.
+
+All parameters, their values and how they were calibrated: ``docs/twin.md``.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from functools import lru_cache
+from typing import Any, ClassVar
+
+import numpy as np
+from numba import njit
+
+from hystctl.errors import InputError
+from hystctl.inverse.kernels import solve_step
+from hystctl.models import MPIM, TABLE_I
+from hystctl.plants.base import Normalization, Plant, check_dt
+
+__all__ = ["DEATwin", "twin_matrices", "twin_step", "STATE_X", "STATE_H"]
+
+#: plant-state layout: ``state[0:3]`` linear states, ``state[3]`` last hysteresis output
+#: (the solve's start guess), ``state[4:]`` MPIM operator states
+STATE_X = slice(0, 3)
+STATE_H = 3
+
+
+@dataclass
+class DEATwin(Plant):
+    """Simulated conical DEA: amplifier, saturation, MPIM-inverse hysteresis, creep, mode, noise.
+
+    Attributes
+    ----------
+    model : MPIM
+        Inverse-direction MPIM (normalized displacement -> normalized voltage) whose exact
+        inverse is the twin's hysteresis; default :data:`hystctl.models.TABLE_I`.
+    u_min, u_max : float
+        Saturation of the applied voltage in kV (paper: 0.5 and 3.5 kV).
+    amp_gain : float
+        Amplifier gain (TREK 20/20C-HS: 2000 V/V); only converts ``u`` to the dSPACE
+        control signal ``u * 1000 / amp_gain`` in V for the data files.
+    u_zero, u_span : float
+        Voltage normalization in kV: ``V_n = (U - u_zero) / u_span``.
+    y_range : float
+        Displacement of one normalized unit in mm (the calibration response's range).
+    creep_fraction : float
+        ``kappa``: the part of the quasi-static response that arrives by creep (0–1).
+    creep_tau : float
+        ``tau_c``: creep time constant in s.
+    mode_hz : float or None
+        Natural frequency of the mode in Hz (``None``: no mode).
+    mode_zeta : float
+        Damping ratio of the mode.
+    noise_std : float
+        Standard deviation of the sensor noise as a fraction of ``y_range`` (0.0016 = 0.16 %).
+    """
+
+    kind: ClassVar[str] = "dea_twin"
+
+    model: MPIM = field(default_factory=lambda: TABLE_I)
+    u_min: float = 0.5
+    u_max: float = 3.5
+    amp_gain: float = 2000.0
+    u_zero: float = 0.5
+    u_span: float = 3.0
+    y_range: float = 5.0
+    creep_fraction: float = 0.06
+    creep_tau: float = 20.0
+    mode_hz: float | None = 4.0
+    mode_zeta: float = 0.13
+    noise_std: float = 0.0016
+
+    def __post_init__(self) -> None:
+        if not isinstance(self.model, MPIM):
+            raise InputError(
+                f"dea_twin.model: expected an MPIM (kind 'mpim'), got {type(self.model).__name__}"
+            )
+        lo, hi = 0.0, 1.0
+        slope = self.model.min_slope(lo - 0.1, hi + 0.1)
+        if slope <= 0:
+            raise InputError(
+                f"dea_twin.model: the MPIM is not increasing on [{lo - 0.1}, {hi + 0.1}] for every "
+                f"history (smallest slope {slope:.4g}); its inverse would not be unique"
+            )
+        for name in ("u_min", "u_max", "amp_gain", "u_zero", "u_span", "y_range", "creep_tau"):
+            v = getattr(self, name)
+            if not isinstance(v, int | float) or not np.isfinite(v):
+                raise InputError(f"dea_twin.{name}: expected a finite number, got {v!r}")
+        if not self.u_min < self.u_max:
+            raise InputError(f"dea_twin: need u_min < u_max (kV), got {self.u_min}, {self.u_max}")
+        for name in ("amp_gain", "u_span", "y_range", "creep_tau"):
+            if getattr(self, name) <= 0:
+                raise InputError(f"dea_twin.{name}: must be > 0, got {getattr(self, name)}")
+        if not 0.0 <= self.creep_fraction < 1.0:
+            raise InputError(
+                f"dea_twin.creep_fraction: must be in [0, 1), got {self.creep_fraction}"
+            )
+        if self.mode_hz is not None and not (np.isfinite(self.mode_hz) and self.mode_hz > 0):
+            raise InputError(f"dea_twin.mode_hz: must be > 0 Hz or null, got {self.mode_hz}")
+        if not (np.isfinite(self.mode_zeta) and self.mode_zeta > 0):
+            raise InputError(f"dea_twin.mode_zeta: must be > 0, got {self.mode_zeta}")
+        if not (np.isfinite(self.noise_std) and self.noise_std >= 0):
+            raise InputError(f"dea_twin.noise_std: must be >= 0, got {self.noise_std}")
+
+    # -- Plant interface -------------------------------------------------------------------
+    @property
+    def limits(self) -> tuple[float, float]:
+        """``(u_min, u_max)`` in kV: the admissible amplifier output."""
+        return (float(self.u_min), float(self.u_max))
+
+    @property
+    def normalization(self) -> Normalization:
+        """``V_n = (U - u_zero)/u_span``, ``y_n = y / y_range``."""
+        return Normalization(self.u_zero, self.u_span, 0.0, self.y_range)
+
+    def to_dict(self) -> dict[str, Any]:
+        """Plain-data parameters, units in the keys' docs (kV, mm, s, Hz)."""
+        return {
+            "kind": self.kind,
+            "model": self.model.to_dict(),
+            "u_min": float(self.u_min),
+            "u_max": float(self.u_max),
+            "amp_gain": float(self.amp_gain),
+            "u_zero": float(self.u_zero),
+            "u_span": float(self.u_span),
+            "y_range": float(self.y_range),
+            "creep_fraction": float(self.creep_fraction),
+            "creep_tau": float(self.creep_tau),
+            "mode_hz": None if self.mode_hz is None else float(self.mode_hz),
+            "mode_zeta": float(self.mode_zeta),
+            "noise_std": float(self.noise_std),
+        }
+
+    def initial_state(self) -> np.ndarray:
+        """At rest at ``u_zero``: linear states 0, hysteresis 0, operator states 0 (DEA eq. 3)."""
+        return np.zeros(4 + self.model.n_operators)
+
+    def matrices(self, dt: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Exact ZOH discretization ``(Ad (3, 3), Bd (3,), C (3,))`` at sample time ``dt`` s."""
+        return twin_matrices(
+            float(check_dt(dt)),
+            float(self.creep_fraction),
+            float(self.creep_tau),
+            None if self.mode_hz is None else float(self.mode_hz),
+            float(self.mode_zeta),
+        )
+
+    def kernel_args(self, dt: float) -> tuple:
+        """The arrays and scalars the compiled kernels take (see :func:`twin_step`)."""
+        ad, bd, c = self.matrices(dt)
+        g1, g2, g3 = (float(x) for x in self.model.poly)
+        return (
+            np.ascontiguousarray(self.model.thresholds),
+            np.ascontiguousarray(self.model.weights),
+            g1,
+            g2,
+            g3,
+            ad,
+            bd,
+            c,
+            float(self.u_min),
+            float(self.u_max),
+            float(self.u_zero),
+            float(self.u_span),
+        )
+
+    def _respond(self, u, dt, noise, state):
+        y_n, state = _respond_kernel(u, noise, float(self.noise_std), state, *self.kernel_args(dt))
+        return self.y_range * y_n, state
+
+    def control_signal(self, u):
+        """dSPACE control signal in V for an amplifier output ``u`` in kV."""
+        return np.asarray(u, dtype=float) * 1000.0 / self.amp_gain
+
+
+@lru_cache(maxsize=64)
+def _matrices_cached(dt, kappa, tau, mode_hz, zeta):
+    from scipy.linalg import expm
+
+    if mode_hz is None:
+        alpha = np.exp(-dt / tau)
+        ad = np.diag([alpha, 0.0, 0.0])
+        bd = np.array([1.0 - alpha, 1.0, 0.0])
+        c = np.array([kappa, 1.0 - kappa, 0.0])
+        return ad, bd, c
+    w = 2.0 * np.pi * mode_hz
+    a = np.array(
+        [
+            [-1.0 / tau, 0.0, 0.0],
+            [0.0, 0.0, 1.0],
+            [w * w * kappa, -w * w, -2.0 * zeta * w],
+        ]
+    )
+    b = np.array([1.0 / tau, 0.0, w * w * (1.0 - kappa)])
+    aug = np.zeros((4, 4))
+    aug[:3, :3] = a
+    aug[:3, 3] = b
+    e = expm(aug * dt)
+    return e[:3, :3].copy(), e[:3, 3].copy(), np.array([0.0, 1.0, 0.0])
+
+
+def twin_matrices(dt: float, kappa: float, tau: float, mode_hz: float | None, zeta: float):
+    """``(Ad, Bd, C)`` of the creep + mode stage, exact for a ZOH input (module docstring).
+
+    Parameters
+    ----------
+    dt : float
+        Sample time in s.
+    kappa, tau : float
+        Creep fraction and time constant (s).
+    mode_hz : float or None
+        Mode natural frequency in Hz, or None for no mode.
+    zeta : float
+        Mode damping ratio.
+
+    Returns
+    -------
+    Ad : ndarray, shape (3, 3)
+    Bd, C : ndarray, shape (3,)
+        Copies (the cache keeps its own).
+    """
+    ad, bd, c = _matrices_cached(dt, kappa, tau, mode_hz, zeta)
+    return ad.copy(), bd.copy(), c.copy()
+
+
+@njit(inline="always", cache=True)
+def twin_output(ps, c):
+    """Noise-free normalized displacement ``C x`` before this sample's input acts."""
+    return c[0] * ps[0] + c[1] * ps[1] + c[2] * ps[2]
+
+
+@njit(inline="always", cache=True)
+def twin_step(u, ps, r, a, g1, g2, g3, ad, bd, u_min, u_max, u_zero, u_span):
+    """Apply ``u`` [kV] for one sample; advances the plant state ``ps`` in place.
+
+    ``ps`` layout: ``[x_c, p, p', h_prev, s_1..s_m]`` (normalized units). Returns the
+    saturated voltage actually applied, in kV.
+    """
+    uc = min(max(u, u_min), u_max)
+    vn = (uc - u_zero) / u_span
+    # the twin's hysteresis: h with MPIM(h) = V_n, exact for the current operator states
+    h = solve_step(vn, ps[3], r, a, g1, g2, g3, ps[4:], True, 1.0)
+    ps[3] = h
+    x0 = ps[0]
+    x1 = ps[1]
+    x2 = ps[2]
+    ps[0] = ad[0, 0] * x0 + ad[0, 1] * x1 + ad[0, 2] * x2 + bd[0] * h
+    ps[1] = ad[1, 0] * x0 + ad[1, 1] * x1 + ad[1, 2] * x2 + bd[1] * h
+    ps[2] = ad[2, 0] * x0 + ad[2, 1] * x1 + ad[2, 2] * x2 + bd[2] * h
+    return uc
+
+
+@njit(cache=True)
+def _respond_kernel(u, noise, sigma, ps, r, a, g1, g2, g3, ad, bd, c, u_min, u_max, u_zero, u_span):
+    n = u.shape[0]
+    y = np.empty(n)
+    ps = ps.copy()
+    for k in range(n):
+        y[k] = twin_output(ps, c) + sigma * noise[k]
+        twin_step(u[k], ps, r, a, g1, g2, g3, ad, bd, u_min, u_max, u_zero, u_span)
+    return y, ps
