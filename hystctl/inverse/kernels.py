@@ -1,4 +1,4 @@
-"""Compiled per-sample inversion of play-operator models: exact, bracketed, explicit state.
+"""Compiled per-sample inversion of play-operator models: exact, explicit state.
 
 For a model whose output at sample ``k`` is
 
@@ -6,16 +6,31 @@ For a model whose output at sample ``k`` is
 
 where ``P`` is the symmetric (piezo eq. 4) or one-sided (DEA eq. 3) play step from the
 previous operator states ``s_i``, :func:`solve_step` finds the input ``v`` with
-``f(v) = target``: an expanding bracket from the previous solution, then Newton steps kept
-inside the bracket (bisection when Newton leaves it). ``f`` is piecewise smooth (breakpoints
-at ``s_i``, ``s_i ± r_i``), so Newton is exact on linear pieces and quadratic elsewhere; the
-loop stops when the bracket is a few ulps wide. With the solution found, the operator states
-advance exactly as the forward model would advance them, so ``forward(inverse(z)) = z`` to
-rounding for any history.
+``f(v) = target``. With the solution found, the operator states advance exactly as the forward
+model would advance them, so ``forward(inverse(z)) = z`` to rounding for any history.
 
-The solve needs ``f`` increasing on the bracket; :func:`hystctl.inverse.check_invertible`
-checks that before a model is inverted. If ``f`` is not monotone the result is still a root
-within the bracket, but not necessarily the one the forward model would produce.
+Method
+------
+For fixed states each operator is piecewise linear in ``v`` with breakpoints
+``L_i = s_i - r_i`` (symmetric) or ``L_i = s_i`` (one-sided) and ``U_i = s_i + r_i``::
+
+    v <= L_i:        P = v + r_i (symmetric) or v (one-sided)   slope 1
+    L_i <= v <= U_i: P = s_i                                    slope 0
+    v >= U_i:        P = v - r_i                                slope 1
+
+so between breakpoints ``f`` is the cubic ``g1 v^3 + c1 v + c0`` with known coefficients.
+:func:`solve_step` computes, in one pass over the operators, the coefficients of the piece
+that starts at the previous solution ``v0`` in the direction of the target, and solves that
+piece (one division for a PI model, a few scalar Newton steps on the cubic for an MPIM). Only
+when the root lies beyond the piece's far breakpoint does it walk on to the next piece (at most
+two mode changes per operator). This is exact -- the root of the true ``f`` to rounding -- and
+typically costs two passes over the operators per sample (one for the piece, one to advance the
+states). Anything unexpected (a model that is not increasing, no root within the walk) falls
+back to :func:`solve_bracketed`: an expanding bracket with safeguarded Newton steps.
+
+The solve needs ``f`` increasing; :func:`hystctl.inverse.check_invertible` checks that before
+a model is inverted. If ``f`` is not monotone the result is still a root, but not necessarily
+the one the forward model would produce.
 """
 
 from __future__ import annotations
@@ -23,7 +38,9 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
-__all__ = ["eval_step", "solve_step", "solve_sequence"]
+__all__ = ["eval_step", "solve_step", "solve_bracketed", "solve_sequence"]
+
+_EPS = 2.220446049250313e-16
 
 
 @njit(inline="always", cache=True)
@@ -46,45 +63,26 @@ def eval_step(v, r, a, g1, g2, g3, s, one_sided):
     for i in range(r.shape[0]):
         p = _op(v, r[i], s[i], one_sided)
         f += a[i] * p
-        # slope 1 when the operator is pushed by the input (p moves with v), else 0
-        if p != s[i] or (one_sided and r[i] == 0.0):
-            df += a[i]
-        elif not one_sided and r[i] == 0.0:
+        # slope 1 when the operator is pushed by the input (p moves with v), else 0; a zero
+        # threshold operator is always pushed
+        if p != s[i] or r[i] == 0.0:
             df += a[i]
     return f, df
 
 
 @njit(cache=True)
-def solve_step(target, v0, r, a, g1, g2, g3, s, one_sided, scale):
-    """Input ``v`` with ``f(v) = target``; advances ``s`` in place to the new states.
+def solve_bracketed(target, v0, r, a, g1, g2, g3, s, one_sided, scale):
+    """Input ``v`` with ``f(v) = target`` by bracket + safeguarded Newton; ``s`` is NOT advanced.
 
-    Parameters
-    ----------
-    target : float
-        Desired model output.
-    v0 : float
-        Starting guess (the previous solution).
-    r, a : ndarray, shape (m,)
-        Thresholds and weights.
-    g1, g2, g3 : float
-        Cubic, linear and constant terms (0, 0, bias for a PI model).
-    s : ndarray, shape (m,)
-        Operator states before this sample; overwritten with the states after it.
-    one_sided : bool
-        One-sided (DEA eq. 3) or symmetric (piezo eq. 4) operators.
-    scale : float
-        Typical size of the input range, sets the first bracket step (> 0).
-
-    Returns
-    -------
-    v : float
+    The robust fallback of :func:`solve_step`: expand a bracket from ``v0`` with doubling
+    steps (first step ``0.01 * scale``), then Newton steps kept inside the bracket (bisection
+    when Newton leaves it) until the bracket is a few ulps wide.
     """
     step = 0.01 * scale
     lo = v0
     hi = v0
     flo, dlo = eval_step(lo, r, a, g1, g2, g3, s, one_sided)
     fhi = flo
-    # expand the bracket until f(lo) <= target <= f(hi)
     n = 0
     while flo > target and n < 200:
         hi = lo
@@ -113,7 +111,7 @@ def solve_step(target, v0, r, a, g1, g2, g3, s, one_sided, scale):
             lo = v
         else:
             hi = v
-        if hi - lo <= 4.0 * 2.220446049250313e-16 * max(1.0, abs(v)):
+        if hi - lo <= 4.0 * _EPS * max(1.0, abs(v)):
             break
         vn = v - (f - target) / df if df > 0.0 else 0.5 * (lo + hi)
         if not (lo < vn < hi):
@@ -121,9 +119,172 @@ def solve_step(target, v0, r, a, g1, g2, g3, s, one_sided, scale):
         if vn == v:
             break
         v = vn
-    for i in range(r.shape[0]):
-        s[i] = _op(v, r[i], s[i], one_sided)
     return v
+
+
+@njit(inline="always", cache=True)
+def _piece(v, up, r, a, g1, g2, s, one_sided):
+    # coefficients (c1 without g3) of f on the piece next to v in the direction `up`, and
+    # the piece's far edge (the nearest breakpoint in that direction)
+    c1 = g2
+    c0 = 0.0
+    edge = np.inf if up else -np.inf
+    for i in range(r.shape[0]):
+        ri = r[i]
+        si = s[i]
+        lo_b = si if one_sided else si - ri
+        hi_b = si + ri
+        if up:
+            if v >= hi_b:
+                c1 += a[i]
+                c0 -= a[i] * ri
+            elif v >= lo_b:
+                c0 += a[i] * si
+                edge = min(edge, hi_b)
+            else:
+                c1 += a[i]
+                if not one_sided:
+                    c0 += a[i] * ri
+                edge = min(edge, lo_b)
+        else:
+            if v <= lo_b:
+                c1 += a[i]
+                if not one_sided:
+                    c0 += a[i] * ri
+            elif v <= hi_b:
+                c0 += a[i] * si
+                edge = max(edge, lo_b)
+            else:
+                c1 += a[i]
+                c0 -= a[i] * ri
+                edge = max(edge, hi_b)
+    return c1, c0, edge
+
+
+@njit(inline="always", cache=True)
+def _cubic_on(target, x0, xa, xb, g1, c1, c0):
+    # root of g1 x^3 + c1 x + c0 = target on [xa, xb] (xa < xb, f(xa) <= target <= f(xb)),
+    # Newton from x0 kept inside the bracket; returns NaN if it does not converge
+    x = x0
+    for _ in range(100):
+        f = c0 + x * (c1 + g1 * x * x) - target
+        if f == 0.0:
+            return x
+        if f < 0.0:
+            xa = x
+        else:
+            xb = x
+        df = c1 + 3.0 * g1 * x * x
+        if df > 0.0:
+            dx = f / df
+            xn = x - dx
+            # Newton's error after this step is about (f''/2f') dx^2 = 3 g1 x dx^2 / f'
+            # (exactly, for the cubic: (3 g1 x dx^2 - g1 dx^3) / f'); stop when that is below
+            # rounding, which saves the last confirming iteration
+            if abs(3.0 * g1 * x * dx * dx) + abs(g1 * dx * dx * dx) <= (
+                0.5 * _EPS * max(1.0, abs(xn)) * df
+            ):
+                if xa <= xn <= xb:
+                    return xn
+        else:
+            xn = 0.5 * (xa + xb)
+        if not (xa < xn < xb):
+            xn = 0.5 * (xa + xb)
+        if xb - xa <= 4.0 * _EPS * max(1.0, abs(x)) or xn == x:
+            return xn
+        x = xn
+    return np.nan
+
+
+@njit(inline="always", cache=True)
+def _cubic_open(target, x, up, g1, c1, c0):
+    # root of g1 x^3 + c1 x + c0 = target beyond x (upward if `up`), on an unbounded piece:
+    # Newton steps until the root is bracketed, then _cubic_on; NaN if the cubic stops rising
+    f = c0 + x * (c1 + g1 * x * x) - target
+    for _ in range(100):
+        df = c1 + 3.0 * g1 * x * x
+        if df <= 0.0:
+            return np.nan
+        xn = x - f / df
+        fn = c0 + xn * (c1 + g1 * xn * xn) - target
+        if (fn >= 0.0) if up else (fn <= 0.0):
+            if up:
+                return _cubic_on(target, xn, x, xn, g1, c1, c0)
+            return _cubic_on(target, xn, xn, x, g1, c1, c0)
+        if abs(fn) >= abs(f):
+            return np.nan
+        x = xn
+        f = fn
+    return np.nan
+
+
+@njit(cache=True)
+def solve_step(target, v0, r, a, g1, g2, g3, s, one_sided, scale):
+    """Input ``v`` with ``f(v) = target``; advances ``s`` in place to the new states.
+
+    Parameters
+    ----------
+    target : float
+        Desired model output.
+    v0 : float
+        Starting guess (the previous solution).
+    r, a : ndarray, shape (m,)
+        Thresholds and weights.
+    g1, g2, g3 : float
+        Cubic, linear and constant terms (0, 0, bias for a PI model).
+    s : ndarray, shape (m,)
+        Operator states before this sample; overwritten with the states after it.
+    one_sided : bool
+        One-sided (DEA eq. 3) or symmetric (piezo eq. 4) operators.
+    scale : float
+        Typical size of the input range, sets the first bracket step (> 0).
+
+    Returns
+    -------
+    v : float
+    """
+    m = r.shape[0]
+    v = v0 if np.isfinite(v0) else 0.0
+    tgt = target - g3
+    # one pass: coefficients of the pieces on both sides of v
+    c1u, c0u, eu = _piece(v, True, r, a, g1, g2, s, one_sided)
+    f0 = c0u + v * (c1u + g1 * v * v)
+    x = np.nan
+    if f0 == tgt:
+        x = v
+    else:
+        up = f0 < tgt
+        if up:
+            c1, c0, e = c1u, c0u, eu
+        else:
+            c1, c0, e = _piece(v, False, r, a, g1, g2, s, one_sided)
+        for _ in range(2 * m + 2):
+            if np.isfinite(e):
+                fe = c0 + e * (c1 + g1 * e * e)
+                if (fe >= tgt) if up else (fe <= tgt):
+                    if g1 == 0.0:
+                        if c1 > 0.0:
+                            x = min(max((tgt - c0) / c1, min(v, e)), max(v, e))
+                    elif up:
+                        x = _cubic_on(tgt, v, v, e, g1, c1, c0)
+                    else:
+                        x = _cubic_on(tgt, v, e, v, g1, c1, c0)
+                    break
+                v = e
+                c1, c0, e = _piece(v, up, r, a, g1, g2, s, one_sided)
+            else:
+                # last piece, unbounded
+                if g1 == 0.0:
+                    if c1 > 0.0:
+                        x = (tgt - c0) / c1
+                    break
+                x = _cubic_open(tgt, v, up, g1, c1, c0)
+                break
+    if not np.isfinite(x):
+        x = solve_bracketed(target, v0, r, a, g1, g2, g3, s, one_sided, scale)
+    for i in range(m):
+        s[i] = _op(x, r[i], s[i], one_sided)
+    return x
 
 
 @njit(cache=True)

@@ -2,7 +2,7 @@
 
 A model file is plain YAML::
 
-    kind: mpim                 # pi | mpim | rdpi
+    kind: mpim                 # pi | mpim | rdpi | inverse
     direction: inverse         # forward (input -> output) or inverse (as DIHC)
     input:  {name: y, unit: normalized displacement}
     output: {name: V, unit: normalized voltage}
@@ -13,7 +13,8 @@ A model file is plain YAML::
     notes: free text
 
 ``pi`` adds ``bias`` and ``input_bias``; ``rdpi`` has ``slopes`` (k_i) and ``offsets`` (a_i)
-instead of ``weights``, plus ``bias`` and ``rate_tau``. Unknown keys are errors.
+instead of ``weights``, plus ``bias`` and ``rate_tau``. ``inverse`` wraps one of them:
+``{kind: inverse, method: numerical|analytic, model: {...}}``. Unknown keys are errors.
 """
 
 from __future__ import annotations
@@ -25,6 +26,7 @@ from pydantic import BaseModel, ConfigDict, Field, TypeAdapter
 
 from hystctl.errors import HystctlError, ModelFileError
 from hystctl.models.base import HysteresisModel, Signal
+from hystctl.models.inverse_model import InverseModel
 from hystctl.models.mpim import MPIM
 from hystctl.models.pi import PIModel
 from hystctl.models.rdpi import RDPIModel
@@ -34,6 +36,8 @@ __all__ = ["MODEL_KINDS", "ModelSpec", "load_model", "save_model", "model_from_d
 
 #: registry: a model file's ``kind`` -> class
 MODEL_KINDS: dict[str, type[HysteresisModel]] = {"pi": PIModel, "mpim": MPIM, "rdpi": RDPIModel}
+# the inverse of one of the kinds above (engineer B): {kind: inverse, method: ..., model: {...}}
+MODEL_KINDS["inverse"] = InverseModel
 
 
 class _Strict(BaseModel):
@@ -75,13 +79,26 @@ class RDPISpec(_Common):
     rate_tau: float = Field(default=0.0, ge=0.0)
 
 
-ModelSpec = Annotated[PISpec | MPIMSpec | RDPISpec, Field(discriminator="kind")]
+_ForwardSpec = Annotated[PISpec | MPIMSpec | RDPISpec, Field(discriminator="kind")]
+
+
+class InverseSpec(_Strict):
+    kind: Literal["inverse"]
+    method: Literal["numerical", "analytic"] = "numerical"
+    model: _ForwardSpec
+    notes: str = ""
+    fit: dict[str, Any] | None = None
+
+
+ModelSpec = Annotated[PISpec | MPIMSpec | RDPISpec | InverseSpec, Field(discriminator="kind")]
 
 
 _MODEL_ADAPTER = TypeAdapter(ModelSpec)
 
 
 def _build(spec: BaseModel) -> HysteresisModel:
+    if isinstance(spec, InverseSpec):
+        return InverseModel(of=_build(spec.model), method=spec.method, notes=spec.notes)
     common = dict(
         thresholds=spec.thresholds,
         direction=spec.direction,

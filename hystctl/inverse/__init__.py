@@ -1,0 +1,76 @@
+"""Inverses of hysteresis models: analytical (piezo eqs. 16–21) and exact numerical.
+
+=================================  =============================================================
+:func:`pi_inverse`                 PI -> PI, piezo eqs. 16–18 (exact)
+:func:`pi_inverse_state`           forward state -> consistent inverse state
+:func:`rdpi_inverse`               RDPI -> InverseModel, eqs. 19–21 at a causal rate
+:func:`numerical_inverse`          exact per-sample solve on the operator state (PI, MPIM, RDPI)
+:func:`check_invertible`           raise NotInvertibleError naming the operator or the range
+:func:`invert`                     check, then the natural inverse of each kind
+:mod:`hystctl.inverse.kernels`     compiled per-sample solver ``solve_step`` (closed loop)
+=================================  =============================================================
+"""
+
+from __future__ import annotations
+
+from hystctl.errors import InputError
+from hystctl.inverse.analytic import pi_inverse, pi_inverse_params, pi_inverse_state, rdpi_inverse
+from hystctl.inverse.check import check_invertible
+from hystctl.inverse.numerical import numerical_inverse
+from hystctl.models.base import HysteresisModel
+from hystctl.models.inverse_model import INVERSE_METHODS, InverseModel
+
+__all__ = [
+    "pi_inverse",
+    "pi_inverse_params",
+    "pi_inverse_state",
+    "rdpi_inverse",
+    "numerical_inverse",
+    "check_invertible",
+    "invert",
+    "InverseModel",
+]
+
+
+def invert(model: HysteresisModel, *, method: str = "auto", input_range=None) -> HysteresisModel:
+    """The inverse of ``model``, after :func:`check_invertible`.
+
+    Parameters
+    ----------
+    model : PIModel, MPIM, RDPIModel or InverseModel
+    method : {"auto", "analytic", "numerical"}
+        ``auto``: PI -> PIModel (eqs. 16–18), MPIM -> InverseModel numerical, RDPI ->
+        InverseModel analytic (eqs. 19–21). ``analytic`` on a PI model also returns the
+        PIModel. An InverseModel's inverse is the model it wraps.
+    input_range : (float, float), optional
+        Passed to :func:`check_invertible` (MPIM input range).
+
+    Returns
+    -------
+    HysteresisModel
+
+    Raises
+    ------
+    NotInvertibleError
+        From :func:`check_invertible`.
+    InputError
+        A method the kind does not offer.
+    """
+    if method not in ("auto", "analytic", "numerical"):
+        raise InputError(f"invert: method {method!r} is not valid; use auto, analytic or numerical")
+    if isinstance(model, InverseModel):
+        return model.of
+    check_invertible(model, input_range)
+    kind = model.kind
+    if kind not in INVERSE_METHODS:
+        raise InputError(f"invert: kind {kind!r} cannot be inverted; valid: pi, mpim, rdpi")
+    if method == "auto":
+        method = "numerical" if kind == "mpim" else "analytic"
+    if method not in INVERSE_METHODS[kind]:
+        raise InputError(
+            f"invert: method {method!r} is not available for a {kind} model; valid: "
+            f"{', '.join(INVERSE_METHODS[kind])}"
+        )
+    if kind == "pi" and method == "analytic":
+        return pi_inverse(model)
+    return InverseModel(of=model, method=method)

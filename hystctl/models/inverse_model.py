@@ -1,0 +1,142 @@
+"""A model's inverse as a model of its own (model-file kind ``inverse``).
+
+``InverseModel(of=forward, method=...)`` maps the forward model's output back to its input:
+``predict(z, dt=..., state=...) -> (u, state)``. Two methods:
+
+``numerical``
+    exact per-sample solve on the forward operator state (:mod:`hystctl.inverse.numerical`):
+    ``forward(inverse(z)) == z`` to rounding, any history; PI, MPIM and RDPI.
+``analytic``
+    the papers' closed forms: eqs. 16–18 for PI (:func:`hystctl.inverse.pi_inverse`),
+    eqs. 19–21 at a causal rate for RDPI (:mod:`hystctl.inverse.analytic`).
+
+Model file::
+
+    kind: inverse
+    method: numerical          # or analytic
+    model: {kind: mpim, ...}   # the forward model, as its own model file
+    notes: free text
+
+The thresholds and weights shown by the base class are the wrapped model's (read-only
+copies); ``direction`` is the wrapped model's flipped and ``input``/``output`` are swapped.
+
+State
+-----
+The state is the *forward* model's state (so a forward run's state can be handed to the
+inverse and vice versa), followed for PI/MPIM ``numerical`` by the last solution (the solver's
+starting guess). The ``"input"`` convention relaxes the operators at the input that gives the
+first target on the forward model's relaxed curve.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Any, ClassVar
+
+import numpy as np
+
+from hystctl.errors import InputError
+from hystctl.models.base import HysteresisModel, Signal
+
+__all__ = ["InverseModel", "INVERSE_METHODS"]
+
+#: methods available for each wrapped kind
+INVERSE_METHODS: dict[str, tuple[str, ...]] = {
+    "pi": ("numerical", "analytic"),
+    "mpim": ("numerical",),
+    "rdpi": ("numerical", "analytic"),
+}
+
+
+@dataclass
+class InverseModel(HysteresisModel):
+    """The inverse of a forward hysteresis model.
+
+    Attributes
+    ----------
+    of : HysteresisModel
+        The model inverted (PIModel, MPIM or RDPIModel).
+    method : {"numerical", "analytic"}
+        How the inverse is computed (module docstring).
+    notes : str
+        Free text kept in the model file.
+    """
+
+    kind: ClassVar[str] = "inverse"
+
+    thresholds: np.ndarray = field(init=False, repr=False, default=None)
+    weights: np.ndarray = field(init=False, repr=False, default=None)
+    direction: str = field(init=False, default="inverse")
+    input: Signal = field(init=False, default=None)
+    output: Signal = field(init=False, default=None)
+    of: HysteresisModel | None = None
+    method: str = "numerical"
+
+    def __post_init__(self) -> None:
+        if not isinstance(self.of, HysteresisModel) or isinstance(self.of, InverseModel):
+            raise InputError(
+                "inverse.model: expected a forward model of kind pi, mpim or rdpi, "
+                f"got {type(self.of).__name__}"
+            )
+        kind = self.of.kind
+        if kind not in INVERSE_METHODS:
+            raise InputError(
+                f"inverse.model: kind {kind!r} cannot be inverted; valid: "
+                f"{', '.join(INVERSE_METHODS)}"
+            )
+        if self.method not in INVERSE_METHODS[kind]:
+            raise InputError(
+                f"inverse.method: {self.method!r} is not available for a {kind} model; valid: "
+                f"{', '.join(INVERSE_METHODS[kind])}"
+            )
+        self.thresholds = np.array(self.of.thresholds)
+        self.weights = np.array(self.of.weights)
+        self.direction = "inverse" if self.of.direction == "forward" else "forward"
+        self.input = self.of.output
+        self.output = self.of.input
+        super().__post_init__()
+
+    @property
+    def needs_dt(self) -> bool:  # type: ignore[override]
+        """An inverse of a rate-dependent model needs the sample time."""
+        return self.of.needs_dt
+
+    def _initial_state(self, u0: float, convention) -> np.ndarray:
+        # u0 is the first *target* (the inverse's first input sample)
+        from hystctl.inverse.numerical import forward_state
+
+        st = forward_state(self.of, u0, convention)
+        if self._has_guess:
+            st = np.concatenate([st, [np.nan]])
+        elif self.method == "analytic" and self.of.kind == "rdpi":
+            from hystctl.inverse.analytic import rdpi_analytic_state
+
+            st = rdpi_analytic_state(self.of, st)
+        return st
+
+    @property
+    def _has_guess(self) -> bool:
+        return self.method == "numerical" and self.of.kind in ("pi", "mpim")
+
+    def _predict(self, z, dt, state):
+        from hystctl.inverse.analytic import pi_inverse, pi_inverse_state, rdpi_analytic
+        from hystctl.inverse.numerical import numerical_inverse
+
+        if self.method == "numerical":
+            return numerical_inverse(self.of, z, dt=dt, state=state)
+        if self.of.kind == "pi":
+            inv = pi_inverse(self.of)
+            x, q = inv.predict(z, state=pi_inverse_state(self.of, state))
+            # back to the forward model's state: the same map, applied to the inverse
+            return x, pi_inverse_state(inv, q)
+        return rdpi_analytic(self.of, z, dt=float(dt), state=state)
+
+    def _params(self) -> dict[str, Any]:
+        return {}
+
+    def to_dict(self) -> dict[str, Any]:
+        """``{kind: inverse, method: ..., model: {...}}`` (see the module docstring)."""
+        d: dict[str, Any] = {"kind": "inverse", "method": self.method, "model": self.of.to_dict()}
+        if self.notes:
+            d["notes"] = self.notes
+        return d
