@@ -166,14 +166,17 @@ def _model_tables(model) -> list:
 
 def _param_tables(d: dict) -> list:
     """One row per operator, then the scalars; an inverse model's forward model follows."""
+    from rich.markup import escape
     from rich.table import Table
 
     inp, outp = d.get("input") or {}, d.get("output") or {}
     title = f"{d.get('kind', '?')} model ({d.get('direction', 'forward')}"
+    def sig(x: dict) -> str:
+        return f"{x.get('name', '?')} [{x['unit']}]" if x.get("unit") else x.get("name", "?")
+
     if inp or outp:
-        title += (f": {inp.get('name', '?')} [{inp.get('unit', '')}] -> "
-                  f"{outp.get('name', '?')} [{outp.get('unit', '')}]")
-    title += ")"
+        title += f": {sig(inp)} -> {sig(outp)}"
+    title = escape(title + ")")
     tables: list = []
     per_op: list[str] = []
     thresholds = d.get("thresholds")
@@ -197,9 +200,9 @@ def _param_tables(d: dict) -> list:
         elif isinstance(v, float):
             s.add_row(k, _fmt(v))
         elif isinstance(v, (str, int)):
-            s.add_row(k, str(v))
+            s.add_row(k, escape(str(v)))
     if d.get("notes"):
-        s.add_row("notes", str(d["notes"]))
+        s.add_row("notes", escape(str(d["notes"])))
     tables.append(s)
     if isinstance(d.get("model"), dict):
         tables.extend(_param_tables(d["model"]))
@@ -207,29 +210,27 @@ def _param_tables(d: dict) -> list:
 
 
 def _fit_table(result, validation: dict | None = None, validation_file: str | None = None):
+    from rich.markup import escape
     from rich.table import Table
 
+    unit = result.model_.output.unit
     t = Table(title="fit", title_justify="left")
-    t.add_column("", justify="left")
-    t.add_column("rms error", justify="right")
-    t.add_column("max error", justify="right")
-    unit = result.model_.output.unit or "output units"
-    t.add_row(
-        f"identification ({result.n_samples} samples)",
-        f"{result.rms_pct:.4g} %  ({_fmt(result.rms)} {unit})",
-        f"{result.max_pct:.4g} %  ({_fmt(result.max_abs)} {unit})",
-    )
+    for name in ("data", "samples", "rms %", "max %", f"rms {unit}".strip(),
+                 f"max {unit}".strip()):
+        t.add_column(name, justify="left" if name == "data" else "right")
+    t.add_row("identification", str(result.n_samples), f"{result.rms_pct:.4g}",
+              f"{result.max_pct:.4g}", _fmt(result.rms), _fmt(result.max_abs))
     if validation is not None:
-        t.add_row(
-            f"held out: {validation_file}",
-            f"{validation['rms_pct']:.4g} %  ({_fmt(validation['rms'])} {unit})",
-            f"{validation['max_pct']:.4g} %  ({_fmt(validation['max_abs'])} {unit})",
-        )
-    t.caption = (
-        f"errors in % of the measured output's peak-to-peak range; method {result.method}, "
+        t.add_row("held out", str(validation.get("n", "")),
+                  f"{validation['rms_pct']:.4g}", f"{validation['max_pct']:.4g}",
+                  _fmt(validation["rms"]), _fmt(validation["max_abs"]))
+    caption = (
+        f"% of the measured output's peak-to-peak range; method {result.method}, "
         f"condition number {result.cond:.3g}, {result.seconds:.3g} s"
         + (f"; {result.notes}" if result.notes else "")
+        + (f"; held out: {validation_file}" if validation is not None else "")
     )
+    t.caption = escape(caption)
     t.caption_justify = "left"
     return t
 
@@ -404,7 +405,8 @@ def identify(
     held = None
     if vdf is not None:
         held = evaluate(result.model_, vdf["u"].to_numpy(), vdf["y"].to_numpy(), dt=vdt)
-        block["validation"] = {"file": str(validate), **{k: float(v) for k, v in held.items()}}
+        held = {**{k: float(v) for k, v in held.items()}, "n": len(vdf)}
+        block["validation"] = {"file": str(validate), **held}
 
     save_model(result.model_, out, fit=block)
     for t in _model_tables(result.model_):
@@ -528,11 +530,15 @@ def invert(
     from hystctl.models import load_model, save_model
 
     m = load_model(model_file)
+    from hystctl.errors import NotInvertibleError
     from hystctl.inverse import check_invertible
     from hystctl.inverse import invert as invert_model
 
-    check_invertible(m, input_range=rng)
-    inv = invert_model(m, method=method.value)
+    try:
+        check_invertible(m, input_range=rng)
+        inv = invert_model(m, method=method.value)
+    except NotInvertibleError as exc:
+        raise NotInvertibleError(f"{model_file}: cannot invert: {exc.message}") from None
     save_model(inv, out)
     console = _console()
     for t in _model_tables(inv):

@@ -1,0 +1,22 @@
+"""Shared fixtures (keep this small; add a fixture here only when two test files need it)."""
+
+from pathlib import Path
+
+import pytest
+
+ROOT = Path(__file__).resolve().parents[1]
+
+
+@pytest.fixture(scope="session")
+def data_dir() -> Path:
+    """The shipped example data, ``data/`` (see data/README.md)."""
+    return ROOT / "data"
+
+
+@pytest.fixture(scope="session")
+def hystctl_exe() -> Path:
+    """The installed ``hystctl`` script of the project's virtual environment."""
+    exe = ROOT / ".venv" / "bin" / "hystctl"
+    if not exe.exists():
+        pytest.skip("no .venv/bin/hystctl; run `make setup`")
+    return exe
