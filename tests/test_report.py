@@ -1,0 +1,394 @@
+"""Tests of hystctl.report: tables, golden comparison, figures, the DEA builder.
+
+Synthetic run folders (written here, with planted metric values) test the table/figure code
+without the twin; the golden test and the perturbation test run the real experiments.
+"""
+
+from __future__ import annotations
+
+import json
+import sys
+import types
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+import pytest
+
+from hystctl.errors import HystctlError, InputError, RunError, SpecError
+from hystctl.report import golden, paper, tables
+
+FREQS = [0.1, 0.2, 0.3, 0.4, 0.5, 0.6, 0.7, 0.8, 0.9, 1.0]
+# the paper's Table II typed in again, independently of hystctl.report.paper
+PAPER_FF_ERMS = [1.73, 1.53, 1.59, 1.85, 1.98, 1.94, 1.98, 1.86, 1.95, 2.93]
+PAPER_COMB_EM = [1.24, 1.36, 1.81, 2.53, 3.02, 2.98, 3.65, 3.86, 3.95, 2.48]
+
+
+def planted(kind: str, k: int) -> tuple[float, float]:
+    """Planted (e_rms, e_m) of run k of a controller kind (distinct, easy to check)."""
+    base = {"none": 9.0, "feedforward": 2.0, "combined": 0.5, "pi": 5.0}[kind]
+    return base + 0.01 * k, 2.5 * base + 0.02 * k
+
+
+# -- synthetic run folders -----------------------------------------------------------------
+def _sine_run(f: float, cycles: int, dt: float, *, lag: float, gain: float, drift: float = 0.0):
+    t = np.arange(0.0, cycles / f, dt)
+    r = 10.0 + 8.0 * np.sin(2 * np.pi * f * t - np.pi / 2)
+    y = 10.0 + gain * 8.0 * np.sin(2 * np.pi * f * (t - lag) - np.pi / 2)
+    y = y - drift * np.exp(-t / 5.0)
+    u = 0.5 + 3.0 * (r / 20.0) ** 0.7
+    return pd.DataFrame({"t": t, "r": r, "u": u, "y": y})
+
+
+def _write_experiment(folder: Path, rows: list[dict], data: list[pd.DataFrame]) -> None:
+    folder.mkdir(parents=True)
+    for row, d in zip(rows, data, strict=True):
+        (folder / row["run"]).mkdir()
+        d.to_csv(folder / row["run"] / "data.csv", index=False)
+        meta = {"status": row["status"], "plant": {"kind": "dea_twin", "params": {"mode_hz": 4.0}}}
+        (folder / row["run"] / "meta.json").write_text(json.dumps(meta))
+    pd.DataFrame(rows).to_csv(folder / "summary.csv", index=False)
+
+
+def make_runs(root: Path) -> Path:
+    """A complete synthetic ``runs/`` folder (coarse dt so it is fast)."""
+    from hystctl.models import MPIM, TABLE_I, save_model
+
+    dt = 0.01
+    rows, data = [], []
+    for kind in ("none", "feedforward", "combined"):
+        for k, f in enumerate(FREQS):
+            e_rms, e_m = planted(kind, k)
+            run = f"{len(rows):03d}-{kind}-f{f:g}"
+            rows.append(dict(experiment="dea-table2", run=run, plant="dea_twin", controller=kind,
+                             frequency_hz=f, e_rms_pct=e_rms, e_m_pct=e_m, status="ok"))
+            g = {"none": 0.8, "feedforward": 0.97, "combined": 1.0}[kind]
+            data.append(_sine_run(f, 3, dt, lag=0.02, gain=g, drift=0.3))
+    _write_experiment(root / "tracking", rows, data)
+    e_rms, e_m = planted("pi", 0)
+    _write_experiment(
+        root / "pi_only",
+        [dict(experiment="dea-fig14", run="000-pi-f0.1", plant="dea_twin", controller="pi",
+              frequency_hz=0.1, e_rms_pct=e_rms, e_m_pct=e_m, status="ok")],
+        [_sine_run(0.1, 3, dt, lag=0.5, gain=0.95)],
+    )
+    _write_experiment(
+        root / "creep",
+        [dict(experiment="dea-fig13", run=f"00{i}-{k}-f1", plant="dea_twin", controller=k,
+              frequency_hz=1.0, e_rms_pct=1.0, e_m_pct=2.0, status="ok")
+         for i, k in enumerate(("feedforward", "combined"))],
+        [_sine_run(1.0, 30, dt, lag=0.02, gain=0.97, drift=1.0),
+         _sine_run(1.0, 30, dt, lag=0.02, gain=1.0)],
+    )
+    st_rows, st_data = [], []
+    for i, f in enumerate((0.1, 0.5, 1.0)):
+        t = np.arange(0.0, 5 / f, dt)
+        amp = np.repeat([0.5, 0.75, 1.0, 1.25, 1.5], int(np.ceil(t.size / 5)))[: t.size]
+        off = np.repeat([1.0, 1.25, 1.5, 1.75, 2.0], int(np.ceil(t.size / 5)))[: t.size]
+        u = amp * np.sin(2 * np.pi * f * t - np.pi / 2) + off
+        y = 6.0 * (u - 0.5) ** 1.2
+        st_rows.append(dict(experiment="dea-fig5", run=f"00{i}-open_loop-f{f:g}", plant="dea_twin",
+                            controller="open_loop", frequency_hz=f, e_rms_pct=np.nan,
+                            e_m_pct=np.nan, status="ok"))
+        st_data.append(pd.DataFrame({"t": t, "r": np.nan, "u": u, "y": y}))
+    _write_experiment(root / "staircase", st_rows, st_data)
+    t = np.arange(0.0, 60.0, dt)
+    u = 2.0 + 1.5 * np.sin(2 * np.pi * 0.01 * (10 ** (t / 30.0)) * t)
+    _write_experiment(
+        root / "sweep",
+        [dict(experiment="dea-fig4", run="000-open_loop", plant="dea_twin", controller="open_loop",
+              frequency_hz=np.nan, e_rms_pct=np.nan, e_m_pct=np.nan, status="ok")],
+        [pd.DataFrame({"t": t, "r": np.nan, "u": u, "y": 5 * (u - 0.5)})],
+    )
+    ident = root / "identify"
+    ident.mkdir()
+    model = MPIM(
+        thresholds=TABLE_I.thresholds, weights=np.r_[0.0, TABLE_I.weights[1:]],
+        poly=np.array([-0.2657, 1.4658 + 0.01, 0.0012]), direction="inverse",
+    )
+    save_model(model, ident / "model.yaml")
+    (ident / "fit.json").write_text(json.dumps({"rms_pct": 0.5, "max_pct": 1.5}))
+    y = 0.5 + 0.4 * np.sin(np.linspace(0, 6 * np.pi, 600))
+    v = TABLE_I.predict(y)[0]
+    pd.DataFrame({"t": np.arange(y.size) * dt, "y": y, "V": v}).to_csv(ident / "data.csv",
+                                                                       index=False)
+    return root
+
+
+@pytest.fixture(scope="module")
+def synthetic(tmp_path_factory):
+    return make_runs(tmp_path_factory.mktemp("runs") / "runs")
+
+
+# -- paper constants -------------------------------------------------------------------------
+def test_paper_table_ii_matches_typed_columns():
+    t = paper.table_ii()
+    ff = t[t.controller == "feedforward"].sort_values("frequency_hz")
+    assert ff["e_rms_pct"].tolist() == PAPER_FF_ERMS
+    comb = t[t.controller == "combined"].sort_values("frequency_hz")
+    assert comb["e_m_pct"].tolist() == PAPER_COMB_EM
+    # the text's reductions follow from the table (Sec. IV: 89.01 % and 73.89 %, truncated)
+    assert np.floor(10000 * (1 - 0.19 / 1.73)) / 100 == paper.TEXT["fig12_0.1hz_reduction_e_rms"]
+    assert np.floor(10000 * (1 - 1.24 / 4.75)) / 100 == paper.TEXT["fig12_0.1hz_reduction_e_m"]
+    # the abstract's worst cases are the table's column maxima
+    assert t[t.controller == "none"]["e_rms_pct"].max() == paper.TEXT["abstract_e_rms_without"]
+    assert t[t.controller == "none"]["e_m_pct"].max() == paper.TEXT["abstract_e_m_without"]
+    assert comb["e_m_pct"].max() == paper.TEXT["abstract_e_m_combined"]
+    assert comb["e_rms_pct"].max() == paper.TEXT["abstract_e_rms_combined"]
+
+
+# -- table writers ---------------------------------------------------------------------------
+def test_markdown_exact():
+    df = pd.DataFrame({"name": ["a|b", "c"], "x": [1.0, np.nan], "n": [3, 4]})
+    assert tables.to_markdown(df, digits=1) == (
+        "| name | x | n |\n| :--- | ---: | ---: |\n| a\\|b | 1.0 | 3 |\n| c | – | 4 |\n"
+    )
+
+
+def test_latex_booktabs_grouped_header_and_escaping():
+    cols = pd.MultiIndex.from_tuples([("", "f [Hz]"), ("DIHC", "ours"), ("DIHC", "paper")])
+    df = pd.DataFrame([["0.1", "1.80", "1.73"]], columns=cols)
+    tex = tables.to_latex(df, caption="e_rms in %", label="tab:x")
+    lines = tex.splitlines()
+    assert lines[0] == "\\begin{table}[htbp]"
+    assert "\\caption{e\\_rms in \\%}" in lines
+    assert "\\begin{tabular}{rrr}" in lines
+    i = lines.index("\\toprule")
+    assert lines[i + 1] == " & \\multicolumn{2}{c}{DIHC} \\\\"
+    assert lines[i + 2] == "\\cmidrule(lr){2-3}"
+    assert lines[i + 3] == "f [Hz] & ours & paper \\\\"
+    assert lines[i + 4] == "\\midrule"
+    assert lines[i + 5] == "0.1 & 1.80 & 1.73 \\\\"
+    assert lines[i + 6] == "\\bottomrule"
+    assert tables.latex_escape("a_b & 5% > 1") == "a\\_b \\& 5\\% \\textgreater{} 1"
+
+
+# -- golden comparison -----------------------------------------------------------------------
+def _t2_like():
+    return pd.DataFrame({"controller": ["none", "combined"], "frequency_hz": [0.1, 0.1],
+                         "e_rms_pct": [9.0, 0.25], "role": ["baseline", "prediction"]})
+
+
+def test_golden_within_and_beyond_tolerance():
+    exp = _t2_like()
+    tol = {"e_rms_pct": golden.Tolerance(atol=0.01)}
+    act = exp.assign(e_rms_pct=[9.009, 0.2409])
+    assert golden.compare_tables(act, exp, keys=["controller", "frequency_hz"],
+                                 tolerances=tol) == []
+    act = exp.assign(e_rms_pct=[9.0, 0.2611])
+    mm = golden.compare_tables(act, exp, keys=["controller", "frequency_hz"], tolerances=tol)
+    assert [(dict(m.key)["controller"], m.column) for m in mm] == [("combined", "e_rms_pct")]
+    text = golden.format_diff(mm, name="table2")
+    assert "controller=combined frequency_hz=0.1" in text
+    assert "expected" in text and "0.25" in text and "0.2611" in text and "+0.0111" in text
+
+
+def test_golden_rows_columns_text():
+    exp = _t2_like()
+    keys = ["controller", "frequency_hz"]
+    act = exp.iloc[:1].assign(extra=1.0)
+    mm = golden.compare_tables(act, exp, keys=keys)
+    msgs = sorted(m.message for m in mm)
+    assert msgs == ["row missing", "unexpected column"]
+    assert golden.compare_tables(act.drop(columns="extra"), exp, keys=keys, rows="actual") == []
+    act = exp.assign(role=["baseline", "target"])
+    mm = golden.compare_tables(act, exp, keys=keys)
+    assert [(m.column, m.expected, m.actual) for m in mm] == [("role", "prediction", "target")]
+
+
+def test_golden_regenerate_roundtrip(tmp_path):
+    df = _t2_like().assign(e_rms_pct=[1 / 3, 2 / 3])
+    path = tmp_path / "g.csv"
+    assert golden.check_golden(df, path, keys=["controller", "frequency_hz"]) != []  # missing
+    assert golden.check_golden(df, path, keys=["controller"], regenerate=True) == []
+    assert golden.check_golden(df, path, keys=["controller", "frequency_hz"]) == []
+
+
+# -- tables from run folders -------------------------------------------------------------------
+def test_table_ii_from_summary(synthetic):
+    from hystctl.report.dea import read_experiment, table_ii
+
+    t2 = table_ii(read_experiment(synthetic / "tracking").summary,
+                  read_experiment(synthetic / "pi_only").summary)
+    assert list(t2["controller"]) == ["none"] * 10 + ["feedforward"] * 10 + ["combined"] * 10 + [
+        "pi"]
+    ff = t2[t2.controller == "feedforward"]
+    for k, (f, p) in enumerate(zip(FREQS, PAPER_FF_ERMS, strict=True)):
+        row = ff.iloc[k]
+        assert row["frequency_hz"] == f
+        assert row["e_rms_pct"] == planted("feedforward", k)[0]
+        assert row["paper_e_rms_pct"] == p
+        assert row["diff_e_rms_pct"] == pytest.approx(planted("feedforward", k)[0] - p, abs=1e-12)
+    comb = t2[t2.controller == "combined"]
+    assert comb["paper_e_m_pct"].tolist() == PAPER_COMB_EM
+    pi = t2[t2.controller == "pi"].iloc[0]
+    assert (pi["e_rms_pct"], pi["e_m_pct"]) == planted("pi", 0)
+    assert np.isnan(pi["paper_e_rms_pct"]) and pi["role"] == "prediction"
+    assert set(t2[t2.controller == "feedforward"]["role"]) == {"calibration target"}
+
+
+def test_table_i_merges_g2_a1():
+    from hystctl.models import MPIM
+    from hystctl.report.dea import table_i
+
+    model = MPIM(thresholds=[0.0, 0.1, 0.2, 0.4, 0.9], weights=[0.0, -0.1, -0.12, -0.04, -0.05],
+                 poly=[-0.25, 1.5, 0.002], direction="inverse")
+    t1 = table_i(model, {"rms_pct": 0.7, "max_pct": 2.1}).set_index("parameter")
+    assert t1.loc["g2 + a1", "paper"] == pytest.approx(2.1901 - 0.7243, abs=1e-12)
+    assert t1.loc["g2 + a1", "ours"] == 1.5
+    assert np.isnan(t1.loc["a1", "ours"]) and np.isnan(t1.loc["g2", "ours"])
+    assert t1.loc["a3", "diff"] == pytest.approx(-0.12 + 0.1150, abs=1e-12)
+    assert t1.loc["r5", "ours"] == 0.9 and t1.loc["g3", "paper"] == 0.0012
+    assert t1.loc["fit e_rms [% of V range]", "ours"] == 0.7
+
+
+def test_render_writes_everything_and_is_deterministic(synthetic, tmp_path):
+    from hystctl.report.dea import FIGURES, render
+
+    a, b = tmp_path / "a", tmp_path / "b"
+    a.mkdir()
+    b.mkdir()
+    rep = render(synthetic, a)
+    render(synthetic, b, figures=False)
+    for stem in ("table1", "table2"):
+        for ext in ("csv", "md", "tex"):
+            assert (a / f"{stem}.{ext}").read_bytes() == (b / f"{stem}.{ext}").read_bytes()
+    assert sorted(rep.figures) == sorted(FIGURES)
+    for stem in FIGURES:
+        assert (a / f"{stem}.png").stat().st_size > 10_000
+        assert (a / f"{stem}.pdf").read_bytes()[:5] == b"%PDF-"
+    md = (a / "table2.md").read_text()
+    assert "DIHC+PI: ours" in md and "PI feedback only (Fig. 14)" in md and "> 12" in md
+    tex = (a / "table2.tex").read_text()
+    assert tex.count("\\begin{tabular}") == 3 and "\\cmidrule(lr)" in tex
+
+
+def test_figures_label_every_axis_with_units(synthetic):
+    import matplotlib.pyplot as plt
+
+    from hystctl.report import figures as F
+    from hystctl.report.dea import read_experiment
+
+    tr = read_experiment(synthetic / "tracking")
+    ff, cb = tr.run_data("feedforward", 0.1), tr.run_data("combined", 0.1)
+    drawn = [
+        F.fig10_feedforward(ff, frequency=0.1),
+        F.fig12_combined({0.1: cb, 1.0: tr.run_data("combined", 1.0)}, {0.1: ff}),
+        F.fig14_controllers({"feedforward": ff, "combined": cb}, frequency=0.1),
+        F.fig5_staircase(read_experiment(synthetic / "staircase").by_frequency()),
+    ]
+    for d in drawn:
+        for ax in d.axes:
+            for label in (ax.get_xlabel(), ax.get_ylabel()):
+                assert "[" in label and "]" in label, label
+        plt.close(d.figure)
+    # a caller's axes are used, not a new figure; the last cycle is what panel A of Fig. 14 shows
+    fig, axes = plt.subplots(1, 2)
+    d = F.fig14_controllers({"combined": cb}, frequency=0.1, axes=axes)
+    assert d.figure is fig
+    x = d.artists["ry_combined"].get_xdata()
+    last = cb[cb["t"] > cb["t"].iloc[-1] - 10.0 - 0.005]["r"].to_numpy()
+    np.testing.assert_array_equal(x, last[:: int(np.ceil(last.size / F.MAX_POINTS))])
+    plt.close(fig)
+
+
+# -- builder failures (fake runner, no twin needed) ---------------------------------------------
+def _spec_dir(tmp_path: Path) -> Path:
+    from hystctl.report.dea import EXPERIMENTS
+
+    d = tmp_path / "specs"
+    d.mkdir()
+    for file, _ in EXPERIMENTS.values():
+        (d / file).write_text("experiment: x\n")
+    return d
+
+
+@pytest.fixture
+def fake_runner(monkeypatch, synthetic):
+    """Replace hystctl.runner / hystctl.spec by fakes that copy the synthetic runs."""
+    import shutil
+
+    calls = {"fail": None, "bad_status": None, "bad_spec": None}
+
+    def load_spec(path):
+        if Path(path).name == calls["bad_spec"]:
+            raise SpecError(f"{path}:3: controller.kind: unknown kind 'pid'")
+        return object()
+
+    def run_spec(path, out, **kw):
+        name = Path(path).stem
+        if name == calls["fail"]:
+            raise RunError("twin diverged at t = 1.2 s")
+        shutil.copytree(synthetic / name, out)
+        s = pd.read_csv(Path(out) / "summary.csv")
+        if name == calls["bad_status"]:
+            s.loc[0, "status"] = "failed"
+            (Path(out) / s.loc[0, "run"] / "meta.json").write_text('{"error": "NaN in y"}')
+        return s
+
+    def identify_spec(path, out):
+        shutil.copytree(synthetic / "identify", out, dirs_exist_ok=True)
+        from hystctl.models import load_model
+
+        return types.SimpleNamespace(model_=load_model(Path(out) / "model.yaml"),
+                                     to_dict=lambda: {"rms_pct": 0.5, "max_pct": 1.5})
+
+    runner = types.ModuleType("hystctl.runner")
+    runner.run_spec, runner.identify_spec = run_spec, identify_spec
+    spec = types.ModuleType("hystctl.spec")
+    spec.load_spec = load_spec
+    monkeypatch.setitem(sys.modules, "hystctl.runner", runner)
+    monkeypatch.setitem(sys.modules, "hystctl.spec", spec)
+    return calls
+
+
+def test_build_report_with_fake_runner(fake_runner, tmp_path):
+    from hystctl.report.dea import build_report
+
+    out = tmp_path / "reports"
+    final = build_report(out, experiments_dir=_spec_dir(tmp_path), figures=False)
+    assert final == out / "dea" and (final / "table2.csv").is_file()
+    readme = (out / "README.md").read_text()
+    assert (final / "table2.md").read_text().strip() in readme
+    assert "calibration target" in readme and "docs/twin.md" in readme
+    assert "**Fig. 12** — not drawn" in readme  # figures=False: said, not silently missing
+    assert not list(out.glob(".dea-*")) and not (out / "dea.incomplete").exists()
+
+
+@pytest.mark.parametrize(
+    "what, value, needle, cls",
+    [
+        ("bad_spec", "tracking.yaml", "controller.kind: unknown kind 'pid'", SpecError),
+        ("fail", "creep", "twin diverged", RunError),
+        ("bad_status", "tracking", "NaN in y", RunError),
+    ],
+)
+def test_failed_experiment_names_it_and_keeps_old_report(fake_runner, tmp_path, what, value,
+                                                         needle, cls):
+    from hystctl.report.dea import build_report
+
+    specs = _spec_dir(tmp_path)
+    out = tmp_path / "reports"
+    build_report(out, experiments_dir=specs, figures=False)
+    before = (out / "dea" / "table2.csv").read_bytes()
+    fake_runner[what] = value
+    with pytest.raises(cls) as info:
+        build_report(out, experiments_dir=specs, figures=False)
+    name = value.removesuffix(".yaml")
+    assert f"experiment {name!r}" in str(info.value) and needle in str(info.value)
+    assert info.value.exit_code == (2 if cls is SpecError else 1)
+    # the complete report is untouched; the partial one is marked
+    assert (out / "dea" / "table2.csv").read_bytes() == before
+    assert "INCOMPLETE" in (out / "dea.incomplete" / "INCOMPLETE.md").read_text()
+    assert not list(out.glob(".dea-*"))
+
+
+def test_out_not_writable(tmp_path):
+    from hystctl.report.dea import build_report
+
+    blocker = tmp_path / "file"
+    blocker.write_text("x")
+    with pytest.raises(InputError) as info:
+        build_report(blocker / "reports")
+    assert "--out" in str(info.value) and info.value.exit_code == 2
+    assert isinstance(info.value, HystctlError)
