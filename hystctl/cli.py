@@ -177,6 +177,8 @@ def _param_tables(d: dict) -> list:
     if inp or outp:
         title += f": {sig(inp)} -> {sig(outp)}"
     title = escape(title + ")")
+    if d.get("kind") == "inverse":
+        title = escape(f"inverse model ({d.get('method', '?')}) of:")
     tables: list = []
     per_op: list[str] = []
     thresholds = d.get("thresholds")
@@ -192,7 +194,8 @@ def _param_tables(d: dict) -> list:
         tables.append(t)
     s = Table(show_header=False, box=None, title=None if per_op else title, title_justify="left")
     for k, v in d.items():
-        if k in per_op or k in ("kind", "direction", "input", "output", "notes", "fit", "model"):
+        if k in per_op or k in ("kind", "direction", "input", "output", "notes", "fit", "model",
+                                "method"):
             continue
         if k == "poly" and d.get("kind") == "mpim" and len(v) == 3:
             for name, x in zip(("g1", "g2", "g3"), v, strict=True):
@@ -238,16 +241,31 @@ def _fit_table(result, validation: dict | None = None, validation_file: str | No
 def _read_io(path: Path, cols: dict[str, str], sample_rate, time, min_samples: int = 2):
     from hystctl.datafile import read_table
 
+    labels = {"u": "--input", "y": "--output", "t": "--time"}
     return read_table(path, columns=cols, sample_rate=sample_rate, time=time,
-                      min_samples=min_samples)
+                      min_samples=min_samples, labels=labels)
 
 
 def _dt(df, model_kind: str, needs_dt: bool, path: Path) -> float | None:
     dt = df.attrs.get("dt")
-    if needs_dt and dt is None:
+    if not needs_dt:
+        return dt
+    if dt is None:
         raise InputError(
             f"--sample-rate/--time: the {model_kind} model is rate-dependent and needs the "
             f"sample time of {path}; give --sample-rate HZ or --time COLUMN"
+        )
+    import numpy as np
+
+    # rate-dependent models take one sample time; 1 % covers ordinary logger jitter
+    steps = np.diff(df["t"].to_numpy())
+    worst = float(np.max(np.abs(steps - dt)))
+    if worst > 0.01 * dt:
+        i = int(np.argmax(np.abs(steps - dt))) + 1
+        raise InputError(
+            f"--time: {path}: the {model_kind} model needs uniform sampling, but sample {i} "
+            f"is {steps[i - 1]:g} s after the previous one (median {dt:g} s); resample the "
+            "data or give --sample-rate"
         )
     return dt
 

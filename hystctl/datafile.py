@@ -205,6 +205,7 @@ def read_table(
     sample_rate: float | None = None,
     time: Selector | None = None,
     min_samples: int = 2,
+    labels: Mapping[str, str] | None = None,
 ) -> pd.DataFrame:
     """Read selected numeric columns of a data file, validated.
 
@@ -221,6 +222,9 @@ def read_table(
         Column holding the sample times in s (must increase strictly); becomes ``t``.
     min_samples : int
         Fewest rows accepted.
+    labels : mapping, optional
+        How messages call each selection, e.g. ``{"u": "--input", "t": "--time"}``
+        (default ``"data"`` and ``"time"``).
 
     Returns
     -------
@@ -245,12 +249,13 @@ def read_table(
         if not math.isfinite(sample_rate) or sample_rate <= 0:
             raise InputError(f"--sample-rate: must be a number of samples per second > 0, got "
                              f"{sample_rate!r}")
+    labels = dict(labels or {})
     if isinstance(columns, Mapping):
-        wanted = [(k, s, "data") for k, s in columns.items()]
+        wanted = [(k, s, labels.get(k, "data")) for k, s in columns.items()]
     else:
         wanted = [(None, s, "data") for s in columns]
     if time is not None:
-        wanted = [("t", time, "time"), *wanted]
+        wanted = [("t", time, labels.get("t", "time")), *wanted]
 
     out: dict[str, np.ndarray] = {}
     where: dict[str, str] = {}

@@ -137,6 +137,40 @@ def test_invert_pi_composes_to_identity(tmp_path, pi_model_file):
     np.testing.assert_allclose(inv.predict(fwd.predict(uu)[0])[0], uu, rtol=0, atol=1e-9)
 
 
+def mpim_by_hand(y, r, a, g):
+    """DEA eq. 4 with one-sided plays (eq. 3), zero initial state, one sample at a time."""
+    f = [0.0] * len(r)
+    out = []
+    for x in y:
+        acc = g[0] * x**3 + g[1] * x + g[2]
+        for i in range(len(r)):
+            f[i] = max(x - r[i], min(x, f[i]))
+            acc += a[i] * f[i]
+        out.append(acc)
+    return np.array(out)
+
+
+def test_invert_mpim_then_predict_with_the_inverse(tmp_path, data_dir):
+    dea = tmp_path / "dea.yaml"
+    res = run("identify", "--data", data_dir / "dea_staircase.csv", "--input", "y", "--output",
+              "V", "--model", "mpim", "--thresholds", "0,0.1,0.2,0.4,0.9", "--out", dea)
+    assert res.exit_code == 0, res.output
+    inv = tmp_path / "inv.yaml"
+    res = run("invert", dea, "--out", inv, "--input-range", "0,1.1")
+    assert res.exit_code == 0, res.output
+    assert yaml.safe_load(inv.read_text())["kind"] == "inverse"
+    pred = tmp_path / "y.csv"
+    res = run("predict", inv, "--data", data_dir / "dea_validation.csv", "--input", "V",
+              "--time", "t", "--out", pred)
+    assert res.exit_code == 0, res.output
+    p = pd.read_csv(pred)
+    src = pd.read_csv(data_dir / "dea_validation.csv")
+    # the inverse's displacement, put through Table I by hand, gives back the voltage
+    np.testing.assert_allclose(mpim_by_hand(p["y_pred"], T1_R, T1_A, T1_G), src["V"],
+                               rtol=0, atol=1e-9)
+    np.testing.assert_allclose(p["y_pred"], src["y"], rtol=0, atol=1e-9)
+
+
 def test_subprocess_identify_and_version(tmp_path, data_dir, hystctl_exe):
     v = subprocess.run([hystctl_exe, "--version"], capture_output=True, text=True, timeout=60)
     assert v.returncode == 0 and v.stdout.strip().startswith("hystctl ")
@@ -182,6 +216,11 @@ def bad_dir(tmp_path, monkeypatch):
     (tmp_path / "time.csv").write_text("t,u,y\n0,1,2\n0.02,2,3\n0.01,3,4\n" + rows + "\n")
     (tmp_path / "bin.csv").write_bytes(bytes(range(256)) * 4)
     (tmp_path / "folder.csv").mkdir()
+    jit = "\n".join(f"{0.01 * k + 0.004 * (k % 2)},{math.sin(k / 5)},{k}" for k in range(40))
+    (tmp_path / "jitter.csv").write_text("t,u,y\n" + jit + "\n")
+    (tmp_path / "tablei.yaml").write_text(
+        f"kind: mpim\nthresholds: {T1_R}\nweights: {T1_A}\npoly: {T1_G}\n"
+    )
     (tmp_path / "ok.yaml").write_text(GOOD_MODEL)
     (tmp_path / "missing.yaml").write_text("kind: pi\nthresholds: [0.0, 1.0]\n")
     (tmp_path / "extra.yaml").write_text(GOOD_MODEL + "gain: 3\n")
@@ -197,7 +236,15 @@ BAD = [
     ("data is a folder", [*IDENT, "--data", "folder.csv"], ["--data", "folder.csv"]),
     ("binary data", [*IDENT, "--data", "bin.csv"], ["bin.csv", "cannot read"]),
     ("unknown column", ["identify", "--data", "ok.csv", "--input", "volt", "--output", "y",
-                        "--model", "pi"], ["ok.csv", "'volt' not found", "'t', 'u', 'y'"]),
+                        "--model", "pi"], ["ok.csv", "--input column 'volt' not found",
+                                           "'t', 'u', 'y'"]),
+    ("column index out of range", [*IDENT[:4], "7", *IDENT[5:], "--data", "ok.csv"],
+     ["ok.csv", "--output column index 7"]),
+    ("rdpi with jittery time", ["identify", "--data", "jitter.csv", "--input", "u", "--output",
+                                "y", "--model", "rdpi", "--time", "t"],
+     ["--time", "jitter.csv", "uniform"]),
+    ("mpim folds on the range", ["invert", "tablei.yaml", "--input-range", "0,1.5"],
+     ["tablei.yaml: cannot invert", "1.5"]),
     ("non-numeric", [*IDENT, "--data", "text.csv"], ["text.csv:3", "'u'", "'abc'"]),
     ("NaN", [*IDENT, "--data", "nan.csv"], ["nan.csv:3", "'y'", "NaN"]),
     ("too few samples", [*IDENT, "--data", "few.csv"], ["few.csv", "at least 10"]),
