@@ -313,13 +313,35 @@ def test_noninvertible_message_names_the_operator(bad_dir):
     assert not (bad_dir / "inv.yaml").exists()
 
 
-def test_identify_spec_mode_without_data_options(bad_dir):
+def test_identify_spec_mode_without_data_options(bad_dir, monkeypatch):
     (bad_dir / "spec.yaml").write_text("experiments: []\n")
     res = run("identify", "spec.yaml", "--data", "ok.csv")
     assert res.exit_code == 2 and "SPEC and --data" in res.output
-    import importlib.util
+    # an installation without hystctl.runner: a clear message, not an ImportError traceback
+    monkeypatch.setitem(sys.modules, "hystctl.runner", None)
+    res = run("identify", "spec.yaml")
+    assert res.exit_code == 1 and "hystctl.runner" in res.output
+    assert "Traceback" not in res.output
 
-    if importlib.util.find_spec("hystctl.runner") is None:
-        res = run("identify", "spec.yaml")
-        assert res.exit_code == 1 and "hystctl.runner" in res.output
-        assert "Traceback" not in res.output
+
+def test_identify_spec_calls_the_runner(bad_dir, monkeypatch):
+    import types
+    from pathlib import Path
+
+    from hystctl.identify import fit
+
+    (bad_dir / "spec.yaml").write_text("experiments: []\n")
+    calls = []
+
+    def identify_spec(spec, out):
+        calls.append((spec, out))
+        u = np.sin(np.linspace(0.0, 12.0, 400))
+        return fit("pi", u, play_by_hand(u, [0.0, 0.3], [1.0, 0.5]), thresholds=[0.0, 0.3])
+
+    fake = types.ModuleType("hystctl.runner")
+    fake.identify_spec = identify_spec
+    monkeypatch.setitem(sys.modules, "hystctl.runner", fake)
+    res = run("identify", "spec.yaml", "--out", "runs_here")
+    assert res.exit_code == 0, res.output
+    assert calls == [(Path("spec.yaml"), Path("runs_here"))]
+    assert "identification" in res.output and "0.5" in res.output
