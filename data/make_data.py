@@ -32,6 +32,8 @@ HERE = Path(__file__).resolve().parent
 V_MAX_KV = 3.5
 #: DEA sampling: computed at 1 ms, stored at 10 ms (every 10th sample; see _decimate)
 DT_DEA, DECIMATE = 1e-3, 10
+#: decimals kept of the DEA displacement (about 1e-10 of its range; see dea_frame)
+Y_DECIMALS = 10
 #: sensor noise of the noisy DEA file: 0.16 % of the displacement range (DESIGN.md), seed 0
 NOISE_FRACTION, SEED = 0.0016, 0
 #: piezo sampling, 10 kHz
@@ -68,17 +70,25 @@ def dea_displacement(v_n: np.ndarray) -> np.ndarray:
 def _decimate(df: pd.DataFrame) -> pd.DataFrame:
     # Exact for these signals: the play operators are rate independent and every extremum of
     # the input (t = k/(2f)) lies on the coarse grid, so between stored samples the input is
-    # monotone and the operator states at stored samples are unchanged (checked below).
+    # monotone and the operator states at stored samples are unchanged (checked in dea_frame).
     return df.iloc[::DECIMATE].reset_index(drop=True)
 
 
 def dea_frame(t: np.ndarray, v_kv: np.ndarray) -> pd.DataFrame:
-    v_n = v_kv / V_MAX_KV
-    y = dea_displacement(v_n)
-    df = _decimate(pd.DataFrame({"t": t, "V_kV": v_kv, "V": v_n, "y": y}))
-    back, _ = TABLE_I.predict(df["y"].to_numpy())
-    assert np.max(np.abs(back - df["V"].to_numpy())) < 1e-12, "decimation changed the loops"
-    return df
+    """Stored DEA table: ``y`` from the exact inverse, then ``V`` from the forward model.
+
+    ``y`` is rounded to ``Y_DECIMALS`` decimals so that the files do not depend on the last
+    bits of the inverse solver (its implementation may change); ``V = TABLE_I(y)`` is then
+    recomputed by the forward model, so the stored pair satisfies Table I exactly (to
+    rounding of the forward sum) and stays within 1e-8 of the eq. 1 voltage.
+    """
+    v_target = v_kv / V_MAX_KV
+    y = dea_displacement(v_target)
+    df = _decimate(pd.DataFrame({"t": t, "target": v_target, "y": y}))
+    y = np.round(df["y"].to_numpy(), Y_DECIMALS)
+    v_n, _ = TABLE_I.predict(y)
+    assert np.max(np.abs(v_n - df["target"].to_numpy())) < 1e-8, "decimation changed the loops"
+    return pd.DataFrame({"t": df["t"], "V_kV": v_n * V_MAX_KV, "V": v_n, "y": y})
 
 
 def make_all(out: Path) -> dict[str, pd.DataFrame]:
@@ -90,7 +100,8 @@ def make_all(out: Path) -> dict[str, pd.DataFrame]:
     noisy = stair.copy()
     rng = np.random.default_rng(SEED)
     span = float(stair["y"].max() - stair["y"].min())
-    noisy["y"] = stair["y"] + rng.normal(0.0, NOISE_FRACTION * span, size=len(stair))
+    noise = rng.normal(0.0, NOISE_FRACTION * span, size=len(stair))
+    noisy["y"] = np.round(stair["y"] + noise, Y_DECIMALS)
     files["dea_staircase_noisy.csv"] = noisy
     # DEA held-out data: 3 cycles of a 0.2 Hz sine between 0.8 and 3.2 kV
     t = signals.time_vector(15.0, DT_DEA)
