@@ -335,3 +335,33 @@ def test_dead_operator_named():
     u = np.sin(np.linspace(0, 6, 200))  # range 2: symmetric thresholds must stay below 1
     with pytest.raises(DataError, match=r"p\(r=1.5\).*identically zero"):
         fit("pi", u, u, thresholds=[0.0, 0.5, 1.5])
+
+
+@pytest.mark.parametrize("kind", ["pi", "mpim", "rdpi"])
+def test_varpro_jacobian_matches_central_differences(kind):
+    from hystctl.identify.regressors import design
+    from hystctl.identify.varpro import _Projection
+
+    dt = 2e-4
+    if kind == "mpim":
+        u = (plain_staircase(1.0, 2e-3) - 0.5) / 3.0
+        z = plain_mpim(u, R_I, A_I, G_I) + 0.01 * np.sin(40 * u)  # residual != 0
+        r = np.array([0.0, 0.1313, 0.2571, 0.4433, 0.8537])  # off the staircase peaks
+    else:
+        u = plain_multi_loop(dt)
+        z = plain_pi(u, [0.0, 7.0, 16.0, 31.0], [0.5, 0.2, 0.15, 0.3], 1.0) + np.sin(u / 7)
+        z = z + (1e-3 * np.gradient(u) / dt * np.tanh(u / 10) if kind == "rdpi" else 0.0)
+        r = np.array([0.0, 9.0, 14.0, 33.0])
+    free = np.arange(1, r.size)
+
+    def rho(rr):
+        return _Projection(design(kind, u, rr, dt=dt, check=False), z).rho
+
+    J = _Projection(design(kind, u, r, dt=dt, check=False), z).jacobian(u, free)
+    h = 1e-6 * np.ptp(u)
+    for jj, i in enumerate(free):
+        e = np.zeros(r.size)
+        e[i] = h
+        fd = (rho(r + e) - rho(r - e)) / (2 * h)
+        # piecewise-smooth in r: a few samples switch branch inside +-h, so compare in norm
+        assert np.linalg.norm(J[:, jj] - fd) <= 1e-4 * np.linalg.norm(fd)

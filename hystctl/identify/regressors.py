@@ -186,7 +186,7 @@ def design(kind: str, u: np.ndarray, thresholds: np.ndarray, *, dt: float | None
         names = ([f"p(r={x:g})" for x in r] + [f"du/dt*p(r={x:g})" for x in r] + ["1"])
         d = Design(kind, r, A, names, slice(0, m), dt=dt, rate_tau=rate_tau, rate=rate)
     if check:
-        dead = np.flatnonzero(~np.any(d.A != 0.0, axis=0))
+        dead = np.flatnonzero(np.einsum("ij,ij->j", d.A, d.A) == 0.0)
         if dead.size:
             span = float(u.max() - u.min())
             limit = "the input's range" if kind == "mpim" else "half the input's range"
