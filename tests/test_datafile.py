@@ -118,3 +118,27 @@ def test_bad_mat_files(tmp_path):
         read_table(p, columns=["n"])
     with pytest.raises(DataError, match=r"a.mat: element 2: time variable 't'"):
         read_table(p, columns=["u"], time="t")
+
+
+def _make_data_module(data_dir):
+    import importlib.util
+
+    spec = importlib.util.spec_from_file_location("make_data", data_dir / "make_data.py")
+    mod = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(mod)
+    return mod
+
+
+def test_shipped_data_are_listed_and_reproduce(data_dir):
+    readme = (data_dir / "README.md").read_text()
+    shipped = sorted(p.name for p in data_dir.iterdir()
+                     if p.is_file() and p.name not in ("README.md", "make_data.py"))
+    for name in shipped:
+        assert f"`{name}`" in readme, f"{name} has no provenance entry in data/README.md"
+        assert (data_dir / name).stat().st_size < 1_000_000
+    files = _make_data_module(data_dir).make_all(data_dir)
+    assert sorted(files) == shipped
+    for name, df in files.items():
+        back = read_table(data_dir / name, columns=list(df.columns))
+        for c in df.columns:
+            np.testing.assert_allclose(back[c], df[c], rtol=0, atol=1e-12, err_msg=name)
