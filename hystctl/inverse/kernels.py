@@ -21,9 +21,9 @@ For fixed states each operator is piecewise linear in ``v`` with breakpoints
 so between breakpoints ``f`` is the cubic ``g1 v^3 + c1 v + c0`` with known coefficients.
 :func:`solve_step` computes, in one pass over the operators, the coefficients of the piece
 that starts at the previous solution ``v0`` in the direction of the target, and solves that
-piece (one division for a PI model, a few scalar Newton steps on the cubic for an MPIM). Only
-when the root lies beyond the piece's far breakpoint does it walk on to the next piece (at most
-two mode changes per operator). This is exact -- the root of the true ``f`` to rounding -- and
+piece (one division for a PI model, typically two scalar Halley steps on the cubic for an
+MPIM). Only when the root lies beyond the piece's far breakpoint does it walk on to the next
+piece (at most two mode changes per operator). This is exact -- the root of the true ``f`` to rounding -- and
 typically costs two passes over the operators per sample (one for the piece, one to advance the
 states). Anything unexpected (a model that is not increasing, no root within the walk) falls
 back to :func:`solve_bracketed`: an expanding bracket with safeguarded Newton steps.
@@ -162,9 +162,65 @@ def _piece(v, up, r, a, g1, g2, s, one_sided):
 
 
 @njit(inline="always", cache=True)
+def _pieces(v, r, a, g2, s, one_sided):
+    # _piece for both directions in one pass. The modes differ only for operators whose
+    # breakpoint is exactly v -- the usual case, since a pushed operator's state sits at the
+    # previous solution.
+    c1u = g2
+    c0u = 0.0
+    c1d = g2
+    c0d = 0.0
+    eu = np.inf
+    ed = -np.inf
+    for i in range(r.shape[0]):
+        ri = r[i]
+        si = s[i]
+        ai = a[i]
+        lo_b = si if one_sided else si - ri
+        hi_b = si + ri
+        low_c0 = 0.0 if one_sided else ai * ri
+        if v > hi_b:
+            c1u += ai
+            c0u -= ai * ri
+            c1d += ai
+            c0d -= ai * ri
+            ed = max(ed, hi_b)
+        elif v == hi_b:
+            c1u += ai
+            c0u -= ai * ri
+            if lo_b == hi_b:
+                c1d += ai
+                c0d += low_c0
+            else:
+                c0d += ai * si
+                ed = max(ed, lo_b)
+        elif v > lo_b:
+            c0u += ai * si
+            c0d += ai * si
+            eu = min(eu, hi_b)
+            ed = max(ed, lo_b)
+        elif v == lo_b:
+            c0u += ai * si
+            eu = min(eu, hi_b)
+            c1d += ai
+            c0d += low_c0
+        else:
+            c1u += ai
+            c0u += low_c0
+            c1d += ai
+            c0d += low_c0
+            eu = min(eu, lo_b)
+    return c1u, c0u, eu, c1d, c0d, ed
+
+
+@njit(inline="always", cache=True)
 def _cubic_on(target, x0, xa, xb, g1, c1, c0):
     # root of g1 x^3 + c1 x + c0 = target on [xa, xb] (xa < xb, f(xa) <= target <= f(xb)),
-    # Newton from x0 kept inside the bracket; returns NaN if it does not converge
+    # Halley steps from x0 kept inside the bracket (bisection when a step leaves it); NaN if
+    # it does not converge. After a step dx Halley's error is about K |dx|^3 with
+    # K = (f2 / 2 f1)^2 + |g1 / f1| (f1, f2 the first and second derivatives): stop when that
+    # is below rounding, which saves the last confirming iteration (typically two steps from
+    # the previous sample's solution).
     x = x0
     for _ in range(100):
         f = c0 + x * (c1 + g1 * x * x) - target
@@ -176,14 +232,13 @@ def _cubic_on(target, x0, xa, xb, g1, c1, c0):
             xb = x
         df = c1 + 3.0 * g1 * x * x
         if df > 0.0:
-            dx = f / df
+            d2 = 6.0 * g1 * x
+            den = 2.0 * df * df - f * d2
+            dx = 2.0 * f * df / den if den > 0.0 else f / df
             xn = x - dx
-            # Newton's error after this step is about (f''/2f') dx^2 = 3 g1 x dx^2 / f'
-            # (exactly, for the cubic: (3 g1 x dx^2 - g1 dx^3) / f'); stop when that is below
-            # rounding, which saves the last confirming iteration
-            if abs(3.0 * g1 * x * dx * dx) + abs(g1 * dx * dx * dx) <= (
-                0.5 * _EPS * max(1.0, abs(xn)) * df
-            ):
+            h = d2 / (2.0 * df)
+            adx = abs(dx)
+            if (h * h + abs(g1 / df)) * adx * adx * adx <= 0.25 * _EPS * max(1.0, abs(xn)):
                 if xa <= xn <= xb:
                     return xn
         else:
@@ -247,7 +302,7 @@ def solve_step(target, v0, r, a, g1, g2, g3, s, one_sided, scale):
     v = v0 if np.isfinite(v0) else 0.0
     tgt = target - g3
     # one pass: coefficients of the pieces on both sides of v
-    c1u, c0u, eu = _piece(v, True, r, a, g1, g2, s, one_sided)
+    c1u, c0u, eu, c1d, c0d, ed = _pieces(v, r, a, g2, s, one_sided)
     f0 = c0u + v * (c1u + g1 * v * v)
     x = np.nan
     if f0 == tgt:
@@ -257,7 +312,7 @@ def solve_step(target, v0, r, a, g1, g2, g3, s, one_sided, scale):
         if up:
             c1, c0, e = c1u, c0u, eu
         else:
-            c1, c0, e = _piece(v, False, r, a, g1, g2, s, one_sided)
+            c1, c0, e = c1d, c0d, ed
         for _ in range(2 * m + 2):
             if np.isfinite(e):
                 fe = c0 + e * (c1 + g1 * e * e)
