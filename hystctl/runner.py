@@ -1,0 +1,625 @@
+"""Run an experiment spec: identify (if asked), then every run, in parallel, into a run folder.
+
+:func:`run_spec` is what ``hystctl track SPEC`` and the report call::
+
+    load_spec  ->  identify stage (once, in this process)  ->  runs (joblib, processes)
+               ->  DIR/summary.csv (+ one folder per run, see :mod:`hystctl.runs`)
+
+Each run is simulated chunk by chunk (``spec.chunk`` seconds) with the state carried from one
+chunk to the next, so its ``data.csv`` grows as it runs and a failure or Ctrl-C keeps what was
+computed. A run depends only on its resolved spec, its seed and the identified model, never on
+which process runs it or when, so ``--jobs 1`` and ``--jobs N`` write identical files.
+
+Sign and unit conventions: ``t`` [s], ``r``, ``y`` displacement [mm], ``u`` voltage [kV];
+``r_n``, ``y_n``, ``u_n`` are the DEA paper's normalized units
+(:class:`hystctl.plants.Normalization`).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import os
+import time
+from collections.abc import Callable
+from datetime import UTC, datetime
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from hystctl.errors import HystctlError, InputError, RunError, SpecError
+
+__all__ = [
+    "run_spec",
+    "identify_spec",
+    "execute_run",
+    "failed_runs",
+    "make_signal",
+    "build_plant",
+    "build_model_static",
+    "DATA_COLUMNS",
+]
+
+#: columns of a run's data.csv (closed loop; an open-loop drive has no r, r_n)
+DATA_COLUMNS = ("t", "r", "u", "y", "r_n", "u_n", "y_n")
+DRIVE_COLUMNS = ("t", "u", "y", "u_n", "y_n")
+
+
+# -- building blocks from the spec ---------------------------------------------------------
+def make_signal(sig, duration: float, dt: float) -> tuple[np.ndarray, np.ndarray]:
+    """Sample a reference or drive spec (:mod:`hystctl.spec`) with :mod:`hystctl.signals`.
+
+    Returns
+    -------
+    t : ndarray, shape (n,)
+        Times in s.
+    v : ndarray, shape (n,)
+        Values in the signal's units.
+    """
+    from hystctl import signals
+
+    if sig.kind == "staircase":
+        return signals.staircase(
+            sig.frequency, dt, amplitudes=sig.amplitudes, offsets=sig.offsets, phase=sig.phase
+        )
+    if sig.kind == "sweep":
+        return signals.log_sweep(
+            sig.f0, sig.f1, duration, dt, amplitude=sig.amplitude, offset=sig.offset
+        )
+    t = signals.time_vector(duration, dt)
+    v = signals.sine(
+        t, amplitude=sig.amplitude, offset=sig.offset, frequency=sig.frequency, phase=sig.phase
+    )
+    return t, v
+
+
+def build_plant(plant_spec, *, where: str = "plant", limits=None):
+    """The plant of a spec; ``params`` are the plant class's fields.
+
+    Parameters
+    ----------
+    plant_spec : hystctl.spec.PlantSpec
+    where : str
+        ``file:line`` used in messages.
+    limits : (float, float), optional
+        Actuator limits in kV that replace the plant's saturation.
+
+    Raises
+    ------
+    SpecError
+        An unknown parameter (the valid ones are listed) or a bad value.
+    """
+    from hystctl.models import model_from_dict
+    from hystctl.plants import PLANT_KINDS
+
+    cls = PLANT_KINDS[plant_spec.kind]
+    names = [f.name for f in dataclasses.fields(cls)]
+    params = dict(plant_spec.params)
+    unknown = sorted(set(params) - set(names))
+    if unknown:
+        raise SpecError(
+            f"{where}: plant.params: unknown parameter(s) {', '.join(unknown)} of "
+            f"{plant_spec.kind}; valid: {', '.join(names)}"
+        )
+    try:
+        if "model" in params and isinstance(params["model"], dict):
+            params["model"] = model_from_dict(params["model"], source=f"{where} plant.params.model")
+        if limits is not None:
+            params["u_min"], params["u_max"] = float(limits[0]), float(limits[1])
+        return cls(**params)
+    except HystctlError as exc:
+        raise SpecError(f"{where}: plant: {exc.message}") from None
+    except (TypeError, ValueError) as exc:
+        raise SpecError(f"{where}: plant.params: {exc}") from None
+
+
+def plant_limits(plant) -> tuple[float, float]:
+    """The plant's actuator limits (kV)."""
+    return tuple(float(x) for x in plant.limits)
+
+
+def to_plant_units(plant, v: np.ndarray, units: str) -> np.ndarray:
+    """A displacement signal in ``units`` ("normalized" or "mm") as normalized displacement."""
+    if units == "mm":
+        return np.asarray(plant.normalization.y_to_n(np.asarray(v, dtype=float)))
+    return np.asarray(v, dtype=float)
+
+
+def voltage_from_normalized(plant, v_n: np.ndarray) -> np.ndarray:
+    """Voltage in kV from the normalized voltage ``V_n``."""
+    return np.asarray(plant.normalization.u_from_n(np.asarray(v_n, dtype=float)))
+
+
+def build_model_static(model_spec, spec_path: Path, doc):
+    """The model of a ``file`` or inline ``model:`` (``None`` for an ``identify`` stage).
+
+    Raises
+    ------
+    SpecError
+        The model file is missing or invalid (its own message, prefixed with the spec's line).
+    """
+    from hystctl.models import load_model
+    from hystctl.models.io import model_spec as inline_model
+
+    if model_spec is None or model_spec.kind == "identify":
+        return None
+    if model_spec.kind == "file":
+        path = Path(model_spec.path)
+        if not path.is_absolute():
+            path = Path(spec_path).parent / path
+        try:
+            return load_model(path)
+        except HystctlError as exc:
+            raise SpecError(f"{doc.where(('model', 'path'))}: model.path: {exc.message}") from None
+    try:
+        return inline_model(doc, ("model",))
+    except HystctlError as exc:
+        raise SpecError(exc.message) from None
+
+
+# -- the identification stage ----------------------------------------------------------------
+def _excite(plant, stage, dt: float, seed: int):
+    """Drive the plant open loop with the stage's excitation; ``(t, u, y)`` in s, kV, mm."""
+    duration = stage.duration
+    if stage.excitation.kind == "staircase":
+        duration = None
+    elif duration is None:
+        if stage.excitation.kind == "sweep":
+            raise SpecError("model.duration: a sweep excitation needs duration: [s]")
+        duration = 5.0 / stage.excitation.frequency
+    t, u = make_signal(stage.excitation, duration, dt)
+    y, _ = plant.respond(u, dt, seed=seed)
+    return t, u, y
+
+
+def identify_model(loaded, *, plant=None, out: Path | None = None):
+    """Run a spec's ``identify`` stage: excite the plant, fit, optionally write files.
+
+    Parameters
+    ----------
+    loaded : hystctl.spec.LoadedSpec
+    plant : Plant, optional
+        Default: the spec's plant.
+    out : Path, optional
+        Folder for ``model.yaml`` and ``data.csv`` (the excitation and the response).
+
+    Returns
+    -------
+    FitResult
+        ``.model_`` is the identified model (inverse direction for the DEA's DIHC: normalized
+        displacement -> normalized voltage, as Table I).
+    """
+    from hystctl.identify import fit
+    from hystctl.metrics import cycle_window
+    from hystctl.models import Signal, save_model
+    from hystctl.spec import derive_seed
+
+    spec = loaded.spec
+    stage = spec.model
+    if stage is None or stage.kind != "identify":
+        raise SpecError(
+            f"{loaded.where('model')}: model: this spec has no identification stage "
+            "(model: {kind: identify, excitation: ..., fit: ...})"
+        )
+    if plant is None:
+        plant = build_plant(spec.plant, where=loaded.where("plant"), limits=spec.limits)
+    seed = derive_seed(spec.seed, 0)
+    t, u, y = _excite(plant, stage, spec.dt, seed)
+    norm = plant.normalization
+    u_n, y_n = norm.u_to_n(u), norm.y_to_n(y)
+    mask = np.ones(t.size, dtype=bool)
+    if stage.cycles is not None:
+        f = getattr(stage.excitation, "frequency", None)
+        try:
+            mask = cycle_window(t, f, stage.cycles)
+        except HystctlError as exc:
+            raise SpecError(f"{loaded.where('model', 'cycles')}: model.cycles: {exc.message}") \
+                from None
+    fs = stage.fit
+    v_sig = Signal("V", "normalized voltage")
+    d_sig = Signal("y", "normalized displacement")
+    # DIHC (DEA Fig. 7): the inverse model maps displacement to voltage, so fit y_n -> V_n
+    uin, uout = (y_n, u_n) if fs.direction == "inverse" else (u_n, y_n)
+    sin, sout = (d_sig, v_sig) if fs.direction == "inverse" else (v_sig, d_sig)
+    try:
+        result = fit(
+            fs.kind, uin[mask], uout[mask], thresholds=fs.thresholds, n_operators=fs.n_operators,
+            method=fs.method, constraint=fs.constraint, dt=spec.dt, seed=seed,
+            n_starts=fs.n_starts, max_iter=fs.max_iter, input=sin, output=sout,
+            direction=fs.direction,
+        )
+    except InputError as exc:
+        raise SpecError(f"{loaded.where('model', 'fit')}: model.fit: {exc.message}") from None
+    if out is not None:
+        from hystctl.runs import DataWriter
+
+        out = Path(out)
+        out.mkdir(parents=True, exist_ok=True)
+        save_model(result.model_, out / "model.yaml", fit=result.to_dict())
+        with DataWriter(out / "data.csv", ("t", "u", "y", "u_n", "y_n", "used")) as w:
+            w.append({"t": t, "u": u, "y": y, "u_n": u_n, "y_n": y_n, "used": mask})
+    return result
+
+
+def identify_spec(spec_path: str | Path, out: str | Path | None = None):
+    """``hystctl identify SPEC``: excite the plant as the spec says and identify the model.
+
+    Parameters
+    ----------
+    spec_path : str or Path
+        A spec with ``model: {kind: identify, ...}``.
+    out : str or Path, optional
+        Output folder (default ``runs/<spec stem>/identify``): ``model.yaml`` (with the fit's
+        errors in its ``fit:`` block) and ``data.csv`` (t, u, y, u_n, y_n, used).
+
+    Returns
+    -------
+    FitResult
+    """
+    from hystctl.spec import load_spec
+
+    loaded = load_spec(spec_path, check=False)
+    out = Path(out) if out is not None else Path("runs") / Path(spec_path).stem / "identify"
+    return identify_model(loaded, out=out)
+
+
+# -- one run ---------------------------------------------------------------------------------
+def _now() -> str:
+    return datetime.now(UTC).isoformat(timespec="milliseconds")
+
+
+def make_run_controller(run, model, plant):
+    """The controller of a run (``hystctl.controllers.make_controller``)."""
+    from hystctl.controllers import make_controller
+
+    c = run.spec.controller
+    params = {k: v for k, v in c.model_dump().items() if k not in ("kind", "name")}
+    uses_model = c.kind in ("feedforward", "combined")
+    return make_controller(
+        c.kind, model=model if uses_model else None, dt=run.spec.dt, limits=plant_limits(plant),
+        normalization=plant.normalization, **params,
+    )
+
+
+def _simulate_chunk(plant, controller, r_mm, dt, seed, state):
+    """One chunk of the closed loop (``hystctl.loop.simulate``, state carried)."""
+    from hystctl.loop import simulate
+
+    res, state = simulate(plant, controller, r_mm, dt, seed=seed, state=state)
+    return np.asarray(res.u), np.asarray(res.y), state
+
+
+def _respond_chunk(plant, u, dt, seed, state, start):
+    """One chunk of an open-loop drive (``Plant.respond``, state and noise index carried)."""
+    y, state = plant.respond(u, dt, seed=seed, state=state, start=start)
+    return y, state
+
+
+def _base_meta(run, out_dir: Path) -> dict[str, Any]:
+    from hystctl.runs import versions
+
+    return {
+        "experiment": run.experiment,
+        "run": run.run_id,
+        "index": run.index,
+        "status": "RUNNING",
+        "seed": run.seed,
+        "source": run.source,
+        "labels": run.labels,
+        "spec": run.spec.model_dump(mode="json", exclude={"sweep"}),
+        "versions": versions(),
+        "started": _now(),
+        "ended": None,
+        "duration_s": None,
+        "samples": 0,
+        "error": None,
+    }
+
+
+def _row(run, status: str, *, score=None, n=0, error: str | None = None) -> dict[str, Any]:
+    s = run.spec
+    sig = s.signal
+    score = score or {}
+    cyc = score.get("cycles")
+    return {
+        "experiment": run.experiment,
+        "run": run.run_id,
+        "index": run.index,
+        "plant": s.plant.kind,
+        "controller": run.controller,
+        "reference": sig.kind,
+        "frequency_hz": s.frequency,
+        "seed": run.seed,
+        "e_rms_pct": score.get("e_rms_pct"),
+        "e_m_pct": score.get("e_m_pct"),
+        "max_abs": score.get("max_abs"),
+        "mean_abs": score.get("mean_abs"),
+        "window": None if cyc is None else ",".join(str(c) for c in cyc),
+        "window_start_s": score.get("t0"),
+        "window_end_s": score.get("t1"),
+        "n_samples": n,
+        "status": status,
+        "error": error,
+    }
+
+
+def execute_run(run, out_dir: str | Path, model=None, *, on_chunk: Callable | None = None):
+    """Simulate one run into ``out_dir/<run_id>/`` and return its summary row.
+
+    ``meta.json`` goes RUNNING -> COMPLETED, or FAILED (any exception: the row says so and the
+    error is returned, not raised, so the other runs complete), or INTERRUPTED (Ctrl-C: the
+    KeyboardInterrupt is re-raised). ``data.csv`` is flushed after every chunk.
+
+    Parameters
+    ----------
+    run : hystctl.spec.RunSpec
+    out_dir : Path
+        The experiment's run folder.
+    model : HysteresisModel, optional
+        The controller's model (identified, from a file, or inline).
+    on_chunk : callable, optional
+        ``on_chunk(samples_done, samples_total)`` after each chunk (progress bars).
+
+    Returns
+    -------
+    dict
+        The run's summary row (:data:`hystctl.runs.SUMMARY_COLUMNS`).
+    """
+    from hystctl.runs import DataWriter, write_meta
+
+    folder = Path(out_dir) / run.run_id
+    folder.mkdir(parents=True, exist_ok=True)
+    meta = _base_meta(run, out_dir)
+    if model is not None:
+        meta["model"] = model.to_dict()
+    t_start = time.perf_counter()
+    write_meta(folder, meta)
+    s = run.spec
+    writer = None
+    n_done = 0
+
+    def finish(status: str, error: str | None = None) -> None:
+        meta.update(status=status, ended=_now(), samples=n_done, error=error,
+                    duration_s=round(time.perf_counter() - t_start, 6))
+        write_meta(folder, meta)
+
+    try:
+        plant = build_plant(s.plant, limits=s.limits)
+        meta["plant"] = plant.to_dict()
+        norm = plant.normalization
+        t, v = make_signal(s.signal, s.run_duration, s.dt)
+        n = t.size
+        step = max(1, int(round(s.chunk / s.dt)))
+        state = None
+        if s.drive is not None:
+            writer = DataWriter(folder / "data.csv", DRIVE_COLUMNS)
+            for a in range(0, n, step):
+                b = min(n, a + step)
+                y, state = _respond_chunk(plant, v[a:b], s.dt, run.seed, state, a)
+                u = np.clip(v[a:b], *plant.limits)
+                writer.append({"t": t[a:b], "u": u, "y": y, "u_n": norm.u_to_n(u),
+                               "y_n": norm.y_to_n(y)})
+                n_done = b
+                if on_chunk:
+                    on_chunk(n_done, n)
+            score = None
+        else:
+            units = s.reference.units or "normalized"
+            r_n = to_plant_units(plant, v, units)
+            r = norm.y_from_n(r_n)
+            controller = make_run_controller(run, model, plant)
+            writer = DataWriter(folder / "data.csv", DATA_COLUMNS)
+            ys = np.empty(n)
+            for a in range(0, n, step):
+                b = min(n, a + step)
+                u, y, state = _simulate_chunk(plant, controller, r[a:b], s.dt, run.seed, state)
+                ys[a:b] = y
+                writer.append({"t": t[a:b], "r": r[a:b], "u": u, "y": y, "r_n": r_n[a:b],
+                               "u_n": norm.u_to_n(u), "y_n": norm.y_to_n(y)})
+                n_done = b
+                if on_chunk:
+                    on_chunk(n_done, n)
+            from hystctl.metrics import score as score_fn
+
+            score = score_fn(t, r, ys, frequency=s.frequency, cycles=s.score.cycles)
+            f = s.frequency
+            score["t0"] = float(t[0] + score["cycles"][0] / f)
+            score["t1"] = float(t[0] + (score["cycles"][-1] + 1) / f)
+            meta["score"] = {k: score[k] for k in ("e_rms_pct", "e_m_pct", "max_abs",
+                                                    "min_abs", "mean_abs", "window")}
+        writer.close()
+        finish("COMPLETED")
+        return _row(run, "COMPLETED", score=score, n=n_done)
+    except KeyboardInterrupt:
+        if writer is not None:
+            writer.close()
+        finish("INTERRUPTED", "interrupted (Ctrl-C)")
+        raise
+    except Exception as exc:  # noqa: BLE001 - a failed run is recorded, the others go on
+        if writer is not None:
+            writer.close()
+        msg = exc.message if isinstance(exc, HystctlError) else f"{type(exc).__name__}: {exc}"
+        finish("FAILED", msg)
+        return _row(run, "FAILED", n=n_done, error=msg)
+
+
+def _execute_quiet(run, out_dir, model):
+    # in a worker process: the parent owns the terminal and the progress bar
+    return execute_run(run, out_dir, model)
+
+
+# -- a whole spec ----------------------------------------------------------------------------
+def _resolve_model(loaded, out_dir: Path):
+    """The model shared by the runs: identified now (files under out/identify), or loaded."""
+    spec = loaded.spec
+    if spec.model is None:
+        return None
+    if spec.model.kind == "identify":
+        return identify_model(loaded, out=out_dir / "identify").model_
+    return build_model_static(spec.model, loaded.path, loaded.doc)
+
+
+def _check_identified(loaded, model) -> None:
+    """The spec checks an identified model can only get after identification (exit 2)."""
+    from hystctl.spec import check_model_for_reference
+
+    for run in loaded.runs:
+        s = run.spec
+        if s.reference is None or s.controller.kind not in ("feedforward", "combined"):
+            continue
+        plant = build_plant(s.plant, limits=s.limits)
+        _, v = make_signal(s.signal, s.run_duration, s.dt)
+        r_n = to_plant_units(plant, v, s.reference.units or "normalized")
+        check_model_for_reference(model, plant, r_n, plant_limits(plant),
+                                  where=loaded.where("model"), run_id=run.run_id)
+
+
+def failed_runs(summary) -> list[str]:
+    """Run ids whose status is not COMPLETED in a summary DataFrame."""
+    return [str(r) for r, s in zip(summary["run"], summary["status"], strict=True)
+            if s != "COMPLETED"]
+
+
+def _summary_frame(rows):
+    import pandas as pd
+
+    from hystctl.runs import SUMMARY_COLUMNS
+
+    rows = sorted(rows, key=lambda r: r["index"])
+    return pd.DataFrame([{c: r.get(c) for c in SUMMARY_COLUMNS} for r in rows],
+                        columns=list(SUMMARY_COLUMNS))
+
+
+def run_spec(
+    spec_path: str | Path,
+    out_dir: str | Path,
+    *,
+    jobs: int | None = None,
+    quiet: bool = True,
+    progress: bool = True,
+):
+    """Run every run of a spec and write the run folder.
+
+    Parameters
+    ----------
+    spec_path : str or Path
+        The YAML spec (validated first: a bad spec raises before anything runs).
+    out_dir : str or Path
+        The run folder (created); ``summary.csv`` and one folder per run.
+    jobs : int, optional
+        Worker processes (default: all cores; 1 runs in this process).
+    quiet : bool
+        No progress bar.
+    progress : bool
+        Show a progress bar when not ``quiet`` (a rich bar on stderr).
+
+    Returns
+    -------
+    pandas.DataFrame
+        The summary, one row per run in :func:`hystctl.spec.expand`'s order. Runs that failed
+        have status FAILED (see :func:`failed_runs`); the others completed.
+
+    Raises
+    ------
+    SpecError
+        Bad spec, or an identified model that cannot serve the references (exit code 2).
+    KeyboardInterrupt
+        After marking unfinished runs INTERRUPTED and writing the summary.
+    """
+    from hystctl.runs import read_meta, write_summary
+    from hystctl.spec import load_spec
+
+    loaded = load_spec(spec_path)
+    out_dir = Path(out_dir)
+    out_dir.mkdir(parents=True, exist_ok=True)
+    model = _resolve_model(loaded, out_dir)
+    if model is not None and loaded.spec.model.kind == "identify":
+        _check_identified(loaded, model)
+    runs = loaded.runs
+    n_jobs = _n_jobs(jobs, len(runs))
+    rows: dict[int, dict] = {}
+    show = progress and not quiet and len(runs) > 0
+    bar = _Progress(len(runs), loaded.spec.experiment) if show else None
+    try:
+        if n_jobs == 1:
+            for run in runs:
+                rows[run.index] = execute_run(run, out_dir, model)
+                if bar:
+                    bar.advance(run.run_id)
+        else:
+            from joblib import Parallel, delayed
+
+            par = Parallel(n_jobs=n_jobs, backend="loky", return_as="generator")
+            for row in par(delayed(_execute_quiet)(r, out_dir, model) for r in runs):
+                rows[row["index"]] = row
+                if bar:
+                    bar.advance(row["run"])
+    except KeyboardInterrupt:
+        for run in runs:
+            if run.index in rows:
+                continue
+            folder = out_dir / run.run_id
+            status = "PENDING"
+            if (folder / "meta.json").exists():
+                meta = read_meta(folder)
+                status = meta["status"]
+                if status == "RUNNING":  # a worker killed before it could say so
+                    from hystctl.runs import write_meta
+
+                    meta.update(status="INTERRUPTED", ended=_now(), error="interrupted (Ctrl-C)")
+                    write_meta(folder, meta)
+                    status = "INTERRUPTED"
+            rows[run.index] = _row(run, status, error="interrupted (Ctrl-C)"
+                                   if status != "COMPLETED" else None)
+        write_summary(out_dir / "summary.csv", list(rows.values()))
+        raise
+    finally:
+        if bar:
+            bar.close()
+    write_summary(out_dir / "summary.csv", list(rows.values()))
+    return _summary_frame(rows.values())
+
+
+def _n_jobs(jobs: int | None, n_runs: int) -> int:
+    if jobs is not None and (not isinstance(jobs, int) or jobs < 1):
+        raise InputError(f"--jobs: expected an integer >= 1, got {jobs!r}")
+    cores = os.cpu_count() or 1
+    n = cores if jobs is None else jobs
+    return max(1, min(n, n_runs))
+
+
+class _Progress:
+    """A rich progress bar over runs, on stderr."""
+
+    def __init__(self, total: int, name: str) -> None:
+        from rich.console import Console
+        from rich.progress import (
+            BarColumn,
+            MofNCompleteColumn,
+            Progress,
+            TextColumn,
+            TimeElapsedColumn,
+        )
+
+        self._p = Progress(
+            TextColumn("[bold]{task.description}"), BarColumn(), MofNCompleteColumn(),
+            TimeElapsedColumn(), TextColumn("{task.fields[last]}"),
+            console=Console(stderr=True), transient=False,
+        )
+        self._p.start()
+        self._task = self._p.add_task(name, total=total, last="")
+
+    def advance(self, run_id: str) -> None:
+        self._p.update(self._task, advance=1, last=run_id)
+
+    def close(self) -> None:
+        self._p.stop()
+
+
+def raise_on_failures(summary) -> None:
+    """Raise :class:`RunError` (exit code 1) naming the runs that did not complete."""
+    bad = failed_runs(summary)
+    if bad:
+        errs = {str(r): e for r, e in zip(summary["run"], summary["error"], strict=True)}
+        lines = [f"  {r}: {errs.get(r) or 'failed'}" for r in bad]
+        raise RunError(f"{len(bad)} run(s) failed:\n" + "\n".join(lines))

@@ -1,0 +1,723 @@
+"""Experiment specs: YAML in, validated runs out.
+
+A spec says which plant is driven, by which controller, along which reference, for how long,
+how the run is scored, and which parameters are swept::
+
+    experiment: dea-table2
+    plant: {kind: dea_twin}            # + params: {<DEATwin field>: value}
+    seed: 1
+    dt: 0.001                          # sample time Ts [s]
+    limits: [0.5, 3.5]                 # actuator limits [kV]; default: the plant's
+    model:                             # a file, an inline model, or an identification stage
+      kind: identify
+      excitation: {kind: staircase, frequency: 0.1}     # DEA eq. 1, voltage [kV]
+      fit: {kind: mpim, thresholds: [0.0, 0.1, 0.2, 0.4, 0.9]}
+    controller: {kind: feedforward}    # none | feedforward | pi | combined
+    reference: {kind: sine, units: normalized, amplitude: 0.4, offset: 0.5, frequency: 0.1}
+    cycles: 5                          # or duration: [s]
+    score: {cycles: last}              # which cycles e_rms / e_m are taken over
+    sweep:                             # cartesian product, first key outermost
+      controller: [{kind: none}, {kind: feedforward}, {kind: combined}]
+      reference.frequency: [0.1, 0.2, 0.5]
+
+``reference`` is a desired displacement (``units: normalized`` = fraction of the plant's
+displacement range, the DEA paper's normalization, or ``mm``) fed to the controller; an
+open-loop experiment gives ``drive`` instead: a voltage in kV applied to the plant as is (no
+controller). ``model.kind`` is ``file`` (``path`` relative to the spec), ``identify``, or a
+model kind (``mpim``, ``pi``, ``rdpi``: an inline model, as in a model file).
+
+Checks made before anything runs (each one ``file:line: field.path: message``, exit code 2):
+unknown keys and kinds (the valid ones are listed), wrong types, frequencies <= 0, a sample
+time that resolves the fastest reference component with fewer than
+:data:`MIN_SAMPLES_PER_PERIOD` samples per period (20: that is ten times the Nyquist rate, the
+least that keeps the sampled sine's peak error below 1.3 % of its amplitude), limits outside
+the plant's amplifier range, a drive voltage or a feedforward voltage outside the limits, a
+normalized reference outside [0, 1], a model that cannot be inverted on the reference's
+range, and a scoring window outside the run.
+"""
+
+from __future__ import annotations
+
+import copy
+import itertools
+import math
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Annotated, Any, Literal
+
+import numpy as np
+from pydantic import BaseModel, ConfigDict, Field, TypeAdapter, field_validator, model_validator
+
+from hystctl.errors import HystctlError, SpecError
+from hystctl.yamlio import YamlDoc, load_yaml, validate
+
+__all__ = [
+    "MIN_SAMPLES_PER_PERIOD",
+    "ExperimentSpec",
+    "RunSpec",
+    "LoadedSpec",
+    "load_spec",
+    "expand",
+    "derive_seed",
+    "check_spec",
+]
+
+#: fewest samples per period of the fastest reference component a spec may ask for
+MIN_SAMPLES_PER_PERIOD = 20
+
+
+class _Strict(BaseModel):
+    model_config = ConfigDict(extra="forbid")
+
+
+# -- plants ------------------------------------------------------------------------------
+class DEATwinPlantSpec(_Strict):
+    """The simulated DEA (``hystctl.plants.DEATwin``); ``params`` override its defaults."""
+
+    kind: Literal["dea_twin"]
+    params: dict[str, Any] = Field(default_factory=dict)
+
+
+PlantSpec = DEATwinPlantSpec
+
+
+# -- signals (references and drives) -----------------------------------------------------
+class _SignalBase(_Strict):
+    units: Literal["normalized", "mm", "kV"] | None = None
+
+
+class SineSpec(_SignalBase):
+    """``offset + amplitude sin(2 pi f t + phase)``; the default phase starts at the minimum."""
+
+    kind: Literal["sine"]
+    amplitude: float = Field(gt=0)
+    offset: float = 0.0
+    frequency: float = Field(gt=0, description="Hz")
+    phase: float = -math.pi / 2
+
+
+class StaircaseSpec(_SignalBase):
+    """DEA eq. 1: five cycles of 1/f with growing amplitude and offset (kV by default)."""
+
+    kind: Literal["staircase"]
+    frequency: float = Field(gt=0)
+    amplitudes: list[float] = Field(default=[0.5, 0.75, 1.0, 1.25, 1.5], min_length=1)
+    offsets: list[float] = Field(default=[1.0, 1.25, 1.5, 1.75, 2.0], min_length=1)
+    phase: float = -math.pi / 2
+
+    @model_validator(mode="after")
+    def _same_length(self):
+        if len(self.amplitudes) != len(self.offsets):
+            raise ValueError(
+                f"amplitudes ({len(self.amplitudes)} values) and offsets "
+                f"({len(self.offsets)}) must have one value per cycle each"
+            )
+        if any(a <= 0 for a in self.amplitudes):
+            raise ValueError("every amplitude must be > 0")
+        return self
+
+
+class SweepSignalSpec(_SignalBase):
+    """Logarithmic frequency sweep from ``f0`` to ``f1`` over the spec's duration (DEA Fig. 4)."""
+
+    kind: Literal["sweep"]
+    f0: float = Field(gt=0)
+    f1: float = Field(gt=0)
+    amplitude: float = Field(gt=0)
+    offset: float = 0.0
+
+
+SignalSpec = Annotated[SineSpec | StaircaseSpec | SweepSignalSpec, Field(discriminator="kind")]
+SIGNAL_KINDS = ("sine", "staircase", "sweep")
+
+
+# -- models ------------------------------------------------------------------------------
+class ModelFileRef(_Strict):
+    """A model file; ``path`` is relative to the spec's folder."""
+
+    kind: Literal["file"]
+    path: str
+
+
+class FitSpec(_Strict):
+    """What :func:`hystctl.identify.fit` is asked to identify."""
+
+    kind: Literal["pi", "mpim", "rdpi"]
+    direction: Literal["forward", "inverse"] = "inverse"
+    thresholds: list[float] | None = None
+    n_operators: int | None = Field(default=None, ge=1)
+    method: Literal["lsq", "varpro", "multistart"] = "lsq"
+    constraint: Literal["none", "nonneg", "invertible"] = "none"
+    n_starts: int | None = Field(default=None, ge=1)
+    max_iter: int = Field(default=1000, ge=1)
+
+
+class IdentifyStageSpec(_Strict):
+    """Excite the plant with a voltage, record, and fit a model before the runs (Fig. 7)."""
+
+    kind: Literal["identify"]
+    excitation: SignalSpec
+    fit: FitSpec
+    duration: float | None = Field(default=None, gt=0)
+    cycles: str | int | list[int] | None = Field(
+        default=None, description="cycles of the excitation used for the fit (default all)"
+    )
+
+
+class InlineModelSpec(BaseModel):
+    """An inline model mapping, validated by :func:`hystctl.models.io.model_spec`."""
+
+    model_config = ConfigDict(extra="allow")
+    kind: Literal["pi", "mpim", "rdpi"]
+
+
+ModelSourceSpec = Annotated[
+    ModelFileRef | IdentifyStageSpec | InlineModelSpec, Field(discriminator="kind")
+]
+
+
+# -- controllers -------------------------------------------------------------------------
+class NoneControllerSpec(_Strict):
+    """Uncompensated baseline: the controller's documented linear map reference -> voltage."""
+
+    kind: Literal["none"]
+    name: str | None = None
+    map: Literal["normalized", "no_bias"] = Field(
+        default="normalized",
+        description="normalized: u = 0.5 + 3 r_n kV; no_bias: u = 3 r_n kV "
+        "(hystctl.controllers.OPEN_LOOP_MAPS)",
+    )
+
+
+class FeedforwardControllerSpec(_Strict):
+    """DIHC: the model applied to the reference (an inverse-direction model) or inverted."""
+
+    kind: Literal["feedforward"]
+    name: str | None = None
+
+
+class PIControllerSpec(_Strict):
+    """PI feedback ``kp + ki/s`` (DEA eq. 8: 0.4 + 4/s)."""
+
+    kind: Literal["pi"]
+    name: str | None = None
+    kp: float = Field(default=0.4, ge=0)
+    ki: float = Field(default=4.0, ge=0)
+
+
+class CombinedControllerSpec(_Strict):
+    """DIHC feedforward + PI feedback (DEA Fig. 11)."""
+
+    kind: Literal["combined"]
+    name: str | None = None
+    kp: float = Field(default=0.4, ge=0)
+    ki: float = Field(default=4.0, ge=0)
+
+
+ControllerSpec = Annotated[
+    NoneControllerSpec | FeedforwardControllerSpec | PIControllerSpec | CombinedControllerSpec,
+    Field(discriminator="kind"),
+]
+NEEDS_MODEL = ("feedforward", "combined")
+
+
+class ScoreSpec(_Strict):
+    """The metric window: which cycles of the reference e_rms and e_m are taken over."""
+
+    cycles: str | int | list[int] = "last"
+
+
+class ExperimentSpec(_Strict):
+    """One experiment; ``sweep`` expands it into runs (see :func:`expand`)."""
+
+    experiment: str = Field(min_length=1, pattern=r"^[A-Za-z0-9_.+-]+$")
+    description: str = ""
+    plant: PlantSpec
+    model: ModelSourceSpec | None = None
+    controller: ControllerSpec | None = None
+    reference: SignalSpec | None = None
+    drive: SignalSpec | None = None
+    dt: float = Field(default=0.001, gt=0, description="sample time Ts [s]")
+    duration: float | None = Field(default=None, gt=0)
+    cycles: int | None = Field(default=None, ge=1)
+    score: ScoreSpec = Field(default_factory=ScoreSpec)
+    limits: tuple[float, float] | None = None
+    seed: int = Field(default=0, ge=0)
+    chunk: float = Field(default=10.0, gt=0, description="seconds simulated per data.csv write")
+    sweep: dict[str, list[Any]] = Field(default_factory=dict)
+
+    @field_validator("limits")
+    @classmethod
+    def _ordered(cls, v):
+        if v is not None and not v[0] < v[1]:
+            raise ValueError(f"{list(v)} must be [u_min, u_max] in kV with u_min < u_max")
+        return v
+
+    @property
+    def signal(self):
+        """The reference, or the drive of an open-loop experiment."""
+        return self.reference if self.reference is not None else self.drive
+
+    @property
+    def frequency(self) -> float | None:
+        """The signal's frequency in Hz (``None`` for a sweep)."""
+        return getattr(self.signal, "frequency", None)
+
+    @property
+    def run_duration(self) -> float:
+        """Simulated time in s."""
+        sig = self.signal
+        if sig.kind == "staircase":
+            return len(sig.amplitudes) / sig.frequency
+        if self.duration is not None:
+            return self.duration
+        return self.cycles / sig.frequency
+
+    @property
+    def n_cycles(self) -> int | None:
+        """Whole reference cycles in the run (``None`` for a sweep)."""
+        f = self.frequency
+        if f is None:
+            return None
+        return int(math.floor(self.run_duration * f + 1e-9))
+
+
+_SPEC = TypeAdapter(ExperimentSpec)
+
+
+# -- runs --------------------------------------------------------------------------------
+@dataclass
+class RunSpec:
+    """One run of an experiment: the spec with the sweep applied.
+
+    Attributes
+    ----------
+    experiment : str
+    index : int
+        Position in :func:`expand`'s order (0-based).
+    run_id : str
+        Folder name, e.g. ``"003-feedforward-f0.4"``.
+    seed : int
+        Seed of this run, derived from the spec's seed and ``index``.
+    spec : ExperimentSpec
+        The resolved spec of this run (``sweep`` empty).
+    labels : dict
+        ``{sweep key: value label}`` of this run.
+    source : str
+        The spec file.
+    """
+
+    experiment: str
+    index: int
+    run_id: str
+    seed: int
+    spec: ExperimentSpec
+    labels: dict[str, str] = field(default_factory=dict)
+    source: str = ""
+
+    @property
+    def controller(self) -> str:
+        """Controller label (its ``name`` or kind; ``open_loop`` for a drive)."""
+        c = self.spec.controller
+        if c is None:
+            return "open_loop"
+        return c.name or c.kind
+
+
+@dataclass
+class LoadedSpec:
+    """A validated spec file: the base spec, its runs, and where it came from."""
+
+    spec: ExperimentSpec
+    runs: list[RunSpec]
+    doc: YamlDoc
+    path: Path
+
+    def where(self, *field_path) -> str:
+        """``file:line`` of a field."""
+        return self.doc.where(tuple(field_path))
+
+
+def derive_seed(seed: int, *key: int) -> int:
+    """A 32-bit seed derived from ``seed`` and ``key`` (numpy ``SeedSequence`` spawn keys)."""
+    ss = np.random.SeedSequence(int(seed), spawn_key=tuple(int(k) for k in key))
+    return int(ss.generate_state(1, dtype=np.uint32)[0])
+
+
+def _label(value: Any) -> str:
+    if isinstance(value, dict):
+        return str(value.get("name") or value.get("kind") or "x")
+    if isinstance(value, float):
+        return f"{value:g}"
+    return str(value)
+
+
+def _set_path(data: dict, path: tuple[str, ...], value: Any) -> None:
+    node = data
+    for part in path[:-1]:
+        node = node.setdefault(part, {})
+        if not isinstance(node, dict):
+            raise KeyError(part)
+    node[path[-1]] = copy.deepcopy(value)
+
+
+_SHORT = {"reference.frequency": "f", "drive.frequency": "f", "controller": ""}
+
+
+def _run_id(index: int, labels: dict[str, str]) -> str:
+    parts = [f"{index:03d}"]
+    for key, lab in labels.items():
+        short = _SHORT.get(key, key.split(".")[-1] + "=")
+        parts.append(f"{short}{lab}")
+    rid = "-".join(parts)
+    return "".join(c if c.isalnum() or c in "-_.=" else "_" for c in rid)
+
+
+def expand(spec: ExperimentSpec | LoadedSpec, *, doc: YamlDoc | None = None) -> list[RunSpec]:
+    """Expand the spec's ``sweep`` into runs.
+
+    The order is the cartesian product of the sweep lists in the order the keys are written,
+    the first key outermost (so ``controller`` then ``reference.frequency`` gives all
+    frequencies of the first controller first). Run ``i`` gets the seed
+    ``derive_seed(spec.seed, 1, i)``.
+
+    Parameters
+    ----------
+    spec : ExperimentSpec or LoadedSpec
+    doc : YamlDoc, optional
+        The document the spec came from, for ``file:line`` in messages.
+
+    Raises
+    ------
+    SpecError
+        A sweep key that is not a spec field, or a swept value that makes the spec invalid.
+    """
+    if isinstance(spec, LoadedSpec):
+        return list(spec.runs)
+    if doc is None:
+        doc = YamlDoc(spec.model_dump(mode="python", exclude_none=True), "<spec>", {})
+    return _expand_raw(doc)[1]
+
+
+#: where a spec has a ``kind:`` and the valid kinds there
+KINDS: dict[tuple[str, ...], tuple[str, ...]] = {
+    ("plant",): ("dea_twin",),
+    ("controller",): ("none", "feedforward", "pi", "combined"),
+    ("reference",): SIGNAL_KINDS,
+    ("drive",): SIGNAL_KINDS,
+    ("model",): ("file", "identify", "mpim", "pi", "rdpi"),
+    ("model", "excitation"): SIGNAL_KINDS,
+    ("model", "fit"): ("mpim", "pi", "rdpi"),
+}
+
+
+def _shape_problem(s: ExperimentSpec) -> tuple[tuple, str] | None:
+    """The first structural problem of a validated spec: ``(field path, message)``."""
+    if s.reference is None and s.drive is None:
+        if s.model is not None and s.model.kind == "identify":
+            return None  # an identification-only spec: no runs, just the model
+        return ((), "give reference: (a displacement the controller tracks) or drive: (a "
+                "voltage in kV applied open loop)")
+    if s.reference is not None and s.drive is not None:
+        return (("drive",), "give reference: or drive:, not both")
+    if s.drive is not None and s.controller is not None:
+        return (("controller",), "drive: is open loop; remove controller: or use reference:")
+    if s.reference is not None and s.controller is None:
+        return (("reference",), "a reference needs a controller: {kind: none|feedforward|pi|"
+                "combined}")
+    sig = s.signal
+    name = "reference" if s.reference is not None else "drive"
+    if sig.kind == "staircase":
+        if s.duration is not None or s.cycles is not None:
+            key = "duration" if s.duration is not None else "cycles"
+            return ((key,), "a staircase (DEA eq. 1) lasts one cycle per amplitude; remove "
+                    f"{key}:")
+    elif sig.kind == "sweep":
+        if s.duration is None:
+            return ((name,), "a sweep needs duration: [s] (cycles: has no meaning for it)")
+        if not sig.f1 > sig.f0:
+            return ((name, "f1"), f"f1 ({sig.f1:g} Hz) must be above f0 ({sig.f0:g} Hz)")
+    elif s.duration is None and s.cycles is None:
+        return ((name,), "give duration: [s] or cycles: N")
+    elif s.duration is not None and s.cycles is not None:
+        return (("cycles",), "give duration: or cycles:, not both")
+    return None
+
+
+def _check_kind_at(doc: YamlDoc, value: Any, where: tuple, name: str, valid) -> None:
+    if not isinstance(value, dict):
+        return  # pydantic reports the wrong type
+    kind = value.get("kind")
+    if kind in valid:
+        return
+    got = "missing" if kind is None else f"unknown kind {kind!r}"
+    at = (*where, "kind") if "kind" in value else where
+    raise SpecError(f"{doc.where(at)}: {name}.kind: {got}; valid kinds: {', '.join(valid)}")
+
+
+def _check_kinds(doc: YamlDoc) -> None:
+    """Unknown or missing ``kind:`` first, with the valid kinds (clearer than a union error)."""
+    raw = doc.data
+    for path, valid in KINDS.items():
+        node: Any = raw
+        for part in path:
+            node = node.get(part) if isinstance(node, dict) else None
+        if node is not None:
+            _check_kind_at(doc, node, path, ".".join(path), valid)
+    sweep = raw.get("sweep")
+    if isinstance(sweep, dict):
+        for key, values in sweep.items():
+            valid = KINDS.get(tuple(str(key).split(".")))
+            if valid and isinstance(values, list):
+                for i, v in enumerate(values):
+                    _check_kind_at(doc, v, ("sweep", key, i), str(key), valid)
+
+
+def _expand_raw(doc: YamlDoc) -> tuple[ExperimentSpec, list[RunSpec]]:
+    raw = doc.data
+    _check_kinds(doc)
+    sweep = raw.get("sweep") or {}
+    if not isinstance(sweep, dict):
+        raise SpecError(f"{doc.where(('sweep',))}: sweep: expected a mapping of field: [values]")
+    base = {k: v for k, v in raw.items() if k != "sweep"}
+    keys = list(sweep)
+    top = set(ExperimentSpec.model_fields) - {"sweep", "experiment", "seed", "chunk"}
+    for key in keys:
+        head = str(key).split(".")[0]
+        if head not in top:
+            raise SpecError(
+                f"{doc.where(('sweep', key))}: sweep.{key}: {head!r} cannot be swept; "
+                f"sweepable fields: {', '.join(sorted(top))} (dotted paths reach inside them)"
+            )
+        if not isinstance(sweep[key], list) or not sweep[key]:
+            raise SpecError(
+                f"{doc.where(('sweep', key))}: sweep.{key}: expected a non-empty list of values"
+            )
+    seed = raw.get("seed", 0)
+    seed = seed if isinstance(seed, int) and seed >= 0 else 0
+    runs: list[RunSpec] = []
+    combos = itertools.product(*(range(len(sweep[k])) for k in keys)) if keys else [()]
+    for index, combo in enumerate(combos):
+        data = copy.deepcopy(base)
+        lines = dict(doc.lines)
+        labels: dict[str, str] = {}
+        for key, j in zip(keys, combo, strict=True):
+            path = tuple(key.split("."))
+            value = sweep[key][j]
+            try:
+                _set_path(data, path, value)
+            except KeyError:
+                raise SpecError(
+                    f"{doc.where(('sweep', key))}: sweep.{key}: {'.'.join(path[:-1])} is not a "
+                    "mapping in this spec"
+                ) from None
+            src = ("sweep", key, j)
+            for k in [k for k in lines if k[: len(path)] == path]:
+                del lines[k]
+            for k, line in doc.lines.items():
+                if k[: len(src)] == src:
+                    lines[path + k[len(src):]] = line
+            labels[key] = _label(value)
+        run_doc = YamlDoc(data, doc.source, lines)
+        try:
+            run_spec = validate(_SPEC, run_doc, error=SpecError)
+        except SpecError as exc:
+            if not labels:
+                raise
+            which = ", ".join(f"{k}={v}" for k, v in labels.items())
+            raise SpecError(f"{exc.message}\n  (in the sweep run {index}: {which})") from None
+        problem = _shape_problem(run_spec)
+        if problem is not None:
+            fpath, msg = problem
+            field_name = ".".join(fpath) or "(top level)"
+            raise SpecError(f"{run_doc.where(fpath)}: {field_name}: {msg}")
+        if run_spec.signal is None:
+            return run_spec, []  # identification only
+        runs.append(
+            RunSpec(
+                experiment=run_spec.experiment,
+                index=index,
+                run_id=_run_id(index, labels),
+                seed=derive_seed(seed, 1, index),
+                spec=run_spec,
+                labels=labels,
+                source=doc.source,
+            )
+        )
+    return runs[0].spec, runs
+
+
+def _where_signal(doc: YamlDoc, run: RunSpec, name: str) -> str:
+    field_name = "reference" if run.spec.reference is not None else "drive"
+    return doc.where((field_name, name))
+
+
+def check_spec(loaded: LoadedSpec, *, plant=None, model=None) -> None:
+    """The checks that need numbers: sampling, limits, ranges, invertibility, the window.
+
+    Parameters
+    ----------
+    loaded : LoadedSpec
+    plant : object, optional
+        A ``hystctl.plants`` plant (built from the spec when omitted).
+    model : HysteresisModel, optional
+        The controller's model; when omitted, a ``file`` or inline model is loaded and an
+        ``identify`` stage is checked after it has run (:mod:`hystctl.runner`).
+
+    Raises
+    ------
+    SpecError
+        The first problem found, as ``file:line: field: message``.
+    """
+    from hystctl.runner import build_model_static, build_plant, plant_limits, to_plant_units
+
+    doc = loaded.doc
+    for run in loaded.runs:
+        s = run.spec
+        sig = s.signal
+        fmax = sig.f1 if sig.kind == "sweep" else sig.frequency
+        if sig.kind == "sweep":
+            fmax = max(sig.f0, sig.f1)
+        per_period = 1.0 / (fmax * s.dt)
+        if per_period < MIN_SAMPLES_PER_PERIOD:
+            raise SpecError(
+                f"{doc.where(('dt',))}: dt: {s.dt:g} s resolves the {fmax:g} Hz signal with "
+                f"{per_period:.3g} samples per period; at least {MIN_SAMPLES_PER_PERIOD} are "
+                f"needed (dt <= {1.0 / (fmax * MIN_SAMPLES_PER_PERIOD):.3g} s) [run {run.run_id}]"
+            )
+        p = plant if plant is not None else build_plant(s.plant, where=doc.where(("plant",)))
+        hw_lo, hw_hi = plant_limits(p)
+        lo, hi = s.limits if s.limits is not None else (hw_lo, hw_hi)
+        if lo < hw_lo - 1e-12 or hi > hw_hi + 1e-12:
+            raise SpecError(
+                f"{doc.where(('limits',))}: limits: [{lo:g}, {hi:g}] kV exceed the plant's "
+                f"amplifier range [{hw_lo:g}, {hw_hi:g}] kV"
+            )
+        from hystctl.runner import make_signal
+
+        _, v = make_signal(sig, s.run_duration, s.dt)
+        vmin, vmax = float(v.min()), float(v.max())
+        if s.drive is not None:
+            units = sig.units or "kV"
+            if units != "kV":
+                raise SpecError(f"{doc.where(('drive', 'units'))}: drive.units: a drive is a "
+                                "voltage; use kV")
+            if vmin < lo - 1e-9 or vmax > hi + 1e-9:
+                raise SpecError(
+                    f"{_where_signal(doc, run, 'kind')}: drive: the voltage spans "
+                    f"[{vmin:.4g}, {vmax:.4g}] kV, outside the limits [{lo:g}, {hi:g}] kV "
+                    f"[run {run.run_id}]"
+                )
+        else:
+            units = sig.units or "normalized"
+            if units == "kV":
+                raise SpecError(f"{doc.where(('reference', 'units'))}: reference.units: a "
+                                "reference is a displacement; use normalized or mm")
+            yn = to_plant_units(p, v, units)
+            if yn.min() < -1e-9 or yn.max() > 1 + 1e-9:
+                raise SpecError(
+                    f"{_where_signal(doc, run, 'kind')}: reference: spans "
+                    f"[{vmin:.4g}, {vmax:.4g}] {units}, outside the plant's displacement range "
+                    f"(normalized [0, 1]) [run {run.run_id}]"
+                )
+            if s.controller.kind in NEEDS_MODEL:
+                m = model
+                if m is None and s.model is None:
+                    raise SpecError(
+                        f"{doc.where(('controller', 'kind'))}: controller: "
+                        f"{s.controller.kind} needs a model: (file, inline or identify)"
+                    )
+                if m is None and s.model.kind != "identify":
+                    m = build_model_static(s.model, loaded.path, doc)
+                if m is not None:
+                    check_model_for_reference(m, p, yn, (lo, hi), where=doc.where(("model",)),
+                                              run_id=run.run_id)
+        if s.frequency is not None and s.drive is None:
+            _check_window(doc, s, run)
+
+
+def _check_window(doc: YamlDoc, s: ExperimentSpec, run: RunSpec) -> None:
+    from hystctl.metrics import cycle_window
+
+    t = np.arange(int(round(s.run_duration / s.dt))) * s.dt
+    try:
+        mask = np.asarray(cycle_window(t, s.frequency, s.score.cycles))
+    except HystctlError as exc:
+        raise SpecError(f"{doc.where(('score', 'cycles'))}: score.cycles: {exc.message}") from None
+    except (ValueError, TypeError, IndexError) as exc:
+        raise SpecError(f"{doc.where(('score', 'cycles'))}: score.cycles: {exc}") from None
+    n = int(mask.sum()) if mask.dtype == bool else len(t[mask])
+    if n == 0:
+        raise SpecError(
+            f"{doc.where(('score', 'cycles'))}: score.cycles: {s.score.cycles!r} selects no "
+            f"samples of the {s.n_cycles} cycles of run {run.run_id}"
+        )
+
+
+def check_model_for_reference(model, plant, r_n, limits, *, where: str, run_id: str = "") -> None:
+    """Check that ``model`` can compensate the normalized reference ``r_n`` within ``limits``.
+
+    An inverse-direction model (DIHC) is applied to the reference and must be invertible (it
+    stands for the plant's inverse) and map the reference into the voltage limits; a forward
+    model must be invertible on the reference's range.
+
+    Raises
+    ------
+    SpecError
+        Not invertible (the message from :func:`hystctl.inverse.check_invertible`), or the
+        feedforward voltage leaves ``limits`` [kV].
+    """
+    from hystctl.inverse import check_invertible
+    from hystctl.runner import voltage_from_normalized
+
+    tag = f" [run {run_id}]" if run_id else ""
+    rng = (float(np.min(r_n)), float(np.max(r_n)))
+    try:
+        check_invertible(model, input_range=rng if model.direction == "inverse" else None)
+    except HystctlError as exc:
+        raise SpecError(f"{where}: model: {exc.message}{tag}") from None
+    if model.direction != "inverse":
+        return
+    v_n, _ = model.predict(np.asarray(r_n, dtype=float))
+    v = voltage_from_normalized(plant, v_n)
+    lo, hi = limits
+    if v.min() < lo - 1e-9 or v.max() > hi + 1e-9:
+        raise SpecError(
+            f"{where}: model: the feedforward voltage for this reference spans "
+            f"[{v.min():.4g}, {v.max():.4g}] kV, outside the limits [{lo:g}, {hi:g}] kV; "
+            f"reduce the reference's range or widen limits{tag}"
+        )
+
+
+def load_spec(path: str | Path, *, check: bool = True) -> LoadedSpec:
+    """Read, validate and expand a spec file.
+
+    Parameters
+    ----------
+    path : str or Path
+        The YAML spec.
+    check : bool
+        Also run :func:`check_spec` (sampling, limits, invertibility, window).
+
+    Returns
+    -------
+    LoadedSpec
+        ``.spec`` (the base spec), ``.runs`` (:func:`expand`'s list), ``.doc``, ``.path``.
+
+    Raises
+    ------
+    SpecError
+        Any problem, as ``file:line: field.path: message`` (exit code 2).
+    """
+    path = Path(path)
+    doc = load_yaml(path, error=SpecError)
+    if not isinstance(doc.data, dict):
+        raise SpecError(
+            f"{doc.where(())}: expected a mapping with experiment:, plant:, reference:, ..."
+        )
+    first, runs = _expand_raw(doc)
+    spec = first.model_copy(update={"sweep": doc.data.get("sweep") or {}})
+    loaded = LoadedSpec(spec=spec, runs=runs, doc=doc, path=path)
+    if check:
+        check_spec(loaded)
+    return loaded
