@@ -27,21 +27,43 @@ Rate-dependent PI (eqs. 19–21)
 The forward RDPI model (:mod:`hystctl.models.rdpi`) weights its operators with
 ``w_i = k_i d + a_i`` where ``d`` is the backward difference ``(u(k) - u(k-1)) / dt``
 (optionally low-pass filtered) *including the current sample*, so the map from ``u(k)`` to
-``z(k)`` is implicit. The analytic inverse here is causal:
+``z(k)`` is implicit. The analytic inverse here is causal and open-loop:
 
-1. the rate ``d̂(k)`` is the forward model's own rate estimate at the previous sample, computed
-   from the inverse's previous outputs (``d̂(k) = d(k-1)``; 0 at the first sample);
+1. the rate ``d̂(k)`` is the rate (same estimator as the forward model: backward difference,
+   same filter) of the *rate-independent* inverse ``ů = PI_a^{-1}[z]`` (eqs. 16–18 with the
+   zero-rate weights ``a``), which uses ``z`` up to and including sample ``k``;
 2. eqs. 19–21 give ``r'_i(d̂)``, ``w'_i(d̂)``;
-3. the inverse does not keep operator states of its own (they would be inconsistent as soon
-   as the weights change); it keeps the *forward* operator states ``p`` and maps them each
-   sample to the consistent inverse states ``q(d̂)`` (formula above), applies one play step of
-   eq. 4 with thresholds ``r'(d̂)`` to ``z(k) - z_b`` and sums with ``w'(d̂)``.
+3. the inverse does not keep operator states at the changing thresholds ``r'(d̂)`` (they would
+   be inconsistent as soon as the weights change); it keeps the *forward* operator states
+   ``p`` and maps them each sample to the consistent inverse states ``q(d̂)`` (formula above),
+   applies one play step of eq. 4 with thresholds ``r'(d̂)`` to ``z(k) - z_b`` and sums with
+   ``w'(d̂)``.
 
 So, at frozen weights, the output is the exact PI inverse, and
-``forward(inverse(z))(k) - z(k) = (d(k) - d̂(k)) sum_i k_i p_i(k)``: the error is the rate's
-one-sample change times the slope-weighted operator sum. With all slopes zero it reduces to
-:func:`pi_inverse` (to rounding). The state is the forward model's state
-(``m`` operator values, previous input, previous rate).
+``forward(inverse(z))(k) - z(k) = (d(k) - d̂(k)) sum_i k_i p_i(k)``. With all slopes zero it
+reduces to :func:`pi_inverse` (to rounding, 1e-12 in the tests).
+
+Why not the rate of the inverse's own previous outputs (``d̂(k) = d(k-1)``)? That closes a
+loop: an error in ``u(k)`` changes ``d(k)`` by ``1/dt`` times as much, and the next sample's
+weights by ``k_i/dt``; the loop gain is about ``|sum_i k_i p_i| / (W dt)``, and above 1 it
+diverges. Measured (piezo-like model, 10 kHz, 50 V sine with minor loops, slopes ``k * [1,
+-0.5, 2, 1, 0.5, -1, 1.5]``): stable with errors 1e-5 .. 1e-3 of the range for k = 1e-8 ..
+1e-7, diverging for k >= 1e-6 (gain ~3). The open-loop rate above cannot diverge.
+
+Measured error of this scheme, max |forward(inverse(z)) - z| / range(z), same signal (the
+k = 1e-7 row is checked by ``tests/test_inverse.py``)::
+
+    slopes k   rate term / weights   this inverse   zero-rate inverse (eqs. 16-18 at a)
+    1e-8       5e-5                  1.6e-7         3.7e-5
+    1e-7       5e-4                  2.0e-5         3.8e-4
+    1e-6       5e-3                  2.1e-3         4.3e-3
+
+The exact per-sample solve (:func:`hystctl.inverse.numerical_inverse`) reaches 1e-16 for
+k <= 1e-7; see :mod:`hystctl.inverse.numerical` for its limits.
+
+The state is the forward model's state (``m`` operator values, previous input, previous rate)
+followed by the rate estimator's (``m`` operator values of ``ů``'s inverse, previous ``ů``,
+previous ``d̂``); :func:`rdpi_analytic_state` builds it from a forward state.
 """
 
 from __future__ import annotations

@@ -23,10 +23,11 @@ so between breakpoints ``f`` is the cubic ``g1 v^3 + c1 v + c0`` with known coef
 that starts at the previous solution ``v0`` in the direction of the target, and solves that
 piece (one division for a PI model, typically two scalar Halley steps on the cubic for an
 MPIM). Only when the root lies beyond the piece's far breakpoint does it walk on to the next
-piece (at most two mode changes per operator). This is exact -- the root of the true ``f`` to rounding -- and
-typically costs two passes over the operators per sample (one for the piece, one to advance the
-states). Anything unexpected (a model that is not increasing, no root within the walk) falls
-back to :func:`solve_bracketed`: an expanding bracket with safeguarded Newton steps.
+piece (at most two mode changes per operator). This is exact -- the root of the true ``f`` to
+rounding -- and typically costs two passes over the operators per sample (one for the piece,
+one to advance the states). Anything unexpected (a model that is not increasing, no root
+within the walk) falls back to :func:`solve_bracketed`: an expanding bracket with safeguarded
+Newton steps.
 
 The solve needs ``f`` increasing; :func:`hystctl.inverse.check_invertible` checks that before
 a model is inverted. If ``f`` is not monotone the result is still a root, but not necessarily

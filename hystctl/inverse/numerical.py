@@ -15,6 +15,13 @@
   the kernel takes the root nearest the linear extrapolation ``u(k-1) + dt d(k-1)`` of the
   input -- the smooth continuation of the run. No root means the target is unreachable at
   that sample: :class:`NotInvertibleError` names it.
+
+  Limits (measured, piezo-like model at 10 kHz, see :mod:`hystctl.inverse.analytic`): the
+  exact inverse is itself a dynamic system -- with ``alpha = 1`` the per-sample equation is
+  the implicit Euler step of ``du/dt = (z - A(u)) / K``, ``K = sum_i k_i p_i`` -- which is
+  unstable where ``K < 0``. For small slopes (``k <= 1e-7`` there) it recovers the input to
+  1e-14; for ``k = 1e-6`` it satisfies ``forward(u) = z`` to 1e-9 of the range while ``u``
+  runs away from the input that produced ``z`` (another solution of the same equations).
 """
 
 from __future__ import annotations
