@@ -34,6 +34,8 @@ V_MAX_KV = 3.5
 DT_DEA, DECIMATE = 1e-3, 10
 #: decimals kept of the DEA displacement (about 1e-10 of its range; see dea_frame)
 Y_DECIMALS = 10
+#: --check accepts value differences up to this (see main)
+CHECK_ATOL = 1e-9
 #: sensor noise of the noisy DEA file: 0.16 % of the displacement range (DESIGN.md), seed 0
 NOISE_FRACTION, SEED = 0.0016, 0
 #: piezo sampling, 10 kHz
@@ -134,17 +136,29 @@ def main(argv: list[str] | None = None) -> int:
     if args.check:
         import tempfile
 
+        from hystctl.datafile import read_table
+
         with tempfile.TemporaryDirectory() as tmp:
             files = make_all(Path(tmp))
-            bad = []
+            bad, close = [], []
             for name, df in files.items():
                 write_table(df, Path(tmp) / name)
-                if not (HERE / name).exists() or _digest(HERE / name) != _digest(Path(tmp) / name):
-                    bad.append(name)
+                if not (HERE / name).exists():
+                    bad.append(f"{name} (missing)")
+                elif _digest(HERE / name) != _digest(Path(tmp) / name):
+                    # the DEA y is rounded to 1e-10: a last-bit change of the inverse solver can
+                    # flip one rounding; accept differences below CHECK_ATOL, report them
+                    back = read_table(HERE / name, columns=list(df.columns))
+                    diff = max(float(np.max(np.abs(back[c].to_numpy() - df[c].to_numpy())))
+                               for c in df.columns)
+                    (close if diff <= CHECK_ATOL else bad).append(f"{name} (max diff {diff:.3g})")
         if bad:
             print("differ from the shipped files:", ", ".join(bad))
             return 1
-        print(f"all {len(files)} files reproduce byte for byte")
+        if close:
+            print(f"equal within {CHECK_ATOL:g} but not byte for byte:", ", ".join(close))
+        else:
+            print(f"all {len(files)} files reproduce byte for byte")
         return 0
     for name, df in make_all(args.out).items():
         write_table(df, args.out / name)

@@ -141,4 +141,6 @@ def test_shipped_data_are_listed_and_reproduce(data_dir):
     for name, df in files.items():
         back = read_table(data_dir / name, columns=list(df.columns))
         for c in df.columns:
-            np.testing.assert_allclose(back[c], df[c], rtol=0, atol=1e-12, err_msg=name)
+            # the DEA displacement is stored rounded to 1e-10; a solver that differs in the last
+            # bit can flip that rounding, which moves V_kV = 3.5 TABLE_I(y) by < 3.5 * 2.2e-10
+            np.testing.assert_allclose(back[c], df[c], rtol=0, atol=1e-9, err_msg=name)
