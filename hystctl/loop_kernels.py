@@ -21,12 +21,13 @@ __all__ = ["controller_step", "closed_loop"]
 
 @njit(inline="always", cache=True)
 def controller_step(
-    r_mm, y_mm, cs, ff_mode, ff_r, ff_a, ff_g1, ff_g2, ff_g3, ff_one_sided, ff_in_bias,
+    r_mm, y_mm, cs, sf, ff_mode, ff_r, ff_a, ff_g1, ff_g2, ff_g3, ff_one_sided, ff_in_bias,
     lin_gain, lin_offset, use_pi, kp, ki, dt, u_min, u_max, u_zero, u_span, y_zero, y_range,
 ):
     """One controller sample: ``r``, ``y`` in mm -> ``u`` in kV; advances ``cs`` in place.
 
-    ``cs`` layout: ``[I, v_ff_prev, s_1..s_m]`` (as :meth:`Controller.get_state`).
+    ``cs[0:2]`` holds ``[I, v_ff_prev]`` and ``sf`` the feedforward operator states (together
+    the layout of :meth:`Controller.get_state`).
     """
     r_n = (r_mm - y_zero) / y_range
     ff = 0.0
@@ -35,15 +36,15 @@ def controller_step(
         acc = 0.0
         for j in range(ff_r.shape[0]):
             if ff_one_sided:
-                sj = one_sided_step(x, ff_r[j], cs[2 + j])
+                sj = one_sided_step(x, ff_r[j], sf[j])
             else:
-                sj = play_step(x, ff_r[j], cs[2 + j])
-            cs[2 + j] = sj
+                sj = play_step(x, ff_r[j], sf[j])
+            sf[j] = sj
             acc += ff_a[j] * sj
         ff = ff_g1 * x * x * x + ff_g2 * x + ff_g3 + acc
     elif ff_mode == 2:
         x = solve_step(
-            r_n, cs[1], ff_r, ff_a, ff_g1, ff_g2, ff_g3, cs[2:], ff_one_sided, 1.0
+            r_n, cs[1], ff_r, ff_a, ff_g1, ff_g2, ff_g3, sf, ff_one_sided, 1.0
         )
         cs[1] = x
         ff = x + ff_in_bias
@@ -86,14 +87,20 @@ def closed_loop(
     y = np.empty(n)
     ps = ps.copy()
     cs = cs.copy()
+    s = ps[4:].copy()
+    sf = cs[2:].copy()
     for k in range(n):
         ym = y_range_p * (twin_output(ps, c) + sigma * noise[k])
         uk = controller_step(
-            r_mm[k], ym, cs, ff_mode, ff_r, ff_a, ff_g1, ff_g2, ff_g3, ff_one_sided,
+            r_mm[k], ym, cs, sf, ff_mode, ff_r, ff_a, ff_g1, ff_g2, ff_g3, ff_one_sided,
             ff_in_bias, lin_gain, lin_offset, use_pi, kp, ki, dt, u_min, u_max, u_zero,
             u_span, y_zero, y_range,
         )
-        twin_step(uk, ps, p_r, p_a, p_g1, p_g2, p_g3, ad, bd, p_u_min, p_u_max, p_u_zero, p_u_span)
+        twin_step(
+            uk, ps, s, p_r, p_a, p_g1, p_g2, p_g3, ad, bd, p_u_min, p_u_max, p_u_zero, p_u_span
+        )
         u[k] = uk
         y[k] = ym
+    ps[4:] = s
+    cs[2:] = sf
     return u, y, ps, cs

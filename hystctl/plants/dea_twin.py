@@ -78,6 +78,9 @@ class DEATwin(Plant):
         Damping ratio of the mode.
     noise_std : float
         Standard deviation of the sensor noise as a fraction of ``y_range`` (0.0016 = 0.16 %).
+
+    The defaults are the calibrated values (``scripts/calibrate_twin.py``, docs/twin.md):
+    creep 6 % with 5 s, mode 4.5 Hz with damping 0.18, noise 0.16 % of the range.
     """
 
     kind: ClassVar[str] = "dea_twin"
@@ -90,9 +93,9 @@ class DEATwin(Plant):
     u_span: float = 3.0
     y_range: float = 5.0
     creep_fraction: float = 0.06
-    creep_tau: float = 20.0
-    mode_hz: float | None = 4.0
-    mode_zeta: float = 0.13
+    creep_tau: float = 5.0
+    mode_hz: float | None = 4.5
+    mode_zeta: float = 0.18
     noise_std: float = 0.0016
 
     def __post_init__(self) -> None:
@@ -255,16 +258,17 @@ def twin_output(ps, c):
 
 
 @njit(inline="always", cache=True)
-def twin_step(u, ps, r, a, g1, g2, g3, ad, bd, u_min, u_max, u_zero, u_span):
-    """Apply ``u`` [kV] for one sample; advances the plant state ``ps`` in place.
+def twin_step(u, ps, s, r, a, g1, g2, g3, ad, bd, u_min, u_max, u_zero, u_span):
+    """Apply ``u`` [kV] for one sample; advances the plant state in place.
 
-    ``ps`` layout: ``[x_c, p, p', h_prev, s_1..s_m]`` (normalized units). Returns the
-    saturated voltage actually applied, in kV.
+    ``ps[0:4]`` holds ``[x_c, p, p', h_prev]`` and ``s`` the MPIM operator states (normalized
+    units; the kernels keep ``s`` in its own array, not a slice, so that the solve receives a
+    plain contiguous array). Returns the saturated voltage actually applied, in kV.
     """
     uc = min(max(u, u_min), u_max)
     vn = (uc - u_zero) / u_span
     # the twin's hysteresis: h with MPIM(h) = V_n, exact for the current operator states
-    h = solve_step(vn, ps[3], r, a, g1, g2, g3, ps[4:], True, 1.0)
+    h = solve_step(vn, ps[3], r, a, g1, g2, g3, s, True, 1.0)
     ps[3] = h
     x0 = ps[0]
     x1 = ps[1]
@@ -280,7 +284,9 @@ def _respond_kernel(u, noise, sigma, ps, r, a, g1, g2, g3, ad, bd, c, u_min, u_m
     n = u.shape[0]
     y = np.empty(n)
     ps = ps.copy()
+    s = ps[4:].copy()
     for k in range(n):
         y[k] = twin_output(ps, c) + sigma * noise[k]
-        twin_step(u[k], ps, r, a, g1, g2, g3, ad, bd, u_min, u_max, u_zero, u_span)
+        twin_step(u[k], ps, s, r, a, g1, g2, g3, ad, bd, u_min, u_max, u_zero, u_span)
+    ps[4:] = s
     return y, ps

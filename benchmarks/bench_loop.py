@@ -1,0 +1,82 @@
+"""Closed-loop throughput on one core: DEA twin + DIHC + PI, compiled vs plain Python.
+
+Times :func:`hystctl.loop.simulate` (the compiled kernel, noise generation and result
+assembly included) on the two-level controller of DEA Fig. 11 (identified-like MPIM
+feedforward + PI 0.4 + 4/s) driving the DEA twin (MPIM-inverse hysteresis solved per sample,
+creep, mode, sensor noise, saturation), and :func:`hystctl.loop.simulate_reference` (plain
+Python per-sample loop over ``Controller.step`` and a plain Python twin step) in the same run;
+prints samples/s and the ratio. Also reports the kernel alone (noise pre-generated) and the
+twin's per-sample inverse (:func:`hystctl.inverse.kernels.solve_step`) alone, to show where
+the time goes.
+
+Targets: >= 1e7 samples/s and >= 100x the plain reference.
+"""
+
+from __future__ import annotations
+
+import _pin  # noqa: F401  (first: pins threads and the core)
+import numpy as np
+
+from hystctl.controllers import make_controller
+from hystctl.inverse.kernels import solve_sequence
+from hystctl.loop import simulate, simulate_reference
+from hystctl.loop_kernels import closed_loop
+from hystctl.models import TABLE_I
+from hystctl.plants import DEATwin, sensor_noise
+
+TARGET_RATE = 1e7
+TARGET_RATIO = 100.0
+DT = 1e-3
+
+
+def main() -> int:
+    _pin.header("bench_loop")
+    twin = DEATwin()
+    nz = twin.normalization
+    # a controller model that is not the twin's own (as if identified): weights off by 10 %
+    model = TABLE_I.copy(weights=TABLE_I.weights * 0.9)
+    c = make_controller("combined", model=model, kp=0.4, ki=4.0, dt=DT, normalization=nz)
+    n = 1_000_000
+    t = np.arange(n) * DT
+    r = nz.y_from_n(0.5 - 0.4 * np.cos(2 * np.pi * 0.5 * t))
+    simulate(twin, c, r[:100], DT)  # compile / load the cache outside the timing
+    t_fast = _pin.best_of(lambda: simulate(twin, c, r, DT, seed=1), repeat=5)
+    rate = n / t_fast
+
+    noise = sensor_noise(1, 0, n)
+    ps, cs = twin.initial_state(), c.get_state()
+    args = (*twin.kernel_args(DT), *c.loop_params())
+    t_kernel = _pin.best_of(
+        lambda: closed_loop(r, noise, twin.noise_std, twin.y_range, ps, cs, *args), repeat=5
+    )
+    t_noise = _pin.best_of(lambda: sensor_noise(1, 0, n), repeat=5)
+    v_n = (0.5 - 0.4 * np.cos(2 * np.pi * 0.5 * t))
+    m = twin.model
+    t_solve = _pin.best_of(
+        lambda: solve_sequence(v_n, m.thresholds, m.weights, *m.poly, np.zeros(5), True, 1.0, 0.0),
+        repeat=5,
+    )
+
+    n_ref = 20_000
+    t_ref = _pin.best_of(lambda: simulate_reference(twin, c, r[:n_ref], DT, seed=1), repeat=2)
+    ref = n_ref / t_ref
+    ratio = rate / ref
+    a, _ = simulate(twin, c, r[:n_ref], DT, seed=1)
+    b, _ = simulate_reference(twin, c, r[:n_ref], DT, seed=1)
+    agree = float(max(np.abs(a.u - b.u).max(), np.abs(a.y - b.y).max()))
+
+    passed = rate >= TARGET_RATE and ratio >= TARGET_RATIO
+    print(f"{'path':44s} {'samples/s':>12s}")
+    print(f"{'simulate (twin + DIHC + PI, n=1M)':44s} {rate:12.3e}")
+    print(f"{'  closed_loop kernel alone (noise given)':44s} {n / t_kernel:12.3e}")
+    print(f"{'  sensor_noise alone':44s} {n / t_noise:12.3e}")
+    print(f"{'  twin inverse solve_step alone (sequence)':44s} {n / t_solve:12.3e}")
+    print(f"{'simulate_reference (plain Python, n=20k)':44s} {ref:12.3e}")
+    print(f"ratio {ratio:.1f}x; compiled vs reference max |diff| {agree:.2e} (u kV, y mm)")
+    verdict = "ok" if passed else "MISSED"
+    print(f"{verdict} (>= {TARGET_RATE:.0e} samples/s, >= {TARGET_RATIO:.0f}x)")
+    return 0 if passed else 1
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

@@ -1,0 +1,219 @@
+"""Reproducible calibration of the DEA twin on the DIHC feedforward column of Table II.
+
+Protocol (the same as ``experiments/dea/tracking.yaml``):
+
+1. Build a :class:`~hystctl.plants.DEATwin` with candidate creep / mode / noise parameters
+   (hysteresis: inverse of the Table I MPIM).
+2. Drive it open loop with the DEA eq. 1 staircase at 0.1 Hz (0.5–3.5 kV, five cycles, 1 ms)
+   and identify an inverse MPIM (normalized displacement -> normalized voltage, thresholds
+   0, 0.1, 0.2, 0.4, 0.9, linear least squares) from that response: the controller never sees
+   the twin's own parameters.
+3. Track ``r_n = 0.5 - 0.4 cos(2 pi f t)`` (0.1–0.9 of the normalized range, starting at its
+   minimum) from rest for five cycles with the DIHC feedforward at f = 0.1, ..., 1.0 Hz; score
+   the last (fifth) cycle with e_rms / e_m (DEA eqs. 6, 7; :func:`hystctl.metrics.score`).
+4. Cost: mean squared log-ratio of our feedforward e_rms to the paper's (Table II, DIHC).
+
+A block-coordinate search over coarse grids (creep fraction x creep time constant, then mode
+frequency x damping, repeated until the choice is stable) starts from DESIGN.md's values; the
+sensor noise is fixed at its prior (the feedforward column does not constrain it, see
+docs/twin.md). Then, with the chosen parameters, the whole table (none, DIHC, DIHC+PI and
+PI alone) is computed: the DIHC+PI and PI-only columns are predictions, never targets.
+
+Usage::
+
+    .venv/bin/python scripts/calibrate_twin.py            # grid search + table (~1-2 min)
+    .venv/bin/python scripts/calibrate_twin.py --table    # table with the twin's defaults
+"""
+
+from __future__ import annotations
+
+import argparse
+import itertools
+import time
+
+import numpy as np
+import pandas as pd
+
+from hystctl.controllers import make_controller
+from hystctl.identify import fit
+from hystctl.loop import simulate
+from hystctl.metrics import score
+from hystctl.plants import DEATwin
+from hystctl.signals import sine, staircase, time_vector
+
+DT = 1e-3
+FREQS = (0.1, 0.2, 0.3, 0.4, 0.5, 0.6, 0.7, 0.8, 0.9, 1.0)
+THRESHOLDS = [0.0, 0.1, 0.2, 0.4, 0.9]
+CYCLES = 5
+SEED = 2024
+
+#: DEA paper, Table II: e_rms / e_m in % (without controller, DIHC, DIHC+PI)
+PAPER = pd.DataFrame(
+    {
+        "frequency_hz": FREQS,
+        "none_e_rms": [27.04, 27.38, 27.63, 27.19, 27.52, 27.33, 27.55, 28.38, 27.36, 27.52],
+        "none_e_m": [38.14, 38.50, 38.79, 38.71, 39.25, 39.56, 39.79, 40.40, 40.47, 40.63],
+        "feedforward_e_rms": [1.73, 1.53, 1.59, 1.85, 1.98, 1.94, 1.98, 1.86, 1.95, 2.93],
+        "feedforward_e_m": [4.75, 4.34, 4.41, 4.95, 5.07, 5.03, 5.06, 4.71, 4.85, 6.61],
+        "combined_e_rms": [0.19, 0.37, 0.74, 1.16, 1.38, 1.33, 1.64, 1.86, 1.80, 0.92],
+        "combined_e_m": [1.24, 1.36, 1.81, 2.53, 3.02, 2.98, 3.65, 3.86, 3.95, 2.48],
+    }
+)
+
+#: the coarse grids (creep fraction, creep tau in s; mode Hz, damping ratio)
+CREEP_GRID = {
+    "creep_fraction": [0.04, 0.06, 0.08, 0.10, 0.12],
+    # >= 5 s: the paper's creep is a drift over the first few cycles (Figs. 5B, 13); faster
+    # "creep" acts as a rate-dependent lag instead (docs/twin.md shows that optimum too)
+    "creep_tau": [5.0, 10.0, 20.0, 40.0],
+}
+MODE_GRID = {
+    # <= 5 Hz: the sweep's amplitude falls off rapidly beyond 4.5 Hz (DEA Fig. 4, iii)
+    "mode_hz": [3.5, 4.0, 4.5, 5.0],
+    "mode_zeta": [0.10, 0.13, 0.18, 0.25],
+}
+GRID = {**CREEP_GRID, **MODE_GRID}
+#: starting point: DESIGN.md's reading notes (creep 6 %, 20 s; mode 4 Hz, zeta 0.13)
+START = {"creep_fraction": 0.06, "creep_tau": 20.0, "mode_hz": 4.0, "mode_zeta": 0.13}
+
+
+def identify(twin: DEATwin, seed: int = SEED):
+    """Inverse MPIM identified from the twin's 0.1 Hz staircase response (DEA eq. 1)."""
+    _, u = staircase(0.1, DT)
+    y, _ = twin.respond(u, DT, seed=seed)
+    nz = twin.normalization
+    res = fit("mpim", nz.y_to_n(y), nz.u_to_n(u), thresholds=THRESHOLDS, direction="inverse")
+    return res.model_
+
+
+def track(twin: DEATwin, kind: str, f: float, model=None, seed: int = SEED, **params) -> dict:
+    """Five cycles from rest at ``f`` Hz; e_rms, e_m of the last cycle (% of the range)."""
+    t = time_vector(CYCLES / f, DT)
+    r_n = sine(t, amplitude=0.4, offset=0.5, frequency=f, phase=-np.pi / 2)
+    nz = twin.normalization
+    c = make_controller(kind, model=model, dt=DT, limits=twin.limits, normalization=nz, **params)
+    res, _ = simulate(twin, c, nz.y_from_n(r_n), DT, seed=seed)
+    s = score(res.t, res.r_n, res.y_n, frequency=f, cycles="last")
+    return {"e_rms": s["e_rms_pct"], "e_m": s["e_m_pct"]}
+
+
+def feedforward_column(twin: DEATwin) -> np.ndarray:
+    """Our DIHC e_rms at every Table II frequency."""
+    model = identify(twin)
+    return np.array([track(twin, "feedforward", f, model)["e_rms"] for f in FREQS])
+
+
+def cost(ours: np.ndarray) -> float:
+    """Mean squared log-ratio to the paper's DIHC e_rms."""
+    return float(np.mean(np.log(ours / PAPER["feedforward_e_rms"].to_numpy()) ** 2))
+
+
+def search(noise_std: float = 0.0016, rounds: int = 3) -> tuple[dict, pd.DataFrame]:
+    """Block-coordinate grid search: the creep grid with the mode fixed, then the mode grid
+    with the creep fixed, repeated until the choice stops changing (at most ``rounds``).
+
+    Returns the best parameters and every evaluated candidate with its cost.
+    """
+    seen: dict[tuple, dict] = {}
+
+    def evaluate(p):
+        key = tuple(p[k] for k in GRID)
+        if key not in seen:
+            ff = feedforward_column(DEATwin(**p, noise_std=noise_std))
+            ratio = ff / PAPER["feedforward_e_rms"].to_numpy()
+            seen[key] = {**p, "noise_std": noise_std, "cost": cost(ff),
+                         "max_ratio": float(np.max(np.maximum(ratio, 1 / ratio)))}
+        return seen[key]["cost"]
+
+    best = dict(START)
+    for _ in range(rounds):
+        before = dict(best)
+        for block in (CREEP_GRID, MODE_GRID):
+            keys = list(block)
+            cands = [dict(best, **dict(zip(keys, v, strict=True)))
+                     for v in itertools.product(*(block[k] for k in keys))]
+            best = min(cands, key=evaluate)
+        if best == before:
+            break
+    df = pd.DataFrame(list(seen.values())).sort_values("cost").reset_index(drop=True)
+    return {**best, "noise_std": noise_std}, df
+
+
+def table(twin: DEATwin) -> pd.DataFrame:
+    """Every controller of Table II (and PI alone) on ``twin``, the paper's values beside."""
+    model = identify(twin)
+    rows = []
+    for f in FREQS:
+        row = {"frequency_hz": f}
+        for label, kind, kw in (
+            ("none", "none", {"map": "no_bias"}),
+            ("none_normalized", "none", {"map": "normalized"}),
+            ("feedforward", "feedforward", {}),
+            ("combined", "combined", {"kp": 0.4, "ki": 4.0}),
+            ("pi", "pi", {"kp": 0.4, "ki": 4.0}),
+        ):
+            m = model if kind in ("feedforward", "combined") else None
+            e = track(twin, kind, f, m, **kw)
+            row[f"{label}_e_rms"] = e["e_rms"]
+            row[f"{label}_e_m"] = e["e_m"]
+        rows.append(row)
+    ours = pd.DataFrame(rows)
+    return ours.merge(PAPER, on="frequency_hz", suffixes=("", "_paper"))
+
+
+def markdown(df: pd.DataFrame) -> str:
+    """Table II, ours beside the paper's (e_rms / e_m in %)."""
+    head = (
+        "| f [Hz] | none (no bias) | none (normalized) | DIHC | DIHC paper | DIHC+PI | "
+        "DIHC+PI paper | PI only | none paper |\n|---|---|---|---|---|---|---|---|---|\n"
+    )
+    def pair(r, p, suffix=""):
+        return f"{r[p + '_e_rms' + suffix]:.2f} / {r[p + '_e_m' + suffix]:.2f}"
+
+    lines = []
+    for _, r in df.iterrows():
+        lines.append(
+            f"| {r.frequency_hz:.1f} | {pair(r, 'none')} | {pair(r, 'none_normalized')} | "
+            f"{pair(r, 'feedforward')} | {pair(r, 'feedforward', '_paper')} | "
+            f"{pair(r, 'combined')} | {pair(r, 'combined', '_paper')} | {pair(r, 'pi')} | "
+            f"{pair(r, 'none', '_paper')} |"
+        )
+    return head + "\n".join(lines)
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--table", action="store_true", help="only the table, twin defaults")
+    ap.add_argument("--creep-taus", type=float, nargs="+", default=None,
+                    help="override the creep time-constant grid (s)")
+    args = ap.parse_args()
+    if args.creep_taus:
+        CREEP_GRID["creep_tau"] = sorted(args.creep_taus)
+        GRID["creep_tau"] = CREEP_GRID["creep_tau"]
+    t0 = time.perf_counter()
+    if args.table:
+        params = DEATwin().to_dict()
+        params = {k: params[k] for k in [*GRID, "noise_std"]}
+    else:
+        params, df = search()
+        print(f"grid of {len(df)} candidates searched in {time.perf_counter() - t0:.1f} s")
+        print(df.head(8).to_string(index=False))
+        # the noise is not searched: show how little the feedforward column depends on it
+        for k in (0.5, 2.0):
+            q = {**params, "noise_std": params["noise_std"] * k}
+            print(f"noise_std x{k}: cost {cost(feedforward_column(DEATwin(**q))):.4f}")
+    print("parameters:", params)
+    tab = table(DEATwin(**params))
+    print(markdown(tab))
+    ff, comb, none = (tab[f"{k}_e_rms"] for k in ("feedforward", "combined", "none"))
+    ratio = ff / tab["feedforward_e_rms_paper"]
+    print(
+        f"acceptance: none > ff > combined at every f: {bool(((none > ff) & (ff > comb)).all())};"
+        f" ff/paper in [{ratio.min():.2f}, {ratio.max():.2f}] (need 1/1.5..1.5);"
+        f" max combined {comb.max():.2f} % (need <= 2.5)"
+    )
+    print(f"total {time.perf_counter() - t0:.1f} s")
+
+
+if __name__ == "__main__":
+    main()
