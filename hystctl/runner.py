@@ -486,8 +486,12 @@ def _summary_frame(rows):
     from hystctl.runs import SUMMARY_COLUMNS
 
     rows = sorted(rows, key=lambda r: r["index"])
-    return pd.DataFrame([{c: r.get(c) for c in SUMMARY_COLUMNS} for r in rows],
-                        columns=list(SUMMARY_COLUMNS))
+    df = pd.DataFrame([{c: r.get(c) for c in SUMMARY_COLUMNS} for r in rows],
+                      columns=list(SUMMARY_COLUMNS))
+    for col in ("frequency_hz", "e_rms_pct", "e_m_pct", "max_abs", "mean_abs",
+                "window_start_s", "window_end_s"):
+        df[col] = df[col].astype(float)  # missing values (a drive's metrics) become NaN
+    return df
 
 
 def run_spec(
