@@ -1,7 +1,9 @@
-"""Pin a benchmark to one core: import this first, before numpy or numba.
+"""Make a benchmark single-core: import this first, before numpy or numba.
 
-Sets every thread-pool size (numba, OpenMP, BLAS) to 1 and, where the OS allows it, the
-process affinity to a single CPU, so that figures are single-core figures.
+Sets every thread-pool size (numba, OpenMP, BLAS) to 1, so that the process computes on one
+core at a time and the figures are single-core figures. The process is *not* bound to a fixed
+CPU by default: on a shared machine a fixed CPU may be the busy one; set
+``HYSTCTL_BENCH_CPU=N`` to bind it to CPU ``N``.
 """
 
 from __future__ import annotations
@@ -18,9 +20,8 @@ for _var in ("NUMBA_NUM_THREADS", "OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MK
     os.environ[_var] = "1"
 
 CORE = None
-if hasattr(os, "sched_setaffinity"):
-    _cpus = sorted(os.sched_getaffinity(0))
-    CORE = _cpus[-1]
+if os.environ.get("HYSTCTL_BENCH_CPU") and hasattr(os, "sched_setaffinity"):
+    CORE = int(os.environ["HYSTCTL_BENCH_CPU"])
     os.sched_setaffinity(0, {CORE})
 
 
@@ -39,5 +40,6 @@ def best_of(fn, repeat: int, number: int = 1) -> float:
 
 
 def header(title: str) -> None:
-    print(f"== {title} (one core: {'cpu ' + str(CORE) if CORE is not None else 'unpinned'}, "
-          f"threads=1)")
+    where = f"bound to cpu {CORE}" if CORE is not None else "not bound to a cpu"
+    load = os.getloadavg()[0] if hasattr(os, "getloadavg") else float("nan")
+    print(f"== {title} (threads=1, {where}; {os.cpu_count()} cpus, load average {load:.1f})")

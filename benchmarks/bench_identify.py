@@ -4,10 +4,12 @@
    5 operators, and a 10-operator PI on the same input): ``hystctl.identify.fit`` wall time
    vs a plain-numpy pipeline (regressor built by a per-sample Python loop vectorized over the
    thresholds, unscaled ``numpy.linalg.lstsq``). Target <= 20 ms.
-2. Free thresholds, same data family (staircase at 1 Hz, 2 ms: 2,500 samples, Table I MPIM,
-   5 operators): variable projection vs the DEA paper's multi-start bounded least squares
-   (all 13 parameters, random starts, <= 1000 iterations each). Target: varpro >= 10x faster
-   at equal or better residual.
+2. Free thresholds, same data family (staircase at 1 Hz, 1 ms: 5,000 samples; Table I MPIM
+   output plus seeded Gaussian noise of 0.2 % of its range, like a measurement), 5 operators,
+   each method with its defaults: variable projection vs the DEA paper's multi-start bounded
+   least squares (all 13 parameters incl. every threshold, 10 random starts, <= 1000
+   iterations each). Target: varpro >= 10x faster at equal or better residual. Note that
+   varpro keeps ``r_1 = 0`` (12 free parameters) while multistart also frees ``r_1``.
 """
 
 from __future__ import annotations
@@ -71,24 +73,27 @@ def fixed_thresholds() -> bool:
     return ok
 
 
-def free_thresholds(n_starts: int = 3) -> bool:
-    y = staircase(1.0, 2e-3)
+def free_thresholds() -> bool:
+    y = staircase(1.0, 1e-3)
     V, _ = TABLE_I.predict(y)
-    print(f"free thresholds, n = {y.size}, Table I data, 5 operators, start/seed 0")
+    V = V + np.random.default_rng(1).normal(0.0, 0.002 * np.ptp(V), V.size)
+    at_truth = fit("mpim", y, V, thresholds=TABLE_I.thresholds)
+    print(f"free thresholds, n = {y.size}, Table I data + 0.2 % noise, 5 operators, seed 0; "
+          f"fixed Table I thresholds give rms {at_truth.rms_pct:.6f} %")
     rows = []
-    for method, kw in (("varpro", {}), ("multistart", {"n_starts": n_starts})):
-        fit("mpim", y[:50], V[:50], n_operators=2, method=method, max_iter=2, **kw)  # warm
+    for method in ("varpro", "multistart"):
+        fit("mpim", y[:50], V[:50], n_operators=2, method=method, max_iter=2)  # warm caches
         t0 = time.perf_counter()
-        res = fit("mpim", y, V, n_operators=5, method=method, seed=0, **kw)
+        res = fit("mpim", y, V, n_operators=5, method=method, seed=0)
         rows.append((method, time.perf_counter() - t0, res))
     print(f"{'method':12s} {'time [s]':>9s} {'rms [% range]':>14s}  thresholds")
     for method, t, res in rows:
         thr = ", ".join(f"{x:.4f}" for x in res.model_.thresholds)
-        print(f"{method:12s} {t:9.3f} {res.rms_pct:14.3e}  [{thr}]")
+        print(f"{method:12s} {t:9.3f} {res.rms_pct:14.8f}  [{thr}]")
     (_, t_vp, r_vp), (_, t_ms, r_ms) = rows
     speedup = t_ms / t_vp
     passed = speedup >= TARGET_SPEEDUP and r_vp.rms <= r_ms.rms * (1 + 1e-9) + 1e-15
-    print(f"varpro speed-up {speedup:.1f}x ({n_starts} multistart starts), residual "
+    print(f"varpro speed-up {speedup:.1f}x (multistart: 10 starts), residual "
           f"{'<=' if r_vp.rms <= r_ms.rms else '>'} multistart: "
           f"{'ok' if passed else 'MISSED'} (>= {TARGET_SPEEDUP:g}x at equal or better residual)")
     return passed

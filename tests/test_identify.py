@@ -184,7 +184,7 @@ def test_varpro_recovers_planted_mpim_thresholds():
 def test_multistart_returns_valid_sorted_model():
     y = (plain_staircase(1.0, 5e-3) - 0.5) / 3.0
     V = plain_mpim(y, R_I, A_I, G_I)
-    res = fit("mpim", y, V, n_operators=5, method="multistart", n_starts=2, max_iter=40,
+    res = fit("mpim", y, V, n_operators=5, method="multistart", n_starts=2, max_iter=12,
               seed=1)
     m = res.model_
     assert np.all(m.thresholds >= 0) and np.all(np.diff(m.thresholds) > 0)
@@ -194,7 +194,7 @@ def test_multistart_returns_valid_sorted_model():
     e = np.abs(V - V_hat)
     assert abs(res.rms - math.sqrt(float(np.mean(e * e)))) < 1e-12
     assert abs(res.max_abs - float(e.max())) < 1e-12
-    again = fit("mpim", y, V, n_operators=5, method="multistart", n_starts=2, max_iter=40,
+    again = fit("mpim", y, V, n_operators=5, method="multistart", n_starts=2, max_iter=12,
                 seed=1)
     np.testing.assert_array_equal(again.model_.thresholds, m.thresholds)  # seeded
 

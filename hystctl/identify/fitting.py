@@ -23,7 +23,7 @@ METHODS = ("lsq", "varpro", "multistart")
 DEFAULT_OPERATORS = {"mpim": 5, "pi": 7, "rdpi": 7}
 
 #: random starts when ``n_starts`` is not given
-DEFAULT_STARTS = {"lsq": 1, "varpro": 1, "multistart": 10}
+DEFAULT_STARTS = {"lsq": 1, "varpro": 2, "multistart": 10}
 
 
 def _signal(u, name: str) -> np.ndarray:
@@ -92,8 +92,9 @@ def fit(kind: str, u, y, *, thresholds=None, n_operators: int | None = None,
     seed : int
         Seed of the random starts (``numpy.random.default_rng``).
     n_starts : int, optional
-        Random starts: default 10 for ``"multistart"``; for ``"varpro"`` the default 1 is the
-        uniform start, more add random threshold sets.
+        Random starts: default 10 for ``"multistart"``; for ``"varpro"`` local searches from
+        the given (or uniform) thresholds and from the best ``n_starts - 1`` of a screening of
+        random threshold sets (default 2 searches).
     max_iter : int
         Iteration limit of each nonlinear start (function evaluations of ``least_squares``).
     input, output : Signal, optional

@@ -16,7 +16,12 @@ while held (:func:`_threshold_slopes`, read off the operator outputs themselves)
 finite differences. The thresholds are parametrized by positive increments
 ``r = r_0 + cumsum(delta)``, ``delta_i >= delta_min``, so that they stay non-negative and
 strictly increasing for every trial point; a zero first threshold stays fixed at 0 (it is the
-linear term). Each increment is also bounded above by the largest useful threshold (the
+linear term; a start with ``r_0 > 0`` frees it). A tiny positive ``r_0`` is not a small
+change from ``r_0 = 0``: the span of ``{u, p_{r_0}}`` then contains ``dp/dr``, one direction
+more than the merged column at exactly 0, so the two model classes are kept apart. The local
+searches start from the given thresholds and from the best of a cheap screening of random
+threshold sets. Each increment
+is also bounded above by the largest useful threshold (the
 input's range for one-sided plays, half of it for symmetric plays).
 """
 
@@ -121,10 +126,20 @@ def _thresholds(delta: np.ndarray, fixed_zero: bool) -> np.ndarray:
     return np.concatenate([[0.0], r]) if fixed_zero else r
 
 
+#: random threshold sets screened per operator before the local searches
+SCREEN_PER_OPERATOR = 8
+#: local-search tolerances (least_squares): the fit error is piecewise smooth in the
+#: thresholds (kinks where a sample changes branch), so tighter ones only add iterations
+FTOL, XTOL, GTOL = 1e-12, 1e-10, 1e-12
+
+
 def varpro(kind: str, u: np.ndarray, y: np.ndarray, r0: np.ndarray, *, dt, rate_tau: float,
            constraint: str, eps: float, rng: np.random.Generator, n_starts: int,
            max_iter: int, r_max: float) -> tuple[np.ndarray, dict]:
-    """Optimize thresholds from ``r0`` (and ``n_starts - 1`` random starts); best thresholds.
+    """Optimize thresholds; the best of ``n_starts`` local searches from screened starts.
+
+    The starts are ``r0`` and the ``n_starts - 1`` best (by fixed-threshold residual) of
+    ``SCREEN_PER_OPERATOR * m`` random sorted threshold sets drawn from ``rng``.
 
     Returns
     -------
@@ -167,10 +182,23 @@ def varpro(kind: str, u: np.ndarray, y: np.ndarray, r0: np.ndarray, *, dt, rate_
 
     jac = jacobian if constraint == "none" else "2-point"
 
-    starts = [np.diff(np.concatenate([[0.0], r0])) if not fixed_zero else np.diff(r0)]
-    for _ in range(n_starts - 1):
-        r = np.sort(rng.uniform(0.0, r_max, m_free))
-        starts.append(np.diff(np.concatenate([[0.0], r])))
+    def to_delta(r_free):
+        return np.diff(np.concatenate([[0.0], r_free]))
+
+    # the given thresholds are always one start; further starts are the best of
+    # SCREEN_PER_OPERATOR * m random sorted sets, ranked by their fixed-threshold residual
+    # (one linear solve each: cheap next to a local search, and it avoids most poor basins)
+    first = to_delta(r0[int(fixed_zero):])
+    starts = [first]
+    if m_free and n_starts > 1:
+        candidates = [to_delta(np.sort(rng.uniform(0.0, r_max, m_free)))
+                      for _ in range(SCREEN_PER_OPERATOR * r0.size)]
+        costs = []
+        for c in candidates:
+            e = residual(np.clip(c, bounds[0], bounds[1]))
+            costs.append(float(e @ e))
+        order = np.argsort(costs, kind="stable")
+        starts += [candidates[i] for i in order[: n_starts - 1]]
     best, nfev = None, 0
     for delta0 in starts:
         delta0 = np.clip(delta0, bounds[0], bounds[1])
@@ -179,7 +207,7 @@ def varpro(kind: str, u: np.ndarray, y: np.ndarray, r0: np.ndarray, *, dt, rate_
                                "nfev": 1, "starts": 1}
         res = least_squares(residual, delta0, jac=jac, bounds=bounds, method="trf",
                             x_scale="jac",
-                            ftol=1e-14, xtol=1e-14, gtol=1e-14, max_nfev=max_iter)
+                            ftol=FTOL, xtol=XTOL, gtol=GTOL, max_nfev=max_iter)
         nfev += res.nfev
         if best is None or res.cost < best.cost:
             best = res
