@@ -365,3 +365,28 @@ def test_varpro_jacobian_matches_central_differences(kind):
         fd = (rho(r + e) - rho(r - e)) / (2 * h)
         # piecewise-smooth in r: a few samples switch branch inside +-h, so compare in norm
         assert np.linalg.norm(J[:, jj] - fd) <= 1e-4 * np.linalg.norm(fd)
+
+
+def test_mpim_without_zero_threshold_keeps_every_weight():
+    y = (plain_staircase(1.0, 2e-3) - 0.5) / 3.0
+    r = [0.05, 0.3, 0.6]
+    a = [-0.3, 0.2, -0.1]
+    g = [-0.2, 1.5, 0.02]
+    res = fit("mpim", y, plain_mpim(y, r, a, g), thresholds=r)
+    np.testing.assert_allclose(res.model_.weights, a, rtol=0, atol=1e-9)
+    np.testing.assert_allclose(res.model_.poly, g, rtol=0, atol=1e-9)
+    assert "merged" not in res.notes
+
+
+def test_model_file_round_trip_with_fit_block(tmp_path, dea_data):
+    from hystctl.models import load_model, save_model
+
+    y, V = dea_data
+    res = fit("mpim", y, V, thresholds=R_I, direction="inverse")
+    save_model(res.model_, tmp_path / "m.yaml", fit=res.to_dict())
+    back = load_model(tmp_path / "m.yaml")
+    np.testing.assert_array_equal(back.weights, res.model_.weights)
+    np.testing.assert_array_equal(back.poly, res.model_.poly)
+    assert back.direction == "inverse"
+    e = evaluate(back, y, V)
+    assert e["rms_pct"] < 1e-9
