@@ -390,3 +390,12 @@ def test_model_file_round_trip_with_fit_block(tmp_path, dea_data):
     assert back.direction == "inverse"
     e = evaluate(back, y, V)
     assert e["rms_pct"] < 1e-9
+
+
+def test_varpro_with_invertible_constraint():
+    u = plain_multi_loop(5e-4)
+    z = plain_pi(u, [0.0, 10.0, 20.0, 30.0], [1.0, -0.7, -0.6, 0.2])  # not invertible
+    res = fit("pi", u, z, n_operators=4, method="varpro", constraint="invertible",
+              n_starts=1, max_iter=10)
+    assert np.all(np.cumsum(res.model_.weights) > 0)
+    assert np.all(np.diff(res.model_.thresholds) > 0) and res.model_.thresholds[0] == 0.0
