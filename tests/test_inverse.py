@@ -128,6 +128,16 @@ def test_numerical_pi_equals_analytic(pi_model, minor_loops):
     np.testing.assert_allclose(u_num, minor_loops, rtol=0, atol=1e-9)
 
 
+@pytest.mark.parametrize("seed", [5, 6])
+def test_numerical_pi_any_history(pi_model, seed):
+    _, p = pi_model.predict(random_walk(2000, seed + 20))
+    u = random_walk(8000, seed)
+    z, _ = pi_model.predict(u, state=p)
+    u_hat, _ = numerical_inverse(pi_model, z, state=p)
+    np.testing.assert_allclose(plain_pi(u_hat, R2, W2, 1.5, -2.0, state=p), z, rtol=0, atol=1e-9)
+    np.testing.assert_allclose(u_hat, u, rtol=0, atol=1e-9)
+
+
 @pytest.mark.parametrize("seed", [3, 4])
 def test_numerical_mpim_table_i_any_history(seed):
     rng = np.random.default_rng(seed)
