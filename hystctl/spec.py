@@ -271,7 +271,9 @@ class ExperimentSpec(_Strict):
             return len(sig.amplitudes) / sig.frequency
         if self.duration is not None:
             return self.duration
-        return self.cycles / sig.frequency
+        # whole samples covering every cycle: the last cycle is complete (and scored)
+        n = math.ceil(self.cycles / (sig.frequency * self.dt) - 1e-9)
+        return n * self.dt
 
     @property
     def n_cycles(self) -> int | None:
