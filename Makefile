@@ -21,9 +21,12 @@ report: setup
 test: setup
 	$(BIN)/python -m pytest -q
 
+# On purpose only: rewrite the golden tables (tests/golden/) from the current code, then check
+# them; review `git diff tests/golden/` before committing (see tests/golden/README.md).
 golden: setup
-	$(BIN)/python -m pytest -q tests --force-regen -p no:cacheprovider || true
-	@echo "Golden tables regenerated: review 'git diff tests/' before committing."
+	$(BIN)/python -m pytest -q tests/test_report.py -k golden_tables --force-regen -p no:cacheprovider
+	$(BIN)/python -m pytest -q tests/test_report.py -k golden -p no:cacheprovider
+	@echo "Golden tables regenerated: review 'git diff tests/golden/' before committing."
 
 bench: setup
 	$(BIN)/python benchmarks/run_all.py

@@ -656,6 +656,37 @@ def track(
     raise_on_failures(summary)
 
 
+@app.command()
+@handle_errors
+def report(
+    out: Annotated[
+        Path,
+        typer.Option("--out", help="Report folder: writes OUT/dea/ and OUT/README.md.",
+                     file_okay=False),
+    ] = Path("reports"),
+    jobs: Annotated[
+        int | None,
+        typer.Option("--jobs", min=1, help="Worker processes (default: all cores)."),
+    ] = None,
+    quiet: Annotated[bool, typer.Option("--quiet", help="No progress lines (CI).")] = False,
+) -> None:
+    """Regenerate the DEA paper's tables and figures on the simulated twin.
+
+    Runs the experiments of `experiments/dea/` (identification, sweep, staircase, tracking,
+    PI only, creep), then writes `OUT/dea/`: Table I and Table II beside the paper's numbers
+    (CSV, Markdown, LaTeX), Figs. 4, 5, 8, 10, 12, 13, 14 (PNG and PDF), and the index
+    `OUT/README.md`. Built in a staging folder and moved into place at the end: if an
+    experiment fails, the message names it, `OUT/dea/` is left as it was, the partial build is
+    in `OUT/dea.incomplete/`, and the exit code is non-zero.
+    """
+    from hystctl.report.dea import build_report
+
+    console = _console()
+    final = build_report(out, quiet=quiet, jobs=jobs,
+                         progress=None if quiet else (lambda line: console.print(line)))
+    console.print(f"wrote {final} and {out / 'README.md'}")
+
+
 def main() -> None:
     """Entry point of the ``hystctl`` script."""
     try:

@@ -61,21 +61,23 @@ def make_runs(root: Path) -> Path:
             e_rms, e_m = planted(kind, k)
             run = f"{len(rows):03d}-{kind}-f{f:g}"
             rows.append(dict(experiment="dea-table2", run=run, plant="dea_twin", controller=kind,
-                             frequency_hz=f, e_rms_pct=e_rms, e_m_pct=e_m, status="ok"))
+                             frequency_hz=f, e_rms_pct=e_rms, e_m_pct=e_m, status="COMPLETED"))
             g = {"none": 0.8, "feedforward": 0.97, "combined": 1.0}[kind]
             data.append(_sine_run(f, 3, dt, lag=0.02, gain=g, drift=0.3))
     _write_experiment(root / "tracking", rows, data)
     e_rms, e_m = planted("pi", 0)
     _write_experiment(
         root / "pi_only",
-        [dict(experiment="dea-fig14", run="000-pi-f0.1", plant="dea_twin", controller="pi",
-              frequency_hz=0.1, e_rms_pct=e_rms, e_m_pct=e_m, status="ok")],
-        [_sine_run(0.1, 3, dt, lag=0.5, gain=0.95)],
+        [dict(experiment="dea-fig14", run=f"00{i}-{k}-f0.1", plant="dea_twin", controller=k,
+              frequency_hz=0.1, e_rms_pct=e_rms + i, e_m_pct=e_m + i, status="COMPLETED")
+         for i, k in enumerate(("pi", "feedforward", "combined"))],
+        [_sine_run(0.1, 3, dt, lag=0.5, gain=0.95), _sine_run(0.1, 3, dt, lag=0.02, gain=0.97),
+         _sine_run(0.1, 3, dt, lag=0.0, gain=1.0)],
     )
     _write_experiment(
         root / "creep",
         [dict(experiment="dea-fig13", run=f"00{i}-{k}-f1", plant="dea_twin", controller=k,
-              frequency_hz=1.0, e_rms_pct=1.0, e_m_pct=2.0, status="ok")
+              frequency_hz=1.0, e_rms_pct=1.0, e_m_pct=2.0, status="COMPLETED")
          for i, k in enumerate(("feedforward", "combined"))],
         [_sine_run(1.0, 30, dt, lag=0.02, gain=0.97, drift=1.0),
          _sine_run(1.0, 30, dt, lag=0.02, gain=1.0)],
@@ -89,7 +91,7 @@ def make_runs(root: Path) -> Path:
         y = 6.0 * (u - 0.5) ** 1.2
         st_rows.append(dict(experiment="dea-fig5", run=f"00{i}-open_loop-f{f:g}", plant="dea_twin",
                             controller="open_loop", frequency_hz=f, e_rms_pct=np.nan,
-                            e_m_pct=np.nan, status="ok"))
+                            e_m_pct=np.nan, status="COMPLETED"))
         st_data.append(pd.DataFrame({"t": t, "r": np.nan, "u": u, "y": y}))
     _write_experiment(root / "staircase", st_rows, st_data)
     t = np.arange(0.0, 60.0, dt)
@@ -97,7 +99,7 @@ def make_runs(root: Path) -> Path:
     _write_experiment(
         root / "sweep",
         [dict(experiment="dea-fig4", run="000-open_loop", plant="dea_twin", controller="open_loop",
-              frequency_hz=np.nan, e_rms_pct=np.nan, e_m_pct=np.nan, status="ok")],
+              frequency_hz=np.nan, e_rms_pct=np.nan, e_m_pct=np.nan, status="COMPLETED")],
         [pd.DataFrame({"t": t, "r": np.nan, "u": u, "y": 5 * (u - 0.5)})],
     )
     ident = root / "identify"
@@ -108,10 +110,11 @@ def make_runs(root: Path) -> Path:
     )
     save_model(model, ident / "model.yaml")
     (ident / "fit.json").write_text(json.dumps({"rms_pct": 0.5, "max_pct": 1.5}))
-    y = 0.5 + 0.4 * np.sin(np.linspace(0, 6 * np.pi, 600))
-    v = TABLE_I.predict(y)[0]
-    pd.DataFrame({"t": np.arange(y.size) * dt, "y": y, "V": v}).to_csv(ident / "data.csv",
-                                                                       index=False)
+    y_n = 0.5 + 0.4 * np.sin(np.linspace(0, 6 * np.pi, 600))
+    u_n = TABLE_I.predict(y_n)[0]
+    used = (np.arange(y_n.size) >= 100).astype(int)
+    pd.DataFrame({"t": np.arange(y_n.size) * dt, "u": 0.5 + 3 * u_n, "y": 5 * y_n, "u_n": u_n,
+                  "y_n": y_n, "used": used}).to_csv(ident / "data.csv", index=False)
     return root
 
 
@@ -270,12 +273,14 @@ def test_figures_label_every_axis_with_units(synthetic):
     from hystctl.report.dea import read_experiment
 
     tr = read_experiment(synthetic / "tracking")
+    creep = read_experiment(synthetic / "creep")
     ff, cb = tr.run_data("feedforward", 0.1), tr.run_data("combined", 0.1)
     drawn = [
         F.fig10_feedforward(ff, frequency=0.1),
         F.fig12_combined({0.1: cb, 1.0: tr.run_data("combined", 1.0)}, {0.1: ff}),
         F.fig14_controllers({"feedforward": ff, "combined": cb}, frequency=0.1),
         F.fig5_staircase(read_experiment(synthetic / "staircase").by_frequency()),
+        F.fig13_creep({k: creep.run_data(k) for k in ("feedforward", "combined")}, frequency=1.0),
     ]
     for d in drawn:
         for ax in d.axes:
@@ -322,7 +327,7 @@ def fake_runner(monkeypatch, synthetic):
         shutil.copytree(synthetic / name, out)
         s = pd.read_csv(Path(out) / "summary.csv")
         if name == calls["bad_status"]:
-            s.loc[0, "status"] = "failed"
+            s.loc[0, "status"] = "FAILED"
             (Path(out) / s.loc[0, "run"] / "meta.json").write_text('{"error": "NaN in y"}')
         return s
 
@@ -392,3 +397,112 @@ def test_out_not_writable(tmp_path):
         build_report(blocker / "reports")
     assert "--out" in str(info.value) and info.value.exit_code == 2
     assert isinstance(info.value, HystctlError)
+
+
+# -- the real experiments: golden tables, a controller change, determinism ---------------------
+GOLDEN_DIR = Path(__file__).parent / "golden"
+
+
+def _regen(config) -> bool:
+    """``make golden`` (pytest --force-regen) or HYSTCTL_REGEN_GOLDEN=1 rewrites the goldens."""
+    import os
+
+    return bool(config.getoption("--force-regen", default=False)) or (
+        os.environ.get("HYSTCTL_REGEN_GOLDEN") == "1"
+    )
+
+
+@pytest.fixture(scope="module")
+def real_report(tmp_path_factory):
+    """Table I and Table II from the real experiments on the twin (no figures)."""
+    from hystctl.report.dea import (
+        TABLE_EXPERIMENTS,
+        default_experiments_dir,
+        render,
+        run_experiments,
+    )
+
+    root = tmp_path_factory.mktemp("real")
+    run_experiments(default_experiments_dir(), root / "runs", only=TABLE_EXPERIMENTS)
+    (root / "out").mkdir()
+    return render(root / "runs", root / "out", figures=False)
+
+
+def _golden_check(name: str, table: pd.DataFrame, *, regenerate=False, rows="all"):
+    from hystctl.report.dea import GOLDEN
+
+    keys, tol = GOLDEN[name]
+    tol = {c: golden.Tolerance(*v) for c, v in tol.items()}
+    path = GOLDEN_DIR / f"{name}.csv"
+    if regenerate:
+        return golden.check_golden(table, path, keys=keys, tolerances=tol, regenerate=True)
+    expected = pd.read_csv(path)
+    actual = pd.read_csv(golden._roundtrip(table))
+    return golden.compare_tables(actual, expected, keys=keys, tolerances=tol, rows=rows)
+
+
+@pytest.mark.parametrize("name", ["table1", "table2"])
+def test_golden_tables(real_report, request, name):
+    """The tables of the real experiments match tests/golden/ (``make golden`` to renew)."""
+    table = real_report.tables[name]
+    mm = _golden_check(name, table, regenerate=_regen(request.config))
+    if mm:
+        pytest.fail(
+            golden.format_diff(mm, name=f"tests/golden/{name}.csv")
+            + "\nIf the change is intended: `make golden`, then review `git diff tests/golden/`.",
+            pytrace=False,
+        )
+
+
+def _tracking(tmp_path: Path, *, kp: float = 0.4, freqs: list[float] | None = None) -> Path:
+    """experiments/dea/tracking.yaml with the combined PI gain kp (and only ``freqs``, Hz).
+
+    Each run's noise seed derives from its index in the sweep, so only the full sweep gives
+    the golden table's numbers; a reduced sweep is for run-to-run comparisons.
+    """
+    import yaml
+
+    from hystctl.report.dea import default_experiments_dir
+
+    data = yaml.safe_load((default_experiments_dir() / "tracking.yaml").read_text())
+    for c in data["sweep"]["controller"]:
+        if c["kind"] == "combined":
+            c["kp"] = kp
+    if freqs is not None:
+        data["sweep"]["reference.frequency"] = freqs
+    path = tmp_path / f"tracking_kp{kp:g}.yaml"
+    path.write_text(yaml.safe_dump(data, sort_keys=False))
+    return path
+
+
+def test_pi_gain_change_fails_golden_check(tmp_path):
+    """A deliberate controller change (PI kp 0.4 -> 0.6) moves Table II beyond tolerance."""
+    from hystctl.report.dea import table_ii
+    from hystctl.runner import run_spec
+
+    summary = run_spec(_tracking(tmp_path, kp=0.6), tmp_path / "runs")
+    t2 = table_ii(summary)
+    mm = _golden_check("table2", t2, rows="actual")
+    moved = {(dict(m.key)["controller"], m.column) for m in mm}
+    # only the combined controller moved, and it moved in both metrics
+    assert {k for k, _ in moved} == {"combined"}, golden.format_diff(mm)
+    assert {"e_rms_pct", "e_m_pct"} <= {c for _, c in moved}
+    text = golden.format_diff(mm, name="table2")
+    assert "controller=combined frequency_hz=0.1" in text and "e_rms_pct" in text
+
+
+def test_tables_are_deterministic_across_runs_and_jobs(tmp_path):
+    """Two runs (1 and 2 worker processes) write byte-identical summary and table CSVs."""
+    from hystctl.report.dea import table_ii
+    from hystctl.report.tables import CSV_FLOAT_FORMAT
+    from hystctl.runner import run_spec
+
+    spec = _tracking(tmp_path, freqs=[0.1, 1.0])
+    texts = []
+    for k, jobs in enumerate((1, 2)):
+        out = tmp_path / f"run{k}"
+        run_spec(spec, out, jobs=jobs)
+        s = pd.read_csv(out / "summary.csv", dtype={"run": str})
+        t2 = table_ii(s).to_csv(index=False, float_format=CSV_FLOAT_FORMAT, lineterminator="\n")
+        texts.append(((out / "summary.csv").read_bytes(), t2))
+    assert texts[0] == texts[1]

@@ -43,7 +43,9 @@ from hystctl.report import paper
 
 __all__ = [
     "EXPERIMENTS",
+    "TABLE_EXPERIMENTS",
     "FIGURES",
+    "GOLDEN",
     "DeaReport",
     "default_experiments_dir",
     "build_report",
@@ -78,11 +80,15 @@ FIGURES: dict[str, tuple[str, str]] = {
     "fig12_combined": ("Fig. 12", "Combined DIHC + PI at 0.1 Hz (A-C) and 1 Hz (D-F): time "
                        "response, y against y_d in the last cycle, tracking errors (DIHC "
                        "alone for comparison)."),
-    "fig13_creep": ("Fig. 13", "Creep at 1 Hz: (A) DIHC alone drifts; (B) with the PI "
-                    "feedback the drift is removed."),
+    "fig13_creep": ("Fig. 13", "Creep at 1 Hz from rest: (A) DIHC alone, (B) DIHC + PI "
+                    "(response thin, per-cycle peak and trough thick), (C) the drift: each "
+                    "cycle's mean of y - y_d; DIHC alone keeps it, the PI feedback removes it."),
     "fig14_controllers": ("Fig. 14", "Controllers compared: (A) y against y_d, (B) tracking "
                           "errors; PI feedback alone leaves the hysteresis."),
 }
+
+#: the experiments the two tables need (the golden check runs only these)
+TABLE_EXPERIMENTS = ("identify", "tracking", "pi_only")
 
 #: role of each Table II column in our reproduction (see the index document)
 ROLES: dict[str, str] = {
@@ -92,7 +98,20 @@ ROLES: dict[str, str] = {
     "pi": "prediction",
 }
 
-_FAILED_STATUS = ("failed", "error", "aborted", "incomplete")
+#: the only status of a finished run (hystctl.runs: RUNNING -> COMPLETED | FAILED | INTERRUPTED)
+_DONE_STATUS = "COMPLETED"
+
+#: golden-table checks: table -> (row key columns, per-column tolerances as (atol, rtol)).
+#: Metrics are in % of the reference range; 0.005 pp is below the tables' 2 printed decimals
+#: yet far above rounding noise between machines (the runs are seeded and deterministic).
+GOLDEN: dict[str, tuple[tuple[str, ...], dict[str, tuple[float, float]]]] = {
+    "table2": (
+        ("controller", "frequency_hz"),
+        {c: (0.005, 0.0) for c in ("e_rms_pct", "e_m_pct", "paper_e_rms_pct", "paper_e_m_pct",
+                                   "diff_e_rms_pct", "diff_e_m_pct")},
+    ),
+    "table1": (("parameter",), {"paper": (0.0, 0.0), "ours": (5e-4, 0.0), "diff": (5e-4, 0.0)}),
+}
 
 
 def default_experiments_dir() -> Path:
@@ -153,7 +172,8 @@ def read_experiment(folder: str | Path, name: str | None = None) -> Experiment:
     path = folder / "summary.csv"
     if not path.is_file():
         raise DataError(f"{path}: summary missing (was the experiment run?)")
-    summary = pd.read_csv(path)
+    # run ids such as "000" must stay text
+    summary = pd.read_csv(path, dtype={"run": str, "controller": str})
     need = {"run", "controller", "frequency_hz", "e_rms_pct", "e_m_pct"}
     missing = need - set(summary.columns)
     if missing:
@@ -178,7 +198,8 @@ def table_ii(tracking: pd.DataFrame, pi_only: pd.DataFrame | None = None) -> pd.
     tracking : DataFrame
         ``summary.csv`` of the tracking experiment (controllers none/feedforward/combined).
     pi_only : DataFrame, optional
-        ``summary.csv`` of the PI-only experiment (Fig. 14); its rows get controller ``pi``.
+        ``summary.csv`` of the PI-only experiment (Fig. 14); its ``pi`` rows are added (its
+        DIHC and DIHC + PI comparison runs repeat the tracking experiment's and are left out).
 
     Returns
     -------
@@ -190,7 +211,8 @@ def table_ii(tracking: pd.DataFrame, pi_only: pd.DataFrame | None = None) -> pd.
     """
     frames = [tracking.assign(controller=tracking["controller"].astype(str).map(_controller_kind))]
     if pi_only is not None and not pi_only.empty:
-        frames.append(pi_only.assign(controller="pi"))
+        labels = pi_only["controller"].astype(str).map(_controller_kind)
+        frames.append(pi_only[labels == "pi"].assign(controller="pi"))
     runs = pd.concat(frames, ignore_index=True)
     runs["frequency_hz"] = runs["frequency_hz"].astype(float).round(9)
     ours = (
@@ -333,6 +355,7 @@ class DeaReport:
     model: object
     twin: dict
     seconds: dict[str, float] = field(default_factory=dict)
+    baseline: str = ""
 
 
 def _write_markdown_tables(path: Path, blocks: list[tuple[str, pd.DataFrame]]) -> None:
@@ -397,51 +420,97 @@ def _save(drawn, dest: Path, stem: str) -> Path:
     return png
 
 
-def _figures(dest: Path, exps: dict[str, Experiment], ident: dict) -> dict[str, Path]:
+def _draw(stem: str, exps: dict[str, Experiment], ident: dict):
+    """Draw one figure of :data:`FIGURES` from the run folders (``None``: no runs for it)."""
     from hystctl.report import figures as F
 
-    out: dict[str, Path] = {}
-    if "sweep" in exps and not exps["sweep"].summary.empty:
-        e = exps["sweep"]
-        d = e.data(str(e.summary.iloc[0]["run"]))
-        out["fig04_sweep"] = _save(F.fig4_sweep(d), dest, "fig04_sweep")
-    if "staircase" in exps:
-        runs = exps["staircase"].by_frequency()
-        if runs:
-            out["fig05_staircase"] = _save(F.fig5_staircase(runs), dest, "fig05_staircase")
-    if ident.get("data") is not None:
-        d = ident["data"]
-        v_model = ident["model"].predict(d["y"].to_numpy())[0]
-        drawn = F.fig8_identification(d["y"].to_numpy(), d["V"].to_numpy(), v_model,
-                                      t=d["t"].to_numpy() if "t" in d else None)
-        out["fig08_identification"] = _save(drawn, dest, "fig08_identification")
     tr = exps.get("tracking")
-    if tr is not None:
-        ff = tr.run_data("feedforward", 0.1)
-        if ff is not None:
-            out["fig10_feedforward"] = _save(F.fig10_feedforward(ff, frequency=0.1), dest,
-                                             "fig10_feedforward")
+    if stem == "fig04_sweep":
+        e = exps.get("sweep")
+        if e is None or e.summary.empty:
+            return None
+        return F.fig4_sweep(e.data(str(e.summary.iloc[0]["run"])))
+    if stem == "fig05_staircase":
+        runs = exps["staircase"].by_frequency() if "staircase" in exps else {}
+        return F.fig5_staircase(runs) if runs else None
+    if stem == "fig08_identification":
+        d = ident.get("data")
+        if d is None:
+            return None
+        v_model = ident["model"].predict(d["y"].to_numpy())[0]
+        return F.fig8_identification(d["y"].to_numpy(), d["V"].to_numpy(), v_model,
+                                     t=d["t"].to_numpy() if "t" in d else None)
+    if stem == "fig10_feedforward":
+        ff = tr.run_data("feedforward", 0.1) if tr is not None else None
+        return F.fig10_feedforward(ff, frequency=0.1) if ff is not None else None
+    if stem == "fig12_combined":
+        if tr is None:
+            return None
         comb = {f: d for f in (0.1, 1.0) if (d := tr.run_data("combined", f)) is not None}
         ffs = {f: d for f in (0.1, 1.0) if (d := tr.run_data("feedforward", f)) is not None}
-        if comb:
-            out["fig12_combined"] = _save(F.fig12_combined(comb, ffs), dest, "fig12_combined")
-    if "creep" in exps:
-        e = exps["creep"]
+        return F.fig12_combined(comb, ffs) if comb else None
+    if stem == "fig13_creep":
+        e = exps.get("creep")
+        if e is None or e.summary.empty:
+            return None
         runs = {k: d for k in ("feedforward", "combined") if (d := e.run_data(k)) is not None}
-        if runs:
-            out["fig13_creep"] = _save(F.fig13_creep(runs), dest, "fig13_creep")
-    if "pi_only" in exps and not exps["pi_only"].summary.empty:
-        row = exps["pi_only"].summary.iloc[0]
-        f = float(row["frequency_hz"])
-        runs = {"pi": exps["pi_only"].data(str(row["run"]))}
-        if tr is not None:
-            for k in ("feedforward", "combined"):
+        f = float(e.summary["frequency_hz"].iloc[0])
+        return F.fig13_creep(runs, frequency=f) if runs else None
+    if stem == "fig14_controllers":
+        pio = exps.get("pi_only")
+        if pio is None or pio.select("pi").empty:
+            return None
+        f = float(pio.select("pi").iloc[0]["frequency_hz"])
+        runs = {}
+        for k in ("pi", "feedforward", "combined"):
+            # the experiment's own comparison runs, else the tracking run at that frequency
+            d = pio.run_data(k, f)
+            if d is None and tr is not None:
                 d = tr.run_data(k, f)
-                if d is not None:
-                    runs[k] = d
-        out["fig14_controllers"] = _save(F.fig14_controllers(runs, frequency=f), dest,
-                                         "fig14_controllers")
+            if d is not None:
+                runs[k] = d
+        return F.fig14_controllers(runs, frequency=f)
+    raise ValueError(f"unknown figure {stem!r}")
+
+
+def _read_all(runs_dir: Path) -> dict[str, Experiment]:
+    return {
+        name: read_experiment(runs_dir / name, name)
+        for name, (_, how) in EXPERIMENTS.items()
+        if how == "track" and (runs_dir / name / "summary.csv").is_file()
+    }
+
+
+def _draw_and_save(stems: list[str], runs_dir: Path, dest: Path) -> dict[str, Path]:
+    """Draw and save some figures (also the body of a worker process: reads its own data)."""
+    exps = _read_all(runs_dir)
+    ident = _read_identification(runs_dir / "identify")
+    out = {}
+    for stem in stems:
+        drawn = _draw(stem, exps, ident)
+        if drawn is not None:
+            out[stem] = _save(drawn, dest, stem)
     return out
+
+
+def _figures(runs_dir: Path, dest: Path, *, jobs: int | None = None) -> dict[str, Path]:
+    """All figures; with ``jobs`` > 1 split over worker processes (figures are independent)."""
+    stems = list(FIGURES)
+    n = min(len(stems), jobs if jobs is not None else (os.cpu_count() or 1))
+    if n <= 1:
+        return _draw_and_save(stems, runs_dir, dest)
+    from joblib import Parallel, delayed
+
+    # the costliest figures first, dealt round-robin so the workers finish together
+    cost = ["fig12_combined", "fig14_controllers", "fig10_feedforward", "fig05_staircase",
+            "fig13_creep", "fig04_sweep", "fig08_identification"]
+    ordered = [s for s in cost if s in stems] + [s for s in stems if s not in cost]
+    parts = [ordered[k::n] for k in range(n)]
+    results = Parallel(n_jobs=n, backend="loky")(
+        delayed(_draw_and_save)(p, runs_dir, dest) for p in parts
+    )
+    merged = {k: v for r in results for k, v in r.items()}
+    return {s: merged[s] for s in stems if s in merged}
 
 
 def _read_identification(folder: Path) -> dict:
@@ -456,9 +525,19 @@ def _read_identification(folder: Path) -> dict:
     fit_file = folder / "fit.json"
     if fit_file.is_file():
         out["fit"] = json.loads(fit_file.read_text(encoding="utf-8"))
+    elif model_file.is_file():
+        import yaml
+
+        out["fit"] = (yaml.safe_load(model_file.read_text(encoding="utf-8")) or {}).get("fit") or {}
     data_file = folder / "data.csv"
     if data_file.is_file() and out["model"] is not None:
-        out["data"] = pd.read_csv(data_file)
+        d = pd.read_csv(data_file)
+        if "used" in d:
+            d = d[d["used"].astype(bool)]
+        # the inverse MPIM maps normalized displacement y_n to normalized voltage u_n (= V)
+        if {"y_n", "u_n"} <= set(d.columns):
+            d = pd.DataFrame({"t": d["t"], "y": d["y_n"], "V": d["u_n"]})
+        out["data"] = d.reset_index(drop=True)
     return out
 
 
@@ -479,7 +558,30 @@ def _read_twin(exps: dict[str, Experiment]) -> dict:
     return {}
 
 
-def render(runs_dir: str | Path, dest: str | Path, *, figures: bool = True) -> DeaReport:
+def _read_baseline(exp: Experiment) -> str:
+    """How the tracking experiment's ``none`` controller maps the reference to voltage."""
+    rows = exp.select("none")
+    if rows.empty:
+        return ""
+    meta = exp.folder / str(rows.iloc[0]["run"]) / "meta.json"
+    try:
+        ctrl = (json.loads(meta.read_text(encoding="utf-8")).get("spec") or {}).get("controller")
+    except (OSError, ValueError):
+        return ""
+    if not isinstance(ctrl, dict):
+        return ""
+    name = str(ctrl.get("map", "normalized"))
+    try:
+        from hystctl.controllers import OPEN_LOOP_MAPS
+
+        return f"map `{name}`: {OPEN_LOOP_MAPS[name]}"
+    except (ImportError, KeyError):
+        return f"map `{name}`"
+
+
+def render(
+    runs_dir: str | Path, dest: str | Path, *, figures: bool = True, jobs: int | None = None
+) -> DeaReport:
     """Write Table I, Table II and the figures from finished run folders.
 
     Parameters
@@ -490,6 +592,8 @@ def render(runs_dir: str | Path, dest: str | Path, *, figures: bool = True) -> D
         Existing folder for ``table1.*``, ``table2.*`` and ``fig*.png/pdf``.
     figures : bool
         Draw the figures (tables only when false; used by the golden test).
+    jobs : int, optional
+        Worker processes for the figures (default: all cores; 1 draws in this process).
 
     Returns
     -------
@@ -497,11 +601,7 @@ def render(runs_dir: str | Path, dest: str | Path, *, figures: bool = True) -> D
     """
     runs_dir, dest = Path(runs_dir), Path(dest)
     t0 = time.perf_counter()
-    exps = {
-        name: read_experiment(runs_dir / name, name)
-        for name, (_, how) in EXPERIMENTS.items()
-        if how == "track" and (runs_dir / name / "summary.csv").is_file()
-    }
+    exps = _read_all(runs_dir)
     if "tracking" not in exps:
         raise DataError(f"{runs_dir / 'tracking'}: the tracking experiment (Table II) is missing")
     ident = _read_identification(runs_dir / "identify")
@@ -518,10 +618,10 @@ def render(runs_dir: str | Path, dest: str | Path, *, figures: bool = True) -> D
     figs: dict[str, Path] = {}
     if figures:
         t0 = time.perf_counter()
-        figs = _figures(dest, exps, ident)
+        figs = _figures(runs_dir, dest, jobs=jobs)
         seconds["figures"] = time.perf_counter() - t0
     return DeaReport(dest, tables, files, figs, ident["fit"], ident["model"], _read_twin(exps),
-                     seconds)
+                     seconds, _read_baseline(exps["tracking"]))
 
 
 # -- running -------------------------------------------------------------------------------
@@ -540,7 +640,7 @@ def _fail(name: str, spec: Path, exc: BaseException) -> HystctlError:
 def _failed_runs(summary: pd.DataFrame, folder: Path) -> list[str]:
     if "status" not in summary.columns:
         return []
-    bad = summary[summary["status"].astype(str).str.lower().isin(_FAILED_STATUS)]
+    bad = summary[summary["status"].astype(str).str.upper() != _DONE_STATUS]
     out = []
     for _, row in bad.iterrows():
         why = ""
@@ -548,9 +648,11 @@ def _failed_runs(summary: pd.DataFrame, folder: Path) -> list[str]:
         if meta.is_file():
             try:
                 m = json.loads(meta.read_text(encoding="utf-8"))
-                why = str(m.get("error") or m.get("message") or "")
+                why = str(m.get("error") or "")
             except ValueError:
                 pass
+        if not why and "error" in row and isinstance(row["error"], str):
+            why = row["error"]
         out.append(f"{row['run']} ({row['status']}{': ' + why if why else ''})")
     return out
 
@@ -562,6 +664,7 @@ def run_experiments(
     jobs: int | None = None,
     quiet: bool = True,
     progress: Callable[[str], None] | None = None,
+    only: tuple[str, ...] | None = None,
 ) -> dict[str, float]:
     """Validate, then run every experiment of :data:`EXPERIMENTS` into ``runs_dir/<name>/``.
 
@@ -577,6 +680,8 @@ def run_experiments(
         Passed to ``run_spec``.
     progress : callable, optional
         Called with a short line per experiment (the CLI prints it).
+    only : tuple of str, optional
+        Run only these experiments (e.g. the tables' ``("identify", "tracking", "pi_only")``).
 
     Returns
     -------
@@ -594,6 +699,8 @@ def run_experiments(
     experiments_dir, runs_dir = Path(experiments_dir), Path(runs_dir)
     specs = {}
     for name, (file, how) in EXPERIMENTS.items():
+        if only is not None and name not in only:
+            continue
         path = experiments_dir / file
         if not path.is_file():
             raise InputError(f"report: experiment {name!r}: spec {path} not found")
@@ -633,9 +740,6 @@ def _store_identification(result, out: Path) -> None:
         save_model(model, out / "model.yaml")
     fit = result.to_dict()
     (out / "fit.json").write_text(json.dumps(fit, indent=2, sort_keys=True), encoding="utf-8")
-    data = getattr(result, "data", None)
-    if data is not None and not (out / "data.csv").is_file():
-        pd.DataFrame(data).to_csv(out / "data.csv", index=False)
 
 
 def _writable(out: Path) -> None:
@@ -696,7 +800,7 @@ def build_report(
     try:
         seconds = run_experiments(exp_dir, staging / "runs", jobs=jobs, quiet=quiet,
                                   progress=progress)
-        rep = render(staging / "runs", staging, figures=figures)
+        rep = render(staging / "runs", staging, figures=figures, jobs=jobs)
         rep.seconds.update({f"run {k}": v for k, v in seconds.items()})
     except BaseException as exc:
         _keep_incomplete(staging, out, exc)

@@ -25,6 +25,8 @@ __all__ = [
     "LABELS",
     "MAX_POINTS",
     "last_cycles",
+    "cycle_extrema",
+    "cycle_means",
     "fig4_sweep",
     "fig5_staircase",
     "fig8_identification",
@@ -106,6 +108,12 @@ def _thin(*arrays: np.ndarray, max_points: int = MAX_POINTS):
     return [np.asarray(a)[::step] for a in arrays]
 
 
+def _legend_above(ax) -> None:
+    """Legend in one row above the axes' right corner, off the data."""
+    ax.legend(loc="lower right", bbox_to_anchor=(1.0, 1.0), ncols=3, fontsize="small",
+              frameon=False, borderaxespad=0.1)
+
+
 def _panel(ax, letter: str) -> None:
     ax.set_title(f"({letter})", loc="left", fontsize="medium", fontweight="bold")
 
@@ -164,7 +172,8 @@ def fig5_staircase(
     main : float
         Frequency of panels A-C (the paper: 0.1 Hz).
     axes : sequence of 4 Axes, optional
-        Panels A (input over time), B (output over time), C (loop at ``main``), D (loops).
+        Panels A (input over time), B (output over time), C (the loops of the last staircase
+        at ``main``), D (the largest, last loop at every frequency).
     """
     fig, ax = _axes(axes, 4, layout=[["A", "B"], ["C", "D"]], figsize=(10.0, 7.0))
     a, b, c, d = ax
@@ -185,7 +194,8 @@ def fig5_staircase(
     c.legend(loc="upper left", fontsize="small")
     cmap = _pyplot().get_cmap("viridis")
     for k, f in enumerate(freqs):
-        s = last_cycles(runs[f], 5.0 / f)
+        # the largest (last) loop of each staircase: the loops' shape against frequency
+        s = last_cycles(runs[f], 1.0 / f)
         lu, ly = _thin(s["u"].to_numpy(), s["y"].to_numpy())
         color = cmap(k / max(1, len(freqs) - 1) * 0.9)
         (artists[f"loop_{f:g}"],) = d.plot(lu, ly, lw=0.8, color=color, label=f"{f:g} Hz")
@@ -199,8 +209,8 @@ def fig5_staircase(
 
 def fig8_identification(
     y: np.ndarray, v: np.ndarray, v_model: np.ndarray, *, t: np.ndarray | None = None,
-    axes=None, y_label: str = "displacement $y$ (normalized)",
-    v_label: str = "voltage $V$ (normalized)",
+    axes=None, y_label: str = "displacement $y_n$ [normalized]",
+    v_label: str = "voltage $V_n$ [normalized]",
 ) -> Drawn:
     """Fig. 8: identified MPIM against the data, and the identification error.
 
@@ -227,8 +237,8 @@ def fig8_identification(
     x = np.arange(err.size) if t is None else np.asarray(t)
     xx, ee = _thin(x, err)
     (le,) = b.plot(xx, ee, color="tab:red", lw=0.7)
-    b.set(xlabel=T_LABEL if t is not None else "sample",
-          ylabel="model error $V_{MPIM} - V$ [% of range]")
+    b.set(xlabel=T_LABEL if t is not None else "sample [-]",
+          ylabel="model error $V_{MPIM} - V_n$ [% of range]")
     for k, axk in zip("AB", (a, b), strict=True):
         _panel(axk, k)
         axk.grid(True, alpha=0.3)
@@ -270,7 +280,7 @@ def fig10_feedforward(data: pd.DataFrame, *, frequency: float, axes=None) -> Dra
     (lr,) = a.plot(t, r, color=COLORS["reference"], lw=1.0, ls="--", label="reference $y_d$")
     (ly,) = a.plot(t, y, color=COLORS["feedforward"], lw=0.8, label="displacement $y$ (DIHC)")
     a.set(xlabel=T_LABEL, ylabel=Y_LABEL)
-    a.legend(loc="upper right", fontsize="small", ncols=2)
+    _legend_above(a)
     _panel(a, "A")
     stable = last_cycles(data, 1.0 / frequency)
     l1, l2, l3 = _relations([b1, b2, b3], stable, "tab:red")
@@ -308,7 +318,7 @@ def fig12_combined(
         a.plot(t, r, color=COLORS["reference"], lw=1.0, ls="--", label="$y_d$")
         (artists[f"y_{f:g}"],) = a.plot(t, y, color=COLORS["combined"], lw=0.8, label="$y$")
         a.set(xlabel=T_LABEL, ylabel=Y_LABEL, title=f"{f:g} Hz: time response")
-        a.legend(loc="upper right", fontsize="small", ncols=2)
+        _legend_above(a)
         s = last_cycles(d, 1.0 / f)
         sr, sy = _thin(s["r"].to_numpy(), s["y"].to_numpy())
         (artists[f"ry_{f:g}"],) = b.plot(sr, sy, color=COLORS["combined"], lw=0.8)
@@ -332,29 +342,81 @@ def fig12_combined(
     return Drawn(fig, ax, artists)
 
 
-def fig13_creep(runs: Mapping[str, pd.DataFrame], *, axes=None) -> Drawn:
-    """Fig. 13: creep with DIHC alone (A) and with DIHC + PI (B).
+def cycle_extrema(t: np.ndarray, y: np.ndarray, frequency: float):
+    """Peak and trough of ``y`` in every whole cycle of ``frequency`` [Hz].
+
+    Returns
+    -------
+    tc, peak, trough : ndarray, shape (k,)
+        Cycle centres [s] and the maximum and minimum of ``y`` over each cycle.
+    """
+    k = np.floor((t - t[0]) * frequency + 1e-9).astype(np.int64)
+    n = int(np.floor((t[-1] - t[0]) * frequency + 1e-9))
+    keep = k < n
+    k, yk = k[keep], y[keep]
+    peak = np.full(n, -np.inf)
+    trough = np.full(n, np.inf)
+    np.maximum.at(peak, k, yk)
+    np.minimum.at(trough, k, yk)
+    tc = t[0] + (np.arange(n) + 0.5) / frequency
+    return tc, peak, trough
+
+
+def cycle_means(t: np.ndarray, x: np.ndarray, frequency: float):
+    """Mean of ``x`` over every whole cycle of ``frequency`` [Hz]: ``(centres [s], means)``."""
+    k = np.floor((t - t[0]) * frequency + 1e-9).astype(np.int64)
+    n = int(np.floor((t[-1] - t[0]) * frequency + 1e-9))
+    keep = k < n
+    sums = np.bincount(k[keep], weights=x[keep], minlength=n)
+    counts = np.bincount(k[keep], minlength=n)
+    return t[0] + (np.arange(n) + 0.5) / frequency, sums / np.maximum(counts, 1)
+
+
+def fig13_creep(runs: Mapping[str, pd.DataFrame], *, frequency: float, axes=None) -> Drawn:
+    """Fig. 13: creep with DIHC alone (A) and with DIHC + PI (B), and the drift itself (C).
+
+    A and B draw the response thin with each cycle's peak and trough (thick); C draws each
+    cycle's mean of ``y - y_d``: the slow creep drift that the feedforward leaves and the PI
+    feedback removes.
 
     Parameters
     ----------
     runs : mapping
         ``{"feedforward": data, "combined": data}`` (``t`` [s], ``r``, ``y`` [mm]).
-    axes : sequence of 2 Axes, optional
+    frequency : float
+        Reference frequency in Hz (for the per-cycle statistics).
+    axes : sequence of 3 Axes, optional
     """
     kinds = [k for k in ("feedforward", "combined") if k in runs]
-    fig, ax = _axes(axes, len(kinds), figsize=(9.0, 3.0 * len(kinds)))
+    fig, ax = _axes(axes, len(kinds) + 1, figsize=(9.0, 2.9 * (len(kinds) + 1)))
     artists = {}
-    for k, (kind, axk) in enumerate(zip(kinds, ax, strict=True)):
+    drift_ax = ax[-1]
+    for k, (kind, axk) in enumerate(zip(kinds, ax[:-1], strict=True)):
         d = runs[kind]
-        t, r, y = _thin(d["t"].to_numpy(), d["r"].to_numpy(), d["y"].to_numpy())
-        axk.plot(t, r, color=COLORS["reference"], lw=0.8, ls="--", label="reference $y_d$")
-        (artists[kind],) = axk.plot(t, y, color=COLORS[kind], lw=0.7, label=LABELS[kind])
-        # the drift is easiest to see in the running cycle means; draw peaks/troughs envelope
+        t_all, r_all, y_all = (d[c].to_numpy() for c in ("t", "r", "y"))
+        t, y = _thin(t_all, y_all)
+        axk.plot(t, y, color=COLORS[kind], lw=0.4, alpha=0.35)
+        tc, rp, rt = cycle_extrema(t_all, r_all, frequency)
+        tc, yp, yt = cycle_extrema(t_all, y_all, frequency)
+        axk.plot(tc, rp, color=COLORS["reference"], lw=1.0, ls="--",
+                 label="reference $y_d$: peak / trough")
+        axk.plot(tc, rt, color=COLORS["reference"], lw=1.0, ls="--")
+        (artists[kind],) = axk.plot(tc, yp, color=COLORS[kind], lw=2.0,
+                                    label=f"{LABELS[kind]}: peak / trough of $y$")
+        axk.plot(tc, yt, color=COLORS[kind], lw=2.0)
         axk.set(xlabel=T_LABEL, ylabel=Y_LABEL)
-        axk.legend(loc="lower right", fontsize="small", ncols=2)
-        axk.grid(True, alpha=0.3)
+        _legend_above(axk)
+        tm, em = cycle_means(t_all, y_all - r_all, frequency)
+        (artists[f"drift_{kind}"],) = drift_ax.plot(tm, em, color=COLORS[kind], lw=1.5,
+                                                    marker="o", ms=2.5, label=LABELS[kind])
         _panel(axk, "AB"[k])
-        axk.set_xlim(t[0], t[-1])
+    drift_ax.axhline(0.0, color="0.5", lw=0.6, ls=":")
+    drift_ax.set(xlabel=T_LABEL, ylabel="cycle mean of $y - y_d$ [mm]")
+    _legend_above(drift_ax)
+    _panel(drift_ax, "ABC"[len(kinds)])
+    for axk in ax:
+        axk.grid(True, alpha=0.3)
+        axk.set_xlim(runs[kinds[0]]["t"].iloc[0], runs[kinds[0]]["t"].iloc[-1])
     return Drawn(fig, ax, artists)
 
 

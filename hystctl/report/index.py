@@ -17,11 +17,22 @@ from hystctl.report import paper
 
 __all__ = ["index_text", "write_index", "differences_text"]
 
-_TWIN_DOC = "../docs/twin.md"
+def _repo_root() -> Path:
+    return Path(__file__).resolve().parents[2]
 
 
 def _rel(path: Path, base: Path) -> str:
     return Path(os.path.relpath(path, base)).as_posix()
+
+
+def _link(target: Path, base: Path, text: str | None = None) -> str:
+    """A relative Markdown link when both sit in the checkout, else the path as code."""
+    root = _repo_root()
+    target, base = Path(target).resolve(), Path(base).resolve()
+    if target.is_relative_to(root) and base.is_relative_to(root):
+        rel = _rel(target, base)
+        return f"[`{text or rel}`]({rel})"
+    return f"`{target}`"
 
 
 def differences_text(t2: pd.DataFrame) -> list[str]:
@@ -136,7 +147,11 @@ def index_text(rep, *, base: Path, experiments_dir: Path | None = None) -> str:
     t2 = rep.tables["table2"]
     t1_md = (dea / "table1.md").read_text(encoding="utf-8")
     t2_md = (dea / "table2.md").read_text(encoding="utf-8")
-    spec_dir = _rel(experiments_dir, base) if experiments_dir is not None else "experiments/dea"
+    spec_dir = Path(experiments_dir) if experiments_dir is not None else (
+        _repo_root() / "experiments" / "dea")
+    spec_link = _link(spec_dir, base, "experiments/dea/")
+    twin_link = _link(_repo_root() / "docs" / "twin.md", base, "docs/twin.md")
+    baseline = getattr(rep, "baseline", "") or "its documented linear map"
     L: list[str] = []
     L += [
         "# hystctl reports",
@@ -148,7 +163,7 @@ def index_text(rep, *, base: Path, experiments_dir: Path | None = None) -> str:
         "",
         f"Paper: {paper.CITATION}.",
         "",
-        f"The experiments of [`{spec_dir}/`]({spec_dir}/) were run on the **simulated DEA twin** "
+        f"The experiments of {spec_link} were run on the **simulated DEA twin** "
         "(no hardware), then tabulated and drawn beside the paper's published numbers.",
         "",
         "### The twin and how it was calibrated",
@@ -160,7 +175,7 @@ def index_text(rep, *, base: Path, experiments_dir: Path | None = None) -> str:
         "1 ms. Its parameters were chosen once so that the open-loop behaviour and the "
         "**feedforward (DIHC) column** of Table II resemble the paper; the controllers were "
         "never tuned to the table (PI gains are the paper's eq. 8, 0.4 + 4/s). All parameters, "
-        f"their values and the calibration are documented in [`docs/twin.md`]({_TWIN_DOC}).",
+        f"their values and the calibration are documented in {twin_link}.",
         "",
     ]
     tw = _twin_lines(rep.twin)
@@ -175,9 +190,10 @@ def index_text(rep, *, base: Path, experiments_dir: Path | None = None) -> str:
         "**What is a prediction and what is a target.** The *feedforward* (DIHC) column is the "
         "calibration target of the twin. The *combined* (DIHC + PI) column and the *PI-only* "
         "row are **predictions**: nothing was adjusted to make them match. *Without controller* "
-        "is a baseline whose definition the paper does not give: ours applies the reference "
-        "through the controller kind `none` (its linear map from reference to voltage is "
-        "documented with the controllers); the paper's ~27 % depends on that choice.",
+        "is a baseline whose definition the paper does not give: ours is the controller kind "
+        f"`none` with {baseline} (`hystctl.controllers.OPEN_LOOP_MAPS`); the paper's ~27 % "
+        "depends on that choice, and applying the normalized reference as normalized voltage "
+        "(map `normalized`) gives about 9–10 % on the same twin.",
         "",
         "### Table I — identified MPIM",
         "",
@@ -210,7 +226,7 @@ def index_text(rep, *, base: Path, experiments_dir: Path | None = None) -> str:
         "",
         "- The twin is a calibrated simulation, not the authors' actuator: its hysteresis is the "
         "published Table I model, so the feedforward errors come from creep, the mode and noise "
-        "the twin adds (see [`docs/twin.md`](" + _TWIN_DOC + ")), not from an unknown material. "
+        f"the twin adds (see {twin_link}), not from an unknown material. "
         "Frequency-by-frequency wiggles of the paper's columns (e.g. DIHC 2.93 % at 1 Hz against "
         "about 2 % at 0.9 Hz) are not reproduced by a smooth twin.",
         "- The paper identifies its MPIM with lsqnonlin from random starts; we use linear least "
