@@ -236,6 +236,9 @@ def identify_model(loaded, *, plant=None, out: Path | None = None):
         out = Path(out)
         out.mkdir(parents=True, exist_ok=True)
         save_model(result.model_, out / "model.yaml", fit=result.to_dict())
+        from hystctl.runs import write_json_atomic
+
+        write_json_atomic(out / "fit.json", result.to_dict())
         with DataWriter(out / "data.csv", ("t", "u", "y", "u_n", "y_n", "used")) as w:
             w.append({"t": t, "u": u, "y": y, "u_n": u_n, "y_n": y_n, "used": mask})
     return result
@@ -250,7 +253,8 @@ def identify_spec(spec_path: str | Path, out: str | Path | None = None):
         A spec with ``model: {kind: identify, ...}``.
     out : str or Path, optional
         Output folder (default ``runs/<spec stem>/identify``): ``model.yaml`` (with the fit's
-        errors in its ``fit:`` block) and ``data.csv`` (t, u, y, u_n, y_n, used).
+        errors in its ``fit:`` block), ``fit.json`` (the same block) and ``data.csv``
+        (t [s], u [kV], y [mm], u_n, y_n normalized, used: 1 where the fit used the sample).
 
     Returns
     -------

@@ -4,7 +4,8 @@ Layout of ``hystctl track SPEC --out DIR``::
 
     DIR/summary.csv            one row per run (SUMMARY_COLUMNS), fixed order and formatting
     DIR/identify/model.yaml    the model identified by an ``identify`` stage (if any)
-    DIR/identify/data.csv      its excitation: t, u, y (+ normalized columns)
+    DIR/identify/fit.json      its fit errors (FitResult.to_dict())
+    DIR/identify/data.csv      its excitation: t, u, y, u_n, y_n, used
     DIR/<run-id>/data.csv      t, r, u, y (+ normalized columns), appended chunk by chunk
     DIR/<run-id>/meta.json     resolved spec, versions, seed, status, timing
 
