@@ -14,6 +14,8 @@ Targets: >= 1e7 samples/s and >= 100x the plain reference.
 
 from __future__ import annotations
 
+import time
+
 import _pin  # noqa: F401  (first: pins threads and the core)
 import numpy as np
 
@@ -29,6 +31,20 @@ TARGET_RATIO = 100.0
 DT = 1e-3
 
 
+def best_cpu(fn, repeat: int) -> float:
+    """Smallest CPU time (``time.process_time``) of ``repeat`` calls, in s.
+
+    On a shared, loaded machine the wall time also counts the time other processes hold the
+    core; the CPU time is the figure of the code itself. Both are printed.
+    """
+    best = float("inf")
+    for _ in range(repeat):
+        t0 = time.process_time()
+        fn()
+        best = min(best, time.process_time() - t0)
+    return best
+
+
 def main() -> int:
     _pin.header("bench_loop")
     twin = DEATwin()
@@ -42,12 +58,14 @@ def main() -> int:
     simulate(twin, c, r[:100], DT)  # compile / load the cache outside the timing
     t_fast = _pin.best_of(lambda: simulate(twin, c, r, DT, seed=1), repeat=5)
     rate = n / t_fast
+    cpu_fast = best_cpu(lambda: simulate(twin, c, r, DT, seed=1), repeat=5)
 
     noise = sensor_noise(1, 0, n)
     ps, cs = twin.initial_state(), c.get_state()
     args = (*twin.kernel_args(DT), *c.loop_params())
     t_kernel = _pin.best_of(
-        lambda: closed_loop(r, noise, twin.noise_std, twin.y_range, ps, cs, *args), repeat=5
+        lambda: closed_loop(r, noise, twin.noise_std, twin.y_range, ps, cs, *args, False),
+        repeat=5,
     )
     t_noise = _pin.best_of(lambda: sensor_noise(1, 0, n), repeat=5)
     v_n = (0.5 - 0.4 * np.cos(2 * np.pi * 0.5 * t))
@@ -61,18 +79,21 @@ def main() -> int:
     t_ref = _pin.best_of(lambda: simulate_reference(twin, c, r[:n_ref], DT, seed=1), repeat=2)
     ref = n_ref / t_ref
     ratio = rate / ref
+    cpu_ref = best_cpu(lambda: simulate_reference(twin, c, r[:n_ref], DT, seed=1), repeat=2)
     a, _ = simulate(twin, c, r[:n_ref], DT, seed=1)
     b, _ = simulate_reference(twin, c, r[:n_ref], DT, seed=1)
     agree = float(max(np.abs(a.u - b.u).max(), np.abs(a.y - b.y).max()))
 
     passed = rate >= TARGET_RATE and ratio >= TARGET_RATIO
-    print(f"{'path':44s} {'samples/s':>12s}")
+    print(f"{'path':44s} {'samples/s (wall, best of)':>12s}")
     print(f"{'simulate (twin + DIHC + PI, n=1M)':44s} {rate:12.3e}")
     print(f"{'  closed_loop kernel alone (noise given)':44s} {n / t_kernel:12.3e}")
     print(f"{'  sensor_noise alone':44s} {n / t_noise:12.3e}")
     print(f"{'  twin inverse solve_step alone (sequence)':44s} {n / t_solve:12.3e}")
     print(f"{'simulate_reference (plain Python, n=20k)':44s} {ref:12.3e}")
     print(f"ratio {ratio:.1f}x; compiled vs reference max |diff| {agree:.2e} (u kV, y mm)")
+    print(f"CPU time: simulate {n / cpu_fast:.3e} samples/s, reference {n_ref / cpu_ref:.3e}, "
+          f"ratio {(n / cpu_fast) / (n_ref / cpu_ref):.1f}x")
     verdict = "ok" if passed else "MISSED"
     print(f"{verdict} (>= {TARGET_RATE:.0e} samples/s, >= {TARGET_RATIO:.0f}x)")
     return 0 if passed else 1

@@ -170,7 +170,7 @@ def simulate(
     noise = sensor_noise(seed, state.k, r.size)
     u, y, ps, cs = closed_loop(
         r, noise, float(plant.noise_std), float(plant.y_range), state.plant, state.controller,
-        *plant.kernel_args(dt), *controller.loop_params(),
+        *plant.kernel_args(dt), *controller.loop_params(), False,
     )
     res = _result(plant, r, u, y, dt, state.k)
     return res, LoopState(ps, cs, state.k + r.size, seed)
@@ -225,7 +225,7 @@ def _mpim_inverse_python(target, v0, r, a, g1, g2, g3, s):
 
 
 def _twin_step_python(twin: DEATwin, u, ps, ad, bd):
-    """Plain Python version of :func:`hystctl.plants.dea_twin.twin_step` (list state)."""
+    """Plain Python twin step (the compiled one is in :func:`hystctl.loop_kernels.closed_loop`)."""
     uc = min(max(u, twin.u_min), twin.u_max)
     vn = (uc - twin.u_zero) / twin.u_span
     r = [float(x) for x in twin.model.thresholds]

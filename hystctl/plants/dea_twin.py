@@ -14,7 +14,9 @@ Signal chain per sample ``k`` (``Ts`` = ``dt``, 1 ms in the paper)::
 
 The MPIM of the paper is identified in the inverse direction (displacement -> voltage), so the
 physical hysteresis of the twin is its inverse, computed each sample by the compiled exact
-solve :func:`hystctl.inverse.kernels.solve_step` (``MPIM(h) = V_n`` to rounding, any history).
+solve :func:`hystctl.inverse.kernels.solve_step` (``MPIM(h) = V_n`` to rounding, any
+history). The per-sample step itself is written in the compiled loop,
+:func:`hystctl.loop_kernels.closed_loop` (open loop: ``drive=True``).
 
 Discretization
 --------------
@@ -35,14 +37,12 @@ from functools import lru_cache
 from typing import Any, ClassVar
 
 import numpy as np
-from numba import njit
 
 from hystctl.errors import InputError
-from hystctl.inverse.kernels import solve_step
 from hystctl.models import MPIM, TABLE_I
 from hystctl.plants.base import Normalization, Plant, check_dt
 
-__all__ = ["DEATwin", "twin_matrices", "twin_step", "STATE_X", "STATE_H"]
+__all__ = ["DEATwin", "twin_matrices", "STATE_X", "STATE_H"]
 
 #: plant-state layout: ``state[0:3]`` linear states, ``state[3]`` last hysteresis output
 #: (the solve's start guess), ``state[4:]`` MPIM operator states
@@ -174,7 +174,7 @@ class DEATwin(Plant):
         )
 
     def kernel_args(self, dt: float) -> tuple:
-        """The arrays and scalars the compiled kernels take (see :func:`twin_step`)."""
+        """The plant arguments of :func:`hystctl.loop_kernels.closed_loop`."""
         ad, bd, c = self.matrices(dt)
         g1, g2, g3 = (float(x) for x in self.model.poly)
         return (
@@ -193,8 +193,17 @@ class DEATwin(Plant):
         )
 
     def _respond(self, u, dt, noise, state):
-        y_n, state = _respond_kernel(u, noise, float(self.noise_std), state, *self.kernel_args(dt))
-        return self.y_range * y_n, state
+        # the open-loop response is the closed-loop kernel without a controller (drive=True),
+        # so the twin's per-sample step is written once
+        from hystctl.controllers import make_controller
+        from hystctl.loop_kernels import closed_loop
+
+        dummy = make_controller("none", dt=dt, limits=self.limits)
+        _, y, state, _ = closed_loop(
+            u, noise, float(self.noise_std), float(self.y_range), state, dummy.get_state(),
+            *self.kernel_args(dt), *dummy.loop_params(), True,
+        )
+        return y, state
 
     def control_signal(self, u):
         """dSPACE control signal in V for an amplifier output ``u`` in kV."""
@@ -249,44 +258,3 @@ def twin_matrices(dt: float, kappa: float, tau: float, mode_hz: float | None, ze
     """
     ad, bd, c = _matrices_cached(dt, kappa, tau, mode_hz, zeta)
     return ad.copy(), bd.copy(), c.copy()
-
-
-@njit(inline="always", cache=True)
-def twin_output(ps, c):
-    """Noise-free normalized displacement ``C x`` before this sample's input acts."""
-    return c[0] * ps[0] + c[1] * ps[1] + c[2] * ps[2]
-
-
-@njit(inline="always", cache=True)
-def twin_step(u, ps, s, r, a, g1, g2, g3, ad, bd, u_min, u_max, u_zero, u_span):
-    """Apply ``u`` [kV] for one sample; advances the plant state in place.
-
-    ``ps[0:4]`` holds ``[x_c, p, p', h_prev]`` and ``s`` the MPIM operator states (normalized
-    units; the kernels keep ``s`` in its own array, not a slice, so that the solve receives a
-    plain contiguous array). Returns the saturated voltage actually applied, in kV.
-    """
-    uc = min(max(u, u_min), u_max)
-    vn = (uc - u_zero) / u_span
-    # the twin's hysteresis: h with MPIM(h) = V_n, exact for the current operator states
-    h = solve_step(vn, ps[3], r, a, g1, g2, g3, s, True, 1.0)
-    ps[3] = h
-    x0 = ps[0]
-    x1 = ps[1]
-    x2 = ps[2]
-    ps[0] = ad[0, 0] * x0 + ad[0, 1] * x1 + ad[0, 2] * x2 + bd[0] * h
-    ps[1] = ad[1, 0] * x0 + ad[1, 1] * x1 + ad[1, 2] * x2 + bd[1] * h
-    ps[2] = ad[2, 0] * x0 + ad[2, 1] * x1 + ad[2, 2] * x2 + bd[2] * h
-    return uc
-
-
-@njit(cache=True)
-def _respond_kernel(u, noise, sigma, ps, r, a, g1, g2, g3, ad, bd, c, u_min, u_max, u_zero, u_span):
-    n = u.shape[0]
-    y = np.empty(n)
-    ps = ps.copy()
-    s = ps[4:].copy()
-    for k in range(n):
-        y[k] = twin_output(ps, c) + sigma * noise[k]
-        twin_step(u[k], ps, s, r, a, g1, g2, g3, ad, bd, u_min, u_max, u_zero, u_span)
-    ps[4:] = s
-    return y, ps
