@@ -195,7 +195,10 @@ def varpro(kind: str, u: np.ndarray, y: np.ndarray, r0: np.ndarray, *, dt, rate_
                       for _ in range(SCREEN_PER_OPERATOR * r0.size)]
         costs = []
         for c in candidates:
-            e = residual(np.clip(c, bounds[0], bounds[1]))
+            d = design(kind, u, _thresholds(np.clip(c, bounds[0], bounds[1]), fixed_zero),
+                       dt=dt, rate_tau=rate_tau, check=False)
+            x, _ = linear_fit(d, y, constraint, eps=eps, lo=lo, hi=hi, check_rank=False)
+            e = d.A @ x - y  # the cost only: no projection basis needed for ranking
             costs.append(float(e @ e))
         order = np.argsort(costs, kind="stable")
         starts += [candidates[i] for i in order[: n_starts - 1]]
