@@ -16,10 +16,14 @@ $(STAMP): pyproject.toml requirements.lock
 	touch $(STAMP)
 
 report: setup
-	$(BIN)/hystctl report
+	$(THREADS) $(BIN)/hystctl report
+
+# One BLAS thread: on a 2-core machine shared with joblib workers, threaded BLAS on small
+# matrices is slower, not faster (measured: SVD 200-500 ms instead of < 1 ms under load).
+THREADS := OPENBLAS_NUM_THREADS=1 OMP_NUM_THREADS=1 MKL_NUM_THREADS=1
 
 test: setup
-	$(BIN)/python -m pytest -q
+	$(THREADS) $(BIN)/python -m pytest -q
 
 # On purpose only: rewrite the golden tables (tests/golden/) from the current code, then check
 # them; review `git diff tests/golden/` before committing (see tests/golden/README.md).
