@@ -364,3 +364,18 @@ def test_mpim_numerical_inverse_model_input_convention():
     y = 0.3 + 0.2 * np.sin(np.linspace(0, 6 * math.pi, 3000))
     V, _ = inv.of.predict(y, state="input")
     np.testing.assert_allclose(inv.predict(V, state="input")[0], y, rtol=0, atol=1e-9)
+
+
+@pytest.mark.parametrize("method", ["numerical", "analytic"])
+def test_inverse_model_accepts_a_forward_state(method, pi_model):
+    inv = InverseModel(of=pi_model, method=method)
+    _, p = pi_model.predict(random_walk(1500, 30))
+    u = random_walk(3000, 31)
+    z, _ = pi_model.predict(u, state=p)
+    np.testing.assert_allclose(inv.predict(z, state=p)[0], u, rtol=0, atol=1e-9)
+    # MPIM: a forward state handed to the numerical inverse
+    y = np.clip(0.4 + np.cumsum(np.random.default_rng(32).normal(0, 0.02, 3000)), 0.0, 1.0)
+    _, s0 = TABLE_I.predict(y[:1000])
+    V, _ = TABLE_I.predict(y[1000:], state=s0)
+    np.testing.assert_allclose(InverseModel(of=TABLE_I).predict(V, state=s0)[0], y[1000:],
+                               rtol=0, atol=1e-9)

@@ -105,18 +105,32 @@ class InverseModel(HysteresisModel):
         # u0 is the first *target* (the inverse's first input sample)
         from hystctl.inverse.numerical import forward_state
 
-        st = forward_state(self.of, u0, convention)
-        if self._has_guess:
-            st = np.concatenate([st, [np.nan]])
-        elif self.method == "analytic" and self.of.kind == "rdpi":
-            from hystctl.inverse.analytic import rdpi_analytic_state
-
-            st = rdpi_analytic_state(self.of, st)
-        return st
+        return self._initial_state_from_forward(forward_state(self.of, u0, convention))
 
     @property
     def _has_guess(self) -> bool:
         return self.method == "numerical" and self.of.kind in ("pi", "mpim")
+
+    def predict(self, u, *, dt: float | None = None, state=None) -> tuple[np.ndarray, np.ndarray]:
+        """The wrapped model's input (e.g. V) that produces the target ``u`` (e.g. um).
+
+        As :meth:`HysteresisModel.predict`; ``state`` may also be a plain forward-model state
+        (e.g. from ``of.predict``): it is extended to this inverse's state (module docstring).
+        """
+        if state is not None and not isinstance(state, str):
+            st = np.array(state, dtype=float).ravel()
+            if st.size == self.of.initial_state(0.0, "zero").size:
+                state = self._initial_state_from_forward(st)
+        return super().predict(u, dt=dt, state=state)
+
+    def _initial_state_from_forward(self, st: np.ndarray) -> np.ndarray:
+        if self._has_guess:
+            return np.concatenate([st, [np.nan]])
+        if self.method == "analytic" and self.of.kind == "rdpi":
+            from hystctl.inverse.analytic import rdpi_analytic_state
+
+            return rdpi_analytic_state(self.of, st)
+        return st
 
     def _predict(self, z, dt, state):
         from hystctl.inverse.analytic import pi_inverse, pi_inverse_state, rdpi_analytic
