@@ -447,8 +447,15 @@ def execute_run(run, out_dir: str | Path, model=None, *, on_chunk: Callable | No
         return _row(run, "FAILED", n=n_done, error=msg)
 
 
-def _execute_quiet(run, out_dir, model):
-    # in a worker process: the parent owns the terminal and the progress bar
+def _execute_in_worker(run, out_dir, model):
+    """:func:`execute_run` in a worker process.
+
+    Ctrl-C belongs to the parent: it stops the pool (joblib kills the workers) and marks the
+    unfinished runs INTERRUPTED; a worker that took SIGINT itself would print a traceback.
+    """
+    import signal
+
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
     return execute_run(run, out_dir, model)
 
 
@@ -558,7 +565,7 @@ def run_spec(
             from joblib import Parallel, delayed
 
             par = Parallel(n_jobs=n_jobs, backend="loky", return_as="generator")
-            for row in par(delayed(_execute_quiet)(r, out_dir, model) for r in runs):
+            for row in par(delayed(_execute_in_worker)(r, out_dir, model) for r in runs):
                 rows[row["index"]] = row
                 if bar:
                     bar.advance(row["run"])
@@ -568,12 +575,14 @@ def run_spec(
                 continue
             folder = out_dir / run.run_id
             status = "PENDING"
-            if (folder / "meta.json").exists():
-                meta = read_meta(folder)
-                status = meta["status"]
-                if status == "RUNNING":  # a worker killed before it could say so
-                    from hystctl.runs import write_meta
+            if folder.is_dir():
+                from hystctl.runs import write_meta
 
+                # a run a killed worker had started: say so (its data.csv is kept as it is)
+                meta = read_meta(folder) if (folder / "meta.json").exists() else \
+                    {**_base_meta(run, out_dir), "started": None}
+                status = meta["status"]
+                if status == "RUNNING":
                     meta.update(status="INTERRUPTED", ended=_now(), error="interrupted (Ctrl-C)")
                     write_meta(folder, meta)
                     status = "INTERRUPTED"

@@ -229,3 +229,32 @@ def test_shipped_experiments_validate(name):
         if run.spec.model is not None:
             # the DEA experiments identify their model from the twin; never the twin's own
             assert run.spec.model.kind == "identify"
+
+
+@pytest.mark.parametrize(
+    ("edit", "needle", "expect"),
+    [
+        # both a reference and a drive
+        (lambda t: t + "drive: {kind: staircase, frequency: 0.1}\n", "drive:",
+         "drive: give reference: or drive:, not both"),
+        # a drive is open loop: no controller
+        (lambda t: t.replace("reference:\n", "drive:\n").replace("units: normalized", "units: kV"),
+         "controller:", "controller: drive: is open loop"),
+        # a staircase has a fixed length
+        (lambda t: t.replace("  kind: sine", "  kind: staircase").replace(
+            "  amplitude: 0.4\n  offset: 0.5\n", ""), "cycles:",
+         "cycles: a staircase (DEA eq. 1) lasts one cycle per amplitude"),
+        # neither duration nor cycles
+        (lambda t: t.replace("cycles: 2\n", ""), "reference:", "give duration: [s] or cycles: N"),
+        (lambda t: t.replace("cycles: 2\n", "cycles: 2\nduration: 3\n"), "cycles:",
+         "give duration: or cycles:, not both"),
+        # a reference without a controller
+        (lambda t: t.replace("controller: {kind: feedforward}\n", ""), "reference:",
+         "a reference needs a controller"),
+    ],
+)
+def test_bad_spec_structure(tmp_path, edit, needle, expect):
+    text = edit(GOOD)
+    msg = bad(tmp_path, text)
+    assert expect in msg, msg
+    assert msg.startswith(f"{tmp_path / 'spec.yaml'}:{line_of(text, needle)}: "), msg
