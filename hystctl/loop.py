@@ -21,7 +21,7 @@ import numpy as np
 
 from hystctl.controllers.base import Controller
 from hystctl.errors import InputError
-from hystctl.plants.base import Plant, check_dt, sensor_noise
+from hystctl.plants.base import Normalization, Plant, check_dt, sensor_noise
 from hystctl.plants.dea_twin import DEATwin
 
 __all__ = ["LoopResult", "LoopState", "simulate", "simulate_reference"]
@@ -63,17 +63,39 @@ class LoopResult:
         Actuator voltage (amplifier output) in kV, within the limits.
     y : ndarray, shape (n,)
         Measured displacement in mm.
+    normalization : Normalization
+        The plant's; gives the normalized columns.
     r_n, y_n, u_n : ndarray, shape (n,)
-        The same in the paper's normalized units (plant's normalization).
+        The same in the paper's normalized units (properties, computed when first read so
+        that a runner writing only ``t, r, u, y`` does not pay for them).
     """
 
     t: np.ndarray
     r: np.ndarray
     u: np.ndarray
     y: np.ndarray
-    r_n: np.ndarray = field(default_factory=lambda: np.zeros(0))
-    y_n: np.ndarray = field(default_factory=lambda: np.zeros(0))
-    u_n: np.ndarray = field(default_factory=lambda: np.zeros(0))
+    normalization: Normalization = field(default_factory=Normalization)
+    _cache: dict = field(default_factory=dict, repr=False, compare=False)
+
+    def _norm(self, name: str, fn, x) -> np.ndarray:
+        if name not in self._cache:
+            self._cache[name] = fn(x)
+        return self._cache[name]
+
+    @property
+    def r_n(self) -> np.ndarray:
+        """Normalized reference ``(r - y_zero) / y_range``."""
+        return self._norm("r_n", self.normalization.y_to_n, self.r)
+
+    @property
+    def y_n(self) -> np.ndarray:
+        """Normalized displacement ``(y - y_zero) / y_range``."""
+        return self._norm("y_n", self.normalization.y_to_n, self.y)
+
+    @property
+    def u_n(self) -> np.ndarray:
+        """Normalized voltage ``(u - u_zero) / u_span``."""
+        return self._norm("u_n", self.normalization.u_to_n, self.u)
 
     def to_pandas(self):
         """DataFrame with columns ``t, r, u, y, r_n, y_n, u_n``."""
@@ -135,9 +157,8 @@ def _prepare(plant, controller, r, dt, seed, state):
 
 
 def _result(plant, r, u, y, dt, k0) -> LoopResult:
-    nz = plant.normalization
     t = (k0 + np.arange(r.size)) * dt
-    return LoopResult(t, r, u, y, nz.y_to_n(r), nz.y_to_n(y), nz.u_to_n(u))
+    return LoopResult(t, r, u, y, plant.normalization)
 
 
 def simulate(

@@ -101,13 +101,20 @@ def sensor_noise(seed: int, start: int, n: int) -> np.ndarray:
     seed = int(seed)
     if seed < 0:
         raise InputError(f"seed: must be a non-negative integer, got {seed}")
-    b0, b1 = start // NOISE_BLOCK, (start + n - 1) // NOISE_BLOCK
-    blocks = [
-        np.random.default_rng([seed, b]).standard_normal(NOISE_BLOCK) for b in range(b0, b1 + 1)
-    ]
-    allz = np.concatenate(blocks) if len(blocks) > 1 else blocks[0]
-    off = start - b0 * NOISE_BLOCK
-    return np.ascontiguousarray(allz[off : off + n])
+    out = np.empty(n)
+    k = 0
+    while k < n:
+        i = start + k
+        b, off = divmod(i, NOISE_BLOCK)
+        take = min(NOISE_BLOCK - off, n - k)
+        rng = np.random.default_rng([seed, b])
+        if off == 0:
+            # whole block prefix straight into the output (no temporary, no copy)
+            rng.standard_normal(out=out[k : k + take])
+        else:
+            out[k : k + take] = rng.standard_normal(off + take)[off:]
+        k += take
+    return out
 
 
 class Plant(ABC):
