@@ -72,6 +72,12 @@ def test_feedforward_inverts_a_forward_model():
     u = np.array([c.step(5.0 * x, 0.0) for x in r_n])
     v = (u - 0.5) / 3.0
     np.testing.assert_allclose(fwd.predict(v)[0], r_n, atol=1e-12)
+    # the same through B's InverseModel wrapper (kind "inverse"): identical commands
+    from hystctl.models.inverse_model import InverseModel
+
+    c2 = make_controller("feedforward", model=InverseModel(of=fwd), normalization=NZ)
+    u2 = np.array([c2.step(5.0 * x, 0.0) for x in r_n])
+    np.testing.assert_array_equal(u2, u)
     pim = PIModel(thresholds=[0.0, 0.1], weights=[1.0, -1.5])
     with pytest.raises(NotInvertibleError, match="operator 2"):
         make_controller("feedforward", model=pim)

@@ -22,11 +22,14 @@ def feedforward_arrays(model) -> tuple:
       as the DEA paper identifies it) is *evaluated* on the reference (DIHC);
     * a forward-direction MPIM or PI model (voltage -> displacement) is *inverted* sample by
       sample with the exact solve :func:`hystctl.inverse.kernels.solve_step`;
-    * a ``kind: inverse`` model wrapping a forward model (``InverseModel.model``) likewise.
+    * a ``kind: inverse`` model (:class:`hystctl.models.InverseModel`, the inverse of the
+      model ``of``) is applied through ``of``: inverted when ``of`` is a forward model, evaluated
+      when ``of`` is itself inverse-direction (the feedforward always maps displacement ->
+      voltage).
     """
-    if getattr(model, "kind", None) == "inverse" and hasattr(model, "model"):
-        model = model.model
-        direction = "forward"
+    if getattr(model, "kind", None) == "inverse" and hasattr(model, "of"):
+        model = model.of
+        direction = "inverse" if getattr(model, "direction", None) == "inverse" else "forward"
     else:
         direction = getattr(model, "direction", None)
     if isinstance(model, MPIM):
