@@ -506,3 +506,59 @@ def test_tables_are_deterministic_across_runs_and_jobs(tmp_path):
         t2 = table_ii(s).to_csv(index=False, float_format=CSV_FLOAT_FORMAT, lineterminator="\n")
         texts.append(((out / "summary.csv").read_bytes(), t2))
     assert texts[0] == texts[1]
+
+
+# -- the command ------------------------------------------------------------------------------
+def test_cli_report_bad_out_exits_2(tmp_path):
+    from typer.testing import CliRunner
+
+    from hystctl.cli import app
+
+    blocker = tmp_path / "file"
+    blocker.write_text("x")
+    res = CliRunner().invoke(app, ["report", "--out", str(blocker / "reports"), "--quiet"])
+    assert res.exit_code == 2
+    assert "--out" in res.output and "cannot write" in res.output
+    assert "Traceback" not in res.output
+
+
+def test_cli_report_failed_experiment(fake_runner, tmp_path, monkeypatch):
+    from typer.testing import CliRunner
+
+    import hystctl.report.dea as dea
+    from hystctl.cli import app
+
+    specs = _spec_dir(tmp_path)
+    monkeypatch.setattr(dea, "default_experiments_dir", lambda: specs)
+    fake_runner["bad_spec"] = "creep.yaml"
+    out = tmp_path / "reports"
+    res = CliRunner().invoke(app, ["report", "--out", str(out), "--quiet"])
+    assert res.exit_code == 2, res.output
+    assert "experiment 'creep'" in res.output and "unknown kind 'pid'" in res.output
+    assert not (out / "dea").exists() and not (out / "README.md").exists()
+    fake_runner["bad_spec"] = None
+    fake_runner["fail"] = "tracking"
+    res = CliRunner().invoke(app, ["report", "--out", str(out), "--quiet"])
+    assert res.exit_code == 1 and "experiment 'tracking'" in res.output
+    assert "twin diverged" in res.output
+
+
+def test_real_spec_validation_error_names_experiment_and_line(tmp_path):
+    """A broken experiments/dea spec: nothing runs, the message has the file:line and field."""
+    import shutil
+
+    from hystctl.report.dea import build_report, default_experiments_dir
+
+    specs = tmp_path / "dea"
+    shutil.copytree(default_experiments_dir(), specs)
+    text = (specs / "pi_only.yaml").read_text()
+    broken = text.replace("controller: {kind: pi,", "controller: {kind: pid,", 1)
+    (specs / "pi_only.yaml").write_text(broken)
+    out = tmp_path / "reports"
+    with pytest.raises(SpecError) as info:
+        build_report(out, experiments_dir=specs)
+    msg = str(info.value)
+    assert "experiment 'pi_only'" in msg and "pi_only.yaml:" in msg and "pid" in msg
+    assert info.value.exit_code == 2
+    assert not (out / "dea").exists()
+    assert not (out / "dea.incomplete" / "runs" / "tracking").exists()  # validated before running

@@ -801,6 +801,9 @@ def build_report(
         seconds = run_experiments(exp_dir, staging / "runs", jobs=jobs, quiet=quiet,
                                   progress=progress)
         rep = render(staging / "runs", staging, figures=figures, jobs=jobs)
+        if progress:
+            progress(f"tables: {rep.seconds['tables']:.1f} s"
+                     + (f", figures: {rep.seconds['figures']:.1f} s" if figures else ""))
         rep.seconds.update({f"run {k}": v for k, v in seconds.items()})
     except BaseException as exc:
         _keep_incomplete(staging, out, exc)

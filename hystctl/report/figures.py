@@ -114,8 +114,13 @@ def _legend_above(ax) -> None:
               frameon=False, borderaxespad=0.1)
 
 
-def _panel(ax, letter: str) -> None:
+def _panel(ax, letter: str, text: str = "") -> None:
+    """Panel letter (bold) and an optional short description, at the top left."""
     ax.set_title(f"({letter})", loc="left", fontsize="medium", fontweight="bold")
+    if text:
+        # a second left title, offset past the letter, in normal weight
+        ax.annotate(text, xy=(0, 1), xycoords="axes fraction", xytext=(26, 5),
+                    textcoords="offset points", fontsize="small", va="bottom", ha="left")
 
 
 def last_cycles(data: pd.DataFrame, period: float, cycles: float = 1.0) -> pd.DataFrame:
@@ -317,14 +322,14 @@ def fig12_combined(
         t, r, y = _thin(d["t"].to_numpy(), d["r"].to_numpy(), d["y"].to_numpy())
         a.plot(t, r, color=COLORS["reference"], lw=1.0, ls="--", label="$y_d$")
         (artists[f"y_{f:g}"],) = a.plot(t, y, color=COLORS["combined"], lw=0.8, label="$y$")
-        a.set(xlabel=T_LABEL, ylabel=Y_LABEL, title=f"{f:g} Hz: time response")
+        a.set(xlabel=T_LABEL, ylabel=Y_LABEL)
         _legend_above(a)
         s = last_cycles(d, 1.0 / f)
         sr, sy = _thin(s["r"].to_numpy(), s["y"].to_numpy())
         (artists[f"ry_{f:g}"],) = b.plot(sr, sy, color=COLORS["combined"], lw=0.8)
         lo, hi = float(np.min(sr)), float(np.max(sr))
         b.plot([lo, hi], [lo, hi], color="0.5", lw=0.6, ls=":")
-        b.set(xlabel=R_LABEL, ylabel=Y_LABEL, title=f"{f:g} Hz: $y_d$ vs $y$ (last cycle)")
+        b.set(xlabel=R_LABEL, ylabel=Y_LABEL)
         if feedforward and f in feedforward:
             ff = feedforward[f]
             te, ee = _thin(ff["t"].to_numpy(), (ff["r"] - ff["y"]).to_numpy())
@@ -333,11 +338,12 @@ def fig12_combined(
         te, ee = _thin(d["t"].to_numpy(), (d["r"] - d["y"]).to_numpy())
         (artists[f"e_{f:g}"],) = c.plot(te, ee, color=COLORS["combined"], lw=0.6,
                                         label=LABELS["combined"])
-        c.set(xlabel=T_LABEL, ylabel=E_LABEL, title=f"{f:g} Hz: tracking errors")
+        c.set(xlabel=T_LABEL, ylabel=E_LABEL)
         c.legend(loc="upper right", fontsize="small")
-        for k, axk in zip("ABCDEF"[3 * row : 3 * row + 3], (a, b, c), strict=True):
-            _panel(axk, k)
-            axk.title.set_fontsize("small")
+        texts = (f"{f:g} Hz: time response", f"{f:g} Hz: $y_d$ vs $y$, last cycle",
+                 f"{f:g} Hz: tracking errors")
+        for k, axk, txt in zip("ABCDEF"[3 * row : 3 * row + 3], (a, b, c), texts, strict=True):
+            _panel(axk, k, txt)
             axk.grid(True, alpha=0.3)
     return Drawn(fig, ax, artists)
 

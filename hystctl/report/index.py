@@ -169,13 +169,17 @@ def index_text(rep, *, base: Path, experiments_dir: Path | None = None) -> str:
         "### The twin and how it was calibrated",
         "",
         "The twin (`hystctl.plants.DEATwin`, plant kind `dea_twin`) is the paper's conical DEA "
-        "as a simulation: amplifier limits 0.5–3.5 kV, hysteresis equal to the exact inverse of "
-        "the paper's Table I MPIM (the paper identifies the MPIM inverse, displacement -> "
-        "voltage), slow creep, a lightly damped mechanical mode and sensor noise, sampled at "
-        "1 ms. Its parameters were chosen once so that the open-loop behaviour and the "
-        "**feedforward (DIHC) column** of Table II resemble the paper; the controllers were "
-        "never tuned to the table (PI gains are the paper's eq. 8, 0.4 + 4/s). All parameters, "
-        f"their values and the calibration are documented in {twin_link}.",
+        "as a simulation, sampled at 1 ms: amplifier window 0.5–3.5 kV, hysteresis equal to the "
+        "exact inverse of the paper's Table I MPIM (the paper identifies the MPIM inverse, "
+        "displacement -> voltage), a slow first-order creep, a lightly damped mechanical mode "
+        "and seeded sensor noise. Only the creep (fraction, time constant) and the mode "
+        "(frequency, damping) were calibrated, once, against the **feedforward (DIHC) column of "
+        "Table II alone**, within bounds taken from the paper's text (creep lasting several "
+        "cycles: time constant >= 5 s; amplitude falling beyond 4.5 Hz: mode <= 5 Hz); the "
+        "noise level is a prior. The controllers were never tuned to the table: the PI gains "
+        "are the paper's eq. 8 (0.4 + 4/s) and the feedforward model is identified from the "
+        "twin's data. Model, parameters, calibration protocol and script: "
+        f"{twin_link}.",
         "",
     ]
     tw = _twin_lines(rep.twin)
@@ -225,14 +229,26 @@ def index_text(rep, *, base: Path, experiments_dir: Path | None = None) -> str:
     L += [
         "",
         "- The twin is a calibrated simulation, not the authors' actuator: its hysteresis is the "
-        "published Table I model, so the feedforward errors come from creep, the mode and noise "
-        f"the twin adds (see {twin_link}), not from an unknown material. "
-        "Frequency-by-frequency wiggles of the paper's columns (e.g. DIHC 2.93 % at 1 Hz against "
-        "about 2 % at 0.9 Hz) are not reproduced by a smooth twin.",
-        "- The paper identifies its MPIM with lsqnonlin from random starts; we use linear least "
-        "squares with the paper's thresholds fixed (exact, milliseconds), so our parameters are "
-        "the best fit to the twin's data, which is why they differ from Table I even though the "
-        "twin's hysteresis *is* Table I (creep and dynamics during the staircase bend the loops).",
+        "published Table I model and its errors come from the creep, the mode and the noise it "
+        f"adds (see {twin_link}). It has nothing that makes one frequency special, so the "
+        "frequency-by-frequency wiggles of the paper's columns are not reproduced: the paper's "
+        "DIHC+PI drops from 1.80 % at 0.9 Hz to 0.92 % at 1 Hz while its DIHC rises to 2.93 %; "
+        "ours grows smoothly with frequency, as a PI of fixed gains (0.4 + 4/s) has less "
+        "effect the faster the reference.",
+        "- *Without controller*: the paper does not define it. The `no_bias` map lands near the "
+        "paper's 27–28 %; the honest uncompensated baseline in Table I's units (`normalized` "
+        "map, u = 0.5 + 3 r_n kV) gives about 10 % on this twin. The size of this column says "
+        "more about the definition than about the actuator.",
+        "- *PI only*: the paper gives only \"more than 12 %\" for e_m and not the frequency of "
+        "Fig. 14; `experiments/dea/pi_only.yaml` uses 0.1 Hz, where the twin's PI alone stays "
+        "below 12 %; it exceeds 12 % from 0.2 Hz on (PI-only table in the twin document). The "
+        "qualitative result is reproduced: the PI removes the creep drift but leaves the "
+        "hysteresis loop (Fig. 14A).",
+        "- Table I: the paper identifies its MPIM with lsqnonlin from random starts; we use "
+        "linear least squares with the paper's thresholds fixed (exact, milliseconds). The twin's "
+        "hysteresis *is* Table I, yet the identified parameters differ from it, because creep "
+        "and dynamics during the staircase bend the measured loops; that model error is what "
+        "the DIHC column measures, and what the PI feedback then removes.",
         "",
         "### Figures",
         "",
