@@ -228,7 +228,7 @@ def identify_model(loaded, *, plant=None, out: Path | None = None):
             n_starts=fs.n_starts, max_iter=fs.max_iter, input=sin, output=sout,
             direction=fs.direction,
         )
-    except InputError as exc:
+    except HystctlError as exc:
         raise SpecError(f"{loaded.where('model', 'fit')}: model.fit: {exc.message}") from None
     if out is not None:
         from hystctl.runs import DataWriter

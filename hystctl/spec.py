@@ -574,6 +574,9 @@ def check_spec(loaded: LoadedSpec, *, plant=None, model=None) -> None:
     from hystctl.runner import build_model_static, build_plant, plant_limits, to_plant_units
 
     doc = loaded.doc
+    stage = loaded.spec.model
+    if stage is not None and stage.kind == "identify":
+        _check_excitation(loaded, stage, plant)
     for run in loaded.runs:
         s = run.spec
         sig = s.signal
@@ -636,6 +639,33 @@ def check_spec(loaded: LoadedSpec, *, plant=None, model=None) -> None:
                                               run_id=run.run_id)
         if s.frequency is not None and s.drive is None:
             _check_window(doc, s, run)
+
+
+def _check_excitation(loaded: LoadedSpec, stage, plant=None) -> None:
+    """The identification excitation: resolvable by dt, inside the limits (it is a voltage)."""
+    from hystctl.runner import build_plant, make_signal, plant_limits
+
+    doc, s = loaded.doc, loaded.spec
+    sig = stage.excitation
+    fmax = max(sig.f0, sig.f1) if sig.kind == "sweep" else sig.frequency
+    per_period = 1.0 / (fmax * s.dt)
+    if per_period < MIN_SAMPLES_PER_PERIOD:
+        raise SpecError(
+            f"{doc.where(('dt',))}: dt: {s.dt:g} s resolves the {fmax:g} Hz excitation with "
+            f"{per_period:.3g} samples per period; at least {MIN_SAMPLES_PER_PERIOD} are needed"
+        )
+    if sig.kind == "sweep" and stage.duration is None:
+        raise SpecError(f"{doc.where(('model', 'excitation'))}: model.duration: a sweep "
+                        "excitation needs duration: [s]")
+    p = plant if plant is not None else build_plant(s.plant, where=doc.where(("plant",)))
+    lo, hi = s.limits if s.limits is not None else plant_limits(p)
+    duration = None if sig.kind == "staircase" else (stage.duration or 5.0 / sig.frequency)
+    _, v = make_signal(sig, duration, s.dt)
+    if v.min() < lo - 1e-9 or v.max() > hi + 1e-9:
+        raise SpecError(
+            f"{doc.where(('model', 'excitation'))}: model.excitation: the voltage spans "
+            f"[{v.min():.4g}, {v.max():.4g}] kV, outside the limits [{lo:g}, {hi:g}] kV"
+        )
 
 
 def _check_window(doc: YamlDoc, s: ExperimentSpec, run: RunSpec) -> None:

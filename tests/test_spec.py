@@ -258,3 +258,19 @@ def test_bad_spec_structure(tmp_path, edit, needle, expect):
     msg = bad(tmp_path, text)
     assert expect in msg, msg
     assert msg.startswith(f"{tmp_path / 'spec.yaml'}:{line_of(text, needle)}: "), msg
+
+
+def test_identification_excitation_is_checked(tmp_path):
+    stage = ("model:\n  kind: identify\n  excitation: {kind: staircase, frequency: 0.1}\n"
+             "  fit: {kind: mpim, thresholds: [0.0, 0.1, 0.2, 0.4, 0.9]}\n")
+    base = re.sub(r"model:\n(  .*\n)+", stage, GOOD)
+    assert load_spec(write(tmp_path, base)).spec.model.kind == "identify"
+    text = base.replace("seed: 7", "seed: 7\nlimits: [0.5, 2.0]")
+    msg = bad(tmp_path, text)
+    assert msg.startswith(f"{tmp_path / 'spec.yaml'}:{line_of(text, 'excitation:')}: ")
+    assert "model.excitation: the voltage spans [0.5, 3.5] kV, outside the limits" in msg
+    text = base.replace("frequency: 0.1}", "frequency: 60}")
+    msg = bad(tmp_path, text)
+    assert "dt: 0.001 s resolves the 60 Hz excitation with 16.7 samples per period" in msg
+    msg = bad(tmp_path, base.replace("kind: mpim, thresholds", "kind: preisach, thresholds"))
+    assert "model.fit.kind: unknown kind 'preisach'; valid kinds: mpim, pi, rdpi" in msg

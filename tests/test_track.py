@@ -256,3 +256,21 @@ def test_table_ii_acceptance_on_the_twin(table2):
         assert none > ff > comb, (f, none, ff, comb)
         assert paper_ff / 1.5 <= ff <= paper_ff * 1.5, (f, ff, paper_ff)
         assert comb <= 2.5, (f, comb)
+
+
+def test_identified_model_checked_before_the_first_run(tmp_path):
+    """An identified model is checked like a given one, right after identification: here its
+    feedforward for a reference down to the rest position (r_n = 0) asks for less than the
+    0.5 kV lower limit (exit 2, no run folder)."""
+    text = (EXPERIMENTS / "creep.yaml").read_text(encoding="utf-8")
+    text = text.replace("amplitude: 0.4", "amplitude: 0.5").replace(
+        "cycles: 60", "cycles: 2")
+    spec = tmp_path / "creep_lim.yaml"
+    spec.write_text(text, encoding="utf-8")
+    assert cli("validate", spec).exit_code == 0  # the model does not exist yet
+    res = cli("track", spec, "--out", tmp_path / "out", "--quiet", "--jobs", "1")
+    assert res.exit_code == 2, res.output
+    assert "creep_lim.yaml:" in res.output and "model: the feedforward voltage" in res.output
+    assert "outside the limits [0.5, 3.5] kV" in res.output
+    assert "[run 000-feedforward]" in res.output
+    assert sorted(p.name for p in (tmp_path / "out").iterdir()) == ["identify"]
