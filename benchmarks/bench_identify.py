@@ -6,10 +6,15 @@
    thresholds, unscaled ``numpy.linalg.lstsq``). Target <= 20 ms.
 2. Free thresholds, same data family (staircase at 1 Hz, 1 ms: 5,000 samples; Table I MPIM
    output plus seeded Gaussian noise of 0.2 % of its range, like a measurement), 5 operators,
-   each method with its defaults: variable projection vs the DEA paper's multi-start bounded
-   least squares (all 13 parameters incl. every threshold, 10 random starts, <= 1000
-   iterations each). Target: varpro >= 10x faster at equal or better residual. Note that
-   varpro keeps ``r_1 = 0`` (12 free parameters) while multistart also frees ``r_1``.
+   on the SAME model class: variable projection with ``free_first=True`` (every threshold
+   free, r_1 included: 5 thresholds + 8 linear parameters = 13) vs the DEA paper's
+   multi-start bounded least squares (all 13 parameters, 10 random starts in [-3, 3],
+   <= 1000 iterations each; unchanged). Both reported residuals are ``FitResult.rms_pct``.
+   Each method runs ``REPEATS`` times, interleaved; its best wall time and best CPU time
+   (``time.process_time``, less disturbed by other load) are printed. Target: varpro >= 10x
+   faster (wall) at equal or better residual. For information, varpro's default (r_1 = 0
+   kept fixed, its operator merged into the linear term: 11 parameters) is printed too; it
+   is a smaller model class, so its residual is not compared.
 """
 
 from __future__ import annotations
@@ -24,6 +29,8 @@ from hystctl.models import TABLE_I
 
 TARGET_FIXED_S = 0.020
 TARGET_SPEEDUP = 10.0
+#: timed runs of each free-threshold method (best wall and best CPU time reported)
+REPEATS = 3
 
 
 def staircase(f: float, dt: float) -> np.ndarray:
@@ -73,6 +80,12 @@ def fixed_thresholds() -> bool:
     return ok
 
 
+def _timed(fn) -> tuple[float, float, object]:
+    w, c = time.perf_counter(), time.process_time()
+    out = fn()
+    return time.perf_counter() - w, time.process_time() - c, out
+
+
 def free_thresholds() -> bool:
     y = staircase(1.0, 1e-3)
     V, _ = TABLE_I.predict(y)
@@ -80,21 +93,36 @@ def free_thresholds() -> bool:
     at_truth = fit("mpim", y, V, thresholds=TABLE_I.thresholds)
     print(f"free thresholds, n = {y.size}, Table I data + 0.2 % noise, 5 operators, seed 0; "
           f"fixed Table I thresholds give rms {at_truth.rms_pct:.6f} %")
-    rows = []
-    for method in ("varpro", "multistart"):
-        fit("mpim", y[:50], V[:50], n_operators=2, method=method, max_iter=2)  # warm caches
-        t0 = time.perf_counter()
-        res = fit("mpim", y, V, n_operators=5, method=method, seed=0)
-        rows.append((method, time.perf_counter() - t0, res))
-    print(f"{'method':12s} {'time [s]':>9s} {'rms [% range]':>14s}  thresholds")
-    for method, t, res in rows:
+    cases = {  # name: (fit keywords, parameterization)
+        "varpro": (dict(method="varpro", free_first=True),
+                   "13 free: r_1..r_5 (r_1 free), g1..g3, a_1..a_5"),
+        "multistart": (dict(method="multistart"),
+                       "13 free: r_1..r_5, g1..g3, a_1..a_5 in [-3, 3]; 10 starts"),
+        "varpro r1=0": (dict(method="varpro"),
+                        "11 free: r_2..r_5, g1, g2+a_1, g3, a_2..a_5 (r_1 = 0)"),
+    }
+    for kw, _ in cases.values():  # warm caches (numba, scipy imports)
+        fit("mpim", y[:50], V[:50], n_operators=2, max_iter=2, **kw)
+    best = {name: [np.inf, np.inf, None] for name in cases}
+    for _ in range(REPEATS):  # interleaved: load bursts hit every method alike
+        for name, (kw, _) in cases.items():
+            wall, cpu, res = _timed(lambda kw=kw: fit("mpim", y, V, n_operators=5, seed=0,
+                                                      **kw))
+            b = best[name]
+            b[0], b[1], b[2] = min(b[0], wall), min(b[1], cpu), res
+    print(f"{'method':12s} {'wall [s]':>9s} {'cpu [s]':>8s} {'rms [% range]':>14s}  "
+          f"thresholds; parameterization")
+    for name, (_, param) in cases.items():
+        wall, cpu, res = best[name]
         thr = ", ".join(f"{x:.4f}" for x in res.model_.thresholds)
-        print(f"{method:12s} {t:9.3f} {res.rms_pct:14.8f}  [{thr}]")
-    (_, t_vp, r_vp), (_, t_ms, r_ms) = rows
-    speedup = t_ms / t_vp
-    passed = speedup >= TARGET_SPEEDUP and r_vp.rms <= r_ms.rms * (1 + 1e-9) + 1e-15
-    print(f"varpro speed-up {speedup:.1f}x (multistart: 10 starts), residual "
-          f"{'<=' if r_vp.rms <= r_ms.rms else '>'} multistart: "
+        print(f"{name:12s} {wall:9.3f} {cpu:8.3f} {res.rms_pct:14.8f}  [{thr}]; {param}")
+    (w_vp, c_vp, r_vp), (w_ms, c_ms, r_ms) = best["varpro"], best["multistart"]
+    speedup = w_ms / w_vp
+    better = r_vp.rms <= r_ms.rms * (1 + 1e-9) + 1e-15
+    passed = speedup >= TARGET_SPEEDUP and better
+    print(f"varpro (r_1 free) vs multistart (10 starts), same 13-parameter class, best of "
+          f"{REPEATS}: speed-up {speedup:.1f}x wall ({c_ms / c_vp:.1f}x cpu), residual "
+          f"{r_vp.rms_pct:.8f} % {'<=' if better else '>'} {r_ms.rms_pct:.8f} %: "
           f"{'ok' if passed else 'MISSED'} (>= {TARGET_SPEEDUP:g}x at equal or better residual)")
     return passed
 

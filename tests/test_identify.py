@@ -181,6 +181,46 @@ def test_varpro_recovers_planted_mpim_thresholds():
     assert res.rms <= at_truth.rms + 1e-9
 
 
+def test_varpro_free_first_threshold_recovers_positive_r1():
+    # the DEA paper's model class: every threshold free, here a planted r_1 > 0
+    y = (plain_staircase(1.0, 2e-3) - 0.5) / 3.0
+    r_true = [0.05, 0.2, 0.45, 0.7]
+    a_true = [0.4, -0.2, -0.1, -0.15]
+    g = [-0.3, 1.2, 0.01]
+    V = plain_mpim(y, r_true, a_true, g)
+    res = fit("mpim", y, V, n_operators=4, method="varpro", free_first=True)
+    np.testing.assert_allclose(res.model_.thresholds, r_true, rtol=0, atol=1e-6)
+    np.testing.assert_allclose(res.model_.weights, a_true, rtol=0, atol=1e-6)
+    np.testing.assert_allclose(res.model_.poly, g, rtol=0, atol=1e-6)
+    assert "first threshold free" in res.notes and "merged" not in res.notes
+    # without the option the first threshold stays exactly 0 (one parameter fewer): worse
+    fixed = fit("mpim", y, V, n_operators=4, method="varpro")
+    assert fixed.model_.thresholds[0] == 0.0
+    assert res.rms < 1e-9 < fixed.rms
+    with pytest.raises(InputError, match="free_first: only method='varpro'"):
+        fit("mpim", y, V, n_operators=4, method="lsq", free_first=True)
+
+
+def test_varpro_screening_cost_matches_plain_lstsq():
+    from hystctl.identify.varpro import _Dictionary
+
+    y = (plain_staircase(1.0, 5e-3) - 0.5) / 3.0
+    V = plain_mpim(y, R_I, A_I, G_I) + 0.01 * np.sin(40 * y)
+    cand = np.array([0.0, 0.05, 0.1, 0.2, 0.3, 0.4, 0.9])
+    dic = _Dictionary("mpim", y, V, cand, fixed_zero=True, dt=None, rate_tau=0.0)
+    subsets = np.array([[1, 3, 5, 6], [2, 3, 5, 6], [1, 2, 4, 6]])  # zero always included
+    for row, cost in zip(subsets, dic.costs(subsets), strict=True):
+        r = [0.0] + [float(cand[k]) for k in row]
+        cols = [y**3, y, np.ones_like(y)]
+        for ri in r[1:]:  # plain one-sided plays, DEA eq. (3)
+            cols.append(plain_mpim(y, [ri], [1.0], [0.0, 0.0, 0.0]))
+        A = np.column_stack(cols)
+        e = A @ np.linalg.lstsq(A, V, rcond=None)[0] - V
+        # normal equations: accurate to ~cond^2 * 1e-16 of ||V||^2 (cond ~ 1e2 here)
+        assert abs(cost - float(e @ e)) <= 1e-11 * float(V @ V)
+        assert cost >= 0.0
+
+
 def test_multistart_returns_valid_sorted_model():
     y = (plain_staircase(1.0, 5e-3) - 0.5) / 3.0
     V = plain_mpim(y, R_I, A_I, G_I)

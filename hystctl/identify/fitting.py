@@ -23,7 +23,7 @@ METHODS = ("lsq", "varpro", "multistart")
 DEFAULT_OPERATORS = {"mpim": 5, "pi": 7, "rdpi": 7}
 
 #: random starts when ``n_starts`` is not given
-DEFAULT_STARTS = {"lsq": 1, "varpro": 2, "multistart": 10}
+DEFAULT_STARTS = {"lsq": 1, "varpro": 1, "multistart": 10}
 
 
 def _signal(u, name: str) -> np.ndarray:
@@ -60,7 +60,8 @@ def fit(kind: str, u, y, *, thresholds=None, n_operators: int | None = None,
         method: str = "lsq", constraint: str = "none", dt: float | None = None,
         seed: int = 0, n_starts: int | None = None, max_iter: int = 1000,
         input: Signal | None = None, output: Signal | None = None,
-        direction: str | None = None, rate_tau: float = 0.0) -> FitResult:
+        direction: str | None = None, rate_tau: float = 0.0,
+        free_first: bool = False) -> FitResult:
     """Identify a PI, MPIM or rate-dependent PI model from input/output data.
 
     Parameters
@@ -93,8 +94,9 @@ def fit(kind: str, u, y, *, thresholds=None, n_operators: int | None = None,
         Seed of the random starts (``numpy.random.default_rng``).
     n_starts : int, optional
         Random starts: default 10 for ``"multistart"``; for ``"varpro"`` local searches from
-        the given (or uniform) thresholds and from the best ``n_starts - 1`` of a screening of
-        random threshold sets (default 2 searches).
+        the given (or uniform) thresholds improved by a grid screening, and from
+        ``n_starts - 1`` random grid threshold sets improved the same way (default 1 search,
+        plus one more only if the final screening check finds a better basin).
     max_iter : int
         Iteration limit of each nonlinear start (function evaluations of ``least_squares``).
     input, output : Signal, optional
@@ -104,6 +106,11 @@ def fit(kind: str, u, y, *, thresholds=None, n_operators: int | None = None,
     rate_tau : float
         RDPI: time constant (s) of the rate estimate's low-pass filter, 0 = backward
         difference (:func:`hystctl.models.rdpi.rate_step`). An addition to the contract.
+    free_first : bool
+        ``"varpro"`` only: free the first threshold too (default: a zero first threshold
+        stays 0, its operator merged into the linear term). With it every threshold is a
+        parameter, the model class of the DEA paper's procedure (``"multistart"``). An
+        addition to the contract.
 
     Returns
     -------
@@ -124,6 +131,11 @@ def fit(kind: str, u, y, *, thresholds=None, n_operators: int | None = None,
     if method == "multistart" and constraint != "none":
         raise InputError("constraint: the multistart comparison method supports only "
                          "constraint='none'; use method='lsq' or 'varpro' for constraints")
+    if free_first and method != "varpro":
+        raise InputError(f"free_first: only method='varpro' frees the first threshold; "
+                         f"method={method!r} "
+                         + ("frees every threshold already" if method == "multistart"
+                            else "keeps the given thresholds fixed"))
     u = _signal(u, "input")
     y = _signal(y, "output")
     if u.size != y.size:
@@ -185,9 +197,10 @@ def fit(kind: str, u, y, *, thresholds=None, n_operators: int | None = None,
 
             r, info = varpro(kind, u, y, r, dt=dt, rate_tau=rate_tau, constraint=constraint,
                              eps=eps, rng=rng, n_starts=n_starts, max_iter=max_iter,
-                             r_max=float(r_max))
+                             r_max=float(r_max), free_first=bool(free_first))
             notes.append(f"varpro: best of {info['starts']} start(s), {info['nfev']} "
-                         f"function evaluations")
+                         f"function evaluations, final check {info['check']}"
+                         + (", first threshold free" if free_first else ""))
         d = design(kind, u, r, dt=dt, rate_tau=rate_tau)
         x, cond = linear_fit(d, y, constraint, eps=eps, lo=lo, hi=hi)
         model = d.model(x, **common)

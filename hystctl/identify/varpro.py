@@ -16,13 +16,20 @@ while held (:func:`_threshold_slopes`, read off the operator outputs themselves)
 finite differences. The thresholds are parametrized by positive increments
 ``r = r_0 + cumsum(delta)``, ``delta_i >= delta_min``, so that they stay non-negative and
 strictly increasing for every trial point; a zero first threshold stays fixed at 0 (it is the
-linear term; a start with ``r_0 > 0`` frees it). A tiny positive ``r_0`` is not a small
-change from ``r_0 = 0``: the span of ``{u, p_{r_0}}`` then contains ``dp/dr``, one direction
-more than the merged column at exactly 0, so the two model classes are kept apart. The local
-searches start from the given thresholds and from the best of a cheap screening of random
-threshold sets. Each increment
-is also bounded above by the largest useful threshold (the
-input's range for one-sided plays, half of it for symmetric plays).
+linear term; a start with ``r_0 > 0``, or ``free_first``, frees it). A tiny positive ``r_0`` is
+not a small change from ``r_0 = 0``: the span of ``{u, p_{r_0}}`` then contains ``dp/dr``, one
+direction more than the merged column at exactly 0, so the two model classes are kept apart;
+``free_first`` is the class of the DEA paper's procedure (every threshold a parameter). Each
+increment is also bounded above by the largest useful threshold (the input's range for
+one-sided plays, half of it for symmetric plays).
+
+Start and check (:class:`_Dictionary`): every candidate operator of a threshold grid is
+built once, and the fixed-threshold cost of any subset follows from one Gram matrix (a
+``p x p`` solve, no pass over the samples). A swap descent on the grid improves the given
+(or uniform) thresholds, one local search runs from the result, and the same descent from
+the search's optimum checks whether moving one threshold to another basin would pay; only
+then a second local search runs. ``n_starts > 1`` adds random grid subsets, each improved
+by the same descent, as further starts.
 """
 
 from __future__ import annotations
@@ -31,7 +38,7 @@ import numpy as np
 from numba import njit
 
 from hystctl.identify.constraints import linear_fit
-from hystctl.identify.linear import solve
+from hystctl.identify.linear import FAST_COND, solve
 from hystctl.identify.regressors import Design, design
 
 __all__ = ["varpro"]
@@ -76,15 +83,17 @@ def _op_columns(d: Design) -> list[list[int]]:
 
 
 class _Projection:
-    """Variable-projection residual and Jacobian at one set of thresholds (unconstrained)."""
+    """Variable-projection residual and Jacobian at one set of thresholds (unconstrained).
+
+    One eigendecomposition of the column-scaled Gram matrix ``As^T As = V diag(S^2) V^T``
+    serves both: the linear solution (normal equations with two steps of iterative
+    refinement on the true residual, as :func:`hystctl.identify.linear.solve`, when the
+    scaled condition number is <= ``FAST_COND``; otherwise that function's SVD path) and the
+    orthonormal basis ``W = As V / S`` of ``range(A)`` used by the Jacobian.
+    """
 
     def __init__(self, d: Design, b: np.ndarray):
         A = d.A
-        # accurate linear solution (refined semi-normal equations or SVD) for the residual
-        self.x, _ = solve(A, b, check_rank=False)
-        self.rho = A @ self.x - b
-        # orthonormal basis of range(A) from the scaled Gram matrix's eigenvectors, for the
-        # Jacobian only (a search direction: its ~cond^2 * 1e-16 error does not matter)
         G = A.T @ A
         s = np.sqrt(np.diag(G)).copy()
         s[s == 0.0] = 1.0
@@ -92,7 +101,22 @@ class _Projection:
         keep = lam > lam[-1] * 1e-24 if lam[-1] > 0 else np.zeros(lam.size, bool)
         self.S = np.sqrt(lam[keep])
         self.V = V[:, keep]
-        self.W = (A @ (self.V / s[:, None])) / self.S
+        Vs = self.V / s[:, None]  # A @ Vs = W diag(S)
+        self.W = (A @ Vs) / self.S
+        cond = float(np.sqrt(lam[-1] / lam[0])) if lam[0] > 0 else float("inf")
+        if cond <= FAST_COND:
+            S2 = self.S**2
+
+            def gram_solve(rhs):  # (A^T A)^{-1} rhs
+                return Vs @ ((Vs.T @ rhs) / S2)
+
+            x = gram_solve(A.T @ b)
+            for _ in range(2):  # refinement: error shrinks by ~cond^2 * 1e-16 per step
+                x = x + gram_solve(A.T @ (b - A @ x))
+        else:  # accurate SVD path for an ill-conditioned regressor
+            x, _ = solve(A, b, check_rank=False)
+        self.x = x
+        self.rho = A @ x - b
         self.s = s
         self.d = d
 
@@ -126,20 +150,145 @@ def _thresholds(delta: np.ndarray, fixed_zero: bool) -> np.ndarray:
     return np.concatenate([[0.0], r]) if fixed_zero else r
 
 
-#: random threshold sets screened per operator before the local searches
-SCREEN_PER_OPERATOR = 8
+#: candidate thresholds per operator of the screening grid (uniform on (0, r_max))
+GRID_PER_OPERATOR = 16
+#: a free first threshold also gets candidates r_max * 10**(-k/2), k = 2 .. 2*GRID_DECADES:
+#: near 0 the operator differs from its input only by ~r on rising samples, so its useful
+#: values span decades, not a uniform grid's steps
+GRID_DECADES = 5
+#: swap sweeps of the screening (each: every free threshold against every candidate)
+MAX_SWEEPS = 8
+#: relative cost improvement the final check must find to start one more local search
+#: (above the ~cond^2 * 1e-16 error of the screening's normal equations)
+CHECK_MARGIN = 1e-8
 #: local-search tolerances (least_squares): the fit error is piecewise smooth in the
 #: thresholds (kinks where a sample changes branch), so tighter ones only add iterations
-FTOL, XTOL, GTOL = 1e-12, 1e-10, 1e-12
+FTOL, XTOL, GTOL = 1e-8, 1e-8, 1e-10
+
+
+class _Dictionary:
+    """Linear-fit cost of any subset of candidate thresholds from one Gram matrix.
+
+    All candidate operators are built once (one regressor ``D`` with every candidate
+    threshold); for a subset ``S`` of thresholds, the least-squares cost with the columns
+    ``C(S)`` (the non-operator columns plus the operators of ``S``) is
+    ``||b||^2 - c_S^T G_SS^{-1} c_S`` with ``G = Ds^T Ds``, ``c = Ds^T b`` of the
+    column-scaled ``Ds``: a ``p x p`` solve per subset instead of a pass over the samples.
+    Normal equations: the cost is accurate to about ``cond^2 * 1e-16 * ||b||^2`` (cancellation
+    in the difference): enough to rank starts; the local search then uses the accurate
+    projection.
+    """
+
+    def __init__(self, kind, u, b, candidates, *, fixed_zero, dt, rate_tau):
+        d = design(kind, u, candidates, dt=dt, rate_tau=rate_tau, check=False)
+        A = d.A
+        s = np.sqrt(np.einsum("ij,ij->j", A, A))
+        s[s == 0.0] = 1.0
+        As = A / s
+        self.G = As.T @ As
+        self.G[np.diag_indices_from(self.G)] += 1e-13  # keeps coincident columns solvable
+        self.c = As.T @ b
+        self.bb = float(b @ b)
+        cols = _op_columns(d)
+        # fixed thresholds' operators (a zero first threshold) count as non-operator columns;
+        # every other candidate has the same number of columns (1, or 2 for rdpi)
+        w = max(len(c) for c in cols)
+        self.fixed = [k for k in range(len(cols)) if len(cols[k]) < w] if fixed_zero else []
+        ops = np.array([c if len(c) == w else [0] * w for c in cols], dtype=np.intp)
+        used = {c for k, cs in enumerate(cols) if k not in self.fixed for c in cs}
+        self.base = np.array([c for c in range(A.shape[1]) if c not in used], dtype=np.intp)
+        self.ops = ops
+        self.r = candidates
+
+    def costs(self, subsets: np.ndarray) -> np.ndarray:
+        """Sum of squared residuals for each row of ``subsets`` (free candidate indices)."""
+        B = subsets.shape[0]
+        idx = np.concatenate([np.broadcast_to(self.base, (B, self.base.size)),
+                              self.ops[subsets].reshape(B, -1)], axis=1)
+        Gs = self.G[idx[:, :, None], idx[:, None, :]]
+        cs = self.c[idx]
+        z = np.linalg.solve(Gs, cs[:, :, None])[:, :, 0]
+        return self.bb - np.einsum("ij,ij->i", cs, z)
+
+    def descend(self, subset: list[int]) -> tuple[list[int], float]:
+        """Swap descent over the free candidate indices ``subset``: move each to its best
+        candidate (others fixed) until a whole sweep improves nothing."""
+        subset = list(subset)
+        cost = float(self.costs(np.array([subset]))[0])
+        pool = np.ones(self.r.size, bool)
+        pool[self.fixed] = False
+        for _ in range(MAX_SWEEPS):
+            improved = False
+            for j in range(len(subset)):
+                free = pool.copy()
+                free[subset] = False
+                cand = np.flatnonzero(free)
+                if not cand.size:
+                    continue
+                trial = np.repeat(np.array([subset]), cand.size, axis=0)
+                trial[:, j] = cand
+                c = self.costs(trial)
+                i = int(np.argmin(c))
+                if c[i] < cost * (1.0 - 1e-12):
+                    subset[j], cost, improved = int(cand[i]), float(c[i]), True
+            if not improved:
+                break
+        return subset, cost
+
+
+def _screen(kind, u, y, r0, *, fixed_zero, free_first, r_max, d_min, dt, rate_tau, rng,
+            n_starts):
+    """Starting thresholds: ``r0`` and ``n_starts - 1`` random sets, each improved by swaps.
+
+    The candidates are a uniform grid of ``GRID_PER_OPERATOR * m`` thresholds on
+    ``(0, r_max)`` plus the thresholds of ``r0`` (so the descent can only improve on them),
+    plus decades towards 0 for a free first threshold. Returns the starts, best first.
+    """
+    m = r0.size
+    K = GRID_PER_OPERATOR * m
+    grid = np.arange(1, K) * (r_max / K)
+    if free_first:
+        grid = np.concatenate([grid, r_max * 10.0 ** (-np.arange(2, 2 * GRID_DECADES + 1) / 2)])
+    cand = np.unique(np.concatenate([[0.0] if fixed_zero else [], grid, r0]))
+    cand = cand[cand >= (0.0 if fixed_zero else d_min)]
+    dic = _Dictionary(kind, u, y, cand, fixed_zero=fixed_zero, dt=dt, rate_tau=rate_tau)
+    head = [0] if fixed_zero else []
+    inits = [[int(np.searchsorted(cand, x)) for x in r0[len(head):]]]
+    pool = np.arange(len(head), cand.size)
+    for _ in range(n_starts - 1):
+        inits.append([int(k) for k in rng.choice(pool, size=m - len(head), replace=False)])
+    found = {}
+    for init in inits:
+        subset, cost = dic.descend(init)
+        found.setdefault(tuple(sorted(subset)), cost)
+    order = sorted(found, key=found.get)
+    return [cand[head + list(k)] for k in order], dic
 
 
 def varpro(kind: str, u: np.ndarray, y: np.ndarray, r0: np.ndarray, *, dt, rate_tau: float,
            constraint: str, eps: float, rng: np.random.Generator, n_starts: int,
-           max_iter: int, r_max: float) -> tuple[np.ndarray, dict]:
-    """Optimize thresholds; the best of ``n_starts`` local searches from screened starts.
+           max_iter: int, r_max: float, free_first: bool = False) -> tuple[np.ndarray, dict]:
+    """Optimize thresholds: swap-descent screening on a grid, then local searches.
 
-    The starts are ``r0`` and the ``n_starts - 1`` best (by fixed-threshold residual) of
-    ``SCREEN_PER_OPERATOR * m`` random sorted threshold sets drawn from ``rng``.
+    Parameters
+    ----------
+    kind, u, y, dt, rate_tau, constraint, eps
+        As :func:`hystctl.identify.fit` (``eps``: invertibility margin).
+    r0 : ndarray, shape (m,)
+        Starting thresholds (input units, ascending). ``r0[0] == 0`` keeps the first
+        threshold fixed at 0 unless ``free_first``.
+    rng : numpy.random.Generator
+        Draws the ``n_starts - 1`` extra random starts.
+    n_starts : int
+        Local searches: from ``r0`` improved by the screening (:class:`_Dictionary`), and
+        from ``n_starts - 1`` random candidate sets improved the same way (distinct ones).
+    max_iter : int
+        Function evaluations per local search.
+    r_max : float
+        Largest useful threshold (input units).
+    free_first : bool
+        Free the first threshold as well (bounded below by ``1e-6 r_max``): the model class
+        of the DEA paper's procedure, in which every threshold is a parameter.
 
     Returns
     -------
@@ -151,9 +300,10 @@ def varpro(kind: str, u: np.ndarray, y: np.ndarray, r0: np.ndarray, *, dt, rate_
     from scipy.optimize import least_squares
 
     lo, hi = float(u.min()), float(u.max())
-    fixed_zero = bool(r0[0] == 0.0)
-    m_free = r0.size - int(fixed_zero)
     d_min = 1e-6 * r_max
+    fixed_zero = bool(r0[0] == 0.0) and not free_first
+    r0 = np.maximum(r0, d_min) if free_first else r0
+    m_free = r0.size - int(fixed_zero)
     bounds = (np.full(m_free, d_min), np.full(m_free, r_max))
 
     free = np.arange(int(fixed_zero), r0.size)
@@ -183,36 +333,39 @@ def varpro(kind: str, u: np.ndarray, y: np.ndarray, r0: np.ndarray, *, dt, rate_
     jac = jacobian if constraint == "none" else "2-point"
 
     def to_delta(r_free):
-        return np.diff(np.concatenate([[0.0], r_free]))
+        return np.clip(np.diff(np.concatenate([[0.0], r_free])), bounds[0], bounds[1])
 
-    # the given thresholds are always one start; further starts are the best of
-    # SCREEN_PER_OPERATOR * m random sorted sets, ranked by their fixed-threshold residual
-    # (one linear solve each: cheap next to a local search, and it avoids most poor basins)
-    first = to_delta(r0[int(fixed_zero):])
-    starts = [first]
-    if m_free and n_starts > 1:
-        candidates = [to_delta(np.sort(rng.uniform(0.0, r_max, m_free)))
-                      for _ in range(SCREEN_PER_OPERATOR * r0.size)]
-        costs = []
-        for c in candidates:
-            d = design(kind, u, _thresholds(np.clip(c, bounds[0], bounds[1]), fixed_zero),
-                       dt=dt, rate_tau=rate_tau, check=False)
-            x, _ = linear_fit(d, y, constraint, eps=eps, lo=lo, hi=hi, check_rank=False)
-            e = d.A @ x - y  # the cost only: no projection basis needed for ranking
-            costs.append(float(e @ e))
-        order = np.argsort(costs, kind="stable")
-        starts += [candidates[i] for i in order[: n_starts - 1]]
+    if m_free == 0:
+        e = residual(np.zeros(0))
+        return r0.copy(), {"cost": 0.5 * float(e @ e), "nfev": 1, "starts": 1}
+    starts, _ = _screen(kind, u, y, r0, fixed_zero=fixed_zero, free_first=free_first,
+                        r_max=r_max, d_min=d_min, dt=dt, rate_tau=rate_tau, rng=rng,
+                        n_starts=n_starts)
+    def local(r_start):
+        return least_squares(residual, to_delta(r_start[int(fixed_zero):]), jac=jac,
+                             bounds=bounds, method="trf", x_scale="jac",
+                             ftol=FTOL, xtol=XTOL, gtol=GTOL, max_nfev=max_iter)
+
     best, nfev = None, 0
-    for delta0 in starts:
-        delta0 = np.clip(delta0, bounds[0], bounds[1])
-        if m_free == 0:
-            return r0.copy(), {"cost": 0.5 * float(residual(delta0) @ residual(delta0)),
-                               "nfev": 1, "starts": 1}
-        res = least_squares(residual, delta0, jac=jac, bounds=bounds, method="trf",
-                            x_scale="jac",
-                            ftol=FTOL, xtol=XTOL, gtol=GTOL, max_nfev=max_iter)
+    for r_start in starts:
+        res = local(r_start)
         nfev += res.nfev
         if best is None or res.cost < best.cost:
             best = res
+    # cheap check (one screening from the result): would moving one threshold to another
+    # basin (a grid candidate) lower the cost? If so, one more local search from there.
+    r_best = _thresholds(best.x, fixed_zero)
+    (r_jump, *_), dic = _screen(kind, u, y, r_best, fixed_zero=fixed_zero,
+                                free_first=free_first, r_max=r_max, d_min=d_min, dt=dt,
+                                rate_tau=rate_tau, rng=rng, n_starts=1)
+    jump_cost = float(dic.costs(np.array([[int(np.searchsorted(dic.r, x))
+                                           for x in r_jump[int(fixed_zero):]]]))[0])
+    check = "passed"
+    if not np.array_equal(r_jump, r_best) and jump_cost < 2.0 * best.cost * (1.0 - CHECK_MARGIN):
+        res = local(r_jump)
+        nfev += res.nfev
+        check = "moved a threshold"
+        if res.cost < best.cost:
+            best = res
     return _thresholds(best.x, fixed_zero), {"cost": float(best.cost), "nfev": nfev,
-                                              "starts": len(starts)}
+                                              "starts": len(starts), "check": check}
