@@ -554,13 +554,21 @@ def run_spec(
     n_jobs = _n_jobs(jobs, len(runs))
     rows: dict[int, dict] = {}
     show = progress and not quiet and len(runs) > 0
-    bar = _Progress(len(runs), loaded.spec.experiment) if show else None
+    sizes = {r.index: _n_samples(r) for r in runs}
+    bar = _Progress(sum(sizes.values()), loaded.spec.experiment) if show else None
     try:
         if n_jobs == 1:
             for run in runs:
-                rows[run.index] = execute_run(run, out_dir, model)
+                done = {"n": 0}
+
+                def tick(n: int, total: int, _done=done, _run=run) -> None:
+                    # samples of this run since the last chunk
+                    bar.advance(n - _done["n"], _run.run_id)
+                    _done["n"] = n
+
+                rows[run.index] = execute_run(run, out_dir, model, on_chunk=tick if bar else None)
                 if bar:
-                    bar.advance(run.run_id)
+                    bar.advance(sizes[run.index] - done["n"], run.run_id)
         else:
             from joblib import Parallel, delayed
 
@@ -568,7 +576,7 @@ def run_spec(
             for row in par(delayed(_execute_in_worker)(r, out_dir, model) for r in runs):
                 rows[row["index"]] = row
                 if bar:
-                    bar.advance(row["run"])
+                    bar.advance(sizes[row["index"]], row["run"])
     except KeyboardInterrupt:
         for run in runs:
             if run.index in rows:
@@ -605,29 +613,35 @@ def _n_jobs(jobs: int | None, n_runs: int) -> int:
     return max(1, min(n, n_runs))
 
 
+def _n_samples(run) -> int:
+    s = run.spec
+    return int(np.floor(s.run_duration / s.dt + 1e-9))
+
+
 class _Progress:
-    """A rich progress bar over runs, on stderr."""
+    """A rich progress bar over the samples of all runs, on stderr."""
 
     def __init__(self, total: int, name: str) -> None:
         from rich.console import Console
         from rich.progress import (
             BarColumn,
-            MofNCompleteColumn,
             Progress,
+            TaskProgressColumn,
             TextColumn,
             TimeElapsedColumn,
+            TimeRemainingColumn,
         )
 
         self._p = Progress(
-            TextColumn("[bold]{task.description}"), BarColumn(), MofNCompleteColumn(),
-            TimeElapsedColumn(), TextColumn("{task.fields[last]}"),
+            TextColumn("[bold]{task.description}"), BarColumn(), TaskProgressColumn(),
+            TimeElapsedColumn(), TimeRemainingColumn(), TextColumn("{task.fields[last]}"),
             console=Console(stderr=True), transient=False,
         )
         self._p.start()
         self._task = self._p.add_task(name, total=total, last="")
 
-    def advance(self, run_id: str) -> None:
-        self._p.update(self._task, advance=1, last=run_id)
+    def advance(self, samples: int, run_id: str) -> None:
+        self._p.update(self._task, advance=samples, last=run_id)
 
     def close(self) -> None:
         self._p.stop()
