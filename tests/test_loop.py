@@ -101,6 +101,7 @@ def test_bad_calls():
 @settings(max_examples=25, deadline=None, suppress_health_check=[HealthCheck.too_slow])
 @given(
     kind=st.sampled_from(["none", "feedforward", "pi", "combined"]),
+    model=st.sampled_from([TABLE_I, FWD]),
     kp=st.floats(0.0, 20.0),
     ki=st.floats(0.0, 200.0),
     lo=st.floats(0.5, 2.0),
@@ -110,14 +111,15 @@ def test_bad_calls():
     freq=st.floats(0.05, 20.0),
     seed=st.integers(0, 2**31),
 )
-def test_loop_never_leaves_limits(kind, kp, ki, lo, width, amp, off, freq, seed):
+def test_loop_never_leaves_limits(kind, model, kp, ki, lo, width, amp, off, freq, seed):
     twin = DEATwin(noise_std=0.01)
     hi = min(lo + width, 3.5)
     params = {"limits": (lo, hi)}
     if kind in ("pi", "combined"):
         params.update(kp=kp, ki=ki)
-    model = TABLE_I if kind in ("feedforward", "combined") else None
-    c = make_controller(kind, model=model, **params)
+    # DIHC evaluating an inverse-direction model, or inverting a forward one
+    c = make_controller(kind, model=model if kind in ("feedforward", "combined") else None,
+                        **params)
     t = np.arange(2000) * DT
     r = off + amp * np.sin(2 * np.pi * freq * t) + np.random.default_rng(seed).normal(0, 1, 2000)
     res, _ = simulate(twin, c, r, DT, seed=seed)
