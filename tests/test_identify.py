@@ -201,23 +201,31 @@ def test_varpro_free_first_threshold_recovers_positive_r1():
         fit("mpim", y, V, n_operators=4, method="lsq", free_first=True)
 
 
-def test_varpro_screening_cost_matches_plain_lstsq():
+@pytest.mark.parametrize("kind", ["mpim", "pi"])
+def test_varpro_screening_cost_matches_plain_lstsq(kind):
     from hystctl.identify.varpro import _Dictionary
 
-    y = (plain_staircase(1.0, 5e-3) - 0.5) / 3.0
-    V = plain_mpim(y, R_I, A_I, G_I) + 0.01 * np.sin(40 * y)
-    cand = np.array([0.0, 0.05, 0.1, 0.2, 0.3, 0.4, 0.9])
-    dic = _Dictionary("mpim", y, V, cand, fixed_zero=True, dt=None, rate_tau=0.0)
-    subsets = np.array([[1, 3, 5, 6], [2, 3, 5, 6], [1, 2, 4, 6]])  # zero always included
+    if kind == "mpim":
+        u = (plain_staircase(1.0, 5e-3) - 0.5) / 3.0
+        z = plain_mpim(u, R_I, A_I, G_I) + 0.01 * np.sin(40 * u)
+        cand = np.array([0.0, 0.05, 0.1, 0.2, 0.3, 0.4, 0.9])
+    else:
+        u = plain_multi_loop(1e-3)
+        z = plain_pi(u, [0.0, 7.0, 16.0, 31.0], [0.5, 0.2, 0.15, 0.3], 1.0) + np.sin(u / 7)
+        cand = np.array([0.0, 3.0, 7.0, 12.0, 16.0, 24.0, 31.0])
+    dic = _Dictionary(kind, u, z, cand, fixed_zero=True, dt=None, rate_tau=0.0)
+    subsets = np.array([[1, 3, 5], [2, 3, 6], [1, 2, 4]])  # r = 0 always included
     for row, cost in zip(subsets, dic.costs(subsets), strict=True):
         r = [0.0] + [float(cand[k]) for k in row]
-        cols = [y**3, y, np.ones_like(y)]
-        for ri in r[1:]:  # plain one-sided plays, DEA eq. (3)
-            cols.append(plain_mpim(y, [ri], [1.0], [0.0, 0.0, 0.0]))
+        if kind == "mpim":  # y^3, y, 1 and plain one-sided plays, DEA eqs. (3)-(4)
+            cols = [u**3, u, np.ones_like(u)]
+            cols += [plain_mpim(u, [ri], [1.0], [0.0, 0.0, 0.0]) for ri in r[1:]]
+        else:  # plain plays, piezo eqs. (4)-(5)
+            cols = [plain_pi(u, [ri], [1.0]) for ri in r] + [np.ones_like(u)]
         A = np.column_stack(cols)
-        e = A @ np.linalg.lstsq(A, V, rcond=None)[0] - V
-        # normal equations: accurate to ~cond^2 * 1e-16 of ||V||^2 (cond ~ 1e2 here)
-        assert abs(cost - float(e @ e)) <= 1e-11 * float(V @ V)
+        e = A @ np.linalg.lstsq(A, z, rcond=None)[0] - z
+        # normal equations: accurate to ~cond^2 * 1e-16 of ||z||^2 (cond ~ 1e2 here)
+        assert abs(cost - float(e @ e)) <= 1e-11 * float(z @ z)
         assert cost >= 0.0
 
 

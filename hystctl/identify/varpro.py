@@ -190,11 +190,13 @@ class _Dictionary:
         self.c = As.T @ b
         self.bb = float(b @ b)
         cols = _op_columns(d)
-        # fixed thresholds' operators (a zero first threshold) count as non-operator columns;
-        # every other candidate has the same number of columns (1, or 2 for rdpi)
+        # a fixed zero first threshold (candidate 0) is in every subset: its operator columns
+        # (none for MPIM, merged) count as non-operator columns; every other candidate has
+        # the same number of columns (1, or 2 for rdpi)
         w = max(len(c) for c in cols)
-        self.fixed = [k for k in range(len(cols)) if len(cols[k]) < w] if fixed_zero else []
-        ops = np.array([c if len(c) == w else [0] * w for c in cols], dtype=np.intp)
+        self.fixed = [0] if fixed_zero else []
+        ops = np.array([[0] * w if k in self.fixed else c for k, c in enumerate(cols)],
+                       dtype=np.intp)
         used = {c for k, cs in enumerate(cols) if k not in self.fixed for c in cs}
         self.base = np.array([c for c in range(A.shape[1]) if c not in used], dtype=np.intp)
         self.ops = ops
