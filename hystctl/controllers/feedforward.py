@@ -129,7 +129,7 @@ class Feedforward(Controller):
 
         s = self._ff_state.copy()
         x = solve_step(
-            r_n - 0.0, self._ff_prev, self._r, self._a, self._g1, self._g2, self._g3, s,
+            r_n, self._ff_prev, self._r, self._a, self._g1, self._g2, self._g3, s,
             self._one_sided, 1.0,
         )
         self._ff_state = s
