@@ -16,6 +16,7 @@ how the run is scored, and which parameters are swept::
     reference: {kind: sine, units: normalized, amplitude: 0.4, offset: 0.5, frequency: 0.1}
     cycles: 5                          # or duration: [s]
     score: {cycles: last}              # which cycles e_rms / e_m are taken over
+    chunk: 10.0                        # seconds simulated per data.csv write (default 10)
     sweep:                             # cartesian product, first key outermost
       controller: [{kind: none}, {kind: feedforward}, {kind: combined}]
       reference.frequency: [0.1, 0.2, 0.5]
@@ -165,7 +166,12 @@ class IdentifyStageSpec(_Strict):
 
 
 class InlineModelSpec(BaseModel):
-    """An inline model mapping, validated by :func:`hystctl.models.io.model_spec`."""
+    """An inline model mapping, as in a model file.
+
+    Its keys are left open here only so that the model file's own strict schema
+    (:func:`hystctl.models.io.model_spec`, ``extra="forbid"``) reports them, with the spec's
+    ``file:line``, when the model is built (by ``validate``, before anything runs).
+    """
 
     model_config = ConfigDict(extra="allow")
     kind: Literal["pi", "mpim", "rdpi"]

@@ -274,3 +274,13 @@ def test_identification_excitation_is_checked(tmp_path):
     assert "dt: 0.001 s resolves the 60 Hz excitation with 16.7 samples per period" in msg
     msg = bad(tmp_path, base.replace("kind: mpim, thresholds", "kind: preisach, thresholds"))
     assert "model.fit.kind: unknown kind 'preisach'; valid kinds: mpim, pi, rdpi" in msg
+
+
+def test_inline_model_keys_checked_with_lines(tmp_path):
+    text = GOOD.replace("  poly:", "  polly: [1]\n  poly:")
+    msg = bad(tmp_path, text)
+    assert msg == f"{tmp_path / 'spec.yaml'}:{line_of(text, 'polly')}: model.polly: unknown key " \
+        "(not a field here; check the spelling)"
+    text = GOOD.replace("poly: [-0.2657, 2.1901, 0.0012]", "poly: [1, 2]")
+    msg = bad(tmp_path, text)
+    assert msg.startswith(f"{tmp_path / 'spec.yaml'}:{line_of(text, 'poly:')}: model.poly: ")
