@@ -562,3 +562,28 @@ def test_real_spec_validation_error_names_experiment_and_line(tmp_path):
     assert info.value.exit_code == 2
     assert not (out / "dea").exists()
     assert not (out / "dea.incomplete" / "runs" / "tracking").exists()  # validated before running
+
+
+def test_envelope_decimation_keeps_every_extreme():
+    from hystctl.report.figures import _envelope
+
+    t = np.arange(200_000) * 1e-3
+    x = np.sin(2 * np.pi * 9.7 * t) * (1 + t / 200)  # far faster than the 80-sample bins
+    tt, xx = _envelope(t, x, max_points=5000)
+    assert tt.size <= 5000 and np.all(np.diff(tt) > 0)
+    bins = x[: (x.size // 80) * 80].reshape(-1, 80)
+    np.testing.assert_array_equal(xx[0::2], bins.min(axis=1))
+    np.testing.assert_array_equal(xx[1::2], bins.max(axis=1))
+
+
+def test_cycle_statistics_by_hand():
+    from hystctl.report.figures import cycle_extrema, cycle_means
+
+    t = np.arange(0, 3.0, 0.25)  # 4 samples per 1 s cycle, 3 cycles
+    y = np.array([0, 1, 2, 3, 1, 1, 1, 5, -2, 0, 0, 0], dtype=float)
+    tc, peak, trough = cycle_extrema(t, y, 1.0)
+    np.testing.assert_array_equal(tc, [0.5, 1.5, 2.5])
+    np.testing.assert_array_equal(peak, [3, 5, 0])
+    np.testing.assert_array_equal(trough, [0, 1, -2])
+    _, means = cycle_means(t, y, 1.0)
+    np.testing.assert_allclose(means, [1.5, 2.0, -0.5], rtol=0, atol=1e-15)

@@ -429,7 +429,8 @@ def _draw(stem: str, exps: dict[str, Experiment], ident: dict):
         e = exps.get("sweep")
         if e is None or e.summary.empty:
             return None
-        return F.fig4_sweep(e.data(str(e.summary.iloc[0]["run"])))
+        run = str(e.summary.iloc[0]["run"])
+        return F.fig4_sweep(e.data(run), sweep=_sweep_params(e.folder / run / "meta.json"))
     if stem == "fig05_staircase":
         runs = exps["staircase"].by_frequency() if "staircase" in exps else {}
         return F.fig5_staircase(runs) if runs else None
@@ -471,6 +472,18 @@ def _draw(stem: str, exps: dict[str, Experiment], ident: dict):
                 runs[k] = d
         return F.fig14_controllers(runs, frequency=f)
     raise ValueError(f"unknown figure {stem!r}")
+
+
+def _sweep_params(meta: Path) -> tuple[float, float, float] | None:
+    """``(f0, f1, duration)`` of a sweep run's drive, from its meta.json (``None`` if absent)."""
+    try:
+        spec = json.loads(meta.read_text(encoding="utf-8")).get("spec") or {}
+        drive = spec.get("drive") or {}
+        if drive.get("kind") != "sweep":
+            return None
+        return float(drive["f0"]), float(drive["f1"]), float(spec["duration"])
+    except (OSError, ValueError, KeyError, TypeError):
+        return None
 
 
 def _read_all(runs_dir: Path) -> dict[str, Experiment]:

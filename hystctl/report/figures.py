@@ -142,17 +142,42 @@ def last_cycles(data: pd.DataFrame, period: float, cycles: float = 1.0) -> pd.Da
     return data[t > start - 0.5 * dt]
 
 
-def fig4_sweep(data: pd.DataFrame, *, axes=None) -> Drawn:
+def _envelope(t: np.ndarray, x: np.ndarray, max_points: int = MAX_POINTS):
+    """Min/max decimation: per bin of samples the minimum and the maximum, in time order.
+
+    A plain stride aliases a signal faster than the stride (the sweep's last decades); the
+    envelope keeps every extreme, so the drawn band is the true amplitude.
+    """
+    n = t.size
+    step = max(1, int(np.ceil(2 * n / max_points)))
+    if step == 1:
+        return t, x
+    m = n // step
+    tb = t[: m * step].reshape(m, step)
+    xb = x[: m * step].reshape(m, step)
+    lo, hi = xb.min(axis=1), xb.max(axis=1)
+    tt = np.column_stack([tb[:, 0], tb[:, step // 2]]).ravel()
+    xx = np.column_stack([lo, hi]).ravel()
+    return tt, xx
+
+
+def fig4_sweep(data: pd.DataFrame, *, sweep: tuple[float, float, float] | None = None,
+               axes=None) -> Drawn:
     """Fig. 4: sweep-frequency test, voltage and displacement over time.
 
     Parameters
     ----------
     data : DataFrame
-        ``t`` [s], ``u`` [kV], ``y`` [mm], optionally ``f_inst`` [Hz] (instantaneous frequency).
+        ``t`` [s], ``u`` [kV], ``y`` [mm].
+    sweep : (f0, f1, duration), optional
+        The logarithmic sweep's start and end frequency [Hz] and duration [s]; adds the
+        instantaneous frequency ``f0 (f1/f0)^(t/T)`` as a top axis.
     axes : sequence of 2 Axes, optional
     """
-    fig, (a, b) = _axes(axes, 2, figsize=(8.0, 5.0))
-    t, u, y = _thin(data["t"].to_numpy(), data["u"].to_numpy(), data["y"].to_numpy())
+    fig, (a, b) = _axes(axes, 2, figsize=(8.0, 5.4))
+    t_all = data["t"].to_numpy()
+    t, u = _envelope(t_all, data["u"].to_numpy())
+    _, y = _envelope(t_all, data["y"].to_numpy())
     (lu,) = a.plot(t, u, color="tab:purple", lw=0.6, label="input voltage")
     (ly,) = b.plot(t, y, color=COLORS["data"], lw=0.6, label="output displacement")
     a.set(ylabel=U_LABEL)
@@ -161,7 +186,21 @@ def fig4_sweep(data: pd.DataFrame, *, axes=None) -> Drawn:
     _panel(b, "B")
     for ax in (a, b):
         ax.grid(True, alpha=0.3)
-        ax.set_xlim(t[0], t[-1])
+        ax.set_xlim(t_all[0], t_all[-1])
+    if sweep is not None:
+        f0, f1, T = (float(v) for v in sweep)
+        ratio = np.log(f1 / f0)
+
+        def t2f(tv):
+            return f0 * np.exp(np.asarray(tv, dtype=float) / T * ratio)
+
+        def f2t(fv):
+            return T * np.log(np.maximum(np.asarray(fv, dtype=float), 1e-300) / f0) / ratio
+
+        top = a.secondary_xaxis("top", functions=(t2f, f2t))
+        ticks = [f for f in (0.01, 0.03, 0.1, 0.3, 1.0, 3.0, 10.0, 30.0) if f0 <= f <= f1]
+        top.set_xticks(ticks, labels=[f"{f:g}" for f in ticks])
+        top.set_xlabel("instantaneous frequency $f$ [Hz]")
     return Drawn(fig, [a, b], {"u": lu, "y": ly})
 
 
@@ -348,6 +387,18 @@ def fig12_combined(
     return Drawn(fig, ax, artists)
 
 
+def _cycle_index(t: np.ndarray, frequency: float) -> tuple[np.ndarray, int]:
+    """Cycle number of every sample and the number of whole cycles.
+
+    A run of N samples covers ``N dt`` seconds (its last sample starts the last interval), so a
+    cycle is whole when its samples reach one ``dt`` short of its end.
+    """
+    dt = float(np.median(np.diff(t))) if t.size > 1 else 0.0
+    k = np.floor((t - t[0]) * frequency + 1e-9).astype(np.int64)
+    n = int(np.floor((t[-1] - t[0] + dt) * frequency + 1e-9))
+    return k, n
+
+
 def cycle_extrema(t: np.ndarray, y: np.ndarray, frequency: float):
     """Peak and trough of ``y`` in every whole cycle of ``frequency`` [Hz].
 
@@ -356,8 +407,7 @@ def cycle_extrema(t: np.ndarray, y: np.ndarray, frequency: float):
     tc, peak, trough : ndarray, shape (k,)
         Cycle centres [s] and the maximum and minimum of ``y`` over each cycle.
     """
-    k = np.floor((t - t[0]) * frequency + 1e-9).astype(np.int64)
-    n = int(np.floor((t[-1] - t[0]) * frequency + 1e-9))
+    k, n = _cycle_index(t, frequency)
     keep = k < n
     k, yk = k[keep], y[keep]
     peak = np.full(n, -np.inf)
@@ -370,8 +420,7 @@ def cycle_extrema(t: np.ndarray, y: np.ndarray, frequency: float):
 
 def cycle_means(t: np.ndarray, x: np.ndarray, frequency: float):
     """Mean of ``x`` over every whole cycle of ``frequency`` [Hz]: ``(centres [s], means)``."""
-    k = np.floor((t - t[0]) * frequency + 1e-9).astype(np.int64)
-    n = int(np.floor((t[-1] - t[0]) * frequency + 1e-9))
+    k, n = _cycle_index(t, frequency)
     keep = k < n
     sums = np.bincount(k[keep], weights=x[keep], minlength=n)
     counts = np.bincount(k[keep], minlength=n)
