@@ -151,7 +151,7 @@ def _thresholds(delta: np.ndarray, fixed_zero: bool) -> np.ndarray:
 
 
 #: candidate thresholds per operator of the screening grid (uniform on (0, r_max))
-GRID_PER_OPERATOR = 16
+GRID_PER_OPERATOR = 8
 #: a free first threshold also gets candidates r_max * 10**(-k/2), k = 2 .. 2*GRID_DECADES:
 #: near 0 the operator differs from its input only by ~r on rising samples, so its useful
 #: values span decades, not a uniform grid's steps
@@ -201,6 +201,30 @@ class _Dictionary:
         self.base = np.array([c for c in range(A.shape[1]) if c not in used], dtype=np.intp)
         self.ops = ops
         self.r = candidates
+        self.As = As
+        self.setup = (kind, u, b, dt, rate_tau)
+
+    def extend(self, r_new: np.ndarray) -> _Dictionary:
+        """A copy with the candidates ``r_new`` (positive, not present) appended: only
+        their own Gram rows are computed."""
+        kind, u, b, dt, rate_tau = self.setup
+        d = design(kind, u, r_new, dt=dt, rate_tau=rate_tau, check=False)
+        cols = _op_columns(d)
+        N = d.A[:, [c for cs in cols for c in cs]]
+        s = np.sqrt(np.einsum("ij,ij->j", N, N))
+        s[s == 0.0] = 1.0
+        N = N / s
+        p = self.G.shape[0]
+        cross = self.As.T @ N
+        out = object.__new__(_Dictionary)
+        out.G = np.block([[self.G, cross], [cross.T, N.T @ N]])
+        out.G[np.arange(p, out.G.shape[0]), np.arange(p, out.G.shape[0])] += 1e-13
+        out.c = np.concatenate([self.c, N.T @ b])
+        out.bb, out.fixed, out.base, out.setup = self.bb, self.fixed, self.base, self.setup
+        out.ops = np.concatenate([self.ops, p + np.arange(N.shape[1]).reshape(r_new.size, -1)])
+        out.r = np.concatenate([self.r, r_new])
+        out.As = np.hstack([self.As, N])
+        return out
 
     def costs(self, subsets: np.ndarray) -> np.ndarray:
         """Sum of squared residuals for each row of ``subsets`` (free candidate indices)."""
@@ -239,24 +263,33 @@ class _Dictionary:
 
 
 def _screen(kind, u, y, r0, *, fixed_zero, free_first, r_max, d_min, dt, rate_tau, rng,
-            n_starts):
+            n_starts, dic=None):
     """Starting thresholds: ``r0`` and ``n_starts - 1`` random sets, each improved by swaps.
 
     The candidates are a uniform grid of ``GRID_PER_OPERATOR * m`` thresholds on
     ``(0, r_max)`` plus the thresholds of ``r0`` (so the descent can only improve on them),
-    plus decades towards 0 for a free first threshold. Returns the starts, best first.
+    plus decades towards 0 for a free first threshold; a given ``dic`` is extended by the
+    thresholds of ``r0`` instead. Returns the starts (best first), their screening costs
+    and the dictionary.
     """
     m = r0.size
-    K = GRID_PER_OPERATOR * m
-    grid = np.arange(1, K) * (r_max / K)
-    if free_first:
-        grid = np.concatenate([grid, r_max * 10.0 ** (-np.arange(2, 2 * GRID_DECADES + 1) / 2)])
-    cand = np.unique(np.concatenate([[0.0] if fixed_zero else [], grid, r0]))
-    cand = cand[cand >= (0.0 if fixed_zero else d_min)]
-    dic = _Dictionary(kind, u, y, cand, fixed_zero=fixed_zero, dt=dt, rate_tau=rate_tau)
     head = [0] if fixed_zero else []
-    inits = [[int(np.searchsorted(cand, x)) for x in r0[len(head):]]]
-    pool = np.arange(len(head), cand.size)
+    if dic is None:
+        K = GRID_PER_OPERATOR * m
+        grid = np.arange(1, K) * (r_max / K)
+        if free_first:
+            grid = np.concatenate([grid,
+                                   r_max * 10.0 ** (-np.arange(2, 2 * GRID_DECADES + 1) / 2)])
+        cand = np.unique(np.concatenate([[0.0] if fixed_zero else [], grid, r0]))
+        cand = cand[cand >= (0.0 if fixed_zero else d_min)]
+        dic = _Dictionary(kind, u, y, cand, fixed_zero=fixed_zero, dt=dt, rate_tau=rate_tau)
+    else:
+        new = np.unique(r0[len(head):][~np.isin(r0[len(head):], dic.r)])
+        if new.size:
+            dic = dic.extend(new)
+    where = {float(x): k for k, x in enumerate(dic.r)}
+    inits = [[where[float(x)] for x in r0[len(head):]]]
+    pool = np.arange(len(head), dic.r.size)
     for _ in range(n_starts - 1):
         inits.append([int(k) for k in rng.choice(pool, size=m - len(head), replace=False)])
     found = {}
@@ -264,7 +297,8 @@ def _screen(kind, u, y, r0, *, fixed_zero, free_first, r_max, d_min, dt, rate_ta
         subset, cost = dic.descend(init)
         found.setdefault(tuple(sorted(subset)), cost)
     order = sorted(found, key=found.get)
-    return [cand[head + list(k)] for k in order], dic
+    starts = [np.sort(dic.r[head + list(k)]) for k in order]
+    return starts, [found[k] for k in order], dic
 
 
 def varpro(kind: str, u: np.ndarray, y: np.ndarray, r0: np.ndarray, *, dt, rate_tau: float,
@@ -304,7 +338,7 @@ def varpro(kind: str, u: np.ndarray, y: np.ndarray, r0: np.ndarray, *, dt, rate_
     lo, hi = float(u.min()), float(u.max())
     d_min = 1e-6 * r_max
     fixed_zero = bool(r0[0] == 0.0) and not free_first
-    r0 = np.maximum(r0, d_min) if free_first else r0
+    r0 = r0 if fixed_zero else np.maximum(r0, d_min)
     m_free = r0.size - int(fixed_zero)
     bounds = (np.full(m_free, d_min), np.full(m_free, r_max))
 
@@ -340,9 +374,9 @@ def varpro(kind: str, u: np.ndarray, y: np.ndarray, r0: np.ndarray, *, dt, rate_
     if m_free == 0:
         e = residual(np.zeros(0))
         return r0.copy(), {"cost": 0.5 * float(e @ e), "nfev": 1, "starts": 1}
-    starts, _ = _screen(kind, u, y, r0, fixed_zero=fixed_zero, free_first=free_first,
-                        r_max=r_max, d_min=d_min, dt=dt, rate_tau=rate_tau, rng=rng,
-                        n_starts=n_starts)
+    starts, _, dic = _screen(kind, u, y, r0, fixed_zero=fixed_zero, free_first=free_first,
+                             r_max=r_max, d_min=d_min, dt=dt, rate_tau=rate_tau, rng=rng,
+                             n_starts=n_starts)
     def local(r_start):
         return least_squares(residual, to_delta(r_start[int(fixed_zero):]), jac=jac,
                              bounds=bounds, method="trf", x_scale="jac",
@@ -357,11 +391,10 @@ def varpro(kind: str, u: np.ndarray, y: np.ndarray, r0: np.ndarray, *, dt, rate_
     # cheap check (one screening from the result): would moving one threshold to another
     # basin (a grid candidate) lower the cost? If so, one more local search from there.
     r_best = _thresholds(best.x, fixed_zero)
-    (r_jump, *_), dic = _screen(kind, u, y, r_best, fixed_zero=fixed_zero,
-                                free_first=free_first, r_max=r_max, d_min=d_min, dt=dt,
-                                rate_tau=rate_tau, rng=rng, n_starts=1)
-    jump_cost = float(dic.costs(np.array([[int(np.searchsorted(dic.r, x))
-                                           for x in r_jump[int(fixed_zero):]]]))[0])
+    (r_jump,), (jump_cost,), _ = _screen(kind, u, y, r_best, fixed_zero=fixed_zero,
+                                         free_first=free_first, r_max=r_max, d_min=d_min,
+                                         dt=dt, rate_tau=rate_tau, rng=rng, n_starts=1,
+                                         dic=dic)
     check = "passed"
     if not np.array_equal(r_jump, r_best) and jump_cost < 2.0 * best.cost * (1.0 - CHECK_MARGIN):
         res = local(r_jump)
