@@ -162,7 +162,8 @@ MAX_SWEEPS = 8
 #: (above the ~cond^2 * 1e-16 error of the screening's normal equations)
 CHECK_MARGIN = 1e-8
 #: local-search tolerances (least_squares): the fit error is piecewise smooth in the
-#: thresholds (kinks where a sample changes branch), so tighter ones only add iterations
+#: thresholds (kinks where a sample changes branch), so tighter ones only add iterations;
+#: ftol and xtol are scipy's defaults, which the multistart comparison uses as well
 FTOL, XTOL, GTOL = 1e-8, 1e-8, 1e-10
 
 
