@@ -411,7 +411,7 @@ def _save(drawn, dest: Path, stem: str) -> Path:
 
     fig = drawn.figure
     png = dest / f"{stem}.png"
-    fig.savefig(png, dpi=130, metadata={"Software": None})
+    fig.savefig(png, dpi=110, metadata={"Software": None})
     # the layout is solved once (for the PNG); re-solving it for the PDF doubles the cost
     fig.set_layout_engine("none")
     # no creation date: the same data give the same bytes
