@@ -85,7 +85,13 @@ def _pyplot():
     return plt
 
 
-def _axes(axes, n: int, *, layout=None, figsize=(7.0, 4.5)):
+#: default figure margins in inches: (left, right, bottom, top, column gap, row gap); fixed
+#: margins instead of matplotlib's constrained layout, which cost about a third of the
+#: report's drawing time and is not needed for figures whose contents are known
+MARGINS = (0.8, 0.2, 0.55, 0.35, 0.85, 0.85)
+
+
+def _axes(axes, n: int, *, layout=None, figsize=(7.0, 4.5), margins=MARGINS):
     """The caller's axes, or a new figure with ``n`` panels (``layout`` = mosaic spec)."""
     if axes is not None:
         axes = list(np.ravel(axes)) if not hasattr(axes, "plot") else [axes]
@@ -93,12 +99,20 @@ def _axes(axes, n: int, *, layout=None, figsize=(7.0, 4.5)):
             raise ValueError(f"expected {n} axes, got {len(axes)}")
         return axes[0].figure, axes[:n]
     plt = _pyplot()
-    if layout is None:
-        fig, ax = plt.subplots(n, 1, figsize=figsize, squeeze=False, layout="constrained")
-        return fig, list(ax.ravel())
-    fig = plt.figure(figsize=figsize, layout="constrained")
-    mosaic = fig.subplot_mosaic(layout)
-    names = sorted(mosaic)
+    layout = [[str(k)] for k in range(n)] if layout is None else layout
+    nrows, ncols = len(layout), len(layout[0])
+    w, h = figsize
+    left, right, bottom, top, gap_w, gap_h = margins
+    ax_w = (w - left - right - (ncols - 1) * gap_w) / ncols
+    ax_h = (h - bottom - top - (nrows - 1) * gap_h) / nrows
+    grid = dict(left=left / w, right=1 - right / w, bottom=bottom / h, top=1 - top / h,
+                wspace=gap_w / ax_w, hspace=gap_h / ax_h)
+    # titles at a fixed height: matplotlib's automatic title placement re-measures every tick
+    # label at each draw
+    with plt.rc_context({"axes.titley": 1.0, "axes.titlepad": 4.0}):
+        fig = plt.figure(figsize=figsize)
+        mosaic = fig.subplot_mosaic(layout, gridspec_kw=grid)
+    names = sorted(mosaic, key=lambda k: (len(k), k)) if layout[0][0].isdigit() else sorted(mosaic)
     return fig, [mosaic[k] for k in names]
 
 
@@ -174,7 +188,7 @@ def fig4_sweep(data: pd.DataFrame, *, sweep: tuple[float, float, float] | None =
         instantaneous frequency ``f0 (f1/f0)^(t/T)`` as a top axis.
     axes : sequence of 2 Axes, optional
     """
-    fig, (a, b) = _axes(axes, 2, figsize=(8.0, 5.4))
+    fig, (a, b) = _axes(axes, 2, figsize=(8.0, 5.4), margins=(0.8, 0.2, 0.55, 0.85, 0.85, 0.5))
     t_all = data["t"].to_numpy()
     t, u = _envelope(t_all, data["u"].to_numpy())
     _, y = _envelope(t_all, data["y"].to_numpy())
@@ -201,6 +215,7 @@ def fig4_sweep(data: pd.DataFrame, *, sweep: tuple[float, float, float] | None =
         ticks = [f for f in (0.01, 0.03, 0.1, 0.3, 1.0, 3.0, 10.0, 30.0) if f0 <= f <= f1]
         top.set_xticks(ticks, labels=[f"{f:g}" for f in ticks])
         top.set_xlabel("instantaneous frequency $f$ [Hz]")
+        a.set_title("(A)", loc="left", fontsize="medium", fontweight="bold", pad=34)
     return Drawn(fig, [a, b], {"u": lu, "y": ly})
 
 
@@ -379,7 +394,7 @@ def fig12_combined(
                                         label=LABELS["combined"])
         c.set(xlabel=T_LABEL, ylabel=E_LABEL)
         c.legend(loc="upper right", fontsize="small")
-        texts = (f"{f:g} Hz: time response", f"{f:g} Hz: $y_d$ vs $y$, last cycle",
+        texts = (f"{f:g} Hz", f"{f:g} Hz: $y_d$ vs $y$, last cycle",
                  f"{f:g} Hz: tracking errors")
         for k, axk, txt in zip("ABCDEF"[3 * row : 3 * row + 3], (a, b, c), texts, strict=True):
             _panel(axk, k, txt)
@@ -443,7 +458,8 @@ def fig13_creep(runs: Mapping[str, pd.DataFrame], *, frequency: float, axes=None
     axes : sequence of 3 Axes, optional
     """
     kinds = [k for k in ("feedforward", "combined") if k in runs]
-    fig, ax = _axes(axes, len(kinds) + 1, figsize=(9.0, 2.9 * (len(kinds) + 1)))
+    fig, ax = _axes(axes, len(kinds) + 1, figsize=(9.0, 2.9 * (len(kinds) + 1)),
+                    margins=(0.95, 0.2, 0.55, 0.35, 0.85, 0.85))
     artists = {}
     drift_ax = ax[-1]
     for k, (kind, axk) in enumerate(zip(kinds, ax[:-1], strict=True)):
@@ -509,12 +525,11 @@ def fig14_controllers(
                                          label=LABELS.get(kind, kind))
     if lo is not None:
         a.plot([lo, hi], [lo, hi], color="0.5", lw=0.6, ls=":", label="$y = y_d$")
-    a.set(xlabel=R_LABEL, ylabel=Y_LABEL, title=f"{frequency:g} Hz, last cycle")
-    b.set(xlabel=T_LABEL, ylabel=E_LABEL, title=f"{frequency:g} Hz")
+    a.set(xlabel=R_LABEL, ylabel=Y_LABEL)
+    b.set(xlabel=T_LABEL, ylabel=E_LABEL)
     a.legend(loc="upper left", fontsize="small")
-    b.legend(loc="upper right", fontsize="small")
-    for k, axk in zip("AB", (a, b), strict=True):
-        _panel(axk, k)
-        axk.title.set_fontsize("small")
+    texts = (f"{frequency:g} Hz, last cycle", f"{frequency:g} Hz, whole run (colours as in A)")
+    for k, axk, txt in zip("AB", (a, b), texts, strict=True):
+        _panel(axk, k, txt)
         axk.grid(True, alpha=0.3)
     return Drawn(fig, [a, b], artists)
