@@ -665,9 +665,10 @@ def report(
                      file_okay=False),
     ] = Path("reports"),
     jobs: Annotated[
-        int | None,
-        typer.Option("--jobs", min=1, help="Worker processes (default: all cores)."),
-    ] = None,
+        int,
+        typer.Option("--jobs", min=1, help="Worker processes for the runs and figures (default "
+                     "1: the runs take seconds, starting workers costs more)."),
+    ] = 1,
     quiet: Annotated[bool, typer.Option("--quiet", help="No progress lines (CI).")] = False,
 ) -> None:
     """Regenerate the DEA paper's tables and figures on the simulated twin.

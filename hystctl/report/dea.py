@@ -593,7 +593,7 @@ def _read_baseline(exp: Experiment) -> str:
 
 
 def render(
-    runs_dir: str | Path, dest: str | Path, *, figures: bool = True, jobs: int | None = None
+    runs_dir: str | Path, dest: str | Path, *, figures: bool = True, jobs: int | None = 1
 ) -> DeaReport:
     """Write Table I, Table II and the figures from finished run folders.
 
@@ -605,8 +605,8 @@ def render(
         Existing folder for ``table1.*``, ``table2.*`` and ``fig*.png/pdf``.
     figures : bool
         Draw the figures (tables only when false; used by the golden test).
-    jobs : int, optional
-        Worker processes for the figures (default: all cores; 1 draws in this process).
+    jobs : int or None
+        Worker processes for the figures (default 1: in this process; ``None``: all cores).
 
     Returns
     -------
@@ -769,7 +769,7 @@ def build_report(
     *,
     quiet: bool = True,
     experiments_dir: str | Path | None = None,
-    jobs: int | None = None,
+    jobs: int | None = 1,
     figures: bool = True,
     progress: Callable[[str], None] | None = None,
 ) -> Path:
@@ -783,8 +783,11 @@ def build_report(
         Passed to the runner.
     experiments_dir : path, optional
         Spec folder (default ``experiments/dea/`` of the checkout).
-    jobs : int, optional
-        Parallel runs per experiment.
+    jobs : int or None
+        Worker processes for the runs and the figures. Default 1: all DEA runs together take
+        about 2 s of CPU once compiled, less than starting worker processes costs (measured:
+        warm 15 s serial against 23-33 s with two workers on a busy 2-core machine); ``None``
+        uses every core.
     figures : bool
         Draw the figures.
     progress : callable, optional
