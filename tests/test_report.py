@@ -480,7 +480,7 @@ def test_pi_gain_change_fails_golden_check(tmp_path):
     from hystctl.report.dea import table_ii
     from hystctl.runner import run_spec
 
-    summary = run_spec(_tracking(tmp_path, kp=0.6), tmp_path / "runs")
+    summary = run_spec(_tracking(tmp_path, kp=0.6), tmp_path / "runs", jobs=1)
     t2 = table_ii(summary)
     mm = _golden_check("table2", t2, rows="actual")
     moved = {(dict(m.key)["controller"], m.column) for m in mm}

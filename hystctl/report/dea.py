@@ -674,7 +674,7 @@ def run_experiments(
     experiments_dir: str | Path,
     runs_dir: str | Path,
     *,
-    jobs: int | None = None,
+    jobs: int | None = 1,
     quiet: bool = True,
     progress: Callable[[str], None] | None = None,
     only: tuple[str, ...] | None = None,
@@ -687,8 +687,8 @@ def run_experiments(
         Folder with the spec files (``experiments/dea/``).
     runs_dir : path
         Where the run folders go.
-    jobs : int, optional
-        Parallel runs per experiment (passed to ``run_spec``).
+    jobs : int or None
+        Worker processes per experiment (passed to ``run_spec``; default 1, ``None``: all).
     quiet : bool
         Passed to ``run_spec``.
     progress : callable, optional
