@@ -683,8 +683,13 @@ def report(
     from hystctl.report.dea import build_report
 
     console = _console()
-    final = build_report(out, quiet=quiet, jobs=jobs,
-                         progress=None if quiet else (lambda line: console.print(line)))
+    try:
+        final = build_report(out, quiet=quiet, jobs=jobs,
+                             progress=None if quiet else (lambda line: console.print(line)))
+    except KeyboardInterrupt:
+        print_error(f"interrupted: {out / 'dea'} is unchanged; the partial build is in "
+                    f"{out / 'dea.incomplete'}")
+        raise typer.Exit(130) from None
     console.print(f"wrote {final} and {out / 'README.md'}")
 
 
