@@ -249,6 +249,12 @@ def index_text(rep, *, base: Path, experiments_dir: Path | None = None) -> str:
         "hysteresis *is* Table I, yet the identified parameters differ from it, because creep "
         "and dynamics during the staircase bend the measured loops; that model error is what "
         "the DIHC column measures, and what the PI feedback then removes.",
+        "- Fig. 4 (sweep): the paper reports two resonances (1.5 Hz and 3.0 Hz) and calls the "
+        "natural frequency about 3 Hz; the twin has a single mode, at 4.5 Hz, because that is "
+        "what the DIHC column of Table II calibrates (a 3 Hz mode alone cannot give the "
+        "paper's 1 Hz feedforward error). Its sweep therefore peaks near 4.5 Hz, not at "
+        "1.5 and 3 Hz; negative displacement appears from about 2 Hz (paper: above its "
+        "1 Hz critical frequency) and the amplitude falls off past 4.5 Hz, as in the paper.",
         "",
         "### Figures",
         "",
