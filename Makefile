@@ -4,7 +4,7 @@ VENV   := .venv
 BIN    := $(VENV)/bin
 STAMP  := $(VENV)/.installed
 
-.PHONY: setup report test golden bench lint clean
+.PHONY: setup report test golden bench lint clean clean-cache
 
 setup: $(STAMP)
 
@@ -38,5 +38,10 @@ bench: setup
 lint: setup
 	$(BIN)/ruff check .
 
-clean:
+# numba's on-disk cache of a kernel does not notice edits to the kernels it inlines from
+# another module (e.g. loop_kernels <- inverse/kernels): clear it after editing kernels.
+clean-cache:
+	find hystctl -name '*.nbi' -delete -o -name '*.nbc' -delete
+
+clean: clean-cache
 	rm -rf $(VENV) build *.egg-info .pytest_cache
