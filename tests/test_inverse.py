@@ -379,3 +379,55 @@ def test_inverse_model_accepts_a_forward_state(method, pi_model):
     V, _ = TABLE_I.predict(y[1000:], state=s0)
     np.testing.assert_allclose(InverseModel(of=TABLE_I).predict(V, state=s0)[0], y[1000:],
                                rtol=0, atol=1e-9)
+
+
+# --- targets beyond a fold of the model -------------------------------------------------
+# f(v) = 3 v - v^3 (one r = 0 operator with weight 0) rises to its maximum 2 at v = 1 and
+# falls beyond; its minimum is -2 at v = -1.
+
+
+def _fold_solve(target, v0):
+    from hystctl.inverse.kernels import solve_step
+
+    s = np.zeros(1)
+    return solve_step(target, v0, np.array([0.0]), np.array([0.0]), -1.0, 3.0, 0.0, s, True, 1.0)
+
+
+@pytest.mark.parametrize("target, fold", [(2.5, 1.0), (-2.5, -1.0)])
+def test_target_beyond_fold_returns_the_fold(target, fold):
+    v = _fold_solve(target, 0.0)
+    assert abs(v - fold) < 1e-6  # golden section on a flat top: sqrt(eps) in v
+    assert 3 * v - v**3 == pytest.approx(2.0 * np.sign(fold), abs=1e-12)
+
+
+def test_start_beyond_fold_still_finds_the_root_on_the_rising_branch():
+    # from v0 = 1.5 (past the maximum) the target 1.0 is reached on the rising branch:
+    # the root of 3 v - v^3 = 1 in (-1, 1) is 2 cos(4 pi / 9)
+    v = _fold_solve(1.0, 1.5)
+    assert v == pytest.approx(2 * np.cos(4 * np.pi / 9), abs=1e-12)
+
+
+def test_table_i_never_returns_an_unbounded_input():
+    # random histories on [0, 1.2]: target V_n = 1 (3.5 kV) is sometimes past the fold of the
+    # Table I MPIM; the solve must then return the fold, a finite input near the range
+    from hystctl.inverse.kernels import eval_step, solve_step
+
+    m = TABLE_I
+    g1, g2, g3 = m.poly
+    rng = np.random.default_rng(0)
+    s = np.zeros(m.n_operators)
+    for uk in rng.uniform(0.0, 1.2, 2000):
+        for i in range(m.n_operators):
+            s[i] = max(uk - m.thresholds[i], min(uk, s[i]))
+        for target in (1.0, 1.05):
+            ss = s.copy()
+            v = solve_step(target, uk, m.thresholds, m.weights, g1, g2, g3, ss, True, 1.0)
+            assert np.isfinite(v) and -0.5 < v < 1.5
+            def f_at(x, s=s):
+                return eval_step(x, m.thresholds, m.weights, g1, g2, g3, s, True)[0]
+
+            f = f_at(v)
+            if abs(f - target) > 1e-9:
+                # unreachable: v must be the fold, the local maximum of f below the target
+                assert f < target
+                assert f >= f_at(v - 1e-3) and f >= f_at(v + 1e-3)

@@ -72,6 +72,38 @@ def eval_step(v, r, a, g1, g2, g3, s, one_sided):
 
 
 @njit(cache=True)
+def _extremum(lo, hi, r, a, g1, g2, g3, s, one_sided, sign):
+    """Input in ``[lo, hi]`` where ``sign * f`` is largest (golden-section search).
+
+    Used when the target lies beyond a fold of the model for the present history (possible
+    outside the range on which :func:`hystctl.inverse.check_invertible` checked the model):
+    the answer is the fold itself, the output closest to the target that the model can give,
+    instead of an unbounded bracket.
+    """
+    g = 0.6180339887498949
+    x1 = hi - g * (hi - lo)
+    x2 = lo + g * (hi - lo)
+    f1 = sign * eval_step(x1, r, a, g1, g2, g3, s, one_sided)[0]
+    f2 = sign * eval_step(x2, r, a, g1, g2, g3, s, one_sided)[0]
+    for _ in range(200):
+        if hi - lo <= 4.0 * _EPS * max(1.0, abs(lo)):
+            break
+        if f1 < f2:
+            lo = x1
+            x1 = x2
+            f1 = f2
+            x2 = lo + g * (hi - lo)
+            f2 = sign * eval_step(x2, r, a, g1, g2, g3, s, one_sided)[0]
+        else:
+            hi = x2
+            x2 = x1
+            f2 = f1
+            x1 = hi - g * (hi - lo)
+            f1 = sign * eval_step(x1, r, a, g1, g2, g3, s, one_sided)[0]
+    return 0.5 * (lo + hi)
+
+
+@njit(cache=True)
 def solve_bracketed(target, v0, r, a, g1, g2, g3, s, one_sided, scale):
     """Input ``v`` with ``f(v) = target`` by bracket + safeguarded Newton; ``s`` is NOT advanced.
 
@@ -84,23 +116,48 @@ def solve_bracketed(target, v0, r, a, g1, g2, g3, s, one_sided, scale):
     hi = v0
     flo, dlo = eval_step(lo, r, a, g1, g2, g3, s, one_sided)
     fhi = flo
+    # Expand downwards while f(lo) > target, upwards while f(hi) < target. If f turns back
+    # after it has moved the right way, the model folds (possible outside the range that
+    # check_invertible verified): the fold is found by golden section; if the target lies
+    # beyond it, the fold itself is the answer (the closest output the model can give),
+    # otherwise the root on the near side of the fold is bracketed as usual.
+    went = False
     n = 0
     while flo > target and n < 200:
-        hi = lo
-        fhi = flo
+        before, fbefore = hi, fhi
+        hi, fhi = lo, flo
         lo = lo - step
         step *= 2.0
         flo, dlo = eval_step(lo, r, a, g1, g2, g3, s, one_sided)
         n += 1
+        if flo < fhi:
+            went = True
+        elif went:
+            x = _extremum(lo, before, r, a, g1, g2, g3, s, one_sided, -1.0)
+            fx = eval_step(x, r, a, g1, g2, g3, s, one_sided)[0]
+            if fx > target:
+                return x
+            lo, flo = x, fx
+            break
     step = 0.01 * scale
+    went = False
     n = 0
     while fhi < target and n < 200:
-        lo = hi
-        flo = fhi
+        before, fbefore = lo, flo
+        lo, flo = hi, fhi
         hi = hi + step
         step *= 2.0
         fhi, dlo = eval_step(hi, r, a, g1, g2, g3, s, one_sided)
         n += 1
+        if fhi > flo:
+            went = True
+        elif went:
+            x = _extremum(before, hi, r, a, g1, g2, g3, s, one_sided, 1.0)
+            fx = eval_step(x, r, a, g1, g2, g3, s, one_sided)[0]
+            if fx < target:
+                return x
+            lo, flo, hi, fhi = before, fbefore, x, fx
+            break
     v = v0
     if v < lo or v > hi:
         v = 0.5 * (lo + hi)
