@@ -6,6 +6,7 @@ import math
 
 import numpy as np
 import pytest
+from reference import plain_mpim, plain_pi, plain_rdpi
 
 from hystctl.errors import DataError, InputError
 from hystctl.identify import FitResult, evaluate, fit, uniform_thresholds
@@ -26,47 +27,10 @@ def plain_staircase(f, dt):
     return np.array(v)
 
 
-def plain_mpim(y, r, a, g):
-    """DEA eqs. (3)-(4), zero initial state."""
-    s = [0.0] * len(r)
-    out = []
-    for yk in y:
-        acc = g[0] * yk**3 + g[1] * yk + g[2]
-        for i, ri in enumerate(r):
-            s[i] = max(yk - ri, min(yk, s[i]))
-            acc += a[i] * s[i]
-        out.append(acc)
-    return np.array(out)
 
 
-def plain_pi(u, r, w, bias=0.0):
-    """Piezo eqs. (4)-(5), zero initial state."""
-    s = [0.0] * len(r)
-    out = []
-    for uk in u:
-        acc = bias
-        for i, ri in enumerate(r):
-            s[i] = max(uk - ri, min(uk + ri, s[i]))
-            acc += w[i] * s[i]
-        out.append(acc)
-    return np.array(out)
 
 
-def plain_rdpi(u, r, k, a, bias, dt, tau=0.0):
-    """Piezo eq. (6): weights k_i du/dt + a_i, du/dt a causal (filtered) backward difference."""
-    s = [0.0] * len(r)
-    alpha = dt / (tau + dt)
-    out = []
-    d = 0.0
-    for n, uk in enumerate(u):
-        if n:
-            d = d + alpha * ((uk - u[n - 1]) / dt - d)
-        acc = bias
-        for i, ri in enumerate(r):
-            s[i] = max(uk - ri, min(uk + ri, s[i]))
-            acc += (k[i] * d + a[i]) * s[i]
-        out.append(acc)
-    return np.array(out)
 
 
 def plain_multi_loop(dt, amps=(50.0, 30.0, 20.0), f=5.0):

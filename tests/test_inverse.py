@@ -11,6 +11,7 @@ import math
 
 import numpy as np
 import pytest
+from reference import plain_pi
 
 from hystctl.errors import InputError, ModelFileError, NotInvertibleError
 from hystctl.inverse import (
@@ -41,18 +42,6 @@ def plain_inverse_params(r, w):
     return np.array(rp), np.array(wp)
 
 
-def plain_pi(u, r, w, bias=0.0, input_bias=0.0, state=None):
-    """Piezo eqs. (4)-(5), one sample at a time."""
-    s = [0.0] * len(r) if state is None else list(state)
-    out = []
-    for uk in u:
-        v = uk - input_bias
-        acc = bias
-        for i, ri in enumerate(r):
-            s[i] = max(v - ri, min(v + ri, s[i]))
-            acc += w[i] * s[i]
-        out.append(acc)
-    return np.array(out)
 
 
 @pytest.fixture

@@ -6,52 +6,10 @@ import math
 
 import numpy as np
 import pytest
+from reference import plain_mpim, plain_pi, plain_rdpi
 
 from hystctl.errors import InputError, ModelFileError
 from hystctl.models import MPIM, TABLE_I, PIModel, RDPIModel, load_model, save_model
-
-
-def plain_pi(u, r, w, bias=0.0, input_bias=0.0):
-    """Piezo eq. (4)-(5), one sample at a time, zero initial state."""
-    s = [0.0] * len(r)
-    out = []
-    for uk in u:
-        v = uk - input_bias
-        acc = bias
-        for i, ri in enumerate(r):
-            s[i] = max(v - ri, min(v + ri, s[i]))
-            acc += w[i] * s[i]
-        out.append(acc)
-    return np.array(out)
-
-
-def plain_mpim(y, r, a, g):
-    """DEA eq. (3)-(4), one sample at a time, zero initial state."""
-    s = [0.0] * len(r)
-    out = []
-    for yk in y:
-        acc = g[0] * yk**3 + g[1] * yk + g[2]
-        for i, ri in enumerate(r):
-            s[i] = max(yk - ri, min(yk, s[i]))
-            acc += a[i] * s[i]
-        out.append(acc)
-    return np.array(out)
-
-
-def plain_rdpi(u, r, k, a, dt, bias=0.0):
-    """Piezo eq. (6) with the backward-difference rate (0 at the first sample)."""
-    s = [0.0] * len(r)
-    out = []
-    prev = None
-    for uk in u:
-        rate = 0.0 if prev is None else (uk - prev) / dt
-        acc = bias
-        for i, ri in enumerate(r):
-            s[i] = max(uk - ri, min(uk + ri, s[i]))
-            acc += (k[i] * rate + a[i]) * s[i]
-        out.append(acc)
-        prev = uk
-    return np.array(out)
 
 
 @pytest.fixture
@@ -78,7 +36,7 @@ def test_rdpi_matches_plain(wiggly):
     a = [1.0, 0.3, 0.2]
     m = RDPIModel(thresholds=r, weights=a, slopes=k, bias=-0.5)
     got = m(wiggly, dt=1e-3)
-    np.testing.assert_allclose(got, plain_rdpi(wiggly, r, k, a, 1e-3, -0.5), rtol=0, atol=1e-12)
+    np.testing.assert_allclose(got, plain_rdpi(wiggly, r, k, a, -0.5, 1e-3), rtol=0, atol=1e-12)
 
 
 @pytest.mark.parametrize(
