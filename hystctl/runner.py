@@ -89,7 +89,7 @@ def build_plant(plant_spec, *, where: str = "plant", limits=None):
     SpecError
         An unknown parameter (the valid ones are listed) or a bad value.
     """
-    from hystctl.models import model_from_dict
+    from hystctl.modelfile import model_from_dict
     from hystctl.plants import PLANT_KINDS
 
     cls = PLANT_KINDS[plant_spec.kind]
@@ -138,8 +138,8 @@ def build_model_static(model_spec, spec_path: Path, doc):
     SpecError
         The model file is missing or invalid (its own message, prefixed with the spec's line).
     """
-    from hystctl.models import load_model
-    from hystctl.models.io import model_spec as inline_model
+    from hystctl.modelfile import load_model
+    from hystctl.modelfile import model_spec as inline_model
 
     if model_spec is None or model_spec.kind == "identify":
         return None
@@ -191,7 +191,8 @@ def identify_model(loaded, *, plant=None, out: Path | None = None):
     """
     from hystctl.identify import fit
     from hystctl.metrics import cycle_window
-    from hystctl.models import Signal, save_model
+    from hystctl.modelfile import save_model
+    from hystctl.models import Signal
     from hystctl.spec import derive_seed
 
     spec = loaded.spec

@@ -119,7 +119,7 @@ def test_invert_pi_composes_to_identity(tmp_path, pi_model_file):
     out = tmp_path / "inv.yaml"
     res = run("invert", pi_model_file, "--out", out)
     assert res.exit_code == 0, res.output
-    from hystctl.models import load_model
+    from hystctl.modelfile import load_model
 
     fwd, inv = load_model(pi_model_file), load_model(out)
     assert inv.kind == "pi" and inv.direction == "inverse"

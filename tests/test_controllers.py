@@ -73,7 +73,7 @@ def test_feedforward_inverts_a_forward_model():
     v = (u - 0.5) / 3.0
     np.testing.assert_allclose(fwd.predict(v)[0], r_n, atol=1e-12)
     # the same through B's InverseModel wrapper (kind "inverse"): identical commands
-    from hystctl.models.inverse_model import InverseModel
+    from hystctl.inverse import InverseModel
 
     c2 = make_controller("feedforward", model=InverseModel(of=fwd), normalization=NZ)
     u2 = np.array([c2.step(5.0 * x, 0.0) for x in r_n])

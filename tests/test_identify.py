@@ -391,7 +391,7 @@ def test_mpim_without_zero_threshold_keeps_every_weight():
 
 
 def test_model_file_round_trip_with_fit_block(tmp_path, dea_data):
-    from hystctl.models import load_model, save_model
+    from hystctl.modelfile import load_model, save_model
 
     y, V = dea_data
     res = fit("mpim", y, V, thresholds=R_I, direction="inverse")

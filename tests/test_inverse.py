@@ -24,7 +24,8 @@ from hystctl.inverse import (
     rdpi_inverse,
 )
 from hystctl.inverse.kernels import solve_step
-from hystctl.models import MPIM, TABLE_I, PIModel, RDPIModel, Signal, load_model, save_model
+from hystctl.modelfile import load_model, save_model
+from hystctl.models import MPIM, TABLE_I, PIModel, RDPIModel, Signal
 
 # piezo paper, Table 2, classical PI
 R2 = np.array([0.0, 5.0, 10.0, 15.0, 20.0, 25.0, 45.0])

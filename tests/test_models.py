@@ -9,7 +9,8 @@ import pytest
 from reference import plain_mpim, plain_pi, plain_rdpi
 
 from hystctl.errors import InputError, ModelFileError
-from hystctl.models import MPIM, TABLE_I, PIModel, RDPIModel, load_model, save_model
+from hystctl.modelfile import load_model, save_model
+from hystctl.models import MPIM, TABLE_I, PIModel, RDPIModel
 
 
 @pytest.fixture

@@ -52,7 +52,8 @@ def _write_experiment(folder: Path, rows: list[dict], data: list[pd.DataFrame]) 
 
 def make_runs(root: Path) -> Path:
     """A complete synthetic ``runs/`` folder (coarse dt so it is fast)."""
-    from hystctl.models import MPIM, TABLE_I, save_model
+    from hystctl.modelfile import save_model
+    from hystctl.models import MPIM, TABLE_I
 
     dt = 0.01
     rows, data = [], []
@@ -333,7 +334,7 @@ def fake_runner(monkeypatch, synthetic):
 
     def identify_spec(path, out):
         shutil.copytree(synthetic / "identify", out, dirs_exist_ok=True)
-        from hystctl.models import load_model
+        from hystctl.modelfile import load_model
 
         return types.SimpleNamespace(model_=load_model(Path(out) / "model.yaml"),
                                      to_dict=lambda: {"rms_pct": 0.5, "max_pct": 1.5})

@@ -156,7 +156,7 @@ def test_identify_spec_recovers_table_i_on_an_ideal_twin(tmp_path):
     """Planted parameters: a twin without creep, mode and noise is the Table I MPIM's inverse
     (plus the twin's one-sample output delay), so the staircase fit must give Table I back,
     with a_1 merged into g2 (2.1901 - 0.7243 = 1.4658)."""
-    from hystctl.models import load_model
+    from hystctl.modelfile import load_model
     from hystctl.plants import DEATwin
     from hystctl.signals import staircase
 

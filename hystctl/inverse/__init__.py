@@ -14,11 +14,12 @@
 from __future__ import annotations
 
 from hystctl.errors import InputError
-from hystctl.inverse.analytic import pi_inverse, pi_inverse_params, pi_inverse_state, rdpi_inverse
+from hystctl.inverse.analytic import pi_inverse, pi_inverse_params, pi_inverse_state
 from hystctl.inverse.check import check_invertible
+from hystctl.inverse.model import INVERSE_METHODS, InverseModel
 from hystctl.inverse.numerical import numerical_inverse
 from hystctl.models.base import HysteresisModel
-from hystctl.models.inverse_model import INVERSE_METHODS, InverseModel
+from hystctl.models.rdpi import RDPIModel
 
 __all__ = [
     "pi_inverse",
@@ -29,7 +30,27 @@ __all__ = [
     "check_invertible",
     "invert",
     "InverseModel",
+    "INVERSE_METHODS",
 ]
+
+
+def rdpi_inverse(model: RDPIModel) -> InverseModel:
+    """The analytic, causal inverse of a rate-dependent PI model (piezo eqs. 19–21).
+
+    Parameters
+    ----------
+    model : RDPIModel
+
+    Returns
+    -------
+    InverseModel
+        ``method="analytic"``; its ``predict(z, dt=..., state=...)`` gives the input. See
+        :mod:`hystctl.inverse.analytic` for the causal rate and the error it leaves.
+    """
+    if not isinstance(model, RDPIModel):
+        raise InputError(f"rdpi_inverse: expected an RDPIModel, got {type(model).__name__}")
+    check_invertible(model)
+    return InverseModel(of=model, method="analytic")
 
 
 def invert(model: HysteresisModel, *, method: str = "auto", input_range=None) -> HysteresisModel:

@@ -72,7 +72,7 @@ import numpy as np
 from numba import njit
 
 from hystctl.errors import InputError, NotInvertibleError
-from hystctl.models.base import HysteresisModel
+from hystctl.inverse.check import check_pi_weights
 from hystctl.models.pi import PIModel
 from hystctl.models.rdpi import RDPIModel, rate_step
 
@@ -80,7 +80,6 @@ __all__ = [
     "pi_inverse_params",
     "pi_inverse",
     "pi_inverse_state",
-    "rdpi_inverse",
     "rdpi_analytic",
     "rdpi_analytic_state",
 ]
@@ -112,8 +111,6 @@ def pi_inverse_params(thresholds, weights) -> tuple[np.ndarray, np.ndarray]:
     NotInvertibleError
         ``r_0 != 0`` or a cumulative weight sum is ``<= 0`` (names the operator).
     """
-    from hystctl.inverse.check import check_pi_weights
-
     r = np.asarray(thresholds, dtype=float)
     w = np.asarray(weights, dtype=float)
     cw = check_pi_weights(r, w, what="pi")
@@ -308,8 +305,6 @@ def rdpi_analytic(model: RDPIModel, z, *, dt: float, state) -> tuple[np.ndarray,
         At some sample a cumulative dynamic weight sum is ``<= 0`` (names sample, rate,
         operator).
     """
-    from hystctl.inverse.check import check_pi_weights
-
     check_pi_weights(model.thresholds, model.weights, what="rdpi (at zero rate)")
     r0, w0 = pi_inverse_params(model.thresholds, model.weights)
     z = np.ascontiguousarray(z, dtype=float)
@@ -326,25 +321,3 @@ def rdpi_analytic(model: RDPIModel, z, *, dt: float, state) -> tuple[np.ndarray,
             "rate within the range where every cumulative sum of k_i*rate + a_i is positive"
         )
     return u, st
-
-
-def rdpi_inverse(model: RDPIModel) -> HysteresisModel:
-    """The analytic, causal inverse of a rate-dependent PI model (piezo eqs. 19–21).
-
-    Parameters
-    ----------
-    model : RDPIModel
-
-    Returns
-    -------
-    InverseModel
-        ``method="analytic"``; its ``predict(z, dt=..., state=...)`` gives the input. See the
-        module docstring for the causal rate and the error it leaves.
-    """
-    from hystctl.inverse.check import check_invertible
-    from hystctl.models.inverse_model import InverseModel
-
-    if not isinstance(model, RDPIModel):
-        raise InputError(f"rdpi_inverse: expected an RDPIModel, got {type(model).__name__}")
-    check_invertible(model)
-    return InverseModel(of=model, method="analytic")

@@ -112,9 +112,8 @@ def check_invertible(model: HysteresisModel, input_range=None, *, rates=None) ->
         Names the operator (index from 1, threshold, cumulative sum) or the input range and
         where the model folds.
     """
-    from hystctl.models.inverse_model import InverseModel
-
-    if isinstance(model, InverseModel):
+    if model.kind == "inverse":
+        # an InverseModel (hystctl.inverse.model) exists when the model it wraps is invertible
         check_invertible(model.of, input_range, rates=rates)
         return
     if isinstance(model, PIModel):

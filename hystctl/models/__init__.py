@@ -6,12 +6,12 @@
 :class:`RDPIModel` rate-dependent PI, ``w_i = k_i du/dt + a_i`` (piezo eq. 6)
 =================  ===============================================================
 
-:class:`InverseModel` wraps one of them as its inverse (model-file kind ``inverse``).
+The kinds are listed once, in :data:`hystctl.registry.MODELS`; the inverse of a model is
+:class:`hystctl.inverse.InverseModel` (model-file kind ``inverse``). Model files are read and
+written by :mod:`hystctl.modelfile` (I/O sits at the edge, not here).
 """
 
 from hystctl.models.base import HysteresisModel, Signal
-from hystctl.models.inverse_model import InverseModel
-from hystctl.models.io import MODEL_KINDS, load_model, model_from_dict, save_model
 from hystctl.models.mpim import MPIM, TABLE_I
 from hystctl.models.pi import PIModel
 from hystctl.models.rdpi import RDPIModel
@@ -22,10 +22,5 @@ __all__ = [
     "PIModel",
     "MPIM",
     "RDPIModel",
-    "InverseModel",
     "TABLE_I",
-    "MODEL_KINDS",
-    "load_model",
-    "save_model",
-    "model_from_dict",
 ]

@@ -16,14 +16,16 @@ what the signals mean.
 from __future__ import annotations
 
 from abc import ABC, abstractmethod
+from collections.abc import Callable
 from dataclasses import dataclass, field
-from typing import Any, ClassVar
+from typing import Any, ClassVar, Literal
 
 import numpy as np
+from pydantic import BaseModel, ConfigDict, Field
 
 from hystctl.errors import InputError
 
-__all__ = ["HysteresisModel", "Signal"]
+__all__ = ["HysteresisModel", "Signal", "FileSchema", "SignalSchema"]
 
 
 @dataclass(frozen=True)
@@ -32,6 +34,28 @@ class Signal:
 
     name: str = "u"
     unit: str = ""
+
+
+class _Strict(BaseModel):
+    model_config = ConfigDict(extra="forbid")
+
+
+class SignalSchema(_Strict):
+    """``{name, unit}`` of a model's input or output in a model file."""
+
+    name: str
+    unit: str = ""
+
+
+class FileSchema(_Strict):
+    """The keys every model file has (:mod:`hystctl.modelfile`); a kind adds its own."""
+
+    direction: Literal["forward", "inverse"] = "forward"
+    input: SignalSchema = SignalSchema(name="u")
+    output: SignalSchema = SignalSchema(name="y")
+    thresholds: list[float] = Field(min_length=1)
+    notes: str = ""
+    fit: dict[str, Any] | None = None
 
 
 @dataclass
@@ -53,6 +77,8 @@ class HysteresisModel(ABC):
     kind: ClassVar[str] = ""
     #: model takes ``dt`` (rate-dependent)
     needs_dt: ClassVar[bool] = False
+    #: the model file's schema of this kind (:mod:`hystctl.modelfile`)
+    Schema: ClassVar[type[BaseModel]] = FileSchema
 
     thresholds: np.ndarray
     weights: np.ndarray
@@ -150,8 +176,31 @@ class HysteresisModel(ABC):
         """Shorthand for ``predict(u, **kw)[0]``."""
         return self.predict(u, **kw)[0]
 
+    @classmethod
+    def from_schema(cls, spec: BaseModel, build: Callable[[str], HysteresisModel]):
+        """Build the model from its validated model-file schema (:mod:`hystctl.modelfile`).
+
+        ``build(key)`` builds a nested model file found under ``key`` (used by ``inverse``).
+        """
+        return cls(**cls._common(spec), **cls._own(spec))
+
+    @staticmethod
+    def _common(spec) -> dict[str, Any]:
+        return dict(
+            thresholds=spec.thresholds,
+            direction=spec.direction,
+            input=Signal(spec.input.name, spec.input.unit),
+            output=Signal(spec.output.name, spec.output.unit),
+            notes=spec.notes,
+        )
+
+    @classmethod
+    def _own(cls, spec) -> dict[str, Any]:
+        """The kind's own constructor arguments from its schema (override)."""
+        return {}
+
     def to_dict(self) -> dict[str, Any]:
-        """Plain-data form written to a model file (see :mod:`hystctl.models.io`)."""
+        """Plain-data form written to a model file (see :mod:`hystctl.modelfile`)."""
         d: dict[str, Any] = {
             "kind": self.kind,
             "direction": self.direction,

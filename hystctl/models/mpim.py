@@ -3,15 +3,24 @@
 from __future__ import annotations
 
 from dataclasses import dataclass, field
-from typing import Any, ClassVar
+from typing import Any, ClassVar, Literal
 
 import numpy as np
+from pydantic import Field
 
 from hystctl.errors import InputError
-from hystctl.models.base import HysteresisModel, Signal
+from hystctl.models.base import FileSchema, HysteresisModel, Signal
 from hystctl.operators import one_sided_play_sum
 
 __all__ = ["MPIM", "TABLE_I"]
+
+
+class MPIMSchema(FileSchema):
+    """Model file of kind ``mpim``: ``weights`` (a_i) and ``poly: [g1, g2, g3]``."""
+
+    kind: Literal["mpim"]
+    weights: list[float] = Field(min_length=1)
+    poly: list[float] = Field(min_length=3, max_length=3)
 
 
 @dataclass
@@ -38,6 +47,7 @@ class MPIM(HysteresisModel):
     """
 
     kind: ClassVar[str] = "mpim"
+    Schema: ClassVar = MPIMSchema
 
     poly: np.ndarray = field(default_factory=lambda: np.zeros(3))
 
@@ -53,6 +63,10 @@ class MPIM(HysteresisModel):
 
     def _params(self) -> dict[str, Any]:
         return {"poly": [float(x) for x in self.poly]}
+
+    @classmethod
+    def _own(cls, spec) -> dict[str, Any]:
+        return {"weights": spec.weights, "poly": spec.poly}
 
     def linear_gain(self) -> float:
         """``g2`` plus the weight of a zero-threshold operator: the identifiable linear term."""

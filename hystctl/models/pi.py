@@ -3,14 +3,24 @@
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import Any, ClassVar
+from typing import Any, ClassVar, Literal
 
 import numpy as np
+from pydantic import Field
 
-from hystctl.models.base import HysteresisModel
+from hystctl.models.base import FileSchema, HysteresisModel
 from hystctl.operators import play_sum
 
 __all__ = ["PIModel"]
+
+
+class PISchema(FileSchema):
+    """Model file of kind ``pi``: ``weights``, ``bias`` (output offset), ``input_bias``."""
+
+    kind: Literal["pi"]
+    weights: list[float] = Field(min_length=1)
+    bias: float = 0.0
+    input_bias: float = 0.0
 
 
 @dataclass
@@ -36,6 +46,7 @@ class PIModel(HysteresisModel):
     """
 
     kind: ClassVar[str] = "pi"
+    Schema: ClassVar = PISchema
 
     bias: float = 0.0
     input_bias: float = 0.0
@@ -55,6 +66,10 @@ class PIModel(HysteresisModel):
 
     def _params(self) -> dict[str, Any]:
         return {"bias": self.bias, "input_bias": self.input_bias}
+
+    @classmethod
+    def _own(cls, spec) -> dict[str, Any]:
+        return {"weights": spec.weights, "bias": spec.bias, "input_bias": spec.input_bias}
 
     def cumulative_weights(self) -> np.ndarray:
         """``sum_{j<=i} w_j``: the slope of each branch segment (eq. 18's denominators)."""

@@ -3,13 +3,14 @@
 from __future__ import annotations
 
 from dataclasses import dataclass, field
-from typing import Any, ClassVar
+from typing import Any, ClassVar, Literal
 
 import numpy as np
 from numba import njit
+from pydantic import Field
 
 from hystctl.errors import InputError
-from hystctl.models.base import HysteresisModel
+from hystctl.models.base import FileSchema, HysteresisModel
 
 __all__ = ["RDPIModel", "rate_step"]
 
@@ -52,6 +53,16 @@ def _rdpi_kernel(u, r, k, a, bias, dt, alpha, s):
     return out, s
 
 
+class RDPISchema(FileSchema):
+    """Model file of kind ``rdpi``: ``slopes`` (k_i), ``offsets`` (a_i), ``bias``, ``rate_tau``."""
+
+    kind: Literal["rdpi"]
+    slopes: list[float] = Field(min_length=1)
+    offsets: list[float] = Field(min_length=1)
+    bias: float = 0.0
+    rate_tau: float = Field(default=0.0, ge=0.0)
+
+
 @dataclass
 class RDPIModel(HysteresisModel):
     """Rate-dependent PI model with dynamic weights ``w_i = k_i du/dt + a_i`` (eq. 6).
@@ -84,6 +95,7 @@ class RDPIModel(HysteresisModel):
 
     kind: ClassVar[str] = "rdpi"
     needs_dt: ClassVar[bool] = True
+    Schema: ClassVar = RDPISchema
 
     slopes: np.ndarray = field(default_factory=lambda: np.zeros(0))
     bias: float = 0.0
@@ -122,6 +134,11 @@ class RDPIModel(HysteresisModel):
             "bias": self.bias,
             "rate_tau": self.rate_tau,
         }
+
+    @classmethod
+    def _own(cls, spec) -> dict[str, Any]:
+        return {"weights": spec.offsets, "slopes": spec.slopes, "bias": spec.bias,
+                "rate_tau": spec.rate_tau}
 
     def weights_at(self, rate: float) -> np.ndarray:
         """Dynamic weights ``k_i * rate + a_i`` at a given ``du/dt`` (input units / s)."""

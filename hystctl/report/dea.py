@@ -527,7 +527,7 @@ def _figures(runs_dir: Path, dest: Path, *, jobs: int | None = None) -> dict[str
 
 
 def _read_identification(folder: Path) -> dict:
-    from hystctl.models import load_model
+    from hystctl.modelfile import load_model
 
     out: dict = {"model": None, "fit": {}, "data": None}
     if not folder.is_dir():
@@ -746,7 +746,7 @@ def run_experiments(
 
 def _store_identification(result, out: Path) -> None:
     """Model file, fit summary and identification data of ``identify_spec``'s result."""
-    from hystctl.models import save_model
+    from hystctl.modelfile import save_model
 
     model = result.model_
     if not (out / "model.yaml").is_file():

@@ -1,131 +1,26 @@
-"""The ``hystctl`` command: the only place that prints or exits.
-
-Commands are thin: they parse options, call the core (identification, inverses, data files)
-and print. Core code raises :class:`~hystctl.errors.HystctlError`; :func:`handle_errors` turns
-it into one red message on stderr and the error's exit code (2 for bad input), never a
-traceback. Everything heavy (numpy, numba kernels, scipy, pandas) is imported inside the
-commands so that ``hystctl --help`` starts fast.
-
-Adding a command: decorate it ``@app.command()`` then ``@handle_errors``, take options as
-``Annotated[..., typer.Option(help=...)]`` with enums for choices, and write output files only
-at the end (atomically) so that a failed command leaves nothing behind.
-"""
+"""Model commands: ``identify``, ``predict``, ``invert``."""
 
 from __future__ import annotations
 
-import functools
 import sys
-from collections.abc import Callable
-from enum import StrEnum
 from pathlib import Path
-from typing import Annotated, Any, TypeVar
+from typing import Annotated, Any
 
 import typer
 
-from hystctl import __version__
+from hystctl.cli.app import (
+    Constraint,
+    Direction,
+    InvertMethod,
+    Method,
+    ModelKind,
+    app,
+    console,
+    handle_errors,
+)
 from hystctl.errors import HystctlError, InputError
 
-__all__ = ["app", "main", "handle_errors", "print_error"]
-
-F = TypeVar("F", bound=Callable[..., Any])
-
-app = typer.Typer(
-    name="hystctl",
-    help="Hysteresis identification, inverse compensation and tracking experiments.",
-    no_args_is_help=True,
-    add_completion=False,
-    pretty_exceptions_show_locals=False,
-    rich_markup_mode="markdown",
-)
-
-
-# -- choices ----------------------------------------------------------------------------------
-class ModelKind(StrEnum):
-    """Model kinds ``identify`` can fit."""
-
-    pi = "pi"
-    mpim = "mpim"
-    rdpi = "rdpi"
-
-
-class Method(StrEnum):
-    """Identification methods (see :func:`hystctl.identify.fit`)."""
-
-    lsq = "lsq"
-    varpro = "varpro"
-    multistart = "multistart"
-
-
-class Constraint(StrEnum):
-    """Constraints on the identified weights."""
-
-    none = "none"
-    nonneg = "nonneg"
-    invertible = "invertible"
-
-
-class Direction(StrEnum):
-    """What the identified map means: actuator input -> output, or its inverse (DIHC)."""
-
-    forward = "forward"
-    inverse = "inverse"
-
-
-class InvertMethod(StrEnum):
-    """How ``invert`` builds the inverse (see :func:`hystctl.inverse.invert`)."""
-
-    auto = "auto"
-    analytic = "analytic"
-    numerical = "numerical"
-
-
-# -- errors and output ------------------------------------------------------------------------
-def print_error(message: str) -> None:
-    """One red message on stderr (no markup interpretation: messages contain ``[...]``)."""
-    from rich.console import Console
-    from rich.text import Text
-
-    Console(stderr=True, highlight=False, soft_wrap=True).print(
-        Text(f"error: {message}", style="bold red")
-    )
-
-
-def handle_errors(func: F) -> F:
-    """Decorator for commands: a :class:`HystctlError` becomes a message and an exit code."""
-
-    @functools.wraps(func)
-    def wrapper(*args: Any, **kwargs: Any) -> Any:
-        try:
-            return func(*args, **kwargs)
-        except HystctlError as exc:
-            print_error(exc.message)
-            raise typer.Exit(exc.exit_code) from None
-
-    return wrapper  # type: ignore[return-value]
-
-
-def _console():
-    from rich.console import Console
-
-    return Console(highlight=False, soft_wrap=True)
-
-
-def _version(value: bool) -> None:
-    if value:
-        typer.echo(f"hystctl {__version__}")
-        raise typer.Exit(0)
-
-
-@app.callback()
-def _root(
-    version: Annotated[
-        bool,
-        typer.Option(
-            "--version", help="Print the version and exit.", callback=_version, is_eager=True
-        ),
-    ] = False,
-) -> None:
-    """Hysteresis identification, inverse compensation and tracking experiments."""
+__all__ = ["identify", "predict", "invert"]
 
 
 # -- helpers ----------------------------------------------------------------------------------
@@ -350,7 +245,7 @@ def identify(
     range), the regressor's condition number and the fit time; with --validate also the
     errors on held-out data.
     """
-    console = _console()
+    con = console()
     if spec is not None:
         given = [name for name, v in [("--data", data), ("--input", input_col),
                                       ("--output", output_col), ("--model", model),
@@ -373,8 +268,8 @@ def identify(
             ) from None
         result = identify_spec(spec, out)
         for t in _model_tables(result.model_):
-            console.print(t)
-        console.print(_fit_table(result))
+            con.print(t)
+        con.print(_fit_table(result))
         return
 
     missing = [name for name, v in [("--data", data), ("--input", input_col),
@@ -392,10 +287,11 @@ def identify(
         raise InputError("--operators and --thresholds: give one of them, not both")
     thr = _parse_thresholds(thresholds) if thresholds is not None else None
 
-    from hystctl.models import MODEL_KINDS, Signal, save_model
+    from hystctl.modelfile import model_class, save_model
+    from hystctl.models import Signal
 
     kind = model.value
-    needs_dt = MODEL_KINDS[kind].needs_dt
+    needs_dt = model_class(kind).needs_dt
     cols = {"u": input_col, "y": output_col}
     df = _read_io(data, cols, sample_rate, time, min_samples=10)
     dt = _dt(df, kind, needs_dt, data)
@@ -428,9 +324,9 @@ def identify(
 
     save_model(result.model_, out, fit=block)
     for t in _model_tables(result.model_):
-        console.print(t)
-    console.print(_fit_table(result, held, str(validate) if validate else None))
-    console.print(f"wrote {out}")
+        con.print(t)
+    con.print(_fit_table(result, held, str(validate) if validate else None))
+    con.print(f"wrote {out}")
 
 
 # -- predict ----------------------------------------------------------------------------------
@@ -461,7 +357,7 @@ def predict(
     """
     if out is not None:
         _check_out(out, not_same_as=data)
-    from hystctl.models import load_model
+    from hystctl.modelfile import load_model
 
     m = load_model(model_file)
     cols = {"u": input_col}
@@ -491,8 +387,8 @@ def predict(
     from hystctl.datafile import write_table
 
     write_table(res, out)
-    console = _console()
-    console.print(
+    con = console()
+    con.print(
         f"{m.kind} model {model_file} on {data}: {len(u)} samples, "
         f"{pred_name} in [{_fmt(y_hat.min())}, {_fmt(y_hat.max())}] {unit}"
     )
@@ -501,12 +397,12 @@ def predict(
 
         y = df["y"].to_numpy()
         ab = metrics.abs_errors(y, y_hat)
-        console.print(
+        con.print(
             f"errors vs column {df.attrs['names']['y']!r}: rms {metrics.e_rms(y, y_hat):.4g} %, "
             f"max {metrics.e_m(y, y_hat):.4g} % of its peak-to-peak range "
             f"(max {_fmt(ab['max'])}, mean {_fmt(ab['mean'])} {unit})"
         )
-    console.print(f"wrote {out}")
+    con.print(f"wrote {out}")
 
 
 # -- invert -----------------------------------------------------------------------------------
@@ -545,7 +441,7 @@ def invert(
         if len(rng) != 2 or not rng[0] < rng[1]:
             raise InputError(f"--input-range: expected LO,HI with LO < HI, got {input_range!r}")
 
-    from hystctl.models import load_model, save_model
+    from hystctl.modelfile import load_model, save_model
 
     m = load_model(model_file)
     from hystctl.errors import NotInvertibleError
@@ -558,145 +454,7 @@ def invert(
     except NotInvertibleError as exc:
         raise NotInvertibleError(f"{model_file}: cannot invert: {exc.message}") from None
     save_model(inv, out)
-    console = _console()
+    con = console()
     for t in _model_tables(inv):
-        console.print(t)
-    console.print(f"wrote {out} (inverse of {model_file})")
-
-
-# -- validate / track (experiment specs) -----------------------------------------------------
-SpecArg = Annotated[
-    Path,
-    typer.Argument(help="An experiment spec (YAML).", exists=True, dir_okay=False,
-                   show_default=False),
-]
-
-
-def _runs_line(loaded) -> str:
-    runs = loaded.runs
-    ctrls = list(dict.fromkeys(r.controller for r in runs))
-    freqs = sorted({r.spec.frequency for r in runs if r.spec.frequency is not None})
-    seconds = sum(r.spec.run_duration for r in runs)
-    parts = [f"{len(runs)} run(s)"]
-    if ctrls:
-        parts.append("controllers " + ", ".join(ctrls))
-    if freqs:
-        parts.append("frequencies " + ", ".join(f"{f:g}" for f in freqs) + " Hz")
-    parts.append(f"{seconds:g} s simulated at dt = {loaded.spec.dt:g} s")
-    return "; ".join(parts)
-
-
-@app.command("validate")
-@handle_errors
-def validate_spec(spec: SpecArg) -> None:
-    """Check an experiment spec without running it.
-
-    Every key, kind, type and value is checked, the sweep is expanded, the sample time against
-    the references, the limits against the plant, the drive and the feedforward voltage, and a
-    given model's invertibility. Exit code 0 with a summary of the runs it would make, 2 with
-    one `file:line: field: message` per problem.
-    """
-    from hystctl.spec import load_spec
-
-    loaded = load_spec(spec)
-    model = loaded.spec.model
-    what = "no model" if model is None else f"model: {model.kind}"
-    if model is not None and model.kind == "identify":
-        what += f" ({model.fit.kind} from a {model.excitation.kind} excitation)"
-    console = _console()
-    console.print(f"{spec}: OK: experiment {loaded.spec.experiment}: {_runs_line(loaded)}; {what}")
-
-
-@app.command()
-@handle_errors
-def track(
-    spec: SpecArg,
-    out: Annotated[
-        Path | None,
-        typer.Option("--out", help="Run folder (default runs/<spec name>).", file_okay=False),
-    ] = None,
-    jobs: Annotated[
-        int | None,
-        typer.Option("--jobs", min=1, help="Worker processes (default: all cores)."),
-    ] = None,
-    quiet: Annotated[bool, typer.Option("--quiet", help="No progress bar or table (CI).")] = False,
-) -> None:
-    """Run every run of an experiment spec into a run folder.
-
-    Writes `DIR/summary.csv` (one row per run: controller, frequency, e_rms and e_m in % of
-    the reference's range over the scored cycles, status) and per run `data.csv` (t, r, u, y
-    and normalized columns, written as the run goes) and `meta.json` (resolved spec, versions,
-    seed, status, timing). Ctrl-C stops cleanly (exit code 130, data kept); a failed run is
-    marked FAILED, the others complete, and the exit code is 1.
-    """
-    from hystctl.runner import raise_on_failures, run_spec
-
-    out = out if out is not None else Path("runs") / spec.stem
-    try:
-        summary = run_spec(spec, out, jobs=jobs, quiet=quiet, progress=not quiet)
-    except KeyboardInterrupt:
-        print_error(f"interrupted: unfinished runs are marked INTERRUPTED; data so far in {out}")
-        raise typer.Exit(130) from None
-    console = _console()
-    if not quiet and len(summary):
-        from rich.table import Table
-
-        t = Table(title=f"{spec}", title_justify="left")
-        for name in ("run", "controller", "f [Hz]", "e_rms %", "e_m %", "status"):
-            t.add_column(name, justify="left" if name in ("run", "controller") else "right")
-        for row in summary.itertuples():
-            f = "" if row.frequency_hz is None or row.frequency_hz != row.frequency_hz \
-                else f"{row.frequency_hz:g}"
-            em = "" if row.e_rms_pct is None or row.e_rms_pct != row.e_rms_pct else None
-            t.add_row(row.run, row.controller, f,
-                      em if em is not None else f"{row.e_rms_pct:.3f}",
-                      em if em is not None else f"{row.e_m_pct:.3f}", row.status)
-        console.print(t)
-    console.print(f"wrote {out / 'summary.csv'} ({len(summary)} run(s))")
-    raise_on_failures(summary)
-
-
-@app.command()
-@handle_errors
-def report(
-    out: Annotated[
-        Path,
-        typer.Option("--out", help="Report folder: writes OUT/dea/ and OUT/README.md.",
-                     file_okay=False),
-    ] = Path("reports"),
-    jobs: Annotated[
-        int,
-        typer.Option("--jobs", min=1, help="Worker processes for the runs and figures (default "
-                     "1: the runs take seconds, starting workers costs more)."),
-    ] = 1,
-    quiet: Annotated[bool, typer.Option("--quiet", help="No progress lines (CI).")] = False,
-) -> None:
-    """Regenerate the DEA paper's tables and figures on the simulated twin.
-
-    Runs the experiments of `experiments/dea/` (identification, sweep, staircase, tracking,
-    PI only, creep), then writes `OUT/dea/`: Table I and Table II beside the paper's numbers
-    (CSV, Markdown, LaTeX), Figs. 4, 5, 8, 10, 12, 13, 14 (PNG and PDF), and the index
-    `OUT/README.md`. Built in a staging folder and moved into place at the end: if an
-    experiment fails, the message names it, `OUT/dea/` is left as it was, the partial build is
-    in `OUT/dea.incomplete/`, and the exit code is non-zero.
-    """
-    from hystctl.report.dea import build_report
-
-    console = _console()
-    try:
-        final = build_report(out, quiet=quiet, jobs=jobs,
-                             progress=None if quiet else (lambda line: console.print(line)))
-    except KeyboardInterrupt:
-        print_error(f"interrupted: {out / 'dea'} is unchanged; the partial build is in "
-                    f"{out / 'dea.incomplete'}")
-        raise typer.Exit(130) from None
-    console.print(f"wrote {final} and {out / 'README.md'}")
-
-
-def main() -> None:
-    """Entry point of the ``hystctl`` script."""
-    try:
-        app()
-    except HystctlError as exc:  # a command without @handle_errors
-        print_error(exc.message)
-        sys.exit(exc.exit_code)
+        con.print(t)
+    con.print(f"wrote {out} (inverse of {model_file})")

@@ -31,14 +31,22 @@ first target on the forward model's relaxed curve.
 from __future__ import annotations
 
 from dataclasses import dataclass, field
-from typing import Any, ClassVar
+from typing import Any, ClassVar, Literal
 
 import numpy as np
+from pydantic import BaseModel, ConfigDict
 
 from hystctl.errors import InputError
+from hystctl.inverse.analytic import (
+    pi_inverse,
+    pi_inverse_state,
+    rdpi_analytic,
+    rdpi_analytic_state,
+)
+from hystctl.inverse.numerical import forward_state, numerical_inverse
 from hystctl.models.base import HysteresisModel, Signal
 
-__all__ = ["InverseModel", "INVERSE_METHODS"]
+__all__ = ["InverseModel", "InverseSchema", "INVERSE_METHODS"]
 
 #: methods available for each wrapped kind
 INVERSE_METHODS: dict[str, tuple[str, ...]] = {
@@ -46,6 +54,18 @@ INVERSE_METHODS: dict[str, tuple[str, ...]] = {
     "mpim": ("numerical",),
     "rdpi": ("numerical", "analytic"),
 }
+
+
+class InverseSchema(BaseModel):
+    """Model file of kind ``inverse``: ``method`` and the wrapped forward ``model`` (a mapping,
+    validated as a model file of its own by :mod:`hystctl.modelfile`)."""
+
+    model_config = ConfigDict(extra="forbid")
+    kind: Literal["inverse"]
+    method: Literal["numerical", "analytic"] = "numerical"
+    model: dict[str, Any]
+    notes: str = ""
+    fit: dict[str, Any] | None = None
 
 
 @dataclass
@@ -63,6 +83,7 @@ class InverseModel(HysteresisModel):
     """
 
     kind: ClassVar[str] = "inverse"
+    Schema: ClassVar = InverseSchema
 
     thresholds: np.ndarray = field(init=False, repr=False, default=None)
     weights: np.ndarray = field(init=False, repr=False, default=None)
@@ -101,10 +122,13 @@ class InverseModel(HysteresisModel):
         """An inverse of a rate-dependent model needs the sample time."""
         return self.of.needs_dt
 
+    @classmethod
+    def from_schema(cls, spec, build):
+        """The inverse of the model file under ``model:``."""
+        return cls(of=build("model"), method=spec.method, notes=spec.notes)
+
     def _initial_state(self, u0: float, convention) -> np.ndarray:
         # u0 is the first *target* (the inverse's first input sample)
-        from hystctl.inverse.numerical import forward_state
-
         return self._initial_state_from_forward(forward_state(self.of, u0, convention))
 
     @property
@@ -127,15 +151,10 @@ class InverseModel(HysteresisModel):
         if self._has_guess:
             return np.concatenate([st, [np.nan]])
         if self.method == "analytic" and self.of.kind == "rdpi":
-            from hystctl.inverse.analytic import rdpi_analytic_state
-
             return rdpi_analytic_state(self.of, st)
         return st
 
     def _predict(self, z, dt, state):
-        from hystctl.inverse.analytic import pi_inverse, pi_inverse_state, rdpi_analytic
-        from hystctl.inverse.numerical import numerical_inverse
-
         if self.method == "numerical":
             return numerical_inverse(self.of, z, dt=dt, state=state)
         if self.of.kind == "pi":

@@ -1,0 +1,36 @@
+"""The ``hystctl`` command: the only place that prints or exits.
+
+Commands are thin: they parse options, call the core (identification, inverses, data files,
+the runner, the report) and print. One module per group of commands:
+
+===============================  ==============================================================
+:mod:`hystctl.cli.app`           the typer app, the error handler, choices, the console
+:mod:`hystctl.cli.models`        ``identify``, ``predict``, ``invert``
+:mod:`hystctl.cli.experiments`   ``validate``, ``track``
+:mod:`hystctl.cli.report`        ``report``
+===============================  ==============================================================
+
+Adding a command: a function in one of these modules (or a new one imported below), decorated
+``@app.command()`` then ``@handle_errors``, options as ``Annotated[..., typer.Option(help=...)]``
+with enums for choices, output files written only at the end (atomically) so that a failed
+command leaves nothing behind.
+"""
+
+from __future__ import annotations
+
+import sys
+
+from hystctl.cli import experiments, models, report  # noqa: F401  (register the commands)
+from hystctl.cli.app import app, handle_errors, print_error
+from hystctl.errors import HystctlError
+
+__all__ = ["app", "main", "handle_errors", "print_error"]
+
+
+def main() -> None:
+    """Entry point of the ``hystctl`` script."""
+    try:
+        app()
+    except HystctlError as exc:  # a command without @handle_errors
+        print_error(exc.message)
+        sys.exit(exc.exit_code)

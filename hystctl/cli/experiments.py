@@ -1,0 +1,104 @@
+"""Experiment commands: ``validate`` and ``track`` (specs in, run folders out)."""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Annotated
+
+import typer
+
+from hystctl.cli.app import app, console, handle_errors, print_error
+
+__all__ = ["validate_spec", "track"]
+
+
+# -- validate / track (experiment specs) -----------------------------------------------------
+SpecArg = Annotated[
+    Path,
+    typer.Argument(help="An experiment spec (YAML).", exists=True, dir_okay=False,
+                   show_default=False),
+]
+
+
+def _runs_line(loaded) -> str:
+    runs = loaded.runs
+    ctrls = list(dict.fromkeys(r.controller for r in runs))
+    freqs = sorted({r.spec.frequency for r in runs if r.spec.frequency is not None})
+    seconds = sum(r.spec.run_duration for r in runs)
+    parts = [f"{len(runs)} run(s)"]
+    if ctrls:
+        parts.append("controllers " + ", ".join(ctrls))
+    if freqs:
+        parts.append("frequencies " + ", ".join(f"{f:g}" for f in freqs) + " Hz")
+    parts.append(f"{seconds:g} s simulated at dt = {loaded.spec.dt:g} s")
+    return "; ".join(parts)
+
+
+@app.command("validate")
+@handle_errors
+def validate_spec(spec: SpecArg) -> None:
+    """Check an experiment spec without running it.
+
+    Every key, kind, type and value is checked, the sweep is expanded, the sample time against
+    the references, the limits against the plant, the drive and the feedforward voltage, and a
+    given model's invertibility. Exit code 0 with a summary of the runs it would make, 2 with
+    one `file:line: field: message` per problem.
+    """
+    from hystctl.spec import load_spec
+
+    loaded = load_spec(spec)
+    model = loaded.spec.model
+    what = "no model" if model is None else f"model: {model.kind}"
+    if model is not None and model.kind == "identify":
+        what += f" ({model.fit.kind} from a {model.excitation.kind} excitation)"
+    con = console()
+    con.print(f"{spec}: OK: experiment {loaded.spec.experiment}: {_runs_line(loaded)}; {what}")
+
+
+@app.command()
+@handle_errors
+def track(
+    spec: SpecArg,
+    out: Annotated[
+        Path | None,
+        typer.Option("--out", help="Run folder (default runs/<spec name>).", file_okay=False),
+    ] = None,
+    jobs: Annotated[
+        int | None,
+        typer.Option("--jobs", min=1, help="Worker processes (default: all cores)."),
+    ] = None,
+    quiet: Annotated[bool, typer.Option("--quiet", help="No progress bar or table (CI).")] = False,
+) -> None:
+    """Run every run of an experiment spec into a run folder.
+
+    Writes `DIR/summary.csv` (one row per run: controller, frequency, e_rms and e_m in % of
+    the reference's range over the scored cycles, status) and per run `data.csv` (t, r, u, y
+    and normalized columns, written as the run goes) and `meta.json` (resolved spec, versions,
+    seed, status, timing). Ctrl-C stops cleanly (exit code 130, data kept); a failed run is
+    marked FAILED, the others complete, and the exit code is 1.
+    """
+    from hystctl.runner import raise_on_failures, run_spec
+
+    out = out if out is not None else Path("runs") / spec.stem
+    try:
+        summary = run_spec(spec, out, jobs=jobs, quiet=quiet, progress=not quiet)
+    except KeyboardInterrupt:
+        print_error(f"interrupted: unfinished runs are marked INTERRUPTED; data so far in {out}")
+        raise typer.Exit(130) from None
+    con = console()
+    if not quiet and len(summary):
+        from rich.table import Table
+
+        t = Table(title=f"{spec}", title_justify="left")
+        for name in ("run", "controller", "f [Hz]", "e_rms %", "e_m %", "status"):
+            t.add_column(name, justify="left" if name in ("run", "controller") else "right")
+        for row in summary.itertuples():
+            f = "" if row.frequency_hz is None or row.frequency_hz != row.frequency_hz \
+                else f"{row.frequency_hz:g}"
+            em = "" if row.e_rms_pct is None or row.e_rms_pct != row.e_rms_pct else None
+            t.add_row(row.run, row.controller, f,
+                      em if em is not None else f"{row.e_rms_pct:.3f}",
+                      em if em is not None else f"{row.e_m_pct:.3f}", row.status)
+        con.print(t)
+    con.print(f"wrote {out / 'summary.csv'} ({len(summary)} run(s))")
+    raise_on_failures(summary)

@@ -1,0 +1,104 @@
+"""Model files: YAML in, validated model out, and back (file I/O at the edge of the core).
+
+A model file is plain YAML::
+
+    kind: mpim                 # a kind of hystctl.registry.MODELS: pi | mpim | rdpi | inverse
+    direction: inverse         # forward (input -> output) or inverse (as DIHC)
+    input:  {name: y, unit: normalized displacement}
+    output: {name: V, unit: normalized voltage}
+    thresholds: [0.0, 0.1, 0.2, 0.4, 0.9]
+    weights: [0.0, -0.1067, -0.1150, -0.0415, -0.0435]
+    poly: [-0.2657, 1.4658, 0.0012]     # mpim: [g1, g2, g3]
+    fit: {...}                 # optional: how it was identified (kept, not used)
+    notes: free text
+
+Each kind's own keys are its class's ``Schema`` (``pi`` adds ``bias`` and ``input_bias``;
+``rdpi`` has ``slopes`` (k_i) and ``offsets`` (a_i) instead of ``weights``, plus ``bias`` and
+``rate_tau``; ``inverse`` wraps another model file: ``{kind: inverse, method:
+numerical|analytic, model: {...}}``). Unknown keys are errors, reported as
+``file:line: field: message``.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Any
+
+from hystctl.errors import HystctlError, InputError, ModelFileError
+from hystctl.models.base import HysteresisModel
+from hystctl.registry import MODELS
+from hystctl.yamlio import YamlDoc, dump_yaml, load_yaml, validate
+
+__all__ = ["load_model", "save_model", "model_from_dict", "model_spec", "model_class"]
+
+
+def model_class(kind: str, *, where: str = "") -> type[HysteresisModel]:
+    """The class of a model ``kind`` (:data:`hystctl.registry.MODELS`)."""
+    try:
+        return MODELS.cls(kind, where=where)
+    except InputError as exc:
+        raise ModelFileError(exc.message) from None
+
+
+def _node(doc: YamlDoc, path: tuple) -> Any:
+    data = doc.data
+    for part in path:
+        data = data[part]
+    return data
+
+
+def model_spec(doc: YamlDoc, path: tuple = ()) -> HysteresisModel:
+    """Build a model from the mapping at ``path`` of a parsed document (used by specs too)."""
+    data = _node(doc, path)
+    if not isinstance(data, dict):
+        raise ModelFileError(
+            f"{doc.where(path)}: expected a mapping with 'kind', 'thresholds', ..."
+        )
+    kind = data.get("kind")
+    if kind not in MODELS:
+        where = doc.where((*path, "kind"))
+        got = "missing" if kind is None else f"unknown kind {kind!r}"
+        raise ModelFileError(f"{where}: kind: {got}; valid kinds: {MODELS.valid_text()}")
+    cls = model_class(kind)
+    spec = validate(cls.Schema, doc, error=ModelFileError, path=path)
+    try:
+        return cls.from_schema(spec, lambda key: model_spec(doc, (*path, key)))
+    except ModelFileError:
+        raise
+    except HystctlError as exc:
+        # value errors found by the model itself (e.g. unsorted thresholds) get the file name
+        field = str(exc).split(":", 1)[0].split(".")[-1]
+        raise ModelFileError(f"{doc.where((*path, field))}: {exc}") from None
+
+
+def model_from_dict(data: dict[str, Any], *, source: str = "<model>") -> HysteresisModel:
+    """Build a model from plain data (the same rules as a model file)."""
+    return model_spec(YamlDoc(data, source, {}))
+
+
+def load_model(path: str | Path) -> HysteresisModel:
+    """Read and validate a model file.
+
+    Raises
+    ------
+    ModelFileError
+        Missing file, YAML error, unknown kind, missing or extra keys, bad values; the message
+        names the file, the line and the field.
+    """
+    doc = load_yaml(Path(path), error=ModelFileError)
+    if doc.data is None:
+        raise ModelFileError(f"{path}: the file is empty; expected a model with 'kind: ...'")
+    return model_spec(doc)
+
+
+def save_model(
+    model: HysteresisModel, path: str | Path, *, fit: dict[str, Any] | None = None
+) -> None:
+    """Write ``model`` (and optional fit information) as a model file, atomically."""
+    data = model.to_dict()
+    if fit:
+        data["fit"] = fit
+    path = Path(path)
+    tmp = path.with_name(path.name + ".tmp")
+    tmp.write_text(dump_yaml(data), encoding="utf-8")
+    tmp.replace(path)
