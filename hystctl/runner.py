@@ -1,6 +1,8 @@
 """Run an experiment spec: identify (if asked), then every run, in parallel, into a run folder.
 
-:func:`run_spec` is what ``hystctl track SPEC`` and the report call::
+:func:`run_spec` is what ``hystctl track SPEC`` and the report call (the parts are built by
+:mod:`hystctl.builders`, the loop is :mod:`hystctl.loop`; progress goes to a callback, the
+CLI draws the bar)::
 
     load_spec  ->  identify stage (once, in this process)  ->  runs (joblib, processes)
                ->  DIR/summary.csv (+ one folder per run, see :mod:`hystctl.runs`)
@@ -10,14 +12,13 @@ chunk to the next, so its ``data.csv`` grows as it runs and a failure or Ctrl-C 
 computed. A run depends only on its resolved spec, its seed and the identified model, never on
 which process runs it or when, so ``--jobs 1`` and ``--jobs N`` write identical files.
 
-Sign and unit conventions: ``t`` [s], ``r``, ``y`` displacement [mm], ``u`` voltage [kV];
-``r_n``, ``y_n``, ``u_n`` are the DEA paper's normalized units
-(:class:`hystctl.plants.Normalization`).
+Columns of a run's ``data.csv``: ``t`` [s], the reference ``r`` (closed loop), every plant
+input and output by name (``u`` [kV], ``y`` [mm] for the DEA twin; ``F`` where a load acts),
+then the plant's derived columns (the DEA paper's normalized ``r_n``, ``u_n``, ``y_n``).
 """
 
 from __future__ import annotations
 
-import dataclasses
 import os
 import time
 from collections.abc import Callable
@@ -27,148 +28,36 @@ from typing import Any
 
 import numpy as np
 
+from hystctl import builders
 from hystctl.errors import HystctlError, InputError, RunError, SpecError
 
 __all__ = [
     "run_spec",
     "identify_spec",
+    "identify_model",
     "execute_run",
     "failed_runs",
-    "make_signal",
-    "build_plant",
-    "build_model_static",
-    "DATA_COLUMNS",
+    "raise_on_failures",
+    "data_columns",
 ]
 
-#: columns of a run's data.csv (closed loop; an open-loop drive has no r, r_n)
-DATA_COLUMNS = ("t", "r", "u", "y", "r_n", "u_n", "y_n")
-DRIVE_COLUMNS = ("t", "u", "y", "u_n", "y_n")
-
-
-# -- building blocks from the spec ---------------------------------------------------------
-def make_signal(sig, duration: float, dt: float) -> tuple[np.ndarray, np.ndarray]:
-    """Sample a reference or drive spec (:mod:`hystctl.spec`) with :mod:`hystctl.signals`.
-
-    Returns
-    -------
-    t : ndarray, shape (n,)
-        Times in s.
-    v : ndarray, shape (n,)
-        Values in the signal's units.
-    """
-    from hystctl import signals
-
-    if sig.kind == "staircase":
-        return signals.staircase(
-            sig.frequency, dt, amplitudes=sig.amplitudes, offsets=sig.offsets, phase=sig.phase
-        )
-    if sig.kind == "sweep":
-        return signals.log_sweep(
-            sig.f0, sig.f1, duration, dt, amplitude=sig.amplitude, offset=sig.offset
-        )
-    t = signals.time_vector(duration, dt)
-    v = signals.sine(
-        t, amplitude=sig.amplitude, offset=sig.offset, frequency=sig.frequency, phase=sig.phase
-    )
-    return t, v
-
-
-def build_plant(plant_spec, *, where: str = "plant", limits=None):
-    """The plant of a spec; ``params`` are the plant class's fields.
-
-    Parameters
-    ----------
-    plant_spec : hystctl.spec.PlantSpec
-    where : str
-        ``file:line`` used in messages.
-    limits : (float, float), optional
-        Actuator limits in kV that replace the plant's saturation.
-
-    Raises
-    ------
-    SpecError
-        An unknown parameter (the valid ones are listed) or a bad value.
-    """
-    from hystctl.modelfile import model_from_dict
-    from hystctl.plants import PLANT_KINDS
-
-    cls = PLANT_KINDS[plant_spec.kind]
-    names = [f.name for f in dataclasses.fields(cls)]
-    params = dict(plant_spec.params)
-    unknown = sorted(set(params) - set(names))
-    if unknown:
-        raise SpecError(
-            f"{where}: plant.params: unknown parameter(s) {', '.join(unknown)} of "
-            f"{plant_spec.kind}; valid: {', '.join(names)}"
-        )
-    try:
-        if "model" in params and isinstance(params["model"], dict):
-            params["model"] = model_from_dict(params["model"], source=f"{where} plant.params.model")
-        if limits is not None:
-            params["u_min"], params["u_max"] = float(limits[0]), float(limits[1])
-        return cls(**params)
-    except HystctlError as exc:
-        raise SpecError(f"{where}: plant: {exc.message}") from None
-    except (TypeError, ValueError) as exc:
-        raise SpecError(f"{where}: plant.params: {exc}") from None
-
-
-def plant_limits(plant) -> tuple[float, float]:
-    """The plant's actuator limits (kV)."""
-    return tuple(float(x) for x in plant.limits)
-
-
-def to_plant_units(plant, v: np.ndarray, units: str) -> np.ndarray:
-    """A displacement signal in ``units`` ("normalized" or "mm") as normalized displacement."""
-    if units == "mm":
-        return np.asarray(plant.normalization.y_to_n(np.asarray(v, dtype=float)))
-    return np.asarray(v, dtype=float)
-
-
-def voltage_from_normalized(plant, v_n: np.ndarray) -> np.ndarray:
-    """Voltage in kV from the normalized voltage ``V_n``."""
-    return np.asarray(plant.normalization.u_from_n(np.asarray(v_n, dtype=float)))
-
-
-def build_model_static(model_spec, spec_path: Path, doc):
-    """The model of a ``file`` or inline ``model:`` (``None`` for an ``identify`` stage).
-
-    Raises
-    ------
-    SpecError
-        The model file is missing or invalid (its own message, prefixed with the spec's line).
-    """
-    from hystctl.modelfile import load_model
-    from hystctl.modelfile import model_spec as inline_model
-
-    if model_spec is None or model_spec.kind == "identify":
-        return None
-    if model_spec.kind == "file":
-        path = Path(model_spec.path)
-        if not path.is_absolute():
-            path = Path(spec_path).parent / path
-        try:
-            return load_model(path)
-        except HystctlError as exc:
-            raise SpecError(f"{doc.where(('model', 'path'))}: model.path: {exc.message}") from None
-    try:
-        return inline_model(doc, ("model",))
-    except HystctlError as exc:
-        raise SpecError(exc.message) from None
+#: ``on_progress(samples, total, label)``: ``samples`` newly simulated of ``total`` in all
+Progress = Callable[[int, int, str], None]
 
 
 # -- the identification stage ----------------------------------------------------------------
 def _excite(plant, stage, dt: float, seed: int):
-    """Drive the plant open loop with the stage's excitation; ``(t, u, y)`` in s, kV, mm."""
-    duration = stage.duration
-    if stage.excitation.kind == "staircase":
-        duration = None
-    elif duration is None:
-        if stage.excitation.kind == "sweep":
-            raise SpecError("model.duration: a sweep excitation needs duration: [s]")
-        duration = 5.0 / stage.excitation.frequency
-    t, u = make_signal(stage.excitation, duration, dt)
+    """Drive the plant open loop with the stage's excitation; ``(t, u, y)`` in s and the
+    first input's and output's units (kV, mm for the DEA twin)."""
+    from hystctl.spec import excitation_duration
+
+    if stage.excitation.needs_duration and stage.duration is None:
+        raise SpecError(f"model.duration: a {stage.excitation.kind} excitation needs duration: "
+                        "[s]")
+    t, u = builders.build_signal(stage.excitation, excitation_duration(stage), dt)
     y, _ = plant.respond(u, dt, seed=seed)
+    if y.ndim > 1:
+        y = y[:, 0]
     return t, u, y
 
 
@@ -203,10 +92,15 @@ def identify_model(loaded, *, plant=None, out: Path | None = None):
             "(model: {kind: identify, excitation: ..., fit: ...})"
         )
     if plant is None:
-        plant = build_plant(spec.plant, where=loaded.where("plant"), limits=spec.limits)
+        plant = builders.build_plant(spec.plant, where=loaded.where("plant"), limits=spec.limits,
+                                     search=loaded.path.resolve().parent)
     seed = derive_seed(spec.seed, 0)
     t, u, y = _excite(plant, stage, spec.dt, seed)
     norm = plant.normalization
+    if norm is None:
+        raise SpecError(f"{loaded.where('model')}: model: identification in the paper's "
+                        f"normalized units needs a plant with a normalization; {plant.kind} "
+                        "has none")
     u_n, y_n = norm.u_to_n(u), norm.y_to_n(y)
     mask = np.ones(t.size, dtype=bool)
     if stage.cycles is not None:
@@ -273,31 +167,29 @@ def _now() -> str:
     return datetime.now(UTC).isoformat(timespec="milliseconds")
 
 
-def make_run_controller(run, model, plant):
-    """The controller of a run (``hystctl.controllers.make_controller``)."""
-    from hystctl.controllers import make_controller
-
-    c = run.spec.controller
-    params = {k: v for k, v in c.model_dump().items() if k not in ("kind", "name")}
-    uses_model = c.kind in ("feedforward", "combined")
-    return make_controller(
-        c.kind, model=model if uses_model else None, dt=run.spec.dt, limits=plant_limits(plant),
-        normalization=plant.normalization, **params,
-    )
-
-
-def _simulate_chunk(plant, controller, r_mm, dt, seed, state):
-    """One chunk of the closed loop (``hystctl.loop.simulate``, state carried)."""
+def _simulate_chunk(plant, controller, r, dt, seed, state):
+    """One chunk of the closed loop (:func:`hystctl.loop.simulate`, state carried)."""
     from hystctl.loop import simulate
 
-    res, state = simulate(plant, controller, r_mm, dt, seed=seed, state=state)
-    return np.asarray(res.u), np.asarray(res.y), state
+    return simulate(plant, controller, r, dt, seed=seed, state=state)
 
 
-def _respond_chunk(plant, u, dt, seed, state, start):
-    """One chunk of an open-loop drive (``Plant.respond``, state and noise index carried)."""
-    y, state = plant.respond(u, dt, seed=seed, state=state, start=start)
-    return y, state
+def _respond_chunk(plant, exo, dt, seed, state):
+    """One chunk of an open-loop drive (no controller; state and noise index carried)."""
+    from hystctl.loop import simulate
+
+    return simulate(plant, None, None, dt, seed=seed, state=state, exo=exo)
+
+
+def data_columns(plant, controller) -> tuple[str, ...]:
+    """The columns of a run's ``data.csv`` (module docstring)."""
+    refs = tuple(controller.references) if controller is not None else ()
+    names = ["t"]
+    names += ["r"] if len(refs) == 1 else [f"r_{n}" for n in refs]
+    names += list(plant.input_names) + list(plant.output_names)
+    empty = {n: np.zeros(0) for n in names[1:]}
+    names += list(plant.derived_columns(empty))
+    return tuple(names)
 
 
 def _base_meta(run, out_dir: Path) -> dict[str, Any]:
@@ -389,41 +281,51 @@ def execute_run(run, out_dir: str | Path, model=None, *, on_chunk: Callable | No
         write_meta(folder, meta)
 
     try:
-        plant = build_plant(s.plant, limits=s.limits)
+        plant = builders.build_plant(s.plant, limits=s.limits, search=run.folder)
         meta["plant"] = plant.to_dict()
-        norm = plant.normalization
-        t, v = make_signal(s.signal, s.run_duration, s.dt)
+        t, v = builders.build_signal(s.signal, s.run_duration, s.dt)
         n = t.size
         step = max(1, int(round(s.chunk / s.dt)))
         state = None
+        controller = None
         if s.drive is not None:
-            writer = DataWriter(folder / "data.csv", DRIVE_COLUMNS)
-            for a in range(0, n, step):
-                b = min(n, a + step)
-                y, state = _respond_chunk(plant, v[a:b], s.dt, run.seed, state, a)
-                u = np.clip(v[a:b], *plant.limits)
-                writer.append({"t": t[a:b], "u": u, "y": y, "u_n": norm.u_to_n(u),
-                               "y_n": norm.y_to_n(y)})
-                n_done = b
-                if on_chunk:
-                    on_chunk(n_done, n)
-            score = None
+            exo = builders.to_plant_units(plant, v, s.drive.units, use="drive")
         else:
-            units = s.reference.units or "normalized"
-            r_n = to_plant_units(plant, v, units)
-            r = norm.y_from_n(r_n)
-            controller = make_run_controller(run, model, plant)
-            writer = DataWriter(folder / "data.csv", DATA_COLUMNS)
-            ys = np.empty(n)
-            for a in range(0, n, step):
-                b = min(n, a + step)
-                u, y, state = _simulate_chunk(plant, controller, r[a:b], s.dt, run.seed, state)
-                ys[a:b] = y
-                writer.append({"t": t[a:b], "r": r[a:b], "u": u, "y": y, "r_n": r_n[a:b],
-                               "u_n": norm.u_to_n(u), "y_n": norm.y_to_n(y)})
-                n_done = b
-                if on_chunk:
-                    on_chunk(n_done, n)
+            r = builders.to_plant_units(plant, v, s.reference.units or _default_units(plant))
+            controller = builders.build_controller(
+                s.controller, model=model, plant=plant, dt=s.dt,
+                limits=builders.plant_limits(plant), search=run.folder,
+            )
+            meta["controller"] = controller.to_dict()
+        from hystctl.loop import PartialRun, loop_path
+
+        meta["loop"] = loop_path(plant, controller, s.dt)[0]
+        meta["dt"] = s.dt
+        writer = DataWriter(folder / "data.csv", data_columns(plant, controller))
+        # the output the controller tracks (scored against its reference)
+        tracked = controller.references[0] if controller is not None else plant.output_names[0]
+        ys = np.empty(n)
+        for a in range(0, n, step):
+            b = min(n, a + step)
+            try:
+                if controller is None:
+                    res, state = _respond_chunk(plant, {plant.input_names[0]: exo[a:b]}, s.dt,
+                                                run.seed, state)
+                else:
+                    res, state = _simulate_chunk(plant, controller, r[a:b], s.dt, run.seed,
+                                                 state)
+            except PartialRun as partial:
+                # the samples before the failure are recorded, then the run fails
+                writer.append(partial.result.columns())
+                n_done = a + len(partial.result)
+                raise
+            writer.append(res.columns())
+            ys[a:b] = res.outputs[tracked]
+            n_done = b
+            if on_chunk:
+                on_chunk(n_done, n)
+        score = None
+        if controller is not None:
             from hystctl.metrics import score as score_fn
 
             score = score_fn(t, r, ys, frequency=s.frequency, cycles=s.score.cycles)
@@ -448,6 +350,11 @@ def execute_run(run, out_dir: str | Path, model=None, *, on_chunk: Callable | No
         return _row(run, "FAILED", n=n_done, error=msg)
 
 
+def _default_units(plant) -> str | None:
+    """A reference's units when the spec gives none: normalized for a normalized plant."""
+    return "normalized" if plant.normalization is not None else None
+
+
 def _execute_in_worker(run, out_dir, model):
     """:func:`execute_run` in a worker process.
 
@@ -468,7 +375,7 @@ def _resolve_model(loaded, out_dir: Path):
         return None
     if spec.model.kind == "identify":
         return identify_model(loaded, out=out_dir / "identify").model_
-    return build_model_static(spec.model, loaded.path, loaded.doc)
+    return builders.build_model(spec.model, loaded.path, loaded.doc)
 
 
 def _check_identified(loaded, model) -> None:
@@ -477,13 +384,17 @@ def _check_identified(loaded, model) -> None:
 
     for run in loaded.runs:
         s = run.spec
-        if s.reference is None or s.controller.kind not in ("feedforward", "combined"):
+        if s.reference is None or not builders.uses_model(
+                builders.controller_class(s.controller, search=run.folder)):
             continue
-        plant = build_plant(s.plant, limits=s.limits)
-        _, v = make_signal(s.signal, s.run_duration, s.dt)
-        r_n = to_plant_units(plant, v, s.reference.units or "normalized")
-        check_model_for_reference(model, plant, r_n, plant_limits(plant),
-                                  where=loaded.where("model"), run_id=run.run_id)
+        plant = builders.build_plant(s.plant, limits=s.limits, search=run.folder)
+        if plant.normalization is None:
+            continue
+        _, v = builders.build_signal(s.signal, s.run_duration, s.dt)
+        r = builders.to_plant_units(plant, v, s.reference.units or _default_units(plant))
+        check_model_for_reference(model, plant, plant.normalization.y_to_n(r),
+                                  builders.plant_limits(plant), where=loaded.where("model"),
+                                  run_id=run.run_id)
 
 
 def failed_runs(summary) -> list[str]:
@@ -511,8 +422,7 @@ def run_spec(
     out_dir: str | Path,
     *,
     jobs: int | None = None,
-    quiet: bool = True,
-    progress: bool = True,
+    on_progress: Progress | None = None,
 ):
     """Run every run of a spec and write the run folder.
 
@@ -524,10 +434,9 @@ def run_spec(
         The run folder (created); ``summary.csv`` and one folder per run.
     jobs : int, optional
         Worker processes (default: all cores; 1 runs in this process).
-    quiet : bool
-        No progress bar.
-    progress : bool
-        Show a progress bar when not ``quiet`` (a rich bar on stderr).
+    on_progress : callable, optional
+        ``on_progress(samples, total, label)`` as runs advance: per chunk when serial, per
+        run when parallel (the CLI draws a bar with it).
 
     Returns
     -------
@@ -554,9 +463,9 @@ def run_spec(
     runs = loaded.runs
     n_jobs = _n_jobs(jobs, len(runs))
     rows: dict[int, dict] = {}
-    show = progress and not quiet and len(runs) > 0
     sizes = {r.index: _n_samples(r) for r in runs}
-    bar = _Progress(sum(sizes.values()), loaded.spec.experiment) if show else None
+    total = sum(sizes.values())
+    bar = _Tally(on_progress, total) if on_progress is not None else None
     try:
         if n_jobs == 1:
             for run in runs:
@@ -599,9 +508,6 @@ def run_spec(
                                    if status != "COMPLETED" else None)
         write_summary(out_dir / "summary.csv", list(rows.values()))
         raise
-    finally:
-        if bar:
-            bar.close()
     write_summary(out_dir / "summary.csv", list(rows.values()))
     return _summary_frame(rows.values())
 
@@ -619,33 +525,16 @@ def _n_samples(run) -> int:
     return int(np.floor(s.run_duration / s.dt + 1e-9))
 
 
-class _Progress:
-    """A rich progress bar over the samples of all runs, on stderr."""
+class _Tally:
+    """Forwards progress to a callback as ``(new samples, total, label)``."""
 
-    def __init__(self, total: int, name: str) -> None:
-        from rich.console import Console
-        from rich.progress import (
-            BarColumn,
-            Progress,
-            TaskProgressColumn,
-            TextColumn,
-            TimeElapsedColumn,
-            TimeRemainingColumn,
-        )
+    def __init__(self, callback: Progress, total: int) -> None:
+        self._cb = callback
+        self._total = total
 
-        self._p = Progress(
-            TextColumn("[bold]{task.description}"), BarColumn(), TaskProgressColumn(),
-            TimeElapsedColumn(), TimeRemainingColumn(), TextColumn("{task.fields[last]}"),
-            console=Console(stderr=True), transient=False,
-        )
-        self._p.start()
-        self._task = self._p.add_task(name, total=total, last="")
-
-    def advance(self, samples: int, run_id: str) -> None:
-        self._p.update(self._task, advance=samples, last=run_id)
-
-    def close(self) -> None:
-        self._p.stop()
+    def advance(self, samples: int, label: str) -> None:
+        if samples > 0:
+            self._cb(int(samples), self._total, label)
 
 
 def raise_on_failures(summary) -> None:

@@ -44,12 +44,14 @@ import itertools
 import math
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Annotated, Any, Literal
+from typing import Annotated, Any, Literal, Union
 
 import numpy as np
 from pydantic import BaseModel, ConfigDict, Field, TypeAdapter, field_validator, model_validator
 
+from hystctl import builders
 from hystctl.errors import HystctlError, SpecError
+from hystctl.registry import CONTROLLERS, MODELS, PLANTS, PYTHON_KIND, SIGNALS
 from hystctl.yamlio import YamlDoc, load_yaml, validate
 
 __all__ = [
@@ -72,64 +74,29 @@ class _Strict(BaseModel):
 
 
 # -- plants ------------------------------------------------------------------------------
-class DEATwinPlantSpec(_Strict):
-    """The simulated DEA (``hystctl.plants.DEATwin``); ``params`` override its defaults."""
+class PlantSpec(_Strict):
+    """A plant of :data:`hystctl.registry.PLANTS` (``params`` override its defaults), or
+    ``kind: python`` with ``target: "package.module:Class"`` (docs/parts.md)."""
 
-    kind: Literal["dea_twin"]
+    kind: str
+    target: str | None = None
     params: dict[str, Any] = Field(default_factory=dict)
 
-
-PlantSpec = DEATwinPlantSpec
-
-
-# -- signals (references and drives) -----------------------------------------------------
-class _SignalBase(_Strict):
-    units: Literal["normalized", "mm", "kV"] | None = None
-
-
-class SineSpec(_SignalBase):
-    """``offset + amplitude sin(2 pi f t + phase)``; the default phase starts at the minimum."""
-
-    kind: Literal["sine"]
-    amplitude: float = Field(gt=0)
-    offset: float = 0.0
-    frequency: float = Field(gt=0, description="Hz")
-    phase: float = -math.pi / 2
-
-
-class StaircaseSpec(_SignalBase):
-    """DEA eq. 1: five cycles of 1/f with growing amplitude and offset (kV by default)."""
-
-    kind: Literal["staircase"]
-    frequency: float = Field(gt=0)
-    amplitudes: list[float] = Field(default=[0.5, 0.75, 1.0, 1.25, 1.5], min_length=1)
-    offsets: list[float] = Field(default=[1.0, 1.25, 1.5, 1.75, 2.0], min_length=1)
-    phase: float = -math.pi / 2
-
     @model_validator(mode="after")
-    def _same_length(self):
-        if len(self.amplitudes) != len(self.offsets):
-            raise ValueError(
-                f"amplitudes ({len(self.amplitudes)} values) and offsets "
-                f"({len(self.offsets)}) must have one value per cycle each"
-            )
-        if any(a <= 0 for a in self.amplitudes):
-            raise ValueError("every amplitude must be > 0")
+    def _target(self):
+        if (self.kind == PYTHON_KIND) != (self.target is not None):
+            raise ValueError("target: give target: 'package.module:Class' with kind: python "
+                             "(and only then)")
         return self
 
 
-class SweepSignalSpec(_SignalBase):
-    """Logarithmic frequency sweep from ``f0`` to ``f1`` over the spec's duration (DEA Fig. 4)."""
-
-    kind: Literal["sweep"]
-    f0: float = Field(gt=0)
-    f1: float = Field(gt=0)
-    amplitude: float = Field(gt=0)
-    offset: float = 0.0
+# -- signals (references, drives, excitations: hystctl.registry.SIGNALS) ------------------
+def _union(classes):
+    classes = tuple(classes)
+    return classes[0] if len(classes) == 1 else Union[classes]  # noqa: UP007
 
 
-SignalSpec = Annotated[SineSpec | StaircaseSpec | SweepSignalSpec, Field(discriminator="kind")]
-SIGNAL_KINDS = ("sine", "staircase", "sweep")
+SignalSpec = Annotated[_union(SIGNALS.cls(k) for k in SIGNALS), Field(discriminator="kind")]
 
 
 # -- models ------------------------------------------------------------------------------
@@ -140,10 +107,14 @@ class ModelFileRef(_Strict):
     path: str
 
 
+#: model kinds a spec may fit or give inline (those ``hystctl identify`` can fit)
+FIT_KINDS = tuple(sorted(MODELS.kinds("fit")))
+
+
 class FitSpec(_Strict):
     """What :func:`hystctl.identify.fit` is asked to identify."""
 
-    kind: Literal["pi", "mpim", "rdpi"]
+    kind: Literal[FIT_KINDS]  # type: ignore[valid-type]
     direction: Literal["forward", "inverse"] = "inverse"
     thresholds: list[float] | None = None
     n_operators: int | None = Field(default=None, ge=1)
@@ -169,12 +140,12 @@ class InlineModelSpec(BaseModel):
     """An inline model mapping, as in a model file.
 
     Its keys are left open here only so that the model file's own strict schema
-    (:func:`hystctl.models.io.model_spec`, ``extra="forbid"``) reports them, with the spec's
+    (:func:`hystctl.modelfile.model_spec`, ``extra="forbid"``) reports them, with the spec's
     ``file:line``, when the model is built (by ``validate``, before anything runs).
     """
 
     model_config = ConfigDict(extra="allow")
-    kind: Literal["pi", "mpim", "rdpi"]
+    kind: Literal[FIT_KINDS]  # type: ignore[valid-type]
 
 
 ModelSourceSpec = Annotated[
@@ -182,49 +153,20 @@ ModelSourceSpec = Annotated[
 ]
 
 
-# -- controllers -------------------------------------------------------------------------
-class NoneControllerSpec(_Strict):
-    """Uncompensated baseline: the controller's documented linear map reference -> voltage."""
+# -- controllers (hystctl.registry.CONTROLLERS) ------------------------------------------
+class PythonControllerSpec(_Strict):
+    """A user's own controller: ``target: "package.module:Class"`` and its ``params``."""
 
-    kind: Literal["none"]
+    kind: Literal["python"]
+    target: str
     name: str | None = None
-    map: Literal["normalized", "no_bias"] = Field(
-        default="normalized",
-        description="normalized: u = 0.5 + 3 r_n kV; no_bias: u = 3 r_n kV "
-        "(hystctl.controllers.OPEN_LOOP_MAPS)",
-    )
-
-
-class FeedforwardControllerSpec(_Strict):
-    """DIHC: the model applied to the reference (an inverse-direction model) or inverted."""
-
-    kind: Literal["feedforward"]
-    name: str | None = None
-
-
-class PIControllerSpec(_Strict):
-    """PI feedback ``kp + ki/s`` (DEA eq. 8: 0.4 + 4/s)."""
-
-    kind: Literal["pi"]
-    name: str | None = None
-    kp: float = Field(default=0.4, ge=0)
-    ki: float = Field(default=4.0, ge=0)
-
-
-class CombinedControllerSpec(_Strict):
-    """DIHC feedforward + PI feedback (DEA Fig. 11)."""
-
-    kind: Literal["combined"]
-    name: str | None = None
-    kp: float = Field(default=0.4, ge=0)
-    ki: float = Field(default=4.0, ge=0)
+    params: dict[str, Any] = Field(default_factory=dict)
 
 
 ControllerSpec = Annotated[
-    NoneControllerSpec | FeedforwardControllerSpec | PIControllerSpec | CombinedControllerSpec,
+    _union([*(CONTROLLERS.cls(k).Spec for k in CONTROLLERS), PythonControllerSpec]),
     Field(discriminator="kind"),
 ]
-NEEDS_MODEL = ("feedforward", "combined")
 
 
 class ScoreSpec(_Strict):
@@ -267,14 +209,15 @@ class ExperimentSpec(_Strict):
     @property
     def frequency(self) -> float | None:
         """The signal's frequency in Hz (``None`` for a sweep)."""
-        return getattr(self.signal, "frequency", None)
+        return self.signal.frequency_hz
 
     @property
     def run_duration(self) -> float:
         """Simulated time in s."""
         sig = self.signal
-        if sig.kind == "staircase":
-            return len(sig.amplitudes) / sig.frequency
+        own = sig.own_duration()
+        if own is not None:
+            return own
         if self.duration is not None:
             return self.duration
         # whole samples covering every cycle: the last cycle is complete (and scored)
@@ -329,7 +272,12 @@ class RunSpec:
         c = self.spec.controller
         if c is None:
             return "open_loop"
-        return c.name or c.kind
+        return c.name or (c.kind if c.kind != PYTHON_KIND else c.target.rpartition(":")[2])
+
+    @property
+    def folder(self) -> Path | None:
+        """The spec's folder (``kind: python`` targets are also imported from there)."""
+        return Path(self.source).resolve().parent if self.source else None
 
 
 @dataclass
@@ -407,16 +355,19 @@ def expand(spec: ExperimentSpec | LoadedSpec, *, doc: YamlDoc | None = None) -> 
     return _expand_raw(doc)[1]
 
 
-#: where a spec has a ``kind:`` and the valid kinds there
+#: where a spec has a ``kind:`` and the valid kinds there (from the registries)
 KINDS: dict[tuple[str, ...], tuple[str, ...]] = {
-    ("plant",): ("dea_twin",),
-    ("controller",): ("none", "feedforward", "pi", "combined"),
-    ("reference",): SIGNAL_KINDS,
-    ("drive",): SIGNAL_KINDS,
-    ("model",): ("file", "identify", "mpim", "pi", "rdpi"),
-    ("model", "excitation"): SIGNAL_KINDS,
-    ("model", "fit"): ("mpim", "pi", "rdpi"),
+    ("plant",): (*PLANTS.kinds(), PYTHON_KIND),
+    ("controller",): (*CONTROLLERS.kinds(), PYTHON_KIND),
+    ("reference",): tuple(SIGNALS.kinds()),
+    ("drive",): tuple(SIGNALS.kinds()),
+    ("model",): ("file", "identify", *FIT_KINDS),
+    ("model", "excitation"): tuple(SIGNALS.kinds()),
+    ("model", "fit"): FIT_KINDS,
 }
+
+#: how a kind list reads in messages (a python target's form said once)
+_PYTHON_TEXT = f"{PYTHON_KIND} (target: 'package.module:Class')"
 
 
 def _shape_problem(s: ExperimentSpec) -> tuple[tuple, str] | None:
@@ -435,16 +386,16 @@ def _shape_problem(s: ExperimentSpec) -> tuple[tuple, str] | None:
                 "combined}")
     sig = s.signal
     name = "reference" if s.reference is not None else "drive"
-    if sig.kind == "staircase":
+    own = sig.problem()
+    if own is not None:
+        return ((name, *own[0]), own[1])
+    if sig.fixed_length:
         if s.duration is not None or s.cycles is not None:
             key = "duration" if s.duration is not None else "cycles"
-            return ((key,), "a staircase (DEA eq. 1) lasts one cycle per amplitude; remove "
-                    f"{key}:")
-    elif sig.kind == "sweep":
+            return ((key,), f"{sig.length_reason}; remove {key}:")
+    elif sig.needs_duration:
         if s.duration is None:
-            return ((name,), "a sweep needs duration: [s] (cycles: has no meaning for it)")
-        if not sig.f1 > sig.f0:
-            return ((name, "f1"), f"f1 ({sig.f1:g} Hz) must be above f0 ({sig.f0:g} Hz)")
+            return ((name,), f"a {sig.kind} needs duration: [s] (cycles: has no meaning for it)")
     elif s.duration is None and s.cycles is None:
         return ((name,), "give duration: [s] or cycles: N")
     elif s.duration is not None and s.cycles is not None:
@@ -460,7 +411,8 @@ def _check_kind_at(doc: YamlDoc, value: Any, where: tuple, name: str, valid) -> 
         return
     got = "missing" if kind is None else f"unknown kind {kind!r}"
     at = (*where, "kind") if "kind" in value else where
-    raise SpecError(f"{doc.where(at)}: {name}.kind: {got}; valid kinds: {', '.join(valid)}")
+    text = ", ".join(_PYTHON_TEXT if k == PYTHON_KIND else k for k in valid)
+    raise SpecError(f"{doc.where(at)}: {name}.kind: {got}; valid kinds: {text}")
 
 
 def _check_kinds(doc: YamlDoc) -> None:
@@ -560,6 +512,41 @@ def _where_signal(doc: YamlDoc, run: RunSpec, name: str) -> str:
     return doc.where((field_name, name))
 
 
+def _check_sampling(doc: YamlDoc, sig, dt: float, what: str, tag: str = "") -> None:
+    fmax = sig.max_frequency
+    if fmax <= 0:
+        return
+    per_period = 1.0 / (fmax * dt)
+    if per_period < MIN_SAMPLES_PER_PERIOD:
+        raise SpecError(
+            f"{doc.where(('dt',))}: dt: {dt:g} s resolves the {fmax:g} Hz {what} with "
+            f"{per_period:.3g} samples per period; at least {MIN_SAMPLES_PER_PERIOD} are "
+            f"needed (dt <= {1.0 / (fmax * MIN_SAMPLES_PER_PERIOD):.3g} s){tag}"
+        )
+
+
+def _plant_of(loaded: LoadedSpec, s: ExperimentSpec, plant=None):
+    if plant is not None:
+        return plant
+    return builders.build_plant(s.plant, where=loaded.doc.where(("plant",)),
+                                search=loaded.path.resolve().parent)
+
+
+def _units_ok(doc: YamlDoc, plant, sig, use: str, where: tuple) -> str:
+    """The signal's units (default: normalized for a normalized plant's reference)."""
+    valid = builders.signal_units(plant, use)
+    default = "normalized" if (use == "reference" and "normalized" in valid) else (
+        valid[0] if valid else None)
+    units = sig.units or default
+    if units not in valid and not (units is None and not valid):
+        what = "a displacement" if use == "reference" else "an input"
+        raise SpecError(
+            f"{doc.where((*where, 'units'))}: {'.'.join(where)}.units: a {use} is {what} of "
+            f"plant {plant.kind}; use {' or '.join(valid)}"
+        )
+    return units
+
+
 def check_spec(loaded: LoadedSpec, *, plant=None, model=None) -> None:
     """The checks that need numbers: sampling, limits, ranges, invertibility, the window.
 
@@ -577,61 +564,52 @@ def check_spec(loaded: LoadedSpec, *, plant=None, model=None) -> None:
     SpecError
         The first problem found, as ``file:line: field: message``.
     """
-    from hystctl.runner import build_model_static, build_plant, plant_limits, to_plant_units
-
     doc = loaded.doc
     stage = loaded.spec.model
+    search = loaded.path.resolve().parent
     if stage is not None and stage.kind == "identify":
         _check_excitation(loaded, stage, plant)
+    static_model = None
     for run in loaded.runs:
         s = run.spec
         sig = s.signal
-        fmax = sig.f1 if sig.kind == "sweep" else sig.frequency
-        if sig.kind == "sweep":
-            fmax = max(sig.f0, sig.f1)
-        per_period = 1.0 / (fmax * s.dt)
-        if per_period < MIN_SAMPLES_PER_PERIOD:
-            raise SpecError(
-                f"{doc.where(('dt',))}: dt: {s.dt:g} s resolves the {fmax:g} Hz signal with "
-                f"{per_period:.3g} samples per period; at least {MIN_SAMPLES_PER_PERIOD} are "
-                f"needed (dt <= {1.0 / (fmax * MIN_SAMPLES_PER_PERIOD):.3g} s) [run {run.run_id}]"
-            )
-        p = plant if plant is not None else build_plant(s.plant, where=doc.where(("plant",)))
-        hw_lo, hw_hi = plant_limits(p)
+        tag = f" [run {run.run_id}]"
+        _check_sampling(doc, sig, s.dt, "signal", tag)
+        p = _plant_of(loaded, s, plant)
+        hw_lo, hw_hi = builders.plant_limits(p)
+        unit = p.inputs[0].unit
         lo, hi = s.limits if s.limits is not None else (hw_lo, hw_hi)
         if lo < hw_lo - 1e-12 or hi > hw_hi + 1e-12:
             raise SpecError(
-                f"{doc.where(('limits',))}: limits: [{lo:g}, {hi:g}] kV exceed the plant's "
-                f"amplifier range [{hw_lo:g}, {hw_hi:g}] kV"
+                f"{doc.where(('limits',))}: limits: [{lo:g}, {hi:g}] {unit} exceed the plant's "
+                f"amplifier range [{hw_lo:g}, {hw_hi:g}] {unit}"
             )
-        from hystctl.runner import make_signal
-
-        _, v = make_signal(sig, s.run_duration, s.dt)
+        _, v = builders.build_signal(sig, s.run_duration, s.dt)
         vmin, vmax = float(v.min()), float(v.max())
         if s.drive is not None:
-            units = sig.units or "kV"
-            if units != "kV":
-                raise SpecError(f"{doc.where(('drive', 'units'))}: drive.units: a drive is a "
-                                "voltage; use kV")
-            if vmin < lo - 1e-9 or vmax > hi + 1e-9:
+            units = _units_ok(doc, p, sig, "drive", ("drive",))
+            u = builders.to_plant_units(p, v, units, use="drive")
+            if u.min() < lo - 1e-9 or u.max() > hi + 1e-9:
                 raise SpecError(
-                    f"{_where_signal(doc, run, 'kind')}: drive: the voltage spans "
-                    f"[{vmin:.4g}, {vmax:.4g}] kV, outside the limits [{lo:g}, {hi:g}] kV "
-                    f"[run {run.run_id}]"
+                    f"{_where_signal(doc, run, 'kind')}: drive: the {p.inputs[0].name} spans "
+                    f"[{vmin:.4g}, {vmax:.4g}] {units}, outside the limits [{lo:g}, {hi:g}] "
+                    f"{unit}{tag}"
                 )
         else:
-            units = sig.units or "normalized"
-            if units == "kV":
-                raise SpecError(f"{doc.where(('reference', 'units'))}: reference.units: a "
-                                "reference is a displacement; use normalized or mm")
-            yn = to_plant_units(p, v, units)
-            if yn.min() < -1e-9 or yn.max() > 1 + 1e-9:
-                raise SpecError(
-                    f"{_where_signal(doc, run, 'kind')}: reference: spans "
-                    f"[{vmin:.4g}, {vmax:.4g}] {units}, outside the plant's displacement range "
-                    f"(normalized [0, 1]) [run {run.run_id}]"
-                )
-            if s.controller.kind in NEEDS_MODEL:
+            units = _units_ok(doc, p, sig, "reference", ("reference",))
+            r = builders.to_plant_units(p, v, units)
+            nz = p.normalization
+            if nz is not None:
+                yn = nz.y_to_n(r)
+                if yn.min() < -1e-9 or yn.max() > 1 + 1e-9:
+                    raise SpecError(
+                        f"{_where_signal(doc, run, 'kind')}: reference: spans "
+                        f"[{vmin:.4g}, {vmax:.4g}] {units}, outside the plant's displacement "
+                        f"range (normalized [0, 1]){tag}"
+                    )
+            ctrl_cls = builders.controller_class(s.controller, where=doc.where(("controller",)),
+                                                 search=search)
+            if builders.uses_model(ctrl_cls):
                 m = model
                 if m is None and s.model is None:
                     raise SpecError(
@@ -639,39 +617,44 @@ def check_spec(loaded: LoadedSpec, *, plant=None, model=None) -> None:
                         f"{s.controller.kind} needs a model: (file, inline or identify)"
                     )
                 if m is None and s.model.kind != "identify":
-                    m = build_model_static(s.model, loaded.path, doc)
-                if m is not None:
-                    check_model_for_reference(m, p, yn, (lo, hi), where=doc.where(("model",)),
-                                              run_id=run.run_id)
+                    if static_model is None:
+                        static_model = builders.build_model(s.model, loaded.path, doc)
+                    m = static_model
+                if m is not None and nz is not None:
+                    check_model_for_reference(m, p, nz.y_to_n(r), (lo, hi),
+                                              where=doc.where(("model",)), run_id=run.run_id)
         if s.frequency is not None and s.drive is None:
             _check_window(doc, s, run)
 
 
 def _check_excitation(loaded: LoadedSpec, stage, plant=None) -> None:
-    """The identification excitation: resolvable by dt, inside the limits (it is a voltage)."""
-    from hystctl.runner import build_plant, make_signal, plant_limits
-
+    """The identification excitation: resolvable by dt, inside the limits (it is an input)."""
     doc, s = loaded.doc, loaded.spec
     sig = stage.excitation
-    fmax = max(sig.f0, sig.f1) if sig.kind == "sweep" else sig.frequency
-    per_period = 1.0 / (fmax * s.dt)
-    if per_period < MIN_SAMPLES_PER_PERIOD:
-        raise SpecError(
-            f"{doc.where(('dt',))}: dt: {s.dt:g} s resolves the {fmax:g} Hz excitation with "
-            f"{per_period:.3g} samples per period; at least {MIN_SAMPLES_PER_PERIOD} are needed"
-        )
-    if sig.kind == "sweep" and stage.duration is None:
-        raise SpecError(f"{doc.where(('model', 'excitation'))}: model.duration: a sweep "
+    _check_sampling(doc, sig, s.dt, "excitation")
+    if sig.needs_duration and stage.duration is None:
+        raise SpecError(f"{doc.where(('model', 'excitation'))}: model.duration: a {sig.kind} "
                         "excitation needs duration: [s]")
-    p = plant if plant is not None else build_plant(s.plant, where=doc.where(("plant",)))
-    lo, hi = s.limits if s.limits is not None else plant_limits(p)
-    duration = None if sig.kind == "staircase" else (stage.duration or 5.0 / sig.frequency)
-    _, v = make_signal(sig, duration, s.dt)
+    p = _plant_of(loaded, s, plant)
+    lo, hi = s.limits if s.limits is not None else builders.plant_limits(p)
+    _, v = builders.build_signal(sig, excitation_duration(stage), s.dt)
+    unit = p.inputs[0].unit
     if v.min() < lo - 1e-9 or v.max() > hi + 1e-9:
         raise SpecError(
             f"{doc.where(('model', 'excitation'))}: model.excitation: the voltage spans "
-            f"[{v.min():.4g}, {v.max():.4g}] kV, outside the limits [{lo:g}, {hi:g}] kV"
+            f"[{v.min():.4g}, {v.max():.4g}] {unit}, outside the limits [{lo:g}, {hi:g}] {unit}"
         )
+
+
+def excitation_duration(stage) -> float | None:
+    """Length of an identification excitation in s: its own (a staircase), the stage's
+    ``duration``, or five cycles of its frequency."""
+    sig = stage.excitation
+    if sig.own_duration() is not None:
+        return None
+    if stage.duration is not None:
+        return stage.duration
+    return 5.0 / sig.frequency_hz
 
 
 def _check_window(doc: YamlDoc, s: ExperimentSpec, run: RunSpec) -> None:
@@ -706,7 +689,6 @@ def check_model_for_reference(model, plant, r_n, limits, *, where: str, run_id: 
         feedforward voltage leaves ``limits`` [kV].
     """
     from hystctl.inverse import check_invertible
-    from hystctl.runner import voltage_from_normalized
 
     tag = f" [run {run_id}]" if run_id else ""
     rng = (float(np.min(r_n)), float(np.max(r_n)))
@@ -717,7 +699,7 @@ def check_model_for_reference(model, plant, r_n, limits, *, where: str, run_id: 
     if model.direction != "inverse":
         return
     v_n, _ = model.predict(np.asarray(r_n, dtype=float))
-    v = voltage_from_normalized(plant, v_n)
+    v = plant.normalization.u_from_n(v_n)
     lo, hi = limits
     if v.min() < lo - 1e-9 or v.max() > hi + 1e-9:
         raise SpecError(

@@ -5,10 +5,11 @@ import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
-from hystctl.controllers import CONTROLLER_KINDS, make_controller
+from hystctl.controllers import make_controller
 from hystctl.errors import InputError, NotInvertibleError
 from hystctl.models import MPIM, TABLE_I, PIModel
-from hystctl.plants import Normalization
+from hystctl.normalization import Normalization
+from hystctl.registry import CONTROLLERS
 
 NZ = Normalization(u_zero=0.5, u_span=3.0, y_zero=0.0, y_range=5.0)
 
@@ -84,7 +85,7 @@ def test_feedforward_inverts_a_forward_model():
 
 
 def test_registry_and_errors():
-    assert list(CONTROLLER_KINDS) == ["none", "feedforward", "pi", "combined"]
+    assert list(CONTROLLERS) == ["none", "feedforward", "pi", "combined"]
     with pytest.raises(InputError, match="none, feedforward, pi, combined"):
         make_controller("pid")
     with pytest.raises(InputError, match="unknown parameter"):
@@ -110,7 +111,7 @@ def test_registry_and_errors():
     ys=st.lists(st.floats(-1e3, 1e3), min_size=1, max_size=50),
 )
 def test_step_never_leaves_limits(kind, kp, ki, lo, width, refs, ys):
-    params = {"limits": (lo, lo + width)}
+    params = {"limits": (lo, lo + width), "dt": 1e-3}
     if kind in ("pi", "combined"):
         params.update(kp=kp, ki=ki)
     model = TABLE_I if kind in ("feedforward", "combined") else None

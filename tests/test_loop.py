@@ -10,7 +10,7 @@ from hystctl.errors import InputError
 from hystctl.loop import LoopState, simulate, simulate_reference
 from hystctl.models import MPIM, TABLE_I
 from hystctl.plants import DEATwin
-from hystctl.plants.base import NOISE_BLOCK
+from hystctl.noise import NOISE_BLOCK
 
 DT = 1e-3
 FWD = MPIM(thresholds=[0.0, 0.2, 0.5], weights=[0.6, 0.2, 0.1], poly=[0.05, 0.1, 0.0])
@@ -75,7 +75,8 @@ def test_result_columns_and_units():
     c = make_controller("none")
     res, _ = simulate(twin, c, _ref(1000), DT)
     df = res.to_pandas()
-    assert list(df.columns) == ["t", "r", "u", "y", "r_n", "y_n", "u_n"]
+    # the order of a run's data.csv: t, reference, inputs, outputs, the plant's derived columns
+    assert list(df.columns) == ["t", "r", "u", "y", "r_n", "u_n", "y_n"]
     np.testing.assert_allclose(df.t.to_numpy(), np.arange(1000) * DT)
     np.testing.assert_allclose(df.u_n, (df.u - 0.5) / 3.0, atol=1e-15)
     np.testing.assert_allclose(df.y_n, df.y / 5.0, atol=1e-15)

@@ -6,8 +6,9 @@ from scipy.optimize import brentq
 
 from hystctl.errors import InputError
 from hystctl.models import MPIM, TABLE_I
-from hystctl.plants import PLANT_KINDS, DEATwin, make_plant, sensor_noise
-from hystctl.plants.base import NOISE_BLOCK
+from hystctl.noise import NOISE_BLOCK
+from hystctl.plants import DEATwin, make_plant, sensor_noise
+from hystctl.registry import PLANTS
 
 DT = 1e-3
 
@@ -102,7 +103,7 @@ def test_saturation_to_limits():
 
 
 def test_registry_and_bad_parameters():
-    assert PLANT_KINDS["dea_twin"] is DEATwin
+    assert PLANTS.cls("dea_twin") is DEATwin
     assert make_plant("dea_twin", mode_hz=None).mode_hz is None
     with pytest.raises(InputError, match="dea_twin"):
         make_plant("piezo_rig")

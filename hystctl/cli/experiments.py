@@ -81,7 +81,10 @@ def track(
 
     out = out if out is not None else Path("runs") / spec.stem
     try:
-        summary = run_spec(spec, out, jobs=jobs, quiet=quiet, progress=not quiet)
+        from hystctl.cli.progress import SampleBar
+
+        with SampleBar(spec.stem) as bar:
+            summary = run_spec(spec, out, jobs=jobs, on_progress=None if quiet else bar)
     except KeyboardInterrupt:
         print_error(f"interrupted: unfinished runs are marked INTERRUPTED; data so far in {out}")
         raise typer.Exit(130) from None

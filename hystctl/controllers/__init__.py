@@ -1,4 +1,4 @@
-"""Controllers: per-sample blocks for a paced loop, with parameters for the compiled loop.
+"""Controllers: per-sample blocks with a plain Python step and a compiled one.
 
 ==============================  ======================================================
 ``none``        :class:`OpenLoop`      linear map reference -> voltage (baseline)
@@ -7,67 +7,48 @@
 ``combined``    :class:`Combined`      DIHC + PI, the two-level controller (Fig. 11)
 ==============================  ======================================================
 
-All share :class:`Controller`: ``reset()``, ``step(r, y) -> u`` (mm in, kV out) and
-``loop_params()``.
+The kinds are registered once, in :data:`hystctl.registry.CONTROLLERS`. Every controller
+derives from :class:`Controller` (``reset()``, ``step(r, y) -> u``, ``compiled(plant, dt)``);
+the four DEA kinds share the two-level structure of :mod:`hystctl.controllers.two_level`.
 """
 
 from __future__ import annotations
 
-import importlib
+import dataclasses
 
-from hystctl.controllers.base import Controller, ControllerParams
+from hystctl.controllers.base import Controller
 from hystctl.controllers.combined import Combined
 from hystctl.controllers.feedforward import Feedforward
 from hystctl.controllers.open_loop import OPEN_LOOP_MAPS, OpenLoop
 from hystctl.controllers.pi import PIController
+from hystctl.controllers.two_level import ControllerParams, TwoLevel
 from hystctl.errors import InputError
+from hystctl.registry import CONTROLLERS
 
 __all__ = [
     "Controller",
+    "TwoLevel",
     "ControllerParams",
     "OpenLoop",
     "Feedforward",
     "PIController",
     "Combined",
-    "CONTROLLER_KINDS",
     "OPEN_LOOP_MAPS",
     "make_controller",
 ]
 
-#: registry: a spec's controller ``kind`` -> class
-CONTROLLER_KINDS: dict[str, type[Controller]] = {
-    "none": OpenLoop,
-    "feedforward": Feedforward,
-    "pi": PIController,
-    "combined": Combined,
-}
-
-
-def _resolve(kind: str) -> type[Controller]:
-    if kind in CONTROLLER_KINDS:
-        return CONTROLLER_KINDS[kind]
-    if ":" in kind:
-        # a user's own controller, "package.module:Class"
-        mod, _, name = kind.partition(":")
-        try:
-            cls = getattr(importlib.import_module(mod), name)
-        except (ImportError, AttributeError) as exc:
-            raise InputError(f"controller.kind: cannot import {kind!r}: {exc}") from None
-        if not (isinstance(cls, type) and issubclass(cls, Controller)):
-            raise InputError(f"controller.kind: {kind!r} is not a hystctl Controller subclass")
-        return cls
-    raise InputError(
-        f"controller.kind: unknown controller {kind!r}; valid kinds: "
-        f"{', '.join(CONTROLLER_KINDS)} (or 'package.module:Class')"
-    )
+#: fields of the two-level structure that each kind fixes (not user parameters)
+_FIXED = {"lin_gain", "lin_offset", "use_pi"}
 
 
 def make_controller(kind: str, *, model=None, **params) -> Controller:
-    """Build a controller from its ``kind``.
+    """Build a controller from its ``kind`` (:data:`hystctl.registry.CONTROLLERS`).
 
     Parameters
     ----------
-    kind : {"none", "feedforward", "pi", "combined"} or "module:Class"
+    kind : str
+        ``"none"``, ``"feedforward"``, ``"pi"``, ``"combined"`` (or another registered kind),
+        or ``"package.module:Class"``.
     model : HysteresisModel, optional
         Required by ``feedforward`` and ``combined`` (the identified MPIM, normalized units).
     **params
@@ -78,11 +59,9 @@ def make_controller(kind: str, *, model=None, **params) -> Controller:
     -------
     Controller
     """
-    import dataclasses
-
-    cls = _resolve(kind)
-    # the structure's internals are fixed by each kind, not user parameters
-    names = {f.name for f in dataclasses.fields(cls)} - {"lin_gain", "lin_offset", "use_pi"}
+    # a user's own class may be named as "package.module:Class"
+    cls = CONTROLLERS.resolve("python", kind) if ":" in kind else CONTROLLERS.cls(kind)
+    names = {f.name for f in dataclasses.fields(cls)} - _FIXED
     bad = sorted(set(params) - names)
     if bad:
         raise InputError(

@@ -1,227 +1,115 @@
-"""The controller base: one two-level structure that covers every kind.
+"""The controller interface: references and measurements in, commands out, one sample a time.
 
-Every controller of the DEA paper is a special case of (normalized units, DEA Fig. 11)::
+A controller commands some of the plant's inputs (:attr:`Controller.commands`, ``("u",)`` by
+default) from references of some of its outputs (:attr:`Controller.references`, ``("y",)``)
+and the measured outputs. Per sample, in plain Python (the readable reference, the paced
+real-time loop, and what a user's own class writes)::
 
-    r_n = (r - y_zero) / y_range,   y_n = (y - y_zero) / y_range       r, y in mm
-    v   = lin_gain r_n + lin_offset            linear map          (kind "none")
-        + FF(r_n)                              DIHC feedforward    ("feedforward", "combined")
-        + kp e_n + I,  e_n = r_n - y_n         PI feedback, eq. 8  ("pi", "combined")
-    u   = clip(u_zero + u_span v, u_min, u_max)                     u in kV
+    u = controller.step(r, y)      r: reference(s), y: measured output(s) -> command(s)
 
-A :class:`Controller` runs one sample at a time (``reset()``, ``step(r, y) -> u``) for a paced
-real-time loop; :meth:`Controller.loop_params` hands the same parameters to the compiled
-closed loop (:mod:`hystctl.loop`), which implements the structure once for all kinds.
+with the state kept by the object (:meth:`reset`, :meth:`get_state`, :meth:`set_state`). A
+controller that also has a compiled step returns it from :meth:`Controller.compiled`; the
+compiled loop (:mod:`hystctl.loop`) then runs it. A subclass that overrides :meth:`step`
+without a compiled step of its own runs through the Python loop: its parent's compiled step is
+never used in its place.
 
-PI discretization and anti-windup
----------------------------------
-``I`` is the backward-Euler integral of ``ki e_n`` at ``Ts = dt``:
-``I(k) = I(k-1) + ki Ts e_n(k)`` and ``v(k) = ... + kp e_n(k) + I(k)`` (the integral includes the
-current error, so the discrete PI is ``kp + ki Ts z / (z - 1)``). Windup at the actuator limits
-is prevented by *conditional integration* (clamping): when the unclipped ``v`` with the updated
-integral lies beyond a limit and the error pushes further beyond it, the integral keeps its
-previous value. The integral therefore never grows while the actuator is saturated in the
-direction of the error, and the loop leaves saturation as soon as the error changes sign.
+Writing your own controller: ``docs/parts.md``.
 """
 
 from __future__ import annotations
 
+from abc import ABC, abstractmethod
 from dataclasses import dataclass
-from typing import Any, ClassVar, NamedTuple
+from typing import Any, ClassVar
 
 import numpy as np
+from pydantic import BaseModel
 
 from hystctl.errors import InputError
-from hystctl.plants.base import Normalization, check_dt
 
-__all__ = ["Controller", "ControllerParams", "FF_NONE", "FF_EVAL", "FF_INVERT"]
+__all__ = ["Controller", "PYTHON_STEPS"]
 
-#: feedforward modes of the compiled loop: none, evaluate an inverse-direction model (DIHC),
-#: invert a forward model sample by sample
-FF_NONE, FF_EVAL, FF_INVERT = 0, 1, 2
-
-
-class ControllerParams(NamedTuple):
-    """Everything the compiled loop needs of a controller (normalized units unless noted)."""
-
-    ff_mode: int
-    ff_r: np.ndarray
-    ff_a: np.ndarray
-    ff_g1: float
-    ff_g2: float
-    ff_g3: float
-    ff_one_sided: bool
-    ff_in_bias: float
-    lin_gain: float
-    lin_offset: float
-    use_pi: bool
-    kp: float
-    ki: float
-    dt: float
-    u_min: float  # kV
-    u_max: float  # kV
-    u_zero: float  # kV
-    u_span: float  # kV
-    y_zero: float  # mm
-    y_range: float  # mm
+#: the Python methods whose override disables a parent's compiled step
+PYTHON_STEPS = ("step", "reset", "get_state", "set_state", "_ff_step")
 
 
 @dataclass
-class Controller:
-    """Base of the ``none``, ``feedforward``, ``pi`` and ``combined`` controllers.
-
-    Parameters are set by the subclasses; this class implements the per-sample step of the
-    module's two-level structure in plain Python (it is also the independent reference the
-    compiled loop is tested against).
+class Controller(ABC):
+    """Base of every controller.
 
     Attributes
     ----------
-    dt : float
-        Sample time ``Ts`` in s (the PI integrator's step).
-    limits : tuple of float
-        ``(u_min, u_max)`` in kV; the command never leaves them.
-    normalization : Normalization
-        kV/mm <-> normalized units; must be the one the feedforward model was identified in.
+    dt : float or None
+        Sample time ``Ts`` in s; ``None`` until the loop binds it (:meth:`bind`).
+    limits : tuple of float or None
+        ``(lo, hi)`` of the first command, in its input's units; the command never leaves
+        them. ``None``: the plant's limits (set by the builder).
+
+    Class attributes
+    ----------------
+    kind : str
+        The registry name (:data:`hystctl.registry.CONTROLLERS`).
+    commands : tuple of str
+        Plant inputs the controller drives, in the order :meth:`step` returns them.
+    references : tuple of str
+        Plant outputs whose references the controller receives, in the order of ``r``.
+    Spec : pydantic model or None
+        The spec schema of the kind's parameters (built-in kinds; ``kind: python`` controllers
+        take a free ``params:`` mapping).
     """
 
     kind: ClassVar[str] = ""
+    commands: ClassVar[tuple[str, ...]] = ("u",)
+    references: ClassVar[tuple[str, ...]] = ("y",)
+    Spec: ClassVar[type[BaseModel] | None] = None
 
-    dt: float = 0.001
-    limits: tuple[float, float] = (0.5, 3.5)
-    normalization: Normalization = Normalization()
+    dt: float | None = None
+    limits: tuple[float, float] | None = None
 
-    # the structure's parameters (subclasses fix them)
-    lin_gain: float = 0.0
-    lin_offset: float = 0.0
-    kp: float = 0.0
-    ki: float = 0.0
-    use_pi: bool = False
-
-    def __post_init__(self) -> None:
-        self.dt = check_dt(self.dt)
-        try:
-            lo, hi = (float(x) for x in self.limits)
-        except (TypeError, ValueError):
-            raise InputError(
-                f"{self.kind}.limits: expected (u_min, u_max) in kV, got {self.limits!r}"
-            ) from None
-        if not (np.isfinite(lo) and np.isfinite(hi) and lo < hi):
-            raise InputError(f"{self.kind}.limits: need finite u_min < u_max in kV, got {lo}, {hi}")
-        self.limits = (lo, hi)
-        if not isinstance(self.normalization, Normalization):
-            raise InputError(f"{self.kind}.normalization: expected a Normalization")
-        for name in ("lin_gain", "lin_offset", "kp", "ki"):
-            v = getattr(self, name)
-            if not np.isfinite(v):
-                raise InputError(f"{self.kind}.{name}: expected a finite number, got {v!r}")
-            setattr(self, name, float(v))
-        self._setup()
-        self.reset()
-
-    # -- hooks ---------------------------------------------------------------------------
-    def _setup(self) -> None:
-        """Check and prepare the kind's own parameters (override)."""
-
-    def _ff_n_states(self) -> int:
-        return 0
-
-    def _ff_params(self) -> tuple:
-        """``(mode, r, a, g1, g2, g3, one_sided, in_bias)`` of the feedforward (override)."""
-        return (FF_NONE, np.zeros(0), np.zeros(0), 0.0, 0.0, 0.0, True, 0.0)
-
-    def _ff_step(self, r_n: float) -> float:
-        """Feedforward output for one sample; advances ``self._ff_state`` (override)."""
-        return 0.0
-
-    # -- state -----------------------------------------------------------------------------
+    # -- the per-sample step -------------------------------------------------------------
+    @abstractmethod
     def reset(self) -> None:
-        """Back to the initial state: integral 0, feedforward operators at 0 (DEA eq. 3)."""
-        self._integral = 0.0
-        self._ff_prev = 0.0
-        self._ff_state = np.zeros(self._ff_n_states())
+        """Back to the initial state."""
+
+    @abstractmethod
+    def step(self, r, y):
+        """One sample: reference(s) ``r`` and measured output(s) ``y`` -> command(s).
+
+        Floats for one reference / output / command, arrays (in the order of
+        :attr:`references`, the plant's outputs, :attr:`commands`) otherwise.
+        """
 
     def get_state(self) -> np.ndarray:
-        """State as one array ``[I, v_ff_prev, s_1..s_m]`` (the compiled loop's layout)."""
-        return np.concatenate([[self._integral, self._ff_prev], self._ff_state])
+        """The state as a flat float array (default: none)."""
+        return np.zeros(0)
 
     def set_state(self, state) -> None:
-        """Continue from a state returned by :meth:`get_state` or the compiled loop."""
-        state = np.asarray(state, dtype=float)
-        if state.shape != (2 + self._ff_n_states(),):
-            raise InputError(
-                f"{self.kind}: controller state has shape {state.shape}, "
-                f"expected ({2 + self._ff_n_states()},)"
-            )
-        self._integral = float(state[0])
-        self._ff_prev = float(state[1])
-        self._ff_state = state[2:].copy()
+        """Continue from a state returned by :meth:`get_state` (default: nothing to set)."""
+        if np.asarray(state).size:
+            raise InputError(f"{self.kind or type(self).__name__}: this controller keeps no "
+                             "state to set; override get_state/set_state")
 
-    # -- the per-sample step ---------------------------------------------------------------
-    @property
-    def v_limits(self) -> tuple[float, float]:
-        """The limits in normalized voltage."""
-        nz = self.normalization
-        return ((self.limits[0] - nz.u_zero) / nz.u_span, (self.limits[1] - nz.u_zero) / nz.u_span)
+    def compiled(self, plant, dt: float):
+        """The compiled step and parameters for ``plant`` at ``dt``, or None.
 
-    def step(self, r: float, y: float) -> float:
-        """One sample: reference ``r`` and measurement ``y`` in mm -> command ``u`` in kV.
-
-        The command is clipped to :attr:`limits`; see the module docstring for the structure,
-        the PI discretization and the anti-windup.
+        Returns
+        -------
+        hystctl.loop.CompiledController or None
         """
-        nz = self.normalization
-        r_n = (r - nz.y_zero) / nz.y_range
-        v = self.lin_gain * r_n + self.lin_offset + self._ff_step(r_n)
-        if self.use_pi:
-            y_n = (y - nz.y_zero) / nz.y_range
-            e = r_n - y_n
-            integral = self._integral + self.ki * self.dt * e
-            vt = v + self.kp * e + integral
-            vmin, vmax = self.v_limits
-            if (vt > vmax and e > 0.0) or (vt < vmin and e < 0.0):
-                # conditional integration: do not integrate into a saturated actuator
-                integral = self._integral
-                vt = v + self.kp * e + integral
-            self._integral = integral
-            v = vt
-        return min(max(nz.u_zero + nz.u_span * v, self.limits[0]), self.limits[1])
+        return None
 
-    def loop_params(self) -> ControllerParams:
-        """The parameters of the compiled closed loop (same maths as :meth:`step`)."""
-        mode, r, a, g1, g2, g3, one_sided, in_bias = self._ff_params()
-        nz = self.normalization
-        return ControllerParams(
-            int(mode),
-            np.ascontiguousarray(r, dtype=float),
-            np.ascontiguousarray(a, dtype=float),
-            float(g1),
-            float(g2),
-            float(g3),
-            bool(one_sided),
-            float(in_bias),
-            self.lin_gain,
-            self.lin_offset,
-            bool(self.use_pi),
-            self.kp,
-            self.ki,
-            self.dt,
-            self.limits[0],
-            self.limits[1],
-            float(nz.u_zero),
-            float(nz.u_span),
-            float(nz.y_zero),
-            float(nz.y_range),
-        )
+    # -- binding to a loop ---------------------------------------------------------------
+    def bind(self, dt: float) -> None:
+        """Set the sample time (when ``None``) or check that it is the loop's."""
+        if self.dt is None:
+            self.dt = float(dt)
+        elif abs(self.dt - dt) > 1e-12 * dt:
+            raise InputError(
+                f"loop: the controller was built for dt = {self.dt} s but the loop runs at "
+                f"dt = {dt} s; build it with dt={dt}"
+            )
 
     def to_dict(self) -> dict[str, Any]:
         """Plain-data parameters (for a run's ``meta.json``)."""
-        d: dict[str, Any] = {
-            "kind": self.kind,
-            "dt": self.dt,
-            "limits": list(self.limits),
-            "normalization": self.normalization.to_dict(),
-        }
-        d.update(self._params())
-        return d
-
-    def _params(self) -> dict[str, Any]:
-        return {}
+        return {"kind": self.kind or f"{type(self).__module__}:{type(self).__qualname__}",
+                "dt": self.dt, "limits": None if self.limits is None else list(self.limits)}

@@ -3,12 +3,24 @@
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import Any, ClassVar
+from typing import Any, ClassVar, Literal
+
+from pydantic import BaseModel, ConfigDict, Field
 
 from hystctl.controllers.feedforward import Feedforward
 from hystctl.controllers.pi import _check_gains
 
 __all__ = ["Combined"]
+
+
+class CombinedSpec(BaseModel):
+    """Spec of ``controller: {kind: combined}``: DIHC feedforward + PI feedback (DEA Fig. 11)."""
+
+    model_config = ConfigDict(extra="forbid")
+    kind: Literal["combined"]
+    name: str | None = None
+    kp: float = Field(default=0.4, ge=0)
+    ki: float = Field(default=4.0, ge=0)
 
 
 @dataclass
@@ -29,6 +41,7 @@ class Combined(Feedforward):
     """
 
     kind: ClassVar[str] = "combined"
+    Spec: ClassVar = CombinedSpec
 
     kp: float = 0.4
     ki: float = 4.0

@@ -3,12 +3,14 @@
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import Any, ClassVar
+from typing import Any, ClassVar, Literal
 
 import numpy as np
+from pydantic import BaseModel, ConfigDict
 
-from hystctl.controllers.base import FF_EVAL, FF_INVERT, Controller
+from hystctl.controllers.two_level import FF_EVAL, FF_INVERT, TwoLevel
 from hystctl.errors import InputError, NotInvertibleError
+from hystctl.inverse.kernels import solve_step
 from hystctl.models import MPIM, PIModel
 
 __all__ = ["Feedforward", "feedforward_arrays"]
@@ -22,7 +24,7 @@ def feedforward_arrays(model) -> tuple:
       as the DEA paper identifies it) is *evaluated* on the reference (DIHC);
     * a forward-direction MPIM or PI model (voltage -> displacement) is *inverted* sample by
       sample with the exact solve :func:`hystctl.inverse.kernels.solve_step`;
-    * a ``kind: inverse`` model (:class:`hystctl.models.InverseModel`, the inverse of the
+    * a ``kind: inverse`` model (:class:`hystctl.inverse.InverseModel`, the inverse of the
       model ``of``) is applied through ``of``: inverted when ``of`` is a forward model, evaluated
       when ``of`` is itself inverse-direction (the feedforward always maps displacement ->
       voltage).
@@ -70,8 +72,16 @@ def _check_invertible(model) -> None:
             )
 
 
+class FeedforwardSpec(BaseModel):
+    """Spec of ``controller: {kind: feedforward}``: DIHC with the spec's ``model:``."""
+
+    model_config = ConfigDict(extra="forbid")
+    kind: Literal["feedforward"]
+    name: str | None = None
+
+
 @dataclass
-class Feedforward(Controller):
+class Feedforward(TwoLevel):
     """DIHC: the identified hysteresis model applied to the normalized reference.
 
     ``v = FF(r_n)``, ``u = clip(u_zero + u_span v)`` in kV. With the DEA paper's inverse-
@@ -86,6 +96,12 @@ class Feedforward(Controller):
     """
 
     kind: ClassVar[str] = "feedforward"
+    Spec: ClassVar = FeedforwardSpec
+    #: the spec's ``model:`` is this controller's
+    uses_model: ClassVar[bool] = True
+    #: ``_ff_step`` (Python) and ``_ff_params`` (the inherited compiled step's parameters)
+    #: implement the same feedforward
+    compiled_matches_python: ClassVar[bool] = True
 
     model: Any = None
 
@@ -125,8 +141,6 @@ class Feedforward(Controller):
             v, s = self._fwd.predict(np.array([r_n]), state=self._ff_state)
             self._ff_state = s
             return float(v[0])
-        from hystctl.inverse.kernels import solve_step
-
         s = self._ff_state.copy()
         x = solve_step(
             r_n, self._ff_prev, self._r, self._a, self._g1, self._g2, self._g3, s,

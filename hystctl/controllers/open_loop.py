@@ -3,9 +3,11 @@
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import Any, ClassVar
+from typing import Any, ClassVar, Literal
 
-from hystctl.controllers.base import Controller
+from pydantic import BaseModel, ConfigDict, Field
+
+from hystctl.controllers.two_level import TwoLevel
 from hystctl.errors import InputError
 
 __all__ = ["OpenLoop", "OPEN_LOOP_MAPS"]
@@ -17,8 +19,21 @@ OPEN_LOOP_MAPS = {
 }
 
 
+class OpenLoopSpec(BaseModel):
+    """Spec of ``controller: {kind: none}``: the documented linear map reference -> voltage."""
+
+    model_config = ConfigDict(extra="forbid")
+    kind: Literal["none"]
+    name: str | None = None
+    map: Literal["normalized", "no_bias"] = Field(
+        default="normalized",
+        description="normalized: u = 0.5 + 3 r_n kV; no_bias: u = 3 r_n kV "
+        "(hystctl.controllers.OPEN_LOOP_MAPS)",
+    )
+
+
 @dataclass
-class OpenLoop(Controller):
+class OpenLoop(TwoLevel):
     """No compensation: the normalized reference applied as voltage through a linear map.
 
     The DEA paper does not define its "without controller" column (27–28 % e_rms). Two maps
@@ -39,6 +54,7 @@ class OpenLoop(Controller):
     """
 
     kind: ClassVar[str] = "none"
+    Spec: ClassVar = OpenLoopSpec
 
     map: str = "normalized"
 

@@ -3,16 +3,28 @@
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import Any, ClassVar
+from typing import Any, ClassVar, Literal
 
-from hystctl.controllers.base import Controller
+from pydantic import BaseModel, ConfigDict, Field
+
+from hystctl.controllers.two_level import TwoLevel
 from hystctl.errors import InputError
 
 __all__ = ["PIController"]
 
 
+class PISpec(BaseModel):
+    """Spec of ``controller: {kind: pi}``: PI feedback ``kp + ki/s`` (DEA eq. 8: 0.4 + 4/s)."""
+
+    model_config = ConfigDict(extra="forbid")
+    kind: Literal["pi"]
+    name: str | None = None
+    kp: float = Field(default=0.4, ge=0)
+    ki: float = Field(default=4.0, ge=0)
+
+
 @dataclass
-class PIController(Controller):
+class PIController(TwoLevel):
     """PI feedback ``C(s) = kp + ki/s`` (DEA eq. 8: ``kp = 0.4``, ``ki = 4 1/s``).
 
     Units: normalized error ``e_n = r_n - y_n`` -> normalized voltage ``V_n``, the reading
@@ -31,6 +43,7 @@ class PIController(Controller):
     """
 
     kind: ClassVar[str] = "pi"
+    Spec: ClassVar = PISpec
 
     kp: float = 0.4
     ki: float = 4.0
@@ -43,6 +56,6 @@ class PIController(Controller):
         return {"kp": self.kp, "ki": self.ki}
 
 
-def _check_gains(c: Controller) -> None:
+def _check_gains(c: TwoLevel) -> None:
     if c.kp < 0 or c.ki < 0:
         raise InputError(f"{c.kind}: PI gains must be >= 0, got kp={c.kp}, ki={c.ki}")

@@ -39,7 +39,7 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
-__all__ = ["eval_step", "solve_step", "solve_bracketed", "solve_sequence"]
+__all__ = ["eval_step", "solve_step", "solve_step_inline", "solve_bracketed", "solve_sequence"]
 
 _EPS = 2.220446049250313e-16
 
@@ -398,6 +398,13 @@ def solve_step(target, v0, r, a, g1, g2, g3, s, one_sided, scale):
     for i in range(m):
         s[i] = _op(x, r[i], s[i], one_sided)
     return x
+
+
+#: :func:`solve_step` compiled to be inlined into a compiled loop: the per-sample solve of a
+#: plant's hysteresis is the loop's inner step (measured on the DEA twin + DIHC + PI loop:
+#: 1.3e7 samples/s calling it, 1.5e7 inlined; the price is a few seconds more compilation,
+#: once, since the loops are cached)
+solve_step_inline = njit(inline="always", cache=True)(solve_step.py_func)
 
 
 @njit(cache=True)

@@ -1,27 +1,23 @@
-"""Plants: simulated actuators driven by :mod:`hystctl.loop`.
+"""Plants: simulated (and real) actuators, named inputs and outputs, compiled steps.
 
 =======================  ============================================================
-:class:`Plant`           base: ``limits`` (kV), ``normalization``, ``respond(u, dt)``
+:class:`Plant`           base: named ``inputs``/``outputs``, ``initial_state``,
+                         ``output``/``update`` (Python), ``compiled(dt)``, ``respond``
 :class:`DEATwin`         the DEA paper's conical DEA (MPIM-inverse hysteresis, creep,
                          mode, sensor noise, amplifier saturation)
-:class:`Normalization`   kV/mm <-> the paper's normalized units
 =======================  ============================================================
+
+The kinds are registered once, in :data:`hystctl.registry.PLANTS`.
 """
 
-from hystctl.errors import InputError
-from hystctl.plants.base import Normalization, Plant, sensor_noise
+from hystctl.noise import sensor_noise
+from hystctl.plants.base import Plant, check_dt
 from hystctl.plants.dea_twin import DEATwin
+from hystctl.registry import PLANTS
 
-__all__ = ["Plant", "DEATwin", "Normalization", "PLANT_KINDS", "make_plant", "sensor_noise"]
-
-#: registry: a spec's plant ``kind`` -> class
-PLANT_KINDS: dict[str, type[Plant]] = {"dea_twin": DEATwin}
+__all__ = ["Plant", "DEATwin", "make_plant", "sensor_noise", "check_dt"]
 
 
 def make_plant(kind: str, **params) -> Plant:
-    """Build a plant from its ``kind`` and parameters; unknown kinds list the valid ones."""
-    if kind not in PLANT_KINDS:
-        raise InputError(
-            f"plant.kind: unknown plant {kind!r}; valid kinds: {', '.join(sorted(PLANT_KINDS))}"
-        )
-    return PLANT_KINDS[kind](**params)
+    """Build a plant from its ``kind`` (:data:`hystctl.registry.PLANTS`) and parameters."""
+    return PLANTS.cls(kind)(**params)

@@ -1,164 +1,160 @@
-"""The small base every simulated plant derives from, the DEA normalization, and seeded noise.
+"""The plant interface: named inputs and outputs, state as data, a per-sample step.
 
-A plant maps actuator input ``u`` [kV] to measured output ``y`` [mm] with explicit state:
-``y, state = plant.respond(u, dt, seed=..., state=...)``. The closed loop
-(:mod:`hystctl.loop`) drives the same plant sample by sample through a controller.
+A plant maps its inputs (``u`` [kV] for the DEA twin; ``u`` [V] and a load ``F`` [N] for a
+loaded piezo) to measured outputs (``y``) sample by sample, with explicit state. Per sample
+``k`` (sample time ``dt`` = ``Ts``)::
 
-Normalization (DEA paper, Table I)
-----------------------------------
-The paper identifies its MPIM in normalized units. hystctl uses::
+    y(k)      = output(state(k), noise(k))      measured before u(k) acts (no feed-through)
+    state(k+1) = update(u(k), state(k), dt)
 
-    V_n = (U - u_zero) / u_span      U [kV], u_zero = 0.5 kV, u_span = 3.0 kV
-    y_n = (y - y_zero) / y_range     y [mm], y_zero = 0 mm (rest position at 0.5 kV)
+Every plant implements these two in plain Python (:meth:`Plant.output`, :meth:`Plant.update`:
+the readable reference, and what a user's own class writes); a plant that also has compiled
+steps returns them from :meth:`Plant.compiled` and the loops (:mod:`hystctl.loop`: batch
+response, closed loop, emulator, paced rig loop) use those. A subclass that overrides the
+Python steps without compiled steps of its own runs through the Python loop: a compiled step
+of its parent is never used in its place.
 
-so ``V_n`` in [0, 1] is the admissible voltage range 0.5–3.5 kV and ``y_n`` = 1 is the
-displacement range of the calibration (staircase, DEA eq. 1) response. A model identified from
-normalized data and the controllers that use it must share one :class:`Normalization`.
+Writing your own plant: ``docs/parts.md``.
 """
 
 from __future__ import annotations
 
 from abc import ABC, abstractmethod
-from dataclasses import asdict, dataclass
-from typing import Any
+from typing import Any, ClassVar
 
 import numpy as np
 
 from hystctl.errors import InputError
+from hystctl.models.base import Signal
+from hystctl.normalization import Normalization
 
-__all__ = ["Normalization", "Plant", "sensor_noise", "NOISE_BLOCK"]
-
-#: samples per independently seeded noise block (see :func:`sensor_noise`)
-NOISE_BLOCK = 65536
-
-
-@dataclass(frozen=True)
-class Normalization:
-    """Map between physical units (kV, mm) and the DEA paper's normalized units.
-
-    Attributes
-    ----------
-    u_zero : float
-        Voltage at ``V_n = 0`` in kV (the lowest actuated voltage, 0.5 kV).
-    u_span : float
-        Voltage per normalized unit in kV (3.0 kV: ``V_n = 1`` is 3.5 kV).
-    y_zero : float
-        Displacement at ``y_n = 0`` in mm (the rest position at ``u_zero``).
-    y_range : float
-        Displacement per normalized unit in mm (the calibration response's range).
-    """
-
-    u_zero: float = 0.5
-    u_span: float = 3.0
-    y_zero: float = 0.0
-    y_range: float = 5.0
-
-    def __post_init__(self) -> None:
-        for name in ("u_zero", "u_span", "y_zero", "y_range"):
-            if not np.isfinite(getattr(self, name)):
-                raise InputError(f"normalization.{name}: must be a finite number")
-        if self.u_span <= 0 or self.y_range <= 0:
-            raise InputError(
-                "normalization: u_span (kV) and y_range (mm) must be > 0, got "
-                f"u_span={self.u_span}, y_range={self.y_range}"
-            )
-
-    def u_to_n(self, u):
-        """Normalized voltage ``V_n`` from ``u`` in kV."""
-        return (u - self.u_zero) / self.u_span
-
-    def u_from_n(self, v):
-        """Voltage in kV from normalized ``V_n``."""
-        return self.u_zero + self.u_span * v
-
-    def y_to_n(self, y):
-        """Normalized displacement ``y_n`` from ``y`` in mm."""
-        return (y - self.y_zero) / self.y_range
-
-    def y_from_n(self, y_n):
-        """Displacement in mm from normalized ``y_n``."""
-        return self.y_zero + self.y_range * y_n
-
-    def to_dict(self) -> dict[str, float]:
-        """Plain floats (kV and mm)."""
-        return {k: float(v) for k, v in asdict(self).items()}
-
-
-def sensor_noise(seed: int, start: int, n: int) -> np.ndarray:
-    """Standard-normal noise for samples ``start .. start+n-1`` of a run seeded with ``seed``.
-
-    The run's noise is cut into blocks of :data:`NOISE_BLOCK` samples, block ``b`` drawn from
-    ``numpy.random.default_rng([seed, b])``; so the noise of a sample depends only on the seed
-    and its index, and a run simulated chunk by chunk sees exactly the noise of one call.
-
-    Returns
-    -------
-    noise : ndarray, shape (n,)
-        Unit-variance samples (the plant scales them).
-    """
-    if n <= 0:
-        return np.zeros(0)
-    seed = int(seed)
-    if seed < 0:
-        raise InputError(f"seed: must be a non-negative integer, got {seed}")
-    out = np.empty(n)
-    k = 0
-    while k < n:
-        i = start + k
-        b, off = divmod(i, NOISE_BLOCK)
-        take = min(NOISE_BLOCK - off, n - k)
-        rng = np.random.default_rng([seed, b])
-        if off == 0:
-            # whole block prefix straight into the output (no temporary, no copy)
-            rng.standard_normal(out=out[k : k + take])
-        else:
-            out[k : k + take] = rng.standard_normal(off + take)[off:]
-        k += take
-    return out
+__all__ = ["Plant", "check_dt", "compiled_steps_apply"]
 
 
 class Plant(ABC):
-    """Base of simulated plants: actuator input ``u`` [kV] -> measured output ``y`` [mm].
+    """Base of every plant: inputs -> measured outputs with explicit state.
 
-    Subclasses provide :attr:`limits`, :attr:`normalization`, :meth:`to_dict` and the
-    open-loop response hook :meth:`_respond`; :mod:`hystctl.loop` knows how to compile each
-    plant kind into its closed-loop kernel.
+    Class attributes
+    ----------------
+    kind : str
+        The registry name (:data:`hystctl.registry.PLANTS`).
+    inputs, outputs : tuple of Signal
+        Names and units, in the order of the ``u`` and ``y`` arrays of the steps.
+    n_noise : int
+        Standard-normal noise values the plant reads per sample (its sensor noise).
+    hardware : bool
+        A real device (a run on it is paced in real time and serial).
     """
 
-    kind: str = ""
+    kind: ClassVar[str] = ""
+    inputs: ClassVar[tuple[Signal, ...]] = (Signal("u", ""),)
+    outputs: ClassVar[tuple[Signal, ...]] = (Signal("y", ""),)
+    n_noise: ClassVar[int] = 0
+    hardware: ClassVar[bool] = False
+
+    # -- description ---------------------------------------------------------------------
+    @property
+    def input_names(self) -> tuple[str, ...]:
+        """Names of the inputs, in order."""
+        return tuple(s.name for s in self.inputs)
 
     @property
-    @abstractmethod
+    def output_names(self) -> tuple[str, ...]:
+        """Names of the outputs, in order."""
+        return tuple(s.name for s in self.outputs)
+
+    @property
+    def input_limits(self) -> dict[str, tuple[float, float]]:
+        """``{input: (lo, hi)}``: the admissible range of every input (default: unbounded)."""
+        return {name: (-np.inf, np.inf) for name in self.input_names}
+
+    @property
     def limits(self) -> tuple[float, float]:
-        """``(u_min, u_max)`` of the actuator input in kV."""
+        """``(lo, hi)`` of the first input."""
+        return self.input_limits[self.input_names[0]]
 
     @property
-    @abstractmethod
-    def normalization(self) -> Normalization:
-        """The normalization the plant's normalized columns use."""
+    def normalization(self) -> Normalization | None:
+        """The normalized units of the plant (first input, first output), if it has them."""
+        return None
 
-    @abstractmethod
+    def rest_input(self) -> np.ndarray:
+        """Inputs at rest, shape (n_inputs,): where the slew limit of a run starts."""
+        lim = self.input_limits
+        return np.array([min(max(0.0, lim[n][0]), lim[n][1]) for n in self.input_names])
+
     def to_dict(self) -> dict[str, Any]:
         """Plain-data parameters (for a run's ``meta.json``)."""
+        return {"kind": self.kind}
 
+    def derived_columns(self, columns: dict[str, np.ndarray]) -> dict[str, np.ndarray]:
+        """Extra ``data.csv`` columns computed from the recorded ones (e.g. normalized units).
+
+        ``columns`` holds ``r`` (when a controller tracked a reference), every input and every
+        output by name. Default: none.
+        """
+        return {}
+
+    # -- the per-sample step -------------------------------------------------------------
     @abstractmethod
     def initial_state(self) -> np.ndarray:
-        """The plant's state at rest before the first sample."""
+        """The state at rest before the first sample, a flat float array."""
 
     @abstractmethod
-    def _respond(self, u: np.ndarray, dt: float, noise: np.ndarray, state: np.ndarray):
-        """Return ``(y, state)`` for validated inputs."""
-
-    def respond(
-        self, u, dt: float, *, seed: int = 0, state=None, start: int = 0
-    ) -> tuple[np.ndarray, np.ndarray]:
-        """Open-loop response to an applied voltage.
+    def output(self, state: np.ndarray, noise: np.ndarray) -> np.ndarray:
+        """The measured outputs at this sample (plain Python).
 
         Parameters
         ----------
-        u : array_like, shape (n,)
-            Actuator input in kV (saturated to :attr:`limits` by the plant, as the amplifier
-            and the safety limits would).
+        state : ndarray
+            State before the sample (not modified).
+        noise : ndarray, shape (n_noise,)
+            Standard-normal noise of this sample.
+
+        Returns
+        -------
+        y : ndarray, shape (n_outputs,)
+        """
+
+    @abstractmethod
+    def update(self, u: np.ndarray, state: np.ndarray, dt: float) -> np.ndarray:
+        """The state after one sample under the inputs ``u`` (plain Python).
+
+        Parameters
+        ----------
+        u : ndarray, shape (n_inputs,)
+            Inputs, within :attr:`input_limits` (the loop clips them).
+        state : ndarray
+            State before the sample (not modified).
+        dt : float
+            Sample time in s.
+
+        Returns
+        -------
+        state : ndarray
+            A new array.
+        """
+
+    def compiled(self, dt: float):
+        """The compiled steps and parameters at sample time ``dt``, or None (module docstring).
+
+        Returns
+        -------
+        hystctl.loop.CompiledPlant or None
+        """
+        return None
+
+    # -- open loop -----------------------------------------------------------------------
+    def respond(
+        self, u, dt: float, *, seed: int = 0, state=None, start: int = 0
+    ) -> tuple[np.ndarray, np.ndarray]:
+        """Open-loop response to applied inputs (the loop of :mod:`hystctl.loop`).
+
+        Parameters
+        ----------
+        u : array_like, shape (n,) or (n, n_inputs)
+            Inputs in their units (clipped to :attr:`input_limits`, as the amplifier and the
+            safety limits would); a 1-D array drives the first input, the others at rest.
         dt : float
             Sample time Ts in s.
         seed : int
@@ -171,24 +167,14 @@ class Plant(ABC):
 
         Returns
         -------
-        y : ndarray, shape (n,)
-            Measured displacement in mm.
+        y : ndarray, shape (n,) or (n, n_outputs)
+            Measured outputs (1-D when the plant has one output).
         state : ndarray
             Final state.
         """
-        u = np.ascontiguousarray(u, dtype=float)
-        if u.ndim != 1 or u.size == 0:
-            raise InputError(f"{self.kind}.respond: expected a non-empty 1-D input, got {u.shape}")
-        if not np.all(np.isfinite(u)):
-            raise InputError(f"{self.kind}.respond: the input contains NaN or infinite values")
-        check_dt(dt)
-        state = self.initial_state() if state is None else np.array(state, dtype=float)
-        if state.shape != self.initial_state().shape:
-            raise InputError(
-                f"{self.kind}.respond: state has shape {state.shape}, "
-                f"expected {self.initial_state().shape}"
-            )
-        return self._respond(u, float(dt), sensor_noise(seed, start, u.size), state)
+        from hystctl.loop import respond
+
+        return respond(self, u, dt, seed=seed, state=state, start=start)
 
 
 def check_dt(dt: float) -> float:
@@ -200,3 +186,23 @@ def check_dt(dt: float) -> float:
     if not np.isfinite(dt) or dt <= 0:
         raise InputError(f"dt: the sample time must be a finite number > 0 s, got {dt}")
     return dt
+
+
+def compiled_steps_apply(obj: Any, python_steps: tuple[str, ...]) -> bool:
+    """Whether ``obj``'s compiled steps compute what its Python steps compute.
+
+    Every class that defines one of the Python steps must either define ``compiled`` too, or
+    say that the compiled step it inherits implements its Python steps (a class attribute
+    ``compiled_matches_python = True`` in its own body, as the built-in parts whose Python
+    hooks feed the parameters of an inherited compiled step). A user's subclass that overrides
+    a Python step does neither, so its parent's compiled step is never used in its place.
+    """
+    for cls in type(obj).__mro__:
+        d = cls.__dict__
+        if any(m in d for m in python_steps) and not (
+            "compiled" in d or d.get("compiled_matches_python", False)
+        ):
+            return False
+        if "compiled" in d:
+            return True  # above here, the Python steps are the compiled step's own
+    return True

@@ -15,8 +15,12 @@ Signal chain per sample ``k`` (``Ts`` = ``dt``, 1 ms in the paper)::
 The MPIM of the paper is identified in the inverse direction (displacement -> voltage), so the
 physical hysteresis of the twin is its inverse, computed each sample by the compiled exact
 solve :func:`hystctl.inverse.kernels.solve_step` (``MPIM(h) = V_n`` to rounding, any
-history). The per-sample step itself is written in the compiled loop,
-:func:`hystctl.loop_kernels.closed_loop` (open loop: ``drive=True``).
+history).
+
+The per-sample step exists twice: compiled (:func:`twin_output`, :func:`twin_update`, what
+every loop runs) and in plain Python (:meth:`DEATwin.output`, :meth:`DEATwin.update`, with its
+own bracketed Newton inverse of the MPIM: the independent reference the compiled one is tested
+against, to 1e-12).
 
 Discretization
 --------------
@@ -37,12 +41,16 @@ from functools import lru_cache
 from typing import Any, ClassVar
 
 import numpy as np
+from numba import njit
 
 from hystctl.errors import InputError
-from hystctl.models import MPIM, TABLE_I
-from hystctl.plants.base import Normalization, Plant, check_dt
+from hystctl.inverse.kernels import solve_step_inline
+from hystctl.loop.compiled import CompiledPlant
+from hystctl.models import MPIM, TABLE_I, Signal
+from hystctl.normalization import Normalization
+from hystctl.plants.base import Plant, check_dt
 
-__all__ = ["DEATwin", "twin_matrices", "STATE_X", "STATE_H"]
+__all__ = ["DEATwin", "twin_matrices", "twin_output", "twin_update", "STATE_X", "STATE_H"]
 
 #: plant-state layout: ``state[0:3]`` linear states, ``state[3]`` last hysteresis output
 #: (the solve's start guess), ``state[4:]`` MPIM operator states
@@ -84,6 +92,9 @@ class DEATwin(Plant):
     """
 
     kind: ClassVar[str] = "dea_twin"
+    inputs: ClassVar[tuple[Signal, ...]] = (Signal("u", "kV"),)
+    outputs: ClassVar[tuple[Signal, ...]] = (Signal("y", "mm"),)
+    n_noise: ClassVar[int] = 1
 
     model: MPIM = field(default_factory=lambda: TABLE_I)
     u_min: float = 0.5
@@ -132,14 +143,28 @@ class DEATwin(Plant):
 
     # -- Plant interface -------------------------------------------------------------------
     @property
-    def limits(self) -> tuple[float, float]:
-        """``(u_min, u_max)`` in kV: the admissible amplifier output."""
-        return (float(self.u_min), float(self.u_max))
+    def input_limits(self) -> dict[str, tuple[float, float]]:
+        """``{"u": (u_min, u_max)}`` in kV: the admissible amplifier output."""
+        return {"u": (float(self.u_min), float(self.u_max))}
 
     @property
     def normalization(self) -> Normalization:
         """``V_n = (U - u_zero)/u_span``, ``y_n = y / y_range``."""
         return Normalization(self.u_zero, self.u_span, 0.0, self.y_range)
+
+    def rest_input(self) -> np.ndarray:
+        """At rest at ``u_min`` (0.5 kV, the lowest actuated voltage)."""
+        return np.array([float(self.u_min)])
+
+    def derived_columns(self, columns: dict[str, np.ndarray]) -> dict[str, np.ndarray]:
+        """The paper's normalized units: ``r_n`` (with a reference), ``u_n``, ``y_n``."""
+        nz = self.normalization
+        out = {}
+        if "r" in columns:
+            out["r_n"] = nz.y_to_n(columns["r"])
+        out["u_n"] = nz.u_to_n(columns["u"])
+        out["y_n"] = nz.y_to_n(columns["y"])
+        return out
 
     def to_dict(self) -> dict[str, Any]:
         """Plain-data parameters, units in the keys' docs (kV, mm, s, Hz)."""
@@ -160,7 +185,10 @@ class DEATwin(Plant):
         }
 
     def initial_state(self) -> np.ndarray:
-        """At rest at ``u_zero``: linear states 0, hysteresis 0, operator states 0 (DEA eq. 3)."""
+        """At rest at ``u_zero``: linear states 0, hysteresis 0, operator states 0 (DEA eq. 3).
+
+        Layout: ``[x_c, p, p', h, s_1..s_m]`` (:data:`STATE_X`, :data:`STATE_H`).
+        """
         return np.zeros(4 + self.model.n_operators)
 
     def matrices(self, dt: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -173,41 +201,129 @@ class DEATwin(Plant):
             float(self.mode_zeta),
         )
 
-    def kernel_args(self, dt: float) -> tuple:
-        """The plant arguments of :func:`hystctl.loop_kernels.closed_loop`."""
+    def compiled(self, dt: float) -> CompiledPlant:
+        """:func:`twin_output` and :func:`twin_update` with this twin's parameters at ``dt``."""
         ad, bd, c = self.matrices(dt)
         g1, g2, g3 = (float(x) for x in self.model.poly)
-        return (
+        params = (
             np.ascontiguousarray(self.model.thresholds),
             np.ascontiguousarray(self.model.weights),
-            g1,
-            g2,
-            g3,
-            ad,
-            bd,
-            c,
-            float(self.u_min),
-            float(self.u_max),
-            float(self.u_zero),
-            float(self.u_span),
+            g1, g2, g3, ad, bd, c,
+            float(self.u_min), float(self.u_max), float(self.u_zero), float(self.u_span),
+            float(self.noise_std), float(self.y_range),
         )
+        return CompiledPlant(twin_output, twin_update, params)
 
-    def _respond(self, u, dt, noise, state):
-        # the open-loop response is the closed-loop kernel without a controller (drive=True),
-        # so the twin's per-sample step is written once
-        from hystctl.controllers import make_controller
-        from hystctl.loop_kernels import closed_loop
+    # -- the plain Python step (the independent reference) ----------------------------------
+    def output(self, state, noise) -> np.ndarray:
+        """``y = y_range (C x + sigma n)`` in mm, plain Python."""
+        c = self._c
+        x = [float(v) for v in state[STATE_X]]
+        ym = self.y_range * (c[0] * x[0] + c[1] * x[1] + c[2] * x[2]
+                             + self.noise_std * float(noise[0]))
+        return np.array([ym])
 
-        dummy = make_controller("none", dt=dt, limits=self.limits)
-        _, y, state, _ = closed_loop(
-            u, noise, float(self.noise_std), float(self.y_range), state, dummy.get_state(),
-            *self.kernel_args(dt), *dummy.loop_params(), True,
-        )
-        return y, state
+    def update(self, u, state, dt) -> np.ndarray:
+        """Saturate, solve ``MPIM(h) = V_n`` (bracketed Newton), advance creep and mode."""
+        ad, bd, _ = self.matrices(dt)
+        ad, bd = ad.tolist(), bd.tolist()
+        uc = min(max(float(u[0]), self.u_min), self.u_max)
+        vn = (uc - self.u_zero) / self.u_span
+        r = [float(x) for x in self.model.thresholds]
+        a = [float(x) for x in self.model.weights]
+        g1, g2, g3 = (float(x) for x in self.model.poly)
+        s = [float(x) for x in state[4:]]
+        h = _mpim_inverse_python(vn, float(state[STATE_H]), r, a, g1, g2, g3, s)
+        # DEA eq. 3 for each operator at the solution
+        s = [max(h - ri, min(h, si)) for ri, si in zip(r, s, strict=True)]
+        x = [float(v) for v in state[STATE_X]]
+        xn = [sum(ad[i][j] * x[j] for j in range(3)) + bd[i] * h for i in range(3)]
+        return np.array(xn + [h] + s)
+
+    @property
+    def _c(self) -> list[float]:
+        return self.matrices(1e-3)[2].tolist()  # C does not depend on dt
 
     def control_signal(self, u):
         """dSPACE control signal in V for an amplifier output ``u`` in kV."""
         return np.asarray(u, dtype=float) * 1000.0 / self.amp_gain
+
+
+@njit(inline="always", cache=True)
+def twin_output(state, params, noise, k, y):
+    """Compiled output: ``y[0] = y_range (C x + sigma noise[k, 0])`` mm (module docstring)."""
+    c = params[7]
+    y[0] = params[13] * (c[0] * state[0] + c[1] * state[1] + c[2] * state[2]
+                         + params[12] * noise[k, 0])
+
+
+@njit(inline="always", cache=True)
+def twin_update(u, state, params):
+    """Compiled update: saturate, ``h`` with ``MPIM(h) = V_n`` (exact), ZOH creep + mode.
+
+    ``params = (r, a, g1, g2, g3, Ad, Bd, C, u_min, u_max, u_zero, u_span, sigma, y_range)``;
+    ``state = [x_c, p, p', h, s_1..s_m]``, updated in place.
+    """
+    ad = params[5]
+    bd = params[6]
+    uc = min(max(u[0], params[8]), params[9])
+    s = state[4:]
+    h = solve_step_inline((uc - params[10]) / params[11], state[3], params[0], params[1], params[2],
+                   params[3], params[4], s, True, 1.0)
+    x0 = state[0]
+    x1 = state[1]
+    x2 = state[2]
+    state[0] = ad[0, 0] * x0 + ad[0, 1] * x1 + ad[0, 2] * x2 + bd[0] * h
+    state[1] = ad[1, 0] * x0 + ad[1, 1] * x1 + ad[1, 2] * x2 + bd[1] * h
+    state[2] = ad[2, 0] * x0 + ad[2, 1] * x1 + ad[2, 2] * x2 + bd[2] * h
+    state[3] = h
+
+
+def _mpim_eval(v, r, a, g1, g2, g3, s):
+    """``f(v)`` and ``df/dv`` of the MPIM (DEA eq. 4) for operator states ``s``, plain Python."""
+    f = g1 * v**3 + g2 * v + g3
+    df = 3.0 * g1 * v * v + g2
+    for ri, ai, si in zip(r, a, s, strict=True):
+        if v <= si:
+            f += ai * v  # operator pushed down with the input (eq. 3: min(y, F) = y)
+            df += ai
+        elif v >= si + ri:
+            f += ai * (v - ri)  # pushed up, lagging by r
+            df += ai
+        else:
+            f += ai * si  # inside the play: holds
+    return f, df
+
+
+def _mpim_inverse_python(target, v0, r, a, g1, g2, g3, s):
+    """``v`` with ``MPIM(v) = target`` by bracketed Newton, plain Python (reference only)."""
+    lo = hi = v0
+    f0, _ = _mpim_eval(v0, r, a, g1, g2, g3, s)
+    step = 0.01
+    if f0 > target:
+        while _mpim_eval(lo, r, a, g1, g2, g3, s)[0] > target:
+            hi, lo, step = lo, lo - step, 2 * step
+    else:
+        while _mpim_eval(hi, r, a, g1, g2, g3, s)[0] < target:
+            lo, hi, step = hi, hi + step, 2 * step
+    v = min(max(v0, lo), hi)
+    for _ in range(200):
+        f, df = _mpim_eval(v, r, a, g1, g2, g3, s)
+        if f == target:
+            break
+        if f < target:
+            lo = v
+        else:
+            hi = v
+        if hi - lo <= 4 * 2.220446049250313e-16 * max(1.0, abs(v)):
+            break
+        vn = v - (f - target) / df if df > 0 else 0.5 * (lo + hi)
+        if not lo < vn < hi:
+            vn = 0.5 * (lo + hi)
+        if vn == v:
+            break
+        v = vn
+    return v
 
 
 @lru_cache(maxsize=64)

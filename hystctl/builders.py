@@ -1,0 +1,213 @@
+"""Builders: parts from spec data (plants, signals, models, controllers).
+
+The one place where a validated spec section (:mod:`hystctl.spec`) becomes an object. It sits
+below both the spec (which builds parts to check them: limits, ranges, invertibility) and the
+runner (which builds them to run), and reads the registries (:mod:`hystctl.registry`) for
+every kind, so neither of them lists kinds or knows a part's parameters.
+
+Every failure is a :class:`~hystctl.errors.SpecError` naming the spec's ``file:line`` (the
+``where`` argument) and the field.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import inspect
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from hystctl.errors import HystctlError, SpecError
+from hystctl.registry import CONTROLLERS, PLANTS, PYTHON_KIND
+
+__all__ = [
+    "build_plant",
+    "plant_class",
+    "build_signal",
+    "build_model",
+    "build_controller",
+    "controller_class",
+    "plant_limits",
+    "to_plant_units",
+    "signal_units",
+]
+
+
+def _params_of(cls) -> list[str] | None:
+    """Constructor parameter names of ``cls`` (None: it takes ``**kwargs``)."""
+    if dataclasses.is_dataclass(cls):
+        return [f.name for f in dataclasses.fields(cls) if f.init]
+    try:
+        sig = inspect.signature(cls)
+    except (TypeError, ValueError):
+        return None
+    if any(p.kind is p.VAR_KEYWORD for p in sig.parameters.values()):
+        return None
+    return [n for n, p in sig.parameters.items()
+            if p.kind in (p.POSITIONAL_OR_KEYWORD, p.KEYWORD_ONLY)]
+
+
+def _construct(cls, params: dict[str, Any], *, where: str, what: str, kind: str):
+    names = _params_of(cls)
+    if names is not None:
+        unknown = sorted(set(params) - set(names))
+        if unknown:
+            raise SpecError(
+                f"{where}: {what}.params: unknown parameter(s) {', '.join(unknown)} of "
+                f"{kind}; valid: {', '.join(names)}"
+            )
+    try:
+        return cls(**params)
+    except HystctlError as exc:
+        raise SpecError(f"{where}: {what}: {exc.message}") from None
+    except Exception as exc:  # noqa: BLE001 - a user's class may raise anything
+        raise SpecError(f"{where}: {what}.params: {type(exc).__name__}: {exc}") from None
+
+
+# -- plants -------------------------------------------------------------------------------------
+def plant_class(plant_spec, *, where: str = "plant", search: Path | None = None):
+    """The class of a spec's ``plant:`` (a registered kind or ``kind: python``)."""
+    try:
+        return PLANTS.resolve(plant_spec.kind, getattr(plant_spec, "target", None),
+                              search=search)
+    except HystctlError as exc:
+        raise SpecError(f"{where}: {exc.message}") from None
+
+
+def build_plant(plant_spec, *, where: str = "plant", limits=None, search: Path | None = None):
+    """The plant of a spec; ``params`` are the plant class's constructor arguments.
+
+    Parameters
+    ----------
+    plant_spec : hystctl.spec.PlantSpec
+    where : str
+        ``file:line`` used in messages.
+    limits : (float, float), optional
+        Actuator limits of the first input that replace the plant's saturation (a simulated
+        plant whose fields are ``u_min``/``u_max``).
+    search : Path, optional
+        Folder a ``kind: python`` target is also imported from (the spec's).
+
+    Raises
+    ------
+    SpecError
+        An unknown parameter (the valid ones are listed), a bad value, or a python target that
+        cannot be imported or does not implement the plant interface.
+    """
+    from hystctl.modelfile import model_from_dict
+
+    cls = plant_class(plant_spec, where=where, search=search)
+    params = dict(plant_spec.params)
+    names = _params_of(cls)
+    try:
+        if names is not None and "model" in names and isinstance(params.get("model"), dict):
+            params["model"] = model_from_dict(params["model"], source=f"{where} plant.params.model")
+    except HystctlError as exc:
+        raise SpecError(f"{where}: plant: {exc.message}") from None
+    if limits is not None and names is not None and {"u_min", "u_max"} <= set(names):
+        params["u_min"], params["u_max"] = float(limits[0]), float(limits[1])
+    return _construct(cls, params, where=where, what="plant", kind=plant_spec.kind)
+
+
+def plant_limits(plant) -> tuple[float, float]:
+    """The range of the plant's first input (its units, kV for the DEA twin)."""
+    return tuple(float(x) for x in plant.limits)
+
+
+def signal_units(plant, use: str) -> tuple[str, ...]:
+    """The units a signal may be given in: ``use`` is ``"reference"`` or ``"drive"``.
+
+    A reference is in the plant's (first) output unit, or ``normalized`` when the plant has a
+    normalization; a drive in the first input's unit (or ``normalized``).
+    """
+    sig = plant.outputs[0] if use == "reference" else plant.inputs[0]
+    units = [sig.unit] if sig.unit else []
+    if plant.normalization is not None:
+        units.append("normalized")
+    return tuple(units)
+
+
+def to_plant_units(plant, v: np.ndarray, units: str | None, *, use: str = "reference"):
+    """A signal in ``units`` in the plant's physical units (``normalized`` mapped back)."""
+    v = np.asarray(v, dtype=float)
+    if units == "normalized":
+        nz = plant.normalization
+        return nz.y_from_n(v) if use == "reference" else nz.u_from_n(v)
+    return v
+
+
+# -- signals ------------------------------------------------------------------------------------
+def build_signal(sig, duration: float | None, dt: float) -> tuple[np.ndarray, np.ndarray]:
+    """Sample a signal spec (:mod:`hystctl.signals.kinds`): ``(t [s], values)``."""
+    return sig.sample(duration, dt)
+
+
+# -- models -------------------------------------------------------------------------------------
+def build_model(model_spec, spec_path: Path, doc):
+    """The model of a ``file`` or inline ``model:`` (``None`` for an ``identify`` stage).
+
+    Raises
+    ------
+    SpecError
+        The model file is missing or invalid (its own message, prefixed with the spec's line).
+    """
+    from hystctl.modelfile import load_model
+    from hystctl.modelfile import model_spec as inline_model
+
+    if model_spec is None or model_spec.kind == "identify":
+        return None
+    if model_spec.kind == "file":
+        path = Path(model_spec.path)
+        if not path.is_absolute():
+            path = Path(spec_path).parent / path
+        try:
+            return load_model(path)
+        except HystctlError as exc:
+            raise SpecError(f"{doc.where(('model', 'path'))}: model.path: {exc.message}") from None
+    try:
+        return inline_model(doc, ("model",))
+    except HystctlError as exc:
+        raise SpecError(exc.message) from None
+
+
+# -- controllers --------------------------------------------------------------------------------
+def controller_class(ctrl_spec, *, where: str = "controller", search: Path | None = None):
+    """The class of a spec's ``controller:`` (a registered kind or ``kind: python``)."""
+    try:
+        return CONTROLLERS.resolve(ctrl_spec.kind, getattr(ctrl_spec, "target", None),
+                                   search=search)
+    except HystctlError as exc:
+        raise SpecError(f"{where}: {exc.message}") from None
+
+
+def uses_model(cls) -> bool:
+    """Whether a controller class takes the spec's ``model:`` (a feedforward)."""
+    return bool(getattr(cls, "uses_model", False))
+
+
+def build_controller(ctrl_spec, *, model, plant, dt: float, limits, where: str = "controller",
+                     search: Path | None = None):
+    """The controller of a run.
+
+    Built-in kinds get the spec's parameters, the sample time, the actuator limits and the
+    plant's normalization (the units of the identified model); a ``kind: python`` class gets
+    its ``params:`` plus ``dt`` and ``limits`` when its constructor takes them.
+    """
+    cls = controller_class(ctrl_spec, where=where, search=search)
+    if ctrl_spec.kind == PYTHON_KIND:
+        params = dict(ctrl_spec.params)
+        names = _params_of(cls)
+        for key, value in (("dt", dt), ("limits", limits)):
+            if names is None or key in names:
+                params.setdefault(key, value)
+        if uses_model(cls) and model is not None:
+            params.setdefault("model", model)
+        return _construct(cls, params, where=where, what="controller", kind=ctrl_spec.target)
+    params = {k: v for k, v in ctrl_spec.model_dump().items() if k not in ("kind", "name")}
+    params.update(dt=dt, limits=tuple(limits))
+    if plant.normalization is not None:
+        params["normalization"] = plant.normalization
+    if uses_model(cls):
+        params["model"] = model
+    return _construct(cls, params, where=where, what="controller", kind=ctrl_spec.kind)

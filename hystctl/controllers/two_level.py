@@ -1,0 +1,294 @@
+"""The DEA paper's two-level structure, shared by the kinds none, feedforward, pi, combined.
+
+Every controller of the DEA paper is a special case of (normalized units, DEA Fig. 11)::
+
+    r_n = (r - y_zero) / y_range,   y_n = (y - y_zero) / y_range       r, y in mm
+    v   = lin_gain r_n + lin_offset            linear map          (kind "none")
+        + FF(r_n)                              DIHC feedforward    ("feedforward", "combined")
+        + kp e_n + I,  e_n = r_n - y_n         PI feedback, eq. 8  ("pi", "combined")
+    u   = clip(u_zero + u_span v, u_min, u_max)                     u in kV
+
+:class:`TwoLevel` runs one sample at a time in plain Python (``reset()``, ``step(r, y) -> u``,
+the independent reference); :func:`two_level_step` is the same structure compiled, the step
+the loops run (:mod:`hystctl.loop`), with the parameters of :meth:`TwoLevel.compiled`.
+
+PI discretization and anti-windup
+---------------------------------
+``I`` is the backward-Euler integral of ``ki e_n`` at ``Ts = dt``:
+``I(k) = I(k-1) + ki Ts e_n(k)`` and ``v(k) = ... + kp e_n(k) + I(k)`` (the integral includes the
+current error, so the discrete PI is ``kp + ki Ts z / (z - 1)``). Windup at the actuator limits
+is prevented by *conditional integration* (clamping): when the unclipped ``v`` with the updated
+integral lies beyond a limit and the error pushes further beyond it, the integral keeps its
+previous value. The integral therefore never grows while the actuator is saturated in the
+direction of the error, and the loop leaves saturation as soon as the error changes sign.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Any, NamedTuple
+
+import numpy as np
+from numba import njit
+
+from hystctl.controllers.base import Controller
+from hystctl.errors import InputError
+from hystctl.inverse.kernels import solve_step
+from hystctl.loop.compiled import CompiledController
+from hystctl.normalization import IDENTITY, Normalization
+from hystctl.operators import one_sided_step, play_step
+
+__all__ = ["TwoLevel", "ControllerParams", "two_level_step", "FF_NONE", "FF_EVAL", "FF_INVERT"]
+
+#: feedforward modes of the compiled loop: none, evaluate an inverse-direction model (DIHC),
+#: invert a forward model sample by sample
+FF_NONE, FF_EVAL, FF_INVERT = 0, 1, 2
+
+
+class ControllerParams(NamedTuple):
+    """The parameters of :func:`two_level_step` (normalized units unless noted)."""
+
+    ff_mode: int
+    ff_r: np.ndarray
+    ff_a: np.ndarray
+    ff_g1: float
+    ff_g2: float
+    ff_g3: float
+    ff_one_sided: bool
+    ff_in_bias: float
+    lin_gain: float
+    lin_offset: float
+    use_pi: bool
+    kp: float
+    ki: float
+    dt: float
+    u_min: float  # kV
+    u_max: float  # kV
+    u_zero: float  # kV
+    u_span: float  # kV
+    y_zero: float  # mm
+    y_range: float  # mm
+    y_index: int  # the measured output among the plant's outputs
+
+
+@njit(inline="always", cache=True)
+def two_level_step(ref, k, y, state, p, out):
+    """Compiled step of the structure (module docstring); ``p`` is a :class:`ControllerParams`.
+
+    ``state = [I, v_ff_prev, s_1..s_m]`` (integral, last feedforward solution, operator states
+    of the feedforward model), updated in place; ``out[0]`` is the command in kV.
+    """
+    y_zero = p[18]
+    y_range = p[19]
+    r_n = (ref[k, 0] - y_zero) / y_range
+    ff = 0.0
+    sf = state[2:]
+    ff_r = p[1]
+    ff_a = p[2]
+    if p[0] == 1:
+        # DIHC: evaluate an inverse-direction model on the reference
+        xf = r_n - p[7]
+        acc = 0.0
+        for j in range(ff_r.shape[0]):
+            if p[6]:
+                sj = one_sided_step(xf, ff_r[j], sf[j])
+            else:
+                sj = play_step(xf, ff_r[j], sf[j])
+            sf[j] = sj
+            acc += ff_a[j] * sj
+        ff = p[3] * xf * xf * xf + p[4] * xf + p[5] + acc
+    elif p[0] == 2:
+        # invert a forward model sample by sample (exact)
+        v_ff = solve_step(r_n, state[1], ff_r, ff_a, p[3], p[4], p[5], sf, p[6], 1.0)
+        state[1] = v_ff
+        ff = v_ff + p[7]
+    v = p[8] * r_n + p[9] + ff
+    u_zero = p[16]
+    u_span = p[17]
+    if p[10]:
+        e = r_n - (y[p[20]] - y_zero) / y_range
+        integral = state[0]
+        i_new = integral + p[12] * p[13] * e
+        vt = v + p[11] * e + i_new
+        vmin = (p[14] - u_zero) / u_span
+        vmax = (p[15] - u_zero) / u_span
+        if (vt > vmax and e > 0.0) or (vt < vmin and e < 0.0):
+            # conditional integration: hold the integral against a saturated actuator
+            i_new = integral
+            vt = v + p[11] * e + i_new
+        state[0] = i_new
+        v = vt
+    out[0] = min(max(u_zero + u_span * v, p[14]), p[15])
+
+
+@dataclass
+class TwoLevel(Controller):
+    """Base of the ``none``, ``feedforward``, ``pi`` and ``combined`` controllers.
+
+    Parameters are set by the subclasses; this class implements the per-sample step of the
+    module's two-level structure in plain Python (the independent reference the compiled step
+    :func:`two_level_step` is tested against).
+
+    Attributes
+    ----------
+    dt : float or None
+        Sample time ``Ts`` in s (the PI integrator's step); bound by the loop when None.
+    limits : tuple of float
+        ``(u_min, u_max)`` in kV; the command never leaves them.
+    normalization : Normalization
+        kV/mm <-> normalized units; must be the one the feedforward model was identified in
+        (the builder passes the plant's). Default: none (physical units).
+    """
+
+    limits: tuple[float, float] | None = (0.5, 3.5)
+    normalization: Normalization = field(default_factory=lambda: IDENTITY)
+
+    # the structure's parameters (subclasses fix them)
+    lin_gain: float = 0.0
+    lin_offset: float = 0.0
+    kp: float = 0.0
+    ki: float = 0.0
+    use_pi: bool = False
+
+    def __post_init__(self) -> None:
+        if self.dt is not None:
+            from hystctl.plants.base import check_dt
+
+            self.dt = check_dt(self.dt)
+        try:
+            lo, hi = (float(x) for x in self.limits)
+        except (TypeError, ValueError):
+            raise InputError(
+                f"{self.kind}.limits: expected (u_min, u_max) in kV, got {self.limits!r}"
+            ) from None
+        if not (np.isfinite(lo) and np.isfinite(hi) and lo < hi):
+            raise InputError(f"{self.kind}.limits: need finite u_min < u_max in kV, got {lo}, {hi}")
+        self.limits = (lo, hi)
+        if not isinstance(self.normalization, Normalization):
+            raise InputError(f"{self.kind}.normalization: expected a Normalization")
+        for name in ("lin_gain", "lin_offset", "kp", "ki"):
+            v = getattr(self, name)
+            if not np.isfinite(v):
+                raise InputError(f"{self.kind}.{name}: expected a finite number, got {v!r}")
+            setattr(self, name, float(v))
+        self._setup()
+        self.reset()
+
+    # -- hooks ---------------------------------------------------------------------------
+    def _setup(self) -> None:
+        """Check and prepare the kind's own parameters (override)."""
+
+    def _ff_n_states(self) -> int:
+        return 0
+
+    def _ff_params(self) -> tuple:
+        """``(mode, r, a, g1, g2, g3, one_sided, in_bias)`` of the feedforward (override)."""
+        return (FF_NONE, np.zeros(0), np.zeros(0), 0.0, 0.0, 0.0, True, 0.0)
+
+    def _ff_step(self, r_n: float) -> float:
+        """Feedforward output for one sample; advances ``self._ff_state`` (override)."""
+        return 0.0
+
+    # -- state -----------------------------------------------------------------------------
+    def reset(self) -> None:
+        """Back to the initial state: integral 0, feedforward operators at 0 (DEA eq. 3)."""
+        self._integral = 0.0
+        self._ff_prev = 0.0
+        self._ff_state = np.zeros(self._ff_n_states())
+
+    def get_state(self) -> np.ndarray:
+        """State as one array ``[I, v_ff_prev, s_1..s_m]`` (the compiled loop's layout)."""
+        return np.concatenate([[self._integral, self._ff_prev], self._ff_state])
+
+    def set_state(self, state) -> None:
+        """Continue from a state returned by :meth:`get_state` or the compiled loop."""
+        state = np.asarray(state, dtype=float)
+        if state.shape != (2 + self._ff_n_states(),):
+            raise InputError(
+                f"{self.kind}: controller state has shape {state.shape}, "
+                f"expected ({2 + self._ff_n_states()},)"
+            )
+        self._integral = float(state[0])
+        self._ff_prev = float(state[1])
+        self._ff_state = state[2:].copy()
+
+    # -- the per-sample step ---------------------------------------------------------------
+    @property
+    def v_limits(self) -> tuple[float, float]:
+        """The limits in normalized voltage."""
+        nz = self.normalization
+        return ((self.limits[0] - nz.u_zero) / nz.u_span, (self.limits[1] - nz.u_zero) / nz.u_span)
+
+    def step(self, r: float, y) -> float:
+        """One sample: reference ``r`` and measurement ``y`` in mm -> command ``u`` in kV.
+
+        The command is clipped to :attr:`limits`; see the module docstring for the structure,
+        the PI discretization and the anti-windup.
+        """
+        nz = self.normalization
+        r_n = (float(np.ravel(r)[0]) - nz.y_zero) / nz.y_range
+        v = self.lin_gain * r_n + self.lin_offset + self._ff_step(r_n)
+        if self.use_pi:
+            if self.dt is None:
+                raise InputError(f"{self.kind}: no sample time: build it with dt=... or run "
+                                 "it in a loop, which binds it")
+            y_n = (float(np.ravel(y)[0]) - nz.y_zero) / nz.y_range
+            e = r_n - y_n
+            integral = self._integral + self.ki * self.dt * e
+            vt = v + self.kp * e + integral
+            vmin, vmax = self.v_limits
+            if (vt > vmax and e > 0.0) or (vt < vmin and e < 0.0):
+                # conditional integration: do not integrate into a saturated actuator
+                integral = self._integral
+                vt = v + self.kp * e + integral
+            self._integral = integral
+            v = vt
+        return min(max(nz.u_zero + nz.u_span * v, self.limits[0]), self.limits[1])
+
+    def loop_params(self, y_index: int = 0) -> ControllerParams:
+        """The parameters of :func:`two_level_step` (same maths as :meth:`step`)."""
+        mode, r, a, g1, g2, g3, one_sided, in_bias = self._ff_params()
+        nz = self.normalization
+        return ControllerParams(
+            int(mode),
+            np.ascontiguousarray(r, dtype=float),
+            np.ascontiguousarray(a, dtype=float),
+            float(g1),
+            float(g2),
+            float(g3),
+            bool(one_sided),
+            float(in_bias),
+            self.lin_gain,
+            self.lin_offset,
+            bool(self.use_pi),
+            self.kp,
+            self.ki,
+            float(self.dt),
+            self.limits[0],
+            self.limits[1],
+            float(nz.u_zero),
+            float(nz.u_span),
+            float(nz.y_zero),
+            float(nz.y_range),
+            int(y_index),
+        )
+
+    def compiled(self, plant, dt: float) -> CompiledController:
+        """:func:`two_level_step` with this controller's parameters (``dt`` bound first)."""
+        self.bind(dt)
+        y_index = plant.output_names.index(self.references[0])
+        return CompiledController(two_level_step, tuple(self.loop_params(y_index)))
+
+    def to_dict(self) -> dict[str, Any]:
+        """Plain-data parameters (for a run's ``meta.json``)."""
+        d: dict[str, Any] = {
+            "kind": self.kind,
+            "dt": self.dt,
+            "limits": None if self.limits is None else list(self.limits),
+            "normalization": self.normalization.to_dict(),
+        }
+        d.update(self._params())
+        return d
+
+    def _params(self) -> dict[str, Any]:
+        return {}

@@ -1,0 +1,62 @@
+"""Seeded sensor noise that does not depend on how a run is cut into chunks.
+
+The noise of sample ``i`` of a run depends only on the run's seed, the channel and ``i``:
+the samples are cut into blocks of :data:`NOISE_BLOCK`, block ``b`` of channel 0 drawn from
+``numpy.random.default_rng([seed, b])`` (channel ``c > 0``: ``[seed, b, c]``). So a run simulated
+chunk by chunk, or served sample by sample by an emulator, sees exactly the noise of one call.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from hystctl.errors import InputError
+
+__all__ = ["NOISE_BLOCK", "sensor_noise", "noise_matrix"]
+
+#: samples per independently seeded noise block
+NOISE_BLOCK = 65536
+
+
+def sensor_noise(seed: int, start: int, n: int, channel: int = 0) -> np.ndarray:
+    """Standard-normal noise for samples ``start .. start+n-1`` of one channel of a run.
+
+    Returns
+    -------
+    noise : ndarray, shape (n,)
+        Unit-variance samples (the plant scales them).
+    """
+    if n <= 0:
+        return np.zeros(0)
+    seed = int(seed)
+    if seed < 0:
+        raise InputError(f"seed: must be a non-negative integer, got {seed}")
+    out = np.empty(n)
+    k = 0
+    while k < n:
+        i = start + k
+        b, off = divmod(i, NOISE_BLOCK)
+        take = min(NOISE_BLOCK - off, n - k)
+        rng = np.random.default_rng([seed, b] if channel == 0 else [seed, b, channel])
+        if off == 0:
+            # whole block prefix straight into the output (no temporary, no copy)
+            rng.standard_normal(out=out[k : k + take])
+        else:
+            out[k : k + take] = rng.standard_normal(off + take)[off:]
+        k += take
+    return out
+
+
+def noise_matrix(seed: int, start: int, n: int, channels: int) -> np.ndarray:
+    """:func:`sensor_noise` of ``channels`` channels as columns, shape ``(n, channels)``.
+
+    With no channel the result has one column of zeros (the compiled loop indexes a column).
+    """
+    if channels <= 0:
+        return np.zeros((n, 1))
+    if channels == 1:
+        return sensor_noise(seed, start, n).reshape(n, 1)
+    out = np.empty((n, channels))
+    for c in range(channels):
+        out[:, c] = sensor_noise(seed, start, n, c)
+    return out

@@ -1,0 +1,132 @@
+"""The signal kinds of a spec: ``reference:``, ``drive:``, a load profile, an excitation.
+
+Each kind is a pydantic model (its spec schema, ``extra="forbid"``) that samples itself with
+the waveforms of :mod:`hystctl.signals.waveforms`. Registered in
+:data:`hystctl.registry.SIGNALS`; adding a kind is a class here and one registry entry.
+
+``units`` says what the values mean; which units are valid depends on where the signal is
+used (a displacement reference: the plant's output unit or ``normalized``; a drive: the
+input's unit), which the spec checks against the plant (:mod:`hystctl.spec`).
+"""
+
+from __future__ import annotations
+
+import math
+from typing import ClassVar, Literal
+
+import numpy as np
+from pydantic import BaseModel, ConfigDict, Field, model_validator
+
+from hystctl.signals import waveforms
+
+__all__ = ["SignalKind", "Sine", "Staircase", "Sweep"]
+
+
+class SignalKind(BaseModel):
+    """Base of the signal kinds: ``units`` and how to sample the signal."""
+
+    model_config = ConfigDict(extra="forbid")
+    units: str | None = None
+
+    #: the signal fixes its own length (a staircase: one cycle per amplitude), and why
+    fixed_length: ClassVar[bool] = False
+    length_reason: ClassVar[str] = ""
+    #: the signal needs ``duration:`` (``cycles:`` has no meaning for it)
+    needs_duration: ClassVar[bool] = False
+
+    @property
+    def frequency_hz(self) -> float | None:
+        """The signal's (fundamental) frequency in Hz, ``None`` if it has none."""
+        return getattr(self, "frequency", None)
+
+    @property
+    def max_frequency(self) -> float:
+        """The fastest component in Hz (for the sampling check)."""
+        return float(self.frequency_hz or 0.0)
+
+    def own_duration(self) -> float | None:
+        """The duration the signal fixes itself (s), or None."""
+        return None
+
+    def problem(self) -> tuple[tuple[str, ...], str] | None:
+        """A problem between fields: ``(field path, message)``, or None."""
+        return None
+
+    def sample(self, duration: float | None, dt: float) -> tuple[np.ndarray, np.ndarray]:
+        """Times ``t`` [s] and values, shape (n,) each."""
+        raise NotImplementedError
+
+
+class Sine(SignalKind):
+    """``offset + amplitude sin(2 pi f t + phase)``; the default phase starts at the minimum."""
+
+    kind: Literal["sine"]
+    amplitude: float = Field(gt=0)
+    offset: float = 0.0
+    frequency: float = Field(gt=0, description="Hz")
+    phase: float = -math.pi / 2
+
+    def sample(self, duration, dt):
+        t = waveforms.time_vector(duration, dt)
+        return t, waveforms.sine(t, amplitude=self.amplitude, offset=self.offset,
+                                 frequency=self.frequency, phase=self.phase)
+
+
+class Staircase(SignalKind):
+    """DEA eq. 1: one cycle of 1/f per amplitude, growing amplitude and offset (kV by default)."""
+
+    kind: Literal["staircase"]
+    frequency: float = Field(gt=0)
+    amplitudes: list[float] = Field(default=[0.5, 0.75, 1.0, 1.25, 1.5], min_length=1)
+    offsets: list[float] = Field(default=[1.0, 1.25, 1.5, 1.75, 2.0], min_length=1)
+    phase: float = -math.pi / 2
+
+    fixed_length: ClassVar[bool] = True
+    length_reason: ClassVar[str] = "a staircase (DEA eq. 1) lasts one cycle per amplitude"
+
+    @model_validator(mode="after")
+    def _same_length(self):
+        if len(self.amplitudes) != len(self.offsets):
+            raise ValueError(
+                f"amplitudes ({len(self.amplitudes)} values) and offsets "
+                f"({len(self.offsets)}) must have one value per cycle each"
+            )
+        if any(a <= 0 for a in self.amplitudes):
+            raise ValueError("every amplitude must be > 0")
+        return self
+
+    def own_duration(self) -> float:
+        return len(self.amplitudes) / self.frequency
+
+    def sample(self, duration, dt):
+        return waveforms.staircase(self.frequency, dt, amplitudes=self.amplitudes,
+                                   offsets=self.offsets, phase=self.phase)
+
+
+class Sweep(SignalKind):
+    """Logarithmic frequency sweep from ``f0`` to ``f1`` over the spec's duration (DEA Fig. 4)."""
+
+    kind: Literal["sweep"]
+    f0: float = Field(gt=0)
+    f1: float = Field(gt=0)
+    amplitude: float = Field(gt=0)
+    offset: float = 0.0
+
+    needs_duration: ClassVar[bool] = True
+
+    @property
+    def frequency_hz(self) -> float | None:
+        return None
+
+    def problem(self):
+        if not self.f1 > self.f0:
+            return (("f1",), f"f1 ({self.f1:g} Hz) must be above f0 ({self.f0:g} Hz)")
+        return None
+
+    @property
+    def max_frequency(self) -> float:
+        return float(max(self.f0, self.f1))
+
+    def sample(self, duration, dt):
+        return waveforms.log_sweep(self.f0, self.f1, duration, dt, amplitude=self.amplitude,
+                                   offset=self.offset)
