@@ -16,12 +16,18 @@ import pandas as pd
 import pytest
 
 from hystctl.errors import HystctlError, InputError, RunError, SpecError
-from hystctl.report import golden, paper, tables
+from hystctl.report import golden, tables
+from hystctl.report.dea import SECTION, paper
 
 FREQS = [0.1, 0.2, 0.3, 0.4, 0.5, 0.6, 0.7, 0.8, 0.9, 1.0]
 # the paper's Table II typed in again, independently of hystctl.report.paper
 PAPER_FF_ERMS = [1.73, 1.53, 1.59, 1.85, 1.98, 1.94, 1.98, 1.86, 1.95, 2.93]
 PAPER_COMB_EM = [1.24, 1.36, 1.81, 2.53, 3.02, 2.98, 3.65, 3.86, 3.95, 2.48]
+# planted values of the index's extra experiments: e_rms of "without" under the normalized map,
+# and e_m of PI alone, which crosses the paper's 12 % bound between 0.3 and 0.4 Hz (0.2 Hz dips
+# below again after 0.1 Hz, so "from ... on" must be 0.4 Hz, not 0.1 Hz)
+BASELINE_ERMS = [8.11, 8.2, 8.3, 8.4, 8.5, 8.6, 8.7, 8.8, 8.9, 9.37]
+PI_SWEEP_EM = [12.5, 11.0, 11.9, 12.3, 14.0, 16.0, 18.0, 20.0, 22.0, 24.0]
 
 
 def planted(kind: str, k: int) -> tuple[float, float]:
@@ -66,6 +72,21 @@ def make_runs(root: Path) -> Path:
             g = {"none": 0.8, "feedforward": 0.97, "combined": 1.0}[kind]
             data.append(_sine_run(f, 3, dt, lag=0.02, gain=g, drift=0.3))
     _write_experiment(root / "tracking", rows, data)
+    # the index's extra runs: "without" under the other map, and PI alone over frequency
+    _write_experiment(
+        root / "baseline",
+        [dict(experiment="dea-baseline", run=f"{k:03d}-f{f:g}", plant="dea_twin",
+              controller="none", frequency_hz=f, e_rms_pct=BASELINE_ERMS[k],
+              e_m_pct=2 * BASELINE_ERMS[k], status="COMPLETED") for k, f in enumerate(FREQS)],
+        [_sine_run(f, 3, dt, lag=0.02, gain=0.9) for f in FREQS],
+    )
+    _write_experiment(
+        root / "pi_sweep",
+        [dict(experiment="dea-pi-sweep", run=f"{k:03d}-f{f:g}", plant="dea_twin",
+              controller="pi", frequency_hz=f, e_rms_pct=PI_SWEEP_EM[k] / 2,
+              e_m_pct=PI_SWEEP_EM[k], status="COMPLETED") for k, f in enumerate(FREQS)],
+        [_sine_run(f, 3, dt, lag=0.2, gain=0.95) for f in FREQS],
+    )
     e_rms, e_m = planted("pi", 0)
     _write_experiment(
         root / "pi_only",
@@ -144,8 +165,12 @@ def test_paper_table_ii_matches_typed_columns():
 # -- table writers ---------------------------------------------------------------------------
 def test_markdown_exact():
     df = pd.DataFrame({"name": ["a|b", "c"], "x": [1.0, np.nan], "n": [3, 4]})
+    # tabulate's pipe format (pandas' to_markdown): padded cells, alignment colons
     assert tables.to_markdown(df, digits=1) == (
-        "| name | x | n |\n| :--- | ---: | ---: |\n| a\\|b | 1.0 | 3 |\n| c | – | 4 |\n"
+        "| name   |   x |   n |\n"
+        "|:-------|----:|----:|\n"
+        "| a\\|b   | 1.0 |   3 |\n"
+        "| c      |   – |   4 |\n"
     )
 
 
@@ -210,7 +235,8 @@ def test_golden_regenerate_roundtrip(tmp_path):
 
 # -- tables from run folders -------------------------------------------------------------------
 def test_table_ii_from_summary(synthetic):
-    from hystctl.report.dea import read_experiment, table_ii
+    from hystctl.report.dea.tables import table_ii
+    from hystctl.report.rundata import read_experiment
 
     t2 = table_ii(read_experiment(synthetic / "tracking").summary,
                   read_experiment(synthetic / "pi_only").summary)
@@ -233,7 +259,7 @@ def test_table_ii_from_summary(synthetic):
 
 def test_table_i_merges_g2_a1():
     from hystctl.models import MPIM
-    from hystctl.report.dea import table_i
+    from hystctl.report.dea.tables import table_i
 
     model = MPIM(thresholds=[0.0, 0.1, 0.2, 0.4, 0.9], weights=[0.0, -0.1, -0.12, -0.04, -0.05],
                  poly=[-0.25, 1.5, 0.002], direction="inverse")
@@ -247,18 +273,19 @@ def test_table_i_merges_g2_a1():
 
 
 def test_render_writes_everything_and_is_deterministic(synthetic, tmp_path):
-    from hystctl.report.dea import FIGURES, render
+    from hystctl.report.render import render
 
+    stems = [f.stem for f in SECTION.figures]
     a, b = tmp_path / "a", tmp_path / "b"
     a.mkdir()
     b.mkdir()
-    rep = render(synthetic, a)
-    render(synthetic, b, figures=False)
+    rep = render(SECTION, synthetic, a)
+    render(SECTION, synthetic, b, figures=False)
     for stem in ("table1", "table2"):
         for ext in ("csv", "md", "tex"):
             assert (a / f"{stem}.{ext}").read_bytes() == (b / f"{stem}.{ext}").read_bytes()
-    assert sorted(rep.figures) == sorted(FIGURES)
-    for stem in FIGURES:
+    assert sorted(rep.figures) == sorted(stems)
+    for stem in stems:
         assert (a / f"{stem}.png").stat().st_size > 10_000
         assert (a / f"{stem}.pdf").read_bytes()[:5] == b"%PDF-"
     md = (a / "table2.md").read_text()
@@ -270,8 +297,9 @@ def test_render_writes_everything_and_is_deterministic(synthetic, tmp_path):
 def test_figures_label_every_axis_with_units(synthetic):
     import matplotlib.pyplot as plt
 
-    from hystctl.report import figures as F
-    from hystctl.report.dea import read_experiment
+    from hystctl.report.dea import figures as F
+    from hystctl.report.figure import MAX_POINTS
+    from hystctl.report.rundata import read_experiment
 
     tr = read_experiment(synthetic / "tracking")
     creep = read_experiment(synthetic / "creep")
@@ -293,20 +321,29 @@ def test_figures_label_every_axis_with_units(synthetic):
     d = F.fig14_controllers({"combined": cb}, frequency=0.1, axes=axes)
     assert d.figure is fig
     x = d.artists["ry_combined"].get_xdata()
-    last = cb[cb["t"] > cb["t"].iloc[-1] - 10.0 - 0.005]["r"].to_numpy()
-    np.testing.assert_array_equal(x, last[:: int(np.ceil(last.size / F.MAX_POINTS))])
+    # the run has 3 whole cycles of 10 s: the last one starts at t = 20 s (cycle k holds
+    # k/f <= t < (k+1)/f; half a sample of slack for the floating-point sample times)
+    last = cb[cb["t"] > 20.0 - 0.005]["r"].to_numpy()
+    assert last.size == 1000
+    np.testing.assert_array_equal(x, last[:: int(np.ceil(last.size / MAX_POINTS))])
     plt.close(fig)
 
 
 # -- builder failures (fake runner, no twin needed) ---------------------------------------------
 def _spec_dir(tmp_path: Path) -> Path:
-    from hystctl.report.dea import EXPERIMENTS
-
     d = tmp_path / "specs"
     d.mkdir()
-    for file, _ in EXPERIMENTS.values():
-        (d / file).write_text("experiment: x\n")
+    for e in SECTION.experiments:
+        (d / e.spec).write_text("experiment: x\n")
     return d
+
+
+def build_report(out, *, experiments_dir=None, **kw):
+    """The DEA section alone, with its specs from ``experiments_dir``; its finished folder."""
+    from hystctl.report.build import build
+
+    dirs = {"dea": experiments_dir} if experiments_dir is not None else None
+    return build(out, sections=["dea"], experiments_dirs=dirs, **kw)["dea"]
 
 
 @pytest.fixture
@@ -349,8 +386,6 @@ def fake_runner(monkeypatch, synthetic):
 
 
 def test_build_report_with_fake_runner(fake_runner, tmp_path):
-    from hystctl.report.dea import build_report
-
     out = tmp_path / "reports"
     final = build_report(out, experiments_dir=_spec_dir(tmp_path), figures=False)
     assert final == out / "dea" and (final / "table2.csv").is_file()
@@ -371,8 +406,6 @@ def test_build_report_with_fake_runner(fake_runner, tmp_path):
 )
 def test_failed_experiment_names_it_and_keeps_old_report(fake_runner, tmp_path, what, value,
                                                          needle, cls):
-    from hystctl.report.dea import build_report
-
     specs = _spec_dir(tmp_path)
     out = tmp_path / "reports"
     build_report(out, experiments_dir=specs, figures=False)
@@ -390,8 +423,6 @@ def test_failed_experiment_names_it_and_keeps_old_report(fake_runner, tmp_path, 
 
 
 def test_out_not_writable(tmp_path):
-    from hystctl.report.dea import build_report
-
     blocker = tmp_path / "file"
     blocker.write_text("x")
     with pytest.raises(InputError) as info:
@@ -416,24 +447,19 @@ def _regen(config) -> bool:
 @pytest.fixture(scope="module")
 def real_report(tmp_path_factory):
     """Table I and Table II from the real experiments on the twin (no figures)."""
-    from hystctl.report.dea import (
-        TABLE_EXPERIMENTS,
-        default_experiments_dir,
-        render,
-        run_experiments,
-    )
+    from hystctl.report.build import run_experiments
+    from hystctl.report.render import render
 
     root = tmp_path_factory.mktemp("real")
-    run_experiments(default_experiments_dir(), root / "runs", only=TABLE_EXPERIMENTS)
+    run_experiments(SECTION, root / "runs", only=SECTION.table_experiments())
     (root / "out").mkdir()
-    return render(root / "runs", root / "out", figures=False)
+    return render(SECTION, root / "runs", root / "out", figures=False)
 
 
 def _golden_check(name: str, table: pd.DataFrame, *, regenerate=False, rows="all"):
-    from hystctl.report.dea import GOLDEN
-
-    keys, tol = GOLDEN[name]
-    tol = {c: golden.Tolerance(*v) for c, v in tol.items()}
+    t = SECTION.table(name)
+    keys = t.golden_keys
+    tol = {c: golden.Tolerance(*v) for c, v in t.golden_tolerances.items()}
     path = GOLDEN_DIR / f"{name}.csv"
     if regenerate:
         return golden.check_golden(table, path, keys=keys, tolerances=tol, regenerate=True)
@@ -463,9 +489,7 @@ def _tracking(tmp_path: Path, *, kp: float = 0.4, freqs: list[float] | None = No
     """
     import yaml
 
-    from hystctl.report.dea import default_experiments_dir
-
-    data = yaml.safe_load((default_experiments_dir() / "tracking.yaml").read_text())
+    data = yaml.safe_load((SECTION.experiments_dir() / "tracking.yaml").read_text())
     for c in data["sweep"]["controller"]:
         if c["kind"] == "combined":
             c["kp"] = kp
@@ -478,7 +502,7 @@ def _tracking(tmp_path: Path, *, kp: float = 0.4, freqs: list[float] | None = No
 
 def test_pi_gain_change_fails_golden_check(tmp_path):
     """A deliberate controller change (PI kp 0.4 -> 0.6) moves Table II beyond tolerance."""
-    from hystctl.report.dea import table_ii
+    from hystctl.report.dea.tables import table_ii
     from hystctl.runner import run_spec
 
     summary = run_spec(_tracking(tmp_path, kp=0.6), tmp_path / "runs", jobs=1)
@@ -494,7 +518,7 @@ def test_pi_gain_change_fails_golden_check(tmp_path):
 
 def test_tables_are_deterministic_across_runs_and_jobs(tmp_path):
     """Two runs (1 and 2 worker processes) write byte-identical summary and table CSVs."""
-    from hystctl.report.dea import table_ii
+    from hystctl.report.dea.tables import table_ii
     from hystctl.report.tables import CSV_FLOAT_FORMAT
     from hystctl.runner import run_spec
 
@@ -526,11 +550,10 @@ def test_cli_report_bad_out_exits_2(tmp_path):
 def test_cli_report_failed_experiment(fake_runner, tmp_path, monkeypatch):
     from typer.testing import CliRunner
 
-    import hystctl.report.dea as dea
     from hystctl.cli import app
 
     specs = _spec_dir(tmp_path)
-    monkeypatch.setattr(dea, "default_experiments_dir", lambda: specs)
+    monkeypatch.setattr(SECTION, "experiments_dir", lambda: specs)
     fake_runner["bad_spec"] = "creep.yaml"
     out = tmp_path / "reports"
     res = CliRunner().invoke(app, ["report", "--out", str(out), "--quiet"])
@@ -548,10 +571,8 @@ def test_real_spec_validation_error_names_experiment_and_line(tmp_path):
     """A broken experiments/dea spec: nothing runs, the message has the file:line and field."""
     import shutil
 
-    from hystctl.report.dea import build_report, default_experiments_dir
-
     specs = tmp_path / "dea"
-    shutil.copytree(default_experiments_dir(), specs)
+    shutil.copytree(SECTION.experiments_dir(), specs)
     text = (specs / "pi_only.yaml").read_text()
     broken = text.replace("controller: {kind: pi,", "controller: {kind: pid,", 1)
     (specs / "pi_only.yaml").write_text(broken)
@@ -566,11 +587,11 @@ def test_real_spec_validation_error_names_experiment_and_line(tmp_path):
 
 
 def test_envelope_decimation_keeps_every_extreme():
-    from hystctl.report.figures import _envelope
+    from hystctl.report.figure import envelope
 
     t = np.arange(200_000) * 1e-3
     x = np.sin(2 * np.pi * 9.7 * t) * (1 + t / 200)  # far faster than the 80-sample bins
-    tt, xx = _envelope(t, x, max_points=5000)
+    tt, xx = envelope(t, x, max_points=5000)
     assert tt.size <= 5000 and np.all(np.diff(tt) > 0)
     bins = x[: (x.size // 80) * 80].reshape(-1, 80)
     np.testing.assert_array_equal(xx[0::2], bins.min(axis=1))
@@ -578,7 +599,7 @@ def test_envelope_decimation_keeps_every_extreme():
 
 
 def test_cycle_statistics_by_hand():
-    from hystctl.report.figures import cycle_extrema, cycle_means
+    from hystctl.report.cycles import cycle_extrema, cycle_means
 
     t = np.arange(0, 3.0, 0.25)  # 4 samples per 1 s cycle, 3 cycles
     y = np.array([0, 1, 2, 3, 1, 1, 1, 5, -2, 0, 0, 0], dtype=float)

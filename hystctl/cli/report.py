@@ -1,4 +1,4 @@
-"""``hystctl report``: the papers' tables and figures."""
+"""``hystctl report``: the papers' tables and figures, one section per paper."""
 
 from __future__ import annotations
 
@@ -8,6 +8,7 @@ from typing import Annotated
 import typer
 
 from hystctl.cli.app import app, console, handle_errors, print_error
+from hystctl.registry import SECTIONS
 
 __all__ = ["report"]
 
@@ -15,9 +16,14 @@ __all__ = ["report"]
 @app.command()
 @handle_errors
 def report(
+    section: Annotated[
+        list[str] | None,
+        typer.Option("--section", help="Build only this section (repeatable); registered: "
+                     f"{', '.join(SECTIONS)}. Default: all, in that order."),
+    ] = None,
     out: Annotated[
         Path,
-        typer.Option("--out", help="Report folder: writes OUT/dea/ and OUT/README.md.",
+        typer.Option("--out", help="Report folder: writes OUT/<section>/ and OUT/README.md.",
                      file_okay=False),
     ] = Path("reports"),
     jobs: Annotated[
@@ -27,23 +33,25 @@ def report(
     ] = 1,
     quiet: Annotated[bool, typer.Option("--quiet", help="No progress lines (CI).")] = False,
 ) -> None:
-    """Regenerate the DEA paper's tables and figures on the simulated twin.
+    """Regenerate the papers' tables and figures on the simulated twins.
 
-    Runs the experiments of `experiments/dea/` (identification, sweep, staircase, tracking,
-    PI only, creep), then writes `OUT/dea/`: Table I and Table II beside the paper's numbers
-    (CSV, Markdown, LaTeX), Figs. 4, 5, 8, 10, 12, 13, 14 (PNG and PDF), and the index
-    `OUT/README.md`. Built in a staging folder and moved into place at the end: if an
-    experiment fails, the message names it, `OUT/dea/` is left as it was, the partial build is
-    in `OUT/dea.incomplete/`, and the exit code is non-zero.
+    Per section (`dea`: the DEA paper), runs its experiments (`experiments/<section>/`), then
+    writes `OUT/<section>/`: the paper's tables beside ours (CSV, Markdown, LaTeX), its
+    figures (PNG and PDF) and its part of the index; `OUT/README.md` is recomposed from the
+    parts of every section on disk. Each section is built in a staging folder and moved into
+    place at the end: if an experiment fails, the message names it, `OUT/<section>/` is left
+    as it was, the partial build is in `OUT/<section>.incomplete/`, and the exit code is
+    non-zero.
     """
-    from hystctl.report.dea import build_report
+    from hystctl.report.build import build
 
     con = console()
     try:
-        final = build_report(out, quiet=quiet, jobs=jobs,
-                             progress=None if quiet else (lambda line: con.print(line)))
-    except KeyboardInterrupt:
-        print_error(f"interrupted: {out / 'dea'} is unchanged; the partial build is in "
-                    f"{out / 'dea.incomplete'}")
+        done = build(out, sections=section, jobs=jobs,
+                     progress=None if quiet else (lambda line: con.print(line)))
+    except KeyboardInterrupt as exc:
+        where = getattr(exc, "incomplete", None)
+        print_error("interrupted: the sections built before are complete; "
+                    + (f"the partial build is in {where}" if where else "nothing was changed"))
         raise typer.Exit(130) from None
-    con.print(f"wrote {final} and {out / 'README.md'}")
+    con.print(f"wrote {', '.join(str(p) for p in done.values())} and {out / 'README.md'}")

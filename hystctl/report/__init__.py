@@ -1,15 +1,21 @@
-"""Paper reproductions: tables (CSV + Markdown + LaTeX) and figures (PNG + PDF).
+"""Paper reproductions: one section per paper, tables (CSV + Markdown + LaTeX), figures (PNG + PDF).
 
-=============================  ==============================================================
-``hystctl.report.dea``         the DEA paper's report: :func:`build_report`, :func:`render`
-``hystctl.report.paper``       the DEA paper's published numbers (Tables I, II, the text)
-``hystctl.report.tables``      CSV / Markdown / LaTeX (booktabs) table writers
-``hystctl.report.figures``     the paper's figures from run data (matplotlib, ``ax=``)
-``hystctl.report.golden``      golden-table comparison with per-column tolerances
-``hystctl.report.index``       ``reports/README.md``, the index document
-=============================  ==============================================================
+=================================  ==========================================================
+``hystctl.report.build``           the builder: validate, run, render, stage, move into place
+``hystctl.report.section``         :class:`~hystctl.report.section.Section`, the base of a
+                                   section (experiments, tables, figures, its index part)
+``hystctl.report.render``          a section's tables and figures from finished run folders
+``hystctl.report.rundata``         reading run folders (summary, data, meta, identification)
+``hystctl.report.tables``          CSV / Markdown / LaTeX (booktabs) table writers
+``hystctl.report.figure``          what every figure shares (``Drawn``, axes, thinning, saving)
+``hystctl.report.cycles``          per-cycle selections on the metrics' cycle counter
+``hystctl.report.golden``          golden-table comparison with per-column tolerances
+``hystctl.report.index``           ``reports/README.md``, composed from the sections' parts
+``hystctl.report.dea``             the DEA paper's section
+=================================  ==========================================================
 
-``import hystctl.report`` is light; matplotlib and the runner are imported when used.
+The sections are registered in :data:`hystctl.registry.SECTIONS`. ``import hystctl.report``
+is light; pandas, matplotlib and the runner are imported when used.
 """
 
 from __future__ import annotations
@@ -17,11 +23,11 @@ from __future__ import annotations
 __all__ = ["build_report"]
 
 
-def build_report(out_dir="reports", *, quiet: bool = True, **kw):
-    """Run the DEA experiments and write ``out_dir/dea/`` and ``out_dir/README.md``.
+def build_report(out_dir="reports", **kw):
+    """Build the report sections into ``out_dir`` (see :func:`hystctl.report.build.build`).
 
-    See :func:`hystctl.report.dea.build_report` (same parameters); returns the ``dea`` folder.
+    Returns the ``{section: folder}`` mapping of the sections built.
     """
-    from hystctl.report.dea import build_report as _build
+    from hystctl.report.build import build
 
-    return _build(out_dir, quiet=quiet, **kw)
+    return build(out_dir, **kw)

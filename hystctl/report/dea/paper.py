@@ -12,7 +12,7 @@ report puts these beside our numbers.
 * :data:`TABLE_II` -- e_rms and e_m (eqs. 6, 7) in % for "Without", "DIHC", "DIHC+PI" at
   0.1..1.0 Hz. Our controller kinds are ``none``, ``feedforward`` (DIHC) and ``combined``
   (DIHC + PI, eq. 8).
-* :data:`TEXT` -- numbers quoted in the text (Figs. 10, 12, 14, the abstract).
+* :data:`TEXT` -- numbers quoted in the text (Figs. 4, 10, 12, 14, the abstract).
 """
 
 from __future__ import annotations
@@ -26,6 +26,7 @@ __all__ = [
     "TABLE_II",
     "TEXT",
     "PI_GAINS",
+    "FIGURE_HZ",
     "table_i",
     "table_ii",
 ]
@@ -46,6 +47,14 @@ CONTROLLER_LABELS: dict[str, str] = {
 
 #: PI feedback of eq. (8): ``PI = kp + ki / s``
 PI_GAINS: dict[str, float] = {"kp": 0.4, "ki": 4.0}
+
+#: the reference (or staircase) frequencies the paper's figures show, in Hz: Fig. 5A-C and
+#: Fig. 10 at 0.1 Hz, Fig. 12 at 0.1 Hz (A-C) and 1 Hz (D-F)
+FIGURE_HZ: dict[str, tuple[float, ...]] = {
+    "fig5": (0.1,),
+    "fig10": (0.1,),
+    "fig12": (0.1, 1.0),
+}
 
 #: Table I: thresholds r_i, weights a_i and the polynomial g_1..g_3 (normalized units).
 TABLE_I: dict[str, tuple[float, ...]] = {
@@ -68,8 +77,14 @@ TABLE_II: dict[float, dict[str, tuple[float, float]]] = {
     1.0: {"none": (27.52, 40.63), "feedforward": (2.93, 6.61), "combined": (0.92, 2.48)},
 }
 
-#: Numbers quoted in the text (all in %).
+#: Numbers quoted in the text (errors in %, frequencies in Hz).
 TEXT: dict[str, float] = {
+    # Sec. II-B, Fig. 4 (sweep 0.01-10 Hz): negative displacement above the "critical
+    # frequency" of 1 Hz, two resonances, and the Remark's natural frequency of about 3 Hz
+    "fig4_critical_hz": 1.0,
+    "fig4_resonance_1_hz": 1.5,
+    "fig4_resonance_2_hz": 3.0,
+    "fig4_natural_hz": 3.0,
     # Sec. III-B, Fig. 10 (0.1 Hz): DIHC alone, and without any controller
     "fig10_dihc_e_rms": 1.73,
     "fig10_dihc_e_m": 4.75,
