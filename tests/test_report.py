@@ -46,12 +46,25 @@ def _sine_run(f: float, cycles: int, dt: float, *, lag: float, gain: float, drif
     return pd.DataFrame({"t": t, "r": r, "u": u, "y": y})
 
 
-def _write_experiment(folder: Path, rows: list[dict], data: list[pd.DataFrame]) -> None:
+#: the controller section of a synthetic run's resolved spec, per controller label
+SPEC_CONTROLLERS = {
+    "none": {"kind": "none", "name": "none", "map": "no_bias"},
+    "feedforward": {"kind": "feedforward"},
+    "combined": {"kind": "combined", "kp": 0.4, "ki": 4.0},
+    "pi": {"kind": "pi", "kp": 0.4, "ki": 4.0},
+}
+
+
+def _write_experiment(folder: Path, rows: list[dict], data: list[pd.DataFrame],
+                      controller: dict | None = None) -> None:
     folder.mkdir(parents=True)
     for row, d in zip(rows, data, strict=True):
         (folder / row["run"]).mkdir()
         d.to_csv(folder / row["run"] / "data.csv", index=False)
         meta = {"status": row["status"], "plant": {"kind": "dea_twin", "params": {"mode_hz": 4.0}}}
+        ctrl = controller or SPEC_CONTROLLERS.get(row["controller"])
+        if ctrl is not None:
+            meta["spec"] = {"dt": 0.01, "controller": ctrl}
         (folder / row["run"] / "meta.json").write_text(json.dumps(meta))
     pd.DataFrame(rows).to_csv(folder / "summary.csv", index=False)
 
@@ -79,6 +92,7 @@ def make_runs(root: Path) -> Path:
               controller="none", frequency_hz=f, e_rms_pct=BASELINE_ERMS[k],
               e_m_pct=2 * BASELINE_ERMS[k], status="COMPLETED") for k, f in enumerate(FREQS)],
         [_sine_run(f, 3, dt, lag=0.02, gain=0.9) for f in FREQS],
+        controller={"kind": "none", "name": "none", "map": "normalized"},
     )
     _write_experiment(
         root / "pi_sweep",
