@@ -18,12 +18,13 @@ __all__ = ["report"]
 def report(
     section: Annotated[
         list[str] | None,
-        typer.Option("--section", help="Build only this section (repeatable); registered: "
+        typer.Option("--section", metavar="NAME",
+                     help="Build only this section (repeatable); registered: "
                      f"{', '.join(SECTIONS)}. Default: all, in that order."),
     ] = None,
     out: Annotated[
         Path,
-        typer.Option("--out", help="Report folder: writes OUT/<section>/ and OUT/README.md.",
+        typer.Option("--out", help="Report folder: writes OUT/NAME/ per section and OUT/README.md.",
                      file_okay=False),
     ] = Path("reports"),
     jobs: Annotated[
