@@ -1,13 +1,14 @@
 """Closed-loop throughput on one core: DEA twin + DIHC + PI, compiled vs plain Python.
 
-Times :func:`hystctl.loop.simulate` (the compiled kernel, noise generation and result
-assembly included) on the two-level controller of DEA Fig. 11 (identified-like MPIM
+Times :func:`hystctl.loop.simulate` (the generic compiled loop of the pair, noise generation
+and result assembly included) on the two-level controller of DEA Fig. 11 (identified-like MPIM
 feedforward + PI 0.4 + 4/s) driving the DEA twin (MPIM-inverse hysteresis solved per sample,
 creep, mode, sensor noise, saturation), and :func:`hystctl.loop.simulate_reference` (plain
-Python per-sample loop over ``Controller.step`` and a plain Python twin step) in the same run;
-prints samples/s and the ratio. Also reports the kernel alone (noise pre-generated) and the
-twin's per-sample inverse (:func:`hystctl.inverse.kernels.solve_step`) alone, to show where
-the time goes.
+Python per-sample loop over ``Controller.step`` and the twin's plain Python step) in the same
+run; prints samples/s and the ratio. Also reports the loop kernel alone (noise pre-generated)
+and the twin's per-sample inverse (:func:`hystctl.inverse.kernels.solve_step`) alone, to show
+where the time goes, and how long the first call takes in this process (the pair's loop loaded
+from the cache of generated loops, or compiled).
 
 Targets: >= 1e7 samples/s and >= 100x the plain reference.
 """
@@ -21,10 +22,11 @@ import numpy as np
 
 from hystctl.controllers import make_controller
 from hystctl.inverse.kernels import solve_sequence
-from hystctl.loop import simulate, simulate_reference
-from hystctl.loop_kernels import closed_loop
+from hystctl.loop import loop_path, simulate, simulate_reference
+from hystctl.loop.compiled import loop_for
 from hystctl.models import TABLE_I
-from hystctl.plants import DEATwin, sensor_noise
+from hystctl.noise import noise_matrix, sensor_noise
+from hystctl.plants import DEATwin
 
 TARGET_RATE = 1e7
 TARGET_RATIO = 100.0
@@ -55,18 +57,19 @@ def main() -> int:
     n = 1_000_000
     t = np.arange(n) * DT
     r = nz.y_from_n(0.5 - 0.4 * np.cos(2 * np.pi * 0.5 * t))
+    t0 = time.perf_counter()
     simulate(twin, c, r[:100], DT)  # compile / load the cache outside the timing
+    first = time.perf_counter() - t0
     t_fast = _pin.best_of(lambda: simulate(twin, c, r, DT, seed=1), repeat=5)
     rate = n / t_fast
     cpu_fast = best_cpu(lambda: simulate(twin, c, r, DT, seed=1), repeat=5)
 
-    noise = sensor_noise(1, 0, n)
-    ps, cs = twin.initial_state(), c.get_state()
-    args = (*twin.kernel_args(DT), *c.loop_params())
-    t_kernel = _pin.best_of(
-        lambda: closed_loop(r, noise, twin.noise_std, twin.y_range, ps, cs, *args, False),
-        repeat=5,
-    )
+    _, cp, cc = loop_path(twin, c, DT)
+    run = loop_for(cp.output, cp.update, cc.step)
+    kargs = (r.reshape(-1, 1), np.full((n, 1), 0.5), noise_matrix(1, 0, n, 1),
+             np.array([0]), np.array([0.5]), np.array([3.5]), np.array([np.inf]),
+             np.array([0.5]), twin.initial_state(), cp.params, c.get_state(), cc.params, 1, 1)
+    t_kernel = _pin.best_of(lambda: run(*kargs), repeat=5)
     t_noise = _pin.best_of(lambda: sensor_noise(1, 0, n), repeat=5)
     v_n = (0.5 - 0.4 * np.cos(2 * np.pi * 0.5 * t))
     m = twin.model
@@ -87,11 +90,12 @@ def main() -> int:
     passed = rate >= TARGET_RATE and ratio >= TARGET_RATIO
     print(f"{'path':44s} {'samples/s (wall, best of)':>12s}")
     print(f"{'simulate (twin + DIHC + PI, n=1M)':44s} {rate:12.3e}")
-    print(f"{'  closed_loop kernel alone (noise given)':44s} {n / t_kernel:12.3e}")
+    print(f"{'  loop kernel alone (noise given)':44s} {n / t_kernel:12.3e}")
     print(f"{'  sensor_noise alone':44s} {n / t_noise:12.3e}")
     print(f"{'  twin inverse solve_step alone (sequence)':44s} {n / t_solve:12.3e}")
     print(f"{'simulate_reference (plain Python, n=20k)':44s} {ref:12.3e}")
     print(f"ratio {ratio:.1f}x; compiled vs reference max |diff| {agree:.2e} (u kV, y mm)")
+    print(f"first call in this process (loop loaded or compiled): {first:.2f} s")
     print(f"CPU time: simulate {n / cpu_fast:.3e} samples/s, reference {n_ref / cpu_ref:.3e}, "
           f"ratio {(n / cpu_fast) / (n_ref / cpu_ref):.1f}x")
     verdict = "ok" if passed else "MISSED"

@@ -27,8 +27,9 @@ an array
     two pieces gives exactly the same output as one call on the whole input.
 
 Every kernel takes ``state`` in and returns the new state; none keeps hidden state. The
-scalar steps (:func:`play_step`, :func:`one_sided_step`) are compiled ``inline`` so that other
-compiled code (inverses, the closed loop) composes them without call overhead.
+scalar steps (:func:`play_step`, :func:`one_sided_step`, :func:`op_step`) are compiled
+``inline`` so that other compiled code (inverses, models, controllers, the loops) composes them
+without call overhead; every compiled play operator in hystctl is one of these three.
 """
 
 from __future__ import annotations
@@ -41,6 +42,7 @@ from hystctl.errors import InputError
 __all__ = [
     "play_step",
     "one_sided_step",
+    "op_step",
     "play",
     "one_sided_play",
     "play_sum",
@@ -64,6 +66,14 @@ def one_sided_step(u: float, r: float, s: float) -> float:
     return max(u - r, min(u, s))
 
 
+@njit(inline="always", cache=True)
+def op_step(u: float, r: float, s: float, one_sided: bool) -> float:
+    """One sample of either operator: one-sided (DEA eq. 3) or symmetric (piezo eq. 4)."""
+    if one_sided:
+        return one_sided_step(u, r, s)
+    return play_step(u, r, s)
+
+
 @njit(cache=True)
 def _play_matrix(u, r, s, one_sided):
     n = u.shape[0]
@@ -74,11 +84,11 @@ def _play_matrix(u, r, s, one_sided):
         uk = u[k]
         if one_sided:
             for j in range(m):
-                s[j] = max(uk - r[j], min(uk, s[j]))
+                s[j] = one_sided_step(uk, r[j], s[j])
                 out[k, j] = s[j]
         else:
             for j in range(m):
-                s[j] = max(uk - r[j], min(uk + r[j], s[j]))
+                s[j] = play_step(uk, r[j], s[j])
                 out[k, j] = s[j]
     return out, s
 
@@ -94,11 +104,11 @@ def _play_weighted(u, r, w, s, one_sided):
         acc = 0.0
         if one_sided:
             for j in range(m):
-                s[j] = max(uk - r[j], min(uk, s[j]))
+                s[j] = one_sided_step(uk, r[j], s[j])
                 acc += w[j] * s[j]
         else:
             for j in range(m):
-                s[j] = max(uk - r[j], min(uk + r[j], s[j]))
+                s[j] = play_step(uk, r[j], s[j])
                 acc += w[j] * s[j]
         out[k] = acc
     return out, s

@@ -167,11 +167,12 @@ def _now() -> str:
     return datetime.now(UTC).isoformat(timespec="milliseconds")
 
 
-def _simulate_chunk(plant, controller, r, dt, seed, state):
-    """One chunk of the closed loop (:func:`hystctl.loop.simulate`, state carried)."""
+def _simulate_chunk(plant, controller, r, dt, seed, state, *, exo=None):
+    """One chunk of the closed loop (:func:`hystctl.loop.simulate`, state carried); ``exo``:
+    the chunk of the signals of the inputs the controller does not command."""
     from hystctl.loop import simulate
 
-    return simulate(plant, controller, r, dt, seed=seed, state=state)
+    return simulate(plant, controller, r, dt, seed=seed, state=state, exo=exo)
 
 
 def _respond_chunk(plant, exo, dt, seed, state):
@@ -297,6 +298,10 @@ def execute_run(run, out_dir: str | Path, model=None, *, on_chunk: Callable | No
                 limits=builders.plant_limits(plant), search=run.folder,
             )
             meta["controller"] = controller.to_dict()
+        exo_all = {name: builders.build_signal(sig, s.run_duration, s.dt)[1]
+                   for name, sig in s.inputs.items()}
+        if s.drive is not None:
+            exo_all[plant.input_names[0]] = exo
         from hystctl.loop import PartialRun, loop_path
 
         meta["loop"] = loop_path(plant, controller, s.dt)[0]
@@ -308,9 +313,12 @@ def execute_run(run, out_dir: str | Path, model=None, *, on_chunk: Callable | No
         for a in range(0, n, step):
             b = min(n, a + step)
             try:
+                exo_ab = {name: v[a:b] for name, v in exo_all.items()}
                 if controller is None:
-                    res, state = _respond_chunk(plant, {plant.input_names[0]: exo[a:b]}, s.dt,
-                                                run.seed, state)
+                    res, state = _respond_chunk(plant, exo_ab, s.dt, run.seed, state)
+                elif exo_ab:
+                    res, state = _simulate_chunk(plant, controller, r[a:b], s.dt, run.seed,
+                                                 state, exo=exo_ab)
                 else:
                     res, state = _simulate_chunk(plant, controller, r[a:b], s.dt, run.seed,
                                                  state)

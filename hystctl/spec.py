@@ -14,6 +14,7 @@ how the run is scored, and which parameters are swept::
       fit: {kind: mpim, thresholds: [0.0, 0.1, 0.2, 0.4, 0.9]}
     controller: {kind: feedforward}    # none | feedforward | pi | combined
     reference: {kind: sine, units: normalized, amplitude: 0.4, offset: 0.5, frequency: 0.1}
+    inputs: {F: {kind: sine, amplitude: 60, frequency: 2.5}}   # other plant inputs (a load)
     cycles: 5                          # or duration: [s]
     score: {cycles: last}              # which cycles e_rms / e_m are taken over
     chunk: 10.0                        # seconds simulated per data.csv write (default 10)
@@ -24,8 +25,11 @@ how the run is scored, and which parameters are swept::
 ``reference`` is a desired displacement (``units: normalized`` = fraction of the plant's
 displacement range, the DEA paper's normalization, or ``mm``) fed to the controller; an
 open-loop experiment gives ``drive`` instead: a voltage in kV applied to the plant as is (no
-controller). ``model.kind`` is ``file`` (``path`` relative to the spec), ``identify``, or a
-model kind (``mpim``, ``pi``, ``rdpi``: an inline model, as in a model file).
+controller). ``inputs`` drives any other plant input by name (a load profile ``F`` [N]); the
+plant and the controller may be a user's own classes (``kind: python``, ``target:
+"package.module:Class"``, ``params: {...}``; docs/parts.md). ``model.kind`` is ``file``
+(``path`` relative to the spec), ``identify``, or a model kind (``mpim``, ``pi``, ``rdpi``: an
+inline model, as in a model file). Every kind is read from :mod:`hystctl.registry`.
 
 Checks made before anything runs (each one ``file:line: field.path: message``, exit code 2):
 unknown keys and kinds (the valid ones are listed), wrong types, frequencies <= 0, a sample
@@ -185,6 +189,10 @@ class ExperimentSpec(_Strict):
     controller: ControllerSpec | None = None
     reference: SignalSpec | None = None
     drive: SignalSpec | None = None
+    inputs: dict[str, SignalSpec] = Field(
+        default_factory=dict,
+        description="signals of plant inputs the controller does not command (a load F)",
+    )
     dt: float = Field(default=0.001, gt=0, description="sample time Ts [s]")
     duration: float | None = Field(default=None, gt=0)
     cycles: int | None = Field(default=None, ge=1)
@@ -424,6 +432,10 @@ def _check_kinds(doc: YamlDoc) -> None:
             node = node.get(part) if isinstance(node, dict) else None
         if node is not None:
             _check_kind_at(doc, node, path, ".".join(path), valid)
+    inputs = raw.get("inputs")
+    if isinstance(inputs, dict):
+        for name, value in inputs.items():
+            _check_kind_at(doc, value, ("inputs", name), f"inputs.{name}", KINDS[("reference",)])
     sweep = raw.get("sweep")
     if isinstance(sweep, dict):
         for key, values in sweep.items():
@@ -623,8 +635,41 @@ def check_spec(loaded: LoadedSpec, *, plant=None, model=None) -> None:
                 if m is not None and nz is not None:
                     check_model_for_reference(m, p, nz.y_to_n(r), (lo, hi),
                                               where=doc.where(("model",)), run_id=run.run_id)
+        _check_inputs(loaded, s, p, run)
         if s.frequency is not None and s.drive is None:
             _check_window(doc, s, run)
+
+
+def _check_inputs(loaded: LoadedSpec, s: ExperimentSpec, plant, run: RunSpec) -> None:
+    """``inputs:``: plant inputs by name, not commanded, sampled, within the plant's range."""
+    doc = loaded.doc
+    commanded = set()
+    if s.controller is not None:
+        cls = builders.controller_class(s.controller, search=loaded.path.resolve().parent)
+        commanded = set(getattr(cls, "commands", ("u",)))
+    elif s.drive is not None:
+        commanded = {plant.input_names[0]}
+    lim = plant.input_limits
+    for name, sig in s.inputs.items():
+        where = doc.where(("inputs", name))
+        if name not in plant.input_names:
+            raise SpecError(f"{where}: inputs.{name}: plant {plant.kind} has no input {name!r}; "
+                            f"its inputs: {', '.join(plant.input_names)}")
+        if name in commanded:
+            what = "the controller commands it" if s.controller is not None else (
+                "the drive drives it")
+            raise SpecError(f"{where}: inputs.{name}: {what}; remove it from inputs:")
+        unit = plant.inputs[plant.input_names.index(name)].unit
+        if sig.units not in (None, unit):
+            raise SpecError(f"{doc.where(('inputs', name, 'units'))}: inputs.{name}.units: "
+                            f"input {name} is in {unit or 'no unit'}; use {unit}")
+        _check_sampling(doc, sig, s.dt, f"{name} signal", f" [run {run.run_id}]")
+        _, v = builders.build_signal(sig, s.run_duration, s.dt)
+        lo, hi = lim[name]
+        if v.min() < lo - 1e-9 or v.max() > hi + 1e-9:
+            raise SpecError(f"{where}: inputs.{name}: spans [{v.min():.4g}, {v.max():.4g}] "
+                            f"{unit}, outside the plant's range [{lo:g}, {hi:g}] {unit} "
+                            f"[run {run.run_id}]")
 
 
 def _check_excitation(loaded: LoadedSpec, stage, plant=None) -> None:

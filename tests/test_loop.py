@@ -9,8 +9,8 @@ from hystctl.controllers import make_controller
 from hystctl.errors import InputError
 from hystctl.loop import LoopState, simulate, simulate_reference
 from hystctl.models import MPIM, TABLE_I
-from hystctl.plants import DEATwin
 from hystctl.noise import NOISE_BLOCK
+from hystctl.plants import DEATwin
 
 DT = 1e-3
 FWD = MPIM(thresholds=[0.0, 0.2, 0.5], weights=[0.6, 0.2, 0.1], poly=[0.05, 0.1, 0.0])

@@ -36,7 +36,7 @@ from hystctl.errors import InputError
 from hystctl.inverse.kernels import solve_step
 from hystctl.loop.compiled import CompiledController
 from hystctl.normalization import IDENTITY, Normalization
-from hystctl.operators import one_sided_step, play_step
+from hystctl.operators import op_step
 
 __all__ = ["TwoLevel", "ControllerParams", "two_level_step", "FF_NONE", "FF_EVAL", "FF_INVERT"]
 
@@ -90,10 +90,7 @@ def two_level_step(ref, k, y, state, p, out):
         xf = r_n - p[7]
         acc = 0.0
         for j in range(ff_r.shape[0]):
-            if p[6]:
-                sj = one_sided_step(xf, ff_r[j], sf[j])
-            else:
-                sj = play_step(xf, ff_r[j], sf[j])
+            sj = op_step(xf, ff_r[j], sf[j], p[6])
             sf[j] = sj
             acc += ff_a[j] * sj
         ff = p[3] * xf * xf * xf + p[4] * xf + p[5] + acc
@@ -152,7 +149,7 @@ class TwoLevel(Controller):
 
     def __post_init__(self) -> None:
         if self.dt is not None:
-            from hystctl.plants.base import check_dt
+            from hystctl.sampling import check_dt
 
             self.dt = check_dt(self.dt)
         try:

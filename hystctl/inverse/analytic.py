@@ -75,6 +75,7 @@ from hystctl.errors import InputError, NotInvertibleError
 from hystctl.inverse.check import check_pi_weights
 from hystctl.models.pi import PIModel
 from hystctl.models.rdpi import RDPIModel, rate_step
+from hystctl.operators import play_step
 
 __all__ = [
     "pi_inverse_params",
@@ -214,7 +215,7 @@ def _rdpi_analytic_kernel(z, r, k, a, bias, dt, alpha, r0, w0, st):
         # w = a), which uses z up to this sample and none of this inverse's own outputs
         us = 0.0
         for i in range(m):
-            q0[i] = max(x - r0[i], min(x + r0[i], q0[i]))
+            q0[i] = play_step(x, r0[i], q0[i])
             us += w0[i] * q0[i]
         dh = rate_step(us, us_prev, ds_prev, dt, alpha)
         us_prev = us
@@ -242,9 +243,9 @@ def _rdpi_analytic_kernel(z, r, k, a, bias, dt, alpha, r0, w0, st):
             else:
                 ri = cw[i] * r[i] - wr  # eq. 19
                 wi = -w[i] / (cw[i] * cw[i - 1])  # eq. 21
-            u += wi * max(x - ri, min(x + ri, q[i]))
+            u += wi * play_step(x, ri, q[i])
         for i in range(m):
-            p[i] = max(u - r[i], min(u + r[i], p[i]))
+            p[i] = play_step(u, r[i], p[i])
         d = rate_step(u, u_prev, d_prev, dt, alpha)
         out[t] = u
         u_prev = u

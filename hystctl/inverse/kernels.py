@@ -39,16 +39,14 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
+from hystctl.operators import op_step
+
 __all__ = ["eval_step", "solve_step", "solve_step_inline", "solve_bracketed", "solve_sequence"]
 
 _EPS = 2.220446049250313e-16
 
 
-@njit(inline="always", cache=True)
-def _op(v, r, s, one_sided):
-    if one_sided:
-        return max(v - r, min(v, s))
-    return max(v - r, min(v + r, s))
+_op = op_step  # the operator step of hystctl.operators
 
 
 @njit(cache=True)

@@ -35,6 +35,7 @@ from hystctl.models.base import HysteresisModel
 from hystctl.models.mpim import MPIM
 from hystctl.models.pi import PIModel
 from hystctl.models.rdpi import RDPIModel, rate_step
+from hystctl.operators import play_step
 
 __all__ = ["numerical_inverse", "relaxed_input", "forward_state"]
 
@@ -45,7 +46,7 @@ def _rdpi_f(u, u_prev, d_prev, dt, alpha, r, k, a, bias, s):
     d = rate_step(u, u_prev, d_prev, dt, alpha)
     acc = bias
     for j in range(r.shape[0]):
-        acc += (k[j] * d + a[j]) * max(u - r[j], min(u + r[j], s[j]))
+        acc += (k[j] * d + a[j]) * play_step(u, r[j], s[j])
     return acc
 
 
@@ -152,7 +153,7 @@ def _rdpi_numerical_kernel(z, r, k, a, bias, dt, alpha, st):
                     break
                 u = un
         for i in range(m):
-            s[i] = max(u - r[i], min(u + r[i], s[i]))
+            s[i] = play_step(u, r[i], s[i])
         d = rate_step(u, u_prev, d_prev, dt, alpha)
         out[t] = u
         u_prev = u

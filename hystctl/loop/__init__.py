@@ -29,7 +29,12 @@ from typing import Any
 import numpy as np
 
 from hystctl.errors import InputError, RunError
-from hystctl.loop.compiled import CompiledController, CompiledPlant, loop_for
+from hystctl.loop.compiled import (
+    CompiledController,
+    CompiledPlant,
+    compiled_steps_apply,
+    loop_for,
+)
 from hystctl.loop.nulls import NULL_PARAMS, null_step
 from hystctl.noise import noise_matrix
 
@@ -78,7 +83,7 @@ class LoopResult:
     Attributes
     ----------
     t : ndarray, shape (n,)
-        Time in s (``k Ts``, continuing across chunks).
+        Time in s (``k Ts``, continuing across chunks; computed when first read).
     references : dict of ndarray
         ``{"r": ...}`` (one reference) or ``{"r_<output>": ...}``; empty open loop.
     inputs, outputs : dict of ndarray
@@ -92,13 +97,23 @@ class LoopResult:
     derived columns are computed when first read.
     """
 
-    t: np.ndarray
+    k0: int
+    dt: float
     references: dict[str, np.ndarray]
     inputs: dict[str, np.ndarray]
     outputs: dict[str, np.ndarray]
     plant: Any = None
     path: str = "compiled"
     _derived: dict | None = field(default=None, repr=False, compare=False)
+    _t: np.ndarray | None = field(default=None, repr=False, compare=False)
+
+    @property
+    def t(self) -> np.ndarray:
+        """Sample times ``(k0 + k) Ts`` in s."""
+        if self._t is None:
+            n = len(next(iter(self.inputs.values()))) if self.inputs else 0
+            self._t = (self.k0 + np.arange(n)) * self.dt
+        return self._t
 
     def columns(self) -> dict[str, np.ndarray]:
         """Every column in ``data.csv`` order: t, references, inputs, outputs, derived."""
@@ -125,7 +140,7 @@ class LoopResult:
         raise AttributeError(f"LoopResult has no column {name!r}")
 
     def __len__(self) -> int:
-        return int(self.t.size)
+        return len(next(iter(self.inputs.values()))) if self.inputs else 0
 
     def to_pandas(self):
         """DataFrame of :meth:`columns`."""
@@ -199,7 +214,7 @@ def _exogenous(plant, exo, n: int, commanded: set[str]) -> np.ndarray:
 
 
 def _bind(plant, controller, dt):
-    from hystctl.plants.base import check_dt
+    from hystctl.sampling import check_dt
 
     dt = check_dt(dt)
     if controller is None:
@@ -238,7 +253,6 @@ def loop_path(plant, controller, dt: float) -> tuple[str, CompiledPlant | None,
         ``"compiled"``, or ``"python (...)"`` saying which part has no applicable compiled step.
     """
     from hystctl.controllers.base import PYTHON_STEPS
-    from hystctl.plants.base import compiled_steps_apply
 
     cp = plant.compiled(dt) if compiled_steps_apply(plant, ("output", "update")) else None
     if cp is None:
@@ -279,7 +293,6 @@ def _initial(plant, controller, state, seed):
 
 def _result(plant, refs, ref, us, ys, dt, k0, path) -> LoopResult:
     n = us.shape[0]
-    t = (k0 + np.arange(n)) * dt
     # columns as views (a (n, 1) array's column is contiguous): no copy of a long run
     if not refs:
         references = {}
@@ -289,7 +302,7 @@ def _result(plant, refs, ref, us, ys, dt, k0, path) -> LoopResult:
         references = {f"r_{name}": ref[:n, j] for j, name in enumerate(refs)}
     inputs = {name: us[:, i] for i, name in enumerate(plant.input_names)}
     outputs = {name: ys[:, i] for i, name in enumerate(plant.output_names)}
-    return LoopResult(t, references, inputs, outputs, plant, path)
+    return LoopResult(k0, dt, references, inputs, outputs, plant, path)
 
 
 # -- the two paths ------------------------------------------------------------------------------

@@ -39,7 +39,7 @@ from typing import Any
 
 from hystctl.loop import template
 
-__all__ = ["CompiledPlant", "CompiledController", "loop_for", "cache_dir"]
+__all__ = ["CompiledPlant", "CompiledController", "loop_for", "cache_dir", "compiled_steps_apply"]
 
 _PACKAGE = Path(__file__).resolve().parents[1]
 
@@ -208,3 +208,23 @@ def _in_memory(names: dict[str, Any]):
     namespace: dict[str, Any] = {"__name__": "_hystctl_loop_in_memory", **names}
     exec(compile(source, "<hystctl generated loop>", "exec"), namespace)  # noqa: S102
     return namespace["run"]
+
+
+def compiled_steps_apply(obj: Any, python_steps: tuple[str, ...]) -> bool:
+    """Whether ``obj``'s compiled steps compute what its Python steps compute.
+
+    Every class that defines one of the Python steps must either define ``compiled`` too, or
+    say that the compiled step it inherits implements its Python steps (a class attribute
+    ``compiled_matches_python = True`` in its own body, as the built-in parts whose Python
+    hooks feed the parameters of an inherited compiled step). A user's subclass that overrides
+    a Python step does neither, so its parent's compiled step is never used in its place.
+    """
+    for cls in type(obj).__mro__:
+        d = cls.__dict__
+        if any(m in d for m in python_steps) and not (
+            "compiled" in d or d.get("compiled_matches_python", False)
+        ):
+            return False
+        if "compiled" in d:
+            return True  # above here, the Python steps are the compiled step's own
+    return True

@@ -11,6 +11,7 @@ from pydantic import Field
 
 from hystctl.errors import InputError
 from hystctl.models.base import FileSchema, HysteresisModel
+from hystctl.operators import play_step
 
 __all__ = ["RDPIModel", "rate_step"]
 
@@ -43,7 +44,7 @@ def _rdpi_kernel(u, r, k, a, bias, dt, alpha, s):
         d = rate_step(ut, u_prev, d_prev, dt, alpha)
         acc = bias
         for j in range(m):
-            s[j] = max(ut - r[j], min(ut + r[j], s[j]))
+            s[j] = play_step(ut, r[j], s[j])
             acc += (k[j] * d + a[j]) * s[j]
         out[t] = acc
         u_prev = ut

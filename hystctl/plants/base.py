@@ -24,11 +24,11 @@ from typing import Any, ClassVar
 
 import numpy as np
 
-from hystctl.errors import InputError
 from hystctl.models.base import Signal
 from hystctl.normalization import Normalization
+from hystctl.sampling import check_dt
 
-__all__ = ["Plant", "check_dt", "compiled_steps_apply"]
+__all__ = ["Plant", "check_dt"]
 
 
 class Plant(ABC):
@@ -175,34 +175,3 @@ class Plant(ABC):
         from hystctl.loop import respond
 
         return respond(self, u, dt, seed=seed, state=state, start=start)
-
-
-def check_dt(dt: float) -> float:
-    """Return ``dt`` as float or raise: a sample time must be finite and > 0 (s)."""
-    try:
-        dt = float(dt)
-    except (TypeError, ValueError):
-        raise InputError(f"dt: expected a sample time in s, got {dt!r}") from None
-    if not np.isfinite(dt) or dt <= 0:
-        raise InputError(f"dt: the sample time must be a finite number > 0 s, got {dt}")
-    return dt
-
-
-def compiled_steps_apply(obj: Any, python_steps: tuple[str, ...]) -> bool:
-    """Whether ``obj``'s compiled steps compute what its Python steps compute.
-
-    Every class that defines one of the Python steps must either define ``compiled`` too, or
-    say that the compiled step it inherits implements its Python steps (a class attribute
-    ``compiled_matches_python = True`` in its own body, as the built-in parts whose Python
-    hooks feed the parameters of an inherited compiled step). A user's subclass that overrides
-    a Python step does neither, so its parent's compiled step is never used in its place.
-    """
-    for cls in type(obj).__mro__:
-        d = cls.__dict__
-        if any(m in d for m in python_steps) and not (
-            "compiled" in d or d.get("compiled_matches_python", False)
-        ):
-            return False
-        if "compiled" in d:
-            return True  # above here, the Python steps are the compiled step's own
-    return True

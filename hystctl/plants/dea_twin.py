@@ -234,7 +234,8 @@ class DEATwin(Plant):
         g1, g2, g3 = (float(x) for x in self.model.poly)
         s = [float(x) for x in state[4:]]
         h = _mpim_inverse_python(vn, float(state[STATE_H]), r, a, g1, g2, g3, s)
-        # DEA eq. 3 for each operator at the solution
+        # DEA eq. 3 for each operator at the solution (written out in plain Python on purpose:
+        # this step is the independent reference of the compiled one)
         s = [max(h - ri, min(h, si)) for ri, si in zip(r, s, strict=True)]
         x = [float(v) for v in state[STATE_X]]
         xn = [sum(ad[i][j] * x[j] for j in range(3)) + bd[i] * h for i in range(3)]
