@@ -94,11 +94,18 @@ def load_model(path: str | Path) -> HysteresisModel:
 def save_model(
     model: HysteresisModel, path: str | Path, *, fit: dict[str, Any] | None = None
 ) -> None:
-    """Write ``model`` (and optional fit information) as a model file, atomically."""
+    """Write ``model`` (and optional fit information) as a model file, whole or not at all.
+
+    The file is written through :func:`hystctl.safeio.atomic_write`: a temporary file of its
+    own beside ``path``, fsync, rename; a symlink is written through, a device or FIFO is
+    refused, and an OS error (disk full, read-only, permission) is one
+    :class:`~hystctl.safeio.OutputError` naming ``path``, with no temporary file left. Whether
+    ``path`` may be replaced at all is the caller's check, before the work
+    (:func:`hystctl.outputs.check_output_file`).
+    """
+    from hystctl.safeio import atomic_write
+
     data = model.to_dict()
     if fit:
         data["fit"] = fit
-    path = Path(path)
-    tmp = path.with_name(path.name + ".tmp")
-    tmp.write_text(dump_yaml(data), encoding="utf-8")
-    tmp.replace(path)
+    atomic_write(Path(path), dump_yaml(data))

@@ -10,21 +10,45 @@ Layout of ``hystctl track SPEC --out DIR``::
     DIR/<run-id>/meta.json     resolved spec, versions, seed, status, timing
 
 ``meta.json`` is rewritten atomically at each status change: RUNNING -> COMPLETED, FAILED
-or INTERRUPTED. ``data.csv`` is flushed after every chunk, so a run that fails or is
-interrupted keeps every sample simulated before that. Numbers are written with a fixed format
+or INTERRUPTED (:data:`TERMINAL`; :func:`finish_meta` sets the status, the reason and the
+sample count, which is the number of rows on disk). Numbers are written with a fixed format
 (:data:`DATA_FORMAT`, :data:`SUMMARY_FORMATS`) so the same runs give byte-identical files.
+
+Whole rows
+----------
+``data.csv`` is written by :class:`DataWriter` in whole rows: each chunk is formatted in
+memory and handed to the OS in one ``pwrite`` at the end of the last whole chunk, so a run
+that fails or is interrupted keeps every sample simulated before that, and a file on disk
+ends at a row boundary, with two exceptions a writer cannot prevent and a reader must know:
+
+- a SIGKILL (or power loss) *during* a large write may leave part of that chunk: Linux stops
+  copying a write at a page when the process gets a fatal signal. Every line that ends with
+  ``\n`` is a whole, correct row; only the last line can be cut. :func:`read_data_csv` and
+  :func:`count_data_rows` ignore such a trailing partial row and say so, and
+  ``DataWriter(path, columns, resume=True)`` cuts it off before appending;
+- a write that fails part-way (disk full) is cut back to the last whole chunk
+  (``ftruncate``) before the error is raised, so the file still ends at a row boundary and
+  :attr:`DataWriter.rows` is the rows on disk.
 """
 
 from __future__ import annotations
 
+import io
 import json
 import math
+import os
 import platform
+import signal
 from collections.abc import Mapping, Sequence
+from dataclasses import dataclass
+from datetime import UTC, datetime
 from pathlib import Path
-from typing import IO, Any
+from typing import Any
 
 import numpy as np
+
+from hystctl.errors import DataError
+from hystctl.safeio import OutputError, atomic_write, os_error, write_target
 
 __all__ = [
     "SUMMARY_COLUMNS",
@@ -32,10 +56,17 @@ __all__ = [
     "DATA_DECIMALS",
     "format_block",
     "STATUSES",
+    "TERMINAL",
     "DataWriter",
+    "DataCsv",
+    "read_data_csv",
+    "count_data_rows",
     "write_json_atomic",
     "write_meta",
     "read_meta",
+    "finish_meta",
+    "finish_unfinished",
+    "signal_reason",
     "versions",
     "format_summary",
     "write_summary",
@@ -82,6 +113,8 @@ SUMMARY_FORMATS = {
 }
 
 STATUSES = ("PENDING", "RUNNING", "COMPLETED", "FAILED", "INTERRUPTED")
+#: the statuses a run ends in; a run left RUNNING after its command ended is a bug
+TERMINAL = ("COMPLETED", "FAILED", "INTERRUPTED")
 
 
 def _format_kernel():
@@ -172,38 +205,122 @@ def format_block(block: np.ndarray) -> bytes:
 
 
 class DataWriter:
-    """Append columns of samples to a CSV file, flushing after every chunk.
+    """Append columns of samples to a CSV file in whole rows, one OS write per chunk.
 
     Parameters
     ----------
     path : Path
-        The file (created, with a header line).
+        The file: created (with a header line), or with ``resume`` continued.
     columns : sequence of str
         Column names, in order.
+    resume : bool
+        Continue an existing file: its header must be ``columns``; a trailing partial row
+        (a SIGKILL during a write) is cut off first, and :attr:`note` says so.
+    fsync : bool
+        ``fsync`` the file when it is closed (a finished run survives a power cut).
+    error : type of HystctlError, optional
+        Raised for OS errors (default :class:`~hystctl.safeio.OutputError`, exit code 2).
+
+    Attributes
+    ----------
+    rows : int
+        Data rows on disk (the header not counted): what ``meta.json`` records as
+        ``samples``.
+    note : str or None
+        With ``resume``: what was cut off, in words; else ``None``.
+
+    Raises
+    ------
+    OutputError
+        The file cannot be created or written: one message naming it and the cause (disk
+        full, read-only, permission, ...). After a failed append the file ends at the last
+        whole chunk.
     """
 
-    def __init__(self, path: Path, columns: Sequence[str]) -> None:
+    def __init__(self, path: Path, columns: Sequence[str], *, resume: bool = False,
+                 fsync: bool = True, error=None) -> None:
         self.path = Path(path)
         self.columns = tuple(columns)
         self.rows = 0
-        self._fh: IO[bytes] | None = self.path.open("wb")
-        self._fh.write((",".join(self.columns) + "\n").encode())
-        self._fh.flush()
+        self.note: str | None = None
+        self._error = error or OutputError
+        self._fsync = fsync
+        self._size = 0  # bytes on disk up to the end of the last whole chunk
+        header = (",".join(self.columns) + "\n").encode()
+        target = write_target(self.path, error=self._error)
+        if resume and target.exists():
+            self._fd: int | None = self._open(target, os.O_RDWR)
+            self._resume(header)
+        else:
+            self._fd = self._open(target, os.O_WRONLY | os.O_CREAT | os.O_TRUNC)
+            self._write(header)
+
+    def _open(self, target: Path, flags: int) -> int:
+        try:
+            return os.open(target, flags | getattr(os, "O_CLOEXEC", 0), 0o666)
+        except OSError as exc:
+            raise os_error(exc, self.path, "write", error=self._error) from None
+
+    def _resume(self, header: bytes) -> None:
+        rows, partial, got = _scan_rows(self._fd, self.path)
+        if got != header:
+            self.close()
+            raise DataError(
+                f"{self.path}:1: cannot resume: the header is {got.decode(errors='replace')!r}"
+                f", expected {header.decode()!r}; start the run afresh"
+            )
+        size = os.fstat(self._fd).st_size - partial
+        if partial:
+            try:
+                os.ftruncate(self._fd, size)
+            except OSError as exc:
+                raise os_error(exc, self.path, "repair", error=self._error) from None
+            self.note = (f"{self.path}: cut off a partial last row ({partial} bytes, the write "
+                         f"an interruption stopped); {rows} whole rows kept")
+        self.rows = rows
+        self._size = size
+
+    def _write(self, buf: bytes) -> None:
+        """Write ``buf`` at the end of the last whole chunk, or leave the file as it was."""
+        if self._fd is None:
+            raise ValueError(f"{self.path}: DataWriter is closed")
+        view = memoryview(buf)
+        done = 0
+        try:
+            while done < len(view):
+                n = os.pwrite(self._fd, view[done:], self._size + done)
+                if n == 0:  # pragma: no cover - no progress and no error: treat as full
+                    raise OSError(28, os.strerror(28))
+                done += n
+        except OSError as exc:
+            # keep the file ending at a row boundary: drop the part of this chunk written
+            try:
+                os.ftruncate(self._fd, self._size)
+            except OSError:
+                pass  # then a reader drops the partial row (read_data_csv)
+            raise os_error(exc, self.path, "write", error=self._error) from None
+        self._size += len(buf)
 
     def append(self, data: Mapping[str, np.ndarray]) -> None:
         """Write one chunk: ``data[name]`` for every column, all the same length."""
         block = np.column_stack([np.asarray(data[c], dtype=float) for c in self.columns])
         if block.shape[0] == 0:
             return
-        self._fh.write(format_block(block))
-        self._fh.flush()
+        self._write(format_block(block))
         self.rows += block.shape[0]
 
     def close(self) -> None:
-        """Close the file (idempotent)."""
-        if self._fh is not None:
-            self._fh.close()
-            self._fh = None
+        """Close the file (idempotent), ``fsync``-ing it first unless told not to."""
+        fd, self._fd = self._fd, None
+        if fd is None:
+            return
+        try:
+            if self._fsync:
+                os.fsync(fd)
+        except OSError as exc:
+            raise os_error(exc, self.path, "write", error=self._error) from None
+        finally:
+            os.close(fd)
 
     def __enter__(self) -> DataWriter:
         return self
@@ -212,13 +329,128 @@ class DataWriter:
         self.close()
 
 
-def write_json_atomic(path: Path, data: Any) -> None:
-    """Write JSON to ``path`` through a temporary file and a rename (never half written)."""
+def _scan_rows(fd: int, path: Path) -> tuple[int, int, bytes]:
+    """``(whole data rows, bytes after the last newline, header line)`` of an open file,
+    read in 1 MB blocks (a run's data.csv can be gigabytes)."""
+    header = b""
+    newlines = 0
+    tail = 0
+    offset = 0
+    while True:
+        try:
+            chunk = os.pread(fd, 1 << 20, offset)
+        except OSError as exc:
+            raise os_error(exc, path, "read") from None
+        if not chunk:
+            break
+        if not header or not header.endswith(b"\n"):
+            cut = chunk.find(b"\n")
+            header += chunk if cut < 0 else chunk[: cut + 1]
+        newlines += chunk.count(b"\n")
+        last = chunk.rfind(b"\n")
+        tail = tail + len(chunk) if last < 0 else len(chunk) - last - 1
+        offset += len(chunk)
+    if not header.endswith(b"\n"):
+        return 0, tail, header
+    return newlines - 1, tail, header
+
+
+def count_data_rows(path: str | os.PathLike) -> tuple[int, int]:
+    """Whole data rows of a data.csv on disk and the bytes of a partial last row.
+
+    Returns
+    -------
+    rows : int
+        Lines after the header that end with a newline (0 for a missing file).
+    partial : int
+        Bytes after the last newline (0 for a file that ends at a row boundary).
+    """
+    try:
+        fd = os.open(path, os.O_RDONLY)
+    except FileNotFoundError:
+        return 0, 0
+    except OSError as exc:
+        raise os_error(exc, path, "read") from None
+    try:
+        rows, partial, _ = _scan_rows(fd, Path(path))
+    finally:
+        os.close(fd)
+    return rows, partial
+
+
+@dataclass(frozen=True)
+class DataCsv:
+    """A data.csv read back: whole rows only.
+
+    Attributes
+    ----------
+    columns : tuple of str
+    data : ndarray, shape (rows, len(columns))
+        The numbers, in the file's units (t [s], u [kV], y [mm], normalized columns).
+    rows : int
+    dropped : int
+        Bytes of a trailing partial row left out (0 when the file ends at a row boundary).
+    note : str or None
+        What was left out, in words.
+    """
+
+    columns: tuple[str, ...]
+    data: np.ndarray
+    rows: int
+    dropped: int = 0
+    note: str | None = None
+
+    def column(self, name: str) -> np.ndarray:
+        """One column by name."""
+        return self.data[:, self.columns.index(name)]
+
+
+def read_data_csv(path: str | os.PathLike) -> DataCsv:
+    """Read a run's data.csv, leaving out a trailing partial row (and saying so).
+
+    Raises
+    ------
+    DataError
+        A missing file, a file without a whole header line, or a row that does not have
+        one number per column (``file:line`` named).
+    """
     path = Path(path)
-    tmp = path.with_name(path.name + ".tmp")
-    tmp.write_text(json.dumps(data, indent=2, sort_keys=False, default=_json_default) + "\n",
-                   encoding="utf-8")
-    tmp.replace(path)
+    try:
+        raw = path.read_bytes()
+    except FileNotFoundError:
+        raise DataError(f"{path}: no such file") from None
+    except OSError as exc:
+        raise os_error(exc, path, "read", error=DataError) from None
+    cut = raw.find(b"\n")
+    if cut < 0:
+        raise DataError(f"{path}:1: no whole header line (the file was cut while it was "
+                        "being created); it holds no data")
+    columns = tuple(raw[:cut].decode("utf-8", "replace").split(","))
+    end = raw.rfind(b"\n") + 1
+    dropped = len(raw) - end
+    body = raw[cut + 1 : end]
+    if body:
+        try:
+            data = np.loadtxt(io.BytesIO(body), delimiter=",", ndmin=2, dtype=float)
+        except ValueError as exc:
+            raise DataError(f"{path}: not a hystctl data file: {exc}") from None
+    else:
+        data = np.empty((0, len(columns)))
+    if data.shape[1] != len(columns):
+        raise DataError(f"{path}:2: {data.shape[1]} values per row, but the header names "
+                        f"{len(columns)} columns")
+    note = None
+    if dropped:
+        note = (f"{path}: left out a partial last row ({dropped} bytes after row "
+                f"{data.shape[0]}: the write was interrupted)")
+    return DataCsv(columns, data, data.shape[0], dropped, note)
+
+
+def write_json_atomic(path: Path, data: Any) -> None:
+    """Write JSON to ``path`` whole or not at all (:func:`hystctl.safeio.atomic_write`: a
+    temporary file of its own, fsync, rename; an OS error is one message)."""
+    atomic_write(path, json.dumps(data, indent=2, sort_keys=False, default=_json_default)
+                 + "\n")
 
 
 def _json_default(obj: Any) -> Any:
@@ -253,8 +485,113 @@ def write_meta(folder: Path, meta: dict[str, Any]) -> None:
 
 
 def read_meta(folder: Path) -> dict[str, Any]:
-    """Read ``folder/meta.json``."""
-    return json.loads((Path(folder) / "meta.json").read_text(encoding="utf-8"))
+    """Read ``folder/meta.json``.
+
+    Raises
+    ------
+    DataError
+        Missing, unreadable, or not a JSON object.
+    """
+    path = Path(folder) / "meta.json"
+    try:
+        data = json.loads(path.read_text(encoding="utf-8"))
+    except FileNotFoundError:
+        raise DataError(f"{path}: no such file") from None
+    except OSError as exc:
+        raise os_error(exc, path, "read", error=DataError) from None
+    except (ValueError, UnicodeDecodeError) as exc:
+        raise DataError(f"{path}: not valid JSON ({exc})") from None
+    if not isinstance(data, dict):
+        raise DataError(f"{path}: expected a JSON object")
+    return data
+
+
+def _now() -> str:
+    return datetime.now(UTC).isoformat(timespec="milliseconds")
+
+
+def finish_meta(
+    folder: Path,
+    meta: dict[str, Any],
+    status: str,
+    *,
+    reason: str | None = None,
+    writer: DataWriter | None = None,
+    samples: int | None = None,
+    duration_s: float | None = None,
+) -> dict[str, Any]:
+    """End a run: a terminal status, its reason, the samples on disk; write meta.json.
+
+    Parameters
+    ----------
+    folder : Path
+        The run's folder.
+    meta : dict
+        Its metadata (updated in place and returned).
+    status : {"COMPLETED", "FAILED", "INTERRUPTED"}
+    reason : str, optional
+        Why it failed or stopped (``"interrupted (SIGTERM)"``, the error message); required
+        for FAILED and INTERRUPTED, stored as ``error``.
+    writer : DataWriter, optional
+        Its data writer: ``samples`` is then :attr:`DataWriter.rows`.
+    samples : int, optional
+        Without a writer: the samples to record; without either, the whole rows of
+        ``folder/data.csv`` on disk are counted (a run a killed worker had started).
+    duration_s : float, optional
+        Wall time of the run [s].
+
+    Returns
+    -------
+    dict
+        ``meta``.
+    """
+    if status not in TERMINAL:
+        raise ValueError(f"status must be one of {TERMINAL}, got {status!r}")
+    if status != "COMPLETED" and not reason:
+        raise ValueError(f"a {status} run needs a reason")
+    if writer is not None:
+        samples = writer.rows
+    elif samples is None:
+        samples = count_data_rows(Path(folder) / "data.csv")[0]
+    meta.update(status=status, ended=_now(), samples=int(samples),
+                error=reason if status != "COMPLETED" else None)
+    if duration_s is not None:
+        meta["duration_s"] = round(duration_s, 6)
+    write_meta(folder, meta)
+    return meta
+
+
+def finish_unfinished(folder: Path, reason: str) -> dict[str, Any] | None:
+    """Mark a run whose process is gone INTERRUPTED (if meta.json says RUNNING or PENDING),
+    with the samples counted on disk; a terminal run is left as it is.
+
+    Returns
+    -------
+    dict or None
+        Its metadata (``None`` when the folder has no meta.json).
+    """
+    try:
+        meta = read_meta(folder)
+    except DataError:
+        return None
+    if meta.get("status") in TERMINAL:
+        return meta
+    return finish_meta(folder, meta, "INTERRUPTED", reason=reason)
+
+
+def signal_reason(signum: int | None) -> str:
+    """The INTERRUPTED reason for a signal: ``"interrupted (Ctrl-C)"``, ``"interrupted
+    (SIGTERM)"``; ``signum=None`` (a process that ended without one) gives
+    ``"interrupted (the process ended)"``."""
+    if signum is None:
+        return "interrupted (the process ended)"
+    if signum == signal.SIGINT:
+        return "interrupted (Ctrl-C)"
+    try:
+        name = signal.Signals(signum).name
+    except ValueError:
+        name = f"signal {signum}"
+    return f"interrupted ({name})"
 
 
 def _fmt(col: str, value: Any) -> str:
@@ -280,7 +617,4 @@ def format_summary(rows: Sequence[Mapping[str, Any]]) -> str:
 
 def write_summary(path: Path, rows: Sequence[Mapping[str, Any]]) -> None:
     """Write summary.csv atomically (see :func:`format_summary`)."""
-    path = Path(path)
-    tmp = path.with_name(path.name + ".tmp")
-    tmp.write_text(format_summary(rows), encoding="utf-8")
-    tmp.replace(path)
+    atomic_write(path, format_summary(rows))
