@@ -219,3 +219,24 @@ def test_two_processes_writing_one_meta_json_never_mix(tmp_path):
     assert seen  # the reader saw the file while both wrote
     assert json.loads((tmp_path / "meta.json").read_text())["i"] == 149
     assert leftovers(tmp_path) == []
+
+
+def test_save_model_is_atomic_and_a_full_disk_is_a_message(tmp_path, monkeypatch):
+    from hystctl.modelfile import load_model, save_model
+    from hystctl.models import TABLE_I
+
+    p = tmp_path / "model.yaml"
+    save_model(TABLE_I, p)
+    before = p.read_bytes()
+    assert load_model(p).to_dict() == TABLE_I.to_dict()
+
+    def full(*args, **kwargs):
+        raise OSError(errno.ENOSPC, os.strerror(errno.ENOSPC))
+
+    monkeypatch.setattr(os, "fsync", full)
+    with pytest.raises(OutputError, match=rf"^{p}: cannot write: no space left"):
+        save_model(TABLE_I, p, fit={"e_rms_pct": 1.0})
+    assert p.read_bytes() == before and leftovers(tmp_path) == []
+    monkeypatch.undo()
+    with pytest.raises(OutputError, match="is a character device"):
+        save_model(TABLE_I, "/dev/null")
