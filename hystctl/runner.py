@@ -228,6 +228,7 @@ def _row(run, status: str, *, score=None, n=0, error: str | None = None) -> dict
         "reference": sig.kind,
         "frequency_hz": s.frequency,
         "seed": run.seed,
+        "dt_s": s.dt,
         "e_rms_pct": score.get("e_rms_pct"),
         "e_m_pct": score.get("e_m_pct"),
         "max_abs": score.get("max_abs"),
@@ -419,7 +420,7 @@ def _summary_frame(rows):
     rows = sorted(rows, key=lambda r: r["index"])
     df = pd.DataFrame([{c: r.get(c) for c in SUMMARY_COLUMNS} for r in rows],
                       columns=list(SUMMARY_COLUMNS))
-    for col in ("frequency_hz", "e_rms_pct", "e_m_pct", "max_abs", "mean_abs",
+    for col in ("frequency_hz", "dt_s", "e_rms_pct", "e_m_pct", "max_abs", "mean_abs",
                 "window_start_s", "window_end_s"):
         df[col] = df[col].astype(float)  # missing values (a drive's metrics) become NaN
     return df

@@ -83,6 +83,7 @@ SUMMARY_COLUMNS = (
     "reference",
     "frequency_hz",
     "seed",
+    "dt_s",
     "e_rms_pct",
     "e_m_pct",
     "max_abs",
@@ -105,6 +106,7 @@ DATA_FORMAT = "%.17g"
 #: printf formats of summary.csv's numeric columns
 SUMMARY_FORMATS = {
     "frequency_hz": "%.6g",
+    "dt_s": "%.6g",
     "e_rms_pct": "%.4f",
     "e_m_pct": "%.4f",
     "max_abs": "%.6g",

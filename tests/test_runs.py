@@ -236,7 +236,7 @@ def test_summary_format_is_fixed():
     lines = text.splitlines()
     assert lines[0] == ",".join(SUMMARY_COLUMNS)
     assert lines[1].startswith("e,000,0,,,,1,,,")
-    assert lines[2].startswith("e,001,1,,,,0.1,,1.2346,")
+    assert lines[2].startswith("e,001,1,,,,0.1,,,1.2346,")  # seed, dt_s empty
     assert lines[2].endswith(',FAILED,"bad, ""quoted"""')
     assert format_summary(list(reversed(rows))) == text
 

@@ -77,6 +77,9 @@ class HysteresisModel(ABC):
     kind: ClassVar[str] = ""
     #: model takes ``dt`` (rate-dependent)
     needs_dt: ClassVar[bool] = False
+    #: input signals per sample (2 for a model of voltage and load, as the piezo paper's CRPI);
+    #: ``predict`` takes shape (n,) for one, (n, n_inputs) for more
+    n_inputs: ClassVar[int] = 1
     #: the model file's schema of this kind (:mod:`hystctl.modelfile`)
     Schema: ClassVar[type[BaseModel]] = FileSchema
 
@@ -138,8 +141,9 @@ class HysteresisModel(ABC):
 
         Parameters
         ----------
-        u : array_like, shape (n,)
-            Input samples in the model's input units.
+        u : array_like, shape (n,) or (n, n_inputs)
+            Input samples in the model's input units (one column per input when the model
+            takes several, :attr:`n_inputs`).
         dt : float, optional
             Sample time in s; required by rate-dependent models.
         state : {"zero", "input"} or ndarray, optional
@@ -154,8 +158,11 @@ class HysteresisModel(ABC):
             Final state, to continue the run with another call.
         """
         u = np.ascontiguousarray(u, dtype=float)
-        if u.ndim != 1 or u.size == 0:
+        if self.n_inputs == 1 and (u.ndim != 1 or u.size == 0):
             raise InputError(f"{self.kind}.predict: expected a non-empty 1-D input, got {u.shape}")
+        if self.n_inputs > 1 and (u.ndim != 2 or u.shape[0] == 0 or u.shape[1] != self.n_inputs):
+            raise InputError(f"{self.kind}.predict: expected {self.n_inputs} input columns, shape "
+                             f"(n, {self.n_inputs}) with n > 0, got {u.shape}")
         if not np.all(np.isfinite(u)):
             raise InputError(f"{self.kind}.predict: the input contains NaN or infinite values")
         if self.needs_dt:
