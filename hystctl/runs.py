@@ -30,6 +30,14 @@ ends at a row boundary, with two exceptions a writer cannot prevent and a reader
 - a write that fails part-way (disk full) is cut back to the last whole chunk
   (``ftruncate``) before the error is raised, so the file still ends at a row boundary and
   :attr:`DataWriter.rows` is the rows on disk.
+
+A writer holds an exclusive ``flock`` on its data.csv while it is open (a second writer of the
+same file is refused), which the kernel drops when the writer dies. A run whose writer was
+killed (a worker process stopped with SIGKILL when ``track`` was interrupted) is ended by
+:func:`finish_unfinished`: it waits for that ``flock`` to go, cuts a partial last row off
+(:func:`repair_data_csv`), and records the whole rows as ``samples``. A stop request
+(Ctrl-C, SIGTERM: :mod:`hystctl.interrupts`) never falls between a chunk written and its rows
+counted, or into the writing of a terminal status.
 """
 
 from __future__ import annotations
@@ -39,7 +47,7 @@ import json
 import math
 import os
 import platform
-import signal
+import time
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from datetime import UTC, datetime
@@ -49,7 +57,14 @@ from typing import Any
 import numpy as np
 
 from hystctl.errors import DataError
-from hystctl.safeio import OutputError, atomic_write, os_error, write_target
+from hystctl.interrupts import deferred, signal_reason
+from hystctl.safeio import (
+    OutputError,
+    atomic_write,
+    os_error,
+    remove_stale_temps,
+    write_target,
+)
 
 __all__ = [
     "SUMMARY_COLUMNS",
@@ -62,6 +77,8 @@ __all__ = [
     "DataCsv",
     "read_data_csv",
     "count_data_rows",
+    "repair_data_csv",
+    "json_text",
     "write_json_atomic",
     "write_meta",
     "read_meta",
@@ -255,14 +272,25 @@ class DataWriter:
             self._fd: int | None = self._open(target, os.O_RDWR)
             self._resume(header)
         else:
-            self._fd = self._open(target, os.O_WRONLY | os.O_CREAT | os.O_TRUNC)
+            # not O_TRUNC: a file another live writer holds is refused before it is touched
+            self._fd = self._open(target, os.O_WRONLY | os.O_CREAT)
+            try:
+                os.ftruncate(self._fd, 0)
+            except OSError as exc:
+                self.close()
+                raise os_error(exc, self.path, "write", error=self._error) from None
             self._write(header)
 
     def _open(self, target: Path, flags: int) -> int:
         try:
-            return os.open(target, flags | getattr(os, "O_CLOEXEC", 0), 0o666)
+            fd = os.open(target, flags | getattr(os, "O_CLOEXEC", 0), 0o666)
         except OSError as exc:
             raise os_error(exc, self.path, "write", error=self._error) from None
+        if _try_flock(fd) is False:
+            os.close(fd)
+            raise self._error(f"{self.path}: another process is writing this file; wait for "
+                              "it to end, or write elsewhere")
+        return fd
 
     def _resume(self, header: bytes) -> None:
         rows, partial, got = _scan_rows(self._fd, self.path)
@@ -305,12 +333,18 @@ class DataWriter:
         self._size += len(buf)
 
     def append(self, data: Mapping[str, np.ndarray]) -> None:
-        """Write one chunk: ``data[name]`` for every column, all the same length."""
+        """Write one chunk: ``data[name]`` for every column, all the same length.
+
+        A stop request (:mod:`hystctl.interrupts`) arriving during the write is raised after
+        it, when the chunk is on disk and counted in :attr:`rows`.
+        """
         block = np.column_stack([np.asarray(data[c], dtype=float) for c in self.columns])
         if block.shape[0] == 0:
             return
-        self._write(format_block(block))
-        self.rows += block.shape[0]
+        buf = format_block(block)
+        with deferred():
+            self._write(buf)
+            self.rows += block.shape[0]
 
     def close(self) -> None:
         """Close the file (idempotent), ``fsync``-ing it first unless told not to."""
@@ -330,6 +364,62 @@ class DataWriter:
 
     def __exit__(self, *exc) -> None:
         self.close()
+
+
+def _try_flock(fd: int) -> bool | None:
+    """The writer's exclusive ``flock`` on a data file: True taken, False held by another
+    open file (a live writer), None where the file system has no locks. The kernel drops it
+    when the writer dies, however it dies."""
+    try:
+        import fcntl
+    except ImportError:  # pragma: no cover - not POSIX
+        return None
+    try:
+        fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        return True
+    except BlockingIOError:
+        return False
+    except OSError:
+        return None
+
+
+def repair_data_csv(path: str | os.PathLike, *, wait: float = 0.0) -> tuple[int, int] | None:
+    """Cut a trailing partial row off a data.csv whose writer is gone.
+
+    Parameters
+    ----------
+    path : path
+        The file (a missing file is ``(0, 0)``).
+    wait : float
+        Seconds to wait for a live writer (one holding the file's ``flock``) to end.
+
+    Returns
+    -------
+    (rows, cut) or None
+        Whole data rows kept and bytes cut off; ``None`` when a writer still holds the file
+        after ``wait`` seconds (the file is then left as it is).
+    """
+    try:
+        fd = os.open(path, os.O_RDWR | getattr(os, "O_CLOEXEC", 0))
+    except FileNotFoundError:
+        return 0, 0
+    except OSError as exc:
+        raise os_error(exc, path, "repair") from None
+    try:
+        deadline = time.monotonic() + wait
+        while _try_flock(fd) is False:
+            if time.monotonic() >= deadline:
+                return None
+            time.sleep(0.02)
+        rows, partial, _ = _scan_rows(fd, Path(path))
+        if partial:
+            try:
+                os.ftruncate(fd, os.fstat(fd).st_size - partial)
+            except OSError as exc:
+                raise os_error(exc, path, "repair") from None
+        return rows, partial
+    finally:
+        os.close(fd)
 
 
 def _scan_rows(fd: int, path: Path) -> tuple[int, int, bytes]:
@@ -449,11 +539,15 @@ def read_data_csv(path: str | os.PathLike) -> DataCsv:
     return DataCsv(columns, data, data.shape[0], dropped, note)
 
 
+def json_text(data: Any) -> str:
+    """The JSON text hystctl writes (meta.json, fit.json): indented, numpy values as numbers."""
+    return json.dumps(data, indent=2, sort_keys=False, default=_json_default) + "\n"
+
+
 def write_json_atomic(path: Path, data: Any) -> None:
     """Write JSON to ``path`` whole or not at all (:func:`hystctl.safeio.atomic_write`: a
     temporary file of its own, fsync, rename; an OS error is one message)."""
-    atomic_write(path, json.dumps(data, indent=2, sort_keys=False, default=_json_default)
-                 + "\n")
+    atomic_write(path, json_text(data))
 
 
 def _json_default(obj: Any) -> Any:
@@ -560,41 +654,38 @@ def finish_meta(
                 error=reason if status != "COMPLETED" else None)
     if duration_s is not None:
         meta["duration_s"] = round(duration_s, 6)
-    write_meta(folder, meta)
+    with deferred():  # a stop request waits until the status is on disk
+        write_meta(folder, meta)
     return meta
 
 
-def finish_unfinished(folder: Path, reason: str) -> dict[str, Any] | None:
-    """Mark a run whose process is gone INTERRUPTED (if meta.json says RUNNING or PENDING),
-    with the samples counted on disk; a terminal run is left as it is.
+def finish_unfinished(folder: Path, reason: str, *, status: str = "INTERRUPTED",
+                      wait: float = 5.0) -> dict[str, Any] | None:
+    """End a run whose writer is gone: if meta.json says RUNNING or PENDING, mark it
+    ``status`` with ``reason`` and the rows on disk; a terminal run is left as it is.
+
+    Before counting, it waits up to ``wait`` seconds for the writer's ``flock`` on data.csv to
+    go (a killed worker's, dropped by the kernel as it dies), cuts a partial last row off
+    (:func:`repair_data_csv`), and removes the temporary files of dead writers
+    (:func:`hystctl.safeio.remove_stale_temps`), so the folder holds whole rows and no
+    ``*.tmp``.
 
     Returns
     -------
     dict or None
-        Its metadata (``None`` when the folder has no meta.json).
+        Its metadata (``None`` when the folder has no readable meta.json).
     """
     try:
         meta = read_meta(folder)
     except DataError:
+        remove_stale_temps(folder)
         return None
     if meta.get("status") in TERMINAL:
         return meta
-    return finish_meta(folder, meta, "INTERRUPTED", reason=reason)
-
-
-def signal_reason(signum: int | None) -> str:
-    """The INTERRUPTED reason for a signal: ``"interrupted (Ctrl-C)"``, ``"interrupted
-    (SIGTERM)"``; ``signum=None`` (a process that ended without one) gives
-    ``"interrupted (the process ended)"``."""
-    if signum is None:
-        return "interrupted (the process ended)"
-    if signum == signal.SIGINT:
-        return "interrupted (Ctrl-C)"
-    try:
-        name = signal.Signals(signum).name
-    except ValueError:
-        name = f"signal {signum}"
-    return f"interrupted ({name})"
+    got = repair_data_csv(Path(folder) / "data.csv", wait=wait)
+    remove_stale_temps(folder)
+    samples = got[0] if got is not None else None  # None: counted as it is
+    return finish_meta(folder, meta, status, reason=reason, samples=samples)
 
 
 def _fmt(col: str, value: Any) -> str:
