@@ -223,8 +223,11 @@ def size_runs(duration: float, dt: float, *, runs: int = 1, columns: int = 7) ->
     RunSize
         Infinite sizes when ``duration / dt`` is not finite (checked by :func:`check_runs_size`).
     """
-    with_nan = not (math.isfinite(duration) and math.isfinite(dt) and dt > 0)
-    n = math.inf if with_nan else math.floor(duration / dt + 1e-9)
+    q = duration / dt if (math.isfinite(duration) and math.isfinite(dt) and dt > 0) else math.inf
+    # a float, never an int: 1e300 s at 1e-10 s overflows to inf, which floor() cannot take
+    # rounding error below the next whole sample counts as it: 2 s / 1e-9 s is
+    # 1999999999.9999998 in floating point, and 2e9 samples
+    n = float(math.floor(q + max(1e-9, q * 1e-15))) if math.isfinite(q) else math.inf
     total = n * runs
     return RunSize(
         samples_per_run=n,

@@ -29,7 +29,8 @@ from hystctl.models.base import HysteresisModel
 from hystctl.registry import MODELS
 from hystctl.yamlio import YamlDoc, dump_yaml, load_yaml, validate
 
-__all__ = ["load_model", "save_model", "model_from_dict", "model_spec", "model_class"]
+__all__ = ["load_model", "save_model", "model_text", "model_from_dict", "model_spec",
+           "model_class"]
 
 
 def model_class(kind: str, *, where: str = "") -> type[HysteresisModel]:
@@ -59,6 +60,7 @@ def model_spec(doc: YamlDoc, path: tuple = ()) -> HysteresisModel:
         where = doc.where((*path, "kind"))
         got = "missing" if kind is None else f"unknown kind {kind!r}"
         raise ModelFileError(f"{where}: kind: {got}; valid kinds: {MODELS.valid_text()}")
+    _check_size(doc, path, data)
     cls = model_class(kind)
     spec = validate(cls.Schema, doc, error=ModelFileError, path=path)
     try:
@@ -69,6 +71,35 @@ def model_spec(doc: YamlDoc, path: tuple = ()) -> HysteresisModel:
         # value errors found by the model itself (e.g. unsorted thresholds) get the file name
         field = str(exc).split(":", 1)[0].split(".")[-1]
         raise ModelFileError(f"{doc.where((*path, field))}: {exc}") from None
+
+
+#: per-model lists that are not one value per operator
+_NOT_PER_OPERATOR = ("poly",)
+
+
+def _check_size(doc: YamlDoc, path: tuple, data: dict) -> None:
+    """Refuse a model with more operators than :func:`hystctl.limits.check_operators` allows,
+    from its lists' lengths, before the schema builds anything from them (a model of 2 M
+    operators took over 60 s and 1.7 GB)."""
+    from hystctl.limits import check_operators
+
+    longest = None
+    for key, value in data.items():
+        if isinstance(value, list) and key not in _NOT_PER_OPERATOR and (
+                longest is None or len(value) > len(data[longest])):
+            longest = key
+    if longest is not None:
+        check_operators(len(data[longest]), where=f"{doc.where((*path, longest))}: {longest}",
+                        error=ModelFileError)
+
+
+def model_text(model: HysteresisModel, *, fit: dict[str, Any] | None = None) -> str:
+    """The model file's text for ``model`` (and optional fit information), as
+    :func:`save_model` writes it."""
+    data = model.to_dict()
+    if fit:
+        data["fit"] = fit
+    return dump_yaml(data)
 
 
 def model_from_dict(data: dict[str, Any], *, source: str = "<model>") -> HysteresisModel:
@@ -105,7 +136,4 @@ def save_model(
     """
     from hystctl.safeio import atomic_write
 
-    data = model.to_dict()
-    if fit:
-        data["fit"] = fit
-    atomic_write(Path(path), dump_yaml(data))
+    atomic_write(Path(path), model_text(model, fit=fit))

@@ -39,6 +39,14 @@ least that keeps the sampled sine's peak error below 1.3 % of its amplitude), li
 the plant's amplifier range, a drive voltage or a feedforward voltage outside the limits, a
 normalized reference outside [0, 1], a model that cannot be inverted on the reference's
 range, and a scoring window outside the run.
+
+Before any of those (which sample the signals), a spec is sized from its numbers alone
+(:func:`size_spec`, :mod:`hystctl.limits`): ``.inf`` or ``.nan`` where a finite number is
+needed, a sweep that expands to more runs than the limit (refused from the lists' lengths,
+before the product is built), runs beyond the samples per run, samples in all or bytes of
+data.csv, an identification stage with too many operators or too large a regressor. The
+limits are raised with environment variables (the message names the one to set), not from
+the spec: a spec is a file a user may have been sent, and ``validate`` must be safe on it.
 """
 
 from __future__ import annotations
@@ -55,6 +63,15 @@ from pydantic import BaseModel, ConfigDict, Field, TypeAdapter, field_validator,
 
 from hystctl import builders
 from hystctl.errors import HystctlError, SpecError
+from hystctl.limits import (
+    BYTES_PER_VALUE,
+    RunSize,
+    check_fit_size,
+    check_operators,
+    check_runs_size,
+    check_sweep_size,
+    size_runs,
+)
 from hystctl.registry import CONTROLLERS, MODELS, PLANTS, PYTHON_KIND, SIGNALS
 from hystctl.yamlio import YamlDoc, load_yaml, validate
 
@@ -67,6 +84,7 @@ __all__ = [
     "expand",
     "derive_seed",
     "check_spec",
+    "size_spec",
 ]
 
 #: fewest samples per period of the fastest reference component a spec may ask for
@@ -290,12 +308,17 @@ class RunSpec:
 
 @dataclass
 class LoadedSpec:
-    """A validated spec file: the base spec, its runs, and where it came from."""
+    """A validated spec file: the base spec, its runs, and where it came from.
+
+    ``size`` is what the runs will take (:func:`size_spec`), computed before anything was
+    allocated.
+    """
 
     spec: ExperimentSpec
     runs: list[RunSpec]
     doc: YamlDoc
     path: Path
+    size: RunSize | None = None
 
     def where(self, *field_path) -> str:
         """``file:line`` of a field."""
@@ -411,6 +434,41 @@ def _shape_problem(s: ExperimentSpec) -> tuple[tuple, str] | None:
     return None
 
 
+def _signals_of(s: ExperimentSpec) -> list[tuple[tuple[str, ...], Any]]:
+    """Every signal of a spec with its field path (reference/drive, inputs, excitation)."""
+    out: list[tuple[tuple[str, ...], Any]] = []
+    for name in ("reference", "drive"):
+        if getattr(s, name) is not None:
+            out.append(((name,), getattr(s, name)))
+    out += [(("inputs", k), v) for k, v in s.inputs.items()]
+    if s.model is not None and s.model.kind == "identify":
+        out.append((("model", "excitation"), s.model.excitation))
+    return out
+
+
+def _finite_problem(s: ExperimentSpec) -> tuple[tuple, str] | None:
+    """A number YAML spells ``.inf`` or ``.nan`` where a spec needs a finite one.
+
+    Checked before anything is derived from it: ``frequency: .inf`` once passed ``> 0`` and
+    was then blamed on ``dt`` ("0 samples per period, dt <= 0 s").
+    """
+    fields: list[tuple[tuple, Any]] = [(("dt",), s.dt), (("duration",), s.duration),
+                                       (("chunk",), s.chunk)]
+    if s.model is not None and s.model.kind == "identify":
+        fields.append((("model", "duration"), s.model.duration))
+    for path, sig in _signals_of(s):
+        for name, value in sig:
+            values = value if isinstance(value, list) else [value]
+            for i, v in enumerate(values):
+                at = (*path, name) if not isinstance(value, list) else (*path, name, i)
+                fields.append((at, v))
+    for path, v in fields:
+        if isinstance(v, float) and not math.isfinite(v):
+            return (path, f"{v} is not a finite number; give a finite value"
+                    + (" in Hz (> 0)" if path[-1] in ("frequency", "f0", "f1") else ""))
+    return None
+
+
 def _check_kind_at(doc: YamlDoc, value: Any, where: tuple, name: str, valid) -> None:
     if not isinstance(value, dict):
         return  # pydantic reports the wrong type
@@ -465,6 +523,9 @@ def _expand_raw(doc: YamlDoc) -> tuple[ExperimentSpec, list[RunSpec]]:
             raise SpecError(
                 f"{doc.where(('sweep', key))}: sweep.{key}: expected a non-empty list of values"
             )
+    # sized from the list lengths before the product is built (a few lines can ask for 1e6)
+    check_sweep_size({k: len(sweep[k]) for k in keys}, where=doc.where(("sweep",)),
+                     error=SpecError)
     seed = raw.get("seed", 0)
     seed = seed if isinstance(seed, int) and seed >= 0 else 0
     runs: list[RunSpec] = []
@@ -498,7 +559,7 @@ def _expand_raw(doc: YamlDoc) -> tuple[ExperimentSpec, list[RunSpec]]:
                 raise
             which = ", ".join(f"{k}={v}" for k, v in labels.items())
             raise SpecError(f"{exc.message}\n  (in the sweep run {index}: {which})") from None
-        problem = _shape_problem(run_spec)
+        problem = _finite_problem(run_spec) or _shape_problem(run_spec)
         if problem is not None:
             fpath, msg = problem
             field_name = ".".join(fpath) or "(top level)"
@@ -754,6 +815,105 @@ def check_model_for_reference(model, plant, r_n, limits, *, where: str, run_id: 
         )
 
 
+#: columns of a run's data.csv before its ``inputs:`` (t, r, u, y and the DEA twin's r_n, u_n,
+#: y_n): the size estimate's; a plant's own columns are known only once it is built
+_BASE_COLUMNS = 7
+
+
+def _length(s: ExperimentSpec) -> tuple[float, tuple[str, ...]]:
+    """Simulated seconds of a run and the field that sets them, from the numbers alone (never
+    from :attr:`ExperimentSpec.run_duration`, which a hostile spec can overflow)."""
+    sig = s.signal
+    name = "reference" if s.reference is not None else "drive"
+    own = sig.own_duration()
+    if own is not None:
+        return float(own), (name, "frequency")
+    if s.duration is not None:
+        return float(s.duration), ("duration",)
+    return s.cycles / sig.frequency, ("cycles",)
+
+
+def size_spec(loaded: LoadedSpec, *, overrides=None) -> RunSize:
+    """Size a spec's runs (and identification) from its numbers, and refuse past the limits.
+
+    Nothing is sampled or allocated: the samples of each run are ``duration / dt`` (its
+    ``duration``, ``cycles / frequency``, or the length a staircase fixes), the bytes of
+    data.csv are samples x columns x :data:`hystctl.limits.BYTES_PER_VALUE`. The limits
+    (:mod:`hystctl.limits`: samples per run, samples in all, GB written, operators and the
+    fit's regressor of an ``identify`` stage) are raised with their environment variables,
+    which the messages name. A spec cannot raise its own limits: a spec is a file a user may
+    have been sent, and ``hystctl validate`` must be safe to run on it.
+
+    Returns
+    -------
+    RunSize
+        The runs' size (the identification's samples are checked, not added).
+
+    Raises
+    ------
+    SpecError
+        ``file:line: field: a run of N samples is beyond the limit of ...`` (exit code 2).
+    """
+    doc, base = loaded.doc, loaded.spec
+    stage = base.model
+    if stage is not None and stage.kind == "identify":
+        _size_identification(loaded, stage, overrides)
+    if not loaded.runs:
+        return RunSize(0, 0, _BASE_COLUMNS, 0, 0, 0)
+    biggest, where, total, columns = None, "", 0.0, _BASE_COLUMNS
+    for run in loaded.runs:
+        s = run.spec
+        seconds, field_path = _length(s)
+        cols = _BASE_COLUMNS + len(s.inputs)
+        one = size_runs(seconds, s.dt, columns=cols)
+        if biggest is None or not one.samples_per_run <= biggest.samples_per_run:
+            biggest = one
+            where = f"{doc.where(field_path)}: {'.'.join(field_path)}"
+            if len(loaded.runs) > 1:
+                where += f" [run {run.run_id}]"
+        total += one.samples_per_run
+        columns = max(columns, cols)
+        if not math.isfinite(total):
+            break
+    check_runs_size(biggest, where=where, overrides=overrides, error=SpecError)
+    size = RunSize(
+        samples_per_run=biggest.samples_per_run,
+        runs=len(loaded.runs),
+        columns=columns,
+        total_samples=total,
+        bytes_to_write=total * columns * BYTES_PER_VALUE,
+        memory_bytes=biggest.memory_bytes,
+    )
+    at = doc.where(("sweep",)) + ": sweep" if base.sweep else where
+    return check_runs_size(size, where=at, overrides=overrides, error=SpecError)
+
+
+def _size_identification(loaded: LoadedSpec, stage, overrides) -> None:
+    """The excitation's samples and the fit's operators and regressor, before either exists."""
+    doc, s = loaded.doc, loaded.spec
+    sig = stage.excitation
+    own = sig.own_duration()
+    if own is not None:
+        seconds, at = float(own), ("model", "excitation", "frequency")
+    elif stage.duration is not None:
+        seconds, at = float(stage.duration), ("model", "duration")
+    elif sig.frequency_hz:
+        seconds, at = 5.0 / sig.frequency_hz, ("model", "excitation", "frequency")
+    else:
+        return  # a sweep without duration: refused by the spec checks
+    size = size_runs(seconds, s.dt, columns=6)
+    check_runs_size(size, where=f"{doc.where(at)}: {'.'.join(at)}", overrides=overrides,
+                    error=SpecError)
+    fit = stage.fit
+    n_ops = len(fit.thresholds) if fit.thresholds is not None else fit.n_operators
+    if n_ops is not None:
+        key = "thresholds" if fit.thresholds is not None else "n_operators"
+        where = f"{doc.where(('model', 'fit', key))}: model.fit.{key}"
+        check_operators(n_ops, where=where, overrides=overrides, error=SpecError)
+        check_fit_size(int(size.samples_per_run), n_ops, where=where, overrides=overrides,
+                       error=SpecError)
+
+
 def load_spec(path: str | Path, *, check: bool = True) -> LoadedSpec:
     """Read, validate and expand a spec file.
 
@@ -783,6 +943,7 @@ def load_spec(path: str | Path, *, check: bool = True) -> LoadedSpec:
     first, runs = _expand_raw(doc)
     spec = first.model_copy(update={"sweep": doc.data.get("sweep") or {}})
     loaded = LoadedSpec(spec=spec, runs=runs, doc=doc, path=path)
+    loaded.size = size_spec(loaded)  # before check_spec samples a signal
     if check:
         check_spec(loaded)
     return loaded

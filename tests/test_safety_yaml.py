@@ -187,9 +187,11 @@ def test_fast_loader_gives_what_pyyaml_gives():
             assert x == y or (isinstance(x, float) and math.isnan(x) and math.isnan(y)), key
 
 
-def test_large_valid_model_loads_in_reasonable_time(tmp_path):
+def test_large_valid_model_loads_in_reasonable_time(tmp_path, monkeypatch):
     """A 1 MB model (25 000 operators) loads in well under a second on the CI machine;
-    before, the pure-Python parser ran twice (a 50 MB file took 53 s)."""
+    before, the pure-Python parser ran twice (a 50 MB file took 53 s). 25 000 operators are
+    beyond the default operator limit (10 000): refused by default, loaded once the user
+    raises the limit."""
     import numpy as np
 
     n = 25_000
@@ -199,6 +201,11 @@ def test_large_valid_model_loads_in_reasonable_time(tmp_path):
             f"weights: [{', '.join(repr(x) for x in w.tolist())}]\n")
     p = write(tmp_path, text)
     assert p.stat().st_size > 5e5
+    monkeypatch.delenv("HYSTCTL_MAX_OPERATORS", raising=False)
+    with pytest.raises(ModelFileError, match=r"model.yaml:2: thresholds: 25,000 operators are "
+                       r"beyond the limit of 10,000.*HYSTCTL_MAX_OPERATORS=25000"):
+        load_model(p)
+    monkeypatch.setenv("HYSTCTL_MAX_OPERATORS", "25000")
     t0 = time.perf_counter()
     m = load_model(p)
     assert time.perf_counter() - t0 < 3.0
