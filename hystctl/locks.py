@@ -237,6 +237,27 @@ class FolderLock:
         os.pwrite(fd, line.encode("utf-8"), 0)
         os.fsync(fd)
 
+    def check(self) -> None:
+        """Refuse, as :meth:`acquire` would, when a live process holds the lock, without
+        taking it or writing anything (a command checks its outputs before any work).
+
+        Raises
+        ------
+        LockError
+            The message names the holder.
+        """
+        try:
+            fd = os.open(self.path, os.O_RDONLY)
+        except OSError:
+            return  # no lock (or an unreadable one: acquire says why)
+        try:
+            got = _flock(fd)
+            info = _parse(os.pread(fd, 4096, 0))
+            if got is False or (got is None and info is not None and info.alive()):
+                raise self._refuse(info)
+        finally:
+            os.close(fd)
+
     def acquire(self) -> str | None:
         """Take the lock, or raise naming its holder.
 

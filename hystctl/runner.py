@@ -22,6 +22,7 @@ from __future__ import annotations
 import os
 import time
 from collections.abc import Callable
+from contextlib import contextmanager
 from datetime import UTC, datetime
 from pathlib import Path
 from typing import Any
@@ -30,6 +31,7 @@ import numpy as np
 
 from hystctl import builders
 from hystctl.errors import HystctlError, InputError, RunError, SpecError
+from hystctl.safeio import OutputError
 
 __all__ = [
     "run_spec",
@@ -61,36 +63,31 @@ def _excite(plant, stage, dt: float, seed: int):
     return t, u, y
 
 
-def identify_model(loaded, *, plant=None, out: Path | None = None):
-    """Run a spec's ``identify`` stage: excite the plant, fit, optionally write files.
+#: the files an identification writes in its folder, in the order they are put in place
+IDENTIFY_FILES = ("data.csv", "fit.json", "model.yaml")
+_IDENTIFY_COLUMNS = ("t", "u", "y", "u_n", "y_n", "used")
 
-    Parameters
-    ----------
-    loaded : hystctl.spec.LoadedSpec
-    plant : Plant, optional
-        Default: the spec's plant.
-    out : Path, optional
-        Folder for ``model.yaml`` and ``data.csv`` (the excitation and the response).
 
-    Returns
-    -------
-    FitResult
-        ``.model_`` is the identified model (inverse direction for the DEA's DIHC: normalized
-        displacement -> normalized voltage, as Table I).
-    """
-    from hystctl.identify import fit
-    from hystctl.metrics import cycle_window
-    from hystctl.modelfile import save_model
-    from hystctl.models import Signal
-    from hystctl.spec import derive_seed
-
-    spec = loaded.spec
-    stage = spec.model
+def _stage(loaded):
+    """The spec's identification stage (exit 2 when it has none)."""
+    stage = loaded.spec.model
     if stage is None or stage.kind != "identify":
         raise SpecError(
             f"{loaded.where('model')}: model: this spec has no identification stage "
             "(model: {kind: identify, excitation: ..., fit: ...})"
         )
+    return stage
+
+
+def _identify(loaded, plant=None):
+    """Excite the plant and fit: ``(FitResult, the excitation's columns)``."""
+    from hystctl.identify import fit
+    from hystctl.metrics import cycle_window
+    from hystctl.models import Signal
+    from hystctl.spec import derive_seed
+
+    spec = loaded.spec
+    stage = _stage(loaded)
     if plant is None:
         plant = builders.build_plant(spec.plant, where=loaded.where("plant"), limits=spec.limits,
                                      search=loaded.path.resolve().parent)
@@ -125,22 +122,71 @@ def identify_model(loaded, *, plant=None, out: Path | None = None):
         )
     except HystctlError as exc:
         raise SpecError(f"{loaded.where('model', 'fit')}: model.fit: {exc.message}") from None
-    if out is not None:
-        from hystctl.runs import DataWriter
+    return result, {"t": t, "u": u, "y": y, "u_n": u_n, "y_n": y_n, "used": mask}
 
-        out = Path(out)
+
+def _write_identification(out: Path, result, table) -> None:
+    """``model.yaml``, ``fit.json`` and ``data.csv`` of an identification, all three or none.
+
+    Each goes to a temporary file of its own beside its destination
+    (:func:`hystctl.safeio.atomic_open`); only when all three are written are they renamed into
+    place, ``model.yaml`` last. A full disk or a read-only folder is one message and leaves no
+    temporary file and no half result (an old result stays as it was).
+    """
+    from contextlib import ExitStack
+
+    from hystctl.modelfile import model_text
+    from hystctl.runs import format_block, json_text
+    from hystctl.safeio import atomic_open, io_errors
+
+    with io_errors(out, "create the folder"):
         out.mkdir(parents=True, exist_ok=True)
-        save_model(result.model_, out / "model.yaml", fit=result.to_dict())
-        from hystctl.runs import write_json_atomic
+    block = np.column_stack([np.asarray(table[c], dtype=float) for c in _IDENTIFY_COLUMNS])
+    data = (",".join(_IDENTIFY_COLUMNS) + "\n").encode() + format_block(block)
+    texts = {"data.csv": data, "fit.json": json_text(result.to_dict()),
+             "model.yaml": model_text(result.model_, fit=result.to_dict())}
+    with ExitStack() as stack:  # the last opened is renamed first: model.yaml goes last
+        for name in reversed(IDENTIFY_FILES):
+            text = texts[name]
+            fh = stack.enter_context(atomic_open(out / name, "wb" if isinstance(text, bytes)
+                                                 else "w"))
+            fh.write(text)
 
-        write_json_atomic(out / "fit.json", result.to_dict())
-        with DataWriter(out / "data.csv", ("t", "u", "y", "u_n", "y_n", "used")) as w:
-            w.append({"t": t, "u": u, "y": y, "u_n": u_n, "y_n": y_n, "used": mask})
+
+def identify_model(loaded, *, plant=None, out: Path | None = None):
+    """Run a spec's ``identify`` stage: excite the plant, fit, optionally write files.
+
+    Parameters
+    ----------
+    loaded : hystctl.spec.LoadedSpec
+    plant : Plant, optional
+        Default: the spec's plant.
+    out : Path, optional
+        Folder for ``model.yaml``, ``fit.json`` and ``data.csv`` (the excitation and the
+        response), written all or none (:func:`_write_identification`). The caller owns the
+        folder: :func:`identify_spec` checks and locks it, :func:`run_spec` writes
+        ``DIR/identify`` inside the run folder it holds.
+
+    Returns
+    -------
+    FitResult
+        ``.model_`` is the identified model (inverse direction for the DEA's DIHC: normalized
+        displacement -> normalized voltage, as Table I).
+    """
+    result, table = _identify(loaded, plant)
+    if out is not None:
+        _write_identification(Path(out), result, table)
     return result
 
 
-def identify_spec(spec_path: str | Path, out: str | Path | None = None):
+def identify_spec(spec_path: str | Path, out: str | Path | None = None, *, force: bool = False,
+                  on_note: Callable[[str], None] | None = None):
     """``hystctl identify SPEC``: excite the plant as the spec says and identify the model.
+
+    The output folder is checked before the plant is excited (:func:`_own_folder`): a file
+    where the folder should be, a folder of the user's or of another spec, an earlier
+    identification (replaced only with ``force``), an input among the files written, a
+    folder that cannot be written or another hystctl writing it: each one message, exit 2.
 
     Parameters
     ----------
@@ -150,16 +196,240 @@ def identify_spec(spec_path: str | Path, out: str | Path | None = None):
         Output folder (default ``runs/<spec stem>/identify``): ``model.yaml`` (with the fit's
         errors in its ``fit:`` block), ``fit.json`` (the same block) and ``data.csv``
         (t [s], u [kV], y [mm], u_n, y_n normalized, used: 1 where the fit used the sample).
+    force : bool
+        Replace an earlier result, or write into a folder that is not hystctl's
+        (``--force``; an input is never replaced).
+    on_note : callable, optional
+        Called with a line for the user (a stale lock taken over, a result replaced).
 
     Returns
     -------
     FitResult
     """
-    from hystctl.spec import load_spec
+    from hystctl.limits import BYTES_PER_VALUE, size_runs
+    from hystctl.outputs import FolderOwner
+    from hystctl.spec import excitation_duration, load_spec
 
     loaded = load_spec(spec_path, check=False)
+    stage = _stage(loaded)
     out = Path(out) if out is not None else Path("runs") / Path(spec_path).stem / "identify"
-    return identify_model(loaded, out=out)
+    own = excitation_duration(stage)
+    seconds = own if own is not None else stage.excitation.own_duration() or 0.0
+    nbytes = size_runs(seconds, loaded.spec.dt).samples_per_run * 6 * BYTES_PER_VALUE
+    owner = FolderOwner.of("identify", spec_path, loaded.spec.experiment)
+    note = on_note or _no_note
+    with _own_folder(out, owner=owner, inputs=_spec_inputs(loaded), force=force,
+                     writes=IDENTIFY_FILES, expected_bytes=nbytes, note=note) as check:
+        _replace_or_refuse(out, check, force=force, what="identification", note=note)
+        return identify_model(loaded, out=out)
+
+
+# -- output folders: checked before the work, one writer, earlier results -------------------
+def _no_note(line: str) -> None:
+    """Drop a note (no callback given)."""
+
+
+def _spec_inputs(loaded) -> dict[str, Path]:
+    """The files a spec's command reads: the spec, and the model files it names."""
+    inputs = {"SPEC": loaded.path}
+    here = loaded.path.resolve().parent
+    for run in [*loaded.runs, None]:
+        m = loaded.spec.model if run is None else run.spec.model
+        if m is not None and m.kind == "file":
+            inputs.setdefault(f"model.path {m.path}", here / m.path)
+    return inputs
+
+
+#: a user's files a track folder may hold that ``--force`` keeps (track writes no such file at
+#: its top level; hystctl.outputs counts them as hystctl's in an identify folder)
+_NOT_TRACK_FILES = ("data.csv", "meta.json", "model.yaml", "fit.json")
+
+
+@contextmanager
+def _own_folder(out: Path, *, owner, inputs, force: bool, writes, expected_bytes: float,
+                note: Callable[[str], None]):
+    """Check ``out`` before any work, then hold its lock while the block writes it.
+
+    In order: a live writer's lock is refused (naming it) and the folder checked
+    (:func:`hystctl.outputs.check_output_folder`), both without writing anything; then the
+    folder is created, its lock taken (a dead writer's is taken over, said in a note, and the
+    runs it left RUNNING are marked INTERRUPTED with their rows), checked again now that no
+    one else writes it, and claimed (:func:`hystctl.outputs.claim_folder`).
+
+    Yields
+    ------
+    FolderCheck
+        What the folder holds (its ``stale`` entries: an earlier result).
+    """
+    from hystctl.locks import FolderLock
+    from hystctl.outputs import check_output_folder, claim_folder
+    from hystctl.safeio import io_errors
+
+    def check():
+        return check_output_folder(out, owner=owner, inputs=inputs, force=force, writes=writes,
+                                   expected_bytes=expected_bytes)
+
+    lock = FolderLock(out)
+    if out.is_dir():
+        lock.check()
+    check()
+    created = not out.exists()
+    with io_errors(out, "create the folder"):
+        out.mkdir(parents=True, exist_ok=True)
+    try:
+        took_over = lock.acquire()
+    except BaseException:
+        if created:
+            _remove_empty(out)
+        raise
+    try:
+        if took_over:
+            note(f"{took_over}; its unfinished runs are marked INTERRUPTED")
+            _end_dead_writers_runs(out)
+        found = check()
+        claim_folder(out, owner)
+        yield found
+    finally:
+        lock.release()
+
+
+def _remove_empty(folder: Path) -> None:
+    try:
+        folder.rmdir()
+    except OSError:
+        pass
+
+
+def _end_dead_writers_runs(out: Path) -> None:
+    """Runs left RUNNING by a writer that died: INTERRUPTED, with the rows on disk."""
+    from hystctl.runs import finish_unfinished
+    from hystctl.safeio import remove_stale_temps
+
+    remove_stale_temps(out)
+    for meta in sorted(out.glob("*/meta.json")):
+        finish_unfinished(meta.parent, "interrupted (the process writing it ended)")
+
+
+def _describe(out: Path, stale) -> str:
+    """``"summary.csv, 4 run folders: 3 COMPLETED, 1 INTERRUPTED"`` of an earlier result."""
+    from collections import Counter
+
+    from hystctl.errors import DataError
+    from hystctl.runs import read_meta
+
+    statuses: Counter = Counter()
+    files = []
+    for p in stale:
+        if p.is_dir() and (p / "meta.json").exists():
+            try:
+                statuses[str(read_meta(p).get("status"))] += 1
+            except DataError:
+                statuses["unreadable"] += 1
+        else:
+            files.append(p.name)
+    parts = files
+    if statuses:
+        n = sum(statuses.values())
+        parts = [*files, f"{n} run folder{'s' if n != 1 else ''}: "
+                 + ", ".join(f"{v} {k}" for v, k in sorted(
+                     ((v, k) for k, v in statuses.items()), reverse=True))]
+    return ", ".join(parts) or "an empty result"
+
+
+def _replace_or_refuse(out: Path, check, *, force: bool, what: str,
+                       note: Callable[[str], None], keep=()) -> None:
+    """An earlier result in ``out`` is replaced with ``force`` (said), else refused."""
+    from hystctl.outputs import MARKER, clear_run_folder
+
+    stale = [p for p in check.stale if p.name != MARKER and p.name not in keep]
+    if not stale:
+        return
+    desc = _describe(out, stale)
+    whose = "this spec" if check.same_owner or check.owner is None else \
+        check.owner.describe()
+    if not force:
+        raise OutputError(f"--out {out}: holds an earlier {what} of {whose} ({desc}); use "
+                          "--force to replace it, or choose another folder")
+    removed = clear_run_folder(out, keep=keep)
+    if removed:
+        note(f"{out}: replaced the earlier {what} of {whose} ({desc})")
+
+
+def _earlier_runs(out: Path, check, loaded, *, force: bool, resume: bool,
+                  note: Callable[[str], None]) -> dict[str, dict]:
+    """What ``track`` does with an earlier result in ``out``.
+
+    Nothing there: nothing. ``force``: it is replaced (said). ``resume``: the completed runs
+    of this spec as it is now are kept (their ``meta.json``, by run id); the others are run
+    again; a run folder this spec no longer makes refuses the resume. Neither: refused with
+    both ways out, so stale runs never sit beside a new summary.
+    """
+    from hystctl.outputs import MARKER
+
+    stale = [p for p in check.stale if p.name != MARKER
+             and not (p.name in _NOT_TRACK_FILES and p.is_file())]
+    if not stale:
+        return {}
+    if force or not resume:
+        if not force:
+            whose = "this spec" if check.same_owner else (
+                check.owner.describe() if check.owner else "hystctl")
+            raise OutputError(
+                f"--out {out}: holds an earlier result of {whose} ({_describe(out, stale)}); "
+                "use --resume to keep its completed runs and run the others, or --force to "
+                "replace it"
+            )
+        _replace_or_refuse(out, check, force=True, what="result", note=note,
+                           keep=_NOT_TRACK_FILES)
+        return {}
+    if not check.same_owner:
+        raise OutputError(f"--resume: {out} holds the results of "
+                          f"{check.owner.describe() if check.owner else 'another command'}, "
+                          "not of this spec; use --force to replace them")
+    ids = {r.run_id for r in loaded.runs}
+    alien = [p.name for p in stale if p.is_dir() and p.name not in ids and p.name != "identify"]
+    if alien:
+        raise OutputError(f"--resume: {out} holds run folders this spec no longer makes "
+                          f"({', '.join(sorted(alien)[:4])}{' ...' if len(alien) > 4 else ''}"
+                          "): the spec changed since; use --force to replace the earlier "
+                          "result")
+    _end_dead_writers_runs(out)
+    kept = {}
+    for run in loaded.runs:
+        meta = _completed_meta(out / run.run_id, run)
+        if meta is not None:
+            kept[run.run_id] = meta
+    return kept
+
+
+def _jsonable(data: Any) -> Any:
+    """``data`` as meta.json stores it (so a dict can be compared with one read back)."""
+    import json
+
+    from hystctl.runs import json_text
+
+    return json.loads(json_text(data))
+
+
+def _completed_meta(folder: Path, run) -> dict | None:
+    """The meta.json of a completed run of ``run`` as it is now, or None (run it again)."""
+    from hystctl.errors import DataError
+    from hystctl.runs import count_data_rows, read_meta
+
+    try:
+        meta = read_meta(folder)
+    except DataError:
+        return None
+    row = meta.get("summary")
+    if meta.get("status") != "COMPLETED" or not isinstance(row, dict):
+        return None
+    if meta.get("run") != run.run_id or meta.get("seed") != run.seed or \
+            meta.get("spec") != _jsonable(run.spec.model_dump(mode="json", exclude={"sweep"})):
+        return None
+    rows, partial = count_data_rows(folder / "data.csv")
+    if partial or rows != meta.get("samples") or rows != row.get("n_samples"):
+        return None
+    return meta
 
 
 # -- one run ---------------------------------------------------------------------------------
@@ -242,12 +512,21 @@ def _row(run, status: str, *, score=None, n=0, error: str | None = None) -> dict
     }
 
 
+#: key of a summary row (not a column) marking a run that failed for an I/O fault (disk full,
+#: read-only, permission): the others would fail the same way, so track stops there
+_IO_FAULT = "_io_fault"
+
+
 def execute_run(run, out_dir: str | Path, model=None, *, on_chunk: Callable | None = None):
     """Simulate one run into ``out_dir/<run_id>/`` and return its summary row.
 
     ``meta.json`` goes RUNNING -> COMPLETED, or FAILED (any exception: the row says so and the
-    error is returned, not raised, so the other runs complete), or INTERRUPTED (Ctrl-C: the
-    KeyboardInterrupt is re-raised). ``data.csv`` is flushed after every chunk.
+    error is returned, not raised, so the other runs complete), or INTERRUPTED (Ctrl-C,
+    SIGTERM, SIGHUP, the parent process gone: the :class:`KeyboardInterrupt` is re-raised).
+    Every terminal status records the reason and the rows on disk as ``samples``
+    (:func:`hystctl.runs.finish_meta`); a COMPLETED run's meta.json also keeps its summary row
+    (``summary``), which ``track --resume`` reuses. ``data.csv`` is written in whole chunks,
+    one per ``spec.chunk`` seconds (:class:`hystctl.runs.DataWriter`).
 
     Parameters
     ----------
@@ -264,25 +543,32 @@ def execute_run(run, out_dir: str | Path, model=None, *, on_chunk: Callable | No
     dict
         The run's summary row (:data:`hystctl.runs.SUMMARY_COLUMNS`).
     """
-    from hystctl.runs import DataWriter, write_meta
+    from hystctl import interrupts
+    from hystctl.runs import DataWriter, finish_meta, write_meta
+    from hystctl.safeio import io_errors
 
     folder = Path(out_dir) / run.run_id
-    folder.mkdir(parents=True, exist_ok=True)
     meta = _base_meta(run, out_dir)
     if model is not None:
         meta["model"] = model.to_dict()
     t_start = time.perf_counter()
-    write_meta(folder, meta)
     s = run.spec
     writer = None
-    n_done = 0
+    ended = {"status": None}  # the terminal status once it is on disk
 
-    def finish(status: str, error: str | None = None) -> None:
-        meta.update(status=status, ended=_now(), samples=n_done, error=error,
-                    duration_s=round(time.perf_counter() - t_start, 6))
-        write_meta(folder, meta)
+    def finish(status: str, reason: str | None = None, row: dict | None = None) -> None:
+        if row is not None:
+            meta["summary"] = row
+        with interrupts.deferred():  # a stop request waits until the status is on disk
+            finish_meta(folder, meta, status, reason=reason,
+                        samples=writer.rows if writer is not None else 0,
+                        duration_s=time.perf_counter() - t_start)
+            ended["status"] = status
 
     try:
+        with io_errors(folder, "create the run folder"):
+            folder.mkdir(parents=True, exist_ok=True)
+        write_meta(folder, meta)
         plant = builders.build_plant(s.plant, limits=s.limits, search=run.folder)
         meta["plant"] = plant.to_dict()
         t, v = builders.build_signal(s.signal, s.run_duration, s.dt)
@@ -312,6 +598,7 @@ def execute_run(run, out_dir: str | Path, model=None, *, on_chunk: Callable | No
         tracked = controller.references[0] if controller is not None else plant.output_names[0]
         ys = np.empty(n)
         for a in range(0, n, step):
+            interrupts.check()  # a held stop request, or this worker's parent gone
             b = min(n, a + step)
             try:
                 exo_ab = {name: v[a:b] for name, v in exo_all.items()}
@@ -326,13 +613,11 @@ def execute_run(run, out_dir: str | Path, model=None, *, on_chunk: Callable | No
             except PartialRun as partial:
                 # the samples before the failure are recorded, then the run fails
                 writer.append(partial.result.columns())
-                n_done = a + len(partial.result)
                 raise
             writer.append(res.columns())
             ys[a:b] = res.outputs[tracked]
-            n_done = b
             if on_chunk:
-                on_chunk(n_done, n)
+                on_chunk(writer.rows, n)
         score = None
         if controller is not None:
             from hystctl.metrics import score as score_fn
@@ -344,19 +629,48 @@ def execute_run(run, out_dir: str | Path, model=None, *, on_chunk: Callable | No
             meta["score"] = {k: score[k] for k in ("e_rms_pct", "e_m_pct", "max_abs",
                                                     "min_abs", "mean_abs", "window")}
         writer.close()
-        finish("COMPLETED")
-        return _row(run, "COMPLETED", score=score, n=n_done)
-    except KeyboardInterrupt:
-        if writer is not None:
-            writer.close()
-        finish("INTERRUPTED", "interrupted (Ctrl-C)")
+        row = _row(run, "COMPLETED", score=score, n=writer.rows)
+        finish("COMPLETED", row=row)
+        return row
+    except KeyboardInterrupt as exc:
+        _close_quietly(writer)
+        if ended["status"] is None:  # a stop just after COMPLETED was written keeps it
+            _finish_quietly(finish, "INTERRUPTED", interrupts.reason_of(exc))
         raise
     except Exception as exc:  # noqa: BLE001 - a failed run is recorded, the others go on
-        if writer is not None:
-            writer.close()
         msg = exc.message if isinstance(exc, HystctlError) else f"{type(exc).__name__}: {exc}"
-        finish("FAILED", msg)
-        return _row(run, "FAILED", n=n_done, error=msg)
+        closing = _close_quietly(writer)
+        if closing and not msg.endswith(closing):
+            msg = f"{msg}; {closing}"
+        rows = writer.rows if writer is not None else 0
+        row = _row(run, "FAILED", n=rows, error=msg)
+        if ended["status"] is None:
+            unrecorded = _finish_quietly(finish, "FAILED", msg)
+            if unrecorded:  # meta.json itself cannot be written (the disk is full)
+                row["error"] = f"{msg}; {unrecorded}"
+        if isinstance(exc, OutputError):
+            row[_IO_FAULT] = msg
+        return row
+
+
+def _close_quietly(writer) -> str | None:
+    """Close a data writer after a failure; the closing error's message, if any."""
+    if writer is None:
+        return None
+    try:
+        writer.close()
+    except HystctlError as exc:
+        return exc.message
+    return None
+
+
+def _finish_quietly(finish: Callable, status: str, reason: str) -> str | None:
+    """Record a terminal status after a failure; the error's message when it cannot be."""
+    try:
+        finish(status, reason)
+    except HystctlError as exc:
+        return f"its status could not be recorded: {exc.message}"
+    return None
 
 
 def _default_units(plant) -> str | None:
@@ -364,16 +678,24 @@ def _default_units(plant) -> str | None:
     return "normalized" if plant.normalization is not None else None
 
 
-def _execute_in_worker(run, out_dir, model):
-    """:func:`execute_run` in a worker process.
+def _execute_in_worker(run, out_dir, model, parent: int):
+    """:func:`execute_run` in a worker process of the parent ``parent`` (its pid).
 
-    Ctrl-C belongs to the parent: it stops the pool (joblib kills the workers) and marks the
-    unfinished runs INTERRUPTED; a worker that took SIGINT itself would print a traceback.
+    Ctrl-C belongs to the parent (a terminal sends SIGINT to the worker too): it stops the
+    pool and marks the unfinished runs. SIGTERM and SIGHUP stop the run in progress as
+    INTERRUPTED; when the parent is gone (killed), the worker does that itself, takes no new
+    run, and is killed shortly after (:func:`hystctl.interrupts.watch_parent`).
     """
     import signal
 
+    from hystctl import interrupts
+
     signal.signal(signal.SIGINT, signal.SIG_IGN)
-    return execute_run(run, out_dir, model)
+    interrupts.watch_parent(parent)
+    with interrupts.stop_signals(tuple(s for s in interrupts.STOP_SIGNALS
+                                       if s != signal.SIGINT)):
+        interrupts.check()  # a worker whose parent died takes no new run
+        return execute_run(run, out_dir, model)
 
 
 # -- a whole spec ----------------------------------------------------------------------------
@@ -432,8 +754,18 @@ def run_spec(
     *,
     jobs: int | None = None,
     on_progress: Progress | None = None,
+    force: bool = False,
+    resume: bool = False,
+    on_note: Callable[[str], None] | None = None,
 ):
     """Run every run of a spec and write the run folder.
+
+    Before anything runs, the spec is validated and sized (:func:`hystctl.spec.load_spec`) and
+    the run folder checked (:func:`_own_folder`: a file in its place, another spec's or a
+    user's folder, an input among its results, no room, another hystctl writing it: one
+    message, exit 2). The folder's lock is then held until the summary is written. An earlier
+    result there is refused unless ``force`` (replaced) or ``resume`` (its completed runs
+    kept, the others run again); stale runs never sit beside a new summary.
 
     Parameters
     ----------
@@ -446,38 +778,80 @@ def run_spec(
     on_progress : callable, optional
         ``on_progress(samples, total, label)`` as runs advance: per chunk when serial, per
         run when parallel (the CLI draws a bar with it).
+    force : bool
+        Replace an earlier result, or write into a folder that is not hystctl's (``--force``:
+        only hystctl's own entries are removed; an input is never replaced).
+    resume : bool
+        Keep the completed runs of an earlier result of this spec as it is now, run the
+        others (``--resume``).
+    on_note : callable, optional
+        Called with a line for the user: a stale lock taken over, a result replaced or resumed.
 
     Returns
     -------
     pandas.DataFrame
         The summary, one row per run in :func:`hystctl.spec.expand`'s order. Runs that failed
-        have status FAILED (see :func:`failed_runs`); the others completed.
+        have status FAILED (see :func:`failed_runs`), among them the runs a crashed worker
+        process was running; the others completed.
 
     Raises
     ------
     SpecError
         Bad spec, or an identified model that cannot serve the references (exit code 2).
+    OutputError
+        The run folder cannot be used (above), or a run could not write (disk full,
+        read-only, permission): that run is FAILED with the reason, the runs in progress are
+        INTERRUPTED, the summary is written, and the message names the path and the cause.
     KeyboardInterrupt
-        After marking unfinished runs INTERRUPTED and writing the summary.
+        Ctrl-C, SIGTERM or SIGHUP (:class:`hystctl.interrupts.Interrupted`), after marking
+        the unfinished runs INTERRUPTED with the reason and their rows, and writing the
+        summary.
     """
-    from hystctl.runs import read_meta, write_summary
+    from hystctl.outputs import FolderOwner
     from hystctl.spec import load_spec
 
+    if force and resume:
+        raise InputError("--force and --resume: give one of them (--force replaces the earlier "
+                         "result, --resume keeps its completed runs)")
     loaded = load_spec(spec_path)
     out_dir = Path(out_dir)
-    out_dir.mkdir(parents=True, exist_ok=True)
-    model = _resolve_model(loaded, out_dir)
-    if model is not None and loaded.spec.model.kind == "identify":
-        _check_identified(loaded, model)
+    n_jobs = _n_jobs(jobs, len(loaded.runs))
+    note = on_note or _no_note
+    owner = FolderOwner.of("track", spec_path, loaded.spec.experiment)
+    with _own_folder(out_dir, owner=owner, inputs=_spec_inputs(loaded), force=force,
+                     writes=("summary.csv",), expected_bytes=loaded.size.bytes_to_write,
+                     note=note) as check:
+        kept = _earlier_runs(out_dir, check, loaded, force=force, resume=resume, note=note)
+        return _run_runs(loaded, out_dir, n_jobs, on_progress, kept, note)
+
+
+def _run_runs(loaded, out_dir: Path, n_jobs: int, on_progress, kept: dict[str, dict],
+              note: Callable[[str], None]):
+    """The model, then the runs (all but ``kept``), then the summary; the folder is ours."""
+    from hystctl import interrupts
+    from hystctl.runs import write_summary
+
     runs = loaded.runs
-    n_jobs = _n_jobs(jobs, len(runs))
     rows: dict[int, dict] = {}
-    sizes = {r.index: _n_samples(r) for r in runs}
-    total = sum(sizes.values())
-    bar = _Tally(on_progress, total) if on_progress is not None else None
+    fault: dict | None = None
     try:
-        if n_jobs == 1:
-            for run in runs:
+        model = _resolve_model(loaded, out_dir)
+        if model is not None and loaded.spec.model.kind == "identify":
+            _check_identified(loaded, model)
+        want = _jsonable(model.to_dict()) if model is not None else None
+        for run in runs:
+            meta = kept.get(run.run_id)
+            if meta is not None and meta.get("model") == want:
+                rows[run.index] = meta["summary"]
+        if kept:
+            again = len(runs) - len(rows)
+            note(f"{out_dir}: resuming: kept {len(rows)} completed run(s), running {again}")
+        todo = [r for r in runs if r.index not in rows]
+        sizes = {r.index: _n_samples(r) for r in todo}
+        bar = _Tally(on_progress, sum(sizes.values())) if on_progress is not None else None
+        if min(n_jobs, len(todo)) <= 1:
+            for run in todo:
+                interrupts.check()
                 done = {"n": 0}
 
                 def tick(n: int, total: int, _done=done, _run=run) -> None:
@@ -485,40 +859,108 @@ def run_spec(
                     bar.advance(n - _done["n"], _run.run_id)
                     _done["n"] = n
 
-                rows[run.index] = execute_run(run, out_dir, model, on_chunk=tick if bar else None)
+                row = execute_run(run, out_dir, model, on_chunk=tick if bar else None)
+                rows[run.index] = row
                 if bar:
                     bar.advance(sizes[run.index] - done["n"], run.run_id)
+                if row.get(_IO_FAULT):
+                    fault = row
+                    break
         else:
-            from joblib import Parallel, delayed
-
-            par = Parallel(n_jobs=n_jobs, backend="loky", return_as="generator")
-            for row in par(delayed(_execute_in_worker)(r, out_dir, model) for r in runs):
-                rows[row["index"]] = row
-                if bar:
-                    bar.advance(sizes[row["index"]], row["run"])
-    except KeyboardInterrupt:
-        for run in runs:
-            if run.index in rows:
-                continue
-            folder = out_dir / run.run_id
-            status = "PENDING"
-            if folder.is_dir():
-                from hystctl.runs import write_meta
-
-                # a run a killed worker had started: say so (its data.csv is kept as it is)
-                meta = read_meta(folder) if (folder / "meta.json").exists() else \
-                    {**_base_meta(run, out_dir), "started": None}
-                status = meta["status"]
-                if status == "RUNNING":
-                    meta.update(status="INTERRUPTED", ended=_now(), error="interrupted (Ctrl-C)")
-                    write_meta(folder, meta)
-                    status = "INTERRUPTED"
-            rows[run.index] = _row(run, status, error="interrupted (Ctrl-C)"
-                                   if status != "COMPLETED" else None)
-        write_summary(out_dir / "summary.csv", list(rows.values()))
+            fault = _run_parallel(todo, out_dir, model, min(n_jobs, len(todo)), rows, bar,
+                                  sizes)
+    except KeyboardInterrupt as exc:
+        with interrupts.deferred():  # a second Ctrl-C waits for the summary
+            _end_unfinished(out_dir, runs, rows, interrupts.reason_of(exc))
+            write_summary(out_dir / "summary.csv", list(rows.values()))
         raise
+    except _worker_crash() as exc:
+        why = f"its worker process died unexpectedly ({_crash_text(exc)})"
+        with interrupts.deferred():
+            _end_unfinished(out_dir, runs, rows, why, status="FAILED",
+                            pending=f"not started: {why.replace('its', 'a')}")
+            write_summary(out_dir / "summary.csv", list(rows.values()))
+        return _summary_frame(rows.values())
+    if fault is not None:
+        stop = f"stopped: another run could not write ({fault[_IO_FAULT]})"
+        with interrupts.deferred():
+            _end_unfinished(out_dir, runs, rows, stop)
+            write_summary(out_dir / "summary.csv", list(rows.values()))
+        n_bad = sum(1 for r in rows.values() if r.get("status") != "COMPLETED")
+        raise OutputError(f"{fault[_IO_FAULT]} (run {fault['run']} FAILED; {n_bad} run(s) not "
+                          f"completed, see {out_dir / 'summary.csv'})")
     write_summary(out_dir / "summary.csv", list(rows.values()))
     return _summary_frame(rows.values())
+
+
+def _run_parallel(todo, out_dir: Path, model, n_jobs: int, rows: dict, bar, sizes
+                  ) -> dict | None:
+    """The runs in ``n_jobs`` loky worker processes; the row of a run that met an I/O fault
+    (the pool is then stopped), or None.
+
+    Leaving early (an I/O fault, Ctrl-C, SIGTERM) closes joblib's generator, which kills the
+    workers and waits for them; the caller then ends their runs from what is on disk.
+    """
+    import warnings
+
+    from joblib import Parallel, delayed
+
+    par = Parallel(n_jobs=n_jobs, backend="loky", return_as="generator")
+    gen = par(delayed(_execute_in_worker)(r, out_dir, model, os.getpid()) for r in todo)
+    try:
+        for row in gen:
+            rows[row["index"]] = row
+            if bar:
+                bar.advance(sizes[row["index"]], row["run"])
+            if row.get(_IO_FAULT):
+                return row
+    finally:
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")  # joblib's note that the generator was not drained
+            gen.close()
+    return None
+
+
+def _worker_crash() -> tuple[type[BaseException], ...]:
+    """The exceptions of a pool whose worker process died (SIGKILL, out of memory, a crash)."""
+    from concurrent.futures.process import BrokenProcessPool
+
+    return (BrokenProcessPool,)
+
+
+def _crash_text(exc: BaseException) -> str:
+    """``"exit code SIGKILL(-9)"`` from loky's TerminatedWorkerError, else its first line."""
+    import re
+
+    text = str(exc)
+    m = re.search(r"exit codes? of the workers? (?:is|are) \{?([^}\n]+)\}?", text)
+    if m:
+        return f"exit code {m.group(1).strip()}"
+    return text.strip().splitlines()[0] if text.strip() else type(exc).__name__
+
+
+def _end_unfinished(out_dir: Path, runs, rows: dict, reason: str, *,
+                    status: str = "INTERRUPTED", pending: str | None = None) -> None:
+    """Rows for the runs without one: a started run is ended from what is on disk (its
+    writer, a killed worker, is waited for; a partial last row is cut off; ``status`` with
+    ``reason`` and the rows as samples, unless it had finished); a run never started is
+    PENDING (``pending`` or ``reason`` says why)."""
+    from hystctl.runs import finish_unfinished
+    from hystctl.safeio import remove_stale_temps
+
+    remove_stale_temps(out_dir)
+    for run in runs:
+        if run.index in rows:
+            continue
+        folder = out_dir / run.run_id
+        meta = finish_unfinished(folder, reason, status=status) if folder.is_dir() else None
+        if meta is None:
+            rows[run.index] = _row(run, "PENDING", error=pending or reason)
+        elif meta.get("status") == "COMPLETED" and isinstance(meta.get("summary"), dict):
+            rows[run.index] = meta["summary"]
+        else:
+            rows[run.index] = _row(run, str(meta.get("status")), n=int(meta.get("samples", 0)),
+                                   error=meta.get("error"))
 
 
 def _n_jobs(jobs: int | None, n_runs: int) -> int:

@@ -273,4 +273,8 @@ def test_identified_model_checked_before_the_first_run(tmp_path):
     assert "creep_lim.yaml:" in res.output and "model: the feedforward voltage" in res.output
     assert "outside the limits [0.5, 3.5] kV" in res.output
     assert "[run 000-feedforward]" in res.output
-    assert sorted(p.name for p in (tmp_path / "out").iterdir()) == ["identify"]
+    # the folder is claimed for this spec (its marker) and holds nothing but the model
+    listing = sorted(p.name for p in (tmp_path / "out").iterdir())
+    assert listing == [".hystctl-folder.json", "identify"]
+    marker = json.loads((tmp_path / "out" / ".hystctl-folder.json").read_text())
+    assert marker["command"] == "track" and marker["spec"] == str(spec.resolve())

@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import functools
 from collections.abc import Callable
+from contextlib import contextmanager
 from enum import StrEnum
 from typing import Annotated, Any, TypeVar
 
@@ -19,7 +20,8 @@ from hystctl import __version__
 from hystctl.errors import HystctlError
 from hystctl.registry import MODELS
 
-__all__ = ["app", "handle_errors", "print_error", "console", "ModelKind", "Method", "Constraint",
+__all__ = ["app", "handle_errors", "print_error", "print_note", "console", "Force",
+           "guard_output", "stoppable", "exit_interrupted", "ModelKind", "Method", "Constraint",
            "Direction", "InvertMethod"]
 
 F = TypeVar("F", bound=Callable[..., Any])
@@ -92,6 +94,75 @@ def handle_errors(func: F) -> F:
             raise typer.Exit(exc.exit_code) from None
 
     return wrapper  # type: ignore[return-value]
+
+def print_note(message: str) -> None:
+    """One yellow ``note: ...`` line on stderr (a stale lock taken over, a result replaced)."""
+    from rich.console import Console
+    from rich.text import Text
+
+    Console(stderr=True, highlight=False, soft_wrap=True).print(
+        Text(f"note: {message}", style="yellow")
+    )
+
+
+# -- options and guards shared by the commands that write ------------------------------------
+#: ``--force``: the one way to replace an existing output (never an input)
+Force = Annotated[
+    bool,
+    typer.Option("--force", help="Replace an existing output file or earlier result (hystctl's "
+                 "own files only; an input is never replaced)."),
+]
+
+
+def guard_output(out, *, inputs=None, force: bool = False, option: str = "--out",
+                 expected_bytes: float = 0):
+    """Check an output file before the command does any work (exit 2 with one message).
+
+    Refused: an output that is one of ``inputs`` (after links, even with ``--force``), an
+    existing file without ``--force``, a read-only file, a folder, device, FIFO or socket, a
+    missing or unwritable folder, too little free space for ``expected_bytes``
+    (:func:`hystctl.outputs.check_output_file`). A symlink is written through.
+
+    Parameters
+    ----------
+    out : Path
+        The output file (``--out``).
+    inputs : mapping, optional
+        Every file the command reads, as ``{"--data": path, "MODEL": path}``.
+    force : bool
+        ``--force``.
+
+    Returns
+    -------
+    Path
+        The file that will be written (a symlink's target).
+    """
+    from hystctl.outputs import check_output_file
+
+    return check_output_file(out, inputs=inputs, force=force, option=option,
+                             expected_bytes=expected_bytes)
+
+
+@contextmanager
+def stoppable():
+    """Inside the block, SIGTERM and SIGHUP stop the command like Ctrl-C
+    (:class:`hystctl.interrupts.Interrupted`, a KeyboardInterrupt)."""
+    from hystctl.interrupts import stop_signals
+
+    with stop_signals():
+        yield
+
+
+def exit_interrupted(exc: BaseException, what: str) -> typer.Exit:
+    """Print ``interrupted (SIGTERM): <what>`` and return the exit (130, 143, 129)."""
+    from hystctl.interrupts import exit_code, reason_of
+
+    try:
+        print_error(f"{reason_of(exc)}: {what}")
+    except OSError:  # the terminal is gone (SIGHUP)
+        pass
+    return typer.Exit(exit_code(exc))
+
 
 def console():
     """The console commands print to (stdout; no highlighting, long lines kept whole)."""

@@ -7,7 +7,7 @@ from typing import Annotated
 
 import typer
 
-from hystctl.cli.app import app, console, handle_errors, print_error
+from hystctl.cli.app import app, console, handle_errors
 
 __all__ = ["validate_spec", "track"]
 
@@ -31,7 +31,15 @@ def _runs_line(loaded) -> str:
     if freqs:
         parts.append("frequencies " + ", ".join(f"{f:g}" for f in freqs) + " Hz")
     parts.append(f"{seconds:g} s simulated at dt = {loaded.spec.dt:g} s")
+    size = loaded.size
+    if size is not None and size.runs:
+        parts.append(f"{size.total_samples:,.0f} samples, about {_mb(size.bytes_to_write)} of "
+                     "data.csv")
     return "; ".join(parts)
+
+
+def _mb(n: float) -> str:
+    return f"{n / 1e9:.3g} GB" if n >= 1e9 else f"{n / 1e6:.3g} MB"
 
 
 @app.command("validate")
@@ -39,10 +47,11 @@ def _runs_line(loaded) -> str:
 def validate_spec(spec: SpecArg) -> None:
     """Check an experiment spec without running it.
 
-    Every key, kind, type and value is checked, the sweep is expanded, the sample time against
-    the references, the limits against the plant, the drive and the feedforward voltage, and a
-    given model's invertibility. Exit code 0 with a summary of the runs it would make, 2 with
-    one `file:line: field: message` per problem.
+    Every key, kind, type and value is checked, the runs are sized (samples per run and in
+    all, bytes of data.csv) against the limits before anything is sampled, the sweep is
+    expanded, the sample time checked against the references, the limits against the plant,
+    the drive and the feedforward voltage, and a given model's invertibility. Exit code 0 with
+    a summary of the runs it would make, 2 with one `file:line: field: message` per problem.
     """
     from hystctl.spec import load_spec
 
@@ -61,33 +70,50 @@ def track(
     spec: SpecArg,
     out: Annotated[
         Path | None,
-        typer.Option("--out", help="Run folder (default runs/<spec name>).", file_okay=False),
+        typer.Option("--out", help="Run folder (default runs/<spec name>)."),
     ] = None,
     jobs: Annotated[
         int | None,
         typer.Option("--jobs", min=1, help="Worker processes (default: all cores)."),
     ] = None,
+    force: Annotated[
+        bool,
+        typer.Option("--force", help="Replace an earlier result in the run folder, or write "
+                     "into a folder that is not hystctl's (only hystctl's own files are "
+                     "replaced; an input never)."),
+    ] = False,
+    resume: Annotated[
+        bool,
+        typer.Option("--resume", help="Keep the completed runs of an earlier result of this "
+                     "spec in the run folder, and run the others."),
+    ] = False,
     quiet: Annotated[bool, typer.Option("--quiet", help="No progress bar or table (CI).")] = False,
 ) -> None:
     """Run every run of an experiment spec into a run folder.
 
     Writes `DIR/summary.csv` (one row per run: controller, frequency, e_rms and e_m in % of
     the reference's range over the scored cycles, status) and per run `data.csv` (t, r, u, y
-    and normalized columns, written as the run goes) and `meta.json` (resolved spec, versions,
-    seed, status, timing). Ctrl-C stops cleanly (exit code 130, data kept); a failed run is
-    marked FAILED, the others complete, and the exit code is 1.
+    and normalized columns, written as the run goes, in whole rows) and `meta.json` (resolved
+    spec, versions, seed, status, timing, rows on disk). The spec is sized and the folder
+    checked before anything runs; one `track` writes a folder at a time; an earlier result
+    there needs `--force` (replace) or `--resume`. Ctrl-C, SIGTERM and SIGHUP stop cleanly
+    (unfinished runs INTERRUPTED with the reason, data kept, exit code 130, 143, 129); a
+    failed run is marked FAILED, the others complete, and the exit code is 1; a run that
+    cannot write (disk full, read-only) stops the track with one message and exit code 2.
     """
+    from hystctl.cli.app import exit_interrupted, print_note, stoppable
     from hystctl.runner import raise_on_failures, run_spec
 
     out = out if out is not None else Path("runs") / spec.stem
     try:
         from hystctl.cli.progress import SampleBar
 
-        with SampleBar(spec.stem) as bar:
-            summary = run_spec(spec, out, jobs=jobs, on_progress=None if quiet else bar)
-    except KeyboardInterrupt:
-        print_error(f"interrupted: unfinished runs are marked INTERRUPTED; data so far in {out}")
-        raise typer.Exit(130) from None
+        with stoppable(), SampleBar(spec.stem) as bar:
+            summary = run_spec(spec, out, jobs=jobs, on_progress=None if quiet else bar,
+                               force=force, resume=resume, on_note=print_note)
+    except KeyboardInterrupt as exc:
+        raise exit_interrupted(exc, "unfinished runs are marked INTERRUPTED; data so far in "
+                               f"{out}") from None
     con = console()
     if not quiet and len(summary):
         from rich.table import Table
