@@ -10,7 +10,8 @@ The rule is that no output ever replaces an input or a user's file unless the us
   not writable or short of space. A symlink is written through to its target.
 - :func:`check_output_folder` for a run folder (``track --out DIR``, ``identify SPEC --out
   DIR``): refused when it is a file, when it holds things that are not a hystctl run folder
-  or are the results of another spec (unless ``force``), when a file it will write is an
+  or are the results of another spec (unless ``force``; a user's files beside the results of
+  the same spec are kept and allowed), when a file it will write is an
   input (never), when it cannot be created or written, or when the estimated bytes do not
   fit on its file system.
 
@@ -472,7 +473,9 @@ def check_output_folder(
                           "replaces; move the input out of the run folder first")
     found = read_folder_owner(folder)
     same = found is not None and found == owner
-    if other and not force:
+    # a user's own files in a folder this spec already owns (notes beside the runs) are fine:
+    # hystctl never removes or writes them
+    if other and not force and not same:
         kind = "is not a hystctl run folder" if found is None else \
             "holds files that are not hystctl's"
         raise cls(f"{label}: exists and {kind} ({_names(other)}); choose a new or empty "

@@ -207,7 +207,7 @@ def identify_spec(spec_path: str | Path, out: str | Path | None = None, *, force
     FitResult
     """
     from hystctl.limits import BYTES_PER_VALUE, size_runs
-    from hystctl.outputs import FolderOwner
+    from hystctl.outputs import FolderOwner, claim_folder
     from hystctl.spec import excitation_duration, load_spec
 
     loaded = load_spec(spec_path, check=False)
@@ -220,7 +220,11 @@ def identify_spec(spec_path: str | Path, out: str | Path | None = None, *, force
     note = on_note or _no_note
     with _own_folder(out, owner=owner, inputs=_spec_inputs(loaded), force=force,
                      writes=IDENTIFY_FILES, expected_bytes=nbytes, note=note) as check:
-        _replace_or_refuse(out, check, force=force, what="identification", note=note)
+        # its own three files are replaced only when the new ones are written (a failed
+        # identification leaves the earlier one as it was)
+        _replace_or_refuse(out, check, force=force, what="identification", note=note,
+                           keep=IDENTIFY_FILES)
+        claim_folder(out, owner)
         return identify_model(loaded, out=out)
 
 
@@ -254,7 +258,8 @@ def _own_folder(out: Path, *, owner, inputs, force: bool, writes, expected_bytes
     (:func:`hystctl.outputs.check_output_folder`), both without writing anything; then the
     folder is created, its lock taken (a dead writer's is taken over, said in a note, and the
     runs it left RUNNING are marked INTERRUPTED with their rows), checked again now that no
-    one else writes it, and claimed (:func:`hystctl.outputs.claim_folder`).
+    one else writes it. The caller decides about an earlier result, then claims the folder
+    (:func:`hystctl.outputs.claim_folder`).
 
     Yields
     ------
@@ -262,7 +267,7 @@ def _own_folder(out: Path, *, owner, inputs, force: bool, writes, expected_bytes
         What the folder holds (its ``stale`` entries: an earlier result).
     """
     from hystctl.locks import FolderLock
-    from hystctl.outputs import check_output_folder, claim_folder
+    from hystctl.outputs import check_output_folder
     from hystctl.safeio import io_errors
 
     def check():
@@ -286,9 +291,7 @@ def _own_folder(out: Path, *, owner, inputs, force: bool, writes, expected_bytes
         if took_over:
             note(f"{took_over}; its unfinished runs are marked INTERRUPTED")
             _end_dead_writers_runs(out)
-        found = check()
-        claim_folder(out, owner)
-        yield found
+        yield check()
     finally:
         lock.release()
 
@@ -337,11 +340,14 @@ def _describe(out: Path, stale) -> str:
 
 
 def _replace_or_refuse(out: Path, check, *, force: bool, what: str,
-                       note: Callable[[str], None], keep=()) -> None:
-    """An earlier result in ``out`` is replaced with ``force`` (said), else refused."""
+                       note: Callable[[str], None], keep=(), stale=None) -> None:
+    """An earlier result in ``out`` (``stale``, default the check's) is replaced with
+    ``force`` (said; ``keep`` names entries left for the command to replace itself), else
+    refused."""
     from hystctl.outputs import MARKER, clear_run_folder
 
-    stale = [p for p in check.stale if p.name != MARKER and p.name not in keep]
+    if stale is None:
+        stale = [p for p in check.stale if p.name != MARKER]
     if not stale:
         return
     desc = _describe(out, stale)
@@ -350,9 +356,8 @@ def _replace_or_refuse(out: Path, check, *, force: bool, what: str,
     if not force:
         raise OutputError(f"--out {out}: holds an earlier {what} of {whose} ({desc}); use "
                           "--force to replace it, or choose another folder")
-    removed = clear_run_folder(out, keep=keep)
-    if removed:
-        note(f"{out}: replaced the earlier {what} of {whose} ({desc})")
+    clear_run_folder(out, keep=keep)
+    note(f"{out}: replacing the earlier {what} of {whose} ({desc})")
 
 
 def _earlier_runs(out: Path, check, loaded, *, force: bool, resume: bool,
@@ -366,6 +371,12 @@ def _earlier_runs(out: Path, check, loaded, *, force: bool, resume: bool,
     """
     from hystctl.outputs import MARKER
 
+    names = {r.run_id for r in loaded.runs} | {"identify"}
+    clash = [p.name for p in check.foreign if p.name in names]
+    if clash and not force:
+        raise OutputError(f"--out {out}: {', '.join(sorted(clash))} there is not a hystctl run "
+                          "folder, and a run of this spec writes it; move it away, or use "
+                          "--force to write into it")
     stale = [p for p in check.stale if p.name != MARKER
              and not (p.name in _NOT_TRACK_FILES and p.is_file())]
     if not stale:
@@ -380,7 +391,7 @@ def _earlier_runs(out: Path, check, loaded, *, force: bool, resume: bool,
                 "replace it"
             )
         _replace_or_refuse(out, check, force=True, what="result", note=note,
-                           keep=_NOT_TRACK_FILES)
+                           keep=_NOT_TRACK_FILES, stale=stale)
         return {}
     if not check.same_owner:
         raise OutputError(f"--resume: {out} holds the results of "
@@ -593,6 +604,7 @@ def execute_run(run, out_dir: str | Path, model=None, *, on_chunk: Callable | No
 
         meta["loop"] = loop_path(plant, controller, s.dt)[0]
         meta["dt"] = s.dt
+        write_meta(folder, meta)  # the parts recorded, and room for the end on a full disk
         writer = DataWriter(folder / "data.csv", data_columns(plant, controller))
         # the output the controller tracks (scored against its reference)
         tracked = controller.references[0] if controller is not None else plant.output_names[0]
@@ -807,7 +819,7 @@ def run_spec(
         the unfinished runs INTERRUPTED with the reason and their rows, and writing the
         summary.
     """
-    from hystctl.outputs import FolderOwner
+    from hystctl.outputs import FolderOwner, claim_folder
     from hystctl.spec import load_spec
 
     if force and resume:
@@ -822,11 +834,13 @@ def run_spec(
                      writes=("summary.csv",), expected_bytes=loaded.size.bytes_to_write,
                      note=note) as check:
         kept = _earlier_runs(out_dir, check, loaded, force=force, resume=resume, note=note)
-        return _run_runs(loaded, out_dir, n_jobs, on_progress, kept, note)
+        claim_folder(out_dir, owner)
+        return _run_runs(loaded, out_dir, n_jobs, on_progress, kept, note,
+                         resume=resume and bool(check.stale))
 
 
 def _run_runs(loaded, out_dir: Path, n_jobs: int, on_progress, kept: dict[str, dict],
-              note: Callable[[str], None]):
+              note: Callable[[str], None], *, resume: bool = False):
     """The model, then the runs (all but ``kept``), then the summary; the folder is ours."""
     from hystctl import interrupts
     from hystctl.runs import write_summary
@@ -843,9 +857,9 @@ def _run_runs(loaded, out_dir: Path, n_jobs: int, on_progress, kept: dict[str, d
             meta = kept.get(run.run_id)
             if meta is not None and meta.get("model") == want:
                 rows[run.index] = meta["summary"]
-        if kept:
-            again = len(runs) - len(rows)
-            note(f"{out_dir}: resuming: kept {len(rows)} completed run(s), running {again}")
+        if resume:
+            note(f"{out_dir}: resuming: kept {len(rows)} completed run(s), running "
+                 f"{len(runs) - len(rows)}")
         todo = [r for r in runs if r.index not in rows]
         sizes = {r.index: _n_samples(r) for r in todo}
         bar = _Tally(on_progress, sum(sizes.values())) if on_progress is not None else None
@@ -875,20 +889,25 @@ def _run_runs(loaded, out_dir: Path, n_jobs: int, on_progress, kept: dict[str, d
             write_summary(out_dir / "summary.csv", list(rows.values()))
         raise
     except _worker_crash() as exc:
-        why = f"its worker process died unexpectedly ({_crash_text(exc)})"
+        died = f"a worker process died unexpectedly ({_crash_text(exc)})"
         with interrupts.deferred():
-            _end_unfinished(out_dir, runs, rows, why, status="FAILED",
-                            pending=f"not started: {why.replace('its', 'a')}")
+            _end_unfinished(out_dir, runs, rows, f"stopped: {died}", status="FAILED",
+                            pending=f"not started: {died}")
             write_summary(out_dir / "summary.csv", list(rows.values()))
         return _summary_frame(rows.values())
     if fault is not None:
         stop = f"stopped: another run could not write ({fault[_IO_FAULT]})"
+        summary = out_dir / "summary.csv"
         with interrupts.deferred():
             _end_unfinished(out_dir, runs, rows, stop)
-            write_summary(out_dir / "summary.csv", list(rows.values()))
+            try:
+                write_summary(summary, list(rows.values()))
+                where = f"see {summary}"
+            except OutputError:
+                where = "the summary could not be written either; see each run's meta.json"
         n_bad = sum(1 for r in rows.values() if r.get("status") != "COMPLETED")
         raise OutputError(f"{fault[_IO_FAULT]} (run {fault['run']} FAILED; {n_bad} run(s) not "
-                          f"completed, see {out_dir / 'summary.csv'})")
+                          f"completed; {where})")
     write_summary(out_dir / "summary.csv", list(rows.values()))
     return _summary_frame(rows.values())
 

@@ -47,6 +47,7 @@ import json
 import math
 import os
 import platform
+import stat
 import time
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
@@ -80,6 +81,7 @@ __all__ = [
     "repair_data_csv",
     "json_text",
     "write_json_atomic",
+    "META_ROOM",
     "write_meta",
     "read_meta",
     "finish_meta",
@@ -576,9 +578,56 @@ def versions() -> dict[str, str]:
     return out
 
 
+#: spaces after the JSON of an unfinished run's meta.json: the room its terminal status needs
+#: to be recorded in place when the disk is full (see :func:`write_meta`)
+META_ROOM = 4096
+
+
 def write_meta(folder: Path, meta: dict[str, Any]) -> None:
-    """Write ``folder/meta.json`` atomically."""
-    write_json_atomic(Path(folder) / "meta.json", meta)
+    """Write ``folder/meta.json`` atomically; on a full disk, a terminal status in place.
+
+    An unfinished run's meta.json (RUNNING) is written with :data:`META_ROOM` spaces after its
+    JSON. When the disk fills during the run, the atomic rewrite (a new file, then a rename)
+    has no room, so a terminal status that fits in the old file's bytes is written into the
+    old file instead: the run still ends FAILED with its reason. (Not atomic: this fallback is
+    taken only when the alternative is a status left RUNNING.)
+
+    Raises
+    ------
+    OutputError
+        Neither way could write it (the message of the atomic write).
+    """
+    path = Path(folder) / "meta.json"
+    text = json_text(meta)
+    if meta.get("status") not in TERMINAL:
+        text = text[:-1] + " " * META_ROOM + "\n"
+    try:
+        atomic_write(path, text)
+    except OutputError:
+        if meta.get("status") not in TERMINAL or not _overwrite_in_place(path, text.encode()):
+            raise
+
+
+def _overwrite_in_place(path: Path, data: bytes) -> bool:
+    """Write ``data`` over an existing regular file at least as long (no new block is
+    needed); True when done."""
+    try:
+        fd = os.open(path, os.O_WRONLY | getattr(os, "O_NOFOLLOW", 0))
+    except OSError:
+        return False
+    try:
+        st = os.fstat(fd)
+        if not stat.S_ISREG(st.st_mode) or st.st_size < len(data):
+            return False
+        with deferred():
+            os.pwrite(fd, data, 0)
+            os.ftruncate(fd, len(data))
+            os.fsync(fd)
+        return True
+    except OSError:
+        return False
+    finally:
+        os.close(fd)
 
 
 def read_meta(folder: Path) -> dict[str, Any]:

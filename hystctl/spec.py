@@ -860,21 +860,22 @@ def size_spec(loaded: LoadedSpec, *, overrides=None) -> RunSize:
         _size_identification(loaded, stage, overrides)
     if not loaded.runs:
         return RunSize(0, 0, _BASE_COLUMNS, 0, 0, 0)
-    biggest, where, total, columns = None, "", 0.0, _BASE_COLUMNS
+    biggest, where, total, columns, lengths = None, "", 0.0, _BASE_COLUMNS, set()
     for run in loaded.runs:
         s = run.spec
         seconds, field_path = _length(s)
         cols = _BASE_COLUMNS + len(s.inputs)
         one = size_runs(seconds, s.dt, columns=cols)
+        lengths.add(one.samples_per_run)
         if biggest is None or not one.samples_per_run <= biggest.samples_per_run:
-            biggest = one
+            biggest, biggest_run = one, run.run_id
             where = f"{doc.where(field_path)}: {'.'.join(field_path)}"
-            if len(loaded.runs) > 1:
-                where += f" [run {run.run_id}]"
         total += one.samples_per_run
         columns = max(columns, cols)
         if not math.isfinite(total):
             break
+    if len(lengths) > 1:  # the sweep changes the length: say which run is the longest
+        where += f" (run {biggest_run})"
     check_runs_size(biggest, where=where, overrides=overrides, error=SpecError)
     size = RunSize(
         samples_per_run=biggest.samples_per_run,
