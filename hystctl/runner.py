@@ -36,6 +36,7 @@ __all__ = [
     "identify_spec",
     "identify_model",
     "execute_run",
+    "preroll",
     "failed_runs",
     "raise_on_failures",
     "data_columns",
@@ -103,13 +104,18 @@ def identify_model(loaded, *, plant=None, out: Path | None = None):
                         "has none")
     u_n, y_n = norm.u_to_n(u), norm.y_to_n(y)
     mask = np.ones(t.size, dtype=bool)
+    region = {"kind": "all", "t_start_s": float(t[0]), "t_end_s": float(t[-1] + spec.dt)}
     if stage.cycles is not None:
-        f = getattr(stage.excitation, "frequency", None)
+        f = stage.excitation.frequency_hz
         try:
             mask = cycle_window(t, f, stage.cycles)
         except HystctlError as exc:
             raise SpecError(f"{loaded.where('model', 'cycles')}: model.cycles: {exc.message}") \
                 from None
+        region = {"kind": "cycles", "cycles": stage.cycles}
+    elif stage.region == "stable":
+        mask, region = _stable_mask(loaded, stage, t, y_n, spec.dt)
+    region["samples_used"] = int(mask.sum())
     fs = stage.fit
     v_sig = Signal("V", "normalized voltage")
     d_sig = Signal("y", "normalized displacement")
@@ -130,13 +136,57 @@ def identify_model(loaded, *, plant=None, out: Path | None = None):
 
         out = Path(out)
         out.mkdir(parents=True, exist_ok=True)
-        save_model(result.model_, out / "model.yaml", fit=result.to_dict())
+        block = {**result.to_dict(), "region": region}
+        save_model(result.model_, out / "model.yaml", fit=block)
         from hystctl.runs import write_json_atomic
 
-        write_json_atomic(out / "fit.json", result.to_dict())
+        write_json_atomic(out / "fit.json", block)
         with DataWriter(out / "data.csv", ("t", "u", "y", "u_n", "y_n", "used")) as w:
             w.append({"t": t, "u": u, "y": y, "u_n": u_n, "y_n": y_n, "used": mask})
     return result
+
+
+def _stable_mask(loaded, stage, t, y, dt):
+    """The samples of the stable region of a repeated excitation (DEA Sec. II.C, Fig. 5B).
+
+    Returns the mask and a description for ``fit.json``: the repetition period, the drift of
+    every repetition against the one before (:func:`hystctl.metrics.stable_region`), the first
+    stable repetition and the time window used.
+    """
+    from hystctl.metrics import stable_region
+
+    period_s = stage.excitation.period_s
+    where = loaded.where("model", "region")
+    if period_s is None:
+        raise SpecError(f"{where}: model.region: stable needs a repeating excitation (a "
+                        f"staircase with repeats, a sine); {stage.excitation.kind} does not repeat")
+    period = int(round(period_s / dt))
+    sr = stable_region(y, period, drift_tol=stage.drift_tol)
+    if sr["repetitions"] < 2:
+        raise SpecError(f"{where}: model.region: stable needs at least two repetitions of the "
+                        f"excitation to compare (got {sr['repetitions']}); add repeats: 3")
+    if sr["first_stable"] is None:
+        drifts = ", ".join(f"{d:.2e}" for d in sr["drift"][1:])
+        raise SpecError(f"{where}: model.region: the response still drifts at the last "
+                        f"repetition (drifts {drifts} of the range; tolerance "
+                        f"{stage.drift_tol:g}); add repeats or raise drift_tol")
+    start = sr["first_stable"] * period
+    stop = sr["repetitions"] * period
+    mask = np.zeros(t.size, dtype=bool)
+    mask[start:stop] = True
+    return mask, {
+        "kind": "stable",
+        "period_s": float(period_s),
+        "repetitions": sr["repetitions"],
+        "first_stable": sr["first_stable"],
+        "drift": [None if not np.isfinite(d) else float(d) for d in sr["drift"]],
+        "rms_change": [None if not np.isfinite(d) else float(d) for d in sr["rms_change"]],
+        "drift_tol": float(stage.drift_tol),
+        "t_start_s": float(t[start]),
+        "t_end_s": float(t[stop - 1] + dt),
+        "note": "the model's operators start from zero at the first stable sample (a staircase "
+                "minimum, where a one-sided play's state equals its input)",
+    }
 
 
 def identify_spec(spec_path: str | Path, out: str | Path | None = None):
@@ -236,6 +286,9 @@ def _row(run, status: str, *, score=None, n=0, error: str | None = None) -> dict
         "window": None if cyc is None else ",".join(str(c) for c in cyc),
         "window_start_s": score.get("t0"),
         "window_end_s": score.get("t1"),
+        "n_scored": score.get("n_samples"),
+        "steady": score.get("steady"),
+        "settled_cycle": score.get("settled_cycle"),
         "n_samples": n,
         "status": status,
         "error": error,
@@ -307,6 +360,8 @@ def execute_run(run, out_dir: str | Path, model=None, *, on_chunk: Callable | No
 
         meta["loop"] = loop_path(plant, controller, s.dt)[0]
         meta["dt"] = s.dt
+        if s.preroll is not None and controller is not None:
+            state, meta["preroll"] = _preroll(plant, controller, s, r, exo_all, run.seed)
         writer = DataWriter(folder / "data.csv", data_columns(plant, controller))
         # the output the controller tracks (scored against its reference)
         tracked = controller.references[0] if controller is not None else plant.output_names[0]
@@ -337,12 +392,16 @@ def execute_run(run, out_dir: str | Path, model=None, *, on_chunk: Callable | No
         if controller is not None:
             from hystctl.metrics import score as score_fn
 
-            score = score_fn(t, r, ys, frequency=s.frequency, cycles=s.score.cycles)
+            from hystctl.metrics import Settling
+
+            score = score_fn(t, r, ys, frequency=s.frequency, cycles=s.score.cycles,
+                             settle=Settling(**s.score.settle.model_dump()))
             f = s.frequency
             score["t0"] = float(t[0] + score["cycles"][0] / f)
             score["t1"] = float(t[0] + (score["cycles"][-1] + 1) / f)
-            meta["score"] = {k: score[k] for k in ("e_rms_pct", "e_m_pct", "max_abs",
-                                                    "min_abs", "mean_abs", "window")}
+            meta["score"] = {k: score[k] for k in (
+                "e_rms_pct", "e_m_pct", "max_abs", "min_abs", "mean_abs", "window",
+                "n_samples", "steady", "settled_cycle", "band_pp", "drift_pp")}
         writer.close()
         finish("COMPLETED")
         return _row(run, "COMPLETED", score=score, n=n_done)
@@ -357,6 +416,43 @@ def execute_run(run, out_dir: str | Path, model=None, *, on_chunk: Callable | No
         msg = exc.message if isinstance(exc, HystctlError) else f"{type(exc).__name__}: {exc}"
         finish("FAILED", msg)
         return _row(run, "FAILED", n=n_done, error=msg)
+
+
+def _preroll(plant, controller, s, r, exo_all, seed):
+    """:func:`preroll` with a run's spec."""
+    return preroll(plant, controller, r, s.dt, ramp=s.preroll.ramp, hold=s.preroll.hold,
+                   exo=exo_all, seed=seed)
+
+
+def preroll(plant, controller, r, dt: float, *, ramp: float, hold: float, exo=None, seed=0):
+    """Bring the plant to ``r[0]`` before a run (:class:`hystctl.spec.PrerollSpec`).
+
+    Returns the :class:`hystctl.loop.LoopState` at the end of the pre-roll, restarted at
+    sample 0 with the run's own seed (the recorded run sees exactly the noise it would see
+    without a pre-roll), and a description for ``meta.json``.
+    """
+    from hystctl.loop import LoopState, simulate
+    from hystctl.spec import derive_seed
+
+    exo_all = dict(exo or {})
+    n_ramp = int(round(ramp / dt))
+    n_hold = int(round(hold / dt))
+    if n_ramp + n_hold == 0:
+        return None, {"ramp_s": 0.0, "hold_s": 0.0, "samples": 0}
+    rest = float(np.asarray(plant.output(plant.initial_state(),
+                                         np.zeros(max(plant.n_noise, 1))))[0])
+    r0 = float(r[0])
+    k = np.arange(n_ramp)
+    rise = rest + (r0 - rest) * 0.5 * (1.0 - np.cos(np.pi * k / max(n_ramp, 1)))
+    pre = np.concatenate([rise, np.full(n_hold, r0)])
+    exo = {name: np.full(pre.size, float(v[0])) for name, v in exo_all.items()}
+    pre_seed = derive_seed(seed, 2)
+    res, st = simulate(plant, controller, pre, dt, seed=pre_seed, state=None, exo=exo or None)
+    y_end = float(res.outputs[controller.references[0]][-1])
+    info = {"ramp_s": float(ramp), "hold_s": float(hold),
+            "samples": int(pre.size), "seed": int(pre_seed), "reference_start": r0,
+            "output_at_end": y_end, "error_at_end": r0 - y_end}
+    return LoopState(st.plant, st.controller, 0, int(seed), st.u_last), info
 
 
 def _default_units(plant) -> str | None:

@@ -138,6 +138,19 @@ class IdentifyStageSpec(_Strict):
     cycles: str | int | list[int] | None = Field(
         default=None, description="cycles of the excitation used for the fit (default all)"
     )
+    region: Literal["all", "stable"] = Field(
+        default="all",
+        description="stable: fit only the repetitions after the response stopped drifting "
+        "(DEA Sec. II.C; hystctl.metrics.stable_region)",
+    )
+    drift_tol: float = Field(default=5e-4, gt=0, description="stable region: largest drift "
+                             "between repetitions, fraction of the response range")
+
+    @model_validator(mode="after")
+    def _one_selection(self):
+        if self.region == "stable" and self.cycles is not None:
+            raise ValueError("give region: stable or cycles:, not both")
+        return self
 
 
 class InlineModelSpec(BaseModel):
@@ -173,10 +186,33 @@ ControllerSpec = Annotated[
 ]
 
 
+class SettleSpec(_Strict):
+    """The periodic steady-state test (:func:`hystctl.metrics.settling`)."""
+
+    rel: float = Field(default=0.02, ge=0, description="band: fraction of the final e_rms")
+    abs_pp: float = Field(default=0.01, ge=0, description="band: + percentage points")
+    min_cycles: int = Field(default=3, ge=1)
+    min_seconds: float = Field(default=10.0, ge=0)
+
+
 class ScoreSpec(_Strict):
-    """The metric window: which cycles of the reference e_rms and e_m are taken over."""
+    """The metric window: which cycles of the reference e_rms and e_m are taken over, and the
+    steady-state test they must pass (a run that never settles is flagged in summary.csv)."""
 
     cycles: str | int | list[int] = "last"
+    settle: SettleSpec = Field(default_factory=SettleSpec)
+
+
+class PrerollSpec(_Strict):
+    """Bring the plant to the reference's first value before t = 0 (no start-up step).
+
+    Before the recorded run the same controller tracks a reference that ramps from the plant's
+    rest output to ``r(0)`` (half-cosine, ``ramp`` s) and holds it (``hold`` s); these samples
+    are simulated, not written (``meta.json`` says what was done), with noise of their own.
+    """
+
+    ramp: float = Field(default=2.0, ge=0, description="s")
+    hold: float = Field(default=0.0, ge=0, description="s")
 
 
 class ExperimentSpec(_Strict):
@@ -193,6 +229,7 @@ class ExperimentSpec(_Strict):
         default_factory=dict,
         description="signals of plant inputs the controller does not command (a load F)",
     )
+    preroll: PrerollSpec | None = None
     dt: float = Field(default=0.001, gt=0, description="sample time Ts [s]")
     duration: float | None = Field(default=None, gt=0)
     cycles: int | None = Field(default=None, ge=1)

@@ -1,28 +1,35 @@
 """Reproducible calibration of the DEA twin on the DIHC feedforward column of Table II.
 
-Protocol (the same as ``experiments/dea/tracking.yaml``):
+Protocol (the same as ``experiments/dea/identify.yaml`` and ``tracking.yaml``):
 
 1. Build a :class:`~hystctl.plants.DEATwin` with candidate creep / mode / noise parameters
    (hysteresis: inverse of the Table I MPIM).
-2. Drive it open loop with the DEA eq. 1 staircase at 0.1 Hz (0.5–3.5 kV, five cycles, 1 ms)
-   and identify an inverse MPIM (normalized displacement -> normalized voltage, thresholds
-   0, 0.1, 0.2, 0.4, 0.9, linear least squares) from that response: the controller never sees
-   the twin's own parameters.
-3. Track ``r_n = 0.5 - 0.4 cos(2 pi f t)`` (0.1–0.9 of the normalized range, starting at its
-   minimum) from rest for five cycles with the DIHC feedforward at f = 0.1, ..., 1.0 Hz; score
-   the last (fifth) cycle with e_rms / e_m (DEA eqs. 6, 7; :func:`hystctl.metrics.score`).
+2. Drive it open loop with the DEA eq. 1 staircase at 0.1 Hz (0.5–3.5 kV), three staircases in
+   a row; find the stable region (the repetitions after the response stops drifting,
+   :func:`hystctl.metrics.stable_region`) and identify an inverse MPIM (normalized
+   displacement -> normalized voltage, thresholds 0, 0.1, 0.2, 0.4, 0.9, linear least squares)
+   on it alone: the controller never sees the twin's own parameters.
+3. Track ``r_n = 0.5 - 0.4 cos(2 pi f t)`` (0.1–0.9 of the normalized range) with the DIHC
+   feedforward at f = 0.1, ..., 1.0 Hz: pre-roll (ramp to r(0) in 2 s, hold 30 s), then 60 s
+   recorded; score the last complete cycle (e_rms / e_m, DEA eqs. 6, 7) and check that the run
+   is in periodic steady state (:func:`hystctl.metrics.settling`).
 4. Cost: mean squared log-ratio of our feedforward e_rms to the paper's (Table II, DIHC).
 
 A block-coordinate search over coarse grids (creep fraction x creep time constant, then mode
 frequency x damping, repeated until the choice is stable) starts from DESIGN.md's values; the
-sensor noise is fixed at its prior (the feedforward column does not constrain it, see
-docs/twin.md). Then, with the chosen parameters, the whole table (none, DIHC, DIHC+PI and
-PI alone) is computed: the DIHC+PI and PI-only columns are predictions, never targets.
+sensor noise is set apart (``--noise``, docs/twin.md says how it was chosen). Then, with the
+chosen parameters, the whole table (none, DIHC, DIHC+PI and PI alone) is computed: the
+DIHC+PI and PI-only columns are predictions, never targets.
+
+``--fig4`` evaluates instead a twin with the two resonances of DEA Fig. 4 (1.5 and 3 Hz) over
+a grid of dampings and weights, to say with numbers whether such a twin can reproduce the
+DIHC column (docs/twin.md).
 
 Usage::
 
-    .venv/bin/python scripts/calibrate_twin.py            # grid search + table (~1-2 min)
+    .venv/bin/python scripts/calibrate_twin.py            # grid search + table
     .venv/bin/python scripts/calibrate_twin.py --table    # table with the twin's defaults
+    .venv/bin/python scripts/calibrate_twin.py --fig4     # the two-resonance twin
 """
 
 from __future__ import annotations
@@ -37,14 +44,17 @@ import pandas as pd
 from hystctl.controllers import make_controller
 from hystctl.identify import fit
 from hystctl.loop import simulate
-from hystctl.metrics import score
+from hystctl.metrics import score, stable_region
 from hystctl.plants import DEATwin
+from hystctl.runner import preroll
 from hystctl.signals import sine, staircase, time_vector
 
 DT = 1e-3
 FREQS = (0.1, 0.2, 0.3, 0.4, 0.5, 0.6, 0.7, 0.8, 0.9, 1.0)
 THRESHOLDS = [0.0, 0.1, 0.2, 0.4, 0.9]
-CYCLES = 5
+DURATION = 60.0
+PREROLL = {"ramp": 2.0, "hold": 30.0}
+REPEATS = 3
 SEED = 2024
 
 #: DEA paper, Table II: e_rms / e_m in % (without controller, DIHC, DIHC+PI)
@@ -76,25 +86,47 @@ GRID = {**CREEP_GRID, **MODE_GRID}
 #: starting point: DESIGN.md's reading notes (creep 6 %, 20 s; mode 4 Hz, zeta 0.13)
 START = {"creep_fraction": 0.06, "creep_tau": 20.0, "mode_hz": 4.0, "mode_zeta": 0.13}
 
+#: the two-resonance twin of DEA Fig. 4 (1.5 Hz and 3.0 Hz): dampings and the second's weight
+FIG4_GRID = {
+    "mode_zeta": [0.05, 0.1, 0.2, 0.4],
+    "mode2_zeta": [0.05, 0.1, 0.2, 0.4],
+    "mode2_fraction": [0.2, 0.5, 0.8],
+}
+
 
 def identify(twin: DEATwin, seed: int = SEED):
-    """Inverse MPIM identified from the twin's 0.1 Hz staircase response (DEA eq. 1)."""
-    _, u = staircase(0.1, DT)
-    y, _ = twin.respond(u, DT, seed=seed)
-    nz = twin.normalization
-    res = fit("mpim", nz.y_to_n(y), nz.u_to_n(u), thresholds=THRESHOLDS, direction="inverse")
+    """Inverse MPIM identified on the stable region of 0.1 Hz staircases (DEA eq. 1): three
+    in a row, more when a slow creep has not settled by then (``repeats`` of the spec)."""
+    for repeats in (REPEATS, 2 * REPEATS, 4 * REPEATS):
+        _, u = staircase(0.1, DT, amplitudes=[0.5, 0.75, 1.0, 1.25, 1.5] * repeats,
+                         offsets=[1.0, 1.25, 1.5, 1.75, 2.0] * repeats)
+        y, _ = twin.respond(u, DT, seed=seed)
+        nz = twin.normalization
+        y_n, u_n = nz.y_to_n(y), nz.u_to_n(u)
+        period = u.size // repeats
+        first = stable_region(y_n, period)["first_stable"]
+        if first is not None:
+            break
+    else:
+        raise RuntimeError(f"the staircase response does not settle in {repeats} staircases")
+    sel = slice(first * period, repeats * period)
+    res = fit("mpim", y_n[sel], u_n[sel], thresholds=THRESHOLDS, direction="inverse")
     return res.model_
 
 
 def track(twin: DEATwin, kind: str, f: float, model=None, seed: int = SEED, **params) -> dict:
-    """Five cycles from rest at ``f`` Hz; e_rms, e_m of the last cycle (% of the range)."""
-    t = time_vector(CYCLES / f, DT)
+    """Pre-roll, then 60 s at ``f`` Hz (12 creep time constants when longer); e_rms, e_m of the
+    last cycle (% of the range) and whether the run reached periodic steady state."""
+    t = time_vector(max(DURATION, 12.0 * twin.creep_tau), DT)
     r_n = sine(t, amplitude=0.4, offset=0.5, frequency=f, phase=-np.pi / 2)
     nz = twin.normalization
     c = make_controller(kind, model=model, dt=DT, limits=twin.limits, normalization=nz, **params)
-    res, _ = simulate(twin, c, nz.y_from_n(r_n), DT, seed=seed)
+    r = nz.y_from_n(r_n)
+    pre = {**PREROLL, "hold": max(PREROLL["hold"], 6.0 * twin.creep_tau)}
+    state, _ = preroll(twin, c, r, DT, seed=seed, **pre)
+    res, _ = simulate(twin, c, r, DT, seed=seed, state=state)
     s = score(res.t, res.r_n, res.y_n, frequency=f, cycles="last")
-    return {"e_rms": s["e_rms_pct"], "e_m": s["e_m_pct"]}
+    return {"e_rms": s["e_rms_pct"], "e_m": s["e_m_pct"], "steady": s["steady"]}
 
 
 def feedforward_column(twin: DEATwin) -> np.ndarray:
@@ -108,7 +140,7 @@ def cost(ours: np.ndarray) -> float:
     return float(np.mean(np.log(ours / PAPER["feedforward_e_rms"].to_numpy()) ** 2))
 
 
-def search(noise_std: float = 0.0016, rounds: int = 3) -> tuple[dict, pd.DataFrame]:
+def search(noise_std: float, rounds: int = 3) -> tuple[dict, pd.DataFrame]:
     """Block-coordinate grid search: the creep grid with the mode fixed, then the mode grid
     with the creep fixed, repeated until the choice stops changing (at most ``rounds``).
 
@@ -139,6 +171,18 @@ def search(noise_std: float = 0.0016, rounds: int = 3) -> tuple[dict, pd.DataFra
     return {**best, "noise_std": noise_std}, df
 
 
+def fig4_search(base: dict) -> pd.DataFrame:
+    """The two-resonance twin (1.5 and 3.0 Hz, DEA Fig. 4) over :data:`FIG4_GRID`."""
+    rows = []
+    for z1, z2, w in itertools.product(*FIG4_GRID.values()):
+        p = {**base, "mode_hz": 1.5, "mode_zeta": z1, "mode2_hz": 3.0, "mode2_zeta": z2,
+             "mode2_fraction": w}
+        ff = feedforward_column(DEATwin(**p))
+        rows.append({"mode_zeta": z1, "mode2_zeta": z2, "mode2_fraction": w, "cost": cost(ff),
+                     "ff_0.1": ff[0], "ff_0.5": ff[4], "ff_1.0": ff[-1]})
+    return pd.DataFrame(rows).sort_values("cost").reset_index(drop=True)
+
+
 def table(twin: DEATwin) -> pd.DataFrame:
     """Every controller of Table II (and PI alone) on ``twin``, the paper's values beside."""
     model = identify(twin)
@@ -156,6 +200,7 @@ def table(twin: DEATwin) -> pd.DataFrame:
             e = track(twin, kind, f, m, **kw)
             row[f"{label}_e_rms"] = e["e_rms"]
             row[f"{label}_e_m"] = e["e_m"]
+            row[f"{label}_steady"] = e["steady"]
         rows.append(row)
     ours = pd.DataFrame(rows)
     return ours.merge(PAPER, on="frequency_hz", suffixes=("", "_paper"))
@@ -167,6 +212,7 @@ def markdown(df: pd.DataFrame) -> str:
         "| f [Hz] | none (no bias) | none (normalized) | DIHC | DIHC paper | DIHC+PI | "
         "DIHC+PI paper | PI only | none paper |\n|---|---|---|---|---|---|---|---|---|\n"
     )
+
     def pair(r, p, suffix=""):
         return f"{r[p + '_e_rms' + suffix]:.2f} / {r[p + '_e_m' + suffix]:.2f}"
 
@@ -184,33 +230,41 @@ def markdown(df: pd.DataFrame) -> str:
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--table", action="store_true", help="only the table, twin defaults")
+    ap.add_argument("--fig4", action="store_true", help="the two-resonance twin of Fig. 4")
+    ap.add_argument("--noise", type=float, default=None,
+                    help="sensor noise (fraction of y_range; default: the twin's)")
     ap.add_argument("--creep-taus", type=float, nargs="+", default=None,
                     help="override the creep time-constant grid (s)")
     args = ap.parse_args()
     if args.creep_taus:
         CREEP_GRID["creep_tau"] = sorted(args.creep_taus)
         GRID["creep_tau"] = CREEP_GRID["creep_tau"]
+    noise = DEATwin().noise_std if args.noise is None else args.noise
     t0 = time.perf_counter()
+    defaults = DEATwin().to_dict()
+    if args.fig4:
+        base = {k: defaults[k] for k in ("creep_fraction", "creep_tau")}
+        df = fig4_search({**base, "noise_std": noise})
+        print(f"two-resonance twin, {len(df)} candidates in {time.perf_counter() - t0:.1f} s")
+        print(df.head(10).to_string(index=False))
+        return
     if args.table:
-        params = DEATwin().to_dict()
-        params = {k: params[k] for k in [*GRID, "noise_std"]}
+        params = {k: defaults[k] for k in [*GRID, "noise_std"]}
+        params["noise_std"] = noise
     else:
-        params, df = search()
+        params, df = search(noise)
         print(f"grid of {len(df)} candidates searched in {time.perf_counter() - t0:.1f} s")
         print(df.head(8).to_string(index=False))
-        # the noise is not searched: show how little the feedforward column depends on it
-        for k in (0.5, 2.0):
-            q = {**params, "noise_std": params["noise_std"] * k}
-            print(f"noise_std x{k}: cost {cost(feedforward_column(DEATwin(**q))):.4f}")
     print("parameters:", params)
     tab = table(DEATwin(**params))
     print(markdown(tab))
     ff, comb, none = (tab[f"{k}_e_rms"] for k in ("feedforward", "combined", "none"))
     ratio = ff / tab["feedforward_e_rms_paper"]
+    steady = all(tab[c].all() for c in tab.columns if c.endswith("_steady"))
     print(
         f"acceptance: none > ff > combined at every f: {bool(((none > ff) & (ff > comb)).all())};"
-        f" ff/paper in [{ratio.min():.2f}, {ratio.max():.2f}] (need 1/1.5..1.5);"
-        f" max combined {comb.max():.2f} % (need <= 2.5)"
+        f" ff/paper in [{ratio.min():.2f}, {ratio.max():.2f}]; max combined {comb.max():.2f} %;"
+        f" every run in steady state: {steady}"
     )
     print(f"total {time.perf_counter() - t0:.1f} s")
 

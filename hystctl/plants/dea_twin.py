@@ -50,7 +50,8 @@ from hystctl.models import MPIM, TABLE_I, Signal
 from hystctl.normalization import Normalization
 from hystctl.plants.base import Plant, check_dt
 
-__all__ = ["DEATwin", "twin_matrices", "twin_output", "twin_update", "STATE_X", "STATE_H"]
+__all__ = ["DEATwin", "twin_matrices", "twin_output", "twin_update", "twin_output_n",
+           "twin_update_n", "STATE_X", "STATE_H"]
 
 #: plant-state layout: ``state[0:3]`` linear states, ``state[3]`` last hysteresis output
 #: (the solve's start guess), ``state[4:]`` MPIM operator states
@@ -84,6 +85,11 @@ class DEATwin(Plant):
         Natural frequency of the mode in Hz (``None``: no mode).
     mode_zeta : float
         Damping ratio of the mode.
+    mode2_hz, mode2_zeta, mode2_fraction : float
+        An optional second mode in parallel with the first (``None``: none): the fraction
+        ``mode2_fraction`` of the creep stage's output goes through it, the rest through the
+        first mode (both with unit DC gain). DEA Fig. 4 reports two resonances (1.5 and 3 Hz);
+        ``docs/twin.md`` says what such a twin gives.
     noise_std : float
         Standard deviation of the sensor noise as a fraction of ``y_range`` (0.0016 = 0.16 %).
 
@@ -107,6 +113,9 @@ class DEATwin(Plant):
     creep_tau: float = 5.0
     mode_hz: float | None = 4.5
     mode_zeta: float = 0.18
+    mode2_hz: float | None = None
+    mode2_zeta: float = 0.1
+    mode2_fraction: float = 0.0
     noise_std: float = 0.0016
 
     def __post_init__(self) -> None:
@@ -138,6 +147,17 @@ class DEATwin(Plant):
             raise InputError(f"dea_twin.mode_hz: must be > 0 Hz or null, got {self.mode_hz}")
         if not (np.isfinite(self.mode_zeta) and self.mode_zeta > 0):
             raise InputError(f"dea_twin.mode_zeta: must be > 0, got {self.mode_zeta}")
+        if self.mode2_hz is not None:
+            if self.mode_hz is None:
+                raise InputError("dea_twin.mode2_hz: a second mode needs the first (mode_hz)")
+            if not (np.isfinite(self.mode2_hz) and self.mode2_hz > 0):
+                raise InputError(f"dea_twin.mode2_hz: must be > 0 Hz or null, got "
+                                 f"{self.mode2_hz}")
+            if not (np.isfinite(self.mode2_zeta) and self.mode2_zeta > 0):
+                raise InputError(f"dea_twin.mode2_zeta: must be > 0, got {self.mode2_zeta}")
+            if not 0.0 < self.mode2_fraction < 1.0:
+                raise InputError(f"dea_twin.mode2_fraction: must be in (0, 1), got "
+                                 f"{self.mode2_fraction}")
         if not (np.isfinite(self.noise_std) and self.noise_std >= 0):
             raise InputError(f"dea_twin.noise_std: must be >= 0, got {self.noise_std}")
 
@@ -181,24 +201,39 @@ class DEATwin(Plant):
             "creep_tau": float(self.creep_tau),
             "mode_hz": None if self.mode_hz is None else float(self.mode_hz),
             "mode_zeta": float(self.mode_zeta),
+            "mode2_hz": None if self.mode2_hz is None else float(self.mode2_hz),
+            "mode2_zeta": float(self.mode2_zeta),
+            "mode2_fraction": float(self.mode2_fraction),
             "noise_std": float(self.noise_std),
         }
+
+    @property
+    def n_linear(self) -> int:
+        """Linear states: creep and mode (3), or with a second mode (5)."""
+        return 3 if self.mode2_hz is None else 5
 
     def initial_state(self) -> np.ndarray:
         """At rest at ``u_zero``: linear states 0, hysteresis 0, operator states 0 (DEA eq. 3).
 
-        Layout: ``[x_c, p, p', h, s_1..s_m]`` (:data:`STATE_X`, :data:`STATE_H`).
+        Layout: ``[x_c, p, p', h, s_1..s_m]`` (:data:`STATE_X`, :data:`STATE_H`) for one mode;
+        with a second mode ``[x_c, p1, p1', p2, p2', h, s_1..s_m, w_1..w_5]`` (``w``: scratch
+        of the compiled step, not a state).
         """
-        return np.zeros(4 + self.model.n_operators)
+        if self.mode2_hz is None:
+            return np.zeros(4 + self.model.n_operators)
+        return np.zeros(6 + self.model.n_operators + 5)
 
     def matrices(self, dt: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """Exact ZOH discretization ``(Ad (3, 3), Bd (3,), C (3,))`` at sample time ``dt`` s."""
+        """Exact ZOH discretization ``(Ad (n, n), Bd (n,), C (n,))`` at sample time ``dt`` s."""
+        second = None if self.mode2_hz is None else (
+            float(self.mode2_hz), float(self.mode2_zeta), float(self.mode2_fraction))
         return twin_matrices(
             float(check_dt(dt)),
             float(self.creep_fraction),
             float(self.creep_tau),
             None if self.mode_hz is None else float(self.mode_hz),
             float(self.mode_zeta),
+            second,
         )
 
     def compiled(self, dt: float) -> CompiledPlant:
@@ -212,14 +247,17 @@ class DEATwin(Plant):
             float(self.u_min), float(self.u_max), float(self.u_zero), float(self.u_span),
             float(self.noise_std), float(self.y_range),
         )
+        if self.mode2_hz is not None:
+            return CompiledPlant(twin_output_n, twin_update_n, params)
         return CompiledPlant(twin_output, twin_update, params)
 
     # -- the plain Python step (the independent reference) ----------------------------------
     def output(self, state, noise) -> np.ndarray:
         """``y = y_range (C x + sigma n)`` in mm, plain Python."""
         c = self._c
-        x = [float(v) for v in state[STATE_X]]
-        ym = self.y_range * (c[0] * x[0] + c[1] * x[1] + c[2] * x[2]
+        nx = self.n_linear
+        x = [float(v) for v in state[:nx]]
+        ym = self.y_range * (sum(c[i] * x[i] for i in range(nx))
                              + self.noise_std * float(noise[0]))
         return np.array([ym])
 
@@ -232,14 +270,17 @@ class DEATwin(Plant):
         r = [float(x) for x in self.model.thresholds]
         a = [float(x) for x in self.model.weights]
         g1, g2, g3 = (float(x) for x in self.model.poly)
-        s = [float(x) for x in state[4:]]
-        h = _mpim_inverse_python(vn, float(state[STATE_H]), r, a, g1, g2, g3, s)
+        nx = self.n_linear
+        m = self.model.n_operators
+        s = [float(x) for x in state[nx + 1:nx + 1 + m]]
+        h = _mpim_inverse_python(vn, float(state[nx]), r, a, g1, g2, g3, s)
         # DEA eq. 3 for each operator at the solution (written out in plain Python on purpose:
         # this step is the independent reference of the compiled one)
         s = [max(h - ri, min(h, si)) for ri, si in zip(r, s, strict=True)]
-        x = [float(v) for v in state[STATE_X]]
-        xn = [sum(ad[i][j] * x[j] for j in range(3)) + bd[i] * h for i in range(3)]
-        return np.array(xn + [h] + s)
+        x = [float(v) for v in state[:nx]]
+        xn = [sum(ad[i][j] * x[j] for j in range(nx)) + bd[i] * h for i in range(nx)]
+        tail = [] if nx == 3 else [0.0] * nx  # the compiled step's scratch
+        return np.array(xn + [h] + s + tail)
 
     @property
     def _c(self) -> list[float]:
@@ -278,6 +319,38 @@ def twin_update(u, state, params):
     state[1] = ad[1, 0] * x0 + ad[1, 1] * x1 + ad[1, 2] * x2 + bd[1] * h
     state[2] = ad[2, 0] * x0 + ad[2, 1] * x1 + ad[2, 2] * x2 + bd[2] * h
     state[3] = h
+
+
+@njit(inline="always", cache=True)
+def twin_output_n(state, params, noise, k, y):
+    """:func:`twin_output` for ``n`` linear states (a second mode): ``state[:n]`` is ``x``."""
+    c = params[7]
+    acc = params[12] * noise[k, 0]
+    for i in range(c.shape[0]):
+        acc += c[i] * state[i]
+    y[0] = params[13] * acc
+
+
+@njit(inline="always", cache=True)
+def twin_update_n(u, state, params):
+    """:func:`twin_update` for ``n`` linear states; ``state = [x (n), h, s (m), scratch (n)]``."""
+    ad = params[5]
+    bd = params[6]
+    nx = ad.shape[0]
+    m = params[0].shape[0]
+    uc = min(max(u[0], params[8]), params[9])
+    s = state[nx + 1:nx + 1 + m]
+    h = solve_step_inline((uc - params[10]) / params[11], state[nx], params[0], params[1],
+                          params[2], params[3], params[4], s, True, 1.0)
+    w = state[nx + 1 + m:]
+    for i in range(nx):
+        acc = bd[i] * h
+        for j in range(nx):
+            acc += ad[i, j] * state[j]
+        w[i] = acc
+    for i in range(nx):
+        state[i] = w[i]
+    state[nx] = h
 
 
 def _mpim_eval(v, r, a, g1, g2, g3, s):
@@ -328,9 +401,30 @@ def _mpim_inverse_python(target, v0, r, a, g1, g2, g3, s):
 
 
 @lru_cache(maxsize=64)
-def _matrices_cached(dt, kappa, tau, mode_hz, zeta):
+def _matrices_cached(dt, kappa, tau, mode_hz, zeta, second=None):
     from scipy.linalg import expm
 
+    if second is not None:
+        # creep, then two modes in parallel: p = (1 - w) p1 + w p2, each with unit DC gain
+        f2, z2, frac = second
+        w1 = 2.0 * np.pi * mode_hz
+        w2 = 2.0 * np.pi * f2
+        a = np.zeros((5, 5))
+        b = np.zeros(5)
+        a[0, 0], b[0] = -1.0 / tau, 1.0 / tau
+        for (i, wn, z) in ((1, w1, zeta), (3, w2, z2)):
+            # p_i'' = wn^2 (q - p_i) - 2 z wn p_i',  q = (1 - kappa) h + kappa x_c
+            a[i, i + 1] = 1.0
+            a[i + 1, i] = -wn * wn
+            a[i + 1, i + 1] = -2.0 * z * wn
+            a[i + 1, 0] = wn * wn * kappa
+            b[i + 1] = wn * wn * (1.0 - kappa)
+        aug = np.zeros((6, 6))
+        aug[:5, :5] = a
+        aug[:5, 5] = b
+        e = expm(aug * dt)
+        c = np.array([0.0, 1.0 - frac, 0.0, frac, 0.0])
+        return e[:5, :5].copy(), e[:5, 5].copy(), c
     if mode_hz is None:
         alpha = np.exp(-dt / tau)
         ad = np.diag([alpha, 0.0, 0.0])
@@ -353,7 +447,8 @@ def _matrices_cached(dt, kappa, tau, mode_hz, zeta):
     return e[:3, :3].copy(), e[:3, 3].copy(), np.array([0.0, 1.0, 0.0])
 
 
-def twin_matrices(dt: float, kappa: float, tau: float, mode_hz: float | None, zeta: float):
+def twin_matrices(dt: float, kappa: float, tau: float, mode_hz: float | None, zeta: float,
+                  second: tuple[float, float, float] | None = None):
     """``(Ad, Bd, C)`` of the creep + mode stage, exact for a ZOH input (module docstring).
 
     Parameters
@@ -366,12 +461,15 @@ def twin_matrices(dt: float, kappa: float, tau: float, mode_hz: float | None, ze
         Mode natural frequency in Hz, or None for no mode.
     zeta : float
         Mode damping ratio.
+    second : (float, float, float), optional
+        A second mode in parallel: ``(Hz, damping ratio, fraction of the response)``.
 
     Returns
     -------
-    Ad : ndarray, shape (3, 3)
-    Bd, C : ndarray, shape (3,)
+    Ad : ndarray, shape (n, n)
+    Bd, C : ndarray, shape (n,)
+        ``n`` = 3, or 5 with a second mode.
         Copies (the cache keeps its own).
     """
-    ad, bd, c = _matrices_cached(dt, kappa, tau, mode_hz, zeta)
+    ad, bd, c = _matrices_cached(dt, kappa, tau, mode_hz, zeta, second)
     return ad.copy(), bd.copy(), c.copy()

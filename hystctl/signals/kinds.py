@@ -44,6 +44,12 @@ class SignalKind(BaseModel):
         """The fastest component in Hz (for the sampling check)."""
         return float(self.frequency_hz or 0.0)
 
+    @property
+    def period_s(self) -> float | None:
+        """The signal's repetition period in s (None if it does not repeat)."""
+        f = self.frequency_hz
+        return None if not f else 1.0 / f
+
     def own_duration(self) -> float | None:
         """The duration the signal fixes itself (s), or None."""
         return None
@@ -73,13 +79,16 @@ class Sine(SignalKind):
 
 
 class Staircase(SignalKind):
-    """DEA eq. 1: one cycle of 1/f per amplitude, growing amplitude and offset (kV by default)."""
+    """DEA eq. 1: one cycle of 1/f per amplitude, growing amplitude and offset (kV by default);
+    ``repeats`` times in a row (the first repetitions are the creep's transition region, the
+    later ones the stable region of DEA Fig. 5B)."""
 
     kind: Literal["staircase"]
     frequency: float = Field(gt=0)
     amplitudes: list[float] = Field(default=[0.5, 0.75, 1.0, 1.25, 1.5], min_length=1)
     offsets: list[float] = Field(default=[1.0, 1.25, 1.5, 1.75, 2.0], min_length=1)
     phase: float = -math.pi / 2
+    repeats: int = Field(default=1, ge=1)
 
     fixed_length: ClassVar[bool] = True
     length_reason: ClassVar[str] = "a staircase (DEA eq. 1) lasts one cycle per amplitude"
@@ -95,12 +104,17 @@ class Staircase(SignalKind):
             raise ValueError("every amplitude must be > 0")
         return self
 
-    def own_duration(self) -> float:
+    @property
+    def period_s(self) -> float:
+        """One staircase: ``len(amplitudes) / f``."""
         return len(self.amplitudes) / self.frequency
 
+    def own_duration(self) -> float:
+        return self.repeats * self.period_s
+
     def sample(self, duration, dt):
-        return waveforms.staircase(self.frequency, dt, amplitudes=self.amplitudes,
-                                   offsets=self.offsets, phase=self.phase)
+        return waveforms.staircase(self.frequency, dt, amplitudes=self.amplitudes * self.repeats,
+                                   offsets=self.offsets * self.repeats, phase=self.phase)
 
 
 class Sweep(SignalKind):
@@ -116,6 +130,10 @@ class Sweep(SignalKind):
 
     @property
     def frequency_hz(self) -> float | None:
+        return None
+
+    @property
+    def period_s(self) -> float | None:
         return None
 
     def problem(self):
