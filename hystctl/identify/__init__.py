@@ -1,20 +1,33 @@
 """Parameter identification of PI, MPIM and rate-dependent PI models.
 
 ==========================  ================================================================
-:func:`fit`                 identify a model from input/output data (any method, constraint)
-:class:`FitResult`          the identified ``model_`` and its fit errors, condition, time
+:func:`fit`                 identify a model from input/output data (any method, constraint;
+                            warm-up and initial state with ``"lsq"``)
+:class:`FitResult`          the identified ``model_`` and its fit errors, condition, time,
+                            scored samples and initial state
+:func:`predict`             a model's output on a recording after a warm-up, from an initial
+                            state, with its errors on the scored samples
+:class:`Prediction`         what :func:`predict` returns
 :func:`evaluate`            fit errors of a model on data (% of the output's range)
+:func:`initial_state`       the state before the first sample: zero, input, estimate
 :func:`uniform_thresholds`  evenly spaced thresholds over the input's range
+:data:`MAX_OPERATORS`       the most operators a fit accepts (1000)
 ==========================  ================================================================
 
-Modules: :mod:`~hystctl.identify.regressors` (regressor matrices), :mod:`~.linear` (column-
-scaled least squares), :mod:`~.constraints` (non-negative and invertible fits),
+Modules: :mod:`~hystctl.identify.regressors` (regressor matrices, whole or by blocks),
+:mod:`~.linear` (column-scaled least squares in memory), :mod:`~.streaming` (the same, block
+by block in O(p^2) memory), :mod:`~.constraints` (non-negative and invertible fits),
 :mod:`~.varpro` (free thresholds, variable projection), :mod:`~.multistart` (the DEA paper's
-procedure, for comparison), :mod:`~.thresholds`, :mod:`~.result`.
+procedure, for comparison), :mod:`~.initial` (initial operator states),
+:mod:`~.prediction`, :mod:`~.thresholds`, :mod:`~.result`.
 """
 
-from hystctl.identify.fitting import fit
+from hystctl.identify.fitting import MAX_OPERATORS, fit
+from hystctl.identify.initial import initial_state
+from hystctl.identify.prediction import Prediction, predict
 from hystctl.identify.result import FitResult, evaluate
+from hystctl.identify.streaming import SampleError
 from hystctl.identify.thresholds import uniform_thresholds
 
-__all__ = ["fit", "FitResult", "evaluate", "uniform_thresholds"]
+__all__ = ["fit", "FitResult", "predict", "Prediction", "evaluate", "initial_state",
+           "uniform_thresholds", "MAX_OPERATORS", "SampleError"]

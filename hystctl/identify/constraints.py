@@ -122,42 +122,23 @@ def _rdpi_invertible(d: Design, b: np.ndarray, eps: float) -> np.ndarray:
     return solve_constrained(d.A, b, G, np.full(G.shape[0], eps))
 
 
-def linear_fit(d: Design, b: np.ndarray, constraint: str, *, eps: float, lo: float, hi: float,
-               check_rank: bool = True) -> tuple[np.ndarray, float]:
-    """Solve the linear problem of design ``d`` for output ``b`` under ``constraint``.
-
-    Parameters
-    ----------
-    d : Design
-    b : ndarray, shape (n,)
-        Measured output.
-    constraint : {"none", "nonneg", "invertible"}
-    eps : float
-        Margin of the invertibility constraint (:func:`slope_margin`).
-    lo, hi : float
-        Input range on which an MPIM must be invertible.
-    check_rank : bool
-        Raise on a rank-deficient regressor (off inside threshold searches).
-
-    Returns
-    -------
-    x : ndarray, shape (p,)
-        Column coefficients (``d.model(x)`` is the model).
-    cond : float
-        Condition number of the column-scaled regressor.
-    """
-    x, cond = solve(d.A, b, names=d.names, check_rank=check_rank)
+def _satisfied(d: Design, x: np.ndarray, constraint: str, eps: float, lo: float,
+               hi: float) -> bool:
     if constraint == "none":
-        return x, cond
+        return True
+    if constraint == "nonneg":
+        return bool(np.all(x[d.ops] >= 0.0))
+    return is_invertible(d, x, lo, hi, eps)
+
+
+def _constrained(d: Design, b: np.ndarray, constraint: str, eps: float, lo: float,
+                 hi: float) -> np.ndarray:
+    """The constrained optimum (``d.A`` may be the ``p x p`` factor of a compressed problem)."""
     if constraint == "nonneg":
         p = d.A.shape[1]
         lower = np.full(p, -np.inf)
         lower[d.ops] = 0.0
-        if np.all(x >= lower):
-            return x, cond
-        return solve_bounded(d.A, b, lower, np.full(p, np.inf)), cond
-    if is_invertible(d, x, lo, hi, eps):
-        return x, cond
+        return solve_bounded(d.A, b, lower, np.full(p, np.inf))
     if d.kind == "pi":
         x = _pi_invertible(d, b, eps)
     elif d.kind == "mpim":
@@ -169,4 +150,52 @@ def linear_fit(d: Design, b: np.ndarray, constraint: str, *, eps: float, lo: flo
             f"invertible fit: the constrained solver returned a model that is not invertible "
             f"(margin {_invertibility(d, x, lo, hi):.3g}); try fewer operators"
         )
-    return x, cond
+    return x
+
+
+def linear_fit(d: Design, b: np.ndarray, constraint: str, *, eps: float, lo: float, hi: float,
+               check_rank: bool = True, first: int = 0) -> tuple[np.ndarray, float]:
+    """Solve the linear problem of design ``d`` for output ``b`` under ``constraint``.
+
+    Parameters
+    ----------
+    d : Design
+        With its matrix ``d.A`` (solved in memory), or from
+        :func:`~hystctl.identify.regressors.layout` (``d.A`` None: solved block by block in
+        O(p^2) memory, :mod:`hystctl.identify.streaming`; the constrained solvers then work
+        on the ``p x p`` compressed problem, which has the same minimizer).
+    b : ndarray, shape (n,)
+        Measured output.
+    constraint : {"none", "nonneg", "invertible"}
+    eps : float
+        Margin of the invertibility constraint (:func:`slope_margin`).
+    lo, hi : float
+        Input range on which an MPIM must be invertible.
+    check_rank : bool
+        Raise on a rank-deficient regressor (off inside threshold searches).
+    first : int
+        First row fitted (block designs only; earlier rows are the warm-up).
+
+    Returns
+    -------
+    x : ndarray, shape (p,)
+        Column coefficients (``d.model(x)`` is the model).
+    cond : float
+        Condition number of the column-scaled regressor.
+    """
+    if d.A is None:
+        from dataclasses import replace
+
+        from hystctl.identify.streaming import compress, solve_blocks
+
+        x, cond = solve_blocks(d, b, first=first, check_rank=check_rank)
+        if _satisfied(d, x, constraint, eps, lo, hi):
+            return x, cond
+        R, z = compress(d, b, first=first, cond=cond)
+        return _constrained(replace(d, A=R), z, constraint, eps, lo, hi), cond
+    if first:
+        raise ValueError("linear_fit: first > 0 needs a block design (layout)")
+    x, cond = solve(d.A, b, names=d.names, check_rank=check_rank)
+    if _satisfied(d, x, constraint, eps, lo, hi):
+        return x, cond
+    return _constrained(d, b, constraint, eps, lo, hi), cond

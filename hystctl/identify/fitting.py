@@ -8,19 +8,30 @@ import numpy as np
 
 from hystctl.errors import InputError
 from hystctl.identify.constraints import CONSTRAINTS, linear_fit, slope_margin
-from hystctl.identify.regressors import design, n_parameters
+from hystctl.identify.initial import CONVENTIONS, estimate_state, operator_state
+from hystctl.identify.prediction import check_warmup
+from hystctl.identify.regressors import design, layout, n_parameters
 from hystctl.identify.result import FitResult, errors
+from hystctl.identify.streaming import SampleError, magnitude_limit, overflow_error
 from hystctl.identify.thresholds import operator_kind, uniform_thresholds
 from hystctl.models import Signal
 from hystctl.operators import check_thresholds
+from hystctl.operators import initial_state as initial_state_ops
 
-__all__ = ["fit", "METHODS", "DEFAULT_OPERATORS"]
+__all__ = ["fit", "METHODS", "DEFAULT_OPERATORS", "MAX_OPERATORS"]
 
 METHODS = ("lsq", "varpro", "multistart")
 
 #: operators when neither ``thresholds`` nor ``n_operators`` is given (as in the papers:
 #: five for the DEA MPIM, Table I; seven for the piezo PI models, Table 2)
 DEFAULT_OPERATORS = {"mpim": 5, "pi": 7, "rdpi": 7}
+
+#: most operators a fit accepts: the normal equations take O(n_samples * m^2) time (2M
+#: samples x 1000 operators is minutes), and beyond a few hundred uniformly spaced
+#: thresholds the regressor is numerically rank deficient on any measured input
+MAX_OPERATORS = 1000
+#: rounds of the alternating weights / initial-state fit of ``initial_state="estimate"``
+ESTIMATE_ROUNDS = 4
 
 #: random starts when ``n_starts`` is not given
 DEFAULT_STARTS = {"lsq": 1, "varpro": 1, "multistart": 10}
@@ -61,7 +72,7 @@ def fit(kind: str, u, y, *, thresholds=None, n_operators: int | None = None,
         seed: int = 0, n_starts: int | None = None, max_iter: int = 1000,
         input: Signal | None = None, output: Signal | None = None,
         direction: str | None = None, rate_tau: float = 0.0,
-        free_first: bool = False) -> FitResult:
+        free_first: bool = False, warmup: int = 0, initial_state="zero") -> FitResult:
     """Identify a PI, MPIM or rate-dependent PI model from input/output data.
 
     Parameters
@@ -111,6 +122,21 @@ def fit(kind: str, u, y, *, thresholds=None, n_operators: int | None = None,
         stays 0, its operator merged into the linear term). With it every threshold is a
         parameter, the model class of the DEA paper's procedure (``"multistart"``). An
         addition to the contract.
+    warmup : int
+        Leading samples the model runs over but that are neither fitted nor scored (the
+        operators' memory settles there). ``"lsq"`` only.
+    initial_state : {"zero", "input", "estimate"} or ndarray, shape (m,)
+        Operator states before the first sample (:mod:`hystctl.identify.initial`):
+        ``"zero"`` (the papers'), ``"input"`` (relaxed at ``u[0]``), ``"estimate"``
+        (alternately fit the weights and estimate the states by bounded least squares, from
+        the warm-up when there is one; at most 4 rounds, stopping when the error no longer
+        falls) or given values. ``"lsq"`` only.
+
+    Notes
+    -----
+    With ``method="lsq"`` the regressor is never held whole: the normal equations are
+    accumulated block by block (:mod:`hystctl.identify.streaming`), so memory is O(p^2)
+    plus the signals, for any record length.
 
     Returns
     -------
@@ -122,7 +148,9 @@ def fit(kind: str, u, y, *, thresholds=None, n_operators: int | None = None,
         Unknown kind/method/constraint, bad or mismatched signals, NaN, bad thresholds, fewer
         samples than parameters, missing ``dt``.
     DataError
-        An operator the input never moves, or a rank-deficient regressor.
+        An operator the input never moves, a rank-deficient regressor, or a sample so large
+        that the regressor overflows (:class:`~hystctl.identify.streaming.SampleError`,
+        naming the signal and the sample).
     """
     t0 = time.perf_counter()
     family = operator_kind(kind)
@@ -154,8 +182,20 @@ def fit(kind: str, u, y, *, thresholds=None, n_operators: int | None = None,
     if isinstance(seed, bool) or not isinstance(seed, int | np.integer):
         raise InputError(f"seed: expected an integer, got {seed!r}")
 
+    if method != "lsq" and (warmup or not (isinstance(initial_state, str)
+                                          and initial_state == "zero")):
+        raise InputError(f"warmup/initial_state: method={method!r} fits from the papers' zero "
+                         "state over every sample; use method='lsq' for a warm-up or another "
+                         "initial state")
+    if n_operators is not None and not isinstance(n_operators, bool) and isinstance(
+            n_operators, int | np.integer) and n_operators > MAX_OPERATORS:
+        raise InputError(f"n_operators: {n_operators} operators is above the limit of "
+                         f"{MAX_OPERATORS} (hystctl.identify.MAX_OPERATORS)")
     if thresholds is not None:
         r = check_thresholds(thresholds, name="thresholds")
+        if r.size > MAX_OPERATORS:
+            raise InputError(f"thresholds: {r.size} operators is above the limit of "
+                             f"{MAX_OPERATORS} (hystctl.identify.MAX_OPERATORS)")
         if n_operators is not None and n_operators != r.size:
             raise InputError(f"n_operators: {n_operators} disagrees with the {r.size} "
                              f"thresholds given; give one or the other")
@@ -166,6 +206,14 @@ def fit(kind: str, u, y, *, thresholds=None, n_operators: int | None = None,
     if u.size <= n_par:
         raise InputError(f"input: {u.size} samples cannot determine {n_par} parameters; give "
                          f"more samples than parameters (many more, for a useful fit)")
+    warmup = check_warmup(warmup, u.size, least=n_par + 1,
+                          what=f"fitted ({n_par} parameters need more samples than that)")
+    for role, sig, label in (("input", u, input), ("output", y, output)):
+        if float(np.max(np.abs(sig))) > magnitude_limit(kind, role, sig.size):
+            raise overflow_error(kind, role, sig, label.name if label is not None else "")
+    if isinstance(initial_state, str) and initial_state not in CONVENTIONS:
+        raise InputError(f"initial_state: unknown choice {initial_state!r}; valid: "
+                         f"{', '.join(CONVENTIONS)} or an array of operator states")
 
     common = {}
     if input is not None:
@@ -191,6 +239,16 @@ def fit(kind: str, u, y, *, thresholds=None, n_operators: int | None = None,
         notes.append(f"multistart: best of {info['starts']} starts (seed {seed}), "
                      f"{info['nfev']} function evaluations, bounds [-3, 3] in scaled units; "
                      f"last: {info['status']}")
+    elif method == "lsq":
+        model, cond, state = _lsq(kind, u, y, r, dt=dt, rate_tau=rate_tau,
+                                  constraint=constraint, eps=eps, lo=lo, hi=hi, warmup=warmup,
+                                  initial_state=initial_state, common=common, names=(input,
+                                                                                       output))
+        if constraint == "invertible":
+            where = "" if kind == "pi" else f" on the data's range [{lo:g}, {hi:g}]"
+            notes.append(f"constraint invertible (margin {eps:.3g}){where}")
+        elif constraint == "nonneg":
+            notes.append("constraint nonneg: operator weights >= 0")
     else:
         if method == "varpro":
             from hystctl.identify.varpro import varpro
@@ -209,12 +267,67 @@ def fit(kind: str, u, y, *, thresholds=None, n_operators: int | None = None,
             notes.append(f"constraint invertible (margin {eps:.3g}){where}")
         elif constraint == "nonneg":
             notes.append("constraint nonneg: operator weights >= 0")
+    if method != "lsq":
+        state = model.initial_state(u[0], "zero")
     if kind == "mpim" and model.thresholds[0] == 0.0:
         notes.append("a_1 (r=0) merged into g2: poly[1] = g2 + a_1, weights[0] = 0.0")
-    y_hat, _ = model.predict(u, dt=dt)
-    e = errors(y, y_hat)
+    y_hat, _ = model.predict(u, dt=dt, state=state)
+    e = errors(y[warmup:], y_hat[warmup:])
     if notes:
         model.notes = "; ".join(notes)
-    return FitResult(model_=model, method=method, cond=cond, n_samples=int(u.size),
-                     notes="; ".join(notes), seconds=time.perf_counter() - t0, **e)
+    return FitResult(model_=model, method=method, cond=cond, n_samples=int(u.size - warmup),
+                     notes="; ".join(notes), seconds=time.perf_counter() - t0,
+                     warmup=warmup, state_=state,
+                     initial_state=initial_state if isinstance(initial_state, str)
+                     else "given", **e)
+
+
+def _ops_state(kind: str, r: np.ndarray, u0: float, initial_state) -> np.ndarray:
+    """Operator states before the first sample for the regressor (the design's input_bias
+    is 0, so the conventions apply to ``u`` itself)."""
+    if isinstance(initial_state, str):
+        conv = "input" if initial_state in ("input", "estimate") else "zero"
+        return initial_state_ops(r, u0, conv)
+    s = np.array(initial_state, dtype=float).ravel()
+    if s.shape != r.shape or not np.all(np.isfinite(s)):
+        raise InputError(f"initial_state: expected {r.size} finite operator states, got "
+                         f"{s.size} value(s)")
+    return s
+
+
+def _lsq(kind, u, y, r, *, dt, rate_tau, constraint, eps, lo, hi, warmup, initial_state,
+         common, names):
+    """Fixed thresholds, block-by-block least squares; alternating for an estimated state."""
+    ops = _ops_state(kind, r, float(u[0]), initial_state)
+
+    def solve(ops):
+        d = layout(kind, u, r, dt=dt, rate_tau=rate_tau, state=ops)
+        try:
+            x, cond = linear_fit(d, y, constraint, eps=eps, lo=lo, hi=hi, first=warmup)
+        except SampleError as exc:  # a safety net behind the magnitude check: name it too
+            sig = names[0] if exc.role == "input" else names[1]
+            raise overflow_error(kind, exc.role, u if exc.role == "input" else y,
+                                 sig.name if sig is not None else "") from None
+        model = d.model(x, **common)
+        return model, cond, operator_state(model, ops)
+
+    model, cond, state = solve(ops)
+    if not (isinstance(initial_state, str) and initial_state == "estimate"):
+        return model, cond, state
+    window = warmup if warmup else None
+
+    def rms(model, state):
+        y_hat, _ = model.predict(u, dt=dt, state=state)
+        e = y[warmup:] - y_hat[warmup:]
+        return float(e @ e)
+
+    best = (rms(model, state), model, cond, state)
+    for _ in range(ESTIMATE_ROUNDS):
+        est = estimate_state(best[1], u, y, dt=dt, samples=window)
+        model, cond, state = solve(est[: r.size])
+        cost = rms(model, state)
+        if not cost < best[0] * (1.0 - 1e-9):
+            break
+        best = (cost, model, cond, state)
+    return best[1], best[2], best[3]
 

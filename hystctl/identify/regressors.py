@@ -16,6 +16,7 @@ all with the papers' zero initial state):
 
 from __future__ import annotations
 
+from collections.abc import Iterator
 from dataclasses import dataclass
 
 import numpy as np
@@ -26,7 +27,7 @@ from hystctl.models import MPIM, HysteresisModel, PIModel, RDPIModel
 from hystctl.models.rdpi import rate_step
 from hystctl.operators import one_sided_play, play
 
-__all__ = ["Design", "design", "rate_sequence", "n_parameters"]
+__all__ = ["Design", "design", "layout", "rate_sequence", "n_parameters", "dead_column_error"]
 
 
 @njit(cache=True)
@@ -75,14 +76,16 @@ def n_parameters(kind: str, thresholds: np.ndarray) -> int:
 
 @dataclass
 class Design:
-    """A regressor matrix and the map from its solution back to a model.
+    """A regressor (whole, or described and built block by block) and the map from its
+    solution back to a model.
 
     Attributes
     ----------
     kind : str
     thresholds : ndarray, shape (m,)
-    A : ndarray, shape (n, p)
-        Regressor, one column per linear parameter.
+    A : ndarray, shape (n, p), or None
+        Regressor, one column per linear parameter; None for a design from :func:`layout`,
+        whose rows :meth:`blocks` computes on demand (memory O(block x p), not O(n x p)).
     names : list of str
         Column names, for messages.
     ops : slice
@@ -93,17 +96,43 @@ class Design:
         RDPI only.
     rate : ndarray or None
         RDPI only: the rate estimate used for the ``d p_i`` columns.
+    u : ndarray or None
+        The input the rows are computed from (designs from :func:`layout`).
+    state : ndarray or None
+        Operator states before the first sample (default: the papers' zero state).
     """
 
     kind: str
     thresholds: np.ndarray
-    A: np.ndarray
+    A: np.ndarray | None
     names: list[str]
     ops: slice
     merged: bool = False
     dt: float | None = None
     rate_tau: float = 0.0
     rate: np.ndarray | None = None
+    u: np.ndarray | None = None
+    state: np.ndarray | None = None
+
+    @property
+    def n_columns(self) -> int:
+        """Number of linear parameters ``p``."""
+        return len(self.names)
+
+    def blocks(self, rows: int) -> Iterator[tuple[int, np.ndarray]]:
+        """The regressor's rows in blocks: ``(first row, A[first:first + rows])``.
+
+        The operators run with their state carried from block to block (the kernels of
+        :mod:`hystctl.operators` take and return it), so the blocks stacked are exactly the
+        whole regressor; each pass over the blocks recomputes them.
+        """
+        u = self.u
+        r = self.thresholds
+        s = np.zeros(r.size) if self.state is None else np.array(self.state, dtype=float)
+        for k0 in range(0, u.size, rows):
+            A, s = _block(self.kind, u[k0:k0 + rows], r, s, self.merged,
+                          None if self.rate is None else self.rate[k0:k0 + rows])
+            yield k0, A
 
     def model(self, x: np.ndarray, **common) -> HysteresisModel:
         """The model whose parameters are the solution ``x`` of ``A x ~ b``."""
@@ -132,6 +161,68 @@ class Design:
         return np.concatenate([model.weights, model.slopes, [model.bias]])
 
 
+def _block(kind: str, u: np.ndarray, r: np.ndarray, s: np.ndarray, merged: bool,
+           rate: np.ndarray | None) -> tuple[np.ndarray, np.ndarray]:
+    """Rows of the regressor for the input samples ``u`` from operator state ``s``."""
+    n, m = u.size, r.size
+    if kind == "mpim":
+        F, s = one_sided_play(u, r, s)
+        ops_cols = F[:, 1:] if merged else F
+        A = np.empty((n, 3 + ops_cols.shape[1]))
+        A[:, 0] = u**3
+        A[:, 1] = u
+        A[:, 2] = 1.0
+        A[:, 3:] = ops_cols
+    elif kind == "pi":
+        P, s = play(u, r, s)
+        A = np.empty((n, m + 1))
+        A[:, :m] = P
+        A[:, m] = 1.0
+    else:
+        P, s = play(u, r, s)
+        A = np.empty((n, 2 * m + 1))
+        A[:, :m] = P
+        A[:, m:2 * m] = P * rate[:, None]
+        A[:, 2 * m] = 1.0
+    return A, s
+
+
+def layout(kind: str, u: np.ndarray, thresholds: np.ndarray, *, dt: float | None = None,
+           rate_tau: float = 0.0, state: np.ndarray | None = None) -> Design:
+    """The design of ``kind`` for input ``u`` without its matrix (rows by :meth:`Design.blocks`).
+
+    Parameters as :func:`design`; ``state`` (shape ``(m,)``) is the operator state before
+    the first sample (default zero, the papers' convention).
+    """
+    r = thresholds
+    u = np.ascontiguousarray(u, dtype=float)
+    if kind == "mpim":
+        merged = bool(r[0] == 0.0)
+        first = 1 if merged else 0
+        names = ["y^3", "y", "1"] + [f"F(r={x:g})" for x in r[first:]]
+        return Design(kind, r, None, names, slice(3, len(names)), merged=merged, u=u,
+                      state=state)
+    if kind == "pi":
+        names = [f"p(r={x:g})" for x in r] + ["1"]
+        return Design(kind, r, None, names, slice(0, r.size), u=u, state=state)
+    rate = rate_sequence(u, dt, rate_tau)
+    names = [f"p(r={x:g})" for x in r] + [f"du/dt*p(r={x:g})" for x in r] + ["1"]
+    return Design(kind, r, None, names, slice(0, r.size), dt=dt, rate_tau=rate_tau, rate=rate,
+                  u=u, state=state)
+
+
+def dead_column_error(d: Design, dead: int) -> DataError:
+    """The message for a column that is identically zero (an operator the input never moves)."""
+    u = d.u
+    span = float(u.max() - u.min())
+    limit = "the input's range" if d.kind == "mpim" else "half the input's range"
+    return DataError(
+        f"thresholds: column {d.names[dead]} is identically zero on this input (the "
+        f"operator never moves); thresholds must stay below {limit} "
+        f"({span if d.kind == 'mpim' else span / 2:g}) and the input must move"
+    )
+
+
 def design(kind: str, u: np.ndarray, thresholds: np.ndarray, *, dt: float | None = None,
            rate_tau: float = 0.0, check: bool = True) -> Design:
     """Build the regressor matrix of ``kind`` for input ``u`` and fixed ``thresholds``.
@@ -153,46 +244,12 @@ def design(kind: str, u: np.ndarray, thresholds: np.ndarray, *, dt: float | None
     Returns
     -------
     Design
+        With the whole matrix ``A`` (memory ``n x p``); :func:`layout` builds it by blocks.
     """
-    r = thresholds
-    m = r.size
-    n = u.size
-    if kind == "mpim":
-        F, _ = one_sided_play(u, r)
-        merged = bool(r[0] == 0.0)
-        ops_cols = F[:, 1:] if merged else F
-        A = np.empty((n, 3 + ops_cols.shape[1]))
-        A[:, 0] = u**3
-        A[:, 1] = u
-        A[:, 2] = 1.0
-        A[:, 3:] = ops_cols
-        first = 1 if merged else 0
-        names = ["y^3", "y", "1"] + [f"F(r={x:g})" for x in r[first:]]
-        d = Design(kind, r, A, names, slice(3, A.shape[1]), merged=merged)
-    elif kind == "pi":
-        P, _ = play(u, r)
-        A = np.empty((n, m + 1))
-        A[:, :m] = P
-        A[:, m] = 1.0
-        names = [f"p(r={x:g})" for x in r] + ["1"]
-        d = Design(kind, r, A, names, slice(0, m))
-    else:
-        P, _ = play(u, r)
-        rate = rate_sequence(u, dt, rate_tau)
-        A = np.empty((n, 2 * m + 1))
-        A[:, :m] = P
-        A[:, m:2 * m] = P * rate[:, None]
-        A[:, 2 * m] = 1.0
-        names = ([f"p(r={x:g})" for x in r] + [f"du/dt*p(r={x:g})" for x in r] + ["1"])
-        d = Design(kind, r, A, names, slice(0, m), dt=dt, rate_tau=rate_tau, rate=rate)
+    d = layout(kind, u, thresholds, dt=dt, rate_tau=rate_tau)
+    d.A, _ = _block(kind, d.u, d.thresholds, np.zeros(d.thresholds.size), d.merged, d.rate)
     if check:
         dead = np.flatnonzero(np.einsum("ij,ij->j", d.A, d.A) == 0.0)
         if dead.size:
-            span = float(u.max() - u.min())
-            limit = "the input's range" if kind == "mpim" else "half the input's range"
-            raise DataError(
-                f"thresholds: column {d.names[dead[0]]} is identically zero on this input (the "
-                f"operator never moves); thresholds must stay below {limit} "
-                f"({span if kind == 'mpim' else span / 2:g}) and the input must move"
-            )
+            raise dead_column_error(d, int(dead[0]))
     return d

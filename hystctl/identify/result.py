@@ -30,8 +30,9 @@ def errors(y: np.ndarray, y_hat: np.ndarray) -> dict[str, float]:
             "max_abs": max_abs}
 
 
-def evaluate(model: HysteresisModel, u, y, *, dt: float | None = None) -> dict[str, float]:
-    """Errors of ``model`` predicting ``y`` from ``u`` (papers' zero initial state).
+def evaluate(model: HysteresisModel, u, y, *, dt: float | None = None, warmup: int = 0,
+             initial_state="zero") -> dict[str, float]:
+    """Errors of ``model`` predicting ``y`` from ``u`` (default: the papers' zero state).
 
     Parameters
     ----------
@@ -42,13 +43,19 @@ def evaluate(model: HysteresisModel, u, y, *, dt: float | None = None) -> dict[s
         Measured output in the model's output units.
     dt : float, optional
         Sample time in s (rate-dependent models).
+    warmup : int
+        Leading samples run but not scored (:func:`hystctl.identify.predict`).
+    initial_state : {"zero", "input", "estimate"} or ndarray
+        The model's state before ``u[0]`` (:mod:`hystctl.identify.initial`).
 
     Returns
     -------
     dict
-        ``rms_pct``, ``max_pct`` (% of ``max(y) - min(y)``), ``rms``, ``max_abs`` (output
-        units).
+        ``rms_pct``, ``max_pct`` (% of ``max(y) - min(y)`` over the scored samples), ``rms``,
+        ``max_abs`` (output units).
     """
+    from hystctl.identify.prediction import predict
+
     u = np.asarray(u, dtype=float)
     y = np.asarray(y, dtype=float)
     if y.ndim != 1 or u.ndim != 1 or u.shape != y.shape:
@@ -56,8 +63,7 @@ def evaluate(model: HysteresisModel, u, y, *, dt: float | None = None) -> dict[s
                          f"{u.shape} and {y.shape}")
     if not np.all(np.isfinite(y)):
         raise InputError("evaluate: the output contains NaN or infinite values")
-    y_hat, _ = model.predict(u, dt=dt)
-    return errors(y, y_hat)
+    return predict(model, u, y, dt=dt, warmup=warmup, initial_state=initial_state).errors
 
 
 @dataclass
@@ -79,8 +85,18 @@ class FitResult:
     seconds : float
         Wall time of the fit in s.
     n_samples : int
+        Samples fitted and scored (after the warm-up).
     notes : str
         How the model was obtained (merged terms, constraints, solver details).
+    warmup : int
+        Leading samples run through the model but neither fitted nor scored; the scored
+        samples are ``warmup .. warmup + n_samples - 1``.
+    initial_state : str
+        ``"zero"``, ``"input"``, ``"estimate"`` or ``"given"``
+        (:mod:`hystctl.identify.initial`).
+    state_ : ndarray or None
+        The model's state before the first sample (pass it to ``model.predict(u,
+        state=...)`` to reproduce the fit on the same record).
     """
 
     model_: HysteresisModel
@@ -93,10 +109,13 @@ class FitResult:
     seconds: float
     n_samples: int
     notes: str = ""
+    warmup: int = 0
+    initial_state: str = "zero"
+    state_: np.ndarray | None = None
 
     def to_dict(self) -> dict[str, Any]:
         """Plain data (floats, int, str): the ``fit:`` block of a model file."""
-        return {
+        d = {
             "method": self.method,
             "rms_pct": float(self.rms_pct),
             "max_pct": float(self.max_pct),
@@ -107,6 +126,12 @@ class FitResult:
             "n_samples": int(self.n_samples),
             "notes": self.notes,
         }
+        # which samples were fitted and scored, and from which initial memory
+        d.update({"first_scored": int(self.warmup), "warmup_samples": int(self.warmup),
+                  "initial_state": self.initial_state})
+        if self.initial_state in ("estimate", "given") and self.state_ is not None:
+            d["state"] = [float(x) for x in self.state_]
+        return d
 
     def to_pandas(self):
         """One-row :class:`pandas.DataFrame` of :meth:`to_dict` plus the model kind."""
