@@ -49,7 +49,7 @@ def write_mat73(path: Path, variables: dict[str, np.ndarray]) -> None:
         fh.write(header.ljust(116, b" ") + b"\x00" * 8 + b"\x00\x02" + b"IM")
 
 
-def multi_loop(n: int, fs: float = 5000.0, amp: float = 50.0) -> np.ndarray:
+def multi_loop(n: int, fs: float = 5000.0, amp: float = 60.0) -> np.ndarray:
     """Piezo-like drive (V): decaying and growing sine loops at 1 Hz, ``n`` samples at ``fs``."""
     t = np.arange(n) / fs
     env = 0.55 + 0.45 * np.cos(2 * np.pi * t / max(t[-1], 1.0) * 3.0)

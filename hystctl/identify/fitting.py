@@ -8,7 +8,7 @@ import numpy as np
 
 from hystctl.errors import InputError
 from hystctl.identify.constraints import CONSTRAINTS, linear_fit, slope_margin
-from hystctl.identify.initial import CONVENTIONS, estimate_state, operator_state
+from hystctl.identify.initial import CONVENTIONS, estimate_state, forgotten, operator_state
 from hystctl.identify.prediction import check_warmup
 from hystctl.identify.regressors import design, layout, n_parameters
 from hystctl.identify.result import FitResult, errors
@@ -316,18 +316,34 @@ def _lsq(kind, u, y, r, *, dt, rate_tau, constraint, eps, lo, hi, warmup, initia
         return model, cond, state
     window = warmup if warmup else None
 
-    def rms(model, state):
+    def cost(model, state):
         y_hat, _ = model.predict(u, dt=dt, state=state)
         e = y[warmup:] - y_hat[warmup:]
         return float(e @ e)
 
-    best = (rms(model, state), model, cond, state)
+    # Starts: the fits from the zero and "input" states and from the two ends of the box of
+    # consistent states (an input that last rose, or fell, to u[0]); and, when the record
+    # wipes every operator out, from the state estimated with weights fitted on the samples
+    # after that (those rows are the same for any initial state). The best one is then
+    # improved by alternating state estimate and weight fit while the error falls.
+    u0 = float(u[0])
+    box = (u0 - r, np.full(r.size, u0) if kind == "mpim" else u0 + r)
+    best = min(((cost(*f[::2]), *f) for f in [(model, cond, state)]
+                + [solve(s0) for s0 in (initial_state_ops(r, u0, "zero"), *box)]),
+               key=lambda f: f[0])
+    wiped = int(forgotten(u, r, one_sided=kind == "mpim").max()) + 1
+    first = max(warmup, wiped)
+    if u.size - first > n_parameters(kind, r):
+        d = layout(kind, u, r, dt=dt, rate_tau=rate_tau, state=ops)
+        x, _ = linear_fit(d, y, constraint, eps=eps, lo=lo, hi=hi, first=first)
+        f = solve(estimate_state(d.model(x, **common), u, y, dt=dt, samples=window)[: r.size])
+        c = cost(f[0], f[2])
+        if c < best[0]:
+            best = (c, *f)
     for _ in range(ESTIMATE_ROUNDS):
-        est = estimate_state(best[1], u, y, dt=dt, samples=window)
-        model, cond, state = solve(est[: r.size])
-        cost = rms(model, state)
-        if not cost < best[0] * (1.0 - 1e-9):
+        f = solve(estimate_state(best[1], u, y, dt=dt, samples=window)[: r.size])
+        c = cost(f[0], f[2])
+        if not c < best[0] * (1.0 - 1e-9):
             break
-        best = (cost, model, cond, state)
+        best = (c, *f)
     return best[1], best[2], best[3]
-
