@@ -148,6 +148,7 @@ class _Layout:
     data_line: int  # its 1-based line number
     header_line: int  # 1-based line of the header (or of the first row)
     sample: list[tuple[int, list[str]]]  # the first data rows, as split by Python
+    decimal_given: bool = False  # --decimal given (else detected from the first rows)
 
 
 def _line_iter(text: str, first_line: int) -> Iterator[tuple[int, str]]:
@@ -278,7 +279,8 @@ def _layout(path: Path, src: str, delimiter: str, decimal: str, encoding: str) -
     kinds1 = [_kind_of(f) for f in fields1]
     header = any(k == "text" for k in kinds1)
     data = recs[1:] if header else recs
-    if decimal == "auto":
+    given = decimal != "auto"
+    if not given:
         decimal = _detect_decimal(src, data if data else recs, delim)
     if header:
         names = fields1
@@ -296,7 +298,7 @@ def _layout(path: Path, src: str, delimiter: str, decimal: str, encoding: str) -
     offset = bom + len(before.encode("utf-8" if encoding == "utf-8-sig" else encoding))
     return _Layout(names=names, header=header, delim=delim, decimal=decimal, encoding=encoding,
                    data_offset=offset, data_line=data_line, header_line=line1,
-                   sample=[(n, f) for n, _, f in data[:_SAMPLE_ROWS]])
+                   sample=[(n, f) for n, _, f in data[:_SAMPLE_ROWS]], decimal_given=given)
 
 
 def _header_hint(names: list[str], delim: str | None) -> str:
@@ -473,13 +475,18 @@ def _bad_value(path: Path, src: str, lay: _Layout, lines: list[int] | None, i: i
     if x is not None and not math.isfinite(x):
         return DataError(f"{where}: value {v!r} is NaN or infinite; remove or fill the row")
     sep = "decimal comma" if lay.decimal == "," else "decimal point"
+    why = f"--decimal {lay.decimal}" if lay.decimal_given else "from its first rows"
     k = _kind_of(v)
     if k == "comma" and lay.decimal == ".":
-        hint = (f"; the file is read with a {sep} (from its first rows); if it uses decimal "
-                "commas give --decimal ,")
+        hint = (f"; the file is read with a {sep} ({why}); if it uses decimal commas give "
+                "--decimal ,")
     elif k == "dot" and lay.decimal == ",":
-        hint = (f"; the file is read with a {sep} (from its first rows), but this field has a "
-                "decimal point: mixed separators")
+        hint = (f"; the file is read with a {sep} ({why}), but this field has a decimal point"
+                + (": mixed separators" if not lay.decimal_given else "; give --decimal ."))
+    elif lay.delim is not None and any(d in v for d in ";\t|" if d != lay.delim):
+        other = next(d for d in ";\t|" if d != lay.delim and d in v)
+        hint = (f"; it holds {'a tab' if other == chr(9) else repr(other)}: are the fields "
+                "separated by that? (--delimiter)")
     else:
         hint = ""
     return DataError(f"{where}: {v!r} is not a number{hint}")

@@ -71,7 +71,7 @@ def test_identify_mpim_reproduces_table_i(tmp_path, data_dir):
     np.testing.assert_allclose(doc["weights"][1:], T1_A[1:], rtol=0, atol=1e-9)
     fit = doc["fit"]
     assert fit["data"] == {"file": str(data_dir / "dea_staircase.csv"), "input": "y",
-                           "output": "V"}
+                           "output": "V", "read_as": {"decimal": ".", "delimiter": ","}}
     assert fit["validation"]["file"] == str(data_dir / "dea_validation.csv")
     assert fit["rms_pct"] < 1e-9 and fit["validation"]["max_pct"] < 1e-9
     assert fit["n_samples"] == 5000
@@ -221,6 +221,17 @@ def bad_dir(tmp_path, monkeypatch):
     (tmp_path / "tablei.yaml").write_text(
         f"kind: mpim\nthresholds: {T1_R}\nweights: {T1_A}\npoly: {T1_G}\n"
     )
+    (tmp_path / "comma.csv").write_text(  # decimal commas, ';' between fields
+        "t;u;y\n" + "".join(f"{0.01 * k:.2f};{math.sin(k / 5):.4f};{k}\n".replace(".", ",")
+                            for k in range(40)))
+    (tmp_path / "semi.csv").write_text("0,0;0,0\n0,1;1,5\n" * 20)  # headerless
+    huge = "\n".join(f"{0.01 * k},{1e308 if k == 5 else math.sin(k / 5)},{math.cos(k / 5)}"
+                     for k in range(40))  # issue 13: a LinAlgError traceback before
+    (tmp_path / "huge.csv").write_text("t,u,y\n" + huge + "\n")
+    import scipy.io
+
+    scipy.io.savemat(tmp_path / "rec.mat", {"u": np.sin(np.arange(40) / 5.0),
+                                            "M": np.ones((40, 3))})
     (tmp_path / "ok.yaml").write_text(GOOD_MODEL)
     (tmp_path / "missing.yaml").write_text("kind: pi\nthresholds: [0.0, 1.0]\n")
     (tmp_path / "extra.yaml").write_text(GOOD_MODEL + "gain: 3\n")
@@ -283,6 +294,43 @@ BAD = [
     ("bad --input-range", ["invert", "ok.yaml", "--input-range", "3,1"], ["--input-range"]),
     ("out folder missing", [*IDENT, "--data", "ok.csv", "--out-override", "no/such/m.yaml"],
      ["--out", "no"]),
+    # issue 10: measured data, bad input
+    ("decimal commas read as points", [*IDENT, "--data", "comma.csv", "--decimal", "."],
+     ["comma.csv:2", "column 'u'", "'0,0000' is not a number", "(--decimal .)",
+      "give --decimal ,"]),
+    ("warm-up longer than the record", [*IDENT, "--data", "ok.csv", "--time", "t",
+                                        "--warmup", "5"],
+     ["--warmup", "5 s", "ok.csv", "nothing would be scored"]),
+    ("warm-up without a time axis", [*IDENT, "--data", "ok.csv", "--warmup", "0.1"],
+     ["--warmup", "--time", "--sample-rate"]),
+    ("2-D .mat variable", ["identify", "--data", "rec.mat", "--input", "u", "--output", "M",
+                           "--model", "pi", "--operators", "3"],
+     ["rec.mat", "variable 'M' has shape (40, 3)", "vector"]),
+    ("split out of range", [*IDENT, "--data", "ok.csv", "--split", "1.5"], ["--split", "1.5"]),
+    ("window outside the record", [*IDENT, "--data", "ok.csv", "--time", "t", "--start", "9"],
+     ["--start/--stop", "ok.csv", "holds 0 sample(s)"]),
+    ("estimate without output", ["predict", "ok.yaml", "--data", "ok.csv", "--input", "u",
+                                 "--initial-state", "estimate"],
+     ["--initial-state estimate", "--output"]),
+    ("bad --time-unit", [*IDENT, "--data", "ok.csv", "--time", "t", "--time-unit", "hours"],
+     ["--time-unit"]),
+    # issue 13
+    ("input and output the same column", ["identify", "--data", "ok.csv", "--input", "u",
+                                          "--output", "u", "--model", "pi"],
+     ["--input and --output", "column 'u'", "ok.csv"]),
+    ("input and output the same column by index", ["identify", "--data", "ok.csv", "--input",
+                                                   "u", "--output", "1", "--model", "pi"],
+     ["--input and --output", "column 'u'"]),
+    ("operators above the limit", [*IDENT[:-1], "100000", "--data", "ok.csv"],
+     ["--operators", "100000", "limit of 1000"]),
+    ("1e308 in the data", [*IDENT, "--data", "huge.csv", "--time", "t"],
+     ["huge.csv", "--input column 'u'", "sample 5 (data row 5, t = 0.05 s) is 1e+308",
+      "too large"]),
+    ("headerless semicolon file read with commas", [*IDENT, "--data", "semi.csv",
+                                                     "--delimiter", ","],
+     ["semi.csv:1", "duplicate column name", "--delimiter ';' --decimal ','"]),
+    ("out is the data file", [*IDENT, "--data", "ok.csv", "--out-override", "ok.csv"],
+     ["--out", "ok.csv is the --data file"]),
 ]
 
 
@@ -299,7 +347,10 @@ def test_bad_input(bad_dir, case, args, needles):
     assert res.exception is None or isinstance(res.exception, SystemExit), repr(res.exception)
     for needle in needles:
         assert needle in res.output, (case, needle, res.output)
-    assert not (bad_dir / out).exists()
+    if case == "out is the data file":  # refused before any work: the recording is intact
+        assert (bad_dir / "ok.csv").read_text().startswith("t,u,y\n0.0,0.0,")
+    else:
+        assert not (bad_dir / out).exists()
     assert not list(bad_dir.glob("*.tmp")) and not list(bad_dir.glob(".*.tmp"))
     if "error:" in res.output:  # our own messages: one line on stderr, nothing on stdout
         assert res.stderr.strip().count("\n") == 0 and res.stdout == ""

@@ -3,6 +3,8 @@
 from __future__ import annotations
 
 import sys
+from dataclasses import dataclass
+from enum import StrEnum
 from pathlib import Path
 from typing import Annotated, Any
 
@@ -24,14 +26,26 @@ __all__ = ["identify", "predict", "invert"]
 
 
 # -- helpers ----------------------------------------------------------------------------------
-def _check_out(path: Path, option: str = "--out", *, not_same_as: Path | None = None) -> Path:
-    """Fail before any work when ``path`` cannot be written."""
+def _check_out(path: Path, option: str = "--out", *, not_same_as: Path | None = None,
+               inputs: dict[str, Path] | None = None) -> Path:
+    """Fail before any work when ``path`` cannot be written or would replace an input."""
+    import os
+
     if path.is_dir():
         raise InputError(f"{option}: {path} is a directory; give a file name")
     if not path.parent.is_dir():
         raise InputError(f"{option}: folder {str(path.parent)!r} of {path} does not exist")
-    if not_same_as is not None and path.resolve() == not_same_as.resolve():
-        raise InputError(f"{option}: {path} is the input file; write the result to another file")
+    named = dict(inputs or {})
+    if not_same_as is not None:
+        named.setdefault("the input file", not_same_as)
+    for what, other in named.items():
+        if other is not None and path.resolve() == Path(other).resolve():
+            shown = what if what == "the input file" else f"the {what} file"
+            raise InputError(f"{option}: {path} is {shown}; write the result to another file")
+    if not os.access(path.parent, os.W_OK):
+        raise InputError(f"{option}: folder {str(path.parent)!r} of {path} is not writable")
+    if path.exists() and not os.access(path, os.W_OK):
+        raise InputError(f"{option}: {path} exists and is not writable")
     return path
 
 
@@ -107,7 +121,8 @@ def _param_tables(d: dict) -> list:
     return tables
 
 
-def _fit_table(result, validation: dict | None = None, validation_file: str | None = None):
+def _fit_table(result, rows: list | None = None):
+    """The fit errors: one row per scored part (identification, held-out parts)."""
     from rich.markup import escape
     from rich.table import Table
 
@@ -116,29 +131,132 @@ def _fit_table(result, validation: dict | None = None, validation_file: str | No
     for name in ("data", "samples", "rms %", "max %", f"rms {unit}".strip(),
                  f"max {unit}".strip()):
         t.add_column(name, justify="left" if name == "data" else "right")
-    t.add_row("identification", str(result.n_samples), f"{result.rms_pct:.4g}",
-              f"{result.max_pct:.4g}", _fmt(result.rms), _fmt(result.max_abs))
-    if validation is not None:
-        t.add_row("held out", str(validation.get("n", "")),
-                  f"{validation['rms_pct']:.4g}", f"{validation['max_pct']:.4g}",
-                  _fmt(validation["rms"]), _fmt(validation["max_abs"]))
+    if rows is None:
+        rows = [("identification", result.n_samples, result, "")]
+    for label, n, e, _ in rows:
+        get = (lambda k, e=e: getattr(e, k)) if not isinstance(e, dict) else e.__getitem__
+        t.add_row(escape(label), str(n), f"{get('rms_pct'):.4g}", f"{get('max_pct'):.4g}",
+                  _fmt(get("rms")), _fmt(get("max_abs")))
     caption = (
-        f"% of the measured output's peak-to-peak range; method {result.method}, "
-        f"condition number {result.cond:.3g}, {result.seconds:.3g} s"
+        f"% of the measured output's peak-to-peak range over the scored samples; method "
+        f"{result.method}, condition number {result.cond:.3g}, {result.seconds:.3g} s"
         + (f"; {result.notes}" if result.notes else "")
-        + (f"; held out: {validation_file}" if validation is not None else "")
     )
     t.caption = escape(caption)
     t.caption_justify = "left"
     return t
 
 
-def _read_io(path: Path, cols: dict[str, str], sample_rate, time, min_samples: int = 2):
+@dataclass
+class _ReadOptions:
+    """How data files are read (the same for --data and --validate)."""
+
+    sample_rate: float | None = None
+    time: str | None = None
+    decimal: str = "auto"
+    delimiter: str = "auto"
+    encoding: str = "utf-8"
+    time_unit: str = "s"
+    start: float | None = None
+    stop: float | None = None
+
+    def record(self) -> dict:
+        """The non-default options, for the model file's ``fit.data`` block."""
+        d = {}
+        for k, default in (("time", None), ("sample_rate", None), ("decimal", "auto"),
+                           ("delimiter", "auto"), ("encoding", "utf-8"), ("time_unit", "s"),
+                           ("start", None), ("stop", None)):
+            v = getattr(self, k)
+            if v != default:
+                d[k] = float(v) if isinstance(v, int | float) else v
+        return d
+
+
+def _read_io(path: Path, cols: dict[str, str], opts: _ReadOptions, min_samples: int = 2):
     from hystctl.datafile import read_table
 
     labels = {"u": "--input", "y": "--output", "t": "--time"}
-    return read_table(path, columns=cols, sample_rate=sample_rate, time=time,
-                      min_samples=min_samples, labels=labels)
+    df = read_table(path, columns=cols, sample_rate=opts.sample_rate, time=opts.time,
+                    min_samples=min_samples, labels=labels, decimal=opts.decimal,
+                    delimiter=opts.delimiter, encoding=opts.encoding,
+                    time_unit=opts.time_unit, start=opts.start, stop=opts.stop)
+    names = df.attrs["names"]
+    seen: dict[str, str] = {}
+    for key, option in (("t", "--time"), ("u", "--input"), ("y", "--output")):
+        if key in names:
+            if names[key] in seen:
+                raise InputError(
+                    f"{seen[names[key]]} and {option}: both select column {names[key]!r} of "
+                    f"{path}; they must be different columns (identifying a column against "
+                    "itself fits the identity)"
+                )
+            seen[names[key]] = option
+    return df
+
+
+def _warmup_samples(df, seconds: float | None, path: Path) -> int:
+    """``--warmup SECONDS`` as a number of leading samples of ``df``."""
+    if not seconds:
+        return 0
+    import math
+
+    import numpy as np
+
+    if not math.isfinite(seconds) or seconds < 0:
+        raise InputError(f"--warmup: must be a duration >= 0 s, got {seconds!r}")
+    if "t" not in df:
+        raise InputError("--warmup: a warm-up in seconds needs the time axis; give --time "
+                         "COLUMN or --sample-rate HZ")
+    t = df["t"].to_numpy()
+    k = int(np.searchsorted(t, t[0] + seconds, side="left"))
+    if k >= t.size:
+        raise InputError(f"--warmup: {seconds:g} s is not shorter than the record of {path} "
+                         f"({t[-1] - t[0]:g} s from t = {t[0]:g} s); nothing would be scored")
+    return k
+
+
+def _split_index(df, fraction: float | None, warmup: int, path: Path) -> int | None:
+    """``--split FRACTION``: the first held-out sample (by time when ``t`` is known)."""
+    if fraction is None:
+        return None
+    import numpy as np
+
+    if not 0.0 < fraction < 1.0:
+        raise InputError(f"--split: must be a fraction between 0 and 1 (training part), got "
+                         f"{fraction!r}")
+    n = len(df)
+    if "t" in df:
+        t = df["t"].to_numpy()
+        k = int(np.searchsorted(t, t[0] + fraction * (t[-1] - t[0]), side="left"))
+    else:
+        k = int(round(fraction * n))
+    if k <= warmup or k >= n:
+        part = "training samples after the warm-up" if k <= warmup else "held-out samples"
+        raise InputError(f"--split: {fraction:g} of {path} leaves no {part} (split at sample "
+                         f"{k} of {n}, warm-up {warmup})")
+    return k
+
+
+def _where(df, first: int, last: int) -> str:
+    """``samples a..b (t = x..y s)`` of a table, for the scored-samples line."""
+    text = f"samples {first}..{last}"
+    if "t" in df:
+        t = df["t"].to_numpy()
+        text += f" (t = {t[first]:.10g}..{t[last]:.10g} s)"
+    return text
+
+
+def _sample_error(exc, df, path: Path, option: dict[str, str]):
+    """A too-large sample found by the fit, named by file, option, column and time."""
+    from hystctl.errors import DataError
+
+    key = "u" if exc.role == "input" else "y"
+    i = exc.index
+    when = f", t = {df['t'].to_numpy()[i]:g} s" if "t" in df else ""
+    row = df.attrs.get("first_row", 0) + i
+    tail = exc.message.split(" is ", 1)[1]
+    return DataError(f"{path}: {option[key]} column {df.attrs['names'][key]!r}: sample {i} "
+                     f"(data row {row}{when}) is {tail}")
 
 
 def _dt(df, model_kind: str, needs_dt: bool, path: Path) -> float | None:
@@ -179,7 +297,78 @@ SampleRate = Annotated[
     typer.Option("--sample-rate", help="Samples per second (Hz), if the file has no time column."),
 ]
 TimeCol = Annotated[
-    str | None, typer.Option("--time", help="Time column (s, strictly increasing).")
+    str | None, typer.Option("--time", help="Time column (strictly increasing; see --time-unit).")
+]
+
+
+class DecimalSep(StrEnum):
+    """Decimal separator of a text table."""
+
+    auto = "auto"
+    point = "."
+    comma = ","
+
+
+class FieldSep(StrEnum):
+    """Field separator of a text table."""
+
+    auto = "auto"
+    comma = ","
+    semicolon = ";"
+    tab = "tab"
+    space = "space"
+    pipe = "|"
+
+
+class TimeUnit(StrEnum):
+    """Unit of the time column."""
+
+    s = "s"
+    ms = "ms"
+    us = "us"
+    ns = "ns"
+    min = "min"
+
+
+class InitialState(StrEnum):
+    """Operator states before the first sample (hystctl.identify.initial)."""
+
+    zero = "zero"
+    input = "input"
+    estimate = "estimate"
+
+
+Decimal = Annotated[
+    DecimalSep,
+    typer.Option("--decimal", help="Decimal separator of a text file: auto (from the first "
+                 "rows; a field written the other way is an error), '.' or ','."),
+]
+Delimiter = Annotated[
+    FieldSep, typer.Option("--delimiter", help="Field separator of a text file (auto: tab, "
+                           "';', ',', else white space).")
+]
+Encoding = Annotated[
+    str, typer.Option("--encoding", help="Text encoding, e.g. utf-8, cp1252, latin-1.")
+]
+TimeUnitOpt = Annotated[
+    TimeUnit, typer.Option("--time-unit", help="Unit of the --time column (converted to s).")
+]
+Start = Annotated[
+    float | None, typer.Option("--start", help="Keep samples with t >= START (s).")
+]
+Stop = Annotated[
+    float | None, typer.Option("--stop", help="Keep samples with t < STOP (s).")
+]
+Warmup = Annotated[
+    float | None,
+    typer.Option("--warmup", help="Seconds at the start the model runs over but that are "
+                 "neither fitted nor scored (the operators' memory settles)."),
+]
+InitialStateOpt = Annotated[
+    InitialState,
+    typer.Option("--initial-state", help="Operator states before the first sample: zero "
+                 "(the papers'), input (relaxed at the first input), estimate (least squares "
+                 "on the warm-up, else on the first samples)."),
 ]
 
 
@@ -234,6 +423,19 @@ def identify(
         typer.Option("--validate", help="Held-out data file (same columns) to report errors on.",
                      exists=True, dir_okay=False),
     ] = None,
+    split: Annotated[
+        float | None,
+        typer.Option("--split", help="Train on this first fraction of the record (by time) and "
+                     "report the errors on the rest, e.g. 0.5."),
+    ] = None,
+    warmup: Warmup = None,
+    initial_state: InitialStateOpt = InitialState.zero,
+    decimal: Decimal = DecimalSep.auto,
+    delimiter: Delimiter = FieldSep.auto,
+    encoding: Encoding = "utf-8",
+    time_unit: TimeUnitOpt = TimeUnit.s,
+    start: Start = None,
+    stop: Stop = None,
     out: Annotated[
         Path | None,
         typer.Option("--out", help="Model file to write (with --data); output folder with SPEC."),
@@ -282,10 +484,25 @@ def identify(
         )
     assert data is not None and out is not None and model is not None  # for type checkers
     assert input_col is not None and output_col is not None
-    _check_out(out)
+    _check_out(out, inputs={"--data": data, "--validate": validate})
     if operators is not None and thresholds is not None:
         raise InputError("--operators and --thresholds: give one of them, not both")
+    from hystctl.identify import MAX_OPERATORS
+
+    if operators is not None and operators > MAX_OPERATORS:
+        raise InputError(f"--operators: {operators} is above the limit of {MAX_OPERATORS} "
+                         "operators (the fit's time grows with their square; hundreds are "
+                         "already numerically rank deficient on measured inputs)")
     thr = _parse_thresholds(thresholds) if thresholds is not None else None
+    if thr is not None and len(thr) > MAX_OPERATORS:
+        raise InputError(f"--thresholds: {len(thr)} thresholds is above the limit of "
+                         f"{MAX_OPERATORS} operators")
+    if split is not None and not 0.0 < split < 1.0:
+        raise InputError(f"--split: must be a fraction between 0 and 1 (training part), got "
+                         f"{split!r}")
+    if method is not Method.lsq and (warmup or initial_state is not InitialState.zero):
+        raise InputError(f"--warmup/--initial-state: --method {method.value} fits from the "
+                         "papers' zero state over every sample; use --method lsq")
 
     from hystctl.modelfile import model_class, save_model
     from hystctl.models import Signal
@@ -293,39 +510,79 @@ def identify(
     kind = model.value
     needs_dt = model_class(kind).needs_dt
     cols = {"u": input_col, "y": output_col}
-    df = _read_io(data, cols, sample_rate, time, min_samples=10)
+    opts = _ReadOptions(sample_rate=sample_rate, time=time, decimal=decimal.value,
+                        delimiter=delimiter.value, encoding=encoding,
+                        time_unit=time_unit.value, start=start, stop=stop)
+    df = _read_io(data, cols, opts, min_samples=10)
     dt = _dt(df, kind, needs_dt, data)
     names = df.attrs["names"]
+    n_warm = _warmup_samples(df, warmup, data)
+    cut = _split_index(df, split, n_warm, data)
     vdf = None
     if validate is not None:
-        vdf = _read_io(validate, cols, sample_rate, time, min_samples=2)
+        vdf = _read_io(validate, cols, opts, min_samples=2)
         vdt = _dt(vdf, kind, needs_dt, validate)
+        v_warm = _warmup_samples(vdf, warmup, validate)
 
-    from hystctl.identify import evaluate, fit
 
-    result = fit(
-        kind, df["u"].to_numpy(), df["y"].to_numpy(),
-        thresholds=thr, n_operators=operators, method=method.value,
-        constraint=constraint.value, dt=dt, seed=seed,
-        input=Signal(names["u"], input_unit), output=Signal(names["y"], output_unit),
-        direction=direction.value,
-    )
+    from hystctl.errors import InputError as _InputError
+    from hystctl.identify import SampleError, fit, predict
+
+    u_all, y_all = df["u"].to_numpy(), df["y"].to_numpy()
+    u, y = (u_all, y_all) if cut is None else (u_all[:cut], y_all[:cut])
+    try:
+        result = fit(
+            kind, u, y,
+            thresholds=thr, n_operators=operators, method=method.value,
+            constraint=constraint.value, dt=dt, seed=seed,
+            input=Signal(names["u"], input_unit), output=Signal(names["y"], output_unit),
+            direction=direction.value, warmup=n_warm, initial_state=initial_state.value,
+        )
+    except SampleError as exc:
+        raise _sample_error(exc, df, data, {"u": "--input", "y": "--output"}) from None
+    except _InputError as exc:
+        if exc.message.startswith("warmup:"):
+            raise InputError(f"--warmup: {warmup:g} s = {exc.message[len('warmup: '):]}"
+                             ) from None
+        raise
     block = result.to_dict()
-    block["data"] = {"file": str(data), "input": input_col, "output": output_col}
-    if time is not None:
-        block["data"]["time"] = time
-    if sample_rate is not None:
-        block["data"]["sample_rate"] = float(sample_rate)
-    held = None
+    block["data"] = {"file": str(data), "input": input_col, "output": output_col,
+                     **opts.record()}
+    if "decimal" in df.attrs:  # how the text file was read (detected or given)
+        block["data"]["read_as"] = {"decimal": df.attrs["decimal"],
+                                    "delimiter": df.attrs["delimiter"]}
+    if warmup:
+        block["data"]["warmup_s"] = float(warmup)
+    rows = [("identification", result.n_samples, result, _where(df, n_warm, len(u) - 1))]
+    if cut is not None:
+        held = predict(result.model_, u_all, y_all, dt=dt, warmup=cut, initial_state=result.state_)
+        h = {**{k: float(v) for k, v in held.errors.items()}, "n": int(len(u_all) - cut)}
+        block["split"] = {"fraction": float(split), "first": int(cut),
+                          **({"t_first": float(df["t"].iloc[cut])} if "t" in df else {}), **h}
+        rows.append(("held out (split)", h["n"], h, _where(df, cut, len(u_all) - 1)))
     if vdf is not None:
-        held = evaluate(result.model_, vdf["u"].to_numpy(), vdf["y"].to_numpy(), dt=vdt)
-        held = {**{k: float(v) for k, v in held.items()}, "n": len(vdf)}
-        block["validation"] = {"file": str(validate), **held}
+        init = initial_state.value
+        vp = predict(result.model_, vdf["u"].to_numpy(), vdf["y"].to_numpy(), dt=vdt,
+                     warmup=v_warm, initial_state=init)
+        h = {**{k: float(v) for k, v in vp.errors.items()}, "n": int(vp.n_scored)}
+        block["validation"] = {"file": str(validate), "first_scored": int(v_warm),
+                               "initial_state": init, **h}
+        rows.append((f"held out ({validate})", h["n"], h, _where(vdf, v_warm, len(vdf) - 1)))
 
-    save_model(result.model_, out, fit=block)
+    try:
+        save_model(result.model_, out, fit=block)
+    except OSError as exc:
+        raise InputError(f"--out: {out}: cannot write: {exc.strerror or exc}") from None
     for t in _model_tables(result.model_):
         con.print(t)
-    con.print(_fit_table(result, held, str(validate) if validate else None))
+    con.print(_fit_table(result, rows))
+    init = {"zero": "zero (the papers')", "input": "relaxed at the first input",
+            "estimate": "estimated" + (" from the warm-up" if n_warm else
+                                       " from the first samples"), "given": "given"}
+    con.print(f"scored: {rows[0][3]}; warm-up {n_warm} samples"
+              + (f" ({warmup:g} s)" if warmup else "")
+              + f" run, not fitted; initial state {init[result.initial_state]}"
+              + (f"; held out from sample {cut}" if cut is not None else ""))
     con.print(f"wrote {out}")
 
 
@@ -349,24 +606,45 @@ def predict(
         Path | None,
         typer.Option("--out", help="CSV/TSV/.mat to write; without it the CSV goes to stdout."),
     ] = None,
+    warmup: Warmup = None,
+    initial_state: InitialStateOpt = InitialState.zero,
+    decimal: Decimal = DecimalSep.auto,
+    delimiter: Delimiter = FieldSep.auto,
+    encoding: Encoding = "utf-8",
+    time_unit: TimeUnitOpt = TimeUnit.s,
+    start: Start = None,
+    stop: Stop = None,
 ) -> None:
     """The model's output on measured input.
 
     Writes the columns t (when known), the input (named as in the data file) and the
-    prediction, named after the model's output with a ``_pred`` suffix.
+    prediction, named after the model's output with a ``_pred`` suffix, for every sample
+    (the warm-up included); the errors (with --output) are over the scored samples only.
     """
     if out is not None:
-        _check_out(out, not_same_as=data)
+        _check_out(out, not_same_as=data, inputs={"model": model_file})
+    if initial_state is InitialState.estimate and output_col is None:
+        raise InputError("--initial-state estimate: needs the measured output; give --output "
+                         "COLUMN")
     from hystctl.modelfile import load_model
 
     m = load_model(model_file)
     cols = {"u": input_col}
     if output_col is not None:
         cols["y"] = output_col
-    df = _read_io(data, cols, sample_rate, time)
+    opts = _ReadOptions(sample_rate=sample_rate, time=time, decimal=decimal.value,
+                        delimiter=delimiter.value, encoding=encoding,
+                        time_unit=time_unit.value, start=start, stop=stop)
+    df = _read_io(data, cols, opts)
     dt = _dt(df, m.kind, getattr(m, "needs_dt", False), data)
+    n_warm = _warmup_samples(df, warmup, data)
     u = df["u"].to_numpy()
-    y_hat, _ = m.predict(u, dt=dt)
+
+    from hystctl.identify import predict as run_model
+
+    pred = run_model(m, u, df["y"].to_numpy() if output_col is not None else None, dt=dt,
+                     warmup=n_warm, initial_state=initial_state.value)
+    y_hat = pred.y_hat
 
     import pandas as pd
 
@@ -395,12 +673,17 @@ def predict(
     if output_col is not None:
         from hystctl import metrics
 
-        y = df["y"].to_numpy()
-        ab = metrics.abs_errors(y, y_hat)
+        y = df["y"].to_numpy()[n_warm:]
+        ab = metrics.abs_errors(y, y_hat[n_warm:])
+        init = {"zero": "zero", "input": "relaxed at the first input",
+                "estimate": "estimated" + (" from the warm-up" if n_warm else
+                                           " from the first samples")}[initial_state.value]
         con.print(
-            f"errors vs column {df.attrs['names']['y']!r}: rms {metrics.e_rms(y, y_hat):.4g} %, "
-            f"max {metrics.e_m(y, y_hat):.4g} % of its peak-to-peak range "
-            f"(max {_fmt(ab['max'])}, mean {_fmt(ab['mean'])} {unit})"
+            f"errors vs column {df.attrs['names']['y']!r}: rms "
+            f"{metrics.e_rms(y, y_hat[n_warm:]):.4g} %, max "
+            f"{metrics.e_m(y, y_hat[n_warm:]):.4g} % of its peak-to-peak range "
+            f"(max {_fmt(ab['max'])}, mean {_fmt(ab['mean'])} {unit}); scored "
+            f"{_where(df, n_warm, len(u) - 1)}, warm-up {n_warm} samples; initial state {init}"
         )
     con.print(f"wrote {out}")
 
