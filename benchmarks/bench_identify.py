@@ -15,11 +15,23 @@
    faster (wall) at equal or better residual. For information, varpro's default (r_1 = 0
    kept fixed, its operator merged into the linear term: 11 parameters) is printed too; it
    is a smaller model class, so its residual is not compared.
+3. Bounded memory: ``fit("pi", u, z, n_operators=200)`` on 2,000,000 samples (a 5 kHz
+   recording of 400 s: the piezo Table 2 PI model on a multi-loop drive, plus 0.01 noise)
+   solved block by block (:mod:`hystctl.identify.streaming`), beside today's in-memory
+   solver (the whole regressor, ``design`` + ``linear.solve``, the path ``fit`` took before)
+   on 500,000 samples of the same recording. Each in a fresh process: wall time of the fit,
+   peak resident memory of the process (``ru_maxrss``, signals included); the answers on the
+   common 500,000 samples are compared too. Targets: <= 1 GB peak at 2M x 200, and faster
+   than the in-memory 500k x 200.
 """
 
 from __future__ import annotations
 
+import json
+import subprocess
+import sys
 import time
+from pathlib import Path
 
 import _pin  # noqa: F401  (first: pins threads and the core)
 import numpy as np
@@ -28,6 +40,7 @@ from hystctl.identify import fit
 from hystctl.models import TABLE_I
 
 TARGET_FIXED_S = 0.020
+TARGET_BOUNDED_MB = 1024.0
 TARGET_SPEEDUP = 10.0
 #: timed runs of each free-threshold method (best wall and best CPU time reported)
 REPEATS = 3
@@ -127,10 +140,70 @@ def free_thresholds() -> bool:
     return passed
 
 
+BOUNDED = r"""
+import _pin, json, resource, sys, time
+import numpy as np
+from hystctl.identify import fit
+from hystctl.models import PIModel
+
+R2 = [0.0, 5.0, 10.0, 15.0, 20.0, 25.0, 45.0]
+W2 = [0.644080, 0.124298, 0.121281, 0.089255, 0.080102, -0.254660, 0.543367]
+how, n, m = sys.argv[1], int(sys.argv[2]), int(sys.argv[3])
+t = np.arange(2_000_000) / 5000.0
+u = 60.0 * (0.55 + 0.45 * np.cos(2 * np.pi * t / 400.0 * 37.0)) * np.sin(2 * np.pi * t)
+z = PIModel(thresholds=R2, weights=W2).predict(u)[0]
+z = z + 0.01 * np.random.default_rng(0).standard_normal(u.size)
+u, z = u[:n].copy(), z[:n].copy()
+fit("pi", u[:2000], z[:2000], n_operators=4)  # compiled kernels loaded before timing
+t0 = time.perf_counter()
+if how == "blocks":
+    res = fit("pi", u, z, n_operators=m)
+    x, cond = np.concatenate([res.model_.weights, [res.model_.bias]]), res.cond
+else:  # today's path: the whole regressor in memory
+    from hystctl.identify.linear import solve
+    from hystctl.identify.regressors import design
+    from hystctl.identify.thresholds import uniform_thresholds
+
+    d = design("pi", u, uniform_thresholds("pi", u, m))
+    x, cond = solve(d.A, z, names=d.names)
+seconds = time.perf_counter() - t0
+print(json.dumps({"s": seconds, "peak_mb": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss
+                  / 1024, "cond": cond, "x": [float(v) for v in x]}))
+"""
+
+
+def _child(*args) -> dict:
+    out = subprocess.run([sys.executable, "-c", BOUNDED, *map(str, args)],
+                         cwd=Path(__file__).resolve().parent, capture_output=True, text=True,
+                         check=True)
+    return json.loads(out.stdout)
+
+
+def bounded_memory() -> bool:
+    m = 200
+    ref = _child("memory", 500_000, m)
+    big = _child("blocks", 2_000_000, m)
+    same = _child("blocks", 500_000, m)
+    x0, x1 = np.array(ref["x"]), np.array(same["x"])
+    rel = float(np.max(np.abs(x1 - x0)) / np.max(np.abs(x0)))
+    print(f"bounded memory, pi with {m} operators (each in a fresh process; peak = the "
+          f"process, signals included)")
+    print(f"{'solver':40s} {'samples':>9s} {'fit [s]':>8s} {'peak [MB]':>10s} {'cond':>9s}")
+    for name, n, r in (("in memory (today's path, reference)", 500_000, ref),
+                       ("block by block", 500_000, same), ("block by block", 2_000_000, big)):
+        print(f"{name:40s} {n:9d} {r['s']:8.2f} {r['peak_mb']:10.0f} {r['cond']:9.3g}")
+    passed = big["peak_mb"] <= TARGET_BOUNDED_MB and big["s"] < ref["s"]
+    print(f"2M x {m} block by block vs 500k x {m} in memory: {ref['s'] / big['s']:.1f}x faster, "
+          f"{big['peak_mb']:.0f} MB peak; same answers on 500k: max relative difference "
+          f"{rel:.1e}: {'ok' if passed else 'MISSED'} (<= {TARGET_BOUNDED_MB:g} MB and faster)")
+    return passed
+
+
 def main() -> int:
     _pin.header("bench_identify")
     ok = fixed_thresholds()
     ok &= free_thresholds()
+    ok &= bounded_memory()
     return 0 if ok else 1
 
 

@@ -87,7 +87,7 @@ Selector = str | int
 #: bytes read per step of the checking pass (memory stays bounded whatever the file size)
 _CHUNK = 8 << 20
 #: bytes of the file start searched for the header and the first rows
-_HEAD = 1 << 20
+_HEAD = 256 << 10
 #: rows looked at to detect the decimal separator
 _SAMPLE_ROWS = 200
 _NUMBER = re.compile(r"[+-]?(\d+[.,]?\d*|[.,]\d+)([eE][+-]?\d+)?")
@@ -149,6 +149,7 @@ class _Layout:
     header_line: int  # 1-based line of the header (or of the first row)
     sample: list[tuple[int, list[str]]]  # the first data rows, as split by Python
     decimal_given: bool = False  # --decimal given (else detected from the first rows)
+    plain_preamble: bool = False  # no quotes, BOM or blank lines before the data
 
 
 def _line_iter(text: str, first_line: int) -> Iterator[tuple[int, str]]:
@@ -257,8 +258,8 @@ def _layout(path: Path, src: str, delimiter: str, decimal: str, encoding: str) -
     if first is None:
         if at_eof:
             raise DataError(f"{src}: the file has no data rows")
-        raise DataError(f"{src}: no data in the first {_HEAD // (1 << 20)} MiB (only comments "
-                        "or blank lines); is this a data table?")
+        raise DataError(f"{src}: no data in the first {_HEAD >> 10} KiB (only comments or "
+                        "blank lines); is this a data table?")
     if delimiter == "auto":
         delim = _detect_delimiter(first)
         if delim == "," and decimal == ",":
@@ -294,11 +295,20 @@ def _layout(path: Path, src: str, delimiter: str, decimal: str, encoding: str) -
     if header and not data:
         raise DataError(f"{src}: the file has a header (line {line1}) but no data rows")
     data_line = data[0][0] if data else line1
-    before = "".join(line for n, line in _line_iter(text, 1) if n < data_line)
+    for i, (n, rec, fields) in enumerate(data[:_SAMPLE_ROWS]):  # pandas takes its width
+        if len(fields) != len(names):                              # from the first rows
+            last = at_eof and i == len(data) - 1
+            raise _width_error(src, _Layout(names, header, delim, decimal, encoding, 0, 0,
+                                            line1, []), n, len(fields), rec, last)
+    pre = [line for _, (_, line) in zip(range(data_line - 1), _line_iter(text, 1),
+                                        strict=False)]
+    before = "".join(pre)
     offset = bom + len(before.encode("utf-8" if encoding == "utf-8-sig" else encoding))
     return _Layout(names=names, header=header, delim=delim, decimal=decimal, encoding=encoding,
                    data_offset=offset, data_line=data_line, header_line=line1,
-                   sample=[(n, f) for n, _, f in data[:_SAMPLE_ROWS]], decimal_given=given)
+                   sample=[(n, f) for n, _, f in data[:_SAMPLE_ROWS]], decimal_given=given,
+                   plain_preamble=('"' not in before and not bom
+                                   and all(line.strip() for line in pre)))
 
 
 def _header_hint(names: list[str], delim: str | None) -> str:
@@ -327,59 +337,43 @@ def _detect_decimal(src: str, rows: list, delim: str | None) -> str:
 
 
 # -- text tables: the checking pass ------------------------------------------------------------
-@dataclass
-class _Scan:
-    delimiters: int  # delimiter characters (or white-space separated tokens) after the offset
-    irregular: bool  # quotes or '#' after the header: records are split by Python first
-    ends_with_newline: bool
+def _irregular(path: Path, src: str, lay: _Layout) -> bool:
+    """Whether the data part holds quotes or ``#`` (then Python splits the records first).
 
+    A memory-mapped search (memchr speed, no copy); a NUL byte is refused here too.
+    """
+    import mmap
 
-def _scan(path: Path, src: str, lay: _Layout) -> _Scan:
-    """One bounded-memory pass over the data part: encoding, NUL bytes, quotes, separators."""
-    count = 0
-    irregular = False
-    dec = codecs.getincrementaldecoder("utf-8" if lay.encoding == "utf-8-sig"
-                                       else lay.encoding)()
-    ascii_ok = lay.encoding.replace("-", "").lower() in ("utf8", "utf8sig", "ascii", "latin1",
-                                                         "cp1252", "iso88591", "iso885915")
-    check_decode = lay.encoding.replace("-", "").lower() not in ("latin1", "iso88591")
-    d = None if lay.delim is None else ord(lay.delim)
-    prev_space = True
-    last = b"\n"
-    pos = lay.data_offset
     with open(path, "rb") as fh:
-        fh.seek(lay.data_offset)
-        while True:
-            chunk = fh.read(_CHUNK)
-            if not chunk:
-                break
-            nul = chunk.find(b"\x00")
+        if os.fstat(fh.fileno()).st_size <= lay.data_offset:
+            return False
+        with mmap.mmap(fh.fileno(), 0, access=mmap.ACCESS_READ) as mm:
+            nul = mm.find(b"\x00", lay.data_offset)
             if nul >= 0:
                 raise DataError(f"{src}: cannot read: binary content (a NUL byte at byte "
-                                f"{pos + nul}); expected a text table")
-            if check_decode and not (ascii_ok and chunk.isascii()):
-                try:
-                    dec.decode(chunk)
-                except UnicodeDecodeError as exc:
-                    raise _decode_error(src, b"", exc, lay.encoding, pos) from None
-            if not irregular and (b'"' in chunk or b"#" in chunk):
-                irregular = True
-            a = np.frombuffer(chunk, dtype=np.uint8)
-            if d is not None:
-                count += int(np.count_nonzero(a == d))
-            else:  # tokens = non-space bytes that follow a space (or the chunk start)
-                space = np.isin(a, _SPACE_BYTES)
-                starts = int(np.count_nonzero(~space[1:] & space[:-1]))
-                count += starts + int(prev_space and not space[0])
-                prev_space = bool(space[-1])
-            last = chunk[-1:]
+                                f"{nul}); expected a text table")
+            return mm.find(b'"', lay.data_offset) >= 0 or mm.find(b"#", lay.data_offset) >= 0
+
+
+def _check_encoding(path: Path, src: str, lay: _Layout) -> DataError | None:
+    """The first undecodable byte of the data part as a message (error path)."""
+    dec = codecs.getincrementaldecoder("utf-8" if lay.encoding == "utf-8-sig"
+                                       else lay.encoding)()
+    pos = lay.data_offset
+    with open(path, "rb") as fh:
+        fh.seek(pos)
+        while True:
+            chunk = fh.read(_CHUNK)
+            try:
+                dec.decode(chunk, final=not chunk)
+            except UnicodeDecodeError as exc:
+                fh.seek(0)
+                line = fh.read(pos + exc.start).count(b"\n") + 1
+                err = _decode_error(src, b"", exc, lay.encoding, pos)
+                return DataError(f"{src}:{line}:" + err.message[len(src) + 1:])
+            if not chunk:
+                return None
             pos += len(chunk)
-    if check_decode:
-        try:
-            dec.decode(b"", final=True)
-        except UnicodeDecodeError as exc:
-            raise _decode_error(src, b"", exc, lay.encoding, pos) from None
-    return _Scan(count, irregular, last in (b"\n", b"\r"))
 
 
 def _data_text(path: Path, lay: _Layout) -> str:
@@ -421,13 +415,13 @@ def _find_width_error(path: Path, src: str, lay: _Layout) -> DataError:
 
 def _parse(path: Path, src: str, lay: _Layout) -> tuple[pd.DataFrame, list[int] | None]:
     """All columns of the data part, as pandas parsed them; line numbers on the slow path."""
-    scan = _scan(path, src, lay)
+    irregular = _irregular(path, src, lay)
     kw = dict(header=None, sep=lay.delim if lay.delim is not None else r"\s+",
               decimal=lay.decimal, engine="c", quotechar='"', skip_blank_lines=True,
               dtype=None)
     lines = None
     try:
-        if scan.irregular:
+        if irregular:
             recs = list(_records(_data_text(path, lay), lay.data_line, lay.delim))
             width = len(lay.names)
             for i, (n, rec, fields) in enumerate(recs):
@@ -441,6 +435,14 @@ def _parse(path: Path, src: str, lay: _Layout) -> tuple[pd.DataFrame, list[int] 
             # so the (costly, about 30 %) option is left off there
             df = (pd.read_csv(io.StringIO(body), skipinitialspace=lay.delim is not None, **kw)
                   if body else pd.DataFrame())
+        elif lay.plain_preamble and (lay.header and lay.data_line == lay.header_line + 1
+                                     or not lay.header and lay.data_line == 1):
+            # from the path, the header line read (and ignored) by pandas itself: about 30 %
+            # faster than skipping lines, and eligible for pandas' parallel reader. The
+            # first rows have the header's width (checked above), so pandas cannot take a
+            # longer first row's extra fields for an index.
+            kw["header"] = lay.header_line - 1 if lay.header else None
+            df = pd.read_csv(path, encoding=lay.encoding, **kw)
         else:
             with open(path, "rb") as fh:
                 fh.seek(lay.data_offset)
@@ -448,17 +450,24 @@ def _parse(path: Path, src: str, lay: _Layout) -> tuple[pd.DataFrame, list[int] 
                                  else lay.encoding, **kw)
     except pd.errors.EmptyDataError:
         df = pd.DataFrame()
-    except pd.errors.ParserError:
+    except pd.errors.ParserError:  # a row with more fields than the first
         raise _find_width_error(path, src, lay) from None
+    except UnicodeDecodeError:
+        raise (_check_encoding(path, src, lay)
+               or DataError(f"{src}: cannot read: not {lay.encoding} text")) from None
     if df.shape[1] != len(lay.names) and len(df):
         raise _find_width_error(path, src, lay)
     if lines is not None and len(df) != len(lines):  # pragma: no cover - csv and pandas agree
         raise DataError(f"{src}: cannot parse consistently: {len(lines)} records found, "
                         f"pandas read {len(df)}; check the quotes in the file")
-    if not scan.irregular and len(df):
-        per_row = len(lay.names) - 1 if lay.delim is not None else len(lay.names)
-        if scan.delimiters != per_row * len(df):
-            raise _find_width_error(path, src, lay)
+    if lines is None and len(df) and df.iloc[:, -1].isna().any():
+        # pandas fills a row cut short with NaN from its last field on (a longer row is a
+        # ParserError): a missing last value is either such a row or an empty field; the
+        # records say which (a short row is an error; an empty field is judged by its column)
+        recs = list(_records(_data_text(path, lay), lay.data_line, lay.delim))
+        for i, (n, rec, fields) in enumerate(recs):
+            if len(fields) != len(lay.names):
+                raise _width_error(src, lay, n, len(fields), rec, i == len(recs) - 1)
     return df, lines
 
 
@@ -494,7 +503,7 @@ def _bad_value(path: Path, src: str, lay: _Layout, lines: list[int] | None, i: i
 
 def _text_column(df: pd.DataFrame, j: int, path: Path, src: str, lay: _Layout,
                  lines: list[int] | None, name: str) -> np.ndarray:
-    col = df[j]
+    col = df.iloc[:, j]
     kind = col.dtype.kind if isinstance(col.dtype, np.dtype) else "O"
     if kind in "iu":
         return col.to_numpy(dtype=float)
@@ -812,11 +821,12 @@ def read_table(
     n = next(iter(out.values())).size if out else 0
     if n < min_samples:
         raise DataError(f"{src}: {n} sample(s); at least {min_samples} are needed")
+    d = None
     if "t" in out and time is not None:
         if time_unit != "s":
             out["t"] = out["t"] * TIME_UNITS[time_unit]
         d = np.diff(out["t"])
-        if np.any(d <= 0):
+        if not d.min() > 0:
             i = int(np.argmax(d <= 0)) + 1
             at = row_line(i) if row_line is not None else f"{src}: element {i}"
             raise DataError(
@@ -828,10 +838,18 @@ def read_table(
     first_row = 0
     if start is not None or stop is not None:
         out, first_row = _window(out, src, start, stop, min_samples)
+        d = None
+    if "t" in out:
+        out = {"t": out["t"], **{k: v for k, v in out.items() if k != "t"}}
+        if d is None:
+            d = np.diff(out["t"])
+        # the median sample time; partition in place (d is not needed after this)
+        k = (d.size - 1) // 2
+        d.partition((k, d.size // 2))
+        dt = float(0.5 * (d[k] + d[d.size // 2]))
     df = pd.DataFrame(out, copy=False)
     if "t" in df:
-        df = df[["t"] + [c for c in df.columns if c != "t"]]
-        df.attrs["dt"] = float(np.median(np.diff(df["t"].to_numpy())))
+        df.attrs["dt"] = dt
     df.attrs["source"] = src
     df.attrs["names"] = names_of
     df.attrs["first_row"] = first_row

@@ -260,6 +260,40 @@ def test_fast_and_quoted_paths_agree_bit_for_bit(tmp_path):
         np.testing.assert_array_equal(df.to_numpy(), x)
 
 
+def test_rows_wider_than_the_header_and_preambles(tmp_path):
+    # pandas would take a wider first row's leading field for an index: refused first
+    with pytest.raises(DataError, match=r"a.csv:2: expected 2 fields \(as the header\), "
+                                        r"found 3"):
+        read_table(_write(tmp_path / "a.csv", "u,y\n1,2,3\n4,5,6\n"), columns=["u"])
+    rows = "".join(f"{k},{2 * k}\n" for k in range(300))
+    for pre in ("# logger v2\n# 5 kHz\n", "# logger\n\n  \n", '# "quoted" note\n', ""):
+        for head in ("u,y\n", ""):
+            p = _write(tmp_path / "b.csv", pre + head + rows)
+            df = read_table(p, columns=[0, 1])
+            np.testing.assert_array_equal(df.iloc[:, 1], 2.0 * np.arange(300))
+            bad = _write(tmp_path / "c.csv", pre + head + rows + "7,x\n")
+            line = (pre + head + rows).count("\n") + 1
+            with pytest.raises(DataError, match=rf"c.csv:{line}: column '(y|1)': 'x'"):
+                read_table(bad, columns=[0, 1])
+
+
+def test_problems_beyond_the_head_are_found_with_their_line(tmp_path):
+    rows = "".join(f"{k},{k % 7}\n" for k in range(60_000))  # about 600 KB
+    p = tmp_path / "a.csv"
+    p.write_bytes(("u,y\n" + rows).encode() + b"1,\xe9\n")
+    with pytest.raises(DataError, match=r"a.csv:60002: cannot read: not UTF-8 text"):
+        read_table(p, columns=["u"])
+    p.write_bytes(("u,y\n" + rows).encode() + b"1,2\x00\n")
+    with pytest.raises(DataError, match=r"a.csv: cannot read: binary content \(a NUL byte"):
+        read_table(p, columns=["u"])
+    p.write_text("u,y\n" + rows + "# a comment at the end\n3\n")
+    with pytest.raises(DataError, match=r"a.csv:60003: expected 2 fields"):
+        read_table(p, columns=["u"])
+    # an empty field in an unselected last column is no error (only selected values are)
+    p.write_text("u,y\n" + rows + "3,\n")
+    assert read_table(p, columns=["u"])["u"].iloc[-1] == 3.0
+
+
 def test_encoding_time_unit_and_window(tmp_path):
     p = tmp_path / "a.csv"
     p.write_bytes("t [ms];Weg [\u00b5m]\n0;1,5\n1;2,5\n2;3,5\n3;4,5\n".encode("cp1252"))
