@@ -26,11 +26,14 @@ a header name).
 interrupted writer, is an error naming its line), every selected value must be a finite
 number, and the file must be UTF-8 text (or the ``encoding=`` given).
 
-*Speed.* The rows are parsed by pandas' C parser (about 0.1 s per million rows of three
-columns) after one pass over the bytes that checks the encoding and counts the delimiters, so
-that a short row is found without a per-line Python loop. Files with quoted fields or comment
-lines *after* the header take a slower path in which Python splits the records first (about
-1-2 s per million rows); the line numbers in messages are exact on both paths.
+*Speed.* The rows are parsed by pandas' C parser (about 0.1-0.15 s per million rows of three
+columns on one core). What pandas does not check is checked around it without a per-line
+Python loop: the first rows (split by Python) must have the header's width, a row cut short
+shows as a missing value in the last column (pandas fills it; a longer row is pandas' own
+error), and a memory-mapped search finds quotes, ``#`` and NUL bytes after the header. Files
+with quoted fields or comment lines *after* the header take a slower path in which Python
+splits the records first (about 1-2 s per million rows). Line numbers in messages are exact
+on both paths (the error path re-reads the records to find them).
 
 Binary files
 ------------
@@ -84,14 +87,13 @@ DELIMITERS = {"auto": "auto", ",": ",", ";": ";", "tab": "\t", "\t": "\t", "spac
 
 Selector = str | int
 
-#: bytes read per step of the checking pass (memory stays bounded whatever the file size)
+#: bytes read per step when checking a file's encoding (error path)
 _CHUNK = 8 << 20
 #: bytes of the file start searched for the header and the first rows
 _HEAD = 256 << 10
 #: rows looked at to detect the decimal separator
 _SAMPLE_ROWS = 200
 _NUMBER = re.compile(r"[+-]?(\d+[.,]?\d*|[.,]\d+)([eE][+-]?\d+)?")
-_SPACE_BYTES = np.array([32, 9, 10, 11, 12, 13], dtype=np.uint8)
 
 
 # -- helpers shared by every format ------------------------------------------------------------

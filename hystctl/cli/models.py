@@ -444,8 +444,13 @@ def identify(
     """Identify a hysteresis model from measured data and write it as a model file.
 
     Prints the parameters and the fit errors (rms and max, in % of the output's peak-to-peak
-    range), the regressor's condition number and the fit time; with --validate also the
-    errors on held-out data.
+    range), the regressor's condition number and the fit time, and which samples were fitted
+    and scored; with --validate (another recording) and --split (the end of this one) also
+    the errors on held-out data, recorded in the model file's fit block.
+
+    A recording that starts mid-history: --warmup SECONDS runs the model over the first
+    seconds without fitting or scoring them; --initial-state estimate fits the operators'
+    memory at the first sample too (by least squares; from the warm-up when there is one).
     """
     con = console()
     if spec is not None:
