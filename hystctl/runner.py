@@ -390,9 +390,8 @@ def execute_run(run, out_dir: str | Path, model=None, *, on_chunk: Callable | No
                 on_chunk(n_done, n)
         score = None
         if controller is not None:
-            from hystctl.metrics import score as score_fn
-
             from hystctl.metrics import Settling
+            from hystctl.metrics import score as score_fn
 
             score = score_fn(t, r, ys, frequency=s.frequency, cycles=s.score.cycles,
                              settle=Settling(**s.score.settle.model_dump()))

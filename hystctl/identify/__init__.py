@@ -24,8 +24,8 @@ procedure, for comparison), :mod:`~.initial` (initial operator states),
 
 from hystctl.identify.fitting import MAX_OPERATORS, fit
 from hystctl.identify.initial import initial_state
-from hystctl.identify.prediction import Prediction, predict
-from hystctl.identify.result import FitResult, evaluate
+from hystctl.identify.prediction import Prediction, evaluate, predict
+from hystctl.identify.result import FitResult
 from hystctl.identify.streaming import SampleError
 from hystctl.identify.thresholds import uniform_thresholds
 

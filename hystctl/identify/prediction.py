@@ -18,7 +18,7 @@ from hystctl.identify.initial import initial_state as resolve_state
 from hystctl.identify.result import errors
 from hystctl.models import HysteresisModel
 
-__all__ = ["Prediction", "predict", "check_warmup"]
+__all__ = ["Prediction", "predict", "evaluate", "check_warmup"]
 
 
 def check_warmup(warmup, n: int, *, least: int = 1, what: str = "scored") -> int:
@@ -110,3 +110,37 @@ def predict(model: HysteresisModel, u, y=None, *, dt: float | None = None, warmu
     errs = errors(y[warmup:], y_hat[warmup:]) if y is not None else None
     return Prediction(y_hat=y_hat, state_=state, initial_state=name, warmup=warmup,
                       errors=errs)
+
+
+def evaluate(model: HysteresisModel, u, y, *, dt: float | None = None, warmup: int = 0,
+             initial_state="zero") -> dict[str, float]:
+    """Errors of ``model`` predicting ``y`` from ``u`` (default: the papers' zero state).
+
+    Parameters
+    ----------
+    model : HysteresisModel
+    u : array_like, shape (n,)
+        Input samples in the model's input units.
+    y : array_like, shape (n,)
+        Measured output in the model's output units.
+    dt : float, optional
+        Sample time in s (rate-dependent models).
+    warmup : int
+        Leading samples run but not scored (:func:`hystctl.identify.predict`).
+    initial_state : {"zero", "input", "estimate"} or ndarray
+        The model's state before ``u[0]`` (:mod:`hystctl.identify.initial`).
+
+    Returns
+    -------
+    dict
+        ``rms_pct``, ``max_pct`` (% of ``max(y) - min(y)`` over the scored samples), ``rms``,
+        ``max_abs`` (output units).
+    """
+    u = np.asarray(u, dtype=float)
+    y = np.asarray(y, dtype=float)
+    if y.ndim != 1 or u.ndim != 1 or u.shape != y.shape:
+        raise InputError(f"evaluate: input and output must be 1-D of equal length, got "
+                         f"{u.shape} and {y.shape}")
+    if not np.all(np.isfinite(y)):
+        raise InputError("evaluate: the output contains NaN or infinite values")
+    return predict(model, u, y, dt=dt, warmup=warmup, initial_state=initial_state).errors

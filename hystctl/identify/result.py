@@ -10,7 +10,7 @@ import numpy as np
 from hystctl.errors import InputError
 from hystctl.models import HysteresisModel
 
-__all__ = ["FitResult", "evaluate", "errors"]
+__all__ = ["FitResult", "errors"]
 
 
 def errors(y: np.ndarray, y_hat: np.ndarray) -> dict[str, float]:
@@ -28,42 +28,6 @@ def errors(y: np.ndarray, y_hat: np.ndarray) -> dict[str, float]:
                          "are undefined")
     return {"rms_pct": 100.0 * rms / span, "max_pct": 100.0 * max_abs / span, "rms": rms,
             "max_abs": max_abs}
-
-
-def evaluate(model: HysteresisModel, u, y, *, dt: float | None = None, warmup: int = 0,
-             initial_state="zero") -> dict[str, float]:
-    """Errors of ``model`` predicting ``y`` from ``u`` (default: the papers' zero state).
-
-    Parameters
-    ----------
-    model : HysteresisModel
-    u : array_like, shape (n,)
-        Input samples in the model's input units.
-    y : array_like, shape (n,)
-        Measured output in the model's output units.
-    dt : float, optional
-        Sample time in s (rate-dependent models).
-    warmup : int
-        Leading samples run but not scored (:func:`hystctl.identify.predict`).
-    initial_state : {"zero", "input", "estimate"} or ndarray
-        The model's state before ``u[0]`` (:mod:`hystctl.identify.initial`).
-
-    Returns
-    -------
-    dict
-        ``rms_pct``, ``max_pct`` (% of ``max(y) - min(y)`` over the scored samples), ``rms``,
-        ``max_abs`` (output units).
-    """
-    from hystctl.identify.prediction import predict
-
-    u = np.asarray(u, dtype=float)
-    y = np.asarray(y, dtype=float)
-    if y.ndim != 1 or u.ndim != 1 or u.shape != y.shape:
-        raise InputError(f"evaluate: input and output must be 1-D of equal length, got "
-                         f"{u.shape} and {y.shape}")
-    if not np.all(np.isfinite(y)):
-        raise InputError("evaluate: the output contains NaN or infinite values")
-    return predict(model, u, y, dt=dt, warmup=warmup, initial_state=initial_state).errors
 
 
 @dataclass
