@@ -156,6 +156,19 @@ class IdentifyStageSpec(_Strict):
     cycles: str | int | list[int] | None = Field(
         default=None, description="cycles of the excitation used for the fit (default all)"
     )
+    region: Literal["all", "stable"] = Field(
+        default="all",
+        description="stable: fit only the repetitions after the response stopped drifting "
+        "(DEA Sec. II.C; hystctl.metrics.stable_region)",
+    )
+    drift_tol: float = Field(default=5e-4, gt=0, description="stable region: largest drift "
+                             "between repetitions, fraction of the response range")
+
+    @model_validator(mode="after")
+    def _one_selection(self):
+        if self.region == "stable" and self.cycles is not None:
+            raise ValueError("give region: stable or cycles:, not both")
+        return self
 
 
 class InlineModelSpec(BaseModel):
@@ -191,10 +204,33 @@ ControllerSpec = Annotated[
 ]
 
 
+class SettleSpec(_Strict):
+    """The periodic steady-state test (:func:`hystctl.metrics.settling`)."""
+
+    rel: float = Field(default=0.02, ge=0, description="band: fraction of the final e_rms")
+    abs_pp: float = Field(default=0.01, ge=0, description="band: + percentage points")
+    min_cycles: int = Field(default=3, ge=1)
+    min_seconds: float = Field(default=10.0, ge=0)
+
+
 class ScoreSpec(_Strict):
-    """The metric window: which cycles of the reference e_rms and e_m are taken over."""
+    """The metric window: which cycles of the reference e_rms and e_m are taken over, and the
+    steady-state test they must pass (a run that never settles is flagged in summary.csv)."""
 
     cycles: str | int | list[int] = "last"
+    settle: SettleSpec = Field(default_factory=SettleSpec)
+
+
+class PrerollSpec(_Strict):
+    """Bring the plant to the reference's first value before t = 0 (no start-up step).
+
+    Before the recorded run the same controller tracks a reference that ramps from the plant's
+    rest output to ``r(0)`` (half-cosine, ``ramp`` s) and holds it (``hold`` s); these samples
+    are simulated, not written (``meta.json`` says what was done), with noise of their own.
+    """
+
+    ramp: float = Field(default=2.0, ge=0, description="s")
+    hold: float = Field(default=0.0, ge=0, description="s")
 
 
 class ExperimentSpec(_Strict):
@@ -211,6 +247,7 @@ class ExperimentSpec(_Strict):
         default_factory=dict,
         description="signals of plant inputs the controller does not command (a load F)",
     )
+    preroll: PrerollSpec | None = None
     dt: float = Field(default=0.001, gt=0, description="sample time Ts [s]")
     duration: float | None = Field(default=None, gt=0)
     cycles: int | None = Field(default=None, ge=1)
@@ -454,8 +491,12 @@ def _finite_problem(s: ExperimentSpec) -> tuple[tuple, str] | None:
     """
     fields: list[tuple[tuple, Any]] = [(("dt",), s.dt), (("duration",), s.duration),
                                        (("chunk",), s.chunk)]
+    fields += [(("score", "settle", k), v) for k, v in s.score.settle]
+    if s.preroll is not None:
+        fields += [(("preroll", k), v) for k, v in s.preroll]
     if s.model is not None and s.model.kind == "identify":
-        fields.append((("model", "duration"), s.model.duration))
+        fields += [(("model", "duration"), s.model.duration),
+                   (("model", "drift_tol"), s.model.drift_tol)]
     for path, sig in _signals_of(s):
         for name, value in sig:
             values = value if isinstance(value, list) else [value]
@@ -827,10 +868,24 @@ def _length(s: ExperimentSpec) -> tuple[float, tuple[str, ...]]:
     name = "reference" if s.reference is not None else "drive"
     own = sig.own_duration()
     if own is not None:
-        return float(own), (name, "frequency")
+        return float(own), (name, "repeats" if getattr(sig, "repeats", 1) > 1 else "frequency")
     if s.duration is not None:
         return float(s.duration), ("duration",)
     return s.cycles / sig.frequency, ("cycles",)
+
+
+def _size(seconds: float, dt: float, sig, *, columns: int) -> RunSize:
+    """:func:`hystctl.limits.size_runs` at ``dt``, or finer where the signal needs it.
+
+    A spec that resolves its fastest component with fewer than
+    :data:`MIN_SAMPLES_PER_PERIOD` samples is refused later (:func:`check_spec`), but sampling
+    it already costs per cycle (a staircase of a billion repeats is a list of 5e9 levels), so
+    it is sized as if sampled finely enough.
+    """
+    fmax = sig.max_frequency if sig is not None else 0.0
+    if fmax > 0 and math.isfinite(fmax):
+        dt = min(dt, 1.0 / (fmax * MIN_SAMPLES_PER_PERIOD))
+    return size_runs(seconds, dt, columns=columns)
 
 
 def size_spec(loaded: LoadedSpec, *, overrides=None) -> RunSize:
@@ -865,7 +920,11 @@ def size_spec(loaded: LoadedSpec, *, overrides=None) -> RunSize:
         s = run.spec
         seconds, field_path = _length(s)
         cols = _BASE_COLUMNS + len(s.inputs)
-        one = size_runs(seconds, s.dt, columns=cols)
+        one = _size(seconds, s.dt, s.signal, columns=cols)
+        if s.preroll is not None:  # simulated before the run, not written
+            pre = size_runs(s.preroll.ramp + s.preroll.hold, s.dt)
+            check_runs_size(pre, where=f"{doc.where(('preroll',))}: preroll",
+                            overrides=overrides, error=SpecError)
         lengths.add(one.samples_per_run)
         if biggest is None or not one.samples_per_run <= biggest.samples_per_run:
             biggest, biggest_run = one, run.run_id
@@ -895,14 +954,15 @@ def _size_identification(loaded: LoadedSpec, stage, overrides) -> None:
     sig = stage.excitation
     own = sig.own_duration()
     if own is not None:
-        seconds, at = float(own), ("model", "excitation", "frequency")
+        key = "repeats" if getattr(sig, "repeats", 1) > 1 else "frequency"
+        seconds, at = float(own), ("model", "excitation", key)
     elif stage.duration is not None:
         seconds, at = float(stage.duration), ("model", "duration")
     elif sig.frequency_hz:
         seconds, at = 5.0 / sig.frequency_hz, ("model", "excitation", "frequency")
     else:
         return  # a sweep without duration: refused by the spec checks
-    size = size_runs(seconds, s.dt, columns=6)
+    size = _size(seconds, s.dt, sig, columns=6)
     check_runs_size(size, where=f"{doc.where(at)}: {'.'.join(at)}", overrides=overrides,
                     error=SpecError)
     fit = stage.fit

@@ -261,6 +261,50 @@ def test_1_outputs_equal_to_inputs_refused_even_forced(tmp_path):
     assert a.read_text() == v.read_text() == "t,u,y\n0,1,2\n"
 
 
+def test_1_identify_predict_invert_never_replace_an_input(tmp_path, data_dir):
+    """The same through the commands: the recording, the held-out file, a hard link of the
+    recording and the model file are never replaced (not even with ``--force``), an existing
+    output only with ``--force``, a link is written through, a device never replaced."""
+    rec = tmp_path / "rec.csv"
+    shutil.copy(data_dir / "piezo_validation.csv", rec)
+    held = tmp_path / "held.csv"
+    shutil.copy(data_dir / "piezo_validation.csv", held)
+    os.link(rec, tmp_path / "hard.csv")
+    before = rec.read_bytes()
+    ident = ["identify", "--data", rec, "--input", "u", "--output", "z", "--model", "pi",
+             "--operators", "4", "--validate", held]
+    for out in (rec, held, tmp_path / "hard.csv"):
+        res = cli(*ident, "--out", out, "--force")
+        assert res.exit_code == 2 and "Traceback" not in res.output, res.output
+        assert "is the" in res.output and "file" in res.output
+    model = tmp_path / "m.yaml"
+    assert cli(*ident, "--out", model).exit_code == 0
+    first = model.read_bytes()
+    res = cli(*ident, "--out", model)
+    assert res.exit_code == 2 and "exists; use --force to replace it" in res.output
+    os.symlink(model, tmp_path / "link.yaml")
+    assert cli(*ident, "--out", tmp_path / "link.yaml", "--force").exit_code == 0
+    assert (tmp_path / "link.yaml").is_symlink() and not model.is_symlink()
+    import yaml
+
+    assert yaml.safe_load(model.read_text())["weights"] == yaml.safe_load(first)["weights"]
+    res = cli(*ident, "--out", "/dev/null", "--force")
+    assert res.exit_code == 2 and "character device" in res.output
+    res = cli("invert", model, "--out", model, "--force")
+    assert res.exit_code == 2 and "is the input file" in res.output
+    pred = tmp_path / "pred.csv"
+    os.symlink(pred, tmp_path / "plink.csv")
+    pargs = ["predict", model, "--data", rec, "--input", "u"]
+    assert cli(*pargs, "--out", tmp_path / "plink.csv").exit_code == 0
+    assert (tmp_path / "plink.csv").is_symlink() and pred.stat().st_size > 0
+    res = cli(*pargs, "--out", pred)
+    assert res.exit_code == 2 and "exists; use --force" in res.output
+    res = cli(*pargs, "--out", rec, "--force")
+    assert res.exit_code == 2 and "is the" in res.output
+    assert rec.read_bytes() == before == (tmp_path / "hard.csv").read_bytes()
+    assert leftovers(tmp_path) == []
+
+
 def test_1_identify_spec_never_overwrites_a_users_files(tmp_path, monkeypatch):
     """``identify SPEC --out DIR`` silently replaced the user's ``DIR/data.csv`` and
     ``DIR/model.yaml``; an existing file as ``--out`` failed after the fit (5)."""
@@ -337,6 +381,30 @@ def test_1_track_out_a_device_a_file_or_a_link(slow, tmp_path):
     res = cli("track", slow, "--out", f, "--quiet")
     assert res.exit_code == 2 and "is a file, expected a folder" in res.output
     assert f.read_text() == "mine\n" and len(res.output.strip().splitlines()) == 1
+
+
+def test_1_report_never_replaces_a_users_readme_or_folder(tmp_path, monkeypatch):
+    """``report --out DIR`` rewrites DIR/README.md and replaces DIR/dea/: a user's README or
+    a folder of the user's named like a section is refused before anything runs."""
+    import hystctl.report.build as build
+
+    def no_build(*args, **kwargs):
+        raise AssertionError("the report was built before its folder was checked")
+
+    monkeypatch.setattr(build, "build", no_build)
+    out = tmp_path / "docs"
+    write(out / "README.md", "# my project\n")
+    res = cli("report", "--out", out, "--quiet")
+    assert res.exit_code == 2 and "is not a hystctl report's index" in res.output
+    assert "use --force" in res.output
+    os.remove(out / "README.md")
+    write(out / "dea" / "notes.md", "mine\n")
+    res = cli("report", "--out", out, "--quiet")
+    assert res.exit_code == 2 and "is not a hystctl report section (no index.md)" in res.output
+    assert (out / "dea" / "notes.md").read_text() == "mine\n"
+    write(out / "dea.incomplete", "a file\n")
+    res = cli("report", "--out", out, "--quiet", "--section", "dea", "--force")
+    assert res.exit_code == 2 and "dea.incomplete is not a folder" in res.output
 
 
 # == 2. rows cut in half; 3. writers nobody controls: real signals to a real track ===========
@@ -577,13 +645,14 @@ def test_4_yaml_bombs_and_huge_files_refused_before_they_cost(tmp_path):
 
 
 def test_4_models_with_too_many_operators_refused(tmp_path):
-    """A model with 2 M operators took over 60 s and 1.7 GB."""
-    n = 200_000
+    """A model with 2 M operators took over 60 s and 1.7 GB: refused from its lists' lengths
+    before the model is built (the YAML itself is bounded by its size limit)."""
+    n = 50_000
     text = f"kind: pi\nthresholds: [{', '.join(['0'] * n)}]\nweights: [{', '.join(['1'] * n)}]\n"
     many = write(tmp_path / "many.yaml", text)
     refused_fast(["invert", many, "--out", tmp_path / "inv.yaml"],
-                 ["many.yaml:2: thresholds: 200,000 operators are beyond the limit of 10,000",
-                  "HYSTCTL_MAX_OPERATORS=200000"])
+                 ["many.yaml:2: thresholds: 50,000 operators are beyond the limit of 10,000",
+                  "HYSTCTL_MAX_OPERATORS=50000"])
     inline = SLOW.replace("  thresholds: [0.0, 0.1, 0.2, 0.4, 0.9]",
                           f"  thresholds: [{', '.join(['0'] * 20_000)}]")
     spec = write(tmp_path / "inline.yaml", inline)
