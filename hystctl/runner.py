@@ -431,7 +431,8 @@ def _earlier_runs(out: Path, check, loaded, *, force: bool, resume: bool,
                           "folder, and a run of this spec writes it; move it away, or use "
                           "--force to write into it")
     stale = [p for p in check.stale if p.name != MARKER
-             and not (p.name in _NOT_TRACK_FILES and p.is_file())]
+             and not (p.name in _NOT_TRACK_FILES and p.is_file())
+             and not _own_identification(p, loaded)]
     if not stale:
         return {}
     if force or not resume:
@@ -464,6 +465,16 @@ def _earlier_runs(out: Path, check, loaded, *, force: bool, resume: bool,
         if meta is not None:
             kept[run.run_id] = meta
     return kept
+
+
+def _own_identification(p: Path, loaded) -> bool:
+    """``DIR/identify`` written by ``hystctl identify`` of this same spec (its default
+    output is where ``track`` puts its own identification): not an earlier result, since
+    track identifies the same model there again."""
+    from hystctl.outputs import FolderOwner, read_folder_owner
+
+    return p.name == "identify" and p.is_dir() and read_folder_owner(p) == FolderOwner.of(
+        "identify", loaded.path, loaded.spec.experiment)
 
 
 def _jsonable(data: Any) -> Any:

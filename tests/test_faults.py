@@ -31,8 +31,8 @@ import hystctl.runner as runner
 from hystctl.cli import app
 from hystctl.runs import TERMINAL, read_data_csv
 
-#: four runs of 20 s at 1 ms, written in chunks of 10 rows (2000 writes a run: slow enough to
-#: be stopped in the middle, about 1-2 s a run); the model is Table I's, given inline
+#: four runs of 12 s at 1 ms, written in chunks of 10 rows (1200 writes a run: slow enough to
+#: be stopped in the middle, about 1 s a run); the model is Table I's, given inline
 SLOW = """\
 experiment: faults
 plant: {kind: dea_twin}
@@ -47,11 +47,11 @@ model:
   poly: [-0.2657, 2.1901, 0.0012]
 controller: {kind: feedforward}
 reference: {kind: sine, units: normalized, amplitude: 0.4, offset: 0.5, frequency: 1.0}
-cycles: 20
+cycles: 12
 sweep:
   controller: [{kind: none}, {kind: feedforward}, {kind: pi}, {kind: combined}]
 """
-ROWS = 20_000
+ROWS = 12_000
 RUN_IDS = ("000-none", "001-feedforward", "002-pi", "003-combined")
 
 #: an identification spec on the twin: a 1 Hz staircase (5 s), fitted in milliseconds
@@ -564,7 +564,7 @@ def test_3_one_writer_per_folder(slow, tmp_path, hystctl_exe, reference):
 def test_3_an_earlier_result_is_resumed_or_replaced_never_mixed(tmp_path):
     """A track into a folder holding an older result left the stale run folders beside the
     new summary."""
-    spec = write(tmp_path / "s.yaml", SLOW.replace("cycles: 20", "cycles: 2")
+    spec = write(tmp_path / "s.yaml", SLOW.replace("cycles: 12", "cycles: 2")
                  .replace("chunk: 0.01", "chunk: 1"))
     out = tmp_path / "out"
     assert cli("track", spec, "--out", out, "--quiet", "--jobs", "1").exit_code == 0
@@ -597,6 +597,43 @@ def test_3_an_earlier_result_is_resumed_or_replaced_never_mixed(tmp_path):
     assert "resuming: kept 1 completed run(s), running 1" in res.output
     assert meta.stat().st_mtime_ns == mtime
     assert (out / "001-feedforward" / "data.csv").read_bytes() == before  # run again, whole
+
+
+# == 5./6. measured data files (hystctl.datafile, cli.models) ==================================
+ROWS40 = "\n".join(f"{0.01 * k},{(k % 7) / 7},{(k % 5) / 5}" for k in range(40))
+DATA_FAULTS = [
+    ("a quoted field holding a newline (a traceback)",
+     'time,"u\nvolts",y\n' + ROWS40 + "\n", ["--input", "u\nvolts", "--output", "y"], None),
+    ("1e308 in the data (a LinAlgError)",
+     "t,u,y\n" + "\n".join(f"{0.01 * k},{1e308 if k == 5 else (k % 7) / 7},{(k % 5) / 5}"
+                            for k in range(40)) + "\n",
+     ["--input", "u", "--output", "y", "--time", "t"], "is 1e+308"),
+    ("--input u --output u (fitted the identity)",
+     "t,u,y\n" + ROWS40 + "\n", ["--input", "u", "--output", "u"], "--input and --output"),
+    ("a headerless semicolon/decimal-comma file (no hint)",
+     "0,0;0,0\n0,1;1,5\n" * 20, ["--input", "0", "--output", "1", "--delimiter", ","],
+     "--delimiter ';' --decimal ','"),
+    ("--operators 100000 (not named)",
+     "t,u,y\n" + ROWS40 + "\n", ["--input", "u", "--output", "y", "--operators", "100000"],
+     "--operators"),
+]
+
+
+@pytest.mark.parametrize(("case", "text", "args", "needle"), DATA_FAULTS,
+                         ids=[c[0] for c in DATA_FAULTS])
+def test_5_6_measured_data_faults_are_one_message(tmp_path, case, text, args, needle):
+    """The data-file failures of the issue (fixed with the measured-data work), through
+    ``identify``: a fit where the data are good, else one message, exit 2, nothing written."""
+    data = write(tmp_path / "d.csv", text)
+    out = tmp_path / "m.yaml"
+    res = cli("identify", "--data", data, "--model", "pi", *args, "--out", out)
+    assert "Traceback" not in res.output
+    if needle is None:  # read correctly now
+        assert res.exit_code == 0, res.output
+        return
+    assert res.exit_code == 2, res.output
+    assert needle in res.output and len(res.output.strip().splitlines()) == 1, res.output
+    assert not out.exists() and leftovers(tmp_path) == []
 
 
 # == 4. unbounded memory and time =============================================================
@@ -665,10 +702,10 @@ def test_4_models_with_too_many_operators_refused(tmp_path):
 
 
 HUGE = [
-    ("cycles: 20", "duration: 1e6", "duration: a run of 1,000,000,000 samples"),
-    ("dt: 0.001", "dt: 1.0e-9", "cycles: a run of 20,000,000,000 samples"),
-    ("cycles: 20", "duration: 1e9", "duration: a run of 1,000,000,000,000 samples"),
-    ("frequency: 1.0", "frequency: 1.0e-300", "cycles: a run of 2e+304 samples"),
+    ("cycles: 12", "duration: 1e6", "duration: a run of 1,000,000,000 samples"),
+    ("dt: 0.001", "dt: 1.0e-9", "cycles: a run of 12,000,000,000 samples"),
+    ("cycles: 12", "duration: 1e9", "duration: a run of 1,000,000,000,000 samples"),
+    ("frequency: 1.0", "frequency: 1.0e-300", "cycles: a run of 1.2e+304 samples"),
     ("sweep:", "sweep:\n  reference.frequency: [" + ", ".join(["1.0"] * 100) + "]\n"
      "  reference.amplitude: [" + ", ".join(["0.1"] * 100) + "]\n"
      "  reference.offset: [" + ", ".join(["0.5"] * 100) + "]",
@@ -706,7 +743,8 @@ def test_5_disk_full_in_a_track_is_one_message_and_a_failed_run(slow, tmp_path, 
 
     def pwrite(fd, data, offset):
         calls["n"] += 1
-        if calls["n"] == 2500:  # in the second run: half the chunk, then the disk is full
+        # in the second run (10 rows a chunk): half the chunk, then the disk is full
+        if calls["n"] == ROWS // 10 + 500:
             real(fd, bytes(data[: len(data) // 2]), offset)
             raise OSError(errno.ENOSPC, os.strerror(errno.ENOSPC))
         return real(fd, data, offset)
@@ -761,9 +799,10 @@ Path(sys.argv[2]).write_text(json.dumps(report))
 def test_5_real_full_and_read_only_disks(tmp_path, mounts, hystctl_exe, reference, data_dir):
     """On a real full file system (a tmpfs of 6 MB filled while the track runs): the run is
     FAILED with the reason (recorded in place: there is no room for a new file), one line,
-    exit 2, no *.tmp. ``identify --data`` and ``invert`` on a full disk, and ``track`` /
-    ``identify SPEC`` into a read-only one: one message each, exit 2 (the read-only folder
-    is found before any work)."""
+    exit 2, no *.tmp. ``identify --data`` and ``invert`` on a full disk, and ``track``,
+    ``identify SPEC`` and ``identify --data`` into a read-only one (that was found after the
+    whole fit): one message each, exit 2, the read-only folder found before any work; a
+    64 kB file system is too small for ``identify SPEC``'s output: refused up front."""
     spec = write(tmp_path / "spec.yaml", SLOW.replace(", {kind: pi}, {kind: combined}", ""))
     ident = write(tmp_path / "ident.yaml", IDENT)
     check = write(tmp_path / "check.py", CHECK)
@@ -771,6 +810,8 @@ def test_5_real_full_and_read_only_disks(tmp_path, mounts, hystctl_exe, referenc
     small.mkdir()
     ro = tmp_path / "ro"
     ro.mkdir()
+    tiny = tmp_path / "tiny"
+    tiny.mkdir()
     H, P = str(hystctl_exe), sys.executable
     logs = tmp_path / "logs"  # outside the small file system: a message must find room
     logs.mkdir()
@@ -797,6 +838,12 @@ printf 'kind: pi\\nthresholds: [0, 0.5]\\nweights: [1, 0.5]\\n' > /tmp/hystctl-p
 {H} invert /tmp/hystctl-pi-$$.yaml --out {small}/inv.yaml > /dev/null 2> {logs}/inv.err
 echo "invert=$?"; rm -f /tmp/hystctl-pi-$$.yaml
 echo "invert_err=$(cat {logs}/inv.err | tr '\\n' '|')"
+{H} identify --data {data_dir / 'dea_staircase.csv'} --input V --output y --model pi \
+    --out {ro}/m.yaml > /dev/null 2> {logs}/roidd.err; echo "ro_identify_data=$?"
+echo "ro_identify_data_err=$(cat {logs}/roidd.err | tr '\\n' '|')"
+mount -t tmpfs -o size=64k tmpfs {tiny} || exit 97
+{H} identify {ident} --out {tiny}/id > /dev/null 2> {logs}/tiny.err; echo "tiny=$?"
+echo "tiny_err=$(cat {logs}/tiny.err | tr '\\n' '|')"
 {H} track {spec} --out {ro}/out --quiet > /dev/null 2> {logs}/ro.err; echo "ro_track=$?"
 echo "ro_track_err=$(cat {logs}/ro.err | tr '\\n' '|')"
 {H} identify {ident} --out {ro}/id > /dev/null 2> {logs}/roid.err; echo "ro_identify=$?"
@@ -822,9 +869,11 @@ rm -f filler
         assert got[name] == "2", (name, got)
         assert f"{small}/" in got[f"{name}_err"] and "no space left" in got[f"{name}_err"]
         assert "Traceback" not in got[f"{name}_err"]
-    for name in ("ro_track", "ro_identify"):
+    for name in ("ro_track", "ro_identify", "ro_identify_data"):
         assert got[name] == "2", (name, got)
         assert "read-only file system" in got[f"{name}_err"], got[f"{name}_err"]
+    # too little room for what identify SPEC will write: refused before the plant is excited
+    assert got["tiny"] == "2" and "MB free on its file system" in got["tiny_err"], got
 
 
 def test_5_permission_denied_as_an_ordinary_user():

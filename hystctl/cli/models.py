@@ -39,8 +39,6 @@ def _check_out(path: Path, option: str = "--out", *, not_same_as: Path | None = 
     device, FIFO or socket, an input never (hard links included), a folder that can really
     be written. Returns the file to write (a symlink's target: links are written through).
     """
-    import os
-
     if path.is_dir():
         raise InputError(f"{option}: {path} is a directory; give a file name")
     if not path.parent.is_dir():
@@ -52,10 +50,8 @@ def _check_out(path: Path, option: str = "--out", *, not_same_as: Path | None = 
         if other is not None and path.resolve() == Path(other).resolve():
             shown = what if what == "the input file" else f"the {what} file"
             raise InputError(f"{option}: {path} is {shown}; write the result to another file")
-    if not os.access(path.parent, os.W_OK):
-        raise InputError(f"{option}: folder {str(path.parent)!r} of {path} is not writable")
-    if path.exists() and not os.access(path, os.W_OK):
-        raise InputError(f"{option}: {path} exists and is not writable")
+    # writable? found by really creating a file there (a read-only mount, an ACL), with the
+    # cause named, and an existing file checked for --force: guard_output
     every = {k: v for k, v in named.items() if v is not None}
     return guard_output(path, inputs=every, force=force, option=option)
 
