@@ -122,12 +122,21 @@ def identify_model(loaded, *, plant=None, out: Path | None = None):
     # DIHC (DEA Fig. 7): the inverse model maps displacement to voltage, so fit y_n -> V_n
     uin, uout = (y_n, u_n) if fs.direction == "inverse" else (u_n, y_n)
     sin, sout = (d_sig, v_sig) if fs.direction == "inverse" else (v_sig, d_sig)
+    # a contiguous window after a transition is fitted with that transition as warm-up: the
+    # model runs over it (its operators carry the true history), nothing there is fitted
+    idx = np.flatnonzero(mask)
+    contiguous = idx.size > 0 and idx[-1] - idx[0] + 1 == idx.size
+    warm = int(idx[0]) if contiguous and fs.method == "lsq" else 0
+    sel = slice(0, int(idx[-1]) + 1) if warm else mask
+    if warm:
+        region["warmup_samples"] = warm
+        region.pop("note", None)
     try:
         result = fit(
-            fs.kind, uin[mask], uout[mask], thresholds=fs.thresholds, n_operators=fs.n_operators,
+            fs.kind, uin[sel], uout[sel], thresholds=fs.thresholds, n_operators=fs.n_operators,
             method=fs.method, constraint=fs.constraint, dt=spec.dt, seed=seed,
             n_starts=fs.n_starts, max_iter=fs.max_iter, input=sin, output=sout,
-            direction=fs.direction,
+            direction=fs.direction, warmup=warm,
         )
     except HystctlError as exc:
         raise SpecError(f"{loaded.where('model', 'fit')}: model.fit: {exc.message}") from None
@@ -184,8 +193,8 @@ def _stable_mask(loaded, stage, t, y, dt):
         "drift_tol": float(stage.drift_tol),
         "t_start_s": float(t[start]),
         "t_end_s": float(t[stop - 1] + dt),
-        "note": "the model's operators start from zero at the first stable sample (a staircase "
-                "minimum, where a one-sided play's state equals its input)",
+        "note": "fitted on the stable samples alone, the model's operators starting from zero "
+                "at the first of them (the identification method takes no warm-up)",
     }
 
 

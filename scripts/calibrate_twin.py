@@ -73,15 +73,22 @@ PAPER = pd.DataFrame(
 #: the coarse grids (creep fraction, creep tau in s; mode Hz, damping ratio)
 CREEP_GRID = {
     "creep_fraction": [0.04, 0.06, 0.08, 0.10, 0.12],
-    # >= 5 s: the paper's creep is a drift over the first few cycles (Figs. 5B, 13); faster
-    # "creep" acts as a rate-dependent lag instead (docs/twin.md shows that optimum too)
-    "creep_tau": [5.0, 10.0, 20.0, 40.0],
+    # 5-10 s: the paper's creep "dominates the response in the first few cycles and then
+    # becomes ignorable" (Sec. I; Figs. 5B, 13): settled (3 tau) within a few 0.1 Hz cycles;
+    # faster "creep" acts as a rate-dependent lag instead (docs/twin.md shows both optima)
+    "creep_tau": [5.0, 10.0],
 }
 MODE_GRID = {
     # <= 5 Hz: the sweep's amplitude falls off rapidly beyond 4.5 Hz (DEA Fig. 4, iii)
     "mode_hz": [3.5, 4.0, 4.5, 5.0],
+    # >= 0.10: lighter damping makes the paper's own PI (0.4 + 4/s) oscillate on the twin
+    # (measured: zeta 0.05 at 5 Hz gives 0.55-4.8 % DIHC+PI e_rms at 0.1 Hz, growing with the
+    # noise), which contradicts the paper's Fig. 12 (docs/twin.md)
     "mode_zeta": [0.10, 0.13, 0.18, 0.25],
 }
+#: sensor noise candidates (fraction of y_range), fitted on the 0.1 Hz DIHC+PI e_rms
+NOISE_GRID = [0.0004, 0.0006, 0.0008, 0.0009, 0.0010, 0.0011, 0.0012, 0.0013, 0.0014, 0.0016,
+              0.0018, 0.0020]
 GRID = {**CREEP_GRID, **MODE_GRID}
 #: starting point: DESIGN.md's reading notes (creep 6 %, 20 s; mode 4 Hz, zeta 0.13)
 START = {"creep_fraction": 0.06, "creep_tau": 20.0, "mode_hz": 4.0, "mode_zeta": 0.13}
@@ -109,8 +116,10 @@ def identify(twin: DEATwin, seed: int = SEED):
             break
     else:
         raise RuntimeError(f"the staircase response does not settle in {repeats} staircases")
-    sel = slice(first * period, repeats * period)
-    res = fit("mpim", y_n[sel], u_n[sel], thresholds=THRESHOLDS, direction="inverse")
+    # the transition region is the fit's warm-up: the model runs over it, nothing is fitted there
+    stop = repeats * period
+    res = fit("mpim", y_n[:stop], u_n[:stop], thresholds=THRESHOLDS, direction="inverse",
+              warmup=first * period)
     return res.model_
 
 
@@ -169,6 +178,21 @@ def search(noise_std: float, rounds: int = 3) -> tuple[dict, pd.DataFrame]:
             break
     df = pd.DataFrame(list(seen.values())).sort_values("cost").reset_index(drop=True)
     return {**best, "noise_std": noise_std}, df
+
+
+def fit_noise(params: dict) -> tuple[float, pd.DataFrame]:
+    """The sensor noise whose 0.1 Hz DIHC+PI e_rms is nearest the paper's 0.19 % (a fitted
+    cell: at 0.1 Hz the combined controller's error is mostly the noise floor)."""
+    target = float(PAPER.loc[PAPER["frequency_hz"] == 0.1, "combined_e_rms"].iloc[0])
+    rows = []
+    for sigma in NOISE_GRID:
+        twin = DEATwin(**{**params, "noise_std": sigma})
+        e = track(twin, "combined", 0.1, identify(twin), kp=0.4, ki=4.0)
+        rows.append({"noise_std": sigma, "combined_0.1_e_rms": e["e_rms"],
+                     "combined_0.1_e_m": e["e_m"],
+                     "log_ratio": abs(np.log(e["e_rms"] / target))})
+    df = pd.DataFrame(rows)
+    return float(df.loc[df["log_ratio"].idxmin(), "noise_std"]), df
 
 
 def fig4_search(base: dict) -> pd.DataFrame:
@@ -252,9 +276,17 @@ def main() -> None:
         params = {k: defaults[k] for k in [*GRID, "noise_std"]}
         params["noise_std"] = noise
     else:
+        # creep and mode on the DIHC column, then the noise on the 0.1 Hz DIHC+PI cell, then
+        # creep and mode again with that noise (the DIHC column depends on it a little)
         params, df = search(noise)
         print(f"grid of {len(df)} candidates searched in {time.perf_counter() - t0:.1f} s")
         print(df.head(8).to_string(index=False))
+        if args.noise is None:
+            noise, nd = fit_noise(params)
+            print(nd.to_string(index=False))
+            params, df = search(noise)
+            print(f"again with noise_std {noise}: best of {len(df)}")
+            print(df.head(8).to_string(index=False))
     print("parameters:", params)
     tab = table(DEATwin(**params))
     print(markdown(tab))

@@ -43,7 +43,8 @@ def test_compiled_agrees_with_plain_reference():
         b, sb = simulate_reference(twin, c, r, DT, seed=11)
         np.testing.assert_allclose(a.u, b.u, rtol=0, atol=1e-12, err_msg=c.kind)
         np.testing.assert_allclose(a.y, b.y, rtol=0, atol=1e-12, err_msg=c.kind)
-        np.testing.assert_allclose(sa.plant, sb.plant, rtol=0, atol=1e-12)
+        # states to rounding relative to their size (the mode's velocity p' reaches ~3 1/s)
+        np.testing.assert_allclose(sa.plant, sb.plant, rtol=1e-12, atol=1e-12)
         np.testing.assert_allclose(sa.controller, sb.controller, rtol=0, atol=1e-12)
 
 
@@ -125,3 +126,26 @@ def test_loop_never_leaves_limits(kind, model, kp, ki, lo, width, amp, off, freq
     r = off + amp * np.sin(2 * np.pi * freq * t) + np.random.default_rng(seed).normal(0, 1, 2000)
     res, _ = simulate(twin, c, r, DT, seed=seed)
     assert np.all(res.u >= lo) and np.all(res.u <= hi)
+
+
+def test_borrowed_parameters_keep_nested_tuples_alive():
+    """Parameters with nested tuples of arrays survive many borrowed calls (a double release
+    would free the arrays: garbage values or a crash)."""
+    from numba import njit
+
+    from hystctl.loop.borrow import borrow_tuple
+
+    @njit
+    def use(p):
+        b = borrow_tuple(p)
+        acc = 0.0
+        for _ in range(100):
+            inner = b[1]
+            acc += b[0][0] + inner[0][1] + inner[1]
+        return acc
+
+    a, c = np.ones(3), np.arange(4.0)
+    for _ in range(20_000):
+        assert use((a, (c, 2.0))) == 400.0
+    np.testing.assert_array_equal(c, np.arange(4.0))
+    np.testing.assert_array_equal(a, np.ones(3))

@@ -238,7 +238,8 @@ def table2(tmp_path_factory) -> pd.DataFrame:
         t = d["t"].to_numpy()
         # the last complete cycle: the record ends at t[-1] + dt
         last = math.floor(round((t[-1] + 0.001) * f, 9)) - 1
-        assert last == 4  # 5 cycles from rest, all complete
+        assert last == round(60 * f) - 1  # 60 s recorded after the pre-roll, cycles complete
+        assert row.steady  # and the runner found it in periodic steady state
         w = d[np.floor(np.round(t * f, 9)) == last]
         e = (w["r"] - w["y"]).to_numpy()
         rms = 100 * math.sqrt(np.mean(e**2)) / (w["r"].max() - w["r"].min())

@@ -115,4 +115,4 @@ def test_registry_and_bad_parameters():
     with pytest.raises(InputError, match="not increasing"):
         DEATwin(model=bad)
     d = DEATwin().to_dict()
-    assert d["kind"] == "dea_twin" and d["mode_hz"] == 4.5 and d["model"]["kind"] == "mpim"
+    assert d["kind"] == "dea_twin" and d["mode_hz"] == 5.0 and d["model"]["kind"] == "mpim"

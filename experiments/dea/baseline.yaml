@@ -16,7 +16,8 @@ reference:
   offset: 0.5
   frequency: 0.1
   phase: -1.5707963267948966
-cycles: 5
-score: {cycles: last}
+preroll: {ramp: 2.0, hold: 30.0}   # the twin brought to r(0) and settled first: no step
+duration: 60.0                     # 12 creep time constants: periodic steady state reached
+score: {cycles: last}              # the last cycle, checked to be in steady state
 sweep:
   reference.frequency: [0.1, 0.2, 0.3, 0.4, 0.5, 0.6, 0.7, 0.8, 0.9, 1.0]

@@ -7,10 +7,11 @@ description: Table II / Figs. 10, 12 - none vs DIHC vs DIHC+PI, 0.1-1.0 Hz
 plant: {kind: dea_twin}          # the calibrated twin's defaults (docs/twin.md)
 seed: 2024
 dt: 0.001                         # 1 ms, as the paper's dSPACE loop
-model:
+model:                             # identified on the stable region, as identify.yaml
   kind: identify
-  excitation: {kind: staircase, frequency: 0.1}   # eq. 1, 0.5-3.5 kV, five cycles
+  excitation: {kind: staircase, frequency: 0.1, repeats: 3}
   fit: {kind: mpim, direction: inverse, thresholds: [0.0, 0.1, 0.2, 0.4, 0.9], method: lsq}
+  region: stable
 controller: {kind: feedforward}
 reference:                         # normalized displacement, 0.1-0.9 of the range
   kind: sine
@@ -18,9 +19,10 @@ reference:                         # normalized displacement, 0.1-0.9 of the ran
   amplitude: 0.4
   offset: 0.5
   frequency: 0.1
-  phase: -1.5707963267948966       # start at the minimum: no step at t = 0
-cycles: 5                          # from rest; the first cycles are the creep transition
-score: {cycles: last}              # e_rms, e_m (eqs. 6, 7) over the last (stable) cycle
+  phase: -1.5707963267948966       # start at the minimum
+preroll: {ramp: 2.0, hold: 30.0}   # the twin brought to r(0) and settled first: no step
+duration: 60.0                     # 12 creep time constants: periodic steady state reached
+score: {cycles: last}              # the last cycle, checked to be in steady state
 sweep:
   controller:
     # "without controller": the paper does not define it; u = 3 r_n kV (no 0.5 kV bias) is

@@ -46,19 +46,30 @@ def borrow(typingctx, arr):
     return sig, codegen
 
 
+def _borrow_items(context, builder, ty, value):
+    """Every array in ``value`` (a tuple, nested tuples included) made unowned; every other
+    reference-counted item gets the reference the caller now holds (an intrinsic's result is
+    a new reference: without it a nested tuple's arrays would be released twice)."""
+    for i, item_ty in enumerate(ty.types):
+        item = builder.extract_value(value, i)
+        if isinstance(item_ty, types.Array):
+            item = _unowned(builder, item)
+        elif isinstance(item_ty, types.BaseTuple):
+            item = _borrow_items(context, builder, item_ty, item)
+        elif context.enable_nrt:
+            context.nrt.incref(builder, item_ty, item)
+        value = builder.insert_value(value, item, i)
+    return value
+
+
 @intrinsic
 def borrow_tuple(typingctx, tup):
-    """``tup`` with every array replaced by a :func:`borrow` view (other items unchanged)."""
+    """``tup`` with every array (also in nested tuples) replaced by a :func:`borrow` view."""
     if not isinstance(tup, types.BaseTuple):
         return None
     sig = tup(tup)
 
     def codegen(context, builder, signature, args):
-        value = args[0]
-        for i, ty in enumerate(tup.types):
-            if isinstance(ty, types.Array):
-                item = builder.extract_value(value, i)
-                value = builder.insert_value(value, _unowned(builder, item), i)
-        return value
+        return _borrow_items(context, builder, tup, args[0])
 
     return sig, codegen

@@ -94,7 +94,8 @@ class DEATwin(Plant):
         Standard deviation of the sensor noise as a fraction of ``y_range`` (0.0016 = 0.16 %).
 
     The defaults are the calibrated values (``scripts/calibrate_twin.py``, docs/twin.md):
-    creep 6 % with 5 s, mode 4.5 Hz with damping 0.18, noise 0.16 % of the range.
+    creep 6 % with 5 s and mode 5.0 Hz with damping 0.10 (on Table II's DIHC column), noise
+    0.11 % of the range (on its 0.1 Hz DIHC+PI cell).
     """
 
     kind: ClassVar[str] = "dea_twin"
@@ -111,12 +112,12 @@ class DEATwin(Plant):
     y_range: float = 5.0
     creep_fraction: float = 0.06
     creep_tau: float = 5.0
-    mode_hz: float | None = 4.5
-    mode_zeta: float = 0.18
+    mode_hz: float | None = 5.0
+    mode_zeta: float = 0.10
     mode2_hz: float | None = None
     mode2_zeta: float = 0.1
     mode2_fraction: float = 0.0
-    noise_std: float = 0.0016
+    noise_std: float = 0.0011
 
     def __post_init__(self) -> None:
         if not isinstance(self.model, MPIM):

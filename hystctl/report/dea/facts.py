@@ -16,7 +16,8 @@ import pandas as pd
 from hystctl.report.rundata import Experiment, RunSet
 
 __all__ = ["NEGATIVE_FRACTION", "twin_params", "first_spec", "pi_gains", "baseline_map",
-           "error_range", "noise_floor", "scored_cycles", "crossing_frequency",
+           "error_range", "noise_floor", "scored_cycles", "SteadyFacts", "steady_facts",
+           "identification_region", "crossing_frequency",
            "SweepFacts", "sweep_facts", "largest_drop", "is_increasing", "run_count"]
 
 #: "negative displacement" in the sweep: below this fraction of the displacement range (1 %,
@@ -92,6 +93,54 @@ def noise_floor(runs: RunSet) -> float | None:
         return None
     span = float(np.ptp(d["r_n"].to_numpy(dtype=float)))
     return 100.0 * float(sigma) / span if span > 0 else None
+
+
+@dataclass(frozen=True)
+class SteadyFacts:
+    """How a tracking experiment's runs were scored (from summary.csv and meta.json)."""
+
+    runs: int
+    steady: int
+    scored_cycles: int | None
+    duration_s: float | None
+    preroll: dict | None
+    settled_s: float | None
+    samples_min: int | None
+    samples_max: int | None
+
+
+def steady_facts(e: Experiment) -> SteadyFacts | None:
+    """Scored cycles, the steady-state verdicts and the pre-roll of an experiment's runs.
+
+    ``settled_s`` is the latest settling time over the runs (``settled_cycle / f``, s after
+    the recorded start); ``samples_*`` the range of N (the scored samples).
+    """
+    s = e.summary
+    if s.empty or "steady" not in s.columns:
+        return None
+    steady = s["steady"].astype(str).str.lower().eq("true")
+    spec = e.meta(str(s.iloc[0]["run"])).get("spec", {})
+    width = (s["window_end_s"] - s["window_start_s"]) * s["frequency_hz"]
+    k = np.unique(np.round(width.to_numpy(dtype=float)).astype(int))
+    settled = (s["settled_cycle"].astype(float) / s["frequency_hz"].astype(float)).to_numpy()
+    n = s["n_scored"].to_numpy(dtype=float) if "n_scored" in s else np.array([np.nan])
+    return SteadyFacts(
+        runs=int(len(s)), steady=int(steady.sum()),
+        scored_cycles=int(k[0]) if k.size == 1 else None,
+        duration_s=spec.get("duration"), preroll=spec.get("preroll"),
+        settled_s=float(np.nanmax(settled)) if np.isfinite(settled).any() else None,
+        samples_min=int(np.nanmin(n)) if np.isfinite(n).any() else None,
+        samples_max=int(np.nanmax(n)) if np.isfinite(n).any() else None,
+    )
+
+
+def identification_region(runs: RunSet) -> dict | None:
+    """The fit's ``region`` block (fit.json): the stable region the model was fitted on."""
+    ident = runs.identification("identify")
+    if ident is None:
+        return None
+    region = ident.fit.get("region")
+    return region if isinstance(region, dict) else None
 
 
 def scored_cycles(e: Experiment) -> tuple[int, int] | None:

@@ -23,7 +23,7 @@ from collections.abc import Mapping, Sequence
 import numpy as np
 import pandas as pd
 
-from hystctl.metrics import cycle_indices, cycle_window
+from hystctl.metrics import cycle_indices, cycle_window, stable_region
 from hystctl.report.cycles import cycle_extrema, cycle_means, last_cycle
 from hystctl.report.dea import paper
 from hystctl.report.figure import (
@@ -150,9 +150,10 @@ def fig5_staircase(
     """Fig. 5: staircase input (DEA eq. 1), output, loop at ``main`` Hz, loops at all frequencies.
 
     One staircase is :data:`STAIRCASE_CYCLES` sine cycles of growing amplitude. When a run
-    holds several staircases, panel B shades the transition (all but the last) and the stable
-    region (the last staircase) and panel C draws the stable one; a run of one staircase has
-    no stable region apart from its transition, and panel C draws that staircase, from rest.
+    holds several staircases, panel B shades the transition and the stable region as measured
+    (:func:`hystctl.metrics.stable_region`: the staircases after the response stops drifting)
+    and panel C draws the last staircase; a run of one staircase has no stable region apart
+    from its transition, and panel C draws that staircase, from rest.
 
     Parameters
     ----------
@@ -168,7 +169,8 @@ def fig5_staircase(
     -------
     Drawn
         ``info``: ``main`` [Hz], ``staircases`` (whole staircases in the run), ``stable``
-        (whether C shows a stable region after a transition), ``c_what`` (panel C in words).
+        (whether C shows a stable region after a transition), ``first_stable`` (the first
+        stable staircase, 0-based, or None), ``c_what`` (panel C in words).
     """
     fig, ax = new_axes(axes, 4, layout=[["A", "B"], ["C", "D"]], figsize=(10.0, 7.0))
     a, b, c, dd = ax
@@ -185,11 +187,17 @@ def fig5_staircase(
     # one staircase lasts STAIRCASE_CYCLES periods: count whole staircases like cycles
     f_stair = main / STAIRCASE_CYCLES
     stairs = cycle_indices(t_all, f_stair, "all")
-    stable = len(stairs) > 1
+    first = None
+    if len(stairs) > 1:
+        period = int(round(1.0 / (f_stair * float(np.median(np.diff(t_all))))))
+        first = stable_region(m["y"].to_numpy(dtype=float), period)["first_stable"]
+    stable = first is not None
     if stable:
-        t0 = t_all[0] + stairs[-1] / f_stair
-        b.axvspan(t_all[0], t0, color="0.85", alpha=0.6, lw=0, label="transition")
-        b.axvspan(t0, t0 + 1.0 / f_stair, color="tab:green", alpha=0.12, lw=0, label="stable")
+        t_s = t_all[0] + first / f_stair
+        t_e = t_all[0] + len(stairs) / f_stair
+        if first > 0:
+            b.axvspan(t_all[0], t_s, color="0.85", alpha=0.6, lw=0, label="transition")
+        b.axvspan(t_s, t_e, color="tab:green", alpha=0.12, lw=0, label="stable")
         b.legend(loc="upper left", fontsize="small")
     sel = m[cycle_window(t_all, f_stair, "last")]
     lu, ly = thin(sel["u"].to_numpy(), sel["y"].to_numpy())
@@ -207,9 +215,15 @@ def fig5_staircase(
     for k, axk in zip("ABCD", ax, strict=True):
         panel(axk, k)
     _grid(ax)
-    c_what = (f"the last of {len(stairs)} staircases (the stable region, after the transition)"
-              if stable else "the run's only staircase, from rest (transition included)")
-    d.info.update(main=main, staircases=len(stairs), stable=stable, c_what=c_what,
+    if stable:
+        c_what = (f"the last of {len(stairs)} staircases (the stable region from staircase "
+                  f"{first + 1} on, after the transition)")
+    elif len(stairs) > 1:
+        c_what = f"the last of {len(stairs)} staircases (the response had not stopped drifting)"
+    else:
+        c_what = "the run's only staircase, from rest (transition included)"
+    d.info.update(main=main, staircases=len(stairs), stable=stable, first_stable=first,
+                  c_what=c_what,
                   frequencies=", ".join(f"{f:g}" for f in freqs))
     return d
 
@@ -490,13 +504,15 @@ def _from_staircase(runs: RunSet):
 
 def _from_identification(runs: RunSet):
     ident = runs.identification("identify")
-    d = ident.used() if ident is not None else None
+    d = ident.data if ident is not None else None
     if d is None or not {"y_n", "u_n"} <= set(d.columns):
         return None
-    # the inverse MPIM maps normalized displacement y_n to normalized voltage u_n (= V)
-    y = d["y_n"].to_numpy()
-    v_model = ident.model.predict(y)[0]
-    return fig8_identification(y, d["u_n"].to_numpy(), v_model,
+    # the inverse MPIM maps normalized displacement y_n to normalized voltage u_n (= V); it
+    # runs over the whole record (the transition is the fit's warm-up) and is shown where fitted
+    used = d["used"].to_numpy().astype(bool) if "used" in d else np.ones(len(d), dtype=bool)
+    v_model = ident.model.predict(d["y_n"].to_numpy())[0][used]
+    d = d[used].reset_index(drop=True)
+    return fig8_identification(d["y_n"].to_numpy(), d["u_n"].to_numpy(), v_model,
                                t=d["t"].to_numpy() if "t" in d else None)
 
 

@@ -146,12 +146,16 @@ def _twin_section(result: SectionResult, base: Path) -> list[str]:
         f"as a simulation, {sampled}{window}hysteresis equal to the exact inverse of the "
         "paper's Table I MPIM (the paper identifies the MPIM inverse, displacement -> voltage), "
         "a slow first-order creep, a lightly damped mechanical mode and seeded sensor noise. "
-        "Only the creep (fraction, time constant) and the mode (frequency, damping) were "
-        "calibrated, once, against the **feedforward (DIHC) column of Table II alone**, within "
-        f"bounds taken from the paper's text (see {twin_link}); the noise level was set, not "
-        "fitted. The controllers were never tuned to the table: the PI gains are "
-        f"{_gains_text(facts.pi_gains(runs))}, and the feedforward model is identified from the "
-        f"twin's data. Model, parameters, calibration protocol and script: {twin_link}.",
+        "The creep (fraction, time constant) and the mode (frequency, damping) were "
+        "calibrated, once, against the **feedforward (DIHC) column of Table II**, within "
+        f"bounds taken from the paper's text (see {twin_link}); the sensor noise level was "
+        "then **fitted on one cell**, DIHC+PI at 0.1 Hz, where the combined controller's error "
+        "is mostly the noise's floor (that cell is a calibration target, not a prediction). "
+        "The controllers were never tuned to the table: the PI gains are "
+        f"{_gains_text(facts.pi_gains(runs))}, acting on the normalized error and giving "
+        "normalized voltage (the units of Table I; the paper does not state the PI's units, "
+        "this is our reading), and the feedforward model is identified from the twin's data. "
+        f"Model, parameters, calibration protocol and script: {twin_link}.",
         "",
     ]
     tw = _twin_table(twin)
@@ -169,8 +173,9 @@ def _twin_section(result: SectionResult, base: Path) -> list[str]:
                 f"{floor:.2f} % (its standard deviation over the reference's range); the "
                 f"DIHC+PI cell at {f0:g} Hz is {_pct(float(row['e_rms_pct'].iloc[0]))} here "
                 f"and {_pct(float(row['paper_e_rms_pct'].iloc[0]))} in the paper. At the lowest "
-                "frequency that cell measures the noise level the twin was given more than the "
-                "controller, so it is not an independent prediction.",
+                "frequency that cell measures the noise level more than the controller, which is "
+                "why the noise was fitted on it (and why it is marked as a calibration target in "
+                "Table II).",
                 "",
             ]
     return L
@@ -186,16 +191,18 @@ def _roles_text(result: SectionResult) -> list[str]:
     ours_none = facts.error_range(t2, controller="none")
     text = (
         "**What is a prediction and what is a target.** The *feedforward* (DIHC) column is the "
-        "calibration target of the twin. The *combined* (DIHC + PI) column and the *PI-only* "
-        "row are **predictions**: nothing was adjusted to make them match. *Without "
-        "controller* has no definition in the paper; ours is the controller kind `none`"
+        "calibration target of the twin's creep and mode, and the DIHC+PI cell at 0.1 Hz the "
+        "target of its noise level. The rest of the *combined* (DIHC + PI) column and the "
+        "*PI-only* row are **predictions**: nothing was adjusted to make them match (Table II's "
+        "`role` column says which is which). *Without controller* has no definition in the "
+        "paper; ours is the controller kind `none`"
     )
     if ours_map is not None:
         text += f" with map `{ours_map[0]}`: {ours_map[1]}"
     text += (f" (`hystctl.controllers.OPEN_LOOP_MAPS`), {_rng(ours_none)} e_rms against the "
              f"paper's {p_lo:.2f}–{p_hi:.2f} %. That map was chosen among the documented ones "
-             "because it lands near the paper's column, so this column is labelled *baseline* "
-             "but is not a measurement of anything the paper defines")
+             "because it lands near the paper's column (its `role`: *chosen reading*), so its "
+             "differences to the paper measure the choice, not the actuator")
     if other is not None and other_map is not None:
         text += (f"; map `{other_map[0]}` ({other_map[1]}) gives "
                  f"{_rng(facts.error_range(other.summary))} on the same twin (experiment "
@@ -203,15 +210,50 @@ def _roles_text(result: SectionResult) -> list[str]:
     return [text + ".", ""]
 
 
+def _region_text(result: SectionResult) -> list[str]:
+    """Which samples the identification used (the stable region of DEA Sec. II.C)."""
+    region = facts.identification_region(result.runs)
+    if not region or region.get("kind") != "stable":
+        return []
+    reps, first = region.get("repetitions"), region.get("first_stable")
+    drift = [d for d in region.get("drift", []) if d is not None]
+    warm = region.get("warmup_samples")
+    before = "the first staircase" if first == 1 else f"the first {first} staircases"
+    how = (f"{before} ran as the fit's warm-up (the model's operators carry that history; "
+           "nothing there is fitted)" if warm else "fitted alone")
+    return [
+        f"As the paper does (Sec. II.C), the model is fitted on the **stable region**: the "
+        f"twin was driven with {reps} staircases of eq. 1 in a row, and the first staircase "
+        f"whose mean displacement differs from the previous one's by at most "
+        f"{100 * region.get('drift_tol', 0):.2g} % of the range starts it (measured drifts "
+        + ", ".join(f"{100 * d:+.3f} %" for d in drift)
+        + f"): t = {region['t_start_s']:g}–{region['t_end_s']:g} s, "
+        f"{region.get('samples_used', 0)} samples; {how}. Fig. 5B and Fig. 8 show the region.",
+        "",
+    ]
+
+
 def _scoring_text(result: SectionResult) -> str:
     tr = result.runs.experiment("tracking")
-    sc = facts.scored_cycles(tr) if tr is not None else None
-    if sc is None:
+    sf = facts.steady_facts(tr) if tr is not None else None
+    if sf is None or sf.scored_cycles is None:
         return "over the scored cycles of each run"
-    k, n = sc
-    last = "the last cycle" if k == 1 else f"the last {k} cycles"
-    return (f"over {last} of the {n} of each run (the run starts from rest; the "
-            "earlier cycles are the creep transition)")
+    last = "the last cycle" if sf.scored_cycles == 1 else f"the last {sf.scored_cycles} cycles"
+    pre = ""
+    if sf.preroll:
+        pre = (f"each run first brings the twin to the reference's first value (a "
+               f"{sf.preroll.get('ramp', 0):g} s ramp and a {sf.preroll.get('hold', 0):g} s "
+               "hold, not recorded: no step at t = 0), then records ")
+    dur = f"{sf.duration_s:g} s" if sf.duration_s else "the run"
+    verdict = (f"every one of the {sf.runs} runs reached periodic steady state (the per-cycle "
+               f"e_rms inside its final band by {sf.settled_s:.1f} s at the latest)"
+               if sf.steady == sf.runs else
+               f"only {sf.steady} of the {sf.runs} runs reached periodic steady state; the "
+               "others are marked `steady = False` in Table II's CSV")
+    n = (f", N = {sf.samples_min}–{sf.samples_max} samples" if sf.samples_min is not None
+         else "")
+    return (f"over {last} of each run ({pre}{dur}; {verdict}{n}; "
+            "hystctl.metrics.settling, summary.csv's `steady`, `settled_cycle`, `n_scored`)")
 
 
 def _more_differences(result: SectionResult, base: Path) -> list[str]:
@@ -300,7 +342,9 @@ def _more_differences(result: SectionResult, base: Path) -> list[str]:
                 f"- Fig. 4 (sweep): the paper reports two resonances ({T['fig4_resonance_1_hz']:g}"
                 f" Hz and {T['fig4_resonance_2_hz']:g} Hz) and calls the natural frequency about "
                 f"{T['fig4_natural_hz']:g} Hz; the twin has {mode}, because that is what the "
-                "DIHC column of Table II calibrates (docs/twin.md). Its sweep's largest "
+                "DIHC column of Table II calibrates (a twin with the paper's two resonances "
+                "was tried and cannot give its DIHC column: docs/twin.md has the numbers). "
+                "Its sweep's largest "
                 f"peak-to-peak displacement is {sf.peak_ptp_mm:.2f} mm at {sf.peak_hz:.2f} Hz "
                 f"(quasi-static: {sf.low_ptp_mm:.2f} mm), not at "
                 f"{T['fig4_resonance_1_hz']:g} and {T['fig4_resonance_2_hz']:g} Hz; negative "
@@ -359,6 +403,7 @@ def index_part(result: SectionResult, *, base: Path) -> str:
         "as their sum `g2 + a1`; the data determine the sum, not the split, so the sum is the "
         "row to compare.",
         "",
+        *_region_text(result),
         t1_md.strip(),
         "",
         f"Files: [CSV]({d}/table1.csv) · [Markdown]({d}/table1.md) · [LaTeX]({d}/table1.tex)",

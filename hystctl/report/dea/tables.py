@@ -15,16 +15,32 @@ from hystctl.report.rundata import RunSet
 from hystctl.report.section import TableDef
 from hystctl.report.tables import Block
 
-__all__ = ["ROLES", "KINDS", "table_i", "table_ii", "table_i_from_runs", "table_ii_from_runs",
-           "table_i_blocks", "table_ii_blocks", "TABLES"]
+__all__ = ["ROLES", "FITTED_CELLS", "KINDS", "role", "table_i", "table_ii", "table_i_from_runs",
+           "table_ii_from_runs", "table_i_blocks", "table_ii_blocks", "TABLES"]
 
-#: role of each Table II column in our reproduction (see the index document)
+#: role of each Table II column in our reproduction (see the index document and docs/twin.md):
+#: the DIHC column calibrates the twin's creep and mode; "Without" is a reading of an
+#: undefined column, chosen among the documented maps because it lands near the paper's
 ROLES: dict[str, str] = {
-    "none": "baseline",
+    "none": "chosen reading",
     "feedforward": "calibration target",
     "combined": "prediction",
     "pi": "prediction",
 }
+
+#: cells that were fitted although their column is a prediction: at 0.1 Hz the DIHC+PI error
+#: is mostly the sensor noise's floor, and the twin's noise level was fitted on that cell
+FITTED_CELLS: dict[tuple[str, float], str] = {
+    ("combined", 0.1): "calibration target (sensor noise)",
+}
+
+
+def role(controller: str, frequency_hz: float) -> str:
+    """What a Table II cell of ours is: a calibration target, a prediction, or a reading."""
+    for (kind, f), text in FITTED_CELLS.items():
+        if kind == controller and abs(f - frequency_hz) < 1e-9:
+            return text
+    return ROLES.get(controller, "other")
 
 #: Table II's controller kinds in display order (the paper's columns, then PI only)
 KINDS: tuple[str, ...] = ("none", "feedforward", "combined", "pi")
@@ -55,9 +71,11 @@ def table_ii(tracking: pd.DataFrame, pi_only: pd.DataFrame | None = None) -> pd.
     -------
     DataFrame
         Columns ``controller, frequency_hz, e_rms_pct, e_m_pct, paper_e_rms_pct,
-        paper_e_m_pct, diff_e_rms_pct, diff_e_m_pct, role`` (errors in % of the reference
-        range, diff = ours - paper in percentage points); ordered none, feedforward, combined,
-        pi, then by frequency. Duplicate (controller, frequency) runs are averaged.
+        paper_e_m_pct, diff_e_rms_pct, diff_e_m_pct, role, steady`` (errors in % of the
+        reference range, diff = ours - paper in percentage points; ``steady``: every run of
+        the cell reached periodic steady state, :func:`hystctl.metrics.settling`); ordered
+        none, feedforward, combined, pi, then by frequency. Duplicate (controller, frequency)
+        runs are averaged.
     """
     frames = [tracking.assign(controller=tracking["controller"].astype(str).map(_controller_kind))]
     if pi_only is not None and not pi_only.empty:
@@ -65,22 +83,35 @@ def table_ii(tracking: pd.DataFrame, pi_only: pd.DataFrame | None = None) -> pd.
         frames.append(pi_only[labels == "pi"].assign(controller="pi"))
     runs = pd.concat(frames, ignore_index=True)
     runs["frequency_hz"] = runs["frequency_hz"].astype(float).round(9)
-    ours = (
-        runs.groupby(["controller", "frequency_hz"], sort=False)[["e_rms_pct", "e_m_pct"]]
-        .mean()
-        .reset_index()
-    )
+    if "steady" not in runs:
+        runs["steady"] = np.nan
+    runs["steady"] = runs["steady"].map(_truth)
+    grouped = runs.groupby(["controller", "frequency_hz"], sort=False)
+    ours = grouped[["e_rms_pct", "e_m_pct"]].mean().reset_index()
+    ours["steady"] = grouped["steady"].agg(lambda v: bool(np.all(v))).to_numpy()
     pub = paper.table_ii().rename(
         columns={"e_rms_pct": "paper_e_rms_pct", "e_m_pct": "paper_e_m_pct"}
     )
     out = ours.merge(pub, on=["controller", "frequency_hz"], how="left")
     out["diff_e_rms_pct"] = out["e_rms_pct"] - out["paper_e_rms_pct"]
     out["diff_e_m_pct"] = out["e_m_pct"] - out["paper_e_m_pct"]
-    out["role"] = out["controller"].map(ROLES).fillna("other")
+    out["role"] = [role(c, f) for c, f in zip(out["controller"], out["frequency_hz"],
+                                              strict=True)]
+    out = out[[c for c in out.columns if c != "steady"] + ["steady"]]
     order = {k: i for i, k in enumerate(KINDS)}
     out["_o"] = out["controller"].map(order).fillna(len(order))
     out = out.sort_values(["_o", "frequency_hz"], kind="stable").drop(columns="_o")
     return out.reset_index(drop=True)
+
+
+def _truth(v) -> bool:
+    """A summary's ``steady`` cell as a bool (True, "True", 1; empty or NaN: False)."""
+    if isinstance(v, str):
+        return v.strip().lower() in ("true", "1")
+    try:
+        return bool(v) and not (isinstance(v, float) and np.isnan(v))
+    except (TypeError, ValueError):
+        return False
 
 
 def table_i(model, fit: dict | None = None) -> pd.DataFrame:
