@@ -227,6 +227,8 @@ class Registry(Mapping[str, Entry]):
 PLANTS = Registry("plant", "hystctl.plants.base:Plant", python=True)
 PLANTS.add("dea_twin", "hystctl.plants.dea_twin:DEATwin",
            "simulated conical DEA of the DEA paper (MPIM-inverse hysteresis, creep, mode, noise)")
+PLANTS.add("piezo_twin", "hystctl.plants.piezo_twin:PiezoTwin",
+           "simulated piezo stack of the piezo paper: voltage u and load F (Bouc-Wen, mode, noise)")
 
 #: controllers (a spec's ``controller:``)
 CONTROLLERS = Registry("controller", "hystctl.controllers.base:Controller", python=True)
@@ -253,6 +255,10 @@ SIGNALS.add("sine", "hystctl.signals.kinds:Sine", "offset + amplitude sin(2 pi f
 SIGNALS.add("staircase", "hystctl.signals.kinds:Staircase",
             "DEA eq. 1: one sine cycle per amplitude, growing")
 SIGNALS.add("sweep", "hystctl.signals.kinds:Sweep", "logarithmic sine sweep f0 -> f1 (DEA Fig. 4)")
+SIGNALS.add("triangle", "hystctl.signals.kinds:Triangle",
+            "low -> high -> low in one period, repeated (piezo Fig. 8)")
+SIGNALS.add("multi_loop", "hystctl.signals.kinds:MultiLoop",
+            "one positive half sine per amplitude (piezo Fig. 4b)")
 
 #: report sections, one per paper, in the order ``hystctl report`` builds them
 SECTIONS = Registry("report section", "hystctl.report.section:Section")

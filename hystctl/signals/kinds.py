@@ -19,7 +19,7 @@ from pydantic import BaseModel, ConfigDict, Field, model_validator
 
 from hystctl.signals import waveforms
 
-__all__ = ["SignalKind", "Sine", "Staircase", "Sweep"]
+__all__ = ["SignalKind", "Sine", "Staircase", "Sweep", "Triangle", "MultiLoop"]
 
 
 class SignalKind(BaseModel):
@@ -130,3 +130,68 @@ class Sweep(SignalKind):
     def sample(self, duration, dt):
         return waveforms.log_sweep(self.f0, self.f1, duration, dt, amplitude=self.amplitude,
                                    offset=self.offset)
+
+
+class Triangle(SignalKind):
+    """``low`` -> ``high`` in ``period / 2`` and back, ``cycles`` times (piezo Fig. 8).
+
+    The piezo paper's compensation reference is ``low: 10, high: 46, period: 0.15`` (``z = 480 t
+    + 10`` on [0, 0.075] s, then ``-480 t + 82``; the paper's ``+480 t + 82`` is a typo, see
+    :data:`hystctl.signals.waveforms.PIEZO_TRIANGLE`). The signal fixes its own length.
+    """
+
+    kind: Literal["triangle"]
+    low: float
+    high: float
+    period: float = Field(gt=0, description="s")
+    cycles: int = Field(default=1, ge=1)
+
+    fixed_length: ClassVar[bool] = True
+    length_reason: ClassVar[str] = "a triangle lasts cycles * period"
+
+    @property
+    def frequency_hz(self) -> float:
+        return 1.0 / self.period
+
+    @property
+    def max_frequency(self) -> float:
+        # the corners: resolve the fundamental's 10th harmonic no worse than a sine's
+        return 1.0 / self.period
+
+    def problem(self):
+        if not self.high > self.low:
+            return (("high",), f"high ({self.high:g}) must be above low ({self.low:g})")
+        return None
+
+    def own_duration(self) -> float:
+        return self.cycles * self.period
+
+    def sample(self, duration, dt):
+        t, v = waveforms.triangle(dt, low=self.low, high=self.high, period=self.period,
+                                  cycles=self.cycles)
+        # [0, cycles * period): the end point would start a cycle of its own (the runs'
+        # half-open sampling, as the periodic kinds)
+        return t[:-1], v[:-1]
+
+
+class MultiLoop(SignalKind):
+    """One positive half sine per amplitude, ``A_k sin(2 pi f (t - k / 2f))`` (piezo Fig. 4b)."""
+
+    kind: Literal["multi_loop"]
+    amplitudes: list[float] = Field(default=[50.0, 30.0, 20.0], min_length=1)
+    frequency: float = Field(default=5.0, gt=0, description="Hz")
+
+    fixed_length: ClassVar[bool] = True
+    length_reason: ClassVar[str] = "a multi-loop lasts one half period per amplitude"
+
+    def problem(self):
+        if any(a <= 0 for a in self.amplitudes):
+            return (("amplitudes",), "every amplitude must be > 0")
+        return None
+
+    def own_duration(self) -> float:
+        return len(self.amplitudes) * 0.5 / self.frequency
+
+    def sample(self, duration, dt):
+        t, v = waveforms.multi_loop(dt, amplitudes=self.amplitudes, frequency=self.frequency)
+        return t[:-1], v[:-1]
