@@ -239,8 +239,15 @@ CONTROLLERS.add("feedforward", "hystctl.controllers.feedforward:Feedforward",
 CONTROLLERS.add("pi", "hystctl.controllers.pi:PIController", "PI feedback kp + ki/s (DEA eq. 8)")
 CONTROLLERS.add("combined", "hystctl.controllers.combined:Combined",
                 "DIHC feedforward + PI feedback (DEA Fig. 11)", "model")
+CONTROLLERS.add("crpi_ff", "hystctl.controllers.crpi_ff:CRPICompensator",
+                "inverse CRPI feedforward, voltage only, measured load (piezo eqs. 14, 19-21)",
+                "model")
+CONTROLLERS.add("crpi_split", "hystctl.controllers.crpi_ff:CRPISplit",
+                "inverse CRPI feedforward of voltage and load, a load share (piezo eqs. 14-15)",
+                "model")
 
-#: hysteresis models (model files; ``fit``: ``hystctl identify`` can identify the kind)
+#: hysteresis models (model files; ``fit``: ``hystctl identify`` can identify the kind;
+#: ``load``: the model also takes a load input F, ``identify``/``predict --load COLUMN``)
 MODELS = Registry("model", "hystctl.models.base:HysteresisModel")
 MODELS.add("pi", "hystctl.models.pi:PIModel", "classical Prandtl-Ishlinskii (piezo eq. 5)", "fit")
 MODELS.add("mpim", "hystctl.models.mpim:MPIM", "modified PI: cubic + one-sided plays (DEA eq. 4)",
@@ -248,6 +255,10 @@ MODELS.add("mpim", "hystctl.models.mpim:MPIM", "modified PI: cubic + one-sided p
 MODELS.add("rdpi", "hystctl.models.rdpi:RDPIModel", "rate-dependent PI (piezo eq. 6)", "fit")
 MODELS.add("inverse", "hystctl.inverse.model:InverseModel",
            "the inverse of another model (numerical or analytic)")
+MODELS.add("coupling", "hystctl.models.network:CouplingNetwork",
+           "voltage/load coupling network lambda(u, F) (piezo eq. 8)", "load")
+MODELS.add("crpi", "hystctl.models.crpi:CRPIModel",
+           "cross-coupling rate-dependent PI: H1[u] + H2[F] + lambda (piezo eq. 9)", "load")
 
 #: signal kinds of a spec (``reference:``, ``drive:``, ``excitation:``)
 SIGNALS = Registry("signal", "hystctl.signals.kinds:SignalKind")
@@ -264,3 +275,6 @@ SIGNALS.add("multi_loop", "hystctl.signals.kinds:MultiLoop",
 SECTIONS = Registry("report section", "hystctl.report.section:Section")
 SECTIONS.add("dea", "hystctl.report.dea:SECTION",
              "DEA paper: MPIM inverse compensation (DIHC) and PI feedback, Tables I-II, Figs. 4-14")
+SECTIONS.add("piezo", "hystctl.report.piezo:SECTION",
+             "piezo paper: CRPI model, inverse compensation of voltage and load, Tables 2-3, "
+             "Figs. 4-8")

@@ -86,6 +86,10 @@ def identify_model(loaded, *, plant=None, out: Path | None = None):
 
     spec = loaded.spec
     stage = spec.model
+    if stage is not None and stage.kind == "identify_crpi":  # the piezo paper's (issue 9)
+        from hystctl.identification import identify_crpi
+
+        return identify_crpi(loaded, plant=plant, out=out)
     if stage is None or stage.kind != "identify":
         raise SpecError(
             f"{loaded.where('model')}: model: this spec has no identification stage "
@@ -382,7 +386,7 @@ def _resolve_model(loaded, out_dir: Path):
     spec = loaded.spec
     if spec.model is None:
         return None
-    if spec.model.kind == "identify":
+    if spec.model.kind in ("identify", "identify_crpi"):
         return identify_model(loaded, out=out_dir / "identify").model_
     return builders.build_model(spec.model, loaded.path, loaded.doc)
 

@@ -55,6 +55,7 @@ from pydantic import BaseModel, ConfigDict, Field, TypeAdapter, field_validator,
 
 from hystctl import builders
 from hystctl.errors import HystctlError, SpecError
+from hystctl.identification import CRPIStageSpec
 from hystctl.registry import CONTROLLERS, MODELS, PLANTS, PYTHON_KIND, SIGNALS
 from hystctl.yamlio import YamlDoc, load_yaml, validate
 
@@ -153,7 +154,8 @@ class InlineModelSpec(BaseModel):
 
 
 ModelSourceSpec = Annotated[
-    ModelFileRef | IdentifyStageSpec | InlineModelSpec, Field(discriminator="kind")
+    ModelFileRef | IdentifyStageSpec | CRPIStageSpec | InlineModelSpec,
+    Field(discriminator="kind"),
 ]
 
 
@@ -369,7 +371,7 @@ KINDS: dict[tuple[str, ...], tuple[str, ...]] = {
     ("controller",): (*CONTROLLERS.kinds(), PYTHON_KIND),
     ("reference",): tuple(SIGNALS.kinds()),
     ("drive",): tuple(SIGNALS.kinds()),
-    ("model",): ("file", "identify", *FIT_KINDS),
+    ("model",): ("file", "identify", "identify_crpi", *FIT_KINDS),
     ("model", "excitation"): tuple(SIGNALS.kinds()),
     ("model", "fit"): FIT_KINDS,
 }
@@ -381,7 +383,7 @@ _PYTHON_TEXT = f"{PYTHON_KIND} (target: 'package.module:Class')"
 def _shape_problem(s: ExperimentSpec) -> tuple[tuple, str] | None:
     """The first structural problem of a validated spec: ``(field path, message)``."""
     if s.reference is None and s.drive is None:
-        if s.model is not None and s.model.kind == "identify":
+        if s.model is not None and s.model.kind in ("identify", "identify_crpi"):
             return None  # an identification-only spec: no runs, just the model
         return ((), "give reference: (a displacement the controller tracks) or drive: (a "
                 "voltage in kV applied open loop)")
@@ -581,6 +583,10 @@ def check_spec(loaded: LoadedSpec, *, plant=None, model=None) -> None:
     search = loaded.path.resolve().parent
     if stage is not None and stage.kind == "identify":
         _check_excitation(loaded, stage, plant)
+    elif stage is not None and stage.kind == "identify_crpi":
+        from hystctl.identification import check_crpi_stage
+
+        check_crpi_stage(loaded, _plant_of(loaded, loaded.spec, plant))
     static_model = None
     for run in loaded.runs:
         s = run.spec
@@ -628,7 +634,7 @@ def check_spec(loaded: LoadedSpec, *, plant=None, model=None) -> None:
                         f"{doc.where(('controller', 'kind'))}: controller: "
                         f"{s.controller.kind} needs a model: (file, inline or identify)"
                     )
-                if m is None and s.model.kind != "identify":
+                if m is None and s.model.kind not in ("identify", "identify_crpi"):
                     if static_model is None:
                         static_model = builders.build_model(s.model, loaded.path, doc)
                     m = static_model
@@ -650,6 +656,20 @@ def _check_inputs(loaded: LoadedSpec, s: ExperimentSpec, plant, run: RunSpec) ->
     elif s.drive is not None:
         commanded = {plant.input_names[0]}
     lim = plant.input_limits
+    if s.controller is not None:
+        # a controller that needs plant signals the plant lacks (a load, a load cell)
+        cls = builders.controller_class(s.controller, search=loaded.path.resolve().parent)
+        for what, needed, have in (("input", (*getattr(cls, "commands", ()),
+                                              *getattr(cls, "needs_inputs", ())),
+                                    plant.input_names),
+                                   ("output", getattr(cls, "needs_outputs", ()),
+                                    plant.output_names)):
+            missing = [n for n in needed if n not in have]
+            if missing:
+                raise SpecError(f"{doc.where(('controller', 'kind'))}: controller.kind: "
+                                f"{s.controller.kind} needs the plant {what}(s) "
+                                f"{', '.join(missing)}; plant {plant.kind} has "
+                                f"{', '.join(have)}")
     for name, sig in s.inputs.items():
         where = doc.where(("inputs", name))
         if name not in plant.input_names:

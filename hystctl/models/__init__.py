@@ -3,7 +3,10 @@
 =================  ===============================================================
 :class:`PIModel`   classical Prandtl–Ishlinskii (piezo eq. 5), symmetric plays
 :class:`MPIM`      modified PI: cubic + one-sided plays (DEA eq. 4)
-:class:`RDPIModel` rate-dependent PI, ``w_i = k_i du/dt + a_i`` (piezo eq. 6)
+:class:`RDPIModel` rate-dependent PI, ``w_i = k_i du/dt + a_i`` (piezo eq. 6); also the
+                   load hysteresis H2 (eq. 7) with the load ``F`` as its input
+:class:`CouplingNetwork`  the voltage/load coupling ``lambda(u, F)`` (eq. 8)
+:class:`CRPIModel` cross-coupling rate-dependent PI ``H1 + H2 + lambda`` (eq. 9)
 =================  ===============================================================
 
 The kinds are listed once, in :data:`hystctl.registry.MODELS`; the inverse of a model is
@@ -12,7 +15,9 @@ written by :mod:`hystctl.modelfile` (I/O sits at the edge, not here).
 """
 
 from hystctl.models.base import HysteresisModel, Signal
+from hystctl.models.crpi import CRPIModel
 from hystctl.models.mpim import MPIM, TABLE_I
+from hystctl.models.network import CouplingNetwork
 from hystctl.models.pi import PIModel
 from hystctl.models.rdpi import RDPIModel
 
@@ -22,5 +27,7 @@ __all__ = [
     "PIModel",
     "MPIM",
     "RDPIModel",
+    "CouplingNetwork",
+    "CRPIModel",
     "TABLE_I",
 ]

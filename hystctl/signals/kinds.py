@@ -137,7 +137,9 @@ class Triangle(SignalKind):
 
     The piezo paper's compensation reference is ``low: 10, high: 46, period: 0.15`` (``z = 480 t
     + 10`` on [0, 0.075] s, then ``-480 t + 82``; the paper's ``+480 t + 82`` is a typo, see
-    :data:`hystctl.signals.waveforms.PIEZO_TRIANGLE`). The signal fixes its own length.
+    :data:`hystctl.signals.waveforms.PIEZO_TRIANGLE`). ``hold`` whole periods at ``low`` come
+    first (an actuator at rest cannot be at 10 at t = 0: the first sample is measured before
+    any input acts), so cycle ``hold`` is the first triangle. The signal fixes its own length.
     """
 
     kind: Literal["triangle"]
@@ -145,6 +147,7 @@ class Triangle(SignalKind):
     high: float
     period: float = Field(gt=0, description="s")
     cycles: int = Field(default=1, ge=1)
+    hold: int = Field(default=0, ge=0, description="periods held at low before the first cycle")
 
     fixed_length: ClassVar[bool] = True
     length_reason: ClassVar[str] = "a triangle lasts cycles * period"
@@ -164,14 +167,17 @@ class Triangle(SignalKind):
         return None
 
     def own_duration(self) -> float:
-        return self.cycles * self.period
+        return (self.hold + self.cycles) * self.period
 
     def sample(self, duration, dt):
-        t, v = waveforms.triangle(dt, low=self.low, high=self.high, period=self.period,
+        _, v = waveforms.triangle(dt, low=self.low, high=self.high, period=self.period,
                                   cycles=self.cycles)
         # [0, cycles * period): the end point would start a cycle of its own (the runs'
         # half-open sampling, as the periodic kinds)
-        return t[:-1], v[:-1]
+        v = v[:-1]
+        n_hold = int(round(self.hold * self.period / dt))
+        v = np.concatenate([np.full(n_hold, float(self.low)), v])
+        return np.arange(v.size) * dt, v
 
 
 class MultiLoop(SignalKind):

@@ -1,0 +1,254 @@
+"""The voltage/load coupling network of the piezo paper (eq. 8): two inputs, one sigmoid layer.
+
+.. math:: \\lambda(u, F) = g\\Big(\\sum_{j=1}^{n} w_j\\, f(w_{1j} u + w_{2j} F + b_j) + b\\Big)
+
+with ``f`` the logistic sigmoid and ``g`` linear (MATLAB's ``logsig``/``purelin`` pair, the
+usual reading of eq. 8 for a small output range). As MATLAB's ``mapminmax`` does, the inputs
+and the output are scaled to [-1, 1] on the training data; the scaling is part of the model::
+
+    x_s = (x - input_offset) / input_scale              x = (u [V], F [N])
+    a_j = 1 / (1 + exp(-(W x_s + b)_j))                  hidden layer, n units
+    lambda = (w . a + b_out) output_scale + output_offset    output units (paper_um)
+
+The network is static (no state): ``predict`` takes shape (n, 2), columns ``u`` and ``F``.
+Its forward pass for compiled code is :func:`network_eval` (plain coefficients, inlined; no
+library call per sample); :func:`network_eval_du` also gives ``d lambda / d u`` (the exact
+inverse's Newton step).
+
+Model file (kind ``coupling``)::
+
+    kind: coupling
+    inputs: [{name: u, unit: V}, {name: F, unit: N}]
+    output: {name: lambda, unit: paper_um}
+    hidden: {weights: [[w11, w21], ...], biases: [b1, ...]}      # n rows of 2
+    output_layer: {weights: [w1, ...], bias: b}                   # n values
+    scaling: {input_offset: [u0, F0], input_scale: [su, sF], output_offset: y0,
+              output_scale: sy}
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from typing import Any, ClassVar, Literal
+
+import numpy as np
+from numba import njit
+from pydantic import BaseModel, ConfigDict, Field, model_validator
+
+from hystctl.errors import InputError
+from hystctl.models.base import HysteresisModel, Signal, SignalSchema
+
+__all__ = ["CouplingNetwork", "network_eval", "network_eval_du"]
+
+
+@njit(inline="always", cache=True)
+def network_eval(u, f, w_in, b_in, w_out, b_out, xo, xs, yo, ys):
+    """Eq. 8 at one sample: ``lambda(u, F)`` in output units (module docstring)."""
+    us = (u - xo[0]) / xs[0]
+    fs = (f - xo[1]) / xs[1]
+    acc = b_out
+    for j in range(b_in.shape[0]):
+        acc += w_out[j] / (1.0 + math.exp(-(w_in[j, 0] * us + w_in[j, 1] * fs + b_in[j])))
+    return acc * ys + yo
+
+
+@njit(inline="always", cache=True)
+def network_eval_du(u, f, w_in, b_in, w_out, b_out, xo, xs, yo, ys):
+    """``(lambda, d lambda / d u)`` at one sample."""
+    us = (u - xo[0]) / xs[0]
+    fs = (f - xo[1]) / xs[1]
+    acc = b_out
+    der = 0.0
+    for j in range(b_in.shape[0]):
+        a = 1.0 / (1.0 + math.exp(-(w_in[j, 0] * us + w_in[j, 1] * fs + b_in[j])))
+        acc += w_out[j] * a
+        der += w_out[j] * a * (1.0 - a) * w_in[j, 0]
+    return acc * ys + yo, der * ys / xs[0]
+
+
+class _Strict(BaseModel):
+    model_config = ConfigDict(extra="forbid")
+
+
+class HiddenSchema(_Strict):
+    """``weights``: one row ``[w_1j, w_2j]`` per hidden unit; ``biases``: one per unit."""
+
+    weights: list[list[float]] = Field(min_length=1)
+    biases: list[float] = Field(min_length=1)
+
+
+class OutputLayerSchema(_Strict):
+    """One weight per hidden unit and the output bias."""
+
+    weights: list[float] = Field(min_length=1)
+    bias: float = 0.0
+
+
+class ScalingSchema(_Strict):
+    """The [-1, 1] scaling of the inputs (u, F) and of the output."""
+
+    input_offset: list[float] = Field(default=[0.0, 0.0])
+    input_scale: list[float] = Field(default=[1.0, 1.0])
+    output_offset: float = 0.0
+    output_scale: float = 1.0
+
+
+class CouplingSchema(_Strict):
+    """Model file of kind ``coupling`` (module docstring); shapes checked against the inputs."""
+
+    kind: Literal["coupling"]
+    direction: Literal["forward"] = "forward"
+    inputs: list[SignalSchema] = Field(
+        default_factory=lambda: [SignalSchema(name="u", unit="V"), SignalSchema(name="F",
+                                                                                unit="N")])
+    output: SignalSchema = SignalSchema(name="lambda")
+    activation: Literal["logistic"] = "logistic"
+    hidden: HiddenSchema
+    output_layer: OutputLayerSchema
+    scaling: ScalingSchema = Field(default_factory=ScalingSchema)
+    notes: str = ""
+    fit: dict[str, Any] | None = None
+
+    @model_validator(mode="after")
+    def _shapes(self):
+        n_in = len(self.inputs)
+        if n_in != 2:
+            raise ValueError(f"inputs: the coupling network of eq. 8 takes 2 inputs (u, F), "
+                             f"got {n_in}")
+        n = len(self.hidden.biases)
+        bad = [i for i, row in enumerate(self.hidden.weights) if len(row) != n_in]
+        if len(self.hidden.weights) != n or bad:
+            raise ValueError(
+                f"hidden.weights: expected {n} rows (one per hidden unit, as hidden.biases) of "
+                f"{n_in} values (one per input: {', '.join(s.name for s in self.inputs)}); got "
+                f"{len(self.hidden.weights)} rows"
+                + (f", row {bad[0] + 1} has {len(self.hidden.weights[bad[0]])} values" if bad
+                   else "")
+            )
+        if len(self.output_layer.weights) != n:
+            raise ValueError(f"output_layer.weights: expected {n} values (one per hidden unit), "
+                             f"got {len(self.output_layer.weights)}")
+        sc = self.scaling
+        if len(sc.input_offset) != n_in or len(sc.input_scale) != n_in:
+            raise ValueError(f"scaling: input_offset and input_scale need {n_in} values each")
+        return self
+
+
+@dataclass
+class CouplingNetwork(HysteresisModel):
+    """The coupling term ``lambda(u, F)`` of the CRPI model (eq. 8), a static map.
+
+    Attributes
+    ----------
+    w_in : ndarray, shape (n, 2)
+        Input-to-hidden weights ``w_1j, w_2j`` (scaled inputs).
+    b_in : ndarray, shape (n,)
+        Hidden biases ``b_j``.
+    w_out : ndarray, shape (n,)
+        Hidden-to-output weights ``w_j``.
+    b_out : float
+        Output bias ``b``.
+    input_offset, input_scale : ndarray, shape (2,)
+        ``x_s = (x - offset) / scale`` for ``x = (u [V], F [N])``.
+    output_offset, output_scale : float
+        ``lambda = y_s * scale + offset`` in output units.
+    inputs : tuple of Signal
+        ``(u, F)`` names and units.
+    """
+
+    kind: ClassVar[str] = "coupling"
+    n_inputs: ClassVar[int] = 2
+    Schema: ClassVar = CouplingSchema
+
+    thresholds: np.ndarray = field(init=False, repr=False, default=None)
+    weights: np.ndarray = field(init=False, repr=False, default=None)
+    w_in: np.ndarray = field(default_factory=lambda: np.zeros((1, 2)))
+    b_in: np.ndarray = field(default_factory=lambda: np.zeros(1))
+    w_out: np.ndarray = field(default_factory=lambda: np.zeros(1))
+    b_out: float = 0.0
+    input_offset: np.ndarray = field(default_factory=lambda: np.zeros(2))
+    input_scale: np.ndarray = field(default_factory=lambda: np.ones(2))
+    output_offset: float = 0.0
+    output_scale: float = 1.0
+    inputs: tuple[Signal, Signal] = (Signal("u", "V"), Signal("F", "N"))
+
+    def __post_init__(self) -> None:
+        self.w_in = np.ascontiguousarray(np.atleast_2d(np.asarray(self.w_in, dtype=float)))
+        n = self.w_in.shape[0]
+        if self.w_in.shape[1] != 2:
+            raise InputError(f"coupling.hidden.weights: expected rows of 2 values (u, F), got "
+                             f"shape {self.w_in.shape}")
+        for name, shape in (("b_in", (n,)), ("w_out", (n,)), ("input_offset", (2,)),
+                            ("input_scale", (2,))):
+            v = np.ascontiguousarray(np.asarray(getattr(self, name), dtype=float).ravel())
+            if v.shape != shape:
+                raise InputError(f"coupling.{name}: expected {shape[0]} values, got {v.size}")
+            setattr(self, name, v)
+        self.b_out = float(self.b_out)
+        self.output_offset = float(self.output_offset)
+        self.output_scale = float(self.output_scale)
+        arrays = (self.w_in, self.b_in, self.w_out, self.input_offset, self.input_scale)
+        if not all(np.all(np.isfinite(a)) for a in arrays) or not np.isfinite(
+                [self.b_out, self.output_offset, self.output_scale]).all():
+            raise InputError("coupling: every network coefficient must be a finite number")
+        if np.any(self.input_scale == 0) or self.output_scale == 0:
+            raise InputError("coupling.scaling: scales must be non-zero")
+        self.thresholds = np.zeros(0)
+        self.weights = np.zeros(0)
+        if self.direction != "forward":
+            raise InputError("coupling.direction: the coupling network is a forward map")
+
+    @property
+    def n_hidden(self) -> int:
+        """Hidden units ``n``."""
+        return int(self.b_in.size)
+
+    def initial_state(self, u0=0.0, convention="zero") -> np.ndarray:
+        """No state (a static map)."""
+        return np.zeros(0)
+
+    def _predict(self, x, dt, state):
+        xs = (x - self.input_offset) / self.input_scale
+        a = 1.0 / (1.0 + np.exp(-(xs @ self.w_in.T + self.b_in)))
+        return (a @ self.w_out + self.b_out) * self.output_scale + self.output_offset, state
+
+    def params_tuple(self) -> tuple:
+        """``(w_in, b_in, w_out, b_out, input_offset, input_scale, output_offset,
+        output_scale)``: the arguments of :func:`network_eval` after ``u, F``."""
+        return (self.w_in, self.b_in, self.w_out, self.b_out, self.input_offset,
+                self.input_scale, self.output_offset, self.output_scale)
+
+    def _params(self) -> dict[str, Any]:
+        return {}
+
+    def to_dict(self) -> dict[str, Any]:
+        """The model file (module docstring)."""
+        d: dict[str, Any] = {
+            "kind": self.kind,
+            "direction": "forward",
+            "inputs": [{"name": s.name, "unit": s.unit} for s in self.inputs],
+            "output": {"name": self.output.name, "unit": self.output.unit},
+            "activation": "logistic",
+            "hidden": {"weights": self.w_in.tolist(), "biases": self.b_in.tolist()},
+            "output_layer": {"weights": self.w_out.tolist(), "bias": self.b_out},
+            "scaling": {"input_offset": self.input_offset.tolist(),
+                        "input_scale": self.input_scale.tolist(),
+                        "output_offset": self.output_offset,
+                        "output_scale": self.output_scale},
+        }
+        if self.notes:
+            d["notes"] = self.notes
+        return d
+
+    @classmethod
+    def from_schema(cls, spec, build):
+        """The network of a validated model file."""
+        return cls(
+            w_in=spec.hidden.weights, b_in=spec.hidden.biases,
+            w_out=spec.output_layer.weights, b_out=spec.output_layer.bias,
+            input_offset=spec.scaling.input_offset, input_scale=spec.scaling.input_scale,
+            output_offset=spec.scaling.output_offset, output_scale=spec.scaling.output_scale,
+            inputs=tuple(Signal(s.name, s.unit) for s in spec.inputs),
+            output=Signal(spec.output.name, spec.output.unit), notes=spec.notes,
+        )

@@ -1,0 +1,210 @@
+"""The piezo section's tables: Table 2 (identified parameters), Table 3 (model errors on held-out
+Case 1 / Case 2 runs, with the PI -> RDPI -> CRPI ordering) and the compensation errors.
+
+Every number of ours is computed here from the run folders: the identified model files and
+the held-out runs' ``data.csv`` (the models predict ``z(k+1)`` from ``u(k), F(k)``, the pairs
+they were identified on). The paper's numbers come from :mod:`hystctl.report.piezo.paper`.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pandas as pd
+
+from hystctl.errors import DataError
+from hystctl.report.piezo import paper
+from hystctl.report.rundata import RunSet
+from hystctl.report.section import TableDef
+from hystctl.report.tables import Block
+
+__all__ = ["models", "model_errors", "table2", "table3", "compensation", "TABLES", "DT"]
+
+#: sample time of every piezo experiment [s]
+DT = 1e-4
+NA = float("nan")
+
+
+def models(runs: RunSet, name: str = "identify") -> dict:
+    """``{"pi", "rdpi", "h2", "crpi"}`` model objects of an identification folder."""
+    from hystctl.modelfile import load_model
+
+    folder = runs.folder / name
+    if not (folder / "model.yaml").is_file():
+        raise DataError(f"{folder / 'model.yaml'}: the {name} identification is missing")
+    return {k: load_model(folder / f"{'model' if k == 'crpi' else k}.yaml")
+            for k in ("pi", "rdpi", "h2", "crpi")}
+
+
+def _errors(z: np.ndarray, z_hat: np.ndarray) -> tuple[float, float, float]:
+    e = np.abs(z - z_hat)
+    return float(e.max()), float(e.min()), float(e.mean())
+
+
+def model_errors(m: dict, data: pd.DataFrame) -> dict[str, tuple[float, float, float]]:
+    """(max, min, mean) |z - model| of each comparison model on one run's data.
+
+    ``pi`` / ``rdpi``: ``H1 + H2`` with the classical or rate-dependent ``H1``; ``crpi``: the
+    full eq. 9 with the coupling network; ``h1_pi`` / ``h1_rdpi``: ``H1`` alone (the paper's
+    Case 1 models). Pairs ``(u(k), F(k)) -> z(k + 1)``.
+    """
+    from hystctl.models import CRPIModel
+
+    u = data["u"].to_numpy()
+    F = data["F"].to_numpy()
+    z = data["z"].to_numpy()[1:]
+    x = np.column_stack([u, F])
+    crpi = m["crpi"]
+    out = {}
+    for key, model in (("pi", CRPIModel(h1=m["pi"], h2=m["h2"])),
+                       ("rdpi", CRPIModel(h1=m["rdpi"], h2=m["h2"])),
+                       ("crpi", crpi)):
+        out[key] = _errors(z, model.predict(x, dt=DT)[0][:-1])
+    for key in ("pi", "rdpi"):
+        out[f"h1_{key}"] = _errors(z, m[key].predict(u, dt=DT)[0][:-1])
+    return out
+
+
+def table2(runs: RunSet) -> pd.DataFrame:
+    """Table 2: identified thresholds and weights beside the paper's, per operator.
+
+    Columns: ``i, r, paper_w, ours_w, table2_mode_w, table2_mode_err`` (the classical fit on the
+    Table-2-PI twin mode and its difference from the published weight), ``paper_k, ours_k,
+    paper_a, ours_a`` (the rate-dependent PI's slopes and offsets). Units: w, a in
+    paper_um / V; k in paper_um s / V^2.
+    """
+    ours = models(runs)
+    mode = models(runs, "table2_pi")
+    p = paper.TABLE2
+    pi, rd, t2 = ours["pi"], ours["rdpi"], mode["pi"]
+    rows = []
+    for i, r in enumerate(p["r"]):
+        rows.append({"i": i + 1, "r": r, "paper_w": p["w"][i], "ours_w": float(pi.weights[i]),
+                     "table2_mode_w": float(t2.weights[i]),
+                     "table2_mode_err": float(t2.weights[i] - p["w"][i]),
+                     "paper_k": p["k"][i], "ours_k": float(rd.slopes[i]),
+                     "paper_a": p["a"][i], "ours_a": float(rd.weights[i])})
+    rows.append({"i": 0, "r": NA, "paper_w": NA, "ours_w": float(pi.bias),
+                 "table2_mode_w": float(t2.bias), "table2_mode_err": float(t2.bias),
+                 "paper_k": NA, "ours_k": NA, "paper_a": NA, "ours_a": float(rd.bias)})
+    return pd.DataFrame(rows)
+
+
+def table3(runs: RunSet) -> pd.DataFrame:
+    """Table 3 and the held-out ordering: model errors on every Case 1 and Case 2 run.
+
+    Rows ``case, run, conditions, model`` with ``max_err, min_err, mean_err`` (paper_um) and the
+    paper's Table 3 values where the paper gives them (the RDPI on Case 1 and the CRPI on
+    Case 2, the paper's conditions: run 000 of each).
+    """
+    m = models(runs)
+    rows = []
+    for case, keys in (("case1", ("h1_pi", "h1_rdpi")), ("case2", ("pi", "rdpi", "crpi"))):
+        e = runs.require(case, "Table 3")
+        for _, srow in e.summary.iterrows():
+            run = str(srow["run"])
+            data = e.data(run)
+            cond = _conditions(data)
+            errs = model_errors(m, data)
+            for key in keys:
+                pub = (NA, NA, NA)
+                if run.startswith("000") and (case, key) in (("case1", "h1_rdpi"),
+                                                              ("case2", "crpi")):
+                    pub = paper.TABLE3["rdpi" if case == "case1" else "crpi"]
+                mx, mn, me = errs[key]
+                rows.append({"case": case, "run": run, "conditions": cond, "model": key,
+                             "max_err": mx, "min_err": mn, "mean_err": me,
+                             "paper_max": pub[0], "paper_min": pub[1], "paper_mean": pub[2]})
+    return pd.DataFrame(rows)
+
+
+def _conditions(data: pd.DataFrame) -> str:
+    t = data["t"].to_numpy()
+    u, F = data["u"].to_numpy(), data["F"].to_numpy()
+    f = 0.5 / (t[-1] + (t[1] - t[0]))
+    return f"u {u.max():.0f} V, F {F.max():.0f} N, {f:g} Hz"
+
+
+def compensation(runs: RunSet) -> pd.DataFrame:
+    """The Fig. 8 triangle: max and mean |z_d - z| per controller, the reduction vs none."""
+    e = runs.require("fig8", "the compensation table")
+    s = e.summary.set_index("controller")
+    if "none" not in s.index:
+        raise DataError(f"{e.folder}: the fig8 experiment has no 'none' run")
+    base_max, base_mean = float(s.loc["none", "max_abs"]), float(s.loc["none", "mean_abs"])
+    rows = []
+    for ctrl, row in s.iterrows():
+        mx, me = float(row["max_abs"]), float(row["mean_abs"])
+        pub = paper.COMPENSATION["without" if ctrl == "none" else "with"] \
+            if ctrl in ("none", "analytic") else (NA, NA)
+        rows.append({"controller": ctrl, "max_err": mx, "mean_err": me,
+                     "reduction_max_pct": 100 * (1 - mx / base_max),
+                     "reduction_mean_pct": 100 * (1 - me / base_mean),
+                     "paper_max": pub[0], "paper_mean": pub[1],
+                     "paper_reduction_pct": paper.COMPENSATION["reduction_pct"]
+                     if ctrl == "analytic" else NA})
+    return pd.DataFrame(rows)
+
+
+def _f(v, fmt=".4f"):
+    return format(v, fmt) if np.isfinite(v) else NA
+
+
+def _table2_blocks(t: pd.DataFrame) -> list[Block]:
+    d = pd.DataFrame({
+        "i": [str(i) if i else "bias" for i in t["i"]],
+        "r [V]": [_f(v, "g") for v in t["r"]],
+        "PI w paper": [_f(v, ".6f") for v in t["paper_w"]],
+        "PI w ours (twin)": [_f(v, ".6f") for v in t["ours_w"]],
+        "PI w ours (Table-2 mode)": [_f(v, ".6f") for v in t["table2_mode_w"]],
+        "mode - paper": [_f(v, ".1e") for v in t["table2_mode_err"]],
+        "RDPI k paper": [_f(v, ".6f") for v in t["paper_k"]],
+        "RDPI k ours": [_f(v, ".3e") for v in t["ours_k"]],
+        "RDPI a paper": [_f(v, ".6f") for v in t["paper_a"]],
+        "RDPI a ours": [_f(v, ".6f") for v in t["ours_a"]],
+    })
+    return [Block("Table 2: identified parameters (paper_um, V, s)", "tab:piezo-table2", d)]
+
+
+MODEL_LABELS = {"h1_pi": "classical PI", "h1_rdpi": "rate-dependent PI", "pi": "PI + H2",
+                "rdpi": "RDPI + H2", "crpi": "CRPI (RDPI + H2 + lambda)"}
+
+
+def _table3_blocks(t: pd.DataFrame) -> list[Block]:
+    d = pd.DataFrame({
+        "case": t["case"], "run": t["conditions"],
+        "model": [MODEL_LABELS[k] for k in t["model"]],
+        "max ours": [_f(v) for v in t["max_err"]], "max paper": [_f(v) for v in t["paper_max"]],
+        "min ours": [_f(v, ".2e") for v in t["min_err"]],
+        "min paper": [_f(v, ".2e") for v in t["paper_min"]],
+        "mean ours": [_f(v) for v in t["mean_err"]],
+        "mean paper": [_f(v) for v in t["paper_mean"]],
+    })
+    return [Block("Table 3: model errors on held-out runs (paper_um)", "tab:piezo-table3", d)]
+
+
+def _comp_blocks(t: pd.DataFrame) -> list[Block]:
+    d = pd.DataFrame({
+        "controller": t["controller"],
+        "max ours": [_f(v) for v in t["max_err"]], "max paper": [_f(v) for v in t["paper_max"]],
+        "mean ours": [_f(v) for v in t["mean_err"]],
+        "mean paper": [_f(v) for v in t["paper_mean"]],
+        "max reduction [%]": [_f(v, ".1f") for v in t["reduction_max_pct"]],
+        "mean reduction [%]": [_f(v, ".1f") for v in t["reduction_mean_pct"]],
+        "paper reduction [%]": [_f(v, ".0f") for v in t["paper_reduction_pct"]],
+    })
+    return [Block("Fig. 8 triangle: errors with and without the compensator (paper_um)",
+                  "tab:piezo-compensation", d)]
+
+
+#: the section's tables. Tolerances in the columns' units (paper_um, V, %): the runs are
+#: seeded; they absorb rounding differences between machines (the network's L-BFGS included)
+TABLES: tuple[TableDef, ...] = (
+    TableDef("table2", table2, _table2_blocks, ("i",),
+             {**{c: (1e-6, 1e-6) for c in ("ours_w", "ours_a", "table2_mode_w")},
+              "ours_k": (1e-9, 1e-6), "table2_mode_err": (1e-6, 0.0)}),
+    TableDef("table3", table3, _table3_blocks, ("case", "run", "model"),
+             {c: (1e-4, 1e-4) for c in ("max_err", "min_err", "mean_err")}),
+    TableDef("compensation", compensation, _comp_blocks, ("controller",),
+             {c: (1e-4, 1e-4) for c in ("max_err", "mean_err", "reduction_max_pct",
+                                        "reduction_mean_pct")}),
+)
