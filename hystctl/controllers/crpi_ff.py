@@ -175,9 +175,9 @@ class CRPICompensator(Controller):
         from hystctl.models.crpi import CRPIModel
 
         if not isinstance(self.model, CRPIModel):
+            got = type(self.model).__name__ if self.model is not None else "none"
             raise InputError(f"{self.kind}: needs a crpi model (H1 + H2 + lambda, piezo eq. 9), "
-                             f"got {type(self.model).__name__ if self.model is not None else 'none'}"
-                             "; a model without a load part cannot serve a load")
+                             f"got {got}; a model without a load part cannot serve a load")
         if self.inverse not in INVERSES:
             raise InputError(f"{self.kind}.inverse: {self.inverse!r} is not valid; use "
                              f"{' or '.join(INVERSES)}")

@@ -112,7 +112,8 @@ def _sdbp(xs, ys, n_hidden, rng, lr, max_iter, goal):
     b2 = float(rng.uniform(-bound2, bound2))
     e = np.inf
     it = 0
-    for it in range(1, max_iter + 1):
+    for epoch in range(1, max_iter + 1):
+        it = epoch
         a = 1.0 / (1.0 + np.exp(-(xs @ w1.T + b1)))
         r = a @ w2 + b2 - ys
         e = float(r @ r) / n

@@ -7,7 +7,7 @@ from pathlib import Path
 
 import numpy as np
 
-from hystctl.report.index import link
+from hystctl.report.index import link, rel
 from hystctl.report.piezo import paper
 from hystctl.report.section import SectionResult, repo_root
 from hystctl.report.tables import to_markdown
@@ -57,6 +57,7 @@ def index_part(result: SectionResult, *, base: Path) -> str:
             net_rows.append(f"| {method} | {nfo['rms_all']:.4f} | {nfo['max_all']:.4f} | "
                             f"{nfo['iterations']} | {nfo['seconds']:.2f} |")
     m = models(runs)
+    gain = float(m["rdpi"].predict(np.linspace(0, 50, 501), dt=1e-3)[0][-1] / 50)
     twin = link(repo_root() / "docs" / "piezo_twin.md", base, "docs/piezo_twin.md")
     L = [
         "## Piezo paper: CRPI model and inverse compensation (simulated twin)",
@@ -126,7 +127,7 @@ def index_part(result: SectionResult, *, base: Path) -> str:
         f" / {c.loc['analytic', 'mean_err']:.4f}. Split rule (load share 2 %, u and F both "
         f"commanded): max {c.loc['split', 'max_err']:.4f}, mean {c.loc['split', 'mean_err']:.4f}."
         " \"Without compensator\" is not defined by the paper; ours is u = z_d / g, g the "
-        f"identified H1's gain from 0 to 50 V ({m['rdpi'].predict(np.linspace(0, 50, 501), dt=1e-3)[0][-1] / 50:.4f} paper_um/V).",
+        f"identified H1's gain from 0 to 50 V ({gain:.4f} paper_um/V).",
         "",
         to_markdown(comp, digits=4),
         "",
@@ -134,5 +135,6 @@ def index_part(result: SectionResult, *, base: Path) -> str:
         "",
     ]
     for fr in result.figures.values():
-        L += [f"**{fr.label}.** {fr.caption}", "", f"![{fr.label}]({link(fr.png, base)[1:].split('`')[0] if False else Path(fr.png).relative_to(base) if Path(fr.png).is_relative_to(base) else fr.png})", ""]
+        L += [f"**{fr.label}.** {fr.caption}", "",
+              f"![{fr.label}]({rel(result.folder / (fr.stem + '.png'), base)})", ""]
     return "\n".join(L) + "\n"
