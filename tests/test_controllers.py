@@ -85,8 +85,8 @@ def test_feedforward_inverts_a_forward_model():
 
 
 def test_registry_and_errors():
-    assert list(CONTROLLERS) == ["none", "feedforward", "pi", "combined"]
-    with pytest.raises(InputError, match="none, feedforward, pi, combined"):
+    assert list(CONTROLLERS)[:4] == ["none", "feedforward", "pi", "combined"]
+    with pytest.raises(InputError, match="none, feedforward, pi, combined, crpi_ff, crpi_split"):
         make_controller("pid")
     with pytest.raises(InputError, match="unknown parameter"):
         make_controller("pi", kd=1.0)

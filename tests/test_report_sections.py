@@ -126,9 +126,9 @@ def test_unknown_section_lists_the_registered_ones(tmp_path):
     from hystctl.report.build import build
 
     with pytest.raises(InputError) as info:
-        build(tmp_path / "out", sections=["piezo"])
-    assert "unknown report section 'piezo'" in info.value.message
-    assert "registered: dea" in info.value.message and info.value.exit_code == 2
+        build(tmp_path / "out", sections=["quantum"])
+    assert "unknown report section 'quantum'" in info.value.message
+    assert "registered: dea, piezo" in info.value.message and info.value.exit_code == 2
     assert not (tmp_path / "out").exists()
 
 
@@ -139,7 +139,7 @@ def test_cli_unknown_section_exits_2(tmp_path):
 
     res = CliRunner().invoke(app, ["report", "--section", "nope", "--out", str(tmp_path)])
     assert res.exit_code == 2, res.output
-    assert "unknown report section 'nope'" in res.output and "registered: dea" in res.output
+    assert "unknown report section 'nope'" in res.output and "registered: dea, piezo" in res.output
     assert "Traceback" not in res.output
 
 

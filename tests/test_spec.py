@@ -87,7 +87,8 @@ def test_good_spec_loads(tmp_path):
         ("  kind: sine", "  kind: square", "kind: square",
          r"reference\.kind: unknown kind 'square'; valid kinds: sine, staircase, sweep"),
         ("  kind: mpim", "  kind: preisach", "kind: preisach",
-         r"model\.kind: unknown kind 'preisach'; valid kinds: file, identify, mpim, pi, rdpi"),
+         r"model\.kind: unknown kind 'preisach'; valid kinds: file, identify, identify_crpi, "
+         r"mpim, pi, rdpi"),
         # wrong types
         ("dt: 0.001", "dt: fast", "dt:", r"dt: .*number"),
         ("cycles: 2", "cycles: two", "cycles:", r"cycles: .*integer"),
