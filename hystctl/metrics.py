@@ -225,8 +225,9 @@ def cycle_errors(t, r, y, frequency: float) -> dict[str, np.ndarray]:
     Returns
     -------
     dict
-        ``e_rms_pct``, ``e_m_pct`` (% of each cycle's reference range) and ``mean`` (mean of
-        ``r - y`` in the signals' unit), arrays of one value per complete cycle.
+        ``e_rms_pct``, ``e_m_pct`` (% of each cycle's reference range; NaN for a cycle whose
+        reference is constant) and ``mean`` (mean of ``r - y`` in the signals' unit), arrays of
+        one value per complete cycle.
     """
     t = np.asarray(t, dtype=float)
     r, y = _pair(r, y)
@@ -241,9 +242,10 @@ def cycle_errors(t, r, y, frequency: float) -> dict[str, np.ndarray]:
         idx = order[bounds[c]:bounds[c + 1]]
         if idx.size:
             rc, yc = r[idx], y[idx]
-            rms[c] = e_rms(rc, yc)
-            em[c] = e_m(rc, yc)
             mean[c] = float(np.mean(rc - yc))
+            if np.ptp(rc) > 0.0:  # a cycle whose reference holds still has no e_rms (NaN)
+                rms[c] = e_rms(rc, yc)
+                em[c] = e_m(rc, yc)
     return {"e_rms_pct": rms, "e_m_pct": em, "mean": mean}
 
 
