@@ -66,8 +66,10 @@ __all__ = [
 
 #: the file that says a folder is a hystctl run folder, and whose
 MARKER = ".hystctl-folder.json"
-#: files hystctl writes in a run folder or in one run's folder
-RUN_FILES = ("summary.csv", "meta.json", "data.csv", "model.yaml", "fit.json")
+#: files hystctl writes in a run folder or in one run's folder (an identification folder of
+#: the piezo paper's CRPI stage holds its parts' models and data too)
+RUN_FILES = ("summary.csv", "meta.json", "data.csv", "model.yaml", "fit.json", "pi.yaml",
+             "rdpi.yaml", "h2.yaml", "coupling.yaml", "data_load.csv", "data_coupling.csv")
 
 #: inputs of a command: ``{"--data": "a.csv", "SPEC": "spec.yaml"}`` or just paths
 Inputs = Mapping[str, "str | os.PathLike | None"] | Iterable["str | os.PathLike | None"]

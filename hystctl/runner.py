@@ -67,12 +67,15 @@ def _excite(plant, stage, dt: float, seed: int):
 #: the files an identification writes in its folder, in the order they are put in place
 IDENTIFY_FILES = ("data.csv", "fit.json", "model.yaml")
 _IDENTIFY_COLUMNS = ("t", "u", "y", "u_n", "y_n", "used")
+#: the files the piezo paper's ``identify_crpi`` stage writes (:mod:`hystctl.identification`)
+CRPI_FILES = ("model.yaml", "pi.yaml", "rdpi.yaml", "h2.yaml", "coupling.yaml", "fit.json",
+              "data.csv", "data_load.csv", "data_coupling.csv")
 
 
 def _stage(loaded):
     """The spec's identification stage (exit 2 when it has none)."""
     stage = loaded.spec.model
-    if stage is None or stage.kind != "identify":
+    if stage is None or stage.kind not in ("identify", "identify_crpi"):
         raise SpecError(
             f"{loaded.where('model')}: model: this spec has no identification stage "
             "(model: {kind: identify, excitation: ..., fit: ...})"
@@ -119,12 +122,21 @@ def _identify(loaded, plant=None):
     # DIHC (DEA Fig. 7): the inverse model maps displacement to voltage, so fit y_n -> V_n
     uin, uout = (y_n, u_n) if fs.direction == "inverse" else (u_n, y_n)
     sin, sout = (d_sig, v_sig) if fs.direction == "inverse" else (v_sig, d_sig)
+    # a contiguous window after a transition is fitted with that transition as warm-up: the
+    # model runs over it (its operators carry the true history), nothing there is fitted
+    idx = np.flatnonzero(mask)
+    contiguous = idx.size > 0 and idx[-1] - idx[0] + 1 == idx.size
+    warm = int(idx[0]) if contiguous and fs.method == "lsq" else 0
+    sel = slice(0, int(idx[-1]) + 1) if warm else mask
+    if warm:
+        region["warmup_samples"] = warm
+        region.pop("note", None)
     try:
         result = fit(
-            fs.kind, uin[mask], uout[mask], thresholds=fs.thresholds, n_operators=fs.n_operators,
+            fs.kind, uin[sel], uout[sel], thresholds=fs.thresholds, n_operators=fs.n_operators,
             method=fs.method, constraint=fs.constraint, dt=spec.dt, seed=seed,
             n_starts=fs.n_starts, max_iter=fs.max_iter, input=sin, output=sout,
-            direction=fs.direction,
+            direction=fs.direction, warmup=warm,
         )
     except HystctlError as exc:
         raise SpecError(f"{loaded.where('model', 'fit')}: model.fit: {exc.message}") from None
@@ -183,6 +195,10 @@ def identify_model(loaded, *, plant=None, out: Path | None = None):
         ``.model_`` is the identified model (inverse direction for the DEA's DIHC: normalized
         displacement -> normalized voltage, as Table I).
     """
+    if _stage(loaded).kind == "identify_crpi":  # the piezo paper's (issue 9)
+        from hystctl.identification import identify_crpi
+
+        return identify_crpi(loaded, plant=plant, out=out)
     result, table, region = _identify(loaded, plant)
     if out is not None:
         _write_identification(Path(out), result, table, region)
@@ -227,8 +243,8 @@ def _stable_mask(loaded, stage, t, y, dt):
         "drift_tol": float(stage.drift_tol),
         "t_start_s": float(t[start]),
         "t_end_s": float(t[stop - 1] + dt),
-        "note": "the model's operators start from zero at the first stable sample (a staircase "
-                "minimum, where a one-sided play's state equals its input)",
+        "note": "fitted on the stable samples alone, the model's operators starting from zero "
+                "at the first of them (the identification method takes no warm-up)",
     }
 
 
@@ -259,24 +275,21 @@ def identify_spec(spec_path: str | Path, out: str | Path | None = None, *, force
     -------
     FitResult
     """
-    from hystctl.limits import BYTES_PER_VALUE, size_runs
     from hystctl.outputs import FolderOwner, claim_folder
-    from hystctl.spec import excitation_duration, load_spec
+    from hystctl.spec import load_spec
 
     loaded = load_spec(spec_path, check=False)
     stage = _stage(loaded)
     out = Path(out) if out is not None else Path("runs") / Path(spec_path).stem / "identify"
-    own = excitation_duration(stage)
-    seconds = own if own is not None else stage.excitation.own_duration() or 0.0
-    nbytes = size_runs(seconds, loaded.spec.dt).samples_per_run * 6 * BYTES_PER_VALUE
+    writes = IDENTIFY_FILES if stage.kind == "identify" else CRPI_FILES
     owner = FolderOwner.of("identify", spec_path, loaded.spec.experiment)
     note = on_note or _no_note
     with _own_folder(out, owner=owner, inputs=_spec_inputs(loaded), force=force,
-                     writes=IDENTIFY_FILES, expected_bytes=nbytes, note=note) as check:
-        # its own three files are replaced only when the new ones are written (a failed
+                     writes=writes, expected_bytes=loaded.identify_bytes, note=note) as check:
+        # its own files are replaced only when the new ones are written (a failed
         # identification leaves the earlier one as it was)
         _replace_or_refuse(out, check, force=force, what="identification", note=note,
-                           keep=IDENTIFY_FILES)
+                           keep=writes)
         claim_folder(out, owner)
         return identify_model(loaded, out=out)
 
@@ -297,9 +310,13 @@ def _spec_inputs(loaded) -> dict[str, Path]:
     return inputs
 
 
-#: a user's files a track folder may hold that ``--force`` keeps (track writes no such file at
-#: its top level; hystctl.outputs counts them as hystctl's in an identify folder)
-_NOT_TRACK_FILES = ("data.csv", "meta.json", "model.yaml", "fit.json")
+def _not_track_files() -> tuple[str, ...]:
+    """A user's files a track folder may hold that ``--force`` keeps: track writes none of
+    them at its top level (:data:`hystctl.outputs.RUN_FILES` counts them as hystctl's in an
+    identify folder or a run's folder)."""
+    from hystctl.outputs import RUN_FILES
+
+    return tuple(n for n in RUN_FILES if n != "summary.csv")
 
 
 @contextmanager
@@ -431,7 +448,7 @@ def _earlier_runs(out: Path, check, loaded, *, force: bool, resume: bool,
                           "folder, and a run of this spec writes it; move it away, or use "
                           "--force to write into it")
     stale = [p for p in check.stale if p.name != MARKER
-             and not (p.name in _NOT_TRACK_FILES and p.is_file())
+             and not (p.name in _not_track_files() and p.is_file())
              and not _own_identification(p, loaded)]
     if not stale:
         return {}
@@ -445,7 +462,7 @@ def _earlier_runs(out: Path, check, loaded, *, force: bool, resume: bool,
                 "replace it"
             )
         _replace_or_refuse(out, check, force=True, what="result", note=note,
-                           keep=_NOT_TRACK_FILES, stale=stale)
+                           keep=_not_track_files(), stale=stale)
         return {}
     if not check.same_owner:
         raise OutputError(f"--resume: {out} holds the results of "
@@ -825,7 +842,7 @@ def _resolve_model(loaded, out_dir: Path):
     spec = loaded.spec
     if spec.model is None:
         return None
-    if spec.model.kind == "identify":
+    if spec.model.kind in ("identify", "identify_crpi"):
         return identify_model(loaded, out=out_dir / "identify").model_
     return builders.build_model(spec.model, loaded.path, loaded.doc)
 

@@ -63,6 +63,7 @@ from pydantic import BaseModel, ConfigDict, Field, TypeAdapter, field_validator,
 
 from hystctl import builders
 from hystctl.errors import HystctlError, SpecError
+from hystctl.identification import CRPIStageSpec
 from hystctl.limits import (
     BYTES_PER_VALUE,
     RunSize,
@@ -184,7 +185,8 @@ class InlineModelSpec(BaseModel):
 
 
 ModelSourceSpec = Annotated[
-    ModelFileRef | IdentifyStageSpec | InlineModelSpec, Field(discriminator="kind")
+    ModelFileRef | IdentifyStageSpec | CRPIStageSpec | InlineModelSpec,
+    Field(discriminator="kind"),
 ]
 
 
@@ -356,6 +358,8 @@ class LoadedSpec:
     doc: YamlDoc
     path: Path
     size: RunSize | None = None
+    #: bytes the identification stage writes (its data files), estimated by :func:`size_spec`
+    identify_bytes: float = 0.0
 
     def where(self, *field_path) -> str:
         """``file:line`` of a field."""
@@ -429,7 +433,7 @@ KINDS: dict[tuple[str, ...], tuple[str, ...]] = {
     ("controller",): (*CONTROLLERS.kinds(), PYTHON_KIND),
     ("reference",): tuple(SIGNALS.kinds()),
     ("drive",): tuple(SIGNALS.kinds()),
-    ("model",): ("file", "identify", *FIT_KINDS),
+    ("model",): ("file", "identify", "identify_crpi", *FIT_KINDS),
     ("model", "excitation"): tuple(SIGNALS.kinds()),
     ("model", "fit"): FIT_KINDS,
 }
@@ -441,7 +445,7 @@ _PYTHON_TEXT = f"{PYTHON_KIND} (target: 'package.module:Class')"
 def _shape_problem(s: ExperimentSpec) -> tuple[tuple, str] | None:
     """The first structural problem of a validated spec: ``(field path, message)``."""
     if s.reference is None and s.drive is None:
-        if s.model is not None and s.model.kind == "identify":
+        if s.model is not None and s.model.kind in ("identify", "identify_crpi"):
             return None  # an identification-only spec: no runs, just the model
         return ((), "give reference: (a displacement the controller tracks) or drive: (a "
                 "voltage in kV applied open loop)")
@@ -480,6 +484,10 @@ def _signals_of(s: ExperimentSpec) -> list[tuple[tuple[str, ...], Any]]:
     out += [(("inputs", k), v) for k, v in s.inputs.items()]
     if s.model is not None and s.model.kind == "identify":
         out.append((("model", "excitation"), s.model.excitation))
+    elif s.model is not None and s.model.kind == "identify_crpi":
+        out += [(("model", "excitation"), s.model.excitation), (("model", "load"), s.model.load)]
+        out += [(("model", "coupling", i, k), getattr(c, k))
+                for i, c in enumerate(s.model.coupling) for k in ("u", "F")]
     return out
 
 
@@ -497,6 +505,8 @@ def _finite_problem(s: ExperimentSpec) -> tuple[tuple, str] | None:
     if s.model is not None and s.model.kind == "identify":
         fields += [(("model", "duration"), s.model.duration),
                    (("model", "drift_tol"), s.model.drift_tol)]
+    elif s.model is not None and s.model.kind == "identify_crpi":
+        fields.append((("model", "duration"), s.model.duration))
     for path, sig in _signals_of(s):
         for name, value in sig:
             values = value if isinstance(value, list) else [value]
@@ -683,6 +693,10 @@ def check_spec(loaded: LoadedSpec, *, plant=None, model=None) -> None:
     search = loaded.path.resolve().parent
     if stage is not None and stage.kind == "identify":
         _check_excitation(loaded, stage, plant)
+    elif stage is not None and stage.kind == "identify_crpi":
+        from hystctl.identification import check_crpi_stage
+
+        check_crpi_stage(loaded, _plant_of(loaded, loaded.spec, plant))
     static_model = None
     for run in loaded.runs:
         s = run.spec
@@ -730,7 +744,7 @@ def check_spec(loaded: LoadedSpec, *, plant=None, model=None) -> None:
                         f"{doc.where(('controller', 'kind'))}: controller: "
                         f"{s.controller.kind} needs a model: (file, inline or identify)"
                     )
-                if m is None and s.model.kind != "identify":
+                if m is None and s.model.kind not in ("identify", "identify_crpi"):
                     if static_model is None:
                         static_model = builders.build_model(s.model, loaded.path, doc)
                     m = static_model
@@ -752,6 +766,20 @@ def _check_inputs(loaded: LoadedSpec, s: ExperimentSpec, plant, run: RunSpec) ->
     elif s.drive is not None:
         commanded = {plant.input_names[0]}
     lim = plant.input_limits
+    if s.controller is not None:
+        # a controller that needs plant signals the plant lacks (a load, a load cell)
+        cls = builders.controller_class(s.controller, search=loaded.path.resolve().parent)
+        for what, needed, have in (("input", (*getattr(cls, "commands", ()),
+                                              *getattr(cls, "needs_inputs", ())),
+                                    plant.input_names),
+                                   ("output", getattr(cls, "needs_outputs", ()),
+                                    plant.output_names)):
+            missing = [n for n in needed if n not in have]
+            if missing:
+                raise SpecError(f"{doc.where(('controller', 'kind'))}: controller.kind: "
+                                f"{s.controller.kind} needs the plant {what}(s) "
+                                f"{', '.join(missing)}; plant {plant.kind} has "
+                                f"{', '.join(have)}")
     for name, sig in s.inputs.items():
         where = doc.where(("inputs", name))
         if name not in plant.input_names:
@@ -912,7 +940,9 @@ def size_spec(loaded: LoadedSpec, *, overrides=None) -> RunSize:
     doc, base = loaded.doc, loaded.spec
     stage = base.model
     if stage is not None and stage.kind == "identify":
-        _size_identification(loaded, stage, overrides)
+        loaded.identify_bytes = _size_identification(loaded, stage, overrides)
+    elif stage is not None and stage.kind == "identify_crpi":
+        loaded.identify_bytes = _size_crpi(loaded, stage, overrides)
     if not loaded.runs:
         return RunSize(0, 0, _BASE_COLUMNS, 0, 0, 0)
     biggest, where, total, columns, lengths = None, "", 0.0, _BASE_COLUMNS, set()
@@ -948,8 +978,37 @@ def size_spec(loaded: LoadedSpec, *, overrides=None) -> RunSize:
     return check_runs_size(size, where=at, overrides=overrides, error=SpecError)
 
 
-def _size_identification(loaded: LoadedSpec, stage, overrides) -> None:
-    """The excitation's samples and the fit's operators and regressor, before either exists."""
+def _size_crpi(loaded: LoadedSpec, stage, overrides) -> float:
+    """The piezo identification (:mod:`hystctl.identification`): every signal over the
+    stage's ``duration``, ``2 + 3 x coupling`` open-loop runs, and its operators; the bytes of
+    its data files."""
+    doc, dt = loaded.doc, loaded.spec.dt
+    sigs = [(("model", "excitation"), stage.excitation), (("model", "load"), stage.load)]
+    sigs += [(("model", "coupling", i, k), getattr(c, k)) for i, c in enumerate(stage.coupling)
+             for k in ("u", "F")]
+    biggest = None
+    for at, sig in sigs:
+        own = sig.own_duration()
+        size = _size(float(own) if own is not None else stage.duration, dt, sig, columns=4)
+        if own is None:
+            at = ("model", "duration")
+        if biggest is None or not size.samples_per_run <= biggest.samples_per_run:
+            biggest, where = size, f"{doc.where(at)}: {'.'.join(str(p) for p in at)}"
+    runs = 2 + 3 * len(stage.coupling)
+    n = biggest.samples_per_run
+    total = RunSize(n, runs, 4, n * runs, n * runs * 4 * BYTES_PER_VALUE, biggest.memory_bytes)
+    check_runs_size(biggest, where=where, overrides=overrides, error=SpecError)
+    check_runs_size(total, where=f"{doc.where(('model', 'coupling'))}: model.coupling",
+                    overrides=overrides, error=SpecError)
+    for key in ("thresholds", "load_thresholds"):
+        check_operators(len(getattr(stage, key)), overrides=overrides, error=SpecError,
+                        where=f"{doc.where(('model', key))}: model.{key}")
+    return total.bytes_to_write
+
+
+def _size_identification(loaded: LoadedSpec, stage, overrides) -> float:
+    """The excitation's samples and the fit's operators and regressor, before either exists;
+    the bytes of its data.csv."""
     doc, s = loaded.doc, loaded.spec
     sig = stage.excitation
     own = sig.own_duration()
@@ -961,7 +1020,7 @@ def _size_identification(loaded: LoadedSpec, stage, overrides) -> None:
     elif sig.frequency_hz:
         seconds, at = 5.0 / sig.frequency_hz, ("model", "excitation", "frequency")
     else:
-        return  # a sweep without duration: refused by the spec checks
+        return 0.0  # a sweep without duration: refused by the spec checks
     size = _size(seconds, s.dt, sig, columns=6)
     check_runs_size(size, where=f"{doc.where(at)}: {'.'.join(at)}", overrides=overrides,
                     error=SpecError)
@@ -973,6 +1032,7 @@ def _size_identification(loaded: LoadedSpec, stage, overrides) -> None:
         check_operators(n_ops, where=where, overrides=overrides, error=SpecError)
         check_fit_size(int(size.samples_per_run), n_ops, where=where, overrides=overrides,
                        error=SpecError)
+    return size.bytes_to_write
 
 
 def load_spec(path: str | Path, *, check: bool = True) -> LoadedSpec:

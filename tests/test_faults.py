@@ -725,6 +725,20 @@ def test_4_specs_sized_before_anything_is_allocated(tmp_path, old, new, needle):
     assert not (tmp_path / "out").exists()
 
 
+def test_4_the_piezo_identification_is_sized_too(tmp_path):
+    """The piezo paper's ``identify_crpi`` stage samples every signal over its duration."""
+    root = Path(__file__).resolve().parents[1]
+    text = (root / "experiments" / "piezo" / "fig7.yaml").read_text(encoding="utf-8")
+    lines = text.splitlines()
+    i = next(k for k, t in enumerate(lines) if t.startswith("  duration:"))
+    lines[i] = "  duration: 1e9"
+    spec = write(tmp_path / "crpi.yaml", "\n".join(lines) + "\n")
+    refused_fast(["validate", spec], [f"crpi.yaml:{i + 1}: model.duration: a run of",
+                                      "HYSTCTL_MAX_SAMPLES"], 3.0)
+    refused_fast(["identify", spec, "--out", tmp_path / "id"], ["model.duration"], 3.0)
+    assert not (tmp_path / "id").exists()
+
+
 def test_6_an_infinite_frequency_is_not_blamed_on_dt(tmp_path):
     spec = write(tmp_path / "inf.yaml", SLOW.replace("frequency: 1.0", "frequency: .inf"))
     res = refused_fast(["validate", spec],
