@@ -688,10 +688,10 @@ def execute_run(run, out_dir: str | Path, model=None, *, on_chunk: Callable | No
 
         meta["loop"] = loop_path(plant, controller, s.dt)[0]
         meta["dt"] = s.dt
-        if s.preroll is not None and controller is not None:
-            state, meta["preroll"] = _preroll(plant, controller, s, r, exo_all, run.seed)
         write_meta(folder, meta)  # the parts recorded, and room for the end on a full disk
         writer = DataWriter(folder / "data.csv", data_columns(plant, controller))
+        if s.preroll is not None and controller is not None:
+            state, meta["preroll"] = _preroll(plant, controller, s, r, exo_all, run.seed)
         # the output the controller tracks (scored against its reference)
         tracked = controller.references[0] if controller is not None else plant.output_names[0]
         ys = np.empty(n)

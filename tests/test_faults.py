@@ -214,6 +214,11 @@ def check_folder(out: Path, reference: dict[str, bytes]) -> dict[str, dict]:
         assert meta["status"] in TERMINAL, (rid, meta["status"])
         if meta["status"] != "COMPLETED":
             assert meta["error"], rid
+        if not (folder / "data.csv").exists():
+            # interrupted before its first sample (building the parts): nothing was recorded
+            assert meta["samples"] == 0 and int(summary[rid]["n_samples"]) == 0, rid
+            assert summary[rid]["status"] == meta["status"], rid
+            continue
         raw = (folder / "data.csv").read_bytes()
         data = read_data_csv(folder / "data.csv")
         assert data.dropped == 0 and raw.endswith(b"\n"), rid  # cut back to a row boundary
