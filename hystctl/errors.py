@@ -14,6 +14,7 @@ __all__ = [
     "ModelFileError",
     "SpecError",
     "NotInvertibleError",
+    "FitError",
     "RunError",
 ]
 
@@ -59,6 +60,10 @@ class SpecError(HystctlError):
 
 class NotInvertibleError(HystctlError):
     """A model whose inverse does not exist (names the operator or the range at fault)."""
+
+
+class FitError(HystctlError):
+    """An identification whose optimizer did not converge (names the residual it reached)."""
 
 
 class RunError(HystctlError):

@@ -1,0 +1,354 @@
+"""Bouc–Wen hysteresis model in its rate-independent normalized form, and the classical form.
+
+Classical form, as used for piezo actuators (Bouc 1967, Wen 1976; Low and Guo 1995;
+Rakotondrabe, IEEE Trans. Autom. Sci. Eng. 8(2), 2011)::
+
+    y = d u - h + b,   dh/dt = alpha d du/dt - beta |du/dt| h |h|^(n-1) - gamma du/dt |h|^n   (B1)
+
+``dh/dt`` is proportional to ``du/dt``, so the model is rate independent: ``h`` depends on
+the path of ``u``, not on its speed. Ikhouane and Rodellar (*Systems with Hysteresis: Analysis,
+Identification and Control using the Bouc-Wen Model*, Wiley 2007, sec. 2.3) remove the
+redundancy of (B1) with ``w = h / h0``, ``h0 = (alpha d / (beta + gamma))^(1/n)``::
+
+    y = kx u + kw w + b,
+    dw/du = rho (1 - sigma sgn(du) |w|^(n-1) w + (sigma - 1) |w|^n)                         (B2)
+
+with ``kx = d``, ``kw = -h0``, ``rho = alpha d / h0``, ``sigma = beta / (beta + gamma)``.
+The normalized state stays in ``[-1, 1]`` (for ``rho > 0``, ``sigma >= 0``, ``n >= 1`` and
+``|w(0)| <= 1``), and the bracket of (B2) is ``1 - |w|^n`` while the input moves in the
+direction of ``w`` and ``1 + (2 sigma - 1) |w|^n`` against it. This module computes (B2);
+a model file may give either form (``form: normalized | classical``) and is written back in
+the form it was given.
+
+Discretization
+--------------
+Per sample the input moves from ``u(k-1)`` to ``u(k)`` in one direction, so (B2) is an
+ordinary differential equation in ``u`` over that step; it is integrated with ``substeps``
+classical Runge–Kutta (RK4) steps of ``(u(k) - u(k-1)) / substeps`` (and ``w`` clipped to
+``[-1, 1]`` against round-off). The number of substeps is part of the model (fixed, so the
+sampled map is a smooth function of ``u(k)``: what the exact inverse solves); the fit chooses
+it so that every substep moves ``rho du <= 0.25``.
+
+State: ``[u(k-1), w(k-1)]``; ``"zero"``: ``[0, 0]`` (the first sample moves from 0, as the
+plays' zero state), ``"input"``: ``[u0, 0]`` (relaxed at the first sample).
+
+Invertibility
+-------------
+``dy/du = kx + kw rho B`` with the bracket ``B`` in ``[0, max(1, 2 sigma)]``, every value
+reachable: the model increases for every history iff ``kx > 0`` and
+``kx + kw rho max(1, 2 sigma) > 0`` (:func:`hystctl.inverse.bouc_wen.check_bouc_wen`).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from typing import Any, ClassVar, Literal
+
+import numpy as np
+from numba import njit
+from pydantic import BaseModel, ConfigDict, Field
+
+from hystctl.errors import InputError
+from hystctl.models.base import HysteresisModel, Signal, SignalSchema
+
+__all__ = ["BoucWenModel", "BoucWenSchema", "bw_advance", "bw_step", "bw_output", "bw_states",
+           "from_classical", "MAX_SUBSTEPS"]
+
+#: most RK4 substeps per sample
+MAX_SUBSTEPS = 256
+
+
+@njit(inline="always", cache=True)
+def bw_bracket(w, s, sigma, n):
+    """The bracket of (B2) for direction ``s`` (+1 rising, -1 falling) at state ``w``."""
+    a = abs(w)
+    an = a if n == 1.0 else a**n
+    if s * w > 0.0:
+        return 1.0 - an
+    return 1.0 + (2.0 * sigma - 1.0) * an
+
+
+@njit(cache=True)
+def bw_advance(w, du, rho, sigma, n, substeps):
+    """``w`` after the input moves by ``du`` (RK4, ``substeps`` steps, eq. B2), in [-1, 1].
+
+    Scalars only, so it is called, not inlined: a call costs little beside four RK4 stages,
+    and inlining it into every caller multiplied their compile time.
+    """
+    if du == 0.0:
+        return w
+    s = 1.0 if du > 0.0 else -1.0
+    hh = du / substeps
+    for _ in range(substeps):
+        k1 = rho * bw_bracket(w, s, sigma, n)
+        k2 = rho * bw_bracket(w + 0.5 * hh * k1, s, sigma, n)
+        k3 = rho * bw_bracket(w + 0.5 * hh * k2, s, sigma, n)
+        k4 = rho * bw_bracket(w + hh * k3, s, sigma, n)
+        w = w + hh * (k1 + 2.0 * k2 + 2.0 * k3 + k4) / 6.0
+        if w > 1.0:
+            w = 1.0
+        elif w < -1.0:
+            w = -1.0
+    return w
+
+
+@njit(inline="always", cache=True)
+def bw_step(u, st, kx, kw, rho, sigma, n, b, substeps):
+    """One sample of (B2): ``st = [u_prev, w]`` advanced in place; returns the output."""
+    w = bw_advance(st[1], u - st[0], rho, sigma, n, substeps)
+    st[0] = u
+    st[1] = w
+    return kx * u + kw * w + b
+
+
+@njit(cache=True)
+def bw_output(u, kx, kw, rho, sigma, n, b, substeps, st):
+    """(B2) over a whole input (compiled; ``st`` is copied).
+
+    Returns
+    -------
+    y : ndarray, shape (n,)
+    st : ndarray, shape (2,)
+    """
+    out = np.empty(u.shape[0])
+    st = st.copy()
+    for k in range(u.shape[0]):
+        out[k] = bw_step(u[k], st, kx, kw, rho, sigma, n, b, substeps)
+    return out, st
+
+
+@njit(cache=True)
+def bw_states(u, rho, sigma, n, substeps, st):
+    """The normalized state ``w`` at every sample (the fit's regressor column)."""
+    out = np.empty(u.shape[0])
+    u_prev = st[0]
+    w = st[1]
+    for k in range(u.shape[0]):
+        w = bw_advance(w, u[k] - u_prev, rho, sigma, n, substeps)
+        u_prev = u[k]
+        out[k] = w
+    return out
+
+
+def from_classical(d: float, alpha: float, beta: float, gamma: float, n: float
+                   ) -> dict[str, float]:
+    """Normalized parameters ``kx, kw, rho, sigma`` of the classical form (B1).
+
+    Raises
+    ------
+    InputError
+        ``alpha d <= 0`` or ``beta + gamma <= 0``: no bounded normalized form.
+    """
+    A = alpha * d
+    if not (A > 0.0 and beta + gamma > 0.0):
+        raise InputError(
+            f"bouc_wen: the classical parameters (alpha d = {A:.6g}, beta + gamma = "
+            f"{beta + gamma:.6g}) have no bounded normalized form; need alpha d > 0 and "
+            "beta + gamma > 0"
+        )
+    h0 = (A / (beta + gamma)) ** (1.0 / n)
+    return {"kx": d, "kw": -h0, "rho": A / h0, "sigma": beta / (beta + gamma)}
+
+
+class BoucWenSchema(BaseModel):
+    """Model file of kind ``bouc_wen``: ``form`` and its parameters, ``bias``, ``substeps``.
+
+    ``form: normalized`` (eq. B2) takes ``kx``, ``kw``, ``rho``, ``sigma``, ``n``;
+    ``form: classical`` (eq. B1) takes ``d``, ``alpha``, ``beta``, ``gamma``, ``n``.
+    """
+
+    model_config = ConfigDict(extra="forbid")
+    kind: Literal["bouc_wen"]
+    direction: Literal["forward", "inverse"] = "forward"
+    input: SignalSchema = SignalSchema(name="u")
+    output: SignalSchema = SignalSchema(name="y")
+    form: Literal["normalized", "classical"] = "normalized"
+    kx: float | None = None
+    kw: float | None = None
+    rho: float | None = None
+    sigma: float | None = None
+    d: float | None = None
+    alpha: float | None = None
+    beta: float | None = None
+    gamma: float | None = None
+    n: float = 1.0
+    bias: float = 0.0
+    substeps: int = Field(default=1, ge=1, le=MAX_SUBSTEPS)
+    notes: str = ""
+    fit: dict[str, Any] | None = None
+
+
+_NORMALIZED = ("kx", "kw", "rho", "sigma")
+_CLASSICAL = ("d", "alpha", "beta", "gamma")
+
+
+@dataclass
+class BoucWenModel(HysteresisModel):
+    """Bouc–Wen model, normalized form (module docstring, eq. B2).
+
+    Attributes
+    ----------
+    kx : float
+        Linear gain, output units per input unit (``d`` of eq. B1).
+    kw : float
+        Hysteretic gain, output units (``-h0``).
+    rho : float
+        Rate of the normalized state per input unit (> 0), 1 / input units.
+    sigma : float
+        Shape (>= 0): the bracket after a reversal is ``1 + (2 sigma - 1) |w|^n``.
+    n : float
+        Exponent (>= 1).
+    bias : float
+        Output offset, output units.
+    substeps : int
+        RK4 steps per sample.
+    form : {"normalized", "classical"}
+        How the model file writes the parameters.
+    """
+
+    kind: ClassVar[str] = "bouc_wen"
+    Schema: ClassVar = BoucWenSchema
+
+    thresholds: np.ndarray = field(init=False, repr=False, default=None)
+    weights: np.ndarray = field(init=False, repr=False, default=None)
+    direction: str = "forward"
+    input: Signal = field(default_factory=lambda: Signal("u", ""))
+    output: Signal = field(default_factory=lambda: Signal("y", ""))
+    notes: str = ""
+    kx: float = 1.0
+    kw: float = 0.0
+    rho: float = 1.0
+    sigma: float = 0.5
+    n: float = 1.0
+    bias: float = 0.0
+    substeps: int = 1
+    form: str = "normalized"
+
+    def __post_init__(self) -> None:
+        for name in ("kx", "kw", "rho", "sigma", "n", "bias"):
+            try:
+                v = float(getattr(self, name))
+            except (TypeError, ValueError):
+                raise InputError(f"bouc_wen.{name}: expected a number, got "
+                                 f"{getattr(self, name)!r}") from None
+            if not math.isfinite(v):
+                raise InputError(f"bouc_wen.{name}: must be a finite number")
+            setattr(self, name, v)
+        if not self.rho > 0.0:
+            raise InputError(f"bouc_wen.rho: must be > 0 (1 / input units), got {self.rho}")
+        if not self.sigma >= 0.0:
+            raise InputError(f"bouc_wen.sigma: must be >= 0 (the state stays bounded), got "
+                             f"{self.sigma}")
+        if not self.n >= 1.0:
+            raise InputError(f"bouc_wen.n: the exponent must be >= 1, got {self.n}")
+        if isinstance(self.substeps, bool) or int(self.substeps) != self.substeps or not (
+                1 <= int(self.substeps) <= MAX_SUBSTEPS):
+            raise InputError(f"bouc_wen.substeps: expected an integer in [1, {MAX_SUBSTEPS}], "
+                             f"got {self.substeps!r}")
+        self.substeps = int(self.substeps)
+        if self.form not in ("normalized", "classical"):
+            raise InputError(f"bouc_wen.form: {self.form!r}; use normalized or classical")
+        if self.direction not in ("forward", "inverse"):
+            raise InputError(f"bouc_wen.direction: {self.direction!r} is not valid; use "
+                             "'forward' or 'inverse'")
+        if self.form == "classical":
+            self.classical()  # raises when the parameters have no classical form
+        self.thresholds = np.zeros(0)
+        self.weights = np.zeros(0)
+
+    @property
+    def n_parameters(self) -> int:
+        """Identified parameters: kx, kw, rho, sigma, n, bias."""
+        return 6
+
+    @property
+    def n_operators(self) -> int:
+        """No operators (0)."""
+        return 0
+
+    def params(self) -> tuple:
+        """``(kx, kw, rho, sigma, n, bias, substeps)``: the compiled kernels' arguments."""
+        return (self.kx, self.kw, self.rho, self.sigma, self.n, self.bias, self.substeps)
+
+    def classical(self) -> dict[str, float]:
+        """The parameters of the classical form (B1): ``d, alpha, beta, gamma, n``.
+
+        Raises
+        ------
+        InputError
+            ``kw >= 0`` (B1 writes the hysteretic part as ``-h``, ``h0 > 0``) or ``kx = 0``.
+        """
+        if not (self.kw < 0.0 and self.kx != 0.0):
+            raise InputError(
+                f"bouc_wen: kw = {self.kw:.6g}, kx = {self.kx:.6g} have no classical form "
+                "y = d u - h (it needs kw < 0 and kx != 0); write the model in the normalized "
+                "form"
+            )
+        h0 = -self.kw
+        A = self.rho * h0
+        bg = A / h0**self.n
+        return {"d": self.kx, "alpha": A / self.kx, "beta": self.sigma * bg,
+                "gamma": (1.0 - self.sigma) * bg, "n": self.n}
+
+    # -- HysteresisModel hooks -----------------------------------------------------------
+    def _initial_state(self, u0: float, convention) -> np.ndarray:
+        if isinstance(convention, str):
+            if convention == "zero":
+                return np.zeros(2)
+            if convention == "input":
+                return np.array([float(u0), 0.0])
+            raise InputError(f"initial state: unknown convention {convention!r}; valid: 'zero', "
+                             "'input' or an array")
+        s = np.array(convention, dtype=float).ravel()
+        if s.shape != (2,) or not np.all(np.isfinite(s)) or abs(s[1]) > 1.0:
+            raise InputError("initial state: expected [u_prev, w] with |w| <= 1")
+        return s
+
+    def _predict(self, u, dt, state):
+        return bw_output(u, self.kx, self.kw, self.rho, self.sigma, self.n, self.bias,
+                         self.substeps, np.ascontiguousarray(state))
+
+    def _params(self) -> dict[str, Any]:
+        return {}
+
+    @classmethod
+    def from_schema(cls, spec, build):
+        """Build the model from its model-file schema (either form)."""
+        own, other = (_NORMALIZED, _CLASSICAL) if spec.form == "normalized" else (
+            _CLASSICAL, _NORMALIZED)
+        extra = [k for k in other if getattr(spec, k) is not None]
+        if extra:
+            raise InputError(f"bouc_wen.{extra[0]}: not a parameter of form {spec.form} "
+                             f"(which takes {', '.join(own)}, n)")
+        missing = [k for k in own if getattr(spec, k) is None]
+        if missing:
+            raise InputError(f"bouc_wen.{missing[0]}: required with form {spec.form} "
+                             f"({', '.join(own)}, n)")
+        if spec.form == "normalized":
+            p = {k: getattr(spec, k) for k in _NORMALIZED}
+        else:
+            if not spec.n >= 1.0:
+                raise InputError(f"bouc_wen.n: the exponent must be >= 1, got {spec.n}")
+            p = from_classical(spec.d, spec.alpha, spec.beta, spec.gamma, spec.n)
+        return cls(**p, n=spec.n, bias=spec.bias, substeps=spec.substeps, form=spec.form,
+                   direction=spec.direction, input=Signal(spec.input.name, spec.input.unit),
+                   output=Signal(spec.output.name, spec.output.unit), notes=spec.notes)
+
+    def to_dict(self) -> dict[str, Any]:
+        """Plain data for a model file, in :attr:`form`."""
+        d: dict[str, Any] = {
+            "kind": self.kind,
+            "direction": self.direction,
+            "input": {"name": self.input.name, "unit": self.input.unit},
+            "output": {"name": self.output.name, "unit": self.output.unit},
+            "form": self.form,
+        }
+        if self.form == "classical":
+            d.update({k: float(v) for k, v in self.classical().items()})
+        else:
+            d.update(kx=self.kx, kw=self.kw, rho=self.rho, sigma=self.sigma, n=self.n)
+        d.update(bias=self.bias, substeps=self.substeps)
+        if self.notes:
+            d["notes"] = self.notes
+        return d
