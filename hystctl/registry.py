@@ -227,6 +227,8 @@ class Registry(Mapping[str, Entry]):
 PLANTS = Registry("plant", "hystctl.plants.base:Plant", python=True)
 PLANTS.add("dea_twin", "hystctl.plants.dea_twin:DEATwin",
            "simulated conical DEA of the DEA paper (MPIM-inverse hysteresis, creep, mode, noise)")
+PLANTS.add("hysteresis_twin", "hystctl.plants.hysteresis_twin:HysteresisTwin",
+           "a rate-independent hysteresis model as the physics (gpi, preisach, bouc_wen, pi)")
 
 #: controllers (a spec's ``controller:``)
 CONTROLLERS = Registry("controller", "hystctl.controllers.base:Controller", python=True)
@@ -244,6 +246,12 @@ MODELS.add("pi", "hystctl.models.pi:PIModel", "classical Prandtl-Ishlinskii (pie
 MODELS.add("mpim", "hystctl.models.mpim:MPIM", "modified PI: cubic + one-sided plays (DEA eq. 4)",
            "fit")
 MODELS.add("rdpi", "hystctl.models.rdpi:RDPIModel", "rate-dependent PI (piezo eq. 6)", "fit")
+MODELS.add("gpi", "hystctl.models.gpi:GPIModel",
+           "generalized (asymmetric) PI: symmetric plays + polynomial input term", "fit")
+MODELS.add("preisach", "hystctl.models.preisach:PreisachModel",
+           "discrete Preisach: relay hysterons on a triangular grid, NNLS weights", "fit")
+MODELS.add("bouc_wen", "hystctl.models.bouc_wen:BoucWenModel",
+           "Bouc-Wen, rate-independent normalized form (or the classical one)", "fit")
 MODELS.add("inverse", "hystctl.inverse.model:InverseModel",
            "the inverse of another model (numerical or analytic)")
 

@@ -260,7 +260,7 @@ BAD = [
      ["--operators and --thresholds"]),
     ("operators zero", [*IDENT[:-1], "0", "--data", "ok.csv"], ["--operators"]),
     ("unknown --model", ["identify", "--data", "ok.csv", "--input", "u", "--output", "y",
-                         "--model", "preisach"], ["--model", "preisach"]),
+                         "--model", "hammerstein"], ["--model", "hammerstein"]),
     ("unknown --method", [*IDENT, "--data", "ok.csv", "--method", "magic"], ["--method"]),
     ("rdpi without sample time", ["identify", "--data", "ok.csv", "--input", "u", "--output",
                                   "y", "--model", "rdpi"], ["--sample-rate", "ok.csv"]),

@@ -113,8 +113,8 @@ def test_model_file_missing_key(tmp_path):
 
 
 def test_model_file_unknown_kind_lists_valid(tmp_path):
-    p = _write(tmp_path, "kind: preisach\nthresholds: [0]\n")
-    with pytest.raises(ModelFileError, match=r"model\.yaml:1: kind: unknown kind 'preisach'.*pi"):
+    p = _write(tmp_path, "kind: hammerstein\nthresholds: [0]\n")
+    with pytest.raises(ModelFileError, match=r"model\.yaml:1: kind: unknown kind 'hammerstein'.*pi"):
         load_model(p)
 
 

@@ -83,11 +83,12 @@ def test_good_spec_loads(tmp_path):
         ("controller: {kind: feedforward}", "controller: {kind: pid}", "controller:",
          r"controller\.kind: unknown kind 'pid'; valid kinds: none, feedforward, pi, combined"),
         ("plant: {kind: dea_twin}", "plant: {kind: piezo}", "plant:",
-         r"plant\.kind: unknown kind 'piezo'; valid kinds: dea_twin"),
+         r"plant\.kind: unknown kind 'piezo'; valid kinds: dea_twin, hysteresis_twin"),
         ("  kind: sine", "  kind: square", "kind: square",
          r"reference\.kind: unknown kind 'square'; valid kinds: sine, staircase, sweep"),
-        ("  kind: mpim", "  kind: preisach", "kind: preisach",
-         r"model\.kind: unknown kind 'preisach'; valid kinds: file, identify, mpim, pi, rdpi"),
+        ("  kind: mpim", "  kind: hammerstein", "kind: hammerstein",
+         r"model\.kind: unknown kind 'hammerstein'; valid kinds: file, identify, bouc_wen, gpi, "
+         r"mpim, pi, preisach, rdpi"),
         # wrong types
         ("dt: 0.001", "dt: fast", "dt:", r"dt: .*number"),
         ("cycles: 2", "cycles: two", "cycles:", r"cycles: .*integer"),
@@ -272,8 +273,9 @@ def test_identification_excitation_is_checked(tmp_path):
     text = base.replace("frequency: 0.1}", "frequency: 60}")
     msg = bad(tmp_path, text)
     assert "dt: 0.001 s resolves the 60 Hz excitation with 16.7 samples per period" in msg
-    msg = bad(tmp_path, base.replace("kind: mpim, thresholds", "kind: preisach, thresholds"))
-    assert "model.fit.kind: unknown kind 'preisach'; valid kinds: mpim, pi, rdpi" in msg
+    msg = bad(tmp_path, base.replace("kind: mpim, thresholds", "kind: hammerstein, thresholds"))
+    assert ("model.fit.kind: unknown kind 'hammerstein'; valid kinds: bouc_wen, gpi, mpim, pi, "
+            "preisach, rdpi") in msg
 
 
 def test_inline_model_keys_checked_with_lines(tmp_path):

@@ -8,6 +8,7 @@ import numpy as np
 
 from hystctl.errors import InputError
 from hystctl.identify.constraints import CONSTRAINTS, linear_fit, slope_margin
+from hystctl.identify.families import FITTERS, fit_family
 from hystctl.identify.regressors import design, n_parameters
 from hystctl.identify.result import FitResult, errors
 from hystctl.identify.thresholds import operator_kind, uniform_thresholds
@@ -61,14 +62,16 @@ def fit(kind: str, u, y, *, thresholds=None, n_operators: int | None = None,
         seed: int = 0, n_starts: int | None = None, max_iter: int = 1000,
         input: Signal | None = None, output: Signal | None = None,
         direction: str | None = None, rate_tau: float = 0.0,
-        free_first: bool = False) -> FitResult:
-    """Identify a PI, MPIM or rate-dependent PI model from input/output data.
+        free_first: bool = False, options: dict | None = None) -> FitResult:
+    """Identify a hysteresis model from input/output data.
 
     Parameters
     ----------
-    kind : {"pi", "mpim", "rdpi"}
+    kind : {"pi", "mpim", "rdpi", "gpi", "preisach", "bouc_wen"}
         Model: classical PI (piezo eq. 5), modified PI (DEA eq. 4) or rate-dependent PI
-        (piezo eq. 6).
+        (piezo eq. 6); the families ``gpi``, ``preisach`` and ``bouc_wen`` are fitted by
+        their own modules (:mod:`hystctl.identify.families`, which says what the common
+        keywords mean for each).
     u : array_like, shape (n,)
         Model input samples (e.g. voltage in V; for the DEA's inverse MPIM the displacement).
     y : array_like, shape (n,)
@@ -106,6 +109,9 @@ def fit(kind: str, u, y, *, thresholds=None, n_operators: int | None = None,
     rate_tau : float
         RDPI: time constant (s) of the rate estimate's low-pass filter, 0 = backward
         difference (:func:`hystctl.models.rdpi.rate_step`). An addition to the contract.
+    options : dict, optional
+        A family's own options (``n_levels``, ``smoothness``, ``degree``, ``n``, ...;
+        :mod:`hystctl.identify.families`); the PI kinds take none.
     free_first : bool
         ``"varpro"`` only: free the first threshold too (default: a zero first threshold
         stays 0, its operator merged into the linear term). With it every threshold is a
@@ -124,6 +130,15 @@ def fit(kind: str, u, y, *, thresholds=None, n_operators: int | None = None,
     DataError
         An operator the input never moves, or a rank-deficient regressor.
     """
+    if kind in FITTERS:
+        return fit_family(kind, u, y, thresholds=thresholds, n_operators=n_operators,
+                          method=method, constraint=constraint, dt=dt, seed=seed,
+                          n_starts=n_starts, max_iter=max_iter, input=input, output=output,
+                          direction=direction, rate_tau=rate_tau, free_first=free_first,
+                          options=options)
+    if options:
+        raise InputError(f"options: the {kind} model takes no family options (got "
+                         f"{', '.join(sorted(options))})")
     t0 = time.perf_counter()
     family = operator_kind(kind)
     method = _choice(method, "method", METHODS)

@@ -4,10 +4,12 @@
 :func:`pi_inverse`                 PI -> PI, piezo eqs. 16–18 (exact)
 :func:`pi_inverse_state`           forward state -> consistent inverse state
 :func:`rdpi_inverse`               RDPI -> InverseModel, eqs. 19–21 at a causal rate
-:func:`numerical_inverse`          exact per-sample solve on the operator state (PI, MPIM, RDPI)
+:func:`numerical_inverse`          exact per-sample solve on the model's state (every kind)
 :func:`check_invertible`           raise NotInvertibleError naming the operator or the range
 :func:`invert`                     check, then the natural inverse of each kind
 :mod:`hystctl.inverse.kernels`     compiled per-sample solver ``solve_step`` (closed loop)
+:mod:`hystctl.inverse.families`    generalized PI, Preisach, Bouc–Wen: solves and checks
+                                   (:mod:`~.gpi`, :mod:`~.preisach`, :mod:`~.bouc_wen`)
 =================================  =============================================================
 """
 
@@ -58,13 +60,13 @@ def invert(model: HysteresisModel, *, method: str = "auto", input_range=None) ->
 
     Parameters
     ----------
-    model : PIModel, MPIM, RDPIModel or InverseModel
+    model : PIModel, MPIM, RDPIModel, GPIModel, PreisachModel, BoucWenModel or InverseModel
     method : {"auto", "analytic", "numerical"}
-        ``auto``: PI -> PIModel (eqs. 16–18), MPIM -> InverseModel numerical, RDPI ->
-        InverseModel analytic (eqs. 19–21). ``analytic`` on a PI model also returns the
-        PIModel. An InverseModel's inverse is the model it wraps.
+        ``auto``: PI -> PIModel (eqs. 16–18), RDPI -> InverseModel analytic (eqs. 19–21),
+        MPIM, GPI, Preisach, Bouc–Wen -> InverseModel numerical. ``analytic`` on a PI model
+        also returns the PIModel. An InverseModel's inverse is the model it wraps.
     input_range : (float, float), optional
-        Passed to :func:`check_invertible` (MPIM input range).
+        Passed to :func:`check_invertible` (MPIM, GPI input range).
 
     Returns
     -------
@@ -84,9 +86,10 @@ def invert(model: HysteresisModel, *, method: str = "auto", input_range=None) ->
     check_invertible(model, input_range)
     kind = model.kind
     if kind not in INVERSE_METHODS:
-        raise InputError(f"invert: kind {kind!r} cannot be inverted; valid: pi, mpim, rdpi")
+        raise InputError(f"invert: kind {kind!r} cannot be inverted; valid: "
+                         f"{', '.join(INVERSE_METHODS)}")
     if method == "auto":
-        method = "numerical" if kind == "mpim" else "analytic"
+        method = "analytic" if "analytic" in INVERSE_METHODS[kind] else "numerical"
     if method not in INVERSE_METHODS[kind]:
         raise InputError(
             f"invert: method {method!r} is not available for a {kind} model; valid: "

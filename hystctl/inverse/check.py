@@ -12,6 +12,9 @@
 * MPIM (DEA eq. 4): the worst-case slope over every operator history
   (:meth:`hystctl.models.MPIM.min_slope`) must be positive on the input range (default
   ``[0, max(1, r_max)]``, the DEA paper's normalized range).
+* Generalized PI, Preisach, Bouc–Wen: :func:`hystctl.inverse.families.check_family` (the
+  worst-case slope on the input range; every level's reversible weight; ``kx`` and the slope
+  after a reversal).
 """
 
 from __future__ import annotations
@@ -19,6 +22,7 @@ from __future__ import annotations
 import numpy as np
 
 from hystctl.errors import InputError, NotInvertibleError
+from hystctl.inverse.families import FAMILY_KINDS, check_family
 from hystctl.models.base import HysteresisModel
 from hystctl.models.mpim import MPIM
 from hystctl.models.pi import PIModel
@@ -98,10 +102,11 @@ def check_invertible(model: HysteresisModel, input_range=None, *, rates=None) ->
 
     Parameters
     ----------
-    model : PIModel, RDPIModel, MPIM or InverseModel
+    model : PIModel, RDPIModel, MPIM, GPIModel, PreisachModel, BoucWenModel or InverseModel
         An ``InverseModel`` is checked through the model it wraps.
     input_range : (float, float), optional
-        MPIM only: input interval to check (input units); default ``[0, max(1, r_max)]``.
+        MPIM: input interval to check (input units), default ``[0, max(1, r_max)]``; GPI:
+        default the model's ``input_range``.
     rates : (float, float), optional
         RDPI only: interval of input rates ``du/dt`` (input units / s) to check; default
         zero rate only.
@@ -127,8 +132,10 @@ def check_invertible(model: HysteresisModel, input_range=None, *, rates=None) ->
                 )
     elif isinstance(model, MPIM):
         _mpim_check(model, input_range)
+    elif model.kind in FAMILY_KINDS:
+        check_family(model, input_range)
     else:
         raise InputError(
             f"check_invertible: no invertibility test for model kind {model.kind!r}; "
-            "valid: pi, rdpi, mpim, inverse"
+            f"valid: pi, rdpi, mpim, {', '.join(FAMILY_KINDS)}, inverse"
         )

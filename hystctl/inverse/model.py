@@ -53,7 +53,13 @@ INVERSE_METHODS: dict[str, tuple[str, ...]] = {
     "pi": ("numerical", "analytic"),
     "mpim": ("numerical",),
     "rdpi": ("numerical", "analytic"),
+    "gpi": ("numerical",),
+    "preisach": ("numerical",),
+    "bouc_wen": ("numerical",),
 }
+
+#: wrapped kinds whose thresholds and weights are play-operator ones (checked by the base)
+_PLAY_KINDS = ("pi", "mpim", "rdpi", "gpi")
 
 
 class InverseSchema(BaseModel):
@@ -75,7 +81,7 @@ class InverseModel(HysteresisModel):
     Attributes
     ----------
     of : HysteresisModel
-        The model inverted (PIModel, MPIM or RDPIModel).
+        The model inverted (a kind of :data:`INVERSE_METHODS`).
     method : {"numerical", "analytic"}
         How the inverse is computed (module docstring).
     notes : str
@@ -96,7 +102,7 @@ class InverseModel(HysteresisModel):
     def __post_init__(self) -> None:
         if not isinstance(self.of, HysteresisModel) or isinstance(self.of, InverseModel):
             raise InputError(
-                "inverse.model: expected a forward model of kind pi, mpim or rdpi, "
+                f"inverse.model: expected a forward model of kind {', '.join(INVERSE_METHODS)}, "
                 f"got {type(self.of).__name__}"
             )
         kind = self.of.kind
@@ -115,7 +121,8 @@ class InverseModel(HysteresisModel):
         self.direction = "inverse" if self.of.direction == "forward" else "forward"
         self.input = self.of.output
         self.output = self.of.input
-        super().__post_init__()
+        if kind in _PLAY_KINDS:
+            super().__post_init__()
 
     @property
     def needs_dt(self) -> bool:  # type: ignore[override]

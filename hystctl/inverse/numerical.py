@@ -30,6 +30,7 @@ import numpy as np
 from numba import njit
 
 from hystctl.errors import InputError, NotInvertibleError
+from hystctl.inverse.families import FAMILY_KINDS, family_inverse, family_state
 from hystctl.inverse.kernels import solve_sequence, solve_step
 from hystctl.models.base import HysteresisModel
 from hystctl.models.mpim import MPIM
@@ -199,8 +200,11 @@ def forward_state(model: HysteresisModel, z0: float, state) -> np.ndarray:
 
     ``"input"`` relaxes the operators at the input that produces the first target ``z0``
     (:func:`relaxed_input`). An array is the forward model's state, optionally followed (PI,
-    MPIM) by the previous solution used as the solver's starting guess.
+    MPIM) by the previous solution used as the solver's starting guess. The families of
+    :mod:`hystctl.inverse.families` take their forward state only.
     """
+    if model.kind in FAMILY_KINDS:
+        return family_state(model, z0, state)
     if state is None or isinstance(state, str):
         conv = state or "zero"
         u0 = relaxed_input(model, z0) if conv == "input" else 0.0
@@ -223,8 +227,9 @@ def numerical_inverse(
 
     Parameters
     ----------
-    model : PIModel, MPIM or RDPIModel
-        The model to invert (its output units in, its input units out).
+    model : PIModel, MPIM, RDPIModel, GPIModel, PreisachModel or BoucWenModel
+        The model to invert (its output units in, its input units out); the last three
+        through :func:`hystctl.inverse.families.family_inverse`.
     z : array_like, shape (n,)
         Desired model output, in the model's output units.
     dt : float, optional
@@ -255,6 +260,8 @@ def numerical_inverse(
         raise InputError(f"numerical_inverse: expected a non-empty 1-D target, got {z.shape}")
     if not np.all(np.isfinite(z)):
         raise InputError("numerical_inverse: the target contains NaN or infinite values")
+    if model.kind in FAMILY_KINDS:
+        return family_inverse(model, z, state)
     st = forward_state(model, float(z[0]), state)
     m = model.n_operators
     if isinstance(model, RDPIModel):

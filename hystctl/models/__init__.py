@@ -1,10 +1,13 @@
 """Hysteresis models: forward maps with explicit state.
 
-=================  ===============================================================
-:class:`PIModel`   classical Prandtl–Ishlinskii (piezo eq. 5), symmetric plays
-:class:`MPIM`      modified PI: cubic + one-sided plays (DEA eq. 4)
-:class:`RDPIModel` rate-dependent PI, ``w_i = k_i du/dt + a_i`` (piezo eq. 6)
-=================  ===============================================================
+======================  ==========================================================
+:class:`PIModel`        classical Prandtl–Ishlinskii (piezo eq. 5), symmetric plays
+:class:`MPIM`           modified PI: cubic + one-sided plays (DEA eq. 4)
+:class:`RDPIModel`      rate-dependent PI, ``w_i = k_i du/dt + a_i`` (piezo eq. 6)
+:class:`GPIModel`       generalized (asymmetric) PI: plays + polynomial input term
+:class:`PreisachModel`  discrete Preisach: relay hysterons on a triangular grid
+:class:`BoucWenModel`   Bouc–Wen, rate-independent normalized (or classical) form
+======================  ==========================================================
 
 The kinds are listed once, in :data:`hystctl.registry.MODELS`; the inverse of a model is
 :class:`hystctl.inverse.InverseModel` (model-file kind ``inverse``). Model files are read and
@@ -12,8 +15,11 @@ written by :mod:`hystctl.modelfile` (I/O sits at the edge, not here).
 """
 
 from hystctl.models.base import HysteresisModel, Signal
+from hystctl.models.bouc_wen import BoucWenModel
+from hystctl.models.gpi import GPIModel
 from hystctl.models.mpim import MPIM, TABLE_I
 from hystctl.models.pi import PIModel
+from hystctl.models.preisach import PreisachModel
 from hystctl.models.rdpi import RDPIModel
 
 __all__ = [
@@ -22,5 +28,8 @@ __all__ = [
     "PIModel",
     "MPIM",
     "RDPIModel",
+    "GPIModel",
+    "PreisachModel",
+    "BoucWenModel",
     "TABLE_I",
 ]
