@@ -632,9 +632,10 @@ def check_spec(loaded: LoadedSpec, *, plant=None, model=None) -> None:
                     if static_model is None:
                         static_model = builders.build_model(s.model, loaded.path, doc)
                     m = static_model
-                if m is not None and nz is not None:
-                    check_model_for_reference(m, p, nz.y_to_n(r), (lo, hi),
-                                              where=doc.where(("model",)), run_id=run.run_id)
+                if m is not None:
+                    check_model_for_reference(m, p, nz.y_to_n(r) if nz is not None else r,
+                                              (lo, hi), where=doc.where(("model",)),
+                                              run_id=run.run_id)
         _check_inputs(loaded, s, p, run)
         if s.frequency is not None and s.drive is None:
             _check_window(doc, s, run)
@@ -725,32 +726,66 @@ def check_model_for_reference(model, plant, r_n, limits, *, where: str, run_id: 
 
     An inverse-direction model (DIHC) is applied to the reference and must be invertible (it
     stands for the plant's inverse) and map the reference into the voltage limits; a forward
-    model must be invertible on the reference's range.
+    model must be invertible on the reference's range, reach the reference (its exact inverse
+    reproduces it) and need inputs inside the limits. ``r_n`` is in the plant's normalized
+    units, or its output units for a plant without a normalization.
 
     Raises
     ------
     SpecError
-        Not invertible (the message from :func:`hystctl.inverse.check_invertible`), or the
-        feedforward voltage leaves ``limits`` [kV].
+        Not invertible (the message from :func:`hystctl.inverse.check_invertible`), a
+        reference beyond the model's reach, or the feedforward voltage leaves ``limits``.
     """
     from hystctl.inverse import check_invertible
+    from hystctl.normalization import IDENTITY
 
     tag = f" [run {run_id}]" if run_id else ""
+    nz = plant.normalization or IDENTITY
     rng = (float(np.min(r_n)), float(np.max(r_n)))
     try:
         check_invertible(model, input_range=rng if model.direction == "inverse" else None)
     except HystctlError as exc:
         raise SpecError(f"{where}: model: {exc.message}{tag}") from None
     if model.direction != "inverse":
+        _check_reach(model, nz, np.asarray(r_n, dtype=float), limits, where, tag)
         return
     v_n, _ = model.predict(np.asarray(r_n, dtype=float))
-    v = plant.normalization.u_from_n(v_n)
+    v = nz.u_from_n(v_n)
     lo, hi = limits
     if v.min() < lo - 1e-9 or v.max() > hi + 1e-9:
         raise SpecError(
             f"{where}: model: the feedforward voltage for this reference spans "
             f"[{v.min():.4g}, {v.max():.4g}] kV, outside the limits [{lo:g}, {hi:g}] kV; "
             f"reduce the reference's range or widen limits{tag}"
+        )
+
+
+def _check_reach(model, nz, r_n, limits, where: str, tag: str) -> None:
+    """A forward model's exact inverse on the reference: it must reproduce the reference and
+    stay inside the limits (rate-dependent models are checked at run time)."""
+    if getattr(model, "needs_dt", False):
+        return
+    from hystctl.inverse import numerical_inverse
+
+    try:
+        u_n, _ = numerical_inverse(model, r_n)
+    except HystctlError as exc:
+        raise SpecError(f"{where}: model: {exc.message}{tag}") from None
+    got, _ = model.predict(u_n)
+    miss = float(np.max(np.abs(got - r_n)))
+    if miss > 1e-6 * max(float(np.ptp(r_n)), float(np.max(np.abs(r_n))), 1e-12):
+        raise SpecError(
+            f"{where}: model: the reference spans [{r_n.min():.4g}, {r_n.max():.4g}] but the "
+            f"model reaches only [{got.min():.4g}, {got.max():.4g}] along it (misses by up to "
+            f"{miss:.4g}); reduce the reference's range{tag}"
+        )
+    u = nz.u_from_n(u_n)
+    lo, hi = limits
+    if u.min() < lo - 1e-9 or u.max() > hi + 1e-9:
+        raise SpecError(
+            f"{where}: model: the feedforward input for this reference spans "
+            f"[{u.min():.4g}, {u.max():.4g}], outside the limits [{lo:g}, {hi:g}]; reduce the "
+            f"reference's range or widen limits{tag}"
         )
 
 

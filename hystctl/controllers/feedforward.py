@@ -8,9 +8,11 @@ from typing import Any, ClassVar, Literal
 import numpy as np
 from pydantic import BaseModel, ConfigDict
 
-from hystctl.controllers.two_level import FF_EVAL, FF_INVERT, TwoLevel
+from hystctl.controllers.families import family_feedforward
+from hystctl.controllers.two_level import FF_EVAL, FF_INVERT, FF_NONE, TwoLevel
 from hystctl.errors import InputError, NotInvertibleError
 from hystctl.inverse.kernels import solve_step
+from hystctl.loop.compiled import CompiledController
 from hystctl.models import MPIM, PIModel
 
 __all__ = ["Feedforward", "feedforward_arrays"]
@@ -91,8 +93,9 @@ class Feedforward(TwoLevel):
 
     Parameters
     ----------
-    model : MPIM or PIModel
-        In the normalized units of :attr:`normalization`.
+    model : MPIM, PIModel, GPIModel, PreisachModel or BoucWenModel
+        In the normalized units of :attr:`normalization` (or an ``inverse`` wrapping one).
+        The families of :mod:`hystctl.controllers.families` run their own compiled step.
     """
 
     kind: ClassVar[str] = "feedforward"
@@ -108,6 +111,13 @@ class Feedforward(TwoLevel):
     def _setup(self) -> None:
         if self.model is None:
             raise InputError(f"{self.kind}: a model is required (the identified MPIM)")
+        self._family = family_feedforward(self.model)
+        if self._family is not None:
+            self._mode = FF_NONE
+            self._r = self._a = np.zeros(0)
+            self._g1 = self._g2 = self._g3 = self._in_bias = 0.0
+            self._one_sided, self._fwd = True, self._family.model
+            return
         (
             self._mode,
             self._r,
@@ -121,7 +131,24 @@ class Feedforward(TwoLevel):
         ) = feedforward_arrays(self.model)
 
     def _ff_n_states(self) -> int:
+        if self._family is not None:
+            return self._family.n_states
         return int(self._r.size)
+
+    def reset(self) -> None:
+        """Back to the initial state (a family's model at its ``"zero"`` state)."""
+        super().reset()
+        if self._family is not None:
+            self._ff_state = self._family.initial_state()
+
+    def compiled(self, plant, dt: float) -> CompiledController:
+        """The two-level step, or a family's own (:mod:`hystctl.controllers.families`)."""
+        if self._family is None:
+            return super().compiled(plant, dt)
+        self.bind(dt)
+        y_index = plant.output_names.index(self.references[0])
+        return CompiledController(self._family.step,
+                                  tuple(self.loop_params(y_index)) + self._family.params)
 
     def _ff_params(self) -> tuple:
         return (
@@ -136,6 +163,11 @@ class Feedforward(TwoLevel):
         )
 
     def _ff_step(self, r_n: float) -> float:
+        if self._family is not None:
+            v, self._ff_state = self._family.python_step(r_n, self._ff_state)
+            if self._family.mode == FF_INVERT:
+                self._ff_prev = v
+            return v
         if self._mode == FF_EVAL:
             # the model's own (compiled) forward map, one sample, explicit state
             v, s = self._fwd.predict(np.array([r_n]), state=self._ff_state)

@@ -38,7 +38,8 @@ from hystctl.loop.compiled import CompiledController
 from hystctl.normalization import IDENTITY, Normalization
 from hystctl.operators import op_step
 
-__all__ = ["TwoLevel", "ControllerParams", "two_level_step", "FF_NONE", "FF_EVAL", "FF_INVERT"]
+__all__ = ["TwoLevel", "ControllerParams", "two_level_step", "two_level_tail", "reference_n",
+           "FF_NONE", "FF_EVAL", "FF_INVERT"]
 
 #: feedforward modes of the compiled loop: none, evaluate an inverse-direction model (DIHC),
 #: invert a forward model sample by sample
@@ -72,15 +73,48 @@ class ControllerParams(NamedTuple):
 
 
 @njit(inline="always", cache=True)
+def reference_n(ref, k, p):
+    """The normalized reference ``r_n = (r(k) - y_zero) / y_range`` of the structure."""
+    return (ref[k, 0] - p[18]) / p[19]
+
+
+@njit(inline="always", cache=True)
+def two_level_tail(r_n, ff, y, state, p, out):
+    """The structure after the feedforward: linear map, PI with anti-windup, clip to the limits.
+
+    ``ff`` is the feedforward's normalized voltage; ``state[0]`` (the integral) is updated in
+    place and ``out[0]`` is the command in kV. Shared by :func:`two_level_step` and the
+    family steps of :mod:`hystctl.controllers.families`.
+    """
+    y_zero = p[18]
+    y_range = p[19]
+    v = p[8] * r_n + p[9] + ff
+    u_zero = p[16]
+    u_span = p[17]
+    if p[10]:
+        e = r_n - (y[p[20]] - y_zero) / y_range
+        integral = state[0]
+        i_new = integral + p[12] * p[13] * e
+        vt = v + p[11] * e + i_new
+        vmin = (p[14] - u_zero) / u_span
+        vmax = (p[15] - u_zero) / u_span
+        if (vt > vmax and e > 0.0) or (vt < vmin and e < 0.0):
+            # conditional integration: hold the integral against a saturated actuator
+            i_new = integral
+            vt = v + p[11] * e + i_new
+        state[0] = i_new
+        v = vt
+    out[0] = min(max(u_zero + u_span * v, p[14]), p[15])
+
+
+@njit(inline="always", cache=True)
 def two_level_step(ref, k, y, state, p, out):
     """Compiled step of the structure (module docstring); ``p`` is a :class:`ControllerParams`.
 
     ``state = [I, v_ff_prev, s_1..s_m]`` (integral, last feedforward solution, operator states
     of the feedforward model), updated in place; ``out[0]`` is the command in kV.
     """
-    y_zero = p[18]
-    y_range = p[19]
-    r_n = (ref[k, 0] - y_zero) / y_range
+    r_n = reference_n(ref, k, p)
     ff = 0.0
     sf = state[2:]
     ff_r = p[1]
@@ -99,23 +133,7 @@ def two_level_step(ref, k, y, state, p, out):
         v_ff = solve_step(r_n, state[1], ff_r, ff_a, p[3], p[4], p[5], sf, p[6], 1.0)
         state[1] = v_ff
         ff = v_ff + p[7]
-    v = p[8] * r_n + p[9] + ff
-    u_zero = p[16]
-    u_span = p[17]
-    if p[10]:
-        e = r_n - (y[p[20]] - y_zero) / y_range
-        integral = state[0]
-        i_new = integral + p[12] * p[13] * e
-        vt = v + p[11] * e + i_new
-        vmin = (p[14] - u_zero) / u_span
-        vmax = (p[15] - u_zero) / u_span
-        if (vt > vmax and e > 0.0) or (vt < vmin and e < 0.0):
-            # conditional integration: hold the integral against a saturated actuator
-            i_new = integral
-            vt = v + p[11] * e + i_new
-        state[0] = i_new
-        v = vt
-    out[0] = min(max(u_zero + u_span * v, p[14]), p[15])
+    two_level_tail(r_n, ff, y, state, p, out)
 
 
 @dataclass
