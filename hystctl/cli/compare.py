@@ -1,0 +1,199 @@
+"""``hystctl compare``: several hysteresis families fitted on one recording, ranked held out."""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Annotated, Any
+
+import typer
+
+from hystctl.cli.app import app, console, handle_errors
+from hystctl.errors import InputError
+
+__all__ = ["compare"]
+
+
+def _kinds(text: str) -> list[str]:
+    kinds = [k.strip() for k in text.split(",") if k.strip()]
+    if not kinds:
+        raise InputError("--models: expected a comma-separated list such as pi,gpi,preisach")
+    return kinds
+
+
+def _settings(items: list[str]) -> dict[str, dict[str, Any]]:
+    """``KIND.OPTION=VALUE`` (VALUE read as a YAML scalar or list) -> ``{kind: {option: v}}``."""
+    import yaml
+
+    out: dict[str, dict[str, Any]] = {}
+    for item in items:
+        key, sep, value = item.partition("=")
+        kind, dot, option = key.strip().partition(".")
+        if not sep or not dot or not kind or not option.isidentifier():
+            raise InputError(f"--set: {item!r} is not of the form KIND.OPTION=VALUE (e.g. "
+                             "preisach.smoothness=0.1)")
+        try:
+            v = yaml.safe_load(value)
+        except yaml.YAMLError:
+            raise InputError(f"--set: {item!r}: the value is not a number, word or list"
+                             ) from None
+        out.setdefault(kind, {})[option] = v
+    return out
+
+
+def _pct(x) -> str:
+    return "" if x is None or x != x else f"{x:.3g}"
+
+
+@app.command()
+@handle_errors
+def compare(
+    data: Annotated[
+        Path, typer.Option("--data", help="Data file: CSV/TSV or MATLAB .mat (training data).",
+                           exists=True, dir_okay=False)
+    ],
+    input_col: Annotated[
+        str, typer.Option("--input", help="Input column (name, index, variable).")
+    ],
+    output_col: Annotated[
+        str, typer.Option("--output", help="Output column (name, index, variable).")
+    ],
+    models: Annotated[
+        str, typer.Option("--models", help="Families to compare, comma separated.")
+    ] = "pi,gpi,preisach,bouc_wen",
+    validate: Annotated[
+        Path | None,
+        typer.Option("--validate", help="Held-out recording (same columns).", exists=True,
+                     dir_okay=False),
+    ] = None,
+    split: Annotated[
+        float | None,
+        typer.Option("--split", help="Train on this first fraction of --data, hold out the rest."),
+    ] = None,
+    warmup: Annotated[
+        float, typer.Option("--warmup", help="Seconds of the held-out data run but not scored.")
+    ] = 0.0,
+    sample_rate: Annotated[
+        float | None, typer.Option("--sample-rate", help="Samples per second (Hz).")
+    ] = None,
+    time: Annotated[str | None, typer.Option("--time", help="Time column (s).")] = None,
+    operators: Annotated[
+        int | None, typer.Option("--operators", min=1, help="Play operators (pi, gpi, mpim, rdpi).")
+    ] = None,
+    levels: Annotated[
+        int | None, typer.Option("--levels", help="Preisach grid levels.")
+    ] = None,
+    degree: Annotated[
+        int | None, typer.Option("--degree", help="Degree of the gpi input polynomial.")
+    ] = None,
+    max_iter: Annotated[
+        int | None, typer.Option("--max-iter", min=1,
+                                 help="Residual evaluations per Bouc-Wen local search.")
+    ] = None,
+    settings: Annotated[
+        list[str] | None,
+        typer.Option("--set", help="A family option, KIND.OPTION=VALUE (repeatable).",
+                     metavar="KIND.OPTION=VALUE"),
+    ] = None,
+    keep_going: Annotated[
+        bool, typer.Option("--keep-going", help="Rank the others when a family fails to fit.")
+    ] = False,
+    input_unit: Annotated[str, typer.Option("--input-unit", help="Unit of the input.")] = "",
+    output_unit: Annotated[str, typer.Option("--output-unit", help="Unit of the output.")] = "",
+    seed: Annotated[int, typer.Option("--seed", help="Seed of random starts.")] = 0,
+    out: Annotated[
+        Path | None,
+        typer.Option("--out", help="Folder for the table, the figure and the models.",
+                     file_okay=False),
+    ] = None,
+    force: Annotated[
+        bool, typer.Option("--force", help="Replace the comparison files in a non-empty --out.")
+    ] = False,
+) -> None:
+    """Fit several hysteresis families on the same data and rank them by held-out error.
+
+    Every family is identified on the training data and scored on held-out data (--validate
+    FILE, or --split FRACTION of --data, with an optional --warmup); the best is the one with
+    the smallest held-out rms error, never the in-sample one. Prints the table (rms and max in %
+    of the output's range, parameters, fit time, invertible or not); with --out writes
+    compare.csv/.md/.tex, loops.png/.pdf and models/KIND.yaml.
+    """
+    from hystctl.datafile import read_table
+
+    kinds = _kinds(models)
+    if out is not None:
+        from hystctl.report.compare import check_compare_out
+
+        check_compare_out(out, force=force)
+    options = _settings(settings or [])
+    for kind, key, value in (("preisach", "n_levels", levels), ("gpi", "degree", degree),
+                             ("bouc_wen", "max_iter", max_iter)):
+        if value is not None:
+            if kind not in kinds:
+                opt = {"n_levels": "--levels", "degree": "--degree", "max_iter": "--max-iter"}
+                raise InputError(f"{opt[key]}: applies to {kind}, which is not among --models")
+            options.setdefault(kind, {}).setdefault(key, value)
+    labels = {"u": "--input", "y": "--output", "t": "--time"}
+    cols = {"u": input_col, "y": output_col}
+    df = read_table(data, columns=cols, sample_rate=sample_rate, time=time, min_samples=10,
+                    labels=labels)
+    dt = df.attrs.get("dt")
+    held = None
+    if validate is not None:
+        vdf = read_table(validate, columns=cols, sample_rate=sample_rate, time=time,
+                         min_samples=2, labels=labels)
+        held = (vdf["u"].to_numpy(), vdf["y"].to_numpy())
+
+    from hystctl.identify.compare import compare as run_compare
+    from hystctl.models import Signal
+
+    names = df.attrs["names"]
+    result = run_compare(kinds, df["u"].to_numpy(), df["y"].to_numpy(), dt=dt, validate=held,
+                         split=split, warmup=warmup, options=options, n_operators=operators,
+                         keep_going=keep_going, seed=seed,
+                         input=Signal(names["u"], input_unit),
+                         output=Signal(names["y"], output_unit))
+
+    con = console()
+    from rich.markup import escape
+    from rich.table import Table
+
+    t = Table(title=escape(f"families ranked by held-out error: {data}"), title_justify="left")
+    for name in ("rank", "family", "params", "held rms%", "held max%", "fit rms%", "fit max%",
+                 "fit s", "inverse"):
+        t.add_column(name, justify="left" if name == "family" else "right",
+                     no_wrap=name == "family")
+    for c in result.candidates:
+        if c.status != "ok":
+            t.add_row("", c.kind, "", "failed", "", "", "", "", "")
+            continue
+        t.add_row(str(c.rank), c.kind, str(c.n_parameters), _pct(c.held["rms_pct"]),
+                  _pct(c.held["max_pct"]), _pct(c.fit.rms_pct), _pct(c.fit.max_pct),
+                  f"{c.fit.seconds:.2g}", "yes" if c.invertible else "no")
+    t.caption = escape(f"% of the measured output's peak-to-peak range; {result.held_out}; "
+                       f"{result.n_train} training samples, {result.n_scored} scored")
+    t.caption_justify = "left"
+    con.print(t)
+    best = result.best
+    con.print(f"best by held-out rms error: {best.kind} ({best.held['rms_pct']:.4g} %)")
+    for c in result.candidates:
+        if c.status != "ok":
+            con.print(escape(f"{c.kind}: failed: {c.note}"))
+        elif not c.invertible:
+            con.print(escape(f"no inverse: {c.why_not}"))
+    if out is None:
+        return
+    from hystctl.report.compare import write_comparison
+
+    source = {"file": str(data), "input": input_col, "output": output_col}
+    blocks = {}
+    for c in result.candidates:
+        if c.fit is None:
+            continue
+        b = c.fit.to_dict()
+        b["data"] = dict(source)
+        b["held_out"] = {"scheme": result.held_out, "n": result.n_scored,
+                         **({"file": str(validate)} if validate is not None else {}),
+                         **{k: float(v) for k, v in c.held.items()}}
+        blocks[c.kind] = b
+    write_comparison(result, out, fit_blocks=blocks, unit_u=input_unit, unit_y=output_unit)
+    con.print(f"wrote {out} (compare.csv, compare.md, loops.png, models/)")

@@ -1,0 +1,322 @@
+"""Several hysteresis families fitted on the same data and ranked by their held-out error.
+
+Users of this field choose among model families (PI, asymmetric PI, Preisach, Bouc–Wen, ...)
+by how well each predicts data it was *not* fitted to. :func:`compare` fits every requested
+kind on the training samples with :func:`hystctl.identify.fit`, predicts the held-out samples,
+and ranks the families by the held-out rms error (ties by the maximum error). The in-sample
+errors are reported beside them and never decide the ranking: a family with more parameters
+always fits its own data at least as well.
+
+Held-out data
+-------------
+``validate=(u, y)``
+    A separate recording. The model runs over it from its ``"zero"`` state; the first
+    ``warmup`` seconds are run but not scored (the model's memory settles: a recording that
+    starts mid-history).
+``split=f``
+    One recording split by time: the first fraction ``f`` trains, the rest is held out. The
+    model runs over the *whole* record from the ``"zero"`` state, so the training part is the
+    held-out part's warm-up (the history it had), and only samples after the split (plus
+    ``warmup`` seconds) are scored.
+
+(These are the held-out schemes of the measured-data issue; until its ``identify --split`` /
+``--warmup`` land, this module implements what ``compare`` needs itself. Training always starts
+from the ``"zero"`` state at the first training sample.)
+
+Errors are in % of the measured held-out output's peak-to-peak range (DEA eqs. 6-7 with
+``|y - y_hat|``), over the scored samples.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+
+from hystctl.errors import HystctlError, InputError, NotInvertibleError
+from hystctl.identify.families import FITTERS
+from hystctl.identify.result import FitResult, errors
+from hystctl.identify.signals import training_signals
+from hystctl.models.base import HysteresisModel
+
+__all__ = ["compare", "Comparison", "Candidate", "DEFAULT_KINDS", "parameter_count"]
+
+#: the families compared when none are named
+DEFAULT_KINDS = ("pi", "gpi", "preisach", "bouc_wen")
+#: fewest training samples
+MIN_SAMPLES = 10
+#: keywords of :func:`hystctl.identify.fit` an ``options`` entry may set (the rest are the
+#: family's own options)
+FIT_KEYS = ("thresholds", "n_operators", "method", "constraint", "n_starts", "max_iter")
+
+
+@dataclass
+class Candidate:
+    """One family's fit and held-out score.
+
+    Attributes
+    ----------
+    kind : str
+    status : {"ok", "failed"}
+        ``"failed"``: the fit was refused or did not converge (``note`` says why).
+    fit : FitResult or None
+        The identification (in-sample errors, time, notes).
+    held : dict or None
+        Held-out ``rms_pct``, ``max_pct``, ``rms``, ``max_abs`` (:func:`~.result.errors`).
+    y_hat : ndarray or None
+        The prediction of the scored held-out samples, output units.
+    n_parameters : int or None
+    invertible : bool or None
+    why_not : str
+        Why the model has no inverse (the check's message), when it has none.
+    note : str
+        Failure message, or the fit's notes.
+    rank : int or None
+        1 = smallest held-out rms error.
+    """
+
+    kind: str
+    status: str
+    fit: FitResult | None = None
+    held: dict[str, float] | None = None
+    y_hat: np.ndarray | None = field(default=None, repr=False)
+    n_parameters: int | None = None
+    invertible: bool | None = None
+    why_not: str = ""
+    note: str = ""
+    rank: int | None = None
+
+    @property
+    def model_(self) -> HysteresisModel | None:
+        """The identified model (None when the fit failed)."""
+        return None if self.fit is None else self.fit.model_
+
+
+@dataclass
+class Comparison:
+    """The result of :func:`compare`.
+
+    Attributes
+    ----------
+    candidates : list of Candidate
+        In ranking order (failed fits last, in the order requested).
+    held_out : str
+        How the held-out samples were chosen (for captions).
+    n_train, n_scored : int
+        Training samples; held-out samples scored.
+    u_scored, y_scored, t_scored : ndarray
+        The scored held-out input, measured output and sample times (s; sample index when
+        the sample time is unknown).
+    t_unit : {"s", "sample"}
+        The unit of ``t_scored``.
+    """
+
+    candidates: list[Candidate]
+    held_out: str
+    n_train: int
+    n_scored: int
+    u_scored: np.ndarray = field(repr=False)
+    y_scored: np.ndarray = field(repr=False)
+    t_scored: np.ndarray = field(repr=False)
+    t_unit: str = "s"
+
+    @property
+    def best(self) -> Candidate:
+        """The family with the smallest held-out rms error."""
+        return self.candidates[0]
+
+    def to_pandas(self):
+        """One row per family: rank, errors (in-sample and held out, %), parameters, time."""
+        import pandas as pd
+
+        rows = []
+        for c in self.candidates:
+            f, h = c.fit, c.held
+            rows.append({
+                "rank": c.rank,
+                "family": c.kind,
+                "status": c.status,
+                "parameters": c.n_parameters,
+                "heldout_rms_pct": None if h is None else h["rms_pct"],
+                "heldout_max_pct": None if h is None else h["max_pct"],
+                "fit_rms_pct": None if f is None else f.rms_pct,
+                "fit_max_pct": None if f is None else f.max_pct,
+                "fit_seconds": None if f is None else f.seconds,
+                "invertible": c.invertible,
+                "note": c.why_not if c.status == "ok" and c.why_not else c.note,
+            })
+        return pd.DataFrame(rows)
+
+
+def parameter_count(model: HysteresisModel) -> int:
+    """Identified parameters of a model (the linear and nonlinear ones its fit determines)."""
+    own = getattr(model, "n_parameters", None)
+    if isinstance(own, int):
+        return own
+    m = model.n_operators
+    if model.kind == "pi":
+        return m + 1  # weights, bias
+    if model.kind == "mpim":
+        return 3 + m - int(model.thresholds[0] == 0.0)
+    if model.kind == "rdpi":
+        return 2 * m + 1
+    return m
+
+
+def _held_out(u, y, validate, split, warmup, dt):
+    """Training data, held-out input run from zero, and the first scored index."""
+    if (validate is None) == (split is None):
+        raise InputError("compare: give held-out data: a separate recording (--validate FILE) "
+                         "or a split of this one (--split FRACTION), exactly one of them; the "
+                         "families are never ranked by their in-sample error")
+    warmup = float(warmup or 0.0)
+    if not (np.isfinite(warmup) and warmup >= 0.0):
+        raise InputError(f"--warmup: must be a number of seconds >= 0, got {warmup!r}")
+    if warmup > 0.0 and dt is None:
+        raise InputError("--warmup: a warm-up in seconds needs the sample time; give "
+                         "--sample-rate HZ or --time COLUMN")
+    w = int(round(warmup / dt)) if warmup > 0.0 else 0
+    if split is not None:
+        split = float(split)
+        if not 0.0 < split < 1.0:
+            raise InputError(f"--split: the training fraction must be in (0, 1), got {split!r}")
+        u_all, y_all = training_signals(u, y)
+        n_train = int(round(split * u_all.size))
+        if n_train < MIN_SAMPLES:
+            raise InputError(f"--split: {split:g} of {u_all.size} samples leaves {n_train} for "
+                             f"training; at least {MIN_SAMPLES} are needed")
+        start = n_train + w
+        desc = (f"time split: first {split:g} trains ({n_train} samples), the rest is held out"
+                + (f" after a warm-up of {warmup:g} s" if w else "")
+                + "; the model runs over the whole record")
+        return u_all[:n_train], y_all[:n_train], u_all, y_all, start, desc, warmup
+    u_tr, y_tr = training_signals(u, y)
+    try:
+        u_v, y_v = training_signals(*validate, min_samples=2)
+    except InputError as exc:
+        raise InputError(f"--validate: {exc.message}") from None
+    desc = ("held-out recording" + (f" after a warm-up of {warmup:g} s (run, not scored)" if w
+                                    else "") + "; the model runs over it from rest")
+    return u_tr, y_tr, u_v, y_v, w, desc, warmup
+
+
+def _invertibility(model: HysteresisModel, lo: float, hi: float) -> tuple[bool, str]:
+    from hystctl.inverse import check_invertible
+
+    try:
+        check_invertible(model, input_range=(lo, hi))
+    except (NotInvertibleError, InputError) as exc:
+        return False, exc.message
+    return True, ""
+
+
+def compare(kinds, u, y, *, dt: float | None = None, validate=None, split: float | None = None,
+            warmup: float = 0.0, options: dict[str, dict[str, Any]] | None = None,
+            n_operators: int | None = None, keep_going: bool = False, seed: int = 0,
+            input=None, output=None) -> Comparison:
+    """Fit several families on the same training data and rank them by held-out error.
+
+    Parameters
+    ----------
+    kinds : sequence of str
+        Model kinds that :func:`hystctl.identify.fit` fits (``pi``, ``gpi``, ``preisach``,
+        ``bouc_wen``, ``mpim``, ``rdpi``); default :data:`DEFAULT_KINDS` when empty.
+    u, y : array_like, shape (n,)
+        Input and measured output (training data, or the whole record with ``split``).
+    dt : float, optional
+        Sample time in s (``rdpi``; ``warmup``; the times of the scored samples).
+    validate : (array_like, array_like), optional
+        Held-out input and output (module docstring).
+    split : float, optional
+        Training fraction of the record, in (0, 1).
+    warmup : float
+        Seconds at the start of the held-out samples that are run but not scored.
+    options : dict, optional
+        Per kind, keywords for :func:`~hystctl.identify.fit`: the common ones
+        (``thresholds``, ``n_operators``, ``constraint``, ``max_iter``, ...) and the family's
+        own (``{"preisach": {"n_levels": 16}, "gpi": {"degree": 2}}``).
+    n_operators : int, optional
+        Operators of every kind that has play operators (``pi``, ``mpim``, ``rdpi``, ``gpi``)
+        unless its ``options`` say otherwise.
+    keep_going : bool
+        A family whose fit fails is reported as failed (with the reason) and the others are
+        ranked; by default the first failure raises.
+    seed : int
+        Passed to the fits (random starts).
+    input, output : Signal, optional
+        Names and units for the models.
+
+    Returns
+    -------
+    Comparison
+
+    Raises
+    ------
+    InputError
+        No held-out data (or both kinds), a bad split or warm-up, an unknown or repeated kind.
+    HystctlError
+        A family's fit failed (without ``keep_going``): its message, prefixed with the kind.
+    """
+    from hystctl.identify.fitting import fit
+    from hystctl.registry import MODELS
+
+    kinds = list(kinds) or list(DEFAULT_KINDS)
+    valid = MODELS.kinds("fit")
+    for k in kinds:
+        if k not in valid:
+            raise InputError(f"--models: unknown or unfittable kind {k!r}; valid: "
+                             f"{', '.join(valid)}")
+    dup = sorted({k for k in kinds if kinds.count(k) > 1})
+    if dup:
+        raise InputError(f"--models: {dup[0]!r} is named twice")
+    options = {k: dict(v) for k, v in (options or {}).items()}
+    for k in options:
+        if k not in kinds:
+            raise InputError(f"options: {k!r} is not among the compared families "
+                             f"({', '.join(kinds)})")
+    u_tr, y_tr, u_run, y_run, start, desc, warm_s = _held_out(u, y, validate, split, warmup, dt)
+    n_scored = u_run.size - start
+    if n_scored < 2:
+        raise InputError(f"--warmup: {warm_s:g} s leaves {max(n_scored, 0)} held-out sample(s) "
+                         "to score; shorten the warm-up or hold out more data")
+    y_sc = y_run[start:]
+    if not np.ptp(y_sc) > 0.0:
+        raise InputError("held-out data: the scored output is constant; errors in % of its "
+                         "range are undefined")
+    lo, hi = float(u_tr.min()), float(u_tr.max())
+    common = {"input": input, "output": output}
+    common = {k: v for k, v in common.items() if v is not None}
+    out: list[Candidate] = []
+    for kind in kinds:
+        kw = dict(options.get(kind, {}))
+        family_opts = {key: kw.pop(key) for key in list(kw) if key not in FIT_KEYS}
+        if n_operators is not None and kind in ("pi", "mpim", "rdpi", "gpi"):
+            kw.setdefault("n_operators", n_operators)
+        if family_opts and kind not in FITTERS:
+            raise InputError(f"options: {kind} takes no option {sorted(family_opts)[0]!r}")
+        try:
+            res = fit(kind, u_tr, y_tr, dt=dt, seed=seed, options=family_opts or None,
+                      **kw, **common)
+            y_hat, _ = res.model_.predict(u_run, dt=dt)
+            held = errors(y_sc, y_hat[start:])
+        except HystctlError as exc:
+            if not keep_going:
+                raise type(exc)(f"compare: family {kind}: {exc.message}") from None
+            out.append(Candidate(kind, "failed", note=exc.message))
+            continue
+        ok, why = _invertibility(res.model_, lo, hi)
+        out.append(Candidate(kind, "ok", fit=res, held=held, y_hat=y_hat[start:],
+                             n_parameters=parameter_count(res.model_), invertible=ok,
+                             why_not=why, note=res.notes))
+    good = sorted((c for c in out if c.status == "ok"),
+                  key=lambda c: (c.held["rms_pct"], c.held["max_pct"]))
+    if not good:
+        reasons = "; ".join(f"{c.kind}: {c.note}" for c in out)
+        raise InputError(f"compare: no family could be fitted ({reasons})")
+    for i, c in enumerate(good):
+        c.rank = i + 1
+    failed = [c for c in out if c.status != "ok"]
+    t = (np.arange(u_run.size) * dt if dt is not None else np.arange(u_run.size, dtype=float))
+    return Comparison(good + failed, desc, int(u_tr.size), int(n_scored), u_run[start:],
+                      y_sc, t[start:], "s" if dt is not None else "sample")
