@@ -121,7 +121,7 @@ def identify_model(loaded, *, plant=None, out: Path | None = None):
             fs.kind, uin[mask], uout[mask], thresholds=fs.thresholds, n_operators=fs.n_operators,
             method=fs.method, constraint=fs.constraint, dt=spec.dt, seed=seed,
             n_starts=fs.n_starts, max_iter=fs.max_iter, input=sin, output=sout,
-            direction=fs.direction,
+            direction=fs.direction, options=fs.options or None,
         )
     except HystctlError as exc:
         raise SpecError(f"{loaded.where('model', 'fit')}: model.fit: {exc.message}") from None

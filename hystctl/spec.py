@@ -126,6 +126,11 @@ class FitSpec(_Strict):
     constraint: Literal["none", "nonneg", "invertible"] = "none"
     n_starts: int | None = Field(default=None, ge=1)
     max_iter: int = Field(default=1000, ge=1)
+    options: dict[str, Any] = Field(
+        default_factory=dict,
+        description="a family's own options (preisach n_levels/smoothness, gpi degree, "
+                    "bouc_wen n/substeps; hystctl.identify.families)",
+    )
 
 
 class IdentifyStageSpec(_Strict):
