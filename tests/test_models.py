@@ -113,8 +113,8 @@ def test_model_file_missing_key(tmp_path):
 
 
 def test_model_file_unknown_kind_lists_valid(tmp_path):
-    p = _write(tmp_path, "kind: hammerstein\nthresholds: [0]\n")
-    with pytest.raises(ModelFileError, match=r"model\.yaml:1: kind: unknown kind 'hammerstein'.*pi"):
+    p = _write(tmp_path, "kind: magic\nthresholds: [0]\n")
+    with pytest.raises(ModelFileError, match=r"model\.yaml:1: kind: unknown kind 'magic'.*pi"):
         load_model(p)
 
 
