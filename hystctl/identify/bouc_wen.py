@@ -16,8 +16,11 @@ reached (rms in % of the output's range) and the parameters there; the identific
 returned as if it had converged.
 
 Substeps (``substeps="auto"``): the smallest number of RK4 steps per sample with
-``ptp(u) / 200`` or less per step; after the fit, more when ``rho`` times a substep exceeds
-0.25 (then the local solve is repeated from the solution with them).
+``ptp(u) / 200`` or less per step for 99.9 % of the samples' input steps (at most 16); after
+the fit, more (at most :data:`~hystctl.models.bouc_wen.MAX_SUBSTEPS`) when ``rho`` times such
+a substep exceeds 0.25, and the local solve is repeated from the solution with them. A rare
+larger step (the first sample, a jump in a recording) is integrated with the same substeps:
+less accurately, still bounded (``|w| <= 1``); one jump must not make every sample expensive.
 """
 
 from __future__ import annotations
@@ -46,9 +49,18 @@ _SIGMA = (0.0, 10.0)
 _N = (1.0, 6.0)
 
 
+#: most RK4 substeps per sample the automatic choice starts with
+AUTO_SUBSTEPS_MAX = 16
+
+
+def _typical_step(u: np.ndarray) -> float:
+    """The 99.9th percentile of the input's steps (input units)."""
+    return float(np.quantile(np.abs(np.diff(u)), 0.999)) if u.size > 1 else 0.0
+
+
 def _auto_substeps(u: np.ndarray) -> int:
-    step = float(np.max(np.abs(np.diff(u)))) if u.size > 1 else 0.0
-    return int(min(MAX_SUBSTEPS, max(1, math.ceil(step / (np.ptp(u) / 200.0)))))
+    n = math.ceil(_typical_step(u) / (np.ptp(u) / 200.0))
+    return int(min(AUTO_SUBSTEPS_MAX, max(1, n)))
 
 
 class _Problem:
@@ -178,7 +190,7 @@ def fit_bouc_wen(u, y, *, n: float | None = None, substeps="auto", n_starts: int
     best = min(ok, key=lambda r: r.cost) if ok else None
     if best is not None:
         rho, _, _ = prob.unpack(best.x)
-        step = float(np.max(np.abs(np.diff(u)))) / N if u.size > 1 else 0.0
+        step = _typical_step(u) / N
         if substeps == "auto" and rho * step > RHO_STEP and N < MAX_SUBSTEPS:
             N = int(min(MAX_SUBSTEPS, math.ceil(rho * step * N / RHO_STEP)))
             prob.substeps = N

@@ -63,7 +63,15 @@ MAX_SUBSTEPS = 256
 def bw_bracket(w, s, sigma, n):
     """The bracket of (B2) for direction ``s`` (+1 rising, -1 falling) at state ``w``."""
     a = abs(w)
-    an = a if n == 1.0 else a**n
+    if n == 1.0:
+        an = a
+    elif n == 2.0:
+        an = a * a
+    elif a > 0.0:
+        # exp/log: about a quarter faster than pow here, and |w|^n is the model's whole cost
+        an = math.exp(n * math.log(a))
+    else:
+        an = 0.0
     if s * w > 0.0:
         return 1.0 - an
     return 1.0 + (2.0 * sigma - 1.0) * an
