@@ -2,7 +2,8 @@
 
 A model file is plain YAML::
 
-    kind: mpim                 # a kind of hystctl.registry.MODELS: pi | mpim | rdpi | inverse
+    kind: mpim                 # a kind of hystctl.registry.MODELS: pi | mpim | rdpi | gpi |
+                               #   preisach | bouc_wen | inverse
     direction: inverse         # forward (input -> output) or inverse (as DIHC)
     input:  {name: y, unit: normalized displacement}
     output: {name: V, unit: normalized voltage}
@@ -15,8 +16,10 @@ A model file is plain YAML::
 Each kind's own keys are its class's ``Schema`` (``pi`` adds ``bias`` and ``input_bias``;
 ``rdpi`` has ``slopes`` (k_i) and ``offsets`` (a_i) instead of ``weights``, plus ``bias`` and
 ``rate_tau``; ``inverse`` wraps another model file: ``{kind: inverse, method:
-numerical|analytic, model: {...}}``). Unknown keys are errors, reported as
-``file:line: field: message``.
+numerical|analytic, model: {...}}``; ``gpi`` adds ``poly`` and ``input_range``; ``preisach``
+has ``input_range``, ``transition``, ``bias`` and ``weights`` as the rows of its triangle and no
+``thresholds``; ``bouc_wen`` has ``form`` and that form's parameters, ``bias``, ``substeps``;
+``docs/families.md``). Unknown keys are errors, reported as ``file:line: field: message``.
 """
 
 from __future__ import annotations

@@ -28,8 +28,10 @@ open-loop experiment gives ``drive`` instead: a voltage in kV applied to the pla
 controller). ``inputs`` drives any other plant input by name (a load profile ``F`` [N]); the
 plant and the controller may be a user's own classes (``kind: python``, ``target:
 "package.module:Class"``, ``params: {...}``; docs/parts.md). ``model.kind`` is ``file``
-(``path`` relative to the spec), ``identify``, or a model kind (``mpim``, ``pi``, ``rdpi``: an
-inline model, as in a model file). Every kind is read from :mod:`hystctl.registry`.
+(``path`` relative to the spec), ``identify``, or a model kind (``mpim``, ``pi``, ``rdpi``,
+``gpi``, ``preisach``, ``bouc_wen``: an inline model, as in a model file; an ``identify``
+stage's ``fit.options`` holds a family's own options). Every kind is read from
+:mod:`hystctl.registry`.
 
 Checks made before anything runs (each one ``file:line: field.path: message``, exit code 2):
 unknown keys and kinds (the valid ones are listed), wrong types, frequencies <= 0, a sample

@@ -182,3 +182,24 @@ def test_predict_and_invert_model_files(tmp_path):
     res = run("invert", tmp_path / "ideal.yaml", "--out", tmp_path / "ideal_inv.yaml")
     assert res.exit_code == 2 and "ideal relays" in res.output and "cannot invert" in res.output
     assert not (tmp_path / "ideal_inv.yaml").exists()
+
+
+def test_identify_cli_fits_and_writes_each_family(tmp_path):
+    u = np.concatenate([np.linspace(0, 10, 400), np.linspace(10, 1, 300),
+                        np.linspace(1, 7, 200), np.linspace(7, 3, 150), np.linspace(3, 10, 250)])
+    for kind, make in MODELS.items():
+        m = make()
+        pd.DataFrame({"u": u, "y": m.predict(u)[0]}).to_csv(tmp_path / "d.csv", index=False)
+        extra = {"preisach": ["--operators", "6"], "bouc_wen": [],
+                 "gpi": ["--thresholds", "0,0.8,1.6,2.4,3.2,4"]}[kind]
+        out = tmp_path / f"{kind}.yaml"
+        res = run("identify", "--data", tmp_path / "d.csv", "--input", "u", "--output", "y",
+                  "--model", kind, *extra, "--out", out)
+        assert res.exit_code == 0, res.output
+        fitted = yaml.safe_load(out.read_text())
+        # the model's own structure: recovered to rounding (Bouc-Wen: up to its substeps)
+        assert fitted["kind"] == kind and fitted["fit"]["rms_pct"] < 1e-3, fitted["fit"]
+    res = run("identify", "--data", tmp_path / "d.csv", "--input", "u", "--output", "y",
+              "--model", "preisach", "--operators", "900", "--out", tmp_path / "fine.yaml")
+    assert res.exit_code == 2 and "too fine" in res.output and "<= n_levels <=" in res.output
+    assert not (tmp_path / "fine.yaml").exists()

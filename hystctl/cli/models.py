@@ -99,6 +99,12 @@ def _param_tables(d: dict) -> list:
             s.add_row(k, _fmt(v))
         elif isinstance(v, (str, int)):
             s.add_row(k, escape(str(v)))
+        elif isinstance(v, list) and v and all(isinstance(x, list) for x in v):
+            # a Preisach triangle: its size (the weights are in the model file)
+            s.add_row(k, f"{len(v)} rows, {sum(len(x) for x in v)} values (see the file)")
+        elif isinstance(v, list) and 0 < len(v) <= 10 and all(
+                isinstance(x, int | float) for x in v):
+            s.add_row(k, ", ".join(_fmt(x) for x in v))
     if d.get("notes"):
         s.add_row("notes", escape(str(d["notes"])))
     tables.append(s)
@@ -416,7 +422,9 @@ def invert(
     out: Annotated[Path, typer.Option("--out", help="Inverse model file to write.")],
     method: Annotated[
         InvertMethod,
-        typer.Option("--method", help="auto: analytic for pi/rdpi, numerical for mpim."),
+        typer.Option("--method",
+                     help="auto: analytic for pi/rdpi, numerical for mpim, gpi, preisach, "
+                          "bouc_wen."),
     ] = InvertMethod.auto,
     input_range: Annotated[
         str | None,
@@ -427,8 +435,8 @@ def invert(
     """Invert a model and write the inverse as a model file.
 
     PI: analytic (piezo eqs. 16-18); rate-dependent PI: analytic, evaluated online
-    (eqs. 19-21); MPIM: exact numerical inverse. A model whose inverse does not exist is
-    refused with the operator or input range at fault.
+    (eqs. 19-21); MPIM, generalized PI, Preisach, Bouc-Wen: exact numerical inverse. A model
+    whose inverse does not exist is refused with the operator, level or input range at fault.
     """
     _check_out(out, not_same_as=model_file)
     rng = None
@@ -450,7 +458,7 @@ def invert(
 
     try:
         check_invertible(m, input_range=rng)
-        inv = invert_model(m, method=method.value)
+        inv = invert_model(m, method=method.value, input_range=rng)
     except NotInvertibleError as exc:
         raise NotInvertibleError(f"{model_file}: cannot invert: {exc.message}") from None
     save_model(inv, out)
