@@ -38,10 +38,12 @@ def planted(kind):
 
 
 def twin_data(kind, seed, hi=100.0, noise=5e-4):
+    """The twin driven by a random walk, its noisy response aligned with the input applied
+    (the twin measures ``y(k)`` before ``u(k)`` acts: ``y(k+1)`` answers ``u(k)``)."""
     twin = HysteresisTwin(model=planted(kind), u_min=0.0, u_max=100.0, noise_std=noise)
     u = reversal_input(seed, 0.0, hi, n_reversals=60, per_unit=4.0)
     y, _ = twin.respond(u, DT, seed=seed)
-    return u, y
+    return u[:-1], y[1:]
 
 
 @pytest.mark.parametrize("kind", ["preisach", "gpi", "bouc_wen"])
@@ -52,10 +54,11 @@ def test_the_twins_own_family_ranks_first(kind):
     assert c.best.kind == kind, table.to_string()
     assert table["family"].tolist()[0] == kind and table["rank"].tolist() == [1, 2, 3, 4]
     assert list(table["heldout_rms_pct"]) == sorted(table["heldout_rms_pct"])
-    # the twin's own family predicts held-out data to about the sensor noise (0.05 % of the
-    # stroke); the others leave a model error several times larger
+    # the twin's own family predicts held-out data near the sensor noise (0.05 % of the
+    # stroke; the default grid or thresholds are not the twin's, which adds a little); the
+    # others leave a model error several times larger
     own, second = c.candidates[0].held["rms_pct"], c.candidates[1].held["rms_pct"]
-    assert own < 0.25 and second > 2 * own
+    assert own < 0.2 and second > 3 * own
     # the planted gpi and Bouc-Wen physics are invertible and so are their fits; the plain
     # NNLS Preisach fit may zero a band's reversible weight (constraint='invertible' avoids it)
     assert c.candidates[0].invertible or kind == "preisach"
