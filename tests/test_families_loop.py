@@ -203,3 +203,17 @@ def test_identify_cli_fits_and_writes_each_family(tmp_path):
               "--model", "preisach", "--operators", "900", "--out", tmp_path / "fine.yaml")
     assert res.exit_code == 2 and "too fine" in res.output and "<= n_levels <=" in res.output
     assert not (tmp_path / "fine.yaml").exists()
+
+
+def test_twin_with_pi_physics_is_the_pi_model():
+    # a PI model (with input and output offsets) runs through the generalized PI update
+    from hystctl.models import PIModel
+
+    pi = PIModel(thresholds=[0.0, 1.0, 2.5], weights=[0.6, 0.3, 0.2], bias=0.4, input_bias=0.7)
+    twin = HysteresisTwin(model=pi, u_min=0.0, u_max=10.0)
+    u = np.concatenate([np.linspace(0, 10, 300), np.linspace(10, 3, 200), np.linspace(3, 8, 100)])
+    y, _ = twin.respond(u, DT)
+    s0 = pi.initial_state(0.0, "zero")
+    _, s_rest = pi.predict(np.array([0.0]), state=s0)  # the twin rests at u_min first
+    expect, _ = pi.predict(u, state=s_rest)
+    np.testing.assert_allclose(y[1:], expect[:-1], rtol=0, atol=1e-12)
