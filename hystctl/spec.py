@@ -57,6 +57,7 @@ from pydantic import BaseModel, ConfigDict, Field, TypeAdapter, field_validator,
 
 from hystctl import builders
 from hystctl.errors import HystctlError, SpecError
+from hystctl.identification import CRPIStageSpec
 from hystctl.registry import CONTROLLERS, MODELS, PLANTS, PYTHON_KIND, SIGNALS
 from hystctl.yamlio import YamlDoc, load_yaml, validate
 
@@ -145,6 +146,19 @@ class IdentifyStageSpec(_Strict):
     cycles: str | int | list[int] | None = Field(
         default=None, description="cycles of the excitation used for the fit (default all)"
     )
+    region: Literal["all", "stable"] = Field(
+        default="all",
+        description="stable: fit only the repetitions after the response stopped drifting "
+        "(DEA Sec. II.C; hystctl.metrics.stable_region)",
+    )
+    drift_tol: float = Field(default=5e-4, gt=0, description="stable region: largest drift "
+                             "between repetitions, fraction of the response range")
+
+    @model_validator(mode="after")
+    def _one_selection(self):
+        if self.region == "stable" and self.cycles is not None:
+            raise ValueError("give region: stable or cycles:, not both")
+        return self
 
 
 class InlineModelSpec(BaseModel):
@@ -160,7 +174,8 @@ class InlineModelSpec(BaseModel):
 
 
 ModelSourceSpec = Annotated[
-    ModelFileRef | IdentifyStageSpec | InlineModelSpec, Field(discriminator="kind")
+    ModelFileRef | IdentifyStageSpec | CRPIStageSpec | InlineModelSpec,
+    Field(discriminator="kind"),
 ]
 
 
@@ -180,10 +195,33 @@ ControllerSpec = Annotated[
 ]
 
 
+class SettleSpec(_Strict):
+    """The periodic steady-state test (:func:`hystctl.metrics.settling`)."""
+
+    rel: float = Field(default=0.02, ge=0, description="band: fraction of the final e_rms")
+    abs_pp: float = Field(default=0.01, ge=0, description="band: + percentage points")
+    min_cycles: int = Field(default=3, ge=1)
+    min_seconds: float = Field(default=10.0, ge=0)
+
+
 class ScoreSpec(_Strict):
-    """The metric window: which cycles of the reference e_rms and e_m are taken over."""
+    """The metric window: which cycles of the reference e_rms and e_m are taken over, and the
+    steady-state test they must pass (a run that never settles is flagged in summary.csv)."""
 
     cycles: str | int | list[int] = "last"
+    settle: SettleSpec = Field(default_factory=SettleSpec)
+
+
+class PrerollSpec(_Strict):
+    """Bring the plant to the reference's first value before t = 0 (no start-up step).
+
+    Before the recorded run the same controller tracks a reference that ramps from the plant's
+    rest output to ``r(0)`` (half-cosine, ``ramp`` s) and holds it (``hold`` s); these samples
+    are simulated, not written (``meta.json`` says what was done), with noise of their own.
+    """
+
+    ramp: float = Field(default=2.0, ge=0, description="s")
+    hold: float = Field(default=0.0, ge=0, description="s")
 
 
 class ExperimentSpec(_Strict):
@@ -200,6 +238,7 @@ class ExperimentSpec(_Strict):
         default_factory=dict,
         description="signals of plant inputs the controller does not command (a load F)",
     )
+    preroll: PrerollSpec | None = None
     dt: float = Field(default=0.001, gt=0, description="sample time Ts [s]")
     duration: float | None = Field(default=None, gt=0)
     cycles: int | None = Field(default=None, ge=1)
@@ -376,7 +415,7 @@ KINDS: dict[tuple[str, ...], tuple[str, ...]] = {
     ("controller",): (*CONTROLLERS.kinds(), PYTHON_KIND),
     ("reference",): tuple(SIGNALS.kinds()),
     ("drive",): tuple(SIGNALS.kinds()),
-    ("model",): ("file", "identify", *FIT_KINDS),
+    ("model",): ("file", "identify", "identify_crpi", *FIT_KINDS),
     ("model", "excitation"): tuple(SIGNALS.kinds()),
     ("model", "fit"): FIT_KINDS,
 }
@@ -388,7 +427,7 @@ _PYTHON_TEXT = f"{PYTHON_KIND} (target: 'package.module:Class')"
 def _shape_problem(s: ExperimentSpec) -> tuple[tuple, str] | None:
     """The first structural problem of a validated spec: ``(field path, message)``."""
     if s.reference is None and s.drive is None:
-        if s.model is not None and s.model.kind == "identify":
+        if s.model is not None and s.model.kind in ("identify", "identify_crpi"):
             return None  # an identification-only spec: no runs, just the model
         return ((), "give reference: (a displacement the controller tracks) or drive: (a "
                 "voltage in kV applied open loop)")
@@ -588,6 +627,10 @@ def check_spec(loaded: LoadedSpec, *, plant=None, model=None) -> None:
     search = loaded.path.resolve().parent
     if stage is not None and stage.kind == "identify":
         _check_excitation(loaded, stage, plant)
+    elif stage is not None and stage.kind == "identify_crpi":
+        from hystctl.identification import check_crpi_stage
+
+        check_crpi_stage(loaded, _plant_of(loaded, loaded.spec, plant))
     static_model = None
     for run in loaded.runs:
         s = run.spec
@@ -635,7 +678,7 @@ def check_spec(loaded: LoadedSpec, *, plant=None, model=None) -> None:
                         f"{doc.where(('controller', 'kind'))}: controller: "
                         f"{s.controller.kind} needs a model: (file, inline or identify)"
                     )
-                if m is None and s.model.kind != "identify":
+                if m is None and s.model.kind not in ("identify", "identify_crpi"):
                     if static_model is None:
                         static_model = builders.build_model(s.model, loaded.path, doc)
                     m = static_model
@@ -658,6 +701,20 @@ def _check_inputs(loaded: LoadedSpec, s: ExperimentSpec, plant, run: RunSpec) ->
     elif s.drive is not None:
         commanded = {plant.input_names[0]}
     lim = plant.input_limits
+    if s.controller is not None:
+        # a controller that needs plant signals the plant lacks (a load, a load cell)
+        cls = builders.controller_class(s.controller, search=loaded.path.resolve().parent)
+        for what, needed, have in (("input", (*getattr(cls, "commands", ()),
+                                              *getattr(cls, "needs_inputs", ())),
+                                    plant.input_names),
+                                   ("output", getattr(cls, "needs_outputs", ()),
+                                    plant.output_names)):
+            missing = [n for n in needed if n not in have]
+            if missing:
+                raise SpecError(f"{doc.where(('controller', 'kind'))}: controller.kind: "
+                                f"{s.controller.kind} needs the plant {what}(s) "
+                                f"{', '.join(missing)}; plant {plant.kind} has "
+                                f"{', '.join(have)}")
     for name, sig in s.inputs.items():
         where = doc.where(("inputs", name))
         if name not in plant.input_names:

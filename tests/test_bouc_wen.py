@@ -135,3 +135,21 @@ def test_model_file_forms(tmp_path, walk):
                      ({"kx": 1, "kw": 1, "rho": -1, "sigma": 0.5}, "rho: must be > 0")]:
         with pytest.raises(Exception, match=msg):
             model_from_dict({"kind": "bouc_wen", **bad})
+
+
+def test_n1_agrees_with_the_piezo_twins_exact_step():
+    # the piezo twin's closed-form Bouc-Wen step (n = 1, exact along a monotone path) is an
+    # independent reference of the classical form: x = d v - h
+    from hystctl.plants.bouc_wen import bw_step_py
+
+    d, alpha, beta, gamma = 0.9, 0.35, 0.04, 0.01
+    m = model_from_dict({"kind": "bouc_wen", "form": "classical", "d": d, "alpha": alpha,
+                         "beta": beta, "gamma": gamma, "n": 1.0, "substeps": 16})
+    u = reversal_input(12, 0.0, 60.0, n_reversals=30, per_unit=2.0)
+    h, prev, ref = 0.0, 0.0, []
+    for v in u:
+        h = bw_step_py(h, v - prev, alpha * d, beta, gamma)
+        prev = v
+        ref.append(d * v - h)
+    y, _ = m.predict(u)
+    assert np.max(np.abs(y - np.array(ref))) < 1e-8 * np.ptp(ref)

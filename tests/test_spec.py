@@ -83,12 +83,12 @@ def test_good_spec_loads(tmp_path):
         ("controller: {kind: feedforward}", "controller: {kind: pid}", "controller:",
          r"controller\.kind: unknown kind 'pid'; valid kinds: none, feedforward, pi, combined"),
         ("plant: {kind: dea_twin}", "plant: {kind: piezo}", "plant:",
-         r"plant\.kind: unknown kind 'piezo'; valid kinds: dea_twin, hysteresis_twin"),
+         r"plant\.kind: unknown kind 'piezo'; valid kinds: dea_twin, piezo_twin, hysteresis_twin"),
         ("  kind: sine", "  kind: square", "kind: square",
          r"reference\.kind: unknown kind 'square'; valid kinds: sine, staircase, sweep"),
         ("  kind: mpim", "  kind: hammerstein", "kind: hammerstein",
-         r"model\.kind: unknown kind 'hammerstein'; valid kinds: file, identify, bouc_wen, gpi, "
-         r"mpim, pi, preisach, rdpi"),
+         r"model\.kind: unknown kind 'hammerstein'; valid kinds: file, identify, identify_crpi, "
+         r"bouc_wen, gpi, mpim, pi, preisach, rdpi"),
         # wrong types
         ("dt: 0.001", "dt: fast", "dt:", r"dt: .*number"),
         ("cycles: 2", "cycles: two", "cycles:", r"cycles: .*integer"),

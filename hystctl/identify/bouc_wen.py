@@ -31,8 +31,9 @@ import time
 import numpy as np
 
 from hystctl.errors import FitError, InputError
+from hystctl.identify.prediction import check_warmup
 from hystctl.identify.result import FitResult, errors
-from hystctl.identify.signals import count, model_labels, refuse, training_signals
+from hystctl.identify.signals import count, model_labels, refuse, state_name, training_signals
 from hystctl.models.bouc_wen import MAX_SUBSTEPS, BoucWenModel, bw_states
 
 __all__ = ["fit_bouc_wen", "DEFAULT_STARTS", "DEFAULT_MAX_ITER"]
@@ -66,14 +67,15 @@ def _auto_substeps(u: np.ndarray) -> int:
 class _Problem:
     """The projected residual ``r(theta) = y - A(theta) x(theta)``, scaled by ``1/ptp(y)``."""
 
-    def __init__(self, u, y, n_fixed, substeps):
+    def __init__(self, u, y, n_fixed, substeps, st0, first):
         self.u = u
-        self.y = y
+        self.y = y[first:]
+        self.first = first
         self.span_u = float(np.ptp(u))
-        self.span_y = float(np.ptp(y))
+        self.span_y = float(np.ptp(self.y))
         self.n_fixed = n_fixed
         self.substeps = substeps
-        self.st0 = np.zeros(2)
+        self.st0 = st0
 
     def unpack(self, theta):
         rho = math.exp(theta[0]) / self.span_u
@@ -83,8 +85,8 @@ class _Problem:
 
     def linear(self, theta):
         rho, sigma, n = self.unpack(theta)
-        w = bw_states(self.u, rho, sigma, n, self.substeps, self.st0)
-        A = np.column_stack([self.u, w, np.ones_like(w)])
+        w = bw_states(self.u, rho, sigma, n, self.substeps, self.st0)[self.first:]
+        A = np.column_stack([self.u[self.first:], w, np.ones_like(w)])
         x, *_ = np.linalg.lstsq(A, self.y, rcond=None)
         return x, A
 
@@ -97,7 +99,7 @@ def fit_bouc_wen(u, y, *, n: float | None = None, substeps="auto", n_starts: int
                  max_iter: int | None = None, form: str = "normalized", method: str = "lsq",
                  input=None, output=None, direction: str | None = None, thresholds=None,
                  n_operators=None, constraint: str = "none", seed: int = 0, dt=None,
-                 **unused) -> FitResult:
+                 warmup: int = 0, initial_state="zero", **unused) -> FitResult:
     """Identify a Bouc–Wen model (eq. B2) by variable-projection nonlinear least squares.
 
     Parameters
@@ -123,6 +125,10 @@ def fit_bouc_wen(u, y, *, n: float | None = None, substeps="auto", n_starts: int
     seed, dt
         Accepted for the common interface of :func:`hystctl.identify.fit`; unused (the
         starts are a fixed grid, the model is rate independent).
+    warmup : int
+        Leading samples run through the model but neither fitted nor scored.
+    initial_state : {"zero", "input"} or ndarray, shape (2,)
+        ``[u_prev, w]`` before the first sample (:mod:`hystctl.models.bouc_wen`).
 
     Returns
     -------
@@ -162,12 +168,15 @@ def fit_bouc_wen(u, y, *, n: float | None = None, substeps="auto", n_starts: int
             raise InputError(f"substeps: at most {MAX_SUBSTEPS}, got {N}")
     starts = count(n_starts, "n_starts", DEFAULT_STARTS)
     max_iter = count(max_iter, "max_iter", DEFAULT_MAX_ITER)
-    if u.size <= 6:
-        raise InputError(f"input: {u.size} samples cannot determine the 6 Bouc-Wen parameters")
+    warmup = check_warmup(warmup, u.size, least=7,
+                          what="fitted (the 6 Bouc-Wen parameters need more samples than that)")
+    probe = BoucWenModel()
+    st0 = (probe.initial_state(float(u[0]), initial_state) if isinstance(initial_state, str)
+           else probe.initial_state(float(u[0]), np.asarray(initial_state, dtype=float)))
 
     from scipy.optimize import least_squares
 
-    prob = _Problem(u, y, n, N)
+    prob = _Problem(u, y, n, N, st0, warmup)
     lower = [_LOG_RHO[0], _SIGMA[0]] + ([] if n is not None else [_N[0]])
     upper = [_LOG_RHO[1], _SIGMA[1]] + ([] if n is not None else [_N[1]])
     grid = [[math.log(a), s] + ([] if n is not None else [2.0])
@@ -199,7 +208,8 @@ def fit_bouc_wen(u, y, *, n: float | None = None, substeps="auto", n_starts: int
     if best is None or best.status <= 0 or not np.isfinite(best.cost):
         r = best if best is not None else min(results, key=lambda q: np.nan_to_num(q.cost,
                                                                                    nan=np.inf))
-        rms = (100.0 * math.sqrt(2.0 * r.cost / u.size) if np.isfinite(r.cost) else float("nan"))
+        rms = (100.0 * math.sqrt(2.0 * r.cost / (u.size - warmup)) if np.isfinite(r.cost)
+               else float("nan"))
         rho, sigma, n_ = prob.unpack(r.x)
         why = ("stopped at the limit of max_iter = "
                f"{max_iter} residual evaluations" if r.status == 0 else r.message)
@@ -223,6 +233,8 @@ def fit_bouc_wen(u, y, *, n: float | None = None, substeps="auto", n_starts: int
     if form == "classical":
         model.classical()  # raises when the result has no classical form
         model.form = "classical"
-    y_hat, _ = model.predict(u)
-    return FitResult(model_=model, method="nls", cond=cond, n_samples=int(u.size), notes=notes,
-                     seconds=time.perf_counter() - t0, **errors(y, y_hat))
+    y_hat, _ = model.predict(u, state=st0)
+    return FitResult(model_=model, method="nls", cond=cond, n_samples=int(u.size - warmup),
+                     notes=notes, seconds=time.perf_counter() - t0, warmup=warmup,
+                     initial_state=state_name(initial_state), state_=st0,
+                     **errors(y[warmup:], y_hat[warmup:]))

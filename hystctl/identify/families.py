@@ -35,22 +35,32 @@ FITTERS: dict[str, str] = {
 
 def fit_family(kind: str, u, y, *, thresholds=None, n_operators=None, method="lsq",
                constraint="none", dt=None, seed=0, n_starts=None, max_iter=1000, input=None,
-               output=None, direction=None, rate_tau=0.0, free_first=False,
-               options: dict[str, Any] | None = None):
+               output=None, direction=None, rate_tau=0.0, free_first=False, warmup=0,
+               initial_state="zero", options: dict[str, Any] | None = None):
     """Fit a family kind with :func:`hystctl.identify.fit`'s keywords (module docstring).
+
+    ``warmup`` samples are run through the model but neither fitted nor scored;
+    ``initial_state`` is ``"zero"``, ``"input"`` (the family's own conventions, e.g. the
+    Preisach demagnetized states) or the model's state as an array; the families do not
+    estimate it (``"estimate"``: refused).
 
     Raises
     ------
     InputError
         An option the family does not take (named), or one given twice.
     """
+    if isinstance(initial_state, str) and initial_state not in ("zero", "input"):
+        raise InputError(f"initial_state: the {kind} family starts from 'zero' or 'input' (or a "
+                         f"given state), it does not estimate it ({initial_state!r}); use a "
+                         "warm-up instead")
     if rate_tau not in (0, 0.0, None):
         raise InputError(f"rate_tau: the {kind} family is rate independent; it takes no rate "
                          "filter")
     if free_first:
         raise InputError(f"free_first: the {kind} family has no free thresholds")
     opts = dict(options or {})
-    kw: dict[str, Any] = dict(method=method, input=input, output=output, direction=direction)
+    kw: dict[str, Any] = dict(method=method, input=input, output=output, direction=direction,
+                              warmup=warmup, initial_state=initial_state)
     if kind == "preisach":
         if n_operators is not None:
             if "n_levels" in opts and opts["n_levels"] != n_operators:

@@ -29,8 +29,16 @@ import numpy as np
 
 from hystctl.errors import DataError, InputError
 from hystctl.identify.linear import solve, solve_bounded, solve_constrained
+from hystctl.identify.prediction import check_warmup
 from hystctl.identify.result import FitResult, errors
-from hystctl.identify.signals import count, model_labels, refuse, training_signals
+from hystctl.identify.signals import (
+    count,
+    initial_ops,
+    model_labels,
+    refuse,
+    state_name,
+    training_signals,
+)
 from hystctl.identify.thresholds import uniform_thresholds
 from hystctl.limits import check_operators
 from hystctl.models.gpi import MAX_DEGREE, GPIModel
@@ -46,8 +54,9 @@ DEFAULT_DEGREE = 3
 SLOPE_POINTS = 64
 
 
-def _design(u: np.ndarray, r: np.ndarray, degree: int) -> tuple[np.ndarray, list[str], bool]:
-    P, _ = play(u, r)
+def _design(u: np.ndarray, r: np.ndarray, degree: int, state: np.ndarray
+            ) -> tuple[np.ndarray, list[str], bool]:
+    P, _ = play(u, r, state)
     merged = bool(r[0] == 0.0)
     powers = list(range(2 if merged else 1, degree + 1))
     A = np.empty((u.size, r.size + len(powers) + 1))
@@ -61,7 +70,8 @@ def _design(u: np.ndarray, r: np.ndarray, degree: int) -> tuple[np.ndarray, list
 
 def fit_gpi(u, y, *, thresholds=None, n_operators: int | None = None, degree: int | None = None,
             constraint: str = "none", method: str = "lsq", input=None, output=None,
-            direction: str | None = None, **unused) -> FitResult:
+            direction: str | None = None, warmup: int = 0, initial_state="zero",
+            **unused) -> FitResult:
     """Identify a generalized PI model (eq. G1) by linear least squares with fixed thresholds.
 
     Parameters
@@ -83,6 +93,10 @@ def fit_gpi(u, y, *, thresholds=None, n_operators: int | None = None, degree: in
         The only method (free thresholds: a later addition).
     input, output, direction
         Copied into the model.
+    warmup : int
+        Leading samples run through the plays but neither fitted nor scored.
+    initial_state : {"zero", "input"} or ndarray, shape (m,)
+        Play states before the first sample (:mod:`hystctl.operators` conventions).
 
     Returns
     -------
@@ -117,9 +131,11 @@ def fit_gpi(u, y, *, thresholds=None, n_operators: int | None = None, degree: in
     else:
         r = uniform_thresholds("pi", u, count(n_operators, "n_operators", DEFAULT_OPERATORS))
     check_operators(r.size, where="gpi thresholds", error=InputError)
-    A, names, merged = _design(u, r, d)
-    if u.size <= A.shape[1]:
-        raise InputError(f"input: {u.size} samples cannot determine {A.shape[1]} parameters")
+    s0 = initial_ops(r, float(u[0]), initial_state)
+    A, names, merged = _design(u, r, d, s0)
+    warmup = check_warmup(warmup, u.size, least=A.shape[1] + 1,
+                          what=f"fitted ({A.shape[1]} parameters need more samples than that)")
+    A, yf = A[warmup:], y[warmup:]
     dead = np.flatnonzero(np.einsum("ij,ij->j", A, A) == 0.0)
     if dead.size:
         raise DataError(f"thresholds: column {names[dead[0]]} is identically zero on this input "
@@ -129,17 +145,17 @@ def fit_gpi(u, y, *, thresholds=None, n_operators: int | None = None, degree: in
     lo, hi = float(u.min()), float(u.max())
     notes = []
     if constraint == "none":
-        x, cond = solve(A, y, names=names)
+        x, cond = solve(A, yf, names=names)
     else:
-        _, cond = solve(A, y, names=names)
+        _, cond = solve(A, yf, names=names)
         if constraint == "nonneg":
             lower = np.full(A.shape[1], -np.inf)
             lower[:m] = 0.0
-            x = solve_bounded(A, y, lower, np.full(A.shape[1], np.inf))
+            x = solve_bounded(A, yf, lower, np.full(A.shape[1], np.inf))
             notes.append("constraint nonneg: play weights >= 0")
         else:
             eps = 1e-3 * float(np.ptp(y)) / float(np.ptp(u))
-            x = _invertible(A, y, r, d, merged, lo, hi, eps)
+            x = _invertible(A, yf, r, d, merged, lo, hi, eps)
             notes.append(f"constraint invertible (slope >= {eps:.3g} on [{lo:g}, {hi:g}])")
     w = x[:m].copy()
     powers = x[m:-1]
@@ -160,10 +176,11 @@ def fit_gpi(u, y, *, thresholds=None, n_operators: int | None = None, degree: in
         except NotInvertibleError as exc:  # the constraint holds at the points, not between
             notes.append(f"not invertible between the constraint points: {exc.message}")
     model.notes = "; ".join(notes)
-    y_hat, _ = model.predict(u)
-    return FitResult(model_=model, method="lsq", cond=cond, n_samples=int(u.size),
+    y_hat, _ = model.predict(u, state=s0)
+    return FitResult(model_=model, method="lsq", cond=cond, n_samples=int(u.size - warmup),
                      notes="; ".join(notes), seconds=time.perf_counter() - t0,
-                     **errors(y, y_hat))
+                     warmup=warmup, initial_state=state_name(initial_state), state_=s0,
+                     **errors(y[warmup:], y_hat[warmup:]))
 
 
 def _invertible(A, y, r, d, merged, lo, hi, eps) -> np.ndarray:

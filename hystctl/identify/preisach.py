@@ -41,12 +41,12 @@ import time
 import numpy as np
 
 from hystctl.errors import InputError, RunError
+from hystctl.identify.prediction import check_warmup
 from hystctl.identify.result import FitResult, errors
-from hystctl.identify.signals import count, model_labels, refuse, training_signals
+from hystctl.identify.signals import count, model_labels, refuse, state_name, training_signals
 from hystctl.limits import check_operators
 from hystctl.models.preisach import (
     PreisachModel,
-    demagnetized,
     hysteron_index,
     n_hysterons,
     preisach_states,
@@ -122,17 +122,22 @@ def _check_grid(u: np.ndarray, lo: float, hi: float, K: int) -> None:
                     error=InputError)
 
 
-def _reduce(u, lo, h, t, K, y) -> np.ndarray:
-    """``R`` of the QR factorization of ``[G, 1, y]``, built block by block (module docstring)."""
+def _reduce(u, lo, h, t, K, y, g0, first: int = 0) -> np.ndarray:
+    """``R`` of the QR factorization of ``[G, 1, y]`` over the samples from ``first`` on,
+    built block by block from the hysteron states ``g0`` (module docstring)."""
     m = n_hysterons(K)
-    g = demagnetized(lo, lo + K * h, K, t, 0.0)
+    g = g0
     R = np.zeros((0, m + 2))
     for k0 in range(0, u.size, BLOCK):
         G, g = preisach_states(u[k0:k0 + BLOCK], lo, h, t, g, K)
+        skip = max(0, first - k0)
+        if skip >= G.shape[0]:
+            continue  # the warm-up: run, not fitted
+        G = G[skip:]
         blk = np.empty((G.shape[0], m + 2))
         blk[:, :m] = G
         blk[:, m] = 1.0
-        blk[:, m + 1] = y[k0:k0 + BLOCK]
+        blk[:, m + 1] = y[k0 + skip:k0 + BLOCK]
         R = np.linalg.qr(np.vstack([R, blk]), mode="r")
     if R.shape[0] < m + 2:  # fewer samples than columns (refused earlier; for safety)
         R = np.vstack([R, np.zeros((m + 2 - R.shape[0], m + 2))])
@@ -159,7 +164,7 @@ def _differences(K: int) -> np.ndarray:
 def fit_preisach(u, y, *, n_levels: int | None = None, input_range=None, smoothness: float = 0.0,
                  constraint: str = "nonneg", transition: float = 1.0, input=None, output=None,
                  direction: str | None = None, thresholds=None, method: str = "lsq",
-                 **unused) -> FitResult:
+                 warmup: int = 0, initial_state="zero", **unused) -> FitResult:
     """Identify a discrete Preisach model by non-negative least squares on a fixed grid.
 
     Parameters
@@ -182,6 +187,11 @@ def fit_preisach(u, y, *, n_levels: int | None = None, input_range=None, smoothn
     direction : {"forward", "inverse"}, optional
     thresholds, method
         Not offered by this family (refused when given / not ``"lsq"``).
+    warmup : int
+        Leading samples run through the hysterons but neither fitted nor scored.
+    initial_state : {"zero", "input"} or ndarray, shape (m,)
+        Hysteron states before the first sample: demagnetized about 0 or about ``u[0]``
+        (:mod:`hystctl.models.preisach`), or given values in [0, 1].
 
     Returns
     -------
@@ -224,8 +234,13 @@ def fit_preisach(u, y, *, n_levels: int | None = None, input_range=None, smoothn
     _check_grid(u, lo, hi, K)
     h = (hi - lo) / K
     m = n_hysterons(K)
+    warmup = check_warmup(warmup, u.size, least=m + 2,
+                          what=f"fitted ({m + 1} parameters need more samples than that)")
+    probe = PreisachModel(weights=np.zeros(m), input_range=(lo, hi), transition=transition)
+    g0 = (probe.initial_state(float(u[0]), initial_state) if isinstance(initial_state, str)
+          else probe.initial_state(float(u[0]), np.asarray(initial_state, dtype=float)))
 
-    R = _reduce(u, lo, h, transition, K, y)
+    R = _reduce(u, lo, h, transition, K, y, g0, first=warmup)
     A, c = R[: m + 1, : m + 1], R[: m + 1, m + 1]
     scale = np.sqrt(np.einsum("ij,ij->j", A, A))
     dead = np.flatnonzero(scale == 0.0)
@@ -242,7 +257,7 @@ def fit_preisach(u, y, *, n_levels: int | None = None, input_range=None, smoothn
     lower = np.zeros(m + 1)
     lower[m] = -np.inf
     if constraint == "invertible":
-        margin = 1e-3 * float(np.ptp(y)) / K
+        margin = 1e-3 * float(np.ptp(y[warmup:])) / K
         lower[[hysteron_index(i, i) for i in range(K)]] = margin
     upper = np.full(m + 1, np.inf)
     from scipy.optimize import lsq_linear
@@ -266,7 +281,8 @@ def fit_preisach(u, y, *, n_levels: int | None = None, input_range=None, smoothn
         notes.append(f"constraint invertible: diagonal weights >= {margin:.3g}")
     model = PreisachModel(weights=x[:m], input_range=(lo, hi), bias=float(x[m]),
                           transition=transition, notes="; ".join(notes), **labels)
-    y_hat, _ = model.predict(u)
-    e = errors(y, y_hat)
-    return FitResult(model_=model, method="nnls", cond=cond, n_samples=int(u.size),
-                     notes="; ".join(notes), seconds=time.perf_counter() - t0, **e)
+    y_hat, _ = model.predict(u, state=g0)
+    e = errors(y[warmup:], y_hat[warmup:])
+    return FitResult(model_=model, method="nnls", cond=cond, n_samples=int(u.size - warmup),
+                     notes="; ".join(notes), seconds=time.perf_counter() - t0, warmup=warmup,
+                     initial_state=state_name(initial_state), state_=g0, **e)

@@ -14,7 +14,7 @@ import numpy as np
 
 from hystctl.errors import InputError
 
-__all__ = ["training_signals", "model_labels", "refuse", "count"]
+__all__ = ["training_signals", "model_labels", "refuse", "count", "initial_ops", "state_name"]
 
 
 def _one(a, name: str) -> np.ndarray:
@@ -81,3 +81,21 @@ def count(value, name: str, default: int, *, lo: int = 1) -> int:
     if isinstance(value, bool) or not isinstance(value, int | np.integer) or value < lo:
         raise InputError(f"{name}: expected an integer >= {lo}, got {value!r}")
     return int(value)
+
+
+def state_name(initial_state) -> str:
+    """``"zero"``, ``"input"`` or ``"given"`` (an array), as :class:`~.result.FitResult` says."""
+    return initial_state if isinstance(initial_state, str) else "given"
+
+
+def initial_ops(r: np.ndarray, u0: float, initial_state) -> np.ndarray:
+    """Play-operator states before the first sample: a convention or given values."""
+    from hystctl.operators import initial_state as ops
+
+    if isinstance(initial_state, str):
+        return ops(r, u0, initial_state)
+    s = np.array(initial_state, dtype=float).ravel()
+    if s.shape != r.shape or not np.all(np.isfinite(s)):
+        raise InputError(f"initial_state: expected {r.size} finite operator states, got "
+                         f"{s.size} value(s)")
+    return s
