@@ -217,3 +217,25 @@ def test_twin_with_pi_physics_is_the_pi_model():
     _, s_rest = pi.predict(np.array([0.0]), state=s0)  # the twin rests at u_min first
     expect, _ = pi.predict(u, state=s_rest)
     np.testing.assert_allclose(y[1:], expect[:-1], rtol=0, atol=1e-12)
+
+
+@pytest.mark.parametrize("kind", sorted(MODELS))
+def test_fit_takes_a_warm_up_and_the_input_state(kind):
+    from reference import reversal_input
+
+    from hystctl.errors import InputError
+    from hystctl.identify import fit
+
+    m = MODELS[kind]()
+    u = reversal_input(6, 0.0, 10.0, n_reversals=80, per_unit=20.0, start=5.0)
+    y, _ = m.predict(u, state=m.initial_state(u[0], "input"))  # a record starting mid-range
+    opts = {"preisach": {"n_levels": 6, "input_range": (0.0, 10.0)},
+            "gpi": {"degree": 3}, "bouc_wen": {"substeps": 2}}[kind]
+    kw = {"thresholds": m.thresholds} if kind == "gpi" else {}
+    res = fit(kind, u, y, warmup=150, initial_state="input", options=opts, **kw)
+    assert res.warmup == 150 and res.n_samples == u.size - 150
+    assert res.initial_state == "input" and res.rms_pct < 1e-6
+    y_hat, _ = res.model_.predict(u, state=res.state_)
+    assert np.max(np.abs(y_hat - y)) < 1e-6 * np.ptp(y)
+    with pytest.raises(InputError, match="does not estimate"):
+        fit(kind, u, y, initial_state="estimate", options=opts, **kw)
