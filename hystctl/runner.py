@@ -136,7 +136,7 @@ def _identify(loaded, plant=None):
             fs.kind, uin[sel], uout[sel], thresholds=fs.thresholds, n_operators=fs.n_operators,
             method=fs.method, constraint=fs.constraint, dt=spec.dt, seed=seed,
             n_starts=fs.n_starts, max_iter=fs.max_iter, input=sin, output=sout,
-            direction=fs.direction, warmup=warm,
+            direction=fs.direction, warmup=warm, options=fs.options or None,
         )
     except HystctlError as exc:
         raise SpecError(f"{loaded.where('model', 'fit')}: model.fit: {exc.message}") from None
