@@ -107,6 +107,12 @@ def build_plant(plant_spec, *, where: str = "plant", limits=None, search: Path |
         raise SpecError(f"{where}: plant: {exc.message}") from None
     if limits is not None and names is not None and {"u_min", "u_max"} <= set(names):
         params["u_min"], params["u_max"] = float(limits[0]), float(limits[1])
+    # a plant that reads files (a replay's recording) finds relative paths from the spec's folder
+    for key in getattr(cls, "file_params", ()):
+        value = params.get(key)
+        if isinstance(value, str) and value and search is not None \
+                and not Path(value).is_absolute():
+            params[key] = str(Path(search) / value)
     return _construct(cls, params, where=where, what="plant", kind=plant_spec.kind)
 
 

@@ -229,6 +229,8 @@ PLANTS.add("dea_twin", "hystctl.plants.dea_twin:DEATwin",
            "simulated conical DEA of the DEA paper (MPIM-inverse hysteresis, creep, mode, noise)")
 PLANTS.add("piezo_twin", "hystctl.plants.piezo_twin:PiezoTwin",
            "simulated piezo stack of the piezo paper: voltage u and load F (Bouc-Wen, mode, noise)")
+PLANTS.add("replay", "hystctl.plants.replay:Replay",
+           "a recorded run (input and output columns of a data file) played back, open loop")
 
 #: controllers (a spec's ``controller:``)
 CONTROLLERS = Registry("controller", "hystctl.controllers.base:Controller", python=True)
@@ -270,6 +272,8 @@ SIGNALS.add("triangle", "hystctl.signals.kinds:Triangle",
             "low -> high -> low in one period, repeated (piezo Fig. 8)")
 SIGNALS.add("multi_loop", "hystctl.signals.kinds:MultiLoop",
             "one positive half sine per amplitude (piezo Fig. 4b)")
+SIGNALS.add("recorded", "hystctl.signals.recorded:Recorded",
+            "a column of a recording: a replay plant's own input, or path: + column:")
 
 #: report sections, one per paper, in the order ``hystctl report`` builds them
 SECTIONS = Registry("report section", "hystctl.report.section:Section")

@@ -102,11 +102,8 @@ def identify_model(loaded, *, plant=None, out: Path | None = None):
     seed = derive_seed(spec.seed, 0)
     t, u, y = _excite(plant, stage, spec.dt, seed)
     norm = plant.normalization
-    if norm is None:
-        raise SpecError(f"{loaded.where('model')}: model: identification in the paper's "
-                        f"normalized units needs a plant with a normalization; {plant.kind} "
-                        "has none")
-    u_n, y_n = norm.u_to_n(u), norm.y_to_n(y)
+    # a plant without normalized units (a replay of a recording) is identified in its own
+    u_n, y_n = (norm.u_to_n(u), norm.y_to_n(y)) if norm is not None else (u, y)
     mask = np.ones(t.size, dtype=bool)
     region = {"kind": "all", "t_start_s": float(t[0]), "t_end_s": float(t[-1] + spec.dt)}
     if stage.cycles is not None:
@@ -121,29 +118,38 @@ def identify_model(loaded, *, plant=None, out: Path | None = None):
         mask, region = _stable_mask(loaded, stage, t, y_n, spec.dt)
     region["samples_used"] = int(mask.sum())
     fs = stage.fit
-    v_sig = Signal("V", "normalized voltage")
-    d_sig = Signal("y", "normalized displacement")
+    if norm is not None:
+        v_sig = Signal("V", "normalized voltage")
+        d_sig = Signal("y", "normalized displacement")
+    else:
+        v_sig, d_sig = plant.inputs[0], plant.outputs[0]
     # DIHC (DEA Fig. 7): the inverse model maps displacement to voltage, so fit y_n -> V_n
     uin, uout = (y_n, u_n) if fs.direction == "inverse" else (u_n, y_n)
     sin, sout = (d_sig, v_sig) if fs.direction == "inverse" else (v_sig, d_sig)
-    # a contiguous window after a transition is fitted with that transition as warm-up: the
-    # model runs over it (its operators carry the true history), nothing there is fitted
-    idx = np.flatnonzero(mask)
-    contiguous = idx.size > 0 and idx[-1] - idx[0] + 1 == idx.size
-    warm = int(idx[0]) if contiguous and fs.method == "lsq" else 0
-    sel = slice(0, int(idx[-1]) + 1) if warm else mask
-    if warm:
-        region["warmup_samples"] = warm
+    # a contiguous window after a transition (or the stage's warm-up) is fitted with what
+    # comes before it as warm-up: the model runs over it, nothing there is fitted or scored
+    win = _fit_window(loaded, stage, t, mask)
+    if win.warmup:
+        region["warmup_samples"] = win.warmup
         region.pop("note", None)
+    region["scored"] = {"first": win.first, "last": win.last, "n": win.n,
+                        "t_first_s": float(t[win.first]), "t_last_s": float(t[win.last]),
+                        "warmup_s": float(stage.warmup), "initial_state": stage.initial_state}
+    mask = win.fitted
+    region["samples_used"] = win.n
     try:
         result = fit(
-            fs.kind, uin[sel], uout[sel], thresholds=fs.thresholds, n_operators=fs.n_operators,
-            method=fs.method, constraint=fs.constraint, dt=spec.dt, seed=seed,
-            n_starts=fs.n_starts, max_iter=fs.max_iter, input=sin, output=sout,
-            direction=fs.direction, warmup=warm,
+            fs.kind, uin[win.selection], uout[win.selection], thresholds=fs.thresholds,
+            n_operators=fs.n_operators, method=fs.method, constraint=fs.constraint,
+            dt=spec.dt, seed=seed, n_starts=fs.n_starts, max_iter=fs.max_iter, input=sin,
+            output=sout, direction=fs.direction, warmup=win.warmup,
+            initial_state=stage.initial_state,
         )
     except HystctlError as exc:
-        raise SpecError(f"{loaded.where('model', 'fit')}: model.fit: {exc.message}") from None
+        msg = exc.message
+        key = ("initial_state" if msg.startswith(("warmup/initial_state", "initial_state"))
+               else "warmup" if msg.startswith("warmup:") else "fit")
+        raise SpecError(f"{loaded.where('model', key)}: model.{key}: {exc.message}") from None
     if out is not None:
         from hystctl.runs import DataWriter
 
@@ -154,9 +160,25 @@ def identify_model(loaded, *, plant=None, out: Path | None = None):
         from hystctl.runs import write_json_atomic
 
         write_json_atomic(out / "fit.json", block)
-        with DataWriter(out / "data.csv", ("t", "u", "y", "u_n", "y_n", "used")) as w:
+        cols = ("t", "u", "y", "u_n", "y_n", "used") if norm is not None else (
+            "t", "u", "y", "used")
+        with DataWriter(out / "data.csv", cols) as w:
             w.append({"t": t, "u": u, "y": y, "u_n": u_n, "y_n": y_n, "used": mask})
     return result
+
+
+def _fit_window(loaded, stage, t, region):
+    """The identification's fit window (:func:`hystctl.identify.window.fit_window`) after the
+    stage's ``warmup`` seconds (the first sample at or after ``t[0] + warmup``, as ``hystctl
+    identify --warmup``)."""
+    from hystctl.identify.window import fit_window
+
+    warm = int(np.searchsorted(t, t[0] + stage.warmup, side="left")) if stage.warmup else 0
+    try:
+        return fit_window(region, warmup=warm, lsq=stage.fit.method == "lsq")
+    except HystctlError as exc:
+        raise SpecError(f"{loaded.where('model', 'warmup')}: model.warmup: {stage.warmup:g} s: "
+                        f"{exc.message.removeprefix('warmup: ')}") from None
 
 
 def _stable_mask(loaded, stage, t, y, dt):
@@ -211,8 +233,10 @@ def identify_spec(spec_path: str | Path, out: str | Path | None = None):
         A spec with ``model: {kind: identify, ...}``.
     out : str or Path, optional
         Output folder (default ``runs/<spec stem>/identify``): ``model.yaml`` (with the fit's
-        errors in its ``fit:`` block), ``fit.json`` (the same block) and ``data.csv``
-        (t [s], u [kV], y [mm], u_n, y_n normalized, used: 1 where the fit used the sample).
+        errors in its ``fit:`` block and, under ``region.scored``, the samples fitted and
+        scored), ``fit.json`` (the same block) and ``data.csv`` (t [s], u [kV], y [mm], u_n,
+        y_n normalized, used: 1 where the fit used the sample; a plant without normalized
+        units, such as a replay, is identified in its own units and has no u_n, y_n).
 
     Returns
     -------
@@ -403,17 +427,15 @@ def execute_run(run, out_dir: str | Path, model=None, *, on_chunk: Callable | No
                 on_chunk(n_done, n)
         score = None
         if controller is not None:
-            from hystctl.metrics import Settling
-            from hystctl.metrics import score as score_fn
+            from hystctl.runscore import tracking
 
-            score = score_fn(t, r, ys, frequency=s.frequency, cycles=s.score.cycles,
-                             settle=Settling(**s.score.settle.model_dump()))
-            f = s.frequency
-            score["t0"] = float(t[0] + score["cycles"][0] / f)
-            score["t1"] = float(t[0] + (score["cycles"][-1] + 1) / f)
-            meta["score"] = {k: score[k] for k in (
-                "e_rms_pct", "e_m_pct", "max_abs", "min_abs", "mean_abs", "window",
-                "n_samples", "steady", "settled_cycle", "band_pp", "drift_pp")}
+            score, meta["score"] = tracking(t, r, ys, s)
+        elif model is not None:  # issue 10: an open-loop run with a model: its prediction
+            from hystctl.runscore import prediction
+
+            score, meta["score"], pred = prediction(model, plant, t, exo, ys, s)
+            with DataWriter(folder / "prediction.csv", tuple(pred)) as pw:
+                pw.append(pred)
         writer.close()
         finish("COMPLETED")
         return _row(run, "COMPLETED", score=score, n=n_done)

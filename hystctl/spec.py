@@ -53,7 +53,7 @@ from typing import Annotated, Any, Literal, Union
 import numpy as np
 from pydantic import BaseModel, ConfigDict, Field, TypeAdapter, field_validator, model_validator
 
-from hystctl import builders
+from hystctl import builders, spec_recordings
 from hystctl.errors import HystctlError, SpecError
 from hystctl.identification import CRPIStageSpec
 from hystctl.registry import CONTROLLERS, MODELS, PLANTS, PYTHON_KIND, SIGNALS
@@ -146,6 +146,12 @@ class IdentifyStageSpec(_Strict):
     )
     drift_tol: float = Field(default=5e-4, gt=0, description="stable region: largest drift "
                              "between repetitions, fraction of the response range")
+    # issue 10: a recording that starts mid-history (hystctl.identify.fit's warmup/initial_state)
+    warmup: float = Field(default=0.0, ge=0, description="s at the start of the excitation "
+                          "the model runs over but that are neither fitted nor scored")
+    initial_state: Literal["zero", "input", "estimate"] = Field(
+        default="zero", description="operator states before the first sample "
+        "(hystctl.identify.initial)")
 
     @model_validator(mode="after")
     def _one_selection(self):
@@ -203,6 +209,12 @@ class ScoreSpec(_Strict):
 
     cycles: str | int | list[int] = "last"
     settle: SettleSpec = Field(default_factory=SettleSpec)
+    # issue 10: an open-loop run that names a model is scored by the model's prediction
+    warmup: float = Field(default=0.0, ge=0, description="drive with model: s the model runs "
+                          "over before its prediction is scored")
+    initial_state: Literal["zero", "input", "estimate"] = Field(
+        default="zero", description="drive with model: the model's operator states before "
+        "the first sample (hystctl.identify.predict)")
 
 
 class PrerollSpec(_Strict):
@@ -542,6 +554,7 @@ def _expand_raw(doc: YamlDoc) -> tuple[ExperimentSpec, list[RunSpec]]:
             fpath, msg = problem
             field_name = ".".join(fpath) or "(top level)"
             raise SpecError(f"{run_doc.where(fpath)}: {field_name}: {msg}")
+        spec_recordings.resolve(run_spec, run_doc)  # issue 10: recordings, replay plants
         if run_spec.signal is None:
             return run_spec, []  # identification only
         runs.append(
@@ -746,6 +759,10 @@ def _check_excitation(loaded: LoadedSpec, stage, plant=None) -> None:
             f"{doc.where(('model', 'excitation'))}: model.excitation: the voltage spans "
             f"[{v.min():.4g}, {v.max():.4g}] {unit}, outside the limits [{lo:g}, {hi:g}] {unit}"
         )
+    if stage.warmup > 0 and stage.warmup >= (v.size - 0.5) * s.dt:  # issue 10
+        raise SpecError(
+            f"{doc.where(('model', 'warmup'))}: model.warmup: {stage.warmup:g} s is not shorter "
+            f"than the excitation ({v.size * s.dt:g} s); nothing would be fitted")
 
 
 def excitation_duration(stage) -> float | None:

@@ -477,6 +477,9 @@ def identify(
         for t in _model_tables(result.model_):
             con.print(t)
         con.print(_fit_table(result))
+        con.print(f"scored: {result.n_samples} samples after a warm-up of {result.warmup} "
+                  f"samples run, not fitted; initial state {result.initial_state} (which "
+                  "samples: fit.json, region.scored)")
         return
 
     missing = [name for name, v in [("--data", data), ("--input", input_col),

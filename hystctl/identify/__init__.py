@@ -19,7 +19,8 @@ Modules: :mod:`~hystctl.identify.regressors` (regressor matrices, whole or by bl
 by block in O(p^2) memory), :mod:`~.constraints` (non-negative and invertible fits),
 :mod:`~.varpro` (free thresholds, variable projection), :mod:`~.multistart` (the DEA paper's
 procedure, for comparison), :mod:`~.initial` (initial operator states),
-:mod:`~.prediction`, :mod:`~.thresholds`, :mod:`~.result`.
+:mod:`~.prediction`, :mod:`~.thresholds`, :mod:`~.result`, :mod:`~.window` (which samples an
+identification stage fits after its warm-up).
 """
 
 from hystctl.identify.fitting import MAX_OPERATORS, fit

@@ -5,6 +5,8 @@
                          ``output``/``update`` (Python), ``compiled(dt)``, ``respond``
 :class:`DEATwin`         the DEA paper's conical DEA (MPIM-inverse hysteresis, creep,
                          mode, sensor noise, amplifier saturation)
+``replay``               a recorded run played back, open loop
+                         (:mod:`hystctl.plants.replay`)
 =======================  ============================================================
 
 The kinds are registered once, in :data:`hystctl.registry.PLANTS`.

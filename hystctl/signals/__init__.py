@@ -1,6 +1,6 @@
 """References and excitations: waveforms (:mod:`~hystctl.signals.waveforms`) and the signal
-kinds a spec names (:mod:`~hystctl.signals.kinds`, registered in
-:data:`hystctl.registry.SIGNALS`).
+kinds a spec names (:mod:`~hystctl.signals.kinds`, and :mod:`~hystctl.signals.recorded`: a
+column of a recording; registered in :data:`hystctl.registry.SIGNALS`).
 
 The waveform functions are re-exported here: ``from hystctl.signals import sine, staircase``.
 """
