@@ -37,6 +37,8 @@ __all__ = [
     "identify_model",
     "execute_run",
     "preroll",
+    "preroll_reference",
+    "summary_row",
     "failed_runs",
     "raise_on_failures",
     "data_columns",
@@ -332,6 +334,11 @@ def _row(run, status: str, *, score=None, n=0, error: str | None = None) -> dict
     }
 
 
+#: a run's summary row from its spec, status and score (also the rows of imported runs,
+#: :mod:`hystctl.imports`)
+summary_row = _row
+
+
 def execute_run(run, out_dir: str | Path, model=None, *, on_chunk: Callable | None = None):
     """Simulate one run into ``out_dir/<run_id>/`` and return its summary row.
 
@@ -469,16 +476,10 @@ def preroll(plant, controller, r, dt: float, *, ramp: float, hold: float, exo=No
     from hystctl.spec import derive_seed
 
     exo_all = dict(exo or {})
-    n_ramp = int(round(ramp / dt))
-    n_hold = int(round(hold / dt))
-    if n_ramp + n_hold == 0:
+    pre = preroll_reference(plant, r, dt, ramp=ramp, hold=hold)
+    if pre.size == 0:
         return None, {"ramp_s": 0.0, "hold_s": 0.0, "samples": 0}
-    rest = float(np.asarray(plant.output(plant.initial_state(),
-                                         np.zeros(max(plant.n_noise, 1))))[0])
     r0 = float(r[0])
-    k = np.arange(n_ramp)
-    rise = rest + (r0 - rest) * 0.5 * (1.0 - np.cos(np.pi * k / max(n_ramp, 1)))
-    pre = np.concatenate([rise, np.full(n_hold, r0)])
     exo = {name: np.full(pre.size, float(v[0])) for name, v in exo_all.items()}
     pre_seed = derive_seed(seed, 2)
     res, st = simulate(plant, controller, pre, dt, seed=pre_seed, state=None, exo=exo or None)
@@ -487,6 +488,21 @@ def preroll(plant, controller, r, dt: float, *, ramp: float, hold: float, exo=No
             "samples": int(pre.size), "seed": int(pre_seed), "reference_start": r0,
             "output_at_end": y_end, "error_at_end": r0 - y_end}
     return LoopState(st.plant, st.controller, 0, int(seed), st.u_last), info
+
+
+def preroll_reference(plant, r, dt: float, *, ramp: float, hold: float) -> np.ndarray:
+    """The pre-roll's reference: a half-cosine from the plant's rest output to ``r[0]`` in
+    ``ramp`` s, then ``r[0]`` for ``hold`` s (shape (n_ramp + n_hold,), output units)."""
+    n_ramp = int(round(ramp / dt))
+    n_hold = int(round(hold / dt))
+    if n_ramp + n_hold == 0:
+        return np.zeros(0)
+    rest = float(np.asarray(plant.output(plant.initial_state(),
+                                         np.zeros(max(plant.n_noise, 1))))[0])
+    r0 = float(r[0])
+    k = np.arange(n_ramp)
+    rise = rest + (r0 - rest) * 0.5 * (1.0 - np.cos(np.pi * k / max(n_ramp, 1)))
+    return np.concatenate([rise, np.full(n_hold, r0)])
 
 
 def _default_units(plant) -> str | None:

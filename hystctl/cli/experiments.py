@@ -8,6 +8,7 @@ from typing import Annotated
 import typer
 
 from hystctl.cli.app import app, console, handle_errors, print_error
+from hystctl.cli.imports import ExportFormat, check_before_track, export_after_track
 
 __all__ = ["validate_spec", "track"]
 
@@ -68,6 +69,23 @@ def track(
         typer.Option("--jobs", min=1, help="Worker processes (default: all cores)."),
     ] = None,
     quiet: Annotated[bool, typer.Option("--quiet", help="No progress bar or table (CI).")] = False,
+    # issue 10: rigs that play waveforms (hystctl.export; the options in hystctl.cli.imports)
+    export: Annotated[
+        list[ExportFormat] | None,
+        typer.Option("--export", help="Also write each run's command as a waveform file a rig "
+                     "plays: csv (t,u), twocol (time, generator volts), arb (Keysight "
+                     "33500B/33600A); repeatable. Feedforward experiments only."),
+    ] = None,
+    export_rate: Annotated[
+        float | None,
+        typer.Option("--export-rate", help="The rig's sample rate in Hz, a whole multiple of "
+                     "1/dt (default 1/dt)."),
+    ] = None,
+    amplifier_gain: Annotated[
+        float,
+        typer.Option("--amplifier-gain", help="Plant input units per generator volt, for "
+                     "twocol and arb (e.g. 2 for a 2 kV/V amplifier, kV).")
+    ] = 1.0,
 ) -> None:
     """Run every run of an experiment spec into a run folder.
 
@@ -76,10 +94,16 @@ def track(
     and normalized columns, written as the run goes) and `meta.json` (resolved spec, versions,
     seed, status, timing). Ctrl-C stops cleanly (exit code 130, data kept); a failed run is
     marked FAILED, the others complete, and the exit code is 1.
+
+    With --export, every completed run's folder also gets its command as waveform files at
+    the rig's rate (waveform.csv, waveform_tv.csv, waveform.arb; waveform.json says what was
+    written); a controller with feedback is refused before anything runs.
     """
     from hystctl.runner import raise_on_failures, run_spec
 
     out = out if out is not None else Path("runs") / spec.stem
+    if export:
+        check_before_track(spec, export, export_rate, amplifier_gain)
     try:
         from hystctl.cli.progress import SampleBar
 
@@ -104,4 +128,6 @@ def track(
                       em if em is not None else f"{row.e_m_pct:.3f}", row.status)
         con.print(t)
     con.print(f"wrote {out / 'summary.csv'} ({len(summary)} run(s))")
+    if export:
+        export_after_track(out, summary, export, export_rate, amplifier_gain)
     raise_on_failures(summary)

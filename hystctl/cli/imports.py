@@ -1,0 +1,124 @@
+"""Rig commands: ``import`` (a measured response back into a run folder) and ``track``'s
+``--export`` of waveform files (:mod:`hystctl.export`, :mod:`hystctl.imports`)."""
+
+from __future__ import annotations
+
+from enum import StrEnum
+from pathlib import Path
+from typing import Annotated
+
+import typer
+
+from hystctl.cli.app import app, console, handle_errors
+from hystctl.cli.models import DecimalSep, FieldSep, TimeUnit
+
+__all__ = ["import_run", "ExportFormat", "export_after_track", "check_before_track"]
+
+
+class ExportFormat(StrEnum):
+    """Waveform files ``track --export`` writes (:mod:`hystctl.rigfiles`)."""
+
+    csv = "csv"
+    twocol = "twocol"
+    arb = "arb"
+
+
+def check_before_track(spec: Path, formats, rate: float | None, gain: float) -> None:
+    """``track --export``'s checks that need no run (exit 2 before anything runs)."""
+    from hystctl.export import check_export
+
+    check_export(spec, [f.value for f in formats], rate, gain)
+
+
+def export_after_track(out: Path, summary, formats, rate: float | None, gain: float) -> None:
+    """Write the waveform files of every completed run of ``out`` and say so."""
+    from hystctl.export import export_run
+
+    con = console()
+    for run, status in zip(summary["run"], summary["status"], strict=True):
+        if status != "COMPLETED":
+            continue
+        doc = export_run(out / str(run), [f.value for f in formats], rate=rate, gain=gain)
+        files = ", ".join(doc["files"].values())
+        pre = (f", the first {doc['preroll_points']} the pre-roll" if doc["preroll_points"]
+               else "")
+        con.print(f"exported {out / str(run)}: {files} ({doc['points']} points at "
+                  f"{doc['rate_hz']:g} Hz{pre}; generator {doc['generator_volts'][0]:.6g}.."
+                  f"{doc['generator_volts'][1]:.6g} V at gain {doc['amplifier_gain']:g} "
+                  f"{doc['unit']}/V)")
+
+
+@app.command("import")
+@handle_errors
+def import_run(
+    run: Annotated[
+        Path,
+        typer.Argument(help="The run folder whose command the rig played (DIR/RUN-ID of "
+                       "hystctl track).", exists=True, file_okay=False, show_default=False),
+    ],
+    data: Annotated[
+        Path,
+        typer.Option("--data", help="The measured record (CSV/TSV, .mat, .npz).", exists=True,
+                     dir_okay=False),
+    ],
+    output_col: Annotated[
+        str, typer.Option("--output", help="Column of the measured output (name, 0-based "
+                          "index, .mat variable).")
+    ],
+    out: Annotated[Path, typer.Option("--out", help="A new folder for the imported run.")],
+    input_col: Annotated[
+        str | None,
+        typer.Option("--input", help="Column of the applied input as recorded (any scale); "
+                     "aligned on when given, else the output is aligned with the twin's."),
+    ] = None,
+    time: Annotated[str | None, typer.Option("--time", help="Time column of the record.")
+                    ] = None,
+    sample_rate: Annotated[
+        float | None, typer.Option("--sample-rate", help="Samples per second (Hz) of a record "
+                                   "without a time column.")
+    ] = None,
+    time_unit: Annotated[TimeUnit, typer.Option("--time-unit", help="Unit of the --time "
+                                                 "column.")] = TimeUnit.s,
+    decimal: Annotated[DecimalSep, typer.Option("--decimal", help="Decimal separator: auto, "
+                                                "'.' or ','.")] = DecimalSep.auto,
+    delimiter: Annotated[FieldSep, typer.Option("--delimiter", help="Field separator (auto: "
+                                                "tab, ';', ',', else white space).")
+                         ] = FieldSep.auto,
+    encoding: Annotated[str, typer.Option("--encoding", help="Text encoding.")] = "utf-8",
+    max_lag: Annotated[
+        float | None, typer.Option("--max-lag", help="Largest lag searched, s (default: any "
+                                   "at which the waveform fits in the record).")
+    ] = None,
+    min_correlation: Annotated[
+        float | None, typer.Option("--min-correlation", help="Least correlation at the lag "
+                                   "(default 0.9).")
+    ] = None,
+) -> None:
+    """Take a rig's measured response back: align it with the run's command, score it.
+
+    The record (from before the trigger to after the waveform's end) is aligned by
+    cross-correlation, of the recorded input with the command played (--input) or of the
+    measured output with the twin's simulated one; the lag is reported in samples and
+    seconds. The run's samples are then scored as hystctl track scores a run and written
+    to OUT/summary.csv and OUT/RUN-ID/ (data.csv, meta.json with the lag).
+    """
+    from hystctl.imports import import_response
+
+    res = import_response(run, data, output=output_col, input=input_col, time=time,
+                          sample_rate=sample_rate, time_unit=time_unit.value,
+                          decimal=decimal.value, delimiter=delimiter.value, encoding=encoding,
+                          max_lag=max_lag,
+                          min_correlation=min_correlation, out=out)
+    imp = res.meta["imported"]
+    a = imp["alignment"]
+    con = console()
+    con.print(f"aligned the measured {imp['aligned_on']} of {data} with {imp['against']}: lag "
+              f"{a['lag_samples']} samples ({a['lag_s']:.9g} s), correlation "
+              f"{a['correlation']:.6f}; the run starts at t = {imp['run_starts_at_s']:.9g} s "
+              "of the record")
+    if res.get("e_rms_pct") is not None:
+        what = "prediction" if res.meta.get("score", {}).get("kind") == "prediction" else \
+            "tracking"
+        con.print(f"{what} error of run {res['run']}: e_rms {res['e_rms_pct']:.4f} %, e_m "
+                  f"{res['e_m_pct']:.4f} % ({res['n_scored']} samples scored)")
+    con.print(f"wrote {out / 'summary.csv'} and {res.folder}")
