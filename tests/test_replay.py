@@ -274,3 +274,33 @@ def test_bad_replay_specs(tmp_path, monkeypatch, case, tail, subs, needles):
         for needle in needles:
             assert needle in res.output, (needle, res.output)
     assert not (tmp_path / "out").exists()
+
+
+@pytest.mark.parametrize("version", ["v5", "v7.3"])
+def test_replay_of_a_mat_recording_identifies_table_2(tmp_path, version):
+    """A recorded .mat file (MATLAB's own layouts) replayed and identified from a spec."""
+    import scipy.io
+    from measured import pi_recording, write_mat73
+
+    t, u, z = pi_recording(12_000)
+    if version == "v5":
+        scipy.io.savemat(tmp_path / "rec.mat", {"t": t[:, None], "u": u[:, None],
+                                                 "z": z[:, None]})
+        names = "u: u, y: z, time: t"
+    else:
+        write_mat73(tmp_path / "rec.mat", {"rec": {"t": t, "u": u, "z": z}})
+        names = "u: rec.u, y: rec.z, time: rec.t"
+    spec = _spec(tmp_path, "s.yaml", f"""\
+experiment: mat-replay
+plant: {{kind: replay, params: {{path: rec.mat, {names}, u_unit: V, y_unit: um}}}}
+dt: 0.0002
+model:
+  kind: identify
+  excitation: {{kind: recorded}}
+  fit: {{kind: pi, direction: forward, thresholds: {T2_R}}}
+""")
+    res = cli("identify", spec, "--out", tmp_path / "id")
+    assert res.exit_code == 0, res.output
+    doc = yaml.safe_load((tmp_path / "id" / "model.yaml").read_text())
+    np.testing.assert_allclose(doc["weights"], T2_W, rtol=0, atol=1e-9)
+    assert doc["output"] == {"name": "y", "unit": "um"} and doc["fit"]["n_samples"] == 12_000
