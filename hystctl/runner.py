@@ -442,7 +442,8 @@ def execute_run(run, out_dir: str | Path, model=None, *, on_chunk: Callable | No
 
             score, meta["score"], pred = prediction(model, plant, t, exo, ys, s)
             with DataWriter(folder / "prediction.csv", tuple(pred)) as pw:
-                pw.append(pred)
+                for a in range(0, n, step):  # by chunks: the formatting buffer stays small
+                    pw.append({k: v[a:a + step] for k, v in pred.items()})
         writer.close()
         finish("COMPLETED")
         return _row(run, "COMPLETED", score=score, n=n_done)

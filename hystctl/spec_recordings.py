@@ -12,9 +12,9 @@ fields are validated and before anything is built or run. It
 3. attaches every ``recorded`` signal's values (:class:`hystctl.signals.recorded.Recorded`):
    the replay plant's input column, or ``path:``/``column:`` of another file (from the spec's
    folder), after checking that the spec's ``dt`` is the recording's sample time;
-4. checks the scoring of a drive run by its model's prediction (``score.warmup``,
-   ``score.initial_state``): only a drive run that names a model is scored that way, and the
-   warm-up must leave samples to score.
+4. checks the scoring: a recorded reference needs its ``period:`` (a tracking run is scored
+   over cycles), and only a drive run that names a model is scored by the model's prediction
+   (``score.warmup``, ``score.initial_state``), with a warm-up that leaves samples to score.
 
 Every problem is one :class:`~hystctl.errors.SpecError` naming the spec's ``file:line`` and
 the field; the files' own problems (a missing column, decimal commas read as points, a time
@@ -86,6 +86,12 @@ def resolve(spec, doc) -> None:
     if replay:
         _replay_inputs(spec, doc, fields)
     recorded = [(path, sig) for path, sig in fields if sig.kind == "recorded"]
+    for path, sig in recorded:
+        if path == ("reference",) and sig.period is None:
+            raise SpecError(
+                f"{doc.where(('reference', 'kind'))}: reference.period: a tracking run is "
+                "scored over whole cycles of its reference (score.cycles); give the recorded "
+                "reference's period: [s]")
     plant = None
     for path, sig in recorded:
         if sig.path is None:

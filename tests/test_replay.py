@@ -304,3 +304,38 @@ model:
     doc = yaml.safe_load((tmp_path / "id" / "model.yaml").read_text())
     np.testing.assert_allclose(doc["weights"], T2_W, rtol=0, atol=1e-9)
     assert doc["output"] == {"name": "y", "unit": "um"} and doc["fit"]["n_samples"] == 12_000
+
+
+def test_a_recorded_reference_tracks_as_the_sine_it_holds(tmp_path):
+    """A reference read from a file (with its period) gives the run of the analytic sine."""
+    from hystctl.signals import sine
+
+    t = np.arange(2000) * 1e-3
+    r = sine(t, amplitude=0.4, offset=0.5, frequency=1.0, phase=-np.pi / 2)
+    pd.DataFrame({"t": t, "r": r}).to_csv(tmp_path / "traj.csv", index=False)
+    base = """\
+experiment: ref
+plant: {kind: dea_twin}
+seed: 3
+dt: 0.001
+model: {kind: mpim, direction: inverse, thresholds: [0.0, 0.1, 0.2, 0.4, 0.9],
+        weights: [-0.7243, -0.1067, -0.115, -0.0415, -0.0435], poly: [-0.2657, 2.1901, 0.0012]}
+controller: {kind: feedforward}
+"""
+    _spec(tmp_path, "sine.yaml", base + "reference: {kind: sine, units: normalized, amplitude: "
+          "0.4, offset: 0.5, frequency: 1.0}\ncycles: 2\n")
+    _spec(tmp_path, "rec.yaml", base + "reference: {kind: recorded, path: traj.csv, column: r, "
+          "time: t, units: normalized, period: 1.0}\n")
+    _spec(tmp_path, "noperiod.yaml", base + "reference: {kind: recorded, path: traj.csv, "
+          "column: r, time: t, units: normalized}\n")
+    for name in ("sine", "rec"):
+        res = cli("track", tmp_path / f"{name}.yaml", "--out", tmp_path / name, "--jobs", "1",
+                  "--quiet")
+        assert res.exit_code == 0, res.output
+    a = pd.read_csv(tmp_path / "sine" / "summary.csv")
+    b = pd.read_csv(tmp_path / "rec" / "summary.csv")
+    for col in ("e_rms_pct", "e_m_pct", "max_abs", "n_scored", "frequency_hz"):
+        assert a[col][0] == b[col][0], col
+    res = cli("validate", tmp_path / "noperiod.yaml")
+    assert res.exit_code == 2 and "noperiod.yaml:8: reference.period: a tracking run" in \
+        res.output
