@@ -118,7 +118,6 @@ def identify_model(loaded, *, plant=None, out: Path | None = None):
         region = {"kind": "cycles", "cycles": stage.cycles}
     elif stage.region == "stable":
         mask, region = _stable_mask(loaded, stage, t, y_n, spec.dt)
-    region["samples_used"] = int(mask.sum())
     fs = stage.fit
     if norm is not None:
         v_sig = Signal("V", "normalized voltage")

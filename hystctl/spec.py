@@ -38,7 +38,9 @@ time that resolves the fastest reference component with fewer than
 least that keeps the sampled sine's peak error below 1.3 % of its amplitude), limits outside
 the plant's amplifier range, a drive voltage or a feedforward voltage outside the limits, a
 normalized reference outside [0, 1], a model that cannot be inverted on the reference's
-range, and a scoring window outside the run.
+range, and a scoring window outside the run. Measured data (a ``replay`` plant, ``recorded``
+signals, a model's prediction as an open-loop run's score) is checked and attached when the
+spec is loaded, by :mod:`hystctl.spec_recordings`.
 """
 
 from __future__ import annotations
