@@ -231,6 +231,8 @@ PLANTS.add("piezo_twin", "hystctl.plants.piezo_twin:PiezoTwin",
            "simulated piezo stack of the piezo paper: voltage u and load F (Bouc-Wen, mode, noise)")
 PLANTS.add("hysteresis_twin", "hystctl.plants.hysteresis_twin:HysteresisTwin",
            "a rate-independent hysteresis model as the physics (gpi, preisach, bouc_wen, pi)")
+PLANTS.add("replay", "hystctl.plants.replay:Replay",
+           "a recorded run (input and output columns of a data file) played back, open loop")
 
 #: controllers (a spec's ``controller:``)
 CONTROLLERS = Registry("controller", "hystctl.controllers.base:Controller", python=True)
@@ -278,6 +280,8 @@ SIGNALS.add("triangle", "hystctl.signals.kinds:Triangle",
             "low -> high -> low in one period, repeated (piezo Fig. 8)")
 SIGNALS.add("multi_loop", "hystctl.signals.kinds:MultiLoop",
             "one positive half sine per amplitude (piezo Fig. 4b)")
+SIGNALS.add("recorded", "hystctl.signals.recorded:Recorded",
+            "a column of a recording: a replay plant's own input, or path: + column:")
 
 #: report sections, one per paper, in the order ``hystctl report`` builds them
 SECTIONS = Registry("report section", "hystctl.report.section:Section")

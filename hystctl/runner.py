@@ -39,6 +39,8 @@ __all__ = [
     "identify_model",
     "execute_run",
     "preroll",
+    "preroll_reference",
+    "summary_row",
     "failed_runs",
     "raise_on_failures",
     "data_columns",
@@ -98,11 +100,8 @@ def _identify(loaded, plant=None):
     seed = derive_seed(spec.seed, 0)
     t, u, y = _excite(plant, stage, spec.dt, seed)
     norm = plant.normalization
-    if norm is None:
-        raise SpecError(f"{loaded.where('model')}: model: identification in the paper's "
-                        f"normalized units needs a plant with a normalization; {plant.kind} "
-                        "has none")
-    u_n, y_n = norm.u_to_n(u), norm.y_to_n(y)
+    # a plant without normalized units (a replay of a recording) is identified in its own
+    u_n, y_n = (norm.u_to_n(u), norm.y_to_n(y)) if norm is not None else (u, y)
     mask = np.ones(t.size, dtype=bool)
     region = {"kind": "all", "t_start_s": float(t[0]), "t_end_s": float(t[-1] + spec.dt)}
     if stage.cycles is not None:
@@ -115,32 +114,44 @@ def _identify(loaded, plant=None):
         region = {"kind": "cycles", "cycles": stage.cycles}
     elif stage.region == "stable":
         mask, region = _stable_mask(loaded, stage, t, y_n, spec.dt)
-    region["samples_used"] = int(mask.sum())
     fs = stage.fit
-    v_sig = Signal("V", "normalized voltage")
-    d_sig = Signal("y", "normalized displacement")
+    if norm is not None:
+        v_sig = Signal("V", "normalized voltage")
+        d_sig = Signal("y", "normalized displacement")
+    else:
+        v_sig, d_sig = plant.inputs[0], plant.outputs[0]
     # DIHC (DEA Fig. 7): the inverse model maps displacement to voltage, so fit y_n -> V_n
     uin, uout = (y_n, u_n) if fs.direction == "inverse" else (u_n, y_n)
     sin, sout = (d_sig, v_sig) if fs.direction == "inverse" else (v_sig, d_sig)
-    # a contiguous window after a transition is fitted with that transition as warm-up: the
-    # model runs over it (its operators carry the true history), nothing there is fitted
-    idx = np.flatnonzero(mask)
-    contiguous = idx.size > 0 and idx[-1] - idx[0] + 1 == idx.size
-    warm = int(idx[0]) if contiguous and fs.method == "lsq" else 0
-    sel = slice(0, int(idx[-1]) + 1) if warm else mask
-    if warm:
-        region["warmup_samples"] = warm
+    # a contiguous window after a transition (or the stage's warm-up) is fitted with what
+    # comes before it as warm-up: the model runs over it, nothing there is fitted or scored
+    win = _fit_window(loaded, stage, t, mask)
+    if win.warmup:
+        region["warmup_samples"] = win.warmup
         region.pop("note", None)
+    region["scored"] = {"first": win.first, "last": win.last, "n": win.n,
+                        "t_first_s": float(t[win.first]), "t_last_s": float(t[win.last]),
+                        "warmup_s": float(stage.warmup), "initial_state": stage.initial_state}
+    mask = win.fitted
+    region["samples_used"] = win.n
     try:
         result = fit(
-            fs.kind, uin[sel], uout[sel], thresholds=fs.thresholds, n_operators=fs.n_operators,
-            method=fs.method, constraint=fs.constraint, dt=spec.dt, seed=seed,
-            n_starts=fs.n_starts, max_iter=fs.max_iter, input=sin, output=sout,
-            direction=fs.direction, warmup=warm, options=fs.options or None,
+            fs.kind, uin[win.selection], uout[win.selection], thresholds=fs.thresholds,
+            n_operators=fs.n_operators, method=fs.method, constraint=fs.constraint,
+            dt=spec.dt, seed=seed, n_starts=fs.n_starts, max_iter=fs.max_iter, input=sin,
+            output=sout, direction=fs.direction, warmup=win.warmup,
+            initial_state=stage.initial_state, options=fs.options or None,
         )
     except HystctlError as exc:
-        raise SpecError(f"{loaded.where('model', 'fit')}: model.fit: {exc.message}") from None
-    return result, {"t": t, "u": u, "y": y, "u_n": u_n, "y_n": y_n, "used": mask}, region
+        msg = exc.message
+        key = ("initial_state" if msg.startswith(("warmup/initial_state", "initial_state"))
+               else "warmup" if msg.startswith("warmup:") else "fit")
+        raise SpecError(f"{loaded.where('model', key)}: model.{key}: {exc.message}") from None
+    table = {"t": t, "u": u, "y": y}
+    if norm is not None:  # a plant in its own units (a replay) has no normalized columns
+        table.update(u_n=u_n, y_n=y_n)
+    table["used"] = mask
+    return result, table, region
 
 
 def _write_identification(out: Path, result, table, region) -> None:
@@ -159,8 +170,9 @@ def _write_identification(out: Path, result, table, region) -> None:
 
     with io_errors(out, "create the folder"):
         out.mkdir(parents=True, exist_ok=True)
-    block = np.column_stack([np.asarray(table[c], dtype=float) for c in _IDENTIFY_COLUMNS])
-    data = (",".join(_IDENTIFY_COLUMNS) + "\n").encode() + format_block(block)
+    cols = [c for c in _IDENTIFY_COLUMNS if c in table]  # no u_n, y_n in a plant's own units
+    block = np.column_stack([np.asarray(table[c], dtype=float) for c in cols])
+    data = (",".join(cols) + "\n").encode() + format_block(block)
     fit = {**result.to_dict(), "region": region}
     texts = {"data.csv": data, "fit.json": json_text(fit),
              "model.yaml": model_text(result.model_, fit=fit)}
@@ -203,6 +215,20 @@ def identify_model(loaded, *, plant=None, out: Path | None = None):
     if out is not None:
         _write_identification(Path(out), result, table, region)
     return result
+
+
+def _fit_window(loaded, stage, t, region):
+    """The identification's fit window (:func:`hystctl.identify.window.fit_window`) after the
+    stage's ``warmup`` seconds (the first sample at or after ``t[0] + warmup``, as ``hystctl
+    identify --warmup``)."""
+    from hystctl.identify.window import fit_window
+
+    warm = int(np.searchsorted(t, t[0] + stage.warmup, side="left")) if stage.warmup else 0
+    try:
+        return fit_window(region, warmup=warm, lsq=stage.fit.method == "lsq")
+    except HystctlError as exc:
+        raise SpecError(f"{loaded.where('model', 'warmup')}: model.warmup: {stage.warmup:g} s: "
+                        f"{exc.message.removeprefix('warmup: ')}") from None
 
 
 def _stable_mask(loaded, stage, t, y, dt):
@@ -263,8 +289,10 @@ def identify_spec(spec_path: str | Path, out: str | Path | None = None, *, force
         A spec with ``model: {kind: identify, ...}``.
     out : str or Path, optional
         Output folder (default ``runs/<spec stem>/identify``): ``model.yaml`` (with the fit's
-        errors in its ``fit:`` block), ``fit.json`` (the same block) and ``data.csv``
-        (t [s], u [kV], y [mm], u_n, y_n normalized, used: 1 where the fit used the sample).
+        errors in its ``fit:`` block and, under ``region.scored``, the samples fitted and
+        scored), ``fit.json`` (the same block) and ``data.csv`` (t [s], u [kV], y [mm], u_n,
+        y_n normalized, used: 1 where the fit used the sample; a plant without normalized
+        units, such as a replay, is identified in its own units and has no u_n, y_n).
     force : bool
         Replace an earlier result, or write into a folder that is not hystctl's
         (``--force``; an input is never replaced).
@@ -611,6 +639,10 @@ def _row(run, status: str, *, score=None, n=0, error: str | None = None) -> dict
 #: read-only, permission): the others would fail the same way, so track stops there
 _IO_FAULT = "_io_fault"
 
+#: a run's summary row from its spec, status and score (also the rows of imported runs,
+#: :mod:`hystctl.imports`)
+summary_row = _row
+
 
 def execute_run(run, out_dir: str | Path, model=None, *, on_chunk: Callable | None = None):
     """Simulate one run into ``out_dir/<run_id>/`` and return its summary row.
@@ -718,17 +750,16 @@ def execute_run(run, out_dir: str | Path, model=None, *, on_chunk: Callable | No
                 on_chunk(writer.rows, n)
         score = None
         if controller is not None:
-            from hystctl.metrics import Settling
-            from hystctl.metrics import score as score_fn
+            from hystctl.runscore import tracking
 
-            score = score_fn(t, r, ys, frequency=s.frequency, cycles=s.score.cycles,
-                             settle=Settling(**s.score.settle.model_dump()))
-            f = s.frequency
-            score["t0"] = float(t[0] + score["cycles"][0] / f)
-            score["t1"] = float(t[0] + (score["cycles"][-1] + 1) / f)
-            meta["score"] = {k: score[k] for k in (
-                "e_rms_pct", "e_m_pct", "max_abs", "min_abs", "mean_abs", "window",
-                "n_samples", "steady", "settled_cycle", "band_pp", "drift_pp")}
+            score, meta["score"] = tracking(t, r, ys, s)
+        elif model is not None:  # issue 10: an open-loop run with a model: its prediction
+            from hystctl.runscore import prediction
+
+            score, meta["score"], pred = prediction(model, plant, t, exo, ys, s)
+            with DataWriter(folder / "prediction.csv", tuple(pred)) as pw:
+                for a in range(0, n, step):  # by chunks: the formatting buffer stays small
+                    pw.append({k: v[a:a + step] for k, v in pred.items()})
         writer.close()
         row = _row(run, "COMPLETED", score=score, n=writer.rows)
         finish("COMPLETED", row=row)
@@ -791,16 +822,10 @@ def preroll(plant, controller, r, dt: float, *, ramp: float, hold: float, exo=No
     from hystctl.spec import derive_seed
 
     exo_all = dict(exo or {})
-    n_ramp = int(round(ramp / dt))
-    n_hold = int(round(hold / dt))
-    if n_ramp + n_hold == 0:
+    pre = preroll_reference(plant, r, dt, ramp=ramp, hold=hold)
+    if pre.size == 0:
         return None, {"ramp_s": 0.0, "hold_s": 0.0, "samples": 0}
-    rest = float(np.asarray(plant.output(plant.initial_state(),
-                                         np.zeros(max(plant.n_noise, 1))))[0])
     r0 = float(r[0])
-    k = np.arange(n_ramp)
-    rise = rest + (r0 - rest) * 0.5 * (1.0 - np.cos(np.pi * k / max(n_ramp, 1)))
-    pre = np.concatenate([rise, np.full(n_hold, r0)])
     exo = {name: np.full(pre.size, float(v[0])) for name, v in exo_all.items()}
     pre_seed = derive_seed(seed, 2)
     res, st = simulate(plant, controller, pre, dt, seed=pre_seed, state=None, exo=exo or None)
@@ -809,6 +834,21 @@ def preroll(plant, controller, r, dt: float, *, ramp: float, hold: float, exo=No
             "samples": int(pre.size), "seed": int(pre_seed), "reference_start": r0,
             "output_at_end": y_end, "error_at_end": r0 - y_end}
     return LoopState(st.plant, st.controller, 0, int(seed), st.u_last), info
+
+
+def preroll_reference(plant, r, dt: float, *, ramp: float, hold: float) -> np.ndarray:
+    """The pre-roll's reference: a half-cosine from the plant's rest output to ``r[0]`` in
+    ``ramp`` s, then ``r[0]`` for ``hold`` s (shape (n_ramp + n_hold,), output units)."""
+    n_ramp = int(round(ramp / dt))
+    n_hold = int(round(hold / dt))
+    if n_ramp + n_hold == 0:
+        return np.zeros(0)
+    rest = float(np.asarray(plant.output(plant.initial_state(),
+                                         np.zeros(max(plant.n_noise, 1))))[0])
+    r0 = float(r[0])
+    k = np.arange(n_ramp)
+    rise = rest + (r0 - rest) * 0.5 * (1.0 - np.cos(np.pi * k / max(n_ramp, 1)))
+    return np.concatenate([rise, np.full(n_hold, r0)])
 
 
 def _default_units(plant) -> str | None:

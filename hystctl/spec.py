@@ -40,7 +40,9 @@ time that resolves the fastest reference component with fewer than
 least that keeps the sampled sine's peak error below 1.3 % of its amplitude), limits outside
 the plant's amplifier range, a drive voltage or a feedforward voltage outside the limits, a
 normalized reference outside [0, 1], a model that cannot be inverted on the reference's
-range, and a scoring window outside the run.
+range, and a scoring window outside the run. Measured data (a ``replay`` plant, ``recorded``
+signals, a model's prediction as an open-loop run's score) is checked and attached when the
+spec is loaded, by :mod:`hystctl.spec_recordings`.
 
 Before any of those (which sample the signals), a spec is sized from its numbers alone
 (:func:`size_spec`, :mod:`hystctl.limits`): ``.inf`` or ``.nan`` where a finite number is
@@ -63,7 +65,7 @@ from typing import Annotated, Any, Literal, Union
 import numpy as np
 from pydantic import BaseModel, ConfigDict, Field, TypeAdapter, field_validator, model_validator
 
-from hystctl import builders
+from hystctl import builders, spec_recordings
 from hystctl.errors import HystctlError, SpecError
 from hystctl.identification import CRPIStageSpec
 from hystctl.limits import (
@@ -171,6 +173,12 @@ class IdentifyStageSpec(_Strict):
     )
     drift_tol: float = Field(default=5e-4, gt=0, description="stable region: largest drift "
                              "between repetitions, fraction of the response range")
+    # issue 10: a recording that starts mid-history (hystctl.identify.fit's warmup/initial_state)
+    warmup: float = Field(default=0.0, ge=0, description="s at the start of the excitation "
+                          "the model runs over but that are neither fitted nor scored")
+    initial_state: Literal["zero", "input", "estimate"] = Field(
+        default="zero", description="operator states before the first sample "
+        "(hystctl.identify.initial)")
 
     @model_validator(mode="after")
     def _one_selection(self):
@@ -228,6 +236,12 @@ class ScoreSpec(_Strict):
 
     cycles: str | int | list[int] = "last"
     settle: SettleSpec = Field(default_factory=SettleSpec)
+    # issue 10: an open-loop run that names a model is scored by the model's prediction
+    warmup: float = Field(default=0.0, ge=0, description="drive with model: s the model runs "
+                          "over before its prediction is scored")
+    initial_state: Literal["zero", "input", "estimate"] = Field(
+        default="zero", description="drive with model: the model's operator states before "
+        "the first sample (hystctl.identify.predict)")
 
 
 class PrerollSpec(_Strict):
@@ -622,6 +636,7 @@ def _expand_raw(doc: YamlDoc) -> tuple[ExperimentSpec, list[RunSpec]]:
             fpath, msg = problem
             field_name = ".".join(fpath) or "(top level)"
             raise SpecError(f"{run_doc.where(fpath)}: {field_name}: {msg}")
+        spec_recordings.resolve(run_spec, run_doc)  # issue 10: recordings, replay plants
         if run_spec.signal is None:
             return run_spec, []  # identification only
         runs.append(
@@ -827,6 +842,10 @@ def _check_excitation(loaded: LoadedSpec, stage, plant=None) -> None:
             f"{doc.where(('model', 'excitation'))}: model.excitation: the voltage spans "
             f"[{v.min():.4g}, {v.max():.4g}] {unit}, outside the limits [{lo:g}, {hi:g}] {unit}"
         )
+    if stage.warmup > 0 and stage.warmup >= (v.size - 0.5) * s.dt:  # issue 10
+        raise SpecError(
+            f"{doc.where(('model', 'warmup'))}: model.warmup: {stage.warmup:g} s is not shorter "
+            f"than the excitation ({v.size * s.dt:g} s); nothing would be fitted")
 
 
 def excitation_duration(stage) -> float | None:

@@ -8,6 +8,7 @@ from typing import Annotated
 import typer
 
 from hystctl.cli.app import app, console, handle_errors
+from hystctl.cli.imports import ExportFormat, check_before_track, export_after_track
 
 __all__ = ["validate_spec", "track"]
 
@@ -88,6 +89,23 @@ def track(
                      "spec in the run folder, and run the others."),
     ] = False,
     quiet: Annotated[bool, typer.Option("--quiet", help="No progress bar or table (CI).")] = False,
+    # issue 10: rigs that play waveforms (hystctl.export; the options in hystctl.cli.imports)
+    export: Annotated[
+        list[ExportFormat] | None,
+        typer.Option("--export", help="Also write each run's command as a waveform file a rig "
+                     "plays: csv (t,u), twocol (time, generator volts), arb (Keysight "
+                     "33500B/33600A); repeatable. Feedforward experiments only."),
+    ] = None,
+    export_rate: Annotated[
+        float | None,
+        typer.Option("--export-rate", help="The rig's sample rate in Hz, a whole multiple of "
+                     "1/dt (default 1/dt)."),
+    ] = None,
+    amplifier_gain: Annotated[
+        float,
+        typer.Option("--amplifier-gain", help="Plant input units per generator volt, for "
+                     "twocol and arb (e.g. 2 for a 2 kV/V amplifier, kV).")
+    ] = 1.0,
 ) -> None:
     """Run every run of an experiment spec into a run folder.
 
@@ -100,11 +118,17 @@ def track(
     (unfinished runs INTERRUPTED with the reason, data kept, exit code 130, 143, 129); a
     failed run is marked FAILED, the others complete, and the exit code is 1; a run that
     cannot write (disk full, read-only) stops the track with one message and exit code 2.
+
+    With --export, every completed run's folder also gets its command as waveform files at
+    the rig's rate (waveform.csv, waveform_tv.csv, waveform.arb; waveform.json says what was
+    written); a controller with feedback is refused before anything runs.
     """
     from hystctl.cli.app import exit_interrupted, print_note, stoppable
     from hystctl.runner import raise_on_failures, run_spec
 
     out = out if out is not None else Path("runs") / spec.stem
+    if export:
+        check_before_track(spec, export, export_rate, amplifier_gain)
     try:
         from hystctl.cli.progress import SampleBar
 
@@ -130,4 +154,6 @@ def track(
                       em if em is not None else f"{row.e_m_pct:.3f}", row.status)
         con.print(t)
     con.print(f"wrote {out / 'summary.csv'} ({len(summary)} run(s))")
+    if export:
+        export_after_track(out, summary, export, export_rate, amplifier_gain)
     raise_on_failures(summary)

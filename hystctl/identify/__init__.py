@@ -20,9 +20,10 @@ Modules: :mod:`~hystctl.identify.regressors` (regressor matrices, whole or by bl
 by block in O(p^2) memory), :mod:`~.constraints` (non-negative and invertible fits),
 :mod:`~.varpro` (free thresholds, variable projection), :mod:`~.multistart` (the DEA paper's
 procedure, for comparison), :mod:`~.initial` (initial operator states),
-:mod:`~.prediction`, :mod:`~.thresholds`, :mod:`~.result`; the families beyond PI:
-:mod:`~.families` (the lookup), :mod:`~.gpi`, :mod:`~.preisach`, :mod:`~.bouc_wen`;
-:mod:`~.compare` (held-out ranking).
+:mod:`~.prediction`, :mod:`~.thresholds`, :mod:`~.result`, :mod:`~.window` (which samples an
+identification stage fits after its warm-up); the families beyond PI: :mod:`~.families` (the
+lookup), :mod:`~.gpi`, :mod:`~.preisach`, :mod:`~.bouc_wen`; :mod:`~.compare` (held-out
+ranking).
 """
 
 from hystctl.identify.compare import compare

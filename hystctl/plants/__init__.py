@@ -7,6 +7,8 @@
                          mode, sensor noise, amplifier saturation)
 :class:`HysteresisTwin`  one rate-independent model as the physics (gpi, preisach,
                          bouc_wen, pi), one-sample delay, sensor noise
+``replay``               a recorded run played back, open loop
+                         (:mod:`hystctl.plants.replay`)
 =======================  ============================================================
 
 The kinds are registered once, in :data:`hystctl.registry.PLANTS`.
