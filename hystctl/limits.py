@@ -98,6 +98,9 @@ LIMITS: dict[str, Limit] = {
         Limit("write_gb", 20, "HYSTCTL_MAX_WRITE_GB", "GB"),
         Limit("runs", 10_000, "HYSTCTL_MAX_RUNS", "runs"),
         Limit("operators", 10_000, "HYSTCTL_MAX_OPERATORS", "operators"),
+        # a fit's operators: beyond a few hundred uniformly spaced thresholds the regressor
+        # is rank deficient on any measured input, and 2M samples x 1000 is minutes
+        Limit("fit_operators", 1000, "HYSTCTL_MAX_FIT_OPERATORS", "operators"),
         Limit("fit_mb", 2048, "HYSTCTL_MAX_FIT_MB", "MB"),
     )
 }

@@ -191,8 +191,9 @@ def test_overflow_and_limits_are_messages():
     with pytest.raises(SampleError, match=r"input: sample 7 is 1e\+60: too large .* mpim"):
         fit("mpim", uu, y, n_operators=3)
     y = 2 * u
-    with pytest.raises(InputError, match=rf"n_operators: 100000 operators is above the limit "
-                                         rf"of {MAX_OPERATORS}"):
+    with pytest.raises(InputError, match=rf"n_operators: 100000 operators is above the fit's "
+                                         rf"limit of {MAX_OPERATORS} \(raise it with "
+                                         r"HYSTCTL_MAX_FIT_OPERATORS\)"):
         fit("pi", u, y, n_operators=100_000)
     with pytest.raises(InputError, match=r"warmup: 495 warm-up samples leave 5 of the 500 "
                                          r"samples to be fitted"):

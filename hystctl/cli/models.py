@@ -515,16 +515,17 @@ def identify(
     _check_out(out, inputs={"--data": data, "--validate": validate}, force=force)
     if operators is not None and thresholds is not None:
         raise InputError("--operators and --thresholds: give one of them, not both")
-    from hystctl.identify import MAX_OPERATORS
+    from hystctl.limits import limit
 
-    if operators is not None and operators > MAX_OPERATORS:
-        raise InputError(f"--operators: {operators} is above the limit of {MAX_OPERATORS} "
-                         "operators (the fit's time grows with their square; hundreds are "
-                         "already numerically rank deficient on measured inputs)")
+    cap = int(limit("fit_operators", error=InputError))
+    if operators is not None and operators > cap:
+        raise InputError(f"--operators: {operators} is above the limit of {cap} operators (the "
+                         "fit's time grows with their square; hundreds are already numerically "
+                         "rank deficient on measured inputs; HYSTCTL_MAX_FIT_OPERATORS raises it)")
     thr = _parse_thresholds(thresholds) if thresholds is not None else None
-    if thr is not None and len(thr) > MAX_OPERATORS:
-        raise InputError(f"--thresholds: {len(thr)} thresholds is above the limit of "
-                         f"{MAX_OPERATORS} operators")
+    if thr is not None and len(thr) > cap:
+        raise InputError(f"--thresholds: {len(thr)} thresholds is above the limit of {cap} "
+                         "operators (HYSTCTL_MAX_FIT_OPERATORS raises it)")
     if split is not None and not 0.0 < split < 1.0:
         raise InputError(f"--split: must be a fraction between 0 and 1 (training part), got "
                          f"{split!r}")

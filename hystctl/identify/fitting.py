@@ -15,6 +15,7 @@ from hystctl.identify.regressors import design, layout, n_parameters
 from hystctl.identify.result import FitResult, errors
 from hystctl.identify.streaming import SampleError, magnitude_limit, overflow_error
 from hystctl.identify.thresholds import operator_kind, uniform_thresholds
+from hystctl.limits import LIMITS, limit
 from hystctl.models import Signal
 from hystctl.operators import check_thresholds
 from hystctl.operators import initial_state as initial_state_ops
@@ -27,10 +28,11 @@ METHODS = ("lsq", "varpro", "multistart")
 #: five for the DEA MPIM, Table I; seven for the piezo PI models, Table 2)
 DEFAULT_OPERATORS = {"mpim": 5, "pi": 7, "rdpi": 7}
 
-#: most operators a fit accepts: the normal equations take O(n_samples * m^2) time (2M
-#: samples x 1000 operators is minutes), and beyond a few hundred uniformly spaced
-#: thresholds the regressor is numerically rank deficient on any measured input
-MAX_OPERATORS = 1000
+#: most operators a fit accepts by default (the ``fit_operators`` limit of
+#: :mod:`hystctl.limits`, raised with HYSTCTL_MAX_FIT_OPERATORS): the normal equations take
+#: O(n_samples * m^2) time (2M samples x 1000 operators is minutes), and beyond a few hundred
+#: uniformly spaced thresholds the regressor is numerically rank deficient on any measured input
+MAX_OPERATORS = int(LIMITS["fit_operators"].default)
 #: rounds of the alternating weights / initial-state fit of ``initial_state="estimate"``
 ESTIMATE_ROUNDS = 4
 
@@ -204,15 +206,16 @@ def fit(kind: str, u, y, *, thresholds=None, n_operators: int | None = None,
         raise InputError(f"warmup/initial_state: method={method!r} fits from the papers' zero "
                          "state over every sample; use method='lsq' for a warm-up or another "
                          "initial state")
+    cap = int(limit("fit_operators", error=InputError))
     if n_operators is not None and not isinstance(n_operators, bool) and isinstance(
-            n_operators, int | np.integer) and n_operators > MAX_OPERATORS:
-        raise InputError(f"n_operators: {n_operators} operators is above the limit of "
-                         f"{MAX_OPERATORS} (hystctl.identify.MAX_OPERATORS)")
+            n_operators, int | np.integer) and n_operators > cap:
+        raise InputError(f"n_operators: {n_operators} operators is above the fit's limit of "
+                         f"{cap} (raise it with HYSTCTL_MAX_FIT_OPERATORS)")
     if thresholds is not None:
         r = check_thresholds(thresholds, name="thresholds")
-        if r.size > MAX_OPERATORS:
-            raise InputError(f"thresholds: {r.size} operators is above the limit of "
-                             f"{MAX_OPERATORS} (hystctl.identify.MAX_OPERATORS)")
+        if r.size > cap:
+            raise InputError(f"thresholds: {r.size} operators is above the fit's limit of "
+                             f"{cap} (raise it with HYSTCTL_MAX_FIT_OPERATORS)")
         if n_operators is not None and n_operators != r.size:
             raise InputError(f"n_operators: {n_operators} disagrees with the {r.size} "
                              f"thresholds given; give one or the other")
