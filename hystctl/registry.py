@@ -245,6 +245,9 @@ CONTROLLERS.add("crpi_ff", "hystctl.controllers.crpi_ff:CRPICompensator",
 CONTROLLERS.add("crpi_split", "hystctl.controllers.crpi_ff:CRPISplit",
                 "inverse CRPI feedforward of voltage and load, a load share (piezo eqs. 14-15)",
                 "model")
+CONTROLLERS.add("ilc", "hystctl.controllers.ilc:IterativeLearning",
+                "iterative learning control: a learned periodic table added to a base controller",
+                "model")
 
 #: hysteresis models (model files; ``fit``: ``hystctl identify`` can identify the kind;
 #: ``load``: the model also takes a load input F, ``identify``/``predict --load COLUMN``)

@@ -375,6 +375,11 @@ def execute_run(run, out_dir: str | Path, model=None, *, on_chunk: Callable | No
         meta["dt"] = s.dt
         if s.preroll is not None and controller is not None:
             state, meta["preroll"] = _preroll(plant, controller, s, r, exo_all, run.seed)
+        if controller is not None and getattr(controller, "learns", False):
+            # learning control (issue 12): learn the table, then record with it fixed
+            from hystctl.learning.stage import learning_stage
+
+            state, meta["learning"] = learning_stage(plant, controller, r, s, run, state, folder)
         writer = DataWriter(folder / "data.csv", data_columns(plant, controller))
         # the output the controller tracks (scored against its reference)
         tracked = controller.references[0] if controller is not None else plant.output_names[0]

@@ -664,6 +664,10 @@ def check_spec(loaded: LoadedSpec, *, plant=None, model=None) -> None:
                     )
             ctrl_cls = builders.controller_class(s.controller, where=doc.where(("controller",)),
                                                  search=search)
+            check_run = getattr(ctrl_cls, "check_run", None)
+            if check_run is not None:  # the kind's own checks (ilc: period, gain bound)
+                check_run(s.controller, plant=p, dt=s.dt, frequency=s.frequency, reference=r,
+                          folder=search, where=doc.where)
             if builders.uses_model(ctrl_cls):
                 m = model
                 if m is None and s.model is None:

@@ -287,6 +287,39 @@ class DEATwin(Plant):
     def _c(self) -> list[float]:
         return self.matrices(1e-3)[2].tolist()  # C does not depend on dt
 
+    def linearization(self, dt: float, output_range=None) -> dict[str, Any]:
+        """Small-signal model ``u`` [kV] -> ``y`` [mm] for learning control (issue 12).
+
+        ``y = slope (y_range / u_span) G(z) u``: ``G`` the creep + mode stage (exact ZOH,
+        unit DC gain, :meth:`matrices`), ``slope = dh/dV_n`` the hysteresis' incremental gain,
+        the reciprocal of the MPIM's slope ``dV/dh`` (DEA eq. 4): between its smallest and
+        largest value over every operator history on ``h`` in ``output_range`` (mm, default
+        the whole range ``[0, y_range]``; ``MPIM.min_slope`` and the same bound from above),
+        nominally the major loop's secant ``1 / (V(1) - V(0))``.
+
+        Returns
+        -------
+        dict
+            ``ad, bd, c`` (:meth:`matrices`), ``gain`` (mm/kV at slope 1), ``slopes``
+            (smallest, nominal, largest), ``source``.
+        """
+        ad, bd, c = self.matrices(dt)
+        m = self.model
+        g1, g2, _ = (float(x) for x in m.poly)
+        a = np.asarray(m.weights, dtype=float)
+        zero = np.asarray(m.thresholds) == 0.0
+        # dV/dh over [0, 1]: every positive weight pushed (most), every negative one (least)
+        lo, hi = (0.0, 1.0) if output_range is None else (
+            float(output_range[0]) / self.y_range, float(output_range[1]) / self.y_range)
+        ys = np.array([lo, hi] + ([0.0] if lo < 0.0 < hi else []))
+        most = g2 + a[zero].sum() + a[~zero & (a > 0)].sum() + float(np.max(3.0 * g1 * ys**2))
+        least = m.min_slope(lo, hi)
+        v, _ = m.predict(np.array([0.0, 1.0]))
+        secant = float(v[1] - v[0])
+        return {"ad": ad, "bd": bd, "c": c, "gain": float(self.y_range / self.u_span),
+                "slopes": (1.0 / most, 1.0 / secant, 1.0 / least),
+                "source": "dea_twin: creep + mode (ZOH), hysteresis slope range of its MPIM"}
+
     def control_signal(self, u):
         """dSPACE control signal in V for an amplifier output ``u`` in kV."""
         return np.asarray(u, dtype=float) * 1000.0 / self.amp_gain
