@@ -58,7 +58,7 @@ class ILCSpec(BaseModel):
     base: dict[str, Any] = Field(description="the wrapped controller, e.g. {kind: combined}")
     iterations: int = Field(default=10, ge=0, le=500, description="table updates before the run")
     gain: float = Field(default=0.5, gt=0, description="learning gain (ILC-1)")
-    q_hz: float = Field(default=10.0, gt=0, description="Q filter cut-off [Hz]")
+    q_hz: float = Field(default=8.0, gt=0, description="Q filter cut-off [Hz]")
     q_order: int = Field(default=2, ge=1, le=8, description="Butterworth order of one pass")
     learn: Literal["inverse", "lead"] = Field(default="inverse", description="learning filter")
     lead_s: float = Field(default=0.0, ge=0, description="phase lead of learn: lead [s]")
@@ -160,7 +160,7 @@ class IterativeLearning(Controller):
     base: Any = None
     iterations: int = 10
     gain: float = 0.5
-    q_hz: float = 10.0
+    q_hz: float = 8.0
     q_order: int = 2
     learn: str = "inverse"
     lead_s: float = 0.0

@@ -20,7 +20,7 @@ hysteretic plant's slopes, :mod:`.plantmodel`). A harmonic the table cannot reac
 :func:`gain_bound` evaluates (ILC-5) in the frequency domain; :func:`lifted_norm` builds the
 lifted ``N x N`` matrix ``Q (I - gamma L0 P)`` in the time domain (the zero-phase filter and the
 learning filter applied to unit vectors, the plant as the circulant matrix of its periodic
-impulse response by :func:`scipy.signal.lfilter`) and takes its spectral norm: an independent
+impulse response by :func:`scipy.signal.sosfilt`) and takes its spectral norm: an independent
 check of the bound (tests: the norm crosses 1 at the bound).
 """
 
@@ -119,7 +119,7 @@ def contraction(law: LearningLaw, p: np.ndarray, gain: float | None = None) -> f
 
 def _periodic_impulse(b, a, n: int) -> np.ndarray:
     """The plant's response to a unit impulse every ``n`` samples, in periodic steady state."""
-    from scipy.signal import lfilter
+    from scipy.signal import sosfilt, tf2sos
 
     poles = np.roots(np.asarray(a, dtype=float))
     r = float(np.max(np.abs(poles))) if poles.size else 0.0
@@ -127,7 +127,8 @@ def _periodic_impulse(b, a, n: int) -> np.ndarray:
     periods = max(2, int(np.ceil(decay / n)) + 1)
     x = np.zeros(periods * n)
     x[::n] = 1.0
-    return lfilter(b, a, x)[-n:]
+    # second-order sections: the direct form's round-off grows with poles clustered near 1
+    return sosfilt(tf2sos(b, a), x)[-n:]
 
 
 def lifted_matrix(law: LearningLaw, b, a, gain: float | None = None) -> np.ndarray:

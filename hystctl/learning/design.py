@@ -105,7 +105,7 @@ def design(plant, ilc, n: int, dt: float, *, linear: LinearPlant | None = None,
     rate = contraction(law, p0)
     worst = max(contraction(law, p) for p in plants.values())
     forced = False
-    if not bound.admits(ilc.gain):
+    if not bound.admits(ilc.gain) and int(ilc.iterations) > 0:  # a replay learns nothing
         if not ilc.force:
             raise InputError(
                 f"ilc.gain: {ilc.gain:g} is outside the convergence bound: the law converges "
