@@ -248,6 +248,9 @@ CONTROLLERS.add("crpi_split", "hystctl.controllers.crpi_ff:CRPISplit",
 CONTROLLERS.add("ilc", "hystctl.controllers.ilc:IterativeLearning",
                 "iterative learning control: a learned periodic table added to a base controller",
                 "model")
+CONTROLLERS.add("hammerstein_ff", "hystctl.controllers.hammerstein_ff:HammersteinFeedforward",
+                "inverse Hammerstein feedforward: dynamics inverted with preview, then the "
+                "hysteresis (+ optional PI)", "model")
 
 #: hysteresis models (model files; ``fit``: ``hystctl identify`` can identify the kind;
 #: ``load``: the model also takes a load input F, ``identify``/``predict --load COLUMN``)
@@ -262,6 +265,8 @@ MODELS.add("coupling", "hystctl.models.network:CouplingNetwork",
            "voltage/load coupling network lambda(u, F) (piezo eq. 8)", "load")
 MODELS.add("crpi", "hystctl.models.crpi:CRPIModel",
            "cross-coupling rate-dependent PI: H1[u] + H2[F] + lambda (piezo eq. 9)", "load")
+MODELS.add("hammerstein", "hystctl.models.hammerstein:HammersteinModel",
+           "a hysteresis model followed by linear dynamics (identify --dynamics)")
 
 #: signal kinds of a spec (``reference:``, ``drive:``, ``excitation:``)
 SIGNALS = Registry("signal", "hystctl.signals.kinds:SignalKind")

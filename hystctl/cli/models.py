@@ -118,6 +118,10 @@ def _param_tables(d: dict) -> list:
     tables.append(s)
     if isinstance(d.get("model"), dict):
         tables.extend(_param_tables(d["model"]))
+    if isinstance(d.get("static"), dict) and isinstance(d.get("dynamics"), dict):
+        from hystctl.cli.dynamics import dynamics_tables  # a Hammerstein model (issue 12)
+
+        tables.extend(_param_tables(d["static"]) + dynamics_tables(d))
     return tables
 
 
@@ -440,6 +444,12 @@ def identify(
         Path | None,
         typer.Option("--out", help="Model file to write (with --data); output folder with SPEC."),
     ] = None,
+    dynamics: Annotated[
+        str | None,
+        typer.Option("--dynamics", help="Also fit linear dynamics after the hysteresis "
+                     "(Hammerstein): arx:NA,NB or fir:NB, e.g. arx:3,3; the Hammerstein model "
+                     "is written, and both models' errors printed."),
+    ] = None,
 ) -> None:
     """Identify a hysteresis model from measured data and write it as a model file.
 
@@ -574,6 +584,17 @@ def identify(
                                "initial_state": init, **h}
         rows.append((f"held out ({validate})", h["n"], h, _where(vdf, v_warm, len(vdf) - 1)))
 
+    if dynamics is not None:  # a Hammerstein model beside the static one (issue 12)
+        from hystctl.cli.dynamics import hammerstein_rows
+
+        result, rows, block = hammerstein_rows(
+            dynamics, kind=kind, static=result, rows=rows, block=block, u=u, y=y,
+            u_all=u_all, y_all=y_all, cut=cut, vdf=vdf, vdt=vdt if vdf is not None else None,
+            v_warm=v_warm if vdf is not None else 0, dt=df.attrs.get("dt"), thresholds=thr,
+            operators=operators, warmup=n_warm, initial_state=initial_state.value,
+            method=method.value, signals=(Signal(names["u"], input_unit),
+                                          Signal(names["y"], output_unit)),
+            direction=direction.value, where=lambda a, b: _where(df, a, b))
     try:
         save_model(result.model_, out, fit=block)
     except OSError as exc:

@@ -116,6 +116,10 @@ def check_invertible(model: HysteresisModel, input_range=None, *, rates=None) ->
         # an InverseModel (hystctl.inverse.model) exists when the model it wraps is invertible
         check_invertible(model.of, input_range, rates=rates)
         return
+    if model.kind == "hammerstein":
+        # linear dynamics of unit gain after the hysteresis: invertible with it (preview)
+        check_invertible(model.static, input_range, rates=rates)
+        return
     if isinstance(model, PIModel):
         check_pi_weights(model.thresholds, model.weights, what="pi")
     elif isinstance(model, RDPIModel):

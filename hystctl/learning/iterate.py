@@ -117,8 +117,8 @@ def learn(plant, ilc, law, r_period, dt: float, *, seed: int, state=None,
     plant : Plant
     ilc : IterativeLearning
         Its table is replaced by the learned one.
-    law : LearningLaw
-        The update (ILC-1), for ``N = r_period.size``.
+    law : LearningLaw or None
+        The update (ILC-1), for ``N = r_period.size`` (None with no iterations: a replay).
     r_period : ndarray, shape (N,)
         One period of the reference in the plant's output units (mm), starting at phase 0.
     dt : float
@@ -141,7 +141,9 @@ def learn(plant, ilc, law, r_period, dt: float, *, seed: int, state=None,
 
     r_period = np.ascontiguousarray(r_period, dtype=float)
     n = r_period.size
-    if law.n != n:
+    if law is None and int(ilc.iterations) > 0:
+        raise InputError("ilc: learning iterations need a law (hystctl.learning.design)")
+    if law is not None and law.n != n:
         raise InputError(f"ilc: the law is for {law.n} samples per period, the reference has {n}")
     table = np.asarray(ilc.learned_table, dtype=float)
     if table.size == 1 and n > 1:

@@ -26,7 +26,7 @@ import numpy as np
 
 from hystctl.errors import DataError, HystctlError, InputError, SpecError
 
-__all__ = ["learning_stage", "read_table", "check_run", "TABLE_FILE", "LEARNING_FILE"]
+__all__ = ["learning_stage", "read_table", "check_run", "one_period", "TABLE_FILE", "LEARNING_FILE"]
 
 TABLE_FILE = "ilc_table.csv"
 LEARNING_FILE = "learning.csv"
@@ -51,7 +51,8 @@ def read_table(path: str | Path) -> np.ndarray:
     return u
 
 
-def _period(r: np.ndarray, frequency: float | None, dt: float) -> np.ndarray:
+def one_period(r: np.ndarray, frequency: float | None, dt: float) -> np.ndarray:
+    """The first period of a periodic reference ``r`` (a whole number of samples, checked)."""
     from hystctl.learning.iterate import period_samples
 
     n = period_samples(frequency, dt)
@@ -85,7 +86,7 @@ def check_run(ctrl_spec, cls, *, plant, dt: float, frequency, reference: np.ndar
     params = {k: v for k, v in ctrl_spec.model_dump().items() if k not in ("kind", "name")}
     table = params.pop("table", None)
     try:
-        r_period = _period(np.asarray(reference, dtype=float), frequency, dt)
+        r_period = one_period(np.asarray(reference, dtype=float), frequency, dt)
     except HystctlError as exc:
         raise SpecError(f"{where(('reference',))}: reference: {exc.message}") from None
     if table is not None:
@@ -142,16 +143,21 @@ def learning_stage(plant, ilc, r: np.ndarray, spec, run, state, folder: Path):
     from hystctl.runs import DataWriter
 
     r = np.asarray(r, dtype=float)
-    r_period = _period(r, spec.frequency, spec.dt)
+    r_period = one_period(r, spec.frequency, spec.dt)
     n = r_period.size
     if ilc.table_file is not None:
         path = Path(ilc.table_file)
         if not path.is_absolute() and run.folder is not None:
             path = run.folder / path
         ilc.set_table(read_table(path))
-    d = design(plant, ilc, n, spec.dt,
-               output_range=(float(r_period.min()), float(r_period.max())))
-    res = learn(plant, ilc, d.law, r_period, spec.dt, seed=run.seed, state=state)
+    elif hasattr(ilc, "feedforward_table"):  # a table computed from a model, not learned
+        ilc.set_table(ilc.feedforward_table(r_period, spec.dt))
+    d = None
+    if ilc.iterations > 0:
+        d = design(plant, ilc, n, spec.dt,
+                   output_range=(float(r_period.min()), float(r_period.max())))
+    res = learn(plant, ilc, None if d is None else d.law, r_period, spec.dt, seed=run.seed,
+                state=state)
     folder = Path(folder)
     with DataWriter(folder / TABLE_FILE, ("t", "r", "u_ilc")) as w:
         w.append({"t": np.arange(n) * spec.dt, "r": r_period, "u_ilc": res.table})
@@ -161,7 +167,7 @@ def learning_stage(plant, ilc, r: np.ndarray, spec, run, state, folder: Path):
     st = res.state
     best_j, best = res.best()
     info = {
-        "design": d.to_dict(),
+        "design": None if d is None else d.to_dict(),
         "iterations": int(ilc.iterations),
         "e_rms_pct": [float(x) for x in res.e_rms_pct],
         "e_m_pct": [float(x) for x in res.e_m_pct],
