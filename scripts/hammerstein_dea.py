@@ -6,7 +6,8 @@ Reproduce with ``.venv/bin/python scripts/hammerstein_dea.py [--out DIR]`` (abou
    staircases (DEA eq. 1, 150 s: the first is the creep's transition, run as warm-up) and a
    log sweep 0.1 -> 8 Hz over 60 s at 0.5-3.5 kV, normalized units (V_n -> y_n).
 2. Fitted on it: the static forward MPIM (five thresholds of Table I) and the Hammerstein
-   model MPIM + arx:3,3 (:func:`hystctl.identify.hammerstein.fit_hammerstein`).
+   model MPIM + dynamics (``--dynamics``, default arx:2,2: the 5 Hz mode; docs/learning.md
+   shows arx:3,3 and arx:4,4 too) (:func:`hystctl.identify.hammerstein.fit_hammerstein`).
 3. Held out (seed 7, another record): a 1 Hz sine, a 2.5 Hz sine and a sweep 0.2 -> 5 Hz, each
    0.5-3.5 kV, 10 s warm-up not scored; e_rms / e_max in % of the measured range.
 4. Feedforward at 1 Hz, open loop, the tracking protocol of experiments/dea/tracking.yaml
@@ -59,7 +60,7 @@ def heldout_records(plant, seed=7):
     return out
 
 
-def compare_models(plant=None, *, dynamics="arx:3,3"):
+def compare_models(plant=None, *, dynamics="arx:2,2"):
     """Steps 1-3: the two fits and their held-out errors."""
     plant = plant or DEATwin()
     v, y, warm = identification_record(plant)

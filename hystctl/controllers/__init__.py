@@ -7,6 +7,12 @@
 ``combined``    :class:`Combined`      DIHC + PI, the two-level controller (Fig. 11)
 ==============================  ======================================================
 
+Beyond the papers (issue 12, ``docs/learning.md``): ``ilc``
+(:class:`~hystctl.controllers.ilc.IterativeLearning`, a learned periodic table added to any
+base controller's command) and ``hammerstein_ff``
+(:class:`~hystctl.controllers.hammerstein_ff.HammersteinFeedforward`, the inverse of a
+Hammerstein model as feedforward).
+
 The kinds are registered once, in :data:`hystctl.registry.CONTROLLERS`. Every controller
 derives from :class:`Controller` (``reset()``, ``step(r, y) -> u``, ``compiled(plant, dt)``);
 the four DEA kinds share the two-level structure of :mod:`hystctl.controllers.two_level`.

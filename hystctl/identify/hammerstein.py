@@ -8,20 +8,20 @@ With the thresholds fixed the hysteresis output is linear in its parameters,
 
 bilinear in the dynamics ``(a, b)`` and the hysteresis ``theta``. Two stages:
 
-1. **the equation error**: first the over-parametrized least squares of Bai (Automatica
-   34(3), 1998: the products ``b_j theta_l`` as free coefficients, split by the rank-1 SVD),
-   then alternating least squares (Narendra & Gallman, IEEE TAC 11(3), 1966): with ``theta``
-   fixed, (HM-2) is an ARX (or FIR) least-squares problem in ``(a, b)``;
-   with ``(a, b)`` fixed it is linear in ``theta`` with the B-filtered regressor columns as
-   regressors and ``A y`` as the target. Each step lowers the same cost; after each the scale
-   is moved into ``theta`` so that ``B(1)/A(1) = 1``. Exact on noise-free data of a model of
-   the class.
+1. **a start, then alternating rounds**: first the over-parametrized least squares of Bai
+   (Automatica 34(3), 1998): the products ``b_j theta_l`` of (HM-2) as free coefficients, one
+   linear problem, split by the rank-1 SVD (exact on noise-free data of a model of the
+   class). Then rounds of: ``theta`` by least squares on the *output* error (linear for given
+   dynamics: the columns of ``Phi`` filtered by ``B/A``); the dynamics by Steiglitz-McBride
+   (IEEE TAC 10(4), 1965: the ARX problem on the signals prefiltered by ``1/A`` of the previous
+   round, whose fixed point is the output error's); after each the scale is moved into
+   ``theta`` so that ``B(1)/A(1) = 1``. The rounds stop when the output error stops falling.
 2. **separable least squares on the output error** (Golub & Pereyra, variable projection):
    ``min over (a, b) of min over theta || y - G_ab[Phi] theta ||``, the inner problem linear
    (the columns of ``Phi`` filtered by ``B/A`` with :func:`scipy.signal.lfilter`), the outer
    one over the few dynamics coefficients by :func:`scipy.optimize.least_squares`, from the
-   first stage's solution. It removes the bias that sensor noise gives the equation error
-   (``A`` multiplies the noise too). Kept only when it lowers the output error.
+   first stage's solution, which Steiglitz-McBride approaches but need not reach exactly.
+   Kept only when it lowers the output error.
 
 Orders: ``("arx", na, nb)`` (``na`` poles, ``nb`` numerator coefficients after the delay
 ``nk``) or ``("fir", nb)``. An order the data cannot support -- more coefficients than a tenth
