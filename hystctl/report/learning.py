@@ -69,6 +69,11 @@ def learning_figure(source, *, dt: float | None = None, axes=None, label: str = 
         d.line("floor", ax_e, it, np.full(it.size, float(floor)), ls="--", color="0.4",
                label=f"sensor-noise floor {float(floor):.3g} %")
     ax_e.set_yscale("log")
+    from matplotlib.ticker import FixedLocator, NullFormatter, StrMethodFormatter
+
+    ax_e.yaxis.set_major_locator(FixedLocator([0.05, 0.1, 0.2, 0.5, 1, 2, 5, 10, 20]))
+    ax_e.yaxis.set_major_formatter(StrMethodFormatter("{x:g}"))
+    ax_e.yaxis.set_minor_formatter(NullFormatter())
     ax_e.set_xlabel("iteration")
     ax_e.set_ylabel("e_rms [% of range]")
     ax_e.set_title("A  tracking error per iteration", loc="left")
