@@ -28,8 +28,10 @@ open-loop experiment gives ``drive`` instead: a voltage in kV applied to the pla
 controller). ``inputs`` drives any other plant input by name (a load profile ``F`` [N]); the
 plant and the controller may be a user's own classes (``kind: python``, ``target:
 "package.module:Class"``, ``params: {...}``; docs/parts.md). ``model.kind`` is ``file``
-(``path`` relative to the spec), ``identify``, or a model kind (``mpim``, ``pi``, ``rdpi``: an
-inline model, as in a model file). Every kind is read from :mod:`hystctl.registry`.
+(``path`` relative to the spec), ``identify``, or a model kind (``mpim``, ``pi``, ``rdpi``,
+``gpi``, ``preisach``, ``bouc_wen``: an inline model, as in a model file; an ``identify``
+stage's ``fit.options`` holds a family's own options). Every kind is read from
+:mod:`hystctl.registry`.
 
 Checks made before anything runs (each one ``file:line: field.path: message``, exit code 2):
 unknown keys and kinds (the valid ones are listed), wrong types, frequencies <= 0, a sample
@@ -39,6 +41,14 @@ least that keeps the sampled sine's peak error below 1.3 % of its amplitude), li
 the plant's amplifier range, a drive voltage or a feedforward voltage outside the limits, a
 normalized reference outside [0, 1], a model that cannot be inverted on the reference's
 range, and a scoring window outside the run.
+
+Before any of those (which sample the signals), a spec is sized from its numbers alone
+(:func:`size_spec`, :mod:`hystctl.limits`): ``.inf`` or ``.nan`` where a finite number is
+needed, a sweep that expands to more runs than the limit (refused from the lists' lengths,
+before the product is built), runs beyond the samples per run, samples in all or bytes of
+data.csv, an identification stage with too many operators or too large a regressor. The
+limits are raised with environment variables (the message names the one to set), not from
+the spec: a spec is a file a user may have been sent, and ``validate`` must be safe on it.
 """
 
 from __future__ import annotations
@@ -56,6 +66,15 @@ from pydantic import BaseModel, ConfigDict, Field, TypeAdapter, field_validator,
 from hystctl import builders
 from hystctl.errors import HystctlError, SpecError
 from hystctl.identification import CRPIStageSpec
+from hystctl.limits import (
+    BYTES_PER_VALUE,
+    RunSize,
+    check_fit_size,
+    check_operators,
+    check_runs_size,
+    check_sweep_size,
+    size_runs,
+)
 from hystctl.registry import CONTROLLERS, MODELS, PLANTS, PYTHON_KIND, SIGNALS
 from hystctl.yamlio import YamlDoc, load_yaml, validate
 
@@ -68,6 +87,7 @@ __all__ = [
     "expand",
     "derive_seed",
     "check_spec",
+    "size_spec",
 ]
 
 #: fewest samples per period of the fastest reference component a spec may ask for
@@ -127,6 +147,11 @@ class FitSpec(_Strict):
     constraint: Literal["none", "nonneg", "invertible"] = "none"
     n_starts: int | None = Field(default=None, ge=1)
     max_iter: int = Field(default=1000, ge=1)
+    options: dict[str, Any] = Field(
+        default_factory=dict,
+        description="a family's own options (preisach n_levels/smoothness, gpi degree, "
+                    "bouc_wen n/substeps; hystctl.identify.families)",
+    )
 
 
 class IdentifyStageSpec(_Strict):
@@ -329,12 +354,19 @@ class RunSpec:
 
 @dataclass
 class LoadedSpec:
-    """A validated spec file: the base spec, its runs, and where it came from."""
+    """A validated spec file: the base spec, its runs, and where it came from.
+
+    ``size`` is what the runs will take (:func:`size_spec`), computed before anything was
+    allocated.
+    """
 
     spec: ExperimentSpec
     runs: list[RunSpec]
     doc: YamlDoc
     path: Path
+    size: RunSize | None = None
+    #: bytes the identification stage writes (its data files), estimated by :func:`size_spec`
+    identify_bytes: float = 0.0
 
     def where(self, *field_path) -> str:
         """``file:line`` of a field."""
@@ -450,6 +482,51 @@ def _shape_problem(s: ExperimentSpec) -> tuple[tuple, str] | None:
     return None
 
 
+def _signals_of(s: ExperimentSpec) -> list[tuple[tuple[str, ...], Any]]:
+    """Every signal of a spec with its field path (reference/drive, inputs, excitation)."""
+    out: list[tuple[tuple[str, ...], Any]] = []
+    for name in ("reference", "drive"):
+        if getattr(s, name) is not None:
+            out.append(((name,), getattr(s, name)))
+    out += [(("inputs", k), v) for k, v in s.inputs.items()]
+    if s.model is not None and s.model.kind == "identify":
+        out.append((("model", "excitation"), s.model.excitation))
+    elif s.model is not None and s.model.kind == "identify_crpi":
+        out += [(("model", "excitation"), s.model.excitation), (("model", "load"), s.model.load)]
+        out += [(("model", "coupling", i, k), getattr(c, k))
+                for i, c in enumerate(s.model.coupling) for k in ("u", "F")]
+    return out
+
+
+def _finite_problem(s: ExperimentSpec) -> tuple[tuple, str] | None:
+    """A number YAML spells ``.inf`` or ``.nan`` where a spec needs a finite one.
+
+    Checked before anything is derived from it: ``frequency: .inf`` once passed ``> 0`` and
+    was then blamed on ``dt`` ("0 samples per period, dt <= 0 s").
+    """
+    fields: list[tuple[tuple, Any]] = [(("dt",), s.dt), (("duration",), s.duration),
+                                       (("chunk",), s.chunk)]
+    fields += [(("score", "settle", k), v) for k, v in s.score.settle]
+    if s.preroll is not None:
+        fields += [(("preroll", k), v) for k, v in s.preroll]
+    if s.model is not None and s.model.kind == "identify":
+        fields += [(("model", "duration"), s.model.duration),
+                   (("model", "drift_tol"), s.model.drift_tol)]
+    elif s.model is not None and s.model.kind == "identify_crpi":
+        fields.append((("model", "duration"), s.model.duration))
+    for path, sig in _signals_of(s):
+        for name, value in sig:
+            values = value if isinstance(value, list) else [value]
+            for i, v in enumerate(values):
+                at = (*path, name) if not isinstance(value, list) else (*path, name, i)
+                fields.append((at, v))
+    for path, v in fields:
+        if isinstance(v, float) and not math.isfinite(v):
+            return (path, f"{v} is not a finite number; give a finite value"
+                    + (" in Hz (> 0)" if path[-1] in ("frequency", "f0", "f1") else ""))
+    return None
+
+
 def _check_kind_at(doc: YamlDoc, value: Any, where: tuple, name: str, valid) -> None:
     if not isinstance(value, dict):
         return  # pydantic reports the wrong type
@@ -504,6 +581,9 @@ def _expand_raw(doc: YamlDoc) -> tuple[ExperimentSpec, list[RunSpec]]:
             raise SpecError(
                 f"{doc.where(('sweep', key))}: sweep.{key}: expected a non-empty list of values"
             )
+    # sized from the list lengths before the product is built (a few lines can ask for 1e6)
+    check_sweep_size({k: len(sweep[k]) for k in keys}, where=doc.where(("sweep",)),
+                     error=SpecError)
     seed = raw.get("seed", 0)
     seed = seed if isinstance(seed, int) and seed >= 0 else 0
     runs: list[RunSpec] = []
@@ -537,7 +617,7 @@ def _expand_raw(doc: YamlDoc) -> tuple[ExperimentSpec, list[RunSpec]]:
                 raise
             which = ", ".join(f"{k}={v}" for k, v in labels.items())
             raise SpecError(f"{exc.message}\n  (in the sweep run {index}: {which})") from None
-        problem = _shape_problem(run_spec)
+        problem = _finite_problem(run_spec) or _shape_problem(run_spec)
         if problem is not None:
             fpath, msg = problem
             field_name = ".".join(fpath) or "(top level)"
@@ -679,9 +759,10 @@ def check_spec(loaded: LoadedSpec, *, plant=None, model=None) -> None:
                     if static_model is None:
                         static_model = builders.build_model(s.model, loaded.path, doc)
                     m = static_model
-                if m is not None and nz is not None:
-                    check_model_for_reference(m, p, nz.y_to_n(r), (lo, hi),
-                                              where=doc.where(("model",)), run_id=run.run_id)
+                if m is not None:
+                    check_model_for_reference(m, p, nz.y_to_n(r) if nz is not None else r,
+                                              (lo, hi), where=doc.where(("model",)),
+                                              run_id=run.run_id)
         _check_inputs(loaded, s, p, run)
         if s.frequency is not None and s.drive is None:
             _check_window(doc, s, run)
@@ -786,32 +867,217 @@ def check_model_for_reference(model, plant, r_n, limits, *, where: str, run_id: 
 
     An inverse-direction model (DIHC) is applied to the reference and must be invertible (it
     stands for the plant's inverse) and map the reference into the voltage limits; a forward
-    model must be invertible on the reference's range.
+    model must be invertible on the reference's range, reach the reference (its exact inverse
+    reproduces it) and need inputs inside the limits. ``r_n`` is in the plant's normalized
+    units, or its output units for a plant without a normalization.
 
     Raises
     ------
     SpecError
-        Not invertible (the message from :func:`hystctl.inverse.check_invertible`), or the
-        feedforward voltage leaves ``limits`` [kV].
+        Not invertible (the message from :func:`hystctl.inverse.check_invertible`), a
+        reference beyond the model's reach, or the feedforward voltage leaves ``limits``.
     """
     from hystctl.inverse import check_invertible
+    from hystctl.normalization import IDENTITY
 
     tag = f" [run {run_id}]" if run_id else ""
+    nz = plant.normalization or IDENTITY
     rng = (float(np.min(r_n)), float(np.max(r_n)))
     try:
         check_invertible(model, input_range=rng if model.direction == "inverse" else None)
     except HystctlError as exc:
         raise SpecError(f"{where}: model: {exc.message}{tag}") from None
     if model.direction != "inverse":
+        _check_reach(model, nz, np.asarray(r_n, dtype=float), limits, where, tag)
         return
     v_n, _ = model.predict(np.asarray(r_n, dtype=float))
-    v = plant.normalization.u_from_n(v_n)
+    v = nz.u_from_n(v_n)
     lo, hi = limits
     if v.min() < lo - 1e-9 or v.max() > hi + 1e-9:
         raise SpecError(
             f"{where}: model: the feedforward voltage for this reference spans "
             f"[{v.min():.4g}, {v.max():.4g}] kV, outside the limits [{lo:g}, {hi:g}] kV; "
             f"reduce the reference's range or widen limits{tag}"
+        )
+
+
+#: columns of a run's data.csv before its ``inputs:`` (t, r, u, y and the DEA twin's r_n, u_n,
+#: y_n): the size estimate's; a plant's own columns are known only once it is built
+_BASE_COLUMNS = 7
+
+
+def _length(s: ExperimentSpec) -> tuple[float, tuple[str, ...]]:
+    """Simulated seconds of a run and the field that sets them, from the numbers alone (never
+    from :attr:`ExperimentSpec.run_duration`, which a hostile spec can overflow)."""
+    sig = s.signal
+    name = "reference" if s.reference is not None else "drive"
+    own = sig.own_duration()
+    if own is not None:
+        return float(own), (name, "repeats" if getattr(sig, "repeats", 1) > 1 else "frequency")
+    if s.duration is not None:
+        return float(s.duration), ("duration",)
+    return s.cycles / sig.frequency, ("cycles",)
+
+
+def _size(seconds: float, dt: float, sig, *, columns: int) -> RunSize:
+    """:func:`hystctl.limits.size_runs` at ``dt``, or finer where the signal needs it.
+
+    A spec that resolves its fastest component with fewer than
+    :data:`MIN_SAMPLES_PER_PERIOD` samples is refused later (:func:`check_spec`), but sampling
+    it already costs per cycle (a staircase of a billion repeats is a list of 5e9 levels), so
+    it is sized as if sampled finely enough.
+    """
+    fmax = sig.max_frequency if sig is not None else 0.0
+    if fmax > 0 and math.isfinite(fmax):
+        dt = min(dt, 1.0 / (fmax * MIN_SAMPLES_PER_PERIOD))
+    return size_runs(seconds, dt, columns=columns)
+
+
+def size_spec(loaded: LoadedSpec, *, overrides=None) -> RunSize:
+    """Size a spec's runs (and identification) from its numbers, and refuse past the limits.
+
+    Nothing is sampled or allocated: the samples of each run are ``duration / dt`` (its
+    ``duration``, ``cycles / frequency``, or the length a staircase fixes), the bytes of
+    data.csv are samples x columns x :data:`hystctl.limits.BYTES_PER_VALUE`. The limits
+    (:mod:`hystctl.limits`: samples per run, samples in all, GB written, operators and the
+    fit's regressor of an ``identify`` stage) are raised with their environment variables,
+    which the messages name. A spec cannot raise its own limits: a spec is a file a user may
+    have been sent, and ``hystctl validate`` must be safe to run on it.
+
+    Returns
+    -------
+    RunSize
+        The runs' size (the identification's samples are checked, not added).
+
+    Raises
+    ------
+    SpecError
+        ``file:line: field: a run of N samples is beyond the limit of ...`` (exit code 2).
+    """
+    doc, base = loaded.doc, loaded.spec
+    stage = base.model
+    if stage is not None and stage.kind == "identify":
+        loaded.identify_bytes = _size_identification(loaded, stage, overrides)
+    elif stage is not None and stage.kind == "identify_crpi":
+        loaded.identify_bytes = _size_crpi(loaded, stage, overrides)
+    if not loaded.runs:
+        return RunSize(0, 0, _BASE_COLUMNS, 0, 0, 0)
+    biggest, where, total, columns, lengths = None, "", 0.0, _BASE_COLUMNS, set()
+    for run in loaded.runs:
+        s = run.spec
+        seconds, field_path = _length(s)
+        cols = _BASE_COLUMNS + len(s.inputs)
+        one = _size(seconds, s.dt, s.signal, columns=cols)
+        if s.preroll is not None:  # simulated before the run, not written
+            pre = size_runs(s.preroll.ramp + s.preroll.hold, s.dt)
+            check_runs_size(pre, where=f"{doc.where(('preroll',))}: preroll",
+                            overrides=overrides, error=SpecError)
+        lengths.add(one.samples_per_run)
+        if biggest is None or not one.samples_per_run <= biggest.samples_per_run:
+            biggest, biggest_run = one, run.run_id
+            where = f"{doc.where(field_path)}: {'.'.join(field_path)}"
+        total += one.samples_per_run
+        columns = max(columns, cols)
+        if not math.isfinite(total):
+            break
+    if len(lengths) > 1:  # the sweep changes the length: say which run is the longest
+        where += f" (run {biggest_run})"
+    check_runs_size(biggest, where=where, overrides=overrides, error=SpecError)
+    size = RunSize(
+        samples_per_run=biggest.samples_per_run,
+        runs=len(loaded.runs),
+        columns=columns,
+        total_samples=total,
+        bytes_to_write=total * columns * BYTES_PER_VALUE,
+        memory_bytes=biggest.memory_bytes,
+    )
+    at = doc.where(("sweep",)) + ": sweep" if base.sweep else where
+    return check_runs_size(size, where=at, overrides=overrides, error=SpecError)
+
+
+def _size_crpi(loaded: LoadedSpec, stage, overrides) -> float:
+    """The piezo identification (:mod:`hystctl.identification`): every signal over the
+    stage's ``duration``, ``2 + 3 x coupling`` open-loop runs, and its operators; the bytes of
+    its data files."""
+    doc, dt = loaded.doc, loaded.spec.dt
+    sigs = [(("model", "excitation"), stage.excitation), (("model", "load"), stage.load)]
+    sigs += [(("model", "coupling", i, k), getattr(c, k)) for i, c in enumerate(stage.coupling)
+             for k in ("u", "F")]
+    biggest = None
+    for at, sig in sigs:
+        own = sig.own_duration()
+        size = _size(float(own) if own is not None else stage.duration, dt, sig, columns=4)
+        if own is None:
+            at = ("model", "duration")
+        if biggest is None or not size.samples_per_run <= biggest.samples_per_run:
+            biggest, where = size, f"{doc.where(at)}: {'.'.join(str(p) for p in at)}"
+    runs = 2 + 3 * len(stage.coupling)
+    n = biggest.samples_per_run
+    total = RunSize(n, runs, 4, n * runs, n * runs * 4 * BYTES_PER_VALUE, biggest.memory_bytes)
+    check_runs_size(biggest, where=where, overrides=overrides, error=SpecError)
+    check_runs_size(total, where=f"{doc.where(('model', 'coupling'))}: model.coupling",
+                    overrides=overrides, error=SpecError)
+    for key in ("thresholds", "load_thresholds"):
+        check_operators(len(getattr(stage, key)), overrides=overrides, error=SpecError,
+                        where=f"{doc.where(('model', key))}: model.{key}")
+    return total.bytes_to_write
+
+
+def _size_identification(loaded: LoadedSpec, stage, overrides) -> float:
+    """The excitation's samples and the fit's operators and regressor, before either exists;
+    the bytes of its data.csv."""
+    doc, s = loaded.doc, loaded.spec
+    sig = stage.excitation
+    own = sig.own_duration()
+    if own is not None:
+        key = "repeats" if getattr(sig, "repeats", 1) > 1 else "frequency"
+        seconds, at = float(own), ("model", "excitation", key)
+    elif stage.duration is not None:
+        seconds, at = float(stage.duration), ("model", "duration")
+    elif sig.frequency_hz:
+        seconds, at = 5.0 / sig.frequency_hz, ("model", "excitation", "frequency")
+    else:
+        return 0.0  # a sweep without duration: refused by the spec checks
+    size = _size(seconds, s.dt, sig, columns=6)
+    check_runs_size(size, where=f"{doc.where(at)}: {'.'.join(at)}", overrides=overrides,
+                    error=SpecError)
+    fit = stage.fit
+    n_ops = len(fit.thresholds) if fit.thresholds is not None else fit.n_operators
+    if n_ops is not None:
+        key = "thresholds" if fit.thresholds is not None else "n_operators"
+        where = f"{doc.where(('model', 'fit', key))}: model.fit.{key}"
+        check_operators(n_ops, where=where, overrides=overrides, error=SpecError)
+        check_fit_size(int(size.samples_per_run), n_ops, where=where, overrides=overrides,
+                       error=SpecError)
+    return size.bytes_to_write
+
+
+def _check_reach(model, nz, r_n, limits, where: str, tag: str) -> None:
+    """A forward model's exact inverse on the reference: it must reproduce the reference and
+    stay inside the limits (rate-dependent models are checked at run time)."""
+    if getattr(model, "needs_dt", False):
+        return
+    from hystctl.inverse import numerical_inverse
+
+    try:
+        u_n, _ = numerical_inverse(model, r_n)
+    except HystctlError as exc:
+        raise SpecError(f"{where}: model: {exc.message}{tag}") from None
+    got, _ = model.predict(u_n)
+    miss = float(np.max(np.abs(got - r_n)))
+    if miss > 1e-6 * max(float(np.ptp(r_n)), float(np.max(np.abs(r_n))), 1e-12):
+        raise SpecError(
+            f"{where}: model: the reference spans [{r_n.min():.4g}, {r_n.max():.4g}] but the "
+            f"model reaches only [{got.min():.4g}, {got.max():.4g}] along it (misses by up to "
+            f"{miss:.4g}); reduce the reference's range{tag}"
+        )
+    u = nz.u_from_n(u_n)
+    lo, hi = limits
+    if u.min() < lo - 1e-9 or u.max() > hi + 1e-9:
+        raise SpecError(
+            f"{where}: model: the feedforward input for this reference spans "
+            f"[{u.min():.4g}, {u.max():.4g}], outside the limits [{lo:g}, {hi:g}]; reduce the "
+            f"reference's range or widen limits{tag}"
         )
 
 
@@ -844,6 +1110,7 @@ def load_spec(path: str | Path, *, check: bool = True) -> LoadedSpec:
     first, runs = _expand_raw(doc)
     spec = first.model_copy(update={"sweep": doc.data.get("sweep") or {}})
     loaded = LoadedSpec(spec=spec, runs=runs, doc=doc, path=path)
+    loaded.size = size_spec(loaded)  # before check_spec samples a signal
     if check:
         check_spec(loaded)
     return loaded

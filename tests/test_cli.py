@@ -271,7 +271,7 @@ BAD = [
      ["--operators and --thresholds"]),
     ("operators zero", [*IDENT[:-1], "0", "--data", "ok.csv"], ["--operators"]),
     ("unknown --model", ["identify", "--data", "ok.csv", "--input", "u", "--output", "y",
-                         "--model", "preisach"], ["--model", "preisach"]),
+                         "--model", "hammerstein"], ["--model", "hammerstein"]),
     ("unknown --method", [*IDENT, "--data", "ok.csv", "--method", "magic"], ["--method"]),
     ("rdpi without sample time", ["identify", "--data", "ok.csv", "--input", "u", "--output",
                                   "y", "--model", "rdpi"], ["--sample-rate", "ok.csv"]),
@@ -384,7 +384,7 @@ def test_identify_spec_calls_the_runner(bad_dir, monkeypatch):
     (bad_dir / "spec.yaml").write_text("experiments: []\n")
     calls = []
 
-    def identify_spec(spec, out):
+    def identify_spec(spec, out, **options):  # options: force, on_note
         calls.append((spec, out))
         u = np.sin(np.linspace(0.0, 12.0, 400))
         return fit("pi", u, play_by_hand(u, [0.0, 0.3], [1.0, 0.5]), thresholds=[0.0, 0.3])

@@ -24,8 +24,9 @@ def run(*args):
 
 def _identify(tmp_path, data, *opts):
     out = tmp_path / "m.yaml"
+    # --force: each call replaces the model file of the one before (issue 13: never silently)
     res = run("identify", "--data", data, "--model", "pi", "--thresholds", THR, "--out", out,
-              *opts)
+              "--force", *opts)
     assert res.exit_code == 0, res.output
     return yaml.safe_load(out.read_text()), res.output
 

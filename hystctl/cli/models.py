@@ -13,12 +13,17 @@ import typer
 from hystctl.cli.app import (
     Constraint,
     Direction,
+    Force,
     InvertMethod,
     Method,
     ModelKind,
     app,
     console,
+    exit_interrupted,
+    guard_output,
     handle_errors,
+    print_note,
+    stoppable,
 )
 from hystctl.errors import HystctlError, InputError
 
@@ -27,10 +32,13 @@ __all__ = ["identify", "predict", "invert"]
 
 # -- helpers ----------------------------------------------------------------------------------
 def _check_out(path: Path, option: str = "--out", *, not_same_as: Path | None = None,
-               inputs: dict[str, Path] | None = None) -> Path:
-    """Fail before any work when ``path`` cannot be written or would replace an input."""
-    import os
+               inputs: dict[str, Path] | None = None, force: bool = False) -> Path:
+    """Fail before any work when ``path`` cannot be written or would replace an input.
 
+    Then :func:`hystctl.cli.app.guard_output`: an existing file only with ``--force``, never a
+    device, FIFO or socket, an input never (hard links included), a folder that can really
+    be written. Returns the file to write (a symlink's target: links are written through).
+    """
     if path.is_dir():
         raise InputError(f"{option}: {path} is a directory; give a file name")
     if not path.parent.is_dir():
@@ -42,11 +50,10 @@ def _check_out(path: Path, option: str = "--out", *, not_same_as: Path | None = 
         if other is not None and path.resolve() == Path(other).resolve():
             shown = what if what == "the input file" else f"the {what} file"
             raise InputError(f"{option}: {path} is {shown}; write the result to another file")
-    if not os.access(path.parent, os.W_OK):
-        raise InputError(f"{option}: folder {str(path.parent)!r} of {path} is not writable")
-    if path.exists() and not os.access(path, os.W_OK):
-        raise InputError(f"{option}: {path} exists and is not writable")
-    return path
+    # writable? found by really creating a file there (a read-only mount, an ACL), with the
+    # cause named, and an existing file checked for --force: guard_output
+    every = {k: v for k, v in named.items() if v is not None}
+    return guard_output(path, inputs=every, force=force, option=option)
 
 
 def _parse_thresholds(text: str) -> list[float]:
@@ -113,6 +120,12 @@ def _param_tables(d: dict) -> list:
             s.add_row(k, _fmt(v))
         elif isinstance(v, (str, int)):
             s.add_row(k, escape(str(v)))
+        elif isinstance(v, list) and v and all(isinstance(x, list) for x in v):
+            # a Preisach triangle: its size (the weights are in the model file)
+            s.add_row(k, f"{len(v)} rows, {sum(len(x) for x in v)} values (see the file)")
+        elif isinstance(v, list) and 0 < len(v) <= 10 and all(
+                isinstance(x, int | float) for x in v):
+            s.add_row(k, ", ".join(_fmt(x) for x in v))
     if d.get("notes"):
         s.add_row("notes", escape(str(d["notes"])))
     tables.append(s)
@@ -444,6 +457,7 @@ def identify(
         Path | None,
         typer.Option("--out", help="Model file to write (with --data); output folder with SPEC."),
     ] = None,
+    force: Force = False,
     dynamics: Annotated[
         str | None,
         typer.Option("--dynamics", help="Also fit linear dynamics after the hysteresis "
@@ -483,7 +497,13 @@ def identify(
                 "--output COL --model KIND --out MODEL.yaml",
                 exit_code=1,
             ) from None
-        result = identify_spec(spec, out)
+        out_dir = out if out is not None else Path("runs") / spec.stem / "identify"
+        try:
+            with stoppable():
+                result = identify_spec(spec, out, force=force, on_note=print_note)
+        except KeyboardInterrupt as exc:
+            raise exit_interrupted(exc, f"{out_dir} holds no half result (the earlier one, if "
+                                   "any, or none)") from None
         for t in _model_tables(result.model_):
             con.print(t)
         con.print(_fit_table(result))
@@ -499,7 +519,7 @@ def identify(
         )
     assert data is not None and out is not None and model is not None  # for type checkers
     assert input_col is not None and output_col is not None
-    _check_out(out, inputs={"--data": data, "--validate": validate})
+    _check_out(out, inputs={"--data": data, "--validate": validate}, force=force)
     if operators is not None and thresholds is not None:
         raise InputError("--operators and --thresholds: give one of them, not both")
     from hystctl.identify import MAX_OPERATORS
@@ -640,6 +660,7 @@ def predict(
     time_unit: TimeUnitOpt = TimeUnit.s,
     start: Start = None,
     stop: Stop = None,
+    force: Force = False,
 ) -> None:
     """The model's output on measured input.
 
@@ -648,7 +669,7 @@ def predict(
     (the warm-up included); the errors (with --output) are over the scored samples only.
     """
     if out is not None:
-        _check_out(out, not_same_as=data, inputs={"model": model_file})
+        target = _check_out(out, not_same_as=data, inputs={"model": model_file}, force=force)
     if initial_state is InitialState.estimate and output_col is None:
         raise InputError("--initial-state estimate: needs the measured output; give --output "
                          "COLUMN")
@@ -690,7 +711,7 @@ def predict(
 
     from hystctl.datafile import write_table
 
-    write_table(res, out)
+    write_table(res, target)  # a symlink's target: the link is kept
     con = console()
     con.print(
         f"{m.kind} model {model_file} on {data}: {len(u)} samples, "
@@ -725,21 +746,24 @@ def invert(
     out: Annotated[Path, typer.Option("--out", help="Inverse model file to write.")],
     method: Annotated[
         InvertMethod,
-        typer.Option("--method", help="auto: analytic for pi/rdpi, numerical for mpim."),
+        typer.Option("--method",
+                     help="auto: analytic for pi/rdpi, numerical for mpim, gpi, preisach, "
+                          "bouc_wen."),
     ] = InvertMethod.auto,
     input_range: Annotated[
         str | None,
         typer.Option("--input-range",
                      help="LO,HI: check invertibility on this range of the model's input."),
     ] = None,
+    force: Force = False,
 ) -> None:
     """Invert a model and write the inverse as a model file.
 
     PI: analytic (piezo eqs. 16-18); rate-dependent PI: analytic, evaluated online
-    (eqs. 19-21); MPIM: exact numerical inverse. A model whose inverse does not exist is
-    refused with the operator or input range at fault.
+    (eqs. 19-21); MPIM, generalized PI, Preisach, Bouc-Wen: exact numerical inverse. A model
+    whose inverse does not exist is refused with the operator, level or input range at fault.
     """
-    _check_out(out, not_same_as=model_file)
+    _check_out(out, not_same_as=model_file, force=force)
     rng = None
     if input_range is not None:
         parts = input_range.replace(",", " ").split()
@@ -759,7 +783,7 @@ def invert(
 
     try:
         check_invertible(m, input_range=rng)
-        inv = invert_model(m, method=method.value)
+        inv = invert_model(m, method=method.value, input_range=rng)
     except NotInvertibleError as exc:
         raise NotInvertibleError(f"{model_file}: cannot invert: {exc.message}") from None
     save_model(inv, out)

@@ -1,4 +1,4 @@
-"""Parameter identification of PI, MPIM and rate-dependent PI models.
+"""Parameter identification: PI, MPIM, rate-dependent PI, generalized PI, Preisach, Bouc–Wen.
 
 ==========================  ================================================================
 :func:`fit`                 identify a model from input/output data (any method, constraint;
@@ -12,6 +12,7 @@
 :func:`initial_state`       the state before the first sample: zero, input, estimate
 :func:`uniform_thresholds`  evenly spaced thresholds over the input's range
 :data:`MAX_OPERATORS`       the most operators a fit accepts (1000)
+:func:`compare`             several families fitted on the same data, ranked by held-out error
 ==========================  ================================================================
 
 Modules: :mod:`~hystctl.identify.regressors` (regressor matrices, whole or by blocks),
@@ -19,9 +20,12 @@ Modules: :mod:`~hystctl.identify.regressors` (regressor matrices, whole or by bl
 by block in O(p^2) memory), :mod:`~.constraints` (non-negative and invertible fits),
 :mod:`~.varpro` (free thresholds, variable projection), :mod:`~.multistart` (the DEA paper's
 procedure, for comparison), :mod:`~.initial` (initial operator states),
-:mod:`~.prediction`, :mod:`~.thresholds`, :mod:`~.result`.
+:mod:`~.prediction`, :mod:`~.thresholds`, :mod:`~.result`; the families beyond PI:
+:mod:`~.families` (the lookup), :mod:`~.gpi`, :mod:`~.preisach`, :mod:`~.bouc_wen`;
+:mod:`~.compare` (held-out ranking).
 """
 
+from hystctl.identify.compare import compare
 from hystctl.identify.fitting import MAX_OPERATORS, fit
 from hystctl.identify.initial import initial_state
 from hystctl.identify.prediction import Prediction, evaluate, predict
@@ -30,4 +34,4 @@ from hystctl.identify.streaming import SampleError
 from hystctl.identify.thresholds import uniform_thresholds
 
 __all__ = ["fit", "FitResult", "predict", "Prediction", "evaluate", "initial_state",
-           "uniform_thresholds", "MAX_OPERATORS", "SampleError"]
+           "uniform_thresholds", "MAX_OPERATORS", "SampleError", "compare"]

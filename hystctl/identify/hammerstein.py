@@ -133,6 +133,9 @@ def fit_hammerstein(kind: str, u, y, dynamics, *, dt: float, thresholds=None,
     from hystctl.identify.fitting import _signal
 
     t0 = time.perf_counter()
+    if kind not in ("pi", "mpim", "rdpi"):
+        raise InputError(f"dynamics: the Hammerstein fit takes a hysteresis model that is linear "
+                         f"in its parameters (pi, mpim, rdpi), got {kind!r}")
     dyn = parse_dynamics(dynamics) if isinstance(dynamics, str) else tuple(dynamics)
     if dyn[0] not in ("arx", "fir") or any(int(v) < 1 for v in dyn[1:]):
         raise InputError(f"dynamics: {dyn!r} is not ('arx', na, nb) or ('fir', nb)")
