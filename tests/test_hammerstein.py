@@ -123,9 +123,9 @@ def test_cli_identify_dynamics_prints_both_models_and_refuses_a_bad_order(tmp_pa
     pd.DataFrame({"t": np.arange(u.size) * DT, "u": u, "y": y}).to_csv(tmp_path / "d.csv",
                                                                         index=False)
     base = ["identify", "--data", str(tmp_path / "d.csv"), "--input", "u", "--output", "y",
-            "--time", "t", "--model", "pi", "--thresholds", "0,0.2", "--split", "0.6",
-            "--out", str(tmp_path / "h.yaml")]
-    out = CliRunner().invoke(app, base + ["--dynamics", "arx:3,3"], env={"COLUMNS": "200"})
+            "--time", "t", "--model", "pi", "--thresholds", "0,0.2", "--split", "0.6"]
+    out = CliRunner().invoke(app, base + ["--out", str(tmp_path / "h.yaml"), "--dynamics",
+                                          "arx:3,3"], env={"COLUMNS": "200"})
     assert out.exit_code == 0, out.output
     assert "static: held out (split)" in out.output and "held out (split)" in out.output
     assert "poles (rad/s)" in out.output
@@ -136,10 +136,12 @@ def test_cli_identify_dynamics_prints_both_models_and_refuses_a_bad_order(tmp_pa
 
     fitblock = yaml.safe_load((tmp_path / "h.yaml").read_text())["fit"]
     assert fitblock["split"]["rms_pct"] < 1e-3 < fitblock["static"]["split"]["rms_pct"]
+    other = ["--out", str(tmp_path / "other.yaml")]
     for bad, msg in (("arx:6,6", "do not support this order"), ("arx:x", "--dynamics")):
-        res = CliRunner().invoke(app, base + ["--dynamics", bad])
+        res = CliRunner().invoke(app, base + other + ["--dynamics", bad])
         assert res.exit_code == 2, res.output
         assert msg in res.output and "Traceback" not in res.output
-    res = CliRunner().invoke(app, [a for a in base if a not in ("--time", "t")]
+    res = CliRunner().invoke(app, [a for a in base if a not in ("--time", "t")] + other
                              + ["--dynamics", "arx:3,3"])
     assert res.exit_code == 2 and "sample time" in res.output
+    assert not (tmp_path / "other.yaml").exists()  # refused before anything was written

@@ -532,6 +532,10 @@ def identify(
     if thr is not None and len(thr) > MAX_OPERATORS:
         raise InputError(f"--thresholds: {len(thr)} thresholds is above the limit of "
                          f"{MAX_OPERATORS} operators")
+    if dynamics is not None:  # a malformed order is refused before any work
+        from hystctl.identify.hammerstein import parse_dynamics
+
+        parse_dynamics(dynamics)
     if split is not None and not 0.0 < split < 1.0:
         raise InputError(f"--split: must be a fraction between 0 and 1 (training part), got "
                          f"{split!r}")
