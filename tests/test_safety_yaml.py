@@ -187,11 +187,11 @@ def test_fast_loader_gives_what_pyyaml_gives():
             assert x == y or (isinstance(x, float) and math.isnan(x) and math.isnan(y)), key
 
 
-def test_large_valid_model_loads_in_reasonable_time(tmp_path, monkeypatch):
-    """A 1 MB model (25 000 operators) loads in well under a second on the CI machine;
-    before, the pure-Python parser ran twice (a 50 MB file took 53 s). 25 000 operators are
-    beyond the default operator limit (10 000): refused by default, loaded once the user
-    raises the limit."""
+def test_large_valid_model_refused_then_loaded_with_the_limit_raised(tmp_path, monkeypatch):
+    """A 1 MB model (25 000 operators) is beyond the default operator limit (10 000): refused
+    by default, loaded exactly once the user raises the limit. Its load time (before: the
+    pure-Python parser ran twice, a 50 MB file took 53 s) is measured by
+    ``benchmarks/bench_yaml.py`` against the pure-Python parser, not asserted here."""
     import numpy as np
 
     n = 25_000
@@ -206,7 +206,5 @@ def test_large_valid_model_loads_in_reasonable_time(tmp_path, monkeypatch):
                        r"beyond the limit of 10,000.*HYSTCTL_MAX_OPERATORS=25000"):
         load_model(p)
     monkeypatch.setenv("HYSTCTL_MAX_OPERATORS", "25000")
-    t0 = time.perf_counter()
     m = load_model(p)
-    assert time.perf_counter() - t0 < 3.0
     np.testing.assert_array_equal(m.thresholds, th)
