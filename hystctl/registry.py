@@ -18,6 +18,9 @@ interface (``docs/parts.md``).
 :data:`SIGNALS`       references, drives and excitations of a spec (``hystctl.signals``)
 :data:`SECTIONS`      report sections, one per paper (``hystctl.report``)
 ====================  =====================================================================
+
+:data:`DISTRIBUTIONS` lists the distributions a Monte-Carlo study draws plant parameters from
+(``hystctl.distributions``; a spec's ``variations.draw``).
 """
 
 from __future__ import annotations
@@ -278,3 +281,13 @@ SECTIONS.add("dea", "hystctl.report.dea:SECTION",
 SECTIONS.add("piezo", "hystctl.report.piezo:SECTION",
              "piezo paper: CRPI model, inverse compensation of voltage and load, Tables 2-3, "
              "Figs. 4-8")
+
+#: distributions of a Monte-Carlo study (a spec's ``variations.draw``, issue 12)
+__all__ += ["DISTRIBUTIONS"]
+DISTRIBUTIONS = Registry("distribution", "hystctl.distributions:Distribution")
+DISTRIBUTIONS.add("normal", "hystctl.distributions:Normal", "normal: [mean, std]")
+DISTRIBUTIONS.add("uniform", "hystctl.distributions:Uniform", "uniform: [low, high]")
+DISTRIBUTIONS.add("lognormal", "hystctl.distributions:LogNormal",
+                  "lognormal: [median, sigma]: median exp(sigma z), positive")
+DISTRIBUTIONS.add("truncnormal", "hystctl.distributions:TruncNormal",
+                  "truncnormal: [mean, std, low, high]: a normal restricted to [low, high]")

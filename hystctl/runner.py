@@ -895,6 +895,7 @@ def run_spec(
     force: bool = False,
     resume: bool = False,
     on_note: Callable[[str], None] | None = None,
+    loaded=None,
 ):
     """Run every run of a spec and write the run folder.
 
@@ -924,6 +925,8 @@ def run_spec(
         others (``--resume``).
     on_note : callable, optional
         Called with a line for the user: a stale lock taken over, a result replaced or resumed.
+    loaded : hystctl.spec.LoadedSpec, optional
+        ``spec_path`` already loaded (the CLI loads it to see whether it is a study).
 
     Returns
     -------
@@ -951,7 +954,10 @@ def run_spec(
     if force and resume:
         raise InputError("--force and --resume: give one of them (--force replaces the earlier "
                          "result, --resume keeps its completed runs)")
-    loaded = load_spec(spec_path)
+    loaded = loaded if loaded is not None else load_spec(spec_path)
+    if loaded.spec.variations is not None:  # issue 12: its own engine, hystctl.montecarlo
+        raise SpecError(f"{loaded.where('variations')}: variations: a Monte-Carlo study runs "
+                        "with hystctl.montecarlo.run_study (hystctl track does)")
     out_dir = Path(out_dir)
     n_jobs = _n_jobs(jobs, len(loaded.runs))
     note = on_note or _no_note
@@ -1140,3 +1146,16 @@ def raise_on_failures(summary) -> None:
         errs = {str(r): e for r, e in zip(summary["run"], summary["error"], strict=True)}
         lines = [f"  {r}: {errs.get(r) or 'failed'}" for r in bad]
         raise RunError(f"{len(bad)} run(s) failed:\n" + "\n".join(lines))
+
+
+# -- the same rules for another run engine (hystctl.montecarlo, issue 12) -------------------
+#: a run folder checked before any work, then locked while written (:func:`_own_folder`)
+own_folder = _own_folder
+#: an earlier result replaced with ``force``, else refused (:func:`_replace_or_refuse`)
+replace_or_refuse = _replace_or_refuse
+#: the model shared by a spec's runs, identified into ``out/identify`` (:func:`_resolve_model`)
+resolve_model = _resolve_model
+#: the checks an identified model gets before the first run (:func:`_check_identified`)
+check_identified = _check_identified
+#: the files a spec's command reads (:func:`_spec_inputs`)
+spec_inputs = _spec_inputs

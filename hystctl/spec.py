@@ -74,6 +74,7 @@ from hystctl.limits import (
     size_runs,
 )
 from hystctl.registry import CONTROLLERS, MODELS, PLANTS, PYTHON_KIND, SIGNALS
+from hystctl.variations import VariationsSpec, prepare_variations
 from hystctl.yamlio import YamlDoc, load_yaml, validate
 
 __all__ = [
@@ -258,6 +259,8 @@ class ExperimentSpec(_Strict):
     seed: int = Field(default=0, ge=0)
     chunk: float = Field(default=10.0, gt=0, description="seconds simulated per data.csv write")
     sweep: dict[str, list[Any]] = Field(default_factory=dict)
+    #: a Monte-Carlo study (issue 12): the runs on ``n`` drawn plants (hystctl.variations)
+    variations: VariationsSpec | None = None
 
     @field_validator("limits")
     @classmethod
@@ -360,6 +363,8 @@ class LoadedSpec:
     size: RunSize | None = None
     #: bytes the identification stage writes (its data files), estimated by :func:`size_spec`
     identify_bytes: float = 0.0
+    #: a Monte-Carlo study's drawn variations (:func:`hystctl.variations.prepare_variations`)
+    variations: Any = None
 
     def where(self, *field_path) -> str:
         """``file:line`` of a field."""
@@ -562,7 +567,8 @@ def _expand_raw(doc: YamlDoc) -> tuple[ExperimentSpec, list[RunSpec]]:
         raise SpecError(f"{doc.where(('sweep',))}: sweep: expected a mapping of field: [values]")
     base = {k: v for k, v in raw.items() if k != "sweep"}
     keys = list(sweep)
-    top = set(ExperimentSpec.model_fields) - {"sweep", "experiment", "seed", "chunk"}
+    top = set(ExperimentSpec.model_fields) - {"sweep", "experiment", "seed", "chunk",
+                                              "variations"}
     for key in keys:
         head = str(key).split(".")[0]
         if head not in top:
@@ -1065,6 +1071,8 @@ def load_spec(path: str | Path, *, check: bool = True) -> LoadedSpec:
     spec = first.model_copy(update={"sweep": doc.data.get("sweep") or {}})
     loaded = LoadedSpec(spec=spec, runs=runs, doc=doc, path=path)
     loaded.size = size_spec(loaded)  # before check_spec samples a signal
+    if spec.variations is not None:  # a Monte-Carlo study: sized, drawn, plants checked
+        prepare_variations(loaded, check=check)
     if check:
         check_spec(loaded)
     return loaded

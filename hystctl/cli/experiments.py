@@ -60,6 +60,10 @@ def validate_spec(spec: SpecArg) -> None:
     what = "no model" if model is None else f"model: {model.kind}"
     if model is not None and model.kind == "identify":
         what += f" ({model.fit.kind} from a {model.excitation.kind} excitation)"
+    if loaded.variations is not None:  # a Monte-Carlo study (issue 12)
+        from hystctl.cli.study import study_line
+
+        what += f"; {study_line(loaded)}"
     con = console()
     con.print(f"{spec}: OK: experiment {loaded.spec.experiment}: {_runs_line(loaded)}; {what}")
 
@@ -88,6 +92,17 @@ def track(
                      "spec in the run folder, and run the others."),
     ] = False,
     quiet: Annotated[bool, typer.Option("--quiet", help="No progress bar or table (CI).")] = False,
+    scheduler: Annotated[
+        str | None,
+        typer.Option("--scheduler", help="A study's variations on Dask: a scheduler's "
+                     "address (tcp://HOST:8786), or local[:N] for a local cluster of N "
+                     "workers (docs/montecarlo.md)."),
+    ] = None,
+    scheduler_timeout: Annotated[
+        float,
+        typer.Option("--scheduler-timeout", min=0.1, help="Seconds to wait for the Dask "
+                     "scheduler to answer."),
+    ] = 10.0,
 ) -> None:
     """Run every run of an experiment spec into a run folder.
 
@@ -100,17 +115,33 @@ def track(
     (unfinished runs INTERRUPTED with the reason, data kept, exit code 130, 143, 129); a
     failed run is marked FAILED, the others complete, and the exit code is 1; a run that
     cannot write (disk full, read-only) stops the track with one message and exit code 2.
+
+    A spec with `variations:` is a Monte-Carlo study (docs/montecarlo.md): its runs on N drawn
+    plants, on joblib (`--jobs`) or Dask (`--scheduler`), with `study.csv` (percentiles of
+    e_rms and e_m) and `bands.png` beside the summary.
     """
     from hystctl.cli.app import exit_interrupted, print_note, stoppable
     from hystctl.runner import raise_on_failures, run_spec
+    from hystctl.spec import load_spec
 
     out = out if out is not None else Path("runs") / spec.stem
+    loaded = load_spec(spec)
+    if loaded.variations is not None:  # a Monte-Carlo study (issue 12): hystctl.montecarlo
+        from hystctl.cli.study import track_study
+
+        return track_study(loaded, out, jobs=jobs, scheduler=scheduler,
+                           timeout=scheduler_timeout, force=force, resume=resume, quiet=quiet)
+    if scheduler is not None:
+        from hystctl.errors import InputError
+
+        raise InputError(f"--scheduler: {spec} is not a study (no variations: section); its "
+                         "runs go on this machine (--jobs N)")
     try:
         from hystctl.cli.progress import SampleBar
 
         with stoppable(), SampleBar(spec.stem) as bar:
             summary = run_spec(spec, out, jobs=jobs, on_progress=None if quiet else bar,
-                               force=force, resume=resume, on_note=print_note)
+                               force=force, resume=resume, on_note=print_note, loaded=loaded)
     except KeyboardInterrupt as exc:
         raise exit_interrupted(exc, "unfinished runs are marked INTERRUPTED; data so far in "
                                f"{out}") from None
