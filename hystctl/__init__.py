@@ -16,6 +16,10 @@ Table of contents (import the submodule you need; ``import hystctl`` stays light
 ``hystctl.spec``           YAML experiment specs, validated, with file:line errors
 ``hystctl.runs``           run folders: summary.csv, data.csv, meta.json
 ``hystctl.runner``         runs a spec (parallel, incremental, interruptible)
+``hystctl.variations``     a spec's variations: plant parameters drawn, seeded
+``hystctl.distributions``  the distributions they are drawn from
+``hystctl.montecarlo``     Monte-Carlo robustness studies over the variations
+``hystctl.execution``      where a study runs: serial, joblib, Dask
 ``hystctl.report``         the papers' tables and figures
 ``hystctl.cli``            the ``hystctl`` command
 =========================  ========================================================

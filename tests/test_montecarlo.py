@@ -208,6 +208,19 @@ def test_a_scheduler_that_does_not_answer(tmp_path):
     res = cli("track", spec, "--out", tmp_path / "out", "--scheduler", "local", "--jobs", "2")
     assert res.exit_code == 2 and "give one of them" in res.output
     assert not (tmp_path / "out").exists()
+    # a plain spec (no variations:) runs here, not on Dask; the plain runner refuses a study
+    plain = write(tmp_path, STUDY.split("variations:")[0], "plain.yaml")
+    res = cli("track", plain, "--out", tmp_path / "out", "--scheduler", "local:2")
+    assert res.exit_code == 2 and "is not a study (no variations: section)" in res.output
+    import hystctl.runner as runner
+    from hystctl.errors import SpecError
+
+    with pytest.raises(SpecError, match="variations: a Monte-Carlo study runs with"):
+        runner.run_spec(spec, tmp_path / "out")
+    assert not (tmp_path / "out").exists()
+    res = cli("validate", spec)
+    assert res.exit_code == 0 and "a study of 200 variations x 1 run(s) (seed 7) drawing " \
+        "creep_fraction, mode_hz, noise_std, model.weights" in res.output
 
 
 # -- the study ---------------------------------------------------------------------------------

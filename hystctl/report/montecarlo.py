@@ -35,6 +35,19 @@ def _groups(table) -> list[tuple[str, list[int]]]:
     return list(out.items())
 
 
+def _top(table, metric: str) -> float:
+    """The y limit: above every worst variation, unless one is far beyond the bands (more
+    than four times the largest p95), where the bands would shrink to a line."""
+    worst = float(np.nanmax(table[f"{metric}_worst"]))
+    p95 = float(np.nanmax(table[f"{metric}_p95"]))
+    return 1.25 * worst if not worst > 4 * p95 else 2.0 * p95
+
+
+def _worst_points(table, metric: str, freq, by_freq: bool):
+    xs = freq if by_freq else np.arange(len(table), dtype=float)
+    return zip(xs, table[f"{metric}_worst"].astype(float), strict=True)
+
+
 def plot_bands(table, summary, *, axes=None) -> Drawn:
     """Draw a study's bands (module docstring).
 
@@ -53,7 +66,8 @@ def plot_bands(table, summary, *, axes=None) -> Drawn:
     Drawn
         ``data`` holds ``"<metric> <controller> p50"`` / ``"... worst"`` (x, y),
         ``"<metric> <controller> band"`` (x, p5 as ``y``, p95 as ``y2``) and
-        ``"ecdf <run>"`` (sorted e_rms, cumulative fraction); ``info`` the x axis used.
+        ``"ecdf <run>"`` (sorted e_rms, cumulative fraction); ``info`` the x axis used and
+        the worst variations beyond the drawn scale (``"<metric> off scale"``: x, value).
     """
     fig, axs = new_axes(axes, 3, layout=[["0", "1", "2"]], figsize=(11.0, 3.8),
                         margins=(0.7, 0.2, 0.6, 0.55, 0.75, 0.6))
@@ -91,10 +105,18 @@ def plot_bands(table, summary, *, axes=None) -> Drawn:
             ax.set_xticks(range(len(table)), names, fontsize="small")
             ax.set_xlim(-0.6, len(table) - 0.4)
         ax.set_ylabel(label)
-        ax.set_ylim(bottom=0, top=1.25 * float(np.nanmax(table[f"{metric}_worst"])))
+        top = _top(table, metric)
+        ax.set_ylim(bottom=0, top=top)
+        off = [(float(x), float(w)) for x, w in _worst_points(table, metric, freq, by_freq)
+               if w > top]
+        for x, w in off:  # a variation far beyond the others: said, not drawn off the scale
+            ax.annotate(f"worst {w:.3g}", xy=(x, top), xytext=(0, -12),
+                        textcoords="offset points", ha="center", fontsize="x-small",
+                        color="0.3", arrowprops={"arrowstyle": "->", "color": "0.5"})
+        drawn.info[f"{metric} off scale"] = off
         panel(ax, letter, "p5-p95 band, p50, worst")
     if len(groups) <= 4:
-        axs[0].legend(loc="upper left", fontsize="x-small", frameon=False)
+        axs[0].legend(loc="lower right", fontsize="x-small", frameon=False)
     ax = axs[2]
     ok = summary[summary["status"] == "COMPLETED"]
     n = int(table["variations"].iloc[0]) if len(table) else 0
@@ -111,6 +133,9 @@ def plot_bands(table, summary, *, axes=None) -> Drawn:
                    + ("" if len(runs) == 1 else f" {run}"))
     for q in (0.05, 0.5, 0.95):
         ax.axhline(q, color="0.6", lw=0.6, ls=":")
+    if len(table):
+        lo = float(np.nanmin(table["e_rms_pct_p5"]))
+        ax.set_xlim(0.8 * lo, _top(table, "e_rms_pct"))
     ax.set_xlabel("e_rms [%]")
     ax.set_ylabel("fraction of variations")
     ax.set_ylim(0, 1.02)

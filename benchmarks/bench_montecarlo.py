@@ -1,0 +1,137 @@
+"""Monte-Carlo throughput: 10,000 DEA tracking runs serial, on joblib and on a local Dask cluster.
+
+Unlike the other benchmarks this one uses **two processes on purpose**: it measures how a study
+(:mod:`hystctl.montecarlo`) scales out. ``_pin`` still sets every thread pool to one thread
+(each worker computes on one core; numpy's BLAS threads would only fight the workers), but
+the process is not bound to a CPU, and the joblib and Dask backends each start two worker
+processes on the machine's two cores.
+
+The study: the DEA twin with DIHC + PI (0.4 + 4/s; the Table I MPIM inline, the nominal
+plant's own), one cycle of a 1 Hz sine at 1 kHz (1000 samples, scored), on 10,000 variations
+drawing the creep fraction, the mode's frequency, the sensor noise and the five hysteresis
+weights (no data kept). The
+same spec runs three times, into three folders:
+
+* serial: :class:`hystctl.execution.Serial`, in this process;
+* joblib: :class:`hystctl.execution.Joblib` with 2 loky workers;
+* dask: :class:`hystctl.execution.Dask` on ``local:2`` (a LocalCluster of 2 one-thread
+  worker processes).
+
+The pair's compiled loop is loaded (or compiled, after an edit of hystctl) in this process
+first and its time printed apart. Printed per backend: the wall time of the variations
+(``Study.seconds``: the workers' warm-up included, not the spec's loading nor the cluster's
+start, printed apart as "all"), runs/s, the speed-up over serial and the scaling efficiency
+(speed-up / 2 workers); the steady rate (from the first finished batch to the last: the
+workers warm), with the load average before and after. On a 2-core machine shared with other
+work, a load average above 2 means the two workers do not get two cores: the efficiency then
+measures the neighbours as much as the code, which is why it is printed, not a target.
+
+Target: the three summary.csv (and study.csv) files are byte-identical.
+"""
+
+from __future__ import annotations
+
+import os
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+import _pin  # noqa: F401  (first: one thread per process)
+
+N = int(os.environ.get("HYSTCTL_BENCH_MC_N", "10000"))
+
+SPEC = f"""\
+experiment: bench-montecarlo
+plant: {{kind: dea_twin}}
+seed: 11
+dt: 0.001
+model:
+  kind: mpim
+  direction: inverse
+  thresholds: [0.0, 0.1, 0.2, 0.4, 0.9]
+  weights: [-0.7243, -0.1067, -0.1150, -0.0415, -0.0435]
+  poly: [-0.2657, 2.1901, 0.0012]
+controller: {{kind: combined, kp: 0.4, ki: 4.0}}
+reference: {{kind: sine, units: normalized, amplitude: 0.4, offset: 0.5, frequency: 1.0,
+            phase: -1.5707963267948966}}
+cycles: 1
+variations:
+  n: {N}
+  seed: 2024
+  draw:
+    plant.params.creep_fraction: {{truncnormal: [0.06, 0.01, 0.0, 0.2]}}
+    plant.params.mode_hz: {{uniform: [4.5, 5.5]}}
+    plant.params.noise_std: {{scale: {{lognormal: [1.0, 0.2]}}}}
+    plant.params.model.weights: {{scale: {{normal: [1.0, 0.05]}}}}
+"""
+
+
+def _load() -> float:
+    return os.getloadavg()[0] if hasattr(os, "getloadavg") else float("nan")
+
+
+def main() -> int:
+    _pin.header("bench_montecarlo (2 worker processes on purpose; threads=1 per process)")
+    from hystctl.execution import Dask, Joblib, Serial
+    from hystctl.montecarlo import run_study
+    from hystctl.spec import load_spec
+
+    tmp = Path(tempfile.mkdtemp(prefix="hystctl-bench-mc-"))
+    spec = tmp / "study.yaml"
+    spec.write_text(SPEC, encoding="utf-8")
+    t0 = time.perf_counter()
+    loaded = load_spec(spec)
+    t_load = time.perf_counter() - t0
+    print(f"{N:,} variations x 1 run, 1000 samples each (1 s at 1 kHz, 1 Hz); spec loaded, "
+          f"drawn and every plant built in {t_load:.2f} s")
+    from hystctl import builders
+    from hystctl.montecarlo import make_plan, warm
+
+    t0 = time.perf_counter()
+    warm(make_plan(loaded, builders.build_model(loaded.spec.model, loaded.path, loaded.doc)))
+    print(f"the pair's loop loaded (or compiled) in this process in "
+          f"{time.perf_counter() - t0:.2f} s")
+    results = {}
+    for name, make in (("serial", Serial), ("joblib", lambda: Joblib(2)),
+                       ("dask", lambda: Dask("local:2", timeout=60))):
+        backend = make()
+        before = _load()
+        ticks: list[tuple[float, int]] = []
+
+        def tick(samples, total, label, _ticks=ticks):
+            _ticks.append((time.perf_counter(), samples // 1000))
+
+        t0 = time.perf_counter()
+        study = run_study(loaded, tmp / name, backend, figure=False, on_progress=tick)
+        wall = time.perf_counter() - t0
+        steady = (sum(n for _, n in ticks[1:]) / (ticks[-1][0] - ticks[0][0])
+                  if len(ticks) > 2 else float("nan"))
+        results[name] = (study, wall, before, _load(), steady)
+        print(f"  {name}: done ({study.backend}) in {wall:.1f} s", flush=True)
+    base = results["serial"][0].seconds
+    print(f"{'backend':8s} {'workers':>7s} {'variations [s]':>14s} {'runs/s':>8s} "
+          f"{'speed-up':>8s} {'efficiency':>10s} {'steady runs/s':>13s} {'all [s]':>8s} "
+          f"{'load before/after':>18s}")
+    for name, (study, wall, before, after, steady) in results.items():
+        workers = 1 if name == "serial" else 2
+        speed = base / study.seconds
+        print(f"{name:8s} {workers:7d} {study.seconds:14.2f} {N / study.seconds:8.0f} "
+              f"{speed:8.2f} {speed / workers:10.2f} {steady:13.0f} {wall:8.1f} "
+              f"{before:8.1f} / {after:.1f}")
+    same = all((tmp / n / f).read_bytes() == (tmp / "serial" / f).read_bytes()
+               for n in ("joblib", "dask") for f in ("summary.csv", "study.csv"))
+    table = results["serial"][0].table
+    print(f"e_rms over the variations: p5 {table['e_rms_pct_p5'][0]:.3f}, p50 "
+          f"{table['e_rms_pct_p50'][0]:.3f}, p95 {table['e_rms_pct_p95'][0]:.3f}, worst "
+          f"{table['e_rms_pct_worst'][0]:.3f} % ({table['worst_variation'][0]})")
+    print("'variations [s]': the study's wall time (workers warmed, batches run, rows "
+          "written); 'steady': from the first finished batch to the last; 'all [s]': "
+          "run_study as a whole (the folder, the cluster's start)")
+    print(f"summaries serial / joblib / dask byte-identical: {same}")
+    print(f"{'ok' if same else 'MISSED'} (identical summaries); folders in {tmp}")
+    return 0 if same else 1
+
+
+if __name__ == "__main__":
+    sys.exit(main())
