@@ -124,7 +124,7 @@ def main() -> int:
     table = results["serial"][0].table
     print(f"e_rms over the variations: p5 {table['e_rms_pct_p5'][0]:.3f}, p50 "
           f"{table['e_rms_pct_p50'][0]:.3f}, p95 {table['e_rms_pct_p95'][0]:.3f}, worst "
-          f"{table['e_rms_pct_worst'][0]:.3f} % ({table['worst_variation'][0]})")
+          f"{table['e_rms_pct_worst'][0]:.4g} % ({table['worst_variation'][0]})")
     print("'variations [s]': the study's wall time (workers warmed, batches run, rows "
           "written); 'steady': from the first finished batch to the last; 'all [s]': "
           "run_study as a whole (the folder, the cluster's start)")

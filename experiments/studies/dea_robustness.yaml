@@ -1,7 +1,7 @@
 # Monte-Carlo robustness of the DEA paper's controllers (issue 12, docs/montecarlo.md):
 # DIHC and DIHC + PI, designed on the nominal twin (the MPIM identified once from its 0.1 Hz
 # staircase, as experiments/dea/tracking.yaml), tracking 0.2, 0.5 and 1 Hz on 200 plausible
-# variations of the twin: creep, mode, sensor noise and each hysteresis weight drawn anew.
+# variations of the twin: creep, mode, sensor noise and each hysteresis weight (+- 2 %) drawn anew.
 # Every controller meets the same 200 plants and the same noise (seeded per variation).
 experiment: dea-robustness
 description: DIHC vs DIHC+PI at 0.2-1 Hz on 200 drawn variations of the DEA twin
@@ -40,4 +40,6 @@ variations:
     plant.params.mode_hz: {uniform: [4.5, 5.5]}
     plant.params.mode_zeta: {uniform: [0.08, 0.12]}
     plant.params.noise_std: {scale: {lognormal: [1.0, 0.2]}}
-    plant.params.model.weights: {scale: {normal: [1.0, 0.05]}}   # each weight +- 5 %
+    # each weight +- 2 %: beyond about 3 %, some drawn MPIMs no longer reach the full voltage
+    # range, and the twin's exact inverse then has no solution at 3.5 kV (docs/montecarlo.md)
+    plant.params.model.weights: {scale: {normal: [1.0, 0.02]}}

@@ -45,17 +45,16 @@ def track_study(loaded, out: Path, *, jobs: int | None, scheduler: str | None,
     if not quiet:
         from rich.table import Table
 
-        t = Table(title=f"{loaded.path}: {study_line(loaded)}", title_justify="left")
-        for name in ("run", "controller", "f [Hz]", "ok", "failed", "e_rms % p5 / p50 / p95",
-                     "worst", "e_m % p50", "worst"):
-            t.add_column(name, justify="left" if name in ("run", "controller") else "right")
+        t = Table(title=f"{loaded.path}: {study_line(loaded)}; e_rms and e_m in %",
+                  title_justify="left")
+        for name in ("run", "ok", "failed", "e_rms p5", "p50", "p95", "worst", "e_m p50",
+                     "worst"):
+            t.add_column(name, justify="left" if name == "run" else "right")
         for r in study.table.to_dict("records"):
-            f = r["frequency_hz"]
-            t.add_row(str(r["run"]), str(r["controller"]),
-                      "" if f != f else f"{f:g}", str(r["completed"]), str(r["failed"]),
-                      f"{r['e_rms_pct_p5']:.3f} / {r['e_rms_pct_p50']:.3f} / "
-                      f"{r['e_rms_pct_p95']:.3f}", f"{r['e_rms_pct_worst']:.3f}",
-                      f"{r['e_m_pct_p50']:.3f}", f"{r['e_m_pct_worst']:.3f}")
+            t.add_row(str(r["run"]), str(r["completed"]), str(r["failed"]),
+                      *(f"{r[k]:.3g}" for k in ("e_rms_pct_p5", "e_rms_pct_p50",
+                                                 "e_rms_pct_p95", "e_rms_pct_worst",
+                                                 "e_m_pct_p50", "e_m_pct_worst")))
         con.print(t)
     rate = (f", {study.ran / study.seconds:.0f} runs/s" if study.ran and study.seconds
             else "")

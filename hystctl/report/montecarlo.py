@@ -4,7 +4,8 @@
 
 - (A) e_rms and (B) e_m in %: for each controller the band from p5 to p95 of the variations,
   the median (p50) and the worst variation; against the reference frequency when the study
-  sweeps it, else one band per run;
+  sweeps it, else one band per run; on a logarithmic axis when the bands span more than two
+  decades, and with a worst variation far beyond a linear axis written as a note at its top;
 - (C) the distribution of e_rms over the variations (empirical CDF) of every run, with the
   p5 / p50 / p95 levels.
 
@@ -40,7 +41,16 @@ def _top(table, metric: str) -> float:
     than four times the largest p95), where the bands would shrink to a line."""
     worst = float(np.nanmax(table[f"{metric}_worst"]))
     p95 = float(np.nanmax(table[f"{metric}_p95"]))
-    return 1.25 * worst if not worst > 4 * p95 else 2.0 * p95
+    # room above the worst for the legend
+    return 1.7 * worst if not worst > 4 * p95 else 2.0 * p95
+
+
+def _log(table, metric: str) -> bool:
+    """A logarithmic axis when the bands themselves span more than two decades (a run whose
+    p95 is far beyond another's p5: a linear axis would show one of them as a line)."""
+    lo = float(np.nanmin(table[f"{metric}_p5"]))
+    hi = float(np.nanmax(table[f"{metric}_p95"]))
+    return lo > 0 and hi / lo > 100
 
 
 def _worst_points(table, metric: str, freq, by_freq: bool):
@@ -105,8 +115,14 @@ def plot_bands(table, summary, *, axes=None) -> Drawn:
             ax.set_xticks(range(len(table)), names, fontsize="small")
             ax.set_xlim(-0.6, len(table) - 0.4)
         ax.set_ylabel(label)
-        top = _top(table, metric)
-        ax.set_ylim(bottom=0, top=top)
+        log = _log(table, metric)
+        drawn.info[f"{metric} log"] = log
+        top = float(np.nanmax(table[f"{metric}_worst"])) * 3 if log else _top(table, metric)
+        if log:
+            ax.set_yscale("log")
+            ax.set_ylim(bottom=0.5 * float(np.nanmin(table[f"{metric}_p5"])), top=top)
+        else:
+            ax.set_ylim(bottom=0, top=top)
         off = [(float(x), float(w)) for x, w in _worst_points(table, metric, freq, by_freq)
                if w > top]
         for x, w in off:  # a variation far beyond the others: said, not drawn off the scale
@@ -116,7 +132,7 @@ def plot_bands(table, summary, *, axes=None) -> Drawn:
         drawn.info[f"{metric} off scale"] = off
         panel(ax, letter, "p5-p95 band, p50, worst")
     if len(groups) <= 4:
-        axs[0].legend(loc="lower right", fontsize="x-small", frameon=False)
+        axs[0].legend(loc="upper center", ncols=2, fontsize="x-small", frameon=False)
     ax = axs[2]
     ok = summary[summary["status"] == "COMPLETED"]
     n = int(table["variations"].iloc[0]) if len(table) else 0
@@ -135,7 +151,11 @@ def plot_bands(table, summary, *, axes=None) -> Drawn:
         ax.axhline(q, color="0.6", lw=0.6, ls=":")
     if len(table):
         lo = float(np.nanmin(table["e_rms_pct_p5"]))
-        ax.set_xlim(0.8 * lo, _top(table, "e_rms_pct"))
+        if _log(table, "e_rms_pct"):
+            ax.set_xscale("log")
+            ax.set_xlim(0.5 * lo, 3 * float(np.nanmax(table["e_rms_pct_worst"])))
+        else:
+            ax.set_xlim(0.8 * lo, _top(table, "e_rms_pct"))
     ax.set_xlabel("e_rms [%]")
     ax.set_ylabel("fraction of variations")
     ax.set_ylim(0, 1.02)
