@@ -25,8 +25,9 @@ Failures of the machinery, not of the work: a joblib worker process that dies br
 pool, so every task in flight then fails with the reason (``a worker process died
 unexpectedly (exit code SIGKILL(-9))``) and the remaining tasks go on in a fresh pool; a Dask
 worker that dies fails the task it ran (``KilledWorker``) while the cluster goes on (a local
-cluster allows no retry, so that a task is never silently run twice; a remote scheduler
-follows its own ``distributed.scheduler.allowed-failures``). Such a task's result is a
+cluster allows no retry, so that a task is never silently run twice, and runs without the
+statistical profiler, which samples the task thread every 10 ms; a remote scheduler follows
+its own ``distributed.scheduler.allowed-failures``). Such a task's result is a
 :class:`TaskFailed`.
 
 A scheduler address that does not answer is refused within ``timeout`` seconds, before
@@ -323,8 +324,10 @@ class Dask(Backend):
         from distributed import Client, LocalCluster
 
         if self.kind == LOCAL:
-            # a task whose worker died is failed, not silently run again elsewhere
-            with dask.config.set({"distributed.scheduler.allowed-failures": 0}):
+            # a task whose worker died is failed, not silently run again elsewhere; no
+            # statistical profiler sampling the task thread every 10 ms (it shares the GIL)
+            with dask.config.set({"distributed.scheduler.allowed-failures": 0,
+                                  "distributed.worker.profile.enabled": False}):
                 self.cluster = LocalCluster(n_workers=int(self.target), threads_per_worker=1,
                                             processes=True, dashboard_address=None,
                                             silence_logs=logging.CRITICAL)

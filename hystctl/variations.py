@@ -436,11 +436,18 @@ def prepare_variations(loaded, *, check: bool = True) -> Variations:
     if not loaded.runs:
         raise SpecError(f"{doc.where(('variations',))}: variations: a study needs runs (a "
                         "reference: and a controller:); this spec only identifies a model")
+    if any(r.spec.reference is None for r in loaded.runs):
+        raise SpecError(f"{doc.where(('variations',))}: variations: a study scores a "
+                        "controller tracking a reference; this spec drives the plant open "
+                        "loop (drive:), which has no tracking error to compare")
     loaded.size = _size(loaded, vs)
     seed = base.seed if vs.seed is None else vs.seed
     draws = [_draw(str(p), v, doc.where(("variations", "draw", p))) for p, v in vs.draw.items()]
     # every distinct plant of the runs (a sweep may change it): paths checked on each
     plants = _plants(loaded)
+    if any(getattr(p, "hardware", False) for _, p in plants):
+        raise SpecError(f"{doc.where(('variations',))}: variations: plant {plants[0][0].kind} "
+                        "is a real device; a study draws variations of a simulated plant")
     lists: dict[str, int] = {}
     for plant_spec, plant in plants:
         for d in draws:

@@ -167,6 +167,9 @@ BAD = [
     ("  n: 200", "  n: 20000", "  n:", "variations.n: 20,000 variations x 1 run(s) are 20,000 "
      "runs, beyond the limit of 10,000 runs"),
     ("  seed: 7", "  seed: 7\n  sede: 1", "  sede", "variations.sede: unknown key"),
+    ("controller: {kind: combined, kp: 0.4, ki: 4.0}\nreference: {kind: sine, units: "
+     "normalized,", "drive: {kind: sine, units: normalized,", "variations:",
+     "variations: a study scores a controller tracking a reference"),
 ]
 
 
