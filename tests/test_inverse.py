@@ -12,6 +12,7 @@ import math
 import numpy as np
 import pytest
 from reference import plain_pi
+from scipy.optimize import brentq
 
 from hystctl.errors import InputError, ModelFileError, NotInvertibleError
 from hystctl.inverse import (
@@ -395,6 +396,45 @@ def test_start_beyond_fold_still_finds_the_root_on_the_rising_branch():
     # the root of 3 v - v^3 = 1 in (-1, 1) is 2 cos(4 pi / 9)
     v = _fold_solve(1.0, 1.5)
     assert v == pytest.approx(2 * np.cos(4 * np.pi / 9), abs=1e-12)
+
+
+
+@pytest.mark.parametrize("target, v0, expected", [
+    # the fold itself as the start (the previous sample's answer to a target beyond reach),
+    # f falls on both sides of it: the answer stays the fold (it used to double away to 1e58)
+    (2.5, 1.0, 1.0), (2.5, 1.0 + 1e-9, 1.0), (-2.5, -1.0, -1.0), (-2.5, -1.0 - 1e-9, -1.0),
+    # past the maximum (below the minimum), the target beyond reach: the fold
+    (2.5, 1.5, 1.0), (-2.5, -1.5, -1.0),
+    # past the maximum or below the minimum, the target within reach: the root on the rising
+    # branch (-1, 1); 3 v - v^3 = +-1 there at v = +-2 cos(4 pi / 9)
+    (1.0, 1.5, 2 * np.cos(4 * np.pi / 9)), (-1.0, 1.5, -2 * np.cos(4 * np.pi / 9)),
+    (1.0, -1.5, 2 * np.cos(4 * np.pi / 9)), (-1.0, -1.5, -2 * np.cos(4 * np.pi / 9)),
+    # from the fold, a target just within reach: back down the rising branch
+    (1.9, 1.0, brentq(lambda x: 3 * x - x**3 - 1.9, -1.0, 1.0, xtol=1e-15)),
+])
+def test_starts_beyond_a_fold(target, v0, expected):
+    v = _fold_solve(target, v0)
+    tol = 1e-6 if abs(target) > 2 else 1e-12  # a flat top: sqrt(eps) in v
+    assert v == pytest.approx(expected, abs=tol)
+    assert 3 * v - v**3 == pytest.approx(max(-2.0, min(2.0, target)), abs=1e-12)
+
+
+def test_a_target_beyond_reach_held_for_many_samples_stays_at_the_fold():
+    # Table I's weights 5 % larger: the MPIM's largest output on its rising branch from rest
+    # is below V_n = 1 (3.5 kV); the solve holds the fold sample after sample
+    from hystctl.inverse.kernels import solve_step
+
+    m = TABLE_I
+    w = m.weights * 1.05
+    g1, g2, g3 = m.poly
+    h = np.linspace(0.0, 1.5, 150001)
+    top = w @ np.maximum(h[None, :] - m.thresholds[:, None], 0.0) + g3 + h * (g2 + g1 * h * h)
+    assert top.max() < 1.0
+    s = np.zeros(m.n_operators)
+    v = 0.0
+    for _ in range(1000):
+        v = solve_step(1.0, v, m.thresholds, w, g1, g2, g3, s, True, 1.0)
+        assert abs(v - h[np.argmax(top)]) < 2e-5
 
 
 def test_table_i_never_returns_an_unbounded_input():

@@ -116,3 +116,25 @@ def test_registry_and_bad_parameters():
         DEATwin(model=bad)
     d = DEATwin().to_dict()
     assert d["kind"] == "dea_twin" and d["mode_hz"] == 5.0 and d["model"]["kind"] == "mpim"
+
+
+def test_a_model_that_cannot_reach_u_max_holds_its_largest_displacement():
+    """Table I's weights 5 % larger (as a Monte-Carlo study draws them): the MPIM's largest
+    output on its rising branch is below V_n = 1, so at 3.5 kV the twin's exact inverse has no
+    solution; the displacement stays at the fold (it used to double away to ~1e61 mm)."""
+    model = MPIM(thresholds=TABLE_I.thresholds, weights=TABLE_I.weights * 1.05,
+                 poly=TABLE_I.poly, direction="inverse")
+    twin = DEATwin(model=model, creep_fraction=0.0, mode_hz=None, noise_std=0.0)
+    h = np.linspace(0.0, 1.5, 150001)
+    g1, g2, g3 = model.poly
+    top = model.weights @ np.maximum(h[None, :] - model.thresholds[:, None], 0.0) \
+        + g3 + h * (g2 + g1 * h * h)
+    assert top.max() < 1.0
+    u = np.concatenate([np.linspace(0.5, 3.5, 1000), np.full(3000, 3.5),
+                        np.linspace(3.5, 2.0, 500)])
+    y, _ = twin.respond(u, DT)
+    y_n = y / twin.y_range
+    assert np.all(np.isfinite(y_n)) and y_n.max() < 1.2
+    np.testing.assert_allclose(y_n[1000:4000], h[np.argmax(top)], rtol=0, atol=2e-5)
+    # and back on the branch: MPIM(h) = V_n again once the command is within reach
+    assert y_n[-1] < y_n[3999]

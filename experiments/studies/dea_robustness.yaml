@@ -41,5 +41,5 @@ variations:
     plant.params.mode_zeta: {uniform: [0.08, 0.12]}
     plant.params.noise_std: {scale: {lognormal: [1.0, 0.2]}}
     # each weight +- 2 %: beyond about 3 %, some drawn MPIMs no longer reach the full voltage
-    # range, and the twin's exact inverse then has no solution at 3.5 kV (docs/montecarlo.md)
+    # range, and the twin then holds its largest displacement at 3.5 kV (docs/montecarlo.md)
     plant.params.model.weights: {scale: {normal: [1.0, 0.02]}}

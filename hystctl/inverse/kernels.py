@@ -102,6 +102,64 @@ def _extremum(lo, hi, r, a, g1, g2, g3, s, one_sided, sign):
 
 
 @njit(cache=True)
+def _rising_side(v0, r, a, g1, g2, g3, s, one_sided, scale):
+    """Nearest side of ``v0`` on which the model rises, and how far: ``(side, d)``.
+
+    Called when ``f`` falls at ``v0``: ``f'(v0 + side * d) > 0`` for the smallest ``d`` of
+    ``0.01 * scale * 2**k`` (both sides tried at each ``k``); ``side = 0`` when neither side
+    rises within ``2**60`` steps.
+    """
+    d = 0.01 * scale
+    for _ in range(60):
+        if eval_step(v0 - d, r, a, g1, g2, g3, s, one_sided)[1] > 0.0:
+            return -1.0, d
+        if eval_step(v0 + d, r, a, g1, g2, g3, s, one_sided)[1] > 0.0:
+            return 1.0, d
+        d *= 2.0
+    return 0.0, d
+
+
+@njit(cache=True)
+def _beyond_fold(target, v0, d, r, a, g1, g2, g3, s, one_sided, scale, sign):
+    """Answer of :func:`solve_bracketed` when ``v0`` lies beyond a fold of the model.
+
+    ``sign = 1``: ``f(v0) < target``, ``f`` falls at ``v0`` and rises at ``v0 - d``: the
+    model's largest output for this history is a maximum in ``[v0 - d, v0]`` (typically at
+    ``v0`` itself, the previous sample's answer to a target beyond the model's reach). It is
+    located by golden section; if the target lies beyond it, the fold is the answer (the
+    closest output the model can give, as in :func:`solve_bracketed`), otherwise the root on
+    the rising branch below it. ``sign = -1`` is the mirror image: ``f(v0) > target``, a
+    minimum in ``[v0, v0 + d]``, the root on the rising branch above it. Without this the
+    bracket expansion would run away from the fold, doubling its steps, to ~1e58.
+    """
+    lo_x, hi_x = (v0 - d, v0) if sign > 0.0 else (v0, v0 + d)
+    x = _extremum(lo_x, hi_x, r, a, g1, g2, g3, s, one_sided, sign)
+    fx = eval_step(x, r, a, g1, g2, g3, s, one_sided)[0]
+    if sign * (fx - target) <= 0.0:
+        return x
+    # the target is within reach: bracket the root on the rising branch, between x and c
+    c = v0 - sign * d
+    fc = eval_step(c, r, a, g1, g2, g3, s, one_sided)[0]
+    step = 0.01 * scale
+    n = 0
+    while sign * (fc - target) >= 0.0 and n < 200:
+        c = c - sign * step
+        step *= 2.0
+        fc = eval_step(c, r, a, g1, g2, g3, s, one_sided)[0]
+        n += 1
+    lo, hi = (c, x) if sign > 0.0 else (x, c)
+    for _ in range(200):
+        v = 0.5 * (lo + hi)
+        f = eval_step(v, r, a, g1, g2, g3, s, one_sided)[0]
+        if f == target or hi - lo <= 4.0 * _EPS * max(1.0, abs(v)):
+            return v
+        if f < target:  # the bracket lies on a rising branch
+            lo = v
+        else:
+            hi = v
+    return 0.5 * (lo + hi)
+
+@njit(cache=True)
 def solve_bracketed(target, v0, r, a, g1, g2, g3, s, one_sided, scale):
     """Input ``v`` with ``f(v) = target`` by bracket + safeguarded Newton; ``s`` is NOT advanced.
 
@@ -137,6 +195,16 @@ def solve_bracketed(target, v0, r, a, g1, g2, g3, s, one_sided, scale):
                 return x
             lo, flo = x, fx
             break
+        elif n == 1:
+            # f rose on the first step down: v0 is on a falling branch. Past a maximum the
+            # walk down goes on through it; before a minimum (the model rises above v0) the
+            # answer is that minimum, or the root on the rising branch above it
+            side, d = _rising_side(hi, r, a, g1, g2, g3, s, one_sided, scale)
+            if side > 0.0:
+                return _beyond_fold(target, hi, d, r, a, g1, g2, g3, s, one_sided, scale,
+                                    -1.0)
+            if side == 0.0:
+                return hi
     step = 0.01 * scale
     went = False
     n = 0
@@ -156,6 +224,17 @@ def solve_bracketed(target, v0, r, a, g1, g2, g3, s, one_sided, scale):
                 return x
             lo, flo, hi, fhi = before, fbefore, x, fx
             break
+        elif n == 1:
+            # f fell on the first step up: v0 is on a falling branch, past a maximum (the
+            # model rises below v0: typically v0 is the maximum itself, the previous
+            # sample's answer to a target beyond reach) or before a minimum (the walk up
+            # goes on through it)
+            side, d = _rising_side(lo, r, a, g1, g2, g3, s, one_sided, scale)
+            if side < 0.0:
+                return _beyond_fold(target, lo, d, r, a, g1, g2, g3, s, one_sided, scale,
+                                    1.0)
+            if side == 0.0:
+                return lo
     v = v0
     if v < lo or v > hi:
         v = 0.5 * (lo + hi)
