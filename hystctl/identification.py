@@ -27,7 +27,9 @@ A spec's ``model: {kind: identify_crpi, ...}`` drives the plant open loop as the
 
 Written to the output folder: ``model.yaml`` (CRPI), ``pi.yaml``, ``rdpi.yaml``, ``h2.yaml``,
 ``coupling.yaml``, ``fit.json`` (every fit's errors and the training comparison) and the data
-``data.csv`` (``u`` alone), ``data_load.csv`` (``F`` alone), ``data_coupling.csv``.
+``data.csv`` (``u`` alone), ``data_load.csv`` (``F`` alone), ``data_coupling.csv``. The
+displacement column is ``y`` (the plant's output, the paper's ``z``); ``data_coupling.csv``
+has ``y`` (u and F together), ``y_u`` (u alone), ``y_F`` (F alone) and ``lambda``.
 """
 
 from __future__ import annotations
@@ -158,7 +160,7 @@ def identify_crpi(loaded, *, plant=None, out: Path | None = None):
     z_u = _run(plant, u, zero, dt, next(seeds))
     F = sig(stage.load)
     z_f = _run(plant, np.zeros_like(F), F, dt, next(seeds))
-    v_sig, f_sig, z_sig = Signal("u", "V"), Signal("F", "N"), Signal("z", unit)
+    v_sig, f_sig, z_sig = Signal("u", "V"), Signal("F", "N"), Signal("y", unit)
     info: dict[str, Any] = {}
     try:
         fits = {}
@@ -239,12 +241,12 @@ def _write(out: Path, fits, net_result, crpi, result, info, data) -> None:
     write_json_atomic(out / "fit.json", {**result.to_dict(), "parts": info})
     u, z_u, F, z_f, rows, dt = data
     t = np.arange(u.size) * dt
-    with DataWriter(out / "data.csv", ("t", "u", "F", "z")) as w:
-        w.append({"t": t, "u": u, "F": np.zeros_like(u), "z": z_u})
-    with DataWriter(out / "data_load.csv", ("t", "u", "F", "z")) as w:
-        w.append({"t": np.arange(F.size) * dt, "u": np.zeros_like(F), "F": F, "z": z_f})
+    with DataWriter(out / "data.csv", ("t", "u", "F", "y")) as w:
+        w.append({"t": t, "u": u, "F": np.zeros_like(u), "y": z_u})
+    with DataWriter(out / "data_load.csv", ("t", "u", "F", "y")) as w:
+        w.append({"t": np.arange(F.size) * dt, "u": np.zeros_like(F), "F": F, "y": z_f})
     with DataWriter(out / "data_coupling.csv",
-                    ("run", "t", "u", "F", "z", "z_u", "z_F", "lambda")) as w:
+                    ("run", "t", "u", "F", "y", "y_u", "y_F", "lambda")) as w:
         for i, (uu, ff, both, au, af, lam) in enumerate(rows):
             w.append({"run": np.full(uu.size, i), "t": np.arange(uu.size) * dt, "u": uu,
-                      "F": ff, "z": both, "z_u": au, "z_F": af, "lambda": lam})
+                      "F": ff, "y": both, "y_u": au, "y_F": af, "lambda": lam})

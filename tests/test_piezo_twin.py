@@ -148,10 +148,10 @@ def test_chunked_closed_loop_equals_one_call_and_the_reference():
     for a in range(0, 2000, 700):
         res, st = simulate(twin, None, None, DT, seed=3, state=st,
                            exo={"u": u[a:a + 700, 0], "F": u[a:a + 700, 1]})
-        parts.append(res.z)
-    assert np.array_equal(np.concatenate(parts), one.z)
+        parts.append(res.y)
+    assert np.array_equal(np.concatenate(parts), one.y)
     ref, _ = simulate_reference(twin, None, None, DT, seed=3, exo={"u": u[:, 0], "F": u[:, 1]})
-    assert np.max(np.abs(ref.z - one.z)) < 1e-12
+    assert np.max(np.abs(ref.y - one.y)) < 1e-12
 
 
 def test_inputs_are_limited_and_bad_parameters_refused():

@@ -30,10 +30,15 @@ __all__ = ["HysteresisModel", "Signal", "FileSchema", "SignalSchema"]
 
 @dataclass(frozen=True)
 class Signal:
-    """Name and unit of a model's input or output (e.g. ``Signal("u", "V")``)."""
+    """Name and unit of a signal (e.g. ``Signal("u", "V")``), and what it is.
+
+    ``description`` is for people (``meta.json`` records it with the unit); two signals with
+    the same name and unit are equal whatever their descriptions.
+    """
 
     name: str = "u"
     unit: str = ""
+    description: str = field(default="", compare=False)
 
 
 class _Strict(BaseModel):

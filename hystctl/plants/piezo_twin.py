@@ -18,8 +18,11 @@ Signal chain per sample ``k`` (``Ts = dt``, 0.1 ms in the experiments)::
                                                                               changes the gain
     creep : tau_c x_c' = q - x_c,  q_c = (1 - kappa) q + kappa x_c            slow creep
     mode  : p'' + 2 zeta w p' + w^2 p = w^2 q_c,  w = 2 pi f_mode             mechanical mode
-    z(k)  = p(k) + sigma n_1(k)                                               displacement sensor
+    y(k)  = p(k) + sigma n_1(k)                                               displacement sensor
     F_m(k) = P(k-1) + sigma_F n_2(k)                                          load cell
+
+The displacement output is named ``y`` as every plant's (``data.csv``'s ``t, r, u, y``,
+``docs/parts.md``); it is the paper's ``z``, which the docstrings keep for the paper's equations.
 
 ``d_F = 1 / k_stiff`` with the stiffness of the paper's Table 1 and eq. 1 (60 N per unit).
 Both hysteresis stages are exact closed-form Bouc–Wen steps (:mod:`hystctl.plants.bouc_wen`),
@@ -113,7 +116,10 @@ class PiezoTwin(Plant):
 
     kind: ClassVar[str] = "piezo_twin"
     inputs: ClassVar[tuple[Signal, ...]] = (Signal("u", "V"), Signal("F", "N"))
-    outputs: ClassVar[tuple[Signal, ...]] = (Signal("z", UNIT), Signal("F_m", "N"))
+    outputs: ClassVar[tuple[Signal, ...]] = (
+        Signal("y", UNIT, "displacement of the stack: the piezo paper's z (eqs. 2, 9)"),
+        Signal("F_m", "N", "load measured by the load cell"),
+    )
     n_noise: ClassVar[int] = 2
 
     hysteresis: str = "bouc_wen"
@@ -230,12 +236,12 @@ class PiezoTwin(Plant):
 
     # -- the plain Python step (the reference of the compiled one) -----------------------------
     def output(self, state, noise) -> np.ndarray:
-        """``[z, F_m]``: displacement (paper_um) and measured load (N), plain Python."""
+        """``[y, F_m]``: displacement (paper_um, the paper's z) and measured load (N)."""
         _, _, c = self.matrices(1e-4)  # C does not depend on dt
         x = [float(v) for v in state[_X]]
-        z = c[0] * x[0] + c[1] * x[1] + c[2] * x[2] + self.noise_std * float(noise[0])
+        disp = c[0] * x[0] + c[1] * x[1] + c[2] * x[2] + self.noise_std * float(noise[0])
         fm = float(state[_PP]) + self.load_noise_std * float(noise[1])
-        return np.array([z, fm])
+        return np.array([disp, fm])
 
     def update(self, u, state, dt) -> np.ndarray:
         """Limits, amplifier, both hysteresis stages, coupling, creep + mode; plain Python."""
@@ -266,7 +272,7 @@ class PiezoTwin(Plant):
 
 @njit(inline="always", cache=True)
 def piezo_output(state, params, noise, k, y):
-    """Compiled output: ``y = [z, F_m]`` (module docstring)."""
+    """Compiled output: ``y = [y, F_m]``, displacement and measured load (module docstring)."""
     c = params[13]
     y[0] = c[0] * state[4] + c[1] * state[5] + c[2] * state[6] + params[18] * noise[k, 0]
     y[1] = state[3] + params[19] * noise[k, 1]

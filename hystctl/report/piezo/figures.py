@@ -45,17 +45,17 @@ def fig4(runs: RunSet):
         run, f = str(row["run"]), float(row["frequency_hz"])
         data = e4a.data(run)
         v = applied_voltage(data["u"].to_numpy(), _plant(e4a, run).get("amp_hz"), 1e-4)
-        z = data["z"].to_numpy()
+        z = data["y"].to_numpy()
         d.line(f"a_{f:g}", a, v, z, label=f"{f:g} Hz")
         info[f"len_{f:g}"], info[f"width_{f:g}"] = loop_length(v), loop_width(v, z)
     a.set_xlabel("applied voltage v [V]")
-    a.set_ylabel("z [paper_um]")
+    a.set_ylabel("y [paper_um] (paper: z)")
     panel(a, "a", "u = 50 sin(2 pi f t), 0 <= t <= T/2")
     legend_above(a)
     run = str(e4b.summary.iloc[0]["run"])
     data = e4b.data(run)
     v = applied_voltage(data["u"].to_numpy(), _plant(e4b, run).get("amp_hz"), 1e-4)
-    d.line("b", b, v, data["z"].to_numpy(), color="k")
+    d.line("b", b, v, data["y"].to_numpy(), color="k")
     b.set_xlabel("applied voltage v [V]")
     panel(b, "b", "50, 30, 20 V half sines at 5 Hz")
     d.info = info
@@ -77,7 +77,7 @@ def fig5(runs: RunSet):
         return None
     m = models(runs)
     data = ident.data
-    u, z = data["u"].to_numpy(), data["z"].to_numpy()
+    u, z = data["u"].to_numpy(), data["y"].to_numpy()
     fig, (a, b) = new_axes(None, 2, layout=[["A", "B"]], figsize=(10, 4.2))
     d = Drawn(fig, [a, b])
     t = data["t"].to_numpy()
@@ -89,7 +89,7 @@ def fig5(runs: RunSet):
         d.line(f"err_{key}", b, t[1:], np.abs(z[1:] - zh), color=color, label=key.upper())
         info[f"mean_{key}"] = float(np.mean(np.abs(z[1:] - zh)))
     a.set_xlabel("u [V]")
-    a.set_ylabel("z [paper_um]")
+    a.set_ylabel("y [paper_um] (paper: z)")
     panel(a, "a", "identification, u = 50 sin(5 pi t)")
     legend_above(a)
     b.set_xlabel("t [s]")
@@ -111,24 +111,24 @@ def fig6(runs: RunSet):
     fig, axes = new_axes(None, 3, layout=[["A", "B", "C"]], figsize=(13, 4.2))
     d = Drawn(fig, axes)
     a, b, c = axes
-    d.line("case1", a, d1["u"], d1["z"], color="k", label="Case 1 (F = 0)")
-    d.line("case2", a, d2["u"], d2["z"], color="C1", label="Case 2 (with load)")
+    d.line("case1", a, d1["u"], d1["y"], color="k", label="Case 1 (F = 0)")
+    d.line("case2", a, d2["u"], d2["y"], color="C1", label="Case 2 (with load)")
     a.set_xlabel("u [V]")
-    a.set_ylabel("z [paper_um]")
+    a.set_ylabel("y [paper_um] (paper: z)")
     panel(a, "a", "measured")
     legend_above(a)
     from hystctl.models import CRPIModel
 
     t1 = d1["t"].to_numpy()[1:]
     zh = m["rdpi"].predict(d1["u"].to_numpy(), dt=1e-4)[0][:-1]
-    d.line("rdpi", b, t1, d1["z"].to_numpy()[1:], color="k", label="twin")
+    d.line("rdpi", b, t1, d1["y"].to_numpy()[1:], color="k", label="twin")
     d.line("rdpi_model", b, t1, zh, color="C3", ls="--", label="RDPI")
-    d.line("rdpi_err", b, t1, np.abs(d1["z"].to_numpy()[1:] - zh), color="C2", label="|error|")
+    d.line("rdpi_err", b, t1, np.abs(d1["y"].to_numpy()[1:] - zh), color="C2", label="|error|")
     panel(b, "b", "Case 1, RDPI")
     legend_above(b)
     x = d2[["u", "F"]].to_numpy()
     t2 = d2["t"].to_numpy()[1:]
-    z2 = d2["z"].to_numpy()[1:]
+    z2 = d2["y"].to_numpy()[1:]
     zc = m["crpi"].predict(x, dt=1e-4)[0][:-1]
     zr = CRPIModel(h1=m["rdpi"], h2=m["h2"]).predict(x, dt=1e-4)[0][:-1]
     d.line("crpi", c, t2, z2, color="k", label="twin")
@@ -164,12 +164,12 @@ def _tracking(runs: RunSet, name: str, controllers: tuple[str, ...]):
         if first:
             d.line("r", c, t, data["r"], color="k", lw=2, label="desired")
             first = False
-        d.line(f"z_{ctrl}", c, t, data["z"], lw=1, label=ctrl)
+        d.line(f"z_{ctrl}", c, t, data["y"], lw=1, label=ctrl)
         row = e.select(ctrl).iloc[0]
         info[f"max_{ctrl}"], info[f"mean_{ctrl}"] = float(row["max_abs"]), float(row["mean_abs"])
     a.set_ylabel("u [V]")
     b.set_ylabel("F [N]")
-    c.set_ylabel("z [paper_um]")
+    c.set_ylabel("y [paper_um] (paper: z)")
     for ax, letter, text in ((a, "a", "voltage"), (b, "b", "load"), (c, "c", "displacement")):
         ax.set_xlabel("t [s]")
         panel(ax, letter, text)

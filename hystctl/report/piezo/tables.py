@@ -2,8 +2,9 @@
 Case 1 / Case 2 runs, with the PI -> RDPI -> CRPI ordering) and the compensation errors.
 
 Every number of ours is computed here from the run folders: the identified model files and
-the held-out runs' ``data.csv`` (the models predict ``z(k+1)`` from ``u(k), F(k)``, the pairs
-they were identified on). The paper's numbers come from :mod:`hystctl.report.piezo.paper`.
+the held-out runs' ``data.csv`` (the models predict ``y(k+1)``, the paper's z, from ``u(k),
+F(k)``, the pairs they were identified on). The paper's numbers come from
+:mod:`hystctl.report.piezo.paper`.
 """
 
 from __future__ import annotations
@@ -51,7 +52,7 @@ def model_errors(m: dict, data: pd.DataFrame) -> dict[str, tuple[float, float, f
 
     u = data["u"].to_numpy()
     F = data["F"].to_numpy()
-    z = data["z"].to_numpy()[1:]
+    z = data["y"].to_numpy()[1:]
     x = np.column_stack([u, F])
     crpi = m["crpi"]
     out = {}
