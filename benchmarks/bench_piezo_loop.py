@@ -3,9 +3,10 @@
 Times :func:`hystctl.loop.simulate` of the piezo twin (amplifier, two exact Bouc–Wen stages,
 coupling, creep + mode, two noise channels) under the ``crpi_split`` compensator (analytic
 eqs. 19–21 for the voltage and eq. 15 for the load, the eq. 8 coupling network evaluated
-inline every sample), against a plain-Python per-sample reference of the same pair: the twin's
-own Python step (:meth:`PiezoTwin.update`) and the compensator's arithmetic in plain Python
-(the compiled step's ``py_func`` on the same state), in the same run.
+inline every sample), against the plain-Python reference of the same pair in the same run:
+:func:`hystctl.loop.simulate_reference`, the Python loop over the twin's Python step
+(:meth:`PiezoTwin.output`, :meth:`PiezoTwin.update`) and the compensator's
+(:meth:`CRPICompensator.step`), which agree with the compiled path to 1e-12.
 
 Targets: >= 5e6 samples/s and >= 100x the plain reference.
 """
@@ -17,10 +18,9 @@ import time
 import _pin  # noqa: F401  (first: pins threads)
 import numpy as np
 
-from hystctl.controllers.crpi_ff import CRPISplit, crpi_ff_step
-from hystctl.loop import loop_path, simulate
+from hystctl.controllers.crpi_ff import CRPISplit
+from hystctl.loop import loop_path, simulate, simulate_reference
 from hystctl.models import CouplingNetwork, CRPIModel, RDPIModel, Signal
-from hystctl.noise import noise_matrix
 from hystctl.plants.piezo_twin import PiezoTwin
 
 TARGET_RATE = 5e6
@@ -42,23 +42,9 @@ def model() -> CRPIModel:
 
 
 def python_reference(twin, ctrl, r, seed):
-    """Per sample: the twin's Python step and the compensator's step in plain Python."""
-    n = r.size
-    ref = r.reshape(-1, 1)
-    params = ctrl.loop_params(twin, DT)
-    noise = noise_matrix(seed, 0, n, twin.n_noise)
-    ps = twin.initial_state()
-    cs = ctrl.get_state()
-    out = np.zeros(2)
-    zs = np.empty(n)
-    lo, hi = np.array([-30.0, -100.0]), np.array([150.0, 100.0])
-    step = crpi_ff_step.py_func
-    for k in range(n):
-        y = twin.output(ps, noise[k])
-        step(ref, k, y, cs, params, out)
-        ps = twin.update(np.minimum(np.maximum(out, lo), hi), ps, DT)
-        zs[k] = y[0]
-    return zs
+    """The plain Python path of the same pair: displacement ``y`` per sample."""
+    res, _ = simulate_reference(twin, ctrl, r, DT, seed=seed)
+    return res.y
 
 
 def main() -> int:
@@ -80,7 +66,7 @@ def main() -> int:
     ref = n_ref / t_ref
     a, _ = simulate(twin, ctrl, r[:n_ref], DT, seed=1)
     b = python_reference(twin, ctrl, r[:n_ref], 1)
-    agree = float(np.max(np.abs(a.z - b)))
+    agree = float(np.max(np.abs(a.y - b)))
     ratio = rate / ref
     passed = rate >= TARGET_RATE and ratio >= TARGET_RATIO
     print(f"simulate (piezo twin + crpi_split, network in the loop, n=1M): {rate:.3e} samples/s")

@@ -40,6 +40,7 @@ __all__ = [
     "failed_runs",
     "raise_on_failures",
     "data_columns",
+    "signal_table",
 ]
 
 #: ``on_progress(samples, total, label)``: ``samples`` newly simulated of ``total`` in all
@@ -230,12 +231,13 @@ def _now() -> str:
     return datetime.now(UTC).isoformat(timespec="milliseconds")
 
 
-def _simulate_chunk(plant, controller, r, dt, seed, state, *, exo=None):
+def _simulate_chunk(plant, controller, r, dt, seed, state, *, exo=None, ahead=None):
     """One chunk of the closed loop (:func:`hystctl.loop.simulate`, state carried); ``exo``:
-    the chunk of the signals of the inputs the controller does not command."""
+    the chunk of the signals of the inputs the controller does not command; ``ahead``: the
+    reference's next samples after the chunk (a controller's preview)."""
     from hystctl.loop import simulate
 
-    return simulate(plant, controller, r, dt, seed=seed, state=state, exo=exo)
+    return simulate(plant, controller, r, dt, seed=seed, state=state, exo=exo, ahead=ahead)
 
 
 def _respond_chunk(plant, exo, dt, seed, state):
@@ -254,6 +256,17 @@ def data_columns(plant, controller) -> tuple[str, ...]:
     empty = {n: np.zeros(0) for n in names[1:]}
     names += list(plant.derived_columns(empty))
     return tuple(names)
+
+
+def signal_table(plant) -> dict[str, dict[str, str]]:
+    """``{name: {"role", "unit", "description"}}`` of a plant's inputs and outputs (the
+    ``data.csv`` columns' units, recorded in ``meta.json``)."""
+    out = {}
+    for role, group in (("input", plant.inputs), ("output", plant.outputs)):
+        for sig in group:
+            out[sig.name] = {"role": role, "unit": sig.unit,
+                             "description": getattr(sig, "description", "")}
+    return out
 
 
 def _base_meta(run, out_dir: Path) -> dict[str, Any]:
@@ -351,6 +364,7 @@ def execute_run(run, out_dir: str | Path, model=None, *, on_chunk: Callable | No
     try:
         plant = builders.build_plant(s.plant, limits=s.limits, search=run.folder)
         meta["plant"] = plant.to_dict()
+        meta["signals"] = signal_table(plant)
         t, v = builders.build_signal(s.signal, s.run_duration, s.dt)
         n = t.size
         step = max(1, int(round(s.chunk / s.dt)))
@@ -385,12 +399,13 @@ def execute_run(run, out_dir: str | Path, model=None, *, on_chunk: Callable | No
                 exo_ab = {name: v[a:b] for name, v in exo_all.items()}
                 if controller is None:
                     res, state = _respond_chunk(plant, exo_ab, s.dt, run.seed, state)
-                elif exo_ab:
-                    res, state = _simulate_chunk(plant, controller, r[a:b], s.dt, run.seed,
-                                                 state, exo=exo_ab)
                 else:
+                    kw: dict[str, Any] = {"exo": exo_ab} if exo_ab else {}
+                    if controller.preview:
+                        # the next chunk's first samples: the controller sees r(k + preview)
+                        kw["ahead"] = r[b:b + controller.preview]
                     res, state = _simulate_chunk(plant, controller, r[a:b], s.dt, run.seed,
-                                                 state)
+                                                 state, **kw)
             except PartialRun as partial:
                 # the samples before the failure are recorded, then the run fails
                 writer.append(partial.result.columns())
@@ -459,7 +474,9 @@ def preroll(plant, controller, r, dt: float, *, ramp: float, hold: float, exo=No
     pre = np.concatenate([rise, np.full(n_hold, r0)])
     exo = {name: np.full(pre.size, float(v[0])) for name, v in exo_all.items()}
     pre_seed = derive_seed(seed, 2)
-    res, st = simulate(plant, controller, pre, dt, seed=pre_seed, state=None, exo=exo or None)
+    # a controller with preview sees the run's first reference after the pre-roll's last
+    res, st = simulate(plant, controller, pre, dt, seed=pre_seed, state=None, exo=exo or None,
+                       ahead=np.asarray(r[:max(int(controller.preview), 1)], dtype=float))
     y_end = float(res.outputs[controller.references[0]][-1])
     info = {"ramp_s": float(ramp), "hold_s": float(hold),
             "samples": int(pre.size), "seed": int(pre_seed), "reference_start": r0,

@@ -6,6 +6,7 @@ how the run is scored, and which parameters are swept::
     experiment: dea-table2
     plant: {kind: dea_twin}            # + params: {<DEATwin field>: value}
     seed: 1
+    common_noise: false                # true: every run of the sweep sees run 0's noise
     dt: 0.001                          # sample time Ts [s]
     limits: [0.5, 3.5]                 # actuator limits [kV]; default: the plant's
     model:                             # a file, an inline model, or an identification stage
@@ -238,6 +239,11 @@ class ExperimentSpec(_Strict):
     score: ScoreSpec = Field(default_factory=ScoreSpec)
     limits: tuple[float, float] | None = None
     seed: int = Field(default=0, ge=0)
+    common_noise: bool = Field(
+        default=False,
+        description="every run of the sweep gets run 0's seed: the same sensor noise for "
+        "every controller (common random numbers), so their errors differ by the controllers "
+        "alone, not by the noise each drew")
     chunk: float = Field(default=10.0, gt=0, description="seconds simulated per data.csv write")
     sweep: dict[str, list[Any]] = Field(default_factory=dict)
 
@@ -382,7 +388,7 @@ def expand(spec: ExperimentSpec | LoadedSpec, *, doc: YamlDoc | None = None) -> 
     The order is the cartesian product of the sweep lists in the order the keys are written,
     the first key outermost (so ``controller`` then ``reference.frequency`` gives all
     frequencies of the first controller first). Run ``i`` gets the seed
-    ``derive_seed(spec.seed, 1, i)``.
+    ``derive_seed(spec.seed, 1, i)``, or run 0's for every run with ``common_noise: true``.
 
     Parameters
     ----------
@@ -492,7 +498,8 @@ def _expand_raw(doc: YamlDoc) -> tuple[ExperimentSpec, list[RunSpec]]:
         raise SpecError(f"{doc.where(('sweep',))}: sweep: expected a mapping of field: [values]")
     base = {k: v for k, v in raw.items() if k != "sweep"}
     keys = list(sweep)
-    top = set(ExperimentSpec.model_fields) - {"sweep", "experiment", "seed", "chunk"}
+    top = set(ExperimentSpec.model_fields) - {"sweep", "experiment", "seed", "chunk",
+                                               "common_noise"}
     for key in keys:
         head = str(key).split(".")[0]
         if head not in top:
@@ -549,7 +556,7 @@ def _expand_raw(doc: YamlDoc) -> tuple[ExperimentSpec, list[RunSpec]]:
                 experiment=run_spec.experiment,
                 index=index,
                 run_id=_run_id(index, labels),
-                seed=derive_seed(seed, 1, index),
+                seed=derive_seed(seed, 1, 0 if raw.get("common_noise") is True else index),
                 spec=run_spec,
                 labels=labels,
                 source=doc.source,

@@ -13,6 +13,16 @@ compiled loop (:mod:`hystctl.loop`) then runs it. A subclass that overrides :met
 without a compiled step of its own runs through the Python loop: its parent's compiled step is
 never used in its place.
 
+**Preview.** A controller whose class sets ``preview = p > 0`` is handed the reference ``p``
+samples ahead, ``r(k + p)`` instead of ``r(k)``, by both loops (compiled and Python): the
+reference is *known in advance* (a planned trajectory, as a feedforward compensator of a
+computed path has it). The plant's output shows a command ``u(k)`` at ``k + 1`` at the
+earliest (no feed-through), so a pure feedforward with ``preview = 1`` aims ``u(k)`` at the
+reference of the sample where it can act. Past the run's last sample the last reference is
+held; a run simulated in chunks passes the next chunk's first samples (``ahead`` of
+:func:`hystctl.loop.simulate`), so chunking changes no sample. ``data.csv``'s ``r`` is always
+``r(k)``, and the metrics compare it with ``y(k)``.
+
 Writing your own controller: ``docs/parts.md``.
 """
 
@@ -53,6 +63,9 @@ class Controller(ABC):
         Plant inputs the controller drives, in the order :meth:`step` returns them.
     references : tuple of str
         Plant outputs whose references the controller receives, in the order of ``r``.
+    preview : int
+        Samples of the reference the controller sees ahead (module docstring; default 0:
+        ``r(k)``).
     Spec : pydantic model or None
         The spec schema of the kind's parameters (built-in kinds; ``kind: python`` controllers
         take a free ``params:`` mapping).
@@ -61,6 +74,7 @@ class Controller(ABC):
     kind: ClassVar[str] = ""
     commands: ClassVar[tuple[str, ...]] = ("u",)
     references: ClassVar[tuple[str, ...]] = ("y",)
+    preview: ClassVar[int] = 0
     Spec: ClassVar[type[BaseModel] | None] = None
 
     dt: float | None = None
@@ -108,6 +122,16 @@ class Controller(ABC):
                 f"loop: the controller was built for dt = {self.dt} s but the loop runs at "
                 f"dt = {dt} s; build it with dt={dt}"
             )
+
+    def bind_plant(self, plant) -> None:
+        """Called by both loops before a run with the plant the controller drives.
+
+        Default: nothing. A controller whose Python step needs the plant's signal layout or
+        input ranges (the index of a measured output among the plant's outputs, the range of
+        a second input) takes them here; its compiled step gets them from
+        :meth:`compiled` ``(plant, dt)``.
+        """
+        return None
 
     def to_dict(self) -> dict[str, Any]:
         """Plain-data parameters (for a run's ``meta.json``)."""

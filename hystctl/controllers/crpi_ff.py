@@ -4,9 +4,13 @@ Given the desired displacement ``z_d`` (paper_um) and the identified CRPI model 
 H2[F] + lambda(u, F)`` (eq. 9), the compensator computes the voltage ``u`` and, with a load
 share, the load ``F``. Feedforward only, as the paper (no feedback); per sample ``k``:
 
-1. **target, one sample ahead.** The twin (as a real sensor) reads ``z(k)`` before ``u(k)``
-   acts, so ``u(k)`` is computed for ``z_d(k + 1)`` (the reference is known in advance; at the
-   last sample ``z_d(k)``). The models were identified on the same pairs ``(u(k), z(k+1))``.
+1. **target: the reference known one sample in advance** (``preview = 1``,
+   :mod:`hystctl.controllers.base`). The twin (as a real sensor) reads ``z(k)`` before
+   ``u(k)`` acts, so ``u(k)`` is computed for ``z_d(k + 1)``: both loops hand the step
+   ``r(k + 1)`` (the last reference held after the run's end). A feedforward of a planned
+   trajectory knows it ahead; a causal variant would aim at ``z_d(k)`` and lag one sample
+   (0.048 paper_um on the 480 paper_um/s slopes of Fig. 8). The models were identified on
+   the same pairs ``(u(k), z(k+1))``.
 2. **the split between voltage and load** (the paper leaves it open, eqs. 14–15). Our rule:
    a fixed *load share* ``rho`` of the desired displacement is given to the load,
    ``z_2 = rho z_d``, the voltage takes the rest: ``z_1 = z_d - H2[F] - lambda(u, F)``.
@@ -26,15 +30,19 @@ share, the load ``F``. Feedforward only, as the paper (no feedback); per sample 
 
 The model's parts keep their own forward states in the controller's state, so a run split in
 chunks gives the samples of one call. :func:`crpi_ff_step` is the compiled step (the network's
-coefficients are plain arrays, evaluated inline); :meth:`CRPICompensator.step` the plain
-Python reference (the forward models' own ``predict`` and :func:`~hystctl.inverse.analytic.
-rdpi_analytic` sample by sample), tested against each other.
+coefficients are plain arrays, evaluated inline); :meth:`CRPICompensator.step` the same
+per-sample maths in plain Python (the ``*_py`` twins of :mod:`hystctl.inverse.crpi`; the exact
+solve by bisection instead of Newton), on the same state and the same :class:`CRPIParams`:
+the readable reference, what the Python loop and a user's subclass run, tested against the
+compiled step to 1e-12. Both read the plant's layout (the load cell's index, the load's range)
+from the plant they are bound to (:meth:`CRPICompensator.bind_plant`, :meth:`compiled`).
 """
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, field
-from typing import Any, ClassVar, Literal
+from typing import Any, ClassVar, Literal, NamedTuple
 
 import numpy as np
 from numba import njit
@@ -46,14 +54,17 @@ from hystctl.inverse.analytic import pi_inverse_params
 from hystctl.inverse.check import check_pi_weights
 from hystctl.inverse.crpi import (
     crpi_solve_u,
+    crpi_solve_u_py,
     inverse_size,
     rdpi_forward_step,
+    rdpi_forward_step_py,
     rdpi_inverse_step,
+    rdpi_inverse_step_py,
 )
 from hystctl.loop.compiled import CompiledController
-from hystctl.models.network import network_eval
+from hystctl.models.network import network_eval, network_eval_py
 
-__all__ = ["CRPICompensator", "CRPISplit", "crpi_ff_step", "INVERSES"]
+__all__ = ["CRPICompensator", "CRPISplit", "CRPIParams", "crpi_ff_step", "INVERSES"]
 
 #: how the voltage is computed (module docstring, step 3)
 INVERSES = ("analytic", "exact", "linear")
@@ -80,6 +91,49 @@ class CRPISplitSpec(BaseModel):
     load_share: float = Field(default=0.02, gt=0, lt=1)
 
 
+class CRPIParams(NamedTuple):
+    """The parameters of :func:`crpi_ff_step` and :meth:`CRPICompensator.step` (V, N,
+    paper_um, s). ``H1`` sits at state offset 0, the *negated* load model ``-H2`` (increasing)
+    at ``o2``, the last voltage at ``i_u``; the network's eight coefficients are flat (a nested
+    tuple would not be borrowed by the loop, :mod:`hystctl.loop.borrow`, and its arrays would
+    be released once too often)."""
+
+    dt: float
+    o2: int
+    rho: float  # load share (0: the load is measured, crpi_ff)
+    mode: int  # INVERSES.index: 0 analytic, 1 exact, 2 linear
+    r1: np.ndarray
+    k1: np.ndarray
+    a1: np.ndarray
+    b1: float
+    alpha1: float
+    r01: np.ndarray
+    w01: np.ndarray
+    r2: np.ndarray
+    k2n: np.ndarray
+    a2n: np.ndarray
+    b2n: float
+    alpha2: float
+    r02: np.ndarray
+    w02: np.ndarray
+    use_net: bool
+    u_lo: float
+    u_hi: float
+    f_lo: float
+    f_hi: float
+    i_fm: int  # the load cell among the plant's outputs
+    i_u: int
+    w_in: np.ndarray
+    b_in: np.ndarray
+    w_out: np.ndarray
+    b_out: float
+    xo: np.ndarray
+    xs: np.ndarray
+    yo: float
+    ys: float
+    gain: float  # the linear baseline's paper_um / V
+
+
 def _rdpi_parts(model, what):
     """``(r, k, a, bias, alpha_tau)`` of a pi/rdpi part (a PI model has no slopes)."""
     r = np.ascontiguousarray(model.thresholds, dtype=float)
@@ -92,16 +146,12 @@ def _rdpi_parts(model, what):
 
 @njit(inline="always", cache=True)
 def crpi_ff_step(ref, k, y, state, p, out):
-    """Compiled step (module docstring). ``p`` as :meth:`CRPICompensator.loop_params`.
+    """Compiled step (module docstring); ``p`` is a :class:`CRPIParams` as a plain tuple.
 
-    ``p = (dt, o2, rho, exact, r1, k1, a1, b1, alpha1, r01, w01, r2, k2n, a2n, b2n, alpha2,
-    r02, w02, use_net, u_lo, u_hi, F_lo, F_hi, i_Fm, i_u, *net, g)``: ``H1`` at state offset 0,
-    the *negated* load model ``-H2`` (increasing) at ``o2``, the last voltage at ``i_u``, the
-    network's eight coefficients last (flat: a nested tuple would not be borrowed by the loop,
-    :mod:`hystctl.loop.borrow`, and its arrays would be released once too often).
+    ``ref[k, 0]`` is ``z_d(k + 1)``: the loops hand it the reference one sample ahead
+    (``preview = 1``).
     """
-    n = ref.shape[0]
-    zd = ref[k + 1, 0] if k + 1 < n else ref[k, 0]
+    zd = ref[k, 0]
     dt = p[0]
     o2 = p[1]
     if p[2] > 0.0:
@@ -156,7 +206,9 @@ class CRPICompensator(Controller):
 
     kind: ClassVar[str] = "crpi_ff"
     commands: ClassVar[tuple[str, ...]] = ("u",)
-    references: ClassVar[tuple[str, ...]] = ("z",)
+    references: ClassVar[tuple[str, ...]] = ("y",)
+    #: the reference is known one sample in advance (module docstring, step 1)
+    preview: ClassVar[int] = 1
     #: plant outputs the step reads besides its reference: the measured load
     needs_outputs: ClassVar[tuple[str, ...]] = ("F_m",)
     #: plant inputs the model needs (the spec refuses a plant without them)
@@ -234,8 +286,8 @@ class CRPICompensator(Controller):
         self._state = state.copy()
 
     # -- the compiled step --------------------------------------------------------------
-    def loop_params(self, plant, dt: float) -> tuple:
-        """The parameter tuple of :func:`crpi_ff_step`."""
+    def loop_params(self, plant, dt: float) -> CRPIParams:
+        """The parameters of :func:`crpi_ff_step` and :meth:`step` for ``plant`` at ``dt``."""
         r1, k1, a1, b1, tau1 = self._h1
         r2, k2n, a2n, b2n, tau2 = self._h2
         r01, w01 = pi_inverse_params(r1, a1)
@@ -248,13 +300,14 @@ class CRPICompensator(Controller):
             net = CouplingNetwork().params_tuple()
         u_lo, u_hi = self._lim("u", plant.input_limits["u"])
         f_lo, f_hi = self._lim("F", plant.input_limits["F"])
-        return (
+        return CRPIParams(
             float(dt), inverse_size(self._m1), float(self.load_share),
             INVERSES.index(self.inverse),
             r1, k1, a1, b1, dt / (tau1 + dt), r01, w01,
             r2, k2n, a2n, b2n, dt / (tau2 + dt), r02, w02,
             self._net is not None, u_lo, u_hi, f_lo, f_hi,
-            plant.output_names.index("F_m"), self._size() - 1, *net, self.linear_gain(),
+            plant.output_names.index("F_m") if "F_m" in plant.output_names else -1,
+            self._size() - 1, *net, self.linear_gain(),
         )
 
     def linear_gain(self) -> float:
@@ -266,19 +319,68 @@ class CRPICompensator(Controller):
     def compiled(self, plant, dt: float) -> CompiledController:
         """:func:`crpi_ff_step` with this compensator's parameters."""
         self.bind(dt)
-        return CompiledController(crpi_ff_step, self.loop_params(plant, dt))
+        return CompiledController(crpi_ff_step, tuple(self.loop_params(plant, dt)))
 
     # -- the plain Python step ----------------------------------------------------------
-    def step(self, r, y):
-        """One sample in plain Python; the compiled loop's look-ahead is not available here.
+    def bind_plant(self, plant) -> None:
+        """Take the plant's layout and ranges for :meth:`step` (the loops call it)."""
+        if self.dt is None:
+            raise InputError(f"{self.kind}: no sample time: build it with dt=... or run it in a "
+                             "loop, which binds it")
+        if self.load_share == 0.0 and "F_m" not in plant.output_names:
+            raise InputError(f"{self.kind}: compensates the measured load F_m, which plant "
+                             f"{plant.kind} does not have (outputs: "
+                             f"{', '.join(plant.output_names)})")
+        self._p = self.loop_params(plant, self.dt)
 
-        The Python loop hands the controller one reference sample at a time, so this step
-        targets ``r(k)`` (the compiled step targets ``r(k+1)``): use
-        :func:`hystctl.loop.simulate` (compiled) for runs; the tests compare the two on a
-        reference shifted by one sample.
+    def step(self, r, y):
+        """One sample in plain Python (module docstring, steps 1-4; :func:`crpi_ff_step`).
+
+        Parameters
+        ----------
+        r : float
+            ``z_d(k + 1)`` in paper_um (the loops hand it one sample ahead, ``preview = 1``).
+        y : array_like
+            The plant's outputs at ``k`` (the load cell ``F_m`` [N] among them).
+
+        Returns
+        -------
+        float or ndarray
+            ``u`` [V] (``crpi_ff``), or ``[u, F]`` [V, N] (``crpi_split``).
         """
-        raise InputError(f"{self.kind}: runs only in the compiled loop (it looks one reference "
-                         "sample ahead, which the plain Python loop cannot give it)")
+        p = getattr(self, "_p", None)
+        if p is None:
+            raise InputError(f"{self.kind}: not bound to a plant; run it through "
+                             "hystctl.loop.simulate (or call bind_plant(plant) first)")
+        st = self._state
+        zd = float(np.ravel(r)[0])
+        net = (p.w_in, p.b_in, p.w_out, p.b_out, p.xo, p.xs, p.yo, p.ys)
+        if p.rho > 0.0:
+            # eq. 15 on -H2: the load whose model displacement is z_2 = rho z_d
+            f = rdpi_inverse_step_py(-p.rho * zd, st, p.o2, p.r2, p.k2n, p.a2n, p.b2n, p.dt,
+                                     p.alpha2, p.r02, p.w02)
+            if math.isnan(f):
+                f = float(st[p.o2 + len(p.r2)])  # no inverse at this rate: hold the load
+            f = min(max(f, p.f_lo), p.f_hi)
+            z2 = p.rho * zd
+        else:
+            f = float(np.ravel(y)[p.i_fm])  # the measured load
+            z2 = -rdpi_forward_step_py(f, st, p.o2, p.r2, p.k2n, p.a2n, p.b2n, p.dt, p.alpha2)
+        u_prev = float(st[p.i_u])
+        if p.mode == 2:  # linear: the baseline without compensator
+            u = zd / p.gain
+        elif p.mode == 0:  # analytic, eqs. 14, 19-21; lambda at the previous voltage
+            lam = network_eval_py(u_prev, f, *net) if p.use_net else 0.0
+            u = rdpi_inverse_step_py(zd - z2 - lam, st, 0, p.r1, p.k1, p.a1, p.b1, p.dt,
+                                     p.alpha1, p.r01, p.w01)
+            if math.isnan(u):
+                u = u_prev
+        else:  # exact: H1[u] + lambda(u, F) = z_d - H2[F]
+            u = crpi_solve_u_py(zd - z2, f, u_prev, st, 0, p.r1, p.k1, p.a1, p.b1, p.dt,
+                                p.alpha1, p.r01, p.w01, net, p.use_net, p.u_lo, p.u_hi)
+        u = min(max(u, p.u_lo), p.u_hi)
+        st[p.i_u] = u
+        return u if p.rho == 0.0 else np.array([u, f])
 
     def to_dict(self) -> dict[str, Any]:
         """Plain-data parameters (for a run's ``meta.json``)."""

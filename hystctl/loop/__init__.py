@@ -15,6 +15,9 @@ Two paths, same samples:
   ``plant.output``, ``controller.step``, ``plant.update``. For the built-in parts it is the
   independent reference of the compiled path (agreement 1e-12).
 
+A controller with ``preview = p`` (:mod:`hystctl.controllers.base`) is handed ``r(k + p)`` on
+both paths (the reference known in advance; ``ahead`` carries it across chunks).
+
 Both continue from a :class:`LoopState`, so a run split into chunks gives exactly the samples
 of one call (the noise is seeded per sample, :mod:`hystctl.noise`), and a runner can write
 data as it goes. A part that raises in the middle of a call raises :class:`PartialRun`, which
@@ -171,6 +174,31 @@ def _reference(r, n_ref: int) -> np.ndarray:
     return np.ascontiguousarray(r)
 
 
+def _previewed(ref: np.ndarray, ahead, p: int) -> np.ndarray:
+    """The reference the controller is handed: ``r(k + p)`` (``Controller.preview``).
+
+    ``ahead``: the reference's samples after this call's last (the next chunk's first ones);
+    missing samples hold the last value (the run ends here).
+    """
+    if p <= 0:
+        return ref
+    extra = np.zeros((0, ref.shape[1])) if ahead is None else _reference_rows(ahead, ref.shape[1])
+    if extra.shape[0] < p:
+        last = extra[-1] if extra.shape[0] else ref[-1]
+        extra = np.vstack([extra, np.repeat(last[None, :], p - extra.shape[0], axis=0)])
+    return np.ascontiguousarray(np.vstack([ref, extra[:p]])[p:])
+
+
+def _reference_rows(r, n_ref: int) -> np.ndarray:
+    r = np.asarray(r, dtype=float)
+    if r.ndim == 1:
+        r = r.reshape(-1, 1)
+    if r.ndim != 2 or r.shape[1] != n_ref or not np.all(np.isfinite(r)):
+        raise InputError(f"loop: ahead must be finite reference samples of shape (m,) or "
+                         f"(m, {n_ref}), got {np.shape(r)}")
+    return r
+
+
 def _limits(plant, commands, limits, slew, dt):
     names = plant.input_names
     plim = plant.input_limits
@@ -231,6 +259,8 @@ def _bind(plant, controller, dt):
             raise InputError(f"loop: the controller tracks {name!r}, which plant {plant.kind} "
                              f"does not have (outputs: {', '.join(plant.output_names)})")
     controller.bind(dt)
+    if hasattr(controller, "bind_plant"):
+        controller.bind_plant(plant)
     return dt, commands, refs
 
 
@@ -306,11 +336,14 @@ def _result(plant, refs, ref, us, ys, dt, k0, path) -> LoopResult:
 
 
 # -- the two paths ------------------------------------------------------------------------------
-def _run(plant, controller, r, dt, *, seed, state, exo, limits, slew, force_python):
+def _run(plant, controller, r, dt, *, seed, state, exo, limits, slew, force_python,
+         ahead=None):
     dt, commands, refs = _bind(plant, controller, dt)
     n_ref = max(len(refs), 1)
     ref = _reference(r, n_ref) if controller is not None else np.zeros((_length(exo, r), 1))
     n = ref.shape[0]
+    # what the controller is handed: r(k + preview), the reference known in advance
+    ref_c = _previewed(ref, ahead, int(getattr(controller, "preview", 0) or 0))
     exo_arr = _exogenous(plant, exo, n, set(commands))
     lim = dict(_controller_limits(controller, commands))
     lim.update(limits or {})
@@ -325,12 +358,12 @@ def _run(plant, controller, r, dt, *, seed, state, exo, limits, slew, force_pyth
     if cp is not None:
         run = loop_for(cp.output, cp.update, cc.step)
         us, ys, ps, cs, u_last = run(
-            ref, exo_arr, noise, cmd_idx, lo, hi, rate, st.u_last, st.plant, cp.params,
+            ref_c, exo_arr, noise, cmd_idx, lo, hi, rate, st.u_last, st.plant, cp.params,
             st.controller, cc.params, len(plant.output_names), len(commands),
         )
     else:
         us, ys, ps, cs, u_last, err = _python_loop(
-            plant, controller, ref, exo_arr, noise, cmd_idx, lo, hi, rate, st, dt, refs)
+            plant, controller, ref_c, exo_arr, noise, cmd_idx, lo, hi, rate, st, dt, refs)
         if err is not None:
             res = _result(plant, refs, ref, us, ys, dt, st.k, path)
             new = LoopState(ps, cs, st.k + us.shape[0], st.seed, u_last)
@@ -392,7 +425,7 @@ def _python_loop(plant, controller, ref, exo, noise, cmd_idx, lo, hi, rate, st, 
 
 def simulate(plant, controller, r, dt: float, *, seed: int = 0, state: LoopState | None = None,
              exo: dict[str, Any] | None = None, limits: dict | None = None,
-             slew: dict | None = None) -> tuple[LoopResult, LoopState]:
+             slew: dict | None = None, ahead=None) -> tuple[LoopResult, LoopState]:
     """Run a plant under a controller, compiled when both parts have compiled steps.
 
     Parameters
@@ -416,6 +449,10 @@ def simulate(plant, controller, r, dt: float, *, seed: int = 0, state: LoopState
         ``{input: (lo, hi)}`` tighter than the plant's (a spec's actuator limits).
     slew : dict, optional
         ``{input: largest rate}`` in input units per second.
+    ahead : array_like, optional
+        For a controller with ``preview > 0`` (:mod:`hystctl.controllers.base`): the
+        reference's samples after this call's last, when the run continues in another call
+        (at least ``preview`` of them). Default: the last reference held (the run ends here).
 
     Returns
     -------
@@ -428,16 +465,16 @@ def simulate(plant, controller, r, dt: float, *, seed: int = 0, state: LoopState
         A Python part raised; the samples before it are in ``exc.result``.
     """
     return _run(plant, controller, r, dt, seed=seed, state=state, exo=exo, limits=limits,
-                slew=slew, force_python=False)
+                slew=slew, force_python=False, ahead=ahead)
 
 
 def simulate_reference(plant, controller, r, dt: float, *, seed: int = 0,
                        state: LoopState | None = None, exo: dict[str, Any] | None = None,
-                       limits: dict | None = None, slew: dict | None = None,
+                       limits: dict | None = None, slew: dict | None = None, ahead=None,
                        ) -> tuple[LoopResult, LoopState]:
     """:func:`simulate` on the plain Python path (the independent reference; slow)."""
     return _run(plant, controller, r, dt, seed=seed, state=state, exo=exo, limits=limits,
-                slew=slew, force_python=True)
+                slew=slew, force_python=True, ahead=ahead)
 
 
 def respond(plant, u, dt: float, *, seed: int = 0, state=None, start: int = 0,

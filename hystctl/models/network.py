@@ -39,7 +39,7 @@ from pydantic import BaseModel, ConfigDict, Field, model_validator
 from hystctl.errors import InputError
 from hystctl.models.base import HysteresisModel, Signal, SignalSchema
 
-__all__ = ["CouplingNetwork", "network_eval", "network_eval_du"]
+__all__ = ["CouplingNetwork", "network_eval", "network_eval_du", "network_eval_py"]
 
 
 @njit(inline="always", cache=True)
@@ -65,6 +65,16 @@ def network_eval_du(u, f, w_in, b_in, w_out, b_out, xo, xs, yo, ys):
         acc += w_out[j] * a
         der += w_out[j] * a * (1.0 - a) * w_in[j, 0]
     return acc * ys + yo, der * ys / xs[0]
+
+
+def network_eval_py(u, f, w_in, b_in, w_out, b_out, xo, xs, yo, ys) -> float:
+    """:func:`network_eval` in plain Python (the controllers' Python steps)."""
+    us = (u - xo[0]) / xs[0]
+    fs = (f - xo[1]) / xs[1]
+    acc = b_out
+    for j in range(len(b_in)):
+        acc += w_out[j] / (1.0 + math.exp(-(w_in[j][0] * us + w_in[j][1] * fs + b_in[j])))
+    return acc * ys + yo
 
 
 class _Strict(BaseModel):
