@@ -12,7 +12,7 @@ from hystctl.errors import HystctlError, ModelFileError
 from hystctl.identify import fit
 from hystctl.identify.network import train_network
 from hystctl.inverse import rdpi_inverse
-from hystctl.loop import simulate
+from hystctl.loop import simulate, simulate_reference
 from hystctl.modelfile import load_model, model_from_dict
 from hystctl.models import CouplingNetwork, CRPIModel, RDPIModel
 from hystctl.plants.piezo_twin import PiezoTwin
@@ -104,6 +104,206 @@ def test_exact_inverse_composed_with_the_model_is_identity():
         + model0.coupling.predict(x)[0]
     assert np.max(np.abs(z1[:-1] - r[1:])) < 1e-9
     assert np.all(np.isfinite(res.u))
+
+
+def _crpi(seed=0):
+    from hystctl.models import Signal
+
+    h1 = RDPIModel(thresholds=[0, 5, 10, 20, 45], weights=[0.6, 0.15, 0.1, 0.05, 0.02],
+                   slopes=[1e-5, -2e-6, 3e-6, 1e-6, -1e-6], bias=0.1)
+    h2 = RDPIModel(thresholds=[0, 20, 40], weights=[-0.014, -0.002, 0.001],
+                   slopes=[1e-6, 0, 0], input=Signal("F", "N"))
+    return CRPIModel(h1=h1, h2=h2, coupling=_net(seed))
+
+
+def _triangle(n):
+    t = np.arange(n) * DT
+    return 10 + 36 * (1 - np.abs(2 * np.mod(t / 0.05, 1.0) - 1))
+
+
+@pytest.mark.parametrize("kind, inverse, n", [("crpi_ff", "analytic", 2000),
+                                              ("crpi_ff", "exact", 600),
+                                              ("crpi_ff", "linear", 600),
+                                              ("crpi_split", "analytic", 2000),
+                                              ("crpi_split", "exact", 600)])
+def test_compensator_python_step_equals_the_compiled_step(kind, inverse, n):
+    # the plain Python step (the *_py twins, bisection for the exact solve) against the
+    # compiled step, on the same twin with noise, a load acting and the coupling network
+    from hystctl.controllers.crpi_ff import CRPICompensator, CRPISplit
+
+    cls = CRPICompensator if kind == "crpi_ff" else CRPISplit
+    twin = PiezoTwin()
+    r = _triangle(n)
+    exo = {"F": 50 * np.sin(2 * np.pi * 30 * np.arange(n) * DT)} if kind == "crpi_ff" else None
+    c = cls(model=_crpi(), inverse=inverse, limits={"u": (-30.0, 150.0), "F": (-100.0, 100.0)})
+    fast, sf = simulate(twin, c, r, DT, seed=7, exo=exo)
+    slow, ss = simulate_reference(twin, c, r, DT, seed=7, exo=exo)
+    assert fast.path == "compiled" and slow.path.startswith("python")
+    for name in ("u", "F", "y"):
+        assert np.max(np.abs(getattr(fast, name) - getattr(slow, name))) < 1e-12, name
+    # the state holds the mode's velocity (~1e3 paper_um/s): relative
+    assert np.all(np.abs(sf.plant - ss.plant) <= 1e-12 * (1.0 + np.abs(ss.plant)))
+
+
+def test_preview_is_the_reference_one_sample_ahead_and_chunking_changes_nothing():
+    from hystctl.controllers.crpi_ff import CRPISplit
+
+    twin = PiezoTwin()
+    r = _triangle(1500)
+    c = CRPISplit(model=_crpi(), inverse="analytic", limits=(-30.0, 150.0))
+    assert c.preview == 1
+    one, _ = simulate(twin, c, r, DT, seed=2)
+    st, parts = None, []
+    for a in range(0, r.size, 400):
+        res, st = simulate(twin, c, r[a:a + 400], DT, seed=2, state=st, ahead=r[a + 400:a + 401])
+        parts.append(res.u)
+    assert np.array_equal(np.concatenate(parts), one.u)
+    assert np.array_equal(one.r, r)  # data.csv's r is r(k), not the preview
+    # the Python loop hands the step r(k + 1) too: the step alone, fed r shifted by hand
+    c2 = CRPISplit(model=_crpi(), inverse="analytic", limits=(-30.0, 150.0), dt=DT)
+    c2.bind_plant(twin)
+    c2.reset()
+    ys = twin.output(twin.initial_state(), np.zeros(2))
+    first = c2.step(r[1], ys)
+    assert first[0] == pytest.approx(one.u[0], abs=1e-12)
+
+
+def test_python_step_needs_a_plant():
+    from hystctl.controllers.crpi_ff import CRPICompensator
+
+    c = CRPICompensator(model=_crpi(), inverse="analytic", limits=(-30.0, 150.0), dt=DT)
+    with pytest.raises(HystctlError, match="not bound to a plant"):
+        c.step(10.0, np.zeros(2))
+
+
+def test_exact_inverse_is_exact_for_the_model_and_the_analytic_is_not():
+    # "the exact CRPI inverse does at least as well as the analytic one", as inverses of the
+    # model: the CRPI model driven by each compensator's (u, F) against the target z_d(k + 1).
+    # The rate in H1's weights is the analytic inverse's estimate in both, so the check uses
+    # zero slopes (then eq. 6 is eq. 5 and the model's own predict is the reference).
+    from hystctl.controllers.crpi_ff import CRPISplit
+
+    base = _crpi()
+    model = CRPIModel(h1=base.h1.copy(slopes=np.zeros(5)),
+                      h2=base.h2.copy(slopes=np.zeros(3)), coupling=base.coupling)
+    twin = PiezoTwin(noise_std=0.0, load_noise_std=0.0)
+    r = _triangle(1500)
+    resid = {}
+    for inverse in ("analytic", "exact"):
+        c = CRPISplit(model=model, inverse=inverse, limits=(-30.0, 150.0), load_share=0.02)
+        res, _ = simulate(twin, c, r, DT)
+        z = model.predict(np.column_stack([res.u, res.F]), dt=DT)[0]
+        resid[inverse] = float(np.max(np.abs(z[:-1] - r[1:])))
+    assert resid["exact"] < 1e-9
+    assert resid["analytic"] > 1e3 * resid["exact"]  # lambda at the previous voltage
+
+
+def test_track_writes_t_r_u_y_with_units_and_common_noise(tmp_path):
+    # DESIGN.md's data.csv contract (t, r, u, y; F where a load acts), the signals' units and
+    # descriptions in meta.json, the pre-roll to the reference's first value, and one noise
+    # for every run of the sweep with common_noise
+    import json
+
+    import pandas as pd
+
+    from hystctl.modelfile import save_model
+    from hystctl.runner import run_spec
+
+    save_model(_crpi(), tmp_path / "crpi.yaml")
+    (tmp_path / "spec.yaml").write_text(
+        "experiment: tri\nplant: {kind: piezo_twin}\nseed: 3\ndt: 0.0001\n"
+        "model: {kind: file, path: crpi.yaml}\n"
+        "reference: {kind: triangle, units: paper_um, low: 10, high: 46, period: 0.02}\n"
+        "preroll: {ramp: 0.01, hold: 0.005}\ncommon_noise: true\n"
+        "sweep:\n  controller:\n    - {kind: crpi_ff, name: a, inverse: analytic}\n"
+        "    - {kind: crpi_ff, name: e, inverse: exact}\n")
+    summary = run_spec(tmp_path / "spec.yaml", tmp_path / "out", jobs=1)
+    assert list(summary["status"]) == ["COMPLETED", "COMPLETED"]
+    assert summary["seed"].nunique() == 1
+    run = tmp_path / "out" / str(summary["run"][0])
+    data = pd.read_csv(run / "data.csv")
+    assert list(data.columns) == ["t", "r", "u", "F", "y", "F_m"]
+    assert data["r"][0] == 10.0 and abs(data["y"][0] - 10.0) < 2.0  # pre-rolled, not at rest
+    meta = json.loads((run / "meta.json").read_text())
+    assert meta["signals"]["y"]["unit"] == "paper_um"
+    assert "z" in meta["signals"]["y"]["description"]
+    assert meta["signals"]["F"] == {"role": "input", "unit": "N", "description": ""}
+    assert meta["preroll"]["samples"] == 150
+
+
+def _two_input_record(n=1200, coupling=True):
+    t = np.arange(n) * DT
+    u = 25 + 20 * np.sin(2 * np.pi * 9 * t) + 12 * np.sin(2 * np.pi * 31 * t)
+    F = 50 * np.sin(2 * np.pi * 13 * t + 0.4) + 10 * np.sin(2 * np.pi * 47 * t)
+    model = _crpi() if coupling else _crpi().without_coupling()
+    y = model.predict(np.column_stack([u, F]), dt=DT)[0]
+    return t, u, F, y, model
+
+
+def test_fit_crpi_recovers_planted_h1_and_h2():
+    # a planted H1 + H2 (no coupling): the joint least-squares fit returns its offsets and
+    # slopes, the network then has nothing left to learn
+    from hystctl.identify import fit_crpi
+
+    _, u, F, y, planted = _two_input_record(coupling=False)
+    res = fit_crpi(u, F, y, dt=DT, thresholds=planted.h1.thresholds,
+                   load_thresholds=planted.h2.thresholds, n_hidden=2, max_iter=50)
+    m = res.model_
+    for part in ("h1", "h2"):
+        got, want = getattr(m, part), getattr(planted, part)
+        assert np.max(np.abs(got.weights - want.weights)) < 1e-8, part
+        assert np.max(np.abs(got.slopes - want.slopes)) < 1e-10, part
+    assert abs(m.h1.bias + m.h2.bias - planted.h1.bias) < 1e-8
+    assert res.max_abs < 1e-3
+
+
+def test_cli_identify_and_predict_with_a_load(tmp_path):
+    import pandas as pd
+    from typer.testing import CliRunner
+
+    from hystctl.cli import app
+
+    def run(*args):
+        return CliRunner().invoke(app, [str(a) for a in args])
+
+    t, u, F, y, planted = _two_input_record()
+    rec = tmp_path / "rec.csv"
+    pd.DataFrame({"t": t, "volt": u, "load": F, "disp": y}).to_csv(rec, index=False)
+    pd.DataFrame({"t": t, "volt": u, "disp": y}).to_csv(tmp_path / "noload.csv", index=False)
+    model = tmp_path / "crpi.yaml"
+    thr = ",".join(f"{x:g}" for x in planted.h1.thresholds)
+    lthr = ",".join(f"{x:g}" for x in planted.h2.thresholds)
+    res = run("identify", "--data", rec, "--input", "volt", "--load", "load", "--output",
+              "disp", "--time", "t", "--model", "crpi", "--thresholds", thr,
+              "--load-thresholds", lthr, "--hidden", "4", "--out", model)
+    assert res.exit_code == 0, res.output
+    fitted = load_model(model)
+    assert fitted.kind == "crpi" and fitted.coupling is not None
+    assert [s.name for s in fitted.inputs] == ["volt", "load"]
+    pred = tmp_path / "pred.csv"
+    res = run("predict", model, "--data", rec, "--input", "volt", "--load", "load", "--time",
+              "t", "--output", "disp", "--out", pred)
+    assert res.exit_code == 0, res.output
+    out = pd.read_csv(pred)
+    assert list(out.columns) == ["t", "volt", "load", "disp_pred"]
+    direct = fitted.predict(np.column_stack([u, F]), dt=DT)[0]
+    assert np.max(np.abs(out["disp_pred"].to_numpy() - direct)) < 1e-9
+    # a model that needs a load, given data without one: one message naming --load, exit 2,
+    # nothing written
+    bad = tmp_path / "bad.csv"
+    res = run("predict", model, "--data", tmp_path / "noload.csv", "--input", "volt", "--time",
+              "t", "--out", bad)
+    assert res.exit_code == 2
+    assert "--load" in res.output and "Traceback" not in res.output and not bad.exists()
+    res = run("identify", "--data", rec, "--input", "volt", "--output", "disp", "--time", "t",
+              "--model", "crpi", "--out", tmp_path / "x.yaml")
+    assert res.exit_code == 2 and "--load" in res.output and not (tmp_path / "x.yaml").exists()
+    res = run("identify", "--data", rec, "--input", "volt", "--load", "load", "--output",
+              "disp", "--time", "t", "--model", "pi", "--out", tmp_path / "x.yaml")
+    assert res.exit_code == 2 and "--load" in res.output
+    res = run("predict", model, "--data", rec, "--input", "volt", "--load", "nope", "--time",
+              "t")
+    assert res.exit_code == 2 and "--load" in res.output and "nope" in res.output
 
 
 @pytest.fixture(scope="module")

@@ -35,8 +35,8 @@ app = typer.Typer(
 
 
 # -- choices (the registries' kinds: hystctl.registry) -----------------------------------------
-#: model kinds ``identify`` can fit
-ModelKind = StrEnum("ModelKind", {k: k for k in MODELS.kinds("fit")})
+#: model kinds ``identify`` can fit: one input, and voltage + load (``--load``)
+ModelKind = StrEnum("ModelKind", {k: k for k in (*MODELS.kinds("fit"), *MODELS.kinds("load"))})
 
 class Method(StrEnum):
     """Identification methods (see :func:`hystctl.identify.fit`)."""

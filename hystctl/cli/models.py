@@ -78,6 +78,21 @@ def _param_tables(d: dict) -> list:
     from rich.markup import escape
     from rich.table import Table
 
+    if d.get("kind") == "crpi":
+        # eq. 9: the voltage and load parts as tables, the network in one line
+        out = [*_param_tables({**d["h1"], "notes": "H1, voltage hysteresis (eq. 6)"}),
+               *_param_tables({**d["h2"], "notes": "H2, load hysteresis (eq. 7)"})]
+        if d.get("coupling"):
+            out.extend(_param_tables(d["coupling"]))
+        return out
+    if d.get("kind") == "coupling":
+        n = len(d["hidden"]["biases"])
+        t = Table(show_header=False, box=None, title=escape(
+            f"coupling network lambda(u, F) (eq. 8): 2 inputs, {n} logistic hidden units, "
+            "linear output"), title_justify="left")
+        t.add_row("output bias", _fmt(float(d["output_layer"]["bias"])))
+        return [t]
+
     inp, outp = d.get("input") or {}, d.get("output") or {}
     title = f"{d.get('kind', '?')} model ({d.get('direction', 'forward')}"
     def sig(x: dict) -> str:
@@ -175,14 +190,14 @@ class _ReadOptions:
 def _read_io(path: Path, cols: dict[str, str], opts: _ReadOptions, min_samples: int = 2):
     from hystctl.datafile import read_table
 
-    labels = {"u": "--input", "y": "--output", "t": "--time"}
+    labels = {"u": "--input", "y": "--output", "t": "--time", "F": "--load"}
     df = read_table(path, columns=cols, sample_rate=opts.sample_rate, time=opts.time,
                     min_samples=min_samples, labels=labels, decimal=opts.decimal,
                     delimiter=opts.delimiter, encoding=opts.encoding,
                     time_unit=opts.time_unit, start=opts.start, stop=opts.stop)
     names = df.attrs["names"]
     seen: dict[str, str] = {}
-    for key, option in (("t", "--time"), ("u", "--input"), ("y", "--output")):
+    for key, option in (("t", "--time"), ("u", "--input"), ("F", "--load"), ("y", "--output")):
         if key in names:
             if names[key] in seen:
                 raise InputError(
@@ -299,6 +314,25 @@ SampleRate = Annotated[
 TimeCol = Annotated[
     str | None, typer.Option("--time", help="Time column (strictly increasing; see --time-unit).")
 ]
+LoadCol = Annotated[
+    str | None,
+    typer.Option("--load", help="Load column (N): the second input of a model of voltage and "
+                 "load (crpi, coupling: piezo eqs. 8, 9)."),
+]
+
+
+class Training(StrEnum):
+    """How the coupling network is trained (hystctl.identify.network)."""
+
+    lbfgs = "lbfgs"
+    sdbp = "sdbp"
+
+
+#: model kinds with a second input, the load (the registry's tag "load")
+def _load_kinds() -> tuple[str, ...]:
+    from hystctl.registry import MODELS
+
+    return tuple(MODELS.kinds("load"))
 
 
 class DecimalSep(StrEnum):
@@ -394,6 +428,7 @@ def identify(
     output_col: Annotated[
         str | None, typer.Option("--output", help="Output column (name, 0-based index, variable).")
     ] = None,
+    load_col: LoadCol = None,
     model: Annotated[
         ModelKind | None, typer.Option("--model", help="Model kind to fit.", case_sensitive=False)
     ] = None,
@@ -405,6 +440,19 @@ def identify(
         str | None,
         typer.Option("--thresholds", help="Fixed thresholds, comma separated, e.g. 0,0.1,0.2,0.4."),
     ] = None,
+    load_thresholds: Annotated[
+        str | None,
+        typer.Option("--load-thresholds", help="crpi: thresholds of the load hysteresis H2 (N), "
+                     "comma separated (default 5, uniform over the load's range)."),
+    ] = None,
+    hidden: Annotated[
+        int, typer.Option("--hidden", min=1, max=64,
+                          help="crpi, coupling: hidden units of the coupling network (eq. 8).")
+    ] = 6,
+    training: Annotated[
+        Training, typer.Option("--training", help="crpi, coupling: L-BFGS (default) or the "
+                               "paper's steepest descent (eq. 12).")
+    ] = Training.lbfgs,
     method: Annotated[Method, typer.Option("--method", help="Identification method.")] = Method.lsq,
     constraint: Annotated[
         Constraint, typer.Option("--constraint", help="Constraint on the weights.")
@@ -451,6 +499,10 @@ def identify(
     A recording that starts mid-history: --warmup SECONDS runs the model over the first
     seconds without fitting or scoring them; --initial-state estimate fits the operators'
     memory at the first sample too (by least squares; from the warm-up when there is one).
+
+    Voltage and load (--model crpi, --load COLUMN): H1[u] + H2[F] by one least-squares fit
+    and the coupling network lambda(u, F) on its residual (piezo eqs. 6-9); --model
+    coupling: the network alone, --output being the coupling displacement.
     """
     con = console()
     if spec is not None:
@@ -490,6 +542,27 @@ def identify(
     assert data is not None and out is not None and model is not None  # for type checkers
     assert input_col is not None and output_col is not None
     _check_out(out, inputs={"--data": data, "--validate": validate})
+    two = model.value in _load_kinds()
+    if two and load_col is None:
+        raise InputError(f"--load: --model {model.value} is a model of voltage and load; give "
+                         "--load COLUMN (the load in N)")
+    if not two and load_col is not None:
+        raise InputError(f"--load: --model {model.value} has one input (--input); a load "
+                         f"column is for --model {' or '.join(_load_kinds())}")
+    if not two and load_thresholds is not None:
+        raise InputError("--load-thresholds: only --model crpi has a load hysteresis")
+    if two:
+        _identify_two_inputs(
+            con, model.value, data, input_col, load_col, output_col, out,
+            thresholds=thresholds, load_thresholds=load_thresholds, operators=operators,
+            hidden=hidden, training=training.value, seed=seed, validate=validate,
+            split=split, method=method, constraint=constraint, direction=direction,
+            warmup=warmup, initial_state=initial_state,
+            units=(input_unit, output_unit),
+            opts=_ReadOptions(sample_rate=sample_rate, time=time, decimal=decimal.value,
+                              delimiter=delimiter.value, encoding=encoding,
+                              time_unit=time_unit.value, start=start, stop=stop))
+        return
     if operators is not None and thresholds is not None:
         raise InputError("--operators and --thresholds: give one of them, not both")
     from hystctl.identify import MAX_OPERATORS
@@ -591,6 +664,83 @@ def identify(
     con.print(f"wrote {out}")
 
 
+def _identify_two_inputs(con, kind, data, input_col, load_col, output_col, out, *, thresholds,
+                         load_thresholds, operators, hidden, training, seed, validate, split,
+                         method, constraint, direction, warmup, initial_state, units, opts):
+    """``identify --model crpi|coupling --load COL`` (:mod:`hystctl.identify.crpi`)."""
+    import numpy as np
+
+    fixed = [name for name, bad in (
+        ("--method", method is not Method.lsq), ("--constraint", constraint is not Constraint.none),
+        ("--direction", direction is not Direction.forward), ("--warmup", bool(warmup)),
+        ("--initial-state", initial_state is not InitialState.zero)) if bad]
+    if fixed:
+        raise InputError(f"{', '.join(fixed)}: --model {kind} is fitted by least squares from "
+                         "the zero state, forward (voltage and load -> displacement); leave "
+                         "them at their defaults")
+    if kind == "coupling" and (thresholds or load_thresholds or operators):
+        raise InputError("--thresholds/--load-thresholds/--operators: the coupling network "
+                         "has no operators; use --hidden")
+    from hystctl.identify import fit_coupling, fit_crpi
+    from hystctl.modelfile import save_model
+    from hystctl.models import Signal
+
+    cols = {"u": input_col, "F": load_col, "y": output_col}
+    df = _read_io(data, cols, opts, min_samples=10)
+    dt = _dt(df, kind, kind == "crpi", data)
+    names = df.attrs["names"]
+    cut = _split_index(df, split, 0, data)
+    u_all, f_all, y_all = (df[c].to_numpy() for c in ("u", "F", "y"))
+    sl = slice(None, cut)
+    in_unit, out_unit = units
+    sig_u = Signal(names["u"], in_unit or "V")
+    sig_f = Signal(names["F"], "N")
+    sig_y = Signal(names["y"], out_unit)
+    if kind == "crpi":
+        result = fit_crpi(u_all[sl], f_all[sl], y_all[sl], dt=dt,
+                          thresholds=_parse_thresholds(thresholds) if thresholds else None,
+                          load_thresholds=(_parse_thresholds(load_thresholds)
+                                           if load_thresholds else None),
+                          n_operators=operators or 7, n_hidden=hidden, training=training,
+                          seed=seed, input=sig_u, load=sig_f, output=sig_y)
+    else:
+        result = fit_coupling(u_all[sl], f_all[sl], y_all[sl], n_hidden=hidden,
+                              training=training, seed=seed, output=sig_y)
+    from hystctl.identify.result import errors
+
+    def score(frame, first=0):  # the model's errors on a frame with u, F, y
+        x = np.column_stack([frame["u"].to_numpy(), frame["F"].to_numpy()])
+        y_hat = result.model_.predict(x, dt=dt)[0]
+        return {**errors(frame["y"].to_numpy()[first:], y_hat[first:]),
+                "n": int(len(frame) - first)}
+
+    block = result.to_dict()
+    block["data"] = {"file": str(data), "input": input_col, "load": load_col,
+                     "output": output_col, **opts.record()}
+    rows = [("identification", result.n_samples, result,
+             _where(df, 0, (cut or len(df)) - 1))]
+    if cut is not None:
+        h = score(df, cut)
+        block["split"] = {"fraction": float(split), "first": int(cut), **h}
+        rows.append(("held out (split)", h["n"], h, _where(df, cut, len(df) - 1)))
+    if validate is not None:
+        vdf = _read_io(validate, cols, opts, min_samples=2)
+        _dt(vdf, kind, kind == "crpi", validate)
+        h = score(vdf)
+        block["validation"] = {"file": str(validate), **h}
+        rows.append((f"held out ({validate})", h["n"], h, _where(vdf, 0, len(vdf) - 1)))
+    try:
+        save_model(result.model_, out, fit=block)
+    except OSError as exc:
+        raise InputError(f"--out: {out}: cannot write: {exc.strerror or exc}") from None
+    for t in _model_tables(result.model_):
+        con.print(t)
+    con.print(_fit_table(result, rows))
+    con.print(f"scored: {rows[0][3]}; inputs {names['u']} and {names['F']} (load); initial "
+              "state zero (the papers')")
+    con.print(f"wrote {out}")
+
+
 # -- predict ----------------------------------------------------------------------------------
 @app.command()
 @handle_errors
@@ -605,6 +755,7 @@ def predict(
         str | None,
         typer.Option("--output", help="Measured output column: also print the errors."),
     ] = None,
+    load_col: LoadCol = None,
     sample_rate: SampleRate = None,
     time: TimeCol = None,
     out: Annotated[
@@ -622,9 +773,10 @@ def predict(
 ) -> None:
     """The model's output on measured input.
 
-    Writes the columns t (when known), the input (named as in the data file) and the
-    prediction, named after the model's output with a ``_pred`` suffix, for every sample
-    (the warm-up included); the errors (with --output) are over the scored samples only.
+    Writes the columns t (when known), the input (named as in the data file), the load (with
+    --load) and the prediction, named after the model's output with a ``_pred`` suffix, for
+    every sample (the warm-up included); the errors (with --output) are over the scored
+    samples only. A model of voltage and load (crpi, coupling) needs --load COLUMN.
     """
     if out is not None:
         _check_out(out, not_same_as=data, inputs={"model": model_file})
@@ -634,7 +786,20 @@ def predict(
     from hystctl.modelfile import load_model
 
     m = load_model(model_file)
+    two = int(getattr(m, "n_inputs", 1)) == 2
+    if two and load_col is None:
+        names = " and ".join(f"{s.name} [{s.unit}]" if s.unit else s.name for s in m.inputs)
+        raise InputError(f"--load: {model_file} is a {m.kind} model of two inputs ({names}); "
+                         f"give --load COLUMN, the load column of {data}")
+    if not two and load_col is not None:
+        raise InputError(f"--load: {model_file} is a {m.kind} model of one input; --load is for "
+                         "models of voltage and load (crpi, coupling)")
+    if two and initial_state is not InitialState.zero:
+        raise InputError(f"--initial-state: a {m.kind} model starts from the zero state (the "
+                         "papers'); leave --initial-state at zero")
     cols = {"u": input_col}
+    if two:
+        cols["F"] = load_col
     if output_col is not None:
         cols["y"] = output_col
     opts = _ReadOptions(sample_rate=sample_rate, time=time, decimal=decimal.value,
@@ -645,11 +810,16 @@ def predict(
     n_warm = _warmup_samples(df, warmup, data)
     u = df["u"].to_numpy()
 
-    from hystctl.identify import predict as run_model
+    if two:
+        import numpy as np
 
-    pred = run_model(m, u, df["y"].to_numpy() if output_col is not None else None, dt=dt,
-                     warmup=n_warm, initial_state=initial_state.value)
-    y_hat = pred.y_hat
+        y_hat = m.predict(np.column_stack([u, df["F"].to_numpy()]), dt=dt)[0]
+    else:
+        from hystctl.identify import predict as run_model
+
+        pred = run_model(m, u, df["y"].to_numpy() if output_col is not None else None, dt=dt,
+                         warmup=n_warm, initial_state=initial_state.value)
+        y_hat = pred.y_hat
 
     import pandas as pd
 
@@ -661,6 +831,10 @@ def predict(
     if "t" in df:
         table["t"] = df["t"].to_numpy()
     table[in_name if in_name not in ("t", pred_name) else "input"] = u
+    if two:
+        f_name = df.attrs["names"]["F"]
+        table[f_name if f_name not in table and f_name != pred_name else "load"] = \
+            df["F"].to_numpy()
     table[pred_name] = y_hat
     res = pd.DataFrame(table)
     if out is None:

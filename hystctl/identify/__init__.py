@@ -11,6 +11,8 @@
 :func:`evaluate`            fit errors of a model on data (% of the output's range)
 :func:`initial_state`       the state before the first sample: zero, input, estimate
 :func:`uniform_thresholds`  evenly spaced thresholds over the input's range
+:func:`fit_crpi`            the CRPI model (piezo eq. 9) from one recording of u, F and y
+:func:`fit_coupling`        the coupling network (eq. 8) alone
 :data:`MAX_OPERATORS`       the most operators a fit accepts (1000)
 ==========================  ================================================================
 
@@ -18,10 +20,12 @@ Modules: :mod:`~hystctl.identify.regressors` (regressor matrices, whole or by bl
 :mod:`~.linear` (column-scaled least squares in memory), :mod:`~.streaming` (the same, block
 by block in O(p^2) memory), :mod:`~.constraints` (non-negative and invertible fits),
 :mod:`~.varpro` (free thresholds, variable projection), :mod:`~.multistart` (the DEA paper's
-procedure, for comparison), :mod:`~.initial` (initial operator states),
+procedure, for comparison), :mod:`~.initial` (initial operator states), :mod:`~.crpi`
+(two inputs: voltage and load), :mod:`~.network` (training the coupling network),
 :mod:`~.prediction`, :mod:`~.thresholds`, :mod:`~.result`.
 """
 
+from hystctl.identify.crpi import fit_coupling, fit_crpi
 from hystctl.identify.fitting import MAX_OPERATORS, fit
 from hystctl.identify.initial import initial_state
 from hystctl.identify.prediction import Prediction, evaluate, predict
@@ -30,4 +34,4 @@ from hystctl.identify.streaming import SampleError
 from hystctl.identify.thresholds import uniform_thresholds
 
 __all__ = ["fit", "FitResult", "predict", "Prediction", "evaluate", "initial_state",
-           "uniform_thresholds", "MAX_OPERATORS", "SampleError"]
+           "uniform_thresholds", "MAX_OPERATORS", "SampleError", "fit_crpi", "fit_coupling"]
