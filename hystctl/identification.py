@@ -45,7 +45,7 @@ from hystctl import builders
 from hystctl.errors import HystctlError, SpecError
 from hystctl.registry import SIGNALS
 
-__all__ = ["CRPIStageSpec", "identify_crpi", "check_crpi_stage", "STAGE_KIND"]
+__all__ = ["CRPIStageSpec", "identify_crpi", "check_crpi_stage", "coupling_data", "STAGE_KIND"]
 
 #: the ``model.kind`` of this stage
 STAGE_KIND = "identify_crpi"
@@ -135,6 +135,39 @@ def _run(plant, u, F, dt, seed):
     return y[:, 0]
 
 
+def coupling_data(loaded, plant, seeds=None):
+    """The coupling network's training data of a stage (step 3 of the module docstring).
+
+    Returns
+    -------
+    (u, F, lambda) : tuple of ndarray
+        The pairs ``(u(k), F(k)) -> lambda(k + 1)`` of every coupling run, concatenated.
+    rows : list
+        Per run ``(u, F, y both, y u alone, y F alone, lambda)``.
+    """
+    spec = loaded.spec
+    stage = spec.model
+    if seeds is None:
+        # the stage's seeds: after the two runs of step 1 and 2
+        seeds = iter(derive_seed(spec.seed, 0, i) for i in range(2, 10_000))
+    cu, cf, cl, rows = [], [], [], []
+    for c in stage.coupling:
+        uu = builders.build_signal(c.u, stage.duration, spec.dt)[1]
+        ff = builders.build_signal(c.F, stage.duration, spec.dt)[1]
+        if uu.size != ff.size:
+            raise SpecError(f"{loaded.where('model', 'coupling')}: model.coupling: u and F "
+                            "must have the same length")
+        both = _run(plant, uu, ff, spec.dt, next(seeds))
+        alone_u = _run(plant, uu, np.zeros_like(ff), spec.dt, next(seeds))
+        alone_f = _run(plant, np.zeros_like(uu), ff, spec.dt, next(seeds))
+        lam = both - alone_u - alone_f
+        cu.append(uu[:-1])
+        cf.append(ff[:-1])
+        cl.append(lam[1:])
+        rows.append((uu, ff, both, alone_u, alone_f, lam))
+    return (np.concatenate(cu), np.concatenate(cf), np.concatenate(cl)), rows
+
+
 def identify_crpi(loaded, *, plant=None, out: Path | None = None):
     """Run the stage (module docstring); returns the CRPI's :class:`FitResult`."""
     from hystctl.identify import fit
@@ -173,21 +206,7 @@ def identify_crpi(loaded, *, plant=None, out: Path | None = None):
         raise SpecError(f"{loaded.where('model')}: model: {exc.message}") from None
     for k, r in fits.items():
         info[k] = r.to_dict()
-    cu, cf, cl, rows = [], [], [], []
-    for c in stage.coupling:
-        uu, ff = sig(c.u), sig(c.F)
-        if uu.size != ff.size:
-            raise SpecError(f"{loaded.where('model', 'coupling')}: model.coupling: u and F "
-                            "must have the same length")
-        both = _run(plant, uu, ff, dt, next(seeds))
-        alone_u = _run(plant, uu, np.zeros_like(ff), dt, next(seeds))
-        alone_f = _run(plant, np.zeros_like(uu), ff, dt, next(seeds))
-        lam = both - alone_u - alone_f
-        cu.append(uu[:-1])
-        cf.append(ff[:-1])
-        cl.append(lam[1:])
-        rows.append((uu, ff, both, alone_u, alone_f, lam))
-    cu, cf, cl = np.concatenate(cu), np.concatenate(cf), np.concatenate(cl)
+    (cu, cf, cl), rows = coupling_data(loaded, plant, seeds)
     net_spec = stage.network
     sl = slice(None, None, net_spec.stride)
     lam_sig = Signal("lambda", unit)

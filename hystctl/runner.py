@@ -481,6 +481,10 @@ def preroll(plant, controller, r, dt: float, *, ramp: float, hold: float, exo=No
     info = {"ramp_s": float(ramp), "hold_s": float(hold),
             "samples": int(pre.size), "seed": int(pre_seed), "reference_start": r0,
             "output_at_end": y_end, "error_at_end": r0 - y_end}
+    if n_hold:
+        # the mean over the hold tells a steady offset from a transient
+        y_hold = np.asarray(res.outputs[controller.references[0]][-n_hold:], dtype=float)
+        info["error_hold_mean"] = float(np.mean(r0 - y_hold))
     return LoopState(st.plant, st.controller, 0, int(seed), st.u_last), info
 
 

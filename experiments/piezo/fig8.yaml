@@ -1,8 +1,12 @@
 # Piezo paper, Fig. 8: the triangle z = 480 t + 10, then -480 t + 82 (the paper's "+480 t + 82"
-# is a typo), 10 -> 46 -> 10 paper_um in 0.15 s, after one period held at 10 (from rest the
-# first sample cannot be at 10); scored over the triangle. Without compensator (the linear
-# map u = z / g), with the analytic inverse (eqs. 14, 19-21), the exact CRPI inverse, and the
-# split rule (load share 2 %, eq. 15: u and F both commanded, Fig. 8a, b).
+# is a typo), 10 -> 46 -> 10 paper_um in 0.15 s, recorded and scored as the paper's 0.15 s.
+# The paper's triangle starts at 10, not at rest: a pre-roll (not recorded) brings the twin
+# there first with the same controller (a 0.1 s half-cosine ramp from rest, slower than the
+# triangle's slopes, then 20 ms held: many times the twin's slowest time constant, 1.3 ms).
+# Without compensator (the linear map u = z / g), with the analytic inverse (eqs. 14, 19-21),
+# the exact CRPI inverse, and the split rule (load share 2 %, eq. 15: u and F both commanded,
+# Fig. 8a, b). common_noise: every run sees the same sensor noise, so the controllers' errors
+# differ by the controllers alone (a max over 1500 noisy samples moves by ~0.03 with the noise).
 experiment: piezo-fig8
 description: Fig. 8 - triangle with and without the inverse CRPI compensator
 plant: {kind: piezo_twin}
@@ -22,7 +26,9 @@ model:                              # the paper's identification (hystctl.identi
   load_thresholds: [0, 10, 20, 30, 40]
   network: {hidden: 6, training: lbfgs}
 controller: {kind: crpi_ff, inverse: analytic}
-reference: {kind: triangle, units: paper_um, low: 10, high: 46, period: 0.15, hold: 1}
+reference: {kind: triangle, units: paper_um, low: 10, high: 46, period: 0.15}
+preroll: {ramp: 0.1, hold: 0.02}
+common_noise: true
 score: {cycles: last}
 sweep:
   controller:
@@ -30,3 +36,4 @@ sweep:
     - {kind: crpi_ff, name: analytic, inverse: analytic}
     - {kind: crpi_ff, name: exact, inverse: exact}
     - {kind: crpi_split, name: split, inverse: analytic, load_share: 0.02}
+    - {kind: crpi_split, name: split_exact, inverse: exact, load_share: 0.02}

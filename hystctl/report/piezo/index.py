@@ -20,6 +20,34 @@ def _peak_50v(model) -> float:
     return float(model.predict(u, dt=1e-4)[0].max())
 
 
+def _start_of_max(runs) -> dict:
+    """Where the analytic compensator's largest Fig. 8 error sits, and the pre-roll's hold."""
+    e = runs.require("fig8", "the compensation paragraph")
+    run = e.first_run("analytic")
+    data = e.data(run)
+    err = np.abs(data["r"].to_numpy() - data["y"].to_numpy())
+    k = int(np.argmax(err))
+    meta = e.meta(run)
+    pre = meta.get("preroll") or {}
+    twin = meta.get("plant") or {}
+    # first-order lags of the twin's linear stages: amplifier 1 / (2 pi f), mode 2 zeta / w
+    lag = 0.0
+    if twin.get("amp_hz"):
+        lag += 1.0 / (2 * np.pi * float(twin["amp_hz"]))
+    if twin.get("mode_hz"):
+        lag += 2.0 * float(twin["mode_zeta"]) / (2 * np.pi * float(twin["mode_hz"]))
+    ident = runs.identification("fig8/identify")  # the model fig8 compensates with
+    peak = float(ident.data["y"].max()) if ident is not None else float("nan")
+    exact = e.first_run("exact")
+    du = (np.abs(e.data(exact)["u"].to_numpy() - data["u"].to_numpy()) if exact is not None
+          else np.full(1, np.nan))
+    return {"du": float(du.max()), "du_median": float(np.median(du)),
+            "du_t": float(data["t"].iloc[int(np.argmax(du))]),
+            "max": float(err[k]), "t": float(data["t"].iloc[k]), "r": float(data["r"].iloc[k]),
+            "hold": float(pre.get("error_hold_mean", float("nan"))),
+            "hold_ms": 1e3 * float(pre.get("hold_s", 0.0)), "lag_s": lag, "id_peak": peak}
+
+
 def index_part(result: SectionResult, *, base: Path) -> str:
     """Markdown of the section (headings, tables, figures, the paper's inconsistencies)."""
     from hystctl.models import PIModel, RDPIModel
@@ -54,11 +82,15 @@ def index_part(result: SectionResult, *, base: Path) -> str:
     for method in ("lbfgs", "sdbp"):
         nfo = fit.get(f"network_{method}")
         if nfo:
+            # no wall times here: they differ from run to run (benchmarks/ measures them)
             net_rows.append(f"| {method} | {nfo['rms_all']:.4f} | {nfo['max_all']:.4f} | "
-                            f"{nfo['iterations']} | {nfo['seconds']:.2f} |")
+                            f"{nfo['iterations']} |")
+    start = _start_of_max(runs)
     m = models(runs)
     gain = float(m["rdpi"].predict(np.linspace(0, 50, 501), dt=1e-3)[0][-1] / 50)
     twin = link(repo_root() / "docs" / "piezo_twin.md", base, "docs/piezo_twin.md")
+    budget = link(repo_root() / "docs" / "piezo_twin.md", base,
+                  "docs/piezo_twin.md (Fig. 8's error budget)")
     L = [
         "## Piezo paper: CRPI model and inverse compensation (simulated twin)",
         "",
@@ -110,22 +142,50 @@ def index_part(result: SectionResult, *, base: Path) -> str:
         "Coupling network (eq. 8), both trainings on the same data (rms / max error over all "
         "coupling samples, paper_um):",
         "",
-        "| training | rms | max | iterations | seconds |",
-        "| :--- | ---: | ---: | ---: | ---: |",
+        "| training | rms | max | iterations |",
+        "| :--- | ---: | ---: | ---: |",
         *net_rows,
+        "",
+        "The time each training takes, and the steepest descent's error after as much time as "
+        "L-BFGS took, are measured by `benchmarks/bench_network_training.py` (not here: wall "
+        "times differ from run to run, the report does not).",
         "",
         "### Compensation (Fig. 8 triangle)",
         "",
-        f"Reduction of the maximum error by the analytic compensator: {red:.1f} % (paper 91 %), "
-        f"of the mean error: {red_mean:.1f} %. "
-        + ("At least 90 %: met." if red >= 90 else
-           "Below the 90 % target: the largest remaining error sits where the identified "
-           "PI-type models (one major loop from rest) miss the Bouc–Wen twin's curve near 10 "
-           "paper_um; a feedforward without feedback cannot remove it.")
-        + f" The exact CRPI inverse: max {c.loc['exact', 'max_err']:.4f}, mean "
+        f"The triangle is recorded and scored as the paper's 0.15 s, after a pre-roll (not "
+        f"recorded) that brings the twin to its first value, 10 paper_um, with the same "
+        f"controller; every run sees the same sensor noise (`common_noise`), so the rows differ "
+        f"by the controllers alone. Reduction of the maximum error by the analytic compensator: "
+        f"**{red:.1f} %** (paper 91 %; the issue's acceptance, >= 90 %, is **not met**), of the "
+        f"mean error: {red_mean:.1f} %. Its largest error, {start['max']:.3f} paper_um, sits at "
+        f"t = {start['t']:.4f} s (z_d = {start['r']:.1f}): the start, where the pre-roll's hold "
+        f"has left an offset ({start['hold']:+.3f} paper_um on average over its last "
+        f"{start['hold_ms']:.0f} ms: steady, not a start-up transient). The identified RDPI's "
+        "zero-rate curve misses the twin's static curve there: on the paper's identification "
+        "input (one 2.5 Hz half-sine from rest) the rate is a function of the voltage, so its "
+        "offsets and slopes cannot be told apart; the input also stops at "
+        f"{start['id_peak']:.1f} paper_um, below the triangle's 46. Neither fix reaches 90 %, "
+        "because what is left is the twin's dynamics: its amplifier and mode lag the "
+        f"hysteresis by {1e3 * start['lag_s']:.2f} ms, {start['lag_s'] * 480:.2f} paper_um on "
+        "the 480 paper_um/s slopes, which no static inverse removes (not even the exact inverse "
+        "of the twin's own hysteresis) and eq. 6's rate terms only approximate. The error "
+        f"budget, with every variant measured, is in {budget}."
+        f" The exact CRPI inverse: max {c.loc['exact', 'max_err']:.4f}, mean "
         f"{c.loc['exact', 'mean_err']:.4f} against the analytic {c.loc['analytic', 'max_err']:.4f}"
-        f" / {c.loc['analytic', 'mean_err']:.4f}. Split rule (load share 2 %, u and F both "
-        f"commanded): max {c.loc['split', 'max_err']:.4f}, mean {c.loc['split', 'mean_err']:.4f}."
+        f" / {c.loc['analytic', 'mean_err']:.4f}"
+        + (" (at least as good in the maximum)" if c.loc['exact', 'max_err']
+           <= c.loc['analytic', 'max_err'] else " (worse in the maximum)")
+        + ". The two differ only by where the coupling network is evaluated (the current or "
+        "the previous voltage, and the rate estimate's target with or without it; the exact one "
+        "inverts the model to 1e-13, `tests/test_piezo.py`): their voltages differ by "
+        f"{start['du_median']:.3f} V (median; at most {start['du']:.2f} V, at t = "
+        f"{start['du_t']:.4f} s), "
+        "far below the model's own error on the twin (about 1 V at the start), so on the twin "
+        "they tie to that order. "
+        "Split rule (load share 2 %, "
+        f"u and F both commanded, as the paper's Fig. 8a, b): max {c.loc['split', 'max_err']:.4f}"
+        f", mean {c.loc['split', 'mean_err']:.4f}; with the exact inverse "
+        f"{c.loc['split_exact', 'max_err']:.4f} / {c.loc['split_exact', 'mean_err']:.4f}."
         " \"Without compensator\" is not defined by the paper; ours is u = z_d / g, g the "
         f"identified H1's gain from 0 to 50 V ({gain:.4f} paper_um/V).",
         "",
