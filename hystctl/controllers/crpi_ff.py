@@ -94,7 +94,7 @@ class CRPISplitSpec(BaseModel):
 class CRPIParams(NamedTuple):
     """The parameters of :func:`crpi_ff_step` and :meth:`CRPICompensator.step` (V, N,
     paper_um, s). ``H1`` sits at state offset 0, the *negated* load model ``-H2`` (increasing)
-    at ``o2``, the last voltage at ``i_u``; the network's eight coefficients are flat (a nested
+    at ``o2``, the last voltage at ``i_u``; the network's five coefficients are flat (a nested
     tuple would not be borrowed by the loop, :mod:`hystctl.loop.borrow`, and its arrays would
     be released once too often)."""
 
@@ -123,14 +123,11 @@ class CRPIParams(NamedTuple):
     f_hi: float
     i_fm: int  # the load cell among the plant's outputs
     i_u: int
-    w_in: np.ndarray
-    b_in: np.ndarray
-    w_out: np.ndarray
-    b_out: float
-    xo: np.ndarray
-    xs: np.ndarray
-    yo: float
-    ys: float
+    net_a: np.ndarray  # the network's coefficients, CouplingNetwork.loop_coefficients
+    net_b: np.ndarray
+    net_c: np.ndarray
+    net_w: np.ndarray
+    net_d: float
     gain: float  # the linear baseline's paper_um / V
 
 
@@ -167,20 +164,18 @@ def crpi_ff_step(ref, k, y, state, p, out):
         z2 = -rdpi_forward_step(f, state, o2, p[11], p[12], p[13], p[14], dt, p[15])
     u_prev = state[p[24]]
     if p[3] == 2:
-        u = zd / p[33]
+        u = zd / p[30]
     elif p[3] == 0:
         lam = 0.0
         if p[18]:
-            lam = network_eval(u_prev, f, p[25], p[26], p[27], p[28], p[29], p[30],
-                               p[31], p[32])
+            lam = network_eval(u_prev, f, p[25], p[26], p[27], p[28], p[29])
         u = rdpi_inverse_step(zd - z2 - lam, state, 0, p[4], p[5], p[6], p[7], dt, p[8],
                               p[9], p[10])
         if u != u:
             u = u_prev
     else:
         u = crpi_solve_u(zd - z2, f, u_prev, state, 0, p[4], p[5], p[6], p[7], dt, p[8],
-                         p[9], p[10], p[25], p[26], p[27], p[28], p[29], p[30], p[31],
-                         p[32], p[18], p[19], p[20])
+                         p[9], p[10], p[25], p[26], p[27], p[28], p[29], p[18], p[19], p[20])
     u = min(max(u, p[19]), p[20])
     state[p[24]] = u
     out[0] = u
@@ -293,11 +288,11 @@ class CRPICompensator(Controller):
         r01, w01 = pi_inverse_params(r1, a1)
         r02, w02 = pi_inverse_params(r2, a2n)
         if self._net is not None:
-            net = self._net.params_tuple()
+            net = self._net.loop_coefficients()
         else:
             from hystctl.models.network import CouplingNetwork
 
-            net = CouplingNetwork().params_tuple()
+            net = CouplingNetwork().loop_coefficients()
         u_lo, u_hi = self._lim("u", plant.input_limits["u"])
         f_lo, f_hi = self._lim("F", plant.input_limits["F"])
         return CRPIParams(
@@ -354,7 +349,7 @@ class CRPICompensator(Controller):
                              "hystctl.loop.simulate (or call bind_plant(plant) first)")
         st = self._state
         zd = float(np.ravel(r)[0])
-        net = (p.w_in, p.b_in, p.w_out, p.b_out, p.xo, p.xs, p.yo, p.ys)
+        net = (p.net_a, p.net_b, p.net_c, p.net_w, p.net_d)
         if p.rho > 0.0:
             # eq. 15 on -H2: the load whose model displacement is z_2 = rho z_d
             f = rdpi_inverse_step_py(-p.rho * zd, st, p.o2, p.r2, p.k2n, p.a2n, p.b2n, p.dt,

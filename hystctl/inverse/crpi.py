@@ -119,8 +119,8 @@ def rdpi_inverse_step(z, st, o, r, k, a, bias, dt, alpha, r0, w0):
 
 
 @njit(inline="always", cache=True)
-def crpi_solve_u(target, f, guess, st, o, r, k, a, bias, dt, alpha, r0, w0, w_in, b_in, w_out,
-                 b_out, xo, xs, yo, ys, use_net, u_lo, u_hi):
+def crpi_solve_u(target, f, guess, st, o, r, k, a, bias, dt, alpha, r0, w0, na, nb, nc, nw, nd,
+                 use_net, u_lo, u_hi):
     """``u`` in ``[u_lo, u_hi]`` with ``H1[u] + lambda(u, f) = target`` exactly (docstring).
 
     The rate in ``H1``'s weights is the one the analytic inverse uses (the rate of the zero-rate
@@ -156,7 +156,7 @@ def crpi_solve_u(target, f, guess, st, o, r, k, a, bias, dt, alpha, r0, w0, w_in
             if p != s or r[i] == 0.0:
                 dg += w
         if use_net:
-            lam, dl = network_eval_du(u, f, w_in, b_in, w_out, b_out, xo, xs, yo, ys)
+            lam, dl = network_eval_du(u, f, na, nb, nc, nw, nd)
             g += lam
             dg += dl
         if g == 0.0:
@@ -266,7 +266,7 @@ def crpi_solve_u_py(target, f, guess, st, o, r, k, a, bias, dt, alpha, r0, w0, n
                     u_lo, u_hi) -> float:
     """:func:`crpi_solve_u` in plain Python: the root by bisection on ``[u_lo, u_hi]``.
 
-    ``net``: the network's coefficients (:meth:`CouplingNetwork.params_tuple`); ``guess`` is
+    ``net``: the network's coefficients (:meth:`CouplingNetwork.loop_coefficients`); ``guess`` is
     not needed by bisection (kept for the same signature).
     """
     m = len(r)

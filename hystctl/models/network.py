@@ -13,7 +13,11 @@ and the output are scaled to [-1, 1] on the training data; the scaling is part o
 The network is static (no state): ``predict`` takes shape (n, 2), columns ``u`` and ``F``.
 Its forward pass for compiled code is :func:`network_eval` (plain coefficients, inlined; no
 library call per sample); :func:`network_eval_du` also gives ``d lambda / d u`` (the exact
-inverse's Newton step).
+inverse's Newton step). Both take the coefficients with the scaling folded in
+(:meth:`CouplingNetwork.loop_coefficients`), the same function with two divisions and four
+multiplications fewer per sample::
+
+    lambda = d + sum_j w_j / (1 + exp(-(a_j u + b_j F + c_j)))
 
 Model file (kind ``coupling``)::
 
@@ -43,38 +47,33 @@ __all__ = ["CouplingNetwork", "network_eval", "network_eval_du", "network_eval_p
 
 
 @njit(inline="always", cache=True)
-def network_eval(u, f, w_in, b_in, w_out, b_out, xo, xs, yo, ys):
-    """Eq. 8 at one sample: ``lambda(u, F)`` in output units (module docstring)."""
-    us = (u - xo[0]) / xs[0]
-    fs = (f - xo[1]) / xs[1]
-    acc = b_out
-    for j in range(b_in.shape[0]):
-        acc += w_out[j] / (1.0 + math.exp(-(w_in[j, 0] * us + w_in[j, 1] * fs + b_in[j])))
-    return acc * ys + yo
+def network_eval(u, f, a, b, c, w, d):
+    """Eq. 8 at one sample: ``lambda(u, F)`` in output units; coefficients as
+    :meth:`CouplingNetwork.loop_coefficients` (module docstring)."""
+    acc = d
+    for j in range(a.shape[0]):
+        acc += w[j] / (1.0 + math.exp(-(a[j] * u + b[j] * f + c[j])))
+    return acc
 
 
 @njit(inline="always", cache=True)
-def network_eval_du(u, f, w_in, b_in, w_out, b_out, xo, xs, yo, ys):
+def network_eval_du(u, f, a, b, c, w, d):
     """``(lambda, d lambda / d u)`` at one sample."""
-    us = (u - xo[0]) / xs[0]
-    fs = (f - xo[1]) / xs[1]
-    acc = b_out
+    acc = d
     der = 0.0
-    for j in range(b_in.shape[0]):
-        a = 1.0 / (1.0 + math.exp(-(w_in[j, 0] * us + w_in[j, 1] * fs + b_in[j])))
-        acc += w_out[j] * a
-        der += w_out[j] * a * (1.0 - a) * w_in[j, 0]
-    return acc * ys + yo, der * ys / xs[0]
+    for j in range(a.shape[0]):
+        s = 1.0 / (1.0 + math.exp(-(a[j] * u + b[j] * f + c[j])))
+        acc += w[j] * s
+        der += w[j] * s * (1.0 - s) * a[j]
+    return acc, der
 
 
-def network_eval_py(u, f, w_in, b_in, w_out, b_out, xo, xs, yo, ys) -> float:
+def network_eval_py(u, f, a, b, c, w, d) -> float:
     """:func:`network_eval` in plain Python (the controllers' Python steps)."""
-    us = (u - xo[0]) / xs[0]
-    fs = (f - xo[1]) / xs[1]
-    acc = b_out
-    for j in range(len(b_in)):
-        acc += w_out[j] / (1.0 + math.exp(-(w_in[j][0] * us + w_in[j][1] * fs + b_in[j])))
-    return acc * ys + yo
+    acc = d
+    for j in range(len(a)):
+        acc += w[j] / (1.0 + math.exp(-(a[j] * u + b[j] * f + c[j])))
+    return acc
 
 
 class _Strict(BaseModel):
@@ -225,9 +224,21 @@ class CouplingNetwork(HysteresisModel):
 
     def params_tuple(self) -> tuple:
         """``(w_in, b_in, w_out, b_out, input_offset, input_scale, output_offset,
-        output_scale)``: the arguments of :func:`network_eval` after ``u, F``."""
+        output_scale)``: the coefficients as stored in the model file."""
         return (self.w_in, self.b_in, self.w_out, self.b_out, self.input_offset,
                 self.input_scale, self.output_offset, self.output_scale)
+
+    def loop_coefficients(self) -> tuple:
+        """``(a, b, c, w, d)``, the arguments of :func:`network_eval` after ``u, F``: the
+        scaling folded into the weights (``a_j = w_1j / s_u``, ``b_j = w_2j / s_F``, ``c_j =
+        b_j - a_j u_0 - b_j F_0``, ``w_j = w_j s_y``, ``d = b s_y + y_0``)."""
+        (s_u, s_f), (u0, f0) = self.input_scale, self.input_offset
+        a = np.ascontiguousarray(self.w_in[:, 0] / s_u)
+        b = np.ascontiguousarray(self.w_in[:, 1] / s_f)
+        c = np.ascontiguousarray(self.b_in - a * u0 - b * f0)
+        w = np.ascontiguousarray(self.w_out * self.output_scale)
+        d = float(self.b_out * self.output_scale + self.output_offset)
+        return a, b, c, w, d
 
     def _params(self) -> dict[str, Any]:
         return {}
