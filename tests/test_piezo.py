@@ -325,7 +325,52 @@ def test_acceptance_numbers(piezo_report):
     mean = {m: t3.loc[("case2", run, m), "mean_err"] for m in ("pi", "rdpi", "crpi")}
     assert mean["crpi"] <= mean["rdpi"] <= mean["pi"]
     comp = piezo_report.tables["compensation"].set_index("controller")
-    assert comp.loc["analytic", "reduction_mean_pct"] > 85
+    assert comp.loc["analytic", "reduction_mean_pct"] >= 90
+
+
+def test_exact_inverse_does_at_least_as_well_on_the_triangle(piezo_report):
+    # the issue's acceptance, on its metric (the triangle's maximum error), for the paper's
+    # compensator (voltage only, the load measured) and its exact counterpart, same noise
+    comp = piezo_report.tables["compensation"].set_index("controller")
+    assert comp.loc["exact", "max_err"] <= comp.loc["analytic", "max_err"]
+
+
+@pytest.mark.xfail(strict=True, reason=(
+    "not met on the twin: the analytic compensator cuts the Fig. 8 triangle's maximum error "
+    "by 81 % (1.16 of 6.11 paper_um left, at the start after the pre-roll). The identified "
+    "RDPI's zero-rate curve misses the twin's static curve by ~1 paper_um at 10 V (one 2.5 Hz "
+    "half-sine from rest cannot separate eq. 6's offsets from its slopes), and what any fix "
+    "leaves is the twin's amplifier + mode lag: the exact static inverse of the twin's own "
+    "hysteresis reaches 88 %. docs/piezo_twin.md, scripts/piezo_triangle_budget.py"))
+def test_compensator_cuts_the_triangles_maximum_error_by_90_percent(piezo_report):
+    comp = piezo_report.tables["compensation"].set_index("controller")
+    assert comp.loc["analytic", "reduction_max_pct"] >= 90
+
+
+@pytest.mark.parametrize("name", ["fig5", "fig6", "fig8"])
+def test_figures_plot_the_run_data_and_no_legend_covers_a_title(piezo_report, name):
+    from hystctl.report.figure import pyplot
+    from hystctl.report.piezo import figures as F
+
+    d = getattr(F, name)(piezo_report.runs)
+    fig = d.figure
+    fig.canvas.draw()
+    renderer = fig.canvas.get_renderer()
+    legends = fig.legends + [ax.get_legend() for ax in d.axes if ax.get_legend()]
+    assert len(legends) == 1  # one legend row for the figure
+    box = legends[0].get_window_extent(renderer)
+    for ax in d.axes:
+        texts = [ax.title, ax._left_title, *ax.texts]
+        for text in texts:
+            if text.get_text():
+                assert not box.overlaps(text.get_window_extent(renderer)), text.get_text()
+        assert not box.overlaps(ax.get_window_extent(renderer))
+    if name == "fig8":
+        e = piezo_report.runs.experiment("fig8")
+        data = e.data(e.first_run("analytic"))
+        np.testing.assert_array_equal(d.data["e_analytic"]["y"],
+                                      np.abs(data["r"].to_numpy() - data["y"].to_numpy()))
+    pyplot().close(fig)
 
 
 @pytest.mark.parametrize("stem", ["table2", "table3", "compensation"])

@@ -3,6 +3,10 @@
 Loops are drawn against the *commanded* voltage ``u`` (the data's column) except Fig. 4, which
 shows the applied voltage (the amplifier output, recomputed exactly from ``u`` with the twin's
 recorded cutoff): the paper's loop lengths are those of the applied voltage.
+
+Each figure has one legend, in a row above its panels (:func:`legend_row`), so that no legend
+covers a panel's title or its data; errors get panels of their own (on the displacement's
+scale they would lie flat on zero).
 """
 
 from __future__ import annotations
@@ -10,11 +14,31 @@ from __future__ import annotations
 import numpy as np
 import pandas as pd
 
-from hystctl.report.figure import Drawn, legend_above, new_axes, panel
+from hystctl.report.figure import MARGINS, Drawn, new_axes, panel
 from hystctl.report.rundata import RunSet
 from hystctl.report.section import FigureDef
 
-__all__ = ["FIGURES", "applied_voltage"]
+__all__ = ["FIGURES", "applied_voltage", "legend_row"]
+
+#: margins (inches) with room for the legend row above the panels' titles
+TOP = 0.75
+_MARGINS = (MARGINS[0], MARGINS[1], MARGINS[2], TOP, MARGINS[4], 0.75)
+
+
+def legend_row(fig, axes) -> None:
+    """One legend for the figure, in a row at its top, above every panel title.
+
+    The entries of all ``axes`` (each label once, in drawing order).
+    """
+    handles, labels = [], []
+    for ax in axes:
+        for h, lab in zip(*ax.get_legend_handles_labels(), strict=True):
+            if lab not in labels:
+                handles.append(h)
+                labels.append(lab)
+    fig.legend(handles, labels, loc="upper center", ncols=len(labels), frameon=False,
+               fontsize="small", bbox_to_anchor=(0.5, 1.0), borderaxespad=0.3,
+               columnspacing=1.2, handlelength=1.8)
 
 
 def applied_voltage(u: np.ndarray, amp_hz: float | None, dt: float) -> np.ndarray:
@@ -36,7 +60,7 @@ def fig4(runs: RunSet):
     e4a, e4b = runs.experiment("fig4a"), runs.experiment("fig4b")
     if e4a is None or e4b is None:
         return None
-    fig, (a, b) = new_axes(None, 2, layout=[["A", "B"]], figsize=(10, 4.2))
+    fig, (a, b) = new_axes(None, 2, layout=[["A", "B"]], figsize=(10, 4.4), margins=_MARGINS)
     d = Drawn(fig, [a, b])
     info = {}
     from hystctl.loopgeometry import loop_length, loop_width
@@ -51,13 +75,14 @@ def fig4(runs: RunSet):
     a.set_xlabel("applied voltage v [V]")
     a.set_ylabel("y [paper_um] (paper: z)")
     panel(a, "a", "u = 50 sin(2 pi f t), 0 <= t <= T/2")
-    legend_above(a)
     run = str(e4b.summary.iloc[0]["run"])
     data = e4b.data(run)
     v = applied_voltage(data["u"].to_numpy(), _plant(e4b, run).get("amp_hz"), 1e-4)
-    d.line("b", b, v, data["y"].to_numpy(), color="k")
+    d.line("b", b, v, data["y"].to_numpy(), color="k", label="50, 30, 20 V at 5 Hz")
     b.set_xlabel("applied voltage v [V]")
-    panel(b, "b", "50, 30, 20 V half sines at 5 Hz")
+    b.set_ylabel("y [paper_um] (paper: z)")
+    panel(b, "b", "multi-loop: 50, 30, 20 V half sines at 5 Hz")
+    legend_row(fig, [a, b])
     d.info = info
     return d
 
@@ -78,28 +103,30 @@ def fig5(runs: RunSet):
     m = models(runs)
     data = ident.data
     u, z = data["u"].to_numpy(), data["y"].to_numpy()
-    fig, (a, b) = new_axes(None, 2, layout=[["A", "B"]], figsize=(10, 4.2))
+    fig, (a, b) = new_axes(None, 2, layout=[["A", "B"]], figsize=(10, 4.4), margins=_MARGINS)
     d = Drawn(fig, [a, b])
     t = data["t"].to_numpy()
     d.line("measured", a, u[:-1], z[1:], color="k", label="twin")
     info = {}
     for key, color in (("pi", "C0"), ("rdpi", "C3")):
         zh = m[key].predict(u, dt=1e-4)[0][:-1]
-        d.line(key, a, u[:-1], zh, color=color, ls="--", label=key.upper())
-        d.line(f"err_{key}", b, t[1:], np.abs(z[1:] - zh), color=color, label=key.upper())
+        label = "classical PI (eq. 5)" if key == "pi" else "rate-dependent PI (eq. 6)"
+        d.line(key, a, u[:-1], zh, color=color, ls="--", label=label)
+        d.line(f"err_{key}", b, t[1:], np.abs(z[1:] - zh), color=color, lw=0.8, label=label)
         info[f"mean_{key}"] = float(np.mean(np.abs(z[1:] - zh)))
     a.set_xlabel("u [V]")
     a.set_ylabel("y [paper_um] (paper: z)")
     panel(a, "a", "identification, u = 50 sin(5 pi t)")
-    legend_above(a)
     b.set_xlabel("t [s]")
     b.set_ylabel("|error| [paper_um]")
     panel(b, "b", "model errors")
+    legend_row(fig, [a, b])
     d.info = info
     return d
 
 
 def fig6(runs: RunSet):
+    from hystctl.models import CRPIModel
     from hystctl.report.piezo.tables import models
 
     e1, e2 = runs.experiment("case1"), runs.experiment("case2")
@@ -108,88 +135,121 @@ def fig6(runs: RunSet):
     m = models(runs)
     d1 = e1.data(str(e1.summary.iloc[0]["run"]))
     d2 = e2.data(str(e2.summary.iloc[0]["run"]))
-    fig, axes = new_axes(None, 3, layout=[["A", "B", "C"]], figsize=(13, 4.2))
+    fig, axes = new_axes(None, 5, layout=[["A", "B", "C"], ["A", "D", "E"]], figsize=(13, 6.4),
+                         margins=_MARGINS)
     d = Drawn(fig, axes)
-    a, b, c = axes
-    d.line("case1", a, d1["u"], d1["y"], color="k", label="Case 1 (F = 0)")
-    d.line("case2", a, d2["u"], d2["y"], color="C1", label="Case 2 (with load)")
+    a, b, c, bd, ce = axes
+    d.line("case1", a, d1["u"], d1["y"], color="k", label="twin")
+    d.line("case2", a, d2["u"], d2["y"], color="C1", label="twin with load (Case 2)")
     a.set_xlabel("u [V]")
     a.set_ylabel("y [paper_um] (paper: z)")
-    panel(a, "a", "measured")
-    legend_above(a)
-    from hystctl.models import CRPIModel
-
+    panel(a, "a", "measured, without and with load")
     t1 = d1["t"].to_numpy()[1:]
+    z1 = d1["y"].to_numpy()[1:]
     zh = m["rdpi"].predict(d1["u"].to_numpy(), dt=1e-4)[0][:-1]
-    d.line("rdpi", b, t1, d1["y"].to_numpy()[1:], color="k", label="twin")
-    d.line("rdpi_model", b, t1, zh, color="C3", ls="--", label="RDPI")
-    d.line("rdpi_err", b, t1, np.abs(d1["y"].to_numpy()[1:] - zh), color="C2", label="|error|")
-    panel(b, "b", "Case 1, RDPI")
-    legend_above(b)
+    d.line("rdpi", b, t1, z1, color="k")
+    d.line("rdpi_model", b, t1, zh, color="C3", ls="--", label="RDPI (eq. 6)")
+    d.line("rdpi_err", bd, t1, np.abs(z1 - zh), color="C3", lw=0.8)
+    panel(b, "b", "Case 1 (F = 0)")
+    panel(bd, "d", "Case 1: |error| of the RDPI")
     x = d2[["u", "F"]].to_numpy()
     t2 = d2["t"].to_numpy()[1:]
     z2 = d2["y"].to_numpy()[1:]
     zc = m["crpi"].predict(x, dt=1e-4)[0][:-1]
     zr = CRPIModel(h1=m["rdpi"], h2=m["h2"]).predict(x, dt=1e-4)[0][:-1]
-    d.line("crpi", c, t2, z2, color="k", label="twin")
-    d.line("crpi_model", c, t2, zc, color="C3", ls="--", label="CRPI")
-    d.line("crpi_err", c, t2, np.abs(z2 - zc), color="C2", label="|error| CRPI")
-    d.line("rdpi_h2_err", c, t2, np.abs(z2 - zr), color="C0", lw=0.8, label="|error| RDPI+H2")
-    panel(c, "c", "Case 2, CRPI")
-    legend_above(c)
+    d.line("crpi", c, t2, z2, color="C1")
+    d.line("crpi_model", c, t2, zc, color="C2", ls="--", label="CRPI (eq. 9)")
+    d.line("rdpi_h2_err", ce, t2, np.abs(z2 - zr), color="C0", lw=0.8,
+           label="RDPI + H2, no coupling")
+    d.line("crpi_err", ce, t2, np.abs(z2 - zc), color="C2", lw=0.8)
+    panel(c, "c", "Case 2 (50 V, 60 N)")
+    panel(ce, "e", "Case 2: |error|")
     for ax in (b, c):
+        ax.set_ylabel("y [paper_um]")
+    for ax in (bd, ce):
         ax.set_xlabel("t [s]")
+        ax.set_ylabel("|error| [paper_um]")
+    legend_row(fig, axes)
     d.info = {"mean_crpi": float(np.mean(np.abs(z2 - zc))),
               "mean_rdpi_h2": float(np.mean(np.abs(z2 - zr)))}
     return d
 
 
-def _tracking(runs: RunSet, name: str, controllers: tuple[str, ...]):
+#: how the compensators read in the legends
+LABELS = {"none": "none (u = z_d / g)", "analytic": "analytic (eqs. 14, 19-21)",
+          "exact": "exact CRPI inverse", "split": "split (load share 2 %)",
+          "split_exact": "split, exact inverse", "crpi_ff": "analytic inverse (eq. 14)"}
+
+
+def _tracking(runs: RunSet, name: str, controllers: tuple[str, ...], *, load: bool):
+    """u, (F,) the desired and the measured displacement, and |z_d - y|, per controller."""
     e = runs.experiment(name)
     if e is None:
         return None
-    fig, axes = new_axes(None, 3, layout=[["A", "B", "C"]], figsize=(13, 4.2))
+    if load:
+        fig, axes = new_axes(None, 4, layout=[["A", "B"], ["C", "D"]], figsize=(11, 7.2),
+                             margins=_MARGINS)
+        a, b, c, err = axes
+    else:
+        fig, axes = new_axes(None, 3, layout=[["A", "C", "D"]], figsize=(13, 4.4),
+                             margins=_MARGINS)
+        (a, c, err), b = axes, None
     d = Drawn(fig, axes)
-    a, b, c = axes
     info = {}
     first = True
-    for ctrl in controllers:
+    for i, ctrl in enumerate(controllers):
         run = e.first_run(ctrl)
         if run is None:
             continue
         data: pd.DataFrame = e.data(run)
         t = data["t"].to_numpy()
-        d.line(f"u_{ctrl}", a, t, data["u"], label=ctrl)
-        d.line(f"F_{ctrl}", b, t, data["F"], label=ctrl)
+        # the exact inverses dashed: they lie on their analytic twins (to ~1e-3)
+        style = {"color": f"C{i}", "ls": "--" if "exact" in ctrl else "-"}
+        d.line(f"u_{ctrl}", a, t, data["u"], lw=1, label=LABELS.get(ctrl, ctrl), **style)
+        if b is not None:
+            d.line(f"F_{ctrl}", b, t, data["F"], lw=1, **style)
         if first:
-            d.line("r", c, t, data["r"], color="k", lw=2, label="desired")
+            d.line("r", c, t, data["r"], color="k", lw=2.2, label="desired z_d")
             first = False
-        d.line(f"z_{ctrl}", c, t, data["y"], lw=1, label=ctrl)
+        d.line(f"y_{ctrl}", c, t, data["y"], lw=1, **style)
+        d.line(f"e_{ctrl}", err, t, np.abs(data["r"].to_numpy() - data["y"].to_numpy()),
+               lw=0.8, **style)
         row = e.select(ctrl).iloc[0]
         info[f"max_{ctrl}"], info[f"mean_{ctrl}"] = float(row["max_abs"]), float(row["mean_abs"])
     a.set_ylabel("u [V]")
-    b.set_ylabel("F [N]")
     c.set_ylabel("y [paper_um] (paper: z)")
-    for ax, letter, text in ((a, "a", "voltage"), (b, "b", "load"), (c, "c", "displacement")):
+    err.set_ylabel("|z_d - y| [paper_um]")
+    panels = [(a, "a", "compensated voltage u"), (c, "c" if b is not None else "b",
+                                                  "desired and measured displacement"),
+              (err, "d" if b is not None else "c", "error")]
+    if b is not None:
+        b.set_ylabel("F [N]")
+        panels.insert(1, (b, "b", "compensated load F"))
+    for ax, letter, text in panels:
         ax.set_xlabel("t [s]")
         panel(ax, letter, text)
-        legend_above(ax)
+    legend_row(fig, axes)
     d.info = info
     return d
 
 
 def fig7(runs: RunSet):
-    return _tracking(runs, "fig7", ("crpi_ff",))
+    # Case 1 has no load: the paper's Fig. 7 is (a) the voltage and (b) the displacement
+    return _tracking(runs, "fig7", ("crpi_ff",), load=False)
+
+
+FIG8_RUNS = ("none", "analytic", "exact", "split", "split_exact")
 
 
 def fig8(runs: RunSet):
-    return _tracking(runs, "fig8", ("none", "analytic", "exact", "split"))
+    return _tracking(runs, "fig8", FIG8_RUNS, load=True)
 
 
 def _caption8(info):
-    return ("The triangle 10 -> 46 -> 10 (after one period held at 10); max / mean |z_d - z|: "
+    return ("The triangle 10 -> 46 -> 10 in 0.15 s (after a pre-roll to 10, not drawn); max / "
+            "mean |z_d - y|: "
             + "; ".join(f"{k} {info['max_' + k]:.3f} / {info['mean_' + k]:.3f}"
-                        for k in ("none", "analytic", "exact", "split") if "max_" + k in info)
+                        for k in FIG8_RUNS if "max_" + k in info)
             + " paper_um (paper: 3.4861 / 1.7485 without, 0.5284 / 0.1527 with).")
 
 
