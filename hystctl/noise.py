@@ -18,8 +18,14 @@ __all__ = ["NOISE_BLOCK", "sensor_noise", "noise_matrix"]
 NOISE_BLOCK = 65536
 
 
-def sensor_noise(seed: int, start: int, n: int, channel: int = 0) -> np.ndarray:
+def sensor_noise(seed: int, start: int, n: int, channel: int = 0, *,
+                 out: np.ndarray | None = None) -> np.ndarray:
     """Standard-normal noise for samples ``start .. start+n-1`` of one channel of a run.
+
+    Parameters
+    ----------
+    out : ndarray, shape (n,), optional
+        A contiguous array to write into (returned).
 
     Returns
     -------
@@ -31,7 +37,7 @@ def sensor_noise(seed: int, start: int, n: int, channel: int = 0) -> np.ndarray:
     seed = int(seed)
     if seed < 0:
         raise InputError(f"seed: must be a non-negative integer, got {seed}")
-    out = np.empty(n)
+    out = np.empty(n) if out is None else out
     k = 0
     while k < n:
         i = start + k
@@ -51,12 +57,14 @@ def noise_matrix(seed: int, start: int, n: int, channels: int) -> np.ndarray:
     """:func:`sensor_noise` of ``channels`` channels as columns, shape ``(n, channels)``.
 
     With no channel the result has one column of zeros (the compiled loop indexes a column).
+    Several channels come column-major (each column contiguous, written in place: no
+    temporary and no strided copy of every sample).
     """
     if channels <= 0:
         return np.zeros((n, 1))
     if channels == 1:
         return sensor_noise(seed, start, n).reshape(n, 1)
-    out = np.empty((n, channels))
+    out = np.empty((channels, n))
     for c in range(channels):
-        out[:, c] = sensor_noise(seed, start, n, c)
-    return out
+        sensor_noise(seed, start, n, c, out=out[c])
+    return out.T
