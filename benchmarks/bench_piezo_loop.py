@@ -61,6 +61,13 @@ def main() -> int:
     assert loop_path(twin, ctrl, DT)[0] == "compiled"
     t_fast = _pin.best_of(lambda: simulate(twin, ctrl, r, DT, seed=1), repeat=5)
     rate = n / t_fast
+    # for information: the same on the CPU time the process got (a shared machine's other
+    # load takes wall time, not this figure); the verdict is on wall time
+    cpu = float("inf")
+    for _ in range(3):
+        c0 = time.process_time()
+        simulate(twin, ctrl, r, DT, seed=1)
+        cpu = min(cpu, time.process_time() - c0)
     n_ref = 5_000
     t_ref = _pin.best_of(lambda: python_reference(twin, ctrl, r[:n_ref], 1), repeat=2)
     ref = n_ref / t_ref
@@ -69,7 +76,8 @@ def main() -> int:
     agree = float(np.max(np.abs(a.y - b)))
     ratio = rate / ref
     passed = rate >= TARGET_RATE and ratio >= TARGET_RATIO
-    print(f"simulate (piezo twin + crpi_split, network in the loop, n=1M): {rate:.3e} samples/s")
+    print(f"simulate (piezo twin + crpi_split, network in the loop, n=1M): {rate:.3e} samples/s "
+          f"(on CPU time: {n / cpu:.3e})")
     print(f"plain Python reference (n={n_ref}): {ref:.3e} samples/s")
     print(f"ratio {ratio:.1f}x; compiled vs reference max |diff z| {agree:.2e} paper_um")
     print(f"first call in this process (loop loaded or compiled): {first:.2f} s")
