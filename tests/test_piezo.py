@@ -145,6 +145,28 @@ def test_compensator_python_step_equals_the_compiled_step(kind, inverse, n):
     assert np.all(np.abs(sf.plant - ss.plant) <= 1e-12 * (1.0 + np.abs(ss.plant)))
 
 
+def test_a_users_subclass_runs_the_python_step():
+    # a subclass that overrides step runs in the Python loop (never in the parent's compiled
+    # step), bound to the plant, with the same preview: same samples as the compiled parent
+    from hystctl.controllers.crpi_ff import CRPISplit
+    from hystctl.loop import loop_path
+
+    class Logged(CRPISplit):
+        def step(self, r, y):
+            self.seen = getattr(self, "seen", 0) + 1
+            return super().step(r, y)
+
+    twin = PiezoTwin()
+    r = _triangle(800)
+    parent = CRPISplit(model=_crpi(), inverse="analytic", limits=(-30.0, 150.0))
+    child = Logged(model=_crpi(), inverse="analytic", limits=(-30.0, 150.0))
+    assert loop_path(twin, child, DT)[0].startswith("python")
+    a, _ = simulate(twin, parent, r, DT, seed=5)
+    b, _ = simulate(twin, child, r, DT, seed=5)
+    assert child.seen == r.size and b.path.startswith("python")
+    assert np.max(np.abs(a.u - b.u)) < 1e-12 and np.max(np.abs(a.y - b.y)) < 1e-12
+
+
 def test_preview_is_the_reference_one_sample_ahead_and_chunking_changes_nothing():
     from hystctl.controllers.crpi_ff import CRPISplit
 
