@@ -81,6 +81,23 @@ def test_analytic_step_equals_the_existing_rdpi_inverse():
     assert np.max(np.abs(res.u - np.clip(u_ref, -30, 150))) < 1e-9
 
 
+def test_analytic_step_on_a_random_target_equals_eqs_19_to_21():
+    # the compiled step's piece walk against hystctl.inverse.rdpi_inverse (eqs. 19-21 built
+    # every sample) on a target with reversals of every size
+    from hystctl.controllers.crpi_ff import CRPICompensator
+
+    h1 = RDPIModel(thresholds=[0, 2, 5, 10, 20, 35], weights=[0.5, 0.2, -0.1, 0.15, 0.1, 0.2],
+                   slopes=[1e-5, -2e-6, 3e-6, 1e-6, -1e-6, 2e-6], bias=-0.3)
+    h2 = RDPIModel(thresholds=[0, 20], weights=[-0.014, -0.002], slopes=[0, 0])
+    twin = PiezoTwin(noise_std=0.0, load_noise_std=0.0)
+    rng = np.random.default_rng(4)
+    r = np.clip(20 + np.cumsum(rng.normal(scale=0.4, size=3000)), 0.0, 60.0)
+    c = CRPICompensator(model=CRPIModel(h1=h1, h2=h2), inverse="analytic", limits=(-30., 150.))
+    res, _ = simulate(twin, c, r, DT)
+    u_ref, _ = rdpi_inverse(h1).predict(np.append(r[1:], r[-1]) - h2.bias, dt=DT)
+    assert np.max(np.abs(res.u - np.clip(u_ref, -30, 150))) < 1e-9
+
+
 def test_exact_inverse_composed_with_the_model_is_identity():
     from hystctl.controllers.crpi_ff import CRPICompensator
 

@@ -186,7 +186,12 @@ def _previewed(ref: np.ndarray, ahead, p: int) -> np.ndarray:
     if extra.shape[0] < p:
         last = extra[-1] if extra.shape[0] else ref[-1]
         extra = np.vstack([extra, np.repeat(last[None, :], p - extra.shape[0], axis=0)])
-    return np.ascontiguousarray(np.vstack([ref, extra[:p]])[p:])
+    n = ref.shape[0]
+    out = np.empty_like(ref)  # one copy: r(p), ..., r(n - 1), then the p samples ahead
+    k = max(n - p, 0)
+    out[:k] = ref[p:]
+    out[k:] = extra[max(p - n, 0):p]
+    return out
 
 
 def _reference_rows(r, n_ref: int) -> np.ndarray:
@@ -233,8 +238,10 @@ def _exogenous(plant, exo, n: int, commanded: set[str]) -> np.ndarray:
                 raise InputError(f"loop: the signal of input {name!r} must have {n} finite "
                                  f"values, got {v.size}")
             out[:, i] = v
-        else:
+        elif name not in commanded:
             out[:, i] = rest[i]
+        # a commanded input's column is overwritten by the command every sample (both loops):
+        # it is left unfilled
     if exo:
         raise InputError(f"loop: the plant has no input(s) {', '.join(sorted(exo))}; its "
                          f"inputs: {', '.join(names)}")
