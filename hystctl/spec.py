@@ -6,6 +6,7 @@ how the run is scored, and which parameters are swept::
     experiment: dea-table2
     plant: {kind: dea_twin}            # + params: {<DEATwin field>: value}
     seed: 1
+    common_noise: false                # true: every run of the sweep sees run 0's noise
     dt: 0.001                          # sample time Ts [s]
     limits: [0.5, 3.5]                 # actuator limits [kV]; default: the plant's
     model:                             # a file, an inline model, or an identification stage
@@ -278,6 +279,11 @@ class ExperimentSpec(_Strict):
     score: ScoreSpec = Field(default_factory=ScoreSpec)
     limits: tuple[float, float] | None = None
     seed: int = Field(default=0, ge=0)
+    common_noise: bool = Field(
+        default=False,
+        description="every run of the sweep gets run 0's seed: the same sensor noise for "
+        "every controller (common random numbers), so their errors differ by the controllers "
+        "alone, not by the noise each drew")
     chunk: float = Field(default=10.0, gt=0, description="seconds simulated per data.csv write")
     sweep: dict[str, list[Any]] = Field(default_factory=dict)
     #: a Monte-Carlo study (issue 12): the runs on ``n`` drawn plants (hystctl.variations)
@@ -433,7 +439,7 @@ def expand(spec: ExperimentSpec | LoadedSpec, *, doc: YamlDoc | None = None) -> 
     The order is the cartesian product of the sweep lists in the order the keys are written,
     the first key outermost (so ``controller`` then ``reference.frequency`` gives all
     frequencies of the first controller first). Run ``i`` gets the seed
-    ``derive_seed(spec.seed, 1, i)``.
+    ``derive_seed(spec.seed, 1, i)``, or run 0's for every run with ``common_noise: true``.
 
     Parameters
     ----------
@@ -589,7 +595,7 @@ def _expand_raw(doc: YamlDoc) -> tuple[ExperimentSpec, list[RunSpec]]:
     base = {k: v for k, v in raw.items() if k != "sweep"}
     keys = list(sweep)
     top = set(ExperimentSpec.model_fields) - {"sweep", "experiment", "seed", "chunk",
-                                              "variations"}
+                                              "variations", "common_noise"}
     for key in keys:
         head = str(key).split(".")[0]
         if head not in top:
@@ -650,7 +656,7 @@ def _expand_raw(doc: YamlDoc) -> tuple[ExperimentSpec, list[RunSpec]]:
                 experiment=run_spec.experiment,
                 index=index,
                 run_id=_run_id(index, labels),
-                seed=derive_seed(seed, 1, index),
+                seed=derive_seed(seed, 1, 0 if raw.get("common_noise") is True else index),
                 spec=run_spec,
                 labels=labels,
                 source=doc.source,
@@ -780,7 +786,10 @@ def check_spec(loaded: LoadedSpec, *, plant=None, model=None) -> None:
                     if static_model is None:
                         static_model = builders.build_model(s.model, loaded.path, doc)
                     m = static_model
-                if m is not None:
+                # a model of two inputs (the piezo paper's CRPI: voltage and load) has no
+                # one-input reach to check; its compensator splits the command itself and the
+                # loop clips every command to the plant's limits (hystctl.loop.limits)
+                if m is not None and getattr(m, "n_inputs", 1) == 1:
                     check_model_for_reference(m, p, nz.y_to_n(r) if nz is not None else r,
                                               (lo, hi), where=doc.where(("model",)),
                                               run_id=run.run_id)

@@ -473,13 +473,19 @@ def test_3_workers_die_with_a_killed_parent(slow, tmp_path, hystctl_exe, referen
     assert {p: p.stat().st_size for p in out.glob("*/data.csv")} == sizes  # nobody writes
     started = sorted(p.parent.name for p in sizes)
     assert started == sorted(RUN_IDS[: len(started)]) and len(started) <= 2  # no new runs
+    statuses = []
     for name in started:
         meta = json.loads((out / name / "meta.json").read_text())
         data = read_data_csv(out / name / "data.csv")
-        assert meta["status"] == "INTERRUPTED", meta["status"]
-        assert meta["error"] == "interrupted (its parent process ended)"
+        statuses.append(meta["status"])
         assert meta["samples"] == data.rows and data.dropped == 0
         assert (out / name / "data.csv").read_bytes() == rows_prefix(reference[name], data.rows)
+        if meta["status"] == "COMPLETED":  # it ended in the instant before the kill: whole
+            assert data.rows == ROWS
+            continue
+        assert meta["status"] == "INTERRUPTED", meta["status"]
+        assert meta["error"] == "interrupted (its parent process ended)"
+    assert "INTERRUPTED" in statuses  # the run that was writing when the parent died
 
 
 def test_2_sigkill_of_a_serial_track_then_resume(slow, tmp_path, hystctl_exe, reference):
