@@ -39,7 +39,8 @@ from typing import Any
 
 from hystctl.loop import template
 
-__all__ = ["CompiledPlant", "CompiledController", "loop_for", "cache_dir", "compiled_steps_apply"]
+__all__ = ["CompiledPlant", "CompiledController", "loop_for", "specialise", "cache_dir",
+           "compiled_steps_apply"]
 
 _PACKAGE = Path(__file__).resolve().parents[1]
 
@@ -135,8 +136,8 @@ def _module_source_hash(mod_name: str) -> str:
         return ""
 
 
-def _source(imports: dict[str, tuple[str, str]] | None) -> str:
-    text = inspect.getsource(template)
+def _source(imports: dict[str, tuple[str, str]] | None, module=template) -> str:
+    text = inspect.getsource(module)
     lines = []
     for line in text.splitlines():
         if line.endswith("# PARTS"):
@@ -168,46 +169,80 @@ def loop_for(plant_output: Callable, plant_update: Callable, controller_step: Ca
     key = (plant_output, plant_update, controller_step)
     if key in _LOOPS:
         return _LOOPS[key]
-    names = {"plant_output": plant_output, "plant_update": plant_update,
-             "controller_step": controller_step}
-    where = {alias: _importable(fn) for alias, fn in names.items()}
-    if all(w is not None for w in where.values()):
-        run = _from_file(where)  # type: ignore[arg-type]
-    else:
-        run = _in_memory(names)
+    run = specialise(template, plant_output=plant_output, plant_update=plant_update,
+                     controller_step=controller_step).run
     _LOOPS[key] = run
     return run
 
 
-def _from_file(imports: dict[str, tuple[str, str]]):
-    source = _source(imports)
+_MODULES: dict[tuple, Any] = {}
+
+
+def specialise(module, **parts: Callable):
+    """A copy of a template module with its ``# PARTS`` imports replaced by ``parts``.
+
+    The mechanism of :func:`loop_for` (module docstring) for any template: the real-time rig
+    loop (:mod:`hystctl.rig.host_template`) and the emulator (:mod:`hystctl.rig.emulator_template`)
+    use it so that they inline and cache the very steps the simulations run.
+
+    Parameters
+    ----------
+    module : module
+        The template: its lines ending ``# PARTS`` are dropped, and the imports of ``parts``
+        are inserted after its ``from hystctl.loop.borrow import`` line.
+    **parts : numba dispatchers
+        ``alias=step``: the names the template calls its parts by.
+
+    Returns
+    -------
+    module
+        The generated module (memoized per template and parts in this process).
+    """
+    key = (module.__name__, *sorted(parts.items(), key=lambda kv: kv[0]))
+    if key in _MODULES:
+        return _MODULES[key]
+    where = {alias: _importable(fn) for alias, fn in parts.items()}
+    if all(w is not None for w in where.values()):
+        made = _from_file(where, module)  # type: ignore[arg-type]
+    else:
+        made = _in_memory(parts, module)
+    _MODULES[key] = made
+    return made
+
+
+def _from_file(imports: dict[str, tuple[str, str]], module=template):
+    source = _source(imports, module)
     h = hashlib.sha256(source.encode())
     h.update(_package_fingerprint().encode())
     for mod, _ in imports.values():
         h.update(_module_source_hash(mod).encode())
     fp = h.hexdigest()[:20]
     slug = "_".join(name for _, name in imports.values())[:80]
+    prefix = "loop" if module is template else module.__name__.rpartition(".")[2]
     folder = cache_dir()
-    path = folder / f"loop_{slug}_{fp}.py"
+    path = folder / f"{prefix}_{slug}_{fp}.py"
     if not path.is_file() or path.read_text(encoding="utf-8") != source:
         tmp = folder / f".{path.name}.{os.getpid()}.tmp"
         tmp.write_text(source, encoding="utf-8")
         os.replace(tmp, path)
-    mod_name = f"_hystctl_loop_{fp}"
-    module = sys.modules.get(mod_name)
-    if module is None:
+    mod_name = f"_hystctl_{prefix}_{fp}"
+    made = sys.modules.get(mod_name)
+    if made is None:
         spec = importlib.util.spec_from_file_location(mod_name, path)
-        module = importlib.util.module_from_spec(spec)
-        sys.modules[mod_name] = module
-        spec.loader.exec_module(module)
-    return module.run
+        made = importlib.util.module_from_spec(spec)
+        sys.modules[mod_name] = made
+        spec.loader.exec_module(made)
+    return made
 
 
-def _in_memory(names: dict[str, Any]):
-    source = _source(None).replace("@njit(cache=True)", "@njit")
-    namespace: dict[str, Any] = {"__name__": "_hystctl_loop_in_memory", **names}
-    exec(compile(source, "<hystctl generated loop>", "exec"), namespace)  # noqa: S102
-    return namespace["run"]
+def _in_memory(names: dict[str, Any], module=template):
+    import types
+
+    source = _source(None, module).replace("@njit(cache=True)", "@njit")
+    made = types.ModuleType(f"_hystctl_{module.__name__.rpartition('.')[2]}_in_memory")
+    made.__dict__.update(names)
+    exec(compile(source, "<hystctl generated loop>", "exec"), made.__dict__)  # noqa: S102
+    return made
 
 
 def compiled_steps_apply(obj: Any, python_steps: tuple[str, ...]) -> bool:

@@ -30,6 +30,7 @@ import numpy as np
 from numba import njit
 
 from hystctl.loop.borrow import borrow, borrow_tuple
+from hystctl.loop.limits import slew_and_clip
 from hystctl.loop.nulls import null_output as plant_output  # PARTS
 from hystctl.loop.nulls import null_step as controller_step  # PARTS
 from hystctl.loop.nulls import null_update as plant_update  # PARTS
@@ -74,6 +75,7 @@ def run(ref, exo, noise, cmd_to_in, lo, hi, slew, u_last, ps, pp, cs, cp, n_out,
     u = np.zeros(n_in)
     psb, csb, yb, cb, ub = borrow(ps), borrow(cs), borrow(y), borrow(c), borrow(u)
     refb, noiseb = borrow(ref), borrow(noise)
+    ulb, lob, hib, slewb = borrow(u_last), borrow(lo), borrow(hi), borrow(slew)
     ppb, cpb = borrow_tuple(pp), borrow_tuple(cp)
     for k in range(n):
         plant_output(psb, ppb, noiseb, k, yb)
@@ -82,20 +84,10 @@ def run(ref, exo, noise, cmd_to_in, lo, hi, slew, u_last, ps, pp, cs, cp, n_out,
             ub[i] = exo[k, i]
         for j in range(n_cmd):
             ub[cmd_to_in[j]] = cb[j]
+        # slew first, range last (the one compiled clip of every loop, hystctl.loop.limits)
+        slew_and_clip(ub, ulb, lob, hib, slewb)
         for i in range(n_in):
-            # slew first, range last: the range is the hard limit whatever u_last was
-            v = ub[i]
-            if v > u_last[i] + slew[i]:
-                v = u_last[i] + slew[i]
-            elif v < u_last[i] - slew[i]:
-                v = u_last[i] - slew[i]
-            if not v >= lo[i]:  # also a NaN command: never past the limits
-                v = lo[i]
-            elif v > hi[i]:
-                v = hi[i]
-            ub[i] = v
-            u_last[i] = v
-            us[k, i] = v
+            us[k, i] = ub[i]
         plant_update(ub, psb, ppb)
         for i in range(n_out):
             ys[k, i] = yb[i]
