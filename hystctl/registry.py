@@ -229,6 +229,8 @@ PLANTS.add("dea_twin", "hystctl.plants.dea_twin:DEATwin",
            "simulated conical DEA of the DEA paper (MPIM-inverse hysteresis, creep, mode, noise)")
 PLANTS.add("piezo_twin", "hystctl.plants.piezo_twin:PiezoTwin",
            "simulated piezo stack of the piezo paper: voltage u and load F (Bouc-Wen, mode, noise)")
+PLANTS.add("rig", "hystctl.plants.rig:RigPlant",
+           "a real rig streaming over a serial port or socket (docs/rig_protocol.md)")
 
 #: controllers (a spec's ``controller:``)
 CONTROLLERS = Registry("controller", "hystctl.controllers.base:Controller", python=True)

@@ -205,7 +205,7 @@ def test_unknown_kind_lists_python_and_missing_target(user):
                                     encoding="utf-8")
     res = cli("validate", user / "spec.yaml")
     assert res.exit_code == 2
-    assert ("plant.kind: unknown kind 'pythn'; valid kinds: dea_twin, piezo_twin, python "
+    assert ("plant.kind: unknown kind 'pythn'; valid kinds: dea_twin, piezo_twin, rig, python "
             "(target:") in res.output
     (user / "spec.yaml").write_text(SPEC.replace(', target: "userparts:Stage"', ""),
                                     encoding="utf-8")
