@@ -1,0 +1,42 @@
+"""What ``hystctl validate`` checks of a spec that drives a real rig (before anything runs).
+
+Called by :func:`hystctl.spec.check_spec` for every run whose plant declares ``hardware =
+True``. The rig's own parameters (every input's range, slew rate and safe value, every
+output's range) are checked when the plant is built (:class:`hystctl.plants.rig.RigPlant`);
+here, what the rest of the spec asks of it.
+"""
+
+from __future__ import annotations
+
+from hystctl.errors import SpecError
+
+__all__ = ["check_rig_run"]
+
+
+def check_rig_run(loaded, run, plant) -> None:
+    """Refuse what a real rig cannot do (each one ``file:line: field: message``, exit 2).
+
+    * a hardware plant that is not a :class:`~hystctl.plants.rig.RigPlant`: hystctl drives
+      devices only through the rig protocol;
+    * an identification stage (it excites the plant in a simulation);
+    * several samples per frame (``batch``) with a controller: a closed loop needs every
+      measurement before its next command.
+    """
+    from hystctl.plants.rig import RigPlant
+
+    doc = loaded.doc
+    s = run.spec
+    if not isinstance(plant, RigPlant):
+        raise SpecError(f"{doc.where(('plant', 'kind'))}: plant: {type(plant).__name__} declares "
+                        "hardware = True but is not a hystctl.plants.rig.RigPlant: hystctl drives "
+                        "real devices through the rig protocol (docs/rig_protocol.md); derive "
+                        "from RigPlant or use kind: rig")
+    if s.model is not None and s.model.kind in ("identify", "identify_crpi"):
+        raise SpecError(f"{doc.where(('model', 'kind'))}: model.kind: {s.model.kind} excites a "
+                        "simulated plant; on a real rig record a drive: run and identify its "
+                        "data (hystctl identify --data RUN/data.csv), then give model: {kind: "
+                        "file}")
+    if s.controller is not None and plant.params.batch > 1:
+        raise SpecError(f"{doc.where(('plant', 'params', 'batch'))}: plant.params.batch: "
+                        f"{plant.params.batch} samples per frame need an open-loop drive: a "
+                        "controller needs every measurement before its next command (batch: 1)")
