@@ -8,6 +8,7 @@ the runner, the report) and print. One module per group of commands:
 :mod:`hystctl.cli.models`        ``identify``, ``predict``, ``invert``
 :mod:`hystctl.cli.experiments`   ``validate``, ``track``
 :mod:`hystctl.cli.report`        ``report``
+:mod:`hystctl.cli.rig`           ``emulate`` (a simulated plant behind the rig protocol)
 ===============================  ==============================================================
 
 Adding a command: a function in one of these modules (or a new one imported below), decorated
@@ -20,7 +21,7 @@ from __future__ import annotations
 
 import sys
 
-from hystctl.cli import experiments, models, report  # noqa: F401  (register the commands)
+from hystctl.cli import experiments, models, report, rig  # noqa: F401  (register the commands)
 from hystctl.cli.app import app, handle_errors, print_error
 from hystctl.errors import HystctlError
 
