@@ -333,6 +333,8 @@ def execute_run(run, out_dir: str | Path, model=None, *, on_chunk: Callable | No
     from hystctl.runs import DataWriter, write_meta
 
     folder = Path(out_dir) / run.run_id
+    if _on_hardware(run):
+        return _execute_on_rig(run, folder, _base_meta(run, out_dir), model, on_chunk)
     folder.mkdir(parents=True, exist_ok=True)
     meta = _base_meta(run, out_dir)
     if model is not None:
@@ -428,6 +430,24 @@ def execute_run(run, out_dir: str | Path, model=None, *, on_chunk: Callable | No
         msg = exc.message if isinstance(exc, HystctlError) else f"{type(exc).__name__}: {exc}"
         finish("FAILED", msg)
         return _row(run, "FAILED", n=n_done, error=msg)
+
+
+# -- real rigs (issue 11): paced in real time by hystctl.rig.session, one at a time --------------
+def _on_hardware(run) -> bool:
+    from hystctl.rig.session import is_hardware
+
+    return is_hardware(run)
+
+
+def _execute_on_rig(run, folder: Path, meta: dict, model, on_chunk) -> dict[str, Any]:
+    """:func:`execute_run` for a real rig; a stop request re-raises KeyboardInterrupt after
+    the run is marked INTERRUPTED (as a simulated run)."""
+    from hystctl.rig.session import run_on_rig
+
+    if model is not None:
+        meta["model"] = model.to_dict()
+    out = run_on_rig(run, folder, meta, model, on_chunk=on_chunk)
+    return _row(run, out.status, score=out.score, n=out.samples, error=out.error)
 
 
 def _preroll(plant, controller, s, r, exo_all, seed):
@@ -573,12 +593,13 @@ def run_spec(
 
     loaded = load_spec(spec_path)
     out_dir = Path(out_dir)
+    hardware = _rigs_checked(loaded)  # real rigs: checked now, before anything runs
     out_dir.mkdir(parents=True, exist_ok=True)
     model = _resolve_model(loaded, out_dir)
     if model is not None and loaded.spec.model.kind == "identify":
         _check_identified(loaded, model)
     runs = loaded.runs
-    n_jobs = _n_jobs(jobs, len(runs))
+    n_jobs = 1 if hardware else _n_jobs(jobs, len(runs))  # a rig: never parallel workers
     rows: dict[int, dict] = {}
     sizes = {r.index: _n_samples(r) for r in runs}
     total = sum(sizes.values())
@@ -627,6 +648,18 @@ def run_spec(
         raise
     write_summary(out_dir / "summary.csv", list(rows.values()))
     return _summary_frame(rows.values())
+
+
+def _rigs_checked(loaded) -> bool:
+    """Whether the spec drives a real rig; if so every rig is opened and greeted once first
+    (:func:`hystctl.rig.session.preflight`: a missing port, a silent device or a port in use
+    is one message, exit code 2, before any run folder exists)."""
+    from hystctl.rig.session import hardware_runs, preflight
+
+    if not hardware_runs(loaded.runs):
+        return False
+    preflight(loaded)
+    return True
 
 
 def _n_jobs(jobs: int | None, n_runs: int) -> int:

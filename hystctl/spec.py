@@ -631,6 +631,10 @@ def check_spec(loaded: LoadedSpec, *, plant=None, model=None) -> None:
         tag = f" [run {run.run_id}]"
         _check_sampling(doc, sig, s.dt, "signal", tag)
         p = _plant_of(loaded, s, plant)
+        if getattr(p, "hardware", False):  # a real rig (issue 11): hystctl.rig.checks
+            from hystctl.rig.checks import check_rig_run
+
+            check_rig_run(loaded, run, p)
         hw_lo, hw_hi = builders.plant_limits(p)
         unit = p.inputs[0].unit
         lo, hi = s.limits if s.limits is not None else (hw_lo, hw_hi)
