@@ -128,6 +128,7 @@ class _Watchdog:
     loop: PacedLoop
     limit_s: float
     tripped: str | None = None
+    native_id: int | None = None
     _stop: threading.Event = field(default_factory=threading.Event)
 
     def start(self) -> threading.Thread:
@@ -139,6 +140,7 @@ class _Watchdog:
         self._stop.set()
 
     def _run(self) -> None:
+        self.native_id = threading.get_native_id()
         loop = self.loop
         last, since = loop.beat, time.perf_counter()
         while not self._stop.wait(self.limit_s / 4):
@@ -259,7 +261,7 @@ class PacedLoop:
         self.safe_sent = False
         self.safe_acked = False
         self.safe_error: str | None = None
-        self.origin: float | None = None  # perf_counter of the first deadline
+        self.origin: float | None = None  # perf_counter of the phase's first deadline
         self.watchdog: _Watchdog | None = None
         self.scheduling = "SCHED_OTHER"
 
@@ -388,7 +390,7 @@ class PacedLoop:
             return
 
     # -- the paced phases ---------------------------------------------------------------------
-    def run(self, ref, exo, n: int, recorder, stop: Stop, *, origin: float | None = None,
+    def run(self, ref, exo, n: int, recorder, stop: Stop, *,
             deadline0: float | None = None) -> PhaseResult:
         """Run ``n`` paced samples of a phase; rows go to ``recorder``.
 
@@ -413,14 +415,13 @@ class PacedLoop:
         if deadline0 is None:
             deadline0 = (self._next_deadline if getattr(self, "_next_deadline", None)
                          else time.perf_counter() + 0.02)
-        if self.origin is None:
-            self.origin = deadline0
+        self.origin = deadline0  # the phase's t = 0 (data.csv and preroll.csv each from 0)
         ref = np.ascontiguousarray(ref, dtype=float)
         exo = np.ascontiguousarray(exo, dtype=float)
         if self.watchdog is None:
             self.watchdog = _Watchdog(self, self.watchdog_s)
             self.watchdog.start()
-        sched = self._realtime()
+        sched = self._realtime(recorder)
         gc_was = gc.isenabled()
         switch = sys.getswitchinterval()
         gc.disable()
@@ -589,8 +590,13 @@ class PacedLoop:
                         f"sample {k}: the disk is slower than the run", "writer")
 
     # -- scheduling -------------------------------------------------------------------------
-    def _realtime(self):
-        """The loop thread's CPU and priority as the rig asks; what to restore."""
+    def _realtime(self, recorder=None):
+        """The loop thread's CPU and priority as the rig asks; what to restore.
+
+        With a priority, the writer and watchdog threads get the next lower one (on any CPU):
+        they hold the interpreter lock now and then, and a holder preempted by an ordinary
+        process would stall the loop behind it (a priority inversion through the GIL).
+        """
         p = self.plant.params
         words, old = [], {}
         if p.cpu is not None and hasattr(os, "sched_setaffinity"):
@@ -606,6 +612,14 @@ class PacedLoop:
                 old["sched"] = (os.sched_getscheduler(0), os.sched_getparam(0).sched_priority)
                 os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(prio))
                 words.insert(0, f"SCHED_FIFO {prio}")
+                helpers = [getattr(recorder, "native_id", None),
+                           getattr(self.watchdog, "native_id", None)]
+                old["helpers"] = [t for t in helpers if t is not None]
+                for tid in old["helpers"]:
+                    try:
+                        os.sched_setscheduler(tid, os.SCHED_FIFO, os.sched_param(max(1, prio - 1)))
+                    except OSError:
+                        pass
             except OSError as exc:
                 old.pop("sched", None)
                 words.insert(0, f"SCHED_OTHER (SCHED_FIFO {prio} refused: "
@@ -620,6 +634,11 @@ class PacedLoop:
         try:
             if "sched" in old:
                 os.sched_setscheduler(0, old["sched"][0], os.sched_param(old["sched"][1]))
+            for tid in old.get("helpers", ()):
+                try:
+                    os.sched_setscheduler(tid, os.SCHED_OTHER, os.sched_param(0))
+                except OSError:
+                    pass  # the thread has ended
             if "cpus" in old:
                 os.sched_setaffinity(0, old["cpus"])
         except OSError:

@@ -89,6 +89,7 @@ class Recorder:
         self._committed = 0  # rows handed to the thread (loop side)
         self._written = 0  # rows the thread has taken care of (thread side)
         self._q: queue.SimpleQueue = queue.SimpleQueue()
+        self.native_id: int | None = None
         self._thread = threading.Thread(target=self._run, name="hystctl-recorder", daemon=True)
         self._thread.start()
 
@@ -110,6 +111,7 @@ class Recorder:
 
     # -- the thread -----------------------------------------------------------------------
     def _run(self) -> None:
+        self.native_id = threading.get_native_id()  # the paced loop may raise its priority
         while True:
             item = self._q.get()
             if item is None:
