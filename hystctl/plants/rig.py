@@ -97,7 +97,7 @@ class RigParams(_Strict):
                                      "cycle before the host's watchdog sends the safe values "
                                      "(default: 20 periods, at least 50 ms)")
     spin_us: float = Field(default=250.0, ge=0, le=5000.0, description="us of busy-waiting "
-                           "before each deadline (after sleeping)")
+                           "before each deadline (after sleeping; at most a quarter period)")
     realtime_priority: int | None = Field(default=None, ge=1, le=99, description="SCHED_FIFO "
                                           "priority of the paced loop (needs CAP_SYS_NICE)")
     cpu: int | None = Field(default=None, ge=0, description="CPU the paced loop's thread is "
