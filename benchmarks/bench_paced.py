@@ -2,7 +2,7 @@
 
 This process is the host: it runs ``hystctl.runner.run_spec`` on a rig spec (the DEA twin
 served by a ``hystctl emulate`` subprocess on loopback; DIHC + PI 0.4 + 4/s, the compiled
-controller step; the default 5 ms reply timeout) and reads the run's ``meta.json`` timing:
+controller step; the default 20 ms reply timeout) and reads the run's ``meta.json`` timing:
 lateness (cycle start - deadline) and round trip median / p99 / max, overruns, lost samples
 (planned - recorded; a lost frame also fails the run: the emulator checks every sequence
 number). The load average is printed with every figure: on a shared 2-core machine it is the

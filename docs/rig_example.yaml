@@ -12,7 +12,7 @@ plant:
     outputs:
       - {name: y, unit: mm, range: [-1.0, 6.0]}                         # laser sensor
     normalization: {u_zero: 0.5, u_span: 3.0, y_zero: 0.0, y_range: 5.0}
-    timeout: 0.005           # s: a reply later than this after its command is a fault
+    timeout: 0.02            # s: a reply later than this after its command is a fault
     stuck_s: 0.5             # s of identical readings: a stuck sensor
     # realtime_priority: 50  # SCHED_FIFO for the paced loop (root or CAP_SYS_NICE)
     # cpu: 1                 # and its CPU (the emulator's --cpu: the same one)

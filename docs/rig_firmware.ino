@@ -10,7 +10,7 @@
 const uint8_t N_IN = 1, N_OUT = 1;
 const float U_MIN[N_IN] = {0.5f}, U_MAX[N_IN] = {3.5f};   // the device's own hard limits (kV)
 const float U_SAFE[N_IN] = {0.5f};                        // where it goes on any fault
-const uint32_t WATCHDOG_US = 20000;                       // no command for 20 ms -> safe
+const uint32_t WATCHDOG_US = 50000;                       // no command for 50 ms -> safe
 
 enum : uint8_t { ST_SAFE = 0x01, ST_WATCHDOG = 0x02, ST_CLIPPED = 0x04, ST_FAULT = 0x80 };
 

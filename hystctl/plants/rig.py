@@ -10,7 +10,7 @@ The plant of a spec that drives hardware::
           - {name: u, unit: kV, range: [0.5, 3.5], slew: 30.0, safe: 0.5}
         outputs:                         # every output: unit, admissible range
           - {name: y, unit: mm, range: [-0.5, 5.5]}
-        timeout: 0.005                   # s: a reply later than this is a fault
+        timeout: 0.02                    # s: a reply later than this is a fault
         normalization: {u_zero: 0.5, u_span: 3.0, y_zero: 0.0, y_range: 5.0}
 
 Every input needs its ``range`` [lo, hi] (input units), its ``slew`` (largest rate of change,
@@ -88,7 +88,9 @@ class RigParams(_Strict):
     inputs: list[InputLimits] | None = None
     outputs: list[OutputRange] | None = None
     baudrate: int = Field(default=115200, gt=0, description="serial ports only")
-    timeout: float = Field(default=0.005, gt=0, le=10.0, description="s: reply deadline")
+    # 20 ms: this 2-core VM pauses a process for up to ~10 ms now and then even under
+    # SCHED_FIFO (measured: with 5 ms, 2 of 3 runs of 60 s at 1 kHz failed on one such pause)
+    timeout: float = Field(default=0.02, gt=0, le=10.0, description="s: reply deadline")
     connect_timeout: float = Field(default=2.0, gt=0, le=60.0, description="s: hello deadline")
     stuck_s: float | None = Field(default=0.5, gt=0, description="s of identical readings "
                                   "that make a stuck sensor (null: not checked)")
@@ -137,7 +139,7 @@ class RigPlant(Plant):
     n_noise: ClassVar[int] = 0
 
     def __init__(self, url: str | None = None, inputs: list | None = None,
-                 outputs: list | None = None, baudrate: int = 115200, timeout: float = 0.005,
+                 outputs: list | None = None, baudrate: int = 115200, timeout: float = 0.02,
                  connect_timeout: float = 2.0, stuck_s: float | None = 0.5, batch: int = 1,
                  watchdog_s: float | None = None, spin_us: float = 250.0,
                  realtime_priority: int | None = None, cpu: int | None = None,

@@ -10,7 +10,9 @@ end of the connection applies them too. The plant is stepped by its compiled ``u
 the sensor noise of the simulations (:mod:`hystctl.noise`: the same samples for the same seed),
 so an emulated run differs from the simulated run of the same spec only by the float32 frames.
 
-The host paces the session (one command per sample time); the emulator answers at once. Faults
+The host paces the session (one command per sample time); the emulator answers at once (the
+garbage collector off while a host is served, everything loaded before frozen out of its
+reach). Faults
 (:class:`Faults`) are injected by command-frame index within a session: dropped or late
 replies, garbage bytes, a bad checksum, a wrong sequence number, a stalled (silent but open) or
 closed connection, a stuck sensor, a sensor out of range, a device that never answers. A
@@ -25,6 +27,7 @@ actuator was told, for tests and for the bench.
 
 from __future__ import annotations
 
+import gc
 import os
 import select
 import socket
@@ -342,6 +345,7 @@ class Emulator:
         """
         served = 0
         self._listener.settimeout(0.1)
+        gc.freeze()  # what exists now (numba, the plant) is never scanned by a collection
         while not self._stop and (sessions is None or served < sessions):
             try:
                 conn, addr = self._listener.accept()
@@ -354,7 +358,13 @@ class Emulator:
             self._session_no += 1
             if on_event:
                 on_event(f"session {self._session_no}: host {addr[0]}:{addr[1]} connected")
-            why = self._serve_connection(conn)
+            gc_was = gc.isenabled()
+            gc.disable()  # no collection pause while a host is served (real time)
+            try:
+                why = self._serve_connection(conn)
+            finally:
+                if gc_was:
+                    gc.enable()
             served += 1
             if on_event:
                 on_event(f"session {self._session_no}: ended ({why})")

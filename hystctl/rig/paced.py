@@ -188,10 +188,10 @@ class PacedLoop:
         self.batch = p.batch if controller is None else 1
         self.period = self.batch * self.dt
         self.timeout = float(p.timeout)
-        # at most half a period of busy-waiting: a loop that spins all the time under
+        # at most a quarter period of busy-waiting: a loop that spins all the time under
         # SCHED_FIFO runs into the kernel's real-time throttling (measured: 35-45 ms stalls
         # once a second at 5-20 kHz with a 250 us spin)
-        self.spin = min(float(p.spin_us) * 1e-6, 0.5 * self.period)
+        self.spin = min(float(p.spin_us) * 1e-6, 0.25 * self.period)
         self.watchdog_s = float(p.watchdog_s) if p.watchdog_s else max(0.05, 20 * self.period,
                                                                         3 * self.timeout)
         names = plant.input_names
