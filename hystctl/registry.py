@@ -236,6 +236,8 @@ PLANTS.add("hysteresis_twin", "hystctl.plants.hysteresis_twin:HysteresisTwin",
            "a rate-independent hysteresis model as the physics (gpi, preisach, bouc_wen, pi)")
 PLANTS.add("replay", "hystctl.plants.replay:Replay",
            "a recorded run (input and output columns of a data file) played back, open loop")
+PLANTS.add("rig", "hystctl.plants.rig:RigPlant",
+           "a real rig streaming over a serial port or socket (docs/rig_protocol.md)")
 
 #: controllers (a spec's ``controller:``)
 CONTROLLERS = Registry("controller", "hystctl.controllers.base:Controller", python=True)

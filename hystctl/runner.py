@@ -688,6 +688,8 @@ def execute_run(run, out_dir: str | Path, model=None, *, on_chunk: Callable | No
     from hystctl.safeio import io_errors
 
     folder = Path(out_dir) / run.run_id
+    if _on_hardware(run):
+        return _execute_on_rig(run, folder, _base_meta(run, out_dir), model, on_chunk)
     meta = _base_meta(run, out_dir)
     if model is not None:
         meta["model"] = model.to_dict()
@@ -823,6 +825,24 @@ def _finish_quietly(finish: Callable, status: str, reason: str) -> str | None:
     except HystctlError as exc:
         return f"its status could not be recorded: {exc.message}"
     return None
+
+
+# -- real rigs (issue 11): paced in real time by hystctl.rig.session, one at a time --------------
+def _on_hardware(run) -> bool:
+    from hystctl.rig.session import is_hardware
+
+    return is_hardware(run)
+
+
+def _execute_on_rig(run, folder: Path, meta: dict, model, on_chunk) -> dict[str, Any]:
+    """:func:`execute_run` for a real rig; a stop request re-raises KeyboardInterrupt after
+    the run is marked INTERRUPTED (as a simulated run)."""
+    from hystctl.rig.session import run_on_rig
+
+    if model is not None:
+        meta["model"] = model.to_dict()
+    out = run_on_rig(run, folder, meta, model, on_chunk=on_chunk)
+    return _row(run, out.status, score=out.score, n=out.samples, error=out.error)
 
 
 def _preroll(plant, controller, s, r, exo_all, seed):
@@ -1026,7 +1046,8 @@ def run_spec(
         raise SpecError(f"{loaded.where('variations')}: variations: a Monte-Carlo study runs "
                         "with hystctl.montecarlo.run_study (hystctl track does)")
     out_dir = Path(out_dir)
-    n_jobs = _n_jobs(jobs, len(loaded.runs))
+    hardware = _rigs_checked(loaded)  # real rigs: checked now, before anything runs
+    n_jobs = 1 if hardware else _n_jobs(jobs, len(loaded.runs))  # a rig: never parallel
     note = on_note or _no_note
     owner = FolderOwner.of("track", spec_path, loaded.spec.experiment)
     with _own_folder(out_dir, owner=owner, inputs=_spec_inputs(loaded), force=force,
@@ -1179,6 +1200,18 @@ def _end_unfinished(out_dir: Path, runs, rows: dict, reason: str, *,
         else:
             rows[run.index] = _row(run, str(meta.get("status")), n=int(meta.get("samples", 0)),
                                    error=meta.get("error"))
+
+
+def _rigs_checked(loaded) -> bool:
+    """Whether the spec drives a real rig; if so every rig is opened and greeted once first
+    (:func:`hystctl.rig.session.preflight`: a missing port, a silent device or a port in use
+    is one message, exit code 2, before any run folder exists)."""
+    from hystctl.rig.session import hardware_runs, preflight
+
+    if not hardware_runs(loaded.runs):
+        return False
+    preflight(loaded)
+    return True
 
 
 def _n_jobs(jobs: int | None, n_runs: int) -> int:

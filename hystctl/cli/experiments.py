@@ -22,6 +22,8 @@ SpecArg = Annotated[
 
 
 def _runs_line(loaded) -> str:
+    from hystctl.rig.session import hardware_runs
+
     runs = loaded.runs
     ctrls = list(dict.fromkeys(r.controller for r in runs))
     freqs = sorted({r.spec.frequency for r in runs if r.spec.frequency is not None})
@@ -31,7 +33,10 @@ def _runs_line(loaded) -> str:
         parts.append("controllers " + ", ".join(ctrls))
     if freqs:
         parts.append("frequencies " + ", ".join(f"{f:g}" for f in freqs) + " Hz")
-    parts.append(f"{seconds:g} s simulated at dt = {loaded.spec.dt:g} s")
+    if hardware_runs(runs):  # a real rig: paced in real time, one run after another
+        parts.append(f"{seconds:g} s on the rig in real time at dt = {loaded.spec.dt:g} s")
+    else:
+        parts.append(f"{seconds:g} s simulated at dt = {loaded.spec.dt:g} s")
     size = loaded.size
     if size is not None and size.runs:
         parts.append(f"{size.total_samples:,.0f} samples, about {_mb(size.bytes_to_write)} of "
