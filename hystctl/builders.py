@@ -19,7 +19,7 @@ from typing import Any
 import numpy as np
 
 from hystctl.errors import HystctlError, SpecError
-from hystctl.registry import CONTROLLERS, PLANTS, PYTHON_KIND
+from hystctl.registry import CONTROLLERS, PLANTS, PYTHON_KIND, STAGES
 
 __all__ = [
     "build_plant",
@@ -161,7 +161,7 @@ def build_model(model_spec, spec_path: Path, doc):
     from hystctl.modelfile import load_model
     from hystctl.modelfile import model_spec as inline_model
 
-    if model_spec is None or model_spec.kind == "identify":
+    if model_spec is None or model_spec.kind in STAGES:
         return None
     if model_spec.kind == "file":
         path = Path(model_spec.path)

@@ -43,12 +43,18 @@ from pydantic import BaseModel, ConfigDict, Field
 
 from hystctl import builders
 from hystctl.errors import HystctlError, SpecError
+from hystctl.limits import BYTES_PER_VALUE, RunSize, check_operators, check_runs_size, size_signal
 from hystctl.registry import SIGNALS
+from hystctl.stages import ModelStage
 
-__all__ = ["CRPIStageSpec", "identify_crpi", "check_crpi_stage", "coupling_data", "STAGE_KIND"]
+__all__ = ["CRPIStageSpec", "CRPIStage", "STAGE", "identify_crpi", "check_crpi_stage",
+           "coupling_data", "STAGE_KIND", "FILES"]
 
 #: the ``model.kind`` of this stage
 STAGE_KIND = "identify_crpi"
+#: the files the stage writes in its folder, in the order they are put in place (model.yaml last)
+FILES = ("pi.yaml", "rdpi.yaml", "h2.yaml", "coupling.yaml", "fit.json", "data.csv",
+         "data_load.csv", "data_coupling.csv", "model.yaml")
 
 _kinds = tuple(SIGNALS.cls(k) for k in SIGNALS)
 _Signal = Annotated[_kinds[0] if len(_kinds) == 1 else Union[_kinds],  # noqa: UP007
@@ -96,6 +102,54 @@ def _signals(stage: CRPIStageSpec):
     for i, c in enumerate(stage.coupling):
         yield ("model", "coupling", i, "u"), "u", c.u
         yield ("model", "coupling", i, "F"), "F", c.F
+
+
+class CRPIStage(ModelStage):
+    """``model: {kind: identify_crpi, ...}`` (module docstring) as a
+    :class:`hystctl.stages.ModelStage`: its registry entry is :data:`STAGE`."""
+
+    kind = STAGE_KIND
+    files = FILES
+
+    def signals(self, stage):
+        return [(path, sig) for path, _, sig in _signals(stage)]
+
+    def finite_fields(self, stage):
+        return [(("model", "duration"), stage.duration)]
+
+    def size(self, loaded, stage, overrides) -> float:
+        """Every signal over the stage's ``duration``, ``2 + 3 x coupling`` open-loop runs,
+        and its operators (refused past :mod:`hystctl.limits`); the bytes of its data files."""
+        doc, dt = loaded.doc, loaded.spec.dt
+        biggest, where = None, ""
+        for at, _, sig in _signals(stage):
+            own = sig.own_duration()
+            size = size_signal(float(own) if own is not None else stage.duration, dt, sig,
+                               columns=4)
+            if own is None:
+                at = ("model", "duration")
+            if biggest is None or not size.samples_per_run <= biggest.samples_per_run:
+                biggest, where = size, f"{doc.where(at)}: {'.'.join(str(p) for p in at)}"
+        runs = 2 + 3 * len(stage.coupling)
+        n = biggest.samples_per_run
+        total = RunSize(n, runs, 4, n * runs, n * runs * 4 * BYTES_PER_VALUE,
+                        biggest.memory_bytes)
+        check_runs_size(biggest, where=where, overrides=overrides, error=SpecError)
+        check_runs_size(total, where=f"{doc.where(('model', 'coupling'))}: model.coupling",
+                        overrides=overrides, error=SpecError)
+        for key in ("thresholds", "load_thresholds"):
+            check_operators(len(getattr(stage, key)), overrides=overrides, error=SpecError,
+                            where=f"{doc.where(('model', key))}: model.{key}")
+        return total.bytes_to_write
+
+    def check(self, loaded, stage, plant=None) -> None:
+        if plant is None:
+            plant = builders.build_plant(loaded.spec.plant, where=loaded.where("plant"),
+                                         search=loaded.path.resolve().parent)
+        check_crpi_stage(loaded, plant)
+
+    def run(self, loaded, *, plant=None, out=None):
+        return identify_crpi(loaded, plant=plant, out=out)
 
 
 def check_crpi_stage(loaded, plant) -> None:
@@ -248,24 +302,42 @@ def identify_crpi(loaded, *, plant=None, out: Path | None = None):
 
 
 def _write(out: Path, fits, net_result, crpi, result, info, data) -> None:
-    from hystctl.modelfile import save_model
-    from hystctl.runs import DataWriter, write_json_atomic
+    """The stage's :data:`FILES`, all or none: each goes to a temporary file of its own beside
+    its destination (:func:`hystctl.safeio.atomic_open`) and they are renamed into place only
+    when all are written, ``model.yaml`` last; a stop request waits for all of them. A full
+    disk or a read-only folder is one message and leaves no temporary file and no half result
+    (an earlier result stays as it was)."""
+    from hystctl.interrupts import deferred
+    from hystctl.modelfile import model_text
+    from hystctl.runs import format_block, json_text
+    from hystctl.safeio import atomic_write_all, io_errors
 
-    out.mkdir(parents=True, exist_ok=True)
-    save_model(crpi, out / "model.yaml", fit=result.to_dict())
-    save_model(fits["pi"].model_, out / "pi.yaml", fit=fits["pi"].to_dict())
-    save_model(fits["rdpi"].model_, out / "rdpi.yaml", fit=fits["rdpi"].to_dict())
-    save_model(fits["h2"].model_, out / "h2.yaml", fit=fits["h2"].to_dict())
-    save_model(net_result.model_, out / "coupling.yaml", fit=net_result.to_dict())
-    write_json_atomic(out / "fit.json", {**result.to_dict(), "parts": info})
+    def csv(columns, values) -> bytes:
+        block = np.column_stack([np.asarray(v, dtype=float) for v in values])
+        return (",".join(columns) + "\n").encode() + format_block(block)
+
     u, z_u, F, z_f, rows, dt = data
-    t = np.arange(u.size) * dt
-    with DataWriter(out / "data.csv", ("t", "u", "F", "y")) as w:
-        w.append({"t": t, "u": u, "F": np.zeros_like(u), "y": z_u})
-    with DataWriter(out / "data_load.csv", ("t", "u", "F", "y")) as w:
-        w.append({"t": np.arange(F.size) * dt, "u": np.zeros_like(F), "F": F, "y": z_f})
-    with DataWriter(out / "data_coupling.csv",
-                    ("run", "t", "u", "F", "y", "y_u", "y_F", "lambda")) as w:
-        for i, (uu, ff, both, au, af, lam) in enumerate(rows):
-            w.append({"run": np.full(uu.size, i), "t": np.arange(uu.size) * dt, "u": uu,
-                      "F": ff, "y": both, "y_u": au, "y_F": af, "lambda": lam})
+    runs = [np.column_stack([np.full(uu.size, i), np.arange(uu.size) * dt, uu, ff, both, au, af,
+                             lam]) for i, (uu, ff, both, au, af, lam) in enumerate(rows)]
+    coupling = np.vstack(runs) if runs else np.zeros((0, 8))
+    texts = {
+        "pi.yaml": model_text(fits["pi"].model_, fit=fits["pi"].to_dict()),
+        "rdpi.yaml": model_text(fits["rdpi"].model_, fit=fits["rdpi"].to_dict()),
+        "h2.yaml": model_text(fits["h2"].model_, fit=fits["h2"].to_dict()),
+        "coupling.yaml": model_text(net_result.model_, fit=net_result.to_dict()),
+        "fit.json": json_text({**result.to_dict(), "parts": info}),
+        "data.csv": csv(("t", "u", "F", "y"), (np.arange(u.size) * dt, u, np.zeros_like(u), z_u)),
+        "data_load.csv": csv(("t", "u", "F", "y"),
+                             (np.arange(F.size) * dt, np.zeros_like(F), F, z_f)),
+        "data_coupling.csv": csv(("run", "t", "u", "F", "y", "y_u", "y_F", "lambda"),
+                                 coupling.T),
+        "model.yaml": model_text(crpi, fit=result.to_dict()),
+    }
+    with io_errors(out, "create the folder"):
+        out.mkdir(parents=True, exist_ok=True)
+    with deferred():  # model.yaml renamed last; a stop request waits for all of them
+        atomic_write_all(out, {name: texts[name] for name in FILES})
+
+
+#: the ``identify_crpi`` stage (registry entry)
+STAGE = CRPIStage()

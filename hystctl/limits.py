@@ -52,6 +52,8 @@ __all__ = [
     "limit",
     "RunSize",
     "size_runs",
+    "size_signal",
+    "MIN_SAMPLES_PER_PERIOD",
     "check_runs_size",
     "check_sweep_size",
     "check_operators",
@@ -63,6 +65,8 @@ BYTES_PER_VALUE = 12
 #: bytes of memory per sample of a run: about ten float64 arrays of the run's length are alive
 #: at once (t, the reference, its normalized copy, u, y, the scored y and chunk temporaries)
 BYTES_PER_SAMPLE_IN_MEMORY = 80
+#: fewest samples per period of the fastest reference component a spec may ask for
+MIN_SAMPLES_PER_PERIOD = 20
 
 
 @dataclass(frozen=True)
@@ -240,6 +244,20 @@ def size_runs(duration: float, dt: float, *, runs: int = 1, columns: int = 7) ->
         bytes_to_write=total * columns * BYTES_PER_VALUE,
         memory_bytes=n * BYTES_PER_SAMPLE_IN_MEMORY,
     )
+
+
+def size_signal(seconds: float, dt: float, sig, *, columns: int) -> RunSize:
+    """:func:`size_runs` of a signal ``sig`` at ``dt``, or finer where the signal needs it.
+
+    A spec that resolves its fastest component (``sig.max_frequency`` [Hz]) with fewer than
+    :data:`MIN_SAMPLES_PER_PERIOD` samples is refused later (:func:`hystctl.spec.check_spec`),
+    but sampling it already costs per cycle (a staircase of a billion repeats is a list of 5e9
+    levels), so it is sized as if sampled finely enough.
+    """
+    fmax = sig.max_frequency if sig is not None else 0.0
+    if fmax > 0 and math.isfinite(fmax):
+        dt = min(dt, 1.0 / (fmax * MIN_SAMPLES_PER_PERIOD))
+    return size_runs(seconds, dt, columns=columns)
 
 
 def check_runs_size(

@@ -510,8 +510,7 @@ def run_study(loaded, out_dir, backend, *, force: bool = False, resume: bool = F
                                          stale=stale)
             claim_folder(out, owner)
             model = runner.resolve_model(loaded, out)
-            if model is not None and loaded.spec.model.kind == "identify":
-                runner.check_identified(loaded, model)
+            runner.check_result(loaded, model)
             plan = make_plan(loaded, model)
             if stale and resume:
                 if not check.same_owner:

@@ -1,9 +1,10 @@
 """The registries: every kind of part hystctl knows, listed once.
 
-A *part* is a plant, a controller, a hysteresis model, a reference signal or a report section.
-Each has one :class:`Registry` here, a plain mapping from the ``kind:`` a spec or a model file
-writes to the ``"module:Class"`` that implements it. Specs, ``hystctl validate``, the CLI's
-choices, the runner and the report all read these; adding a kind is one entry.
+A *part* is a plant, a controller, a hysteresis model, a reference signal, a model stage or a
+report section. Each has one :class:`Registry` here, a plain mapping from the ``kind:`` a spec
+or a model file writes to the ``"module:Class"`` that implements it. Specs, ``hystctl
+validate``, the CLI's choices, the runner and the report all read these; adding a kind is one
+entry.
 
 The entries are *names*, imported when a kind is first used, so that reading the registry
 (``hystctl --help`` lists the model kinds) imports nothing heavy. A spec may also name its own
@@ -17,6 +18,8 @@ interface (``docs/parts.md``).
 :data:`MODELS`        hysteresis models and their inverses (model files, ``identify``)
 :data:`SIGNALS`       references, drives and excitations of a spec (``hystctl.signals``)
 :data:`SECTIONS`      report sections, one per paper (``hystctl.report``)
+:data:`STAGES`        model stages: a spec's ``model:`` fitted on the plant before the runs
+                      (``hystctl.stages``)
 ====================  =====================================================================
 
 :data:`DISTRIBUTIONS` lists the distributions a Monte-Carlo study draws plant parameters from
@@ -35,7 +38,7 @@ from typing import Any
 from hystctl.errors import InputError
 
 __all__ = ["Entry", "Registry", "PLANTS", "CONTROLLERS", "MODELS", "SIGNALS", "SECTIONS",
-           "PYTHON_KIND", "import_target"]
+           "STAGES", "PYTHON_KIND", "import_target"]
 
 #: the kind under which a spec names its own class (``target: "package.module:Class"``)
 PYTHON_KIND = "python"
@@ -306,6 +309,12 @@ SECTIONS.add("piezo", "hystctl.report.piezo:SECTION",
 
 #: distributions of a Monte-Carlo study (a spec's ``variations.draw``, issue 12)
 __all__ += ["DISTRIBUTIONS"]
+STAGES = Registry("model stage", "hystctl.stages:ModelStage")
+STAGES.add("identify", "hystctl.stage_identify:IDENTIFY",
+           "excite the plant, fit one model (DEA Fig. 7; hystctl.spec.IdentifyStageSpec)")
+STAGES.add("identify_crpi", "hystctl.identification:STAGE",
+           "the piezo paper's PI, RDPI, H2, coupling network and CRPI (eq. 9)")
+
 DISTRIBUTIONS = Registry("distribution", "hystctl.distributions:Distribution")
 DISTRIBUTIONS.add("normal", "hystctl.distributions:Normal", "normal: [mean, std]")
 DISTRIBUTIONS.add("uniform", "hystctl.distributions:Uniform", "uniform: [low, high]")

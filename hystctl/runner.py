@@ -31,6 +31,7 @@ import numpy as np
 
 from hystctl import builders
 from hystctl.errors import HystctlError, InputError, RunError, SpecError
+from hystctl.registry import STAGES
 from hystctl.safeio import OutputError
 
 __all__ = [
@@ -67,23 +68,26 @@ def _excite(plant, stage, dt: float, seed: int):
     return t, u, y
 
 
-#: the files an identification writes in its folder, in the order they are put in place
+#: the files an ``identify`` stage writes in its folder, in the order they are put in place
 IDENTIFY_FILES = ("data.csv", "fit.json", "model.yaml")
 _IDENTIFY_COLUMNS = ("t", "u", "y", "u_n", "y_n", "used")
-#: the files the piezo paper's ``identify_crpi`` stage writes (:mod:`hystctl.identification`)
-CRPI_FILES = ("model.yaml", "pi.yaml", "rdpi.yaml", "h2.yaml", "coupling.yaml", "fit.json",
-              "data.csv", "data_load.csv", "data_coupling.csv")
 
 
 def _stage(loaded):
-    """The spec's identification stage (exit 2 when it has none)."""
+    """The spec's model stage (exit 2 when it has none)."""
     stage = loaded.spec.model
-    if stage is None or stage.kind not in ("identify", "identify_crpi"):
+    if stage is None or stage.kind not in STAGES:
         raise SpecError(
             f"{loaded.where('model')}: model: this spec has no identification stage "
-            "(model: {kind: identify, excitation: ..., fit: ...})"
+            f"(model: {{kind: identify, excitation: ..., fit: ...}}; stages: "
+            f"{', '.join(STAGES.kinds())})"
         )
     return stage
+
+
+def _stage_of(loaded):
+    """The :class:`hystctl.stages.ModelStage` of the spec's stage (:data:`STAGES`)."""
+    return STAGES.get(_stage(loaded).kind)
 
 
 def _identify(loaded, plant=None):
@@ -163,11 +167,10 @@ def _write_identification(out: Path, result, table, region) -> None:
     place, ``model.yaml`` last. A full disk or a read-only folder is one message and leaves no
     temporary file and no half result (an old result stays as it was).
     """
-    from contextlib import ExitStack
-
+    from hystctl.interrupts import deferred
     from hystctl.modelfile import model_text
     from hystctl.runs import format_block, json_text
-    from hystctl.safeio import atomic_open, io_errors
+    from hystctl.safeio import atomic_write_all, io_errors
 
     with io_errors(out, "create the folder"):
         out.mkdir(parents=True, exist_ok=True)
@@ -177,15 +180,8 @@ def _write_identification(out: Path, result, table, region) -> None:
     fit = {**result.to_dict(), "region": region}
     texts = {"data.csv": data, "fit.json": json_text(fit),
              "model.yaml": model_text(result.model_, fit=fit)}
-    from hystctl.interrupts import deferred
-
-    # the last opened is renamed first (model.yaml last); a stop request waits for all three
-    with deferred(), ExitStack() as stack:
-        for name in reversed(IDENTIFY_FILES):
-            text = texts[name]
-            fh = stack.enter_context(atomic_open(out / name, "wb" if isinstance(text, bytes)
-                                                 else "w"))
-            fh.write(text)
+    with deferred():  # model.yaml renamed last; a stop request waits for all three
+        atomic_write_all(out, {name: texts[name] for name in IDENTIFY_FILES})
 
 
 def identify_model(loaded, *, plant=None, out: Path | None = None):
@@ -208,10 +204,12 @@ def identify_model(loaded, *, plant=None, out: Path | None = None):
         ``.model_`` is the identified model (inverse direction for the DEA's DIHC: normalized
         displacement -> normalized voltage, as Table I).
     """
-    if _stage(loaded).kind == "identify_crpi":  # the piezo paper's (issue 9)
-        from hystctl.identification import identify_crpi
+    return _stage_of(loaded).run(loaded, plant=plant, out=out)
 
-        return identify_crpi(loaded, plant=plant, out=out)
+
+def identify_excitation(loaded, *, plant=None, out: Path | None = None):
+    """The ``identify`` stage (:data:`hystctl.stages.IDENTIFY`): excite the plant, fit, and
+    write :data:`IDENTIFY_FILES` to ``out`` (all or none) when given."""
     result, table, region = _identify(loaded, plant)
     if out is not None:
         _write_identification(Path(out), result, table, region)
@@ -308,9 +306,8 @@ def identify_spec(spec_path: str | Path, out: str | Path | None = None, *, force
     from hystctl.spec import load_spec
 
     loaded = load_spec(spec_path, check=False)
-    stage = _stage(loaded)
+    writes = _stage_of(loaded).files
     out = Path(out) if out is not None else Path("runs") / Path(spec_path).stem / "identify"
-    writes = IDENTIFY_FILES if stage.kind == "identify" else CRPI_FILES
     owner = FolderOwner.of("identify", spec_path, loaded.spec.experiment)
     note = on_note or _no_note
     with _own_folder(out, owner=owner, inputs=_spec_inputs(loaded), force=force,
@@ -929,9 +926,17 @@ def _resolve_model(loaded, out_dir: Path):
     spec = loaded.spec
     if spec.model is None:
         return None
-    if spec.model.kind in ("identify", "identify_crpi"):
+    if spec.model.kind in STAGES:
         return identify_model(loaded, out=out_dir / "identify").model_
     return builders.build_model(spec.model, loaded.path, loaded.doc)
+
+
+def check_result(loaded, model) -> None:
+    """A model stage's checks of its fitted model (:meth:`ModelStage.check_result
+    <hystctl.stages.ModelStage.check_result>`); nothing for a model file or an inline model."""
+    kind = loaded.spec.model.kind if loaded.spec.model is not None else None
+    if model is not None and kind in STAGES:
+        STAGES.get(kind).check_result(loaded, model)
 
 
 def _check_identified(loaded, model) -> None:
@@ -1070,8 +1075,7 @@ def _run_runs(loaded, out_dir: Path, n_jobs: int, on_progress, kept: dict[str, d
     fault: dict | None = None
     try:
         model = _resolve_model(loaded, out_dir)
-        if model is not None and loaded.spec.model.kind == "identify":
-            _check_identified(loaded, model)
+        check_result(loaded, model)
         want = _jsonable(model.to_dict()) if model is not None else None
         for run in runs:
             meta = kept.get(run.run_id)

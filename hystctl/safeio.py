@@ -259,6 +259,28 @@ def atomic_write(
     return write_target(path, error=error)
 
 
+def atomic_write_all(folder: str | os.PathLike, texts: dict[str, str | bytes], *,
+                     error=None) -> None:
+    """Write several files of ``folder`` all or none, renamed into place in ``texts``' order.
+
+    Each goes to a temporary file of its own beside its destination (:func:`atomic_open`);
+    only when all are written are they renamed, the first name first and the last one (a
+    result's ``model.yaml``, which says the result is there) last. A full disk or a read-only
+    folder is one :class:`OutputError` and leaves no temporary file and none of the files
+    replaced.
+    """
+    from contextlib import ExitStack
+
+    folder = Path(folder)
+    # an ExitStack closes the last entered first: enter in reverse to rename in order
+    with ExitStack() as stack:
+        for name in reversed(list(texts)):
+            text = texts[name]
+            fh = stack.enter_context(atomic_open(folder / name, "wb" if isinstance(text, bytes)
+                                                 else "w", error=error))
+            fh.write(text)
+
+
 def pid_alive(pid: int) -> bool:
     """Whether process ``pid`` exists on this host (one owned by another user counts)."""
     if pid <= 0:

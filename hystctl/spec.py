@@ -71,14 +71,16 @@ from hystctl.errors import HystctlError, SpecError
 from hystctl.identification import CRPIStageSpec
 from hystctl.limits import (
     BYTES_PER_VALUE,
+    MIN_SAMPLES_PER_PERIOD,
     RunSize,
     check_fit_size,
     check_operators,
     check_runs_size,
     check_sweep_size,
     size_runs,
+    size_signal,
 )
-from hystctl.registry import CONTROLLERS, MODELS, PLANTS, PYTHON_KIND, SIGNALS
+from hystctl.registry import CONTROLLERS, MODELS, PLANTS, PYTHON_KIND, SIGNALS, STAGES
 from hystctl.variations import VariationsSpec, prepare_variations
 from hystctl.yamlio import YamlDoc, load_yaml, validate
 
@@ -94,8 +96,6 @@ __all__ = [
     "size_spec",
 ]
 
-#: fewest samples per period of the fastest reference component a spec may ask for
-MIN_SAMPLES_PER_PERIOD = 20
 
 
 class _Strict(BaseModel):
@@ -201,8 +201,12 @@ class InlineModelSpec(BaseModel):
     kind: Literal[FIT_KINDS]  # type: ignore[valid-type]
 
 
+#: the spec classes of the model stages (:data:`hystctl.registry.STAGES`, one per stage kind;
+#: ``tests/test_stages.py`` checks that both list the same kinds)
+STAGE_SPECS = (IdentifyStageSpec, CRPIStageSpec)
+
 ModelSourceSpec = Annotated[
-    ModelFileRef | IdentifyStageSpec | CRPIStageSpec | InlineModelSpec,
+    Union[(ModelFileRef, *STAGE_SPECS, InlineModelSpec)],  # noqa: UP007 - built from a tuple
     Field(discriminator="kind"),
 ]
 
@@ -465,7 +469,7 @@ KINDS: dict[tuple[str, ...], tuple[str, ...]] = {
     ("controller",): (*CONTROLLERS.kinds(), PYTHON_KIND),
     ("reference",): tuple(SIGNALS.kinds()),
     ("drive",): tuple(SIGNALS.kinds()),
-    ("model",): ("file", "identify", "identify_crpi", *FIT_KINDS),
+    ("model",): ("file", *STAGES.kinds(), *FIT_KINDS),
     ("model", "excitation"): tuple(SIGNALS.kinds()),
     ("model", "fit"): FIT_KINDS,
 }
@@ -477,7 +481,7 @@ _PYTHON_TEXT = f"{PYTHON_KIND} (target: 'package.module:Class')"
 def _shape_problem(s: ExperimentSpec) -> tuple[tuple, str] | None:
     """The first structural problem of a validated spec: ``(field path, message)``."""
     if s.reference is None and s.drive is None:
-        if s.model is not None and s.model.kind in ("identify", "identify_crpi"):
+        if s.model is not None and s.model.kind in STAGES:
             return None  # an identification-only spec: no runs, just the model
         return ((), "give reference: (a displacement the controller tracks) or drive: (a "
                 "voltage in kV applied open loop)")
@@ -514,12 +518,8 @@ def _signals_of(s: ExperimentSpec) -> list[tuple[tuple[str, ...], Any]]:
         if getattr(s, name) is not None:
             out.append(((name,), getattr(s, name)))
     out += [(("inputs", k), v) for k, v in s.inputs.items()]
-    if s.model is not None and s.model.kind == "identify":
-        out.append((("model", "excitation"), s.model.excitation))
-    elif s.model is not None and s.model.kind == "identify_crpi":
-        out += [(("model", "excitation"), s.model.excitation), (("model", "load"), s.model.load)]
-        out += [(("model", "coupling", i, k), getattr(c, k))
-                for i, c in enumerate(s.model.coupling) for k in ("u", "F")]
+    if s.model is not None and s.model.kind in STAGES:
+        out += STAGES.get(s.model.kind).signals(s.model)
     return out
 
 
@@ -534,11 +534,8 @@ def _finite_problem(s: ExperimentSpec) -> tuple[tuple, str] | None:
     fields += [(("score", "settle", k), v) for k, v in s.score.settle]
     if s.preroll is not None:
         fields += [(("preroll", k), v) for k, v in s.preroll]
-    if s.model is not None and s.model.kind == "identify":
-        fields += [(("model", "duration"), s.model.duration),
-                   (("model", "drift_tol"), s.model.drift_tol)]
-    elif s.model is not None and s.model.kind == "identify_crpi":
-        fields.append((("model", "duration"), s.model.duration))
+    if s.model is not None and s.model.kind in STAGES:
+        fields += STAGES.get(s.model.kind).finite_fields(s.model)
     for path, sig in _signals_of(s):
         for name, value in sig:
             values = value if isinstance(value, list) else [value]
@@ -725,12 +722,8 @@ def check_spec(loaded: LoadedSpec, *, plant=None, model=None) -> None:
     doc = loaded.doc
     stage = loaded.spec.model
     search = loaded.path.resolve().parent
-    if stage is not None and stage.kind == "identify":
-        _check_excitation(loaded, stage, plant)
-    elif stage is not None and stage.kind == "identify_crpi":
-        from hystctl.identification import check_crpi_stage
-
-        check_crpi_stage(loaded, _plant_of(loaded, loaded.spec, plant))
+    if stage is not None and stage.kind in STAGES:
+        STAGES.get(stage.kind).check(loaded, stage, _plant_of(loaded, loaded.spec, plant))
     static_model = None
     for run in loaded.runs:
         s = run.spec
@@ -848,7 +841,7 @@ def _check_inputs(loaded: LoadedSpec, s: ExperimentSpec, plant, run: RunSpec) ->
                             f"[run {run.run_id}]")
 
 
-def _check_excitation(loaded: LoadedSpec, stage, plant=None) -> None:
+def check_excitation(loaded: LoadedSpec, stage, plant=None) -> None:
     """The identification excitation: resolvable by dt, inside the limits (it is an input)."""
     doc, s = loaded.doc, loaded.spec
     sig = stage.excitation
@@ -957,20 +950,6 @@ def _length(s: ExperimentSpec) -> tuple[float, tuple[str, ...]]:
     return s.cycles / sig.frequency, ("cycles",)
 
 
-def _size(seconds: float, dt: float, sig, *, columns: int) -> RunSize:
-    """:func:`hystctl.limits.size_runs` at ``dt``, or finer where the signal needs it.
-
-    A spec that resolves its fastest component with fewer than
-    :data:`MIN_SAMPLES_PER_PERIOD` samples is refused later (:func:`check_spec`), but sampling
-    it already costs per cycle (a staircase of a billion repeats is a list of 5e9 levels), so
-    it is sized as if sampled finely enough.
-    """
-    fmax = sig.max_frequency if sig is not None else 0.0
-    if fmax > 0 and math.isfinite(fmax):
-        dt = min(dt, 1.0 / (fmax * MIN_SAMPLES_PER_PERIOD))
-    return size_runs(seconds, dt, columns=columns)
-
-
 def size_spec(loaded: LoadedSpec, *, overrides=None) -> RunSize:
     """Size a spec's runs (and identification) from its numbers, and refuse past the limits.
 
@@ -994,10 +973,8 @@ def size_spec(loaded: LoadedSpec, *, overrides=None) -> RunSize:
     """
     doc, base = loaded.doc, loaded.spec
     stage = base.model
-    if stage is not None and stage.kind == "identify":
-        loaded.identify_bytes = _size_identification(loaded, stage, overrides)
-    elif stage is not None and stage.kind == "identify_crpi":
-        loaded.identify_bytes = _size_crpi(loaded, stage, overrides)
+    if stage is not None and stage.kind in STAGES:
+        loaded.identify_bytes = STAGES.get(stage.kind).size(loaded, stage, overrides)
     if not loaded.runs:
         return RunSize(0, 0, _BASE_COLUMNS, 0, 0, 0)
     biggest, where, total, columns, lengths = None, "", 0.0, _BASE_COLUMNS, set()
@@ -1005,7 +982,7 @@ def size_spec(loaded: LoadedSpec, *, overrides=None) -> RunSize:
         s = run.spec
         seconds, field_path = _length(s)
         cols = _BASE_COLUMNS + len(s.inputs)
-        one = _size(seconds, s.dt, s.signal, columns=cols)
+        one = size_signal(seconds, s.dt, s.signal, columns=cols)
         if s.preroll is not None:  # simulated before the run, not written
             pre = size_runs(s.preroll.ramp + s.preroll.hold, s.dt)
             check_runs_size(pre, where=f"{doc.where(('preroll',))}: preroll",
@@ -1033,35 +1010,7 @@ def size_spec(loaded: LoadedSpec, *, overrides=None) -> RunSize:
     return check_runs_size(size, where=at, overrides=overrides, error=SpecError)
 
 
-def _size_crpi(loaded: LoadedSpec, stage, overrides) -> float:
-    """The piezo identification (:mod:`hystctl.identification`): every signal over the
-    stage's ``duration``, ``2 + 3 x coupling`` open-loop runs, and its operators; the bytes of
-    its data files."""
-    doc, dt = loaded.doc, loaded.spec.dt
-    sigs = [(("model", "excitation"), stage.excitation), (("model", "load"), stage.load)]
-    sigs += [(("model", "coupling", i, k), getattr(c, k)) for i, c in enumerate(stage.coupling)
-             for k in ("u", "F")]
-    biggest = None
-    for at, sig in sigs:
-        own = sig.own_duration()
-        size = _size(float(own) if own is not None else stage.duration, dt, sig, columns=4)
-        if own is None:
-            at = ("model", "duration")
-        if biggest is None or not size.samples_per_run <= biggest.samples_per_run:
-            biggest, where = size, f"{doc.where(at)}: {'.'.join(str(p) for p in at)}"
-    runs = 2 + 3 * len(stage.coupling)
-    n = biggest.samples_per_run
-    total = RunSize(n, runs, 4, n * runs, n * runs * 4 * BYTES_PER_VALUE, biggest.memory_bytes)
-    check_runs_size(biggest, where=where, overrides=overrides, error=SpecError)
-    check_runs_size(total, where=f"{doc.where(('model', 'coupling'))}: model.coupling",
-                    overrides=overrides, error=SpecError)
-    for key in ("thresholds", "load_thresholds"):
-        check_operators(len(getattr(stage, key)), overrides=overrides, error=SpecError,
-                        where=f"{doc.where(('model', key))}: model.{key}")
-    return total.bytes_to_write
-
-
-def _size_identification(loaded: LoadedSpec, stage, overrides) -> float:
+def size_identification(loaded: LoadedSpec, stage, overrides) -> float:
     """The excitation's samples and the fit's operators and regressor, before either exists;
     the bytes of its data.csv."""
     doc, s = loaded.doc, loaded.spec
@@ -1076,7 +1025,7 @@ def _size_identification(loaded: LoadedSpec, stage, overrides) -> float:
         seconds, at = 5.0 / sig.frequency_hz, ("model", "excitation", "frequency")
     else:
         return 0.0  # a sweep without duration: refused by the spec checks
-    size = _size(seconds, s.dt, sig, columns=6)
+    size = size_signal(seconds, s.dt, sig, columns=6)
     check_runs_size(size, where=f"{doc.where(at)}: {'.'.join(at)}", overrides=overrides,
                     error=SpecError)
     fit = stage.fit

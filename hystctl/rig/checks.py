@@ -9,6 +9,7 @@ here, what the rest of the spec asks of it.
 from __future__ import annotations
 
 from hystctl.errors import SpecError
+from hystctl.registry import STAGES
 
 __all__ = ["check_rig_run"]
 
@@ -31,7 +32,7 @@ def check_rig_run(loaded, run, plant) -> None:
                         "hardware = True but is not a hystctl.plants.rig.RigPlant: hystctl drives "
                         "real devices through the rig protocol (docs/rig_protocol.md); derive "
                         "from RigPlant or use kind: rig")
-    if s.model is not None and s.model.kind in ("identify", "identify_crpi"):
+    if s.model is not None and s.model.kind in STAGES:
         raise SpecError(f"{doc.where(('model', 'kind'))}: model.kind: {s.model.kind} excites a "
                         "simulated plant; on a real rig record a drive: run and identify its "
                         "data (hystctl identify --data RUN/data.csv), then give model: {kind: "
