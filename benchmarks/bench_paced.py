@@ -23,6 +23,7 @@ Target: at 1 kHz for 60 s, p99 lateness <= 200 us and no lost sample.
 from __future__ import annotations
 
 import argparse
+import itertools
 import json
 import os
 import re
@@ -113,11 +114,16 @@ class Emulator:
                 self.proc.kill()
 
 
+#: numbers the runs of this benchmark (their spec and output folder names)
+_RUN_NUMBER = itertools.count()
+
+
 def run(url: str, rate: float, seconds: float, sched: dict, folder: Path) -> dict:
     from hystctl.runner import run_spec
 
     lines = "".join(f"    {k}: {v}\n" for k, v in sched.items()).rstrip("\n")
-    spec = folder / f"rig-{int(rate)}-{int(seconds)}.yaml"
+    # a folder of its own per run: a run_spec into a folder holding a result is refused
+    spec = folder / f"rig-{next(_RUN_NUMBER):02d}-{int(rate)}hz-{seconds:g}s.yaml"
     spec.write_text(SPEC.format(url=url, dt=repr(1.0 / rate), seconds=seconds, sched=lines))
     out = folder / spec.stem
     before = load()
