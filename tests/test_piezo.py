@@ -343,6 +343,14 @@ def test_cli_identify_and_predict_with_a_load(tmp_path):
     res = run("predict", model, "--data", rec, "--input", "volt", "--load", "nope", "--time",
               "t")
     assert res.exit_code == 2 and "--load" in res.output and "nope" in res.output
+    # the coupling network alone (eq. 8): trained, not solved, so no condition number (it
+    # printed "condition number nan")
+    net = tmp_path / "net.yaml"
+    res = run("identify", "--data", rec, "--input", "volt", "--load", "load", "--output",
+              "disp", "--time", "t", "--model", "coupling", "--hidden", "4", "--out", net)
+    assert res.exit_code == 0, res.output
+    assert "no condition number" in res.output and "nan" not in res.output
+    assert load_model(net).kind == "coupling"
 
 
 @pytest.fixture(scope="module")

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import math
 import sys
 from dataclasses import dataclass
 from enum import StrEnum
@@ -169,9 +170,12 @@ def _fit_table(result, rows: list | None = None):
         get = (lambda k, e=e: getattr(e, k)) if not isinstance(e, dict) else e.__getitem__
         t.add_row(escape(label), str(n), f"{get('rms_pct'):.4g}", f"{get('max_pct'):.4g}",
                   _fmt(get("rms")), _fmt(get("max_abs")))
+    # a network's training (the coupling model) solves no linear system: no condition number
+    cond = (f", condition number {result.cond:.3g}" if math.isfinite(result.cond)
+            else ", no linear regressor (no condition number)")
     caption = (
         f"% of the measured output's peak-to-peak range over the scored samples; method "
-        f"{result.method}, condition number {result.cond:.3g}, {result.seconds:.3g} s"
+        f"{result.method}{cond}, {result.seconds:.3g} s"
         + (f"; {result.notes}" if result.notes else "")
     )
     t.caption = escape(caption)
