@@ -240,7 +240,8 @@ PLANTS.add("hysteresis_twin", "hystctl.plants.hysteresis_twin:HysteresisTwin",
 PLANTS.add("replay", "hystctl.plants.replay:Replay",
            "a recorded run (input and output columns of a data file) played back, open loop")
 PLANTS.add("rig", "hystctl.plants.rig:RigPlant",
-           "a real rig streaming over a serial port or socket (docs/rig_protocol.md)")
+           "a real rig streaming over a serial port or socket (docs/rig_protocol.md)",
+           "hardware")
 
 #: controllers (a spec's ``controller:``)
 CONTROLLERS = Registry("controller", "hystctl.controllers.base:Controller", python=True)

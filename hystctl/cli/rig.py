@@ -47,8 +47,11 @@ def _plant_spec(source: Path | None, kind: str | None, params: list[str]):
     elif kind is not None:
         spec = PlantSpec(kind=kind)
     else:
+        from hystctl.registry import PLANTS
+
+        simulated = [k for k in PLANTS.kinds() if k not in PLANTS.kinds("hardware")]
         raise InputError("emulate: give a spec (its plant: is served), a plant file, or "
-                         "--plant KIND (dea_twin, piezo_twin)")
+                         f"--plant KIND ({', '.join(simulated)})")
     extra = {}
     for item in params:
         name, sep, value = item.partition("=")

@@ -222,8 +222,11 @@ class Emulator:
         from hystctl.loop.compiled import compiled_steps_apply
 
         if getattr(plant, "hardware", False):
+            from hystctl.registry import PLANTS
+
+            simulated = [k for k in PLANTS.kinds() if k not in PLANTS.kinds("hardware")]
             raise InputError(f"emulate: plant {plant.kind} is a real device; emulate serves a "
-                             "simulated plant (dea_twin, piezo_twin, ...)")
+                             f"simulated plant ({', '.join(simulated)})")
         if not compiled_steps_apply(plant, ("output", "update")) or plant.compiled(1e-3) is None:
             raise InputError(f"emulate: plant {plant.kind or type(plant).__name__} has no "
                              "compiled steps of its own; the emulator steps the compiled plant")
