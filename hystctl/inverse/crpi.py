@@ -60,8 +60,8 @@ from hystctl.models.network import network_eval_du, network_eval_py
 from hystctl.models.rdpi import rate_step
 from hystctl.operators import play_step
 
-__all__ = ["inverse_size", "rdpi_forward_step", "rdpi_inverse_step", "crpi_solve_u",
-           "rdpi_forward_step_py", "rdpi_inverse_step_py", "crpi_solve_u_py"]
+__all__ = ["inverse_size", "rdpi_forward_step", "zero_rate_rate", "rdpi_inverse_step",
+           "crpi_solve_u", "rdpi_forward_step_py", "rdpi_inverse_step_py", "crpi_solve_u_py"]
 
 
 def inverse_size(m: int) -> int:
@@ -86,6 +86,23 @@ def rdpi_forward_step(u, st, o, r, k, a, bias, dt, alpha):
 
 
 @njit(inline="always", cache=True)
+def zero_rate_rate(x, st, o, m, dt, alpha, r0, w0):
+    """The rate estimate both inverses use [1/s of the input]: the rate of the zero-rate PI
+    inverse of the target ``x`` (eqs. 16-18 at the weights ``a``: thresholds ``r0``, weights
+    ``w0``), which needs none of the inverse's own outputs; advances its part of the state."""
+    oq0 = o + m + 2
+    us = 0.0
+    for i in range(m):
+        q0 = play_step(x, r0[i], st[oq0 + i])
+        st[oq0 + i] = q0
+        us += w0[i] * q0
+    dh = rate_step(us, st[oq0 + m], st[oq0 + m + 1], dt, alpha)
+    st[oq0 + m] = us
+    st[oq0 + m + 1] = dh
+    return dh
+
+
+@njit(inline="always", cache=True)
 def rdpi_inverse_step(z, st, o, r, k, a, bias, dt, alpha, r0, w0):
     """Eqs. 19–21 at one sample: the input for target ``z``; advances the part's state.
 
@@ -96,15 +113,7 @@ def rdpi_inverse_step(z, st, o, r, k, a, bias, dt, alpha, r0, w0):
     """
     m = r.shape[0]
     x = z - bias
-    oq0 = o + m + 2
-    us = 0.0
-    for i in range(m):
-        q0 = play_step(x, r0[i], st[oq0 + i])
-        st[oq0 + i] = q0
-        us += w0[i] * q0
-    dh = rate_step(us, st[oq0 + m], st[oq0 + m + 1], dt, alpha)
-    st[oq0 + m] = us
-    st[oq0 + m + 1] = dh
+    dh = zero_rate_rate(x, st, o, m, dt, alpha, r0, w0)
     # the dynamic weights w_i = k_i dh + a_i (eq. 6): every cumulative sum must be > 0 (the
     # inverse of eqs. 19-21 exists); f0 = the forward PI at the last input
     cw = 0.0
@@ -155,15 +164,7 @@ def crpi_solve_u(target, f, guess, st, o, r, k, a, bias, dt, alpha, r0, w0, na, 
     """
     m = r.shape[0]
     x = target - bias
-    oq0 = o + m + 2
-    us = 0.0
-    for i in range(m):
-        q0 = play_step(x, r0[i], st[oq0 + i])
-        st[oq0 + i] = q0
-        us += w0[i] * q0
-    dh = rate_step(us, st[oq0 + m], st[oq0 + m + 1], dt, alpha)
-    st[oq0 + m] = us
-    st[oq0 + m + 1] = dh
+    dh = zero_rate_rate(x, st, o, m, dt, alpha, r0, w0)
     u = min(max(guess, u_lo), u_hi) if guess == guess else 0.5 * (u_lo + u_hi)
     lo = u_lo
     hi = u_hi
