@@ -154,6 +154,20 @@ def _param_tables(d: dict) -> list:
     return tables
 
 
+def _save_and_show(con, result, out: Path, block: dict, rows: list) -> None:
+    """Write the fitted model (with its fit record ``block``) to ``out``, then print its
+    parameters and its error table."""
+    from hystctl.modelfile import save_model
+
+    try:
+        save_model(result.model_, out, fit=block)
+    except OSError as exc:
+        raise InputError(f"--out: {out}: cannot write: {exc.strerror or exc}") from None
+    for t in _model_tables(result.model_):
+        con.print(t)
+    con.print(_fit_table(result, rows))
+
+
 def _fit_table(result, rows: list | None = None):
     """The fit errors: one row per scored part (identification, held-out parts)."""
     from rich.markup import escape
@@ -624,7 +638,7 @@ def identify(
         raise InputError(f"--warmup/--initial-state: --method {method.value} fits from the "
                          "papers' zero state over every sample; use --method lsq")
 
-    from hystctl.modelfile import model_class, save_model
+    from hystctl.modelfile import model_class
     from hystctl.models import Signal
 
     kind = model.value
@@ -700,13 +714,7 @@ def identify(
             method=method.value, signals=(Signal(names["u"], input_unit),
                                           Signal(names["y"], output_unit)),
             direction=direction.value, where=lambda a, b: _where(df, a, b))
-    try:
-        save_model(result.model_, out, fit=block)
-    except OSError as exc:
-        raise InputError(f"--out: {out}: cannot write: {exc.strerror or exc}") from None
-    for t in _model_tables(result.model_):
-        con.print(t)
-    con.print(_fit_table(result, rows))
+    _save_and_show(con, result, out, block, rows)
     init = {"zero": "zero (the papers')", "input": "relaxed at the first input",
             "estimate": "estimated" + (" from the warm-up" if n_warm else
                                        " from the first samples"), "given": "given"}
@@ -735,7 +743,6 @@ def _identify_two_inputs(con, kind, data, input_col, load_col, output_col, out, 
         raise InputError("--thresholds/--load-thresholds/--operators: the coupling network "
                          "has no operators; use --hidden")
     from hystctl.identify import fit_coupling, fit_crpi
-    from hystctl.modelfile import save_model
     from hystctl.models import Signal
 
     cols = {"u": input_col, "F": load_col, "y": output_col}
@@ -782,13 +789,7 @@ def _identify_two_inputs(con, kind, data, input_col, load_col, output_col, out, 
         h = score(vdf)
         block["validation"] = {"file": str(validate), **h}
         rows.append((f"held out ({validate})", h["n"], h, _where(vdf, 0, len(vdf) - 1)))
-    try:
-        save_model(result.model_, out, fit=block)
-    except OSError as exc:
-        raise InputError(f"--out: {out}: cannot write: {exc.strerror or exc}") from None
-    for t in _model_tables(result.model_):
-        con.print(t)
-    con.print(_fit_table(result, rows))
+    _save_and_show(con, result, out, block, rows)
     con.print(f"scored: {rows[0][3]}; inputs {names['u']} and {names['F']} (load); initial "
               "state zero (the papers')")
     con.print(f"wrote {out}")
