@@ -82,7 +82,9 @@ class Wild(Controller):
 @pytest.fixture(scope="module")
 def emulators(tmp_path_factory):
     """Every emulator of this module, started at once (each takes a few seconds)."""
-    wanted = {"plain": [], "piezo": ["--plant", "piezo_twin"], "wild": []}
+    wanted = {"plain": [], "piezo": ["--plant", "piezo_twin"], "wild": [],
+              "piezo_quiet": ["--plant", "piezo_twin", "--param", "noise_std=0", "--param",
+                              "load_noise_std=0"]}
     wanted.update({name: opts for name, (opts, *_rest) in FAULTS.items()})
     procs = start_emulators(tmp_path_factory.mktemp("emulators"), wanted)
     yield procs
@@ -219,6 +221,57 @@ duration: 0.2
     meta = _meta(tmp_path / "rig")
     assert meta["timing"]["samples_per_frame"] == 10 and meta["timing"]["cycles"] == 200
     assert meta["loop"].startswith("paced (open-loop drive, 10 samples per frame")
+
+
+def test_a_previewing_compensator_on_the_piezo_rig_is_the_simulated_one(emulators, tmp_path):
+    """The CRPI compensator knows the reference one sample ahead (``preview = 1``): the paced
+    loop must hand it r(k + 1) as the simulations do (at the pre-roll's end that is r(0), the
+    value the pre-roll holds: a preview of one sample cannot tell it from holding). On the
+    emulated piezo twin without noise its voltages agree with the simulated run to the
+    frames' float32 rounding; handed r(k) instead, they would lag by one sample of the
+    480 paper_um/s triangle (checked below to be far beyond the tolerance). (The rig's noise
+    runs on through the pre-roll where the simulation restarts it: hence no noise here.)"""
+    from hystctl.runner import identify_spec
+
+    emu = emulators["piezo_quiet"]
+    ident = guarded(identify_spec, Path(__file__).resolve().parents[1] / "experiments" /
+                    "piezo" / "identify.yaml", out=tmp_path / "ident")
+    assert ident.model_.kind == "crpi"
+    body = """\
+experiment: piezo-preview
+plant: {plant}
+seed: 5
+dt: 0.0001
+model: {{kind: file, path: {model}}}
+controller: {{kind: crpi_ff, inverse: analytic}}
+reference: {{kind: triangle, units: paper_um, low: 10, high: 46, period: 0.15}}
+preroll: {{ramp: 0.02, hold: 0.005}}
+score: {{cycles: last}}
+"""
+    rig = ("{kind: rig, params: {url: '" + emu.url + "', timeout: 2.0, connect_timeout: 5.0, "
+           "inputs: [{name: u, unit: V, range: [-30, 150], slew: 1.0e6, safe: 0}, "
+           "{name: F, unit: N, range: [-100, 100], slew: 1.0e6, safe: 0}], "
+           "outputs: [{name: y, unit: paper_um, range: [-100, 200]}, "
+           "{name: F_m, unit: N, range: [-150, 150]}]}}")
+    model = tmp_path / "ident" / "model.yaml"
+    quiet = "{kind: piezo_twin, params: {noise_std: 0, load_noise_std: 0}}"
+    (tmp_path / "twin.yaml").write_text(body.format(plant=quiet, model=model))
+    (tmp_path / "rig.yaml").write_text(body.format(plant=rig, model=model))
+    sim = _track(tmp_path / "twin.yaml", tmp_path / "sim")
+    real = _track(tmp_path / "rig.yaml", tmp_path / "rig")
+    assert list(sim["status"]) == ["COMPLETED"], sim["error"].tolist()
+    assert list(real["status"]) == ["COMPLETED"], real["error"].tolist()
+    # the recorded run (the simulated one keeps no preroll.csv; the pre-roll's end shows in
+    # the run's first samples: the controller saw r(0) at the pre-roll's last sample)
+    a = pd.read_csv(tmp_path / "sim" / "000" / "data.csv")
+    b = pd.read_csv(tmp_path / "rig" / "000" / "data.csv")
+    assert len(a) == len(b) == 1500
+    np.testing.assert_allclose(b["r"], a["r"], atol=1e-9)
+    tol = 1e-3  # V and paper_um: float32 frames of values up to ~50
+    np.testing.assert_allclose(b["u"], a["u"], atol=tol)
+    np.testing.assert_allclose(b["y"], a["y"], atol=tol)
+    assert np.max(np.abs(np.diff(a["u"]))) > 20 * tol  # one sample of lag would show
+    assert abs(real["e_rms_pct"][0] - sim["e_rms_pct"][0]) < 0.01
 
 
 @pytest.mark.parametrize("fault", sorted(FAULTS))

@@ -49,6 +49,7 @@ __all__ = [
     "CompiledController",
     "simulate",
     "simulate_reference",
+    "previewed",
     "respond",
     "loop_path",
 ]
@@ -174,8 +175,9 @@ def _reference(r, n_ref: int) -> np.ndarray:
     return np.ascontiguousarray(r)
 
 
-def _previewed(ref: np.ndarray, ahead, p: int) -> np.ndarray:
-    """The reference the controller is handed: ``r(k + p)`` (``Controller.preview``).
+def previewed(ref: np.ndarray, ahead, p: int) -> np.ndarray:
+    """The reference the controller is handed: ``r(k + p)`` (``Controller.preview``); the
+    simulated loops and the paced rig loop alike.
 
     ``ahead``: the reference's samples after this call's last (the next chunk's first ones);
     missing samples hold the last value (the run ends here).
@@ -350,7 +352,7 @@ def _run(plant, controller, r, dt, *, seed, state, exo, limits, slew, force_pyth
     ref = _reference(r, n_ref) if controller is not None else np.zeros((_length(exo, r), 1))
     n = ref.shape[0]
     # what the controller is handed: r(k + preview), the reference known in advance
-    ref_c = _previewed(ref, ahead, int(getattr(controller, "preview", 0) or 0))
+    ref_c = previewed(ref, ahead, int(getattr(controller, "preview", 0) or 0))
     exo_arr = _exogenous(plant, exo, n, set(commands))
     lim = dict(_controller_limits(controller, commands))
     lim.update(limits or {})

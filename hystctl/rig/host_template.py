@@ -6,9 +6,10 @@ controller's ``@njit(inline="always")`` step, so the real-time loop inlines and 
 step the simulations run. As written it runs the null controller.
 
 Per cycle ``k`` (one call from :mod:`hystctl.rig.paced`): the controller's commands from
-``ref[k]`` and the measurement ``y(k)``, the other inputs from their signals, the compiled
-slew-and-clip of every loop and the float32 rounding kept inside the limits
-(:func:`hystctl.rig.kernels.apply_commands`), the row recorded, the command frame written.
+``ref_c[k]`` (``r(k + preview)``, :func:`hystctl.loop.previewed`) and the measurement
+``y(k)``, the other inputs from their signals, the compiled slew-and-clip of every loop and
+the float32 rounding kept inside the limits (:func:`hystctl.rig.kernels.apply_commands`), the
+row recorded (with ``ref[k]``), the command frame written.
 The other kernels of the loop (:func:`command_python`, :func:`command_open`, :func:`reply`)
 are compiled here too, so that the generated module's fingerprint covers every kernel the
 loop runs.
@@ -34,8 +35,8 @@ __all__ = ["command", "command_python", "command_open", "reply"]
 
 
 @njit(cache=True)
-def command(k, seq, t, ref, n_ref, exo, cmd_to_in, lo, hi, slew, u_last, u, u_prev, y, c, cs, cp,
-            vals, scratch, tx, rec, row, info):
+def command(k, seq, t, ref, ref_c, n_ref, exo, cmd_to_in, lo, hi, slew, u_last, u, u_prev, y, c,
+            cs, cp, vals, scratch, tx, rec, row, info):
     """The command frame of cycle ``k`` into ``tx``; returns ``(fault code, frame length)``.
 
     Parameters
@@ -47,7 +48,10 @@ def command(k, seq, t, ref, n_ref, exo, cmd_to_in, lo, hi, slew, u_last, u, u_pr
     t : float
         The cycle's measured start [s since the first deadline], recorded as ``t``.
     ref : ndarray, shape (n, n_ref)
-        References of the controller, in the plant's output units.
+        References, in the plant's output units (recorded as ``r``).
+    ref_c : ndarray, shape (n, n_ref)
+        What the controller is handed: ``ref`` itself, or ``r(k + preview)`` for a controller
+        that knows the reference in advance (``Controller.preview``).
     exo : ndarray, shape (n, n_in)
         Signals of every input (commanded ones overwritten).
     cmd_to_in : ndarray of int, shape (n_cmd,)
@@ -70,7 +74,7 @@ def command(k, seq, t, ref, n_ref, exo, cmd_to_in, lo, hi, slew, u_last, u, u_pr
         A fault's details.
     """
     csb, cb, yb = borrow(cs), borrow(c), borrow(y)
-    refb = borrow(ref)
+    refb = borrow(ref_c)
     cpb = borrow_tuple(cp)
     controller_step(refb, k, yb, csb, cpb, cb)
     code = apply_commands(k, exo, c, cmd_to_in, c.shape[0], lo, hi, slew, u_last, u, u_prev,

@@ -47,6 +47,7 @@ import numpy as np
 
 from hystctl.errors import HystctlError
 from hystctl.interrupts import Interrupted, signal_reason
+from hystctl.loop import previewed
 from hystctl.rig import frames as F
 from hystctl.rig import kernels as K
 from hystctl.rig.faults import RigError, RigFault, kernel_fault
@@ -281,7 +282,7 @@ class PacedLoop:
         args = (ref, self.n_ref, exo, self.cmd_to_in, self.lo, self.hi, self.slew,
                 self.u_last.copy(), self.u.copy(), self.u_prev.copy(), self.y.copy())
         if self.kernel is not None:
-            self.kernel(0, 0, 0.0, *args, self.c.copy(), self.cstate.copy(), self.cparams,
+            self.kernel(0, 0, 0.0, ref, *args, self.c.copy(), self.cstate.copy(), self.cparams,
                         self.vals.copy(), self.scratch.copy(), tx, rec, 0, info)
         elif self.controller is not None:
             self.kernels.command_python(0, 0, 0.0, self.c.copy(), *args, self.vals.copy(),
@@ -394,7 +395,7 @@ class PacedLoop:
 
     # -- the paced phases ---------------------------------------------------------------------
     def run(self, ref, exo, n: int, recorder, stop: Stop, *,
-            deadline0: float | None = None) -> PhaseResult:
+            deadline0: float | None = None, ahead=None) -> PhaseResult:
         """Run ``n`` paced samples of a phase; rows go to ``recorder``.
 
         Parameters
@@ -408,6 +409,10 @@ class PacedLoop:
         deadline0 : float, optional
             ``perf_counter`` of the phase's first deadline (default: 20 ms from now, or right
             after the previous phase's last deadline).
+        ahead : ndarray, optional
+            The references after this phase's last (the next phase's first), for a controller
+            with ``preview > 0``: it is handed ``r(k + preview)`` as in the simulations
+            (:func:`hystctl.loop.previewed`; without ``ahead`` the last reference is held).
 
         Returns
         -------
@@ -420,6 +425,8 @@ class PacedLoop:
                          else time.perf_counter() + 0.02)
         self.origin = deadline0  # the phase's t = 0 (data.csv and preroll.csv each from 0)
         ref = np.ascontiguousarray(ref, dtype=float)
+        p = int(getattr(self.controller, "preview", 0) or 0)
+        ref_c = np.ascontiguousarray(previewed(ref, ahead, p)) if p > 0 else ref
         exo = np.ascontiguousarray(exo, dtype=float)
         if self.watchdog is None:
             self.watchdog = _Watchdog(self, self.watchdog_s)
@@ -431,7 +438,7 @@ class PacedLoop:
         sys.setswitchinterval(SWITCH_INTERVAL)
         self.sent = self.answered = 0
         try:
-            done, fault = self._cycles(ref, exo, n, recorder, stop, deadline0)
+            done, fault = self._cycles(ref, ref_c, exo, n, recorder, stop, deadline0)
             recorder.done = done
         except BaseException:  # a second stop request, or a bug: the actuator goes safe first
             self.send_safe()
@@ -453,7 +460,7 @@ class PacedLoop:
         stopped = fault is None and done < n
         return PhaseResult(done, fault, stopped)
 
-    def _cycles(self, ref, exo, n, recorder, stop, d0):
+    def _cycles(self, ref, ref_c, exo, n, recorder, stop, d0):
         """The loop itself: returns ``(samples done, fault or None)``."""
         pc = time.perf_counter
         sleep = time.sleep
@@ -496,11 +503,11 @@ class PacedLoop:
             # -- the command ---------------------------------------------------------------
             try:
                 if kernel is not None:
-                    code, ntx = kernel(k, seq, t - self.origin, ref, n_ref, exo, cmd_to_in, lo,
-                                       hi, slew, u_last, u, u_prev, y, c, cs, cp, vals, scratch,
-                                       tx, rec, row, info)
+                    code, ntx = kernel(k, seq, t - self.origin, ref, ref_c, n_ref, exo, cmd_to_in,
+                                       lo, hi, slew, u_last, u, u_prev, y, c, cs, cp, vals,
+                                       scratch, tx, rec, row, info)
                 elif controller is not None:
-                    r = ref[k, 0] if one_ref else ref[k].copy()
+                    r = ref_c[k, 0] if one_ref else ref_c[k].copy()
                     out = controller.step(r, y[0] if one_out else y.copy())
                     c[:] = out
                     code, ntx = command_python(k, seq, t - self.origin, c, ref, n_ref, exo,

@@ -317,8 +317,11 @@ def _paced_run(run, plant, parts, folder, meta, finish, state, on_chunk) -> RigO
         state["writer"] = main
         phases.append(("run", ref, parts.exo, n, main))
         fault = None
-        for name, ref_p, exo_p, n_p, rec in phases:
-            res = loop.run(ref_p, exo_p, n_p, rec, stop)
+        for i, (name, ref_p, exo_p, n_p, rec) in enumerate(phases):
+            # a controller with preview sees the run's first references after the pre-roll's
+            # last, as in the simulated pre-roll (hystctl.runner.preroll)
+            ahead = phases[i + 1][1] if i + 1 < len(phases) else None
+            res = loop.run(ref_p, exo_p, n_p, rec, stop, ahead=ahead)
             if name == "preroll":
                 meta["preroll"]["samples_done"] = res.samples
             if res.fault is not None:
