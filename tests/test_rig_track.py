@@ -65,7 +65,12 @@ class Wild(Controller):
         self._rng = np.random.default_rng(self.seed)
         self._k = 0
 
+    def bind_plant(self, plant):  # the loops, the paced one too, call it before a run
+        self._outputs = tuple(plant.output_names)
+
     def step(self, r, y):
+        if getattr(self, "_outputs", None) != ("y",):
+            raise RuntimeError("not bound to the plant")
         k = self._k
         self._k += 1
         if k == self.raise_at:

@@ -218,6 +218,11 @@ class PacedLoop:
         self.cstate = np.zeros(0)
         cc = None
         if controller is not None:
+            # as the simulated loops do (hystctl.loop): the sample time, then the plant (a
+            # Python step may need the plant's layout, e.g. the index of a measured load)
+            controller.bind(self.dt)
+            if hasattr(controller, "bind_plant"):
+                controller.bind_plant(plant)
             path, _, cc = loop_path(_NullPlantFor(plant), controller, self.dt)
         self.kernels = specialise(host_template,
                                   controller_step=cc.step if cc is not None else null_step)
