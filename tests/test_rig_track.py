@@ -20,7 +20,7 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 import pytest
-from rigtools import dea_spec, guarded, rig_plant, start_emulators, stop_all
+from rigtools import dea_spec, guarded, invoke, rig_plant, start_emulators, stop_all
 
 from hystctl.rig.emulator import read_record
 from hystctl.runs import count_data_rows
@@ -277,6 +277,60 @@ score: {{cycles: last}}
     np.testing.assert_allclose(b["y"], a["y"], atol=tol)
     assert np.max(np.abs(np.diff(a["u"]))) > 20 * tol  # one sample of lag would show
     assert abs(real["e_rms_pct"][0] - sim["e_rms_pct"][0]) < 0.01
+
+
+def test_a_table_learned_on_the_twin_is_replayed_on_the_rig(emulators, tmp_path):
+    """ILC learns by iterating on a simulated plant: on a rig ``iterations > 0`` is refused
+    with the way to do it; a table learned on the twin (``table:``, ``iterations: 0``) is
+    replayed on the rig exactly as on the twin (it ran without its table before)."""
+    emu = emulators["plain"]
+    ilc = "{{kind: ilc, base: {{kind: combined, kp: 0.4, ki: 4.0}}, iterations: {n}{table}}}"
+    learn = dea_spec(tmp_path / "learn.yaml", "{kind: dea_twin}", name="ilc",
+                     controller=ilc.format(n=3, table=""), cycles=2)
+    learned = _track(learn, tmp_path / "learned")
+    assert list(learned["status"]) == ["COMPLETED"], learned["error"].tolist()
+    table = tmp_path / "learned" / "000" / "ilc_table.csv"
+    u_table = pd.read_csv(table)["u_ilc"].to_numpy()
+    assert np.max(np.abs(u_table)) > 0.01  # something was learned (kV)
+
+    refused = dea_spec(tmp_path / "refused.yaml", rig_plant(emu.url), name="ilc",
+                       controller=ilc.format(n=3, table=""), cycles=2)
+    res = invoke("validate", refused)
+    assert res.exit_code == 2, res.output
+    assert "controller.iterations: 3" in res.output and "ilc_table.csv" in res.output
+
+    replay = ilc.format(n=0, table=f", table: '{table}'")
+    rig = dea_spec(tmp_path / "rig.yaml", rig_plant(emu.url), name="rep", controller=replay,
+                   cycles=2)
+    real = _track(rig, tmp_path / "rig")
+    assert list(real["status"]) == ["COMPLETED"], real["error"].tolist()
+    b = pd.read_csv(tmp_path / "rig" / "000" / "data.csv")
+    # the reference: the same controller with the table read from the file, simulated from
+    # rest on the twin with the run's seed (the runner's replay on a twin first plays the
+    # table for a few periods, so its recorded run starts elsewhere)
+    from hystctl import builders
+    from hystctl.learning.stage import read_table
+    from hystctl.loop import simulate
+    from hystctl.spec import load_spec
+
+    twin = dea_spec(tmp_path / "twin.yaml", "{kind: dea_twin}", name="rep", controller=replay,
+                    cycles=2)
+    loaded = load_spec(twin)
+    run = loaded.runs[0]
+    s = run.spec
+    plant = builders.build_plant(s.plant, limits=s.limits, search=run.folder)
+    ctrl = builders.build_controller(
+        s.controller, model=builders.build_model(s.model, loaded.path, loaded.doc),
+        plant=plant, dt=s.dt, limits=builders.plant_limits(plant), search=run.folder)
+    ctrl.set_table(read_table(table))
+    _, v = builders.build_signal(s.signal, s.run_duration, s.dt)
+    res, _ = simulate(plant, ctrl, builders.to_plant_units(plant, v, "normalized"), s.dt,
+                      seed=run.seed)
+    u_sim = res.inputs["u"]
+    assert len(b) == u_sim.size == 2000
+    # equal to the float32 frames; the table alone moves u by up to max|u_table|, far beyond
+    assert np.max(np.abs(b["u"].to_numpy() - u_sim)) < 1e-3 < np.max(np.abs(u_table)) / 10
+    np.testing.assert_allclose(b["r"], next(iter(res.references.values())), atol=1e-9)
 
 
 @pytest.mark.parametrize("fault", sorted(FAULTS))

@@ -26,7 +26,8 @@ import numpy as np
 
 from hystctl.errors import DataError, HystctlError, InputError, SpecError
 
-__all__ = ["learning_stage", "read_table", "check_run", "one_period", "TABLE_FILE", "LEARNING_FILE"]
+__all__ = ["learning_stage", "starting_table", "read_table", "check_run", "one_period",
+           "TABLE_FILE", "LEARNING_FILE"]
 
 TABLE_FILE = "ilc_table.csv"
 LEARNING_FILE = "learning.csv"
@@ -72,7 +73,8 @@ def check_run(ctrl_spec, cls, *, plant, dt: float, frequency, reference: np.ndar
     ``file:line``).
 
     A whole number of samples per period, a periodic reference, a table file that exists and
-    has one period, and the gain inside the convergence bound (unless ``force``). The base's
+    has one period, and, when it learns (``iterations > 0``), the gain inside the convergence
+    bound (unless ``force``). The base's
     feedforward model does not enter the learning plant, so the check runs before the model
     is identified (a stand-in model builds the base).
 
@@ -103,13 +105,33 @@ def check_run(ctrl_spec, cls, *, plant, dt: float, frequency, reference: np.ndar
     try:
         ilc = cls(**params, dt=dt, limits=tuple(plant.limits), model=TABLE_I,
                                 normalization=plant.normalization)
-        design(plant, ilc, r_period.size, dt,
-               output_range=(float(r_period.min()), float(r_period.max())))
+        if ilc.iterations > 0:  # a replay (iterations: 0) learns nothing: no law to check
+            design(plant, ilc, r_period.size, dt,
+                   output_range=(float(r_period.min()), float(r_period.max())))
     except HystctlError as exc:
         field = exc.message.split(":", 1)[0].removeprefix("ilc.").split(".")[0]
         text = exc.message.split(":", 1)[1].strip() if ":" in exc.message else exc.message
         key = field if field in type(ctrl_spec).model_fields else "kind"
         raise SpecError(f"{where(('controller', key))}: controller.{key}: {text}") from None
+
+
+def starting_table(ilc, r_period: np.ndarray, dt: float, folder: Path | None) -> str | None:
+    """Set ``ilc``'s table before it learns or replays: the ``table:`` file (relative to the
+    spec's ``folder``), or the table its class computes from a model
+    (``feedforward_table``: ``hammerstein_ff``); else it stays zero.
+
+    Returns what the table started from, for ``meta.json`` (``None``: zero).
+    """
+    if ilc.table_file is not None:
+        path = Path(ilc.table_file)
+        if not path.is_absolute() and folder is not None:
+            path = Path(folder) / path
+        ilc.set_table(read_table(path))
+        return str(ilc.table_file)
+    if hasattr(ilc, "feedforward_table"):  # a table computed from a model, not learned
+        ilc.set_table(ilc.feedforward_table(r_period, dt))
+        return f"computed by {ilc.kind} from its model"
+    return None
 
 
 def learning_stage(plant, ilc, r: np.ndarray, spec, run, state, folder: Path):
@@ -145,13 +167,7 @@ def learning_stage(plant, ilc, r: np.ndarray, spec, run, state, folder: Path):
     r = np.asarray(r, dtype=float)
     r_period = one_period(r, spec.frequency, spec.dt)
     n = r_period.size
-    if ilc.table_file is not None:
-        path = Path(ilc.table_file)
-        if not path.is_absolute() and run.folder is not None:
-            path = run.folder / path
-        ilc.set_table(read_table(path))
-    elif hasattr(ilc, "feedforward_table"):  # a table computed from a model, not learned
-        ilc.set_table(ilc.feedforward_table(r_period, spec.dt))
+    starting_table(ilc, r_period, spec.dt, run.folder)
     d = None
     if ilc.iterations > 0:
         d = design(plant, ilc, n, spec.dt,

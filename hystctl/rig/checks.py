@@ -37,6 +37,17 @@ def check_rig_run(loaded, run, plant) -> None:
                         "simulated plant; on a real rig record a drive: run and identify its "
                         "data (hystctl identify --data RUN/data.csv), then give model: {kind: "
                         "file}")
+    if s.controller is not None:
+        from hystctl import builders
+
+        cls = builders.controller_class(s.controller, search=run.folder)
+        if getattr(cls, "learns", False) and getattr(s.controller, "iterations", 0):
+            raise SpecError(
+                f"{doc.where(('controller', 'iterations'))}: controller.iterations: "
+                f"{s.controller.iterations}: {s.controller.kind} learns its table by iterating "
+                "on a simulated plant; on a real rig it replays a table: learn it on the "
+                "rig's twin (this spec with the twin as plant:), then give table: "
+                "RUN/ilc_table.csv and iterations: 0 here")
     if s.controller is not None and plant.params.batch > 1:
         raise SpecError(f"{doc.where(('plant', 'params', 'batch'))}: plant.params.batch: "
                         f"{plant.params.batch} samples per frame need an open-loop drive: a "

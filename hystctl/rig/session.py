@@ -232,6 +232,12 @@ def _parts(run, plant, model) -> _Parts:
         controller = builders.build_controller(
             s.controller, model=model, plant=plant, dt=s.dt,
             limits=builders.plant_limits(plant), search=run.folder)
+        if getattr(controller, "learns", False):
+            # a table controller (ilc, hammerstein_ff) replays its table on a rig: the table
+            # file, or the one its model gives (hystctl.rig.checks refuses iterations > 0)
+            from hystctl.learning.stage import one_period, starting_table
+
+            starting_table(controller, one_period(r, s.frequency, s.dt), s.dt, run.folder)
     for name, sig in s.inputs.items():
         exo[:, names.index(name)] = builders.build_signal(sig, s.run_duration, s.dt)[1]
     return _Parts(t, r, exo, controller)
