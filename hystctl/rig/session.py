@@ -189,7 +189,7 @@ def run_on_rig(run, folder: Path, meta: dict[str, Any], model=None, *,
         rows = state["rows"]
         finish_meta(folder, meta, status, reason=reason, samples=rows,
                     duration_s=time.perf_counter() - t_start)
-        return RigOutcome(status, reason, rows, meta.get("score"))
+        return RigOutcome(status, reason, rows, state.get("score"))
 
     folder.mkdir(parents=True, exist_ok=True)
     write_meta(folder, meta)
@@ -381,7 +381,12 @@ def _paced_run(run, plant, parts, folder, meta, finish, state, on_chunk) -> RigO
                       "device's own watchdog must bring it to rest")
     if status == "COMPLETED" and controller is not None:
         try:
-            meta["score"] = _score(s, parts, state["writer"].tracked)
+            # scored as a simulated run (hystctl.runscore.tracking), on the nominal grid
+            # k Ts the reference was sampled on
+            from hystctl.runscore import tracking
+
+            t = np.arange(parts.t.size) * s.dt
+            state["score"], meta["score"] = tracking(t, parts.r, state["writer"].tracked, s)
         except HystctlError as exc:
             status, reason = "FAILED", f"scoring: {exc.message}"
     out = finish(status, reason)
@@ -399,18 +404,3 @@ def _close_recorders(recorders) -> str | None:
         except HystctlError as exc:
             first = first or exc.message
     return first
-
-
-def _score(s, parts, ys) -> dict:
-    from hystctl.metrics import Settling
-    from hystctl.metrics import score as score_fn
-
-    t = np.arange(parts.t.size) * s.dt  # the nominal grid the reference was sampled on
-    score = score_fn(t, parts.r, ys, frequency=s.frequency, cycles=s.score.cycles,
-                     settle=Settling(**s.score.settle.model_dump()))
-    f = s.frequency
-    score["t0"] = float(t[0] + score["cycles"][0] / f)
-    score["t1"] = float(t[0] + (score["cycles"][-1] + 1) / f)
-    keep = ("e_rms_pct", "e_m_pct", "max_abs", "min_abs", "mean_abs", "window", "n_samples",
-            "steady", "settled_cycle", "band_pp", "drift_pp", "cycles", "t0", "t1")
-    return {k: score[k] for k in keep if k in score}
