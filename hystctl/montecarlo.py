@@ -172,7 +172,8 @@ def simulate_variation(plan: Plan, p: int, i: int, *, keep: bool = False) -> dic
     """Run ``p`` of the plan on variation ``i``: its summary row, and its data when kept.
 
     The run is simulated as :func:`hystctl.runner.execute_run` simulates it (pre-roll, the
-    loop, the score over the spec's cycles), in one call of :func:`hystctl.loop.simulate`
+    learning of a learning controller on this variation, the loop, the score over the spec's
+    cycles: :func:`hystctl.runscore.tracking`), in one call of :func:`hystctl.loop.simulate`
     (which gives the samples of any chunking). A failure of the run is its row (FAILED, with
     the message and the samples computed before it), never an exception.
 
@@ -183,8 +184,8 @@ def simulate_variation(plan: Plan, p: int, i: int, *, keep: bool = False) -> dic
         ``meta`` (what the kept run's meta.json records beside the spec).
     """
     from hystctl.loop import PartialRun, loop_path, simulate
-    from hystctl.metrics import Settling, score
     from hystctl.runner import preroll
+    from hystctl.runscore import tracking
 
     run = plan.runs[p]
     s = run.spec
@@ -206,6 +207,13 @@ def simulate_variation(plan: Plan, p: int, i: int, *, keep: bool = False) -> dic
         if s.preroll is not None:
             state, meta["preroll"] = preroll(plant, controller, r, s.dt, ramp=s.preroll.ramp,
                                              hold=s.preroll.hold, exo=exo, seed=seed)
+        if getattr(controller, "learns", False):
+            # learning control learns on this variation, as the runner's learning stage (no
+            # files: the kept run's meta.json has what it learned)
+            from hystctl.learning.stage import learn_table
+
+            state, meta["learning"], _ = learn_table(plant, controller, r, s, state, seed=seed,
+                                                     search=run.folder)
         try:
             res, _ = simulate(plant, controller, r, s.dt, seed=seed, state=state,
                               exo=exo or None)
@@ -216,14 +224,7 @@ def simulate_variation(plan: Plan, p: int, i: int, *, keep: bool = False) -> dic
             raise
         if keep:
             data = res.columns()
-        sc = score(t, r, res.outputs[controller.references[0]], frequency=s.frequency,
-                   cycles=s.score.cycles, settle=Settling(**s.score.settle.model_dump()))
-        f = s.frequency
-        sc["t0"] = float(t[0] + sc["cycles"][0] / f)
-        sc["t1"] = float(t[0] + (sc["cycles"][-1] + 1) / f)
-        meta["score"] = {k: sc[k] for k in (
-            "e_rms_pct", "e_m_pct", "max_abs", "min_abs", "mean_abs", "window", "n_samples",
-            "steady", "settled_cycle", "band_pp", "drift_pp")}
+        sc, meta["score"] = tracking(t, r, res.outputs[controller.references[0]], s)
         row.update(_scored(sc), n_samples=len(res), status="COMPLETED", error=None)
     except Exception as exc:  # noqa: BLE001 - a failed variation is its row; the others go on
         msg = exc.message if isinstance(exc, HystctlError) else f"{type(exc).__name__}: {exc}"

@@ -507,3 +507,42 @@ def _alive(pid: int) -> bool:
 
 if __name__ == "__main__":  # pragma: no cover
     sys.exit(pytest.main([__file__, "-q"]))
+
+
+def test_a_learning_controller_learns_on_every_variation(tmp_path):
+    """ILC in a study learns its table on each drawn plant, as the runner's learning stage
+    does for one run (it ran as its base controller before, without learning), and so does
+    better than its base on every variation."""
+    import hystctl.runner as runner
+    from hystctl import builders
+    from hystctl.spec import RunSpec, load_spec
+
+    base = "{kind: combined, kp: 0.4, ki: 4.0}"
+    ilc = "{kind: ilc, base: " + base + ", iterations: 3, gain: 0.15, q_hz: 8.0}"
+    small = (STUDY.replace("n: 200", "n: 3").replace("keep_data: {first: 2, worst: 1}",
+                                                     "keep_data: {first: 1, worst: 0}"))
+    summaries = {}
+    for name, ctrl in (("base", base), ("ilc", ilc)):
+        spec = write(tmp_path, small.replace(f"controller: {base}", f"controller: {ctrl}"),
+                     f"{name}.yaml")
+        res = cli("track", spec, "--out", tmp_path / name, "--quiet", "--jobs", "1")
+        assert res.exit_code == 0, res.output
+        summaries[name] = pd.read_csv(tmp_path / name / "summary.csv").set_index("run")
+    s_base, s_ilc = summaries["base"], summaries["ilc"]
+    assert list(s_ilc["status"]) == ["COMPLETED"] * 3
+    assert (s_ilc["e_rms_pct"] < 0.7 * s_base["e_rms_pct"]).all(), (s_ilc, s_base)
+    meta = json.loads((tmp_path / "ilc" / "v000" / "meta.json").read_text())
+    assert len(meta["learning"]["e_rms_pct"]) == 4  # before the first update, then 3
+    # the kept variation is the runner's run (with its learning stage) on the drawn plant
+    loaded = load_spec(tmp_path / "ilc.yaml")
+    var = loaded.variations
+    first = loaded.runs[0]
+    model = builders.build_model(loaded.spec.model, loaded.path, loaded.doc)
+    nominal = builders.build_plant(first.spec.plant)
+    s = first.spec.model_copy(update={"plant": var.plant_spec(first.spec.plant, nominal, 0),
+                                      "variations": None})
+    run = RunSpec(first.experiment, 0, "v000", var.noise_seed(0), s, source=str(loaded.path))
+    row = runner.execute_run(run, tmp_path / "direct", model)
+    assert f"{row['e_rms_pct']:.4f}" == f"{s_ilc.loc['v000', 'e_rms_pct']:.4f}"  # as written
+    assert (tmp_path / "direct" / "v000" / "data.csv").read_bytes() == \
+        (tmp_path / "ilc" / "v000" / "data.csv").read_bytes()

@@ -26,8 +26,8 @@ import numpy as np
 
 from hystctl.errors import DataError, HystctlError, InputError, SpecError
 
-__all__ = ["learning_stage", "starting_table", "read_table", "check_run", "one_period",
-           "TABLE_FILE", "LEARNING_FILE"]
+__all__ = ["learning_stage", "learn_table", "starting_table", "read_table", "check_run",
+           "one_period", "TABLE_FILE", "LEARNING_FILE"]
 
 TABLE_FILE = "ilc_table.csv"
 LEARNING_FILE = "learning.csv"
@@ -159,27 +159,59 @@ def learning_stage(plant, ilc, r: np.ndarray, spec, run, state, folder: Path):
     info : dict
         For ``meta.json``: the law and its bound, e_rms per iteration, the files.
     """
-    from hystctl.learning.design import design
-    from hystctl.learning.iterate import learn
-    from hystctl.loop import LoopState
     from hystctl.runs import DataWriter
 
-    r = np.asarray(r, dtype=float)
-    r_period = one_period(r, spec.frequency, spec.dt)
-    n = r_period.size
-    starting_table(ilc, r_period, spec.dt, run.folder)
-    d = None
-    if ilc.iterations > 0:
-        d = design(plant, ilc, n, spec.dt,
-                   output_range=(float(r_period.min()), float(r_period.max())))
-    res = learn(plant, ilc, None if d is None else d.law, r_period, spec.dt, seed=run.seed,
-                state=state)
+    state, info, res = learn_table(plant, ilc, r, spec, state, seed=run.seed,
+                                   search=run.folder)
+    n = res.table.size
+    r_period = one_period(np.asarray(r, dtype=float), spec.frequency, spec.dt)
     folder = Path(folder)
     with DataWriter(folder / TABLE_FILE, ("t", "r", "u_ilc")) as w:
         w.append({"t": np.arange(n) * spec.dt, "r": r_period, "u_ilc": res.table})
     df = res.to_pandas()
     with DataWriter(folder / LEARNING_FILE, tuple(df.columns)) as w:
         w.append({c: df[c].to_numpy(dtype=float) for c in df.columns})
+    info.update(table_file=TABLE_FILE, learning_file=LEARNING_FILE)
+    return state, info
+
+
+def learn_table(plant, ilc, r: np.ndarray, spec, state, *, seed: int,
+                search: Path | None = None):
+    """:func:`learning_stage` without its files: the table learned (or set, with
+    ``iterations: 0``) on ``plant``, for the runner and for a Monte-Carlo variation alike.
+
+    Parameters
+    ----------
+    plant, ilc, r, spec, state
+        As :func:`learning_stage`.
+    seed : int
+        The noise seed of the iterations and of the recorded run after them.
+    search : Path, optional
+        The folder a relative ``table:`` is found from (the spec's).
+
+    Returns
+    -------
+    state : LoopState
+        Where the recorded run starts (sample 0, ``seed``).
+    info : dict
+        For ``meta.json`` (the law, e_rms per iteration, the best iteration, ...).
+    result
+        The learning result (``table``, ``to_pandas()``).
+    """
+    from hystctl.learning.design import design
+    from hystctl.learning.iterate import learn
+    from hystctl.loop import LoopState
+
+    r = np.asarray(r, dtype=float)
+    r_period = one_period(r, spec.frequency, spec.dt)
+    n = r_period.size
+    starting_table(ilc, r_period, spec.dt, search)
+    d = None
+    if ilc.iterations > 0:
+        d = design(plant, ilc, n, spec.dt,
+                   output_range=(float(r_period.min()), float(r_period.max())))
+    res = learn(plant, ilc, None if d is None else d.law, r_period, spec.dt, seed=seed,
+                state=state)
     st = res.state
     best_j, best = res.best()
     info = {
@@ -192,10 +224,8 @@ def learning_stage(plant, ilc, r: np.ndarray, spec, run, state, folder: Path):
         "best_iteration": best_j,
         "best_e_rms_pct": best,
         "noise_floor_pct": res.noise_floor_pct,
-        "table_file": TABLE_FILE,
-        "learning_file": LEARNING_FILE,
         "started_from": ilc.table_file,
         "note": "e_rms of the last period of each iteration; the recorded run replays the "
                 "last table, fixed",
     }
-    return LoopState(st.plant, st.controller, 0, int(run.seed), st.u_last), info
+    return LoopState(st.plant, st.controller, 0, int(seed), st.u_last), info, res
