@@ -31,10 +31,11 @@ __all__ = [
     "plant_limits",
     "to_plant_units",
     "signal_units",
+    "params_of",
 ]
 
 
-def _params_of(cls) -> list[str] | None:
+def params_of(cls) -> list[str] | None:
     """Constructor parameter names of ``cls`` (None: it takes ``**kwargs``)."""
     if dataclasses.is_dataclass(cls):
         return [f.name for f in dataclasses.fields(cls) if f.init]
@@ -49,7 +50,7 @@ def _params_of(cls) -> list[str] | None:
 
 
 def _construct(cls, params: dict[str, Any], *, where: str, what: str, kind: str):
-    names = _params_of(cls)
+    names = params_of(cls)
     if names is not None:
         unknown = sorted(set(params) - set(names))
         if unknown:
@@ -99,7 +100,7 @@ def build_plant(plant_spec, *, where: str = "plant", limits=None, search: Path |
 
     cls = plant_class(plant_spec, where=where, search=search)
     params = dict(plant_spec.params)
-    names = _params_of(cls)
+    names = params_of(cls)
     try:
         if names is not None and "model" in names and isinstance(params.get("model"), dict):
             params["model"] = model_from_dict(params["model"], source=f"{where} plant.params.model")
@@ -203,7 +204,7 @@ def build_controller(ctrl_spec, *, model, plant, dt: float, limits, where: str =
     cls = controller_class(ctrl_spec, where=where, search=search)
     if ctrl_spec.kind == PYTHON_KIND:
         params = dict(ctrl_spec.params)
-        names = _params_of(cls)
+        names = params_of(cls)
         for key, value in (("dt", dt), ("limits", limits)):
             if names is None or key in names:
                 params.setdefault(key, value)

@@ -47,8 +47,6 @@ wide normal) is reported with the variation and its values.
 from __future__ import annotations
 
 import copy
-import dataclasses
-import inspect
 import math
 import zlib
 from dataclasses import dataclass, field
@@ -270,20 +268,6 @@ def _nominal(params: dict, plant, keys: tuple[str, ...]):
     return _as_data(node)
 
 
-def _plant_params(cls) -> list[str] | None:
-    """The constructor parameters of a plant class (None: it takes ``**kwargs``)."""
-    if dataclasses.is_dataclass(cls):
-        return [f.name for f in dataclasses.fields(cls) if f.init]
-    try:
-        sig = inspect.signature(cls)
-    except (TypeError, ValueError):
-        return None
-    if any(p.kind is p.VAR_KEYWORD for p in sig.parameters.values()):
-        return None
-    return [n for n, p in sig.parameters.items()
-            if p.kind in (p.POSITIONAL_OR_KEYWORD, p.KEYWORD_ONLY)]
-
-
 def _is_number(v: Any) -> bool:
     return isinstance(v, int | float | np.number) and not isinstance(v, bool)
 
@@ -342,7 +326,7 @@ def _check_path(d: Draw, plant_spec, plant, kind: str) -> int | None:
     """Check a draw against the nominal plant; the length of a list parameter, or None."""
     field_name = f"variations.draw.{d.path}"
     head = d.keys[0]
-    names = _plant_params(type(plant))
+    names = builders.params_of(type(plant))
     if names is not None and head not in names:
         raise SpecError(f"{d.where}: {field_name}: plant {kind} has no parameter {head!r}; "
                         f"its parameters: {', '.join(names)}")

@@ -13,6 +13,7 @@ from hystctl.identify.initial import CONVENTIONS, estimate_state, forgotten, ope
 from hystctl.identify.prediction import check_warmup
 from hystctl.identify.regressors import design, layout, n_parameters
 from hystctl.identify.result import FitResult, errors
+from hystctl.identify.signals import signal_array
 from hystctl.identify.streaming import SampleError, magnitude_limit, overflow_error
 from hystctl.identify.thresholds import operator_kind, uniform_thresholds
 from hystctl.limits import LIMITS, limit
@@ -40,20 +41,8 @@ ESTIMATE_ROUNDS = 4
 DEFAULT_STARTS = {"lsq": 1, "varpro": 1, "multistart": 10}
 
 
-def _signal(u, name: str) -> np.ndarray:
-    try:
-        a = np.asarray(u, dtype=float)
-    except (TypeError, ValueError):
-        raise InputError(f"{name}: expected a sequence of numbers") from None
-    if a.ndim != 1 or a.size == 0:
-        raise InputError(f"{name}: expected a non-empty 1-D signal, got shape {a.shape}")
-    bad = np.flatnonzero(~np.isfinite(a))
-    if bad.size:
-        raise InputError(f"{name}: {bad.size} NaN or infinite value(s), first at sample "
-                         f"{bad[0]}; remove or interpolate them before fitting")
-    if not np.ptp(a) > 0.0:
-        raise InputError(f"{name}: the signal is constant; identification needs it to vary")
-    return np.ascontiguousarray(a)
+#: a fit's input or output, checked (:func:`hystctl.identify.signals.signal_array`)
+_signal = signal_array
 
 
 def _count(value, name: str, default: int) -> int:

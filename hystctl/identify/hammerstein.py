@@ -130,7 +130,7 @@ def fit_hammerstein(kind: str, u, y, dynamics, *, dt: float, thresholds=None,
     DataError
         A regressor of lower rank than its columns: the data do not support the order.
     """
-    from hystctl.identify.fitting import _signal
+    from hystctl.identify.signals import signal_array as _signal
 
     t0 = time.perf_counter()
     if kind not in ("pi", "mpim", "rdpi"):

@@ -14,10 +14,13 @@ import numpy as np
 
 from hystctl.errors import InputError
 
-__all__ = ["training_signals", "model_labels", "refuse", "count", "initial_ops", "state_name"]
+__all__ = ["signal_array", "training_signals", "model_labels", "refuse", "count", "initial_ops",
+           "state_name"]
 
 
-def _one(a, name: str) -> np.ndarray:
+def signal_array(a, name: str) -> np.ndarray:
+    """``a`` as a contiguous float signal for a fit: 1-D, non-empty, finite and varying
+    (``name`` in the messages: ``input``, ``output``)."""
     try:
         x = np.asarray(a, dtype=float)
     except (TypeError, ValueError):
@@ -41,8 +44,8 @@ def training_signals(u, y, *, min_samples: int = 10) -> tuple[np.ndarray, np.nda
     InputError
         Naming the signal and what is wrong.
     """
-    u = _one(u, "input")
-    y = _one(y, "output")
+    u = signal_array(u, "input")
+    y = signal_array(y, "output")
     if u.size != y.size:
         raise InputError(f"input/output: lengths differ ({u.size} input samples, {y.size} "
                          "output samples); they must be sampled together")
