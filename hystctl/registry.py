@@ -237,6 +237,8 @@ PLANTS.add("piezo_twin", "hystctl.plants.piezo_twin:PiezoTwin",
            "simulated piezo stack of the piezo paper: voltage u and load F (Bouc-Wen, mode, noise)")
 PLANTS.add("hysteresis_twin", "hystctl.plants.hysteresis_twin:HysteresisTwin",
            "a rate-independent hysteresis model as the physics (gpi, preisach, bouc_wen, pi)")
+PLANTS.add("oscillator_twin", "hystctl.plants.oscillator_twin:OscillatorTwin",
+           "a Bouc-Wen oscillator (hysteresis inside a mass-spring-damper) as the physics")
 PLANTS.add("replay", "hystctl.plants.replay:Replay",
            "a recorded run (input and output columns of a data file) played back, open loop")
 PLANTS.add("rig", "hystctl.plants.rig:RigPlant",
@@ -278,6 +280,8 @@ MODELS.add("preisach", "hystctl.models.preisach:PreisachModel",
            "discrete Preisach: relay hysterons on a triangular grid, NNLS weights", "fit")
 MODELS.add("bouc_wen", "hystctl.models.bouc_wen:BoucWenModel",
            "Bouc-Wen, rate-independent normalized form (or the classical one)", "fit")
+MODELS.add("bouc_wen_oscillator", "hystctl.models.bouc_wen_oscillator:BoucWenOscillator",
+           "Bouc-Wen hysteresis inside a mass-spring-damper (benchmark or piezo form)", "fit")
 MODELS.add("inverse", "hystctl.inverse.model:InverseModel",
            "the inverse of another model (numerical or analytic)")
 MODELS.add("coupling", "hystctl.models.network:CouplingNetwork",

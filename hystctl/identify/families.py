@@ -11,6 +11,9 @@ kind          fitter                                            options
                                                                 ``input_range``,
                                                                 ``smoothness``, ``transition``
 ``bouc_wen``  :func:`hystctl.identify.bouc_wen.fit_bouc_wen`    ``n``, ``substeps``, ``form``
+``bouc_wen_oscillator``  :func:`~hystctl.identify.bouc_wen_oscillator.fit_bouc_wen_oscillator`
+              ``form``, ``substeps``, ``interpolation``, ``output_filter``, ``beta``, ``m``,
+              ``fix_nu``, ``short``, ``start`` (output error; needs ``dt``)
 ============  ================================================  ==============================
 
 Each fitter lives in its own module, imported when its kind is first fitted.
@@ -30,6 +33,7 @@ FITTERS: dict[str, str] = {
     "gpi": "hystctl.identify.gpi:fit_gpi",
     "preisach": "hystctl.identify.preisach:fit_preisach",
     "bouc_wen": "hystctl.identify.bouc_wen:fit_bouc_wen",
+    "bouc_wen_oscillator": "hystctl.identify.bouc_wen_oscillator:fit_bouc_wen_oscillator",
 }
 
 
@@ -74,6 +78,10 @@ def fit_family(kind: str, u, y, *, thresholds=None, n_operators=None, method="ls
     elif kind == "bouc_wen":
         kw.update(thresholds=thresholds, n_operators=n_operators, constraint=constraint,
                   n_starts=n_starts, max_iter=max_iter, seed=seed, dt=dt)
+    elif kind == "bouc_wen_oscillator":
+        kw.update(thresholds=thresholds, n_operators=n_operators, constraint=constraint,
+                  n_starts=n_starts, max_iter=None if max_iter == 1000 else max_iter,
+                  seed=seed, dt=dt)
     else:
         raise InputError(f"kind: {kind!r} is not a family of {', '.join(FITTERS)}")
     clash = sorted(set(opts) & set(kw))

@@ -10,6 +10,7 @@
 :class:`GPIModel`         generalized (asymmetric) PI: plays + polynomial input term
 :class:`PreisachModel`    discrete Preisach: relay hysterons on a triangular grid
 :class:`BoucWenModel`     Bouc–Wen, rate-independent normalized (or classical) form
+:class:`BoucWenOscillator` Bouc–Wen hysteresis inside a mass-spring-damper (dynamic)
 ========================  ========================================================
 
 The kinds are listed once, in :data:`hystctl.registry.MODELS`; the inverse of a model is
@@ -19,6 +20,7 @@ written by :mod:`hystctl.modelfile` (I/O sits at the edge, not here).
 
 from hystctl.models.base import HysteresisModel, Signal
 from hystctl.models.bouc_wen import BoucWenModel
+from hystctl.models.bouc_wen_oscillator import BoucWenOscillator
 from hystctl.models.crpi import CRPIModel
 from hystctl.models.gpi import GPIModel
 from hystctl.models.mpim import MPIM, TABLE_I
@@ -38,5 +40,6 @@ __all__ = [
     "GPIModel",
     "PreisachModel",
     "BoucWenModel",
+    "BoucWenOscillator",
     "TABLE_I",
 ]
