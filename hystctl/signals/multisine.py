@@ -60,10 +60,11 @@ def random_phase_multisine(n_period: int, fs: float, f_min: float, f_max: float,
     return np.tile(u, periods)
 
 
-def linear_sweep(duration: float, fs: float, f0: float, f1: float, amplitude: float,
-                 *, up: int = 1) -> np.ndarray:
-    """``amplitude sin(2 pi (f0 t + (f1 - f0) t^2 / (2 duration)))`` on the fine grid,
-    ``round(duration fs) * up`` points from ``t = 0``."""
-    n = int(round(duration * fs)) * up
-    t = np.arange(n) / (fs * up)
+def linear_sweep(n: int, fs: float, f0: float, f1: float, amplitude: float, *,
+                 duration: float | None = None, up: int = 1) -> np.ndarray:
+    """``amplitude sin(2 pi (f0 t + (f1 - f0) t^2 / (2 duration)))`` at ``n * up`` points of
+    the fine grid ``fs * up`` from ``t = 0``; the frequency reaches ``f1`` at ``duration``
+    (default ``n / fs``; a longer record runs past it)."""
+    duration = n / fs if duration is None else float(duration)
+    t = np.arange(int(n) * up) / (fs * up)
     return amplitude * np.sin(2.0 * np.pi * (f0 * t + 0.5 * (f1 - f0) * t * t / duration))
