@@ -198,3 +198,23 @@ def test_identify_and_predict_on_the_command_line(tmp_path):
                               str(tmp_path / "m2.yaml"), "--sample-rate", "750",
                               "--operators", "3"])
     assert res.exit_code == 2 and "operators" in res.output
+
+
+def test_flat_feedforward_tracks_on_the_twin():
+    """Eq. F1 on the benchmark system (the twin holds the command over each sample): a 1 mm
+    sine from rest at 5 and 20 Hz is tracked to the error of holding the force over a sample
+    (about (omega Ts)^2 / 12 of the amplitude), 700x and 150x below the static compensation
+    u = (k + alpha) r."""
+    from hystctl.inverse.bouc_wen_oscillator import flat_feedforward
+
+    model = BoucWenOscillator(substeps=20)
+    twin = OscillatorTwin(model=model, u_min=-1000.0, u_max=1000.0)
+    t = np.arange(2250) * DT
+    for f, bound in ((5.0, 3e-7), (20.0, 2e-6)):
+        r = 1e-3 * np.sin(2 * np.pi * f * t) * (1 - np.exp(-t / 0.2)) ** 3
+        y, _ = twin.respond(flat_feedforward(model, r, DT), DT)
+        y_static, _ = twin.respond((model.k + model.alpha) * r, DT)
+        e = np.sqrt(np.mean((y[1:] - r[1:]) ** 2))
+        assert e < bound and e < np.sqrt(np.mean((y_static - r) ** 2)) / 100.0, (f, e)
+    with pytest.raises(InputError, match="benchmark form"):
+        flat_feedforward(BoucWenOscillator(form="piezo"), np.zeros(10), DT)

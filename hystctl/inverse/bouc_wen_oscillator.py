@@ -1,0 +1,106 @@
+"""Feedforward of a Bouc–Wen oscillator: the hysteresis inverse inside a dynamic inversion.
+
+In the benchmark form (:mod:`hystctl.models.bouc_wen_oscillator`, eqs. O1-O2) the
+displacement is a *flat output*: along a desired path ``x = r(t)`` the restoring force obeys
+(O2) with ``x' = r'``, which is rate independent, ``dz/dx = alpha - beta (gamma sgn(r')
+|z|^(nu-1) z + delta |z|^nu)``, so ``z`` follows from the path alone, and (O1) gives the force
+that produces it::
+
+    u(t) = m r'' + c r' + k r + z[r](t)                                            (F1)
+
+No zero dynamics are left to go unstable (the model's only internal state is ``z``, bounded
+along any bounded path), so the inverse is exact and stable for every reference the model can
+follow. Discretely, the reference samples are upsampled band-limited to the integration grid
+(``fine_input``), ``r'`` and ``r''`` taken by central differences there, ``z`` integrated in
+``x`` by RK4 over each fine step (four steps), and the held command ``u(k)`` is the mean of
+(F1) over ``[t_k, t_{k+1})``: the sample's command reaches the output at ``t_{k+1}``, so the
+reference is needed one sample ahead (preview 1) and the whole record is known in advance
+(an offline feedforward of a planned trajectory). The twin then tracks ``r`` to the error of
+holding ``u`` over a sample (``O(Ts^2)`` in the acceleration term).
+
+The piezo form (O3-O4) is flat too, but its inversion needs the static Bouc–Wen inverse per
+sample; it is not offered here.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from numba import njit
+
+from hystctl.errors import InputError
+from hystctl.models.bouc_wen_oscillator import BoucWenOscillator, fine_input
+
+__all__ = ["flat_feedforward"]
+
+
+@njit(cache=True)
+def _z_along(rf, p, z0):
+    """``z`` at every fine point along ``x = rf`` (eq. O2 in ``x``, RK4, 4 steps per point)."""
+    alpha, beta, gamma, delta, nu = p[3], p[4], p[5], p[6], p[7]
+    out = np.empty(rf.shape[0])
+    z = z0
+    out[0] = z
+    for i in range(1, rf.shape[0]):
+        dx = rf[i] - rf[i - 1]
+        if dx != 0.0:
+            s = 1.0 if dx > 0.0 else -1.0
+            hh = dx / 4.0
+            for _ in range(4):
+                q = z
+                k1 = alpha - beta * (gamma * s * abs(q) ** (nu - 1.0) * q + delta * abs(q) ** nu)
+                q = z + 0.5 * hh * k1
+                k2 = alpha - beta * (gamma * s * abs(q) ** (nu - 1.0) * q + delta * abs(q) ** nu)
+                q = z + 0.5 * hh * k2
+                k3 = alpha - beta * (gamma * s * abs(q) ** (nu - 1.0) * q + delta * abs(q) ** nu)
+                q = z + hh * k3
+                k4 = alpha - beta * (gamma * s * abs(q) ** (nu - 1.0) * q + delta * abs(q) ** nu)
+                z = z + hh * (k1 + 2.0 * k2 + 2.0 * k3 + k4) / 6.0
+        out[i] = z
+    return out
+
+
+def flat_feedforward(model: BoucWenOscillator, r, dt: float, *, z0: float = 0.0) -> np.ndarray:
+    """The held force that makes ``model`` follow ``r`` (module docstring, eq. F1).
+
+    Parameters
+    ----------
+    model : BoucWenOscillator
+        Benchmark form.
+    r : array_like, shape (n,)
+        Desired displacement at the samples [m]; ``r[0]`` should be the state at rest (the
+        first samples of a run from rest start at 0).
+    dt : float
+        Sample time [s].
+    z0 : float
+        Restoring force at ``t_0`` [N] (0 at rest).
+
+    Returns
+    -------
+    u : ndarray, shape (n,)
+        ``u(k)`` to hold over ``[t_k, t_{k+1})``; ``x(t_{k+1})`` then follows ``r(k+1)``.
+
+    Raises
+    ------
+    InputError
+        The piezo form, or a reference that is not finite.
+    """
+    if model.form != "benchmark":
+        raise InputError("flat_feedforward: only the benchmark form is inverted here (the "
+                         "piezo form needs the static Bouc-Wen inverse per sample)")
+    r = np.ascontiguousarray(r, dtype=float)
+    if r.ndim != 1 or r.size < 3 or not np.all(np.isfinite(r)):
+        raise InputError("flat_feedforward: the reference must be 1-D, finite, >= 3 samples")
+    N = model.substeps
+    h = dt / N
+    rf = fine_input(r, N, "bandlimited" if N > 1 else "linear")
+    ext = np.concatenate([[2 * rf[0] - rf[1]], rf, [2 * rf[-1] - rf[-2]]])
+    v = (ext[2:] - ext[:-2]) / (2.0 * h)
+    a = (ext[2:] - 2.0 * ext[1:-1] + ext[:-2]) / (h * h)
+    z = _z_along(rf, model.params(), float(z0))
+    uc = model.m * a + model.c * v + model.k * rf + z
+    # mean over each sample's interval (trapezoid over its N + 1 fine points)
+    seg = uc[: r.size * N + 1]
+    w = np.full(N + 1, 1.0 / N)
+    w[0] = w[-1] = 0.5 / N
+    idx = np.arange(r.size)[:, None] * N + np.arange(N + 1)[None, :]
+    return seg[idx] @ w
