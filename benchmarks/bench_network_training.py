@@ -6,7 +6,7 @@ coupling_data`, the same runs and seeds), trained on exactly as the stage trains
 sample, 6 hidden units, the stage's seed), by both methods of
 :func:`hystctl.identify.network.train_network`:
 
-* ``lbfgs``: scikit-learn's ``MLPRegressor(solver="lbfgs")`` until its tolerance;
+* ``lbfgs``: scipy's L-BFGS-B to the gradient tolerance, seeded restarts, Newton polish;
 * ``sdbp``: the paper's steepest descent (eq. 12, learning rate 0.01), 5000 epochs as the
   stage runs it, and again for as long as L-BFGS took (epochs from its measured rate): the
   error each method reaches in the same time.
@@ -41,7 +41,7 @@ def main() -> int:
     seed = derive_seed(loaded.spec.seed, 1)
     plant = builders.build_plant(loaded.spec.plant)
     (u, F, lam), _ = coupling_data(loaded, plant)  # (u(k), F(k)) -> lambda(k + 1)
-    train_network(u[:100], F[:100], lam[:100], max_iter=2)  # imports scikit-learn, untimed
+    train_network(u[:100], F[:100], lam[:100], max_iter=2)  # compiles the loss, untimed
     sl = slice(None, None, net.stride)
 
     def train(method, iters=None):

@@ -79,6 +79,10 @@ class NetworkSpec(_Strict):
     training: Literal["lbfgs", "sdbp"] = "lbfgs"
     compare: bool = Field(default=False, description="also train the other method, for the record")
     max_iter: int | None = Field(default=None, ge=1)
+    form: Literal["product", "plain"] = Field(
+        default="product", description="product: lambda = 0 when u = 0 or F = 0 (the paper's "
+        "definition); plain: eq. 8 as printed (hystctl.models.network)")
+    restarts: int = Field(default=6, ge=1, le=64, description="seeded L-BFGS restarts")
     sdbp_epochs: int = Field(default=5000, ge=1)
     stride: int = Field(default=4, ge=1, description="every stride-th sample is trained on")
 
@@ -274,7 +278,8 @@ def identify_crpi(loaded, *, plant=None, out: Path | None = None):
             it = net_spec.sdbp_epochs if it is None else it
         trained[method] = train_network(cu[sl], cf[sl], cl[sl], n_hidden=net_spec.hidden,
                                         method=method, seed=derive_seed(spec.seed, 1),
-                                        max_iter=it, output=lam_sig)
+                                        max_iter=it, form=net_spec.form,
+                                        restarts=net_spec.restarts, output=lam_sig)
         res = trained[method]
         e_all = np.abs(res.model_.predict(np.column_stack([cu, cf]))[0] - cl)
         info[f"network_{method}"] = {**res.to_dict(), "rms_all": float(np.sqrt(np.mean(

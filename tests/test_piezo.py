@@ -51,16 +51,96 @@ def test_network_shape_mismatch_is_one_clear_error(tmp_path):
 
 
 def test_training_recovers_a_planted_network_both_methods():
+    # eq. 8 as printed (plain form): L-BFGS recovers a planted network's map; the paper's
+    # steepest descent, at its learning rate, is far behind after the same data
     planted = _net(3)
     rng = np.random.default_rng(1)
     u, F = rng.uniform(0, 100, 3000), rng.uniform(-60, 60, 3000)
     y = planted.predict(np.column_stack([u, F]))[0]
-    fast = train_network(u, F, y, n_hidden=4, method="lbfgs", seed=2)
-    slow = train_network(u, F, y, n_hidden=4, method="sdbp", seed=2, max_iter=300)
+    fast = train_network(u, F, y, n_hidden=4, method="lbfgs", seed=2, form="plain")
+    slow = train_network(u, F, y, n_hidden=4, method="sdbp", seed=2, max_iter=300,
+                         form="plain")
     span = np.ptp(y)
     assert fast.rms < 5e-3 * span
+    assert fast.converged and fast.grad_max < 1e-9
     assert slow.mse_scaled > fast.mse_scaled  # lr 0.01 steepest descent is far slower
     assert slow.iterations == 300
+
+
+def _product_net(seed=0):
+    rng = np.random.default_rng(seed)
+    return CouplingNetwork(w_in=rng.normal(size=(3, 2)), b_in=rng.normal(size=3),
+                           w_out=0.5 * rng.normal(size=3), b_out=0.2,
+                           input_offset=[20, 0], input_scale=[60, 80], output_scale=0.3,
+                           form="product", product_scale=[80, 80])
+
+
+def test_product_form_is_zero_on_both_axes_and_matches_its_compiled_step():
+    from hystctl.models.network import network_eval, network_eval_du, network_eval_py
+
+    net = _product_net()
+    u = np.linspace(-40, 80, 13)
+    zeros = np.zeros_like(u)
+    # the paper's definition lambda = z(u, F) - z(u, 0) - z(0, F): exactly 0 on both axes
+    assert np.all(net.predict(np.column_stack([u, zeros]))[0] == 0.0)
+    assert np.all(net.predict(np.column_stack([zeros, u]))[0] == 0.0)
+    # the formula of the module docstring, written out
+    x = np.column_stack([u, np.linspace(-70, 70, 13)])
+    xs = (x - net.input_offset) / net.input_scale
+    n = (1 / (1 + np.exp(-(xs @ net.w_in.T + net.b_in)))) @ net.w_out + net.b_out
+    ref = n * net.output_scale * (x[:, 0] / 80) * (x[:, 1] / 80)
+    assert np.max(np.abs(net.predict(x)[0] - ref)) < 1e-14
+    coef = net.loop_coefficients()
+    for (ui, fi), r in zip(x, ref, strict=True):
+        assert abs(network_eval(ui, fi, *coef) - r) < 1e-13
+        assert abs(network_eval_py(ui, fi, *coef) - r) < 1e-13
+        lam, der = network_eval_du(ui, fi, *coef)
+        h = 1e-5
+        fd = (network_eval_py(ui + h, fi, *coef) - network_eval_py(ui - h, fi, *coef)) / (2 * h)
+        assert abs(lam - r) < 1e-13 and abs(der - fd) < 1e-8
+    back = model_from_dict(net.to_dict())
+    assert back.form == "product" and np.array_equal(back.predict(x)[0], net.predict(x)[0])
+
+
+def test_product_form_training_recovers_a_planted_coupling():
+    planted = _product_net(2)
+    rng = np.random.default_rng(5)
+    u, F = rng.uniform(-60, 80, 2000), rng.uniform(-80, 80, 2000)
+    y = planted.predict(np.column_stack([u, F]))[0]
+    res = train_network(u, F, y, n_hidden=3, seed=1)
+    assert res.model_.form == "product" and res.converged
+    assert res.rms < 5e-3 * np.ptp(y)  # the bound of the plain form's recovery test
+    # the same data and seed give the same network, bit for bit
+    again = train_network(u, F, y, n_hidden=3, seed=1)
+    assert np.array_equal(again.model_.w_in, res.model_.w_in)
+
+
+def test_network_training_does_not_depend_on_the_blas_kernel(tmp_path):
+    # the training is run to the minimum itself (gradient tolerance, then Newton steps), so two
+    # OpenBLAS kernels with different rounding (FMA or not) give the same network
+    import json
+    import subprocess
+    import sys
+
+    code = (
+        "import json, numpy as np\n"
+        "from hystctl.identify.network import train_network\n"
+        "rng = np.random.default_rng(7)\n"
+        "u, F = rng.uniform(-50, 50, 800), rng.uniform(-90, 90, 800)\n"
+        "y = -2e-4 * u * F * (1 + 0.01 * u) + 0.01 * rng.normal(size=800)\n"
+        "r = train_network(u, F, y, n_hidden=6, seed=3)\n"
+        "g = np.column_stack([np.linspace(-50, 50, 9), np.linspace(-90, 90, 9)])\n"
+        "print(json.dumps([float(v) for v in r.model_.predict(g)[0]] + [r.grad_max]))\n"
+    )
+    out = {}
+    for kernel in ("Haswell", "Sandybridge"):
+        env = {**os.environ, "OPENBLAS_CORETYPE": kernel, "OPENBLAS_NUM_THREADS": "1"}
+        done = subprocess.run([sys.executable, "-c", code], env=env, capture_output=True,
+                              text=True, timeout=300, check=True)
+        out[kernel] = np.array(json.loads(done.stdout.strip().splitlines()[-1]))
+    a, b = out["Haswell"], out["Sandybridge"]
+    assert a[-1] < 1e-9 and b[-1] < 1e-9
+    assert np.max(np.abs(a[:-1] - b[:-1])) <= 1e-9 * np.max(np.abs(a[:-1]))
 
 
 def test_analytic_step_equals_the_existing_rdpi_inverse():

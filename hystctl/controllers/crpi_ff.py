@@ -128,6 +128,8 @@ class CRPIParams(NamedTuple):
     net_c: np.ndarray
     net_w: np.ndarray
     net_d: float
+    net_kp: float
+    net_kb: float
     gain: float  # the linear baseline's paper_um / V
 
 
@@ -164,18 +166,19 @@ def crpi_ff_step(ref, k, y, state, p, out):
         z2 = -rdpi_forward_step(f, state, o2, p[11], p[12], p[13], p[14], dt, p[15])
     u_prev = state[p[24]]
     if p[3] == 2:
-        u = zd / p[30]
+        u = zd / p[32]
     elif p[3] == 0:
         lam = 0.0
         if p[18]:
-            lam = network_eval(u_prev, f, p[25], p[26], p[27], p[28], p[29])
+            lam = network_eval(u_prev, f, p[25], p[26], p[27], p[28], p[29], p[30], p[31])
         u = rdpi_inverse_step(zd - z2 - lam, state, 0, p[4], p[5], p[6], p[7], dt, p[8],
                               p[9], p[10])
         if u != u:
             u = u_prev
     else:
         u = crpi_solve_u(zd - z2, f, u_prev, state, 0, p[4], p[5], p[6], p[7], dt, p[8],
-                         p[9], p[10], p[25], p[26], p[27], p[28], p[29], p[18], p[19], p[20])
+                         p[9], p[10], p[25], p[26], p[27], p[28], p[29], p[30], p[31], p[18],
+                         p[19], p[20])
     u = min(max(u, p[19]), p[20])
     state[p[24]] = u
     out[0] = u
@@ -349,7 +352,7 @@ class CRPICompensator(Controller):
                              "hystctl.loop.simulate (or call bind_plant(plant) first)")
         st = self._state
         zd = float(np.ravel(r)[0])
-        net = (p.net_a, p.net_b, p.net_c, p.net_w, p.net_d)
+        net = (p.net_a, p.net_b, p.net_c, p.net_w, p.net_d, p.net_kp, p.net_kb)
         if p.rho > 0.0:
             # eq. 15 on -H2: the load whose model displacement is z_2 = rho z_d
             f = rdpi_inverse_step_py(-p.rho * zd, st, p.o2, p.r2, p.k2n, p.a2n, p.b2n, p.dt,

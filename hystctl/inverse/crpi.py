@@ -151,7 +151,7 @@ def rdpi_inverse_step(z, st, o, r, k, a, bias, dt, alpha, r0, w0):
 
 @njit(inline="always", cache=True)
 def crpi_solve_u(target, f, guess, st, o, r, k, a, bias, dt, alpha, r0, w0, na, nb, nc, nw, nd,
-                 use_net, u_lo, u_hi):
+                 nkp, nkb, use_net, u_lo, u_hi):
     """``u`` in ``[u_lo, u_hi]`` with ``H1[u] + lambda(u, f) = target`` exactly (docstring).
 
     The rate in ``H1``'s weights is the one the analytic inverse uses (the rate of the zero-rate
@@ -179,7 +179,7 @@ def crpi_solve_u(target, f, guess, st, o, r, k, a, bias, dt, alpha, r0, w0, na, 
             if p != s or r[i] == 0.0:
                 dg += w
         if use_net:
-            lam, dl = network_eval_du(u, f, na, nb, nc, nw, nd)
+            lam, dl = network_eval_du(u, f, na, nb, nc, nw, nd, nkp, nkb)
             g += lam
             dg += dl
         if g == 0.0:

@@ -8,26 +8,43 @@ and the output are scaled to [-1, 1] on the training data; the scaling is part o
 
     x_s = (x - input_offset) / input_scale              x = (u [V], F [N])
     a_j = 1 / (1 + exp(-(W x_s + b)_j))                  hidden layer, n units
-    lambda = (w . a + b_out) output_scale + output_offset    output units (paper_um)
+    N   = w . a + b_out                                  eq. 8's network, scaled output
+
+    form "plain"   (eq. 8 as printed):
+        lambda = N output_scale + output_offset
+    form "product" (the default of hystctl.identify.network):
+        lambda = (u / U) (F / P) N output_scale,  (U, P) = product_scale
+
+The paper defines the coupling as what the two inputs do together beyond what each does alone,
+``lambda = z(u, F) - z(u, 0) - z(0, F)``, so ``lambda(u, 0) = lambda(0, F) = 0``. The
+``product`` form has that zero built in: eq. 8's network times the bilinear factor ``u F``
+(scaled by ``U = max|u|`` and ``P = max|F|`` of the training data, so the factor lies in
+[-1, 1]). A network of the ``plain`` form trained only on coupled runs extrapolates wherever
+one input is 0 (the Fig. 8 run with ``F = 0`` evaluated it off its data); the ``product``
+form cannot.
 
 The network is static (no state): ``predict`` takes shape (n, 2), columns ``u`` and ``F``.
 Its forward pass for compiled code is :func:`network_eval` (plain coefficients, inlined; no
 library call per sample); :func:`network_eval_du` also gives ``d lambda / d u`` (the exact
 inverse's Newton step). Both take the coefficients with the scaling folded in
 (:meth:`CouplingNetwork.loop_coefficients`), the same function with two divisions and four
-multiplications fewer per sample::
+multiplications fewer per sample, for both forms::
 
-    lambda = d + sum_j w_j / (1 + exp(-(a_j u + b_j F + c_j)))
+    lambda = (d + sum_j w_j / (1 + exp(-(a_j u + b_j F + c_j)))) (k_p + k_b u F)
+
+with ``(k_p, k_b) = (1, 0)`` for the plain form and ``(0, output_scale / (U P))`` for the
+product form.
 
 Model file (kind ``coupling``)::
 
     kind: coupling
     inputs: [{name: u, unit: V}, {name: F, unit: N}]
     output: {name: lambda, unit: paper_um}
+    form: product                                                 # or plain (default)
     hidden: {weights: [[w11, w21], ...], biases: [b1, ...]}      # n rows of 2
     output_layer: {weights: [w1, ...], bias: b}                   # n values
     scaling: {input_offset: [u0, F0], input_scale: [su, sF], output_offset: y0,
-              output_scale: sy}
+              output_scale: sy, product_scale: [U, P]}            # product: y0 = 0
 """
 
 from __future__ import annotations
@@ -43,21 +60,24 @@ from pydantic import BaseModel, ConfigDict, Field, model_validator
 from hystctl.errors import InputError
 from hystctl.models.base import HysteresisModel, Signal, SignalSchema
 
-__all__ = ["CouplingNetwork", "network_eval", "network_eval_du", "network_eval_py"]
+__all__ = ["CouplingNetwork", "network_eval", "network_eval_du", "network_eval_py", "FORMS"]
+
+#: the network's forms (module docstring)
+FORMS = ("plain", "product")
 
 
 @njit(inline="always", cache=True)
-def network_eval(u, f, a, b, c, w, d):
+def network_eval(u, f, a, b, c, w, d, kp, kb):
     """Eq. 8 at one sample: ``lambda(u, F)`` in output units; coefficients as
     :meth:`CouplingNetwork.loop_coefficients` (module docstring)."""
     acc = d
     for j in range(a.shape[0]):
         acc += w[j] / (1.0 + math.exp(-(a[j] * u + b[j] * f + c[j])))
-    return acc
+    return acc * (kp + kb * u * f)
 
 
 @njit(inline="always", cache=True)
-def network_eval_du(u, f, a, b, c, w, d):
+def network_eval_du(u, f, a, b, c, w, d, kp, kb):
     """``(lambda, d lambda / d u)`` at one sample."""
     acc = d
     der = 0.0
@@ -65,15 +85,16 @@ def network_eval_du(u, f, a, b, c, w, d):
         s = 1.0 / (1.0 + math.exp(-(a[j] * u + b[j] * f + c[j])))
         acc += w[j] * s
         der += w[j] * s * (1.0 - s) * a[j]
-    return acc, der
+    m = kp + kb * u * f
+    return acc * m, der * m + acc * kb * f
 
 
-def network_eval_py(u, f, a, b, c, w, d) -> float:
+def network_eval_py(u, f, a, b, c, w, d, kp, kb) -> float:
     """:func:`network_eval` in plain Python (the controllers' Python steps)."""
     acc = d
     for j in range(len(a)):
         acc += w[j] / (1.0 + math.exp(-(a[j] * u + b[j] * f + c[j])))
-    return acc
+    return acc * (kp + kb * u * f)
 
 
 class _Strict(BaseModel):
@@ -101,6 +122,8 @@ class ScalingSchema(_Strict):
     input_scale: list[float] = Field(default=[1.0, 1.0])
     output_offset: float = 0.0
     output_scale: float = 1.0
+    product_scale: list[float] | None = Field(
+        default=None, description="(U, P) of the product form: u / U and F / P in [-1, 1]")
 
 
 class CouplingSchema(_Strict):
@@ -113,6 +136,7 @@ class CouplingSchema(_Strict):
                                                                                 unit="N")])
     output: SignalSchema = SignalSchema(name="lambda")
     activation: Literal["logistic"] = "logistic"
+    form: Literal["plain", "product"] = "plain"
     hidden: HiddenSchema
     output_layer: OutputLayerSchema
     scaling: ScalingSchema = Field(default_factory=ScalingSchema)
@@ -141,6 +165,16 @@ class CouplingSchema(_Strict):
         sc = self.scaling
         if len(sc.input_offset) != n_in or len(sc.input_scale) != n_in:
             raise ValueError(f"scaling: input_offset and input_scale need {n_in} values each")
+        if self.form == "product":
+            if sc.product_scale is None or len(sc.product_scale) != n_in:
+                raise ValueError(f"scaling.product_scale: the product form needs {n_in} values "
+                                 "(U, P), the scales of u and F in its factor (u / U)(F / P)")
+            if sc.output_offset != 0.0:
+                raise ValueError("scaling.output_offset: must be 0 in the product form (lambda "
+                                 "is 0 when u = 0 or F = 0)")
+        elif sc.product_scale is not None:
+            raise ValueError("scaling.product_scale: only the product form has one (form: "
+                             "product)")
         return self
 
 
@@ -161,7 +195,11 @@ class CouplingNetwork(HysteresisModel):
     input_offset, input_scale : ndarray, shape (2,)
         ``x_s = (x - offset) / scale`` for ``x = (u [V], F [N])``.
     output_offset, output_scale : float
-        ``lambda = y_s * scale + offset`` in output units.
+        ``lambda = y_s * scale + offset`` in output units (offset 0 in the product form).
+    form : {"plain", "product"}
+        Eq. 8 as printed, or eq. 8 times ``(u / U)(F / P)`` (module docstring).
+    product_scale : ndarray, shape (2,)
+        ``(U, P)`` in V and N, the product form's scales.
     inputs : tuple of Signal
         ``(u, F)`` names and units.
     """
@@ -180,6 +218,8 @@ class CouplingNetwork(HysteresisModel):
     input_scale: np.ndarray = field(default_factory=lambda: np.ones(2))
     output_offset: float = 0.0
     output_scale: float = 1.0
+    form: str = "plain"
+    product_scale: np.ndarray = field(default_factory=lambda: np.ones(2))
     inputs: tuple[Signal, Signal] = (Signal("u", "V"), Signal("F", "N"))
 
     def __post_init__(self) -> None:
@@ -188,8 +228,13 @@ class CouplingNetwork(HysteresisModel):
         if self.w_in.shape[1] != 2:
             raise InputError(f"coupling.hidden.weights: expected rows of 2 values (u, F), got "
                              f"shape {self.w_in.shape}")
+        if self.form not in FORMS:
+            raise InputError(f"coupling.form: {self.form!r} is not valid; use "
+                             f"{', '.join(FORMS)}")
+        if self.product_scale is None:
+            self.product_scale = np.ones(2)
         for name, shape in (("b_in", (n,)), ("w_out", (n,)), ("input_offset", (2,)),
-                            ("input_scale", (2,))):
+                            ("input_scale", (2,)), ("product_scale", (2,))):
             v = np.ascontiguousarray(np.asarray(getattr(self, name), dtype=float).ravel())
             if v.shape != shape:
                 raise InputError(f"coupling.{name}: expected {shape[0]} values, got {v.size}")
@@ -197,12 +242,16 @@ class CouplingNetwork(HysteresisModel):
         self.b_out = float(self.b_out)
         self.output_offset = float(self.output_offset)
         self.output_scale = float(self.output_scale)
-        arrays = (self.w_in, self.b_in, self.w_out, self.input_offset, self.input_scale)
+        arrays = (self.w_in, self.b_in, self.w_out, self.input_offset, self.input_scale,
+                  self.product_scale)
         if not all(np.all(np.isfinite(a)) for a in arrays) or not np.isfinite(
                 [self.b_out, self.output_offset, self.output_scale]).all():
             raise InputError("coupling: every network coefficient must be a finite number")
-        if np.any(self.input_scale == 0) or self.output_scale == 0:
+        if np.any(self.input_scale == 0) or self.output_scale == 0 or np.any(
+                self.product_scale == 0):
             raise InputError("coupling.scaling: scales must be non-zero")
+        if self.form == "product" and self.output_offset != 0.0:
+            raise InputError("coupling.scaling.output_offset: must be 0 in the product form")
         self.thresholds = np.zeros(0)
         self.weights = np.zeros(0)
         if self.direction != "forward":
@@ -220,7 +269,10 @@ class CouplingNetwork(HysteresisModel):
     def _predict(self, x, dt, state):
         xs = (x - self.input_offset) / self.input_scale
         a = 1.0 / (1.0 + np.exp(-(xs @ self.w_in.T + self.b_in)))
-        return (a @ self.w_out + self.b_out) * self.output_scale + self.output_offset, state
+        n = (a @ self.w_out + self.b_out) * self.output_scale + self.output_offset
+        if self.form == "product":
+            n = n * (x[:, 0] / self.product_scale[0]) * (x[:, 1] / self.product_scale[1])
+        return n, state
 
     def params_tuple(self) -> tuple:
         """``(w_in, b_in, w_out, b_out, input_offset, input_scale, output_offset,
@@ -229,16 +281,25 @@ class CouplingNetwork(HysteresisModel):
                 self.input_scale, self.output_offset, self.output_scale)
 
     def loop_coefficients(self) -> tuple:
-        """``(a, b, c, w, d)``, the arguments of :func:`network_eval` after ``u, F``: the
-        scaling folded into the weights (``a_j = w_1j / s_u``, ``b_j = w_2j / s_F``, ``c_j =
-        b_j - a_j u_0 - b_j F_0``, ``w_j = w_j s_y``, ``d = b s_y + y_0``)."""
+        """``(a, b, c, w, d, k_p, k_b)``, the arguments of :func:`network_eval` after ``u, F``:
+        the scaling folded into the weights (``a_j = w_1j / s_u``, ``b_j = w_2j / s_F``,
+        ``c_j = b_j - a_j u_0 - b_j F_0``; plain form: ``w_j = w_j s_y``, ``d = b s_y + y_0``,
+        ``(k_p, k_b) = (1, 0)``; product form: ``w_j``, ``d = b``, ``(k_p, k_b) = (0, s_y /
+        (U P))``)."""
         (s_u, s_f), (u0, f0) = self.input_scale, self.input_offset
         a = np.ascontiguousarray(self.w_in[:, 0] / s_u)
         b = np.ascontiguousarray(self.w_in[:, 1] / s_f)
         c = np.ascontiguousarray(self.b_in - a * u0 - b * f0)
-        w = np.ascontiguousarray(self.w_out * self.output_scale)
-        d = float(self.b_out * self.output_scale + self.output_offset)
-        return a, b, c, w, d
+        if self.form == "product":
+            w = np.ascontiguousarray(self.w_out.copy())
+            d = float(self.b_out)
+            kp, kb = 0.0, float(self.output_scale / (self.product_scale[0]
+                                                     * self.product_scale[1]))
+        else:
+            w = np.ascontiguousarray(self.w_out * self.output_scale)
+            d = float(self.b_out * self.output_scale + self.output_offset)
+            kp, kb = 1.0, 0.0
+        return a, b, c, w, d, kp, kb
 
     def _params(self) -> dict[str, Any]:
         return {}
@@ -251,6 +312,7 @@ class CouplingNetwork(HysteresisModel):
             "inputs": [{"name": s.name, "unit": s.unit} for s in self.inputs],
             "output": {"name": self.output.name, "unit": self.output.unit},
             "activation": "logistic",
+            "form": self.form,
             "hidden": {"weights": self.w_in.tolist(), "biases": self.b_in.tolist()},
             "output_layer": {"weights": self.w_out.tolist(), "bias": self.b_out},
             "scaling": {"input_offset": self.input_offset.tolist(),
@@ -258,6 +320,8 @@ class CouplingNetwork(HysteresisModel):
                         "output_offset": self.output_offset,
                         "output_scale": self.output_scale},
         }
+        if self.form == "product":
+            d["scaling"]["product_scale"] = self.product_scale.tolist()
         if self.notes:
             d["notes"] = self.notes
         return d
@@ -270,6 +334,7 @@ class CouplingNetwork(HysteresisModel):
             w_out=spec.output_layer.weights, b_out=spec.output_layer.bias,
             input_offset=spec.scaling.input_offset, input_scale=spec.scaling.input_scale,
             output_offset=spec.scaling.output_offset, output_scale=spec.scaling.output_scale,
+            form=spec.form, product_scale=spec.scaling.product_scale,
             inputs=tuple(Signal(s.name, s.unit) for s in spec.inputs),
             output=Signal(spec.output.name, spec.output.unit), notes=spec.notes,
         )

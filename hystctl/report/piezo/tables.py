@@ -197,15 +197,19 @@ def _comp_blocks(t: pd.DataFrame) -> list[Block]:
                   "tab:piezo-compensation", d)]
 
 
-#: the section's tables. Tolerances in the columns' units (paper_um, V, %): the runs are
-#: seeded; they absorb rounding differences between machines (the network's L-BFGS included)
+#: the section's tables, with (atol, rtol) in the columns' units (paper_um, V, %). The runs are
+#: seeded and every fit is run to its minimum (the coupling network too:
+#: hystctl.identify.network), so two OpenBLAS kernels agree to about 1e-9 relative
+#: (tests/golden/README.md has the measured spread); the compensation table's errors come from
+#: the runs' summary.csv, written with 6 significant digits, so they are compared to one unit
+#: in that last digit.
 TABLES: tuple[TableDef, ...] = (
     TableDef("table2", table2, _table2_blocks, ("i",),
              {**{c: (1e-6, 1e-6) for c in ("ours_w", "ours_a", "table2_mode_w")},
               "ours_k": (1e-9, 1e-6), "table2_mode_err": (1e-6, 0.0)}),
     TableDef("table3", table3, _table3_blocks, ("case", "run", "model"),
-             {c: (1e-4, 1e-4) for c in ("max_err", "min_err", "mean_err")}),
+             {c: (1e-9, 1e-6) for c in ("max_err", "min_err", "mean_err")}),
     TableDef("compensation", compensation, _comp_blocks, ("controller",),
-             {c: (1e-4, 1e-4) for c in ("max_err", "mean_err", "reduction_max_pct",
+             {c: (1e-9, 1e-5) for c in ("max_err", "mean_err", "reduction_max_pct",
                                         "reduction_mean_pct")}),
 )
