@@ -30,10 +30,13 @@ Starting values
 1. A linear ARX(2, 2) fit ``y(k) = -a1 y(k-1) - a2 y(k-2) + b1 u(k-1) + b2 u(k-2)`` gives the
    small-signal mode (``omega_n``, ``zeta``) and static compliance: ``m``, ``c`` and the total
    stiffness ``K = k + alpha`` (the Bouc–Wen force starts as ``alpha x``).
-2. The loop's shape splits ``K``: ``alpha / K`` in {0.25, 0.5, 0.75} and the shape
-   ``(g, e)`` on a small grid are the starts of a multistart on a short leading part of the
-   record (the first ``short`` samples, continuation in record length); the best of them by
-   cost (ties by start index, so the choice is deterministic) is refined on the whole record.
+2. The loop's shape: ``alpha / K`` in {0.3, 0.5, 0.7} times ``(g, e)`` on a 3 x 4 grid
+   (``g`` in 0.25, 0.5, 1; ``e`` in -1, -0.5, 0, 0.5; jittered by 1 % from ``seed``) are 36
+   starts, screened by their cost on a leading part of the record (the first ``short``
+   samples, continuation in record length); local searches from the best :data:`N_LOCAL`
+   there; the best of those (ties by start index, so the choice is deterministic) is refined
+   on the whole record. Piezo form: ``alpha``, ``beta ptp(u)``, ``gamma / beta`` on a 3 x 3 x 3
+   grid, the mode from the ARX start.
 
 Convergence is to a tolerance (``ftol = xtol = 1e-12``, ``gtol = 1e-12``), never to an
 iteration cap: a search that stops on the evaluation limit raises

@@ -96,8 +96,13 @@ def _deriv(form, p, x, v, z, u, du):
     if form == 0:
         a = (u - c * v - k * x - z) / m
         az = abs(z)
-        dz = alpha * v - beta * (gamma * abs(v) * _pow_abs(az, nu - 1.0) * z
-                                 + delta * v * _pow_abs(az, nu))
+        if nu == 1.0:  # the benchmark's exponent: no power at all
+            dz = alpha * v - beta * (gamma * abs(v) * z + delta * v * az)
+        else:
+            zn = _pow_abs(az, nu)
+            # |z|^(nu-1) z = sgn(z) |z|^nu: one power per evaluation
+            dz = alpha * v - beta * (gamma * abs(v) * (zn if z >= 0.0 else -zn)
+                                     + delta * v * zn)
     else:
         a = (k * (d * u - z) - c * v - k * x) / m
         dz = alpha * d * du - beta * abs(du) * z - gamma * du * abs(z)
