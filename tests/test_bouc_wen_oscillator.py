@@ -216,5 +216,24 @@ def test_flat_feedforward_tracks_on_the_twin():
         y_static, _ = twin.respond((model.k + model.alpha) * r, DT)
         e = np.sqrt(np.mean((y[1:] - r[1:]) ** 2))
         assert e < bound and e < np.sqrt(np.mean((y_static - r) ** 2)) / 100.0, (f, e)
-    with pytest.raises(InputError, match="benchmark form"):
-        flat_feedforward(BoucWenOscillator(form="piezo"), np.zeros(10), DT)
+
+
+def test_flat_feedforward_of_the_piezo_form_beats_the_static_inverse():
+    """Piezo form (a 1.5 kHz mode, damping 0.1, sampled at 10 kHz): the per-sample exact
+    solve of ``d u - h(u) = w`` inside the inversion of the mode tracks a 100 and a 200 Hz
+    raised cosine of 10 units far better than the hysteresis inverse alone (which ignores the
+    mode: its error is the lag)."""
+    from hystctl.inverse.bouc_wen_oscillator import _piezo_inputs, flat_feedforward
+
+    dt = 1e-4
+    w = 2 * np.pi * 1500.0
+    model = BoucWenOscillator(form="piezo", m=1.0, c=2 * 0.1 * w, k=w * w, alpha=0.35,
+                              beta=0.02, gamma=0.008, d=0.2, substeps=4)
+    twin = OscillatorTwin(model=model, u_min=-200.0, u_max=200.0)
+    t = np.arange(1000) * dt
+    for f, bound in ((100.0, 2e-3), (200.0, 8e-3)):
+        r = 5.0 * (1 - np.cos(2 * np.pi * f * t)) * (1 - np.exp(-t / 0.01)) ** 3
+        y, _ = twin.respond(flat_feedforward(model, r, dt), dt)
+        y_static, _ = twin.respond(_piezo_inputs(r, model.params(), 0.0), dt)
+        e = np.sqrt(np.mean((y[1:] - r[1:]) ** 2))
+        assert e < bound and e < np.sqrt(np.mean((y_static - r) ** 2)) / 30.0, (f, e)

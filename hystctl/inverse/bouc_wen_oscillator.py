@@ -18,8 +18,12 @@ reference is needed one sample ahead (preview 1) and the whole record is known i
 (an offline feedforward of a planned trajectory). The twin then tracks ``r`` to the error of
 holding ``u`` over a sample (``O(Ts^2)`` in the acceleration term).
 
-The piezo form (O3-O4) is flat too, but its inversion needs the static Bouc–Wen inverse per
-sample; it is not offered here.
+The piezo form (O3-O4) is flat too: along ``x = r`` the mode asks for the piezo force
+``w = d u - h = (m r'' + c r' + k r) / k``; with the input held over a sample, ``h`` jumps at
+``t_k`` with the input (eq. O4 in ``u``) and ``w`` is constant over the sample, so ``u(k)``
+solves ``d u - h(u; u(k-1), h(k-1)) = mean of w over [t_k, t_{k+1})`` exactly (a scalar
+monotone equation when the hysteresis is invertible, solved by bracketed secant steps to
+1e-12 of the input's scale): the hysteresis inverse inside the dynamic inversion.
 """
 
 from __future__ import annotations
@@ -28,7 +32,7 @@ import numpy as np
 from numba import njit
 
 from hystctl.errors import InputError
-from hystctl.models.bouc_wen_oscillator import BoucWenOscillator, fine_input
+from hystctl.models.bouc_wen_oscillator import BoucWenOscillator, _jump, fine_input
 
 __all__ = ["flat_feedforward"]
 
@@ -84,9 +88,6 @@ def flat_feedforward(model: BoucWenOscillator, r, dt: float, *, z0: float = 0.0)
     InputError
         The piezo form, or a reference that is not finite.
     """
-    if model.form != "benchmark":
-        raise InputError("flat_feedforward: only the benchmark form is inverted here (the "
-                         "piezo form needs the static Bouc-Wen inverse per sample)")
     r = np.ascontiguousarray(r, dtype=float)
     if r.ndim != 1 or r.size < 3 or not np.all(np.isfinite(r)):
         raise InputError("flat_feedforward: the reference must be 1-D, finite, >= 3 samples")
@@ -96,11 +97,63 @@ def flat_feedforward(model: BoucWenOscillator, r, dt: float, *, z0: float = 0.0)
     ext = np.concatenate([[2 * rf[0] - rf[1]], rf, [2 * rf[-1] - rf[-2]]])
     v = (ext[2:] - ext[:-2]) / (2.0 * h)
     a = (ext[2:] - 2.0 * ext[1:-1] + ext[:-2]) / (h * h)
-    z = _z_along(rf, model.params(), float(z0))
-    uc = model.m * a + model.c * v + model.k * rf + z
+    if model.form == "benchmark":
+        z = _z_along(rf, model.params(), float(z0))
+        uc = model.m * a + model.c * v + model.k * rf + z
+    else:
+        uc = (model.m * a + model.c * v + model.k * rf) / model.k
     # mean over each sample's interval (trapezoid over its N + 1 fine points)
     seg = uc[: r.size * N + 1]
     w = np.full(N + 1, 1.0 / N)
     w[0] = w[-1] = 0.5 / N
     idx = np.arange(r.size)[:, None] * N + np.arange(N + 1)[None, :]
-    return seg[idx] @ w
+    mean = seg[idx] @ w
+    if model.form == "benchmark":
+        return mean
+    if not model.d > 0.0:
+        raise InputError(f"flat_feedforward: the piezo form needs d > 0, got {model.d:g}")
+    return _piezo_inputs(mean, model.params(), float(z0))
+
+
+@njit(cache=True)
+def _piezo_inputs(wbar, p, h0):
+    """``u(k)`` with ``d u - h(u) = wbar(k)``, ``h`` jumping with the held input (eq. O4)."""
+    d = p[8]
+    out = np.empty(wbar.shape[0])
+    u_prev = 0.0
+    h = h0
+    for k in range(wbar.shape[0]):
+        target = wbar[k]
+
+        def g(uu):
+            return d * uu - _jump(p, h, uu - u_prev) - target
+
+        # bracket from the linear guess, then Illinois (bracketed secant) steps
+        scale = abs(target / d) + abs(u_prev) + 1e-12
+        a = u_prev
+        ga = g(a)
+        step = (target - (d * u_prev - h)) / d
+        b = u_prev + (step if step != 0.0 else scale * 1e-9)
+        gb = g(b)
+        grow = 0
+        while ga * gb > 0.0 and grow < 60:
+            b = u_prev + 2.0 * (b - u_prev)
+            gb = g(b)
+            grow += 1
+        side = 0
+        for _ in range(200):
+            if gb == 0.0 or abs(b - a) <= 1e-12 * scale:
+                break
+            c = b - gb * (b - a) / (gb - ga)
+            gc = g(c)
+            if gc * gb < 0.0:
+                a, ga = b, gb
+                side = 0
+            else:
+                ga *= 0.5 if side == 1 else 1.0
+                side = 1
+            b, gb = c, gc
+        out[k] = b
+        h = _jump(p, h, b - u_prev)
+        u_prev = b
+    return out
