@@ -116,6 +116,12 @@ def flat_feedforward(model: BoucWenOscillator, r, dt: float, *, z0: float = 0.0)
 
 
 @njit(cache=True)
+def _gap(p, h, u_prev, target, u):
+    """``d u - h(u) - target``: ``h`` after the held input jumps from ``u_prev`` to ``u``."""
+    return p[8] * u - _jump(p, h, u - u_prev) - target
+
+
+@njit(cache=True)
 def _piezo_inputs(wbar, p, h0):
     """``u(k)`` with ``d u - h(u) = wbar(k)``, ``h`` jumping with the held input (eq. O4)."""
     d = p[8]
@@ -124,28 +130,24 @@ def _piezo_inputs(wbar, p, h0):
     h = h0
     for k in range(wbar.shape[0]):
         target = wbar[k]
-
-        def g(uu):
-            return d * uu - _jump(p, h, uu - u_prev) - target
-
         # bracket from the linear guess, then Illinois (bracketed secant) steps
         scale = abs(target / d) + abs(u_prev) + 1e-12
         a = u_prev
-        ga = g(a)
+        ga = _gap(p, h, u_prev, target, a)
         step = (target - (d * u_prev - h)) / d
         b = u_prev + (step if step != 0.0 else scale * 1e-9)
-        gb = g(b)
+        gb = _gap(p, h, u_prev, target, b)
         grow = 0
         while ga * gb > 0.0 and grow < 60:
             b = u_prev + 2.0 * (b - u_prev)
-            gb = g(b)
+            gb = _gap(p, h, u_prev, target, b)
             grow += 1
         side = 0
         for _ in range(200):
             if gb == 0.0 or abs(b - a) <= 1e-12 * scale:
                 break
             c = b - gb * (b - a) / (gb - ga)
-            gc = g(c)
+            gc = _gap(p, h, u_prev, target, c)
             if gc * gb < 0.0:
                 a, ga = b, gb
                 side = 0
