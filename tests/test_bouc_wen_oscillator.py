@@ -237,3 +237,20 @@ def test_flat_feedforward_of_the_piezo_form_beats_the_static_inverse():
         y_static, _ = twin.respond(_piezo_inputs(r, model.params(), 0.0), dt)
         e = np.sqrt(np.mean((y[1:] - r[1:]) ** 2))
         assert e < bound and e < np.sqrt(np.mean((y_static - r) ** 2)) / 30.0, (f, e)
+
+
+def test_compare_ranks_the_oscillator_first_on_its_own_data():
+    from hystctl.identify import compare
+
+    rng = np.random.default_rng(11)
+    truth = BoucWenOscillator(substeps=10, interpolation="bandlimited")
+    u = random_phase_multisine(1000, 750.0, 5.0, 150.0, 50.0, rng=rng)
+    y, _ = truth.predict(u, dt=DT)
+    y = y + 8e-6 * rng.standard_normal(y.size)
+    cmp = compare(["pi", "gpi", "bouc_wen_oscillator"], u, y, dt=DT, split=0.6,
+                  options={"bouc_wen_oscillator": {"substeps": 10, "short": 400}})
+    assert cmp.best.kind == "bouc_wen_oscillator"
+    # held out, it is at the noise (the static families are two orders above)
+    held = {c.kind: c.held["rms"] for c in cmp.candidates}
+    assert held["bouc_wen_oscillator"] < 1.5 * 8e-6 and held["pi"] > 20 * 8e-6, held
+    assert cmp.best.n_parameters == 7

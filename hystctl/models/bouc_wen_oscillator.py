@@ -480,6 +480,12 @@ class BoucWenOscillator(HysteresisModel):
         """No operators (0)."""
         return 0
 
+    @property
+    def n_parameters(self) -> int:
+        """Parameters the data determine: benchmark form 7 (``m, c, k, alpha, beta gamma,
+        beta delta, nu``), piezo form 6 (``k/m, c/m, alpha, beta, gamma, d``)."""
+        return 7 if self.form == "benchmark" else 6
+
     def params(self) -> np.ndarray:
         """``[m, c, k, alpha, beta, gamma, delta, nu, d]``: the compiled kernel's ``p``."""
         return np.array([getattr(self, n) for n in _PARAMS], dtype=float)
