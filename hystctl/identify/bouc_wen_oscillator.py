@@ -247,8 +247,8 @@ def fit_bouc_wen_oscillator(u, y, *, dt=None, form: str = "benchmark", substeps=
         Seed of the jitter added to the grid starts (``numpy.random.default_rng``).
     warmup : int
         Leading samples simulated but not scored.
-    initial_state : {"zero", "input"} or ndarray, shape (4,)
-        :meth:`~hystctl.models.bouc_wen_oscillator.BoucWenOscillator.initial_state`.
+    initial_state : "zero" or ndarray, shape (4,)
+        At rest, or ``[x, x', z, u_prev]`` given.
 
     Returns
     -------
@@ -298,6 +298,11 @@ def fit_bouc_wen_oscillator(u, y, *, dt=None, form: str = "benchmark", substeps=
         N = count(substeps, "substeps", 20)
         if N > MAX_SUBSTEPS:
             raise InputError(f"substeps: at most {MAX_SUBSTEPS}, got {N}")
+    if isinstance(initial_state, str) and initial_state != "zero":
+        raise InputError(f"initial_state: the {kind} fit starts from rest ('zero') or a given "
+                         f"state [x, x', z, u_prev], not {initial_state!r} (the rest state "
+                         "under the first input depends on the parameters being fitted); use "
+                         "a warm-up")
     probe = BoucWenOscillator(form=form)
     st0 = (probe.initial_state(float(u[0]), initial_state) if isinstance(initial_state, str)
            else probe.initial_state(float(u[0]), np.asarray(initial_state, dtype=float)))
