@@ -206,7 +206,7 @@ def test_unknown_kind_lists_python_and_missing_target(user):
     res = cli("validate", user / "spec.yaml")
     assert res.exit_code == 2
     assert ("plant.kind: unknown kind 'pythn'; valid kinds: dea_twin, piezo_twin, "
-            "hysteresis_twin, replay, rig, python (target:") in res.output
+            "hysteresis_twin, oscillator_twin, replay, rig, python (target:") in res.output
     (user / "spec.yaml").write_text(SPEC.replace(', target: "userparts:Stage"', ""),
                                     encoding="utf-8")
     res = cli("validate", user / "spec.yaml")
