@@ -52,6 +52,7 @@ __all__ = [
     "previewed",
     "respond",
     "loop_path",
+    "loop_limits",
 ]
 
 
@@ -280,6 +281,22 @@ def _controller_limits(controller, commands):
     if isinstance(lim, dict):
         return {k: tuple(v) for k, v in lim.items()}
     return {commands[0]: tuple(lim)}
+
+
+def loop_limits(plant, controller, dt: float, *, limits: dict | None = None,
+                slew: dict | None = None) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """The range and the largest change per sample of every plant input, as :func:`simulate`
+    applies them: the plant's limits tightened by the controller's and by ``limits``.
+
+    Returns
+    -------
+    lo, hi, rate : ndarray, shape (n_inputs,)
+        In input units; ``rate`` per sample (``inf``: no slew limit).
+    """
+    commands = tuple(controller.commands) if controller is not None else ()
+    lim = dict(_controller_limits(controller, commands))
+    lim.update(limits or {})
+    return _limits(plant, commands, lim, slew, dt)
 
 
 def loop_path(plant, controller, dt: float) -> tuple[str, CompiledPlant | None,
