@@ -205,3 +205,15 @@ def test_cli_refuses_a_model_file_without_its_limits(tmp_path):
     res = CliRunner().invoke(app, ["codegen", str(path), "--out", str(tmp_path / "o"),
                                    "--dt", "1e-3", "--limits", "0.5", "--safe", "0"])
     assert res.exit_code == 2 and "--limits: expected 2" in res.output
+
+
+def test_float32_integral_does_not_drift_over_a_long_run(tmp_path):
+    # 200,000 samples of a PI against random measurements (the integral saturates and comes
+    # back again and again): the float build's compensated integral stays within 1e-5 of the
+    # full scale of the double step (a plain float sum drifted to 1e-3 in 100,000 samples)
+    plan = _dea("pi")
+    lib, _ = _build(plan, tmp_path / "c", "float32")
+    ref, ys = codegen.test_inputs(plan, 200_000, seed=11)
+    u, _ = lib.run(ref, ys)
+    u_ref, _, _ = codegen.reference_commands(plan, ref, ys)
+    assert codegen.compare(u, u_ref, plan)["max_fs"] <= TOLERANCES["float32"][1]

@@ -100,7 +100,7 @@ def _environment():
     )
 
 
-def _two_level_context(plan: Plan, name: str) -> dict:
+def _two_level_context(plan: Plan, name: str, precision: str) -> dict:
     from hystctl.controllers.two_level import FF_EVAL, FF_INVERT
 
     p = plan.params
@@ -127,6 +127,8 @@ def _two_level_context(plan: Plan, name: str) -> dict:
         extra_types="",
         state_fields=[
             f"{name}_real integral;   /* I(k-1), the PI's integral (DEA eq. 8) */",
+            *([f"{name}_real integral_lo;  /* what the float integral drops (Kahan) */"]
+              if PRECISIONS[precision] == "float" else []),
             f"{name}_real v_ff_prev;  /* the exact inverse's last solution */",
             f"{name}_real s[{max(m, 1)}];       /* the feedforward's operator states */",
         ],
@@ -233,7 +235,7 @@ def generate(plan: Plan, out: str | Path, *, name: str = "hystctl_ctrl",
         slew_note="units per sample: the declared rate times Ts" if np.all(
             np.isfinite(plan.slew)) else "INFINITY: no slew limit",
     )
-    ctx.update(_two_level_context(plan, name) if plan.step == "two_level"
+    ctx.update(_two_level_context(plan, name, precision) if plan.step == "two_level"
                else _crpi_context(plan, name))
     kind = getattr(plan.controller, "kind", "")
     ctx["title"] = f"hystctl controller {kind} ({plan.step}), {ctype}"
