@@ -217,3 +217,36 @@ def test_float32_integral_does_not_drift_over_a_long_run(tmp_path):
     u, _ = lib.run(ref, ys)
     u_ref, _, _ = codegen.reference_commands(plan, ref, ys)
     assert codegen.compare(u, u_ref, plan)["max_fs"] <= TOLERANCES["float32"][1]
+
+
+def test_the_device_loop_with_the_generated_c_is_the_simulated_loop(tmp_path):
+    # the device side (hystctl.rig.device): the plant's compiled steps around the generated C,
+    # called from the compiled loop through its function pointer, against hystctl.loop.simulate
+    # with the project's controller: the same samples, bit for bit (a hysteresis twin with a PI
+    # model, DIHC from a 5 % wrong PI inverse + PI feedback; its kernel compiles in ~4 s, the
+    # DEA twin's in ~50 s on a loaded machine: that one is benchmarks/bench_device.py's)
+    from hystctl.inverse import pi_inverse
+    from hystctl.loop import simulate
+    from hystctl.noise import noise_matrix
+    from hystctl.plants.hysteresis_twin import HysteresisTwin
+    from hystctl.rig.device import DeviceKernel
+
+    fwd = PIModel(thresholds=[0, 5, 10, 15, 20, 25, 45],
+                  weights=[0.4, 0.05, 0.04, 0.03, 0.02, 0.01, 0.01])
+    plant = HysteresisTwin(model=fwd, u_min=0.0, u_max=100.0, noise_std=0.001)
+    dt = 1e-4
+    wrong = fwd.copy(weights=np.asarray(fwd.weights) * 1.05)
+    c = make_controller("combined", model=pi_inverse(wrong), dt=dt, limits=(0.0, 100.0),
+                        kp=0.3, ki=50.0)
+    n = 6000
+    r = 30 + 25 * np.sin(2 * np.pi * 20 * np.arange(n) * dt)
+    res, _ = simulate(plant, c, r, dt, seed=3)
+    lib, _ = _build(codegen.plan_for(c, plant, dt), tmp_path / "c", "float64")
+    dev = DeviceKernel(plant, lib, dt)
+    noise = noise_matrix(3, 0, n, plant.n_noise)
+    y1, u1, s1 = dev.run(r[:2500], noise[:2500])  # in two blocks: the state carries over
+    y2, u2, s2 = dev.run(r[2500:], noise[2500:])
+    assert not s1.any() and not s2.any()
+    assert np.array_equal(np.concatenate([y1, y2])[:, 0], res.y)
+    assert np.array_equal(np.concatenate([u1, u2])[:, 0], res.u)
+    assert np.ptp(res.u) > 50  # the loop really moved the actuator
