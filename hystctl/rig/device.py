@@ -104,8 +104,7 @@ class DeviceKernel:
             _KERNELS[key] = _kernel(step, self.cp.output, self.cp.update)
         self._run = _KERNELS[key]
         self.dtype = library.dtype
-        self.state = np.zeros(library._state._length_ if hasattr(library._state, "_length_")
-                              else ctypes.sizeof(library._state), dtype=np.uint8)
+        self.state = np.zeros(ctypes.sizeof(library._state), dtype=np.uint8)  # NAME_state
         self.reset()
 
     def reset(self) -> None:
