@@ -157,7 +157,9 @@ def _crpi_context(plan: Plan, name: str) -> dict:
                       what="-H2: (minus) displacement from the load"))
     m_max = max(int(np.size(p["r1"])), int(np.size(p["r2"])))
     net = dict(n=int(np.size(p["net_a"])), a=_list(p["net_a"]), b=_list(p["net_b"]),
-               c=_list(p["net_c"]), w=_list(p["net_w"]), d=c_number(p["net_d"]))
+               c=_list(p["net_c"]), w=_list(p["net_w"]), d=c_number(p["net_d"]),
+               kp=c_number(p["net_kp"]), kb=c_number(p["net_kb"]),
+               form="plain" if float(p["net_kb"]) == 0.0 else "product")
     NAME = name.upper()
     extra = (
         "/* the state of one rate-dependent PI part (piezo eq. 6) and of its inverse's rate "
