@@ -54,27 +54,28 @@ def _model_file(tmp_path, model, lim, **kw):
     return codegen.plan_from_model_file(path, dt=1e-4, limits=lim, safe=lim[0], **kw)
 
 
-def _net(seed=0):
+def _net(seed=0, form="plain"):
     rng = np.random.default_rng(seed)
+    extra = {"form": "product", "product_scale": [150.0, 100.0]} if form == "product" else {}
     return CouplingNetwork(w_in=rng.normal(size=(4, 2)), b_in=rng.normal(size=4),
                            w_out=0.1 * rng.normal(size=4), b_out=0.01,
-                           input_offset=[50, 0], input_scale=[50, 60])
+                           input_offset=[50, 0], input_scale=[50, 60], **extra)
 
 
-def _crpi_model():
+def _crpi_model(form="plain"):
     h1 = RDPIModel(thresholds=[0, 5, 10, 20, 45], weights=[0.6, 0.15, 0.1, 0.05, 0.02],
                    slopes=[1e-5, -2e-6, 3e-6, 1e-6, -1e-6], bias=0.1)
     h2 = RDPIModel(thresholds=[0, 20, 40], weights=[-0.014, -0.002, 0.001],
                    slopes=[1e-6, 0, 0], input=Signal("F", "N"))
-    return CRPIModel(h1=h1, h2=h2, coupling=_net())
+    return CRPIModel(h1=h1, h2=h2, coupling=_net(form=form))
 
 
-def _crpi(kind, inverse, coupling=True):
+def _crpi(kind, inverse, coupling=True, form="plain"):
     from hystctl.controllers.crpi_ff import CRPICompensator, CRPISplit
     from hystctl.plants.piezo_twin import PiezoTwin
 
     cls = CRPICompensator if kind == "crpi_ff" else CRPISplit
-    c = cls(model=_crpi_model(), inverse=inverse, coupling=coupling, dt=1e-4,
+    c = cls(model=_crpi_model(form), inverse=inverse, coupling=coupling, dt=1e-4,
             limits={"u": (-30.0, 150.0), "F": (-100.0, 100.0)})
     return codegen.plan_for(c, PiezoTwin(), 1e-4)
 
@@ -94,6 +95,8 @@ CASES = {
     "crpi_ff-exact": lambda tmp: _crpi("crpi_ff", "exact"),
     "crpi_ff-linear": lambda tmp: _crpi("crpi_ff", "linear"),
     "crpi_ff-analytic-no-coupling": lambda tmp: _crpi("crpi_ff", "analytic", coupling=False),
+    "crpi_ff-analytic-product": lambda tmp: _crpi("crpi_ff", "analytic", form="product"),
+    "crpi_ff-exact-product": lambda tmp: _crpi("crpi_ff", "exact", form="product"),
     "crpi_split-analytic": lambda tmp: _crpi("crpi_split", "analytic"),
     "crpi_split-exact": lambda tmp: _crpi("crpi_split", "exact"),
 }
