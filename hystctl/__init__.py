@@ -1,6 +1,14 @@
 """hystctl: hysteresis identification, inverse compensation and tracking experiments.
 
-Table of contents (import the submodule you need; ``import hystctl`` stays light):
+From Python (``docs/python.md``)::
+
+    import hystctl
+    m = hystctl.fit(u, y, model="pi")        # a hystctl.api.Model
+    m.predict(u); m.inverse(); m.plot(u, y)
+    res = hystctl.track("spec.yaml")         # res.summary (DataFrame), res.plot()
+
+``fit``, ``load``, ``track`` and ``Model`` are loaded on first use, so ``import hystctl`` (and
+``hystctl --help``) stays light. Table of contents (import the submodule you need):
 
 =========================  ========================================================
 ``hystctl.operators``      play and one-sided play kernels (compiled, explicit state)
@@ -22,9 +30,21 @@ Table of contents (import the submodule you need; ``import hystctl`` stays light
 ``hystctl.execution``      where a study runs: serial, joblib, Dask
 ``hystctl.report``         the papers' tables and figures
 ``hystctl.cli``            the ``hystctl`` command
+``hystctl.api``            the Python entry points: fit, load, track, Model
 =========================  ========================================================
 """
 
 __version__ = "0.1.0"
 
-__all__ = ["__version__"]
+#: the Python API (hystctl.api), imported on first use
+_API = ("fit", "load", "track", "compare", "Model", "TrackResult")
+
+__all__ = ["__version__", *_API]
+
+
+def __getattr__(name: str):
+    if name in _API:
+        from hystctl import api
+
+        return getattr(api, name)
+    raise AttributeError(f"module 'hystctl' has no attribute {name!r}")

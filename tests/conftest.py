@@ -1,10 +1,17 @@
 """Shared fixtures (keep this small; add a fixture here only when two test files need it)."""
 
+import os
 from pathlib import Path
 
 import pytest
 
 ROOT = Path(__file__).resolve().parents[1]
+
+# The commands draw their figures by default (about a second per run); the suite runs track
+# and identify hundreds of times for other reasons, so it skips them unless a test asks
+# (tests/test_figures_produced.py checks the defaults with HYSTCTL_NO_FIGURES=0). Inherited by
+# the subprocesses the tests start.
+os.environ.setdefault("HYSTCTL_NO_FIGURES", "1")
 
 
 @pytest.fixture(scope="session")

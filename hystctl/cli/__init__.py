@@ -11,6 +11,7 @@ the runner, the report) and print. One module per group of commands:
 :mod:`hystctl.cli.compare`       ``compare`` (families ranked by held-out error)
 :mod:`hystctl.cli.imports`       ``import`` (a rig's measured response), ``track --export``
 :mod:`hystctl.cli.rig`           ``emulate`` (a simulated plant behind the rig protocol)
+:mod:`hystctl.cli.plot`          ``plot`` (redraw the figures of a run, experiment or model)
 ===============================  ==============================================================
 
 Adding a command: a function in one of these modules (or a new one imported below), decorated
@@ -23,7 +24,7 @@ from __future__ import annotations
 
 import sys
 
-from hystctl.cli import compare, experiments, imports, models, report, rig  # noqa: F401  (register the commands)
+from hystctl.cli import compare, experiments, imports, models, plot, report, rig  # noqa: F401  (register the commands)
 from hystctl.cli.app import app, handle_errors, print_error
 from hystctl.errors import HystctlError
 

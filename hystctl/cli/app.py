@@ -20,7 +20,7 @@ from hystctl import __version__
 from hystctl.errors import HystctlError
 from hystctl.registry import MODELS
 
-__all__ = ["app", "handle_errors", "print_error", "print_note", "console", "Force",
+__all__ = ["app", "handle_errors", "print_error", "print_note", "console", "Force", "NoFigures",
            "guard_output", "stoppable", "exit_interrupted", "ModelKind", "Method", "Constraint",
            "Direction", "InvertMethod"]
 
@@ -106,6 +106,16 @@ def print_note(message: str) -> None:
 
 
 # -- options and guards shared by the commands that write ------------------------------------
+#: ``--no-figures``: the figures identify, track and import draw by default
+NoFigures = Annotated[
+    bool,
+    typer.Option("--no-figures", envvar="HYSTCTL_NO_FIGURES", show_envvar=True,
+                 help="Draw no figures (PNG + PDF beside the results; `hystctl plot` draws "
+                 "them later). --quiet does not skip them. HYSTCTL_NO_FIGURES=1 does the same "
+                 "for every command (batch jobs, CI)."),
+]
+
+
 #: ``--force``: the one way to replace an existing output (never an input)
 Force = Annotated[
     bool,

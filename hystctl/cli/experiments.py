@@ -7,7 +7,7 @@ from typing import Annotated
 
 import typer
 
-from hystctl.cli.app import app, console, handle_errors
+from hystctl.cli.app import NoFigures, app, console, handle_errors
 from hystctl.cli.imports import ExportFormat, check_before_track, export_after_track
 
 __all__ = ["validate_spec", "track"]
@@ -126,6 +126,7 @@ def track(
         typer.Option("--scheduler-timeout", min=0.1, help="Seconds to wait for the Dask "
                      "scheduler to answer."),
     ] = 10.0,
+    no_figures: NoFigures = False,
 ) -> None:
     """Run every run of an experiment spec into a run folder.
 
@@ -146,6 +147,12 @@ def track(
     A spec with `variations:` is a Monte-Carlo study (docs/montecarlo.md): its runs on N drawn
     plants, on joblib (`--jobs`) or Dask (`--scheduler`), with `study.csv` (percentiles of
     e_rms and e_m) and `bands.png` beside the summary.
+
+    Figures, unless --no-figures (--quiet keeps them): `summary.png/.pdf` (e_rms and e_m
+    against frequency per controller) and in every run folder `run.png/.pdf` (r and y, u with
+    its limits, the error with the scored window, y against r, e_rms per cycle; on a rig the
+    paced loop's lateness) and `learning.png/.pdf` for a learning controller. `hystctl plot
+    DIR` redraws them from the files.
     """
     from hystctl.cli.app import exit_interrupted, print_note, stoppable
     from hystctl.runner import raise_on_failures, run_spec
@@ -195,6 +202,10 @@ def track(
                       em if em is not None else f"{row.e_m_pct:.3f}", row.status)
         con.print(t)
     con.print(f"wrote {out / 'summary.csv'} ({len(summary)} run(s))")
+    if not no_figures and len(summary):
+        from hystctl.cli.imports import show_figures
+
+        show_figures(con, out)
     if export:
         export_after_track(out, summary, export, export_rate, amplifier_gain)
     raise_on_failures(summary)

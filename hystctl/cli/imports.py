@@ -9,7 +9,7 @@ from typing import Annotated
 
 import typer
 
-from hystctl.cli.app import app, console, handle_errors
+from hystctl.cli.app import NoFigures, app, console, handle_errors
 from hystctl.cli.models import DecimalSep, FieldSep, TimeUnit
 
 __all__ = ["import_run", "ExportFormat", "export_after_track", "check_before_track"]
@@ -93,6 +93,7 @@ def import_run(
         float | None, typer.Option("--min-correlation", help="Least correlation at the lag "
                                    "(default 0.9).")
     ] = None,
+    no_figures: NoFigures = False,
 ) -> None:
     """Take a rig's measured response back: align it with the run's command, score it.
 
@@ -100,7 +101,8 @@ def import_run(
     cross-correlation, of the recorded input with the command played (--input) or of the
     measured output with the twin's simulated one; the lag is reported in samples and
     seconds. The run's samples are then scored as hystctl track scores a run and written
-    to OUT/summary.csv and OUT/RUN-ID/ (data.csv, meta.json with the lag).
+    to OUT/summary.csv and OUT/RUN-ID/ (data.csv, meta.json with the lag), with the run's
+    figures (run.png/.pdf) and the summary's (summary.png/.pdf) unless --no-figures.
     """
     from hystctl.imports import import_response
 
@@ -122,3 +124,17 @@ def import_run(
         con.print(f"{what} error of run {res['run']}: e_rms {res['e_rms_pct']:.4f} %, e_m "
                   f"{res['e_m_pct']:.4f} % ({res['n_scored']} samples scored)")
     con.print(f"wrote {out / 'summary.csv'} and {res.folder}")
+    if not no_figures:
+        show_figures(con, out)
+
+
+def show_figures(con, folder: Path) -> None:
+    """Draw an experiment folder's figures (:func:`hystctl.report.draw.draw_experiment`) and
+    say where they are; a run that cannot be drawn is named, never an error."""
+    from hystctl.report.draw import draw_experiment
+
+    drew = draw_experiment(folder)
+    runs = sorted({p.parent for p in drew.files if p.name.startswith("run.")})
+    con.print(f"figures: {folder / 'summary.png'} and run.png in {len(runs)} run folder(s)")
+    for where, why in drew.skipped:
+        con.print(f"no figure for {where}: {why}")

@@ -18,6 +18,7 @@ from hystctl.cli.app import (
     InvertMethod,
     Method,
     ModelKind,
+    NoFigures,
     app,
     console,
     exit_interrupted,
@@ -530,6 +531,7 @@ def identify(
                      "(Hammerstein): arx:NA,NB or fir:NB, e.g. arx:3,3; the Hammerstein model "
                      "is written, and both models' errors printed."),
     ] = None,
+    no_figures: NoFigures = False,
 ) -> None:
     """Identify a hysteresis model from measured data and write it as a model file.
 
@@ -545,6 +547,11 @@ def identify(
     Voltage and load (--model crpi, --load COLUMN): H1[u] + H2[F] by one least-squares fit
     and the coupling network lambda(u, F) on its residual (piezo eqs. 6-9); --model
     coupling: the network alone, --output being the coupling displacement.
+
+    Beside the model file, MODEL.png and MODEL.pdf show the measured and the model output
+    against the input and the error against time, for the identification data and each
+    --validate file side by side (--no-figures: none); `hystctl plot MODEL.yaml --data ...`
+    redraws them.
     """
     con = console()
     if spec is not None:
@@ -612,7 +619,8 @@ def identify(
             units=(input_unit, output_unit),
             opts=_ReadOptions(sample_rate=sample_rate, time=time, decimal=decimal.value,
                               delimiter=delimiter.value, encoding=encoding,
-                              time_unit=time_unit.value, start=start, stop=stop))
+                              time_unit=time_unit.value, start=start, stop=stop),
+            no_figures=no_figures)
         return
     if operators is not None and thresholds is not None:
         raise InputError("--operators and --thresholds: give one of them, not both")
@@ -723,11 +731,40 @@ def identify(
               + f" run, not fitted; initial state {init[result.initial_state]}"
               + (f"; held out from sample {cut}" if cut is not None else ""))
     con.print(f"wrote {out}")
+    if not no_figures:
+        recs = [("identification", df, n_warm, dt, result.state_)]
+        if vdf is not None:
+            recs.append((f"held out ({validate.name})", vdf, v_warm, vdt, initial_state.value))
+        fit_figures(con, out, recs)
+
+
+def fit_figures(con, out: Path, recs) -> None:
+    """``MODEL.png/.pdf`` beside the model file (:func:`hystctl.report.draw.draw_model`).
+
+    ``recs``: ``(label, frame, warm-up samples, dt, initial state)`` per recording, the frames
+    as read (columns ``u``, ``y``, optionally ``F`` and ``t``).
+    """
+    from hystctl.report.draw import draw_model
+    from hystctl.report.fit_figures import FitRecord
+
+    records = []
+    for label, frame, warm, dt, init in recs:
+        u = frame["u"].to_numpy()
+        if "F" in frame:
+            import numpy as np
+
+            u = np.column_stack([u, frame["F"].to_numpy()])
+        records.append(FitRecord(label, u, frame["y"].to_numpy(),
+                                 frame["t"].to_numpy() if "t" in frame else None, dt=dt,
+                                 warmup=int(warm), initial_state=init))
+    drew = draw_model(out, records)
+    con.print("figures: " + ", ".join(str(p) for p in drew.files))
 
 
 def _identify_two_inputs(con, kind, data, input_col, load_col, output_col, out, *, thresholds,
                          load_thresholds, operators, hidden, training, seed, validate, split,
-                         method, constraint, direction, warmup, initial_state, units, opts):
+                         method, constraint, direction, warmup, initial_state, units, opts,
+                         no_figures=False):
     """``identify --model crpi|coupling --load COL`` (:mod:`hystctl.identify.crpi`)."""
     import numpy as np
 
@@ -783,6 +820,7 @@ def _identify_two_inputs(con, kind, data, input_col, load_col, output_col, out, 
         h = score(df, cut)
         block["split"] = {"fraction": float(split), "first": int(cut), **h}
         rows.append(("held out (split)", h["n"], h, _where(df, cut, len(df) - 1)))
+    vdf = None
     if validate is not None:
         vdf = _read_io(validate, cols, opts, min_samples=2)
         _dt(vdf, kind, kind == "crpi", validate)
@@ -793,6 +831,11 @@ def _identify_two_inputs(con, kind, data, input_col, load_col, output_col, out, 
     con.print(f"scored: {rows[0][3]}; inputs {names['u']} and {names['F']} (load); initial "
               "state zero (the papers')")
     con.print(f"wrote {out}")
+    if not no_figures:
+        recs = [("identification", df, 0, dt, "zero")]
+        if vdf is not None:
+            recs.append((f"held out ({validate.name})", vdf, 0, dt, "zero"))
+        fit_figures(con, out, recs)
 
 
 # -- predict ----------------------------------------------------------------------------------
