@@ -1044,6 +1044,10 @@ def _check_reach(model, nz, r_n, limits, where: str, tag: str) -> None:
     stay inside the limits (rate-dependent models are checked at run time)."""
     if getattr(model, "needs_dt", False):
         return
+    # a Hammerstein model's dynamics have unit static gain: what it can reach in steady state
+    # is what its static hysteresis reaches (the dynamics are inverted over the period by the
+    # controller, hystctl.inverse.dynamics)
+    model = getattr(model, "static", None) or model
     from hystctl.inverse import numerical_inverse
 
     try:
