@@ -36,13 +36,13 @@ DT_DEA, DECIMATE = 1e-3, 10
 Y_DECIMALS = 10
 #: --check accepts value differences up to this (see main)
 CHECK_ATOL = 1e-9
-#: sensor noise of the noisy DEA file: 0.16 % of the displacement range (DESIGN.md), seed 0
+#: sensor noise of the noisy DEA file: 0.16 % of the displacement range (the DEA twin's noise level), seed 0
 NOISE_FRACTION, SEED = 0.0016, 0
 #: piezo sampling, 10 kHz
 DT_PIEZO = 1e-4
 
 #: the classical PI model of the piezo paper, Table 2 (u in V -> z in the table's output
-#: units, nominally um; DESIGN.md notes that 50 V gives about 44.5 of them)
+#: units, nominally um; 50 V gives about 44.5 of them)
 TABLE_2_PI = PIModel(
     thresholds=np.array([0.0, 5.0, 10.0, 15.0, 20.0, 25.0, 45.0]),
     weights=np.array([0.644080, 0.124298, 0.121281, 0.089255, 0.080102, -0.254660, 0.543367]),
