@@ -36,7 +36,8 @@ DT_DEA, DECIMATE = 1e-3, 10
 Y_DECIMALS = 10
 #: --check accepts value differences up to this (see main)
 CHECK_ATOL = 1e-9
-#: sensor noise of the noisy DEA file: 0.16 % of the displacement range (the DEA twin's noise level), seed 0
+#: sensor noise of the noisy DEA file: 0.16 % of the displacement range (the DEA twin's
+#: noise level), seed 0
 NOISE_FRACTION, SEED = 0.0016, 0
 #: piezo sampling, 10 kHz
 DT_PIEZO = 1e-4

@@ -96,7 +96,7 @@ def build_plant(plant_spec, *, where: str = "plant", limits=None, search: Path |
         An unknown parameter (the valid ones are listed), a bad value, or a python target that
         cannot be imported or does not implement the plant interface.
     """
-    from hystctl.modelfile import model_from_dict
+    from hystctl.modelfile import load_model, model_from_dict
 
     cls = plant_class(plant_spec, where=where, search=search)
     params = dict(plant_spec.params)
@@ -104,6 +104,12 @@ def build_plant(plant_spec, *, where: str = "plant", limits=None, search: Path |
     try:
         if names is not None and "model" in names and isinstance(params.get("model"), dict):
             params["model"] = model_from_dict(params["model"], source=f"{where} plant.params.model")
+        elif names is not None and "model" in names and isinstance(params.get("model"), str):
+            # a model file, as a controller's model may be: relative to the spec's folder
+            path = Path(params["model"])
+            if not path.is_absolute() and search is not None:
+                path = Path(search) / path
+            params["model"] = load_model(path)
     except HystctlError as exc:
         raise SpecError(f"{where}: plant: {exc.message}") from None
     if limits is not None and names is not None and {"u_min", "u_max"} <= set(names):

@@ -9,7 +9,7 @@ The DEA paper normalizes both errors by the reference's range over the scored sa
     e_m = \\frac{\\max_i |y_{d,i} - y_i|}{\\max y_d - \\min y_d} 100\\%
 
 Eq. 7 is printed without the absolute value; a maximum *tracking error* only makes sense as
-``max |y_d - y|`` (the sensible reading of the printed eq. 7), which is what :func:`e_m` computes. ``N`` is "the sampling
+``max |y_d - y|``, which is what :func:`e_m` computes. ``N`` is "the sampling
 quantity within one cycle": the paper scores a stable cycle, so :func:`score` takes the cycles
 to score (:func:`cycle_window`) and says which ones it used.
 

@@ -159,8 +159,9 @@ def crpi_solve_u(target, f, guess, st, o, r, k, a, bias, dt, alpha, r0, w0, na, 
     sample; the equation in ``u`` is then the exact sum of the operators at their true states
     and the network, solved by Newton steps inside an expanding bracket around ``guess``
     (bisection whenever a step leaves it). The fully implicit solve, with the rate of ``u``
-    itself, is a loop that diverges (loop gain about 3 on the Table 2 weights); it is not used. Advances the state as
-    :func:`rdpi_inverse_step`. Where the target lies beyond the limits the limit is returned.
+    itself, is a loop that diverges (loop gain about 3 on the Table 2 weights); it is not used.
+    Advances the state as :func:`rdpi_inverse_step`. Where the target lies beyond the limits
+    the limit is returned.
     """
     m = r.shape[0]
     x = target - bias
