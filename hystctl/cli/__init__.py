@@ -12,6 +12,7 @@ the runner, the report) and print. One module per group of commands:
 :mod:`hystctl.cli.imports`       ``import`` (a rig's measured response), ``track --export``
 :mod:`hystctl.cli.rig`           ``emulate`` (a simulated plant behind the rig protocol)
 :mod:`hystctl.cli.codegen`       ``codegen`` (portable C of a controller, checked by cc)
+:mod:`hystctl.cli.plot`          ``plot`` (redraw the figures of a run, experiment or model)
 ===============================  ==============================================================
 
 Adding a command: a function in one of these modules (or a new one imported below), decorated
@@ -30,6 +31,7 @@ from hystctl.cli import (  # noqa: F401  (register the commands)
     experiments,
     imports,
     models,
+    plot,
     report,
     rig,
 )
