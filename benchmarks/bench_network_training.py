@@ -12,7 +12,7 @@ sample, 6 hidden units, the stage's seed), by both methods of
   error each method reaches in the same time.
 
 Printed per method: the performance function ``E`` (eq. 12, scaled output), rms / max error
-on all coupling samples in paper_um, iterations, wall time (best of 3). This is where the
+on all coupling samples in um, iterations, wall time (best of 3). This is where the
 report's comparison gets its times (``reports/README.md`` keeps the deterministic numbers).
 
 Target: in the time L-BFGS takes, it reaches a lower error than the paper's method.

@@ -79,7 +79,7 @@ def main() -> int:
     print(f"simulate (piezo twin + crpi_split, network in the loop, n=1M): {rate:.3e} samples/s "
           f"(on CPU time: {n / cpu:.3e})")
     print(f"plain Python reference (n={n_ref}): {ref:.3e} samples/s")
-    print(f"ratio {ratio:.1f}x; compiled vs reference max |diff z| {agree:.2e} paper_um")
+    print(f"ratio {ratio:.1f}x; compiled vs reference max |diff z| {agree:.2e} um")
     print(f"first call in this process (loop loaded or compiled): {first:.2f} s")
     print(f"{'ok' if passed else 'MISSED'} (>= {TARGET_RATE:.0e} samples/s, >= "
           f"{TARGET_RATIO:.0f}x)")

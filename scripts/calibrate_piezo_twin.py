@@ -1,8 +1,8 @@
 """Calibrate the piezo twin against the piezo paper's Fig. 4a and Table 2 (docs/piezo_twin.md).
 
 Targets (read from the paper, in its units): the loop *lengths* 50, 42, 30 V and maximum
-*widths* 7, 9, 15 paper_um of Fig. 4a (``u = 50 sin(2 pi f t)``, ``0 <= t < T/2``, at 10, 100,
-200 Hz), and the peak 44.5 paper_um of the 50 V, 2.5 Hz loop (Table 2's classical PI model
+*widths* 7, 9, 15 um of Fig. 4a (``u = 50 sin(2 pi f t)``, ``0 <= t < T/2``, at 10, 100,
+200 Hz), and the peak 44.5 um of the 50 V, 2.5 Hz loop (Table 2's classical PI model
 gives 44.53 for the identification input ``u = 50 sin(5 pi t)``). Seven parameters, seven
 targets: the amplifier cutoff, the Bouc–Wen voltage stage (d, alpha, beta, gamma) and the
 mechanical mode (frequency, damping), by least squares on log-parameters (gamma = beta

@@ -5,9 +5,9 @@ The issue asks the inverse compensator to cut the triangle's *maximum* error by 
 ``experiments/piezo/fig8.yaml`` (its identification stage, its pre-roll, its noise seed):
 
 1. **Where the maximum sits and whether it is a start-up transient**: the analytic
-   compensator's error along the pre-roll's hold at 10 paper_um and at the triangle's start.
+   compensator's error along the pre-roll's hold at 10 um and at the triangle's start.
 2. **What the identification excitation covers**: the stage's single half-sine 0 -> 50 -> 0 V
-   at 2.5 Hz from rest reaches 44.5 paper_um, the triangle 46; on the rising branch its rate
+   at 2.5 Hz from rest reaches 44.5 um, the triangle 46; on the rising branch its rate
    is a function of the voltage, so the RDPI's offsets a_i (its zero-rate curve) and slopes
    k_i (eq. 6) cannot be told apart: its zero-rate curve is compared with the twin's static
    curve (a 0.25 Hz ramp).
@@ -137,7 +137,7 @@ def main() -> None:
     hold = slice(n_ramp + 20, n_ramp + n_hold)
     print(f"   error r - y along the hold at 10 (2 ms after the ramp to its end): mean "
           f"{e[hold].mean():+.3f}, range [{e[hold].min():+.3f}, {e[hold].max():+.3f}]; at the "
-          f"triangle's start {e[n_ramp + n_hold]:+.3f} paper_um: a steady offset, not a "
+          f"triangle's start {e[n_ramp + n_hold]:+.3f} um: a steady offset, not a "
           "transient")
 
     print("2. the identification excitation")
@@ -153,7 +153,7 @@ def main() -> None:
         print(f"   rising branch at {volts:4.0f} V: twin (static) {z_static[k]:6.2f}, identified "
               f"RDPI at zero rate {z_zero_rate[k]:6.2f} ({z_zero_rate[k] - z_static[k]:+.2f})")
     u_id, y_id = half_sine(twin, 50.0, 2.5, derive_seed(loaded.spec.seed, 0, 0))
-    print(f"   the excitation's peak {y_id.max():.2f} paper_um (50 V); the triangle's 46.00 "
+    print(f"   the excitation's peak {y_id.max():.2f} um (50 V); the triangle's 46.00 "
           f"needs {ramp_u[np.argmax(z_static >= 46.0)]:.1f} V on the static curve")
 
     print("3. other identifications of H1 (H2 and lambda as identified; F = 0 here)")

@@ -158,7 +158,7 @@ def test_compensator_python_step_equals_the_compiled_step(kind, inverse, n):
     assert fast.path == "compiled" and slow.path.startswith("python")
     for name in ("u", "F", "y"):
         assert np.max(np.abs(getattr(fast, name) - getattr(slow, name))) < 1e-12, name
-    # the state holds the mode's velocity (~1e3 paper_um/s): relative
+    # the state holds the mode's velocity (~1e3 um/s): relative
     assert np.all(np.abs(sf.plant - ss.plant) <= 1e-12 * (1.0 + np.abs(ss.plant)))
 
 
@@ -252,7 +252,7 @@ def test_track_writes_t_r_u_y_with_units_and_common_noise(tmp_path):
     (tmp_path / "spec.yaml").write_text(
         "experiment: tri\nplant: {kind: piezo_twin}\nseed: 3\ndt: 0.0001\n"
         "model: {kind: file, path: crpi.yaml}\n"
-        "reference: {kind: triangle, units: paper_um, low: 10, high: 46, period: 0.02}\n"
+        "reference: {kind: triangle, units: um, low: 10, high: 46, period: 0.02}\n"
         "preroll: {ramp: 0.01, hold: 0.005}\ncommon_noise: true\n"
         "sweep:\n  controller:\n    - {kind: crpi_ff, name: a, inverse: analytic}\n"
         "    - {kind: crpi_ff, name: e, inverse: exact}\n")
@@ -264,7 +264,7 @@ def test_track_writes_t_r_u_y_with_units_and_common_noise(tmp_path):
     assert list(data.columns) == ["t", "r", "u", "F", "y", "F_m"]
     assert data["r"][0] == 10.0 and abs(data["y"][0] - 10.0) < 2.0  # pre-rolled, not at rest
     meta = json.loads((run / "meta.json").read_text())
-    assert meta["signals"]["y"]["unit"] == "paper_um"
+    assert meta["signals"]["y"]["unit"] == "um"
     assert "z" in meta["signals"]["y"]["description"]
     assert meta["signals"]["F"] == {"role": "input", "unit": "N", "description": ""}
     assert meta["preroll"]["samples"] == 150
@@ -384,8 +384,8 @@ def test_exact_inverse_does_at_least_as_well_on_the_triangle(piezo_report):
 
 @pytest.mark.xfail(strict=True, reason=(
     "not met on the twin: the analytic compensator cuts the Fig. 8 triangle's maximum error "
-    "by 81 % (1.16 of 6.11 paper_um left, at the start after the pre-roll). The identified "
-    "RDPI's zero-rate curve misses the twin's static curve by ~1 paper_um at 10 V (one 2.5 Hz "
+    "by 81 % (1.16 of 6.11 um left, at the start after the pre-roll). The identified "
+    "RDPI's zero-rate curve misses the twin's static curve by ~1 um at 10 V (one 2.5 Hz "
     "half-sine from rest cannot separate eq. 6's offsets from its slopes), and what any fix "
     "leaves is the twin's amplifier + mode lag: the exact static inverse of the twin's own "
     "hysteresis reaches 88 %. docs/piezo_twin.md, scripts/piezo_triangle_budget.py"))

@@ -208,7 +208,7 @@ duration: 0.2
     rig = ("{kind: rig, params: {url: '" + emu.url + "', batch: 10, timeout: 2.0, "
            "connect_timeout: 5.0, inputs: [{name: u, unit: V, range: [-30, 150], "
            "slew: 1.0e6, safe: 0}, {name: F, unit: N, range: [-100, 100], slew: 1.0e6, "
-           "safe: 0}], outputs: [{name: y, unit: paper_um, range: [-100, 200]}, "
+           "safe: 0}], outputs: [{name: y, unit: um, range: [-100, 200]}, "
            "{name: F_m, unit: N, range: [-150, 150]}]}}")
     (tmp_path / "twin.yaml").write_text(body.format(plant="{kind: piezo_twin}"))
     (tmp_path / "rig.yaml").write_text(body.format(plant=rig))
@@ -234,7 +234,7 @@ def test_a_previewing_compensator_on_the_piezo_rig_is_the_simulated_one(emulator
     value the pre-roll holds: a preview of one sample cannot tell it from holding). On the
     emulated piezo twin without noise its voltages agree with the simulated run to the
     frames' float32 rounding; handed r(k) instead, they would lag by one sample of the
-    480 paper_um/s triangle (checked below to be far beyond the tolerance). (The rig's noise
+    480 um/s triangle (checked below to be far beyond the tolerance). (The rig's noise
     runs on through the pre-roll where the simulation restarts it: hence no noise here.)"""
     from hystctl.runner import identify_spec
 
@@ -249,14 +249,14 @@ seed: 5
 dt: 0.0001
 model: {{kind: file, path: {model}}}
 controller: {{kind: crpi_ff, inverse: analytic}}
-reference: {{kind: triangle, units: paper_um, low: 10, high: 46, period: 0.15}}
+reference: {{kind: triangle, units: um, low: 10, high: 46, period: 0.15}}
 preroll: {{ramp: 0.02, hold: 0.005}}
 score: {{cycles: last}}
 """
     rig = ("{kind: rig, params: {url: '" + emu.url + "', timeout: 2.0, connect_timeout: 5.0, "
            "inputs: [{name: u, unit: V, range: [-30, 150], slew: 1.0e6, safe: 0}, "
            "{name: F, unit: N, range: [-100, 100], slew: 1.0e6, safe: 0}], "
-           "outputs: [{name: y, unit: paper_um, range: [-100, 200]}, "
+           "outputs: [{name: y, unit: um, range: [-100, 200]}, "
            "{name: F_m, unit: N, range: [-150, 150]}]}}")
     model = tmp_path / "ident" / "model.yaml"
     quiet = "{kind: piezo_twin, params: {noise_std: 0, load_noise_std: 0}}"
@@ -272,7 +272,7 @@ score: {{cycles: last}}
     b = pd.read_csv(tmp_path / "rig" / "000" / "data.csv")
     assert len(a) == len(b) == 1500
     np.testing.assert_allclose(b["r"], a["r"], atol=1e-9)
-    tol = 1e-3  # V and paper_um: float32 frames of values up to ~50
+    tol = 1e-3  # V and um: float32 frames of values up to ~50
     np.testing.assert_allclose(b["u"], a["u"], atol=tol)
     np.testing.assert_allclose(b["y"], a["y"], atol=tol)
     assert np.max(np.abs(np.diff(a["u"]))) > 20 * tol  # one sample of lag would show

@@ -19,6 +19,6 @@ model:                              # the paper's identification (hystctl.identi
   load_thresholds: [0, 10, 20, 30, 40]
   network: {hidden: 6, training: lbfgs}
 controller: {kind: crpi_ff, inverse: analytic}
-reference: {kind: sine, units: paper_um, amplitude: 22, offset: 22, frequency: 2.5}
+reference: {kind: sine, units: um, amplitude: 22, offset: 22, frequency: 2.5}
 cycles: 1
 score: {cycles: last}

@@ -1,12 +1,16 @@
 # Piezo paper, Fig. 8: the triangle z = 480 t + 10, then -480 t + 82 (the paper's "+480 t + 82"
-# is a typo), 10 -> 46 -> 10 paper_um in 0.15 s, recorded and scored as the paper's 0.15 s.
-# The paper's triangle starts at 10, not at rest: a pre-roll (not recorded) brings the twin
-# there first with the same controller (a 0.1 s half-cosine ramp from rest, slower than the
-# triangle's slopes, then 20 ms held: many times the twin's slowest time constant, 1.3 ms).
-# Without compensator (the linear map u = z / g), with the analytic inverse (eqs. 14, 19-21),
-# the exact CRPI inverse, and the split rule (load share 2 %, eq. 15: u and F both commanded,
-# Fig. 8a, b). common_noise: every run sees the same sensor noise, so the controllers' errors
-# differ by the controllers alone (a max over 1500 noisy samples moves by ~0.03 with the noise).
+# is a typo), 10 -> 46 -> 10 um in 0.15 s, scored as the paper's 0.15 s.
+# The paper's triangle starts at 10 on its slope, not at rest: a pre-roll (not recorded) brings
+# the twin to 10 with the same controller (a 0.1 s half-cosine ramp from rest), then the
+# triangle runs twice (cycles: 2) and the second is scored (score: last), so the scored record
+# enters at speed, through the same reversal at 10 it ends on, as a periodic triangle would;
+# the first triangle is recorded in data.csv but not scored.
+# Rows: without compensator (the linear map u = z / g, F = 0); the paper's Fig. 8, u and F both
+# compensated (crpi_split: a load share of 2 % of z_d to the load, eq. 15; Fig. 8a, b) with the
+# analytic inverse (eqs. 14-15, 19-21) and with the exact CRPI inverse; and the voltage alone
+# with F = 0 (crpi_ff: the load is the measured one, here none), analytic and exact.
+# common_noise: every run sees the same sensor noise, so the controllers' errors differ by the
+# controllers alone (a max over 1500 noisy samples moves by ~0.03 with the noise).
 experiment: piezo-fig8
 description: Fig. 8 - triangle with and without the inverse CRPI compensator
 plant: {kind: piezo_twin}
@@ -26,14 +30,14 @@ model:                              # the paper's identification (hystctl.identi
   load_thresholds: [0, 10, 20, 30, 40]
   network: {hidden: 6, training: lbfgs}
 controller: {kind: crpi_ff, inverse: analytic}
-reference: {kind: triangle, units: paper_um, low: 10, high: 46, period: 0.15}
-preroll: {ramp: 0.1, hold: 0.02}
+reference: {kind: triangle, units: um, low: 10, high: 46, period: 0.15, cycles: 2}
+preroll: {ramp: 0.1, hold: 0}
 common_noise: true
 score: {cycles: last}
 sweep:
   controller:
     - {kind: crpi_ff, name: none, inverse: linear}
-    - {kind: crpi_ff, name: analytic, inverse: analytic}
-    - {kind: crpi_ff, name: exact, inverse: exact}
-    - {kind: crpi_split, name: split, inverse: analytic, load_share: 0.02}
-    - {kind: crpi_split, name: split_exact, inverse: exact, load_share: 0.02}
+    - {kind: crpi_split, name: crpi, inverse: analytic, load_share: 0.02}
+    - {kind: crpi_split, name: crpi_exact, inverse: exact, load_share: 0.02}
+    - {kind: crpi_ff, name: u_only, inverse: analytic}
+    - {kind: crpi_ff, name: u_only_exact, inverse: exact}

@@ -1,6 +1,6 @@
 """The piezo paper's inverse feedforward compensator of the CRPI model (eqs. 13–21).
 
-Given the desired displacement ``z_d`` (paper_um) and the identified CRPI model ``z = H1[u] +
+Given the desired displacement ``z_d`` (um) and the identified CRPI model ``z = H1[u] +
 H2[F] + lambda(u, F)`` (eq. 9), the compensator computes the voltage ``u`` and, with a load
 share, the load ``F``. Feedforward only, as the paper (no feedback); per sample ``k``:
 
@@ -9,7 +9,7 @@ share, the load ``F``. Feedforward only, as the paper (no feedback); per sample 
    ``u(k)`` acts, so ``u(k)`` is computed for ``z_d(k + 1)``: both loops hand the step
    ``r(k + 1)`` (the last reference held after the run's end). A feedforward of a planned
    trajectory knows it ahead; a causal variant would aim at ``z_d(k)`` and lag one sample
-   (0.048 paper_um on the 480 paper_um/s slopes of Fig. 8). The models were identified on
+   (0.048 um on the 480 um/s slopes of Fig. 8). The models were identified on
    the same pairs ``(u(k), z(k+1))``.
 2. **the split between voltage and load** (the paper leaves it open, eqs. 14–15). Our rule:
    a fixed *load share* ``rho`` of the desired displacement is given to the load,
@@ -93,7 +93,7 @@ class CRPISplitSpec(BaseModel):
 
 class CRPIParams(NamedTuple):
     """The parameters of :func:`crpi_ff_step` and :meth:`CRPICompensator.step` (V, N,
-    paper_um, s). ``H1`` sits at state offset 0, the *negated* load model ``-H2`` (increasing)
+    um, s). ``H1`` sits at state offset 0, the *negated* load model ``-H2`` (increasing)
     at ``o2``, the last voltage at ``i_u``; the network's five coefficients are flat (a nested
     tuple would not be borrowed by the loop, :mod:`hystctl.loop.borrow`, and its arrays would
     be released once too often)."""
@@ -128,7 +128,7 @@ class CRPIParams(NamedTuple):
     net_c: np.ndarray
     net_w: np.ndarray
     net_d: float
-    gain: float  # the linear baseline's paper_um / V
+    gain: float  # the linear baseline's um / V
 
 
 def _rdpi_parts(model, what):
@@ -334,7 +334,7 @@ class CRPICompensator(Controller):
         Parameters
         ----------
         r : float
-            ``z_d(k + 1)`` in paper_um (the loops hand it one sample ahead, ``preview = 1``).
+            ``z_d(k + 1)`` in um (the loops hand it one sample ahead, ``preview = 1``).
         y : array_like
             The plant's outputs at ``k`` (the load cell ``F_m`` [N] among them).
 

@@ -60,7 +60,7 @@ def fit_crpi(u, F, y, *, dt: float, thresholds=None, load_thresholds=None, h1: s
     F : array_like, shape (n,)
         Load in N.
     y : array_like, shape (n,)
-        Measured displacement (output units, e.g. paper_um).
+        Measured displacement (output units, e.g. um).
     dt : float
         Sample time in s (the rate-dependent weights need it).
     thresholds, load_thresholds : array_like, optional

@@ -1,10 +1,11 @@
-"""Simulated piezo stack under voltage and load: the piezo paper's actuator, in its units.
+"""Simulated piezo stack under voltage and load: the piezo paper's device under test, in um.
 
-Units: the piezo paper's displacement unit, written ``paper_um``. The paper prints um, but
-its own numbers are not consistent with its actuator's 19 um stroke (Table 1): the classical
-PI model of its Table 2 peaks at about 44.5 "um" for 50 V and the compensation reference of
-Fig. 8 runs from 10 to 46 "um". The twin reproduces the paper's numbers, so it works in the
-unit those numbers are in; ``docs/piezo_twin.md`` says what that means for every parameter.
+Units: um of the paper's device under test, the P-841.6 stack (a ~90 um stack at 100 V: the
+44.5 um that Table 2's classical PI gives at 50 V, and Fig. 8's 10 -> 46 um triangle, are
+micrometres of it). The paper's Table 1 lists the *load* actuator (PSt150/7/20 VS12: 19 um
+stroke, 60 N/um); the twin takes from it only what the paper gives of nothing else, as
+documented priors (:data:`PRIORS`, ``docs/piezo_twin.md``): the input limits and the
+stiffness of eq. 1.
 
 Signal chain per sample ``k`` (``Ts = dt``, 0.1 ms in the experiments)::
 
@@ -24,7 +25,7 @@ Signal chain per sample ``k`` (``Ts = dt``, 0.1 ms in the experiments)::
 The displacement output is named ``y`` as every plant's (``data.csv``'s ``t, r, u, y``,
 ``docs/parts.md``); it is the paper's ``z``, which the docstrings keep for the paper's equations.
 
-``d_F = 1 / k_stiff`` with the stiffness of the paper's Table 1 and eq. 1 (60 N per unit).
+``d_F = 1 / k_stiff`` with the stiffness of the paper's Table 1 and eq. 1 (60 N/um, a prior).
 Both hysteresis stages are exact closed-form Bouc–Wen steps (:mod:`hystctl.plants.bouc_wen`),
 the linear stages an exact ZOH discretization (:func:`hystctl.plants.dea_twin.twin_matrices`,
 the DEA twin's creep + mode stage), so the twin's only approximation is that ``q`` is taken at
@@ -58,10 +59,26 @@ from hystctl.plants.base import Plant, check_dt
 from hystctl.plants.bouc_wen import bw_step, bw_step_py
 from hystctl.plants.dea_twin import twin_matrices
 
-__all__ = ["PiezoTwin", "piezo_output", "piezo_update", "TABLE2_PI", "HYSTERESIS", "UNIT"]
+__all__ = ["PiezoTwin", "piezo_output", "piezo_update", "TABLE2_PI", "HYSTERESIS", "UNIT",
+           "PRIORS"]
 
-#: the displacement unit of the piezo paper's numbers (see the module docstring)
-UNIT = "paper_um"
+#: the displacement unit: micrometres of the device under test (P-841.6)
+UNIT = "um"
+
+#: parameters that are documented priors, not fitted: name -> source
+PRIORS = {
+    "u_min": "the load actuator PSt150/7/20 VS12 (the paper's Table 1 device): -30..150 V",
+    "u_max": "the load actuator PSt150/7/20 VS12 (the paper's Table 1 device): -30..150 V",
+    "stiffness": "the paper's Table 1 (60 N/um, of the load actuator) and eq. 1",
+    "F_min": "prior: +-100 N, about the load actuator's 60 N/um times its 19 um stroke "
+             "(Table 1) at the scale of the paper's 60 N excitation",
+    "F_max": "prior: as F_min",
+    "alpha_F": "prior: load hysteresis ~15 % of the elastic compression",
+    "coupling": "prior: 60 N lowers the voltage stroke by 1.8 %",
+    "creep_fraction": "prior: no creep",
+    "noise_std": "prior: 20 nm sensor noise",
+    "load_noise_std": "prior: 0.1 N load-cell noise",
+}
 
 #: the classical PI model of the piezo paper's Table 2: (thresholds [V], weights [unit/V])
 TABLE2_PI = (
@@ -86,17 +103,17 @@ class PiezoTwin(Plant):
     hysteresis : {"bouc_wen", "table2_pi"}
         The voltage hysteresis stage (module docstring).
     u_min, u_max : float
-        Admissible voltage in V (PSt150/7/20 VS12: -30 to 150 V).
+        Admissible voltage in V (a documented prior, :data:`PRIORS`).
     F_min, F_max : float
         Admissible load in N (the load actuator's range, compressive positive).
     amp_hz : float or None
         Cutoff of the amplifier's first-order roll-off in Hz (None: ideal amplifier).
     d : float
-        Linear voltage gain of the Bouc–Wen stage, paper_um / V.
+        Linear voltage gain of the Bouc–Wen stage, um / V.
     alpha, beta, gamma : float
         Bouc–Wen parameters of the voltage stage (``A = alpha d``; beta, gamma in 1/V).
     stiffness : float
-        N per paper_um (Table 1 and eq. 1: 60 N/um); the load compresses the stack by
+        N per um (Table 1 and eq. 1: 60 N/um, a prior); the load compresses the stack by
         ``P / stiffness`` quasi-statically, less its hysteretic part.
     alpha_F, beta_F, gamma_F : float
         Bouc–Wen parameters of the load stage (beta_F, gamma_F in 1/N).
@@ -109,7 +126,7 @@ class PiezoTwin(Plant):
     mode_zeta : float
         Its damping ratio.
     noise_std : float
-        Displacement sensor noise, standard deviation in paper_um.
+        Displacement sensor noise, standard deviation in um.
     load_noise_std : float
         Load cell noise in N.
     """
@@ -192,7 +209,7 @@ class PiezoTwin(Plant):
                          min(max(0.0, self.F_min), self.F_max)])
 
     def to_dict(self) -> dict[str, Any]:
-        """Plain-data parameters (V, N, paper_um, s, Hz)."""
+        """Plain-data parameters (V, N, um, s, Hz)."""
         d: dict[str, Any] = {"kind": self.kind, "unit": UNIT}
         for name in ("hysteresis", "u_min", "u_max", "F_min", "F_max", "amp_hz", "d", "alpha",
                      "beta", "gamma", "stiffness", "alpha_F", "beta_F", "gamma_F", "coupling",
@@ -236,7 +253,7 @@ class PiezoTwin(Plant):
 
     # -- the plain Python step (the reference of the compiled one) -----------------------------
     def output(self, state, noise) -> np.ndarray:
-        """``[y, F_m]``: displacement (paper_um, the paper's z) and measured load (N)."""
+        """``[y, F_m]``: displacement (um, the paper's z) and measured load (N)."""
         _, _, c = self.matrices(1e-4)  # C does not depend on dt
         x = [float(v) for v in state[_X]]
         disp = c[0] * x[0] + c[1] * x[1] + c[2] * x[2] + self.noise_std * float(noise[0])

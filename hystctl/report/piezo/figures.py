@@ -73,14 +73,14 @@ def fig4(runs: RunSet):
         d.line(f"a_{f:g}", a, v, z, label=f"{f:g} Hz")
         info[f"len_{f:g}"], info[f"width_{f:g}"] = loop_length(v), loop_width(v, z)
     a.set_xlabel("applied voltage v [V]")
-    a.set_ylabel("y [paper_um] (paper: z)")
+    a.set_ylabel("y [um] (paper: z)")
     panel(a, "a", "u = 50 sin(2 pi f t), 0 <= t <= T/2")
     run = str(e4b.summary.iloc[0]["run"])
     data = e4b.data(run)
     v = applied_voltage(data["u"].to_numpy(), _plant(e4b, run).get("amp_hz"), 1e-4)
     d.line("b", b, v, data["y"].to_numpy(), color="k", label="50, 30, 20 V at 5 Hz")
     b.set_xlabel("applied voltage v [V]")
-    b.set_ylabel("y [paper_um] (paper: z)")
+    b.set_ylabel("y [um] (paper: z)")
     panel(b, "b", "multi-loop: 50, 30, 20 V half sines at 5 Hz")
     legend_row(fig, [a, b])
     d.info = info
@@ -115,10 +115,10 @@ def fig5(runs: RunSet):
         d.line(f"err_{key}", b, t[1:], np.abs(z[1:] - zh), color=color, lw=0.8, label=label)
         info[f"mean_{key}"] = float(np.mean(np.abs(z[1:] - zh)))
     a.set_xlabel("u [V]")
-    a.set_ylabel("y [paper_um] (paper: z)")
+    a.set_ylabel("y [um] (paper: z)")
     panel(a, "a", "identification, u = 50 sin(5 pi t)")
     b.set_xlabel("t [s]")
-    b.set_ylabel("|error| [paper_um]")
+    b.set_ylabel("|error| [um]")
     panel(b, "b", "model errors")
     legend_row(fig, [a, b])
     d.info = info
@@ -142,7 +142,7 @@ def fig6(runs: RunSet):
     d.line("case1", a, d1["u"], d1["y"], color="k", label="twin")
     d.line("case2", a, d2["u"], d2["y"], color="C1", label="twin with load (Case 2)")
     a.set_xlabel("u [V]")
-    a.set_ylabel("y [paper_um] (paper: z)")
+    a.set_ylabel("y [um] (paper: z)")
     panel(a, "a", "measured, without and with load")
     t1 = d1["t"].to_numpy()[1:]
     z1 = d1["y"].to_numpy()[1:]
@@ -165,10 +165,10 @@ def fig6(runs: RunSet):
     panel(c, "c", "Case 2 (50 V, 60 N)")
     panel(ce, "e", "Case 2: |error|")
     for ax in (b, c):
-        ax.set_ylabel("y [paper_um]")
+        ax.set_ylabel("y [um]")
     for ax in (bd, ce):
         ax.set_xlabel("t [s]")
-        ax.set_ylabel("|error| [paper_um]")
+        ax.set_ylabel("|error| [um]")
     legend_row(fig, axes)
     d.info = {"mean_crpi": float(np.mean(np.abs(z2 - zc))),
               "mean_rdpi_h2": float(np.mean(np.abs(z2 - zr)))}
@@ -217,8 +217,8 @@ def _tracking(runs: RunSet, name: str, controllers: tuple[str, ...], *, load: bo
         row = e.select(ctrl).iloc[0]
         info[f"max_{ctrl}"], info[f"mean_{ctrl}"] = float(row["max_abs"]), float(row["mean_abs"])
     a.set_ylabel("u [V]")
-    c.set_ylabel("y [paper_um] (paper: z)")
-    err.set_ylabel("|z_d - y| [paper_um]")
+    c.set_ylabel("y [um] (paper: z)")
+    err.set_ylabel("|z_d - y| [um]")
     panels = [(a, "a", "compensated voltage u"), (c, "c" if b is not None else "b",
                                                   "desired and measured displacement"),
               (err, "d" if b is not None else "c", "error")]
@@ -250,19 +250,19 @@ def _caption8(info):
             "mean |z_d - y|: "
             + "; ".join(f"{k} {info['max_' + k]:.3f} / {info['mean_' + k]:.3f}"
                         for k in FIG8_RUNS if "max_" + k in info)
-            + " paper_um (paper: 3.4861 / 1.7485 without, 0.5284 / 0.1527 with).")
+            + " um (paper: 3.4861 / 1.7485 without, 0.5284 / 0.1527 with).")
 
 
 FIGURES: tuple[FigureDef, ...] = (
     FigureDef("fig4_loops", "Fig. 4", _caption4, fig4),
     FigureDef("fig5_identification", "Fig. 5",
               "Identification: mean |error| classical PI {mean_pi:.3f}, rate-dependent PI "
-              "{mean_rdpi:.3f} paper_um (paper: 0.8173, 0.3128).", fig5),
+              "{mean_rdpi:.3f} um (paper: 0.8173, 0.3128).", fig5),
     FigureDef("fig6_cases", "Fig. 6",
               "Held-out Case 1 and Case 2 (50 V, 60 N, 2.5 Hz): mean |error| of the CRPI "
-              "{mean_crpi:.3f}, of RDPI + H2 without coupling {mean_rdpi_h2:.3f} paper_um.", fig6),
+              "{mean_crpi:.3f}, of RDPI + H2 without coupling {mean_rdpi_h2:.3f} um.", fig6),
     FigureDef("fig7_case1_compensation", "Fig. 7",
               "Compensation of Case 1 (eq. 14): max / mean error {max_crpi_ff:.3f} / "
-              "{mean_crpi_ff:.3f} paper_um (paper: mean 0.3575).", fig7),
+              "{mean_crpi_ff:.3f} um (paper: mean 0.3575).", fig7),
     FigureDef("fig8_triangle", "Fig. 8", _caption8, fig8),
 )

@@ -97,7 +97,7 @@ def index_part(result: SectionResult, *, base: Path) -> str:
         f"Everything below runs on the piezo twin ({twin}): an amplifier roll-off, Bouc–Wen "
         "voltage and load hysteresis (not a PI-type model), a voltage/load coupling, a "
         "mechanical mode and sensor noise, calibrated to Fig. 4a and the peak of Table 2's PI. "
-        "Work is in **the paper's displacement unit**, written `paper_um` (see the "
+        "Work is in **the paper's displacement unit**, written `um` (see the "
         "inconsistencies below). Fitted: the twin's parameters (to Fig. 4a and Table 2's peak). "
         "Predicted: every model error, every compensation error, Table 2's identified weights.",
         "",
@@ -106,7 +106,7 @@ def index_part(result: SectionResult, *, base: Path) -> str:
         f"- **Units.** Table 1 gives a {paper.STROKE_UM:g} um open-loop stroke, but Table 2's "
         f"classical PI peaks at {peak_pi:.2f} \"um\" for u = 50 sin(5 pi t), and Fig. 8's "
         "triangle runs 10 -> 46 \"um\": the printed um cannot be micrometres of this actuator. "
-        "We reproduce in the paper's unit (`paper_um`).",
+        "We reproduce in the paper's unit (`um`).",
         f"- **Rate-dependent weights of Table 2.** With them the RDPI peaks at {peak_rd:.4g} for "
         f"the same input ({peak_rd / peak_pi:.0f} times the classical PI's); a_i / i = "
         f"{', '.join(f'{v:.4f}' for v in a_ratio)} (i = 2..7): a_i is almost exactly 3.22 i. "
@@ -130,7 +130,7 @@ def index_part(result: SectionResult, *, base: Path) -> str:
         "",
         f"Held-out Case 2 at the paper's conditions (50 V, 60 N, 2.5 Hz; a new run, the pair "
         f"not among the network's training pairs), mean |error|: classical PI + H2 "
-        f"{held['pi']:.4f}, RDPI + H2 {held['rdpi']:.4f}, CRPI {held['crpi']:.4f} paper_um "
+        f"{held['pi']:.4f}, RDPI + H2 {held['rdpi']:.4f}, CRPI {held['crpi']:.4f} um "
         + ("(CRPI <= RDPI <= PI holds)." if held["crpi"] <= held["rdpi"] <= held["pi"]
            else "(the ordering CRPI <= RDPI <= PI does NOT hold here)."),
         "The other held-out runs move amplitude and frequency away from the identification's "
@@ -140,7 +140,7 @@ def index_part(result: SectionResult, *, base: Path) -> str:
         to_markdown(t3, digits=4),
         "",
         "Coupling network (eq. 8), both trainings on the same data (rms / max error over all "
-        "coupling samples, paper_um):",
+        "coupling samples, um):",
         "",
         "| training | rms | max | iterations |",
         "| :--- | ---: | ---: | ---: |",
@@ -153,21 +153,21 @@ def index_part(result: SectionResult, *, base: Path) -> str:
         "### Compensation (Fig. 8 triangle)",
         "",
         f"The triangle is recorded and scored as the paper's 0.15 s, after a pre-roll (not "
-        f"recorded) that brings the twin to its first value, 10 paper_um, with the same "
+        f"recorded) that brings the twin to its first value, 10 um, with the same "
         f"controller; every run sees the same sensor noise (`common_noise`), so the rows differ "
         f"by the controllers alone. Reduction of the maximum error by the analytic compensator: "
         f"**{red:.1f} %** (paper 91 %; the issue's acceptance, >= 90 %, is **not met**), of the "
-        f"mean error: {red_mean:.1f} %. Its largest error, {start['max']:.3f} paper_um, sits at "
+        f"mean error: {red_mean:.1f} %. Its largest error, {start['max']:.3f} um, sits at "
         f"t = {start['t']:.4f} s (z_d = {start['r']:.1f}): the start, where the pre-roll's hold "
-        f"has left an offset ({start['hold']:+.3f} paper_um on average over its last "
+        f"has left an offset ({start['hold']:+.3f} um on average over its last "
         f"{start['hold_ms']:.0f} ms: steady, not a start-up transient). The identified RDPI's "
         "zero-rate curve misses the twin's static curve there: on the paper's identification "
         "input (one 2.5 Hz half-sine from rest) the rate is a function of the voltage, so its "
         "offsets and slopes cannot be told apart; the input also stops at "
-        f"{start['id_peak']:.1f} paper_um, below the triangle's 46. Neither fix reaches 90 %, "
+        f"{start['id_peak']:.1f} um, below the triangle's 46. Neither fix reaches 90 %, "
         "because what is left is the twin's dynamics: its amplifier and mode lag the "
-        f"hysteresis by {1e3 * start['lag_s']:.2f} ms, {start['lag_s'] * 480:.2f} paper_um on "
-        "the 480 paper_um/s slopes, which no static inverse removes (not even the exact inverse "
+        f"hysteresis by {1e3 * start['lag_s']:.2f} ms, {start['lag_s'] * 480:.2f} um on "
+        "the 480 um/s slopes, which no static inverse removes (not even the exact inverse "
         "of the twin's own hysteresis) and eq. 6's rate terms only approximate. The error "
         f"budget, with every variant measured, is in {budget}."
         f" The exact CRPI inverse: max {c.loc['exact', 'max_err']:.4f}, mean "
@@ -187,7 +187,7 @@ def index_part(result: SectionResult, *, base: Path) -> str:
         f", mean {c.loc['split', 'mean_err']:.4f}; with the exact inverse "
         f"{c.loc['split_exact', 'max_err']:.4f} / {c.loc['split_exact', 'mean_err']:.4f}."
         " \"Without compensator\" is not defined by the paper; ours is u = z_d / g, g the "
-        f"identified H1's gain from 0 to 50 V ({gain:.4f} paper_um/V).",
+        f"identified H1's gain from 0 to 50 V ({gain:.4f} um/V).",
         "",
         to_markdown(comp, digits=4),
         "",

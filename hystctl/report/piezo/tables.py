@@ -71,7 +71,7 @@ def table2(runs: RunSet) -> pd.DataFrame:
     Columns: ``i, r, paper_w, ours_w, table2_mode_w, table2_mode_err`` (the classical fit on the
     Table-2-PI twin mode and its difference from the published weight), ``paper_k, ours_k,
     paper_a, ours_a`` (the rate-dependent PI's slopes and offsets). Units: w, a in
-    paper_um / V; k in paper_um s / V^2.
+    um / V; k in um s / V^2.
     """
     ours = models(runs)
     mode = models(runs, "table2_pi")
@@ -93,7 +93,7 @@ def table2(runs: RunSet) -> pd.DataFrame:
 def table3(runs: RunSet) -> pd.DataFrame:
     """Table 3 and the held-out ordering: model errors on every Case 1 and Case 2 run.
 
-    Rows ``case, run, conditions, model`` with ``max_err, min_err, mean_err`` (paper_um) and the
+    Rows ``case, run, conditions, model`` with ``max_err, min_err, mean_err`` (um) and the
     paper's Table 3 values where the paper gives them (the RDPI on Case 1 and the CRPI on
     Case 2, the paper's conditions: run 000 of each).
     """
@@ -163,7 +163,7 @@ def _table2_blocks(t: pd.DataFrame) -> list[Block]:
         "RDPI a paper": [_f(v, ".6f") for v in t["paper_a"]],
         "RDPI a ours": [_f(v, ".6f") for v in t["ours_a"]],
     })
-    return [Block("Table 2: identified parameters (paper_um, V, s)", "tab:piezo-table2", d)]
+    return [Block("Table 2: identified parameters (um, V, s)", "tab:piezo-table2", d)]
 
 
 MODEL_LABELS = {"h1_pi": "classical PI", "h1_rdpi": "rate-dependent PI", "pi": "PI + H2",
@@ -180,7 +180,7 @@ def _table3_blocks(t: pd.DataFrame) -> list[Block]:
         "mean ours": [_f(v) for v in t["mean_err"]],
         "mean paper": [_f(v) for v in t["paper_mean"]],
     })
-    return [Block("Table 3: model errors on held-out runs (paper_um)", "tab:piezo-table3", d)]
+    return [Block("Table 3: model errors on held-out runs (um)", "tab:piezo-table3", d)]
 
 
 def _comp_blocks(t: pd.DataFrame) -> list[Block]:
@@ -193,11 +193,11 @@ def _comp_blocks(t: pd.DataFrame) -> list[Block]:
         "mean reduction [%]": [_f(v, ".1f") for v in t["reduction_mean_pct"]],
         "paper reduction [%]": [_f(v, ".0f") for v in t["paper_reduction_pct"]],
     })
-    return [Block("Fig. 8 triangle: errors with and without the compensator (paper_um)",
+    return [Block("Fig. 8 triangle: errors with and without the compensator (um)",
                   "tab:piezo-compensation", d)]
 
 
-#: the section's tables. Tolerances in the columns' units (paper_um, V, %): the runs are
+#: the section's tables. Tolerances in the columns' units (um, V, %): the runs are
 #: seeded; they absorb rounding differences between machines (the network's L-BFGS included)
 TABLES: tuple[TableDef, ...] = (
     TableDef("table2", table2, _table2_blocks, ("i",),
