@@ -353,6 +353,19 @@ def test_cli_identify_and_predict_with_a_load(tmp_path):
     assert load_model(net).kind == "coupling"
 
 
+def test_paper_reductions_follow_from_its_printed_errors():
+    from hystctl.report.piezo import paper
+
+    red = paper.reductions()
+    # Fig. 8's text: 1.7485 -> 0.1527 um mean, 3.4861 -> 0.5284 um max, "about 91%"
+    assert red["mean_pct"] == pytest.approx(100 * (1 - 0.1527 / 1.7485), abs=1e-12)
+    assert red["max_pct"] == pytest.approx(100 * (1 - 0.5284 / 3.4861), abs=1e-12)
+    assert round(red["mean_pct"], 1) == 91.3 and round(red["max_pct"], 1) == 84.8
+    # the text's "about 91%" is the mean reduction, not the max one
+    assert round(red["mean_pct"]) == paper.COMPENSATION["reduction_text_pct"]
+    assert round(red["max_pct"]) != paper.COMPENSATION["reduction_text_pct"]
+
+
 @pytest.fixture(scope="module")
 def piezo_report(tmp_path_factory):
     from hystctl.report.build import run_experiments

@@ -15,6 +15,7 @@ import numpy as np
 import pandas as pd
 
 from hystctl.report.figure import MARGINS, Drawn, new_axes, panel
+from hystctl.report.piezo import paper
 from hystctl.report.rundata import RunSet
 from hystctl.report.section import FigureDef
 
@@ -85,13 +86,6 @@ def fig4(runs: RunSet):
     legend_row(fig, [a, b])
     d.info = info
     return d
-
-
-def _caption4(info):
-    parts = [f"{f} Hz: length {info['len_' + f]:.1f} V, max width {info['width_' + f]:.2f}"
-             for f in ("10", "100", "200")]
-    return ("Loops of the twin (paper: lengths 50, 42, 30 V; widths about 7, 9, 15): "
-            + "; ".join(parts) + ".")
 
 
 def fig5(runs: RunSet):
@@ -176,9 +170,9 @@ def fig6(runs: RunSet):
 
 
 #: how the compensators read in the legends
-LABELS = {"none": "none (u = z_d / g)", "analytic": "analytic (eqs. 14, 19-21)",
-          "exact": "exact CRPI inverse", "split": "split (load share 2 %)",
-          "split_exact": "split, exact inverse", "crpi_ff": "analytic inverse (eq. 14)"}
+LABELS = {"none": "none (u = z_d / g, F = 0)", "crpi": "u and F (eqs. 14-15, 19-21)",
+          "crpi_exact": "u and F, exact CRPI inverse", "u_only": "u only, F = 0 (eq. 14)",
+          "u_only_exact": "u only, exact inverse", "crpi_ff": "analytic inverse (eq. 14)"}
 
 
 def _tracking(runs: RunSet, name: str, controllers: tuple[str, ...], *, load: bool):
@@ -216,6 +210,7 @@ def _tracking(runs: RunSet, name: str, controllers: tuple[str, ...], *, load: bo
                lw=0.8, **style)
         row = e.select(ctrl).iloc[0]
         info[f"max_{ctrl}"], info[f"mean_{ctrl}"] = float(row["max_abs"]), float(row["mean_abs"])
+        info[f"min_{ctrl}"] = float((e.meta(run).get("score") or {}).get("min_abs", np.nan))
     a.set_ylabel("u [V]")
     c.set_ylabel("y [um] (paper: z)")
     err.set_ylabel("|z_d - y| [um]")
@@ -238,7 +233,7 @@ def fig7(runs: RunSet):
     return _tracking(runs, "fig7", ("crpi_ff",), load=False)
 
 
-FIG8_RUNS = ("none", "analytic", "exact", "split", "split_exact")
+FIG8_RUNS = ("none", "crpi", "crpi_exact", "u_only", "u_only_exact")
 
 
 def fig8(runs: RunSet):
@@ -246,23 +241,43 @@ def fig8(runs: RunSet):
 
 
 def _caption8(info):
-    return ("The triangle 10 -> 46 -> 10 in 0.15 s (after a pre-roll to 10, not drawn); max / "
+    (w_max, w_mean), (o_max, o_mean) = paper.COMPENSATION["with"], paper.COMPENSATION["without"]
+    return ("The triangle 10 -> 46 -> 10 um in 0.15 s (after a pre-roll to 10, not drawn); max / "
             "mean |z_d - y|: "
             + "; ".join(f"{k} {info['max_' + k]:.3f} / {info['mean_' + k]:.3f}"
                         for k in FIG8_RUNS if "max_" + k in info)
-            + " um (paper: 3.4861 / 1.7485 without, 0.5284 / 0.1527 with).")
+            + f" um (paper: {o_max:g} / {o_mean:g} without, {w_max:g} / {w_mean:g} with).")
+
+
+def _caption4(info):
+    parts = [f"{f:g} Hz: length {info[f'len_{f:g}']:.1f} V, max width "
+             f"{info[f'width_{f:g}']:.2f} um" for f in paper.FIG4A]
+    lengths = ", ".join(f"{v[0]:g}" for v in paper.FIG4A.values())
+    widths = ", ".join(f"{v[1]:g}" for v in paper.FIG4A.values())
+    return (f"Loops of the twin (paper: lengths {lengths} V; widths about {widths} um): "
+            + "; ".join(parts) + ".")
+
+
+def _caption5(info):
+    t = paper.TEXT
+    return (f"Identification: mean |error| classical PI {info['mean_pi']:.3f}, rate-dependent PI "
+            f"{info['mean_rdpi']:.3f} um (paper: {t['fig5_mean_error_pi']:g}, "
+            f"{t['fig5_mean_error_rdpi']:g}).")
+
+
+def _caption7(info):
+    t = paper.TEXT
+    return (f"Compensation of Case 1 (eq. 14): max / mean / min error {info['max_crpi_ff']:.3f} / "
+            f"{info['mean_crpi_ff']:.3f} / {info['min_crpi_ff']:.4f} um (paper: mean "
+            f"{t['fig7_mean_error']:g}, min {t['fig7_min_error']:g}).")
 
 
 FIGURES: tuple[FigureDef, ...] = (
     FigureDef("fig4_loops", "Fig. 4", _caption4, fig4),
-    FigureDef("fig5_identification", "Fig. 5",
-              "Identification: mean |error| classical PI {mean_pi:.3f}, rate-dependent PI "
-              "{mean_rdpi:.3f} um (paper: 0.8173, 0.3128).", fig5),
+    FigureDef("fig5_identification", "Fig. 5", _caption5, fig5),
     FigureDef("fig6_cases", "Fig. 6",
               "Held-out Case 1 and Case 2 (50 V, 60 N, 2.5 Hz): mean |error| of the CRPI "
               "{mean_crpi:.3f}, of RDPI + H2 without coupling {mean_rdpi_h2:.3f} um.", fig6),
-    FigureDef("fig7_case1_compensation", "Fig. 7",
-              "Compensation of Case 1 (eq. 14): max / mean error {max_crpi_ff:.3f} / "
-              "{mean_crpi_ff:.3f} um (paper: mean 0.3575).", fig7),
+    FigureDef("fig7_case1_compensation", "Fig. 7", _caption7, fig7),
     FigureDef("fig8_triangle", "Fig. 8", _caption8, fig8),
 )

@@ -9,6 +9,7 @@ import numpy as np
 
 from hystctl.report.index import link, rel
 from hystctl.report.piezo import paper
+from hystctl.report.piezo.tables import PAPER_ROW
 from hystctl.report.section import SectionResult, repo_root
 from hystctl.report.tables import to_markdown
 
@@ -23,11 +24,15 @@ def _peak_50v(model) -> float:
 def _start_of_max(runs) -> dict:
     """Where the analytic compensator's largest Fig. 8 error sits, and the pre-roll's hold."""
     e = runs.require("fig8", "the compensation paragraph")
-    run = e.first_run("analytic")
+    run = e.first_run(PAPER_ROW)
     data = e.data(run)
+    meta = e.meta(run)
+    score = meta.get("score") or {}
+    t0 = float(e.select(PAPER_ROW).iloc[0]["window_start_s"])  # the scored window's start
+    scored = data["t"].to_numpy() >= t0 - 1e-9
+    data = data[scored].reset_index(drop=True)
     err = np.abs(data["r"].to_numpy() - data["y"].to_numpy())
     k = int(np.argmax(err))
-    meta = e.meta(run)
     pre = meta.get("preroll") or {}
     twin = meta.get("plant") or {}
     # first-order lags of the twin's linear stages: amplifier 1 / (2 pi f), mode 2 zeta / w
@@ -38,12 +43,15 @@ def _start_of_max(runs) -> dict:
         lag += 2.0 * float(twin["mode_zeta"]) / (2 * np.pi * float(twin["mode_hz"]))
     ident = runs.identification("fig8/identify")  # the model fig8 compensates with
     peak = float(ident.data["y"].max()) if ident is not None else float("nan")
-    exact = e.first_run("exact")
-    du = (np.abs(e.data(exact)["u"].to_numpy() - data["u"].to_numpy()) if exact is not None
-          else np.full(1, np.nan))
+    exact = e.first_run("crpi_exact")
+    du = (np.abs(e.data(exact)["u"].to_numpy()[scored] - data["u"].to_numpy())
+          if exact is not None else np.full(1, np.nan))
     return {"du": float(du.max()), "du_median": float(np.median(du)),
             "du_t": float(data["t"].iloc[int(np.argmax(du))]),
-            "max": float(err[k]), "t": float(data["t"].iloc[k]), "r": float(data["r"].iloc[k]),
+            "max": float(err[k]), "t": float(data["t"].iloc[k] - data["t"].iloc[0]),
+            "r": float(data["r"].iloc[k]), "first": float(err[0]),
+            "first_20": float(err[:20].max()), "after_20": float(err[20:].max()),
+            "window": str(score.get("window", "")),
             "hold": float(pre.get("error_hold_mean", float("nan"))),
             "hold_ms": 1e3 * float(pre.get("hold_s", 0.0)), "lag_s": lag, "id_peak": peak}
 
@@ -59,7 +67,12 @@ def index_part(result: SectionResult, *, base: Path) -> str:
     pi_pub = PIModel(thresholds=p["r"], weights=p["w"])
     rd_pub = RDPIModel(thresholds=p["r"], weights=p["a"], slopes=p["k"])
     peak_pi, peak_rd = _peak_50v(pi_pub), _peak_50v(rd_pub)
+    # Table 2's offsets a_i of operators i = 2..7 (1-based) over i - 1
     a_ratio = np.array(p["a"][1:]) / np.arange(1, 7)
+    k_ours = t2[t2["i"] > 0]["ours_k"].to_numpy()
+    k_paper = np.array(p["k"])
+    k_ratio = np.abs(k_paper / k_ours)
+    k_signs = int(np.sum(np.sign(k_paper) != np.sign(k_ours)))
     from hystctl.errors import NotInvertibleError
     from hystctl.inverse import check_invertible
 
@@ -74,9 +87,18 @@ def index_part(result: SectionResult, *, base: Path) -> str:
     c2 = t3[t3["case"] == "case2"]
     first = sorted(c2["run"].unique())[0]
     held = {m: float(idx.loc[("case2", first, m), "mean_err"]) for m in ("pi", "rdpi", "crpi")}
+    first1 = sorted(t3[t3["case"] == "case1"]["run"].unique())[0]
+    h1 = {m: float(idx.loc[("case1", first1, m), "mean_err"]) for m in ("h1_pi", "h1_rdpi")}
+    c2max = {"max": float(idx.loc[("case2", first, "crpi"), "max_err"]),
+             "late": float(idx.loc[("case2", first, "crpi"), "max_err_late"])}
     c = comp.set_index("controller")
-    red = float(c.loc["analytic", "reduction_max_pct"])
-    red_mean = float(c.loc["analytic", "reduction_mean_pct"])
+    red = float(c.loc[PAPER_ROW, "reduction_max_pct"])
+    red_mean = float(c.loc[PAPER_ROW, "reduction_mean_pct"])
+    pred = paper.reductions()
+    best = c.drop(index="none")
+    best_both = best.loc[[k for k in best.index if k.startswith("crpi")]]
+    b_mean = best_both["reduction_mean_pct"].idxmax()
+    b_max = best_both["reduction_max_pct"].idxmax()
     fit = (result.runs.identification("identify").fit or {}).get("parts", {})
     net_rows = []
     for method in ("lbfgs", "sdbp"):
@@ -85,6 +107,8 @@ def index_part(result: SectionResult, *, base: Path) -> str:
             # no wall times here: they differ from run to run (benchmarks/ measures them)
             net_rows.append(f"| {method} | {nfo['rms_all']:.4f} | {nfo['max_all']:.4f} | "
                             f"{nfo['iterations']} |")
+    net_max_nm = {m: 1e3 * float(fit[f"network_{m}"]["max_all"]) for m in ("lbfgs", "sdbp")
+                  if fit.get(f"network_{m}")}
     start = _start_of_max(runs)
     m = models(runs)
     gain = float(m["rdpi"].predict(np.linspace(0, 50, 501), dt=1e-3)[0][-1] / 50)
@@ -97,19 +121,20 @@ def index_part(result: SectionResult, *, base: Path) -> str:
         f"Everything below runs on the piezo twin ({twin}): an amplifier roll-off, Bouc–Wen "
         "voltage and load hysteresis (not a PI-type model), a voltage/load coupling, a "
         "mechanical mode and sensor noise, calibrated to Fig. 4a and the peak of Table 2's PI. "
-        "Work is in **the paper's displacement unit**, written `um` (see the "
-        "inconsistencies below). Fitted: the twin's parameters (to Fig. 4a and Table 2's peak). "
-        "Predicted: every model error, every compensation error, Table 2's identified weights.",
+        "Units: um of the device under test (the P-841.6 stack), V, N. Table 1 of the paper "
+        "lists the load actuator (PSt150/7/20 VS12); the twin takes its input limits and its "
+        "stiffness (eq. 1) from it as documented priors. Fitted: the twin's parameters (to "
+        "Fig. 4a and Table 2's peak). Predicted: every model error, every compensation error, "
+        "Table 2's identified weights.",
         "",
-        "### The paper's inconsistencies, stated plainly",
+        "### What the paper prints that does not add up",
         "",
-        f"- **Units.** Table 1 gives a {paper.STROKE_UM:g} um open-loop stroke, but Table 2's "
-        f"classical PI peaks at {peak_pi:.2f} \"um\" for u = 50 sin(5 pi t), and Fig. 8's "
-        "triangle runs 10 -> 46 \"um\": the printed um cannot be micrometres of this actuator. "
-        "We reproduce in the paper's unit (`um`).",
-        f"- **Rate-dependent weights of Table 2.** With them the RDPI peaks at {peak_rd:.4g} for "
-        f"the same input ({peak_rd / peak_pi:.0f} times the classical PI's); a_i / i = "
-        f"{', '.join(f'{v:.4f}' for v in a_ratio)} (i = 2..7): a_i is almost exactly 3.22 i. "
+        f"- **Rate-dependent weights of Table 2.** With them the RDPI peaks at {peak_rd:.4g} um "
+        f"for u = 50 sin(5 pi t) ({peak_rd / peak_pi:.0f} times the classical PI's "
+        f"{peak_pi:.2f}); a_i / (i - 1) = "
+        f"{', '.join(f'{v:.4f}' for v in a_ratio)} (i = 2..7): a_i is within "
+        f"{100 * (a_ratio.max() - a_ratio.min()) / a_ratio.mean():.2f} % of "
+        f"{a_ratio.mean():.3f} (i - 1). "
         + (f"Their cumulative dynamic weights fail the invertibility check at "
            f"{', '.join(f'{r:+g}' for r in fails)} V/s (the identification input's largest rate "
            "is 785 V/s)." if fails else "They pass the invertibility check at +-785 V/s."),
@@ -121,7 +146,8 @@ def index_part(result: SectionResult, *, base: Path) -> str:
         f"The classical identification on the twin mode that *is* Table 2's PI recovers the "
         f"published weights to {mode_err:.1e} (acceptance: 1e-6). On the Bouc–Wen twin the "
         "identified weights differ from the paper's (a different actuator); the RDPI's slopes "
-        "are four orders smaller than Table 2's.",
+        f"are {k_ratio.min():.0f} to {k_ratio.max():,.0f} times smaller than Table 2's, and "
+        f"{k_signs} of {k_paper.size} signs differ.",
         "",
         to_markdown(result.tables["table2"].assign(
             i=[str(i) if i else "bias" for i in t2["i"]]), digits=6),
@@ -133,9 +159,23 @@ def index_part(result: SectionResult, *, base: Path) -> str:
         f"{held['pi']:.4f}, RDPI + H2 {held['rdpi']:.4f}, CRPI {held['crpi']:.4f} um "
         + ("(CRPI <= RDPI <= PI holds)." if held["crpi"] <= held["rdpi"] <= held["pi"]
            else "(the ordering CRPI <= RDPI <= PI does NOT hold here)."),
-        "The other held-out runs move amplitude and frequency away from the identification's "
-        "single 2.5 Hz loop; there the rate-dependent models need not win (table): their rate "
-        "terms k_i du/dt p_i were fitted on one rate profile.",
+        f"Against Fig. 5's mean errors (PI {paper.TEXT['fig5_mean_error_pi']:g}, RDPI "
+        f"{paper.TEXT['fig5_mean_error_rdpi']:g} um) ours on the held-out Case 1 run are "
+        f"{h1['h1_pi']:.3f} and {h1['h1_rdpi']:.3f} um: "
+        f"{paper.TEXT['fig5_mean_error_pi'] / h1['h1_pi']:.0f} and "
+        f"{paper.TEXT['fig5_mean_error_rdpi'] / h1['h1_rdpi']:.0f} times smaller. The twin is "
+        "a model, not the paper's rig: its only measurement error is a 20 nm white sensor "
+        "noise, and its hysteresis is smooth where a real stack's is not, so the models fit it "
+        "far closer than the paper's fit its data. "
+        f"Table 3's maximum errors: ours are set by the first samples (the models start from "
+        f"rest with no rate history): over the run, the CRPI's is {c2max['max']:.4f} um, after "
+        f"its first 2 ms {c2max['late']:.4f} um (column \"max ours after 2 ms\"); the paper "
+        f"prints {paper.TABLE3['crpi'][0]:g}, so the maxima \"agree\" only through that "
+        "start. Runs marked \"beyond the paper\" (40 V, 45 N) move amplitude away from the "
+        "identification's single 2.5 Hz, 50 V loop; the paper has no such run, and there the "
+        "rate-dependent models need not win (table): their rate terms k_i du/dt p_i were "
+        "fitted on one rate profile, and on the twin's Bouc–Wen loops, which ratchet rather "
+        "than close, a smaller loop is not the scaled identification loop.",
         "",
         to_markdown(t3, digits=4),
         "",
@@ -146,48 +186,55 @@ def index_part(result: SectionResult, *, base: Path) -> str:
         "| :--- | ---: | ---: | ---: |",
         *net_rows,
         "",
+        "The paper's network reaches a maximum training error of "
+        f"{paper.TEXT['network_max_train_error_nm']:g} nm (minimum "
+        f"{paper.TEXT['network_min_train_error_nm']:g} nm); ours: "
+        + ", ".join(f"{m} max {v:.1f} nm" for m, v in net_max_nm.items())
+        + " over all coupling samples"
+        + (f" ({min(net_max_nm.values()) / paper.TEXT['network_max_train_error_nm']:.0f} times "
+           "the paper's)" if net_max_nm else "")
+        + ". A minimum |error| over samples is near 0 wherever the fit crosses the data, so it "
+        "says nothing of the fit's quality; we do not report one. "
         "The time each training takes, and the steepest descent's error after as much time as "
         "L-BFGS took, are measured by `benchmarks/bench_network_training.py` (not here: wall "
         "times differ from run to run, the report does not).",
         "",
         "### Compensation (Fig. 8 triangle)",
         "",
-        f"The triangle is recorded and scored as the paper's 0.15 s, after a pre-roll (not "
-        f"recorded) that brings the twin to its first value, 10 um, with the same "
-        f"controller; every run sees the same sensor noise (`common_noise`), so the rows differ "
-        f"by the controllers alone. Reduction of the maximum error by the analytic compensator: "
-        f"**{red:.1f} %** (paper 91 %; the issue's acceptance, >= 90 %, is **not met**), of the "
-        f"mean error: {red_mean:.1f} %. Its largest error, {start['max']:.3f} um, sits at "
-        f"t = {start['t']:.4f} s (z_d = {start['r']:.1f}): the start, where the pre-roll's hold "
-        f"has left an offset ({start['hold']:+.3f} um on average over its last "
-        f"{start['hold_ms']:.0f} ms: steady, not a start-up transient). The identified RDPI's "
-        "zero-rate curve misses the twin's static curve there: on the paper's identification "
-        "input (one 2.5 Hz half-sine from rest) the rate is a function of the voltage, so its "
-        "offsets and slopes cannot be told apart; the input also stops at "
-        f"{start['id_peak']:.1f} um, below the triangle's 46. Neither fix reaches 90 %, "
-        "because what is left is the twin's dynamics: its amplifier and mode lag the "
-        f"hysteresis by {1e3 * start['lag_s']:.2f} ms, {start['lag_s'] * 480:.2f} um on "
-        "the 480 um/s slopes, which no static inverse removes (not even the exact inverse "
-        "of the twin's own hysteresis) and eq. 6's rate terms only approximate. The error "
-        f"budget, with every variant measured, is in {budget}."
-        f" The exact CRPI inverse: max {c.loc['exact', 'max_err']:.4f}, mean "
-        f"{c.loc['exact', 'mean_err']:.4f} against the analytic {c.loc['analytic', 'max_err']:.4f}"
-        f" / {c.loc['analytic', 'mean_err']:.4f}"
-        + (" (at least as good in the maximum)" if c.loc['exact', 'max_err']
-           <= c.loc['analytic', 'max_err'] else " (worse in the maximum)")
-        + ". The two differ only by where the coupling network is evaluated (the current or "
-        "the previous voltage, and the rate estimate's target with or without it; the exact one "
-        "inverts the model to 1e-13, `tests/test_piezo.py`): their voltages differ by "
-        f"{start['du_median']:.3f} V (median; at most {start['du']:.2f} V, at t = "
-        f"{start['du_t']:.4f} s), "
-        "far below the model's own error on the twin (about 1 V at the start), so on the twin "
-        "they tie to that order. "
-        "Split rule (load share 2 %, "
-        f"u and F both commanded, as the paper's Fig. 8a, b): max {c.loc['split', 'max_err']:.4f}"
-        f", mean {c.loc['split', 'mean_err']:.4f}; with the exact inverse "
-        f"{c.loc['split_exact', 'max_err']:.4f} / {c.loc['split_exact', 'mean_err']:.4f}."
-        " \"Without compensator\" is not defined by the paper; ours is u = z_d / g, g the "
-        f"identified H1's gain from 0 to 50 V ({gain:.4f} um/V).",
+        "The paper's Fig. 8 drives u and F (Fig. 8a, b); so does the row compared with it, "
+        f"`{PAPER_ROW}` (a load share of 2 % of z_d commanded to the load, eq. 15; the voltage "
+        "the rest, eqs. 14, 19-21). The rows `u_only` drive the voltage alone with F = 0. A "
+        "pre-roll (not recorded; a 0.1 s half-cosine ramp from rest to 10 um with the same "
+        "controller, no hold) brings the twin to the triangle's first value; the triangle then "
+        "runs twice and the second is scored, so the scored record enters at speed, through "
+        "the reversal at 10 um it ends on: the first scored samples are the slope leaving that "
+        f"reversal (error {start['first']:.3f} um at the first sample, at most "
+        f"{start['first_20']:.3f} over the first 2 ms, {start['after_20']:.3f} after), not a "
+        "hold. Every run sees the same sensor noise (`common_noise`), so the rows differ by the "
+        "controllers alone. \"Without compensator\" is not defined by the paper; ours is u = "
+        f"z_d / g, g the identified H1's gain from 0 to 50 V ({gain:.4f} um/V), F = 0.",
+        "",
+        "| reduction | paper (computed from its errors) | ours, `" + PAPER_ROW + "` | "
+        "ours, best with u and F |",
+        "| :--- | ---: | ---: | ---: |",
+        f"| mean error | {pred['mean_pct']:.1f} % | {red_mean:.1f} % | "
+        f"{best_both.loc[b_mean, 'reduction_mean_pct']:.1f} % (`{b_mean}`) |",
+        f"| max error | {pred['max_pct']:.1f} % | {red:.1f} % | "
+        f"{best_both.loc[b_max, 'reduction_max_pct']:.1f} % (`{b_max}`) |",
+        "",
+        f"The paper's \"about {paper.COMPENSATION['reduction_text_pct']:.0f} %\" is its mean "
+        f"reduction (1 - {paper.COMPENSATION['with'][1]:g} / "
+        f"{paper.COMPENSATION['without'][1]:g}); its max reduction is {pred['max_pct']:.1f} %. "
+        f"The largest scored error of `{PAPER_ROW}`, {start['max']:.3f} um, sits "
+        f"{start['t']:.4f} s into the scored triangle (z_d = {start['r']:.1f} um). "
+        "The exact CRPI inverse "
+        f"(`crpi_exact`): max {c.loc['crpi_exact', 'max_err']:.4f}, mean "
+        f"{c.loc['crpi_exact', 'mean_err']:.4f} um; its voltage differs from the analytic one "
+        f"by {start['du_median']:.3f} V (median; at most {start['du']:.2f} V, at t = "
+        f"{start['du_t']:.4f} s). Why the maximum stays where it is, with every variant "
+        f"measured: {budget}. The twin's amplifier and mode lag the hysteresis by "
+        f"{1e3 * start['lag_s']:.2f} ms, {start['lag_s'] * 480:.2f} um on the 480 um/s "
+        "slopes, which no static inverse removes.",
         "",
         to_markdown(comp, digits=4),
         "",

@@ -18,7 +18,8 @@ from hystctl.report.rundata import RunSet
 from hystctl.report.section import TableDef
 from hystctl.report.tables import Block
 
-__all__ = ["models", "model_errors", "table2", "table3", "compensation", "TABLES", "DT"]
+__all__ = ["models", "model_errors", "table2", "table3", "compensation", "TABLES", "DT",
+           "PAPER_ROW"]
 
 #: sample time of every piezo experiment [s]
 DT = 1e-4
@@ -36,13 +37,19 @@ def models(runs: RunSet, name: str = "identify") -> dict:
             for k in ("pi", "rdpi", "h2", "crpi")}
 
 
-def _errors(z: np.ndarray, z_hat: np.ndarray) -> tuple[float, float, float]:
+#: samples at the start of a held-out run left out of ``max_err_late`` (2 ms): the models'
+#: first predictions start from rest with no rate history, a spike of the start
+SKIP = 20
+
+
+def _errors(z: np.ndarray, z_hat: np.ndarray) -> tuple[float, float, float, float]:
     e = np.abs(z - z_hat)
-    return float(e.max()), float(e.min()), float(e.mean())
+    return float(e.max()), float(e.min()), float(e.mean()), float(e[SKIP:].max())
 
 
-def model_errors(m: dict, data: pd.DataFrame) -> dict[str, tuple[float, float, float]]:
-    """(max, min, mean) |z - model| of each comparison model on one run's data.
+def model_errors(m: dict, data: pd.DataFrame) -> dict[str, tuple[float, float, float, float]]:
+    """(max, min, mean, max after the first :data:`SKIP` samples) |z - model| of each
+    comparison model on one run's data.
 
     ``pi`` / ``rdpi``: ``H1 + H2`` with the classical or rate-dependent ``H1``; ``crpi``: the
     full eq. 9 with the coupling network; ``h1_pi`` / ``h1_rdpi``: ``H1`` alone (the paper's
@@ -93,7 +100,8 @@ def table2(runs: RunSet) -> pd.DataFrame:
 def table3(runs: RunSet) -> pd.DataFrame:
     """Table 3 and the held-out ordering: model errors on every Case 1 and Case 2 run.
 
-    Rows ``case, run, conditions, model`` with ``max_err, min_err, mean_err`` (um) and the
+    Rows ``case, run, conditions, model`` with ``max_err, max_err_late, min_err, mean_err``
+    (um; ``max_err_late`` leaves out the first :data:`SKIP` samples) and the
     paper's Table 3 values where the paper gives them (the RDPI on Case 1 and the CRPI on
     Case 2, the paper's conditions: run 000 of each).
     """
@@ -111,38 +119,56 @@ def table3(runs: RunSet) -> pd.DataFrame:
                 if run.startswith("000") and (case, key) in (("case1", "h1_rdpi"),
                                                               ("case2", "crpi")):
                     pub = paper.TABLE3["rdpi" if case == "case1" else "crpi"]
-                mx, mn, me = errs[key]
+                mx, mn, me, late = errs[key]
                 rows.append({"case": case, "run": run, "conditions": cond, "model": key,
-                             "max_err": mx, "min_err": mn, "mean_err": me,
+                             "max_err": mx, "max_err_late": late, "min_err": mn,
+                             "mean_err": me,
                              "paper_max": pub[0], "paper_min": pub[1], "paper_mean": pub[2]})
     return pd.DataFrame(rows)
 
 
 def _conditions(data: pd.DataFrame) -> str:
+    """``u A V, F B N, f Hz``; runs away from the paper's conditions (50 V; 0 or 60 N; 2.5 Hz)
+    are marked as beyond the paper."""
     t = data["t"].to_numpy()
     u, F = data["u"].to_numpy(), data["F"].to_numpy()
     f = 0.5 / (t[-1] + (t[1] - t[0]))
-    return f"u {u.max():.0f} V, F {F.max():.0f} N, {f:g} Hz"
+    paper_like = (round(u.max()) == paper.TEXT["identification_amplitude_v"]
+                  and round(F.max()) in (0, 60)
+                  and abs(f - paper.TEXT["identification_frequency_hz"]) < 1e-9)
+    return f"u {u.max():.0f} V, F {F.max():.0f} N, {f:g} Hz" + (
+        "" if paper_like else " (beyond the paper)")
+
+
+#: the Fig. 8 row set beside the paper's: u and F both compensated (the paper's Fig. 8a, b)
+PAPER_ROW = "crpi"
 
 
 def compensation(runs: RunSet) -> pd.DataFrame:
-    """The Fig. 8 triangle: max and mean |z_d - z| per controller, the reduction vs none."""
+    """The Fig. 8 triangle: max and mean |z_d - z| per controller, the reductions vs none.
+
+    The paper's errors stand beside ``none`` (without compensator) and :data:`PAPER_ROW` (u
+    and F both compensated, as its Fig. 8); its reductions, computed from its printed errors
+    (:func:`hystctl.report.piezo.paper.reductions`), beside :data:`PAPER_ROW`'s: mean against
+    mean, max against max.
+    """
     e = runs.require("fig8", "the compensation table")
     s = e.summary.set_index("controller")
     if "none" not in s.index:
         raise DataError(f"{e.folder}: the fig8 experiment has no 'none' run")
     base_max, base_mean = float(s.loc["none", "max_abs"]), float(s.loc["none", "mean_abs"])
+    red = paper.reductions()
     rows = []
     for ctrl, row in s.iterrows():
         mx, me = float(row["max_abs"]), float(row["mean_abs"])
         pub = paper.COMPENSATION["without" if ctrl == "none" else "with"] \
-            if ctrl in ("none", "analytic") else (NA, NA)
+            if ctrl in ("none", PAPER_ROW) else (NA, NA)
         rows.append({"controller": ctrl, "max_err": mx, "mean_err": me,
                      "reduction_max_pct": 100 * (1 - mx / base_max),
                      "reduction_mean_pct": 100 * (1 - me / base_mean),
                      "paper_max": pub[0], "paper_mean": pub[1],
-                     "paper_reduction_pct": paper.COMPENSATION["reduction_pct"]
-                     if ctrl == "analytic" else NA})
+                     "paper_reduction_max_pct": red["max_pct"] if ctrl == PAPER_ROW else NA,
+                     "paper_reduction_mean_pct": red["mean_pct"] if ctrl == PAPER_ROW else NA})
     return pd.DataFrame(rows)
 
 
@@ -174,7 +200,9 @@ def _table3_blocks(t: pd.DataFrame) -> list[Block]:
     d = pd.DataFrame({
         "case": t["case"], "run": t["conditions"],
         "model": [MODEL_LABELS[k] for k in t["model"]],
-        "max ours": [_f(v) for v in t["max_err"]], "max paper": [_f(v) for v in t["paper_max"]],
+        "max ours": [_f(v) for v in t["max_err"]],
+        "max ours after 2 ms": [_f(v) for v in t["max_err_late"]],
+        "max paper": [_f(v) for v in t["paper_max"]],
         "min ours": [_f(v, ".2e") for v in t["min_err"]],
         "min paper": [_f(v, ".2e") for v in t["paper_min"]],
         "mean ours": [_f(v) for v in t["mean_err"]],
@@ -189,9 +217,10 @@ def _comp_blocks(t: pd.DataFrame) -> list[Block]:
         "max ours": [_f(v) for v in t["max_err"]], "max paper": [_f(v) for v in t["paper_max"]],
         "mean ours": [_f(v) for v in t["mean_err"]],
         "mean paper": [_f(v) for v in t["paper_mean"]],
-        "max reduction [%]": [_f(v, ".1f") for v in t["reduction_max_pct"]],
-        "mean reduction [%]": [_f(v, ".1f") for v in t["reduction_mean_pct"]],
-        "paper reduction [%]": [_f(v, ".0f") for v in t["paper_reduction_pct"]],
+        "max reduction ours [%]": [_f(v, ".1f") for v in t["reduction_max_pct"]],
+        "max reduction paper [%]": [_f(v, ".1f") for v in t["paper_reduction_max_pct"]],
+        "mean reduction ours [%]": [_f(v, ".1f") for v in t["reduction_mean_pct"]],
+        "mean reduction paper [%]": [_f(v, ".1f") for v in t["paper_reduction_mean_pct"]],
     })
     return [Block("Fig. 8 triangle: errors with and without the compensator (um)",
                   "tab:piezo-compensation", d)]
@@ -204,7 +233,7 @@ TABLES: tuple[TableDef, ...] = (
              {**{c: (1e-6, 1e-6) for c in ("ours_w", "ours_a", "table2_mode_w")},
               "ours_k": (1e-9, 1e-6), "table2_mode_err": (1e-6, 0.0)}),
     TableDef("table3", table3, _table3_blocks, ("case", "run", "model"),
-             {c: (1e-4, 1e-4) for c in ("max_err", "min_err", "mean_err")}),
+             {c: (1e-4, 1e-4) for c in ("max_err", "max_err_late", "min_err", "mean_err")}),
     TableDef("compensation", compensation, _comp_blocks, ("controller",),
              {c: (1e-4, 1e-4) for c in ("max_err", "mean_err", "reduction_max_pct",
                                         "reduction_mean_pct")}),
