@@ -20,7 +20,7 @@ import numpy as np
 
 from hystctl.errors import InputError
 
-__all__ = ["loop_length", "loop_width", "loop_widths"]
+__all__ = ["loop_length", "loop_width", "loop_widths", "last_closed_loop"]
 
 
 def loop_length(v) -> float:
@@ -74,3 +74,35 @@ def loop_width(v, y, n_levels: int = 400) -> float:
     """Maximum ``|y_fall - y_rise|`` over the input levels (:func:`loop_widths`)."""
     _, gap = loop_widths(v, y, n_levels)
     return float(np.max(np.abs(gap)))
+
+
+def last_closed_loop(v, y, period: int) -> tuple[np.ndarray, np.ndarray]:
+    """The last period of a periodic record, from the input's minimum to the next, closed.
+
+    A loop driven to steady state (a half-sine repeated, piezo Fig. 4a) closes: its branches
+    overlap on the loop's whole input range, so :func:`loop_width` measures the loop and not
+    the ends of a curve that never came back.
+
+    Parameters
+    ----------
+    v, y : array_like, shape (n,)
+        Input and output samples, at least two periods.
+    period : int
+        Samples per period.
+
+    Returns
+    -------
+    v, y : ndarray, shape (period + 1,)
+        From the input's minimum in the second-to-last period, one period on.
+    """
+    v = np.asarray(v, dtype=float)
+    y = np.asarray(y, dtype=float)
+    n_per = v.size // period
+    if n_per < 2 or v.shape != y.shape:
+        raise InputError(f"last_closed_loop: need two 1-D arrays of equal length and at least "
+                         f"two periods of {period} samples, got {v.shape} and {y.shape}")
+    a = (n_per - 2) * period
+    start = a + int(np.argmin(v[a:a + period]))
+    end = min(start + period + 1, v.size)
+    return v[start:end], y[start:end]
+

@@ -41,7 +41,7 @@ import sys
 import numpy as np
 from scipy.optimize import least_squares
 
-from hystctl.loopgeometry import loop_length, loop_width, loop_widths
+from hystctl.loopgeometry import last_closed_loop, loop_length, loop_width, loop_widths
 from hystctl.models import PIModel
 from hystctl.plants.piezo_twin import TABLE2_PI, PiezoTwin
 from hystctl.report.piezo.paper import FIG4A
@@ -87,9 +87,7 @@ def steady_loop(twin: PiezoTwin, f: float, amp: float = 50.0, repeats: int = REP
     n = int(round(0.5 / f / DT))
     u = np.tile(amp * np.sin(2 * np.pi * f * np.arange(n) * DT), repeats)
     y, _ = twin.respond(np.column_stack([u, np.zeros_like(u)]), DT)
-    v = applied(twin, u)
-    start = (repeats - 2) * n + int(np.argmin(v[(repeats - 2) * n:(repeats - 1) * n]))
-    return v[start:start + n + 1], y[start:start + n + 1, 0]
+    return last_closed_loop(applied(twin, u), y[:, 0], n)
 
 
 def closed_width(v: np.ndarray, z: np.ndarray) -> float:

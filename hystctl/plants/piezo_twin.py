@@ -89,7 +89,7 @@ TABLE2_PI = (
 )
 
 __all__ = ["PiezoTwin", "piezo_output", "piezo_update", "preisach_density", "poled",
-           "TABLE2_PI", "HYSTERESIS", "UNIT", "PRIORS"]
+           "TABLE2_PI", "HYSTERESIS", "UNIT", "PRIORS", "PreisachStage"]
 
 
 #: voltage hysteresis stages of the twin
@@ -164,7 +164,7 @@ def poled(lo: float, hi: float, n_levels: int) -> np.ndarray:
 
 
 @dataclass(frozen=True)
-class _Stage:
+class PreisachStage:
     """One Preisach stage: grid, weights, the demagnetized rest state and its output."""
 
     lo: float
@@ -311,16 +311,22 @@ class PiezoTwin(Plant):
         if self.F_max * abs(self.coupling) >= 1.0 or self.F_min * abs(self.coupling) <= -1.0:
             raise InputError("piezo_twin.coupling: |c_uF| F must stay below 1 over the load range")
         self._stages = (
-            _Stage.make(self.u_min, self.u_max, self.levels, self.hyst_gain, self.hyst_width,
+            PreisachStage.make(self.u_min, self.u_max, self.levels, self.hyst_gain, self.hyst_width,
                         self.hyst_centre, self.hyst_spread),
             # the load's density normalized to a mean slope of 1 over its range
-            _Stage.make(self.F_min, self.F_max, self.load_levels, 1.0, self.load_width, 0.0,
+            PreisachStage.make(self.F_min, self.F_max, self.load_levels, 1.0, self.load_width, 0.0,
                         self.load_spread),
         )
         wf = self._stages[1]
         scale = (self.F_max - self.F_min) / float(wf.w.sum())
-        self._stages = (self._stages[0], _Stage(wf.lo, wf.h, wf.n_levels, wf.w * scale, wf.rest,
-                                                wf.rest_out * scale, wf.ii, wf.jj))
+        self._stages = (self._stages[0],
+                        PreisachStage(wf.lo, wf.h, wf.n_levels, wf.w * scale, wf.rest,
+                                      wf.rest_out * scale, wf.ii, wf.jj))
+
+    @property
+    def stages(self) -> tuple:
+        """The voltage and the load Preisach stages (grid, weights, rest state; ``step_py``)."""
+        return self._stages
 
     # -- Plant interface -------------------------------------------------------------------
     @property

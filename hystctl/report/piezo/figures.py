@@ -64,18 +64,19 @@ def fig4(runs: RunSet):
     fig, (a, b) = new_axes(None, 2, layout=[["A", "B"]], figsize=(10, 4.4), margins=_MARGINS)
     d = Drawn(fig, [a, b])
     info = {}
-    from hystctl.loopgeometry import loop_length, loop_width
+    from hystctl.loopgeometry import last_closed_loop, loop_length, loop_width
 
     for _, row in e4a.summary.iterrows():
         run, f = str(row["run"]), float(row["frequency_hz"])
         data = e4a.data(run)
         v = applied_voltage(data["u"].to_numpy(), _plant(e4a, run).get("amp_hz"), 1e-4)
-        z = data["y"].to_numpy()
+        # the half-sine repeated: its last period, closed
+        v, z = last_closed_loop(v, data["y"].to_numpy(), int(round(0.5 / f / 1e-4)))
         d.line(f"a_{f:g}", a, v, z, label=f"{f:g} Hz")
         info[f"len_{f:g}"], info[f"width_{f:g}"] = loop_length(v), loop_width(v, z)
     a.set_xlabel("applied voltage v [V]")
     a.set_ylabel("y [um] (paper: z)")
-    panel(a, "a", "u = 50 sin(2 pi f t), 0 <= t <= T/2")
+    panel(a, "a", "u = 50 sin(2 pi f t), 0 <= t <= T/2, repeated: last loop")
     run = str(e4b.summary.iloc[0]["run"])
     data = e4b.data(run)
     v = applied_voltage(data["u"].to_numpy(), _plant(e4b, run).get("amp_hz"), 1e-4)

@@ -30,6 +30,12 @@ def _start_of_max(runs) -> dict:
     score = meta.get("score") or {}
     t0 = float(e.select(PAPER_ROW).iloc[0]["window_start_s"])  # the scored window's start
     scored = data["t"].to_numpy() >= t0 - 1e-9
+    # the first, unscored triangle: it leaves the pre-roll's ramp from rest
+    first_tri = {}
+    for ctrl in ("none", PAPER_ROW):
+        d = e.data(e.first_run(ctrl))
+        ef = np.abs(d["r"].to_numpy() - d["y"].to_numpy())[~scored]
+        first_tri[ctrl] = (float(ef.max()), float(ef.mean()))
     data = data[scored].reset_index(drop=True)
     err = np.abs(data["r"].to_numpy() - data["y"].to_numpy())
     k = int(np.argmax(err))
@@ -52,6 +58,8 @@ def _start_of_max(runs) -> dict:
             "r": float(data["r"].iloc[k]), "first": float(err[0]),
             "first_20": float(err[:20].max()), "after_20": float(err[20:].max()),
             "window": str(score.get("window", "")),
+            "first_red_max": 100 * (1 - first_tri[PAPER_ROW][0] / first_tri["none"][0]),
+            "first_red_mean": 100 * (1 - first_tri[PAPER_ROW][1] / first_tri["none"][1]),
             "hold": float(pre.get("error_hold_mean", float("nan"))),
             "hold_ms": 1e3 * float(pre.get("hold_s", 0.0)), "lag_s": lag, "id_peak": peak}
 
@@ -87,8 +95,9 @@ def index_part(result: SectionResult, *, base: Path) -> str:
     c2 = t3[t3["case"] == "case2"]
     first = sorted(c2["run"].unique())[0]
     held = {m: float(idx.loc[("case2", first, m), "mean_err"]) for m in ("pi", "rdpi", "crpi")}
-    first1 = sorted(t3[t3["case"] == "case1"]["run"].unique())[0]
-    h1 = {m: float(idx.loc[("case1", first1, m), "mean_err"]) for m in ("h1_pi", "h1_rdpi")}
+    runs1 = sorted(t3[t3["case"] == "case1"]["run"].unique())
+    h1 = {m: float(idx.loc[("case1", runs1[0], m), "mean_err"]) for m in ("h1_pi", "h1_rdpi")}
+    h1_40 = {m: float(idx.loc[("case1", runs1[-1], m), "mean_err"]) for m in ("h1_pi", "h1_rdpi")}
     c2max = {"max": float(idx.loc[("case2", first, "crpi"), "max_err"]),
              "late": float(idx.loc[("case2", first, "crpi"), "max_err_late"])}
     c = comp.set_index("controller")
@@ -118,13 +127,14 @@ def index_part(result: SectionResult, *, base: Path) -> str:
     L = [
         "## Piezo paper: CRPI model and inverse compensation (simulated twin)",
         "",
-        f"Everything below runs on the piezo twin ({twin}): an amplifier roll-off, Bouc–Wen "
-        "voltage and load hysteresis (not a PI-type model), a voltage/load coupling, a "
-        "mechanical mode and sensor noise, calibrated to Fig. 4a and the peak of Table 2's PI. "
+        f"Everything below runs on the piezo twin ({twin}): an amplifier roll-off, Preisach "
+        "voltage and load hysteresis with return-point memory (their densities are not a PI "
+        "model's), a voltage/load coupling, a mechanical mode and sensor noise, calibrated to "
+        "Fig. 4a's loops (driven to steady, closed loops) and Table 2's PI on its 2.5 Hz loop. "
         "Units: um of the device under test (the P-841.6 stack), V, N. Table 1 of the paper "
         "lists the load actuator (PSt150/7/20 VS12); the twin takes its input limits and its "
         "stiffness (eq. 1) from it as documented priors. Fitted: the twin's parameters (to "
-        "Fig. 4a and Table 2's peak). Predicted: every model error, every compensation error, "
+        "Fig. 4a and Table 2's PI loop). Predicted: every model error, every compensation error, "
         "Table 2's identified weights.",
         "",
         "### What the paper prints that does not add up",
@@ -144,7 +154,7 @@ def index_part(result: SectionResult, *, base: Path) -> str:
         "### Table 2",
         "",
         f"The classical identification on the twin mode that *is* Table 2's PI recovers the "
-        f"published weights to {mode_err:.1e} (acceptance: 1e-6). On the Bouc–Wen twin the "
+        f"published weights to {mode_err:.1e} (the test's bound: 1e-6). On the twin the "
         "identified weights differ from the paper's (a different actuator); the RDPI's slopes "
         f"are {k_ratio.min():.0f} to {k_ratio.max():,.0f} times smaller than Table 2's, and "
         f"{k_signs} of {k_paper.size} signs differ.",
@@ -167,15 +177,22 @@ def index_part(result: SectionResult, *, base: Path) -> str:
         "a model, not the paper's rig: its only measurement error is a 20 nm white sensor "
         "noise, and its hysteresis is smooth where a real stack's is not, so the models fit it "
         "far closer than the paper's fit its data. "
-        f"Table 3's maximum errors: ours are set by the first samples (the models start from "
-        f"rest with no rate history): over the run, the CRPI's is {c2max['max']:.4f} um, after "
-        f"its first 2 ms {c2max['late']:.4f} um (column \"max ours after 2 ms\"); the paper "
-        f"prints {paper.TABLE3['crpi'][0]:g}, so the maxima \"agree\" only through that "
-        "start. Runs marked \"beyond the paper\" (40 V, 45 N) move amplitude away from the "
-        "identification's single 2.5 Hz, 50 V loop; the paper has no such run, and there the "
-        "rate-dependent models need not win (table): their rate terms k_i du/dt p_i were "
-        "fitted on one rate profile, and on the twin's Bouc–Wen loops, which ratchet rather "
-        "than close, a smaller loop is not the scaled identification loop.",
+        "Table 3's maximum errors: the column \"max ours after 2 ms\" leaves out the first "
+        "samples, where the models start from rest with no rate history. "
+        + (f"The CRPI's maximum, {c2max['max']:.4f} um, is not at the start (after 2 ms: "
+           f"{c2max['late']:.4f} um); the paper prints {paper.TABLE3['crpi'][0]:g}. "
+           if c2max["late"] >= c2max["max"] - 1e-12 else
+           f"The CRPI's maximum, {c2max['max']:.4f} um, sits in the first 2 ms (after them: "
+           f"{c2max['late']:.4f} um); the paper prints {paper.TABLE3['crpi'][0]:g}, so the "
+           "maxima \"agree\" only through that start. ")
+        + "Runs marked \"beyond the paper\" (40 V or 45 N) move an amplitude away from the "
+        "identification's 50 V / 60 N, 2.5 Hz loops; the paper has no such run. At 40 V the "
+        f"RDPI alone ({h1_40['h1_rdpi']:.3f} um mean) does no better than the classical PI "
+        f"({h1_40['h1_pi']:.3f}), against {h1['h1_rdpi']:.3f} and {h1['h1_pi']:.3f} at 50 V. "
+        "The twin's loops close (return-point memory), so this is not a drift: the 40 V loop "
+        "runs at other rates than the one the slopes k_i were fitted on (eq. 6: k_i du/dt "
+        "p_i), and on a Preisach density that is not a PI's it is not the Masing image of the "
+        "50 V loop either: both are the identification's single loop, extrapolated.",
         "",
         to_markdown(t3, digits=4),
         "",
@@ -231,10 +248,22 @@ def index_part(result: SectionResult, *, base: Path) -> str:
         f"(`crpi_exact`): max {c.loc['crpi_exact', 'max_err']:.4f}, mean "
         f"{c.loc['crpi_exact', 'mean_err']:.4f} um; its voltage differs from the analytic one "
         f"by {start['du_median']:.3f} V (median; at most {start['du']:.2f} V, at t = "
-        f"{start['du_t']:.4f} s). Why the maximum stays where it is, with every variant "
-        f"measured: {budget}. The twin's amplifier and mode lag the hysteresis by "
-        f"{1e3 * start['lag_s']:.2f} ms, {start['lag_s'] * 480:.2f} um on the 480 um/s "
-        "slopes, which no static inverse removes.",
+        f"{start['du_t']:.4f} s). "
+        + ("On the twin the paper's reductions are **not reached**. " if (
+            best_both.loc[b_mean, "reduction_mean_pct"] < pred["mean_pct"]
+            or best_both.loc[b_max, "reduction_max_pct"] < pred["max_pct"]) else
+           "On the twin the paper's reductions are reached. ")
+        + "Why, measured: on the first, unscored triangle, which leaves the pre-roll's ramp "
+        f"from rest, `{PAPER_ROW}` reduces the maximum by {start['first_red_max']:.1f} % and "
+        f"the mean by {start['first_red_mean']:.1f} %; the scored one leaves the reversal at "
+        "10 um after 46 um, and its largest error sits just after that reversal. The paper's "
+        "identification input, one half-sine 0 -> 50 -> 0 V from rest, has no reversal away "
+        "from 0 V: the branch that leaves one is extrapolated by the PI family's Masing rule, "
+        "which the twin's Preisach density (not a PI's) does not obey. The exact static "
+        "inverse of the twin's own hysteresis, known here, gets past the paper's numbers; an "
+        f"identified PI-type model does not: every variant is measured in {budget}. The "
+        f"twin's amplifier and mode lag the hysteresis by {1e3 * start['lag_s']:.2f} ms, "
+        f"{start['lag_s'] * 480:.2f} um on the 480 um/s slopes.",
         "",
         to_markdown(comp, digits=4),
         "",
