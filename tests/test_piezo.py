@@ -464,27 +464,53 @@ def test_acceptance_numbers(piezo_report):
     run = sorted(piezo_report.tables["table3"].query("case == 'case2'")["run"])[0]
     mean = {m: t3.loc[("case2", run, m), "mean_err"] for m in ("pi", "rdpi", "crpi")}
     assert mean["crpi"] <= mean["rdpi"] <= mean["pi"]
-    comp = piezo_report.tables["compensation"].set_index("controller")
-    assert comp.loc["analytic", "reduction_mean_pct"] >= 90
 
 
-def test_exact_inverse_does_at_least_as_well_on_the_triangle(piezo_report):
-    # the issue's acceptance, on its metric (the triangle's maximum error), for the paper's
-    # compensator (voltage only, the load measured) and its exact counterpart, same noise
+def test_the_row_compared_with_the_paper_drives_u_and_f(piezo_report):
+    # the paper's Fig. 8a, b: u and F both compensated; the u-only rows keep F = 0
+    from hystctl.report.piezo.tables import PAPER_ROW
+
+    e = piezo_report.runs.experiment("fig8")
+    both = e.data(e.first_run(PAPER_ROW))
+    assert np.ptp(both["F"].to_numpy()) > 10.0  # N: a commanded load, not a measured 0
+    assert np.all(e.data(e.first_run("u_only"))["F"].to_numpy() == 0.0)
     comp = piezo_report.tables["compensation"].set_index("controller")
-    assert comp.loc["exact", "max_err"] <= comp.loc["analytic", "max_err"]
+    assert np.isfinite(comp.loc[PAPER_ROW, "paper_reduction_mean_pct"])
+    assert np.isnan(comp.loc["u_only", "paper_reduction_mean_pct"])
+
+
+def test_the_scored_triangle_enters_at_speed(piezo_report):
+    # two triangles after the pre-roll, the second scored: its first samples are a slope that
+    # leaves the reversal at 10 um, not a hold at zero rate
+    from hystctl.report.piezo.tables import PAPER_ROW
+
+    e = piezo_report.runs.experiment("fig8")
+    row = e.select(PAPER_ROW).iloc[0]
+    data = e.data(e.first_run(PAPER_ROW))
+    t, r = data["t"].to_numpy(), data["r"].to_numpy()
+    k0 = int(np.searchsorted(t, float(row["window_start_s"]) - 1e-9))
+    assert k0 == 1500 and int(row["n_scored"]) == 1500
+    assert r[k0 - 1] > r[k0] < r[k0 + 1]  # the reversal at the scored window's start
+    assert (r[k0 + 1] - r[k0]) / 1e-4 == pytest.approx(480.0, rel=1e-9)  # um/s
 
 
 @pytest.mark.xfail(strict=True, reason=(
-    "not met on the twin: the analytic compensator cuts the Fig. 8 triangle's maximum error "
-    "by 81 % (1.16 of 6.11 um left, at the start after the pre-roll). The identified "
-    "RDPI's zero-rate curve misses the twin's static curve by ~1 um at 10 V (one 2.5 Hz "
-    "half-sine from rest cannot separate eq. 6's offsets from its slopes), and what any fix "
-    "leaves is the twin's amplifier + mode lag: the exact static inverse of the twin's own "
-    "hysteresis reaches 88 %. docs/piezo_twin.md, scripts/piezo_triangle_budget.py"))
-def test_compensator_cuts_the_triangles_maximum_error_by_90_percent(piezo_report):
+    "not met on the twin: the paper's compensator (u and F, eqs. 14-15, 19-21) cuts the scored "
+    "Fig. 8 triangle's mean error by 80.3 % and its maximum by 55.6 % (the paper's: 91.3 %, "
+    "84.8 %). On the first, unscored triangle, which leaves the pre-roll's ramp from rest as "
+    "the identification input did, it gets 96.1 % / 93.9 %; the scored one leaves the reversal at "
+    "10 um, a branch the paper's identification (one half-sine from rest) never shows and the "
+    "PI family extrapolates by Masing's rule, which the twin's Preisach density does not obey. "
+    "The exact static inverse of the twin's own hysteresis reaches 92.7 % / 95.0 %. "
+    "docs/piezo_twin.md, scripts/piezo_triangle_budget.py"))
+def test_compensator_reaches_the_papers_reductions(piezo_report):
+    from hystctl.report.piezo import paper
+
     comp = piezo_report.tables["compensation"].set_index("controller")
-    assert comp.loc["analytic", "reduction_max_pct"] >= 90
+    both = comp.loc[[c for c in comp.index if c.startswith("crpi")]]
+    red = paper.reductions()
+    assert both["reduction_mean_pct"].max() >= red["mean_pct"]
+    assert both["reduction_max_pct"].max() >= red["max_pct"]
 
 
 @pytest.mark.parametrize("name", ["fig5", "fig6", "fig8"])

@@ -1,8 +1,9 @@
 """The Bouc–Wen hysteresis step (first order, n = 1), exact along a monotone input path.
 
-The piezo twin's hysteresis (:mod:`hystctl.plants.piezo_twin`) is a Bouc–Wen model, a
-differential hysteresis that is *not* a Prandtl–Ishlinskii model (no play operators, no
-finite thresholds), so that identifying PI-type models on the twin is a test, not a tautology.
+The piezo twin's hysteresis was a Bouc–Wen model until it was replaced by a Preisach stage
+with return-point memory (:mod:`hystctl.plants.piezo_twin`): a first-order Bouc–Wen loop
+ratchets under a biased periodic input. The step stays for plants and tests that want a
+differential hysteresis that is not a Prandtl–Ishlinskii model.
 With exponent ``n = 1`` (Low & Guo 1995; Rakotondrabe 2011 for piezo stacks)::
 
     x = d v - h,        dh/dt = A dv/dt - beta |dv/dt| h - gamma dv/dt |h|,    A = alpha d
