@@ -533,8 +533,8 @@ def test_figures_plot_the_run_data_and_no_legend_covers_a_title(piezo_report, na
         assert not box.overlaps(ax.get_window_extent(renderer))
     if name == "fig8":
         e = piezo_report.runs.experiment("fig8")
-        data = e.data(e.first_run("analytic"))
-        np.testing.assert_array_equal(d.data["e_analytic"]["y"],
+        data = e.data(e.first_run("crpi"))
+        np.testing.assert_array_equal(d.data["e_crpi"]["y"],
                                       np.abs(data["r"].to_numpy() - data["y"].to_numpy()))
     pyplot().close(fig)
 

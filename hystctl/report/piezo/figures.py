@@ -243,8 +243,8 @@ def fig8(runs: RunSet):
 
 def _caption8(info):
     (w_max, w_mean), (o_max, o_mean) = paper.COMPENSATION["with"], paper.COMPENSATION["without"]
-    return ("The triangle 10 -> 46 -> 10 um in 0.15 s (after a pre-roll to 10, not drawn); max / "
-            "mean |z_d - y|: "
+    return ("The triangle 10 -> 46 -> 10 um in 0.15 s, twice (after a pre-roll to 10, not "
+            "drawn); the second is scored. Max / mean |z_d - y| over it: "
             + "; ".join(f"{k} {info['max_' + k]:.3f} / {info['mean_' + k]:.3f}"
                         for k in FIG8_RUNS if "max_" + k in info)
             + f" um (paper: {o_max:g} / {o_mean:g} without, {w_max:g} / {w_mean:g} with).")
