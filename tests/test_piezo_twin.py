@@ -224,5 +224,5 @@ def test_repeated_triangles_under_the_analytic_compensator_are_periodic():
     assert per[1:].max() / per[1:].min() - 1 < 0.10  # triangles 2-8 agree to 10 %
     # the first triangle leaves the pre-roll's ramp from rest, the branch the identification
     # saw; the later ones leave the reversal at 10 um, which it did not (docs/piezo_twin.md):
-    # the second is not within 1.5x the first under the compensator (measured ~2.9x)
+    # the second is not within 1.5x the first under the compensator (several times it)
     assert per[1] > 1.5 * per[0]
