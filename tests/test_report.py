@@ -7,6 +7,7 @@ without the twin; the golden test and the perturbation test run the real experim
 from __future__ import annotations
 
 import json
+import shutil
 import sys
 import types
 from pathlib import Path
@@ -28,6 +29,8 @@ PAPER_COMB_EM = [1.24, 1.36, 1.81, 2.53, 3.02, 2.98, 3.65, 3.86, 3.95, 2.48]
 # below again after 0.1 Hz, so "from ... on" must be 0.4 Hz, not 0.1 Hz)
 BASELINE_ERMS = [8.11, 8.2, 8.3, 8.4, 8.5, 8.6, 8.7, 8.8, 8.9, 9.37]
 PI_SWEEP_EM = [12.5, 11.0, 11.9, 12.3, 14.0, 16.0, 18.0, 20.0, 22.0, 24.0]
+# PI alone at 0.1 Hz under each reading of the PI's units: gain factor -> planted e_m
+PI_UNITS_EM = {1 / 3: 25.41, 1 / 2: 18.32, 1.0: 9.63, 5 / 3: 5.82, 10 / 3: 53.91}
 
 
 def planted(kind: str, k: int) -> tuple[float, float]:
@@ -101,6 +104,24 @@ def make_runs(root: Path) -> Path:
               e_m_pct=PI_SWEEP_EM[k], status="COMPLETED") for k, f in enumerate(FREQS)],
         [_sine_run(f, 3, dt, lag=0.2, gain=0.95) for f in FREQS],
     )
+    folder = root / "pi_units"
+    for k, (fac, em) in enumerate(PI_UNITS_EM.items()):
+        _write_experiment(
+            folder / f"part{k}",
+            [dict(experiment="dea-pi-units", run=f"00{k}-pi-x{fac:.4g}", plant="dea_twin",
+                  controller=f"pi-x{fac:.4g}", frequency_hz=0.1, e_rms_pct=em / 1.6,
+                  e_m_pct=em, steady=True, status="COMPLETED")],
+            [_sine_run(0.1, 3, dt, lag=0.5, gain=0.95)],
+            controller={"kind": "pi", "kp": 0.4 * fac, "ki": 4.0 * fac})
+    summaries = []
+    for k in range(len(PI_UNITS_EM)):
+        part = folder / f"part{k}"
+        for run in part.iterdir():
+            if run.is_dir():
+                shutil.move(str(run), folder / run.name)
+        summaries.append(pd.read_csv(part / "summary.csv"))
+        shutil.rmtree(part)
+    pd.concat(summaries).to_csv(folder / "summary.csv", index=False)
     e_rms, e_m = planted("pi", 0)
     _write_experiment(
         root / "pi_only",
@@ -267,8 +288,12 @@ def test_table_ii_from_summary(synthetic):
     assert comb["paper_e_m_pct"].tolist() == PAPER_COMB_EM
     pi = t2[t2.controller == "pi"].iloc[0]
     assert (pi["e_rms_pct"], pi["e_m_pct"]) == planted("pi", 0)
-    assert np.isnan(pi["paper_e_rms_pct"]) and pi["role"] == "prediction"
-    assert set(t2[t2.controller == "feedforward"]["role"]) == {"calibration target"}
+    assert np.isnan(pi["paper_e_rms_pct"]) and pi["role"] == "predicted"
+    assert set(t2[t2.controller == "feedforward"]["role"]) == {"fitted (creep, mode)"}
+    # the DIHC+PI column: its 0.1 Hz cell fitted (the noise), every other cell predicted
+    roles = dict(zip(comb["frequency_hz"], comb["role"], strict=True))
+    assert roles.pop(0.1) == "fitted (sensor noise)"
+    assert set(roles.values()) == {"predicted"} and len(roles) == 9
 
 
 def test_table_i_merges_g2_a1():
@@ -405,7 +430,7 @@ def test_build_report_with_fake_runner(fake_runner, tmp_path):
     assert final == out / "dea" and (final / "table2.csv").is_file()
     readme = (out / "README.md").read_text()
     assert (final / "table2.md").read_text().strip() in readme
-    assert "calibration target" in readme and "docs/twin.md" in readme
+    assert "fitted (sensor noise) at 0.1 Hz" in readme and "docs/twin.md" in readme
     assert "**Fig. 12** — not drawn" in readme  # figures=False: said, not silently missing
     assert not list(out.glob(".dea-*")) and not (out / "dea.incomplete").exists()
 

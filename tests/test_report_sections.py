@@ -14,7 +14,7 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 import pytest
-from test_report import BASELINE_ERMS, FREQS, PI_SWEEP_EM, _spec_dir, make_runs
+from test_report import BASELINE_ERMS, FREQS, PI_SWEEP_EM, PI_UNITS_EM, _spec_dir, make_runs
 
 from hystctl.errors import DataError, InputError
 from hystctl.registry import SECTIONS, Entry
@@ -370,9 +370,19 @@ def test_index_states_the_planted_numbers(two_sections, tmp_path):
     # no leftover of the old hard-coded sentences
     for stale in ("about 9–10 %", "from 0.2 Hz on", "gives about 10 %"):
         assert stale not in text
-    # the DIHC+PI range of the differences list is the planted one
+    # the DIHC+PI column by the roles of its cells: the 0.1 Hz cell fitted, the rest predicted,
+    # never averaged together
     comb = [0.5 + 0.01 * k for k in range(len(FREQS))]
-    assert f"ours e_rms {min(comb):.2f}–{max(comb):.2f} %" in text
+    assert "(combined) at 0.1 Hz, *fitted (sensor noise)*: ours e_rms 0.50 %" in text
+    assert (f"(combined) at 0.2–1.0 Hz, *predicted*: ours e_rms {min(comb[1:]):.2f}–"
+            f"{max(comb[1:]):.2f} %") in text
+    assert "*DIHC+PI* — fitted (sensor noise) at 0.1 Hz; predicted at 0.2–1.0 Hz" in text
+    # the miss said plainly: planted 0.53-0.59 % against the paper's 1.16-1.86 % (and 0.92 %)
+    assert "x too low at 0.4–1.0 Hz" in text
+    # the PI-units sensitivity table, from the planted runs
+    for em in PI_UNITS_EM.values():
+        assert f"| {em:.2f} |" in text
+    assert "| 1/3 | normalized error -> kV" in text and "| 10/3 | mm -> dSPACE control V" in text
     assert "[`dea/`](dea/)" in text and "`dea/runs/`" in text
 
 

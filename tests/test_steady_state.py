@@ -136,7 +136,8 @@ def test_preroll_starts_the_run_at_the_reference_without_a_step():
 
 # -- the twin's second mode --------------------------------------------------------------------
 def test_second_mode_compiled_equals_reference_and_the_analytic_response():
-    twin = DEATwin(mode_hz=1.5, mode_zeta=0.1, mode2_hz=3.0, mode2_zeta=0.05, mode2_fraction=0.4,
+    twin = DEATwin(model=TABLE_I, mode_hz=1.5, mode_zeta=0.1, mode2_hz=3.0, mode2_zeta=0.05,
+                   mode2_fraction=0.4,
                    noise_std=0.0, creep_fraction=0.0)
     nz = twin.normalization
     c = make_controller("pi", normalization=nz, dt=DT)
@@ -163,6 +164,46 @@ def test_second_mode_compiled_equals_reference_and_the_analytic_response():
         resp += frac * s
     # y(k) is read before u(k) acts: the response to h held since t = 0, at t = k Ts
     np.testing.assert_allclose(y / twin.y_range, h * resp, atol=1e-9)
+
+
+def test_second_creep_and_lag_compiled_equal_reference_and_the_analytic_response():
+    """Creep with two time constants, the mode and an output lag (the candidates of
+    docs/twin.md): the compiled loop equals the Python reference, and the twin's step response
+    equals scipy's continuous transfer function of the chain, sampled (ZOH-held h)."""
+    k1, t1, k2, t2, f, z, lag = 0.06, 5.0, 0.05, 0.3, 5.0, 0.1, 0.02
+    twin = DEATwin(model=TABLE_I, creep_fraction=k1, creep_tau=t1, creep2_fraction=k2,
+                   creep2_tau=t2, mode_hz=f, mode_zeta=z, lag_tau=lag, noise_std=0.0)
+    nz = twin.normalization
+    c = make_controller("pi", normalization=nz, dt=DT)
+    r = nz.y_from_n(0.5 - 0.4 * np.cos(2 * np.pi * 0.7 * np.arange(3000) * DT))
+    a, _ = simulate(twin, c, r, DT, seed=2)
+    b, _ = simulate_reference(twin, c, r, DT, seed=2)
+    assert a.path == "compiled" and twin.n_linear == 5
+    np.testing.assert_allclose(a.u, b.u, atol=1e-12)
+    np.testing.assert_allclose(a.y, b.y, atol=1e-12)
+    from hystctl.inverse import numerical_inverse
+
+    u = np.full(4000, nz.u_from_n(0.3))
+    y, _ = twin.respond(u, DT)
+    h = float(numerical_inverse(TABLE_I, np.array([0.3]))[0][0])
+    t = np.arange(4000) * DT
+    w = 2 * np.pi * f
+    # q/h = (1 - k1 - k2) + k1 / (t1 s + 1) + k2 / (t2 s + 1), then the mode, then the lag
+    num = np.polyadd(np.polyadd((1 - k1 - k2) * np.polymul([t1, 1], [t2, 1]), [k1 * t2, k1]),
+                     [k2 * t1, k2])
+    den = np.polymul([t1, 1], [t2, 1])
+    num = np.polymul(num, [w * w])
+    den = np.polymul(np.polymul(den, [1.0, 2 * z * w, w * w]), [lag, 1.0])
+    _, s = scipy.signal.step(scipy.signal.lti(num, den), T=t)
+    np.testing.assert_allclose(y / twin.y_range, h * s, atol=1e-9)
+    # unit DC gain, and no element: the general matrices are the three-state ones
+    from hystctl.plants.dea_twin import general_matrices, twin_matrices
+
+    ad, bd, cc = twin.matrices(DT)
+    assert cc @ np.linalg.solve(np.eye(5) - ad, bd) == pytest.approx(1.0, abs=1e-10)
+    for got, want in zip(general_matrices(DT, ((k1, t1), (0.0, 1.0)), f, z),
+                         twin_matrices(DT, k1, t1, f, z), strict=True):
+        np.testing.assert_allclose(got, want, rtol=0, atol=1e-13)
 
 
 # -- DIHC + PI worked by hand --------------------------------------------------------------

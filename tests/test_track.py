@@ -152,10 +152,10 @@ def test_track_ctrl_c_exit_130(small, tmp_path, monkeypatch):
     assert meta["status"] == "INTERRUPTED"
 
 
-def test_identify_spec_recovers_table_i_on_an_ideal_twin(tmp_path):
-    """Planted parameters: a twin without creep, mode and noise is the Table I MPIM's inverse
-    (plus the twin's one-sample output delay), so the staircase fit must give Table I back,
-    with a_1 merged into g2 (2.1901 - 0.7243 = 1.4658)."""
+def test_identify_spec_recovers_the_internal_mpim_on_an_ideal_twin(tmp_path):
+    """Planted parameters: a twin without creep, mode and noise is its internal MPIM's inverse
+    (plus the twin's one-sample output delay), so the staircase fit must give that MPIM back,
+    with a_1 merged into g2."""
     from hystctl.modelfile import load_model
     from hystctl.plants import DEATwin
     from hystctl.signals import staircase
@@ -172,9 +172,11 @@ def test_identify_spec_recovers_table_i_on_an_ideal_twin(tmp_path):
     assert res.exit_code == 0, res.output
     m = load_model(tmp_path / "id" / "model.yaml")
     assert m.direction == "inverse" and m.input.name == "y"
+    planted = DEATwin().model
+    a, g = planted.weights, planted.poly
     # the 1 ms output delay at 0.1 Hz biases the fit by a few 1e-3 (measured 3.7e-3 on a_2)
-    np.testing.assert_allclose(m.weights, [0.0, -0.1067, -0.1150, -0.0415, -0.0435], atol=5e-3)
-    np.testing.assert_allclose(m.poly, [-0.2657, 1.4658, 0.0012], atol=5e-3)
+    np.testing.assert_allclose(m.weights, [0.0, *a[1:]], atol=5e-3)
+    np.testing.assert_allclose(m.poly, [g[0], g[1] + a[0], g[2]], atol=5e-3)
     data = pd.read_csv(tmp_path / "id" / "data.csv")
     _, v = staircase(0.1, 0.001)
     y, _ = DEATwin(creep_fraction=0.0, mode_hz=None, noise_std=0.0).respond(v, 0.001)

@@ -28,7 +28,7 @@ def _h0(vn):
 
 
 def test_hysteresis_composed_with_mpim_is_identity():
-    twin = DEATwin(creep_fraction=0.0, mode_hz=None, noise_std=0.0)
+    twin = DEATwin(model=TABLE_I, creep_fraction=0.0, mode_hz=None, noise_std=0.0)
     rng = np.random.default_rng(1)
     # a random walk of reversals inside 0.5..3.5 kV exercises every operator's memory
     u = np.clip(2.0 + np.cumsum(rng.normal(0, 0.05, 4000)), 0.5, 3.5)
@@ -42,7 +42,7 @@ def test_hysteresis_composed_with_mpim_is_identity():
 
 def test_mode_matches_analytic_second_order_step():
     f_n, zeta = 4.0, 0.13
-    twin = DEATwin(creep_fraction=0.0, mode_hz=f_n, mode_zeta=zeta, noise_std=0.0)
+    twin = DEATwin(model=TABLE_I, creep_fraction=0.0, mode_hz=f_n, mode_zeta=zeta, noise_std=0.0)
     u0 = 2.6
     y, _ = twin.respond(np.full(3000, u0), DT)
     h0 = _h0((u0 - 0.5) / 3.0)
@@ -56,7 +56,8 @@ def test_mode_matches_analytic_second_order_step():
 
 def test_creep_matches_analytic_first_order_step():
     kappa, tau = 0.06, 0.5
-    twin = DEATwin(creep_fraction=kappa, creep_tau=tau, mode_hz=None, noise_std=0.0)
+    twin = DEATwin(model=TABLE_I, creep_fraction=kappa, creep_tau=tau, mode_hz=None,
+                   noise_std=0.0)
     u0 = 1.7
     y, _ = twin.respond(np.full(4000, u0), DT)
     h0 = _h0((u0 - 0.5) / 3.0)
@@ -138,3 +139,24 @@ def test_a_model_that_cannot_reach_u_max_holds_its_largest_displacement():
     np.testing.assert_allclose(y_n[1000:4000], h[np.argmax(top)], rtol=0, atol=2e-5)
     # and back on the branch: MPIM(h) = V_n again once the command is within reach
     assert y_n[-1] < y_n[3999]
+
+
+def test_identified_twin_gives_back_table_i():
+    """Table I is what the paper *identified*: identifying the default twin by the report's
+    procedure (experiments/dea/identify.yaml: staircases, stable region, fit) must return the
+    paper's published Table I within 0.01 in every identifiable parameter (a1 and g2 only as
+    their sum). The reference is the paper's table (hystctl.report.dea.paper), typed apart."""
+    from pathlib import Path
+
+    from hystctl.report.dea import paper
+    from hystctl.runner import identify_model
+    from hystctl.spec import load_spec
+
+    spec = Path(__file__).resolve().parents[1] / "experiments" / "dea" / "identify.yaml"
+    m = identify_model(load_spec(spec), plant=DEATwin()).model_
+    a, g = paper.TABLE_I["a"], paper.TABLE_I["g"]
+    np.testing.assert_allclose(m.weights[1:], a[1:], rtol=0, atol=0.01)
+    np.testing.assert_allclose([m.poly[0], m.poly[1] + m.weights[0], m.poly[2]],
+                               [g[0], g[1] + a[0], g[2]], rtol=0, atol=0.01)
+    # and the twin's own internal MPIM is not Table I: the creep and the mode are compensated
+    assert np.max(np.abs(DEATwin().model.weights - TABLE_I.weights)) > 0.02

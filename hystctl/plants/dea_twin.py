@@ -6,7 +6,8 @@ Signal chain per sample ``k`` (``Ts`` = ``dt``, 1 ms in the paper)::
                                                      kept in the paper's 0.5–3.5 kV window
     V_n(k) = (U(k) - 0.5 kV) / 3 kV                 normalized voltage
     h(k)   : MPIM(h)(k) = V_n(k)                    hysteresis = exact inverse of the MPIM
-                                                     (DEA eq. 4, Table I by default)
+                                                     (DEA eq. 4; by default the internal
+                                                     MPIM whose identification is Table I)
     creep  : tau_c x_c' = h - x_c                    slow first-order creep
              q = (1 - kappa) h + kappa x_c           (fraction kappa of the response)
     mode   : p'' + 2 zeta w p' + w^2 p = w^2 q       lightly damped mode, unit DC gain
@@ -46,12 +47,31 @@ from numba import njit
 from hystctl.errors import InputError
 from hystctl.inverse.kernels import solve_step_inline
 from hystctl.loop.compiled import CompiledPlant
-from hystctl.models import MPIM, TABLE_I, Signal
+from hystctl.models import MPIM, Signal
 from hystctl.normalization import Normalization
 from hystctl.plants.base import Plant, check_dt
 
-__all__ = ["DEATwin", "twin_matrices", "twin_output", "twin_update", "twin_output_n",
-           "twin_update_n", "STATE_X", "STATE_H"]
+__all__ = ["DEATwin", "INTERNAL_MPIM", "twin_matrices", "general_matrices", "twin_output",
+           "twin_update", "twin_output_n", "twin_update_n", "STATE_X", "STATE_H"]
+
+#: The twin's internal MPIM (normalized displacement -> normalized voltage, DEA eq. 4), whose
+#: exact inverse is its hysteresis. Not Table I: Table I is what the paper *identified* on its
+#: creeping actuator, so this is the model for which the paper's identification procedure
+#: (experiments/dea/identify.yaml: the eq. 1 staircases, their stable region, the fit), run on
+#: the default twin, returns Table I (every identifiable parameter within 2e-4). Fitted by
+#: fixed point in scripts/calibrate_twin.py for the default creep, mode and noise below
+#: (docs/twin.md); ``--check`` recomputes it and fails when these numbers move. a1 is Table
+#: I's (only g2 + a1 is identifiable).
+INTERNAL_MPIM = MPIM(
+    thresholds=np.array([0.0, 0.1, 0.2, 0.4, 0.9]),
+    weights=np.array([-0.7243, 0.0394369150515773, -0.135099769906177, 0.01499357218266835,
+                      0.027782783205701263]),
+    poly=np.array([-0.24459342663305572, 1.9489460910457665, 0.0337303717859527]),
+    direction="inverse",
+    input=Signal("y", "normalized displacement"),
+    output=Signal("V", "normalized voltage"),
+    notes="DEA twin internal MPIM: identified, it gives Table I (scripts/calibrate_twin.py)",
+)
 
 #: plant-state layout: ``state[0:3]`` linear states, ``state[3]`` last hysteresis output
 #: (the solve's start guess), ``state[4:]`` MPIM operator states
@@ -67,7 +87,9 @@ class DEATwin(Plant):
     ----------
     model : MPIM
         Inverse-direction MPIM (normalized displacement -> normalized voltage) whose exact
-        inverse is the twin's hysteresis; default :data:`hystctl.models.TABLE_I`.
+        inverse is the twin's hysteresis; default :data:`INTERNAL_MPIM` (the model whose
+        identification returns Table I; :data:`hystctl.models.TABLE_I` gives the twin whose
+        hysteresis *is* Table I).
     u_min, u_max : float
         Saturation of the applied voltage in kV (paper: 0.5 and 3.5 kV).
     amp_gain : float
@@ -90,12 +112,22 @@ class DEATwin(Plant):
         ``mode2_fraction`` of the creep stage's output goes through it, the rest through the
         first mode (both with unit DC gain). DEA Fig. 4 reports two resonances (1.5 and 3 Hz);
         ``docs/twin.md`` says what such a twin gives.
+    creep2_fraction, creep2_tau : float
+        An optional second creep branch in parallel with the first (``creep2_fraction`` 0:
+        none): a fraction ``kappa_2`` of the quasi-static response arrives through a first-order
+        lag of ``creep2_tau`` s, ``q = (1 - kappa - kappa_2) h + kappa x_c + kappa_2 x_c2``
+        (a creep with two time constants; with a short one, a rate-dependent viscoelastic
+        branch). Needs the mode.
+    lag_tau : float
+        First-order lag of the output in s after the mode (0: none; amplifier or sensor
+        bandwidth, ``tau_l z' = p - z``, ``y = z``). Needs the mode.
     noise_std : float
         Standard deviation of the sensor noise as a fraction of ``y_range`` (0.0016 = 0.16 %).
 
-    The defaults are the calibrated values (``scripts/calibrate_twin.py``, docs/twin.md):
-    creep 6 % with 5 s and mode 5.0 Hz with damping 0.10 (on Table II's DIHC column), noise
-    0.11 % of the range (on its 0.1 Hz DIHC+PI cell).
+    The defaults are the calibrated values (``scripts/calibrate_twin.py``, docs/twin.md): the
+    internal MPIM by fixed point on Table I; creep 10 % with 5 s and mode 5.0 Hz with damping
+    0.10, together on Table II's DIHC column (e_rms and e_m); noise 0.05 % of the range on its
+    0.1 Hz DIHC+PI cell.
     """
 
     kind: ClassVar[str] = "dea_twin"
@@ -103,21 +135,24 @@ class DEATwin(Plant):
     outputs: ClassVar[tuple[Signal, ...]] = (Signal("y", "mm"),)
     n_noise: ClassVar[int] = 1
 
-    model: MPIM = field(default_factory=lambda: TABLE_I)
+    model: MPIM = field(default_factory=lambda: INTERNAL_MPIM)
     u_min: float = 0.5
     u_max: float = 3.5
     amp_gain: float = 2000.0
     u_zero: float = 0.5
     u_span: float = 3.0
     y_range: float = 5.0
-    creep_fraction: float = 0.06
+    creep_fraction: float = 0.10
     creep_tau: float = 5.0
     mode_hz: float | None = 5.0
     mode_zeta: float = 0.10
     mode2_hz: float | None = None
     mode2_zeta: float = 0.1
     mode2_fraction: float = 0.0
-    noise_std: float = 0.0011
+    creep2_fraction: float = 0.0
+    creep2_tau: float = 1.0
+    lag_tau: float = 0.0
+    noise_std: float = 0.0005
 
     def __post_init__(self) -> None:
         if not isinstance(self.model, MPIM):
@@ -159,6 +194,19 @@ class DEATwin(Plant):
             if not 0.0 < self.mode2_fraction < 1.0:
                 raise InputError(f"dea_twin.mode2_fraction: must be in (0, 1), got "
                                  f"{self.mode2_fraction}")
+        if not (isinstance(self.creep2_fraction, int | float)
+                and 0.0 <= self.creep2_fraction < 1.0 - self.creep_fraction):
+            raise InputError(f"dea_twin.creep2_fraction: must be in [0, 1 - creep_fraction), got "
+                             f"{self.creep2_fraction!r}")
+        if not (isinstance(self.creep2_tau, int | float) and np.isfinite(self.creep2_tau)
+                and self.creep2_tau > 0):
+            raise InputError(f"dea_twin.creep2_tau: must be > 0 s, got {self.creep2_tau!r}")
+        if not (isinstance(self.lag_tau, int | float) and np.isfinite(self.lag_tau)
+                and self.lag_tau >= 0):
+            raise InputError(f"dea_twin.lag_tau: must be >= 0 s, got {self.lag_tau!r}")
+        if (self.creep2_fraction > 0 or self.lag_tau > 0) and self.mode_hz is None:
+            raise InputError("dea_twin: a second creep branch or an output lag needs the mode "
+                             "(mode_hz)")
         if not (np.isfinite(self.noise_std) and self.noise_std >= 0):
             raise InputError(f"dea_twin.noise_std: must be >= 0, got {self.noise_std}")
 
@@ -205,29 +253,46 @@ class DEATwin(Plant):
             "mode2_hz": None if self.mode2_hz is None else float(self.mode2_hz),
             "mode2_zeta": float(self.mode2_zeta),
             "mode2_fraction": float(self.mode2_fraction),
+            "creep2_fraction": float(self.creep2_fraction),
+            "creep2_tau": float(self.creep2_tau),
+            "lag_tau": float(self.lag_tau),
             "noise_std": float(self.noise_std),
         }
 
     @property
+    def _general(self) -> bool:
+        """Whether the linear stage has more than creep and one mode (the ``_n`` kernels)."""
+        return self.mode2_hz is not None or self.creep2_fraction > 0 or self.lag_tau > 0
+
+    @property
     def n_linear(self) -> int:
-        """Linear states: creep and mode (3), or with a second mode (5)."""
-        return 3 if self.mode2_hz is None else 5
+        """Linear states: creep and mode (3), plus 2 for a second mode, 1 for a second creep
+        branch and 1 for an output lag."""
+        return (3 + (2 if self.mode2_hz is not None else 0) + (1 if self.creep2_fraction > 0
+                else 0) + (1 if self.lag_tau > 0 else 0))
 
     def initial_state(self) -> np.ndarray:
         """At rest at ``u_zero``: linear states 0, hysteresis 0, operator states 0 (DEA eq. 3).
 
         Layout: ``[x_c, p, p', h, s_1..s_m]`` (:data:`STATE_X`, :data:`STATE_H`) for one mode;
-        with a second mode ``[x_c, p1, p1', p2, p2', h, s_1..s_m, w_1..w_5]`` (``w``: scratch
-        of the compiled step, not a state).
+        with more linear states (a second mode, creep branch or lag: :meth:`matrices`)
+        ``[x (n), h, s_1..s_m, w_1..w_n]`` (``w``: scratch of the compiled step, not a state).
         """
-        if self.mode2_hz is None:
+        if not self._general:
             return np.zeros(4 + self.model.n_operators)
-        return np.zeros(6 + self.model.n_operators + 5)
+        n = self.n_linear
+        return np.zeros(2 * n + 1 + self.model.n_operators)
 
     def matrices(self, dt: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """Exact ZOH discretization ``(Ad (n, n), Bd (n,), C (n,))`` at sample time ``dt`` s."""
         second = None if self.mode2_hz is None else (
             float(self.mode2_hz), float(self.mode2_zeta), float(self.mode2_fraction))
+        if self.creep2_fraction > 0 or self.lag_tau > 0:
+            return general_matrices(
+                float(check_dt(dt)),
+                ((float(self.creep_fraction), float(self.creep_tau)),
+                 (float(self.creep2_fraction), float(self.creep2_tau))),
+                float(self.mode_hz), float(self.mode_zeta), second, float(self.lag_tau))
         return twin_matrices(
             float(check_dt(dt)),
             float(self.creep_fraction),
@@ -248,7 +313,7 @@ class DEATwin(Plant):
             float(self.u_min), float(self.u_max), float(self.u_zero), float(self.u_span),
             float(self.noise_std), float(self.y_range),
         )
-        if self.mode2_hz is not None:
+        if self._general:
             return CompiledPlant(twin_output_n, twin_update_n, params)
         return CompiledPlant(twin_output, twin_update, params)
 
@@ -506,4 +571,83 @@ def twin_matrices(dt: float, kappa: float, tau: float, mode_hz: float | None, ze
         Copies (the cache keeps its own).
     """
     ad, bd, c = _matrices_cached(dt, kappa, tau, mode_hz, zeta, second)
+    return ad.copy(), bd.copy(), c.copy()
+
+
+@lru_cache(maxsize=64)
+def _general_cached(dt, creeps, mode_hz, zeta, second, lag_tau):
+    from scipy.linalg import expm
+
+    creeps = tuple((k, t) for k, t in creeps if k > 0)
+    modes = [(mode_hz, zeta, 1.0 - (second[2] if second else 0.0))]
+    if second is not None:
+        modes.append((second[0], second[1], second[2]))
+    nc, nm = len(creeps), len(modes)
+    n = nc + 2 * nm + (1 if lag_tau > 0 else 0)
+    a = np.zeros((n, n))
+    b = np.zeros(n)
+    # creep branches: tau_i x_i' = h - x_i; q = (1 - sum kappa_i) h + sum kappa_i x_i
+    q_h = 1.0 - sum(k for k, _ in creeps)
+    for i, (_, tau) in enumerate(creeps):
+        a[i, i], b[i] = -1.0 / tau, 1.0 / tau
+    out = np.zeros(n)
+    for j, (f, z, frac) in enumerate(modes):
+        i = nc + 2 * j
+        w = 2.0 * np.pi * f
+        # p'' = w^2 (q - p) - 2 zeta w p'
+        a[i, i + 1] = 1.0
+        a[i + 1, i] = -w * w
+        a[i + 1, i + 1] = -2.0 * z * w
+        for c, (k, _) in enumerate(creeps):
+            a[i + 1, c] = w * w * k
+        b[i + 1] = w * w * q_h
+        out[i] = frac
+    if lag_tau > 0:
+        # tau_l z' = p - z, y = z
+        a[n - 1, :] = out / lag_tau
+        a[n - 1, n - 1] = -1.0 / lag_tau
+        out = np.zeros(n)
+        out[n - 1] = 1.0
+    aug = np.zeros((n + 1, n + 1))
+    aug[:n, :n] = a
+    aug[:n, n] = b
+    e = expm(aug * dt)
+    return e[:n, :n].copy(), e[:n, n].copy(), out
+
+
+def general_matrices(dt: float, creeps: tuple[tuple[float, float], ...], mode_hz: float,
+                     zeta: float, second: tuple[float, float, float] | None = None,
+                     lag_tau: float = 0.0):
+    """``(Ad, Bd, C)`` of creep branches, one or two modes and an output lag (exact ZOH).
+
+    States, in order: one per creep branch with a positive fraction (``x_c``), two per mode
+    (``p, p'``), one for the lag (``z``). Continuous model::
+
+        tau_i x_i' = h - x_i,             q = (1 - sum kappa_i) h + sum kappa_i x_i
+        p_j'' = w_j^2 (q - p_j) - 2 zeta_j w_j p_j',   p = sum frac_j p_j
+        tau_l z' = p - z,                 y = z        (y = p without the lag)
+
+    Parameters
+    ----------
+    dt : float
+        Sample time in s.
+    creeps : tuple of (float, float)
+        ``(kappa_i, tau_i [s])`` of each creep branch (a zero fraction is left out).
+    mode_hz, zeta : float
+        The first mode (Hz, damping ratio).
+    second : (float, float, float), optional
+        A second mode in parallel: ``(Hz, damping ratio, fraction of the response)``.
+    lag_tau : float
+        Output lag in s (0: none).
+
+    Returns
+    -------
+    Ad : ndarray, shape (n, n)
+    Bd, C : ndarray, shape (n,)
+        Copies; unit DC gain (``C (I - Ad)^-1 Bd = 1``).
+    """
+    creeps = tuple((float(k), float(t)) for k, t in creeps)
+    ad, bd, c = _general_cached(float(dt), creeps, float(mode_hz), float(zeta),
+                                None if second is None else tuple(float(v) for v in second),
+                                float(lag_tau))
     return ad.copy(), bd.copy(), c.copy()

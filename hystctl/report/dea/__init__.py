@@ -4,7 +4,7 @@
 ``hystctl.report.dea.experiments``  the spec files of ``experiments/dea/`` and how each runs
 ``hystctl.report.dea.paper``        the paper's published numbers (Tables I, II, the text)
 ``hystctl.report.dea.tables``       Table I and Table II from the run folders
-``hystctl.report.dea.figures``      Figs. 4, 5, 8, 10, 12, 13, 14 from the run folders
+``hystctl.report.dea.figures``      Figs. 4, 5, 6, 8, 10, 12, 13, 14 from the run folders
 ``hystctl.report.dea.facts``        the numbers the index text states, computed
 ``hystctl.report.dea.index``        the section's part of ``reports/README.md``
 =================================  ==========================================================

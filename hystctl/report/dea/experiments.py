@@ -28,6 +28,8 @@ EXPERIMENTS: tuple[ExperimentDef, ...] = (
     # Table II frequency (from where its e_m exceeds the paper's bound)
     ExperimentDef("baseline", "baseline.yaml"),
     ExperimentDef("pi_sweep", "pi_sweep.yaml"),
+    # the PI's units: PI alone at 0.1 Hz with the gains of each reading of eq. 8
+    ExperimentDef("pi_units", "pi_units.yaml"),
 )
 
 #: the experiments the two tables need (the golden check runs only these)

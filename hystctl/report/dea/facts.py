@@ -18,7 +18,8 @@ from hystctl.report.rundata import Experiment, RunSet
 __all__ = ["NEGATIVE_FRACTION", "twin_params", "first_spec", "pi_gains", "baseline_map",
            "error_range", "noise_floor", "scored_cycles", "SteadyFacts", "steady_facts",
            "identification_region", "crossing_frequency",
-           "SweepFacts", "sweep_facts", "largest_drop", "is_increasing", "run_count"]
+           "SweepFacts", "sweep_facts", "largest_drop", "is_increasing", "run_count",
+           "pi_units_rows"]
 
 #: "negative displacement" in the sweep: below this fraction of the displacement range (1 %,
 #: six times the twin's sensor noise, so noise alone never counts)
@@ -253,3 +254,29 @@ def is_increasing(v) -> bool:
 def run_count(runs: RunSet, names) -> int:
     """Runs in the summaries of the tracking experiments ``names`` (absent ones count 0)."""
     return sum(len(e.summary) for n in names if (e := runs.experiment(n)) is not None)
+
+
+def pi_units_rows(runs: RunSet, kp_paper: float) -> pd.DataFrame | None:
+    """PI alone under each reading of the PI's units (experiment ``pi_units``).
+
+    Returns
+    -------
+    DataFrame or None
+        ``factor`` (the run's kp over ``kp_paper``), ``kp``, ``ki`` [1/s], ``frequency_hz``,
+        ``e_rms_pct``, ``e_m_pct``, ``steady``; ordered by factor.
+    """
+    e = runs.experiment("pi_units")
+    if e is None or e.summary.empty:
+        return None
+    rows = []
+    for _, r in e.summary.iterrows():
+        ctrl = (e.meta(str(r["run"])).get("spec") or {}).get("controller") or {}
+        try:
+            kp, ki = float(ctrl["kp"]), float(ctrl["ki"])
+        except (KeyError, TypeError, ValueError):
+            continue
+        rows.append({"factor": kp / kp_paper, "kp": kp, "ki": ki,
+                     "frequency_hz": float(r["frequency_hz"]),
+                     "e_rms_pct": float(r["e_rms_pct"]), "e_m_pct": float(r["e_m_pct"]),
+                     "steady": str(r.get("steady", "")).strip().lower() == "true"})
+    return pd.DataFrame(rows).sort_values("factor").reset_index(drop=True) if rows else None

@@ -1,4 +1,4 @@
-"""The DEA paper's figures (Figs. 4, 5, 8, 10, 12, 13, 14), redrawn from run data.
+"""The DEA paper's figures (Figs. 4, 5, 6, 8, 10, 12, 13, 14), redrawn from run data.
 
 Two layers:
 
@@ -49,6 +49,8 @@ __all__ = [
     "STAIRCASE_CYCLES",
     "fig4_sweep",
     "fig5_staircase",
+    "fig6_asymmetry",
+    "loop_width",
     "fig8_identification",
     "fig10_feedforward",
     "fig12_combined",
@@ -225,6 +227,97 @@ def fig5_staircase(
     d.info.update(main=main, staircases=len(stairs), stable=stable, first_stable=first,
                   c_what=c_what,
                   frequencies=", ".join(f"{f:g}" for f in freqs))
+    return d
+
+
+def loop_width(x: np.ndarray, y: np.ndarray, n: int = 201) -> tuple[np.ndarray, np.ndarray]:
+    """Width of one hysteresis loop: descending minus ascending branch at equal input.
+
+    Parameters
+    ----------
+    x, y : ndarray, shape (m,)
+        One cycle that rises from its minimum to its maximum of ``x``, then falls.
+    n : int
+        Grid points over ``x`` normalized to [0, 1].
+
+    Returns
+    -------
+    s : ndarray, shape (n,)
+        Input normalized to the cycle's range, 0..1.
+    width : ndarray, shape (n,)
+        ``y_descending(s) - y_ascending(s)`` (units of ``y``).
+    """
+    x = np.asarray(x, dtype=float)
+    y = np.asarray(y, dtype=float)
+    k = int(np.argmax(x))
+    lo, hi = float(x.min()), float(x.max())
+    xs = (x - lo) / (hi - lo)
+    s = np.linspace(0.0, 1.0, n)
+    up = np.interp(s, np.maximum.accumulate(xs[: k + 1]), y[: k + 1])
+    down_x, down_y = xs[k:][::-1], y[k:][::-1]
+    down = np.interp(s, np.maximum.accumulate(down_x), down_y)
+    return s, down - up
+
+
+def fig6_asymmetry(data: pd.DataFrame, *, frequency: float, u_zero: float, u_max: float,
+                   axes=None) -> Drawn:
+    """Fig. 6: the loop's asymmetry against the voltage and against a linearized voltage.
+
+    The Maxwell stress that drives a DEA grows with the square of the voltage; the
+    *linearized voltage* is that square, normalized over the cycle,
+    ``(U^2 - U_min^2) / (U_max^2 - U_min^2)``. The paper's point (Sec. II.C): the loops stay
+    asymmetric after that linearization, so the asymmetry is not the quadratic
+    voltage-to-stress map alone but the actuator's viscoelasticity.
+
+    Parameters
+    ----------
+    data : DataFrame
+        One cycle that rises from its lowest to its highest voltage and falls back: ``u``
+        [kV], ``y`` [mm].
+    frequency : float
+        The cycle's frequency in Hz (for the caption).
+    u_zero, u_max : float
+        The voltage window in kV (the normalization's ``V_n = 0`` and 1).
+    axes : sequence of 3 Axes, optional
+        A: y against V_n; B: y against the linearized voltage; C: the loop width over the
+        normalized input for both.
+
+    Returns
+    -------
+    Drawn
+        ``info``: ``frequency``, ``peak_v`` and ``peak_lin`` (where the width is largest, in
+        the input normalized over the cycle: 0.5 for a loop symmetric about its middle).
+    """
+    fig, ax = new_axes(axes, 3, layout=[["A", "B", "C"]], figsize=(11.0, 3.8))
+    a, b, c = ax
+    d = Drawn(fig, list(ax), info={"frequency": float(frequency)})
+    u = data["u"].to_numpy(dtype=float)
+    y = data["y"].to_numpy(dtype=float)
+    v_n = (u - u_zero) / (u_max - u_zero)
+    u2 = u * u
+    lin = (u2 - u2.min()) / (u2.max() - u2.min())
+    xv, yv = thin(v_n, y)
+    d.line("loop_v", a, xv, yv, color=COLORS["data"], lw=0.9)
+    a.set(xlabel="voltage $V_n$ [normalized]", ylabel=Y_LABEL)
+    xl, yl = thin(lin, y)
+    d.line("loop_lin", b, xl, yl, color="tab:purple", lw=0.9)
+    b.set(xlabel="linearized voltage $(U^2 - U_{min}^2)/(U_{max}^2 - U_{min}^2)$ [-]",
+          ylabel=Y_LABEL)
+    for name, x, color, label in (("width_v", v_n, COLORS["data"], "against $V_n$"),
+                                  ("width_lin", lin, "tab:purple",
+                                   "against the linearized voltage")):
+        sg, w = loop_width(x, y)
+        d.line(name, c, sg, w, color=color, lw=1.2, label=label)
+        i = int(np.argmax(w))
+        c.plot([sg[i]], [w[i]], "o", color=color, ms=4)
+        d.info["peak_" + ("v" if name == "width_v" else "lin")] = float(sg[i])
+    c.axvline(0.5, color="0.5", lw=0.6, ls=":", label="middle of the input range")
+    c.set(xlabel="input, normalized over the cycle [-]",
+          ylabel="loop width $y_{down} - y_{up}$ [mm]")
+    c.legend(loc="lower center", fontsize="small")
+    for k, axk in zip("ABC", ax, strict=True):
+        panel(axk, k)
+    _grid(ax)
     return d
 
 
@@ -502,6 +595,22 @@ def _from_staircase(runs: RunSet):
     return fig5_staircase(by_f, main=paper.FIGURE_HZ["fig5"][0]) if by_f else None
 
 
+def _from_staircase_asymmetry(runs: RunSet):
+    e = runs.experiment("staircase")
+    by_f = e.by_frequency() if e is not None else {}
+    if not by_f:
+        return None
+    f = min(by_f, key=lambda v: abs(v - paper.FIGURE_HZ["fig5"][0]))
+    m = by_f[f]
+    # the last sine cycle of the last staircase: the largest loop, 0.5-3.5 kV
+    sel = last_cycle(m, f)
+    from hystctl.report.dea.facts import twin_params
+
+    plant = twin_params(runs)
+    return fig6_asymmetry(sel, frequency=f, u_zero=float(plant.get("u_zero", 0.5)),
+                          u_max=float(plant.get("u_max", 3.5)))
+
+
 def _from_identification(runs: RunSet):
     ident = runs.identification("identify")
     d = ident.data if ident is not None else None
@@ -574,6 +683,12 @@ FIGURES: tuple[FigureDef, ...] = (
               "Staircase input (eq. 1) at {main:g} Hz: (A) voltage and (B) displacement over "
               "the run, (C) hysteresis loop of {c_what}, (D) the last (largest) loop at "
               "{frequencies} Hz.", _from_staircase, 2.0),
+    FigureDef("fig06_asymmetry", "Fig. 6",
+              "Asymmetry of the {frequency:g} Hz loop (open loop, the largest cycle of the "
+              "last staircase): (A) against the voltage, (B) against the linearized voltage "
+              "(its square, as the Maxwell stress), (C) the loop width: widest at {peak_v:.2f} "
+              "of the voltage range and at {peak_lin:.2f} of the linearized one (0.5 for a "
+              "symmetric loop); the asymmetry stays.", _from_staircase_asymmetry, 1.0),
     FigureDef("fig08_identification", "Fig. 8",
               "Identification on the fitted samples (t = {t0:g}–{t1:g} s): (A) identified "
               "MPIM against the twin's data (inverse direction, normalized), (B) model error "

@@ -16,7 +16,8 @@ from hystctl.report.dea import facts, paper
 from hystctl.report.index import link, rel
 from hystctl.report.section import SectionResult, repo_root
 
-__all__ = ["index_part", "differences_text", "text_checks"]
+__all__ = ["index_part", "differences_text", "miss_text", "roles_by_cell", "text_checks",
+           "pi_units_text", "PI_READINGS"]
 
 
 def _pct(v: float) -> str:
@@ -33,36 +34,106 @@ def _paper_range(kind: str, col: str = "e_rms_pct") -> tuple[float, float]:
     return float(v.min()), float(v.max())
 
 
+def _freqs(f) -> str:
+    """``0.1 Hz`` or ``0.2–1.0 Hz`` (a contiguous run of Table II frequencies) or a list."""
+    f = sorted(float(v) for v in f)
+    if len(f) == 1:
+        return f"{f[0]:.1f} Hz"
+    step = np.diff(f)
+    if np.allclose(step, step[0], atol=1e-9):
+        return f"{f[0]:.1f}–{f[-1]:.1f} Hz"
+    return ", ".join(f"{v:.1f}" for v in f) + " Hz"
+
+
+def roles_by_cell(t2: pd.DataFrame, kind: str) -> str:
+    """Each role of one Table II column with the frequencies of its cells, e.g.
+    ``fitted (sensor noise) at 0.1 Hz, predicted at 0.2–1.0 Hz``."""
+    s = t2[t2["controller"] == kind]
+    parts = []
+    for r in dict.fromkeys(s["role"]):
+        parts.append(f"{r} at {_freqs(s.loc[s['role'] == r, 'frequency_hz'])}")
+    return "; ".join(parts)
+
+
 def differences_text(t2: pd.DataFrame) -> list[str]:
-    """Bullet lines comparing our Table II with the paper's, per controller (from ``t2``)."""
+    """Bullet lines comparing our Table II with the paper's, per controller and, within a
+    column, per role of its cells (a fitted cell is never averaged with predicted ones)."""
     lines = []
     for kind in ("none", "feedforward", "combined"):
-        s = t2[t2["controller"] == kind]
-        if s.empty:
-            continue
-        d_rms = s["diff_e_rms_pct"].to_numpy(dtype=float)
-        d_m = s["diff_e_m_pct"].to_numpy(dtype=float)
-        ok = np.isfinite(d_rms)
-        if not ok.any():
-            continue
-        worst = int(np.nanargmax(np.abs(d_rms)))
-        lines.append(
-            f"- **{paper.CONTROLLER_LABELS[kind]}** ({kind}, {s['role'].iloc[0]}): ours "
-            f"e_rms {s['e_rms_pct'].min():.2f}–{s['e_rms_pct'].max():.2f} % against the "
-            f"paper's {s['paper_e_rms_pct'].min():.2f}–{s['paper_e_rms_pct'].max():.2f} %; "
-            f"mean |difference| {np.mean(np.abs(d_rms[ok])):.2f} percentage points (pp) in "
-            f"e_rms, {np.nanmean(np.abs(d_m)):.2f} pp in e_m; largest at "
-            f"{float(s['frequency_hz'].iloc[worst]):.1f} Hz ({d_rms[worst]:+.2f} pp)."
-        )
+        col = t2[t2["controller"] == kind]
+        for r in dict.fromkeys(col["role"]):
+            s = col[col["role"] == r]
+            d_rms = s["diff_e_rms_pct"].to_numpy(dtype=float)
+            d_m = s["diff_e_m_pct"].to_numpy(dtype=float)
+            ok = np.isfinite(d_rms)
+            if not ok.any():
+                continue
+            worst = int(np.nanargmax(np.abs(d_rms)))
+            where = _freqs(s["frequency_hz"])
+            if len(s) == 1:
+                lines.append(
+                    f"- **{paper.CONTROLLER_LABELS[kind]}** ({kind}) at {where}, *{r}*: ours "
+                    f"e_rms {s['e_rms_pct'].iloc[0]:.2f} % / e_m {s['e_m_pct'].iloc[0]:.2f} % "
+                    f"against the paper's {s['paper_e_rms_pct'].iloc[0]:.2f} % / "
+                    f"{s['paper_e_m_pct'].iloc[0]:.2f} %.")
+                continue
+            ratio = (s["e_rms_pct"] / s["paper_e_rms_pct"]).to_numpy(dtype=float)
+            lines.append(
+                f"- **{paper.CONTROLLER_LABELS[kind]}** ({kind}) at {where}, *{r}*: ours "
+                f"e_rms {s['e_rms_pct'].min():.2f}–{s['e_rms_pct'].max():.2f} % against the "
+                f"paper's {s['paper_e_rms_pct'].min():.2f}–{s['paper_e_rms_pct'].max():.2f} % "
+                f"(ours / paper {np.nanmin(ratio):.2f}–{np.nanmax(ratio):.2f}); "
+                f"mean |difference| {np.mean(np.abs(d_rms[ok])):.2f} percentage points (pp) in "
+                f"e_rms, {np.nanmean(np.abs(d_m)):.2f} pp in e_m; largest at "
+                f"{float(s['frequency_hz'].iloc[worst]):.1f} Hz ({d_rms[worst]:+.2f} pp)."
+            )
+    lines += miss_text(t2)
     bound = paper.TEXT["fig14_pi_only_e_m_min"]
     for _, row in t2[t2["controller"] == "pi"].iterrows():
         verdict = "agrees with" if row["e_m_pct"] > bound else "does NOT reach"
         lines.append(
-            f"- **PI only** at {row['frequency_hz']:.1f} Hz (prediction): e_m "
+            f"- **PI only** at {row['frequency_hz']:.1f} Hz ({row['role']}): e_m "
             f"{row['e_m_pct']:.2f} % {verdict} the paper's \"more than {bound:g} %\" "
             f"(e_rms {row['e_rms_pct']:.2f} %, not published)."
         )
     return lines
+
+
+#: a predicted cell "misses" when ours and the paper's differ by more than this factor
+MISS_FACTOR = 1.5
+
+
+def miss_text(t2: pd.DataFrame) -> list[str]:
+    """The predicted DIHC+PI cells that miss the paper's by more than :data:`MISS_FACTOR`,
+    said plainly: where, which way, by how much."""
+    s = t2[(t2["controller"] == "combined") & (t2["role"] == "predicted")]
+    s = s[np.isfinite(s["paper_e_rms_pct"].to_numpy(dtype=float))]
+    if s.empty:
+        return []
+    ratio = (s["e_rms_pct"] / s["paper_e_rms_pct"]).to_numpy(dtype=float)
+    low = ratio < 1.0 / MISS_FACTOR
+    high = ratio > MISS_FACTOR
+    out = []
+    for mask, word in ((low, "low"), (high, "high")):
+        if not mask.any():
+            continue
+        m = s[mask]
+        r = ratio[mask]
+        fac = (1 / r) if word == "low" else r
+        out.append(
+            f"- **The prediction misses.** Predicted DIHC+PI e_rms is {fac.min():.1f}–"
+            f"{fac.max():.1f}x too {word} at {_freqs(m['frequency_hz'])} (ours "
+            f"{m['e_rms_pct'].min():.2f}–{m['e_rms_pct'].max():.2f} % against the paper's "
+            f"{m['paper_e_rms_pct'].min():.2f}–{m['paper_e_rms_pct'].max():.2f} %). The twin "
+            "lacks an error source that the paper's PI cannot remove; docs/twin.md tries the "
+            "candidates (a second creep time constant, a fast viscoelastic branch, an output "
+            "lag), each calibrated on the DIHC column only, and says what each predicts."
+        )
+    ok = ~(low | high)
+    if ok.any():
+        out.append(f"- Predicted DIHC+PI within a factor {MISS_FACTOR:g} of the paper's at "
+                   f"{_freqs(s.loc[ok, 'frequency_hz'])}.")
+    return out
 
 
 def text_checks(t2: pd.DataFrame) -> list[str]:
@@ -112,6 +183,53 @@ def text_checks(t2: pd.DataFrame) -> list[str]:
     return out
 
 
+#: readings of the units of the paper's PI (eq. 8, 0.4 + 4/s) as the factor they put on both
+#: gains in our normalized units, at the twin's y_range (5 mm), the 0.5-3.5 kV window, the
+#: laser's 0.1 V/mm and the amplifier's 2 kV/V (DEA Sec. II.B)
+PI_READINGS: dict[float, str] = {
+    1 / 3: "normalized error -> kV (or sensor V -> dSPACE V)",
+    1 / 2: "sensor V -> normalized voltage",
+    1.0: "normalized error -> normalized voltage (ours)",
+    5 / 3: "mm -> kV",
+    10 / 3: "mm -> dSPACE control V",
+}
+
+
+def pi_units_text(result: SectionResult) -> list[str]:
+    """The PI-only sensitivity table over the readings of the PI's units, and our choice."""
+    kp = paper.PI_GAINS["kp"]
+    rows = facts.pi_units_rows(result.runs, kp)
+    if rows is None:
+        return []
+    bound = paper.TEXT["fig14_pi_only_e_m_min"]
+    f = rows["frequency_hz"].iloc[0]
+    L = ["#### The PI's units", "",
+         f"The paper gives its PI as {kp:g} + {paper.PI_GAINS['ki']:g}/s (eq. 8) without the "
+         "units of its input and output. Each reading scales both gains in our normalized "
+         f"units by a factor; PI alone at {f:g} Hz under each (experiment `pi_units`, "
+         f"predicted; the paper: e_m \"more than {bound:g} %\", Fig. 14):", "",
+         "| gain factor | reading | kp | ki [1/s] | e_rms [%] | e_m [%] | e_m > "
+         f"{bound:g} % |", "| ---: | :--- | ---: | ---: | ---: | ---: | :---: |"]
+    for _, r in rows.iterrows():
+        name = next((v for k, v in PI_READINGS.items() if abs(k - r["factor"]) < 1e-6), "")
+        frac = {1 / 3: "1/3", 1 / 2: "1/2", 5 / 3: "5/3", 10 / 3: "10/3"}
+        lab = next((v for k, v in frac.items() if abs(k - r["factor"]) < 1e-6),
+                   f"{r['factor']:g}")
+        L.append(f"| {lab} | {name} | {r['kp']:.4g} | {r['ki']:.4g} | {r['e_rms_pct']:.2f} | "
+                 f"{r['e_m_pct']:.2f} | {'yes' if r['e_m_pct'] > bound else 'no'} |")
+    L += ["",
+          "The verdict on Fig. 14 depends on the reading. We keep factor 1 because the paper's "
+          "text supports it: the two-level controller (Fig. 11) adds the PI's output to the "
+          "DIHC's, and the DIHC's output is the MPIM's voltage, which Table I gives \"when the "
+          "input and output are in normalized cases\"; the error y_d - y is formed from the "
+          "DIHC's own input y_d. A sum of the two commands is consistent only in one unit, the "
+          "normalized one. Every other reading also needs the stroke in mm, which the paper "
+          "does not give (ours, 5 mm, is a choice). Above factor 1 the PI alone tracks better "
+          "and at 10/3 the loop no longer settles to a small error (a large periodic "
+          "oscillation).", ""]
+    return L
+
+
 def _twin_table(twin: dict) -> list[str]:
     lines = ["| twin parameter | value |", "| :--- | ---: |"]
     for k in sorted(twin):
@@ -143,18 +261,20 @@ def _twin_section(result: SectionResult, base: Path) -> list[str]:
         "### The twin and how it was calibrated",
         "",
         "The twin (`hystctl.plants.DEATwin`, plant kind `dea_twin`) is the paper's conical DEA "
-        f"as a simulation, {sampled}{window}hysteresis equal to the exact inverse of the "
-        "paper's Table I MPIM (the paper identifies the MPIM inverse, displacement -> voltage), "
-        "a slow first-order creep, a lightly damped mechanical mode and seeded sensor noise. "
-        "The creep (fraction, time constant) and the mode (frequency, damping) were "
-        "calibrated, once, against the **feedforward (DIHC) column of Table II**, within "
-        f"bounds taken from the paper's text (see {twin_link}); the sensor noise level was "
-        "then **fitted on one cell**, DIHC+PI at 0.1 Hz, where the combined controller's error "
-        "is mostly the noise's floor (that cell is a calibration target, not a prediction). "
-        "The controllers were never tuned to the table: the PI gains are "
+        f"as a simulation, {sampled}{window}a hysteresis equal to the exact inverse of an "
+        "internal MPIM, a slow first-order creep, a lightly damped mechanical mode and seeded "
+        "sensor noise. Table I is the model the paper *identified* on its creeping actuator, so "
+        "the internal MPIM is calibrated by fixed point until the paper's identification "
+        "procedure, run on the twin, returns Table I (Table I below: **fitted**). The creep "
+        "(fraction, time constant) and the mode (frequency, damping) were calibrated together "
+        "against the **DIHC column of Table II, e_rms and e_m** (fitted), within bounds taken "
+        f"from the paper's text (see {twin_link}); the sensor noise level was then **fitted on "
+        "one cell**, DIHC+PI at 0.1 Hz. The controllers were never tuned to the table: the "
+        "PI gains are "
         f"{_gains_text(facts.pi_gains(runs))}, acting on the normalized error and giving "
-        "normalized voltage (the units of Table I; the paper does not state the PI's units, "
-        "this is our reading), and the feedforward model is identified from the twin's data. "
+        "normalized voltage (the paper does not state the PI's units; the sensitivity table "
+        "below says how much the reading matters and why we chose this one), and the "
+        "feedforward model is identified from the twin's data. "
         f"Model, parameters, calibration protocol and script: {twin_link}.",
         "",
     ]
@@ -169,13 +289,13 @@ def _twin_section(result: SectionResult, base: Path) -> list[str]:
         row = t2[(t2["controller"] == "combined") & np.isclose(t2["frequency_hz"], f0)]
         if not row.empty:
             L += [
-                f"**The noise sets a floor.** The sensor noise alone gives e_rms = "
-                f"{floor:.2f} % (its standard deviation over the reference's range); the "
-                f"DIHC+PI cell at {f0:g} Hz is {_pct(float(row['e_rms_pct'].iloc[0]))} here "
-                f"and {_pct(float(row['paper_e_rms_pct'].iloc[0]))} in the paper. At the lowest "
-                "frequency that cell measures the noise level more than the controller, which is "
-                "why the noise was fitted on it (and why it is marked as a calibration target in "
-                "Table II).",
+                f"**The sensor noise.** The noise alone gives e_rms = {floor:.2f} % (its "
+                "standard deviation over the reference's range); the DIHC+PI cell at "
+                f"{f0:g} Hz is {_pct(float(row['e_rms_pct'].iloc[0]))} here and "
+                f"{_pct(float(row['paper_e_rms_pct'].iloc[0]))} in the paper. The noise level "
+                "was fitted on that cell (Table II marks it *fitted*); the rest of the cell is "
+                "the error the PI leaves at that frequency, so the cell pins the noise only "
+                "loosely (docs/twin.md gives the cell for each noise level tried).",
                 "",
             ]
     return L
@@ -190,12 +310,13 @@ def _roles_text(result: SectionResult) -> list[str]:
     p_lo, p_hi = _paper_range("none")
     ours_none = facts.error_range(t2, controller="none")
     text = (
-        "**What is a prediction and what is a target.** The *feedforward* (DIHC) column is the "
-        "calibration target of the twin's creep and mode, and the DIHC+PI cell at 0.1 Hz the "
-        "target of its noise level. The rest of the *combined* (DIHC + PI) column and the "
-        "*PI-only* row are **predictions**: nothing was adjusted to make them match (Table II's "
-        "`role` column says which is which). *Without controller* has no definition in the "
-        "paper; ours is the controller kind `none`"
+        "**What is fitted and what is predicted, cell by cell** (Table II's CSV `role` "
+        "column): "
+        + "; ".join(f"*{paper.CONTROLLER_LABELS[k]}* — {roles_by_cell(t2, k)}"
+                    for k in ("none", "feedforward", "combined", "pi")
+                    if (t2["controller"] == k).any())
+        + ". Nothing was adjusted to make a predicted cell match. *Without controller* has no "
+        "definition in the paper; ours is the controller kind `none`"
     )
     if ours_map is not None:
         text += f" with map `{ours_map[0]}`: {ours_map[1]}"
@@ -312,13 +433,21 @@ def _more_differences(result: SectionResult, base: Path) -> list[str]:
         method = str(ident.fit.get("method", ""))
         how = {"lsq": "linear least squares", "varpro": "variable projection",
                "multistart": "multi-start least squares"}.get(method, f"method `{method}`")
+        t1 = result.tables.get("table1")
+        worst = ""
+        if t1 is not None:
+            names = ["a2", "a3", "a4", "a5", "g1", "g2 + a1", "g3"]
+            d = t1.set_index("parameter").reindex(names)["diff"].to_numpy(dtype=float)
+            if np.isfinite(d).all():
+                worst = (f"; the largest |ours − paper| over the identifiable parameters is "
+                         f"{np.max(np.abs(d)):.4f} ({names[int(np.argmax(np.abs(d)))]})")
         L.append(
             "- Table I: the paper identifies its MPIM with lsqnonlin from random starts; we use "
             f"{how}" + (" with the paper's thresholds fixed (exact, milliseconds)" if same
-                        else "") + ". The twin's hysteresis *is* Table I, yet the identified "
-            "parameters differ from it, because creep and dynamics during the staircase bend "
-            "the measured loops; that model error is what the DIHC column measures, and what "
-            "the PI feedback then removes."
+                        else "") + ". Creep and dynamics during the staircase bend the "
+            "measured loops, so a twin whose hysteresis were Table I itself would identify "
+            "away from it; the twin's internal MPIM is instead calibrated so that its "
+            f"identification returns Table I (fitted, {twin_link}){worst}."
         )
     # Fig. 4
     sw = runs.experiment("sweep")
@@ -425,6 +554,7 @@ def index_part(result: SectionResult, *, base: Path) -> str:
         "",
     ]
     L += text_checks(t2) + [""]
+    L += pi_units_text(result)
     L += ["### Where ours differ from the paper, and why", ""]
     L += differences_text(t2)
     L += [""]

@@ -18,25 +18,27 @@ from hystctl.report.tables import Block
 __all__ = ["ROLES", "FITTED_CELLS", "KINDS", "role", "table_i", "table_ii", "table_i_from_runs",
            "table_ii_from_runs", "table_i_blocks", "table_ii_blocks", "TABLES"]
 
-#: role of each Table II column in our reproduction (see the index document and docs/twin.md):
-#: the DIHC column calibrates the twin's creep and mode; "Without" is a reading of an
-#: undefined column, chosen among the documented maps because it lands near the paper's
+#: role of each Table II column's cells in our reproduction (docs/twin.md): the DIHC column
+#: is fitted (the twin's creep and mode are calibrated on its e_rms and e_m); "Without" is a
+#: reading of an undefined column, chosen among the documented maps because it lands near the
+#: paper's; DIHC+PI and PI alone are predicted (nothing was adjusted to them), but for
+#: :data:`FITTED_CELLS`
 ROLES: dict[str, str] = {
     "none": "chosen reading",
-    "feedforward": "calibration target",
-    "combined": "prediction",
-    "pi": "prediction",
+    "feedforward": "fitted (creep, mode)",
+    "combined": "predicted",
+    "pi": "predicted",
 }
 
-#: cells that were fitted although their column is a prediction: at 0.1 Hz the DIHC+PI error
-#: is mostly the sensor noise's floor, and the twin's noise level was fitted on that cell
+#: cells that were fitted although their column is predicted: the twin's sensor noise level
+#: was fitted on the 0.1 Hz DIHC+PI cell (docs/twin.md)
 FITTED_CELLS: dict[tuple[str, float], str] = {
-    ("combined", 0.1): "calibration target (sensor noise)",
+    ("combined", 0.1): "fitted (sensor noise)",
 }
 
 
 def role(controller: str, frequency_hz: float) -> str:
-    """What a Table II cell of ours is: a calibration target, a prediction, or a reading."""
+    """What a Table II cell of ours is: fitted, predicted, or a chosen reading."""
     for (kind, f), text in FITTED_CELLS.items():
         if kind == controller and abs(f - frequency_hz) < 1e-9:
             return text
