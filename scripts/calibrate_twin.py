@@ -50,6 +50,7 @@ import numpy as np
 import pandas as pd
 
 from hystctl.controllers import make_controller
+from hystctl.errors import HystctlError
 from hystctl.loop import simulate
 from hystctl.metrics import score
 from hystctl.models import MPIM, TABLE_I
@@ -106,10 +107,12 @@ START_NOISE = 0.0011
 #: the extra error sources of ``--chase``: each a grid of the element's own parameters, added
 #: to the calibrated twin (the creep and mode of the defaults), scored on the DIHC column only
 CHASE = {
+    # a slower second time constant (20 s and more) is refused by the paper's own procedure:
+    # the staircase response still drifts after three staircases (no stable region)
     "second creep time constant": {"creep2_fraction": [0.02, 0.04, 0.06],
-                                   "creep2_tau": [20.0, 40.0]},
+                                   "creep2_tau": [1.0, 2.0, 10.0]},
     "fast viscoelastic branch (rate-dependent)": {"creep2_fraction": [0.02, 0.04, 0.08],
-                                                  "creep2_tau": [0.1, 0.3, 1.0]},
+                                                  "creep2_tau": [0.05, 0.1, 0.3]},
     "output lag": {"lag_tau": [0.005, 0.01, 0.02, 0.04]},
 }
 
@@ -204,8 +207,14 @@ def cost(col: pd.DataFrame, kind: str = "feedforward") -> float:
 
 
 def evaluate(params: dict) -> dict:
-    """A candidate twin: its fixed-point internal MPIM, its DIHC column and cost."""
-    internal, errors, _ = calibrate_mpim(params)
+    """A candidate twin: its fixed-point internal MPIM, its DIHC column and cost (infinite,
+    with the reason, when the paper's procedure refuses the twin or no increasing internal
+    MPIM gives Table I)."""
+    try:
+        internal, errors, _ = calibrate_mpim(params)
+    except HystctlError as exc:
+        return {**params, "cost": np.inf, "table_i_err": np.nan, "ff_rms_ratio": "-",
+                "ff_m_ratio": "-", "_model": None, "refused": exc.message[-90:]}
     twin = DEATwin(model=internal, **params)
     ff = column(twin, TABLE_I)
     return {**params, "cost": cost(ff), "table_i_err": errors[-1],
@@ -319,7 +328,8 @@ def chase(base: DEATwin) -> pd.DataFrame:
         for values in itertools.product(*(grid[k] for k in keys)):
             extra = dict(zip(keys, values, strict=True))
             ev = evaluate({**params, **extra})
-            print(f"  {name} {extra}: DIHC cost {ev['cost']:.4f}", flush=True)
+            print(f"  {name} {extra}: DIHC cost {ev['cost']:.4f} {ev.get('refused', '')}",
+                  file=sys.stderr, flush=True)
             if best is None or ev["cost"] < best[1]["cost"]:
                 best = (extra, ev)
         candidates.append((name, best[0]))
@@ -365,7 +375,11 @@ def fig4(base: DEATwin) -> pd.DataFrame:
     rows = []
     for c in cands:
         p = {**params, **c}
-        internal, _, _ = calibrate_mpim(p, max_rounds=MIN_ROUNDS)
+        try:
+            internal, _, _ = calibrate_mpim(p, max_rounds=MIN_ROUNDS)
+        except HystctlError as exc:
+            rows.append({**c, "cost": np.inf, "refused": exc.message[-80:]})
+            continue
         ff = column(DEATwin(model=internal, **p), TABLE_I)
         rows.append({**c, "cost": cost(ff), "ff_0.1": ff["e_rms"].iloc[0],
                      "ff_0.5": ff["e_rms"].iloc[4], "ff_1.0": ff["e_rms"].iloc[-1]})

@@ -413,3 +413,31 @@ def test_table_ii_cell_equals_e_rms_recomputed_from_data(tmp_path):
     # the summary keeps 6 significant digits
     assert row["e_rms_pct"] == pytest.approx(want_rms, abs=5e-4)
     assert row["e_m_pct"] == pytest.approx(want_m, abs=5e-4)
+
+
+def test_fig6_symmetry_deviation_is_zero_for_a_point_symmetric_loop():
+    """A backlash (play) loop is point-symmetric about its centre: deviation 0 everywhere; the
+    same loop bent by y -> y^2 is not (its deviation at s = 1/2 worked by hand)."""
+    from hystctl.report.dea.figures import fig6_asymmetry, loop_branches, symmetry_deviation
+
+    t = np.linspace(0.0, 1.0, 20001)[:-1]
+    x = 0.5 - 0.5 * np.cos(2 * np.pi * t)  # one cycle from its minimum, 0..1..0
+    r = 0.1
+    y = np.empty_like(x)
+    prev = r  # the periodic state: where the loop's descent ends
+    for i, v in enumerate(x):  # classical play operator of half-width r
+        prev = min(max(prev, v - r), v + r)
+        y[i] = prev
+    s, up, down = loop_branches(x, y, n=50)
+    dev = symmetry_deviation(up, down)
+    assert np.nanmax(np.abs(dev)) < 0.5  # % of range; bins of 1/50 at slope 1
+    _, up2, down2 = loop_branches(x, y**2, n=50)
+    dev2 = symmetry_deviation(up2, down2)
+    # at s = 1/2: up = 0.5 - r, down = 0.5 + r, squared: 2 (0.25 + r^2); the squared loop
+    # spans r^2 .. (1 - r)^2
+    lo, hi = r * r, (1 - r) ** 2
+    mid = np.argmin(np.abs(s - 0.5))
+    assert dev2[mid] == pytest.approx(100 * (2 * (0.25 + r * r) - lo - hi) / (hi - lo), abs=2.0)
+    u = 0.5 + 3.0 * x
+    d = fig6_asymmetry(pd.DataFrame({"u": u, "y": 5 * y}), frequency=0.1, u_zero=0.5, u_max=3.5)
+    assert d.info["asym_v"] < 0.5 and d.info["asym_lin"] > 5.0

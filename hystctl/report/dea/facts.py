@@ -194,6 +194,8 @@ class SweepFacts:
         ``-NEGATIVE_FRACTION`` of the displacement range (``None``: never).
     negative_mm : float
         That threshold [mm].
+    low_min_mm : float
+        Lowest displacement of the first cycle (quasi-static) [mm].
     """
 
     peak_hz: float
@@ -201,6 +203,7 @@ class SweepFacts:
     low_ptp_mm: float
     negative_hz: float | None
     negative_mm: float
+    low_min_mm: float = float("nan")
 
 
 def sweep_facts(data: pd.DataFrame, f0: float, f1: float, duration: float,
@@ -233,7 +236,8 @@ def sweep_facts(data: pd.DataFrame, f0: float, f1: float, duration: float,
     thr = NEGATIVE_FRACTION * (float(y_range) if y_range else float(np.ptp(y)))
     neg = np.flatnonzero(y < -thr)
     return SweepFacts(float(fc[i]), float(ptp[i]), float(ptp.iloc[0]),
-                      float(f[neg[0]]) if neg.size else None, thr)
+                      float(f[neg[0]]) if neg.size else None, thr,
+                      float(g["y"].min().iloc[0]))
 
 
 def largest_drop(f: np.ndarray, v: np.ndarray) -> tuple[int, float] | None:

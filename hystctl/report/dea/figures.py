@@ -50,7 +50,8 @@ __all__ = [
     "fig4_sweep",
     "fig5_staircase",
     "fig6_asymmetry",
-    "loop_width",
+    "loop_branches",
+    "symmetry_deviation",
     "fig8_identification",
     "fig10_feedforward",
     "fig12_combined",
@@ -230,33 +231,48 @@ def fig5_staircase(
     return d
 
 
-def loop_width(x: np.ndarray, y: np.ndarray, n: int = 201) -> tuple[np.ndarray, np.ndarray]:
-    """Width of one hysteresis loop: descending minus ascending branch at equal input.
+def loop_branches(x: np.ndarray, y: np.ndarray, n: int = 100
+                  ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Ascending and descending branch of one hysteresis loop on a common input grid.
 
     Parameters
     ----------
     x, y : ndarray, shape (m,)
         One cycle that rises from its minimum to its maximum of ``x``, then falls.
     n : int
-        Grid points over ``x`` normalized to [0, 1].
+        Bins over ``x`` normalized to [0, 1]; each branch is the mean of ``y`` in each bin
+        (which averages the sensor noise out of the branch).
 
     Returns
     -------
     s : ndarray, shape (n,)
-        Input normalized to the cycle's range, 0..1.
-    width : ndarray, shape (n,)
-        ``y_descending(s) - y_ascending(s)`` (units of ``y``).
+        Bin centres of the input normalized to the cycle's range, 0..1.
+    up, down : ndarray, shape (n,)
+        Mean ``y`` of the rising and of the falling part in each bin (NaN for an empty bin).
     """
     x = np.asarray(x, dtype=float)
     y = np.asarray(y, dtype=float)
     k = int(np.argmax(x))
-    lo, hi = float(x.min()), float(x.max())
-    xs = (x - lo) / (hi - lo)
-    s = np.linspace(0.0, 1.0, n)
-    up = np.interp(s, np.maximum.accumulate(xs[: k + 1]), y[: k + 1])
-    down_x, down_y = xs[k:][::-1], y[k:][::-1]
-    down = np.interp(s, np.maximum.accumulate(down_x), down_y)
-    return s, down - up
+    xs = (x - x.min()) / (x.max() - x.min())
+    edges = np.linspace(0.0, 1.0, n + 1)
+    s = 0.5 * (edges[:-1] + edges[1:])
+
+    def means(xv, yv):
+        idx = np.clip(np.searchsorted(edges, xv, side="right") - 1, 0, n - 1)
+        cnt = np.bincount(idx, minlength=n)
+        tot = np.bincount(idx, weights=yv, minlength=n)
+        with np.errstate(invalid="ignore", divide="ignore"):
+            return np.where(cnt > 0, tot / np.maximum(cnt, 1), np.nan)
+
+    return s, means(xs[: k + 1], y[: k + 1]), means(xs[k:], y[k:])
+
+
+def symmetry_deviation(up: np.ndarray, down: np.ndarray) -> np.ndarray:
+    """``up(s) + down(1 - s) - (min + max)`` over the loop's range, in %: zero at every ``s``
+    for a loop point-symmetric about its centre (the classical Prandtl-Ishlinskii loop)."""
+    lo = np.nanmin(np.concatenate([up, down]))
+    hi = np.nanmax(np.concatenate([up, down]))
+    return 100.0 * (up + down[::-1] - (lo + hi)) / (hi - lo)
 
 
 def fig6_asymmetry(data: pd.DataFrame, *, frequency: float, u_zero: float, u_max: float,
@@ -279,14 +295,15 @@ def fig6_asymmetry(data: pd.DataFrame, *, frequency: float, u_zero: float, u_max
     u_zero, u_max : float
         The voltage window in kV (the normalization's ``V_n = 0`` and 1).
     axes : sequence of 3 Axes, optional
-        A: y against V_n; B: y against the linearized voltage; C: the loop width over the
-        normalized input for both.
+        A: y against V_n; B: y against the linearized voltage; C: the deviation of each loop
+        from point symmetry about its centre (:func:`symmetry_deviation`).
 
     Returns
     -------
     Drawn
-        ``info``: ``frequency``, ``peak_v`` and ``peak_lin`` (where the width is largest, in
-        the input normalized over the cycle: 0.5 for a loop symmetric about its middle).
+        ``info``: ``frequency``, ``asym_v`` and ``asym_lin``: the largest deviation from
+        point symmetry [% of the displacement range] against each input (0 for a symmetric
+        loop).
     """
     fig, ax = new_axes(axes, 3, layout=[["A", "B", "C"]], figsize=(11.0, 3.8))
     a, b, c = ax
@@ -303,18 +320,17 @@ def fig6_asymmetry(data: pd.DataFrame, *, frequency: float, u_zero: float, u_max
     d.line("loop_lin", b, xl, yl, color="tab:purple", lw=0.9)
     b.set(xlabel="linearized voltage $(U^2 - U_{min}^2)/(U_{max}^2 - U_{min}^2)$ [-]",
           ylabel=Y_LABEL)
-    for name, x, color, label in (("width_v", v_n, COLORS["data"], "against $V_n$"),
-                                  ("width_lin", lin, "tab:purple",
+    for name, x, color, label in (("sym_v", v_n, COLORS["data"], "against $V_n$"),
+                                  ("sym_lin", lin, "tab:purple",
                                    "against the linearized voltage")):
-        sg, w = loop_width(x, y)
-        d.line(name, c, sg, w, color=color, lw=1.2, label=label)
-        i = int(np.argmax(w))
-        c.plot([sg[i]], [w[i]], "o", color=color, ms=4)
-        d.info["peak_" + ("v" if name == "width_v" else "lin")] = float(sg[i])
-    c.axvline(0.5, color="0.5", lw=0.6, ls=":", label="middle of the input range")
-    c.set(xlabel="input, normalized over the cycle [-]",
-          ylabel="loop width $y_{down} - y_{up}$ [mm]")
-    c.legend(loc="lower center", fontsize="small")
+        sg, up, down = loop_branches(x, y)
+        dev = symmetry_deviation(up, down)
+        d.line(name, c, sg, dev, color=color, lw=1.2, label=label)
+        d.info["asym_" + name.split("_")[1]] = float(np.nanmax(np.abs(dev)))
+    c.axhline(0.0, color="0.5", lw=0.6, ls=":", label="a point-symmetric loop")
+    c.set(xlabel="input $s$, normalized over the cycle [-]",
+          ylabel="$y_{up}(s) + y_{down}(1-s) - (y_{min} + y_{max})$ [% of range]")
+    c.legend(loc="best", fontsize="small")
     for k, axk in zip("ABC", ax, strict=True):
         panel(axk, k)
     _grid(ax)
@@ -686,9 +702,10 @@ FIGURES: tuple[FigureDef, ...] = (
     FigureDef("fig06_asymmetry", "Fig. 6",
               "Asymmetry of the {frequency:g} Hz loop (open loop, the largest cycle of the "
               "last staircase): (A) against the voltage, (B) against the linearized voltage "
-              "(its square, as the Maxwell stress), (C) the loop width: widest at {peak_v:.2f} "
-              "of the voltage range and at {peak_lin:.2f} of the linearized one (0.5 for a "
-              "symmetric loop); the asymmetry stays.", _from_staircase_asymmetry, 1.0),
+              "(its square, as the Maxwell stress), (C) each loop's deviation from point "
+              "symmetry about its centre (zero for a symmetric loop): at most {asym_v:.1f} % "
+              "of the range against the voltage and {asym_lin:.1f} % against the linearized "
+              "voltage.", _from_staircase_asymmetry, 1.0),
     FigureDef("fig08_identification", "Fig. 8",
               "Identification on the fitted samples (t = {t0:g}–{t1:g} s): (A) identified "
               "MPIM against the twin's data (inverse direction, normalized), (B) model error "

@@ -40,9 +40,9 @@ def _freqs(f) -> str:
     if len(f) == 1:
         return f"{f[0]:.1f} Hz"
     step = np.diff(f)
-    if np.allclose(step, step[0], atol=1e-9):
+    if len(f) > 2 and np.allclose(step, step[0], atol=1e-9):
         return f"{f[0]:.1f}–{f[-1]:.1f} Hz"
-    return ", ".join(f"{v:.1f}" for v in f) + " Hz"
+    return ", ".join(f"{v:.1f}" for v in f[:-1]) + f" and {f[-1]:.1f} Hz"
 
 
 def roles_by_cell(t2: pd.DataFrame, kind: str) -> str:
@@ -397,8 +397,9 @@ def _more_differences(result: SectionResult, base: Path) -> list[str]:
         g = f" ({gains[0]:g} + {gains[1]:g}/s)" if gains else ""
         L.append(
             "- The twin is a calibrated simulation, not the authors' actuator: its hysteresis is "
-            "the published Table I model and its errors come from the creep, the mode and the "
-            f"noise it adds (see {twin_link}). It has nothing that makes one frequency special, "
+            "the inverse of an internal MPIM calibrated so that it identifies as Table I, and "
+            "its errors come from the creep, the mode and the noise it adds (see "
+            f"{twin_link}). It has nothing that makes one frequency special, "
             "so the frequency-by-frequency wiggles of the paper's columns are not reproduced: "
             f"the paper's DIHC+PI drops from {pc['e_rms_pct'].iloc[i]:.2f} % at {fa:g} Hz to "
             f"{pc['e_rms_pct'].iloc[i + 1]:.2f} % at {fb:g} Hz while its DIHC goes from "
@@ -461,9 +462,16 @@ def _more_differences(result: SectionResult, base: Path) -> list[str]:
             T = paper.TEXT
             mode = (f"a single mode at {twin['mode_hz']:g} Hz" if "mode_hz" in twin
                     else "a single mode")
+            crit = T["fig4_critical_hz"]
+            early = sf.negative_hz is not None and sf.negative_hz < crit
             neg = (f"from {sf.negative_hz:.1f} Hz on (y below −{sf.negative_mm:.2f} mm, "
                    f"{100 * facts.NEGATIVE_FRACTION:g} % of the range; the paper: above its "
-                   f"{T['fig4_critical_hz']:g} Hz critical frequency)"
+                   f"{crit:g} Hz critical frequency)"
+                   + (f". That is a miss of the twin: its quasi-static minimum is already "
+                      f"{sf.low_min_mm:.2f} mm, because the internal MPIM that identifies as "
+                      "Table I rests below zero at 0.5 kV (the creep's lag lifts the "
+                      "identified loop's bottom, so the static one must sit lower); the "
+                      "paper's sweep stays positive below 1 Hz" if early else "")
                    if sf.negative_hz is not None else
                    f"nowhere (the paper: above its {T['fig4_critical_hz']:g} Hz critical "
                    "frequency)")
@@ -471,8 +479,11 @@ def _more_differences(result: SectionResult, base: Path) -> list[str]:
                 f"- Fig. 4 (sweep): the paper reports two resonances ({T['fig4_resonance_1_hz']:g}"
                 f" Hz and {T['fig4_resonance_2_hz']:g} Hz) and calls the natural frequency about "
                 f"{T['fig4_natural_hz']:g} Hz; the twin has {mode}, because that is what the "
-                "DIHC column of Table II calibrates (a twin with the paper's two resonances "
-                "was tried and cannot give its DIHC column: docs/twin.md has the numbers). "
+                "DIHC column of Table II calibrates: a twin with the paper's two resonances, or "
+                "with one mode at its 3 Hz natural frequency, was tried (each with its own "
+                "internal MPIM identifying as Table I) and cannot give that column, its 1 Hz "
+                "response lags and overshoots far more than the paper's DIHC error allows "
+                "(docs/twin.md has the numbers). "
                 "Its sweep's largest "
                 f"peak-to-peak displacement is {sf.peak_ptp_mm:.2f} mm at {sf.peak_hz:.2f} Hz "
                 f"(quasi-static: {sf.low_ptp_mm:.2f} mm), not at "
