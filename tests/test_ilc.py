@@ -188,7 +188,10 @@ def identified():
 def test_dihc_pi_ilc_reaches_the_target_at_1_hz_and_stops_at_the_noise_floor(identified):
     from hystctl.runner import preroll
 
-    plant = DEATwin()
+    # a sensor noise of 0.11 % of the range (the twin's before its third calibration), so that
+    # the floor dominates what ten iterations leave; at the default 0.05 % the learned error
+    # is still falling after ten (0.109, 0.098, 0.091 % against a floor of 0.0625 %)
+    plant = DEATwin(noise_std=0.0011)
     ilc = IterativeLearning(base={"kind": "combined"}, iterations=10, gain=0.5, q_hz=8.0, dt=DT,
                             limits=(0.5, 3.5), model=identified,
                             normalization=plant.normalization)
@@ -197,7 +200,7 @@ def test_dihc_pi_ilc_reaches_the_target_at_1_hz_and_stops_at_the_noise_floor(ide
     d = design(plant, ilc, r.size, DT, output_range=(r.min(), r.max()))
     res = learn(plant, ilc, d.law, r, DT, seed=11, state=st0)
     e = res.e_rms_pct
-    assert e[0] > 0.9  # DIHC + PI alone
+    assert e[0] > 0.5  # DIHC + PI alone misses the target
     assert e[-1] <= 0.5 and e[3:].max() <= 0.5  # the target within 10 (here 3) iterations
     floor = res.noise_floor_pct
     assert floor == pytest.approx(100 * 0.0011 / 0.8)

@@ -132,8 +132,11 @@ def test_draws_are_seeded_per_variation_and_per_parameter(tmp_path):
     w7 = other.values(ps, plant, 7)
     assert "plant.params.mode_hz" not in w7
     assert all(w7[k] == v7[k] for k in w7)
-    # scale: the nominal (Table I) times independent factors ~ N(1, 0.05), one per weight
-    nominal = np.array([-0.7243, -0.1067, -0.1150, -0.0415, -0.0435])
+    # scale: the nominal (the twin's internal MPIM) times independent factors ~ N(1, 0.05), one
+    # per weight
+    from hystctl.plants import DEATwin
+
+    nominal = DEATwin().model.weights
     f = np.array([var.values(ps, plant, i)["plant.params.model.weights"]
                   for i in range(var.n)]) / nominal
     assert abs(f.mean() - 1.0) < 0.01 and abs(f.std() - 0.05) < 0.01
@@ -518,7 +521,8 @@ def test_a_learning_controller_learns_on_every_variation(tmp_path):
     from hystctl.spec import RunSpec, load_spec
 
     base = "{kind: combined, kp: 0.4, ki: 4.0}"
-    ilc = "{kind: ilc, base: " + base + ", iterations: 3, gain: 0.15, q_hz: 8.0}"
+    # 0.12: inside every drawn variation's convergence bound (the tightest of the three, 0.136)
+    ilc = "{kind: ilc, base: " + base + ", iterations: 3, gain: 0.12, q_hz: 8.0}"
     small = (STUDY.replace("n: 200", "n: 3").replace("keep_data: {first: 2, worst: 1}",
                                                      "keep_data: {first: 1, worst: 0}"))
     summaries = {}
