@@ -264,10 +264,13 @@ def test_table_ii_acceptance_on_the_twin(table2):
 def test_identified_model_checked_before_the_first_run(tmp_path):
     """An identified model is checked like a given one, right after identification: here its
     feedforward for a reference down to the rest position (r_n = 0) asks for less than the
-    0.5 kV lower limit (exit 2, no run folder)."""
+    0.5 kV lower limit (exit 2, no run folder). The twin creeps more than the calibrated one
+    (25 %): the calibrated twin identifies as Table I, whose voltage at r_n = 0 is g3 = +0.0012,
+    inside the limits; the stronger creep bends the identified g3 below zero."""
     text = (EXPERIMENTS / "creep.yaml").read_text(encoding="utf-8")
     text = text.replace("amplitude: 0.4", "amplitude: 0.5").replace(
-        "cycles: 60", "cycles: 2")
+        "cycles: 60", "cycles: 2").replace(
+        "plant: {kind: dea_twin}", "plant: {kind: dea_twin, params: {creep_fraction: 0.25}}")
     spec = tmp_path / "creep_lim.yaml"
     spec.write_text(text, encoding="utf-8")
     assert cli("validate", spec).exit_code == 0  # the model does not exist yet
