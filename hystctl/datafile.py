@@ -63,7 +63,12 @@ import io
 import math
 import os
 import re
+import shutil
+import stat
+import tempfile
+from collections import Counter
 from collections.abc import Iterator, Mapping, Sequence
+from contextlib import contextmanager
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -91,6 +96,12 @@ Selector = str | int
 _CHUNK = 8 << 20
 #: bytes of the file start searched for the header and the first rows
 _HEAD = 256 << 10
+#: the most read to find the header and the first data row when those lines are longer than
+#: ``_HEAD`` (100,000 columns); a longer first line is refused
+_HEAD_MAX = 64 << 20
+#: bytes per sample limit allowed for a table read from a pipe (it is saved to a temporary
+#: file first): ``HYSTCTL_MAX_SAMPLES`` rows of about ten columns
+_STREAM_BYTES_PER_SAMPLE = 128
 #: rows looked at to detect the decimal separator
 _SAMPLE_ROWS = 200
 _NUMBER = re.compile(r"[+-]?(\d+[.,]?\d*|[.,]\d+)([eE][+-]?\d+)?")
@@ -100,6 +111,8 @@ _NUMBER = re.compile(r"[+-]?(\d+[.,]?\d*|[.,]\d+)([eE][+-]?\d+)?")
 def _float(text: str, decimal: str) -> float | None:
     """``text`` as a number with the decimal separator ``decimal``, else None."""
     t = text.strip()
+    if "_" in t:  # Python's digit grouping (float("0_1") is 1.0) is not a number in a table
+        return None
     if decimal == ",":
         if "." in t:
             return None
@@ -116,6 +129,8 @@ def _kind_of(text: str) -> str:
     """``"int"``, ``"dot"`` (1.5), ``"comma"`` (1,5), ``"special"`` (inf/nan) or ``"text"``."""
     t = text.strip()
     if not _NUMBER.fullmatch(t):
+        if "_" in t:
+            return "text"
         try:
             float(t)
         except ValueError:
@@ -243,13 +258,28 @@ def _decode_error(src: str, raw: bytes, exc: UnicodeDecodeError, encoding: str,
                      f"{hint}")
 
 
-def _layout(path: Path, src: str, delimiter: str, decimal: str, encoding: str) -> _Layout:
+def _read_head(path: Path, src: str) -> tuple[bytes, bool]:
+    """The file's first ``_HEAD`` bytes, or more (up to ``_HEAD_MAX``) until they hold three
+    line breaks: a header and a first row longer than ``_HEAD`` are read whole, never cut."""
     try:
         with open(path, "rb") as fh:
             raw = fh.read(_HEAD)
-            at_eof = len(raw) < _HEAD or not fh.read(1)
+            at_eof = len(raw) < _HEAD or not (more := fh.read(1))
+            while not at_eof and raw.count(b"\n") + raw.count(b"\r") < 3:
+                if len(raw) >= _HEAD_MAX:
+                    raise DataError(f"{src}: the first lines are longer than "
+                                    f"{_HEAD_MAX >> 20} MiB together; is this a data table "
+                                    "(one row of samples per line)?")
+                chunk = fh.read(len(raw))
+                raw += more + chunk
+                at_eof = not (more := fh.read(1))
     except OSError as exc:
         raise _open_error(exc, src, "a data file (CSV, TSV, .mat, .h5 or .npz)") from None
+    return raw, at_eof
+
+
+def _layout(path: Path, src: str, delimiter: str, decimal: str, encoding: str) -> _Layout:
+    raw, at_eof = _read_head(path, src)
     bom = len(codecs.BOM_UTF8) if encoding == "utf-8-sig" and raw.startswith(
         codecs.BOM_UTF8) else 0
     text = _head_text(raw[bom:], src, "utf-8" if encoding == "utf-8-sig" else encoding, at_eof)
@@ -287,7 +317,7 @@ def _layout(path: Path, src: str, delimiter: str, decimal: str, encoding: str) -
         decimal = _detect_decimal(src, data if data else recs, delim)
     if header:
         names = fields1
-        dup = sorted({n for n in names if names.count(n) > 1})
+        dup = sorted(n for n, c in Counter(names).items() if c > 1)
         if dup:
             raise DataError(f"{src}:{line1}: duplicate column name(s) {dup} in the header"
                             + _header_hint(names, delim))
@@ -537,7 +567,21 @@ def _flatten(prefix: str, value, out: dict) -> None:
         out[prefix] = value
 
 
-def _read_mat(path: Path, src: str) -> dict[str, np.ndarray]:
+def _check_declared(src: str, name: str, shape: tuple) -> None:
+    """Refuse a variable whose declared shape holds more values than the sample limit,
+    before any of it is read (a 2 kB compressed file can declare 1e9 samples)."""
+    from hystctl.limits import limit
+
+    n = math.prod(int(d) for d in shape)
+    cap = limit("samples", error=DataError)
+    if n > cap:
+        raise DataError(f"{src}: variable {name!r} declares shape {tuple(shape)}, {n:,} values, "
+                        f"beyond the limit of {int(cap):,} samples; select a shorter record, "
+                        "or raise HYSTCTL_MAX_SAMPLES if this is intended")
+
+
+def _read_mat(path: Path, src: str, names: Sequence[str] | None = None
+              ) -> dict[str, np.ndarray]:
     import scipy.io
 
     if not path.exists():
@@ -545,7 +589,15 @@ def _read_mat(path: Path, src: str) -> dict[str, np.ndarray]:
     if path.is_dir():
         raise DataError(f"{src}: is a directory, expected a .mat file")
     try:
-        data = scipy.io.loadmat(str(path), simplify_cells=True)
+        tops = None
+        if names is not None:  # only the selected variables are read, each sized first
+            tops = sorted({str(n).split(".")[0] for n in names})
+            for name, shape, _ in scipy.io.whosmat(str(path)):
+                if name in tops:
+                    _check_declared(src, name, shape)
+        data = scipy.io.loadmat(str(path), simplify_cells=True, variable_names=tops)
+    except DataError:
+        raise
     except NotImplementedError:  # MATLAB v7.3: an HDF5 file behind a 512-byte header
         return _read_hdf5(path, src)
     except OSError as exc:
@@ -569,6 +621,7 @@ class _H5Var:
     def read(self) -> np.ndarray:
         import h5py
 
+        _check_declared(str(self.path), self.name, self.shape)
         if self.empty:
             return np.zeros((0,))
         with h5py.File(self.path, "r") as f:
@@ -600,10 +653,39 @@ def _read_hdf5(path: Path, src: str) -> dict[str, _H5Var]:
     return out
 
 
-def _read_npz(path: Path, src: str) -> dict[str, np.ndarray]:
+class _NpzVar:
+    """An array of a ``.npz`` file: its declared shape and dtype from the ``.npy`` header,
+    decompressed only when selected (and only when its shape is within the limits)."""
+
+    mclass, empty = "", False
+
+    def __init__(self, path: Path, name: str, shape: tuple, dtype):
+        self.path, self.name, self.shape, self.dtype = path, name, tuple(shape), dtype
+
+    def read(self) -> np.ndarray:
+        _check_declared(str(self.path), self.name, self.shape)
+        try:
+            with np.load(self.path, allow_pickle=False) as z:
+                return z[self.name]
+        except Exception as exc:  # BadZipFile, zlib.error, ValueError: a damaged member
+            raise DataError(f"{self.path}: cannot read variable {self.name!r} of the .npz "
+                            f"file: {exc}") from None
+
+
+def _npz_header(z, name: str) -> tuple[tuple, np.dtype]:
+    """The shape and dtype an ``.npz`` member declares, read from its header alone."""
+    with z.zip.open(f"{name}.npy") as fh:
+        version = np.lib.format.read_magic(fh)
+        read = (np.lib.format.read_array_header_1_0 if version == (1, 0)
+                else np.lib.format.read_array_header_2_0)
+        shape, _, dtype = read(fh)
+    return shape, dtype
+
+
+def _read_npz(path: Path, src: str) -> dict[str, _NpzVar]:
     try:
         with np.load(path, allow_pickle=False) as z:
-            return {k: z[k] for k in z.files}
+            return {k: _NpzVar(path, k, *_npz_header(z, k)) for k in z.files}
     except OSError as exc:
         if isinstance(exc, (FileNotFoundError, IsADirectoryError)):
             raise _open_error(exc, src, "a .npz file") from None
@@ -621,7 +703,7 @@ def _var_column(data: dict, sel: Selector, src: str, what: str) -> np.ndarray:
             f"{shown or '(none)'} (variables are chosen by name; a struct field as name.field)"
         )
     v = data[sel]
-    if isinstance(v, _H5Var):
+    if isinstance(v, _H5Var | _NpzVar):
         shape, mclass = v.shape, v.mclass
         if mclass in ("char", "cell", "struct", "function_handle") or v.dtype.names:
             what_is = "complex" if v.dtype.names and "imag" in v.dtype.names else (
@@ -717,8 +799,13 @@ def read_table(
     time_unit: str = "s",
     start: float | None = None,
     stop: float | None = None,
+    source: str | None = None,
 ) -> pd.DataFrame:
     """Read selected numeric columns of a data file, validated.
+
+    A pipe (``<(...)``, ``/dev/stdin``, a FIFO) is read once, whole, into a temporary file
+    that is then read as any file (a pipe cannot be read twice: the layout is sniffed from
+    the head first), at most ``HYSTCTL_MAX_SAMPLES`` x 128 bytes.
 
     Parameters
     ----------
@@ -748,6 +835,8 @@ def read_table(
     start, stop : float, optional
         Time window in s: keep the samples with ``start <= t < stop`` (needs ``time`` or
         ``sample_rate``).
+    source : str, optional
+        How messages and ``attrs["source"]`` name the file (default ``path``).
 
     Returns
     -------
@@ -768,9 +857,15 @@ def read_table(
         one that holds too few samples.
     """
     path = Path(path)
-    src = str(path)
+    src = source or str(path)
     sample_rate, enc = _check_options(sample_rate, time, decimal, delimiter, encoding,
                                       time_unit, start, stop)
+    if _is_stream(path):
+        with _spooled(path, src) as copy:
+            return read_table(copy, columns=columns, sample_rate=sample_rate, time=time,
+                              min_samples=min_samples, labels=labels, decimal=decimal,
+                              delimiter=delimiter, encoding=encoding, time_unit=time_unit,
+                              start=start, stop=stop, source=src)
     labels = dict(labels or {})
     if isinstance(columns, Mapping):
         wanted = [(k, s, labels.get(k, "data")) for k, s in columns.items()]
@@ -787,7 +882,7 @@ def read_table(
     suffix = path.suffix.lower()
     if suffix in MAT_SUFFIXES + HDF5_SUFFIXES + NPZ_SUFFIXES:
         if suffix in MAT_SUFFIXES:
-            data = _read_mat(path, src)
+            data = _read_mat(path, src, [str(sel) for _, sel, _ in wanted])
         elif suffix in HDF5_SUFFIXES:
             data = _read_hdf5(path, src)
         else:
@@ -857,6 +952,42 @@ def read_table(
     df.attrs["first_row"] = first_row
     df.attrs.update(attrs)
     return df
+
+
+def _is_stream(path: Path) -> bool:
+    """A pipe, FIFO, socket or character device (``/dev/stdin``): readable once only."""
+    try:
+        mode = os.stat(path).st_mode
+    except OSError:
+        return False  # missing or unreadable: the reader's own message
+    return not (stat.S_ISREG(mode) or stat.S_ISDIR(mode))
+
+
+@contextmanager
+def _spooled(path: Path, src: str) -> Iterator[Path]:
+    """``path`` (a stream) copied once into a temporary file of the same suffix, removed
+    after; refused beyond the sample limit's bytes (a stream may never end)."""
+    from hystctl.limits import limit
+
+    cap = int(limit("samples", error=DataError) * _STREAM_BYTES_PER_SAMPLE)
+    folder = tempfile.mkdtemp(prefix="hystctl-stream-")
+    copy = Path(folder) / f"stream{path.suffix}"
+    try:
+        try:
+            with open(path, "rb") as src_fh, open(copy, "wb") as out:
+                while chunk := src_fh.read(1 << 20):
+                    out.write(chunk)
+                    if out.tell() > cap:
+                        raise DataError(
+                            f"{src}: a stream of more than {cap >> 20} MiB; a table read from "
+                            "a pipe may hold at most HYSTCTL_MAX_SAMPLES x "
+                            f"{_STREAM_BYTES_PER_SAMPLE} bytes: save it to a file, or raise "
+                            "HYSTCTL_MAX_SAMPLES")
+        except OSError as exc:
+            raise DataError(f"{src}: cannot read the stream: {exc.strerror or exc}") from None
+        yield copy
+    finally:
+        shutil.rmtree(folder, ignore_errors=True)
 
 
 def _resolve(sel: Selector, names: list[str], src: str, what: str) -> int:

@@ -134,7 +134,7 @@ def check_export(spec_path: str | Path, formats, rate: float | None, gain: float
     loaded = load_spec(spec_path)
     for run in loaded.runs:
         s = run.spec
-        upsampling(rate, s.dt)
+        _check_points(run, upsampling(rate, s.dt), rate, formats)
         where = loaded.where("controller", "kind")
         if getattr(builders.plant_class(s.plant, search=run.folder), "open_loop", False):
             raise SpecError(f"{loaded.where('plant', 'kind')}: plant: --export: plant "
@@ -152,6 +152,29 @@ def check_export(spec_path: str | Path, formats, rate: float | None, gain: float
         if len(getattr(cls, "commands", ("u",))) != 1:
             raise SpecError(f"{where}: controller: --export: {run.controller} commands "
                             f"{', '.join(cls.commands)}; a waveform file holds one channel")
+
+
+def _check_points(run, m: int, rate: float | None, formats) -> None:
+    """Refuse a waveform longer than the sample limit (or than an .arb file holds) before the
+    run, from its numbers alone: the run's and its pre-roll's samples, ``m`` points each."""
+    from hystctl.limits import limit, size_runs
+    from hystctl.rigfiles import ARB_MAX_POINTS
+
+    s = run.spec
+    seconds = s.run_duration + (s.preroll.ramp + s.preroll.hold if s.preroll else 0.0)
+    points = size_runs(seconds, s.dt).samples_per_run * m
+    cap = limit("samples", error=InputError)
+    at = f"{rate:g} Hz" if rate is not None else "the run's rate"
+    if points > cap:
+        raise InputError(
+            f"--export-rate: run {run.run_id} at {at} is a waveform of {points:.4g} points, "
+            f"beyond the limit of {cap:,.0f} points (HYSTCTL_MAX_SAMPLES); give a lower "
+            "--export-rate or a shorter run")
+    if "arb" in formats and points > ARB_MAX_POINTS:
+        raise InputError(
+            f"--export-rate: run {run.run_id} at {at} is {points:.4g} points; a 33500B/33600A "
+            f"waveform holds at most {ARB_MAX_POINTS:,} (16 M with the memory option); give a "
+            "lower --export-rate or a shorter run")
 
 
 def upsampling(rate: float | None, dt: float) -> int:

@@ -362,16 +362,49 @@ def read_folder_owner(folder: str | os.PathLike) -> FolderOwner | None:
     return None
 
 
+def _json_object(path: Path) -> dict | None:
+    try:
+        if path.stat().st_size > 64 << 20:  # far beyond any meta.json or fit.json written
+            return None
+        data = json.loads(path.read_text(encoding="utf-8"))
+    except (OSError, ValueError):
+        return None
+    return data if isinstance(data, dict) else None
+
+
+def _proves_ours(p: Path, names: set[str]) -> bool:
+    """Whether our own record says ``p`` was written by hystctl: its marker, a ``meta.json``
+    naming this folder as its run (with hystctl's version), or an identify stage's
+    ``fit.json`` (a fit's record: its method, samples and error). File names alone prove
+    nothing: a user's ``session1/`` holding a ``data.csv`` and a ``model.yaml`` is the user's,
+    and ``--force`` never removes it."""
+    if MARKER in names:
+        return True
+    if "meta.json" in names:
+        meta = _json_object(p / "meta.json")
+        versions = meta.get("versions") if meta else None
+        if meta and meta.get("run") == p.name and isinstance(versions, dict) \
+                and "hystctl" in versions:
+            return True
+    if "fit.json" in names and "model.yaml" in names:
+        fit = _json_object(p / "fit.json")
+        if fit and {"method", "n_samples", "rms_pct"} <= fit.keys():
+            return True
+    return False
+
+
 def _is_run_subfolder(p: Path) -> bool:
     """A folder of one run (``meta.json``) or an identify stage (``model.yaml``), holding
-    nothing but hystctl's files."""
+    nothing but hystctl's files, and proved ours by its own record (:func:`_proves_ours`)."""
     try:
         names = {e.name for e in os.scandir(p)}
     except OSError:
         return False
     if not ({"meta.json", "model.yaml"} & names):
         return False
-    return all(n in RUN_FILES or n in (MARKER, LOCK_NAME) or n.endswith(".tmp") for n in names)
+    if not all(n in RUN_FILES or n in (MARKER, LOCK_NAME) or n.endswith(".tmp") for n in names):
+        return False
+    return _proves_ours(p, names)
 
 
 def hystctl_entries(folder: str | os.PathLike) -> tuple[list[Path], list[Path]]:

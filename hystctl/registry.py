@@ -38,7 +38,7 @@ from typing import Any
 from hystctl.errors import InputError
 
 __all__ = ["Entry", "Registry", "PLANTS", "CONTROLLERS", "MODELS", "SIGNALS", "SECTIONS",
-           "STAGES", "PYTHON_KIND", "import_target"]
+           "STAGES", "PYTHON_KIND", "import_target", "locate_target"]
 
 #: the kind under which a spec names its own class (``target: "package.module:Class"``)
 PYTHON_KIND = "python"
@@ -88,7 +88,9 @@ def import_target(target: str, *, what: str, search: Path | None = None) -> Any:
             raise InputError(f"{what}: cannot import {mod_name!r} for target {target!r}: "
                              f"{exc}") from None
         module = _import_from(mod_name, Path(search), what, target)
-    except Exception as exc:  # noqa: BLE001 - the user's module failed while importing
+    except (Exception, SystemExit, KeyboardInterrupt) as exc:  # noqa: BLE001
+        # the user's module failed while importing; sys.exit() or a KeyboardInterrupt it
+        # raises is its failure too, never a way to end hystctl with the module's exit code
         raise InputError(f"{what}: importing {mod_name!r} for target {target!r} failed: "
                          f"{type(exc).__name__}: {exc}") from None
     obj: Any = module
@@ -101,6 +103,55 @@ def import_target(target: str, *, what: str, search: Path | None = None) -> Any:
     return obj
 
 
+def locate_target(target: str, *, what: str, search: Path | None = None) -> str:
+    """Check that ``"package.module:attribute"`` names a module that exists, without
+    importing it (nothing of it runs, not even its packages' ``__init__``).
+
+    Each level is found by :meth:`importlib.machinery.PathFinder.find_spec` in the folders of
+    the level above (the top level also with :func:`importlib.util.find_spec`, for modules
+    already imported or built in); ``search`` is tried as an import folder too.
+
+    Returns
+    -------
+    str
+        Where the module's source is (its file, or ``"built-in"``).
+
+    Raises
+    ------
+    InputError
+        The target is malformed or its module is not found.
+    """
+    import importlib.machinery
+    import importlib.util
+
+    mod_name, sep, attr = str(target).partition(":")
+    parts = mod_name.split(".")
+    if not sep or not mod_name or not attr or not all(
+        p.isidentifier() for p in parts + attr.split(".")
+    ):
+        raise InputError(f"{what}: target {target!r} is not of the form 'package.module:Class'")
+    paths = [*sys.path, *([str(Path(search).resolve())] if search is not None else [])]
+    found = sys.modules.get(parts[0]).__spec__ if parts[0] in sys.modules else None
+    if found is None:
+        found = importlib.machinery.PathFinder.find_spec(parts[0], paths)
+    if found is None:
+        try:
+            found = importlib.util.find_spec(parts[0])  # built-in and frozen modules
+        except (ImportError, ValueError):
+            found = None
+    for i in range(1, len(parts)):
+        locations = found.submodule_search_locations if found is not None else None
+        found = importlib.machinery.PathFinder.find_spec(".".join(parts[: i + 1]),
+                                                          list(locations or []))
+        if found is None:
+            break
+    if found is None:
+        looked = f" (also looked in {Path(search).resolve()})" if search is not None else ""
+        raise InputError(f"{what}: cannot find module {mod_name!r} for target {target!r}"
+                         f"{looked}")
+    return str(found.origin or "built-in")
+
+
 def _import_from(mod_name: str, folder: Path, what: str, target: str):
     folder = str(folder.resolve())
     added = folder not in sys.path
@@ -108,7 +159,7 @@ def _import_from(mod_name: str, folder: Path, what: str, target: str):
         sys.path.insert(0, folder)
     try:
         return importlib.import_module(mod_name)
-    except Exception as exc:  # noqa: BLE001
+    except (Exception, SystemExit, KeyboardInterrupt) as exc:  # noqa: BLE001 - as above
         raise InputError(f"{what}: cannot import {mod_name!r} for target {target!r} (also "
                          f"looked in {folder}): {type(exc).__name__}: {exc}") from None
 

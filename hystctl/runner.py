@@ -788,8 +788,11 @@ def execute_run(run, out_dir: str | Path, model=None, *, on_chunk: Callable | No
         if ended["status"] is None:  # a stop just after COMPLETED was written keeps it
             _finish_quietly(finish, "INTERRUPTED", interrupts.reason_of(exc))
         raise
-    except Exception as exc:  # noqa: BLE001 - a failed run is recorded, the others go on
+    except (Exception, SystemExit) as exc:  # noqa: BLE001 - a failed run is recorded, the
+        # others go on; sys.exit() in a user's part is that part's failure, not hystctl's end
         msg = exc.message if isinstance(exc, HystctlError) else f"{type(exc).__name__}: {exc}"
+        if isinstance(exc, SystemExit):
+            msg = f"a part's code called sys.exit({exc.code!r})"
         closing = _close_quietly(writer)
         if closing and not msg.endswith(closing):
             msg = f"{msg}; {closing}"

@@ -94,6 +94,8 @@ __all__ = [
     "derive_seed",
     "check_spec",
     "size_spec",
+    "user_code",
+    "locate_user_code",
 ]
 
 
@@ -1103,3 +1105,48 @@ def load_spec(path: str | Path, *, check: bool = True) -> LoadedSpec:
     if check:
         check_spec(loaded)
     return loaded
+
+
+def user_code(loaded: LoadedSpec) -> list[tuple[str, str, str]]:
+    """The user's own classes a spec names (``kind: python``), over all its runs.
+
+    Returns
+    -------
+    list of (where, part, target)
+        ``file:line`` of the part's ``kind``, ``"plant"`` or ``"controller"``, and the
+        ``"package.module:Class"`` target; each distinct target once.
+    """
+    found: dict[tuple[str, str], str] = {}
+    for run in loaded.runs or []:
+        for part in ("plant", "controller"):
+            ps = getattr(run.spec, part, None)
+            if ps is not None and ps.kind == PYTHON_KIND:
+                key = (part, str(getattr(ps, "target", "") or ""))
+                found.setdefault(key, loaded.doc.where((part, "kind")))
+    base = loaded.spec.plant
+    if not loaded.runs and base is not None and base.kind == PYTHON_KIND:
+        found.setdefault(("plant", str(getattr(base, "target", "") or "")),
+                         loaded.doc.where(("plant", "kind")))
+    return [(where, part, target) for (part, target), where in found.items()]
+
+
+def locate_user_code(loaded: LoadedSpec) -> list[tuple[str, str, str]]:
+    """:func:`user_code`, each target checked to exist without being imported
+    (:func:`hystctl.registry.locate_target`): ``(where, part, module file)``.
+
+    Raises
+    ------
+    SpecError
+        A target that is malformed or whose module is not found.
+    """
+    from hystctl.registry import locate_target
+
+    out = []
+    for where, part, target in user_code(loaded):
+        try:
+            origin = locate_target(target, what=f"{part}.target",
+                                   search=loaded.path.resolve().parent)
+        except HystctlError as exc:
+            raise SpecError(f"{where}: {exc.message}") from None
+        out.append((where, part, origin))
+    return out

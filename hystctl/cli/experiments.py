@@ -50,7 +50,15 @@ def _mb(n: float) -> str:
 
 @app.command("validate")
 @handle_errors
-def validate_spec(spec: SpecArg) -> None:
+def validate_spec(
+    spec: SpecArg,
+    import_user_code: Annotated[
+        bool,
+        typer.Option("--import-user-code", help="Import the spec's own classes (kind: python) "
+                     "and check them too; without it their modules are only found, never run "
+                     "(a spec someone sent cannot run code through validate)."),
+    ] = False,
+) -> None:
     """Check an experiment spec without running it.
 
     Every key, kind, type and value is checked, the runs are sized (samples per run and in
@@ -58,10 +66,17 @@ def validate_spec(spec: SpecArg) -> None:
     expanded, the sample time checked against the references, the limits against the plant,
     the drive and the feedforward voltage, and a given model's invertibility. Exit code 0 with
     a summary of the runs it would make, 2 with one `file:line: field: message` per problem.
+    A spec naming its own classes (kind: python) has their modules found but not imported,
+    and the checks that need the classes skipped, unless --import-user-code is given.
     """
-    from hystctl.spec import load_spec
+    from hystctl.spec import load_spec, locate_user_code, user_code
 
-    loaded = load_spec(spec)
+    loaded = load_spec(spec, check=False)
+    found = []
+    if import_user_code or not user_code(loaded):
+        loaded = load_spec(spec)
+    else:
+        found = locate_user_code(loaded)
     model = loaded.spec.model
     what = "no model" if model is None else f"model: {model.kind}"
     if model is not None and model.kind == "identify":
@@ -72,6 +87,9 @@ def validate_spec(spec: SpecArg) -> None:
         what += f"; {study_line(loaded)}"
     con = console()
     con.print(f"{spec}: OK: experiment {loaded.spec.experiment}: {_runs_line(loaded)}; {what}")
+    for where, part, origin in found:
+        con.print(f"{where}: {part}: user code {origin} found, not imported: the checks that "
+                  "need the class were skipped (give --import-user-code to run them)")
 
 
 @app.command()

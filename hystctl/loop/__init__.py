@@ -389,6 +389,15 @@ def _length(exo, r) -> int:
     raise InputError("loop: an open-loop run needs an input signal")
 
 
+def _safe_value(plant, i: int) -> float:
+    """The value input ``i`` rests at (:meth:`Plant.rest_input`): a simulated actuator's
+    safe value."""
+    try:
+        return float(np.asarray(plant.rest_input(), dtype=float).ravel()[i])
+    except Exception:  # noqa: BLE001 - a user's plant: the message must still be given
+        return float("nan")
+
+
 def _python_loop(plant, controller, ref, exo, noise, cmd_idx, lo, hi, rate, st, dt, refs):
     n, n_in = exo.shape
     n_out = len(plant.output_names)
@@ -405,6 +414,10 @@ def _python_loop(plant, controller, ref, exo, noise, cmd_idx, lo, hi, rate, st, 
             if y.size != n_out:
                 raise InputError(f"plant {plant.kind}: output() returned {y.size} values, "
                                  f"expected {n_out} ({', '.join(plant.output_names)})")
+            if not np.all(np.isfinite(y)):
+                bad = int(np.argmax(~np.isfinite(y)))
+                raise RunError(f"plant {plant.kind}: output() returned {float(y[bad])!r} for "
+                               f"{plant.output_names[bad]}, not a finite measurement")
             u = exo[k].copy()
             if controller is not None and cmd_idx.size:
                 c = controller.step(ref[k, 0] if one_ref else ref[k].copy(),
@@ -413,15 +426,26 @@ def _python_loop(plant, controller, ref, exo, noise, cmd_idx, lo, hi, rate, st, 
                 if c.size != cmd_idx.size:
                     raise InputError(f"controller {type(controller).__name__}: step() returned "
                                      f"{c.size} commands, expected {cmd_idx.size}")
+                if not np.all(np.isfinite(c)):
+                    # never clipped into range as if it were a command: the run fails here,
+                    # and this sample is not applied (the actuator stays at its safe value)
+                    bad = int(np.argmax(~np.isfinite(c)))
+                    raise RunError(
+                        f"controller {type(controller).__name__}: step() returned "
+                        f"{float(c[bad])!r} for {plant.input_names[cmd_idx[bad]]}, not a "
+                        f"finite command; the actuator is left at its safe value "
+                        f"{_safe_value(plant, cmd_idx[bad]):g}")
                 u[cmd_idx] = c
             u = np.minimum(np.maximum(u, u_last - rate), u_last + rate)
             u = np.where(u >= lo, u, lo)  # a NaN command goes to the lower limit
             u = np.minimum(u, hi)
             ps = np.asarray(plant.update(u, ps, dt), dtype=float)
-        except Exception as exc:  # noqa: BLE001 - reported with the samples done so far
+        except (Exception, SystemExit) as exc:  # noqa: BLE001 - reported with the samples so far
             from hystctl.errors import HystctlError
 
             what = exc.message if isinstance(exc, HystctlError) else f"{type(exc).__name__}: {exc}"
+            if isinstance(exc, SystemExit):  # a part's own code ended itself: its failure
+                what = f"a part's code called sys.exit({exc.code!r})"
             cs = controller.get_state() if controller is not None else np.zeros(0)
             return us[:k], ys[:k], ps, np.asarray(cs, dtype=float), u_last, \
                 f"sample {st.k + k} (t = {(st.k + k) * dt:g} s): {what}"
