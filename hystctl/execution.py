@@ -291,6 +291,80 @@ def parse_scheduler(text: str) -> tuple[str, int | str]:
     return "address", f"{scheme}://{host}:{port}"
 
 
+#: the most a Dask handshake frame may say it holds (a real one is about 200 bytes)
+_GREETING_MAX = 1 << 20
+
+
+def _probe_scheduler(option: str, address: str, timeout: float) -> None:
+    """Check within ``timeout`` seconds, over a socket of our own, that ``tcp://HOST:PORT`` is
+    a Dask peer: it sends its handshake as soon as it accepts (``distributed.comm.core``:
+    an 8-byte little-endian length, then msgpack frames naming its ``pickle-protocol``).
+
+    The client's own handshake read has no deadline (a listener that accepts and never
+    answers hangs it), and it trusts the length (an HTTP reply reads as a frame of 3 EiB), so
+    neither reaches it.
+
+    Raises
+    ------
+    InputError
+        Nothing listening, no greeting in time, or a greeting that is not Dask's.
+    """
+    import socket
+    import struct
+    import time
+
+    host, _, port = address.removeprefix("tcp://").rpartition(":")
+    host = host.strip("[]")
+    deadline = time.monotonic() + timeout
+    hint = ("start one there (dask scheduler; dask worker tcp://HOST:8786 on each machine, "
+            "docs/montecarlo.md), or use --scheduler local[:N]")
+
+    def read(sock, n: int) -> bytes:
+        buf = b""
+        while len(buf) < n:
+            left = deadline - time.monotonic()
+            if left <= 0:
+                raise TimeoutError
+            sock.settimeout(left)
+            chunk = sock.recv(n - len(buf))
+            if not chunk:
+                raise ConnectionResetError("the peer closed the connection")
+            buf += chunk
+        return buf
+
+    try:
+        sock = socket.create_connection((host, int(port)), timeout=timeout)
+    except OSError as exc:
+        raise InputError(f"--scheduler {option}: no Dask scheduler answered within "
+                         f"{timeout:g} s ({_describe_os(exc)}); {hint}") from None
+    with sock:
+        try:
+            head = read(sock, 8)
+            (n,) = struct.unpack("<Q", head)
+            if not 0 < n <= _GREETING_MAX:
+                raise ValueError(f"it sent {head!r}")
+            body = read(sock, n)
+            if b"pickle-protocol" not in body:
+                raise ValueError(f"it sent {(head + body)[:40]!r}")
+        except TimeoutError:
+            raise InputError(f"--scheduler {option}: the peer accepted the connection but "
+                             f"sent no Dask handshake within {timeout:g} s; it is not a Dask "
+                             f"scheduler (or it hangs); {hint}") from None
+        except ValueError as exc:
+            raise InputError(f"--scheduler {option}: the peer is not a Dask scheduler: it "
+                             f"answered with something else ({exc}); {hint}") from None
+        except OSError as exc:
+            raise InputError(f"--scheduler {option}: the peer is not a Dask scheduler: "
+                             f"{_describe_os(exc)}; {hint}") from None
+
+
+def _describe_os(exc: BaseException) -> str:
+    """An OS error's text (``Connection refused``), else the exception's first line."""
+    if isinstance(exc, OSError) and exc.strerror:
+        return exc.strerror
+    return _first_line(exc)
+
+
 class Dask(Backend):
     """A ``dask.distributed`` cluster: a scheduler's address, or a local cluster.
 
@@ -333,6 +407,8 @@ class Dask(Backend):
                                             silence_logs=logging.CRITICAL)
                 self.client = Client(self.cluster, timeout=self.timeout)
         else:
+            if self.target.startswith("tcp://"):
+                _probe_scheduler(self.scheduler, self.target, self.timeout)
             try:
                 self.client = Client(self.target, timeout=self.timeout)
             except (OSError, TimeoutError) as exc:

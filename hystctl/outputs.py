@@ -55,6 +55,7 @@ __all__ = [
     "check_free_space",
     "probe_writable",
     "check_output_file",
+    "check_name",
     "FolderOwner",
     "FolderCheck",
     "read_folder_owner",
@@ -196,6 +197,31 @@ def _check_parent(path: Path, option: str, create: bool, cls) -> Path:
     return anc
 
 
+def check_name(path: str | os.PathLike, *, option: str = "--out", error=None) -> None:
+    """Refuse a path the file system cannot hold: a name longer than 255 bytes, or a path
+    longer than 4096 (``ENAMETOOLONG``), before anything tests or creates it.
+
+    Raises
+    ------
+    OutputError
+        Naming the part that is too long and its length.
+    """
+    cls = error or OutputError
+    raw = os.fsencode(path)
+    for part in raw.split(b"/"):
+        if len(part) > _NAME_MAX:
+            shown = os.fsdecode(part)
+            raise cls(f"{option}: the name {shown[:40]}... is {len(part)} bytes long; a file "
+                      f"or folder name may have at most {_NAME_MAX} bytes: give a shorter name")
+    if len(raw) > _PATH_MAX:
+        raise cls(f"{option}: the path is {len(raw)} bytes long; at most {_PATH_MAX}: give a "
+                  "shorter path")
+
+
+#: the longest file name and path (Linux and macOS: NAME_MAX, PATH_MAX) [bytes]
+_NAME_MAX, _PATH_MAX = 255, 4096
+
+
 def _kind(p: Path) -> str:
     try:
         return kind_of(os.stat(p).st_mode)
@@ -245,6 +271,7 @@ def check_output_file(
     """
     cls = error or OutputError
     p = Path(path)
+    check_name(p, option=option, error=cls)
     check_not_input(p, inputs, option=option, error=cls)
     target = Path(os.path.realpath(p)) if p.is_symlink() else p
     via = f" (the target of the link {p})" if target != p else ""
@@ -479,6 +506,7 @@ def check_output_folder(
     """
     cls = error or OutputError
     p = Path(path)
+    check_name(p, option=option, error=cls)
     folder = Path(os.path.realpath(p)) if p.is_symlink() else p
     label = _label(option, p)
     for name in writes:

@@ -190,6 +190,10 @@ class Registry(Mapping[str, Entry]):
     def __iter__(self) -> Iterator[str]:
         return iter(self._entries)
 
+    def __contains__(self, kind: object) -> bool:
+        # a kind a file wrote as a list or a map (``kind: [mpim]``) is simply not a kind
+        return isinstance(kind, str) and kind in self._entries
+
     def __len__(self) -> int:
         return len(self._entries)
 

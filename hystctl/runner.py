@@ -363,8 +363,10 @@ def _own_folder(out: Path, *, owner, inputs, force: bool, writes, expected_bytes
         What the folder holds (its ``stale`` entries: an earlier result).
     """
     from hystctl.locks import FolderLock
-    from hystctl.outputs import check_output_folder
+    from hystctl.outputs import check_name, check_output_folder
     from hystctl.safeio import io_errors
+
+    check_name(out)  # before the lock's path is even tested
 
     def check():
         return check_output_folder(out, owner=owner, inputs=inputs, force=force, writes=writes,

@@ -57,6 +57,7 @@ the spec: a spec is a file a user may have been sent, and ``validate`` must be s
 from __future__ import annotations
 
 import copy
+import hashlib
 import itertools
 import math
 from dataclasses import dataclass, field
@@ -435,8 +436,18 @@ def _run_id(index: int, labels: dict[str, str]) -> str:
     for key, lab in labels.items():
         short = _SHORT.get(key, key.split(".")[-1] + "=")
         parts.append(f"{short}{lab}")
-    rid = "-".join(parts)
-    return "".join(c if c.isalnum() or c in "-_.=" else "_" for c in rid)
+    rid = "".join(c if c.isalnum() or c in "-_.=" else "_" for c in "-".join(parts))
+    if len(rid.encode("utf-8")) > _RUN_ID_BYTES:
+        # a folder name has at most 255 bytes: a long label (a 300-character controller
+        # name) is cut, and the digest of the whole id keeps the ids of a sweep apart
+        digest = hashlib.sha256(rid.encode("utf-8")).hexdigest()[:12]
+        head = rid.encode("utf-8")[: _RUN_ID_BYTES - 13].decode("utf-8", errors="ignore")
+        rid = f"{head}-{digest}"
+    return rid
+
+
+#: the longest run id [bytes of UTF-8]: a run's folder name, well within NAME_MAX (255)
+_RUN_ID_BYTES = 120
 
 
 def expand(spec: ExperimentSpec | LoadedSpec, *, doc: YamlDoc | None = None) -> list[RunSpec]:

@@ -62,7 +62,22 @@ class _Loader(getattr(yaml, "CSafeLoader", yaml.SafeLoader)):  # type: ignore[mi
             return super().construct_yaml_float(node)
 
 
+    def construct_yaml_int(self, node):
+        # Python refuses to convert an integer of more than 4300 digits (a ValueError deep in
+        # the constructor); no value hystctl takes needs more than a float's 309 digits
+        digits = sum(c.isdigit() for c in node.value)
+        if digits > _MAX_INT_DIGITS:
+            raise yaml.MarkedYAMLError(
+                None, None, f"an integer of {digits} digits ({node.value[:12]}...); no value "
+                f"here takes more than {_MAX_INT_DIGITS} digits", node.start_mark)
+        return super().construct_yaml_int(node)
+
+
+#: the most digits an integer of a YAML file may have (a float's range is 1e308)
+_MAX_INT_DIGITS = 309
+
 _Loader.add_constructor("tag:yaml.org,2002:float", _Loader.construct_yaml_float)
+_Loader.add_constructor("tag:yaml.org,2002:int", _Loader.construct_yaml_int)
 
 
 class YamlDoc:

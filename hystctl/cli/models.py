@@ -40,6 +40,9 @@ def _check_out(path: Path, option: str = "--out", *, not_same_as: Path | None = 
     device, FIFO or socket, an input never (hard links included), a folder that can really
     be written. Returns the file to write (a symlink's target: links are written through).
     """
+    from hystctl.outputs import check_name
+
+    check_name(path, option=option)
     if path.is_dir():
         raise InputError(f"{option}: {path} is a directory; give a file name")
     if not path.parent.is_dir():
