@@ -49,6 +49,21 @@ def params_of(cls) -> list[str] | None:
             if p.kind in (p.POSITIONAL_OR_KEYWORD, p.KEYWORD_ONLY)]
 
 
+def _check_numbers(cls, params: dict[str, Any], *, where: str, what: str) -> None:
+    """A parameter whose default is a number must be given as a number (not ``"x"``, not
+    ``true``), named in the message before the class sees it (a class's own checks would
+    fail on the type with an error that names no field)."""
+    if not dataclasses.is_dataclass(cls):
+        return
+    for f in dataclasses.fields(cls):
+        if f.name not in params or isinstance(f.default, bool) or not isinstance(
+                f.default, int | float):
+            continue
+        v = params[f.name]
+        if isinstance(v, bool) or not isinstance(v, int | float | np.integer | np.floating):
+            raise SpecError(f"{where}: {what}.params.{f.name}: expected a number, got {v!r}")
+
+
 def _construct(cls, params: dict[str, Any], *, where: str, what: str, kind: str):
     names = params_of(cls)
     if names is not None:
@@ -58,11 +73,12 @@ def _construct(cls, params: dict[str, Any], *, where: str, what: str, kind: str)
                 f"{where}: {what}.params: unknown parameter(s) {', '.join(unknown)} of "
                 f"{kind}; valid: {', '.join(names)}"
             )
+    _check_numbers(cls, params, where=where, what=what)
     try:
         return cls(**params)
     except HystctlError as exc:
         raise SpecError(f"{where}: {what}: {exc.message}") from None
-    except Exception as exc:  # noqa: BLE001 - a user's class may raise anything
+    except (Exception, SystemExit) as exc:  # noqa: BLE001 - a user's class may raise anything
         raise SpecError(f"{where}: {what}.params: {type(exc).__name__}: {exc}") from None
 
 

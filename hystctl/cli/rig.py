@@ -8,7 +8,7 @@ from typing import Annotated
 
 import typer
 
-from hystctl.cli.app import app, handle_errors, print_error
+from hystctl.cli.app import app, guard_output, handle_errors, print_error
 from hystctl.errors import InputError
 
 __all__ = ["emulate"]
@@ -82,9 +82,12 @@ def emulate(
                                       "free one, printed).")] = 0,
     seed: Annotated[int | None, typer.Option(min=0, help="Sensor-noise seed (default: the "
                                              "run's, from the host's hello).")] = None,
-    record: Annotated[Path | None, typer.Option(help="Append every frame received to this "
-                                                "CSV (session, frame, kind, seq, values).",
-                                                dir_okay=False)] = None,
+    record: Annotated[Path | None, typer.Option(help="Write every frame received to this "
+                                                "new CSV (session, frame, kind, seq, values); "
+                                                "an existing one only with --force (appended "
+                                                "to).", dir_okay=False)] = None,
+    force: Annotated[bool, typer.Option("--force", help="Append to an existing --record file "
+                                        "(never the served spec or plant file).")] = False,
     sessions: Annotated[int | None, typer.Option(min=1, help="Exit after this many "
                                                  "connections.")] = None,
     watchdog_ms: Annotated[float | None, typer.Option(min=0.1, help="Device-side watchdog: "
@@ -139,6 +142,9 @@ def emulate(
     from hystctl import builders
     from hystctl.rig.emulator import Emulator, Faults
 
+    if record is not None:  # checked before anything is built: never an input, never lost
+        record = guard_output(record, inputs={"SOURCE": source} if source else None,
+                              force=force, option="--record")
     spec, search = _plant_spec(source, plant, list(param or []))
     where = str(source) if source is not None else "--plant"
     the_plant = builders.build_plant(spec, where=where, search=search)

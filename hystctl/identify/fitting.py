@@ -187,8 +187,9 @@ def fit(kind: str, u, y, *, thresholds=None, n_operators: int | None = None,
         raise InputError(f"direction: {direction!r} is not valid; use 'forward' or 'inverse'")
     n_starts = _count(n_starts, "n_starts", DEFAULT_STARTS[method])
     max_iter = _count(max_iter, "max_iter", 1000)
-    if isinstance(seed, bool) or not isinstance(seed, int | np.integer):
-        raise InputError(f"seed: expected an integer, got {seed!r}")
+    if isinstance(seed, bool) or not isinstance(seed, int | np.integer) or seed < 0:
+        raise InputError(f"seed: expected an integer >= 0 (numpy's seeds are not negative), "
+                         f"got {seed!r}")
 
     if method != "lsq" and (warmup or not (isinstance(initial_state, str)
                                           and initial_state == "zero")):
