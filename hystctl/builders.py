@@ -28,6 +28,7 @@ __all__ = [
     "build_model",
     "build_controller",
     "controller_class",
+    "check_controller_params",
     "plant_limits",
     "to_plant_units",
     "signal_units",
@@ -207,6 +208,23 @@ def controller_class(ctrl_spec, *, where: str = "controller", search: Path | Non
 def uses_model(cls) -> bool:
     """Whether a controller class takes the spec's ``model:`` (a feedforward)."""
     return bool(getattr(cls, "uses_model", False))
+
+
+def check_controller_params(ctrl_spec, cls, *, where: str = "controller") -> None:
+    """A ``kind: python`` controller's ``params:`` checked against its class before anything
+    runs: every name one of its constructor's, every number a number (:func:`_construct`
+    checks the same when the run builds it)."""
+    if ctrl_spec.kind != PYTHON_KIND:
+        return  # a built-in kind's parameters are its spec schema's (checked when read)
+    params = dict(ctrl_spec.params)
+    names = params_of(cls)
+    if names is not None:
+        unknown = sorted(set(params) - set(names))
+        if unknown:
+            raise SpecError(f"{where}: controller.params: unknown parameter(s) "
+                            f"{', '.join(unknown)} of {ctrl_spec.target}; valid: "
+                            f"{', '.join(names)}")
+    _check_numbers(cls, params, where=where, what="controller")
 
 
 def build_controller(ctrl_spec, *, model, plant, dt: float, limits, where: str = "controller",

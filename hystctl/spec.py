@@ -781,6 +781,8 @@ def check_spec(loaded: LoadedSpec, *, plant=None, model=None) -> None:
                     )
             ctrl_cls = builders.controller_class(s.controller, where=doc.where(("controller",)),
                                                  search=search)
+            builders.check_controller_params(s.controller, ctrl_cls,
+                                             where=doc.where(("controller",)))
             check_run = getattr(ctrl_cls, "check_run", None)
             if check_run is not None:  # the kind's own checks (ilc: period, gain bound)
                 check_run(s.controller, plant=p, dt=s.dt, frequency=s.frequency, reference=r,

@@ -418,10 +418,52 @@ def validate(model, doc: YamlDoc, *, error=HystctlError, path: Path_t = ()):
         data = data[part]
     try:
         if isinstance(model, TypeAdapter):
-            return model.validate_python(data)
-        return model.model_validate(data)
+            out = model.validate_python(data)
+        else:
+            out = model.model_validate(data)
     except ValidationError as exc:
         raise error(format_validation_error(exc, doc, path)) from None
+    bad = _bool_as_number(data, out, tuple(path))
+    if bad is not None:
+        field = ".".join(str(p) for p in bad) or "(top level)"
+        raise error(f"{doc.where(bad)}: {field}: expected a number, got a boolean "
+                    f"({str(_at(doc.data, bad)).lower()}); write the number")
+    return out
+
+
+def _at(data: Any, path: Path_t) -> Any:
+    for part in path:
+        data = data[part]
+    return data
+
+
+def _bool_as_number(raw: Any, value: Any, path: Path_t) -> Path_t | None:
+    """Where a YAML boolean became a number (pydantic reads ``true`` as 1 or 1.0 for a
+    numeric field: a weight of ``[true, false]`` would be ``[1, 0]``), else None."""
+    if isinstance(raw, bool):
+        ok = isinstance(value, bool) or not isinstance(value, int | float)
+        return None if ok else path
+    if isinstance(raw, dict):
+        for key, sub in raw.items():
+            if isinstance(value, BaseModel):
+                name = key if key in type(value).model_fields else next(
+                    (n for n, f in type(value).model_fields.items() if f.alias == key), None)
+                if name is None:
+                    continue
+                got = getattr(value, name, None)
+            elif isinstance(value, dict):
+                got = value.get(key)
+            else:
+                continue
+            found = _bool_as_number(sub, got, (*path, key))
+            if found is not None:
+                return found
+    elif isinstance(raw, list) and isinstance(value, list | tuple) and len(raw) == len(value):
+        for i, (sub, got) in enumerate(zip(raw, value, strict=True)):
+            found = _bool_as_number(sub, got, (*path, i))
+            if found is not None:
+                return found
+    return None
 
 
 def dump_yaml(data: Any) -> str:

@@ -107,6 +107,28 @@ class RigParams(_Strict):
                             "cross-CPU wake-up)")
     normalization: dict[str, float] | None = None
 
+    @field_validator("url")
+    @classmethod
+    def _url(cls, v: str | None) -> str | None:
+        # what the link opens (pyserial's serial_for_url): a device path, or a URL of one of
+        # its handlers; anything else (http://...) is refused here, not when the run starts
+        if v is None or "://" not in v:
+            return v
+        scheme, _, rest = v.partition("://")
+        if scheme not in _URL_SCHEMES:
+            raise ValueError(f"{v!r}: a rig is a device path (/dev/ttyACM0, COM3) or a "
+                             f"URL of {', '.join(s + '://' for s in _URL_SCHEMES)}; "
+                             f"not {scheme}://")
+        if scheme in ("socket", "rfc2217"):
+            host, colon, port = rest.split("?")[0].rpartition(":")
+            if not colon or not host or not port.isdigit() or not 0 < int(port) < 65536:
+                raise ValueError(f"{v!r}: expected {scheme}://HOST:PORT")
+        return v
+
+
+#: the URL schemes a rig's ``url`` may use (pyserial's URL handlers)
+_URL_SCHEMES = ("socket", "rfc2217", "loop", "spy", "alt", "hwgrep", "cp2110")
+
 
 def _describe(exc: ValidationError) -> str:
     lines = []
