@@ -1110,18 +1110,18 @@ def _run_runs(loaded, out_dir: Path, n_jobs: int, on_progress, kept: dict[str, d
                     fault = row
                     break
         else:
-            fault = _run_parallel(todo, out_dir, model, min(n_jobs, len(todo)), rows, bar,
-                                  sizes)
+            fault = _run_parallel_again(todo, out_dir, model, min(n_jobs, len(todo)), rows,
+                                        bar, sizes, note)
     except KeyboardInterrupt as exc:
         with interrupts.deferred():  # a second Ctrl-C waits for the summary
             _end_unfinished(out_dir, runs, rows, interrupts.reason_of(exc))
             write_summary(out_dir / "summary.csv", list(rows.values()))
         raise
     except _worker_crash() as exc:
-        died = f"a worker process died unexpectedly ({_crash_text(exc)})"
+        died = f"a worker process died unexpectedly, twice ({_crash_text(exc)})"
         with interrupts.deferred():
             _end_unfinished(out_dir, runs, rows, f"stopped: {died}", status="FAILED",
-                            pending=f"not started: {died}")
+                            pending=f"not run: {died}", pending_status="FAILED")
             write_summary(out_dir / "summary.csv", list(rows.values()))
         return _summary_frame(rows.values())
     if fault is not None:
@@ -1169,6 +1169,41 @@ def _run_parallel(todo, out_dir: Path, model, n_jobs: int, rows: dict, bar, size
     return None
 
 
+def _run_parallel_again(todo, out_dir: Path, model, n_jobs: int, rows: dict, bar, sizes,
+                        note: Callable[[str], None]) -> dict | None:
+    """:func:`_run_parallel`; when a worker process dies (SIGKILL, out of memory), the pool
+    is gone with every run in it, so the runs without a row are ended from what is on disk
+    (one that had completed keeps its result) and run again, once, on fresh workers. A second
+    death is raised (the caller marks what is left FAILED with the cause)."""
+    try:
+        return _run_parallel(todo, out_dir, model, n_jobs, rows, bar, sizes)
+    except _worker_crash() as exc:
+        died = f"a worker process died unexpectedly ({_crash_text(exc)})"
+    lost = []
+    for run in todo:
+        if run.index in rows:
+            continue
+        folder = out_dir / run.run_id
+        meta = _finish_lost(folder, f"stopped: {died}; run again")
+        if meta is not None and meta.get("status") == "COMPLETED" and isinstance(
+                meta.get("summary"), dict):
+            rows[run.index] = meta["summary"]
+        else:
+            lost.append(run)
+    if not lost:
+        return None
+    note(f"{died}; running its {len(lost)} unfinished run(s) again on fresh workers")
+    return _run_parallel(lost, out_dir, model, min(n_jobs, len(lost)), rows, bar, sizes)
+
+
+def _finish_lost(folder: Path, reason: str) -> dict | None:
+    """A run folder's meta.json after its writer died (its rows repaired, its flock waited
+    for), or None when there is no such folder."""
+    from hystctl.runs import finish_unfinished
+
+    return finish_unfinished(folder, reason, status="FAILED") if folder.is_dir() else None
+
+
 def _worker_crash() -> tuple[type[BaseException], ...]:
     """The exceptions of a pool whose worker process died (SIGKILL, out of memory, a crash)."""
     from concurrent.futures.process import BrokenProcessPool
@@ -1188,11 +1223,12 @@ def _crash_text(exc: BaseException) -> str:
 
 
 def _end_unfinished(out_dir: Path, runs, rows: dict, reason: str, *,
-                    status: str = "INTERRUPTED", pending: str | None = None) -> None:
+                    status: str = "INTERRUPTED", pending: str | None = None,
+                    pending_status: str = "PENDING") -> None:
     """Rows for the runs without one: a started run is ended from what is on disk (its
     writer, a killed worker, is waited for; a partial last row is cut off; ``status`` with
     ``reason`` and the rows as samples, unless it had finished); a run never started is
-    PENDING (``pending`` or ``reason`` says why)."""
+    ``pending_status`` (PENDING; ``pending`` or ``reason`` says why)."""
     from hystctl.runs import finish_unfinished
     from hystctl.safeio import remove_stale_temps
 
@@ -1203,7 +1239,7 @@ def _end_unfinished(out_dir: Path, runs, rows: dict, reason: str, *,
         folder = out_dir / run.run_id
         meta = finish_unfinished(folder, reason, status=status) if folder.is_dir() else None
         if meta is None:
-            rows[run.index] = _row(run, "PENDING", error=pending or reason)
+            rows[run.index] = _row(run, pending_status, error=pending or reason)
         elif meta.get("status") == "COMPLETED" and isinstance(meta.get("summary"), dict):
             rows[run.index] = meta["summary"]
         else:

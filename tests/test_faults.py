@@ -527,9 +527,11 @@ def test_2_sigkill_of_a_serial_track_then_resume(slow, tmp_path, hystctl_exe, re
     assert leftovers(out) == []
 
 
-def test_3_a_crashed_worker_marks_its_runs_failed(slow, tmp_path, hystctl_exe, reference):
-    """A worker process killed (out of memory, a crash): the runs it and the pool were
-    running end FAILED with the reason and their rows, the others PENDING, exit code 1."""
+def test_3_a_crashed_worker_s_runs_run_again(slow, tmp_path, hystctl_exe, reference):
+    """A worker process killed (out of memory, a crash) took the pool with it: the runs it and
+    the healthy worker were running, and those not started, were left FAILED and PENDING.
+    They are now run again on fresh workers (said in a note): every run COMPLETED with the
+    reference's rows, exit code 0, as ``track --help`` promises ("the others complete")."""
     out = tmp_path / "out"
     proc = start(hystctl_exe, "track", slow, "--out", out, "--jobs", "2", "--quiet",
                  cwd=tmp_path)
@@ -537,13 +539,16 @@ def test_3_a_crashed_worker_marks_its_runs_failed(slow, tmp_path, hystctl_exe, r
     workers = writers_of(proc.pid)
     assert workers
     os.kill(workers[0], signal.SIGKILL)
-    rc, _, err = finish(proc)
-    assert rc == 1, err
-    assert "a worker process died unexpectedly (exit code SIGKILL(-9))" in err
+    rc, _, err = finish(proc, timeout=55)
+    assert rc == 0, err
+    assert "a worker process died unexpectedly (exit code SIGKILL(-9)); running its" in err
+    assert "unfinished run(s) again on fresh workers" in err
     assert "Traceback" not in err
     metas = check_folder(out, reference)
-    failed = [m for m in metas.values() if m["status"] == "FAILED"]
-    assert failed and all("worker process died" in m["error"] for m in failed)
+    assert {m["status"] for m in metas.values()} == {"COMPLETED"}
+    for rid in RUN_IDS:
+        assert (out / rid / "data.csv").read_bytes() == reference[rid]
+    assert {r["status"] for r in read_summary(out).values()} == {"COMPLETED"}
 
 
 def test_3_one_writer_per_folder(slow, tmp_path, hystctl_exe, reference):

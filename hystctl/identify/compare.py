@@ -46,6 +46,11 @@ __all__ = ["compare", "Comparison", "Candidate", "DEFAULT_KINDS", "parameter_cou
 DEFAULT_KINDS = ("pi", "gpi", "preisach", "bouc_wen")
 #: fewest training samples
 MIN_SAMPLES = 10
+#: fewest held-out samples scored: a ranking on a handful of samples ranks noise (a split of
+#: 0.999 of 5 000 samples left 5, and ranked a family at 8088 %)
+MIN_HELD_OUT = 100
+#: fewest reversals of the input in the scored held-out part: one loop (up and back down)
+MIN_REVERSALS = 2
 #: keywords of :func:`hystctl.identify.fit` an ``options`` entry may set (the rest are the
 #: family's own options)
 FIT_KEYS = ("thresholds", "n_operators", "method", "constraint", "n_starts", "max_iter")
@@ -164,6 +169,31 @@ def parameter_count(model: HysteresisModel) -> int:
     return m
 
 
+def _reversals(u: np.ndarray) -> int:
+    """How often ``u`` changes direction (flat stretches skipped)."""
+    d = np.diff(np.asarray(u, dtype=float))
+    s = np.sign(d[d != 0])
+    return int(np.count_nonzero(s[1:] != s[:-1]))
+
+
+def _check_held_out(u_run, start: int, option: str, what: str) -> None:
+    """Refuse a held-out part too small to rank on: fewer than :data:`MIN_HELD_OUT` scored
+    samples, or an input that does not go up and back (:data:`MIN_REVERSALS`)."""
+    n = int(np.asarray(u_run).shape[0]) - int(start)
+    if n < MIN_HELD_OUT:
+        raise InputError(f"{option}: {what} leaves {max(n, 0)} held-out sample(s) to score; at "
+                         f"least {MIN_HELD_OUT} are needed to rank the families (give a "
+                         "smaller training fraction or a longer recording)")
+    u_s = np.asarray(u_run, dtype=float)[start:]
+    u_s = u_s[:, 0] if u_s.ndim > 1 else u_s
+    r = _reversals(u_s)
+    if r < MIN_REVERSALS:
+        raise InputError(f"{option}: {what}: the held-out input changes direction {r} time(s); "
+                         f"at least {MIN_REVERSALS} (one loop) are needed to rank hysteresis "
+                         "models on it (give a smaller training fraction or a longer "
+                         "recording)")
+
+
 def _held_out(u, y, validate, split, warmup, dt):
     """Training data, held-out input run from zero, and the first scored index."""
     if (validate is None) == (split is None):
@@ -187,6 +217,7 @@ def _held_out(u, y, validate, split, warmup, dt):
             raise InputError(f"--split: {split:g} of {u_all.size} samples leaves {n_train} for "
                              f"training; at least {MIN_SAMPLES} are needed")
         start = n_train + w
+        _check_held_out(u_all, start, "--split", f"{split:g} of {u_all.size} samples")
         desc = (f"time split: first {split:g} trains ({n_train} samples), the rest is held out"
                 + (f" after a warm-up of {warmup:g} s" if w else "")
                 + "; the model runs over the whole record")
@@ -196,6 +227,7 @@ def _held_out(u, y, validate, split, warmup, dt):
         u_v, y_v = training_signals(*validate, min_samples=2)
     except InputError as exc:
         raise InputError(f"--validate: {exc.message}") from None
+    _check_held_out(u_v, w, "--validate", f"the recording of {np.shape(u_v)[0]} samples")
     desc = ("held-out recording" + (f" after a warm-up of {warmup:g} s (run, not scored)" if w
                                     else "") + "; the model runs over it from rest")
     return u_tr, y_tr, u_v, y_v, w, desc, warmup

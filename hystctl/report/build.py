@@ -262,9 +262,20 @@ def _move_into_place(staging: Path, out: Path, name: str) -> Path:
     return final
 
 
+def _staging(prefix: str, out: Path) -> Path:
+    """A new folder in ``out`` to build a section in, renamed into place when done; with the
+    mode of a folder made under the umask (``tempfile.mkdtemp`` makes 0700: the published
+    ``reports/dea/`` would be readable by its owner alone)."""
+    staging = Path(tempfile.mkdtemp(prefix=prefix, dir=out))
+    umask = os.umask(0)
+    os.umask(umask)
+    staging.chmod(0o777 & ~umask)
+    return staging
+
+
 def _build_section(section: Section, specs, out: Path, *, jobs, figures: bool,
                    progress: Progress) -> Path:
-    staging = Path(tempfile.mkdtemp(prefix=f".{section.name}-building-", dir=out))
+    staging = _staging(f".{section.name}-building-", out)
     t_start = time.perf_counter()
     try:
         _run_all(section, specs, staging / "runs", jobs, progress)
@@ -341,7 +352,7 @@ def build(
             specs[s.name] = _specs(s, Path(dirs.get(s.name) or s.experiments_dir()), None)
         except BaseException as exc:
             # nothing has run; the note still says why this section was not built
-            staging = Path(tempfile.mkdtemp(prefix=f".{s.name}-building-", dir=out))
+            staging = _staging(f".{s.name}-building-", out)
             _keep_incomplete(staging, out, s.name, exc)
             raise
     done = {}
