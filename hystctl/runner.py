@@ -1153,6 +1153,7 @@ def _run_parallel(todo, out_dir: Path, model, n_jobs: int, rows: dict, bar, size
 
     from joblib import Parallel, delayed
 
+    _quiet_tracker_relaunch()
     par = Parallel(n_jobs=n_jobs, backend="loky", return_as="generator")
     gen = par(delayed(_execute_in_worker)(r, out_dir, model, os.getpid()) for r in todo)
     try:
@@ -1167,6 +1168,49 @@ def _run_parallel(todo, out_dir: Path, model, n_jobs: int, rows: dict, bar, size
             warnings.simplefilter("ignore")  # joblib's note that the generator was not drained
             gen.close()
     return None
+
+
+def _quiet_tracker_relaunch() -> None:
+    """When joblib's resource tracker process is killed, loky starts a new one, which is then
+    told to forget the pool's semaphores and folders it never saw and prints a ``KeyError``
+    traceback for each on hystctl's stderr (its runs are not affected). The new tracker is
+    started with /dev/null as its stderr, and loky's warning about the relaunch is not shown:
+    the pool releases its resources as it ends. Installed once, in the main process."""
+    import warnings
+
+    try:
+        from joblib.externals.loky.backend import resource_tracker as rt
+    except ImportError:  # pragma: no cover - another joblib layout: its own behaviour
+        return
+    tracker = getattr(rt, "_resource_tracker", None)
+    if tracker is None or getattr(tracker, "_hystctl_quiet", False):
+        return
+    teardown, launch = tracker._teardown_dead_process, tracker._launch
+    died = {"yes": False}
+
+    def quiet_teardown():
+        died["yes"] = True
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")
+            teardown()
+
+    def quiet_launch():
+        if not died["yes"]:
+            return launch()
+        # the child inherits file descriptor 2 whatever it is passed: for the moment of the
+        # spawn, 2 is /dev/null
+        saved = os.dup(2)
+        null = os.open(os.devnull, os.O_WRONLY)
+        try:
+            os.dup2(null, 2)
+            return launch()
+        finally:
+            os.dup2(saved, 2)
+            os.close(saved)
+            os.close(null)
+
+    tracker._teardown_dead_process, tracker._launch = quiet_teardown, quiet_launch
+    tracker._hystctl_quiet = True
 
 
 def _run_parallel_again(todo, out_dir: Path, model, n_jobs: int, rows: dict, bar, sizes,
