@@ -752,3 +752,107 @@ def test_security_finding_a_package_target_runs_none_of_its_code(tmp_path):
     origin = locate_target("sentpkg.parts:PI", what="controller.target", search=tmp_path)
     assert origin == str(pkg / "parts.py")
     assert not (pkg / "IMPORTED").exists() and "sentpkg" not in sys.modules
+
+
+#: four runs of 3 s at 1 ms written in chunks of 10 rows (slow enough to be hit mid-run)
+FOUR = SMALL.replace("cycles: 2", "cycles: 3\nchunk: 0.01") + (
+    "sweep:\n  controller: [{kind: none}, {kind: feedforward}, {kind: pi}, {kind: combined}]\n")
+
+
+@pytest.fixture(scope="module")
+def four_reference(tmp_path_factory) -> dict[str, bytes]:
+    """data.csv of each run of FOUR, undisturbed, in this process (chunks of 10 s)."""
+    import hystctl.runner as runner
+
+    folder = tmp_path_factory.mktemp("four")
+    spec = write(folder / "four.yaml", FOUR.replace("chunk: 0.01", "chunk: 10"))
+    df = runner.run_spec(spec, folder / "out", jobs=1)
+    assert list(df["status"]) == ["COMPLETED"] * 4
+    return {p.name: (p / "data.csv").read_bytes() for p in (folder / "out").iterdir()
+            if p.is_dir()}
+
+
+def _children(pid: int) -> list[int]:
+    kids = []
+    for d in os.listdir("/proc"):
+        if d.isdigit():
+            try:
+                text = Path(f"/proc/{d}/stat").read_text()
+            except OSError:
+                continue
+            if int(text[text.rfind(")") + 2:].split()[1]) == pid:
+                kids.append(int(d))
+    return kids
+
+
+def _cmdline(pid: int) -> bytes:
+    try:
+        return Path(f"/proc/{pid}/cmdline").read_bytes().replace(b"\0", b" ")
+    except OSError:
+        return b""
+
+
+def _track_until_rows(exe: Path, spec: Path, out: Path) -> subprocess.Popen:
+    proc = subprocess.Popen([str(exe), "track", str(spec), "--out", str(out), "--jobs", "2",
+                             "--quiet"], cwd=spec.parent, start_new_session=True,
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    t0 = time.monotonic()
+    while time.monotonic() - t0 < 40:
+        if any(p.stat().st_size > 20_000 for p in out.glob("*/data.csv") if p.exists()):
+            return proc
+        if proc.poll() is not None:
+            pytest.fail(f"track ended before writing rows: {proc.communicate()}")
+        time.sleep(0.005)
+    os.killpg(proc.pid, signal.SIGKILL)
+    pytest.fail("no run wrote 20 kB in 40 s")
+
+
+def _finish(proc: subprocess.Popen) -> tuple[int, str]:
+    try:
+        _, err = proc.communicate(timeout=50)
+    except subprocess.TimeoutExpired:
+        os.killpg(proc.pid, signal.SIGKILL)
+        _, err = proc.communicate()
+        pytest.fail(f"track did not end within 50 s:\n{err}")
+    return proc.returncode, err
+
+
+def test_fault_sigkill_of_one_worker_runs_the_lost_runs_again(tmp_path, hystctl_exe,
+                                                             four_reference):
+    """SIGKILL of one worker of ``track --jobs 2`` failed its run and the healthy worker's
+    too, and left the rest PENDING, while ``track --help`` says "the others complete". The
+    lost runs are run again on fresh workers: every run COMPLETED with the undisturbed rows,
+    exit 0, the death said in one note."""
+    spec = write(tmp_path / "four.yaml", FOUR)
+    out = tmp_path / "out"
+    proc = _track_until_rows(hystctl_exe, spec, out)
+    workers = [k for k in _children(proc.pid) if b"popen_loky" in _cmdline(k)]
+    assert workers, _children(proc.pid)
+    os.kill(workers[0], signal.SIGKILL)
+    rc, err = _finish(proc)
+    assert rc == 0, err
+    assert "a worker process died unexpectedly (exit code SIGKILL(-9)); running its" in err
+    assert "Traceback" not in err
+    for rid, ref in four_reference.items():
+        assert json.loads((out / rid / "meta.json").read_text())["status"] == "COMPLETED"
+        assert (out / rid / "data.csv").read_bytes() == ref, rid
+    assert (out / "summary.csv").read_text().count("COMPLETED") == 4
+
+
+def test_fault_killing_the_resource_tracker_prints_no_traceback(tmp_path, hystctl_exe,
+                                                               four_reference):
+    """Killing joblib's resource tracker printed a KeyError traceback for every semaphore and
+    folder of the pool (the relaunched tracker never saw them). The runs complete as before,
+    with nothing on stderr."""
+    spec = write(tmp_path / "four.yaml", FOUR)
+    out = tmp_path / "out"
+    proc = _track_until_rows(hystctl_exe, spec, out)
+    trackers = [k for k in _children(proc.pid)
+                if b"loky.backend.resource_tracker" in _cmdline(k)]
+    assert trackers, [_cmdline(k) for k in _children(proc.pid)]
+    os.kill(trackers[0], signal.SIGKILL)
+    rc, err = _finish(proc)
+    assert rc == 0, err
+    assert err.strip() == "", err
+    for rid, ref in four_reference.items():
+        assert (out / rid / "data.csv").read_bytes() == ref, rid
