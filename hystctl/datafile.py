@@ -589,12 +589,14 @@ def _read_mat(path: Path, src: str, names: Sequence[str] | None = None
     if path.is_dir():
         raise DataError(f"{src}: is a directory, expected a .mat file")
     try:
-        tops = None
+        tops, others = None, []
         if names is not None:  # only the selected variables are read, each sized first
             tops = sorted({str(n).split(".")[0] for n in names})
             for name, shape, _ in scipy.io.whosmat(str(path)):
                 if name in tops:
                     _check_declared(src, name, shape)
+                else:
+                    others.append(name)
         data = scipy.io.loadmat(str(path), simplify_cells=True, variable_names=tops)
     except DataError:
         raise
@@ -606,7 +608,13 @@ def _read_mat(path: Path, src: str, names: Sequence[str] | None = None
         raise DataError(f"{src}: cannot read as a MATLAB .mat file: {exc}") from None
     out: dict[str, np.ndarray] = {}
     _flatten("", data, out)
+    for name in others:  # not read: named in a message listing the file's variables
+        out.setdefault(name, _UNREAD)
     return out
+
+
+#: a variable of a .mat file that was not selected, hence not read
+_UNREAD = np.zeros(0)
 
 
 class _H5Var:

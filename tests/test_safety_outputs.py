@@ -173,8 +173,10 @@ def owner(tmp_path, name="spec.yaml", experiment="small") -> FolderOwner:
 
 def fake_run_folder(folder: Path, experiment="small", source="spec.yaml") -> None:
     (folder / "000-none").mkdir(parents=True)
+    # as a run writes it: the run it is of, and hystctl's version (what proves it ours)
     (folder / "000-none" / "meta.json").write_text(json.dumps(
-        {"experiment": experiment, "source": source, "status": "COMPLETED"}))
+        {"experiment": experiment, "run": "000-none", "source": source, "status": "COMPLETED",
+         "versions": {"hystctl": "0"}}))
     (folder / "000-none" / "data.csv").write_text("t\n0\n")
     (folder / "summary.csv").write_text("experiment\nsmall\n")
 

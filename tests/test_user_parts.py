@@ -191,8 +191,9 @@ def test_parallel_workers_import_the_users_module(user):
 def test_bad_python_targets_are_refused_up_front(user, plant, expect):
     line = SPEC.splitlines()[1]
     (user / "spec.yaml").write_text(SPEC.replace(line, f"plant: {plant}"), encoding="utf-8")
-    for command in ("validate", "track"):
-        res = cli(command, user / "spec.yaml")
+    for command in ("validate", "track"):  # validate imports user code only when asked
+        res = cli(command, user / "spec.yaml",
+                  *(["--import-user-code"] if command == "validate" else []))
         assert res.exit_code == 2, res.output
         assert expect in res.output, res.output
         assert f"{user / 'spec.yaml'}:2" in res.output
@@ -216,15 +217,15 @@ def test_unknown_kind_lists_python_and_missing_target(user):
 def test_a_load_on_a_commanded_input_or_a_missing_input_is_refused(user):
     text = SPEC.replace("  F: {kind: sine", "  u: {kind: sine")
     (user / "spec.yaml").write_text(text, encoding="utf-8")
-    res = cli("validate", user / "spec.yaml")
+    res = cli("validate", user / "spec.yaml", "--import-user-code")
     assert res.exit_code == 2 and "inputs.u: the controller commands it" in res.output
     text = SPEC.replace("  F: {kind: sine", "  G: {kind: sine")
     (user / "spec.yaml").write_text(text, encoding="utf-8")
-    res = cli("validate", user / "spec.yaml")
+    res = cli("validate", user / "spec.yaml", "--import-user-code")
     assert res.exit_code == 2 and "has no input 'G'; its inputs: u, F" in res.output
     text = SPEC.replace("amplitude: 15.0", "amplitude: 25.0")
     (user / "spec.yaml").write_text(text, encoding="utf-8")
-    res = cli("validate", user / "spec.yaml")
+    res = cli("validate", user / "spec.yaml", "--import-user-code")
     assert res.exit_code == 2 and "outside the plant's range [-20, 20] N" in res.output
 
 
