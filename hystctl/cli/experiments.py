@@ -69,14 +69,16 @@ def validate_spec(
     A spec naming its own classes (kind: python) has their modules found but not imported,
     and the checks that need the classes skipped, unless --import-user-code is given.
     """
-    from hystctl.spec import load_spec, locate_user_code, user_code
+    from hystctl.spec import check_spec, load_spec, locate_user_code, user_code
 
-    loaded = load_spec(spec, check=False)
+    loaded = load_spec(spec, check=False)  # reads no user code
     found = []
-    if import_user_code or not user_code(loaded):
-        loaded = load_spec(spec)
-    else:
+    if user_code(loaded) and not import_user_code:
         found = locate_user_code(loaded)
+    elif loaded.spec.variations is None:
+        check_spec(loaded)
+    else:  # a study's variations are drawn and their plants checked as the spec is loaded
+        loaded = load_spec(spec)
     model = loaded.spec.model
     what = "no model" if model is None else f"model: {model.kind}"
     if model is not None and model.kind == "identify":
