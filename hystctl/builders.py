@@ -61,6 +61,8 @@ def _check_numbers(cls, params: dict[str, Any], *, where: str, what: str) -> Non
                 f.default, int | float):
             continue
         v = params[f.name]
+        if v is None and "None" in str(f.type):  # ``mode_hz: null``: no such mode
+            continue
         if isinstance(v, bool) or not isinstance(v, int | float | np.integer | np.floating):
             raise SpecError(f"{where}: {what}.params.{f.name}: expected a number, got {v!r}")
 
