@@ -7,6 +7,7 @@ without the twin; the golden test and the perturbation test run the real experim
 from __future__ import annotations
 
 import json
+import os
 import sys
 import types
 from pathlib import Path
@@ -408,6 +409,20 @@ def test_build_report_with_fake_runner(fake_runner, tmp_path):
     assert "calibration target" in readme and "docs/twin.md" in readme
     assert "**Fig. 12** — not drawn" in readme  # figures=False: said, not silently missing
     assert not list(out.glob(".dea-*")) and not (out / "dea.incomplete").exists()
+
+
+def test_published_section_has_the_umask_mode(fake_runner, tmp_path):
+    """``report`` published ``reports/dea/`` with mode 0700 under umask 022 (each section is
+    built in a ``tempfile.mkdtemp`` folder, then renamed into place): now 0755, as a folder
+    made with mkdir under that umask."""
+    out = tmp_path / "reports"
+    old = os.umask(0o022)
+    try:
+        final = build_report(out, experiments_dir=_spec_dir(tmp_path), figures=False)
+    finally:
+        os.umask(old)
+    assert final.stat().st_mode & 0o777 == 0o755
+    assert (final / "table2.csv").stat().st_mode & 0o777 == 0o644
 
 
 @pytest.mark.parametrize(
