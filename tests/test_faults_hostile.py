@@ -128,8 +128,8 @@ def write(path: Path, text: str) -> Path:
 def one_message(res, *needles: str) -> str:
     """Exit code 2, one ``error:`` line, no traceback, every needle in it."""
     assert res.exit_code == 2, res.output
-    assert "Traceback" not in res.output and res.exception is None or \
-        isinstance(res.exception, SystemExit), res.output
+    assert "Traceback" not in res.output, res.output
+    assert res.exception is None or isinstance(res.exception, SystemExit), res.exception
     lines = [line for line in res.output.strip().splitlines() if line.startswith("error:")]
     assert len(lines) == 1, res.output
     for n in needles:
