@@ -65,8 +65,8 @@ class _Loader(getattr(yaml, "CSafeLoader", yaml.SafeLoader)):  # type: ignore[mi
     def construct_yaml_int(self, node):
         # Python refuses to convert an integer of more than 4300 digits (a ValueError deep in
         # the constructor); no value hystctl takes needs more than a float's 309 digits
-        digits = sum(c.isdigit() for c in node.value)
-        if digits > _MAX_INT_DIGITS:
+        if len(node.value) > _MAX_INT_DIGITS and (digits := sum(
+                c.isdigit() for c in node.value)) > _MAX_INT_DIGITS:
             raise yaml.MarkedYAMLError(
                 None, None, f"an integer of {digits} digits ({node.value[:12]}...); no value "
                 f"here takes more than {_MAX_INT_DIGITS} digits", node.start_mark)

@@ -263,7 +263,7 @@ def test_loss_user_code_ending_itself_at_import_is_a_message(tmp_path, hystctl_e
 READ_RSS_MB = 400
 
 READER = """
-import resource, sys
+import sys
 from hystctl.datafile import read_table
 from hystctl.errors import HystctlError
 try:
@@ -271,7 +271,9 @@ try:
     print("rows", len(df), float(df["u"].sum()))
 except HystctlError as exc:
     print("error", exc.message)
-print("rss_mb", resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024)
+# the peak of this process's own memory (ru_maxrss would keep the forking parent's peak)
+hwm = [l for l in open("/proc/self/status") if l.startswith("VmHWM:")][0].split()[1]
+print("rss_mb", int(hwm) / 1024)
 """
 
 
