@@ -363,8 +363,10 @@ def _own_folder(out: Path, *, owner, inputs, force: bool, writes, expected_bytes
         What the folder holds (its ``stale`` entries: an earlier result).
     """
     from hystctl.locks import FolderLock
-    from hystctl.outputs import check_output_folder
+    from hystctl.outputs import check_name, check_output_folder
     from hystctl.safeio import io_errors
+
+    check_name(out)  # before the lock's path is even tested
 
     def check():
         return check_output_folder(out, owner=owner, inputs=inputs, force=force, writes=writes,
@@ -788,8 +790,11 @@ def execute_run(run, out_dir: str | Path, model=None, *, on_chunk: Callable | No
         if ended["status"] is None:  # a stop just after COMPLETED was written keeps it
             _finish_quietly(finish, "INTERRUPTED", interrupts.reason_of(exc))
         raise
-    except Exception as exc:  # noqa: BLE001 - a failed run is recorded, the others go on
+    except (Exception, SystemExit) as exc:  # noqa: BLE001 - a failed run is recorded, the
+        # others go on; sys.exit() in a user's part is that part's failure, not hystctl's end
         msg = exc.message if isinstance(exc, HystctlError) else f"{type(exc).__name__}: {exc}"
+        if isinstance(exc, SystemExit):
+            msg = f"a part's code called sys.exit({exc.code!r})"
         closing = _close_quietly(writer)
         if closing and not msg.endswith(closing):
             msg = f"{msg}; {closing}"
@@ -1105,18 +1110,18 @@ def _run_runs(loaded, out_dir: Path, n_jobs: int, on_progress, kept: dict[str, d
                     fault = row
                     break
         else:
-            fault = _run_parallel(todo, out_dir, model, min(n_jobs, len(todo)), rows, bar,
-                                  sizes)
+            fault = _run_parallel_again(todo, out_dir, model, min(n_jobs, len(todo)), rows,
+                                        bar, sizes, note)
     except KeyboardInterrupt as exc:
         with interrupts.deferred():  # a second Ctrl-C waits for the summary
             _end_unfinished(out_dir, runs, rows, interrupts.reason_of(exc))
             write_summary(out_dir / "summary.csv", list(rows.values()))
         raise
     except _worker_crash() as exc:
-        died = f"a worker process died unexpectedly ({_crash_text(exc)})"
+        died = f"a worker process died unexpectedly, twice ({_crash_text(exc)})"
         with interrupts.deferred():
             _end_unfinished(out_dir, runs, rows, f"stopped: {died}", status="FAILED",
-                            pending=f"not started: {died}")
+                            pending=f"not run: {died}", pending_status="FAILED")
             write_summary(out_dir / "summary.csv", list(rows.values()))
         return _summary_frame(rows.values())
     if fault is not None:
@@ -1148,6 +1153,7 @@ def _run_parallel(todo, out_dir: Path, model, n_jobs: int, rows: dict, bar, size
 
     from joblib import Parallel, delayed
 
+    _quiet_tracker_relaunch()
     par = Parallel(n_jobs=n_jobs, backend="loky", return_as="generator")
     gen = par(delayed(_execute_in_worker)(r, out_dir, model, os.getpid()) for r in todo)
     try:
@@ -1162,6 +1168,84 @@ def _run_parallel(todo, out_dir: Path, model, n_jobs: int, rows: dict, bar, size
             warnings.simplefilter("ignore")  # joblib's note that the generator was not drained
             gen.close()
     return None
+
+
+def _quiet_tracker_relaunch() -> None:
+    """When joblib's resource tracker process is killed, loky starts a new one, which is then
+    told to forget the pool's semaphores and folders it never saw and prints a ``KeyError``
+    traceback for each on hystctl's stderr (its runs are not affected). The new tracker is
+    started with /dev/null as its stderr, and loky's warning about the relaunch is not shown:
+    the pool releases its resources as it ends. Installed once, in the main process."""
+    import warnings
+
+    try:
+        from joblib.externals.loky.backend import resource_tracker as rt
+    except ImportError:  # pragma: no cover - another joblib layout: its own behaviour
+        return
+    tracker = getattr(rt, "_resource_tracker", None)
+    if tracker is None or getattr(tracker, "_hystctl_quiet", False):
+        return
+    teardown, launch = tracker._teardown_dead_process, tracker._launch
+    died = {"yes": False}
+
+    def quiet_teardown():
+        died["yes"] = True
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")
+            teardown()
+
+    def quiet_launch():
+        if not died["yes"]:
+            return launch()
+        # the child inherits file descriptor 2 whatever it is passed: for the moment of the
+        # spawn, 2 is /dev/null
+        saved = os.dup(2)
+        null = os.open(os.devnull, os.O_WRONLY)
+        try:
+            os.dup2(null, 2)
+            return launch()
+        finally:
+            os.dup2(saved, 2)
+            os.close(saved)
+            os.close(null)
+
+    tracker._teardown_dead_process, tracker._launch = quiet_teardown, quiet_launch
+    tracker._hystctl_quiet = True
+
+
+def _run_parallel_again(todo, out_dir: Path, model, n_jobs: int, rows: dict, bar, sizes,
+                        note: Callable[[str], None]) -> dict | None:
+    """:func:`_run_parallel`; when a worker process dies (SIGKILL, out of memory), the pool
+    is gone with every run in it, so the runs without a row are ended from what is on disk
+    (one that had completed keeps its result) and run again, once, on fresh workers. A second
+    death is raised (the caller marks what is left FAILED with the cause)."""
+    try:
+        return _run_parallel(todo, out_dir, model, n_jobs, rows, bar, sizes)
+    except _worker_crash() as exc:
+        died = f"a worker process died unexpectedly ({_crash_text(exc)})"
+    lost = []
+    for run in todo:
+        if run.index in rows:
+            continue
+        folder = out_dir / run.run_id
+        meta = _finish_lost(folder, f"stopped: {died}; run again")
+        if meta is not None and meta.get("status") == "COMPLETED" and isinstance(
+                meta.get("summary"), dict):
+            rows[run.index] = meta["summary"]
+        else:
+            lost.append(run)
+    if not lost:
+        return None
+    note(f"{died}; running its {len(lost)} unfinished run(s) again on fresh workers")
+    return _run_parallel(lost, out_dir, model, min(n_jobs, len(lost)), rows, bar, sizes)
+
+
+def _finish_lost(folder: Path, reason: str) -> dict | None:
+    """A run folder's meta.json after its writer died (its rows repaired, its flock waited
+    for), or None when there is no such folder."""
+    from hystctl.runs import finish_unfinished
+
+    return finish_unfinished(folder, reason, status="FAILED") if folder.is_dir() else None
 
 
 def _worker_crash() -> tuple[type[BaseException], ...]:
@@ -1183,11 +1267,12 @@ def _crash_text(exc: BaseException) -> str:
 
 
 def _end_unfinished(out_dir: Path, runs, rows: dict, reason: str, *,
-                    status: str = "INTERRUPTED", pending: str | None = None) -> None:
+                    status: str = "INTERRUPTED", pending: str | None = None,
+                    pending_status: str = "PENDING") -> None:
     """Rows for the runs without one: a started run is ended from what is on disk (its
     writer, a killed worker, is waited for; a partial last row is cut off; ``status`` with
     ``reason`` and the rows as samples, unless it had finished); a run never started is
-    PENDING (``pending`` or ``reason`` says why)."""
+    ``pending_status`` (PENDING; ``pending`` or ``reason`` says why)."""
     from hystctl.runs import finish_unfinished
     from hystctl.safeio import remove_stale_temps
 
@@ -1198,7 +1283,7 @@ def _end_unfinished(out_dir: Path, runs, rows: dict, reason: str, *,
         folder = out_dir / run.run_id
         meta = finish_unfinished(folder, reason, status=status) if folder.is_dir() else None
         if meta is None:
-            rows[run.index] = _row(run, "PENDING", error=pending or reason)
+            rows[run.index] = _row(run, pending_status, error=pending or reason)
         elif meta.get("status") == "COMPLETED" and isinstance(meta.get("summary"), dict):
             rows[run.index] = meta["summary"]
         else:
