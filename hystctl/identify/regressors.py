@@ -224,7 +224,8 @@ def dead_column_error(d: Design, dead: int) -> DataError:
 
 
 def design(kind: str, u: np.ndarray, thresholds: np.ndarray, *, dt: float | None = None,
-           rate_tau: float = 0.0, check: bool = True) -> Design:
+           rate_tau: float = 0.0, check: bool = True, state: np.ndarray | None = None
+           ) -> Design:
     """Build the regressor matrix of ``kind`` for input ``u`` and fixed ``thresholds``.
 
     Parameters
@@ -240,14 +241,17 @@ def design(kind: str, u: np.ndarray, thresholds: np.ndarray, *, dt: float | None
         Rate filter time constant in s (``rdpi`` only).
     check : bool
         Raise :class:`DataError` naming an operator the input never moves (all-zero column).
+    state : ndarray, shape (m,), optional
+        Operator states before the first sample (default: the papers' zero state).
 
     Returns
     -------
     Design
         With the whole matrix ``A`` (memory ``n x p``); :func:`layout` builds it by blocks.
     """
-    d = layout(kind, u, thresholds, dt=dt, rate_tau=rate_tau)
-    d.A, _ = _block(kind, d.u, d.thresholds, np.zeros(d.thresholds.size), d.merged, d.rate)
+    d = layout(kind, u, thresholds, dt=dt, rate_tau=rate_tau, state=state)
+    s0 = np.zeros(d.thresholds.size) if state is None else np.asarray(state, dtype=float)
+    d.A, _ = _block(kind, d.u, d.thresholds, s0, d.merged, d.rate)
     if check:
         dead = np.flatnonzero(np.einsum("ij,ij->j", d.A, d.A) == 0.0)
         if dead.size:

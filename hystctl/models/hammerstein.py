@@ -1,4 +1,4 @@
-"""Hammerstein model: a hysteresis model followed by linear dynamics (issue 12).
+"""Hammerstein model: a hysteresis model followed by linear dynamics.
 
 .. math::
 
