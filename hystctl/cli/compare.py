@@ -58,8 +58,10 @@ def compare(
         str, typer.Option("--output", help="Output column (name, index, variable).")
     ],
     models: Annotated[
-        str, typer.Option("--models", help="Families to compare, comma separated.")
-    ] = "pi,gpi,preisach,bouc_wen",
+        str | None, typer.Option("--models", help="Families to compare, comma separated "
+                                 "(default pi,gpi,preisach,bouc_wen, and rdpi,hammerstein "
+                                 "when the sample time is known).")
+    ] = None,
     validate: Annotated[
         Path | None,
         typer.Option("--validate", help="Held-out recording (same columns).", exists=True,
@@ -119,7 +121,10 @@ def compare(
     """
     from hystctl.datafile import read_table
 
-    kinds = _kinds(models)
+    from hystctl.identify.compare import DEFAULT_KINDS, RATE_KINDS
+
+    kinds = _kinds(models) if models is not None else []  # empty: the defaults, by dt
+    named = kinds or [*DEFAULT_KINDS, *RATE_KINDS]
     if out is not None:
         from hystctl.report.compare import check_compare_out
 
@@ -128,7 +133,7 @@ def compare(
     for kind, key, value in (("preisach", "n_levels", levels), ("gpi", "degree", degree),
                              ("bouc_wen", "max_iter", max_iter)):
         if value is not None:
-            if kind not in kinds:
+            if kind not in named:
                 opt = {"n_levels": "--levels", "degree": "--degree", "max_iter": "--max-iter"}
                 raise InputError(f"{opt[key]}: applies to {kind}, which is not among --models")
             options.setdefault(kind, {}).setdefault(key, value)

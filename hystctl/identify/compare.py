@@ -23,6 +23,15 @@ Held-out data
 ``--warmup`` land, this module implements what ``compare`` needs itself. Training always starts
 from the ``"zero"`` state at the first training sample.)
 
+Hysteresis with dynamics
+------------------------
+``hammerstein`` is ranked beside the static families: a static kind (``pi`` unless
+``options["hammerstein"]["static"]`` says otherwise) followed by linear dynamics whose order
+(``dynamics: auto``) is chosen on the last part of the *training* samples, so the held-out
+data still only rank. When no order beats the static model there, the candidate is reported
+as failed with that reason (the static kind itself is ranked). With the sample time known,
+the default families include it and the rate-dependent PI (:data:`RATE_KINDS`).
+
 Errors are in % of the measured held-out output's peak-to-peak range (DEA eqs. 6-7 with
 ``|y - y_hat|``), over the scored samples.
 """
@@ -40,10 +49,18 @@ from hystctl.identify.result import FitResult, errors
 from hystctl.identify.signals import training_signals
 from hystctl.models.base import HysteresisModel
 
-__all__ = ["compare", "Comparison", "Candidate", "DEFAULT_KINDS", "parameter_count"]
+__all__ = ["compare", "Comparison", "Candidate", "DEFAULT_KINDS", "RATE_KINDS", "default_kinds",
+           "parameter_count"]
 
 #: the families compared when none are named
 DEFAULT_KINDS = ("pi", "gpi", "preisach", "bouc_wen")
+#: added to them when the sample time is known: rate-dependent PI, and a hysteresis model with
+#: linear dynamics after it
+RATE_KINDS = ("rdpi", "hammerstein")
+#: kinds :func:`compare` fits itself, beside those :func:`hystctl.identify.fit` fits
+COMPOSITE_KINDS = ("hammerstein",)
+#: options of the ``hammerstein`` candidate: the static kind, the dynamics, the input delay
+HAMMERSTEIN_OPTIONS = ("static", "dynamics", "nk")
 #: fewest training samples
 MIN_SAMPLES = 10
 #: keywords of :func:`hystctl.identify.fit` an ``options`` entry may set (the rest are the
@@ -149,8 +166,17 @@ class Comparison:
         return pd.DataFrame(rows)
 
 
+def default_kinds(dt: float | None) -> list[str]:
+    """The families compared when none are named: :data:`DEFAULT_KINDS`, and
+    :data:`RATE_KINDS` when the sample time ``dt`` is known."""
+    return list(DEFAULT_KINDS) + (list(RATE_KINDS) if dt is not None else [])
+
+
 def parameter_count(model: HysteresisModel) -> int:
     """Identified parameters of a model (the linear and nonlinear ones its fit determines)."""
+    if model.kind == "hammerstein":  # the static part, the poles, the numerator at unit gain
+        return (parameter_count(model.static) + model.a.size - 1
+                + np.trim_zeros(model.b, "f").size - 1)
     own = getattr(model, "n_parameters", None)
     if isinstance(own, int):
         return own
@@ -221,7 +247,9 @@ def compare(kinds, u, y, *, dt: float | None = None, validate=None, split: float
     ----------
     kinds : sequence of str
         Model kinds that :func:`hystctl.identify.fit` fits (``pi``, ``gpi``, ``preisach``,
-        ``bouc_wen``, ``mpim``, ``rdpi``); default :data:`DEFAULT_KINDS` when empty.
+        ``bouc_wen``, ``mpim``, ``rdpi``, ...) and ``hammerstein`` (a static kind with linear
+        dynamics after it; options ``static``, default ``pi``, ``dynamics``, default
+        ``auto``, and ``nk``); default :func:`default_kinds` when empty.
     u, y : array_like, shape (n,)
         Input and measured output (training data, or the whole record with ``split``).
     dt : float, optional
@@ -261,8 +289,8 @@ def compare(kinds, u, y, *, dt: float | None = None, validate=None, split: float
     from hystctl.identify.fitting import fit
     from hystctl.registry import MODELS
 
-    kinds = list(kinds) or list(DEFAULT_KINDS)
-    valid = MODELS.kinds("fit")
+    kinds = list(kinds or []) or default_kinds(dt)
+    valid = MODELS.kinds("fit") + list(COMPOSITE_KINDS)
     for k in kinds:
         if k not in valid:
             raise InputError(f"--models: unknown or unfittable kind {k!r}; valid: "
@@ -293,11 +321,17 @@ def compare(kinds, u, y, *, dt: float | None = None, validate=None, split: float
         family_opts = {key: kw.pop(key) for key in list(kw) if key not in FIT_KEYS}
         if n_operators is not None and kind in ("pi", "mpim", "rdpi", "gpi"):
             kw.setdefault("n_operators", n_operators)
-        if family_opts and kind not in FITTERS:
+        if family_opts and kind not in FITTERS and kind not in COMPOSITE_KINDS:
             raise InputError(f"options: {kind} takes no option {sorted(family_opts)[0]!r}")
         try:
-            res = fit(kind, u_tr, y_tr, dt=dt, seed=seed, options=family_opts or None,
-                      **kw, **common)
+            if kind == "hammerstein":
+                res, refused = _fit_hammerstein(u_tr, y_tr, dt, family_opts, kw, common)
+                if refused:
+                    out.append(Candidate(kind, "failed", note=refused))
+                    continue
+            else:
+                res = fit(kind, u_tr, y_tr, dt=dt, seed=seed, options=family_opts or None,
+                          **kw, **common)
             y_hat, _ = res.model_.predict(u_run, dt=dt)
             held = errors(y_sc, y_hat[start:])
         except HystctlError as exc:
@@ -320,3 +354,54 @@ def compare(kinds, u, y, *, dt: float | None = None, validate=None, split: float
     t = (np.arange(u_run.size) * dt if dt is not None else np.arange(u_run.size, dtype=float))
     return Comparison(good + failed, desc, int(u_tr.size), int(n_scored), u_run[start:],
                       y_sc, t[start:], "s" if dt is not None else "sample")
+
+
+def _fit_hammerstein(u, y, dt, opts: dict, kw: dict, common: dict):
+    """The ``hammerstein`` candidate: a static kind (default ``pi``) and its dynamics.
+
+    ``dynamics: auto`` (the default) chooses the order on the last part of the *training*
+    data (:func:`hystctl.identify.hammerstein.select_dynamics`), never on the held-out data
+    that rank the families. Returns ``(FitResult, "")``, or ``(None, reason)`` when no
+    dynamics predicted better than the static model (the static kind is in the ranking
+    already) or the dynamic model fits worse than its static part.
+    """
+    from hystctl.identify.fitting import fit
+    from hystctl.identify.hammerstein import (check_not_worse, fit_hammerstein, order_text,
+                                              parse_dynamics, select_dynamics)
+    from hystctl.identify.thresholds import uniform_thresholds
+
+    bad = sorted(set(opts) - set(HAMMERSTEIN_OPTIONS))
+    if bad:
+        raise InputError(f"options: hammerstein takes no option {bad[0]!r}; valid: "
+                         f"{', '.join(HAMMERSTEIN_OPTIONS)}")
+    if dt is None:
+        raise InputError("hammerstein: the dynamics need the sample time; give --sample-rate HZ "
+                         "or --time COLUMN")
+    static = str(opts.get("static", "pi"))
+    if static not in ("pi", "mpim", "rdpi"):
+        raise InputError(f"options: hammerstein.static: {static!r}; valid: pi, mpim, rdpi")
+    nk = opts.get("nk", 1)
+    if isinstance(nk, bool) or not isinstance(nk, int) or nk < 0:
+        raise InputError(f"options: hammerstein.nk: the delay must be an integer >= 0 samples, "
+                         f"got {nk!r}")
+    order = parse_dynamics(str(opts.get("dynamics", "auto")))
+    thr = kw.get("thresholds")
+    if thr is None:
+        thr = uniform_thresholds(static, u, kw.get("n_operators") or
+                                 {"mpim": 5, "pi": 7, "rdpi": 7}[static])
+    base = fit(static, u, y, thresholds=thr, dt=dt, **common)
+    how = ""
+    if order == ("auto",):
+        sel = select_dynamics(static, u, y, dt=dt, thresholds=thr, nk=nk)
+        if sel.chosen is None:
+            return None, (f"no dynamics order predicted the last part of the training data "
+                          f"better than the static {static} ({sel.criterion}); the static "
+                          f"{static} is the one to rank")
+        order, how = sel.chosen, f" (auto: {sel.criterion})"
+    res = fit_hammerstein(static, u, y, order, dt=dt, thresholds=thr, nk=nk, **common)
+    try:
+        check_not_worse(res, base.rms_pct, base.max_pct)
+    except HystctlError as exc:
+        return None, exc.message
+    res.notes = f"{static} + {order_text(order)}{how}; {res.notes}"
+    return res, ""
