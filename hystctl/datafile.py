@@ -43,6 +43,13 @@ name; a field of a MATLAB struct is ``name.field`` (``rec.u``; HDF5 groups likew
 selected variable must be a real numeric vector: shape ``(n,)``, ``(n, 1)`` or ``(1, n)`` as
 MATLAB shows it.
 
+*dSPACE ControlDesk captures* (a ``.mat`` struct with ``X`` the time axis and ``Y(i)`` with
+``Name`` and ``Data``, :mod:`hystctl.dspace`): a signal is chosen by its block name with
+control characters dropped (``Pdrag``), its full block path, or its position ``Y(3)``
+(1-based, as in MATLAB); ``VAR.`` in front picks one of several captures. The table gets
+``t`` from ``X`` (else ``Capture.SamplingPeriod``) unless ``sample_rate=`` is given; a
+choice that matches no signal, or several, lists the capture's signals.
+
 Time
 ----
 ``time=`` selects a column (strictly increasing; ``time_unit=`` ``"s"``, ``"ms"``, ``"us"``,
@@ -538,7 +545,14 @@ def _flatten(prefix: str, value, out: dict) -> None:
 
 
 def _read_mat(path: Path, src: str) -> dict[str, np.ndarray]:
+    return _read_mat_captures(path, src)[0]
+
+
+def _read_mat_captures(path: Path, src: str) -> tuple[dict, dict]:
+    """The flattened variables of a ``.mat`` file and its dSPACE captures (:mod:`.dspace`)."""
     import scipy.io
+
+    from hystctl.dspace import find_captures
 
     if not path.exists():
         raise DataError(f"{src}: no such file")
@@ -547,14 +561,35 @@ def _read_mat(path: Path, src: str) -> dict[str, np.ndarray]:
     try:
         data = scipy.io.loadmat(str(path), simplify_cells=True)
     except NotImplementedError:  # MATLAB v7.3: an HDF5 file behind a 512-byte header
-        return _read_hdf5(path, src)
+        return _read_hdf5(path, src), {}
     except OSError as exc:
         raise _open_error(exc, src, "a .mat file") from None
     except Exception as exc:  # scipy raises ValueError, MatReadError, TypeError ...
         raise DataError(f"{src}: cannot read as a MATLAB .mat file: {exc}") from None
     out: dict[str, np.ndarray] = {}
     _flatten("", data, out)
-    return out
+    return out, find_captures(data)
+
+
+# -- dSPACE ControlDesk captures (hystctl.dspace) ------------------------------------------------
+def _capture_of(caps: dict, sel, src: str, what: str):
+    """``(capture, selector within it)``: the one capture, or the one its prefix names."""
+    if isinstance(sel, str):
+        var, dot, rest = sel.partition(".")
+        if dot and var in caps and rest:
+            return caps[var], rest
+    if len(caps) == 1:
+        return next(iter(caps.values())), sel
+    raise DataError(f"{src}: {what} {sel!r}: the file holds {len(caps)} dSPACE captures "
+                    f"({', '.join(sorted(caps))}); prefix the signal with one, e.g. "
+                    f"{sorted(caps)[0]}.Y(1)")
+
+
+def _is_capture_time(caps: dict, sel) -> bool:
+    if not (caps and isinstance(sel, str)):
+        return False
+    var, dot, rest = sel.partition(".")
+    return sel.strip() == "X" or (dot and var in caps and rest.strip() == "X")
 
 
 class _H5Var:
@@ -785,15 +820,28 @@ def read_table(
     row_line = None  # text tables: sample index -> line, for the time message
     attrs: dict = {}
     suffix = path.suffix.lower()
+    caps: dict = {}
+    capture_time = None  # (capture, raster) whose X gives t
     if suffix in MAT_SUFFIXES + HDF5_SUFFIXES + NPZ_SUFFIXES:
         if suffix in MAT_SUFFIXES:
-            data = _read_mat(path, src)
+            data, caps = _read_mat_captures(path, src)
         elif suffix in HDF5_SUFFIXES:
             data = _read_hdf5(path, src)
         else:
             data = _read_npz(path, src)
         for name, sel, what in wanted:
             key = name or str(sel)
+            if name == "t" and _is_capture_time(caps, sel):
+                capture_time = (_capture_of(caps, sel, src, what)[0], None)
+                continue
+            if caps and not (isinstance(sel, str) and sel in data):
+                cap, inner = _capture_of(caps, sel, src, what)
+                out[key], spath, raster = cap.column(inner, src, what)
+                where[key] = f"signal {spath!r}"
+                names_of[key] = spath.split("/")[-2] if spath.count("/") >= 1 else spath
+                if capture_time is None or capture_time[1] is None:
+                    capture_time = (capture_time[0] if capture_time else cap, raster)
+                continue
             out[key] = _var_column(data, sel, src, what)
             where[key] = f"variable {sel!r}"
             names_of[key] = str(sel)
@@ -823,6 +871,14 @@ def read_table(
     n = next(iter(out.values())).size if out else 0
     if n < min_samples:
         raise DataError(f"{src}: {n} sample(s); at least {min_samples} are needed")
+    if capture_time is not None and sample_rate is None and (time is not None or "t" not in out):
+        # a capture carries its time axis: X of the chosen signals' raster (s)
+        t, how = capture_time[0].time(capture_time[1] or 1, n, src)
+        out = {"t": t, **out}
+        where["t"] = how
+        names_of["t"] = how
+        time = time if time is not None else "X"
+        time_unit = "s"
     d = None
     if "t" in out and time is not None:
         if time_unit != "s":

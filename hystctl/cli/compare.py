@@ -120,7 +120,6 @@ def compare(
     compare.csv/.md/.tex, loops.png/.pdf and models/KIND.yaml.
     """
     from hystctl.datafile import read_table
-
     from hystctl.identify.compare import DEFAULT_KINDS, RATE_KINDS
 
     kinds = _kinds(models) if models is not None else []  # empty: the defaults, by dt

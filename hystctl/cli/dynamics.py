@@ -67,8 +67,13 @@ def hammerstein_rows(text: str, *, kind: str, static, rows: list, block: dict, u
         own identification data worse than the static model (never written).
     """
     from hystctl.identify import predict
-    from hystctl.identify.hammerstein import (check_not_worse, fit_hammerstein, order_text,
-                                              parse_dynamics, select_dynamics)
+    from hystctl.identify.hammerstein import (
+        check_not_worse,
+        fit_hammerstein,
+        order_text,
+        parse_dynamics,
+        select_dynamics,
+    )
 
     if dt is None:
         raise InputError("--dynamics: the dynamics need the sample time; give --time COLUMN "

@@ -366,8 +366,13 @@ def _fit_hammerstein(u, y, dt, opts: dict, kw: dict, common: dict):
     already) or the dynamic model fits worse than its static part.
     """
     from hystctl.identify.fitting import fit
-    from hystctl.identify.hammerstein import (check_not_worse, fit_hammerstein, order_text,
-                                              parse_dynamics, select_dynamics)
+    from hystctl.identify.hammerstein import (
+        check_not_worse,
+        fit_hammerstein,
+        order_text,
+        parse_dynamics,
+        select_dynamics,
+    )
     from hystctl.identify.thresholds import uniform_thresholds
 
     bad = sorted(set(opts) - set(HAMMERSTEIN_OPTIONS))

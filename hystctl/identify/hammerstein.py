@@ -209,7 +209,8 @@ def fit_hammerstein(kind: str, u, y, dynamics, *, dt: float, thresholds=None,
     starts = [_bai_start(phi, y, na, nb, nk, sl, text),
               _static_start(phi, y, na, nb, nk, sl)]
     best = None
-    for name, (a0, b0, th0, _) in zip(("over-parametrized LS", "the static fit"), starts):
+    for name, (a0, b0, th0, _) in zip(("over-parametrized LS", "the static fit"), starts,
+                                      strict=True):
         if a0 is None:
             continue
         cand = _alternate(phi, y, a0, b0, th0, na, nb, nk, sl, oe, rest)
