@@ -278,6 +278,9 @@ MODELS.add("preisach", "hystctl.models.preisach:PreisachModel",
            "discrete Preisach: relay hysterons on a triangular grid, NNLS weights", "fit")
 MODELS.add("bouc_wen", "hystctl.models.bouc_wen:BoucWenModel",
            "Bouc-Wen, rate-independent normalized form (or the classical one)", "fit")
+MODELS.add("lugre", "hystctl.models.lugre:LuGreModel",
+           "LuGre friction (Dahl with fs = fc, sigma1 = 0): displacement -> force, rate "
+           "dependent", "fit")
 MODELS.add("inverse", "hystctl.inverse.model:InverseModel",
            "the inverse of another model (numerical or analytic)")
 MODELS.add("coupling", "hystctl.models.network:CouplingNetwork",

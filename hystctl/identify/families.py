@@ -11,6 +11,7 @@ kind          fitter                                            options
                                                                 ``input_range``,
                                                                 ``smoothness``, ``transition``
 ``bouc_wen``  :func:`hystctl.identify.bouc_wen.fit_bouc_wen`    ``n``, ``substeps``, ``form``
+``lugre``     :func:`hystctl.identify.lugre.fit_lugre`          ``dahl``
 ============  ================================================  ==============================
 
 Each fitter lives in its own module, imported when its kind is first fitted.
@@ -30,6 +31,7 @@ FITTERS: dict[str, str] = {
     "gpi": "hystctl.identify.gpi:fit_gpi",
     "preisach": "hystctl.identify.preisach:fit_preisach",
     "bouc_wen": "hystctl.identify.bouc_wen:fit_bouc_wen",
+    "lugre": "hystctl.identify.lugre:fit_lugre",
 }
 
 
@@ -54,8 +56,7 @@ def fit_family(kind: str, u, y, *, thresholds=None, n_operators=None, method="ls
                          f"given state), it does not estimate it ({initial_state!r}); use a "
                          "warm-up instead")
     if rate_tau not in (0, 0.0, None):
-        raise InputError(f"rate_tau: the {kind} family is rate independent; it takes no rate "
-                         "filter")
+        raise InputError(f"rate_tau: the {kind} family takes no rate filter")
     if free_first:
         raise InputError(f"free_first: the {kind} family has no free thresholds")
     opts = dict(options or {})
@@ -72,6 +73,9 @@ def fit_family(kind: str, u, y, *, thresholds=None, n_operators=None, method="ls
     elif kind == "gpi":
         kw.update(thresholds=thresholds, n_operators=n_operators, constraint=constraint)
     elif kind == "bouc_wen":
+        kw.update(thresholds=thresholds, n_operators=n_operators, constraint=constraint,
+                  n_starts=n_starts, max_iter=max_iter, seed=seed, dt=dt)
+    elif kind == "lugre":
         kw.update(thresholds=thresholds, n_operators=n_operators, constraint=constraint,
                   n_starts=n_starts, max_iter=max_iter, seed=seed, dt=dt)
     else:

@@ -125,6 +125,10 @@ def check_invertible(model: HysteresisModel, input_range=None, *, rates=None) ->
         # linear dynamics of unit gain after the hysteresis: invertible with it (preview)
         check_invertible(model.static, input_range, rates=rates)
         return
+    if model.kind == "lugre":
+        raise NotInvertibleError(
+            "lugre: a friction model maps displacement to force and has no inverse here; "
+            "friction is compensated by adding the model's predicted force to the command")
     if isinstance(model, PIModel):
         check_pi_weights(model.thresholds, model.weights, what="pi")
     elif isinstance(model, RDPIModel):
