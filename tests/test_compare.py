@@ -16,6 +16,7 @@ from typer.testing import CliRunner
 from hystctl.cli import app
 from hystctl.errors import InputError
 from hystctl.identify import compare
+from hystctl.identify.compare import default_kinds
 from hystctl.modelfile import load_model
 from hystctl.models import BoucWenModel, GPIModel, PreisachModel
 from hystctl.plants import HysteresisTwin
@@ -52,8 +53,12 @@ def test_the_twins_own_family_ranks_first(kind):
     c = compare([], u, y, dt=DT, split=0.5)
     table = c.to_pandas()
     assert c.best.kind == kind, table.to_string()
-    assert table["family"].tolist()[0] == kind and table["rank"].tolist() == [1, 2, 3, 4]
-    assert list(table["heldout_rms_pct"]) == sorted(table["heldout_rms_pct"])
+    # with the sample time known, the defaults also rank rdpi and pi + dynamics (hammerstein)
+    assert set(table["family"]) == set(default_kinds(DT))
+    ok = table[table["status"] == "ok"]
+    assert table["family"].tolist()[0] == kind
+    assert ok["rank"].tolist() == list(range(1, len(ok) + 1))
+    assert list(ok["heldout_rms_pct"]) == sorted(ok["heldout_rms_pct"])
     # the twin's own family predicts held-out data near the sensor noise (0.05 % of the
     # stroke; the default grid or thresholds are not the twin's, which adds a little); the
     # others leave a model error several times larger
@@ -101,7 +106,10 @@ def test_a_failed_family_is_reported_with_keep_going():
     ({"split": 1.5}, "--split"),
     ({"split": 0.5, "warmup": 1.0}, "needs the sample time"),
     ({"split": 0.5, "warmup": 100.0, "dt": DT}, "leaves 0 held-out"),
-    ({"split": 0.5, "kinds": ["pi", "hammerstein"]}, "unknown or unfittable kind"),
+    ({"split": 0.5, "kinds": ["pi", "inverse"]}, "unknown or unfittable kind"),
+    ({"split": 0.5, "kinds": ["pi", "hammerstein"]}, "dynamics need the sample time"),
+    ({"split": 0.5, "dt": DT, "kinds": ["hammerstein"],
+      "options": {"hammerstein": {"order": 2}}}, "hammerstein takes no option 'order'"),
     ({"split": 0.5, "kinds": ["pi", "pi"]}, "named twice"),
     ({"split": 0.5, "options": {"gpi": {"smoothness": 1.0}}}, "does not take smoothness"),
 ])
@@ -171,7 +179,8 @@ def test_figure_draws_the_comparison(csvs):
     (["--split", "0.5", "--levels", "500"], ["n_levels: 500 levels are too fine", "<= n_levels"]),
     (["--split", "0.5", "--models", "pi,gpi", "--levels", "8"], ["--levels", "not among"]),
     (["--split", "0.5", "--set", "gpi.degree"], ["--set", "KIND.OPTION=VALUE"]),
-    (["--split", "0.5", "--models", "pi,hammerstein"], ["--models", "hammerstein"]),
+    (["--split", "0.5", "--models", "pi,inverse"], ["--models", "inverse"]),
+    (["--split", "0.5", "--models", "pi,hammerstein"], ["hammerstein", "sample time"]),
     (["--split", "0.5", "--warmup", "3"], ["--warmup", "sample time"]),
 ])
 def test_cli_bad_input_writes_nothing(csvs, tmp_path, args, needles):
