@@ -466,7 +466,10 @@ def _refine(phi, y, a, b, theta, na, nb, nk, oe, rest):
 
     p0 = np.concatenate([np.arctanh(_a_to_refl(a)), b[nk:]])
     r0 = resid(p0)
-    sol = least_squares(resid, p0, method="lm", x_scale="jac", max_nfev=10 * p0.size)
+    # converged tightly (not stopped on a small evaluation cap): a point reached by the
+    # path of the iterations would move with the rounding of the machine
+    sol = least_squares(resid, p0, method="lm", x_scale="jac", max_nfev=200 * p0.size,
+                        ftol=1e-12, xtol=1e-12, gtol=1e-12)
     best = inner(sol.x)
     if not float(best[3] @ best[3]) < float(r0 @ r0):
         return a, b, theta, "output-error refinement did not lower the error (kept the first)"
