@@ -131,14 +131,17 @@ def import_response(run_folder: str | Path, data: str | Path, *, output: str | i
         raise InputError(f"--min-correlation: must be in (0, 1], got {min_correlation!r}")
     if max_lag is not None and not (math.isfinite(max_lag) and max_lag >= 0):
         raise InputError(f"--max-lag: must be a duration >= 0 s, got {max_lag!r}")
-    if time is None and sample_rate is None:
-        raise InputError("--time/--sample-rate: the record's sample time is needed to match "
-                         f"it with the run's; give --time COLUMN or --sample-rate HZ for {data}")
+    no_time = ("--time/--sample-rate: the record's sample time is needed to match it with the "
+               f"run's; give --time COLUMN or --sample-rate HZ for {data}")
+    if time is None and sample_rate is None and data.suffix.lower() != ".mat":
+        raise InputError(no_time)  # (a dSPACE capture in a .mat carries its time axis)
     cmd = run_command(run_folder)
     cols = {"y": output} if input is None else {"y": output, "u": input}
     labels = {"y": "--output", "u": "--input", "t": "--time"}
     rec = read_recording(data, cols, time=time, sample_rate=sample_rate, time_unit=time_unit,
                          decimal=decimal, delimiter=delimiter, encoding=encoding, labels=labels)
+    if rec.dt is None:
+        raise InputError(no_time)
     src = str(data)
     m = _points_per_sample(cmd.dt, rec.dt, src, "--time" if time is not None else
                            "--sample-rate")

@@ -142,3 +142,41 @@ def test_a_specs_recording_reads_the_capture(files):
     csv = read_recording(files / "same.csv", {"u": "u", "y": "y"}, time="t")
     np.testing.assert_array_equal(rec.columns["u"], csv.columns["u"])
     assert rec.dt == csv.dt
+
+
+def test_import_reads_a_capture_as_the_csv(tmp_path):
+    """``hystctl import``: a response captured by ControlDesk scores as the same CSV (the
+    slowest test here: ``import`` needs a tracked run to import into)."""
+    import json
+
+    from hystctl.plants import DEATwin
+
+    spec = ("experiment: ff-export\nplant: {kind: dea_twin}\nseed: 5\ndt: 0.001\n"
+            "model: {kind: mpim, direction: inverse, thresholds: [0.0, 0.1, 0.2, 0.4, 0.9], "
+            "weights: [-0.7243, -0.1067, -0.1150, -0.0415, -0.0435], "
+            "poly: [-0.2657, 2.1901, 0.0012]}\ncontroller: {kind: feedforward}\n"
+            "reference: {kind: sine, units: normalized, amplitude: 0.4, offset: 0.5, "
+            "frequency: 1.0}\ncycles: 2\n")
+    (tmp_path / "ff.yaml").write_text(spec)
+    run = CliRunner()
+    res = run.invoke(app, ["track", str(tmp_path / "ff.yaml"), "--out", str(tmp_path / "out"),
+                           "--jobs", "1", "--quiet", "--export", "csv"])
+    assert res.exit_code == 0, res.output
+    folder = tmp_path / "out" / "000"
+    u = pd.read_csv(folder / "waveform.csv")["u"].to_numpy()
+    y, _ = DEATwin().respond(u, 0.001, seed=json.loads((folder / "meta.json").read_text())
+                             ["seed"])
+    lag = 4
+    t = (np.arange(u.size + lag) - lag) * 0.001
+    ym = np.concatenate([np.zeros(lag), y])
+    pd.DataFrame({"time": t, "disp": ym}).to_csv(tmp_path / "rec.csv", index=False)
+    scipy.io.savemat(tmp_path / "rec.mat",
+                     {"capture": _capture(t, [ym], names=['"Model Root"/"Sen\nsor"/"Out1"'])})
+    scores = {}
+    for name, extra in (("csv", ["--data", str(tmp_path / "rec.csv"), "--output", "disp",
+                                 "--time", "time"]),
+                        ("mat", ["--data", str(tmp_path / "rec.mat"), "--output", "Sensor"])):
+        res = run.invoke(app, ["import", str(folder), *extra, "--out", str(tmp_path / name)])
+        assert res.exit_code == 0, res.output
+        scores[name] = json.loads((tmp_path / name / "000" / "meta.json").read_text())["score"]
+    assert scores["mat"] == scores["csv"]
