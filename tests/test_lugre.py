@@ -149,3 +149,38 @@ def test_friction_damper_fitted_on_harmonic_tests_predicts_an_irregular_record()
     assert best.kind == "lugre"
     others = [c.held["rms_pct"] for c in cmp.candidates if c.kind != "lugre"]
     assert best.held["rms_pct"] < 0.5 * min(others)
+
+
+def test_cli_identify_predict_and_compare_a_friction_record(tmp_path):
+    import pandas as pd
+    from typer.testing import CliRunner
+
+    from hystctl.cli import app
+    from hystctl.modelfile import load_model
+
+    x = np.concatenate([_harmonic(3000, (0.5,), (2.5,)), _harmonic(3000, (2.0,), (0.8,))])
+    y, _ = LuGreModel(**PLANTED).predict(x, dt=DT)
+    pd.DataFrame({"t": np.arange(x.size) * DT, "x": x, "F": y}).to_csv(tmp_path / "d.csv",
+                                                                       index=False)
+    base = ["--data", str(tmp_path / "d.csv"), "--input", "x", "--output", "F"]
+    run = CliRunner()
+    res = run.invoke(app, ["identify", *base, "--time", "t", "--model", "lugre", "--out",
+                           str(tmp_path / "f.yaml")])
+    assert res.exit_code == 0, res.output
+    m = load_model(tmp_path / "f.yaml")
+    assert m.kind == "lugre" and m.fc == pytest.approx(PLANTED["fc"], rel=1e-4)
+    res = run.invoke(app, ["identify", *base, "--model", "lugre", "--out",
+                           str(tmp_path / "g.yaml")])
+    assert res.exit_code == 2 and "sample time" in res.output
+    # held out: an irregular record (a split would train on the 0.5 Hz test alone, one speed
+    # profile, on which the Stribeck and viscous terms are confounded: measured 2.5 % held
+    # out for LuGre against 2.3 % for Bouc-Wen)
+    xq = _quake(4000)
+    pd.DataFrame({"t": np.arange(xq.size) * DT, "x": xq,
+                  "F": LuGreModel(**PLANTED).predict(xq, dt=DT)[0]}).to_csv(
+        tmp_path / "q.csv", index=False)
+    res = run.invoke(app, ["compare", *base, "--time", "t", "--validate", str(tmp_path / "q.csv"),
+                           "--models", "lugre,bouc_wen,pi"], env={"COLUMNS": "200"})
+    assert res.exit_code == 0, res.output
+    assert "best by held-out rms error: lugre" in res.output
+    assert "no inverse: lugre: a friction model" in " ".join(res.output.split())

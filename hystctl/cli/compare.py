@@ -170,7 +170,7 @@ def compare(
         if c.status != "ok":
             t.add_row("", c.kind, "", "failed", "", "", "", "", "")
             continue
-        t.add_row(str(c.rank), c.kind, str(c.n_parameters), _pct(c.held["rms_pct"]),
+        t.add_row(str(c.rank), c.label, str(c.n_parameters), _pct(c.held["rms_pct"]),
                   _pct(c.held["max_pct"]), _pct(c.fit.rms_pct), _pct(c.fit.max_pct),
                   f"{c.fit.seconds:.2g}", "yes" if c.invertible else "no")
     t.caption = escape(f"% of the measured output's peak-to-peak range; {result.held_out}; "
@@ -178,7 +178,7 @@ def compare(
     t.caption_justify = "left"
     con.print(t)
     best = result.best
-    con.print(f"best by held-out rms error: {best.kind} ({best.held['rms_pct']:.4g} %)")
+    con.print(f"best by held-out rms error: {best.label} ({best.held['rms_pct']:.4g} %)")
     for c in result.candidates:
         if c.status != "ok":
             con.print(escape(f"{c.kind}: failed: {c.note}"))

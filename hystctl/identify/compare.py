@@ -109,6 +109,17 @@ class Candidate:
         """The identified model (None when the fit failed)."""
         return None if self.fit is None else self.fit.model_
 
+    @property
+    def label(self) -> str:
+        """The kind, with the static part and the order for ``hammerstein``:
+        ``"hammerstein (pi + arx:1,1)"``."""
+        m = self.model_
+        if self.kind != "hammerstein" or m is None:
+            return self.kind
+        nb = np.trim_zeros(m.b, "f").size
+        order = f"arx:{m.a.size - 1},{nb}" if m.dynamics == "arx" else f"fir:{nb}"
+        return f"hammerstein ({m.static.kind} + {order})"
+
 
 @dataclass
 class Comparison:
