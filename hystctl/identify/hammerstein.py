@@ -8,25 +8,34 @@ With the thresholds fixed the hysteresis output is linear in its parameters,
 
 bilinear in the dynamics ``(a, b)`` and the hysteresis ``theta``. Two stages:
 
-1. **a start, then alternating rounds**: first the over-parametrized least squares of Bai
+1. **two starts, then alternating rounds**: the over-parametrized least squares of Bai
    (Automatica 34(3), 1998): the products ``b_j theta_l`` of (HM-2) as free coefficients, one
    linear problem, split by the rank-1 SVD (exact on noise-free data of a model of the
-   class). Then rounds of: ``theta`` by least squares on the *output* error (linear for given
-   dynamics: the columns of ``Phi`` filtered by ``B/A``); the dynamics by Steiglitz-McBride
-   (IEEE TAC 10(4), 1965: the ARX problem on the signals prefiltered by ``1/A`` of the previous
-   round, whose fixed point is the output error's); after each the scale is moved into
-   ``theta`` so that ``B(1)/A(1) = 1``. The rounds stop when the output error stops falling.
+   class; skipped when that regressor is rank deficient); and the static least squares with
+   the dynamics a pure delay. From each, rounds of: ``theta`` by least squares on the
+   *output* error (linear for given dynamics: the columns of ``Phi`` filtered by ``B/A``);
+   the dynamics by Steiglitz-McBride (IEEE TAC 10(4), 1965: the ARX problem on the signals
+   prefiltered by ``1/A`` of the previous round, whose fixed point is the output error's),
+   its poles reflected into the unit circle (:func:`polystab`) and, for FIR dynamics, its
+   taps smoothed by a ridge chosen by GCV (:func:`ridge_gcv`); after each the scale is moved
+   into ``theta`` so that ``B(1)/A(1) = 1``. The best round of the better start is kept: the
+   fit never ends worse than the delayed static model.
 2. **separable least squares on the output error** (Golub & Pereyra, variable projection):
    ``min over (a, b) of min over theta || y - G_ab[Phi] theta ||``, the inner problem linear
    (the columns of ``Phi`` filtered by ``B/A`` with :func:`scipy.signal.lfilter`), the outer
-   one over the few dynamics coefficients by :func:`scipy.optimize.least_squares`, from the
-   first stage's solution, which Steiglitz-McBride approaches but need not reach exactly.
-   Kept only when it lowers the output error.
+   one over the dynamics by :func:`scipy.optimize.least_squares` with the poles parametrized
+   by their reflection coefficients (stable for every value). Kept only when it lowers the
+   output error.
+
+The output error is fitted over the samples it is scored on, from the model's initial state
+(``"zero"``, or ``"input"``: the filter at rest at the first ``w``). :func:`select_dynamics`
+chooses the order on held-out samples (``--dynamics auto``); :func:`check_not_worse` refuses a
+dynamic model that fits worse than its static part.
 
 Orders: ``("arx", na, nb)`` (``na`` poles, ``nb`` numerator coefficients after the delay
 ``nk``) or ``("fir", nb)``. An order the data cannot support -- more coefficients than a tenth
-of the samples, or a regressor of lower rank than its columns (an input that does not excite
-that many dynamics, or poles that cancel zeros) -- is refused with one message.
+of the samples, or an ARX regressor of lower rank than its columns (an input that does not
+excite that many dynamics, or poles that cancel zeros) -- is refused with one message.
 """
 
 from __future__ import annotations
