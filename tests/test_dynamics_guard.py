@@ -153,3 +153,18 @@ def test_compare_ranks_hammerstein_and_rdpi_beside_the_static_families(rec):
     assert held["hammerstein"] < held["pi"]
     ham = next(c for c in cmp.candidates if c.kind == "hammerstein")
     assert "auto" in ham.note and ham.n_parameters > 8
+
+
+@pytest.mark.parametrize("kind", ["pi", "mpim", "rdpi"])
+@pytest.mark.parametrize("init", ["zero", "input"])
+def test_the_fit_scores_what_the_model_file_predicts(kind, init):
+    """The fit's errors are those of the model run from its initial state convention."""
+    from hystctl.identify.hammerstein import fit_hammerstein
+    from hystctl.identify.result import errors
+
+    d = _recording(20, 0.2, 1)
+    u, y = d["u"].to_numpy() / (100.0 if kind == "mpim" else 1.0), d["y"].to_numpy()
+    res = fit_hammerstein(kind, u, y, "arx:1,1", dt=DT, initial_state=init, warmup=10)
+    y_hat, _ = res.model_.predict(u, dt=DT, state=init)
+    assert errors(y[10:], y_hat[10:])["rms_pct"] == pytest.approx(res.rms_pct, rel=1e-12)
+    assert np.all(np.abs(np.roots(res.model_.a)) < 1.0)

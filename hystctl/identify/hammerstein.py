@@ -160,7 +160,7 @@ def fit_hammerstein(kind: str, u, y, dynamics, *, dt: float, thresholds=None,
     -------
     FitResult
         ``model_`` a :class:`~hystctl.models.hammerstein.HammersteinModel`; the errors are the
-        *simulated* output's (output error, from the zero state), % of ``ptp(y)``.
+        *simulated* output's (output error, from ``initial_state``), % of ``ptp(y)``.
 
     Raises
     ------
