@@ -88,7 +88,7 @@ def test_good_spec_loads(tmp_path):
          r"reference\.kind: unknown kind 'square'; valid kinds: sine, staircase, sweep"),
         ("  kind: mpim", "  kind: hammerstein", "kind: hammerstein",
          r"model\.kind: unknown kind 'hammerstein'; valid kinds: file, identify, identify_crpi, "
-         r"bouc_wen, gpi, mpim, pi, preisach, rdpi"),
+         r"bouc_wen, gpi, lugre, mpim, pi, preisach, rdpi"),
         # wrong types
         ("dt: 0.001", "dt: fast", "dt:", r"dt: .*number"),
         ("cycles: 2", "cycles: two", "cycles:", r"cycles: .*integer"),
@@ -274,8 +274,8 @@ def test_identification_excitation_is_checked(tmp_path):
     msg = bad(tmp_path, text)
     assert "dt: 0.001 s resolves the 60 Hz excitation with 16.7 samples per period" in msg
     msg = bad(tmp_path, base.replace("kind: mpim, thresholds", "kind: hammerstein, thresholds"))
-    assert ("model.fit.kind: unknown kind 'hammerstein'; valid kinds: bouc_wen, gpi, mpim, pi, "
-            "preisach, rdpi") in msg
+    assert ("model.fit.kind: unknown kind 'hammerstein'; valid kinds: bouc_wen, gpi, lugre, mpim, "
+            "pi, preisach, rdpi") in msg
 
 
 def test_inline_model_keys_checked_with_lines(tmp_path):
