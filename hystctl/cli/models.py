@@ -529,7 +529,7 @@ def identify(
         str | None,
         typer.Option("--dynamics", help="Also fit linear dynamics after the hysteresis "
                      "(Hammerstein): arx:NA,NB, fir:NB (e.g. arx:3,3) or auto (the order, or "
-                     "none, that predicts --validate best, else the last 30 %% of --data); the "
+                     "none, that predicts --validate best, else the last 30 % of --data); the "
                      "Hammerstein model is written, and both models' errors printed; one that "
                      "fits worse than the static model is refused."),
     ] = None,

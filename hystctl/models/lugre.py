@@ -49,7 +49,7 @@ from typing import Any, ClassVar, Literal
 
 import numpy as np
 from numba import njit
-from pydantic import BaseModel, ConfigDict
+from pydantic import BaseModel, ConfigDict, Field
 
 from hystctl.errors import InputError
 from hystctl.models.base import HysteresisModel, Signal, SignalSchema
@@ -134,13 +134,16 @@ class LuGreSchema(BaseModel):
     direction: Literal["forward", "inverse"] = "forward"
     input: SignalSchema = SignalSchema(name="x")
     output: SignalSchema = SignalSchema(name="F")
-    sigma0: float
-    fc: float
-    fs: float | None = None
-    vs: float = 1.0
-    sigma1: float = 0.0
-    sigma2: float = 0.0
-    bias: float = 0.0
+    sigma0: float = Field(description="bristle stiffness (output units per input unit)")
+    fc: float = Field(description="Coulomb force (output units)")
+    fs: float | None = Field(default=None, description="static force (output units; default "
+                             "fc: no Stribeck effect)")
+    vs: float = Field(default=1.0, description="Stribeck velocity (input units / s)")
+    sigma1: float = Field(default=0.0, description="micro-damping (output units s / input "
+                          "unit)")
+    sigma2: float = Field(default=0.0, description="viscous coefficient (output units s / "
+                          "input unit)")
+    bias: float = Field(default=0.0, description="output offset (output units)")
     notes: str = ""
     fit: dict[str, Any] | None = None
 
