@@ -337,6 +337,9 @@ MODELS.add("bouc_wen", "hystctl.models.bouc_wen:BoucWenModel",
            "Bouc-Wen, rate-independent normalized form (or the classical one)", "fit")
 MODELS.add("bouc_wen_oscillator", "hystctl.models.bouc_wen_oscillator:BoucWenOscillator",
            "Bouc-Wen hysteresis inside a mass-spring-damper (benchmark or piezo form)", "fit")
+MODELS.add("lugre", "hystctl.models.lugre:LuGreModel",
+           "LuGre friction (Dahl with fs = fc, sigma1 = 0): displacement -> force, rate "
+           "dependent", "fit")
 MODELS.add("inverse", "hystctl.inverse.model:InverseModel",
            "the inverse of another model (numerical or analytic)")
 MODELS.add("coupling", "hystctl.models.network:CouplingNetwork",

@@ -58,8 +58,10 @@ def compare(
         str, typer.Option("--output", help="Output column (name, index, variable).")
     ],
     models: Annotated[
-        str, typer.Option("--models", help="Families to compare, comma separated.")
-    ] = "pi,gpi,preisach,bouc_wen",
+        str | None, typer.Option("--models", help="Families to compare, comma separated "
+                                 "(default pi,gpi,preisach,bouc_wen, and rdpi,hammerstein "
+                                 "when the sample time is known).")
+    ] = None,
     validate: Annotated[
         Path | None,
         typer.Option("--validate", help="Held-out recording (same columns).", exists=True,
@@ -118,8 +120,10 @@ def compare(
     compare.csv/.md/.tex, loops.png/.pdf and models/KIND.yaml.
     """
     from hystctl.datafile import read_table
+    from hystctl.identify.compare import DEFAULT_KINDS, RATE_KINDS
 
-    kinds = _kinds(models)
+    kinds = _kinds(models) if models is not None else []  # empty: the defaults, by dt
+    named = kinds or [*DEFAULT_KINDS, *RATE_KINDS]
     if out is not None:
         from hystctl.report.compare import check_compare_out
 
@@ -128,7 +132,7 @@ def compare(
     for kind, key, value in (("preisach", "n_levels", levels), ("gpi", "degree", degree),
                              ("bouc_wen", "max_iter", max_iter)):
         if value is not None:
-            if kind not in kinds:
+            if kind not in named:
                 opt = {"n_levels": "--levels", "degree": "--degree", "max_iter": "--max-iter"}
                 raise InputError(f"{opt[key]}: applies to {kind}, which is not among --models")
             options.setdefault(kind, {}).setdefault(key, value)
@@ -166,7 +170,7 @@ def compare(
         if c.status != "ok":
             t.add_row("", c.kind, "", "failed", "", "", "", "", "")
             continue
-        t.add_row(str(c.rank), c.kind, str(c.n_parameters), _pct(c.held["rms_pct"]),
+        t.add_row(str(c.rank), c.label, str(c.n_parameters), _pct(c.held["rms_pct"]),
                   _pct(c.held["max_pct"]), _pct(c.fit.rms_pct), _pct(c.fit.max_pct),
                   f"{c.fit.seconds:.2g}", "yes" if c.invertible else "no")
     t.caption = escape(f"% of the measured output's peak-to-peak range; {result.held_out}; "
@@ -174,7 +178,7 @@ def compare(
     t.caption_justify = "left"
     con.print(t)
     best = result.best
-    con.print(f"best by held-out rms error: {best.kind} ({best.held['rms_pct']:.4g} %)")
+    con.print(f"best by held-out rms error: {best.label} ({best.held['rms_pct']:.4g} %)")
     for c in result.candidates:
         if c.status != "ok":
             con.print(escape(f"{c.kind}: failed: {c.note}"))

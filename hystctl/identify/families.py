@@ -14,6 +14,7 @@ kind          fitter                                            options
 ``bouc_wen_oscillator``  :func:`~hystctl.identify.bouc_wen_oscillator.fit_bouc_wen_oscillator`
               ``form``, ``substeps``, ``interpolation``, ``output_filter``, ``beta``, ``m``,
               ``fix_nu``, ``short``, ``start`` (output error; needs ``dt``)
+``lugre``     :func:`hystctl.identify.lugre.fit_lugre`          ``dahl``
 ============  ================================================  ==============================
 
 Each fitter lives in its own module, imported when its kind is first fitted.
@@ -34,6 +35,7 @@ FITTERS: dict[str, str] = {
     "preisach": "hystctl.identify.preisach:fit_preisach",
     "bouc_wen": "hystctl.identify.bouc_wen:fit_bouc_wen",
     "bouc_wen_oscillator": "hystctl.identify.bouc_wen_oscillator:fit_bouc_wen_oscillator",
+    "lugre": "hystctl.identify.lugre:fit_lugre",
 }
 
 
@@ -58,8 +60,7 @@ def fit_family(kind: str, u, y, *, thresholds=None, n_operators=None, method="ls
                          f"given state), it does not estimate it ({initial_state!r}); use a "
                          "warm-up instead")
     if rate_tau not in (0, 0.0, None):
-        raise InputError(f"rate_tau: the {kind} family is rate independent; it takes no rate "
-                         "filter")
+        raise InputError(f"rate_tau: the {kind} family takes no rate filter")
     if free_first:
         raise InputError(f"free_first: the {kind} family has no free thresholds")
     opts = dict(options or {})
@@ -82,6 +83,9 @@ def fit_family(kind: str, u, y, *, thresholds=None, n_operators=None, method="ls
         kw.update(thresholds=thresholds, n_operators=n_operators, constraint=constraint,
                   n_starts=n_starts, max_iter=None if max_iter == 1000 else max_iter,
                   seed=seed, dt=dt)
+    elif kind == "lugre":
+        kw.update(thresholds=thresholds, n_operators=n_operators, constraint=constraint,
+                  n_starts=n_starts, max_iter=max_iter, seed=seed, dt=dt)
     else:
         raise InputError(f"kind: {kind!r} is not a family of {', '.join(FITTERS)}")
     clash = sorted(set(opts) & set(kw))
