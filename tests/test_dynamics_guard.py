@@ -20,12 +20,19 @@ DT = 1e-4
 
 
 def _recording(f, seconds, seed, cut=0.1):
-    """The twin at 10 kHz driven 5..95 V at ``f`` Hz; the capture starts ``cut`` s into it."""
+    """The twin at 10 kHz driven 5..95 V at ``f`` Hz; the capture starts ``cut`` s into it.
+
+    A stage whose static hysteresis a PI model can represent (the twin's ``table2_pi`` mode:
+    Table 2's PI) behind an amplifier rolling off at 150 Hz (1.1 ms of lag), with the twin's
+    mode and sensor noise: its error is the dynamics a Hammerstein model must capture. (The
+    default twin's Preisach density and 406 Hz amplifier leave a static PI a 3 % error that
+    no linear dynamics removes.)
+    """
     from hystctl.plants.piezo_twin import PiezoTwin
 
     t = np.arange(int(round((seconds + cut) / DT))) * DT
     u = 50 + 45 * np.sin(2 * np.pi * f * t)
-    y, _ = PiezoTwin().respond(u, DT, seed=seed)
+    y, _ = PiezoTwin(hysteresis="table2_pi", amp_hz=150.0).respond(u, DT, seed=seed)
     k = int(round(cut / DT))
     monitor = u + 0.05 * np.random.default_rng(100 + seed).standard_normal(u.size)
     return pd.DataFrame({"t": t[k:] - t[k], "u": monitor[k:], "y": y[k:, 0]})
