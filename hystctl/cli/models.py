@@ -370,6 +370,13 @@ def _load_kinds() -> tuple[str, ...]:
     return tuple(MODELS.kinds("load"))
 
 
+class Regularize(StrEnum):
+    """How a one-recording crpi fit is regularized (hystctl.identify.crpi)."""
+
+    gcv = "gcv"
+    none = "none"
+
+
 class DecimalSep(StrEnum):
     """Decimal separator of a text table."""
 
@@ -441,6 +448,91 @@ InitialStateOpt = Annotated[
 ]
 
 
+# -- several recordings -----------------------------------------------------------------------
+def _held_recordings(paths, cols, opts, kind, needs_dt, warmups, init):
+    """``[(Recording, frame)]`` of the held-out files (each with its own warm-up, s)."""
+    from hystctl.identify.recordings import Recording
+
+    out = []
+    for path, warmup in zip(paths, warmups or [None] * len(paths), strict=True):
+        vdf = _read_io(path, cols, opts, min_samples=2)
+        vdt = _dt(vdf, kind, needs_dt, path)
+        v_warm = _warmup_samples(vdf, warmup, path)
+        out.append((Recording(vdf["u"].to_numpy(), vdf["y"].to_numpy(), vdt, v_warm, init,
+                              str(path)), vdf))
+    return out
+
+
+def _held_out_rows(model, vrecs, init) -> tuple[dict, list]:
+    """The ``fit.validation`` block and the table rows of the held-out recordings.
+
+    One file keeps the block of one (``file``, ``first_scored``, errors); several give the
+    errors per file under ``recordings`` and over all of them together beside.
+    """
+    from hystctl.identify.recordings import score_recordings
+
+    per, overall = score_recordings(model, [r for r, _ in vrecs])
+    rows = [(f"held out ({e['name']})", e["n"], e, _where(vdf, e["first_scored"], len(vdf) - 1))
+            for e, (_, vdf) in zip(per, vrecs, strict=True)]
+    one = {k: v for k, v in per[0].items() if k != "name"}
+    if len(per) == 1:
+        return {"file": per[0]["name"], "initial_state": init, **one}, rows
+    rows.append(("held out (all files)", overall["n"], overall, ""))
+    return {"initial_state": init, "recordings": [
+        {"file": e["name"], **{k: v for k, v in e.items() if k != "name"}} for e in per],
+        **overall}, rows
+
+
+def _identify_many(con, kind, datas, validates, cols, out, *, opts, thresholds, operators,
+                   constraint, direction, warmup, initial_state, units, refused):
+    """``identify --data A --data B ...``: one model over several recordings
+    (:func:`hystctl.identify.recordings.fit_recordings`)."""
+    from hystctl.identify.recordings import KINDS, Recording, fit_recordings
+    from hystctl.modelfile import model_class
+    from hystctl.models import Signal
+
+    if refused:
+        raise InputError(f"{', '.join(refused)}: a fit over several recordings (--data given "
+                         f"{len(datas)} times) is a least-squares fit from each recording's "
+                         "own state; hold data out with --validate FILE (repeatable)")
+    if kind not in KINDS:
+        raise InputError(f"--data: several recordings are fitted for --model "
+                         f"{', '.join(KINDS)}; --model {kind} is fitted from one recording")
+    needs_dt = model_class(kind).needs_dt
+    data_warm, val_warm = warmup
+    recs, frames = [], []
+    for path, w in zip(datas, data_warm or [None] * len(datas), strict=True):
+        df = _read_io(path, cols, opts, min_samples=10)
+        dt = _dt(df, kind, needs_dt, path)
+        recs.append(Recording(df["u"].to_numpy(), df["y"].to_numpy(), dt,
+                              _warmup_samples(df, w, path), initial_state, str(path)))
+        frames.append(df)
+    vrecs = _held_recordings(validates, cols, opts, kind, needs_dt, val_warm, initial_state)
+    names = frames[0].attrs["names"]
+    result = fit_recordings(kind, recs, thresholds=thresholds, n_operators=operators,
+                            constraint=constraint, direction=direction,
+                            input=Signal(names["u"], units[0]),
+                            output=Signal(names["y"], units[1]))
+    block = result.to_dict()
+    block["data"] = {"files": [str(p) for p in datas], "input": cols["u"],
+                     "output": cols["y"], **opts.record()}
+    if data_warm:
+        block["data"]["warmup_s"] = [float(w) for w in data_warm]
+    rows = [(f"identification ({e['name']})", e["n"], e,
+             _where(df, e["first_scored"], len(df) - 1))
+            for e, df in zip(result.recordings, frames, strict=True)]
+    rows.append(("identification (all files)", result.n_samples, result, ""))
+    if vrecs:
+        block["validation"], held_rows = _held_out_rows(result.model_, vrecs, initial_state)
+        rows.extend(held_rows)
+    _save_and_show(con, result, out, block, rows)
+    con.print(f"one {kind} model over {len(recs)} recordings, each run from its own initial "
+              f"state ({initial_state}) after its own warm-up ("
+              + ", ".join(f"{r.warmup} samples" for r in recs)
+              + "); their scored samples stacked into one least-squares problem")
+    con.print(f"wrote {out}")
+
+
 # -- identify ---------------------------------------------------------------------------------
 @app.command()
 @handle_errors
@@ -453,8 +545,11 @@ def identify(
         ),
     ] = None,
     data: Annotated[
-        Path | None,
-        typer.Option("--data", help="Data file: CSV/TSV (with or without header) or MATLAB .mat.",
+        list[Path] | None,
+        typer.Option("--data", help="Data file: CSV/TSV (with or without header) or MATLAB .mat. "
+                     "Repeat for one model over several recordings (pi, mpim, rdpi), each run "
+                     "from its own initial state and warm-up; with --load-data: the "
+                     "voltage-only recording of crpi.",
                      exists=True, dir_okay=False),
     ] = None,
     input_col: Annotated[
@@ -502,16 +597,40 @@ def identify(
     output_unit: Annotated[str, typer.Option("--output-unit", help="Unit of the output.")] = "",
     seed: Annotated[int, typer.Option("--seed", help="Seed of the multistart method.")] = 0,
     validate: Annotated[
+        list[Path] | None,
+        typer.Option("--validate", help="Held-out data file (same columns) to report errors on "
+                     "(repeatable: errors per file and over all).", exists=True, dir_okay=False),
+    ] = None,
+    load_data: Annotated[
         Path | None,
-        typer.Option("--validate", help="Held-out data file (same columns) to report errors on.",
+        typer.Option("--load-data", help="crpi, the paper's procedure: a load-only recording "
+                     "(u at rest) that identifies H2; --data is then the voltage-only recording "
+                     "(H1) and --coupled-data the recording of both (lambda).",
                      exists=True, dir_okay=False),
     ] = None,
+    coupled_data: Annotated[
+        Path | None,
+        typer.Option("--coupled-data", help="crpi with --load-data: the recording of voltage "
+                     "and load together; the coupling network is trained on what H1 + H2 leave "
+                     "of it.", exists=True, dir_okay=False),
+    ] = None,
+    regularize: Annotated[
+        Regularize, typer.Option("--regularize", help="crpi from one recording: gcv (default: "
+                                 "ridge towards the voltage-only fit, chosen by generalized "
+                                 "cross-validation; confounded load directions dropped) or "
+                                 "none (plain least squares, as before).")
+    ] = Regularize.gcv,
     split: Annotated[
         float | None,
         typer.Option("--split", help="Train on this first fraction of the record (by time) and "
                      "report the errors on the rest, e.g. 0.5."),
     ] = None,
-    warmup: Warmup = None,
+    warmup: Annotated[
+        list[float] | None,
+        typer.Option("--warmup", help="Seconds at the start the model runs over but that are "
+                     "neither fitted nor scored (the operators' memory settles). Once: every "
+                     "file; or once per file, in the order --data..., --validate...."),
+    ] = None,
     initial_state: InitialStateOpt = InitialState.zero,
     decimal: Decimal = DecimalSep.auto,
     delimiter: Delimiter = FieldSep.auto,
@@ -548,9 +667,11 @@ def identify(
     """
     con = console()
     if spec is not None:
-        given = [name for name, v in [("--data", data), ("--input", input_col),
+        given = [name for name, v in [("--data", data or None), ("--input", input_col),
                                       ("--output", output_col), ("--model", model),
-                                      ("--validate", validate)] if v is not None]
+                                      ("--validate", validate or None),
+                                      ("--load-data", load_data),
+                                      ("--coupled-data", coupled_data)] if v is not None]
         if given:
             raise InputError(
                 f"SPEC and {', '.join(given)}: give either a spec file or --data/--input/"
@@ -582,6 +703,17 @@ def identify(
                   "samples: fit.json, region.scored)")
         return
 
+    datas = list(data or [])
+    validates = list(validate or [])
+    data = datas[0] if datas else None
+    warmups = list(warmup or [])
+    if len(warmups) > 1 and len(warmups) != len(datas) + len(validates):
+        raise InputError(f"--warmup: given {len(warmups)} times; give it once (every file) or "
+                         f"once per file ({len(datas)} --data and {len(validates)} --validate, "
+                         "in that order)")
+    data_warm = warmups[:len(datas)] if len(warmups) > 1 else warmups * len(datas)
+    val_warm = warmups[len(datas):] if len(warmups) > 1 else warmups * len(validates)
+    warmup = data_warm[0] if data_warm else None
     missing = [name for name, v in [("--data", data), ("--input", input_col),
                                     ("--output", output_col), ("--model", model),
                                     ("--out", out)] if v is None]
@@ -592,8 +724,23 @@ def identify(
         )
     assert data is not None and out is not None and model is not None  # for type checkers
     assert input_col is not None and output_col is not None
-    _check_out(out, inputs={"--data": data, "--validate": validate}, force=force)
+    named = {f"--data {p}" if len(datas) > 1 else "--data": p for p in datas}
+    named.update({f"--validate {p}" if len(validates) > 1 else "--validate": p
+                  for p in validates})
+    named.update({"--load-data": load_data, "--coupled-data": coupled_data})
+    _check_out(out, inputs=named, force=force)
     two = model.value in _load_kinds()
+    if (load_data is None) != (coupled_data is None):
+        raise InputError("--load-data and --coupled-data: the paper's procedure takes both (H1 "
+                         "from --data, H2 from --load-data, lambda from --coupled-data); give "
+                         "both or neither")
+    if load_data is not None and model.value != "crpi":
+        raise InputError(f"--load-data/--coupled-data: the paper's separate-experiment "
+                         f"procedure identifies --model crpi, not {model.value}")
+    if len(datas) > 1 and (two or load_data is not None):
+        raise InputError(f"--data: --model {model.value} is fitted from one recording (or, "
+                         "with --load-data and --coupled-data, from one recording of each "
+                         "kind); give --data once")
     if two and load_col is None:
         raise InputError(f"--load: --model {model.value} is a model of voltage and load; give "
                          "--load COLUMN (the load in N)")
@@ -606,9 +753,10 @@ def identify(
         _identify_two_inputs(
             con, model.value, data, input_col, load_col, output_col, out,
             thresholds=thresholds, load_thresholds=load_thresholds, operators=operators,
-            hidden=hidden, training=training.value, seed=seed, validate=validate,
+            hidden=hidden, training=training.value, seed=seed, validates=validates,
             split=split, method=method, constraint=constraint, direction=direction,
-            warmup=warmup, initial_state=initial_state,
+            warmup=warmup, initial_state=initial_state, regularize=regularize.value,
+            load_data=load_data, coupled_data=coupled_data,
             units=(input_unit, output_unit),
             opts=_ReadOptions(sample_rate=sample_rate, time=time, decimal=decimal.value,
                               delimiter=delimiter.value, encoding=encoding,
@@ -647,16 +795,26 @@ def identify(
     opts = _ReadOptions(sample_rate=sample_rate, time=time, decimal=decimal.value,
                         delimiter=delimiter.value, encoding=encoding,
                         time_unit=time_unit.value, start=start, stop=stop)
+    signals = (input_unit, output_unit)
+    if len(datas) > 1:
+        _identify_many(con, kind, datas, validates, cols, out, opts=opts, thresholds=thr,
+                       operators=operators, constraint=constraint.value,
+                       direction=direction.value, warmup=(data_warm, val_warm),
+                       initial_state=initial_state.value, units=signals,
+                       refused=[name for name, bad in (
+                           ("--split", split is not None), ("--dynamics", dynamics is not None),
+                           ("--method", method is not Method.lsq)) if bad])
+        return
     df = _read_io(data, cols, opts, min_samples=10)
     dt = _dt(df, kind, needs_dt, data)
     names = df.attrs["names"]
     n_warm = _warmup_samples(df, warmup, data)
     cut = _split_index(df, split, n_warm, data)
     vdf = None
-    if validate is not None:
-        vdf = _read_io(validate, cols, opts, min_samples=2)
-        vdt = _dt(vdf, kind, needs_dt, validate)
-        v_warm = _warmup_samples(vdf, warmup, validate)
+    vrecs = _held_recordings(validates, cols, opts, kind, needs_dt, val_warm,
+                             initial_state.value)
+    if len(validates) == 1:  # the Hammerstein rows below take the one held-out file
+        vdf, vdt, v_warm = vrecs[0][1], vrecs[0][0].dt, vrecs[0][0].warmup
 
 
     from hystctl.errors import InputError as _InputError
@@ -694,14 +852,10 @@ def identify(
         block["split"] = {"fraction": float(split), "first": int(cut),
                           **({"t_first": float(df["t"].iloc[cut])} if "t" in df else {}), **h}
         rows.append(("held out (split)", h["n"], h, _where(df, cut, len(u_all) - 1)))
-    if vdf is not None:
-        init = initial_state.value
-        vp = predict(result.model_, vdf["u"].to_numpy(), vdf["y"].to_numpy(), dt=vdt,
-                     warmup=v_warm, initial_state=init)
-        h = {**{k: float(v) for k, v in vp.errors.items()}, "n": int(vp.n_scored)}
-        block["validation"] = {"file": str(validate), "first_scored": int(v_warm),
-                               "initial_state": init, **h}
-        rows.append((f"held out ({validate})", h["n"], h, _where(vdf, v_warm, len(vdf) - 1)))
+    if vrecs:
+        block["validation"], held_rows = _held_out_rows(result.model_, vrecs,
+                                                        initial_state.value)
+        rows.extend(held_rows)
 
     if dynamics is not None:  # a Hammerstein model beside the static one (issue 12)
         from hystctl.cli.dynamics import hammerstein_rows
@@ -726,8 +880,9 @@ def identify(
 
 
 def _identify_two_inputs(con, kind, data, input_col, load_col, output_col, out, *, thresholds,
-                         load_thresholds, operators, hidden, training, seed, validate, split,
-                         method, constraint, direction, warmup, initial_state, units, opts):
+                         load_thresholds, operators, hidden, training, seed, validates, split,
+                         method, constraint, direction, warmup, initial_state, units, opts,
+                         regularize="gcv", load_data=None, coupled_data=None):
     """``identify --model crpi|coupling --load COL`` (:mod:`hystctl.identify.crpi`)."""
     import numpy as np
 
@@ -742,56 +897,117 @@ def _identify_two_inputs(con, kind, data, input_col, load_col, output_col, out, 
     if kind == "coupling" and (thresholds or load_thresholds or operators):
         raise InputError("--thresholds/--load-thresholds/--operators: the coupling network "
                          "has no operators; use --hidden")
-    from hystctl.identify import fit_coupling, fit_crpi
+    if load_data is not None and split is not None:
+        raise InputError("--split: the paper's procedure (--load-data, --coupled-data) fits "
+                         "three whole recordings; hold data out with --validate FILE")
+    from hystctl.identify import fit, fit_coupling, fit_crpi
+    from hystctl.identify.crpi import fit_crpi_separate
     from hystctl.models import Signal
+    from hystctl.sampling import format_dts, same_dt
 
     cols = {"u": input_col, "F": load_col, "y": output_col}
-    df = _read_io(data, cols, opts, min_samples=10)
-    dt = _dt(df, kind, kind == "crpi", data)
+    thr = _parse_thresholds(thresholds) if thresholds else None
+    lthr = _parse_thresholds(load_thresholds) if load_thresholds else None
+    in_unit, out_unit = units
+    if load_data is not None:
+        vdf0 = _read_io(data, {"u": input_col, "y": output_col}, opts, min_samples=10)
+        ldf = _read_io(load_data, {"F": load_col, "y": output_col}, opts, min_samples=10)
+        df = _read_io(coupled_data, cols, opts, min_samples=10)
+        dt = _dt(df, kind, True, coupled_data)
+        for path, frame in ((data, vdf0), (load_data, ldf)):
+            other = _dt(frame, kind, True, path)
+            if not same_dt(other, dt):
+                a, b = format_dts(other, dt)
+                raise InputError(f"--sample-rate/--time: {path} is sampled every {a} s, "
+                                 f"{coupled_data} every {b} s; the rate-dependent parts take "
+                                 "one sample time")
+        cut = None
+    else:
+        df = _read_io(data, cols, opts, min_samples=10)
+        dt = _dt(df, kind, kind == "crpi", data)
+        cut = _split_index(df, split, 0, data)
     names = df.attrs["names"]
-    cut = _split_index(df, split, 0, data)
     u_all, f_all, y_all = (df[c].to_numpy() for c in ("u", "F", "y"))
     sl = slice(None, cut)
-    in_unit, out_unit = units
     sig_u = Signal(names["u"], in_unit or "V")
     sig_f = Signal(names["F"], "N")
     sig_y = Signal(names["y"], out_unit)
-    if kind == "crpi":
-        result = fit_crpi(u_all[sl], f_all[sl], y_all[sl], dt=dt,
-                          thresholds=_parse_thresholds(thresholds) if thresholds else None,
-                          load_thresholds=(_parse_thresholds(load_thresholds)
-                                           if load_thresholds else None),
-                          n_operators=operators or 7, n_hidden=hidden, training=training,
-                          seed=seed, input=sig_u, load=sig_f, output=sig_y)
+    common = dict(thresholds=thr, load_thresholds=lthr, n_operators=operators or 7,
+                  n_hidden=hidden, training=training, seed=seed, input=sig_u, load=sig_f,
+                  output=sig_y)
+    if load_data is not None:
+        result = fit_crpi_separate((vdf0["u"].to_numpy(), vdf0["y"].to_numpy()),
+                                   (ldf["F"].to_numpy(), ldf["y"].to_numpy()),
+                                   (u_all, f_all, y_all), dt=dt, **common)
+    elif kind == "crpi":
+        result = fit_crpi(u_all[sl], f_all[sl], y_all[sl], dt=dt, regularize=regularize,
+                          **common)
     else:
         result = fit_coupling(u_all[sl], f_all[sl], y_all[sl], n_hidden=hidden,
                               training=training, seed=seed, output=sig_y)
     from hystctl.identify.result import errors
 
+    # the simplest model beside it: the voltage-only PI on the same (coupled) samples
+    baseline = None
+    if kind == "crpi":
+        baseline = fit("pi", u_all[sl], y_all[sl], input=sig_u, output=sig_y).model_
+
     def score(frame, first=0):  # the model's errors on a frame with u, F, y
         x = np.column_stack([frame["u"].to_numpy(), frame["F"].to_numpy()])
         y_hat = result.model_.predict(x, dt=dt)[0]
-        return {**errors(frame["y"].to_numpy()[first:], y_hat[first:]),
-                "n": int(len(frame) - first)}
+        e = {**errors(frame["y"].to_numpy()[first:], y_hat[first:]),
+             "n": int(len(frame) - first)}
+        if baseline is not None:
+            y_pi = baseline.predict(frame["u"].to_numpy())[0]
+            e["pi_rms_pct"] = errors(frame["y"].to_numpy()[first:], y_pi[first:])["rms_pct"]
+        return e
 
     block = result.to_dict()
-    block["data"] = {"file": str(data), "input": input_col, "load": load_col,
-                     "output": output_col, **opts.record()}
-    rows = [("identification", result.n_samples, result,
-             _where(df, 0, (cut or len(df)) - 1))]
+    if load_data is not None:
+        block["data"] = {"file": str(coupled_data), "voltage_only": str(data),
+                         "load_only": str(load_data), "input": input_col, "load": load_col,
+                         "output": output_col, **opts.record()}
+        rows = [(e["name"], e["n"], e, "") for e in result.recordings]
+    else:
+        block["data"] = {"file": str(data), "input": input_col, "load": load_col,
+                         "output": output_col, **opts.record()}
+        rows = [("identification", result.n_samples, result,
+                 _where(df, 0, (cut or len(df)) - 1))]
+    held = []
     if cut is not None:
         h = score(df, cut)
         block["split"] = {"fraction": float(split), "first": int(cut), **h}
         rows.append(("held out (split)", h["n"], h, _where(df, cut, len(df) - 1)))
-    if validate is not None:
-        vdf = _read_io(validate, cols, opts, min_samples=2)
-        _dt(vdf, kind, kind == "crpi", validate)
+        held.append(("the split", h))
+    vblocks = []
+    for path in validates:
+        vdf = _read_io(path, cols, opts, min_samples=2)
+        _dt(vdf, kind, kind == "crpi", path)
         h = score(vdf)
-        block["validation"] = {"file": str(validate), **h}
-        rows.append((f"held out ({validate})", h["n"], h, _where(vdf, 0, len(vdf) - 1)))
+        vblocks.append({"file": str(path), **h})
+        rows.append((f"held out ({path})", h["n"], h, _where(vdf, 0, len(vdf) - 1)))
+        held.append((str(path), h))
+    if vblocks:
+        block["validation"] = vblocks[0] if len(vblocks) == 1 else {"recordings": vblocks}
+    warnings = list(result.warnings)
+    for where, h in held:  # never worse than the simplest model, silently
+        if "pi_rms_pct" in h and h["rms_pct"] > h["pi_rms_pct"]:
+            warnings.append(f"held out ({where}): the crpi model's rms error {h['rms_pct']:.4g} "
+                            f"% is worse than the voltage-only PI's {h['pi_rms_pct']:.4g} % "
+                            "(fitted on the same samples); prefer the PI for this data")
+    if warnings:
+        block["warnings"] = warnings
     _save_and_show(con, result, out, block, rows)
-    con.print(f"scored: {rows[0][3]}; inputs {names['u']} and {names['F']} (load); initial "
-              "state zero (the papers')")
+    from rich.markup import escape
+
+    for w in warnings:
+        con.print(escape(f"warning: {w}"), style="bold yellow")
+    if load_data is not None:
+        con.print(f"H1 from {data}, H2 from {load_data}, lambda from {coupled_data} (the "
+                  "paper's procedure); initial state zero (the papers')")
+    else:
+        con.print(f"scored: {rows[0][3]}; inputs {names['u']} and {names['F']} (load); initial "
+                  "state zero (the papers')")
     con.print(f"wrote {out}")
 
 

@@ -25,15 +25,20 @@ import time
 import numpy as np
 
 from hystctl.errors import InputError
-from hystctl.identify.linear import solve
+from hystctl.identify.confounding import block_report, separable_directions
+from hystctl.identify.linear import scaled_cond, solve
 from hystctl.identify.network import train_network
 from hystctl.identify.regressors import design
 from hystctl.identify.result import FitResult, errors
+from hystctl.identify.ridge import ridge_gcv
 from hystctl.identify.thresholds import uniform_thresholds
 from hystctl.models import CRPIModel, PIModel, RDPIModel, Signal
 from hystctl.operators import check_thresholds
 
-__all__ = ["fit_crpi", "fit_coupling"]
+__all__ = ["fit_crpi", "fit_crpi_separate", "fit_coupling", "REGULARIZE"]
+
+#: how a one-recording fit is regularized (:func:`fit_crpi`)
+REGULARIZE = ("gcv", "none")
 
 
 def _column(x, name: str) -> np.ndarray:
@@ -46,11 +51,50 @@ def _column(x, name: str) -> np.ndarray:
     return v
 
 
+def _diagnostics(h1: str, d1, A1: np.ndarray, A2: np.ndarray, u: np.ndarray,
+                 F: np.ndarray) -> tuple[dict, list[str], bool]:
+    """What one recording of ``u`` and ``F`` determines (:mod:`~.confounding`).
+
+    Returns the ``fit.diagnostics`` block, the warnings, and whether the coupling network is
+    identifiable (the samples ``(u, F)`` do not lie on one line).
+    """
+    blocks = block_report(A1, A2, ("H1", "H2"))
+    signals = block_report(u[:, None], F[:, None], ("u", "F"))
+    diag = {"H1_H2": blocks.to_dict(),
+            "u_F_correlation": float(signals.rho[0])}
+    warnings = []
+    if blocks.confounded:
+        warnings.append(
+            f"H1 and H2 are confounded on this recording: {blocks.n_confounded} of "
+            f"{blocks.rho.size} load direction(s) of H2 are reproduced by H1 (canonical "
+            f"correlation up to {float(blocks.rho[0]):.6f} > {blocks.threshold:g}), so the "
+            "data cannot say whether the voltage or the load caused them; identify H2 from a "
+            "load-only recording (--load-data, --coupled-data) or from a recording where "
+            "u and F move independently")
+    if h1 == "rdpi":
+        m = d1.thresholds.size
+        rates = block_report(A1[:, :m], A1[:, m:2 * m], ("offsets", "rate_terms"))
+        diag["H1_rate_terms"] = rates.to_dict()
+        if rates.confounded:
+            warnings.append(
+                f"H1's rate terms k_i du/dt p_i (eq. 6) are not identifiable apart from its "
+                f"offsets on this recording (canonical correlation {float(rates.rho[0]):.6f}): "
+                "one rate profile; fit H1 over recordings at several frequencies")
+    coupling_ok = not signals.confounded
+    if not coupling_ok:
+        warnings.append(
+            f"u and F move together on this recording (correlation {float(signals.rho[0]):.6f})"
+            ": the coupling network lambda(u, F) would be fitted along one line of the (u, F) "
+            "plane and extrapolate off it; the model has no coupling term")
+    diag["coupling_identifiable"] = coupling_ok
+    return diag, warnings, coupling_ok
+
+
 def fit_crpi(u, F, y, *, dt: float, thresholds=None, load_thresholds=None, h1: str = "rdpi",
              n_operators: int = 7, n_load_operators: int = 5, n_hidden: int = 6,
              training: str = "lbfgs", seed: int = 0, max_iter: int | None = None,
              input: Signal | None = None, load: Signal | None = None,
-             output: Signal | None = None) -> FitResult:
+             output: Signal | None = None, regularize: str = "gcv") -> FitResult:
     """Identify ``H1[u] + H2[F] + lambda(u, F)`` from one recording (module docstring).
 
     Parameters
@@ -78,12 +122,22 @@ def fit_crpi(u, F, y, *, dt: float, thresholds=None, load_thresholds=None, h1: s
         The network's iterations (default :func:`~hystctl.identify.network.train_network`'s).
     input, load, output : Signal, optional
         Names and units copied into the model.
+    regularize : {"gcv", "none"}
+        ``"gcv"`` (default): the load directions of ``H2`` that ``H1`` reproduces
+        (canonical correlation above :data:`~hystctl.identify.confounding.CONFOUNDED`) are
+        left out, and the rest is a ridge fit towards the voltage-only fit (``H1`` alone,
+        ``H2 = 0``) with the ridge chosen by generalized cross-validation
+        (:func:`~hystctl.identify.ridge.ridge_gcv`); no coupling network when ``u`` and
+        ``F`` move together. ``"none"``: one plain least-squares fit of ``H1 + H2`` and the
+        network on its residual, whatever the data.
 
     Returns
     -------
     FitResult
         ``model_`` a :class:`~hystctl.models.CRPIModel`; errors of the whole model on ``y``;
-        ``notes`` gives the network's training summary.
+        ``notes`` gives the network's training summary; ``diagnostics`` the confounding
+        report (:mod:`hystctl.identify.confounding`); ``warnings`` what the data could not
+        determine.
     """
     t0 = time.perf_counter()
     u = _column(u, "--input")
@@ -94,43 +148,176 @@ def fit_crpi(u, F, y, *, dt: float, thresholds=None, load_thresholds=None, h1: s
                          f"{u.size}, {F.size}, {y.size}")
     if h1 not in ("rdpi", "pi"):
         raise InputError(f"crpi: h1 must be 'rdpi' or 'pi', got {h1!r}")
+    if regularize not in REGULARIZE:
+        raise InputError(f"crpi: regularize must be one of {', '.join(REGULARIZE)}, got "
+                         f"{regularize!r}")
     r1 = (check_thresholds(thresholds, name="--thresholds") if thresholds is not None
           else uniform_thresholds(h1, u, n_operators))
     r2 = (check_thresholds(load_thresholds, name="--load-thresholds")
           if load_thresholds is not None else uniform_thresholds("rdpi", F, n_load_operators))
     d1 = design(h1, u, r1, dt=dt)
     d2 = design("rdpi", F, r2, dt=dt)
-    # one constant column: the bias of H1 + H2 (kept in H1)
-    A = np.hstack([d1.A[:, :-1], d2.A[:, :-1], np.ones((u.size, 1))])
-    names = [f"H1 {c}" for c in d1.names[:-1]] + [f"H2 {c}" for c in d2.names[:-1]] + ["1"]
-    x, cond = solve(A, y, names=names)
+    A1, A2 = d1.A[:, :-1], d2.A[:, :-1]
+    diag, warnings, coupling_ok = _diagnostics(h1, d1, A1, A2, u, F)
+    how = []
+    if regularize == "none":
+        # one constant column: the bias of H1 + H2 (kept in H1)
+        A = np.hstack([A1, A2, np.ones((u.size, 1))])
+        names = [f"H1 {c}" for c in d1.names[:-1]] + [f"H2 {c}" for c in d2.names[:-1]] + ["1"]
+        x, cond = solve(A, y, names=names)
+        x1, x2, bias = x[:A1.shape[1]], x[A1.shape[1]:-1], float(x[-1])
+        coupling_ok = True
+        how.append("H1 + H2 by one plain least-squares fit (no regularization)")
+    else:
+        # the prior: the voltage-only fit (H1 alone, H2 = 0), the simplest model
+        x10, _ = solve(d1.A, y, names=d1.names)
+        W, rho = separable_directions(A1, A2)
+        A = np.hstack([A1, A2 @ W])
+        x, bias, info = ridge_gcv(A, y, np.concatenate([x10[:-1], np.zeros(W.shape[1])]))
+        x1, x2 = x[:A1.shape[1]], W @ x[A1.shape[1]:]
+        cond = scaled_cond(np.hstack([A, np.ones((u.size, 1))]))
+        diag["ridge"] = {"prior": "voltage-only fit (H1 alone, H2 = 0)",
+                         "lambda_rel": info["lambda"], "effective_parameters": info["dof"],
+                         "damped_directions": info["damped"],
+                         "H2_directions_kept": int(W.shape[1]),
+                         "H2_directions_dropped": int(A2.shape[1] - W.shape[1])}
+        how.append(f"H1 + H2 by ridge towards the voltage-only fit, lambda = "
+                   f"{info['lambda']:.3g} s_1^2 by GCV ({info['dof']:.3g} effective "
+                   f"parameters); H2 on {W.shape[1]} of {A2.shape[1]} load directions (the "
+                   "others confounded with H1)")
     m1, m2 = r1.size, r2.size
     n1 = m1 if h1 == "pi" else 2 * m1
-    bias = float(x[-1])
     u_sig = input or Signal("u", "V")
     f_sig = load or Signal("F", "N")
     y_sig = output or Signal("y", "")
     if h1 == "pi":
-        part1 = PIModel(thresholds=r1, weights=x[:m1], bias=bias, input=u_sig, output=y_sig)
+        part1 = PIModel(thresholds=r1, weights=x1[:m1], bias=bias, input=u_sig, output=y_sig)
     else:
-        part1 = RDPIModel(thresholds=r1, weights=x[:m1], slopes=x[m1:n1], bias=bias,
+        part1 = RDPIModel(thresholds=r1, weights=x1[:m1], slopes=x1[m1:n1], bias=bias,
                           input=u_sig, output=y_sig)
-    part2 = RDPIModel(thresholds=r2, weights=x[n1:n1 + m2], slopes=x[n1 + m2:n1 + 2 * m2],
+    part2 = RDPIModel(thresholds=r2, weights=x2[:m2], slopes=x2[m2:2 * m2],
                       bias=0.0, input=f_sig, output=y_sig)
     without = CRPIModel(h1=part1, h2=part2, output=y_sig)
     y12 = without.predict(np.column_stack([u, F]), dt=dt)[0]
-    net = train_network(u, F, y - y12, n_hidden=n_hidden, method=training, seed=seed,
-                        max_iter=max_iter, output=Signal("lambda", y_sig.unit))
-    model = CRPIModel(h1=part1, h2=part2, coupling=net.model_, output=y_sig,
-                      notes="piezo eq. 9 from one recording: H1 + H2 by one least-squares "
-                      "fit, lambda (eq. 8) on its residual (hystctl.identify.crpi)")
+    e12 = errors(y, y12)
+    notes = f"H1 + H2 alone: rms {e12['rms']:.4g}, max {e12['max_abs']:.4g}"
+    net = None
+    if coupling_ok:
+        net = train_network(u, F, y - y12, n_hidden=n_hidden, method=training, seed=seed,
+                            max_iter=max_iter, output=Signal("lambda", y_sig.unit))
+        notes += f"; network {net.method}: {net.iterations} iterations, rms {net.rms:.4g}"
+        how.append("lambda (eq. 8) on its residual")
+    else:
+        how.append("no coupling term (not identifiable from this recording)")
+    model = CRPIModel(h1=part1, h2=part2, coupling=None if net is None else net.model_,
+                      output=y_sig, notes="piezo eq. 9 from one recording: " + "; ".join(how)
+                      + " (hystctl.identify.crpi)")
     y_hat = model.predict(np.column_stack([u, F]), dt=dt)[0]
     e = errors(y, y_hat)
-    e12 = errors(y, y12)
-    notes = (f"H1 + H2 alone: rms {e12['rms']:.4g}, max {e12['max_abs']:.4g}; network "
-             f"{net.method}: {net.iterations} iterations, rms {net.rms:.4g}")
-    return FitResult(model_=model, method="lsq+" + net.method, cond=float(cond),
-                     n_samples=int(y.size), notes=notes, seconds=time.perf_counter() - t0, **e)
+    method = "lsq" if regularize == "none" else "ridge-gcv"
+    return FitResult(model_=model, method=method + ("+" + net.method if net else ""),
+                     cond=float(cond), n_samples=int(y.size), notes=notes,
+                     seconds=time.perf_counter() - t0, diagnostics=diag, warnings=warnings,
+                     **e)
+
+
+def fit_crpi_separate(voltage, load_only, coupled, *, dt: float, thresholds=None,
+                      load_thresholds=None, h1: str = "rdpi", n_operators: int = 7,
+                      n_load_operators: int = 5, n_hidden: int = 6, training: str = "lbfgs",
+                      seed: int = 0, max_iter: int | None = None, input: Signal | None = None,
+                      load: Signal | None = None, output: Signal | None = None) -> FitResult:
+    """The paper's procedure: ``H1``, ``H2`` and ``lambda`` from three recordings.
+
+    Parameters
+    ----------
+    voltage : (u, y)
+        A recording driven by the voltage alone (load at rest): ``H1`` (eq. 6 or 5) by least
+        squares, its bias the displacement at rest.
+    load_only : (F, y)
+        A recording driven by the load alone (voltage at rest): ``H2`` (eq. 7) by least
+        squares on ``y`` less the displacement at rest (``H1``'s output at zero voltage).
+    coupled : (u, F, y)
+        Both together: the coupling network ``lambda(u, F)`` (eq. 8) trained on
+        ``y - H1[u] - H2[F]``.
+    dt : float
+        Sample time in s of every recording.
+    Other parameters as :func:`fit_crpi`.
+
+    Returns
+    -------
+    FitResult
+        Errors of the whole model on the coupled recording; ``recordings`` the errors of
+        ``H1`` on the voltage-only and of ``H1 + H2`` on the load-only recording.
+    """
+    t0 = time.perf_counter()
+    uv, yv = (_column(x, n) for x, n in zip(voltage, ("--data input", "--data output"),
+                                           strict=True))
+    fl, yl = (_column(x, n) for x, n in zip(load_only, ("--load-data load", "--load-data output"),
+                                           strict=True))
+    uc, fc, yc = (_column(x, n) for x, n in zip(coupled, ("--coupled-data input",
+                                                         "--coupled-data load",
+                                                         "--coupled-data output"),
+                                               strict=True))
+    for what, arrs in (("--data", (uv, yv)), ("--load-data", (fl, yl)),
+                       ("--coupled-data", (uc, fc, yc))):
+        if len({a.size for a in arrs}) != 1:
+            raise InputError(f"crpi: {what}: its columns need the same length")
+    if h1 not in ("rdpi", "pi"):
+        raise InputError(f"crpi: h1 must be 'rdpi' or 'pi', got {h1!r}")
+    u_sig = input or Signal("u", "V")
+    f_sig = load or Signal("F", "N")
+    y_sig = output or Signal("y", "")
+    r1 = (check_thresholds(thresholds, name="--thresholds") if thresholds is not None
+          else uniform_thresholds(h1, uv, n_operators))
+    r2 = (check_thresholds(load_thresholds, name="--load-thresholds")
+          if load_thresholds is not None else uniform_thresholds("rdpi", fl, n_load_operators))
+    d1 = design(h1, uv, r1, dt=dt)
+    x1, c1 = solve(d1.A, yv, names=[f"H1 {c}" for c in d1.names])
+    part1 = d1.model(x1, input=u_sig, output=y_sig)
+    # H2 explains what the load adds to the displacement at rest (H1 at u = 0)
+    rest = float(part1.predict(np.zeros(1), dt=dt)[0][0])
+    d2 = design("rdpi", fl, r2, dt=dt)
+    x2, c2 = solve(d2.A[:, :-1], yl - rest, names=[f"H2 {c}" for c in d2.names[:-1]])
+    m2 = r2.size
+    part2 = RDPIModel(thresholds=r2, weights=x2[:m2], slopes=x2[m2:], bias=0.0,
+                      input=f_sig, output=y_sig)
+    without = CRPIModel(h1=part1, h2=part2, output=y_sig)
+    y12 = without.predict(np.column_stack([uc, fc]), dt=dt)[0]
+    signals = block_report(uc[:, None], fc[:, None], ("u", "F"))
+    warnings, net = [], None
+    if signals.confounded:
+        warnings.append(
+            f"u and F move together on the coupled recording (correlation "
+            f"{float(signals.rho[0]):.6f}): the coupling network lambda(u, F) would be fitted "
+            "along one line of the (u, F) plane and extrapolate off it; the model has no "
+            "coupling term (record u and F at different frequencies or phases for it)")
+    else:
+        net = train_network(uc, fc, yc - y12, n_hidden=n_hidden, method=training, seed=seed,
+                            max_iter=max_iter, output=Signal("lambda", y_sig.unit))
+    model = CRPIModel(h1=part1, h2=part2, coupling=None if net is None else net.model_,
+                      output=y_sig,
+                      notes="piezo eq. 9 by the paper's procedure: H1 from a voltage-only "
+                      "recording, H2 from a load-only one, "
+                      + ("lambda (eq. 8) on the coupled recording's residual" if net else
+                         "no coupling term (u and F move together on the coupled recording)")
+                      + " (hystctl.identify.crpi)")
+    y_hat = model.predict(np.column_stack([uc, fc]), dt=dt)[0]
+    e = errors(yc, y_hat)
+    e1 = errors(yv, part1.predict(uv, dt=dt)[0])
+    e2 = errors(yl, without.predict(np.column_stack([np.zeros_like(fl), fl]), dt=dt)[0])
+    e12 = errors(yc, y12)
+    per = [{"name": "voltage-only (H1)", "n": int(uv.size), **e1},
+           {"name": "load-only (H1 at rest + H2)", "n": int(fl.size), **e2},
+           {"name": "coupled (H1 + H2, no lambda)", "n": int(uc.size), **e12},
+           {"name": "coupled (the model)", "n": int(uc.size), **e}]
+    return FitResult(model_=model, method="lsq" + ("+" + net.method if net else ""),
+                     cond=float(max(c1, c2)), n_samples=int(yc.size),
+                     seconds=time.perf_counter() - t0,
+                     notes=(f"network {net.method}: {net.iterations} iterations, rms "
+                            f"{net.rms:.4g}" if net else "no coupling network"),
+                     recordings=per, warnings=warnings,
+                     diagnostics={"u_F_correlation_coupled": float(signals.rho[0]),
+                                  "coupling_identifiable": not signals.confounded}, **e)
 
 
 def fit_coupling(u, F, y, *, n_hidden: int = 6, training: str = "lbfgs", seed: int = 0,

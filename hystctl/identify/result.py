@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
@@ -61,6 +61,18 @@ class FitResult:
     state_ : ndarray or None
         The model's state before the first sample (pass it to ``model.predict(u,
         state=...)`` to reproduce the fit on the same record).
+    recordings : list of dict or None
+        A fit over several recordings (:func:`hystctl.identify.recordings.fit_recordings`):
+        per recording its ``name``, scored samples ``n``, ``first_scored`` and errors; the
+        errors above are then over all of them together.
+    states_ : list of ndarray or None
+        Each recording's state before its first sample (several recordings).
+    diagnostics : dict or None
+        What the data can and cannot determine (a two-input fit's confounding report,
+        :mod:`hystctl.identify.confounding`); recorded in the ``fit:`` block.
+    warnings : list of str
+        What the user must know about this fit (a confounded load, a held-out error worse
+        than the simplest model's); printed and recorded in the ``fit:`` block.
     """
 
     model_: HysteresisModel
@@ -76,6 +88,10 @@ class FitResult:
     warmup: int = 0
     initial_state: str = "zero"
     state_: np.ndarray | None = None
+    recordings: list[dict] | None = None
+    states_: list[np.ndarray] | None = None
+    diagnostics: dict | None = None
+    warnings: list[str] = field(default_factory=list)
 
     def to_dict(self) -> dict[str, Any]:
         """Plain data (floats, int, str): the ``fit:`` block of a model file."""
@@ -95,6 +111,15 @@ class FitResult:
                   "initial_state": self.initial_state})
         if self.initial_state in ("estimate", "given") and self.state_ is not None:
             d["state"] = [float(x) for x in self.state_]
+        if self.recordings is not None:
+            d["recordings"] = [dict(r) for r in self.recordings]
+            if self.initial_state in ("estimate", "given") and self.states_ is not None:
+                for r, s in zip(d["recordings"], self.states_, strict=True):
+                    r["state"] = [float(x) for x in s]
+        if self.diagnostics is not None:
+            d["diagnostics"] = self.diagnostics
+        if self.warnings:
+            d["warnings"] = list(self.warnings)
         return d
 
     def to_pandas(self):

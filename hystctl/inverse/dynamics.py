@@ -22,6 +22,7 @@ from __future__ import annotations
 import numpy as np
 
 from hystctl.errors import InputError
+from hystctl.sampling import format_dts, same_dt
 
 __all__ = ["dynamics_inverse_periodic", "hammerstein_feedforward"]
 
@@ -93,9 +94,10 @@ def hammerstein_feedforward(model, r, *, dt: float, q_hz: float | None = None,
                          f"{getattr(model, 'kind', type(model).__name__)!r}")
     if model.direction != "forward":
         raise InputError("hammerstein feedforward: the model must be forward (input -> output)")
-    if abs(float(dt) - model.dt) > 1e-9 * model.dt:
+    if not same_dt(dt, model.dt):
+        a, b = format_dts(model.dt, dt)
         raise InputError(f"hammerstein feedforward: the model's dynamics are at Ts = "
-                         f"{model.dt:g} s, the loop runs at {dt:g} s")
+                         f"{a} s, the loop runs at {b} s")
     w = dynamics_inverse_periodic(r, model.b, model.a, dt=dt, q_hz=q_hz)
     inv = invert(model.static, input_range=(float(w.min()), float(w.max())))
     v, _ = inv.predict(np.tile(w, int(periods)), dt=dt)

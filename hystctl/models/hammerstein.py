@@ -28,6 +28,7 @@ from pydantic import BaseModel, ConfigDict, Field
 
 from hystctl.errors import InputError
 from hystctl.models.base import HysteresisModel, Signal, SignalSchema
+from hystctl.sampling import DT_REL_TOL, format_dts, same_dt
 
 __all__ = ["HammersteinModel", "DYNAMICS_KINDS", "continuous_poles"]
 
@@ -152,9 +153,11 @@ class HammersteinModel(HysteresisModel):
     def _predict(self, u, dt, state):
         from scipy.signal import lfilter
 
-        if dt is not None and abs(float(dt) - self.dt) > 1e-9 * self.dt:
+        if dt is not None and not same_dt(dt, self.dt):
+            a, b = format_dts(self.dt, dt)
             raise InputError(f"hammerstein.predict: the dynamics were identified at Ts = "
-                             f"{self.dt:g} s; the data's sample time is {dt:g} s")
+                             f"{a} s; the data's sample time is {b} s (they must agree to a "
+                             f"relative {DT_REL_TOL:g})")
         m = state.size - self.n_filter_states
         w, s = self.static.predict(u, dt=self.dt, state=state[:m])
         b, a = self._ba()
