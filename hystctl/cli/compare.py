@@ -48,8 +48,9 @@ def _pct(x) -> str:
 @handle_errors
 def compare(
     data: Annotated[
-        Path, typer.Option("--data", help="Data file: CSV/TSV or MATLAB .mat (training data).",
-                           exists=True, dir_okay=False)
+        list[Path], typer.Option("--data", help="Data file: CSV/TSV or MATLAB .mat (training "
+                                 "data; repeatable: pi, mpim, rdpi fitted over all recordings, "
+                                 "each from its own state).", exists=True, dir_okay=False)
     ],
     input_col: Annotated[
         str, typer.Option("--input", help="Input column (name, index, variable).")
@@ -61,9 +62,9 @@ def compare(
         str, typer.Option("--models", help="Families to compare, comma separated.")
     ] = "pi,gpi,preisach,bouc_wen",
     validate: Annotated[
-        Path | None,
-        typer.Option("--validate", help="Held-out recording (same columns).", exists=True,
-                     dir_okay=False),
+        list[Path] | None,
+        typer.Option("--validate", help="Held-out recording (same columns; repeatable).",
+                     exists=True, dir_okay=False),
     ] = None,
     split: Annotated[
         float | None,
@@ -134,14 +135,31 @@ def compare(
             options.setdefault(kind, {}).setdefault(key, value)
     labels = {"u": "--input", "y": "--output", "t": "--time"}
     cols = {"u": input_col, "y": output_col}
-    df = read_table(data, columns=cols, sample_rate=sample_rate, time=time, min_samples=10,
-                    labels=labels)
+    datas = list(data)
+    validates = list(validate or [])
+    frames = [read_table(p, columns=cols, sample_rate=sample_rate, time=time, min_samples=10,
+                         labels=labels) for p in datas]
+    df = frames[0]
     dt = df.attrs.get("dt")
+    from hystctl.sampling import format_dts, same_dt
+
     held = None
-    if validate is not None:
-        vdf = read_table(validate, columns=cols, sample_rate=sample_rate, time=time,
-                         min_samples=2, labels=labels)
-        held = (vdf["u"].to_numpy(), vdf["y"].to_numpy())
+    vframes = [read_table(p, columns=cols, sample_rate=sample_rate, time=time, min_samples=2,
+                          labels=labels) for p in validates]
+    for p, f in zip(datas[1:] + validates, frames[1:] + vframes, strict=True):
+        other = f.attrs.get("dt")
+        if dt is not None and other is not None and not same_dt(dt, other):
+            a, b = format_dts(dt, other)
+            raise InputError(f"--data/--validate: {p} is sampled every {b} s, {datas[0]} every "
+                             f"{a} s; compare takes recordings of one sample time")
+    if len(vframes) == 1 and len(frames) == 1:
+        held = (vframes[0]["u"].to_numpy(), vframes[0]["y"].to_numpy())
+    elif vframes:
+        held = [(f["u"].to_numpy(), f["y"].to_numpy()) for f in vframes]
+    more = [(f["u"].to_numpy(), f["y"].to_numpy()) for f in frames[1:]]
+    data = datas[0] if len(datas) == 1 else ", ".join(str(p) for p in datas)
+    validate = (validates[0] if len(validates) == 1 else
+                ", ".join(str(p) for p in validates) if validates else None)
 
     from hystctl.identify.compare import compare as run_compare
     from hystctl.models import Signal
@@ -149,7 +167,7 @@ def compare(
     names = df.attrs["names"]
     result = run_compare(kinds, df["u"].to_numpy(), df["y"].to_numpy(), dt=dt, validate=held,
                          split=split, warmup=warmup, options=options, n_operators=operators,
-                         keep_going=keep_going, seed=seed,
+                         keep_going=keep_going, seed=seed, more=more or None,
                          input=Signal(names["u"], input_unit),
                          output=Signal(names["y"], output_unit))
 

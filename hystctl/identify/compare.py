@@ -211,10 +211,75 @@ def _invertibility(model: HysteresisModel, lo: float, hi: float) -> tuple[bool, 
     return True, ""
 
 
+def _several(u, y, more, validate, split, warmup, dt):
+    """Several training and/or held-out recordings: each its own history (module docstring)."""
+    from hystctl.identify.recordings import Recording
+
+    if split is not None:
+        raise InputError("--split: with several recordings hold data out with --validate "
+                         "FILE (repeatable)")
+    if validate is None:
+        raise InputError("compare: give held-out data (--validate FILE); the families are "
+                         "never ranked by their in-sample error")
+    held = [validate] if isinstance(validate, tuple) else list(validate)
+    w = int(round(float(warmup or 0.0) / dt)) if warmup and dt else 0
+    train = []
+    for j, (uj, yj) in enumerate([(u, y), *more]):
+        uj, yj = training_signals(uj, yj)
+        train.append(Recording(uj, yj, dt, 0, "zero", f"training recording {j + 1}"))
+    vs = []
+    for j, (uj, yj) in enumerate(held):
+        try:
+            uj, yj = training_signals(uj, yj, min_samples=2)
+        except InputError as exc:
+            raise InputError(f"--validate: {exc.message}") from None
+        if uj.size - w < 2:
+            raise InputError(f"--warmup: {warmup:g} s leaves fewer than 2 held-out samples of "
+                             f"held-out recording {j + 1}")
+        vs.append(Recording(uj, yj, dt, w, "zero", f"held-out recording {j + 1}"))
+    return train, vs
+
+
+def _compare_several(kinds, train, held, *, dt, options, n_operators, keep_going, common):
+    """:func:`compare` over several recordings: the kinds of
+    :func:`~hystctl.identify.recordings.fit_recordings` fitted over all of them."""
+    from hystctl.identify.recordings import KINDS, fit_recordings, score_recordings
+
+    u_tr = np.concatenate([r.u for r in train])  # ranges only, never a signal
+    lo, hi = float(u_tr.min()), float(u_tr.max())
+    out: list[Candidate] = []
+    for kind in kinds:
+        kw = dict(options.get(kind, {}))
+        if n_operators is not None:
+            kw.setdefault("n_operators", n_operators)
+        unknown = sorted(set(kw) - {"thresholds", "n_operators", "constraint"})
+        try:
+            if kind not in KINDS:
+                raise InputError(f"fitted from one recording at a time; with several "
+                                 f"recordings compare ranks {', '.join(KINDS)}")
+            if unknown:
+                raise InputError(f"option {unknown[0]!r} is not taken by a fit over several "
+                                 "recordings")
+            res = fit_recordings(kind, train, **kw, **common)
+            per, overall = score_recordings(res.model_, held)
+        except HystctlError as exc:
+            if not keep_going and kind in KINDS:
+                raise type(exc)(f"compare: family {kind}: {exc.message}") from None
+            out.append(Candidate(kind, "failed", note=exc.message))
+            continue
+        ok, why = _invertibility(res.model_, lo, hi)
+        y_hat = np.concatenate([res.model_.predict(r.u, dt=dt)[0][r.warmup:] for r in held])
+        held_err = {k: overall[k] for k in ("rms_pct", "max_pct", "rms", "max_abs")}
+        out.append(Candidate(kind, "ok", fit=res, held=held_err, y_hat=y_hat,
+                             n_parameters=parameter_count(res.model_), invertible=ok,
+                             why_not=why, note=res.notes))
+    return out
+
+
 def compare(kinds, u, y, *, dt: float | None = None, validate=None, split: float | None = None,
             warmup: float = 0.0, options: dict[str, dict[str, Any]] | None = None,
             n_operators: int | None = None, keep_going: bool = False, seed: int = 0,
-            input=None, output=None) -> Comparison:
+            input=None, output=None, more=None) -> Comparison:
     """Fit several families on the same training data and rank them by held-out error.
 
     Parameters
@@ -226,8 +291,14 @@ def compare(kinds, u, y, *, dt: float | None = None, validate=None, split: float
         Input and measured output (training data, or the whole record with ``split``).
     dt : float, optional
         Sample time in s (``rdpi``; ``warmup``; the times of the scored samples).
-    validate : (array_like, array_like), optional
-        Held-out input and output (module docstring).
+    validate : (array_like, array_like) or list of them, optional
+        Held-out input and output (module docstring); several recordings are each run from
+        rest and scored over all of them together.
+    more : list of (array_like, array_like), optional
+        Further training recordings: the kinds ``pi``, ``mpim`` and ``rdpi`` are then fitted
+        over all of them, each from its own zero state
+        (:func:`hystctl.identify.recordings.fit_recordings`); the other families, which fit
+        one recording, are reported as failed with that reason.
     split : float, optional
         Training fraction of the record, in (0, 1).
     warmup : float
@@ -275,6 +346,27 @@ def compare(kinds, u, y, *, dt: float | None = None, validate=None, split: float
         if k not in kinds:
             raise InputError(f"options: {k!r} is not among the compared families "
                              f"({', '.join(kinds)})")
+    if more or isinstance(validate, list):
+        train, held = _several(u, y, list(more or []), validate, split, warmup, dt)
+        common = {k: v for k, v in (("input", input), ("output", output)) if v is not None}
+        out = _compare_several(kinds, train, held, dt=dt, options=options,
+                               n_operators=n_operators, keep_going=keep_going, common=common)
+        good = sorted((c for c in out if c.status == "ok"),
+                      key=lambda c: (c.held["rms_pct"], c.held["max_pct"]))
+        if not good:
+            reasons = "; ".join(f"{c.kind}: {c.note}" for c in out)
+            raise InputError(f"compare: no family could be fitted ({reasons})")
+        for i, c in enumerate(good):
+            c.rank = i + 1
+        u_sc = np.concatenate([r.u[r.warmup:] for r in held])
+        y_sc = np.concatenate([r.y[r.warmup:] for r in held])
+        t_sc = np.arange(u_sc.size) * (dt if dt is not None else 1.0)
+        desc = (f"{len(train)} training recording(s), {len(held)} held-out recording(s), "
+                "each run from rest" + (f" after a warm-up of {warmup:g} s" if warmup else "")
+                + "; held-out errors over all of them together")
+        return Comparison(good + [c for c in out if c.status != "ok"], desc,
+                          int(sum(r.u.size for r in train)), int(u_sc.size), u_sc, y_sc,
+                          t_sc, "s" if dt is not None else "sample")
     u_tr, y_tr, u_run, y_run, start, desc, warm_s = _held_out(u, y, validate, split, warmup, dt)
     n_scored = u_run.size - start
     if n_scored < 2:

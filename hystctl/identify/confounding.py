@@ -21,7 +21,14 @@ function of the input on each branch and ``rho_1`` is close to 1.
 
 :data:`CONFOUNDED` is the canonical correlation above which a direction counts as
 confounded: ``rho > 0.99`` is an angle below 8.1 degrees, i.e. at most 14 % of that
-combination's variation is seen apart from the other block.
+combination's variation is seen apart from the other block. Once a recording is confounded,
+the directions above :data:`GUARD` (0.9, angles below 26 degrees) are suspect too: the
+coefficient of a direction seen apart only by ``sin(angle)`` picks up the model's misfit
+amplified by ``1 / sin(angle)``, and on the piezo twin's confounded recording the directions
+at 0.965 and 0.986 were what made a fit worse than the voltage-only PI held out (the gap in
+that spectrum lies between 0.29 and 0.96: any guard from 0.8 to 0.95 gives the same fit).
+A recording that is not confounded keeps every direction (noise-free data then give the
+planted parameters exactly).
 """
 
 from __future__ import annotations
@@ -31,10 +38,12 @@ from dataclasses import dataclass
 import numpy as np
 
 __all__ = ["BlockReport", "principal_angles", "separable_directions", "block_report",
-           "CONFOUNDED"]
+           "CONFOUNDED", "GUARD"]
 
 #: canonical correlation above which a direction of a block is confounded with the other
-CONFOUNDED = 0.9
+CONFOUNDED = 0.99
+#: on a confounded recording, the directions above this are left out of a fit too
+GUARD = 0.9
 
 
 def _orth(B: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -74,9 +83,12 @@ def principal_angles(B1: np.ndarray, B2: np.ndarray) -> tuple[np.ndarray, np.nda
     return full, W
 
 
-def separable_directions(B1: np.ndarray, B2: np.ndarray, threshold: float = CONFOUNDED
+def separable_directions(B1: np.ndarray, B2: np.ndarray, threshold: float | None = None
                          ) -> tuple[np.ndarray, np.ndarray]:
     """A basis of ``B2``'s coefficients whose combinations ``B1`` cannot mimic.
+
+    ``threshold`` defaults to :data:`GUARD` when some direction is above :data:`CONFOUNDED`
+    (the recording is confounded), else to 1 (every direction is kept).
 
     Returns
     -------
@@ -87,6 +99,8 @@ def separable_directions(B1: np.ndarray, B2: np.ndarray, threshold: float = CONF
         Every canonical correlation (:func:`principal_angles`).
     """
     rho, W = principal_angles(B1, B2)
+    if threshold is None:
+        threshold = GUARD if rho.size and rho[0] > CONFOUNDED else 1.0
     keep = rho <= threshold
     return W[:, keep], rho
 

@@ -35,7 +35,7 @@ from hystctl.identify.thresholds import uniform_thresholds
 from hystctl.models import CRPIModel, PIModel, RDPIModel, Signal
 from hystctl.operators import check_thresholds
 
-__all__ = ["fit_crpi", "fit_crpi_separate", "fit_coupling", "REGULARIZE"]
+__all__ = ["fit_crpi", "fit_crpi_separate", "crpi_diagnostics", "fit_coupling", "REGULARIZE"]
 
 #: how a one-recording fit is regularized (:func:`fit_crpi`)
 REGULARIZE = ("gcv", "none")
@@ -88,6 +88,30 @@ def _diagnostics(h1: str, d1, A1: np.ndarray, A2: np.ndarray, u: np.ndarray,
             "plane and extrapolate off it; the model has no coupling term")
     diag["coupling_identifiable"] = coupling_ok
     return diag, warnings, coupling_ok
+
+
+def crpi_diagnostics(u, F, *, dt: float, thresholds=None, load_thresholds=None,
+                     h1: str = "rdpi", n_operators: int = 7, n_load_operators: int = 5
+                     ) -> tuple[dict, list[str]]:
+    """What one recording of ``u`` and ``F`` can determine, before any fit.
+
+    The report :func:`fit_crpi` records as ``fit.diagnostics`` (the principal angles of the
+    ``H1`` and ``H2`` regressors, of ``H1``'s offsets and rate terms, the correlation of
+    ``u`` and ``F``) and the warnings it prints; parameters as :func:`fit_crpi`.
+    """
+    u = _column(u, "--input")
+    F = _column(F, "--load")
+    if u.size != F.size:
+        raise InputError(f"crpi: --input and --load need the same length, got {u.size}, "
+                         f"{F.size}")
+    r1 = (check_thresholds(thresholds, name="--thresholds") if thresholds is not None
+          else uniform_thresholds(h1, u, n_operators))
+    r2 = (check_thresholds(load_thresholds, name="--load-thresholds")
+          if load_thresholds is not None else uniform_thresholds("rdpi", F, n_load_operators))
+    d1 = design(h1, u, r1, dt=dt)
+    d2 = design("rdpi", F, r2, dt=dt)
+    diag, warnings, _ = _diagnostics(h1, d1, d1.A[:, :-1], d2.A[:, :-1], u, F)
+    return diag, warnings
 
 
 def fit_crpi(u, F, y, *, dt: float, thresholds=None, load_thresholds=None, h1: str = "rdpi",

@@ -12,10 +12,11 @@ cross-validation score (Golub, Heath and Wahba 1979, eq. 1.4) is
           + \\|r_0\\|^2 - \\|c\\|^2}{(n - 1 - \\sum_i s_i^2 / (s_i^2 + \\lambda))^2}
 
 (the ``- 1``: the bias's degree of freedom). It is minimized over ``lambda`` on a log grid
-from ``1e-12 s_1^2`` to ``1e2 s_1^2`` and refined by a bounded scalar search in
-``log lambda``; ``lambda`` then damps every direction with ``s_i^2`` below about ``lambda``
-towards the prior. Everything is computed once from the SVD (milliseconds for tens of
-columns).
+from ``1e-12 s_1^2`` to ``1e2 s_1^2``, refined by a bounded scalar search in
+``log lambda``; ``lambda = 0`` (plain least squares) is taken when it scores no worse
+(data the model fits exactly keep their exact solution).
+``lambda`` damps every direction with ``s_i^2`` below about ``lambda`` towards the prior.
+Everything is computed once from the SVD (milliseconds for tens of columns).
 """
 
 from __future__ import annotations
@@ -81,10 +82,18 @@ def ridge_gcv(A: np.ndarray, b: np.ndarray, x0: np.ndarray | None = None
                            options={"xatol": 1e-3}) if hi > lo else None
     loglam = float(best.x) if best is not None and best.fun <= vals[k] else float(grid[k])
     lam = np.exp(loglam) * top
+    # lambda = 0 (plain least squares) is a candidate too: data the model fits exactly
+    # (GCV 0) keep their exact solution
+    score = gcv(loglam)
+    if np.all(s2 > 0) and n - 1.0 - p > 0:
+        gcv0 = n * rest / (n - 1.0 - p) ** 2
+        if gcv0 <= score:
+            lam, score = 0.0, gcv0
     z = Vt.T @ (s / (s2 + lam) * c)
     x = x0 + z / sc
     bias = mb - float(ma @ x)
     f = s2 / (s2 + lam)
-    info = {"lambda": float(lam / top), "dof": float(f.sum()) + 1.0, "gcv": float(gcv(loglam)),
+    info = {"lambda": float(lam / top), "dof": float(f.sum()) + 1.0,
+            "gcv": float(score),
             "damped": int(np.sum(s2 < lam))}
     return x, bias, info
