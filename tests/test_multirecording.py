@@ -194,3 +194,95 @@ def test_hammerstein_predict_accepts_a_twelve_digit_time_column():
     with pytest.raises(InputError, match=r"0\.0013333\d* s; the data's sample time is "
                                          r"0\.0013\d* s"):
         m.predict(u, dt=0.0013334)
+
+
+# -- the command line --------------------------------------------------------------------------
+def _run(*args):
+    from typer.testing import CliRunner
+
+    from hystctl.cli import app
+
+    return CliRunner().invoke(app, [str(a) for a in args], env={"COLUMNS": "200"})
+
+
+def _csv(path, **cols):
+    import pandas as pd
+
+    pd.DataFrame(cols).to_csv(path, index=False, float_format="%.12g")
+    return path
+
+
+def test_cli_identify_over_several_recordings_each_with_its_own_warmup(tmp_path):
+    import yaml
+
+    recs = _recordings(PLANTED, freqs=(1.0, 4.0, 2.0), n=2000, warmup=0)
+    files = [_csv(tmp_path / f"r{j}.csv", t=np.arange(r.u.size) * DT, u=r.u, y=r.y)
+             for j, r in enumerate(recs)]
+    out = tmp_path / "m.yaml"
+    thr = ",".join(f"{x:g}" for x in R)
+    res = _run("identify", "--data", files[0], "--data", files[1], "--validate", files[2],
+               "--input", "u", "--output", "y", "--time", "t", "--model", "rdpi",
+               "--thresholds", thr, "--warmup", 0.2, "--warmup", 0.1, "--warmup", 0.05,
+               "--out", out)
+    assert res.exit_code == 0, res.output
+    assert "identification (all files)" in res.output
+    fitb = yaml.safe_load(out.read_text())["fit"]
+    assert [r["first_scored"] for r in fitb["recordings"]] == [200, 100]
+    assert fitb["validation"]["first_scored"] == 50
+    assert fitb["validation"]["rms"] < 1e-8 and fitb["rms"] < 1e-8  # planted, noise free
+    assert fitb["data"]["files"] == [str(files[0]), str(files[1])]
+    # the same with the model file reproduced from its fit: the weights are the planted ones
+    from hystctl.modelfile import load_model
+
+    np.testing.assert_allclose(load_model(out).weights, PLANTED.weights, atol=1e-9)
+    bad = _run("identify", "--data", files[0], "--data", files[1], "--input", "u", "--output",
+               "y", "--time", "t", "--model", "rdpi", "--split", 0.5, "--out", out, "--force")
+    assert bad.exit_code == 2 and "--split" in bad.output and "Traceback" not in bad.output
+    bad = _run("identify", "--data", files[0], "--data", files[1], "--input", "u", "--output",
+               "y", "--time", "t", "--model", "rdpi", "--warmup", 0.1, "--warmup", 0.2,
+               "--warmup", 0.3, "--out", out, "--force")
+    assert bad.exit_code == 2 and "once per file" in bad.output
+
+
+def test_cli_compare_ranks_over_several_recordings(tmp_path):
+    recs = _recordings(PLANTED, freqs=(1.0, 4.0, 2.0), n=2000, warmup=0)
+    files = [_csv(tmp_path / f"r{j}.csv", t=np.arange(r.u.size) * DT, u=r.u, y=r.y)
+             for j, r in enumerate(recs)]
+    res = _run("compare", "--data", files[0], "--data", files[1], "--validate", files[2],
+               "--input", "u", "--output", "y", "--time", "t", "--models", "pi,rdpi,gpi",
+               "--operators", "5", "--keep-going")
+    assert res.exit_code == 0, res.output
+    assert "best by held-out rms error: rdpi" in res.output
+    assert "gpi: failed: fitted from one recording at a time" in res.output
+
+
+def test_cli_crpi_warns_on_a_confounded_recording_and_records_it(tmp_path, twin_case):
+    import yaml
+
+    t = np.arange(twin_case["confounded"][0].size) * TS
+    names = {}
+    for key in ("confounded", "held_pi", "voltage", "load"):
+        u, F, y = twin_case[key]
+        names[key] = _csv(tmp_path / f"{key}.csv", t=t, u=u, F=F, y=y)
+    out = tmp_path / "crpi.yaml"
+    res = _run("identify", "--data", names["confounded"], "--input", "u", "--load", "F",
+               "--output", "y", "--time", "t", "--model", "crpi", "--validate",
+               names["held_pi"], "--out", out)
+    assert res.exit_code == 0, res.output
+    assert "warning: H1 and H2 are confounded" in " ".join(res.output.split())
+    fitb = yaml.safe_load(out.read_text())["fit"]
+    assert fitb["diagnostics"]["H1_H2"]["confounded"] is True
+    assert fitb["validation"]["pi_rms_pct"] > 0 and fitb["warnings"]
+    # the paper's procedure from the command line
+    out3 = tmp_path / "crpi3.yaml"
+    res = _run("identify", "--data", names["voltage"], "--load-data", names["load"],
+               "--coupled-data", names["confounded"], "--input", "u", "--load", "F",
+               "--output", "y", "--time", "t", "--model", "crpi", "--validate",
+               names["held_pi"], "--out", out3)
+    assert res.exit_code == 0, res.output
+    v = yaml.safe_load(out3.read_text())["fit"]["validation"]
+    assert v["rms_pct"] <= 0.5 * v["pi_rms_pct"]
+    bad = _run("identify", "--data", names["voltage"], "--load-data", names["load"],
+               "--input", "u", "--load", "F", "--output", "y", "--time", "t", "--model",
+               "crpi", "--out", tmp_path / "x.yaml")
+    assert bad.exit_code == 2 and "--coupled-data" in bad.output
