@@ -15,6 +15,11 @@
 :func:`fit_coupling`        the coupling network (eq. 8) alone
 :data:`MAX_OPERATORS`       the most operators a fit accepts (1000)
 :func:`compare`             several families fitted on the same data, ranked by held-out error
+:func:`fit_recordings`      one pi/mpim/rdpi model over several recordings, each from its own
+                            initial state and warm-up
+:class:`Recording`          one recording of such a fit
+:func:`fit_crpi_separate`   the CRPI model by the paper's procedure (three recordings)
+:func:`crpi_diagnostics`    what one recording of u and F can determine (confounding)
 ==========================  ================================================================
 
 Modules: :mod:`~hystctl.identify.regressors` (regressor matrices, whole or by blocks),
@@ -22,7 +27,9 @@ Modules: :mod:`~hystctl.identify.regressors` (regressor matrices, whole or by bl
 by block in O(p^2) memory), :mod:`~.constraints` (non-negative and invertible fits),
 :mod:`~.varpro` (free thresholds, variable projection), :mod:`~.multistart` (the DEA paper's
 procedure, for comparison), :mod:`~.initial` (initial operator states), :mod:`~.crpi`
-(two inputs: voltage and load), :mod:`~.network` (training the coupling network),
+(two inputs: voltage and load), :mod:`~.confounding` (principal angles of regressor blocks),
+:mod:`~.ridge` (ridge towards a prior by generalized cross-validation), :mod:`~.recordings`
+(several recordings, one model), :mod:`~.network` (training the coupling network),
 :mod:`~.prediction`, :mod:`~.thresholds`, :mod:`~.result`, :mod:`~.window` (which samples an
 identification stage fits after its warm-up); the families beyond PI: :mod:`~.families` (the
 lookup), :mod:`~.gpi`, :mod:`~.preisach`, :mod:`~.bouc_wen`; :mod:`~.compare` (held-out
@@ -30,14 +37,16 @@ ranking).
 """
 
 from hystctl.identify.compare import compare
-from hystctl.identify.crpi import fit_coupling, fit_crpi
+from hystctl.identify.crpi import crpi_diagnostics, fit_coupling, fit_crpi, fit_crpi_separate
 from hystctl.identify.fitting import MAX_OPERATORS, fit
 from hystctl.identify.initial import initial_state
 from hystctl.identify.prediction import Prediction, evaluate, predict
+from hystctl.identify.recordings import Recording, fit_recordings
 from hystctl.identify.result import FitResult
 from hystctl.identify.streaming import SampleError
 from hystctl.identify.thresholds import uniform_thresholds
 
 __all__ = ["fit", "FitResult", "predict", "Prediction", "evaluate", "initial_state",
            "uniform_thresholds", "MAX_OPERATORS", "SampleError", "compare", "fit_crpi",
-           "fit_coupling"]
+           "fit_coupling", "fit_crpi_separate", "crpi_diagnostics", "fit_recordings",
+           "Recording"]
