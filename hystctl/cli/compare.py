@@ -50,7 +50,8 @@ def compare(
     data: Annotated[
         list[Path], typer.Option("--data", help="Data file: CSV/TSV or MATLAB .mat (training "
                                  "data; repeatable: pi, mpim, rdpi fitted over all recordings, "
-                                 "each from its own state).", exists=True, dir_okay=False)
+                                 "each from its own state).", exists=True, dir_okay=False,
+                                 metavar="FILE")
     ],
     input_col: Annotated[
         str, typer.Option("--input", help="Input column (name, index, variable).")
@@ -64,7 +65,7 @@ def compare(
     validate: Annotated[
         list[Path] | None,
         typer.Option("--validate", help="Held-out recording (same columns; repeatable).",
-                     exists=True, dir_okay=False),
+                     exists=True, dir_okay=False, metavar="FILE"),
     ] = None,
     split: Annotated[
         float | None,
@@ -202,7 +203,9 @@ def compare(
         return
     from hystctl.report.compare import write_comparison
 
-    source = {"file": str(data), "input": input_col, "output": output_col}
+    source = ({"file": str(datas[0])} if len(datas) == 1 else
+              {"files": [str(p) for p in datas]})
+    source.update({"input": input_col, "output": output_col})
     blocks = {}
     for c in result.candidates:
         if c.fit is None:
@@ -210,7 +213,8 @@ def compare(
         b = c.fit.to_dict()
         b["data"] = dict(source)
         b["held_out"] = {"scheme": result.held_out, "n": result.n_scored,
-                         **({"file": str(validate)} if validate is not None else {}),
+                         **({"file": str(validates[0])} if len(validates) == 1 else
+                            {"files": [str(p) for p in validates]} if validates else {}),
                          **{k: float(v) for k, v in c.held.items()}}
         blocks[c.kind] = b
     write_comparison(result, out, fit_blocks=blocks, unit_u=input_unit, unit_y=output_unit)

@@ -550,7 +550,7 @@ def identify(
                      "Repeat for one model over several recordings (pi, mpim, rdpi), each run "
                      "from its own initial state and warm-up; with --load-data: the "
                      "voltage-only recording of crpi.",
-                     exists=True, dir_okay=False),
+                     exists=True, dir_okay=False, metavar="FILE"),
     ] = None,
     input_col: Annotated[
         str | None, typer.Option("--input", help="Input column (name, 0-based index, variable).")
@@ -599,7 +599,8 @@ def identify(
     validate: Annotated[
         list[Path] | None,
         typer.Option("--validate", help="Held-out data file (same columns) to report errors on "
-                     "(repeatable: errors per file and over all).", exists=True, dir_okay=False),
+                     "(repeatable: errors per file and over all).", exists=True, dir_okay=False,
+                     metavar="FILE"),
     ] = None,
     load_data: Annotated[
         Path | None,
@@ -661,9 +662,18 @@ def identify(
     seconds without fitting or scoring them; --initial-state estimate fits the operators'
     memory at the first sample too (by least squares; from the warm-up when there is one).
 
-    Voltage and load (--model crpi, --load COLUMN): H1[u] + H2[F] by one least-squares fit
-    and the coupling network lambda(u, F) on its residual (piezo eqs. 6-9); --model
-    coupling: the network alone, --output being the coupling displacement.
+    Several recordings (--data repeated; pi, mpim, rdpi): one model over all of them, each
+    run from its own initial state after its own warm-up, their rows stacked into one least
+    squares (the signals are never joined); errors per recording and over all.
+
+    Voltage and load (--model crpi, --load COLUMN): H1[u] + H2[F] by one regularized fit
+    (the load directions H1 reproduces left out, ridge towards the voltage-only fit by
+    generalized cross-validation; --regularize none: plain least squares) and the coupling
+    network lambda(u, F) on its residual (piezo eqs. 6-9); what the recording cannot
+    determine (confounded H1 and H2, rate terms, the coupling) is printed as warnings and
+    recorded in the fit block, and held-out errors are compared with the voltage-only PI's.
+    The paper's procedure: --data (voltage only) --load-data (load only) --coupled-data
+    (both). --model coupling: the network alone, --output being the coupling displacement.
     """
     con = console()
     if spec is not None:
