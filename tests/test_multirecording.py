@@ -91,6 +91,38 @@ def test_stacked_fit_equals_a_hand_built_stacked_least_squares():
     assert res.n_samples == sum(b.shape[0] for b in blocks)
 
 
+def test_block_boundaries_inside_and_between_recordings_do_not_matter(monkeypatch):
+    from hystctl.identify import streaming
+
+    recs = _recordings(PLANTED, freqs=(1.0, 3.0, 5.0), n=2500, warmup=300)
+    for r in recs:
+        r.y = r.y + np.random.default_rng(len(r.name)).normal(0.0, 0.01, r.y.size)
+    whole = fit_recordings("rdpi", recs, thresholds=R, constraint="invertible")
+    monkeypatch.setattr(streaming, "BLOCK_BYTES", 8 * 11 * 97)  # 1024-row blocks
+    blocks = fit_recordings("rdpi", recs, thresholds=R, constraint="invertible")
+    np.testing.assert_allclose(blocks.model_.weights, whole.model_.weights, rtol=0, atol=1e-10)
+    np.testing.assert_allclose(blocks.model_.slopes, whole.model_.slopes, rtol=0, atol=1e-12)
+
+
+def test_recordings_that_start_mid_history_each_get_their_own_estimated_state():
+    model = PIModel(thresholds=R, weights=[1.0, 0.2, 0.1, -0.1, 0.25], bias=0.5)
+    recs, zero = [], []
+    for j, f in enumerate((1.0, 2.5)):
+        u_all = _drive(f, 4000, phase=0.4 + j)
+        y_all = model.predict(u_all)[0]  # the actuator ran before the logger started
+        cut = 700 + 300 * j
+        recs.append(Recording(u_all[cut:], y_all[cut:], None, 0, "estimate", str(j)))
+        zero.append(Recording(u_all[cut:], y_all[cut:], None, 0, "zero", str(j)))
+    est = fit_recordings("pi", recs, thresholds=R)
+    empty = fit_recordings("pi", zero, thresholds=R)  # an empty memory assumed: biased
+    assert np.max(np.abs(empty.model_.weights - model.weights)) > 1e-3
+    np.testing.assert_allclose(est.model_.weights, model.weights, rtol=0, atol=1e-4)
+    assert est.rms_pct < 1e-3 * empty.rms_pct
+    assert len(est.states_) == 2 and not np.allclose(est.states_[0], est.states_[1])
+    d = est.to_dict()
+    assert d["initial_state"] == "estimate" and len(d["recordings"][1]["state"]) == R.size
+
+
 def test_several_recordings_refused_for_a_family_and_named_per_recording():
     recs = _recordings(PLANTED)
     with pytest.raises(InputError, match="one recording at a time"):

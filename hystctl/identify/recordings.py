@@ -30,13 +30,13 @@ from __future__ import annotations
 
 import time
 from collections.abc import Iterator, Sequence
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 import numpy as np
 
 from hystctl.errors import InputError
 from hystctl.identify.constraints import CONSTRAINTS, linear_fit, slope_margin
-from hystctl.identify.initial import CONVENTIONS, estimate_state, operator_state
+from hystctl.identify.initial import CONVENTIONS, estimate_state, forgotten, operator_state
 from hystctl.identify.prediction import check_warmup
 from hystctl.identify.regressors import Design, layout, n_parameters
 from hystctl.identify.result import FitResult, errors
@@ -280,6 +280,24 @@ def fit_recordings(kind: str, recordings: Sequence[Recording], *, thresholds=Non
                        for e in score_recordings(model, recs, states)[0])
 
         best = (cost(model, states), model, cond, states)
+        # a second start, as the one-recording fit's: weights fitted on the rows after each
+        # recording's drive has wiped out every operator's memory (those rows are the same
+        # for any initial state), the states estimated with them
+        wiped = [max(rec.warmup, int(forgotten(rec.u, r, one_sided=kind == "mpim").max()) + 1)
+                 for rec in recs]
+        if sum(max(rec.u.size - w, 0) for rec, w in zip(recs, wiped, strict=True)) > p \
+                and all(w < rec.u.size for rec, w in zip(recs, wiped, strict=True)):
+            late = [replace(rec, warmup=w) for rec, w in zip(recs, wiped, strict=True)]
+            d, b = stack(kind, late, r, ops, rate_tau)
+            x, _ = linear_fit(d, b, constraint, eps=eps, lo=lo, hi=hi)
+            m0 = d.model(x, **common)
+            new = [estimate_state(m0, rec.u, rec.y, dt=rec.dt,
+                                  samples=rec.warmup or None)[: r.size] if est else o
+                   for rec, est, o in zip(recs, estimated, ops, strict=True)]
+            f = solve(new)
+            c = cost(f[0], f[2])
+            if c < best[0]:
+                best = (c, *f)
         for _ in range(ESTIMATE_ROUNDS):
             new = [estimate_state(best[1], rec.u, rec.y, dt=rec.dt,
                                   samples=rec.warmup or None)[: r.size] if est else o
