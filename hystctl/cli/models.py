@@ -894,8 +894,6 @@ def _identify_two_inputs(con, kind, data, input_col, load_col, output_col, out, 
                          method, constraint, direction, warmup, initial_state, units, opts,
                          regularize="gcv", load_data=None, coupled_data=None):
     """``identify --model crpi|coupling --load COL`` (:mod:`hystctl.identify.crpi`)."""
-    import numpy as np
-
     fixed = [name for name, bad in (
         ("--method", method is not Method.lsq), ("--constraint", constraint is not Constraint.none),
         ("--direction", direction is not Direction.forward), ("--warmup", bool(warmup)),
@@ -955,7 +953,7 @@ def _identify_two_inputs(con, kind, data, input_col, load_col, output_col, out, 
     else:
         result = fit_coupling(u_all[sl], f_all[sl], y_all[sl], n_hidden=hidden,
                               training=training, seed=seed, output=sig_y)
-    from hystctl.identify.result import errors
+    from hystctl.identify.crpi import score_against_pi
 
     # the simplest model beside it: the voltage-only PI on the same (coupled) samples
     baseline = None
@@ -963,14 +961,9 @@ def _identify_two_inputs(con, kind, data, input_col, load_col, output_col, out, 
         baseline = fit("pi", u_all[sl], y_all[sl], input=sig_u, output=sig_y).model_
 
     def score(frame, first=0):  # the model's errors on a frame with u, F, y
-        x = np.column_stack([frame["u"].to_numpy(), frame["F"].to_numpy()])
-        y_hat = result.model_.predict(x, dt=dt)[0]
-        e = {**errors(frame["y"].to_numpy()[first:], y_hat[first:]),
-             "n": int(len(frame) - first)}
-        if baseline is not None:
-            y_pi = baseline.predict(frame["u"].to_numpy())[0]
-            e["pi_rms_pct"] = errors(frame["y"].to_numpy()[first:], y_pi[first:])["rms_pct"]
-        return e
+        return score_against_pi(result.model_, baseline, *(frame[c].to_numpy() for c in
+                                                           ("u", "F", "y")), dt=dt,
+                                first=first)
 
     block = result.to_dict()
     if load_data is not None:
@@ -1001,10 +994,8 @@ def _identify_two_inputs(con, kind, data, input_col, load_col, output_col, out, 
         block["validation"] = vblocks[0] if len(vblocks) == 1 else {"recordings": vblocks}
     warnings = list(result.warnings)
     for where, h in held:  # never worse than the simplest model, silently
-        if "pi_rms_pct" in h and h["rms_pct"] > h["pi_rms_pct"]:
-            warnings.append(f"held out ({where}): the crpi model's rms error {h['rms_pct']:.4g} "
-                            f"% is worse than the voltage-only PI's {h['pi_rms_pct']:.4g} % "
-                            "(fitted on the same samples); prefer the PI for this data")
+        if "warning" in h:
+            warnings.append(f"held out ({where}): {h.pop('warning')}")
     if warnings:
         block["warnings"] = warnings
     _save_and_show(con, result, out, block, rows)

@@ -35,7 +35,8 @@ from hystctl.identify.thresholds import uniform_thresholds
 from hystctl.models import CRPIModel, PIModel, RDPIModel, Signal
 from hystctl.operators import check_thresholds
 
-__all__ = ["fit_crpi", "fit_crpi_separate", "crpi_diagnostics", "fit_coupling", "REGULARIZE"]
+__all__ = ["fit_crpi", "fit_crpi_separate", "crpi_diagnostics", "score_against_pi",
+           "fit_coupling", "REGULARIZE"]
 
 #: how a one-recording fit is regularized (:func:`fit_crpi`)
 REGULARIZE = ("gcv", "none")
@@ -342,6 +343,42 @@ def fit_crpi_separate(voltage, load_only, coupled, *, dt: float, thresholds=None
                      recordings=per, warnings=warnings,
                      diagnostics={"u_F_correlation_coupled": float(signals.rho[0]),
                                   "coupling_identifiable": not signals.confounded}, **e)
+
+
+def score_against_pi(model: CRPIModel, baseline: PIModel | None, u, F, y, *, dt: float,
+                     first: int = 0) -> dict:
+    """Held-out errors of a two-input model beside the voltage-only PI's on the same samples.
+
+    Parameters
+    ----------
+    model : CRPIModel or CouplingNetwork
+        Run over ``(u, F)`` from the zero state.
+    baseline : PIModel or None
+        The voltage-only PI fitted on the same identification samples (None: not compared).
+    u, F, y : array_like, shape (n,)
+        Voltage [V], load [N], measured displacement of the held-out recording.
+    dt : float
+        Sample time in s.
+    first : int
+        First scored sample (the earlier ones are run, not scored).
+
+    Returns
+    -------
+    dict
+        The errors of :func:`~hystctl.identify.result.errors`, ``n`` and, with a baseline,
+        ``pi_rms_pct`` and ``warning`` (a sentence when the model is worse than the PI, else
+        absent).
+    """
+    u, F, y = (np.asarray(a, dtype=float) for a in (u, F, y))
+    y_hat = model.predict(np.column_stack([u, F]), dt=dt)[0]
+    e = {**errors(y[first:], y_hat[first:]), "n": int(y.size - first)}
+    if baseline is not None:
+        e["pi_rms_pct"] = errors(y[first:], baseline.predict(u)[0][first:])["rms_pct"]
+        if e["rms_pct"] > e["pi_rms_pct"]:
+            e["warning"] = (f"the crpi model's rms error {e['rms_pct']:.4g} % is worse than "
+                            f"the voltage-only PI's {e['pi_rms_pct']:.4g} % (fitted on the same "
+                            "samples); prefer the PI for this data")
+    return e
 
 
 def fit_coupling(u, F, y, *, n_hidden: int = 6, training: str = "lbfgs", seed: int = 0,
