@@ -18,6 +18,7 @@ from hystctl.cli.app import (
     InvertMethod,
     Method,
     ModelKind,
+    NoFigures,
     app,
     console,
     exit_interrupted,
@@ -484,7 +485,8 @@ def _held_out_rows(model, vrecs, init) -> tuple[dict, list]:
 
 
 def _identify_many(con, kind, datas, validates, cols, out, *, opts, thresholds, operators,
-                   constraint, direction, warmup, initial_state, units, refused):
+                   constraint, direction, warmup, initial_state, units, refused,
+                   no_figures=False):
     """``identify --data A --data B ...``: one model over several recordings
     (:func:`hystctl.identify.recordings.fit_recordings`)."""
     from hystctl.identify.recordings import KINDS, Recording, fit_recordings
@@ -531,6 +533,12 @@ def _identify_many(con, kind, datas, validates, cols, out, *, opts, thresholds, 
               + ", ".join(f"{r.warmup} samples" for r in recs)
               + "); their scored samples stacked into one least-squares problem")
     con.print(f"wrote {out}")
+    if not no_figures:
+        figs = [(f"identification ({Path(r.name).name})", df, r.warmup, r.dt, state)
+                for r, df, state in zip(recs, frames, result.states_, strict=True)]
+        figs += [(f"held out ({Path(r.name).name})", frame, r.warmup, r.dt, initial_state)
+                 for r, frame in vrecs]
+        fit_figures(con, out, figs)
 
 
 # -- identify ---------------------------------------------------------------------------------
@@ -650,6 +658,7 @@ def identify(
                      "(Hammerstein): arx:NA,NB or fir:NB, e.g. arx:3,3; the Hammerstein model "
                      "is written, and both models' errors printed."),
     ] = None,
+    no_figures: NoFigures = False,
 ) -> None:
     """Identify a hysteresis model from measured data and write it as a model file.
 
@@ -674,6 +683,11 @@ def identify(
     recorded in the fit block, and held-out errors are compared with the voltage-only PI's.
     The paper's procedure: --data (voltage only) --load-data (load only) --coupled-data
     (both). --model coupling: the network alone, --output being the coupling displacement.
+
+    Beside the model file, MODEL.png and MODEL.pdf show the measured and the model output
+    against the input and the error against time, for the identification data and each
+    --validate file side by side (--no-figures: none); `hystctl plot MODEL.yaml --data ...`
+    redraws them.
     """
     con = console()
     if spec is not None:
@@ -770,7 +784,8 @@ def identify(
             units=(input_unit, output_unit),
             opts=_ReadOptions(sample_rate=sample_rate, time=time, decimal=decimal.value,
                               delimiter=delimiter.value, encoding=encoding,
-                              time_unit=time_unit.value, start=start, stop=stop))
+                              time_unit=time_unit.value, start=start, stop=stop),
+            no_figures=no_figures)
         return
     if operators is not None and thresholds is not None:
         raise InputError("--operators and --thresholds: give one of them, not both")
@@ -813,7 +828,8 @@ def identify(
                        initial_state=initial_state.value, units=signals,
                        refused=[name for name, bad in (
                            ("--split", split is not None), ("--dynamics", dynamics is not None),
-                           ("--method", method is not Method.lsq)) if bad])
+                           ("--method", method is not Method.lsq)) if bad],
+                       no_figures=no_figures)
         return
     df = _read_io(data, cols, opts, min_samples=10)
     dt = _dt(df, kind, needs_dt, data)
@@ -887,12 +903,41 @@ def identify(
               + f" run, not fitted; initial state {init[result.initial_state]}"
               + (f"; held out from sample {cut}" if cut is not None else ""))
     con.print(f"wrote {out}")
+    if not no_figures:
+        recs = [("identification", df, n_warm, dt, result.state_)]
+        recs += [(f"held out ({Path(r.name).name})", frame, r.warmup, r.dt, initial_state.value)
+                 for r, frame in vrecs]
+        fit_figures(con, out, recs)
+
+
+def fit_figures(con, out: Path, recs) -> None:
+    """``MODEL.png/.pdf`` beside the model file (:func:`hystctl.report.draw.draw_model`).
+
+    ``recs``: ``(label, frame, warm-up samples, dt, initial state)`` per recording, the frames
+    as read (columns ``u``, ``y``, optionally ``F`` and ``t``).
+    """
+    from hystctl.report.draw import draw_model
+    from hystctl.report.fit_figures import FitRecord
+
+    records = []
+    for label, frame, warm, dt, init in recs:
+        u = frame["u"].to_numpy()
+        if "F" in frame:
+            import numpy as np
+
+            u = np.column_stack([u, frame["F"].to_numpy()])
+        records.append(FitRecord(label, u, frame["y"].to_numpy(),
+                                 frame["t"].to_numpy() if "t" in frame else None, dt=dt,
+                                 warmup=int(warm), initial_state=init))
+    drew = draw_model(out, records)
+    con.print("figures: " + ", ".join(str(p) for p in drew.files))
 
 
 def _identify_two_inputs(con, kind, data, input_col, load_col, output_col, out, *, thresholds,
                          load_thresholds, operators, hidden, training, seed, validates, split,
                          method, constraint, direction, warmup, initial_state, units, opts,
-                         regularize="gcv", load_data=None, coupled_data=None):
+                         regularize="gcv", load_data=None, coupled_data=None,
+                         no_figures=False):
     """``identify --model crpi|coupling --load COL`` (:mod:`hystctl.identify.crpi`)."""
     fixed = [name for name, bad in (
         ("--method", method is not Method.lsq), ("--constraint", constraint is not Constraint.none),
@@ -982,10 +1027,11 @@ def _identify_two_inputs(con, kind, data, input_col, load_col, output_col, out, 
         block["split"] = {"fraction": float(split), "first": int(cut), **h}
         rows.append(("held out (split)", h["n"], h, _where(df, cut, len(df) - 1)))
         held.append(("the split", h))
-    vblocks = []
+    vblocks, vframes = [], []
     for path in validates:
         vdf = _read_io(path, cols, opts, min_samples=2)
         _dt(vdf, kind, kind == "crpi", path)
+        vframes.append((path, vdf))
         h = score(vdf)
         vblocks.append({"file": str(path), **h})
         rows.append((f"held out ({path})", h["n"], h, _where(vdf, 0, len(vdf) - 1)))
@@ -1010,6 +1056,10 @@ def _identify_two_inputs(con, kind, data, input_col, load_col, output_col, out, 
         con.print(f"scored: {rows[0][3]}; inputs {names['u']} and {names['F']} (load); initial "
                   "state zero (the papers')")
     con.print(f"wrote {out}")
+    if not no_figures:
+        recs = [("identification", df, 0, dt, "zero")]
+        recs += [(f"held out ({Path(path).name})", vdf, 0, dt, "zero") for path, vdf in vframes]
+        fit_figures(con, out, recs)
 
 
 # -- predict ----------------------------------------------------------------------------------
