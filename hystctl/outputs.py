@@ -55,6 +55,7 @@ __all__ = [
     "check_free_space",
     "probe_writable",
     "check_output_file",
+    "check_name",
     "FolderOwner",
     "FolderCheck",
     "read_folder_owner",
@@ -196,6 +197,31 @@ def _check_parent(path: Path, option: str, create: bool, cls) -> Path:
     return anc
 
 
+def check_name(path: str | os.PathLike, *, option: str = "--out", error=None) -> None:
+    """Refuse a path the file system cannot hold: a name longer than 255 bytes, or a path
+    longer than 4096 (``ENAMETOOLONG``), before anything tests or creates it.
+
+    Raises
+    ------
+    OutputError
+        Naming the part that is too long and its length.
+    """
+    cls = error or OutputError
+    raw = os.fsencode(path)
+    for part in raw.split(b"/"):
+        if len(part) > _NAME_MAX:
+            shown = os.fsdecode(part)
+            raise cls(f"{option}: the name {shown[:40]}... is {len(part)} bytes long; a file "
+                      f"or folder name may have at most {_NAME_MAX} bytes: give a shorter name")
+    if len(raw) > _PATH_MAX:
+        raise cls(f"{option}: the path is {len(raw)} bytes long; at most {_PATH_MAX}: give a "
+                  "shorter path")
+
+
+#: the longest file name and path (Linux and macOS: NAME_MAX, PATH_MAX) [bytes]
+_NAME_MAX, _PATH_MAX = 255, 4096
+
+
 def _kind(p: Path) -> str:
     try:
         return kind_of(os.stat(p).st_mode)
@@ -245,6 +271,7 @@ def check_output_file(
     """
     cls = error or OutputError
     p = Path(path)
+    check_name(p, option=option, error=cls)
     check_not_input(p, inputs, option=option, error=cls)
     target = Path(os.path.realpath(p)) if p.is_symlink() else p
     via = f" (the target of the link {p})" if target != p else ""
@@ -362,16 +389,49 @@ def read_folder_owner(folder: str | os.PathLike) -> FolderOwner | None:
     return None
 
 
+def _json_object(path: Path) -> dict | None:
+    try:
+        if path.stat().st_size > 64 << 20:  # far beyond any meta.json or fit.json written
+            return None
+        data = json.loads(path.read_text(encoding="utf-8"))
+    except (OSError, ValueError):
+        return None
+    return data if isinstance(data, dict) else None
+
+
+def _proves_ours(p: Path, names: set[str]) -> bool:
+    """Whether our own record says ``p`` was written by hystctl: its marker, a ``meta.json``
+    naming this folder as its run (with hystctl's version), or an identify stage's
+    ``fit.json`` (a fit's record: its method, samples and error). File names alone prove
+    nothing: a user's ``session1/`` holding a ``data.csv`` and a ``model.yaml`` is the user's,
+    and ``--force`` never removes it."""
+    if MARKER in names:
+        return True
+    if "meta.json" in names:
+        meta = _json_object(p / "meta.json")
+        versions = meta.get("versions") if meta else None
+        if meta and meta.get("run") == p.name and isinstance(versions, dict) \
+                and "hystctl" in versions:
+            return True
+    if "fit.json" in names and "model.yaml" in names:
+        fit = _json_object(p / "fit.json")
+        if fit and {"method", "n_samples", "rms_pct"} <= fit.keys():
+            return True
+    return False
+
+
 def _is_run_subfolder(p: Path) -> bool:
     """A folder of one run (``meta.json``) or an identify stage (``model.yaml``), holding
-    nothing but hystctl's files."""
+    nothing but hystctl's files, and proved ours by its own record (:func:`_proves_ours`)."""
     try:
         names = {e.name for e in os.scandir(p)}
     except OSError:
         return False
     if not ({"meta.json", "model.yaml"} & names):
         return False
-    return all(n in RUN_FILES or n in (MARKER, LOCK_NAME) or n.endswith(".tmp") for n in names)
+    if not all(n in RUN_FILES or n in (MARKER, LOCK_NAME) or n.endswith(".tmp") for n in names):
+        return False
+    return _proves_ours(p, names)
 
 
 def hystctl_entries(folder: str | os.PathLike) -> tuple[list[Path], list[Path]]:
@@ -446,6 +506,7 @@ def check_output_folder(
     """
     cls = error or OutputError
     p = Path(path)
+    check_name(p, option=option, error=cls)
     folder = Path(os.path.realpath(p)) if p.is_symlink() else p
     label = _label(option, p)
     for name in writes:

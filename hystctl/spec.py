@@ -57,6 +57,7 @@ the spec: a spec is a file a user may have been sent, and ``validate`` must be s
 from __future__ import annotations
 
 import copy
+import hashlib
 import itertools
 import math
 from dataclasses import dataclass, field
@@ -94,6 +95,8 @@ __all__ = [
     "derive_seed",
     "check_spec",
     "size_spec",
+    "user_code",
+    "locate_user_code",
 ]
 
 
@@ -433,8 +436,18 @@ def _run_id(index: int, labels: dict[str, str]) -> str:
     for key, lab in labels.items():
         short = _SHORT.get(key, key.split(".")[-1] + "=")
         parts.append(f"{short}{lab}")
-    rid = "-".join(parts)
-    return "".join(c if c.isalnum() or c in "-_.=" else "_" for c in rid)
+    rid = "".join(c if c.isalnum() or c in "-_.=" else "_" for c in "-".join(parts))
+    if len(rid.encode("utf-8")) > _RUN_ID_BYTES:
+        # a folder name has at most 255 bytes: a long label (a 300-character controller
+        # name) is cut, and the digest of the whole id keeps the ids of a sweep apart
+        digest = hashlib.sha256(rid.encode("utf-8")).hexdigest()[:12]
+        head = rid.encode("utf-8")[: _RUN_ID_BYTES - 13].decode("utf-8", errors="ignore")
+        rid = f"{head}-{digest}"
+    return rid
+
+
+#: the longest run id [bytes of UTF-8]: a run's folder name, well within NAME_MAX (255)
+_RUN_ID_BYTES = 120
 
 
 def expand(spec: ExperimentSpec | LoadedSpec, *, doc: YamlDoc | None = None) -> list[RunSpec]:
@@ -768,6 +781,8 @@ def check_spec(loaded: LoadedSpec, *, plant=None, model=None) -> None:
                     )
             ctrl_cls = builders.controller_class(s.controller, where=doc.where(("controller",)),
                                                  search=search)
+            builders.check_controller_params(s.controller, ctrl_cls,
+                                             where=doc.where(("controller",)))
             check_run = getattr(ctrl_cls, "check_run", None)
             if check_run is not None:  # the kind's own checks (ilc: period, gain bound)
                 check_run(s.controller, plant=p, dt=s.dt, frequency=s.frequency, reference=r,
@@ -1107,3 +1122,48 @@ def load_spec(path: str | Path, *, check: bool = True) -> LoadedSpec:
     if check:
         check_spec(loaded)
     return loaded
+
+
+def user_code(loaded: LoadedSpec) -> list[tuple[str, str, str]]:
+    """The user's own classes a spec names (``kind: python``), over all its runs.
+
+    Returns
+    -------
+    list of (where, part, target)
+        ``file:line`` of the part's ``kind``, ``"plant"`` or ``"controller"``, and the
+        ``"package.module:Class"`` target; each distinct target once.
+    """
+    found: dict[tuple[str, str], str] = {}
+    for run in loaded.runs or []:
+        for part in ("plant", "controller"):
+            ps = getattr(run.spec, part, None)
+            if ps is not None and ps.kind == PYTHON_KIND:
+                key = (part, str(getattr(ps, "target", "") or ""))
+                found.setdefault(key, loaded.doc.where((part, "kind")))
+    base = loaded.spec.plant
+    if not loaded.runs and base is not None and base.kind == PYTHON_KIND:
+        found.setdefault(("plant", str(getattr(base, "target", "") or "")),
+                         loaded.doc.where(("plant", "kind")))
+    return [(where, part, target) for (part, target), where in found.items()]
+
+
+def locate_user_code(loaded: LoadedSpec) -> list[tuple[str, str, str]]:
+    """:func:`user_code`, each target checked to exist without being imported
+    (:func:`hystctl.registry.locate_target`): ``(where, part, module file)``.
+
+    Raises
+    ------
+    SpecError
+        A target that is malformed or whose module is not found.
+    """
+    from hystctl.registry import locate_target
+
+    out = []
+    for where, part, target in user_code(loaded):
+        try:
+            origin = locate_target(target, what=f"{part}.target",
+                                   search=loaded.path.resolve().parent)
+        except HystctlError as exc:
+            raise SpecError(f"{where}: {exc.message}") from None
+        out.append((where, part, origin))
+    return out
