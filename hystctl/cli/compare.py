@@ -48,8 +48,10 @@ def _pct(x) -> str:
 @handle_errors
 def compare(
     data: Annotated[
-        Path, typer.Option("--data", help="Data file: CSV/TSV or MATLAB .mat (training data).",
-                           exists=True, dir_okay=False)
+        list[Path], typer.Option("--data", help="Data file: CSV/TSV or MATLAB .mat (training "
+                                 "data; repeatable: pi, mpim, rdpi fitted over all recordings, "
+                                 "each from its own state).", exists=True, dir_okay=False,
+                                 metavar="FILE")
     ],
     input_col: Annotated[
         str, typer.Option("--input", help="Input column (name, index, variable).")
@@ -63,9 +65,9 @@ def compare(
                                  "when the sample time is known).")
     ] = None,
     validate: Annotated[
-        Path | None,
-        typer.Option("--validate", help="Held-out recording (same columns).", exists=True,
-                     dir_okay=False),
+        list[Path] | None,
+        typer.Option("--validate", help="Held-out recording (same columns; repeatable).",
+                     exists=True, dir_okay=False, metavar="FILE"),
     ] = None,
     split: Annotated[
         float | None,
@@ -138,14 +140,31 @@ def compare(
             options.setdefault(kind, {}).setdefault(key, value)
     labels = {"u": "--input", "y": "--output", "t": "--time"}
     cols = {"u": input_col, "y": output_col}
-    df = read_table(data, columns=cols, sample_rate=sample_rate, time=time, min_samples=10,
-                    labels=labels)
+    datas = list(data)
+    validates = list(validate or [])
+    frames = [read_table(p, columns=cols, sample_rate=sample_rate, time=time, min_samples=10,
+                         labels=labels) for p in datas]
+    df = frames[0]
     dt = df.attrs.get("dt")
+    from hystctl.sampling import format_dts, same_dt
+
     held = None
-    if validate is not None:
-        vdf = read_table(validate, columns=cols, sample_rate=sample_rate, time=time,
-                         min_samples=2, labels=labels)
-        held = (vdf["u"].to_numpy(), vdf["y"].to_numpy())
+    vframes = [read_table(p, columns=cols, sample_rate=sample_rate, time=time, min_samples=2,
+                          labels=labels) for p in validates]
+    for p, f in zip(datas[1:] + validates, frames[1:] + vframes, strict=True):
+        other = f.attrs.get("dt")
+        if dt is not None and other is not None and not same_dt(dt, other):
+            a, b = format_dts(dt, other)
+            raise InputError(f"--data/--validate: {p} is sampled every {b} s, {datas[0]} every "
+                             f"{a} s; compare takes recordings of one sample time")
+    if len(vframes) == 1 and len(frames) == 1:
+        held = (vframes[0]["u"].to_numpy(), vframes[0]["y"].to_numpy())
+    elif vframes:
+        held = [(f["u"].to_numpy(), f["y"].to_numpy()) for f in vframes]
+    more = [(f["u"].to_numpy(), f["y"].to_numpy()) for f in frames[1:]]
+    data = datas[0] if len(datas) == 1 else ", ".join(str(p) for p in datas)
+    validate = (validates[0] if len(validates) == 1 else
+                ", ".join(str(p) for p in validates) if validates else None)
 
     from hystctl.identify.compare import compare as run_compare
     from hystctl.models import Signal
@@ -153,7 +172,7 @@ def compare(
     names = df.attrs["names"]
     result = run_compare(kinds, df["u"].to_numpy(), df["y"].to_numpy(), dt=dt, validate=held,
                          split=split, warmup=warmup, options=options, n_operators=operators,
-                         keep_going=keep_going, seed=seed,
+                         keep_going=keep_going, seed=seed, more=more or None,
                          input=Signal(names["u"], input_unit),
                          output=Signal(names["y"], output_unit))
 
@@ -188,7 +207,9 @@ def compare(
         return
     from hystctl.report.compare import write_comparison
 
-    source = {"file": str(data), "input": input_col, "output": output_col}
+    source = ({"file": str(datas[0])} if len(datas) == 1 else
+              {"files": [str(p) for p in datas]})
+    source.update({"input": input_col, "output": output_col})
     blocks = {}
     for c in result.candidates:
         if c.fit is None:
@@ -196,7 +217,8 @@ def compare(
         b = c.fit.to_dict()
         b["data"] = dict(source)
         b["held_out"] = {"scheme": result.held_out, "n": result.n_scored,
-                         **({"file": str(validate)} if validate is not None else {}),
+                         **({"file": str(validates[0])} if len(validates) == 1 else
+                            {"files": [str(p) for p in validates]} if validates else {}),
                          **{k: float(v) for k, v in c.held.items()}}
         blocks[c.kind] = b
     write_comparison(result, out, fit_blocks=blocks, unit_u=input_unit, unit_y=output_unit)
