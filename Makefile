@@ -22,15 +22,30 @@ report: setup
 # matrices is slower, not faster (measured: SVD 200-500 ms instead of < 1 ms under load).
 THREADS := OPENBLAS_NUM_THREADS=1 OMP_NUM_THREADS=1 MKL_NUM_THREADS=1
 
-test: setup
-	$(THREADS) $(BIN)/python -m pytest -q
+# The suite on every core (pytest-xdist; the tests that share a report section's experiments
+# stay on one worker, tests/conftest.py), then the golden, committed-report and acceptance
+# tests (marker `golden`) a second time on another CPU kernel: OpenBLAS's Sandybridge kernels
+# and numpy's loops without AVX2, which every x86-64 CPU with AVX runs. Both runs are checked
+# against the same goldens, so a number that moves with the CPU fails here
+# (tests/golden/README.md, "Same numbers on every machine").
+WORKERS     := -n auto --dist loadgroup
+OTHER_CPU   := OPENBLAS_CORETYPE=Sandybridge NPY_DISABLE_CPU_FEATURES=X86_V3
 
-# On purpose only: rewrite the golden tables (tests/golden/) from the current code, then check
-# them; review `git diff tests/golden/` before committing (see tests/golden/README.md).
+test: setup
+	$(THREADS) $(BIN)/python -m pytest -q $(WORKERS)
+	@echo "== again on another CPU kernel ($(OTHER_CPU)): golden and acceptance tests"
+	$(THREADS) $(OTHER_CPU) $(BIN)/python -m pytest -q $(WORKERS) -m golden -p no:cacheprovider
+
+# On purpose only: rewrite every golden table (tests/golden/, DEA and piezo) from the current
+# code, then check them; review `git diff tests/golden/`, then `make report` and commit both
+# (see tests/golden/README.md).
 golden: setup
-	$(BIN)/python -m pytest -q tests/test_report.py -k golden_tables --force-regen -p no:cacheprovider
-	$(BIN)/python -m pytest -q tests/test_report.py -k golden -p no:cacheprovider
-	@echo "Golden tables regenerated: review 'git diff tests/golden/' before committing."
+	$(THREADS) $(BIN)/python -m pytest -q $(WORKERS) -p no:cacheprovider --force-regen \
+	    tests/test_report.py tests/test_piezo.py -k golden_tables
+	$(THREADS) $(BIN)/python -m pytest -q $(WORKERS) -p no:cacheprovider \
+	    tests/test_report.py tests/test_piezo.py -k golden
+	@echo "Golden tables regenerated: review 'git diff tests/golden/', then 'make report'" \
+	    "and commit both (tests/test_reports_committed.py checks reports/ against a fresh build)."
 
 bench: setup
 	$(BIN)/python benchmarks/run_all.py

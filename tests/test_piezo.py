@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import os
 from pathlib import Path
 
 import numpy as np
@@ -353,17 +352,7 @@ def test_cli_identify_and_predict_with_a_load(tmp_path):
     assert load_model(net).kind == "coupling"
 
 
-@pytest.fixture(scope="module")
-def piezo_report(tmp_path_factory):
-    from hystctl.report.build import run_experiments
-    from hystctl.report.piezo import SECTION
-    from hystctl.report.render import render
-
-    out = tmp_path_factory.mktemp("piezo")
-    run_experiments(SECTION, out / "runs", only=SECTION.table_experiments())
-    return render(SECTION, out / "runs", out, figures=False)
-
-
+@pytest.mark.golden
 def test_acceptance_numbers(piezo_report):
     t2 = piezo_report.tables["table2"]
     assert np.nanmax(np.abs(t2["table2_mode_err"])) < 1e-6
@@ -375,6 +364,7 @@ def test_acceptance_numbers(piezo_report):
     assert comp.loc["analytic", "reduction_mean_pct"] >= 90
 
 
+@pytest.mark.golden
 def test_exact_inverse_does_at_least_as_well_on_the_triangle(piezo_report):
     # the acceptance, on its metric (the triangle's maximum error), for the paper's
     # compensator (voltage only, the load measured) and its exact counterpart, same noise
@@ -382,6 +372,7 @@ def test_exact_inverse_does_at_least_as_well_on_the_triangle(piezo_report):
     assert comp.loc["exact", "max_err"] <= comp.loc["analytic", "max_err"]
 
 
+@pytest.mark.golden
 @pytest.mark.xfail(strict=True, reason=(
     "not met on the twin: the analytic compensator cuts the Fig. 8 triangle's maximum error "
     "by 81 % (1.16 of 6.11 paper_um left, at the start after the pre-roll). The identified "
@@ -420,15 +411,16 @@ def test_figures_plot_the_run_data_and_no_legend_covers_a_title(piezo_report, na
     pyplot().close(fig)
 
 
+@pytest.mark.golden
 @pytest.mark.parametrize("stem", ["table2", "table3", "compensation"])
-def test_golden_tables(piezo_report, stem):
+def test_golden_tables(piezo_report, regenerate_golden, stem):
     from hystctl.report.golden import Tolerance, check_golden, format_diff
     from hystctl.report.piezo import SECTION
 
     td = SECTION.table(stem)
     tol = {c: Tolerance(*v) for c, v in td.golden_tolerances.items()}
     bad = check_golden(piezo_report.tables[stem], GOLDEN / f"{stem}.csv", keys=td.golden_keys,
-                       tolerances=tol, regenerate=bool(os.environ.get("HYSTCTL_REGEN_GOLDEN")))
+                       tolerances=tol, regenerate=regenerate_golden)
     assert not bad, format_diff(bad, name=f"piezo/{stem}")
 
 

@@ -449,27 +449,6 @@ def test_out_not_writable(tmp_path):
 GOLDEN_DIR = Path(__file__).parent / "golden"
 
 
-def _regen(config) -> bool:
-    """``make golden`` (pytest --force-regen) or HYSTCTL_REGEN_GOLDEN=1 rewrites the goldens."""
-    import os
-
-    return bool(config.getoption("--force-regen", default=False)) or (
-        os.environ.get("HYSTCTL_REGEN_GOLDEN") == "1"
-    )
-
-
-@pytest.fixture(scope="module")
-def real_report(tmp_path_factory):
-    """Table I and Table II from the real experiments on the twin (no figures)."""
-    from hystctl.report.build import run_experiments
-    from hystctl.report.render import render
-
-    root = tmp_path_factory.mktemp("real")
-    run_experiments(SECTION, root / "runs", only=SECTION.table_experiments())
-    (root / "out").mkdir()
-    return render(SECTION, root / "runs", root / "out", figures=False)
-
-
 def _golden_check(name: str, table: pd.DataFrame, *, regenerate=False, rows="all"):
     t = SECTION.table(name)
     keys = t.golden_keys
@@ -482,11 +461,12 @@ def _golden_check(name: str, table: pd.DataFrame, *, regenerate=False, rows="all
     return golden.compare_tables(actual, expected, keys=keys, tolerances=tol, rows=rows)
 
 
+@pytest.mark.golden
 @pytest.mark.parametrize("name", ["table1", "table2"])
-def test_golden_tables(real_report, request, name):
+def test_golden_tables(real_report, regenerate_golden, name):
     """The tables of the real experiments match tests/golden/ (``make golden`` to renew)."""
     table = real_report.tables[name]
-    mm = _golden_check(name, table, regenerate=_regen(request.config))
+    mm = _golden_check(name, table, regenerate=regenerate_golden)
     if mm:
         pytest.fail(
             golden.format_diff(mm, name=f"tests/golden/{name}.csv")

@@ -227,9 +227,11 @@ def test_commands_never_leave_the_limits(tmp_path_factory, kind, lo, width, ampl
 
 
 @pytest.fixture(scope="module")
-def table2(tmp_path_factory) -> pd.DataFrame:
-    out = tmp_path_factory.mktemp("table2")
-    df = runner.run_spec(EXPERIMENTS / "tracking.yaml", out, jobs=1)
+def table2(real_report) -> pd.DataFrame:
+    # the runs of experiments/dea/tracking.yaml that the report's golden tables are built from
+    # (conftest.py, once per session)
+    out = real_report.runs.folder / "tracking"
+    df = pd.read_csv(out / "summary.csv", dtype={"run": str})
     rows = []
     for row in df.itertuples():
         # e_rms (DEA eq. 6) over the last cycle, recomputed by hand from data.csv
@@ -248,6 +250,7 @@ def table2(tmp_path_factory) -> pd.DataFrame:
     return pd.DataFrame(rows).pivot(index="f", columns="controller", values="e_rms")
 
 
+@pytest.mark.golden
 def test_table_ii_acceptance_on_the_twin(table2):
     """Issue 3: at every Table II frequency e_rms(none) > e_rms(feedforward) > e_rms(combined),
     feedforward within a factor 1.5 of the paper's, combined <= 2.5 %."""

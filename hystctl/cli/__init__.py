@@ -21,6 +21,7 @@ command leaves nothing behind.
 
 from __future__ import annotations
 
+import os
 import sys
 
 from hystctl.cli import compare, experiments, imports, models, report, rig  # noqa: F401  (register the commands)
@@ -30,8 +31,31 @@ from hystctl.errors import HystctlError
 __all__ = ["app", "main", "handle_errors", "print_error"]
 
 
+#: the thread-count variables of the BLAS and OpenMP libraries numpy, scipy and numba may load
+THREAD_VARS = ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS")
+
+
+def one_blas_thread() -> None:
+    """One BLAS/OpenMP thread here and in every worker process, unless the user chose a number.
+
+    A threaded BLAS splits a long dot product over its threads and adds the parts in an order
+    that depends on the thread count, so the same command would give other last digits on a
+    machine with more cores (docs/reproducibility.md). One thread is also the faster choice for
+    this tool's small matrices. The variables reach the worker processes (loky, joblib) when
+    they start, and this process's BLAS when numpy loads it; one already loaded is limited
+    through threadpoolctl. A variable the user set is left as it is.
+    """
+    for v in THREAD_VARS:
+        os.environ.setdefault(v, "1")
+    from threadpoolctl import threadpool_limits
+
+    threadpool_limits(limits={"blas": int(os.environ["OPENBLAS_NUM_THREADS"]),
+                              "openmp": int(os.environ["OMP_NUM_THREADS"])})
+
+
 def main() -> None:
     """Entry point of the ``hystctl`` script."""
+    one_blas_thread()
     try:
         app()
     except HystctlError as exc:  # a command without @handle_errors

@@ -147,7 +147,12 @@ def compensation(runs: RunSet) -> pd.DataFrame:
 
 
 def _f(v, fmt=".4f"):
-    return format(v, fmt) if np.isfinite(v) else NA
+    if not np.isfinite(v):
+        return NA
+    text = format(v, fmt)
+    # a number that rounds to zero is written without its sign: the sign of rounding noise
+    # (a recovered weight's error, 1e-16) varies with the CPU, the published digits must not
+    return text.lstrip("-") if float(text) == 0 else text
 
 
 def _table2_blocks(t: pd.DataFrame) -> list[Block]:
@@ -157,7 +162,9 @@ def _table2_blocks(t: pd.DataFrame) -> list[Block]:
         "PI w paper": [_f(v, ".6f") for v in t["paper_w"]],
         "PI w ours (twin)": [_f(v, ".6f") for v in t["ours_w"]],
         "PI w ours (Table-2 mode)": [_f(v, ".6f") for v in t["table2_mode_w"]],
-        "mode - paper": [_f(v, ".1e") for v in t["table2_mode_err"]],
+        # a recovered weight's error is rounding noise (1e-16; its digits vary with the CPU):
+        # shown at the weights' own precision
+        "mode - paper": [_f(v, ".6f") for v in t["table2_mode_err"]],
         "RDPI k paper": [_f(v, ".6f") for v in t["paper_k"]],
         "RDPI k ours": [_f(v, ".3e") for v in t["ours_k"]],
         "RDPI a paper": [_f(v, ".6f") for v in t["paper_a"]],
