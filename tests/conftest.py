@@ -1,11 +1,12 @@
 """Shared fixtures (keep this small; add a fixture here only when two test files need it).
 
 The suite runs on every core (``make test``: pytest-xdist, ``-n auto --dist loadgroup``). A
-session fixture is built once per worker process, so the costly ones here -- the report
-sections' table experiments -- are kept on one worker: every test that uses one is put in the
-xdist group of that section (:func:`pytest_collection_modifyitems`), and a group runs on one
-worker. Tests that need a port bind port 0; tests that need a folder use ``tmp_path`` (one
-per worker).
+session or module fixture is built once per worker process that needs it, so the tests that
+share a costly one are kept on one worker (an xdist group runs on one worker): the users of a
+report section's table experiments (the session fixtures below), and the users of a test
+module's own module-scoped fixture (:func:`pytest_collection_modifyitems`). A test that needs
+a port binds port 0, one that needs a folder uses ``tmp_path`` (distinct per worker), so tests
+on two workers never meet.
 """
 
 from __future__ import annotations
@@ -34,14 +35,50 @@ def _one_blas_thread() -> None:
 _one_blas_thread()
 
 
+def _module_fixture(item) -> str | None:
+    """The first module-scoped fixture of ``item``'s own test module that ``item`` uses."""
+    info = getattr(item, "_fixtureinfo", None)
+    module = getattr(getattr(item, "module", None), "__name__", None)
+    if info is None or module is None:
+        return None
+    for name in item.fixturenames:
+        defs = info.name2fixturedefs.get(name) or ()
+        for fd in defs:
+            if fd.scope == "module" and getattr(fd.func, "__module__", None) == module:
+                return name
+    return None
+
+
 def pytest_collection_modifyitems(config, items):
-    # a test that asks for a report fixture by request.getfixturevalue marks its group itself,
-    # with the same name: xdist_group("report-<section>")
+    # one worker per costly shared fixture, so that it is built once, not once per worker:
+    # a report section's tables (a test that asks for one by request.getfixturevalue marks its
+    # group itself, with the same name: xdist_group("report-<section>")), else the
+    # module-scoped fixture of the test's own module (all its users on one worker)
     for item in items:
-        for fixture, section in REPORT_FIXTURES.items():
-            if fixture in getattr(item, "fixturenames", ()):
-                item.add_marker(pytest.mark.xdist_group(f"report-{section}"))
-                break
+        group = next((f"report-{section}" for fixture, section in REPORT_FIXTURES.items()
+                      if fixture in getattr(item, "fixturenames", ())), None)
+        if group is None:
+            shared = _module_fixture(item)
+            if shared is not None:
+                group = f"{item.module.__name__}::{shared}"
+        if group is not None and item.get_closest_marker("xdist_group") is None:
+            item.add_marker(pytest.mark.xdist_group(group))
+
+
+@pytest.fixture(scope="session", autouse=True)
+def _own_port_locks(tmp_path_factory):
+    """A folder of rig port locks per worker (``HYSTCTL_LOCK_DIR``, hystctl.rig.portlock).
+
+    The default folder is shared by every process of the user: two workers (or two test runs)
+    opening the same made-up port, say ``socket://127.0.0.1:9``, would see each other's lock.
+    The hystctl processes a test starts inherit the variable.
+    """
+    if "HYSTCTL_LOCK_DIR" in os.environ:
+        yield
+        return
+    os.environ["HYSTCTL_LOCK_DIR"] = str(tmp_path_factory.mktemp("port-locks"))
+    yield
+    del os.environ["HYSTCTL_LOCK_DIR"]
 
 
 @pytest.fixture(scope="session")
