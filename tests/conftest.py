@@ -18,6 +18,13 @@ import pytest
 
 ROOT = Path(__file__).resolve().parents[1]
 
+# The commands draw their figures by default (about a second per run); the suite runs track
+# and identify hundreds of times for other reasons, so it skips them unless a test asks
+# (tests/test_figures_produced.py checks the defaults with HYSTCTL_NO_FIGURES=0). Inherited by
+# the subprocesses the tests start.
+os.environ.setdefault("HYSTCTL_NO_FIGURES", "1")
+
+
 #: the report section built by each fixture (``hystctl.registry.SECTIONS``)
 REPORT_FIXTURES = {"real_report": "dea", "piezo_report": "piezo"}
 
