@@ -28,6 +28,7 @@ __all__ = [
     "build_model",
     "build_controller",
     "controller_class",
+    "check_controller_params",
     "plant_limits",
     "to_plant_units",
     "signal_units",
@@ -49,6 +50,23 @@ def params_of(cls) -> list[str] | None:
             if p.kind in (p.POSITIONAL_OR_KEYWORD, p.KEYWORD_ONLY)]
 
 
+def _check_numbers(cls, params: dict[str, Any], *, where: str, what: str) -> None:
+    """A parameter whose default is a number must be given as a number (not ``"x"``, not
+    ``true``), named in the message before the class sees it (a class's own checks would
+    fail on the type with an error that names no field)."""
+    if not dataclasses.is_dataclass(cls):
+        return
+    for f in dataclasses.fields(cls):
+        if f.name not in params or isinstance(f.default, bool) or not isinstance(
+                f.default, int | float):
+            continue
+        v = params[f.name]
+        if v is None and "None" in str(f.type):  # ``mode_hz: null``: no such mode
+            continue
+        if isinstance(v, bool) or not isinstance(v, int | float | np.integer | np.floating):
+            raise SpecError(f"{where}: {what}.params.{f.name}: expected a number, got {v!r}")
+
+
 def _construct(cls, params: dict[str, Any], *, where: str, what: str, kind: str):
     names = params_of(cls)
     if names is not None:
@@ -58,11 +76,12 @@ def _construct(cls, params: dict[str, Any], *, where: str, what: str, kind: str)
                 f"{where}: {what}.params: unknown parameter(s) {', '.join(unknown)} of "
                 f"{kind}; valid: {', '.join(names)}"
             )
+    _check_numbers(cls, params, where=where, what=what)
     try:
         return cls(**params)
     except HystctlError as exc:
         raise SpecError(f"{where}: {what}: {exc.message}") from None
-    except Exception as exc:  # noqa: BLE001 - a user's class may raise anything
+    except (Exception, SystemExit) as exc:  # noqa: BLE001 - a user's class may raise anything
         raise SpecError(f"{where}: {what}.params: {type(exc).__name__}: {exc}") from None
 
 
@@ -96,7 +115,7 @@ def build_plant(plant_spec, *, where: str = "plant", limits=None, search: Path |
         An unknown parameter (the valid ones are listed), a bad value, or a python target that
         cannot be imported or does not implement the plant interface.
     """
-    from hystctl.modelfile import model_from_dict
+    from hystctl.modelfile import load_model, model_from_dict
 
     cls = plant_class(plant_spec, where=where, search=search)
     params = dict(plant_spec.params)
@@ -104,6 +123,12 @@ def build_plant(plant_spec, *, where: str = "plant", limits=None, search: Path |
     try:
         if names is not None and "model" in names and isinstance(params.get("model"), dict):
             params["model"] = model_from_dict(params["model"], source=f"{where} plant.params.model")
+        elif names is not None and "model" in names and isinstance(params.get("model"), str):
+            # a model file, as a controller's model may be: relative to the spec's folder
+            path = Path(params["model"])
+            if not path.is_absolute() and search is not None:
+                path = Path(search) / path
+            params["model"] = load_model(path)
     except HystctlError as exc:
         raise SpecError(f"{where}: plant: {exc.message}") from None
     if limits is not None and names is not None and {"u_min", "u_max"} <= set(names):
@@ -191,6 +216,23 @@ def controller_class(ctrl_spec, *, where: str = "controller", search: Path | Non
 def uses_model(cls) -> bool:
     """Whether a controller class takes the spec's ``model:`` (a feedforward)."""
     return bool(getattr(cls, "uses_model", False))
+
+
+def check_controller_params(ctrl_spec, cls, *, where: str = "controller") -> None:
+    """A ``kind: python`` controller's ``params:`` checked against its class before anything
+    runs: every name one of its constructor's, every number a number (:func:`_construct`
+    checks the same when the run builds it)."""
+    if ctrl_spec.kind != PYTHON_KIND:
+        return  # a built-in kind's parameters are its spec schema's (checked when read)
+    params = dict(ctrl_spec.params)
+    names = params_of(cls)
+    if names is not None:
+        unknown = sorted(set(params) - set(names))
+        if unknown:
+            raise SpecError(f"{where}: controller.params: unknown parameter(s) "
+                            f"{', '.join(unknown)} of {ctrl_spec.target}; valid: "
+                            f"{', '.join(names)}")
+    _check_numbers(cls, params, where=where, what="controller")
 
 
 def build_controller(ctrl_spec, *, model, plant, dt: float, limits, where: str = "controller",

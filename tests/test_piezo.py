@@ -238,7 +238,7 @@ def test_compensator_python_step_equals_the_compiled_step(kind, inverse, n):
     assert fast.path == "compiled" and slow.path.startswith("python")
     for name in ("u", "F", "y"):
         assert np.max(np.abs(getattr(fast, name) - getattr(slow, name))) < 1e-12, name
-    # the state holds the mode's velocity (~1e3 paper_um/s): relative
+    # the state holds the mode's velocity (~1e3 um/s): relative
     assert np.all(np.abs(sf.plant - ss.plant) <= 1e-12 * (1.0 + np.abs(ss.plant)))
 
 
@@ -332,7 +332,7 @@ def test_track_writes_t_r_u_y_with_units_and_common_noise(tmp_path):
     (tmp_path / "spec.yaml").write_text(
         "experiment: tri\nplant: {kind: piezo_twin}\nseed: 3\ndt: 0.0001\n"
         "model: {kind: file, path: crpi.yaml}\n"
-        "reference: {kind: triangle, units: paper_um, low: 10, high: 46, period: 0.02}\n"
+        "reference: {kind: triangle, units: um, low: 10, high: 46, period: 0.02}\n"
         "preroll: {ramp: 0.01, hold: 0.005}\ncommon_noise: true\n"
         "sweep:\n  controller:\n    - {kind: crpi_ff, name: a, inverse: analytic}\n"
         "    - {kind: crpi_ff, name: e, inverse: exact}\n")
@@ -344,7 +344,7 @@ def test_track_writes_t_r_u_y_with_units_and_common_noise(tmp_path):
     assert list(data.columns) == ["t", "r", "u", "F", "y", "F_m"]
     assert data["r"][0] == 10.0 and abs(data["y"][0] - 10.0) < 2.0  # pre-rolled, not at rest
     meta = json.loads((run / "meta.json").read_text())
-    assert meta["signals"]["y"]["unit"] == "paper_um"
+    assert meta["signals"]["y"]["unit"] == "um"
     assert "z" in meta["signals"]["y"]["description"]
     assert meta["signals"]["F"] == {"role": "input", "unit": "N", "description": ""}
     assert meta["preroll"]["samples"] == 150
@@ -433,7 +433,34 @@ def test_cli_identify_and_predict_with_a_load(tmp_path):
     assert load_model(net).kind == "coupling"
 
 
+<<<<<<< HEAD
 @pytest.mark.golden
+=======
+def test_paper_reductions_follow_from_its_printed_errors():
+    from hystctl.report.piezo import paper
+
+    red = paper.reductions()
+    # Fig. 8's text: 1.7485 -> 0.1527 um mean, 3.4861 -> 0.5284 um max, "about 91%"
+    assert red["mean_pct"] == pytest.approx(100 * (1 - 0.1527 / 1.7485), abs=1e-12)
+    assert red["max_pct"] == pytest.approx(100 * (1 - 0.5284 / 3.4861), abs=1e-12)
+    assert round(red["mean_pct"], 1) == 91.3 and round(red["max_pct"], 1) == 84.8
+    # the text's "about 91%" is the mean reduction, not the max one
+    assert round(red["mean_pct"]) == paper.COMPENSATION["reduction_text_pct"]
+    assert round(red["max_pct"]) != paper.COMPENSATION["reduction_text_pct"]
+
+
+@pytest.fixture(scope="module")
+def piezo_report(tmp_path_factory):
+    from hystctl.report.build import run_experiments
+    from hystctl.report.piezo import SECTION
+    from hystctl.report.render import render
+
+    out = tmp_path_factory.mktemp("piezo")
+    run_experiments(SECTION, out / "runs", only=SECTION.table_experiments())
+    return render(SECTION, out / "runs", out, figures=False)
+
+
+>>>>>>> main
 def test_acceptance_numbers(piezo_report):
     t2 = piezo_report.tables["table2"]
     assert np.nanmax(np.abs(t2["table2_mode_err"])) < 1e-6
@@ -441,29 +468,61 @@ def test_acceptance_numbers(piezo_report):
     run = sorted(piezo_report.tables["table3"].query("case == 'case2'")["run"])[0]
     mean = {m: t3.loc[("case2", run, m), "mean_err"] for m in ("pi", "rdpi", "crpi")}
     assert mean["crpi"] <= mean["rdpi"] <= mean["pi"]
-    comp = piezo_report.tables["compensation"].set_index("controller")
-    assert comp.loc["analytic", "reduction_mean_pct"] >= 90
 
 
+<<<<<<< HEAD
 @pytest.mark.golden
 def test_exact_inverse_does_at_least_as_well_on_the_triangle(piezo_report):
     # the issue's acceptance, on its metric (the triangle's maximum error), for the paper's
     # compensator (voltage only, the load measured) and its exact counterpart, same noise
+=======
+def test_the_row_compared_with_the_paper_drives_u_and_f(piezo_report):
+    # the paper's Fig. 8a, b: u and F both compensated; the u-only rows keep F = 0
+    from hystctl.report.piezo.tables import PAPER_ROW
+
+    e = piezo_report.runs.experiment("fig8")
+    both = e.data(e.first_run(PAPER_ROW))
+    assert np.ptp(both["F"].to_numpy()) > 10.0  # N: a commanded load, not a measured 0
+    assert np.all(e.data(e.first_run("u_only"))["F"].to_numpy() == 0.0)
+>>>>>>> main
     comp = piezo_report.tables["compensation"].set_index("controller")
-    assert comp.loc["exact", "max_err"] <= comp.loc["analytic", "max_err"]
+    assert np.isfinite(comp.loc[PAPER_ROW, "paper_reduction_mean_pct"])
+    assert np.isnan(comp.loc["u_only", "paper_reduction_mean_pct"])
+
+
+def test_the_scored_triangle_enters_at_speed(piezo_report):
+    # two triangles after the pre-roll, the second scored: its first samples are a slope that
+    # leaves the reversal at 10 um, not a hold at zero rate
+    from hystctl.report.piezo.tables import PAPER_ROW
+
+    e = piezo_report.runs.experiment("fig8")
+    row = e.select(PAPER_ROW).iloc[0]
+    data = e.data(e.first_run(PAPER_ROW))
+    t, r = data["t"].to_numpy(), data["r"].to_numpy()
+    k0 = int(np.searchsorted(t, float(row["window_start_s"]) - 1e-9))
+    assert k0 == 1500 and int(row["n_scored"]) == 1500
+    assert r[k0 - 1] > r[k0] < r[k0 + 1]  # the reversal at the scored window's start
+    assert (r[k0 + 1] - r[k0]) / 1e-4 == pytest.approx(480.0, rel=1e-9)  # um/s
 
 
 @pytest.mark.golden
 @pytest.mark.xfail(strict=True, reason=(
-    "not met on the twin: the analytic compensator cuts the Fig. 8 triangle's maximum error "
-    "by 81 % (1.16 of 6.11 paper_um left, at the start after the pre-roll). The identified "
-    "RDPI's zero-rate curve misses the twin's static curve by ~1 paper_um at 10 V (one 2.5 Hz "
-    "half-sine from rest cannot separate eq. 6's offsets from its slopes), and what any fix "
-    "leaves is the twin's amplifier + mode lag: the exact static inverse of the twin's own "
-    "hysteresis reaches 88 %. docs/piezo_twin.md, scripts/piezo_triangle_budget.py"))
-def test_compensator_cuts_the_triangles_maximum_error_by_90_percent(piezo_report):
+    "not met on the twin: the paper's compensator (u and F, eqs. 14-15, 19-21) cuts the scored "
+    "Fig. 8 triangle's mean error by 80.3 % and its maximum by 55.6 % (the paper's: 91.3 %, "
+    "84.8 %). On the first, unscored triangle, which leaves the pre-roll's ramp from rest as "
+    "the identification input did, it gets 96.1 % / 93.9 %; the scored one leaves the reversal at "
+    "10 um, a branch the paper's identification (one half-sine from rest) never shows and the "
+    "PI family extrapolates by Masing's rule, which the twin's Preisach density does not obey. "
+    "The exact static inverse of the twin's own hysteresis reaches 92.7 % / 95.0 %. "
+    "docs/piezo_twin.md, scripts/piezo_triangle_budget.py"))
+def test_compensator_reaches_the_papers_reductions(piezo_report):
+    from hystctl.report.piezo import paper
+
     comp = piezo_report.tables["compensation"].set_index("controller")
-    assert comp.loc["analytic", "reduction_max_pct"] >= 90
+    both = comp.loc[[c for c in comp.index if c.startswith("crpi")]]
+    red = paper.reductions()
+    assert both["reduction_mean_pct"].max() >= red["mean_pct"]
+    assert both["reduction_max_pct"].max() >= red["max_pct"]
 
 
 @pytest.mark.parametrize("name", ["fig5", "fig6", "fig8"])
@@ -486,8 +545,8 @@ def test_figures_plot_the_run_data_and_no_legend_covers_a_title(piezo_report, na
         assert not box.overlaps(ax.get_window_extent(renderer))
     if name == "fig8":
         e = piezo_report.runs.experiment("fig8")
-        data = e.data(e.first_run("analytic"))
-        np.testing.assert_array_equal(d.data["e_analytic"]["y"],
+        data = e.data(e.first_run("crpi"))
+        np.testing.assert_array_equal(d.data["e_crpi"]["y"],
                                       np.abs(data["r"].to_numpy() - data["y"].to_numpy()))
     pyplot().close(fig)
 

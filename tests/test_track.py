@@ -152,10 +152,10 @@ def test_track_ctrl_c_exit_130(small, tmp_path, monkeypatch):
     assert meta["status"] == "INTERRUPTED"
 
 
-def test_identify_spec_recovers_table_i_on_an_ideal_twin(tmp_path):
-    """Planted parameters: a twin without creep, mode and noise is the Table I MPIM's inverse
-    (plus the twin's one-sample output delay), so the staircase fit must give Table I back,
-    with a_1 merged into g2 (2.1901 - 0.7243 = 1.4658)."""
+def test_identify_spec_recovers_the_internal_mpim_on_an_ideal_twin(tmp_path):
+    """Planted parameters: a twin without creep, mode and noise is its internal MPIM's inverse
+    (plus the twin's one-sample output delay), so the staircase fit must give that MPIM back,
+    with a_1 merged into g2."""
     from hystctl.modelfile import load_model
     from hystctl.plants import DEATwin
     from hystctl.signals import staircase
@@ -172,9 +172,11 @@ def test_identify_spec_recovers_table_i_on_an_ideal_twin(tmp_path):
     assert res.exit_code == 0, res.output
     m = load_model(tmp_path / "id" / "model.yaml")
     assert m.direction == "inverse" and m.input.name == "y"
+    planted = DEATwin().model
+    a, g = planted.weights, planted.poly
     # the 1 ms output delay at 0.1 Hz biases the fit by a few 1e-3 (measured 3.7e-3 on a_2)
-    np.testing.assert_allclose(m.weights, [0.0, -0.1067, -0.1150, -0.0415, -0.0435], atol=5e-3)
-    np.testing.assert_allclose(m.poly, [-0.2657, 1.4658, 0.0012], atol=5e-3)
+    np.testing.assert_allclose(m.weights, [0.0, *a[1:]], atol=5e-3)
+    np.testing.assert_allclose(m.poly, [g[0], g[1] + a[0], g[2]], atol=5e-3)
     data = pd.read_csv(tmp_path / "id" / "data.csv")
     _, v = staircase(0.1, 0.001)
     y, _ = DEATwin(creep_fraction=0.0, mode_hz=None, noise_std=0.0).respond(v, 0.001)
@@ -265,10 +267,13 @@ def test_table_ii_acceptance_on_the_twin(table2):
 def test_identified_model_checked_before_the_first_run(tmp_path):
     """An identified model is checked like a given one, right after identification: here its
     feedforward for a reference down to the rest position (r_n = 0) asks for less than the
-    0.5 kV lower limit (exit 2, no run folder)."""
+    0.5 kV lower limit (exit 2, no run folder). The twin creeps more than the calibrated one
+    (25 %): the calibrated twin identifies as Table I, whose voltage at r_n = 0 is g3 = +0.0012,
+    inside the limits; the stronger creep bends the identified g3 below zero."""
     text = (EXPERIMENTS / "creep.yaml").read_text(encoding="utf-8")
     text = text.replace("amplitude: 0.4", "amplitude: 0.5").replace(
-        "cycles: 60", "cycles: 2")
+        "cycles: 60", "cycles: 2").replace(
+        "plant: {kind: dea_twin}", "plant: {kind: dea_twin, params: {creep_fraction: 0.25}}")
     spec = tmp_path / "creep_lim.yaml"
     spec.write_text(text, encoding="utf-8")
     assert cli("validate", spec).exit_code == 0  # the model does not exist yet

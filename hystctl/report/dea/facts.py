@@ -18,7 +18,8 @@ from hystctl.report.rundata import Experiment, RunSet
 __all__ = ["NEGATIVE_FRACTION", "twin_params", "first_spec", "pi_gains", "baseline_map",
            "error_range", "noise_floor", "scored_cycles", "SteadyFacts", "steady_facts",
            "identification_region", "crossing_frequency",
-           "SweepFacts", "sweep_facts", "largest_drop", "is_increasing", "run_count"]
+           "SweepFacts", "sweep_facts", "largest_drop", "is_increasing", "run_count",
+           "pi_units_rows"]
 
 #: "negative displacement" in the sweep: below this fraction of the displacement range (1 %,
 #: six times the twin's sensor noise, so noise alone never counts)
@@ -193,6 +194,8 @@ class SweepFacts:
         ``-NEGATIVE_FRACTION`` of the displacement range (``None``: never).
     negative_mm : float
         That threshold [mm].
+    low_min_mm : float
+        Lowest displacement of the first cycle (quasi-static) [mm].
     """
 
     peak_hz: float
@@ -200,6 +203,7 @@ class SweepFacts:
     low_ptp_mm: float
     negative_hz: float | None
     negative_mm: float
+    low_min_mm: float = float("nan")
 
 
 def sweep_facts(data: pd.DataFrame, f0: float, f1: float, duration: float,
@@ -232,7 +236,8 @@ def sweep_facts(data: pd.DataFrame, f0: float, f1: float, duration: float,
     thr = NEGATIVE_FRACTION * (float(y_range) if y_range else float(np.ptp(y)))
     neg = np.flatnonzero(y < -thr)
     return SweepFacts(float(fc[i]), float(ptp[i]), float(ptp.iloc[0]),
-                      float(f[neg[0]]) if neg.size else None, thr)
+                      float(f[neg[0]]) if neg.size else None, thr,
+                      float(g["y"].min().iloc[0]))
 
 
 def largest_drop(f: np.ndarray, v: np.ndarray) -> tuple[int, float] | None:
@@ -253,3 +258,29 @@ def is_increasing(v) -> bool:
 def run_count(runs: RunSet, names) -> int:
     """Runs in the summaries of the tracking experiments ``names`` (absent ones count 0)."""
     return sum(len(e.summary) for n in names if (e := runs.experiment(n)) is not None)
+
+
+def pi_units_rows(runs: RunSet, kp_paper: float) -> pd.DataFrame | None:
+    """PI alone under each reading of the PI's units (experiment ``pi_units``).
+
+    Returns
+    -------
+    DataFrame or None
+        ``factor`` (the run's kp over ``kp_paper``), ``kp``, ``ki`` [1/s], ``frequency_hz``,
+        ``e_rms_pct``, ``e_m_pct``, ``steady``; ordered by factor.
+    """
+    e = runs.experiment("pi_units")
+    if e is None or e.summary.empty:
+        return None
+    rows = []
+    for _, r in e.summary.iterrows():
+        ctrl = (e.meta(str(r["run"])).get("spec") or {}).get("controller") or {}
+        try:
+            kp, ki = float(ctrl["kp"]), float(ctrl["ki"])
+        except (KeyError, TypeError, ValueError):
+            continue
+        rows.append({"factor": kp / kp_paper, "kp": kp, "ki": ki,
+                     "frequency_hz": float(r["frequency_hz"]),
+                     "e_rms_pct": float(r["e_rms_pct"]), "e_m_pct": float(r["e_m_pct"]),
+                     "steady": str(r.get("steady", "")).strip().lower() == "true"})
+    return pd.DataFrame(rows).sort_values("factor").reset_index(drop=True) if rows else None

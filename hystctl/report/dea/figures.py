@@ -1,4 +1,4 @@
-"""The DEA paper's figures (Figs. 4, 5, 8, 10, 12, 13, 14), redrawn from run data.
+"""The DEA paper's figures (Figs. 4, 5, 6, 8, 10, 12, 13, 14), redrawn from run data.
 
 Two layers:
 
@@ -49,6 +49,9 @@ __all__ = [
     "STAIRCASE_CYCLES",
     "fig4_sweep",
     "fig5_staircase",
+    "fig6_asymmetry",
+    "loop_branches",
+    "symmetry_deviation",
     "fig8_identification",
     "fig10_feedforward",
     "fig12_combined",
@@ -225,6 +228,112 @@ def fig5_staircase(
     d.info.update(main=main, staircases=len(stairs), stable=stable, first_stable=first,
                   c_what=c_what,
                   frequencies=", ".join(f"{f:g}" for f in freqs))
+    return d
+
+
+def loop_branches(x: np.ndarray, y: np.ndarray, n: int = 100
+                  ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Ascending and descending branch of one hysteresis loop on a common input grid.
+
+    Parameters
+    ----------
+    x, y : ndarray, shape (m,)
+        One cycle that rises from its minimum to its maximum of ``x``, then falls.
+    n : int
+        Bins over ``x`` normalized to [0, 1]; each branch is the mean of ``y`` in each bin
+        (which averages the sensor noise out of the branch).
+
+    Returns
+    -------
+    s : ndarray, shape (n,)
+        Bin centres of the input normalized to the cycle's range, 0..1.
+    up, down : ndarray, shape (n,)
+        Mean ``y`` of the rising and of the falling part in each bin (NaN for an empty bin).
+    """
+    x = np.asarray(x, dtype=float)
+    y = np.asarray(y, dtype=float)
+    k = int(np.argmax(x))
+    xs = (x - x.min()) / (x.max() - x.min())
+    edges = np.linspace(0.0, 1.0, n + 1)
+    s = 0.5 * (edges[:-1] + edges[1:])
+
+    def means(xv, yv):
+        idx = np.clip(np.searchsorted(edges, xv, side="right") - 1, 0, n - 1)
+        cnt = np.bincount(idx, minlength=n)
+        tot = np.bincount(idx, weights=yv, minlength=n)
+        with np.errstate(invalid="ignore", divide="ignore"):
+            return np.where(cnt > 0, tot / np.maximum(cnt, 1), np.nan)
+
+    return s, means(xs[: k + 1], y[: k + 1]), means(xs[k:], y[k:])
+
+
+def symmetry_deviation(up: np.ndarray, down: np.ndarray) -> np.ndarray:
+    """``up(s) + down(1 - s) - (min + max)`` over the loop's range, in %: zero at every ``s``
+    for a loop point-symmetric about its centre (the classical Prandtl-Ishlinskii loop)."""
+    lo = np.nanmin(np.concatenate([up, down]))
+    hi = np.nanmax(np.concatenate([up, down]))
+    return 100.0 * (up + down[::-1] - (lo + hi)) / (hi - lo)
+
+
+def fig6_asymmetry(data: pd.DataFrame, *, frequency: float, u_zero: float, u_max: float,
+                   axes=None) -> Drawn:
+    """Fig. 6: the loop's asymmetry against the voltage and against a linearized voltage.
+
+    The Maxwell stress that drives a DEA grows with the square of the voltage; the
+    *linearized voltage* is that square, normalized over the cycle,
+    ``(U^2 - U_min^2) / (U_max^2 - U_min^2)``. The paper's point (Sec. II.C): the loops stay
+    asymmetric after that linearization, so the asymmetry is not the quadratic
+    voltage-to-stress map alone but the actuator's viscoelasticity.
+
+    Parameters
+    ----------
+    data : DataFrame
+        One cycle that rises from its lowest to its highest voltage and falls back: ``u``
+        [kV], ``y`` [mm].
+    frequency : float
+        The cycle's frequency in Hz (for the caption).
+    u_zero, u_max : float
+        The voltage window in kV (the normalization's ``V_n = 0`` and 1).
+    axes : sequence of 3 Axes, optional
+        A: y against V_n; B: y against the linearized voltage; C: the deviation of each loop
+        from point symmetry about its centre (:func:`symmetry_deviation`).
+
+    Returns
+    -------
+    Drawn
+        ``info``: ``frequency``, ``asym_v`` and ``asym_lin``: the largest deviation from
+        point symmetry [% of the displacement range] against each input (0 for a symmetric
+        loop).
+    """
+    fig, ax = new_axes(axes, 3, layout=[["A", "B", "C"]], figsize=(11.0, 3.8))
+    a, b, c = ax
+    d = Drawn(fig, list(ax), info={"frequency": float(frequency)})
+    u = data["u"].to_numpy(dtype=float)
+    y = data["y"].to_numpy(dtype=float)
+    v_n = (u - u_zero) / (u_max - u_zero)
+    u2 = u * u
+    lin = (u2 - u2.min()) / (u2.max() - u2.min())
+    xv, yv = thin(v_n, y)
+    d.line("loop_v", a, xv, yv, color=COLORS["data"], lw=0.9)
+    a.set(xlabel="voltage $V_n$ [normalized]", ylabel=Y_LABEL)
+    xl, yl = thin(lin, y)
+    d.line("loop_lin", b, xl, yl, color="tab:purple", lw=0.9)
+    b.set(xlabel="linearized voltage $(U^2 - U_{min}^2)/(U_{max}^2 - U_{min}^2)$ [-]",
+          ylabel=Y_LABEL)
+    for name, x, color, label in (("sym_v", v_n, COLORS["data"], "against $V_n$"),
+                                  ("sym_lin", lin, "tab:purple",
+                                   "against the linearized voltage")):
+        sg, up, down = loop_branches(x, y)
+        dev = symmetry_deviation(up, down)
+        d.line(name, c, sg, dev, color=color, lw=1.2, label=label)
+        d.info["asym_" + name.split("_")[1]] = float(np.nanmax(np.abs(dev)))
+    c.axhline(0.0, color="0.5", lw=0.6, ls=":", label="a point-symmetric loop")
+    c.set(xlabel="input $s$, normalized over the cycle [-]",
+          ylabel="$y_{up}(s) + y_{down}(1-s) - (y_{min} + y_{max})$ [% of range]")
+    c.legend(loc="best", fontsize="small")
+    for k, axk in zip("ABC", ax, strict=True):
+        panel(axk, k)
+    _grid(ax)
     return d
 
 
@@ -502,6 +611,22 @@ def _from_staircase(runs: RunSet):
     return fig5_staircase(by_f, main=paper.FIGURE_HZ["fig5"][0]) if by_f else None
 
 
+def _from_staircase_asymmetry(runs: RunSet):
+    e = runs.experiment("staircase")
+    by_f = e.by_frequency() if e is not None else {}
+    if not by_f:
+        return None
+    f = min(by_f, key=lambda v: abs(v - paper.FIGURE_HZ["fig5"][0]))
+    m = by_f[f]
+    # the last sine cycle of the last staircase: the largest loop, 0.5-3.5 kV
+    sel = last_cycle(m, f)
+    from hystctl.report.dea.facts import twin_params
+
+    plant = twin_params(runs)
+    return fig6_asymmetry(sel, frequency=f, u_zero=float(plant.get("u_zero", 0.5)),
+                          u_max=float(plant.get("u_max", 3.5)))
+
+
 def _from_identification(runs: RunSet):
     ident = runs.identification("identify")
     d = ident.data if ident is not None else None
@@ -574,6 +699,13 @@ FIGURES: tuple[FigureDef, ...] = (
               "Staircase input (eq. 1) at {main:g} Hz: (A) voltage and (B) displacement over "
               "the run, (C) hysteresis loop of {c_what}, (D) the last (largest) loop at "
               "{frequencies} Hz.", _from_staircase, 2.0),
+    FigureDef("fig06_asymmetry", "Fig. 6",
+              "Asymmetry of the {frequency:g} Hz loop (open loop, the largest cycle of the "
+              "last staircase): (A) against the voltage, (B) against the linearized voltage "
+              "(its square, as the Maxwell stress), (C) each loop's deviation from point "
+              "symmetry about its centre (zero for a symmetric loop): at most {asym_v:.1f} % "
+              "of the range against the voltage and {asym_lin:.1f} % against the linearized "
+              "voltage.", _from_staircase_asymmetry, 1.0),
     FigureDef("fig08_identification", "Fig. 8",
               "Identification on the fitted samples (t = {t0:g}–{t1:g} s): (A) identified "
               "MPIM against the twin's data (inverse direction, normalized), (B) model error "

@@ -15,6 +15,7 @@ import numpy as np
 import pandas as pd
 
 from hystctl.report.figure import MARGINS, Drawn, new_axes, panel
+from hystctl.report.piezo import paper
 from hystctl.report.rundata import RunSet
 from hystctl.report.section import FigureDef
 
@@ -63,35 +64,29 @@ def fig4(runs: RunSet):
     fig, (a, b) = new_axes(None, 2, layout=[["A", "B"]], figsize=(10, 4.4), margins=_MARGINS)
     d = Drawn(fig, [a, b])
     info = {}
-    from hystctl.loopgeometry import loop_length, loop_width
+    from hystctl.loopgeometry import last_closed_loop, loop_length, loop_width
 
     for _, row in e4a.summary.iterrows():
         run, f = str(row["run"]), float(row["frequency_hz"])
         data = e4a.data(run)
         v = applied_voltage(data["u"].to_numpy(), _plant(e4a, run).get("amp_hz"), 1e-4)
-        z = data["y"].to_numpy()
+        # the half-sine repeated: its last period, closed
+        v, z = last_closed_loop(v, data["y"].to_numpy(), int(round(0.5 / f / 1e-4)))
         d.line(f"a_{f:g}", a, v, z, label=f"{f:g} Hz")
         info[f"len_{f:g}"], info[f"width_{f:g}"] = loop_length(v), loop_width(v, z)
     a.set_xlabel("applied voltage v [V]")
-    a.set_ylabel("y [paper_um] (paper: z)")
-    panel(a, "a", "u = 50 sin(2 pi f t), 0 <= t <= T/2")
+    a.set_ylabel("y [um] (paper: z)")
+    panel(a, "a", "u = 50 sin(2 pi f t), 0 <= t <= T/2, repeated: last loop")
     run = str(e4b.summary.iloc[0]["run"])
     data = e4b.data(run)
     v = applied_voltage(data["u"].to_numpy(), _plant(e4b, run).get("amp_hz"), 1e-4)
     d.line("b", b, v, data["y"].to_numpy(), color="k", label="50, 30, 20 V at 5 Hz")
     b.set_xlabel("applied voltage v [V]")
-    b.set_ylabel("y [paper_um] (paper: z)")
+    b.set_ylabel("y [um] (paper: z)")
     panel(b, "b", "multi-loop: 50, 30, 20 V half sines at 5 Hz")
     legend_row(fig, [a, b])
     d.info = info
     return d
-
-
-def _caption4(info):
-    parts = [f"{f} Hz: length {info['len_' + f]:.1f} V, max width {info['width_' + f]:.2f}"
-             for f in ("10", "100", "200")]
-    return ("Loops of the twin (paper: lengths 50, 42, 30 V; widths about 7, 9, 15): "
-            + "; ".join(parts) + ".")
 
 
 def fig5(runs: RunSet):
@@ -115,10 +110,10 @@ def fig5(runs: RunSet):
         d.line(f"err_{key}", b, t[1:], np.abs(z[1:] - zh), color=color, lw=0.8, label=label)
         info[f"mean_{key}"] = float(np.mean(np.abs(z[1:] - zh)))
     a.set_xlabel("u [V]")
-    a.set_ylabel("y [paper_um] (paper: z)")
+    a.set_ylabel("y [um] (paper: z)")
     panel(a, "a", "identification, u = 50 sin(5 pi t)")
     b.set_xlabel("t [s]")
-    b.set_ylabel("|error| [paper_um]")
+    b.set_ylabel("|error| [um]")
     panel(b, "b", "model errors")
     legend_row(fig, [a, b])
     d.info = info
@@ -142,7 +137,7 @@ def fig6(runs: RunSet):
     d.line("case1", a, d1["u"], d1["y"], color="k", label="twin")
     d.line("case2", a, d2["u"], d2["y"], color="C1", label="twin with load (Case 2)")
     a.set_xlabel("u [V]")
-    a.set_ylabel("y [paper_um] (paper: z)")
+    a.set_ylabel("y [um] (paper: z)")
     panel(a, "a", "measured, without and with load")
     t1 = d1["t"].to_numpy()[1:]
     z1 = d1["y"].to_numpy()[1:]
@@ -165,10 +160,10 @@ def fig6(runs: RunSet):
     panel(c, "c", "Case 2 (50 V, 60 N)")
     panel(ce, "e", "Case 2: |error|")
     for ax in (b, c):
-        ax.set_ylabel("y [paper_um]")
+        ax.set_ylabel("y [um]")
     for ax in (bd, ce):
         ax.set_xlabel("t [s]")
-        ax.set_ylabel("|error| [paper_um]")
+        ax.set_ylabel("|error| [um]")
     legend_row(fig, axes)
     d.info = {"mean_crpi": float(np.mean(np.abs(z2 - zc))),
               "mean_rdpi_h2": float(np.mean(np.abs(z2 - zr)))}
@@ -176,9 +171,9 @@ def fig6(runs: RunSet):
 
 
 #: how the compensators read in the legends
-LABELS = {"none": "none (u = z_d / g)", "analytic": "analytic (eqs. 14, 19-21)",
-          "exact": "exact CRPI inverse", "split": "split (load share 2 %)",
-          "split_exact": "split, exact inverse", "crpi_ff": "analytic inverse (eq. 14)"}
+LABELS = {"none": "none (u = z_d / g, F = 0)", "crpi": "u and F (eqs. 14-15, 19-21)",
+          "crpi_exact": "u and F, exact CRPI inverse", "u_only": "u only, F = 0 (eq. 14)",
+          "u_only_exact": "u only, exact inverse", "crpi_ff": "analytic inverse (eq. 14)"}
 
 
 def _tracking(runs: RunSet, name: str, controllers: tuple[str, ...], *, load: bool):
@@ -216,9 +211,10 @@ def _tracking(runs: RunSet, name: str, controllers: tuple[str, ...], *, load: bo
                lw=0.8, **style)
         row = e.select(ctrl).iloc[0]
         info[f"max_{ctrl}"], info[f"mean_{ctrl}"] = float(row["max_abs"]), float(row["mean_abs"])
+        info[f"min_{ctrl}"] = float((e.meta(run).get("score") or {}).get("min_abs", np.nan))
     a.set_ylabel("u [V]")
-    c.set_ylabel("y [paper_um] (paper: z)")
-    err.set_ylabel("|z_d - y| [paper_um]")
+    c.set_ylabel("y [um] (paper: z)")
+    err.set_ylabel("|z_d - y| [um]")
     panels = [(a, "a", "compensated voltage u"), (c, "c" if b is not None else "b",
                                                   "desired and measured displacement"),
               (err, "d" if b is not None else "c", "error")]
@@ -238,7 +234,7 @@ def fig7(runs: RunSet):
     return _tracking(runs, "fig7", ("crpi_ff",), load=False)
 
 
-FIG8_RUNS = ("none", "analytic", "exact", "split", "split_exact")
+FIG8_RUNS = ("none", "crpi", "crpi_exact", "u_only", "u_only_exact")
 
 
 def fig8(runs: RunSet):
@@ -246,23 +242,43 @@ def fig8(runs: RunSet):
 
 
 def _caption8(info):
-    return ("The triangle 10 -> 46 -> 10 in 0.15 s (after a pre-roll to 10, not drawn); max / "
-            "mean |z_d - y|: "
+    (w_max, w_mean), (o_max, o_mean) = paper.COMPENSATION["with"], paper.COMPENSATION["without"]
+    return ("The triangle 10 -> 46 -> 10 um in 0.15 s, twice (after a pre-roll to 10, not "
+            "drawn); the second is scored. Max / mean |z_d - y| over it: "
             + "; ".join(f"{k} {info['max_' + k]:.3f} / {info['mean_' + k]:.3f}"
                         for k in FIG8_RUNS if "max_" + k in info)
-            + " paper_um (paper: 3.4861 / 1.7485 without, 0.5284 / 0.1527 with).")
+            + f" um (paper: {o_max:g} / {o_mean:g} without, {w_max:g} / {w_mean:g} with).")
+
+
+def _caption4(info):
+    parts = [f"{f:g} Hz: length {info[f'len_{f:g}']:.1f} V, max width "
+             f"{info[f'width_{f:g}']:.2f} um" for f in paper.FIG4A]
+    lengths = ", ".join(f"{v[0]:g}" for v in paper.FIG4A.values())
+    widths = ", ".join(f"{v[1]:g}" for v in paper.FIG4A.values())
+    return (f"Loops of the twin (paper: lengths {lengths} V; widths about {widths} um): "
+            + "; ".join(parts) + ".")
+
+
+def _caption5(info):
+    t = paper.TEXT
+    return (f"Identification: mean |error| classical PI {info['mean_pi']:.3f}, rate-dependent PI "
+            f"{info['mean_rdpi']:.3f} um (paper: {t['fig5_mean_error_pi']:g}, "
+            f"{t['fig5_mean_error_rdpi']:g}).")
+
+
+def _caption7(info):
+    t = paper.TEXT
+    return (f"Compensation of Case 1 (eq. 14): max / mean / min error {info['max_crpi_ff']:.3f} / "
+            f"{info['mean_crpi_ff']:.3f} / {info['min_crpi_ff']:.4f} um (paper: mean "
+            f"{t['fig7_mean_error']:g}, min {t['fig7_min_error']:g}).")
 
 
 FIGURES: tuple[FigureDef, ...] = (
     FigureDef("fig4_loops", "Fig. 4", _caption4, fig4),
-    FigureDef("fig5_identification", "Fig. 5",
-              "Identification: mean |error| classical PI {mean_pi:.3f}, rate-dependent PI "
-              "{mean_rdpi:.3f} paper_um (paper: 0.8173, 0.3128).", fig5),
+    FigureDef("fig5_identification", "Fig. 5", _caption5, fig5),
     FigureDef("fig6_cases", "Fig. 6",
               "Held-out Case 1 and Case 2 (50 V, 60 N, 2.5 Hz): mean |error| of the CRPI "
-              "{mean_crpi:.3f}, of RDPI + H2 without coupling {mean_rdpi_h2:.3f} paper_um.", fig6),
-    FigureDef("fig7_case1_compensation", "Fig. 7",
-              "Compensation of Case 1 (eq. 14): max / mean error {max_crpi_ff:.3f} / "
-              "{mean_crpi_ff:.3f} paper_um (paper: mean 0.3575).", fig7),
+              "{mean_crpi:.3f}, of RDPI + H2 without coupling {mean_rdpi_h2:.3f} um.", fig6),
+    FigureDef("fig7_case1_compensation", "Fig. 7", _caption7, fig7),
     FigureDef("fig8_triangle", "Fig. 8", _caption8, fig8),
 )
