@@ -433,9 +433,6 @@ def test_cli_identify_and_predict_with_a_load(tmp_path):
     assert load_model(net).kind == "coupling"
 
 
-<<<<<<< HEAD
-@pytest.mark.golden
-=======
 def test_paper_reductions_follow_from_its_printed_errors():
     from hystctl.report.piezo import paper
 
@@ -449,18 +446,7 @@ def test_paper_reductions_follow_from_its_printed_errors():
     assert round(red["max_pct"]) != paper.COMPENSATION["reduction_text_pct"]
 
 
-@pytest.fixture(scope="module")
-def piezo_report(tmp_path_factory):
-    from hystctl.report.build import run_experiments
-    from hystctl.report.piezo import SECTION
-    from hystctl.report.render import render
-
-    out = tmp_path_factory.mktemp("piezo")
-    run_experiments(SECTION, out / "runs", only=SECTION.table_experiments())
-    return render(SECTION, out / "runs", out, figures=False)
-
-
->>>>>>> main
+@pytest.mark.golden
 def test_acceptance_numbers(piezo_report):
     t2 = piezo_report.tables["table2"]
     assert np.nanmax(np.abs(t2["table2_mode_err"])) < 1e-6
@@ -470,12 +456,6 @@ def test_acceptance_numbers(piezo_report):
     assert mean["crpi"] <= mean["rdpi"] <= mean["pi"]
 
 
-<<<<<<< HEAD
-@pytest.mark.golden
-def test_exact_inverse_does_at_least_as_well_on_the_triangle(piezo_report):
-    # the acceptance, on its metric (the triangle's maximum error), for the paper's
-    # compensator (voltage only, the load measured) and its exact counterpart, same noise
-=======
 def test_the_row_compared_with_the_paper_drives_u_and_f(piezo_report):
     # the paper's Fig. 8a, b: u and F both compensated; the u-only rows keep F = 0
     from hystctl.report.piezo.tables import PAPER_ROW
@@ -484,7 +464,6 @@ def test_the_row_compared_with_the_paper_drives_u_and_f(piezo_report):
     both = e.data(e.first_run(PAPER_ROW))
     assert np.ptp(both["F"].to_numpy()) > 10.0  # N: a commanded load, not a measured 0
     assert np.all(e.data(e.first_run("u_only"))["F"].to_numpy() == 0.0)
->>>>>>> main
     comp = piezo_report.tables["compensation"].set_index("controller")
     assert np.isfinite(comp.loc[PAPER_ROW, "paper_reduction_mean_pct"])
     assert np.isnan(comp.loc["u_only", "paper_reduction_mean_pct"])
@@ -505,7 +484,6 @@ def test_the_scored_triangle_enters_at_speed(piezo_report):
     assert (r[k0 + 1] - r[k0]) / 1e-4 == pytest.approx(480.0, rel=1e-9)  # um/s
 
 
-@pytest.mark.golden
 @pytest.mark.xfail(strict=True, reason=(
     "not met on the twin: the paper's compensator (u and F, eqs. 14-15, 19-21) cuts the scored "
     "Fig. 8 triangle's mean error by 80.3 % and its maximum by 55.6 % (the paper's: 91.3 %, "
