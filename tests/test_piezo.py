@@ -446,17 +446,7 @@ def test_paper_reductions_follow_from_its_printed_errors():
     assert round(red["max_pct"]) != paper.COMPENSATION["reduction_text_pct"]
 
 
-@pytest.fixture(scope="module")
-def piezo_report(tmp_path_factory):
-    from hystctl.report.build import run_experiments
-    from hystctl.report.piezo import SECTION
-    from hystctl.report.render import render
-
-    out = tmp_path_factory.mktemp("piezo")
-    run_experiments(SECTION, out / "runs", only=SECTION.table_experiments())
-    return render(SECTION, out / "runs", out, figures=False)
-
-
+@pytest.mark.golden
 def test_acceptance_numbers(piezo_report):
     t2 = piezo_report.tables["table2"]
     assert np.nanmax(np.abs(t2["table2_mode_err"])) < 1e-6
@@ -539,15 +529,16 @@ def test_figures_plot_the_run_data_and_no_legend_covers_a_title(piezo_report, na
     pyplot().close(fig)
 
 
+@pytest.mark.golden
 @pytest.mark.parametrize("stem", ["table2", "table3", "compensation"])
-def test_golden_tables(piezo_report, stem):
+def test_golden_tables(piezo_report, regenerate_golden, stem):
     from hystctl.report.golden import Tolerance, check_golden, format_diff
     from hystctl.report.piezo import SECTION
 
     td = SECTION.table(stem)
     tol = {c: Tolerance(*v) for c, v in td.golden_tolerances.items()}
     bad = check_golden(piezo_report.tables[stem], GOLDEN / f"{stem}.csv", keys=td.golden_keys,
-                       tolerances=tol, regenerate=bool(os.environ.get("HYSTCTL_REGEN_GOLDEN")))
+                       tolerances=tol, regenerate=regenerate_golden)
     assert not bad, format_diff(bad, name=f"piezo/{stem}")
 
 
