@@ -242,6 +242,9 @@ def run_figure(source, *, axes=None) -> Drawn:
         if np.isfinite(ce).any() and np.nanmax(ce) > 20 * max(np.nanmin(ce), 1e-12):
             ax_cyc.set_yscale("log")
         ax_cyc.legend(loc="upper right", fontsize="small", frameon=False)
+        from matplotlib.ticker import MaxNLocator
+
+        ax_cyc.xaxis.set_major_locator(MaxNLocator(integer=True))  # cycles are whole numbers
         ax_cyc.set_xlabel("cycle")
     else:
         ax_cyc.text(0.5, 0.5, "no periodic reference:\nno cycles to score", ha="center",
