@@ -45,11 +45,11 @@ test: setup
 # (see tests/golden/README.md).
 golden: setup
 	$(THREADS) $(BIN)/python -m pytest -q $(WORKERS) -p no:cacheprovider --force-regen \
-	    tests/test_report.py tests/test_piezo.py -k golden_tables
+	    tests/unit/report/test_report.py tests/system/test_piezo_paper.py -k golden_tables
 	$(THREADS) $(BIN)/python -m pytest -q $(WORKERS) -p no:cacheprovider \
-	    tests/test_report.py tests/test_piezo.py -k golden
+	    tests/unit/report/test_report.py tests/system/test_piezo_paper.py -k golden
 	@echo "Golden tables regenerated: review 'git diff tests/golden/', then 'make report'" \
-	    "and commit both (tests/test_reports_committed.py checks reports/ against a fresh build)."
+	    "and commit both (tests/system/test_reports_committed.py checks reports/ against a fresh build)."
 
 bench: setup
 	$(BIN)/python benchmarks/run_all.py

@@ -24,7 +24,7 @@ import numpy as np
 from hystctl import codegen
 from hystctl.controllers import make_controller
 from hystctl.models import MPIM, CouplingNetwork, CRPIModel, PIModel, RDPIModel, Signal
-from hystctl.registry import PLANTS
+from hystctl.plants import PLANTS
 
 N = 100_000
 TARGET_RATIO = 2.0
@@ -44,7 +44,7 @@ def _dea(kind, **kw):
 
 
 def _file(tmp, model, lim):
-    from hystctl.modelfile import save_model
+    from hystctl.files.modelfile import save_model
 
     path = Path(tmp) / f"{id(model)}.yaml"
     save_model(model, path)

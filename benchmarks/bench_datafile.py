@@ -3,10 +3,10 @@
 A 2,000,000-row, 3-column CSV (``t,u,y``: a 5 kHz logger for 400 s, fixed-point numbers as
 loggers write them, about 60 MB) is written to a temporary folder. Each measurement runs in a
 fresh interpreter (so that its peak resident memory, ``ru_maxrss``, is its own): imports
-first (numpy, pandas, hystctl.datafile: the interpreter's baseline), then the load, timed
+first (numpy, pandas, hystctl.files.datafile: the interpreter's baseline), then the load, timed
 with ``time.perf_counter``. Best time of ``REPEATS`` runs; the peak is the largest seen.
 
-* ``hystctl``: :func:`hystctl.datafile.read_table` exactly as ``hystctl identify --data FILE
+* ``hystctl``: :func:`hystctl.files.datafile.read_table` exactly as ``hystctl identify --data FILE
   --input u --output y --time t`` calls it (validated: every row's width, every value finite,
   time increasing).
 * ``pandas``: plain ``pandas.read_csv(FILE)``, no checks: the reference.
@@ -36,7 +36,7 @@ REPEATS = 3
 CHILD = r"""
 import _pin, json, resource, sys, time
 import numpy as np, pandas as pd
-from hystctl.datafile import read_table
+from hystctl.files.datafile import read_table
 pd.set_option("mode.max_threads", 1)  # pandas >= 3.1 parses large files in threads: one core
 base = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss
 path, what = sys.argv[1], sys.argv[2]

@@ -31,7 +31,7 @@ from hystctl.controllers import make_controller
 from hystctl.loop import simulate
 from hystctl.models import MPIM
 from hystctl.noise import noise_matrix
-from hystctl.registry import PLANTS
+from hystctl.plants import PLANTS
 from hystctl.rig.device import DeviceKernel
 
 BLOCK = 255

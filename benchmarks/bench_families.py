@@ -2,7 +2,7 @@
 
 1. Forward map of each family (``model.predict``, compiled, explicit state) on 1,000,000
    samples of a random walk with minor loops, beside the plain-Python transcription of its
-   equations (``tests/reference.py``: eqs. P1-P3, G1, B2) on 5,000 samples of the same walk,
+   equations (``tests/support/reference.py``: eqs. P1-P3, G1, B2) on 5,000 samples of the same walk,
    timed in the same run; samples/s and their ratio. Models: a 12-level Preisach grid (78
    hysterons), a generalized PI with 7 plays and a cubic, a Bouc–Wen model with 2 RK4
    substeps per sample with exponent n = 1 (the piezo literature's usual choice) and

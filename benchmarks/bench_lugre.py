@@ -2,7 +2,8 @@
 
 1. Forward map (``LuGreModel.predict``, compiled, explicit state ``[x_prev, z]``) on
    1,000,000 samples of a two-tone displacement at 1 kHz, beside the plain-Python
-   transcription of eqs. L1-L3 (``tests/test_lugre.py``'s ``_reference``) on 5,000 samples
+   transcription of eqs. L1-L3 (``tests/unit/models/test_lugre.py``'s ``_reference``) on 5,000
+   samples
    of the same record, timed in the same run; samples/s and their ratio. Target: >= 30x.
 2. Fit time of ``hystctl.identify.fit("lugre", ...)`` with its defaults (variable
    projection, 3 starts from a 72-point grid) on 50,000 samples of the model's own output

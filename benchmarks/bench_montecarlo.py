@@ -1,7 +1,7 @@
 """Monte-Carlo throughput: 10,000 DEA tracking runs serial, on joblib and on a local Dask cluster.
 
 Unlike the other benchmarks this one uses **two processes on purpose**: it measures how a study
-(:mod:`hystctl.montecarlo`) scales out. ``_pin`` still sets every thread pool to one thread
+(:mod:`hystctl.engine.study`) scales out. ``_pin`` still sets every thread pool to one thread
 (each worker computes on one core; numpy's BLAS threads would only fight the workers), but
 the process is not bound to a CPU, and the joblib and Dask backends each start two worker
 processes on the machine's two cores.
@@ -12,9 +12,9 @@ drawing the creep fraction, the mode's frequency, the sensor noise and the five 
 weights (no data kept). The
 same spec runs three times, into three folders:
 
-* serial: :class:`hystctl.execution.Serial`, in this process;
-* joblib: :class:`hystctl.execution.Joblib` with 2 loky workers;
-* dask: :class:`hystctl.execution.Dask` on ``local:2`` (a LocalCluster of 2 one-thread
+* serial: :class:`hystctl.engine.backends.Serial`, in this process;
+* joblib: :class:`hystctl.engine.backends.Joblib` with 2 loky workers;
+* dask: :class:`hystctl.engine.backends.Dask` on ``local:2`` (a LocalCluster of 2 one-thread
   worker processes).
 
 The pair's compiled loop is loaded (or compiled, after an edit of hystctl) in this process
@@ -73,9 +73,9 @@ def _load() -> float:
 
 def main() -> int:
     _pin.header("bench_montecarlo (2 worker processes on purpose; threads=1 per process)")
-    from hystctl.execution import Dask, Joblib, Serial
-    from hystctl.montecarlo import run_study
-    from hystctl.spec import load_spec
+    from hystctl.engine.backends import Dask, Joblib, Serial
+    from hystctl.engine.study import run_study
+    from hystctl.spec.load import load_spec
 
     tmp = Path(tempfile.mkdtemp(prefix="hystctl-bench-mc-"))
     spec = tmp / "study.yaml"
@@ -85,8 +85,8 @@ def main() -> int:
     t_load = time.perf_counter() - t0
     print(f"{N:,} variations x 1 run, 1000 samples each (1 s at 1 kHz, 1 Hz); spec loaded, "
           f"drawn and every plant built in {t_load:.2f} s")
-    from hystctl import builders
-    from hystctl.montecarlo import make_plan, warm
+    from hystctl.engine.study import make_plan, warm
+    from hystctl.spec import builders
 
     t0 = time.perf_counter()
     warm(make_plan(loaded, builders.build_model(loaded.spec.model, loaded.path, loaded.doc)))

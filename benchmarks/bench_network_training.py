@@ -1,7 +1,7 @@
 """Training the coupling network of eq. 8: L-BFGS (the default) against the paper's SDBP.
 
 The data are the report's: the coupling data ``lambda = y(u, F) - y(u, 0) - y(0, F)`` of
-``experiments/piezo/identify.yaml``'s identification stage (:func:`hystctl.identification.
+``experiments/piezo/identify.yaml``'s identification stage (:func:`hystctl.stages.crpi.
 coupling_data`, the same runs and seeds), trained on exactly as the stage trains (every 4th
 sample, 6 hidden units, the stage's seed), by both methods of
 :func:`hystctl.identify.network.train_network`:
@@ -26,10 +26,11 @@ from pathlib import Path
 import _pin  # noqa: F401  (first: pins threads)
 import numpy as np
 
-from hystctl import builders
-from hystctl.identification import coupling_data
 from hystctl.identify.network import train_network
-from hystctl.spec import derive_seed, load_spec
+from hystctl.spec import builders
+from hystctl.spec.expand import derive_seed
+from hystctl.spec.load import load_spec
+from hystctl.stages.crpi import coupling_data
 
 SPEC = Path(__file__).resolve().parents[1] / "experiments" / "piezo" / "identify.yaml"
 

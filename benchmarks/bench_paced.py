@@ -1,6 +1,6 @@
 """The paced real-time loop against ``hystctl emulate``: lateness at 1 kHz, and how fast it holds.
 
-This process is the host: it runs ``hystctl.runner.run_spec`` on a rig spec (the DEA twin
+This process is the host: it runs ``hystctl.engine.track.run_spec`` on a rig spec (the DEA twin
 served by a ``hystctl emulate`` subprocess on loopback; DIHC + PI 0.4 + 4/s, the compiled
 controller step; the default 20 ms reply timeout) and reads the run's ``meta.json`` timing:
 lateness (cycle start - deadline) and round trip median / p99 / max, overruns, lost samples
@@ -119,7 +119,7 @@ _RUN_NUMBER = itertools.count()
 
 
 def run(url: str, rate: float, seconds: float, sched: dict, folder: Path) -> dict:
-    from hystctl.runner import run_spec
+    from hystctl.engine.track import run_spec
 
     lines = "".join(f"    {k}: {v}\n" for k, v in sched.items()).rstrip("\n")
     # a folder of its own per run: a run_spec into a folder holding a result is refused

@@ -1,4 +1,5 @@
-"""Model-file loading: a 1 MB model (25 000 operators) through ``hystctl.modelfile.load_model``
+"""Model-file loading: a 1 MB model (25 000 operators) through
+``hystctl.files.modelfile.load_model``
 against PyYAML's pure-Python loader parsing the same file once, in the same run.
 
 Before the bounded YAML reader the file was parsed twice by the pure-Python parser (a 50 MB
@@ -17,7 +18,7 @@ import _pin  # noqa: F401  (first: pins threads)
 import numpy as np
 import yaml
 
-from hystctl.modelfile import load_model
+from hystctl.files.modelfile import load_model
 
 TARGET_RATIO = 3.0
 TARGET_SECONDS = 1.0
@@ -41,7 +42,7 @@ def main() -> int:
     ratio = t_ref / t_ours
     ok = ratio >= TARGET_RATIO and t_ours <= TARGET_SECONDS
     print(f"model file of {size / 1e6:.2f} MB, {n} operators")
-    print(f"{'hystctl.modelfile.load_model':36s} {t_ours:8.3f} s")
+    print(f"{'hystctl.files.modelfile.load_model':36s} {t_ours:8.3f} s")
     print(f"{'yaml.SafeLoader (pure Python), once':36s} {t_ref:8.3f} s")
     print(f"ratio {ratio:.1f}x; {'ok' if ok else 'MISSED'} (>= {TARGET_RATIO:g}x and "
           f"<= {TARGET_SECONDS:g} s)")

@@ -22,7 +22,7 @@ import numpy as np
 import pandas as pd
 
 from hystctl import signals
-from hystctl.datafile import write_table
+from hystctl.files.datafile import write_table
 from hystctl.inverse.kernels import solve_sequence
 from hystctl.models import TABLE_I, PIModel, Signal
 
@@ -137,7 +137,7 @@ def main(argv: list[str] | None = None) -> int:
     if args.check:
         import tempfile
 
-        from hystctl.datafile import read_table
+        from hystctl.files.datafile import read_table
 
         with tempfile.TemporaryDirectory() as tmp:
             files = make_all(Path(tmp))

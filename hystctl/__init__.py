@@ -16,18 +16,18 @@ From Python (``docs/python.md``)::
 ``hystctl.inverse``        analytical PI inverse, rate-dependent inverse, numerical inverse
 ``hystctl.identify``       least squares, variable projection, multi-start comparison
 ``hystctl.signals``        sine, staircase (DEA eq. 1), sweep, multi-loop, triangles, ramps
-``hystctl.metrics``        e_rms, e_m (DEA eqs. 6-7), max/min/mean absolute error, windows
-``hystctl.datafile``       CSV/TSV/MAT data files
+``hystctl.metrics.tracking``        e_rms, e_m (DEA eqs. 6-7), max/min/mean absolute error, windows
+``hystctl.files.datafile``       CSV/TSV/MAT data files
 ``hystctl.plants``         the simulated DEA twin (and the plant interface)
 ``hystctl.controllers``    none, feedforward (DIHC), PI, combined
 ``hystctl.loop``           the compiled closed loop and its plain reference
-``hystctl.spec``           YAML experiment specs, validated, with file:line errors
-``hystctl.runs``           run folders: summary.csv, data.csv, meta.json
-``hystctl.runner``         runs a spec (parallel, incremental, interruptible)
-``hystctl.variations``     a spec's variations: plant parameters drawn, seeded
-``hystctl.distributions``  the distributions they are drawn from
-``hystctl.montecarlo``     Monte-Carlo robustness studies over the variations
-``hystctl.execution``      where a study runs: serial, joblib, Dask
+``hystctl.spec.load``           YAML experiment specs, validated, with file:line errors
+``hystctl.rundir.folder``           run folders: summary.csv, data.csv, meta.json
+``hystctl.engine.track``         runs a spec (parallel, incremental, interruptible)
+``hystctl.spec.variations``     a spec's variations: plant parameters drawn, seeded
+``hystctl.spec.distributions``  the distributions they are drawn from
+``hystctl.engine.study``     Monte-Carlo robustness studies over the variations
+``hystctl.engine.backends``      where a study runs: serial, joblib, Dask
 ``hystctl.report``         the papers' tables and figures
 ``hystctl.cli``            the ``hystctl`` command
 ``hystctl.api``            the Python entry points: fit, load, track, Model

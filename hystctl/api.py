@@ -13,7 +13,7 @@
 
 The same defaults and the same errors as the command line: these functions call the core the
 commands call (:func:`hystctl.identify.fit`, :func:`hystctl.inverse.invert`,
-:func:`hystctl.runner.run_spec`) and raise the :class:`~hystctl.errors.HystctlError` family
+:func:`hystctl.engine.track.run_spec`) and raise the :class:`~hystctl.errors.HystctlError` family
 (``InputError``, ``SpecError``, ...) with the same messages. Arrays go in as numpy arrays in
 the model's units; figures are :class:`~hystctl.report.figure.Drawn` objects (``.figure`` is
 the matplotlib figure; nothing is saved or shown unless you do it).
@@ -119,7 +119,7 @@ class Model:
 
     def save(self, path: str | os.PathLike) -> Path:
         """Write the model file (YAML, the fit block included when it was fitted)."""
-        from hystctl.modelfile import save_model
+        from hystctl.files.modelfile import save_model
 
         fit_block = self.result.to_dict() if self.result is not None else None
         save_model(self.model, path, fit=fit_block)
@@ -137,7 +137,7 @@ def fit(u, y, model: str = "pi", *, load=None, dt: float | None = None, **option
         Measured model output.
     model : str
         A model kind ``identify`` fits: ``pi``, ``mpim``, ``rdpi``, ``gpi``, ``preisach``,
-        ``bouc_wen``, ... (:data:`hystctl.registry.MODELS`), or ``crpi`` / ``coupling`` with
+        ``bouc_wen``, ... (:data:`hystctl.models.catalog.MODELS`), or ``crpi`` / ``coupling`` with
         ``load``.
     load : array_like, shape (n,), optional
         The load in N, for ``crpi`` and ``coupling``.
@@ -152,8 +152,7 @@ def fit(u, y, model: str = "pi", *, load=None, dt: float | None = None, **option
     -------
     Model
     """
-    from hystctl.registry import MODELS
-
+    from hystctl.models.catalog import MODELS
     two = tuple(MODELS.kinds("load"))
     if model in two:
         if load is None:
@@ -178,7 +177,7 @@ def fit(u, y, model: str = "pi", *, load=None, dt: float | None = None, **option
 
 def load(path: str | os.PathLike) -> Model:
     """A model file (``hystctl identify``'s output, or any model file) as a :class:`Model`."""
-    from hystctl.modelfile import load_model
+    from hystctl.files.modelfile import load_model
 
     m = load_model(Path(path))
     dt = getattr(m, "dt", None)
@@ -236,7 +235,7 @@ def track(spec: str | os.PathLike, out: str | os.PathLike | None = None, *, jobs
     -------
     TrackResult
     """
-    from hystctl.runner import run_spec
+    from hystctl.engine.track import run_spec
 
     spec = Path(spec)
     folder = Path(out) if out is not None else Path("runs") / spec.stem

@@ -19,11 +19,11 @@ interface (``docs/parts.md``).
 :data:`SIGNALS`       references, drives and excitations of a spec (``hystctl.signals``)
 :data:`SECTIONS`      report sections, one per paper (``hystctl.report``)
 :data:`STAGES`        model stages: a spec's ``model:`` fitted on the plant before the runs
-                      (``hystctl.stages``)
+                      (``hystctl.stages.base``)
 ====================  =====================================================================
 
 :data:`DISTRIBUTIONS` lists the distributions a Monte-Carlo study draws plant parameters from
-(``hystctl.distributions``; a spec's ``variations.draw``).
+(``hystctl.spec.distributions``; a spec's ``variations.draw``).
 """
 
 from __future__ import annotations
@@ -37,8 +37,7 @@ from typing import Any
 
 from hystctl.errors import InputError
 
-__all__ = ["Entry", "Registry", "PLANTS", "CONTROLLERS", "MODELS", "SIGNALS", "SECTIONS",
-           "STAGES", "PYTHON_KIND", "import_target", "locate_target"]
+__all__ = ["Entry", "Registry", "PYTHON_KIND", "import_target", "locate_target"]
 
 #: the kind under which a spec names its own class (``target: "package.module:Class"``)
 PYTHON_KIND = "python"
@@ -282,106 +281,3 @@ class Registry(Mapping[str, Entry]):
             raise InputError(f"{prefix}{self.part}.target: {target!r} does not implement "
                              f"{', '.join(missing)} of the {self.part} interface (docs/parts.md)")
         return cls
-
-
-#: simulated and real actuators
-PLANTS = Registry("plant", "hystctl.plants.base:Plant", python=True)
-PLANTS.add("dea_twin", "hystctl.plants.dea_twin:DEATwin",
-           "simulated conical DEA of the DEA paper (MPIM-inverse hysteresis, creep, mode, noise)")
-PLANTS.add("piezo_twin", "hystctl.plants.piezo_twin:PiezoTwin",
-           "simulated piezo stack of the piezo paper: voltage u and load F (Bouc-Wen, mode, noise)")
-PLANTS.add("hysteresis_twin", "hystctl.plants.hysteresis_twin:HysteresisTwin",
-           "a rate-independent hysteresis model as the physics (gpi, preisach, bouc_wen, pi)")
-PLANTS.add("oscillator_twin", "hystctl.plants.oscillator_twin:OscillatorTwin",
-           "a Bouc-Wen oscillator (hysteresis inside a mass-spring-damper) as the physics")
-PLANTS.add("replay", "hystctl.plants.replay:Replay",
-           "a recorded run (input and output columns of a data file) played back, open loop")
-PLANTS.add("rig", "hystctl.plants.rig:RigPlant",
-           "a real rig streaming over a serial port or socket (docs/rig_protocol.md)",
-           "hardware")
-
-#: controllers (a spec's ``controller:``)
-CONTROLLERS = Registry("controller", "hystctl.controllers.base:Controller", python=True)
-CONTROLLERS.add("none", "hystctl.controllers.open_loop:OpenLoop",
-                "no compensation: a documented linear map reference -> voltage")
-CONTROLLERS.add("feedforward", "hystctl.controllers.feedforward:Feedforward",
-                "DIHC: the identified model applied to (or inverted on) the reference", "model")
-CONTROLLERS.add("pi", "hystctl.controllers.pi:PIController", "PI feedback kp + ki/s (DEA eq. 8)")
-CONTROLLERS.add("combined", "hystctl.controllers.combined:Combined",
-                "DIHC feedforward + PI feedback (DEA Fig. 11)", "model")
-CONTROLLERS.add("crpi_ff", "hystctl.controllers.crpi_ff:CRPICompensator",
-                "inverse CRPI feedforward, voltage only, measured load (piezo eqs. 14, 19-21)",
-                "model")
-CONTROLLERS.add("crpi_split", "hystctl.controllers.crpi_ff:CRPISplit",
-                "inverse CRPI feedforward of voltage and load, a load share (piezo eqs. 14-15)",
-                "model")
-CONTROLLERS.add("ilc", "hystctl.controllers.ilc:IterativeLearning",
-                "iterative learning control: a learned periodic table added to a base controller",
-                "model")
-CONTROLLERS.add("hammerstein_ff", "hystctl.controllers.hammerstein_ff:HammersteinFeedforward",
-                "inverse Hammerstein feedforward: dynamics inverted with preview, then the "
-                "hysteresis (+ optional PI)", "model")
-
-#: hysteresis models (model files; ``fit``: ``hystctl identify`` can identify the kind;
-#: ``load``: the model also takes a load input F, ``identify``/``predict --load COLUMN``)
-MODELS = Registry("model", "hystctl.models.base:HysteresisModel")
-MODELS.add("pi", "hystctl.models.pi:PIModel", "classical Prandtl-Ishlinskii (piezo eq. 5)", "fit")
-MODELS.add("mpim", "hystctl.models.mpim:MPIM", "modified PI: cubic + one-sided plays (DEA eq. 4)",
-           "fit")
-MODELS.add("rdpi", "hystctl.models.rdpi:RDPIModel", "rate-dependent PI (piezo eq. 6)", "fit")
-MODELS.add("gpi", "hystctl.models.gpi:GPIModel",
-           "generalized (asymmetric) PI: symmetric plays + polynomial input term", "fit")
-MODELS.add("preisach", "hystctl.models.preisach:PreisachModel",
-           "discrete Preisach: relay hysterons on a triangular grid, NNLS weights", "fit")
-MODELS.add("bouc_wen", "hystctl.models.bouc_wen:BoucWenModel",
-           "Bouc-Wen, rate-independent normalized form (or the classical one)", "fit")
-MODELS.add("bouc_wen_oscillator", "hystctl.models.bouc_wen_oscillator:BoucWenOscillator",
-           "Bouc-Wen hysteresis inside a mass-spring-damper (benchmark or piezo form)", "fit")
-MODELS.add("lugre", "hystctl.models.lugre:LuGreModel",
-           "LuGre friction (Dahl with fs = fc, sigma1 = 0): displacement -> force, rate "
-           "dependent", "fit")
-MODELS.add("inverse", "hystctl.inverse.model:InverseModel",
-           "the inverse of another model (numerical or analytic)")
-MODELS.add("coupling", "hystctl.models.network:CouplingNetwork",
-           "voltage/load coupling network lambda(u, F) (piezo eq. 8)", "load")
-MODELS.add("crpi", "hystctl.models.crpi:CRPIModel",
-           "cross-coupling rate-dependent PI: H1[u] + H2[F] + lambda (piezo eq. 9)", "load")
-MODELS.add("hammerstein", "hystctl.models.hammerstein:HammersteinModel",
-           "a hysteresis model followed by linear dynamics (identify --dynamics)")
-
-#: signal kinds of a spec (``reference:``, ``drive:``, ``excitation:``)
-SIGNALS = Registry("signal", "hystctl.signals.kinds:SignalKind")
-SIGNALS.add("sine", "hystctl.signals.kinds:Sine", "offset + amplitude sin(2 pi f t + phase)")
-SIGNALS.add("staircase", "hystctl.signals.kinds:Staircase",
-            "DEA eq. 1: one sine cycle per amplitude, growing")
-SIGNALS.add("sweep", "hystctl.signals.kinds:Sweep", "logarithmic sine sweep f0 -> f1 (DEA Fig. 4)")
-SIGNALS.add("triangle", "hystctl.signals.kinds:Triangle",
-            "low -> high -> low in one period, repeated (piezo Fig. 8)")
-SIGNALS.add("multi_loop", "hystctl.signals.kinds:MultiLoop",
-            "one positive half sine per amplitude (piezo Fig. 4b)")
-SIGNALS.add("recorded", "hystctl.signals.recorded:Recorded",
-            "a column of a recording: a replay plant's own input, or path: + column:")
-
-#: report sections, one per paper, in the order ``hystctl report`` builds them
-SECTIONS = Registry("report section", "hystctl.report.section:Section")
-SECTIONS.add("dea", "hystctl.report.dea:SECTION",
-             "DEA paper: MPIM inverse compensation (DIHC) and PI feedback, Tables I-II, Figs. 4-14")
-SECTIONS.add("piezo", "hystctl.report.piezo:SECTION",
-             "piezo paper: CRPI model, inverse compensation of voltage and load, Tables 2-3, "
-             "Figs. 4-8")
-
-#: distributions of a Monte-Carlo study (a spec's ``variations.draw``, issue 12)
-__all__ += ["DISTRIBUTIONS"]
-STAGES = Registry("model stage", "hystctl.stages:ModelStage")
-STAGES.add("identify", "hystctl.stage_identify:IDENTIFY",
-           "excite the plant, fit one model (DEA Fig. 7; hystctl.spec.IdentifyStageSpec)")
-STAGES.add("identify_crpi", "hystctl.identification:STAGE",
-           "the piezo paper's PI, RDPI, H2, coupling network and CRPI (eq. 9)")
-
-DISTRIBUTIONS = Registry("distribution", "hystctl.distributions:Distribution")
-DISTRIBUTIONS.add("normal", "hystctl.distributions:Normal", "normal: [mean, std]")
-DISTRIBUTIONS.add("uniform", "hystctl.distributions:Uniform", "uniform: [low, high]")
-DISTRIBUTIONS.add("lognormal", "hystctl.distributions:LogNormal",
-                  "lognormal: [median, sigma]: median exp(sigma z), positive")
-DISTRIBUTIONS.add("truncnormal", "hystctl.distributions:TruncNormal",
-                  "truncnormal: [mean, std, low, high]: a normal restricted to [low, high]")

@@ -41,7 +41,7 @@ import sys
 import numpy as np
 from scipy.optimize import least_squares
 
-from hystctl.loopgeometry import last_closed_loop, loop_length, loop_width, loop_widths
+from hystctl.metrics.loops import last_closed_loop, loop_length, loop_width, loop_widths
 from hystctl.models import PIModel
 from hystctl.plants.piezo_twin import TABLE2_PI, PiezoTwin
 from hystctl.report.piezo.paper import FIG4A

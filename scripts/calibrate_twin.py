@@ -7,7 +7,7 @@ seeded and deterministic:
 1. **The internal MPIM, by fixed point** (:func:`calibrate_mpim`). The twin's hysteresis is
    the exact inverse of an internal MPIM. Identify the twin's output exactly as the report does
    (``experiments/dea/identify.yaml``: three eq. 1 staircases at 0.1 Hz, the stable region,
-   linear least squares, :func:`hystctl.runner.identify_model`), compare the identifiable
+   linear least squares, :func:`hystctl.engine.track.identify_model`), compare the identifiable
    parameters (a2..a5, g1, g2 + a1, g3) with Table I, shift the internal model by the
    difference, repeat (at least :data:`MIN_ROUNDS` rounds, until within
    :data:`FIXED_POINT_TOL`; the map is nearly the identity plus an offset from creep and
@@ -50,14 +50,14 @@ import numpy as np
 import pandas as pd
 
 from hystctl.controllers import make_controller
+from hystctl.engine.track import identify_model, preroll
 from hystctl.errors import HystctlError
 from hystctl.loop import simulate
-from hystctl.metrics import score
+from hystctl.metrics.tracking import score
 from hystctl.models import MPIM, TABLE_I
 from hystctl.plants import DEATwin
-from hystctl.runner import identify_model, preroll
 from hystctl.signals import sine, time_vector
-from hystctl.spec import load_spec
+from hystctl.spec.load import load_spec
 
 DT = 1e-3
 FREQS = (0.1, 0.2, 0.3, 0.4, 0.5, 0.6, 0.7, 0.8, 0.9, 1.0)

@@ -79,8 +79,8 @@ def compare_models(plant=None, *, dynamics="arx:2,2"):
 
 def feedforward_at(frequency, ham_model, out: Path):
     """Step 4 through ``hystctl track``: DIHC vs Hammerstein FF (and + PI) at ``frequency``."""
-    from hystctl.modelfile import save_model
-    from hystctl.runner import run_spec
+    from hystctl.engine.track import run_spec
+    from hystctl.files.modelfile import save_model
 
     out.mkdir(parents=True, exist_ok=True)
     save_model(ham_model, out / "hammerstein.yaml")

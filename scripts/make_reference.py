@@ -5,10 +5,10 @@ docs/spec.md (every spec key and every kind's fields), from the code itself.
     .venv/bin/python scripts/make_reference.py --check   # exit 1 if either is out of date
 
 The command reference comes from the typer application (each option's flags, type, default
-and help text); the spec reference from the pydantic models of ``hystctl.spec`` and the
+and help text); the spec reference from the pydantic models of ``hystctl.spec.load`` and the
 registries (every plant, controller, signal, model and stage kind: each field with its type,
 default and description; a plant's parameters from its dataclass fields and the ``Attributes``
-section of its docstring, where the units are). ``tests/test_docs_reference.py`` runs
+section of its docstring, where the units are). ``tests/system/test_docs_reference.py`` runs
 ``--check``, so a new option or field that is not in the pages fails the suite.
 """
 
@@ -184,13 +184,17 @@ def _table(rows) -> str:
 
 
 def spec_page() -> str:
-    from hystctl import spec as S
-    from hystctl.registry import CONTROLLERS, MODELS, PLANTS, SIGNALS, STAGES
+    from hystctl.controllers import CONTROLLERS
+    from hystctl.models.catalog import MODELS
+    from hystctl.plants import PLANTS
+    from hystctl.signals import SIGNALS
+    from hystctl.spec import load as S
+    from hystctl.stages import STAGES
 
     out = [HEADER, "# Spec reference\n\n",
            "Every key of an experiment spec (`hystctl track SPEC`, `hystctl validate SPEC`) "
            "and every field of every kind it names, with its type, default and meaning. The "
-           "spec's own docstring (`hystctl/spec.py`) and `experiments/README.md` show whole "
+           "spec's own docstring (`hystctl/spec/load.py`) and `experiments/README.md` show whole "
            "specs; `experiments/dea/quickstart.yaml` is a short one to copy. Units: `t`, `dt` "
            "[s]; the DEA twin's voltage [kV] and displacement [mm] (or `normalized`); the piezo "
            "twin's voltage [V], load [N] and displacement [µm].\n\n",
@@ -228,7 +232,7 @@ def spec_page() -> str:
         if kind == "identify":
             spec_cls = S.IdentifyStageSpec
         elif kind == "identify_crpi":
-            from hystctl.identification import CRPIStageSpec, NetworkSpec
+            from hystctl.stages.crpi import CRPIStageSpec, NetworkSpec
 
             spec_cls = CRPIStageSpec
         out.append(f"### `{kind}` (identification stage)\n\n{STAGES[kind].summary}\n\n")

@@ -31,12 +31,12 @@ from pathlib import Path
 import numpy as np
 
 from hystctl.controllers.crpi_ff import CRPICompensator
+from hystctl.engine.track import identify_model, preroll
 from hystctl.identify import fit
 from hystctl.loop import simulate
 from hystctl.models import CRPIModel, RDPIModel
 from hystctl.plants.piezo_twin import PiezoTwin
-from hystctl.runner import identify_model, preroll
-from hystctl.spec import load_spec
+from hystctl.spec.load import load_spec
 
 ROOT = Path(__file__).resolve().parents[1]
 SPEC = ROOT / "experiments" / "piezo" / "fig8.yaml"
@@ -108,7 +108,7 @@ def main() -> int:
     spec, seed = run.spec, run.seed
     twin = PiezoTwin()
     model = identify_model(loaded).model_
-    from hystctl import builders
+    from hystctl.spec import builders
 
     _, r = builders.build_signal(spec.reference, spec.run_duration, spec.dt)
     pre = spec.preroll

@@ -20,12 +20,12 @@ ROOT = Path(__file__).resolve().parents[1]
 
 # The commands draw their figures by default (about a second per run); the suite runs track
 # and identify hundreds of times for other reasons, so it skips them unless a test asks
-# (tests/test_figures_produced.py checks the defaults with HYSTCTL_NO_FIGURES=0). Inherited by
+# (tests/unit/report/test_figures.py checks the defaults with HYSTCTL_NO_FIGURES=0). Inherited by
 # the subprocesses the tests start.
 os.environ.setdefault("HYSTCTL_NO_FIGURES", "1")
 
 
-#: the report section built by each fixture (``hystctl.registry.SECTIONS``)
+#: the report section built by each fixture (``hystctl.report.SECTIONS``)
 REPORT_FIXTURES = {"real_report": "dea", "piezo_report": "piezo"}
 
 
@@ -121,7 +121,7 @@ def _section_tables(section: str, tmp_path_factory):
     the tables (CSV, Markdown, LaTeX) into a temporary folder: the same code and the same
     files as ``make report``, without the figures.
     """
-    from hystctl.registry import SECTIONS
+    from hystctl.report import SECTIONS
     from hystctl.report.build import run_experiments
     from hystctl.report.render import render
 

@@ -2,7 +2,7 @@
 # normalized voltage, eq. 4, five one-sided play operators) from the 0.1 Hz staircase (eq. 1)
 # on its stable region (Sec. II.C): three staircases in a row; the repetitions before the
 # response stops drifting are the creep's transition region, run as the fit's warm-up and not
-# fitted (hystctl.metrics.stable_region; the region is recorded in fit.json).
+# fitted (hystctl.metrics.tracking.stable_region; the region is recorded in fit.json).
 # `hystctl identify experiments/dea/identify.yaml --out DIR` writes DIR/model.yaml and the
 # excitation DIR/data.csv; `hystctl track` writes the same under DIR/identify/.
 experiment: dea-identify

@@ -5,7 +5,7 @@ description: Fig. 7 - inverse RDPI compensation of Case 1
 plant: {kind: piezo_twin}
 seed: 47
 dt: 0.0001
-model:                              # the paper's identification (hystctl.identification)
+model:                              # the paper's identification (hystctl.stages.crpi)
   kind: identify_crpi
   excitation: {kind: sine, amplitude: 50, frequency: 2.5, phase: 0}   # u = 50 sin(5 pi t) [V]
   duration: 0.2                      # 0 <= t < 0.2 s (the paper's "0 s << t << 0.2 s")

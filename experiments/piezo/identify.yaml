@@ -7,7 +7,7 @@ description: Table 2 / Fig. 5 - PI, RDPI, H2, lambda and CRPI identified on the 
 plant: {kind: piezo_twin}
 seed: 909
 dt: 0.0001                           # 10 kHz: 50 samples per period at 200 Hz
-model:                              # the paper's identification (hystctl.identification)
+model:                              # the paper's identification (hystctl.stages.crpi)
   kind: identify_crpi
   excitation: {kind: sine, amplitude: 50, frequency: 2.5, phase: 0}   # u = 50 sin(5 pi t) [V]
   duration: 0.2                      # 0 <= t < 0.2 s (the paper's "0 s << t << 0.2 s")

@@ -7,7 +7,7 @@ plant:
   params: {hysteresis: table2_pi, amp_hz: null, mode_hz: null, noise_std: 0.0, load_noise_std: 0.0}
 seed: 909
 dt: 0.0001
-model:                              # the paper's identification (hystctl.identification)
+model:                              # the paper's identification (hystctl.stages.crpi)
   kind: identify_crpi
   excitation: {kind: sine, amplitude: 50, frequency: 2.5, phase: 0}   # u = 50 sin(5 pi t) [V]
   duration: 0.2                      # 0 <= t < 0.2 s (the paper's "0 s << t << 0.2 s")

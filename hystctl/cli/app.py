@@ -18,7 +18,7 @@ import typer
 
 from hystctl import __version__
 from hystctl.errors import HystctlError
-from hystctl.registry import MODELS
+from hystctl.models.catalog import MODELS
 
 __all__ = ["app", "handle_errors", "print_error", "print_note", "console", "Force", "NoFigures",
            "guard_output", "stoppable", "exit_interrupted", "ModelKind", "Method", "Constraint",
@@ -131,7 +131,7 @@ def guard_output(out, *, inputs=None, force: bool = False, option: str = "--out"
     Refused: an output that is one of ``inputs`` (after links, even with ``--force``), an
     existing file without ``--force``, a read-only file, a folder, device, FIFO or socket, a
     missing or unwritable folder, too little free space for ``expected_bytes``
-    (:func:`hystctl.outputs.check_output_file`). A symlink is written through.
+    (:func:`hystctl.rundir.guards.check_output_file`). A symlink is written through.
 
     Parameters
     ----------
@@ -147,7 +147,7 @@ def guard_output(out, *, inputs=None, force: bool = False, option: str = "--out"
     Path
         The file that will be written (a symlink's target).
     """
-    from hystctl.outputs import check_output_file
+    from hystctl.rundir.guards import check_output_file
 
     return check_output_file(out, inputs=inputs, force=force, option=option,
                              expected_bytes=expected_bytes)

@@ -77,7 +77,7 @@ def codegen(
     in one struct; the step equals hystctl's compiled step (docs/codegen.md).
     """
     from hystctl import codegen as cg
-    from hystctl.normalization import Normalization
+    from hystctl.units import Normalization
 
     norm = _numbers(normalization, 4, "--normalization")
     plan = cg.plan_from_file(source, run=run, dt=dt, limits=_numbers(limits, 2, "--limits"),

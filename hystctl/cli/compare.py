@@ -121,7 +121,7 @@ def compare(
     of the output's range, parameters, fit time, invertible or not); with --out writes
     compare.csv/.md/.tex, loops.png/.pdf and models/KIND.yaml.
     """
-    from hystctl.datafile import read_table
+    from hystctl.files.datafile import read_table
     from hystctl.identify.compare import DEFAULT_KINDS, RATE_KINDS
 
     kinds = _kinds(models) if models is not None else []  # empty: the defaults, by dt
@@ -146,7 +146,7 @@ def compare(
                          labels=labels) for p in datas]
     df = frames[0]
     dt = df.attrs.get("dt")
-    from hystctl.sampling import format_dts, same_dt
+    from hystctl.signals.sampling import format_dts, same_dt
 
     held = None
     vframes = [read_table(p, columns=cols, sample_rate=sample_rate, time=time, min_samples=2,

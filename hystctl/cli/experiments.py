@@ -69,7 +69,8 @@ def validate_spec(
     A spec naming its own classes (kind: python) has their modules found but not imported,
     and the checks that need the classes skipped, unless --import-user-code is given.
     """
-    from hystctl.spec import check_spec, load_spec, locate_user_code, user_code
+    from hystctl.spec.checks import check_spec
+    from hystctl.spec.load import load_spec, locate_user_code, user_code
 
     loaded = load_spec(spec, check=False)  # reads no user code
     found = []
@@ -118,7 +119,8 @@ def track(
                      "spec in the run folder, and run the others."),
     ] = False,
     quiet: Annotated[bool, typer.Option("--quiet", help="No progress bar or table (CI).")] = False,
-    # issue 10: rigs that play waveforms (hystctl.export; the options in hystctl.cli.imports)
+    # issue 10: rigs that play waveforms (hystctl.playback.export; the options in
+    # hystctl.cli.imports)
     export: Annotated[
         list[ExportFormat] | None,
         typer.Option("--export", help="Also write each run's command as a waveform file a rig "
@@ -175,12 +177,12 @@ def track(
     DIR` redraws them from the files.
     """
     from hystctl.cli.app import exit_interrupted, print_note, stoppable
-    from hystctl.runner import raise_on_failures, run_spec
-    from hystctl.spec import load_spec
+    from hystctl.engine.track import raise_on_failures, run_spec
+    from hystctl.spec.load import load_spec
 
     out = out if out is not None else Path("runs") / spec.stem
     loaded = load_spec(spec)
-    if loaded.variations is not None:  # a Monte-Carlo study (issue 12): hystctl.montecarlo
+    if loaded.variations is not None:  # a Monte-Carlo study (issue 12): hystctl.engine.study
         from hystctl.cli.study import track_study
 
         if export:

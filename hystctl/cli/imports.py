@@ -1,5 +1,6 @@
 """Rig commands: ``import`` (a measured response back into a run folder) and ``track``'s
-``--export`` of waveform files (:mod:`hystctl.export`, :mod:`hystctl.imports`)."""
+``--export`` of waveform files (:mod:`hystctl.playback.export`,
+:mod:`hystctl.playback.response`)."""
 
 from __future__ import annotations
 
@@ -16,7 +17,7 @@ __all__ = ["import_run", "ExportFormat", "export_after_track", "check_before_tra
 
 
 class ExportFormat(StrEnum):
-    """Waveform files ``track --export`` writes (:mod:`hystctl.rigfiles`)."""
+    """Waveform files ``track --export`` writes (:mod:`hystctl.playback.formats`)."""
 
     csv = "csv"
     twocol = "twocol"
@@ -25,14 +26,14 @@ class ExportFormat(StrEnum):
 
 def check_before_track(spec: Path, formats, rate: float | None, gain: float) -> None:
     """``track --export``'s checks that need no run (exit 2 before anything runs)."""
-    from hystctl.export import check_export
+    from hystctl.playback.export import check_export
 
     check_export(spec, [f.value for f in formats], rate, gain)
 
 
 def export_after_track(out: Path, summary, formats, rate: float | None, gain: float) -> None:
     """Write the waveform files of every completed run of ``out`` and say so."""
-    from hystctl.export import export_run
+    from hystctl.playback.export import export_run
 
     con = console()
     for run, status in zip(summary["run"], summary["status"], strict=True):
@@ -104,7 +105,7 @@ def import_run(
     to OUT/summary.csv and OUT/RUN-ID/ (data.csv, meta.json with the lag), with the run's
     figures (run.png/.pdf) and the summary's (summary.png/.pdf) unless --no-figures.
     """
-    from hystctl.imports import import_response
+    from hystctl.playback.response import import_response
 
     res = import_response(run, data, output=output_col, input=input_col, time=time,
                           sample_rate=sample_rate, time_unit=time_unit.value,

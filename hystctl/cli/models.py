@@ -41,7 +41,7 @@ def _check_out(path: Path, option: str = "--out", *, not_same_as: Path | None = 
     device, FIFO or socket, an input never (hard links included), a folder that can really
     be written. Returns the file to write (a symlink's target: links are written through).
     """
-    from hystctl.outputs import check_name
+    from hystctl.rundir.guards import check_name
 
     check_name(path, option=option)
     if path.is_dir():
@@ -161,7 +161,7 @@ def _param_tables(d: dict) -> list:
 def _save_and_show(con, result, out: Path, block: dict, rows: list) -> None:
     """Write the fitted model (with its fit record ``block``) to ``out``, then print its
     parameters and its error table."""
-    from hystctl.modelfile import save_model
+    from hystctl.files.modelfile import save_model
 
     try:
         save_model(result.model_, out, fit=block)
@@ -227,7 +227,7 @@ class _ReadOptions:
 
 
 def _read_io(path: Path, cols: dict[str, str], opts: _ReadOptions, min_samples: int = 2):
-    from hystctl.datafile import read_table
+    from hystctl.files.datafile import read_table
 
     labels = {"u": "--input", "y": "--output", "t": "--time", "F": "--load"}
     df = read_table(path, columns=cols, sample_rate=opts.sample_rate, time=opts.time,
@@ -369,8 +369,7 @@ class Training(StrEnum):
 
 #: model kinds with a second input, the load (the registry's tag "load")
 def _load_kinds() -> tuple[str, ...]:
-    from hystctl.registry import MODELS
-
+    from hystctl.models.catalog import MODELS
     return tuple(MODELS.kinds("load"))
 
 
@@ -492,8 +491,8 @@ def _identify_many(con, kind, datas, validates, cols, out, *, opts, thresholds, 
                    no_figures=False):
     """``identify --data A --data B ...``: one model over several recordings
     (:func:`hystctl.identify.recordings.fit_recordings`)."""
+    from hystctl.files.modelfile import model_class
     from hystctl.identify.recordings import KINDS, Recording, fit_recordings
-    from hystctl.modelfile import model_class
     from hystctl.models import Signal
 
     if refused:
@@ -707,13 +706,13 @@ def identify(
                 "--output/--model, not both"
             )
         try:
-            from hystctl.runner import identify_spec
+            from hystctl.engine.track import identify_spec
         except ModuleNotFoundError as exc:
-            if exc.name not in ("hystctl.runner",):
+            if exc.name not in ("hystctl.engine.track",):
                 raise
             raise HystctlError(
-                f"{spec}: identification from a spec needs hystctl.runner, which is not part of "
-                "this installation yet; use hystctl identify --data FILE --input COL "
+                f"{spec}: identification from a spec needs hystctl.engine.track, which is not "
+                "part of this installation yet; use hystctl identify --data FILE --input COL "
                 "--output COL --model KIND --out MODEL.yaml",
                 exit_code=1,
             ) from None
@@ -794,7 +793,7 @@ def identify(
         return
     if operators is not None and thresholds is not None:
         raise InputError("--operators and --thresholds: give one of them, not both")
-    from hystctl.limits import limit
+    from hystctl.resources import limit
 
     cap = int(limit("fit_operators", error=InputError))
     if operators is not None and operators > cap:
@@ -816,7 +815,7 @@ def identify(
         raise InputError(f"--warmup/--initial-state: --method {method.value} fits from the "
                          "papers' zero state over every sample; use --method lsq")
 
-    from hystctl.modelfile import model_class
+    from hystctl.files.modelfile import model_class
     from hystctl.models import Signal
 
     kind = model.value
@@ -961,7 +960,7 @@ def _identify_two_inputs(con, kind, data, input_col, load_col, output_col, out, 
     from hystctl.identify import fit, fit_coupling, fit_crpi
     from hystctl.identify.crpi import fit_crpi_separate
     from hystctl.models import Signal
-    from hystctl.sampling import format_dts, same_dt
+    from hystctl.signals.sampling import format_dts, same_dt
 
     cols = {"u": input_col, "F": load_col, "y": output_col}
     thr = _parse_thresholds(thresholds) if thresholds else None
@@ -1110,7 +1109,7 @@ def predict(
     if initial_state is InitialState.estimate and output_col is None:
         raise InputError("--initial-state estimate: needs the measured output; give --output "
                          "COLUMN")
-    from hystctl.modelfile import load_model
+    from hystctl.files.modelfile import load_model
 
     m = load_model(model_file)
     two = int(getattr(m, "n_inputs", 1)) == 2
@@ -1168,7 +1167,7 @@ def predict(
         sys.stdout.write(res.to_csv(index=False, lineterminator="\n"))
         return
 
-    from hystctl.datafile import write_table
+    from hystctl.files.datafile import write_table
 
     write_table(res, target)  # a symlink's target: the link is kept
     con = console()
@@ -1177,7 +1176,7 @@ def predict(
         f"{pred_name} in [{_fmt(y_hat.min())}, {_fmt(y_hat.max())}] {unit}"
     )
     if output_col is not None:
-        from hystctl import metrics
+        from hystctl.metrics import tracking as metrics
 
         y = df["y"].to_numpy()[n_warm:]
         ab = metrics.abs_errors(y, y_hat[n_warm:])
@@ -1233,7 +1232,7 @@ def invert(
         if len(rng) != 2 or not rng[0] < rng[1]:
             raise InputError(f"--input-range: expected LO,HI with LO < HI, got {input_range!r}")
 
-    from hystctl.modelfile import load_model, save_model
+    from hystctl.files.modelfile import load_model, save_model
 
     m = load_model(model_file)
     from hystctl.errors import NotInvertibleError

@@ -64,7 +64,7 @@ def plot(
         if not data or input_col is None or output_col is None:
             raise InputError(f"{path}: a model file is drawn against a recording: give --data "
                              "FILE --input COL --output COL (and --load COL for a crpi model)")
-        from hystctl.datafile import read_table
+        from hystctl.files.datafile import read_table
         from hystctl.report.fit_figures import FitRecord
 
         cols = {"u": input_col, "y": output_col}

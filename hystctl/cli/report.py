@@ -8,7 +8,7 @@ from typing import Annotated
 import typer
 
 from hystctl.cli.app import app, console, exit_interrupted, handle_errors, stoppable
-from hystctl.registry import SECTIONS
+from hystctl.report import SECTIONS
 
 __all__ = ["report"]
 

@@ -26,8 +26,8 @@ def _plant_spec(source: Path | None, kind: str | None, params: list[str]):
     values override (YAML scalars: ``--param noise_std=0``)."""
     import yaml
 
-    from hystctl.spec import PlantSpec
-    from hystctl.yamlio import load_yaml, validate
+    from hystctl.files.yamlio import load_yaml, validate
+    from hystctl.spec.schema import PlantSpec
 
     if source is not None:
         doc = load_yaml(source, error=InputError)
@@ -39,7 +39,7 @@ def _plant_spec(source: Path | None, kind: str | None, params: list[str]):
             path = ()
         if kind is not None:
             raise InputError("emulate: give a spec (or plant file) or --plant KIND, not both")
-        from hystctl.yamlio import YamlDoc
+        from hystctl.files.yamlio import YamlDoc
 
         sub = YamlDoc(data, doc.source, {k[len(path):]: v for k, v in doc.lines.items()
                                          if k[:len(path)] == path})
@@ -47,8 +47,7 @@ def _plant_spec(source: Path | None, kind: str | None, params: list[str]):
     elif kind is not None:
         spec = PlantSpec(kind=kind)
     else:
-        from hystctl.registry import PLANTS
-
+        from hystctl.plants import PLANTS
         simulated = [k for k in PLANTS.kinds() if k not in PLANTS.kinds("hardware")]
         raise InputError("emulate: give a spec (its plant: is served), a plant file, or "
                          f"--plant KIND ({', '.join(simulated)})")
@@ -139,8 +138,8 @@ def emulate(
     """
     import signal
 
-    from hystctl import builders
     from hystctl.rig.emulator import Emulator, Faults
+    from hystctl.spec import builders
 
     if record is not None:  # checked before anything is built: never an input, never lost
         record = guard_output(record, inputs={"SOURCE": source} if source else None,

@@ -1,7 +1,7 @@
 """``hystctl track`` of a Monte-Carlo study (a spec with ``variations:``; issue 12).
 
 :func:`track_study` is what ``track`` calls for such a spec: it picks the backend
-(``--jobs``, ``--scheduler``; :mod:`hystctl.execution`), runs :func:`hystctl.montecarlo.
+(``--jobs``, ``--scheduler``; :mod:`hystctl.engine.backends`), runs :func:`hystctl.engine.study.
 run_study` and prints the study's table (the percentiles of e_rms and e_m per run).
 """
 
@@ -28,9 +28,9 @@ def track_study(loaded, out: Path, *, jobs: int | None, scheduler: str | None,
     variation did not complete."""
     from hystctl.cli.app import exit_interrupted, print_note, stoppable
     from hystctl.cli.progress import SampleBar
+    from hystctl.engine.backends import backend_for
+    from hystctl.engine.study import run_study
     from hystctl.errors import RunError
-    from hystctl.execution import backend_for
-    from hystctl.montecarlo import run_study
 
     tasks = len(loaded.runs) * loaded.variations.n
     backend = backend_for(jobs, scheduler, tasks=tasks, timeout=timeout)

@@ -236,10 +236,10 @@ def plan_from_model_file(path, *, dt: float, limits, safe: float, slew: float | 
         The units the model was identified in (the DEA paper's normalized units).
     """
     from hystctl.controllers.feedforward import Feedforward
+    from hystctl.files.modelfile import load_model
     from hystctl.inverse import pi_inverse
-    from hystctl.modelfile import load_model
     from hystctl.models import MPIM, PIModel
-    from hystctl.normalization import IDENTITY
+    from hystctl.units import IDENTITY
 
     path = Path(path)
     model = load_model(path)
@@ -276,10 +276,10 @@ def plan_from_spec(path, *, run: str | None = None) -> Plan:
     A spec whose model is identified (``model: {kind: identify, ...}``) runs the
     identification first, as ``hystctl track`` does (nothing is written).
     """
-    from hystctl import builders
-    from hystctl.registry import STAGES
-    from hystctl.runner import identify_model
-    from hystctl.spec import load_spec
+    from hystctl.engine.track import identify_model
+    from hystctl.spec import builders
+    from hystctl.spec.load import load_spec
+    from hystctl.stages import STAGES
 
     path = Path(path)
     loaded = load_spec(path)
@@ -317,7 +317,7 @@ def plan_from_file(path, *, run: str | None = None, dt: float | None = None, lim
                    normalization=None) -> Plan:
     """A spec (it has a ``plant:``) or a model file (a ``kind:``): :func:`plan_from_spec` or
     :func:`plan_from_model_file`; a model file needs ``dt``, ``limits`` and ``safe``."""
-    from hystctl.yamlio import load_yaml
+    from hystctl.files.yamlio import load_yaml
 
     path = Path(path)
     data = load_yaml(path, error=InputError).data

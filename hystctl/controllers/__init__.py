@@ -13,7 +13,7 @@ base controller's command) and ``hammerstein_ff``
 (:class:`~hystctl.controllers.hammerstein_ff.HammersteinFeedforward`, the inverse of a
 Hammerstein model as feedforward).
 
-The kinds are registered once, in :data:`hystctl.registry.CONTROLLERS`. Every controller
+The kinds are registered once, in :data:`hystctl.controllers.CONTROLLERS`. Every controller
 derives from :class:`Controller` (``reset()``, ``step(r, y) -> u``, ``compiled(plant, dt)``);
 the four DEA kinds share the two-level structure of :mod:`hystctl.controllers.two_level`.
 """
@@ -29,9 +29,9 @@ from hystctl.controllers.open_loop import OPEN_LOOP_MAPS, OpenLoop
 from hystctl.controllers.pi import PIController
 from hystctl.controllers.two_level import ControllerParams, TwoLevel
 from hystctl.errors import InputError
-from hystctl.registry import CONTROLLERS
+from hystctl.registry import Registry
 
-__all__ = [
+__all__ = ["CONTROLLERS",
     "Controller",
     "TwoLevel",
     "ControllerParams",
@@ -48,7 +48,7 @@ _FIXED = {"lin_gain", "lin_offset", "use_pi"}
 
 
 def make_controller(kind: str, *, model=None, **params) -> Controller:
-    """Build a controller from its ``kind`` (:data:`hystctl.registry.CONTROLLERS`).
+    """Build a controller from its ``kind`` (:data:`hystctl.controllers.CONTROLLERS`).
 
     Parameters
     ----------
@@ -79,3 +79,25 @@ def make_controller(kind: str, *, model=None, **params) -> Controller:
             raise InputError(f"controller ({kind}): takes no model (it uses no feedforward)")
         params["model"] = model
     return cls(**params)
+
+#: controllers (a spec's ``controller:``)
+CONTROLLERS = Registry("controller", "hystctl.controllers.base:Controller", python=True)
+CONTROLLERS.add("none", "hystctl.controllers.open_loop:OpenLoop",
+                "no compensation: a documented linear map reference -> voltage")
+CONTROLLERS.add("feedforward", "hystctl.controllers.feedforward:Feedforward",
+                "DIHC: the identified model applied to (or inverted on) the reference", "model")
+CONTROLLERS.add("pi", "hystctl.controllers.pi:PIController", "PI feedback kp + ki/s (DEA eq. 8)")
+CONTROLLERS.add("combined", "hystctl.controllers.combined:Combined",
+                "DIHC feedforward + PI feedback (DEA Fig. 11)", "model")
+CONTROLLERS.add("crpi_ff", "hystctl.controllers.crpi_ff:CRPICompensator",
+                "inverse CRPI feedforward, voltage only, measured load (piezo eqs. 14, 19-21)",
+                "model")
+CONTROLLERS.add("crpi_split", "hystctl.controllers.crpi_ff:CRPISplit",
+                "inverse CRPI feedforward of voltage and load, a load share (piezo eqs. 14-15)",
+                "model")
+CONTROLLERS.add("ilc", "hystctl.controllers.ilc:IterativeLearning",
+                "iterative learning control: a learned periodic table added to a base controller",
+                "model")
+CONTROLLERS.add("hammerstein_ff", "hystctl.controllers.hammerstein_ff:HammersteinFeedforward",
+                "inverse Hammerstein feedforward: dynamics inverted with preview, then the "
+                "hysteresis (+ optional PI)", "model")

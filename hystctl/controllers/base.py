@@ -58,7 +58,7 @@ class Controller(ABC):
     Class attributes
     ----------------
     kind : str
-        The registry name (:data:`hystctl.registry.CONTROLLERS`).
+        The registry name (:data:`hystctl.controllers.CONTROLLERS`).
     commands : tuple of str
         Plant inputs the controller drives, in the order :meth:`step` returns them.
     references : tuple of str

@@ -72,8 +72,8 @@ class HammersteinFeedforward(IterativeLearning):
     @classmethod
     def check_run(cls, ctrl_spec, *, dt: float, frequency, reference, where, **kw) -> None:
         """Spec-time check: a whole number of samples per period (the table's length)."""
+        from hystctl.engine.learn import one_period
         from hystctl.errors import HystctlError, SpecError
-        from hystctl.learning.stage import one_period
 
         try:
             one_period(np.asarray(reference, dtype=float), frequency, dt)

@@ -38,14 +38,13 @@ from hystctl.controllers.base import Controller
 from hystctl.controllers.two_level import two_level_step
 from hystctl.errors import InputError
 from hystctl.loop.compiled import CompiledController
-from hystctl.normalization import Normalization
+from hystctl.units import Normalization
 
 __all__ = ["IterativeLearning", "ILCSpec", "ilc_two_level_step", "ilc_step_for"]
 
 
 def _base_specs():
-    from hystctl.registry import CONTROLLERS
-
+    from hystctl.controllers import CONTROLLERS
     return {k: CONTROLLERS.cls(k).Spec for k in CONTROLLERS if k != "ilc"}
 
 
@@ -154,7 +153,7 @@ class IterativeLearning(Controller):
     Spec: ClassVar = ILCSpec
     #: the spec's model: goes to the base (DIHC); a base without one ignores it
     uses_model: ClassVar[bool] = True
-    #: the runner learns the table before the recorded run (:mod:`hystctl.learning.stage`)
+    #: the runner learns the table before the recorded run (:mod:`hystctl.engine.learn`)
     learns: ClassVar[bool] = True
 
     base: Any = None
@@ -210,14 +209,13 @@ class IterativeLearning(Controller):
 
     @classmethod
     def check_run(cls, ctrl_spec, **kw) -> None:
-        """Spec-time checks (:func:`hystctl.learning.stage.check_run`)."""
-        from hystctl.learning.stage import check_run
+        """Spec-time checks (:func:`hystctl.engine.learn.check_run`)."""
+        from hystctl.engine.learn import check_run
 
         check_run(ctrl_spec, cls, **kw)
 
     def _build_base(self, spec: dict) -> Controller:
-        from hystctl.registry import CONTROLLERS
-
+        from hystctl.controllers import CONTROLLERS
         kind = spec.get("kind")
         if kind == "ilc" or kind not in CONTROLLERS:
             raise InputError(f"ilc.base.kind: {kind!r} is not a controller to wrap; valid: "

@@ -35,8 +35,8 @@ from hystctl.controllers.base import Controller
 from hystctl.errors import InputError
 from hystctl.inverse.kernels import solve_step
 from hystctl.loop.compiled import CompiledController
-from hystctl.normalization import IDENTITY, Normalization
 from hystctl.operators import op_step
+from hystctl.units import IDENTITY, Normalization
 
 __all__ = ["TwoLevel", "ControllerParams", "two_level_step", "two_level_tail", "reference_n",
            "FF_NONE", "FF_EVAL", "FF_INVERT"]
@@ -167,7 +167,7 @@ class TwoLevel(Controller):
 
     def __post_init__(self) -> None:
         if self.dt is not None:
-            from hystctl.sampling import check_dt
+            from hystctl.signals.sampling import check_dt
 
             self.dt = check_dt(self.dt)
         try:

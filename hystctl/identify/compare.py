@@ -401,8 +401,7 @@ def compare(kinds, u, y, *, dt: float | None = None, validate=None, split: float
         A family's fit failed (without ``keep_going``): its message, prefixed with the kind.
     """
     from hystctl.identify.fitting import fit
-    from hystctl.registry import MODELS
-
+    from hystctl.models.catalog import MODELS
     kinds = list(kinds or []) or default_kinds(dt)
     valid = MODELS.kinds("fit") + list(COMPOSITE_KINDS)
     for k in kinds:

@@ -1,6 +1,6 @@
 """The CRPI model (piezo eq. 9) identified from one recording of voltage, load and displacement.
 
-The paper identifies its parts from separate experiments (``hystctl.identification``, the
+The paper identifies its parts from separate experiments (``hystctl.stages.crpi``, the
 spec stage ``identify_crpi``: ``u`` alone for ``H1``, ``F`` alone for ``H2``, and both together
 for the coupling ``lambda``). A measured recording in which ``u`` and ``F`` act together is
 identified here in two steps:

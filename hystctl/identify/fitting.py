@@ -16,10 +16,10 @@ from hystctl.identify.result import FitResult, errors
 from hystctl.identify.signals import signal_array
 from hystctl.identify.streaming import SampleError, magnitude_limit, overflow_error
 from hystctl.identify.thresholds import operator_kind, uniform_thresholds
-from hystctl.limits import LIMITS, limit
 from hystctl.models import Signal
 from hystctl.operators import check_thresholds
 from hystctl.operators import initial_state as initial_state_ops
+from hystctl.resources import LIMITS, limit
 
 __all__ = ["fit", "METHODS", "DEFAULT_OPERATORS", "MAX_OPERATORS"]
 
@@ -30,7 +30,7 @@ METHODS = ("lsq", "varpro", "multistart")
 DEFAULT_OPERATORS = {"mpim": 5, "pi": 7, "rdpi": 7}
 
 #: most operators a fit accepts by default (the ``fit_operators`` limit of
-#: :mod:`hystctl.limits`, raised with HYSTCTL_MAX_FIT_OPERATORS): the normal equations take
+#: :mod:`hystctl.resources`, raised with HYSTCTL_MAX_FIT_OPERATORS): the normal equations take
 #: O(n_samples * m^2) time (2M samples x 1000 operators is minutes), and beyond a few hundred
 #: uniformly spaced thresholds the regressor is numerically rank deficient on any measured input
 MAX_OPERATORS = int(LIMITS["fit_operators"].default)

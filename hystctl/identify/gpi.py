@@ -40,9 +40,9 @@ from hystctl.identify.signals import (
     training_signals,
 )
 from hystctl.identify.thresholds import uniform_thresholds
-from hystctl.limits import check_operators
 from hystctl.models.gpi import MAX_DEGREE, GPIModel
 from hystctl.operators import check_thresholds, play
+from hystctl.resources import check_operators
 
 __all__ = ["fit_gpi", "DEFAULT_OPERATORS", "DEFAULT_DEGREE", "SLOPE_POINTS"]
 

@@ -44,13 +44,13 @@ from hystctl.errors import InputError, RunError
 from hystctl.identify.prediction import check_warmup
 from hystctl.identify.result import FitResult, errors
 from hystctl.identify.signals import count, model_labels, refuse, state_name, training_signals
-from hystctl.limits import check_operators
 from hystctl.models.preisach import (
     PreisachModel,
     hysteron_index,
     n_hysterons,
     preisach_states,
 )
+from hystctl.resources import check_operators
 
 __all__ = ["fit_preisach", "grid_limit", "DEFAULT_LEVELS", "MIN_LEVELS", "MIN_BAND_SAMPLES"]
 

@@ -51,7 +51,7 @@ diverges. Measured (piezo-like model, 10 kHz, 50 V sine with minor loops, slopes
 1e-7, diverging for k >= 1e-6 (gain ~3). The open-loop rate above cannot diverge.
 
 Measured error of this scheme, max |forward(inverse(z)) - z| / range(z), same signal (the
-k = 1e-7 row is checked by ``tests/test_inverse.py``)::
+k = 1e-7 row is checked by ``tests/unit/inverse/test_inverse.py``)::
 
     slopes k   rate term / weights   this inverse   zero-rate inverse (eqs. 16-18 at a)
     1e-8       5e-5                  1.6e-7         3.7e-5

@@ -22,7 +22,7 @@ from __future__ import annotations
 import numpy as np
 
 from hystctl.errors import InputError
-from hystctl.sampling import format_dts, same_dt
+from hystctl.signals.sampling import format_dts, same_dt
 
 __all__ = ["dynamics_inverse_periodic", "hammerstein_feedforward"]
 

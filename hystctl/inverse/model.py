@@ -64,7 +64,7 @@ _PLAY_KINDS = ("pi", "mpim", "rdpi", "gpi")
 
 class InverseSchema(BaseModel):
     """Model file of kind ``inverse``: ``method`` and the wrapped forward ``model`` (a mapping,
-    validated as a model file of its own by :mod:`hystctl.modelfile`)."""
+    validated as a model file of its own by :mod:`hystctl.files.modelfile`)."""
 
     model_config = ConfigDict(extra="forbid")
     kind: Literal["inverse"]

@@ -12,7 +12,7 @@
 
 The controller kind is :class:`hystctl.controllers.ilc.IterativeLearning` (``kind: ilc``);
 the run-folder stage that learns before a tracking run and writes its files is
-:mod:`hystctl.learning.stage`.
+:mod:`hystctl.engine.learn`.
 """
 
 from hystctl.learning.convergence import (

@@ -136,8 +136,8 @@ def learn(plant, ilc, law, r_period, dt: float, *, seed: int, state=None,
     LearningResult
     """
     from hystctl.loop import LoopState, simulate
-    from hystctl.metrics import e_m, e_rms
-    from hystctl.spec import derive_seed
+    from hystctl.metrics.tracking import e_m, e_rms
+    from hystctl.spec.expand import derive_seed
 
     r_period = np.ascontiguousarray(r_period, dtype=float)
     n = r_period.size

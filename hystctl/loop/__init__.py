@@ -252,7 +252,7 @@ def _exogenous(plant, exo, n: int, commanded: set[str]) -> np.ndarray:
 
 
 def _bind(plant, controller, dt):
-    from hystctl.sampling import check_dt
+    from hystctl.signals.sampling import check_dt
 
     dt = check_dt(dt)
     if controller is None:

@@ -13,33 +13,26 @@
 :class:`BoucWenOscillator` Bouc–Wen hysteresis inside a mass-spring-damper (dynamic)
 ========================  ========================================================
 
-The kinds are listed once, in :data:`hystctl.registry.MODELS`; the inverse of a model is
+The kinds are listed once, in :data:`hystctl.models.catalog.MODELS`; the inverse of a model is
 :class:`hystctl.inverse.InverseModel` (model-file kind ``inverse``). Model files are read and
-written by :mod:`hystctl.modelfile` (I/O sits at the edge, not here).
+written by :mod:`hystctl.files.modelfile` (I/O sits at the edge, not here).
 """
 
-from hystctl.models.base import HysteresisModel, Signal
-from hystctl.models.bouc_wen import BoucWenModel
-from hystctl.models.bouc_wen_oscillator import BoucWenOscillator
-from hystctl.models.crpi import CRPIModel
-from hystctl.models.gpi import GPIModel
-from hystctl.models.mpim import MPIM, TABLE_I
-from hystctl.models.network import CouplingNetwork
-from hystctl.models.pi import PIModel
-from hystctl.models.preisach import PreisachModel
-from hystctl.models.rdpi import RDPIModel
+import importlib
 
-__all__ = [
-    "HysteresisModel",
-    "Signal",
-    "PIModel",
-    "MPIM",
-    "RDPIModel",
-    "CouplingNetwork",
-    "CRPIModel",
-    "GPIModel",
-    "PreisachModel",
-    "BoucWenModel",
-    "BoucWenOscillator",
-    "TABLE_I",
-]
+#: where each name lives; imported on first use, so that reading the model kinds
+#: (:mod:`hystctl.models.catalog`, ``hystctl --help``) imports no numba kernel
+_WHERE = {
+    "HysteresisModel": "base", "Signal": "base", "PIModel": "pi", "MPIM": "mpim",
+    "TABLE_I": "mpim", "RDPIModel": "rdpi", "CouplingNetwork": "network", "CRPIModel": "crpi",
+    "GPIModel": "gpi", "PreisachModel": "preisach", "BoucWenModel": "bouc_wen",
+    "BoucWenOscillator": "bouc_wen_oscillator",
+}
+
+__all__ = list(_WHERE)
+
+
+def __getattr__(name: str):
+    if name in _WHERE:
+        return getattr(importlib.import_module(f"hystctl.models.{_WHERE[name]}"), name)
+    raise AttributeError(f"module 'hystctl.models' has no attribute {name!r}")

@@ -53,7 +53,7 @@ class SignalSchema(_Strict):
 
 
 class FileSchema(_Strict):
-    """The keys every model file has (:mod:`hystctl.modelfile`); a kind adds its own."""
+    """The keys every model file has (:mod:`hystctl.files.modelfile`); a kind adds its own."""
 
     direction: Literal["forward", "inverse"] = "forward"
     input: SignalSchema = SignalSchema(name="u")
@@ -85,7 +85,7 @@ class HysteresisModel(ABC):
     #: input signals per sample (2 for a model of voltage and load, as the piezo paper's CRPI);
     #: ``predict`` takes shape (n,) for one, (n, n_inputs) for more
     n_inputs: ClassVar[int] = 1
-    #: the model file's schema of this kind (:mod:`hystctl.modelfile`)
+    #: the model file's schema of this kind (:mod:`hystctl.files.modelfile`)
     Schema: ClassVar[type[BaseModel]] = FileSchema
 
     thresholds: np.ndarray
@@ -190,7 +190,7 @@ class HysteresisModel(ABC):
 
     @classmethod
     def from_schema(cls, spec: BaseModel, build: Callable[[str], HysteresisModel]):
-        """Build the model from its validated model-file schema (:mod:`hystctl.modelfile`).
+        """Build the model from its validated model-file schema (:mod:`hystctl.files.modelfile`).
 
         ``build(key)`` builds a nested model file found under ``key`` (used by ``inverse``).
         """
@@ -212,7 +212,7 @@ class HysteresisModel(ABC):
         return {}
 
     def to_dict(self) -> dict[str, Any]:
-        """Plain-data form written to a model file (see :mod:`hystctl.modelfile`)."""
+        """Plain-data form written to a model file (see :mod:`hystctl.files.modelfile`)."""
         d: dict[str, Any] = {
             "kind": self.kind,
             "direction": self.direction,

@@ -40,7 +40,7 @@ __all__ = ["CRPIModel", "CRPISchema"]
 
 class CRPISchema(BaseModel):
     """Model file of kind ``crpi``: ``h1``, ``h2`` and ``coupling`` are model files of their own
-    (validated by :mod:`hystctl.modelfile` with their own line numbers)."""
+    (validated by :mod:`hystctl.files.modelfile` with their own line numbers)."""
 
     model_config = ConfigDict(extra="forbid")
     kind: Literal["crpi"]

@@ -28,7 +28,7 @@ from pydantic import BaseModel, ConfigDict, Field
 
 from hystctl.errors import InputError
 from hystctl.models.base import HysteresisModel, Signal, SignalSchema
-from hystctl.sampling import DT_REL_TOL, format_dts, same_dt
+from hystctl.signals.sampling import DT_REL_TOL, format_dts, same_dt
 
 __all__ = ["HammersteinModel", "DYNAMICS_KINDS", "continuous_poles"]
 

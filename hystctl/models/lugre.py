@@ -29,7 +29,8 @@ constant over the sample, ``v(k) = (x(k) - x(k-1)) / Ts``, and (L1) is a *linear
 is its exact solution (no step-size limit, however stiff the bristles), and (L2) is taken at
 the end of the sample with ``dz/dt = v - c z(k)``. For ``v = 0`` the state holds. (L3) is what
 :func:`scipy.integrate.solve_ivp` converges to on the same piecewise-constant velocity
-(``tests/test_lugre.py``). ``|z| <= max(Fs, Fc) / sigma0`` for any input when it starts there.
+(``tests/unit/models/test_lugre.py``). ``|z| <= max(Fs, Fc) / sigma0`` for any input when it starts
+there.
 
 State: ``[x(k-1), z(k-1)]``; ``"zero"``: ``[0, 0]`` (at rest at ``x = 0``), ``"input"``:
 ``[x0, 0]`` (at rest at the first sample, no velocity jump at the start).

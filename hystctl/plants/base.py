@@ -25,8 +25,8 @@ from typing import Any, ClassVar
 import numpy as np
 
 from hystctl.models.base import Signal
-from hystctl.normalization import Normalization
-from hystctl.sampling import check_dt
+from hystctl.signals.sampling import check_dt
+from hystctl.units import Normalization
 
 __all__ = ["Plant", "check_dt"]
 
@@ -37,7 +37,7 @@ class Plant(ABC):
     Class attributes
     ----------------
     kind : str
-        The registry name (:data:`hystctl.registry.PLANTS`).
+        The registry name (:data:`hystctl.plants.PLANTS`).
     inputs, outputs : tuple of Signal
         Names and units, in the order of the ``u`` and ``y`` arrays of the steps.
     n_noise : int

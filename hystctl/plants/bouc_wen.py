@@ -23,7 +23,7 @@ sample. For ``A > 0`` and ``beta + gamma > 0`` the loop is bounded, ``|h| <= A /
 
 :func:`bw_step` is compiled (inlined into the twin's compiled update); :func:`bw_step_py` is
 the same closed form in plain Python for the twin's reference step. The closed form is checked
-against a fine Runge–Kutta integration of the ODE in ``tests/test_piezo_twin.py``.
+against a fine Runge–Kutta integration of the ODE in ``tests/unit/plants/test_piezo_twin.py``.
 """
 
 from __future__ import annotations

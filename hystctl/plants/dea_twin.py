@@ -48,8 +48,8 @@ from hystctl.errors import InputError
 from hystctl.inverse.kernels import solve_step_inline
 from hystctl.loop.compiled import CompiledPlant
 from hystctl.models import MPIM, Signal
-from hystctl.normalization import Normalization
 from hystctl.plants.base import Plant, check_dt
+from hystctl.units import Normalization
 
 __all__ = ["DEATwin", "INTERNAL_MPIM", "twin_matrices", "general_matrices", "twin_output",
            "twin_update", "twin_output_n", "twin_update_n", "STATE_X", "STATE_H"]

@@ -20,7 +20,7 @@ benchmark's MATLAB ``decimate(.., 'fir')`` has an order-30 filter, scipy's order
 Gaussian noise of rms 8e-3 mm added to the 750 Hz output (white at 750 Hz is band-limited to
 0-375 Hz, as the benchmark's noise). The benchmark integrates with Newmark at 15 kHz; here
 RK4 at ``4 x 15`` kHz with the 15 kHz input joined linearly (its error against ``solve_ivp``
-is below 1e-9 of the output's peak, ``tests/test_bouc_wen_oscillator.py``).
+is below 1e-9 of the output's peak, ``tests/system/test_bouc_wen_oscillator.py``).
 """
 
 from __future__ import annotations

@@ -12,9 +12,9 @@ reported like a simulated one. A recording cannot answer another input: the plan
 every sample that the applied input is the recorded one (within ``tolerance`` of its range)
 and fails the run otherwise, and a spec that puts a controller (or any drive but the
 recording's own) in front of it is refused before anything runs (:attr:`open_loop`,
-:mod:`hystctl.spec_recordings`).
+:mod:`hystctl.spec.recordings`).
 
-The file is read by :func:`hystctl.recording.read_recording` (CSV/TSV, decimal commas, MATLAB
+The file is read by :func:`hystctl.files.recording.read_recording` (CSV/TSV, decimal commas, MATLAB
 ``.mat`` v5 and v7.3, ``.npz``; ``time`` or ``sample_rate``, ``start``/``stop``); a relative
 ``path`` is found from the spec's folder. Without a time axis the spec's ``dt`` is the sample
 time; with one, the spec's ``dt`` must equal the recording's.
@@ -75,7 +75,7 @@ class Replay(Plant):
     sample_rate : float, optional
         Samples per second (Hz) when the file has no time column (default: the spec's dt).
     time_unit, decimal, delimiter, encoding, start, stop
-        How the file is read (:func:`hystctl.datafile.read_table`); ``start``/``stop`` [s]
+        How the file is read (:func:`hystctl.files.datafile.read_table`); ``start``/``stop`` [s]
         keep a window of the record.
     u_unit, y_unit : str
         Units of the two columns (``V``, ``um``), for data.csv's reader and the model's.
@@ -85,11 +85,11 @@ class Replay(Plant):
     """
 
     kind: ClassVar[str] = "replay"
-    #: a spec may not put a controller in front of it (hystctl.spec_recordings)
+    #: a spec may not put a controller in front of it (hystctl.spec.recordings)
     open_loop: ClassVar[bool] = True
     open_loop_reason: ClassVar[str] = (
         "it plays a recorded run back open loop, and its input is the recording's own")
-    #: parameters that are paths relative to the spec's folder (hystctl.builders)
+    #: parameters that are paths relative to the spec's folder (hystctl.spec.builders)
     file_params: ClassVar[tuple[str, ...]] = ("path",)
 
     path: str = ""
@@ -110,7 +110,7 @@ class Replay(Plant):
     _arrays: Any = field(default=None, init=False, repr=False)
 
     def __post_init__(self) -> None:
-        from hystctl.recording import read_recording, spec_terms
+        from hystctl.files.recording import read_recording, spec_terms
 
         if not self.path:
             raise InputError("plant.params.path: a replay needs the recording's data file")
@@ -132,7 +132,7 @@ class Replay(Plant):
     # -- the recording -------------------------------------------------------------------
     @property
     def recording(self):
-        """The :class:`hystctl.recording.Recording` played back."""
+        """The :class:`hystctl.files.recording.Recording` played back."""
         return self._rec
 
     @property

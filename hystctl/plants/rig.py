@@ -34,8 +34,8 @@ from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_valida
 
 from hystctl.errors import InputError
 from hystctl.models.base import Signal
-from hystctl.normalization import Normalization
 from hystctl.plants.base import Plant
+from hystctl.units import Normalization
 
 __all__ = ["RigPlant", "RigParams", "InputLimits", "OutputRange"]
 

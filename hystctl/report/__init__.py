@@ -14,13 +14,15 @@
 ``hystctl.report.dea``             the DEA paper's section
 =================================  ==========================================================
 
-The sections are registered in :data:`hystctl.registry.SECTIONS`. ``import hystctl.report``
+The sections are registered in :data:`hystctl.report.SECTIONS`. ``import hystctl.report``
 is light; pandas, matplotlib and the runner are imported when used.
 """
 
 from __future__ import annotations
 
-__all__ = ["build_report"]
+from hystctl.registry import Registry
+
+__all__ = ["SECTIONS", "build_report"]
 
 
 def build_report(out_dir="reports", **kw):
@@ -31,3 +33,11 @@ def build_report(out_dir="reports", **kw):
     from hystctl.report.build import build
 
     return build(out_dir, **kw)
+
+#: report sections, one per paper, in the order ``hystctl report`` builds them
+SECTIONS = Registry("report section", "hystctl.report.section:Section")
+SECTIONS.add("dea", "hystctl.report.dea:SECTION",
+             "DEA paper: MPIM inverse compensation (DIHC) and PI feedback, Tables I-II, Figs. 4-14")
+SECTIONS.add("piezo", "hystctl.report.piezo:SECTION",
+             "piezo paper: CRPI model, inverse compensation of voltage and load, Tables 2-3, "
+             "Figs. 4-8")

@@ -2,11 +2,11 @@
 
 ``build("reports", sections=["dea"])`` does, in order:
 
-1. resolve the sections in :data:`hystctl.registry.SECTIONS` (an unknown name lists the
+1. resolve the sections in :data:`hystctl.report.SECTIONS` (an unknown name lists the
    registered ones) and validate **every** spec of **every** chosen section: nothing runs if
    one is invalid;
-2. per section, run its experiments through :func:`hystctl.runner.run_spec` (``track``) and
-   :func:`hystctl.runner.identify_spec` (``identify``) into ``<staging>/runs/<experiment>/``;
+2. per section, run its experiments through :func:`hystctl.engine.track.run_spec` (``track``) and
+   :func:`hystctl.engine.track.identify_spec` (``identify``) into ``<staging>/runs/<experiment>/``;
 3. :func:`~hystctl.report.render.render` its tables and figures from those run folders alone
    and write its part of the index, ``<staging>/index.md``;
 4. move the staging folder into place as ``<out>/<section>/`` and regenerate
@@ -41,7 +41,8 @@ from hystctl.report.section import ExperimentDef, Section
 __all__ = ["BuildInterrupted", "registered_sections", "resolve_sections", "run_experiments",
            "build"]
 
-#: the only status of a finished run (hystctl.runs: RUNNING -> COMPLETED | FAILED | INTERRUPTED)
+#: the only status of a finished run (hystctl.rundir.folder: RUNNING -> COMPLETED | FAILED |
+# INTERRUPTED)
 _DONE_STATUS = "COMPLETED"
 
 Progress = Callable[[str], None] | None
@@ -57,8 +58,7 @@ class BuildInterrupted(KeyboardInterrupt):
 
 def registered_sections() -> list[tuple[str, str]]:
     """``(name, summary)`` of every registered section, in build order."""
-    from hystctl.registry import SECTIONS
-
+    from hystctl.report import SECTIONS
     return [(k, SECTIONS[k].summary) for k in SECTIONS]
 
 
@@ -70,8 +70,7 @@ def resolve_sections(names: Sequence[str] | None = None) -> list[Section]:
     InputError
         An unknown name (the message lists the registered sections; exit code 2).
     """
-    from hystctl.registry import SECTIONS
-
+    from hystctl.report import SECTIONS
     wanted = list(SECTIONS) if not names else list(dict.fromkeys(names))
     out = []
     for name in wanted:
@@ -124,7 +123,7 @@ def _failed_runs(summary: pd.DataFrame, folder: Path) -> list[str]:
 def _specs(section: Section, experiments_dir: Path, only: Sequence[str] | None
            ) -> list[tuple[ExperimentDef, Path]]:
     """Every spec of ``section`` (or of ``only``), validated: nothing has run yet."""
-    from hystctl.spec import load_spec
+    from hystctl.spec.load import load_spec
 
     out = []
     for e in section.experiments:
@@ -144,7 +143,7 @@ def _specs(section: Section, experiments_dir: Path, only: Sequence[str] | None
 
 def _run_one(section: Section, e: ExperimentDef, path: Path, out: Path, jobs: int | None
              ) -> None:
-    from hystctl.runner import identify_spec, run_spec
+    from hystctl.engine.track import identify_spec, run_spec
 
     try:
         if e.how == "identify":
@@ -162,7 +161,7 @@ def _run_one(section: Section, e: ExperimentDef, path: Path, out: Path, jobs: in
 def _store_identification(result, out: Path) -> None:
     """The model file and fit summary of ``identify_spec``'s result, where it wrote none."""
     if not (out / "model.yaml").is_file():
-        from hystctl.modelfile import save_model
+        from hystctl.files.modelfile import save_model
 
         save_model(result.model_, out / "model.yaml")
     if not (out / "fit.json").is_file():

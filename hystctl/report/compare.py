@@ -81,7 +81,7 @@ def write_comparison(comparison, out: str | os.PathLike, *, fit_blocks: dict[str
     dict
         ``{name: path}`` of what was written.
     """
-    from hystctl.modelfile import save_model
+    from hystctl.files.modelfile import save_model
     from hystctl.report.families import compare_figure
     from hystctl.report.figure import save
     from hystctl.report.tables import Block, write_table

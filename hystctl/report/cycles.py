@@ -1,9 +1,10 @@
 """Per-cycle selections and statistics for the report, on the one cycle counter of
-:mod:`hystctl.metrics`.
+:mod:`hystctl.metrics.tracking`.
 
 A figure that shows "the last cycle" or "each cycle's mean" must cut the record where the
 metrics cut it, or a figure and its table would describe different samples. Everything here
-goes through :func:`hystctl.metrics.cycle_indices` and :func:`hystctl.metrics.cycle_window`
+goes through :func:`hystctl.metrics.tracking.cycle_indices` and
+:func:`hystctl.metrics.tracking.cycle_window`
 (cycle ``k`` holds ``k/f <= t - t[0] < (k+1)/f``; only complete cycles count).
 """
 
@@ -12,7 +13,7 @@ from __future__ import annotations
 import numpy as np
 import pandas as pd
 
-from hystctl.metrics import cycle_indices, cycle_window
+from hystctl.metrics.tracking import cycle_indices, cycle_window
 
 __all__ = ["cycle_labels", "last_cycle", "cycle_extrema", "cycle_means"]
 

@@ -98,7 +98,7 @@ def draw_model(model_file: str | Path, records, *, dest: str | Path | None = Non
     records : sequence of FitRecord
         The identification and held-out recordings, in the model's input and output units.
     """
-    from hystctl.modelfile import load_model
+    from hystctl.files.modelfile import load_model
     from hystctl.report.fit_figures import fit_figure
 
     model_file = Path(model_file)

@@ -1,7 +1,7 @@
 """Figure of a learning run: e_rms per iteration against the noise floor, and the table.
 
 :func:`learning_figure` draws from a run folder's ``learning.csv`` / ``ilc_table.csv``
-(:mod:`hystctl.learning.stage`) or from a :class:`hystctl.learning.LearningResult`: panel A the
+(:mod:`hystctl.engine.learn`) or from a :class:`hystctl.learning.LearningResult`: panel A the
 e_rms of each iteration (DEA eq. 6, % of the reference range, the last period of the
 iteration) on a log axis, with the sensor-noise floor, panel B the learned table [kV] over one
 period. It returns a :class:`~hystctl.report.figure.Drawn`; nothing is saved.

@@ -1,6 +1,6 @@
 """The figure of a Monte-Carlo study: the bands of e_rms and e_m over the variations.
 
-:func:`plot_bands` draws, from ``study.csv`` and ``summary.csv`` (:mod:`hystctl.montecarlo`),
+:func:`plot_bands` draws, from ``study.csv`` and ``summary.csv`` (:mod:`hystctl.engine.study`),
 
 - (A) e_rms and (B) e_m in %: for each controller the band from p5 to p95 of the variations,
   the median (p50) and the worst variation; against the reference frequency when the study
@@ -136,7 +136,7 @@ def plot_bands(table, summary, *, axes=None) -> Drawn:
     ax = axs[2]
     ok = summary[summary["status"] == "COMPLETED"]
     n = int(table["variations"].iloc[0]) if len(table) else 0
-    # row index = run index x n + variation (hystctl.montecarlo.Plan.index)
+    # row index = run index x n + variation (hystctl.engine.study.Plan.index)
     which = ok["index"].astype(int).to_numpy() // max(n, 1)
     runs = [str(r) for r in table["run"]]
     for k, run in enumerate(runs):

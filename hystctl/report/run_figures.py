@@ -1,12 +1,13 @@
 """Figures of one run folder and of one experiment folder, drawn from the files ``track`` wrote.
 
-A run folder (``data.csv`` + ``meta.json``, :mod:`hystctl.runs`) gives :func:`run_figure`:
+A run folder (``data.csv`` + ``meta.json``, :mod:`hystctl.rundir.folder`) gives :func:`run_figure`:
 
 (a) ``r`` and ``y`` against ``t``, (b) every commanded input against ``t`` with the plant's
 limits, (c) the error ``e = r - y`` against ``t`` with the scored window shaded, (d) ``y``
 against ``r`` (the scored samples drawn over the rest), (e) the e_rms of every complete cycle
-(DEA eq. 6, :func:`hystctl.metrics.cycle_errors`) with the cycle where steady state begins
-(:func:`hystctl.metrics.settling`, the ``settled_cycle`` of the score), and (f) on a rig the
+(DEA eq. 6, :func:`hystctl.metrics.tracking.cycle_errors`) with the cycle where steady state begins
+(:func:`hystctl.metrics.tracking.settling`, the ``settled_cycle`` of the score), and (f) on a rig
+the
 paced loop's lateness (measured cycle start minus its deadline ``k Ts``) as a histogram, or
 else the run's score as text.
 
@@ -228,7 +229,7 @@ def run_figure(source, *, axes=None) -> Drawn:
     f = _frequency(run)
     score = run.meta.get("score") or {}
     if has_r and y is not None and f is not None:
-        from hystctl.metrics import cycle_errors
+        from hystctl.metrics.tracking import cycle_errors
 
         ce = cycle_errors(t, r, y, f)["e_rms_pct"]
         k = np.arange(ce.size)

@@ -1,6 +1,6 @@
 """Reading finished run folders: the report's only view of the runs.
 
-The run-folder contract (written by :mod:`hystctl.runner` / :mod:`hystctl.runs`)::
+The run-folder contract (written by :mod:`hystctl.engine.track` / :mod:`hystctl.rundir.folder`)::
 
     <runs>/<experiment>/summary.csv     one row per run: experiment, run, index, plant,
                                         controller, reference, frequency_hz, seed, e_rms_pct,
@@ -151,7 +151,7 @@ def read_identification(folder: str | Path) -> Identification:
     DataError
         ``model.yaml`` is missing.
     """
-    from hystctl.modelfile import load_model
+    from hystctl.files.modelfile import load_model
 
     folder = Path(folder)
     model_file = folder / "model.yaml"

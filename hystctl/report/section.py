@@ -2,7 +2,7 @@
 
 A section *declares* what it needs and how it is drawn; :mod:`hystctl.report.build` does the
 rest (validate the specs, run them, render, stage, move into place) the same way for every
-section. A section is registered once in :data:`hystctl.registry.SECTIONS` as an instance
+section. A section is registered once in :data:`hystctl.report.SECTIONS` as an instance
 (``"hystctl.report.dea:SECTION"``).
 
 =====================  ========================================================================

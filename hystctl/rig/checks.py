@@ -1,6 +1,6 @@
 """What ``hystctl validate`` checks of a spec that drives a real rig (before anything runs).
 
-Called by :func:`hystctl.spec.check_spec` for every run whose plant declares ``hardware =
+Called by :func:`hystctl.spec.checks.check_spec` for every run whose plant declares ``hardware =
 True``. The rig's own parameters (every input's range, slew rate and safe value, every
 output's range) are checked when the plant is built (:class:`hystctl.plants.rig.RigPlant`);
 here, what the rest of the spec asks of it.
@@ -9,7 +9,7 @@ here, what the rest of the spec asks of it.
 from __future__ import annotations
 
 from hystctl.errors import SpecError
-from hystctl.registry import STAGES
+from hystctl.stages import STAGES
 
 __all__ = ["check_rig_run"]
 
@@ -38,7 +38,7 @@ def check_rig_run(loaded, run, plant) -> None:
                         "data (hystctl identify --data RUN/data.csv), then give model: {kind: "
                         "file}")
     if s.controller is not None:
-        from hystctl import builders
+        from hystctl.spec import builders
 
         cls = builders.controller_class(s.controller, search=run.folder)
         if getattr(cls, "learns", False) and getattr(s.controller, "iterations", 0):

@@ -222,8 +222,7 @@ class Emulator:
         from hystctl.loop.compiled import compiled_steps_apply
 
         if getattr(plant, "hardware", False):
-            from hystctl.registry import PLANTS
-
+            from hystctl.plants import PLANTS
             simulated = [k for k in PLANTS.kinds() if k not in PLANTS.kinds("hardware")]
             raise InputError(f"emulate: plant {plant.kind} is a real device; emulate serves a "
                              f"simulated plant ({', '.join(simulated)})")

@@ -2,7 +2,8 @@
 
 Two ``hystctl track`` commands that would open the same port are refused: the second gets a
 message naming the first (pid, command, since when). The lock is a
-:class:`hystctl.locks.FolderLock` (``O_EXCL`` lock file with the holder's pid, an ``flock`` the
+:class:`hystctl.rundir.locks.FolderLock` (``O_EXCL`` lock file with the holder's pid, an ``flock``
+the
 kernel drops when the holder dies, stale locks taken over) on a folder per port under
 :func:`lock_root`. The folder's name is the port's canonical form: a device path resolved
 through its links (``/dev/serial/by-id/...`` and ``/dev/ttyACM0`` are one port), a socket URL
@@ -19,7 +20,7 @@ import os
 import re
 from pathlib import Path
 
-from hystctl.locks import FolderLock, LockError
+from hystctl.rundir.locks import FolderLock, LockError
 
 __all__ = ["lock_root", "port_key", "port_lock"]
 

@@ -3,8 +3,9 @@
 The paced loop (:mod:`hystctl.rig.paced`) writes each sample's row into :attr:`Recorder.rec`,
 a ring of ``n_blocks`` blocks of ``block_rows`` rows allocated before the run, and hands
 every completed block to the writer thread with :meth:`Recorder.commit` (one queue put, no
-copy, no formatting). The thread formats the rows (:func:`hystctl.runs.format_block`, through
-:class:`hystctl.runs.DataWriter`: whole rows, one write per piece) in pieces of
+copy, no formatting). The thread formats the rows (:func:`hystctl.rundir.folder.format_block`,
+through
+:class:`hystctl.rundir.folder.DataWriter`: whole rows, one write per piece) in pieces of
 :data:`PIECE_ROWS` rows, so it holds the interpreter lock only briefly, and computes the
 plant's derived columns. A writer that falls a whole ring behind (a disk slower than the run)
 is a fault of the run, never silently overwritten data; a write error (disk full) too.
@@ -66,7 +67,7 @@ class Recorder:
     def __init__(self, path: Path, columns, n_rows: int, *, block_rows: int, n_blocks: int = 8,
                  plant=None, tracked: str | None = None, on_rows=None,
                  trailing: tuple[str, ...] = ("rtt",)) -> None:
-        from hystctl.runs import DataWriter
+        from hystctl.rundir.folder import DataWriter
 
         self.columns = tuple(columns)
         self.block_rows = int(block_rows)

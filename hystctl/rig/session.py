@@ -1,6 +1,6 @@
 """One run on a real rig, from spec to run folder; and the check of a spec's rigs before it.
 
-:func:`run_on_rig` is the hardware branch of :func:`hystctl.runner.execute_run`: where a
+:func:`run_on_rig` is the hardware branch of :func:`hystctl.engine.track.execute_run`: where a
 simulated run is computed chunk by chunk, a rig run is *paced* (:mod:`hystctl.rig.paced`)::
 
     build the parts (as a simulated run)  ->  take the port's lock  ->  open the link
@@ -32,10 +32,10 @@ from typing import Any
 
 import numpy as np
 
-from hystctl import builders
 from hystctl.errors import HystctlError
 from hystctl.interrupts import Interrupted
 from hystctl.rig.faults import RigError
+from hystctl.spec import builders
 
 __all__ = ["RigOutcome", "is_hardware", "hardware_runs", "preflight", "run_on_rig"]
 
@@ -105,10 +105,10 @@ def preflight(loaded) -> None:
         (exit code 2) A port that does not exist or cannot be opened, one another run holds
         (the message names it), a device that never answers, or a hello that is not valid.
     """
-    from hystctl.locks import LockError
     from hystctl.rig.link import open_link
     from hystctl.rig.paced import PacedLoop
     from hystctl.rig.portlock import port_lock
+    from hystctl.rundir.locks import LockError
 
     seen: set[tuple[str, float]] = set()
     for run in loaded.runs:
@@ -157,7 +157,7 @@ def run_on_rig(run, folder: Path, meta: dict[str, Any], model=None, *,
 
     Parameters
     ----------
-    run : hystctl.spec.RunSpec
+    run : hystctl.spec.schema.RunSpec
     folder : Path
         The run's folder (created).
     meta : dict
@@ -178,7 +178,7 @@ def run_on_rig(run, folder: Path, meta: dict[str, Any], model=None, *,
     KeyboardInterrupt
         After an INTERRUPTED run is on disk (a stop request: Ctrl-C, SIGTERM, SIGHUP).
     """
-    from hystctl.runs import finish_meta, write_meta
+    from hystctl.rundir.folder import finish_meta, write_meta
 
     folder = Path(folder)
     t_start = time.perf_counter()
@@ -215,7 +215,7 @@ class _Parts:
 
 
 def _parts(run, plant, model) -> _Parts:
-    """The run's signals and controller, in plant units (as :func:`hystctl.runner.execute_run`
+    """The run's signals and controller, in plant units (as :func:`hystctl.engine.track.execute_run`
     builds them for a simulated plant)."""
     s = run.spec
     t, v = builders.build_signal(s.signal, s.run_duration, s.dt)
@@ -235,7 +235,7 @@ def _parts(run, plant, model) -> _Parts:
         if getattr(controller, "learns", False):
             # a table controller (ilc, hammerstein_ff) replays its table on a rig: the table
             # file, or the one its model gives (hystctl.rig.checks refuses iterations > 0)
-            from hystctl.learning.stage import one_period, starting_table
+            from hystctl.engine.learn import one_period, starting_table
 
             starting_table(controller, one_period(r, s.frequency, s.dt), s.dt, run.folder)
     for name, sig in s.inputs.items():
@@ -245,7 +245,7 @@ def _parts(run, plant, model) -> _Parts:
 
 def _preroll_reference(plant, controller, r, y0, dt: float, ramp: float, hold: float):
     """The pre-roll's reference: half-cosine from the measured ``y(0)`` to ``r(0)``, held
-    (:func:`hystctl.runner.preroll`'s shape, from where the rig really is)."""
+    (:func:`hystctl.engine.track.preroll`'s shape, from where the rig really is)."""
     n_ramp = int(round(ramp / dt))
     n_hold = int(round(hold / dt))
     rest = float(y0[plant.output_names.index(controller.references[0])])
@@ -256,12 +256,12 @@ def _preroll_reference(plant, controller, r, y0, dt: float, ramp: float, hold: f
 
 
 def _paced_run(run, plant, parts, folder, meta, finish, state, on_chunk) -> RigOutcome:
-    from hystctl.locks import LockError
     from hystctl.rig.link import open_link
     from hystctl.rig.paced import PacedLoop, Stop
     from hystctl.rig.portlock import port_lock
     from hystctl.rig.recorder import Recorder
-    from hystctl.runs import write_meta
+    from hystctl.rundir.folder import write_meta
+    from hystctl.rundir.locks import LockError
 
     s = run.spec
     controller = parts.controller
@@ -325,7 +325,7 @@ def _paced_run(run, plant, parts, folder, meta, finish, state, on_chunk) -> RigO
         fault = None
         for i, (name, ref_p, exo_p, n_p, rec) in enumerate(phases):
             # a controller with preview sees the run's first references after the pre-roll's
-            # last, as in the simulated pre-roll (hystctl.runner.preroll)
+            # last, as in the simulated pre-roll (hystctl.engine.track.preroll)
             ahead = phases[i + 1][1] if i + 1 < len(phases) else None
             res = loop.run(ref_p, exo_p, n_p, rec, stop, ahead=ahead)
             if name == "preroll":
@@ -381,9 +381,9 @@ def _paced_run(run, plant, parts, folder, meta, finish, state, on_chunk) -> RigO
                       "device's own watchdog must bring it to rest")
     if status == "COMPLETED" and controller is not None:
         try:
-            # scored as a simulated run (hystctl.runscore.tracking), on the nominal grid
+            # scored as a simulated run (hystctl.engine.score.tracking), on the nominal grid
             # k Ts the reference was sampled on
-            from hystctl.runscore import tracking
+            from hystctl.engine.score import tracking
 
             t = np.arange(parts.t.size) * s.dt
             state["score"], meta["score"] = tracking(t, parts.r, state["writer"].tracked, s)

@@ -2,11 +2,11 @@
 
 Each kind is a pydantic model (its spec schema, ``extra="forbid"``) that samples itself with
 the waveforms of :mod:`hystctl.signals.waveforms`. Registered in
-:data:`hystctl.registry.SIGNALS`; adding a kind is a class here and one registry entry.
+:data:`hystctl.signals.SIGNALS`; adding a kind is a class here and one registry entry.
 
 ``units`` says what the values mean; which units are valid depends on where the signal is
 used (a displacement reference: the plant's output unit or ``normalized``; a drive: the
-input's unit), which the spec checks against the plant (:mod:`hystctl.spec`).
+input's unit), which the spec checks against the plant (:mod:`hystctl.spec.load`).
 """
 
 from __future__ import annotations

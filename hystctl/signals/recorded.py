@@ -15,7 +15,7 @@ A recorded signal fixes its own length (the recording's) and has no frequency un
 ``period:`` says the recording repeats (a staircase played three times: ``region: stable`` of
 an identification needs the period). Its samples are the file's: the spec's ``dt`` must be the
 recording's sample time (or, for a file without a time axis, is taken as it). The values are
-attached when the spec is loaded (:func:`hystctl.spec_recordings.resolve`), never written
+attached when the spec is loaded (:func:`hystctl.spec.recordings.resolve`), never written
 back into the spec: ``meta.json`` records the spec as written and the recording (file,
 SHA-256, columns) under ``plant``.
 """
@@ -34,7 +34,7 @@ __all__ = ["Recorded"]
 
 
 class Recorded(SignalKind):
-    """A recorded column, attached to the spec by :func:`hystctl.spec_recordings.resolve`."""
+    """A recorded column, attached to the spec by :func:`hystctl.spec.recordings.resolve`."""
 
     kind: Literal["recorded"]
     path: str | None = Field(default=None, description="data file (default: the replay "
@@ -85,7 +85,7 @@ class Recorded(SignalKind):
     def _need(self) -> np.ndarray:
         if self._values is None:
             raise InputError("recorded: the signal's recording is not attached (a spec loaded "
-                             "by hystctl.spec.load_spec attaches it)")
+                             "by hystctl.spec.load.load_spec attaches it)")
         return self._values
 
     # -- the SignalKind interface ----------------------------------------------------------

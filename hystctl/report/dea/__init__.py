@@ -9,7 +9,7 @@
 ``hystctl.report.dea.index``        the section's part of ``reports/README.md``
 =================================  ==========================================================
 
-:data:`SECTION` is what :data:`hystctl.registry.SECTIONS` registers as ``dea``.
+:data:`SECTION` is what :data:`hystctl.report.SECTIONS` registers as ``dea``.
 """
 
 from __future__ import annotations

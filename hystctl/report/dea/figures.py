@@ -23,7 +23,7 @@ from collections.abc import Mapping, Sequence
 import numpy as np
 import pandas as pd
 
-from hystctl.metrics import cycle_indices, cycle_window, stable_region
+from hystctl.metrics.tracking import cycle_indices, cycle_window, stable_region
 from hystctl.report.cycles import cycle_extrema, cycle_means, last_cycle
 from hystctl.report.dea import paper
 from hystctl.report.figure import (
@@ -154,7 +154,8 @@ def fig5_staircase(
 
     One staircase is :data:`STAIRCASE_CYCLES` sine cycles of growing amplitude. When a run
     holds several staircases, panel B shades the transition and the stable region as measured
-    (:func:`hystctl.metrics.stable_region`: the staircases after the response stops drifting)
+    (:func:`hystctl.metrics.tracking.stable_region`: the staircases after the response stops
+    drifting)
     and panel C draws the last staircase; a run of one staircase has no stable region apart
     from its transition, and panel C draws that staircase, from rest.
 

@@ -374,7 +374,8 @@ def _scoring_text(result: SectionResult) -> str:
     n = (f", N = {sf.samples_min}–{sf.samples_max} samples" if sf.samples_min is not None
          else "")
     return (f"over {last} of each run ({pre}{dur}; {verdict}{n}; "
-            "hystctl.metrics.settling, summary.csv's `steady`, `settled_cycle`, `n_scored`)")
+            "hystctl.metrics.tracking.settling, summary.csv's `steady`, `settled_cycle`, "
+            "`n_scored`)")
 
 
 def _more_differences(result: SectionResult, base: Path) -> list[str]:

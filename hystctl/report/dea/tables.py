@@ -75,7 +75,7 @@ def table_ii(tracking: pd.DataFrame, pi_only: pd.DataFrame | None = None) -> pd.
         Columns ``controller, frequency_hz, e_rms_pct, e_m_pct, paper_e_rms_pct,
         paper_e_m_pct, diff_e_rms_pct, diff_e_m_pct, role, steady`` (errors in % of the
         reference range, diff = ours - paper in percentage points; ``steady``: every run of
-        the cell reached periodic steady state, :func:`hystctl.metrics.settling`); ordered
+        the cell reached periodic steady state, :func:`hystctl.metrics.tracking.settling`); ordered
         none, feedforward, combined, pi, then by frequency. Duplicate (controller, frequency)
         runs are averaged.
     """

@@ -8,7 +8,7 @@
 ``hystctl.report.piezo.index``        the section's part of ``reports/README.md``
 ==================================  =========================================================
 
-:data:`SECTION` is what :data:`hystctl.registry.SECTIONS` registers as ``piezo``.
+:data:`SECTION` is what :data:`hystctl.report.SECTIONS` registers as ``piezo``.
 """
 
 from __future__ import annotations

@@ -64,7 +64,7 @@ def fig4(runs: RunSet):
     fig, (a, b) = new_axes(None, 2, layout=[["A", "B"]], figsize=(10, 4.4), margins=_MARGINS)
     d = Drawn(fig, [a, b])
     info = {}
-    from hystctl.loopgeometry import last_closed_loop, loop_length, loop_width
+    from hystctl.metrics.loops import last_closed_loop, loop_length, loop_width
 
     for _, row in e4a.summary.iterrows():
         run, f = str(row["run"]), float(row["frequency_hz"])

@@ -28,7 +28,7 @@ NA = float("nan")
 
 def models(runs: RunSet, name: str = "identify") -> dict:
     """``{"pi", "rdpi", "h2", "crpi"}`` model objects of an identification folder."""
-    from hystctl.modelfile import load_model
+    from hystctl.files.modelfile import load_model
 
     folder = runs.folder / name
     if not (folder / "model.yaml").is_file():
