@@ -1,19 +1,19 @@
-"""Feedforward from the generalized PI, Preisach and Bouc–Wen families, compiled and in Python.
+"""Feedforward from a model family (generalized PI, Preisach, Bouc–Wen, ...), compiled and in
+Python.
 
 The DEA paper's two-level structure (:mod:`hystctl.controllers.two_level`) with a family's
 model as the feedforward ``FF``: an inverse-direction model (identified output -> input, as
 DIHC) is *evaluated* on the normalized reference; a forward model is *inverted* sample by sample
-with its exact solve (:mod:`hystctl.inverse.families`). One compiled step per family
-(:func:`gpi_ff_step`, :func:`preisach_ff_step`, :func:`bouc_wen_ff_step`, the loop's
-``controller_step`` interface), each the feedforward followed by
-:func:`~hystctl.controllers.two_level.two_level_tail` (linear map, PI, anti-windup, clip): the
-same maths as the Python step :meth:`FamilyFF.python_step` (the reference the compiled loop is
-tested against).
+with its exact solve. Both come from the model itself (:meth:`~hystctl.models.base.
+HysteresisModel.compiled`, :mod:`hystctl.models.compiled`): the compiled step is one template,
+:func:`hystctl.controllers.family_step.family_ff_step`, specialised to the family's maps; the
+Python step :meth:`FamilyFF.python_step` runs the same maps one sample at a time (the
+reference the compiled loop is tested against).
 
 Parameters of a step: the 21 :class:`~hystctl.controllers.two_level.ControllerParams` (with
-``ff_mode = FF_NONE``), then ``mode`` (``FF_EVAL``/``FF_INVERT``) and the family's own
-(``p[21:]``). Controller state: ``[I, v_ff_prev, model state...]``; the Preisach step also keeps
-its ``K`` band ramps at the end of the state (scratch, rewritten every sample).
+``ff_mode = FF_NONE``), then ``mode`` (``FF_EVAL``/``FF_INVERT``) and the model's parameters.
+Controller state: ``[I, v_ff_prev, the model's compiled state...]`` (the model's state and the
+maps' scratch, e.g. the Preisach band ramps).
 """
 
 from __future__ import annotations
@@ -22,61 +22,18 @@ from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
-from numba import njit
 
-from hystctl.controllers.two_level import FF_EVAL, FF_INVERT, reference_n, two_level_tail
+from hystctl.controllers import family_step
+from hystctl.controllers.two_level import FF_EVAL, FF_INVERT
 from hystctl.errors import InputError, NotInvertibleError
-from hystctl.inverse.bouc_wen import solve_step as bw_solve
-from hystctl.inverse.gpi import solve_step as gpi_solve
-from hystctl.inverse.preisach import solve_step as preisach_solve
-from hystctl.models.bouc_wen import BoucWenModel, bw_step
-from hystctl.models.gpi import GPIModel, gpi_step
-from hystctl.models.preisach import PreisachModel, preisach_step
+from hystctl.inverse.families import family_solver
+from hystctl.inverse.numerical import OPERATOR_KINDS
+from hystctl.models.base import HysteresisModel
+from hystctl.models.compiled import CompiledModel
+from hystctl.models.nulls import null_solve
+from hystctl.models.specialise import specialise
 
-__all__ = ["FamilyFF", "family_feedforward", "gpi_ff_step", "preisach_ff_step",
-           "bouc_wen_ff_step"]
-
-
-@njit(inline="always", cache=True)
-def gpi_ff_step(ref, k, y, state, p, out):
-    """Two-level step with a generalized PI feedforward; ``p[21:] = (mode, r, w, c, b, scale)``."""
-    r_n = reference_n(ref, k, p)
-    s = state[2:]
-    if p[21] == 1:
-        ff = gpi_step(r_n, p[22], p[23], p[24], p[25], s)
-    else:
-        ff = gpi_solve(r_n, state[1], p[22], p[23], p[24], p[25], s, p[26])
-        state[1] = ff
-    two_level_tail(r_n, ff, y, state, p, out)
-
-
-@njit(inline="always", cache=True)
-def preisach_ff_step(ref, k, y, state, p, out):
-    """Two-level step with a Preisach feedforward; ``p[21:] = (mode, lo, h, t, w, b, m)``."""
-    r_n = reference_n(ref, k, p)
-    m = p[27]
-    g = state[2:2 + m]
-    rho = state[2 + m:]
-    if p[21] == 1:
-        ff = preisach_step(r_n, p[22], p[23], p[24], p[25], p[26], g, rho)
-    else:
-        ff = preisach_solve(r_n, p[22], p[23], p[25], p[26], g, rho)
-        state[1] = ff
-    two_level_tail(r_n, ff, y, state, p, out)
-
-
-@njit(inline="always", cache=True)
-def bouc_wen_ff_step(ref, k, y, state, p, out):
-    """Two-level step with a Bouc–Wen feedforward;
-    ``p[21:] = (mode, kx, kw, rho, sigma, n, b, substeps, scale)``."""
-    r_n = reference_n(ref, k, p)
-    st = state[2:]
-    if p[21] == 1:
-        ff = bw_step(r_n, st, p[22], p[23], p[24], p[25], p[26], p[27], p[28])
-    else:
-        ff = bw_solve(r_n, st, p[22], p[23], p[24], p[25], p[26], p[27], p[28], p[29])
-        state[1] = ff
-    two_level_tail(r_n, ff, y, state, p, out)
+__all__ = ["FamilyFF", "family_feedforward"]
 
 
 @dataclass
@@ -87,46 +44,44 @@ class FamilyFF:
     ----------
     mode : int
         ``FF_EVAL`` (evaluate an inverse-direction model) or ``FF_INVERT``.
-    model : GPIModel, PreisachModel or BoucWenModel
+    model : HysteresisModel
         The model applied (the wrapped one of a ``kind: inverse``).
+    maps : CompiledModel
+        The model's compiled maps and parameters.
     step : numba dispatcher
-        The compiled controller step of the family.
+        The compiled controller step (the template specialised to the family).
     params : tuple
-        The family's part of the step's parameters (``p[21:]``).
+        The family's part of the step's parameters (``p[21:]``: mode, model parameters).
     n_states : int
         Feedforward states kept after ``[I, v_ff_prev]``.
     """
 
     mode: int
     model: Any
+    maps: CompiledModel
     step: Any
     params: tuple
     n_states: int
 
     def initial_state(self) -> np.ndarray:
         """The feedforward's state at rest: the model's ``"zero"`` state (plus scratch)."""
-        s = self.model.initial_state(0.0, "zero")
-        if isinstance(self.model, PreisachModel):
-            return np.concatenate([s, np.zeros(self.model.n_levels)])
-        return s
+        return self.maps.state(self.model.initial_state(0.0, "zero"))
 
     def python_step(self, r_n: float, state: np.ndarray) -> tuple[float, np.ndarray]:
         """One sample in Python: the feedforward value and the new state (a new array)."""
-        from hystctl.inverse.families import family_inverse
-
-        m = self.model
-        n_model = m.initial_state(0.0, "zero").size
-        st = np.array(state[:n_model])
+        st = np.array(state, dtype=float)
         if self.mode == FF_EVAL:
-            v, st = m.predict(np.array([r_n]), state=st)
-            u = r_n
+            v = self.maps.step(float(r_n), st, self.maps.params)
         else:
-            v, st = family_inverse(m, np.array([r_n]), st)
-            u = float(v[0])
-        rest = np.array(state[n_model:])
-        if isinstance(m, PreisachModel):
-            rest = m.ramps(u)  # the compiled step's scratch: the band ramps at the input
-        return float(v[0]), np.concatenate([st, rest])
+            v = self.maps.solve(float(r_n), st, self.maps.params)
+        return float(v), st
+
+
+def _is_family(model) -> bool:
+    # the two-level step has its own feedforward for the operator kinds (PI, MPIM, RDPI);
+    # every other kind that hands out compiled maps is a family
+    return (isinstance(model, HysteresisModel) and model.kind not in OPERATOR_KINDS
+            and type(model).compiled is not HysteresisModel.compiled)
 
 
 def family_feedforward(model) -> FamilyFF | None:
@@ -141,29 +96,20 @@ def family_feedforward(model) -> FamilyFF | None:
     if getattr(model, "kind", None) == "inverse" and hasattr(model, "of"):
         model = model.of
         direction = "inverse" if getattr(model, "direction", None) == "inverse" else "forward"
-    if not isinstance(model, GPIModel | PreisachModel | BoucWenModel):
+    if not _is_family(model):
         return None
     mode = FF_EVAL if direction == "inverse" else FF_INVERT
-    if mode == FF_INVERT:
-        from hystctl.inverse.families import check_family
-
-        try:
-            check_family(model)
-        except NotInvertibleError as exc:
-            raise NotInvertibleError(f"feedforward.model: {exc.message}") from None
-        except InputError as exc:
-            raise InputError(f"feedforward.model: {exc.message}") from None
-    scale = float(np.ptp(model.input_range)) if getattr(model, "input_range", None) else 1.0
-    if isinstance(model, GPIModel):
-        params = (mode, np.ascontiguousarray(model.thresholds), np.ascontiguousarray(
-            model.weights), np.ascontiguousarray(model.poly), float(model.bias), scale)
-        return FamilyFF(mode, model, gpi_ff_step, params, model.n_operators)
-    if isinstance(model, PreisachModel):
-        lo, _ = model.input_range
-        params = (mode, float(lo), float(model.step), float(model.transition),
-                  np.ascontiguousarray(model.weights), float(model.bias), int(model.n_operators))
-        return FamilyFF(mode, model, preisach_ff_step, params,
-                        model.n_operators + model.n_levels)
-    params = (mode, *(float(x) for x in model.params()[:6]), int(model.substeps), scale)
-    return FamilyFF(mode, model, bouc_wen_ff_step, params, 2)
-
+    try:
+        if mode == FF_INVERT:
+            model.check_inverse()
+            maps = family_solver(model)
+        else:
+            maps = model.compiled()
+    except NotInvertibleError as exc:
+        raise NotInvertibleError(f"feedforward.model: {exc.message}") from None
+    except InputError as exc:
+        raise InputError(f"feedforward.model: {exc.message}") from None
+    made = specialise(family_step, prefix="family_ff", model_step=maps.step,
+                      model_solve=maps.solve or null_solve)
+    n_states = maps.state(model.initial_state(0.0, "zero")).size
+    return FamilyFF(mode, model, maps, made.family_ff_step, (mode, maps.params), n_states)

@@ -423,3 +423,18 @@ def fit_bouc_wen_oscillator(u, y, *, dt=None, form: str = "benchmark", substeps=
                      seconds=time.perf_counter() - t0, warmup=warmup,
                      initial_state=state_name(initial_state), state_=st0,
                      **errors(y[warmup:], y_hat[warmup:]))
+
+
+def fit_keywords(u, y, *, max_iter=1000, thresholds=None, n_operators=None, constraint="none",
+                 n_starts=None, seed=0, dt=None, method="lsq", input=None, output=None,
+                 direction=None, warmup=0, initial_state="zero", **kw) -> FitResult:
+    """:func:`fit_bouc_wen_oscillator` with :func:`hystctl.identify.fit`'s keywords (the
+    registered fitter): fit's default ``max_iter = 1000`` leaves the oscillator's own."""
+    return fit_bouc_wen_oscillator(
+        u, y, max_iter=None if max_iter == 1000 else max_iter, thresholds=thresholds,
+        n_operators=n_operators, constraint=constraint, n_starts=n_starts, seed=seed, dt=dt,
+        method=method, input=input, output=output, direction=direction, warmup=warmup,
+        initial_state=initial_state, **kw)
+
+
+fit_keywords.options_from = fit_bouc_wen_oscillator  # its options: family_options()

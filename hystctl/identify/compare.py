@@ -44,7 +44,7 @@ from typing import Any
 import numpy as np
 
 from hystctl.errors import HystctlError, InputError, NotInvertibleError
-from hystctl.identify.families import FITTERS
+from hystctl.identify.families import has_fitter
 from hystctl.identify.result import FitResult, errors
 from hystctl.identify.signals import training_signals
 from hystctl.models.base import HysteresisModel
@@ -455,7 +455,7 @@ def compare(kinds, u, y, *, dt: float | None = None, validate=None, split: float
         family_opts = {key: kw.pop(key) for key in list(kw) if key not in FIT_KEYS}
         if n_operators is not None and kind in ("pi", "mpim", "rdpi", "gpi"):
             kw.setdefault("n_operators", n_operators)
-        if family_opts and kind not in FITTERS and kind not in COMPOSITE_KINDS:
+        if family_opts and not has_fitter(kind) and kind not in COMPOSITE_KINDS:
             raise InputError(f"options: {kind} takes no option {sorted(family_opts)[0]!r}")
         try:
             if kind == "hammerstein":

@@ -1,48 +1,57 @@
-"""The fitters of the hysteresis families beyond PI/MPIM/RDPI, looked up by model kind.
+"""Fitting a model family with :func:`hystctl.identify.fit`'s keywords: its registered fitter.
 
-:func:`hystctl.identify.fit` hands these kinds to :func:`fit_family`, which translates the
-common keywords and passes the family's own ``options``:
-
-============  ================================================  ==============================
-kind          fitter                                            options
-============  ================================================  ==============================
-``gpi``       :func:`hystctl.identify.gpi.fit_gpi`              ``degree``
-``preisach``  :func:`hystctl.identify.preisach.fit_preisach`    ``n_levels`` (= n_operators),
-                                                                ``input_range``,
-                                                                ``smoothness``, ``transition``
-``bouc_wen``  :func:`hystctl.identify.bouc_wen.fit_bouc_wen`    ``n``, ``substeps``, ``form``
-``bouc_wen_oscillator``  :func:`~hystctl.identify.bouc_wen_oscillator.fit_bouc_wen_oscillator`
-              ``form``, ``substeps``, ``interpolation``, ``output_filter``, ``beta``, ``m``,
-              ``fix_nu``, ``short``, ``start`` (output error; needs ``dt``)
-``lugre``     :func:`hystctl.identify.lugre.fit_lugre`          ``dahl``
-============  ================================================  ==============================
-
-Each fitter lives in its own module, imported when its kind is first fitted.
+Every family names its fitter in its registry line (:data:`hystctl.models.catalog.MODELS`,
+``fit="module:function"``); :func:`fit_family` imports it and passes it the common keywords
+its signature names (the others do not apply to the family) and the family's own
+``options``. A family whose fitter reads a common keyword differently (Preisach's levels are
+its operators) registers a small adaptor beside its fitter.
 """
 
 from __future__ import annotations
 
+import inspect
 from typing import Any
 
 from hystctl.errors import InputError
+from hystctl.models.catalog import MODELS
 from hystctl.registry import import_target
 
-__all__ = ["FITTERS", "fit_family"]
+__all__ = ["fit_family", "has_fitter", "family_options", "COMMON_KEYWORDS"]
 
-#: kind -> "module:function" of its fitter
-FITTERS: dict[str, str] = {
-    "gpi": "hystctl.identify.gpi:fit_gpi",
-    "preisach": "hystctl.identify.preisach:fit_preisach",
-    "bouc_wen": "hystctl.identify.bouc_wen:fit_bouc_wen",
-    "bouc_wen_oscillator": "hystctl.identify.bouc_wen_oscillator:fit_bouc_wen_oscillator",
-    "lugre": "hystctl.identify.lugre:fit_lugre",
-}
+#: the keywords of :func:`hystctl.identify.fit` every fitter may name
+COMMON_KEYWORDS = frozenset({
+    "thresholds", "n_operators", "method", "constraint", "dt", "seed", "n_starts", "max_iter",
+    "input", "output", "direction", "warmup", "initial_state"})
 
 
-def fit_family(kind: str, u, y, *, thresholds=None, n_operators=None, method="lsq",
-               constraint="none", dt=None, seed=0, n_starts=None, max_iter=1000, input=None,
-               output=None, direction=None, rate_tau=0.0, free_first=False, warmup=0,
-               initial_state="zero", options: dict[str, Any] | None = None):
+def has_fitter(kind: str) -> bool:
+    """Whether ``kind`` is a family with a registered fitter."""
+    return kind in MODELS and MODELS.fitter_target(kind) is not None
+
+
+def _fitter(kind: str):
+    target = MODELS.fitter_target(kind) if kind in MODELS else None
+    if target is None:
+        raise InputError(f"kind: {kind!r} has no registered fitter")
+    return import_target(target, what=f"fitter of {kind}")
+
+
+def family_options(kind: str) -> list[str]:
+    """The family's own options (its fitter's keywords beyond :data:`COMMON_KEYWORDS`), for
+    a front end to offer and check (``compare --set KIND.OPTION=VALUE``)."""
+    fitter = _fitter(kind)
+    names: list[str] = []
+    # an adaptor names the fitter it passes the options on to (``options_from``)
+    for fn in (fitter, getattr(fitter, "options_from", None)):
+        if fn is not None:
+            names += [k for k, p in inspect.signature(fn).parameters.items()
+                      if p.kind is inspect.Parameter.KEYWORD_ONLY
+                      and k not in COMMON_KEYWORDS and k not in names]
+    return names
+
+
+def fit_family(kind: str, u, y, *, rate_tau=0.0, free_first=False, initial_state="zero",
+               options: dict[str, Any] | None = None, **common):
     """Fit a family kind with :func:`hystctl.identify.fit`'s keywords (module docstring).
 
     ``warmup`` samples are run through the model but neither fitted nor scored;
@@ -63,33 +72,13 @@ def fit_family(kind: str, u, y, *, thresholds=None, n_operators=None, method="ls
         raise InputError(f"rate_tau: the {kind} family takes no rate filter")
     if free_first:
         raise InputError(f"free_first: the {kind} family has no free thresholds")
+    fitter = _fitter(kind)
+    named = {k for k, p in inspect.signature(fitter).parameters.items()
+             if p.kind is not inspect.Parameter.VAR_KEYWORD}
+    kw: dict[str, Any] = {k: v for k, v in {**common, "initial_state": initial_state}.items()
+                          if k in named}
     opts = dict(options or {})
-    kw: dict[str, Any] = dict(method=method, input=input, output=output, direction=direction,
-                              warmup=warmup, initial_state=initial_state)
-    if kind == "preisach":
-        if n_operators is not None:
-            if "n_levels" in opts and opts["n_levels"] != n_operators:
-                raise InputError(f"n_levels: {opts['n_levels']} disagrees with n_operators "
-                                 f"{n_operators} (for preisach they are the same); give one")
-            opts.setdefault("n_levels", n_operators)
-        kw.update(thresholds=thresholds, constraint="nonneg" if constraint == "none" else
-                  constraint)
-    elif kind == "gpi":
-        kw.update(thresholds=thresholds, n_operators=n_operators, constraint=constraint)
-    elif kind == "bouc_wen":
-        kw.update(thresholds=thresholds, n_operators=n_operators, constraint=constraint,
-                  n_starts=n_starts, max_iter=max_iter, seed=seed, dt=dt)
-    elif kind == "bouc_wen_oscillator":
-        kw.update(thresholds=thresholds, n_operators=n_operators, constraint=constraint,
-                  n_starts=n_starts, max_iter=None if max_iter == 1000 else max_iter,
-                  seed=seed, dt=dt)
-    elif kind == "lugre":
-        kw.update(thresholds=thresholds, n_operators=n_operators, constraint=constraint,
-                  n_starts=n_starts, max_iter=max_iter, seed=seed, dt=dt)
-    else:
-        raise InputError(f"kind: {kind!r} is not a family of {', '.join(FITTERS)}")
     clash = sorted(set(opts) & set(kw))
     if clash:
         raise InputError(f"options: {clash[0]!r} is a keyword of fit(), not a family option")
-    fitter = import_target(FITTERS[kind], what=f"fitter of {kind}")
     return fitter(u, y, **kw, **opts)

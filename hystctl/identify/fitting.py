@@ -8,7 +8,7 @@ import numpy as np
 
 from hystctl.errors import InputError
 from hystctl.identify.constraints import CONSTRAINTS, linear_fit, slope_margin
-from hystctl.identify.families import FITTERS, fit_family
+from hystctl.identify.families import fit_family, has_fitter
 from hystctl.identify.initial import CONVENTIONS, estimate_state, forgotten, operator_state
 from hystctl.identify.prediction import check_warmup
 from hystctl.identify.regressors import design, layout, n_parameters
@@ -151,7 +151,7 @@ def fit(kind: str, u, y, *, thresholds=None, n_operators: int | None = None,
         that the regressor overflows (:class:`~hystctl.identify.streaming.SampleError`,
         naming the signal and the sample).
     """
-    if kind in FITTERS:
+    if has_fitter(kind):
         return fit_family(kind, u, y, thresholds=thresholds, n_operators=n_operators,
                           method=method, constraint=constraint, dt=dt, seed=seed,
                           n_starts=n_starts, max_iter=max_iter, input=input, output=output,

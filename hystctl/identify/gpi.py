@@ -17,7 +17,7 @@ Constraints (``constraint=``)
     ``t <= 0`` when the first threshold is positive) and ``P'(u_q) + t >= eps`` at
     :data:`SLOPE_POINTS` points ``u_q`` spread over the range (Chebyshev points, which pin a
     polynomial's extremes), a convex QP (:func:`~hystctl.identify.linear.solve_constrained`);
-    ``eps = 1e-3 ptp(y) / ptp(u)``. The exact test of :func:`hystctl.inverse.gpi.check_gpi`
+    ``eps = 1e-3 ptp(y) / ptp(u)``. The exact test of :func:`hystctl.models.gpi.check_gpi`
     is made on the result and reported in the notes.
 """
 
@@ -168,7 +168,7 @@ def fit_gpi(u, y, *, thresholds=None, n_operators: int | None = None, degree: in
                      **labels)
     if constraint == "invertible":
         from hystctl.errors import NotInvertibleError
-        from hystctl.inverse.gpi import check_gpi
+        from hystctl.models.gpi import check_gpi
 
         try:
             check_gpi(model)

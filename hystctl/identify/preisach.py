@@ -23,7 +23,7 @@ Options
     ``"none"``/``"nonneg"``: the weights are a density, so both are the NNLS fit;
     ``"invertible"``: also every diagonal weight ``>= 1e-3 ptp(y) / K`` (each band's
     reversible slope at least 0.1 % of the average slope), so that the model has the exact
-    inverse of :mod:`hystctl.inverse.preisach`.
+    inverse of :func:`hystctl.models.preisach.solve_step`.
 
 Grid limits (refused with the numbers)
 --------------------------------------
@@ -286,3 +286,22 @@ def fit_preisach(u, y, *, n_levels: int | None = None, input_range=None, smoothn
     return FitResult(model_=model, method="nnls", cond=cond, n_samples=int(u.size - warmup),
                      notes="; ".join(notes), seconds=time.perf_counter() - t0, warmup=warmup,
                      initial_state=state_name(initial_state), state_=g0, **e)
+
+
+def fit_keywords(u, y, *, n_operators=None, constraint="none", thresholds=None, method="lsq",
+                 input=None, output=None, direction=None, warmup=0, initial_state="zero",
+                 **kw) -> FitResult:
+    """:func:`fit_preisach` with :func:`hystctl.identify.fit`'s keywords (the registered
+    fitter): ``n_operators`` is ``n_levels`` (give one), ``constraint="none"`` (fit's default)
+    is the family's ``"nonneg"``."""
+    if n_operators is not None:
+        if "n_levels" in kw and kw["n_levels"] != n_operators:
+            raise InputError(f"n_levels: {kw['n_levels']} disagrees with n_operators "
+                             f"{n_operators} (for preisach they are the same); give one")
+        kw.setdefault("n_levels", n_operators)
+    return fit_preisach(u, y, constraint="nonneg" if constraint == "none" else constraint,
+                        thresholds=thresholds, method=method, input=input, output=output,
+                        direction=direction, warmup=warmup, initial_state=initial_state, **kw)
+
+
+fit_keywords.options_from = fit_preisach  # its options: family_options()

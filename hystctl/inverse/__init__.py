@@ -18,7 +18,7 @@ from __future__ import annotations
 from hystctl.errors import InputError
 from hystctl.inverse.analytic import pi_inverse, pi_inverse_params, pi_inverse_state
 from hystctl.inverse.check import check_invertible
-from hystctl.inverse.model import INVERSE_METHODS, InverseModel
+from hystctl.inverse.model import InverseModel, inverse_methods
 from hystctl.inverse.numerical import numerical_inverse
 from hystctl.models.base import HysteresisModel
 from hystctl.models.rdpi import RDPIModel
@@ -32,7 +32,7 @@ __all__ = [
     "check_invertible",
     "invert",
     "InverseModel",
-    "INVERSE_METHODS",
+    "inverse_methods",
 ]
 
 
@@ -85,15 +85,16 @@ def invert(model: HysteresisModel, *, method: str = "auto", input_range=None) ->
         return model.of
     check_invertible(model, input_range)
     kind = model.kind
-    if kind not in INVERSE_METHODS:
-        raise InputError(f"invert: kind {kind!r} cannot be inverted; valid: "
-                         f"{', '.join(INVERSE_METHODS)}")
+    methods = inverse_methods(model)
+    if not methods:
+        raise InputError(f"invert: kind {kind!r} cannot be inverted (its model declares no "
+                         "inverse method)")
     if method == "auto":
-        method = "analytic" if "analytic" in INVERSE_METHODS[kind] else "numerical"
-    if method not in INVERSE_METHODS[kind]:
+        method = "analytic" if "analytic" in methods else "numerical"
+    if method not in methods:
         raise InputError(
             f"invert: method {method!r} is not available for a {kind} model; valid: "
-            f"{', '.join(INVERSE_METHODS[kind])}"
+            f"{', '.join(methods)}"
         )
     if kind == "pi" and method == "analytic":
         return pi_inverse(model)

@@ -12,7 +12,7 @@
 * MPIM (DEA eq. 4): the worst-case slope over every operator history
   (:meth:`hystctl.models.MPIM.min_slope`) must be positive on the input range (default
   ``[0, max(1, r_max)]``, the DEA paper's normalized range).
-* Generalized PI, Preisach, Bouc–Wen: :func:`hystctl.inverse.families.check_family` (the
+* Generalized PI, Preisach, Bouc–Wen (any family): the model's own ``check_inverse`` (the
   worst-case slope on the input range; every level's reversible weight; ``kx`` and the slope
   after a reversal).
 """
@@ -22,7 +22,6 @@ from __future__ import annotations
 import numpy as np
 
 from hystctl.errors import InputError, NotInvertibleError
-from hystctl.inverse.families import FAMILY_KINDS, check_family
 from hystctl.models.base import HysteresisModel
 from hystctl.models.mpim import MPIM
 from hystctl.models.pi import PIModel
@@ -146,10 +145,11 @@ def check_invertible(model: HysteresisModel, input_range=None, *, rates=None) ->
                 )
     elif isinstance(model, MPIM):
         _mpim_check(model, input_range)
-    elif model.kind in FAMILY_KINDS:
-        check_family(model, input_range)
+    elif model.inverse_methods:
+        model.check_inverse(input_range)  # the family's own test
     else:
         raise InputError(
             f"check_invertible: no invertibility test for model kind {model.kind!r}; "
-            f"valid: pi, rdpi, mpim, {', '.join(FAMILY_KINDS)}, inverse"
+            "valid: pi, rdpi, mpim, inverse and the families with an inverse (gpi, preisach, "
+            "bouc_wen, ...)"
         )

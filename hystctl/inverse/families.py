@@ -1,14 +1,10 @@
-"""Exact numerical inverses of the generalized PI, Preisach and Bouc–Wen families.
+"""Exact numerical inverses of the model families that bring their own compiled solve.
 
-============  =================================  ====================================
-kind          per-sample solve (compiled)        invertible when
-============  =================================  ====================================
-``gpi``       :func:`.gpi.solve_step`            :func:`.gpi.check_gpi`
-``preisach``  :func:`.preisach.solve_step`       :func:`.preisach.check_preisach`
-``bouc_wen``  :func:`.bouc_wen.solve_step`       :func:`.bouc_wen.check_bouc_wen`
-============  =================================  ====================================
-
-(modules of :mod:`hystctl.inverse`; every solve takes and returns its state explicitly)
+A family's :meth:`~hystctl.models.base.HysteresisModel.compiled` returns its per-sample
+``solve`` (:mod:`hystctl.models.compiled`); :func:`family_inverse` runs it over the targets in
+the family's generated sequence module, the same for every family (generalized PI, Preisach,
+Bouc–Wen, and any family registered later). Whether the inverse exists is the family's own
+:meth:`~hystctl.models.base.HysteresisModel.check_inverse`.
 
 The state of each inverse is the forward model's own state (play states, hysteron states,
 ``[u_prev, w]``), so a forward run's state can be handed to the inverse and back. The
@@ -22,40 +18,38 @@ import numpy as np
 
 from hystctl.errors import InputError, NotInvertibleError
 from hystctl.models.base import HysteresisModel
-from hystctl.models.bouc_wen import BoucWenModel
-from hystctl.models.gpi import GPIModel
-from hystctl.models.preisach import PreisachModel
+from hystctl.models.compiled import CompiledModel
 
-__all__ = ["FAMILY_KINDS", "family_inverse", "family_state", "check_family"]
-
-#: the kinds this module inverts
-FAMILY_KINDS = ("gpi", "preisach", "bouc_wen")
+__all__ = ["family_inverse", "family_state", "check_family", "family_solver"]
 
 
 def check_family(model: HysteresisModel, input_range=None) -> None:
-    """:class:`NotInvertibleError` unless ``model`` (a family kind) is strictly increasing."""
-    if isinstance(model, GPIModel):
-        from hystctl.inverse.gpi import check_gpi
+    """:class:`NotInvertibleError` unless ``model`` is strictly increasing (its own check)."""
+    model.check_inverse(input_range)
 
-        check_gpi(model, input_range)
-    elif isinstance(model, PreisachModel):
-        from hystctl.inverse.preisach import check_preisach
 
-        check_preisach(model)
-    elif isinstance(model, BoucWenModel):
-        from hystctl.inverse.bouc_wen import check_bouc_wen
+def family_solver(model: HysteresisModel) -> CompiledModel:
+    """The model's compiled maps, with a solve.
 
-        check_bouc_wen(model)
-    else:
-        raise InputError(f"check_family: not a family kind: {model.kind!r}")
+    Raises
+    ------
+    NotInvertibleError
+        The family offers no exact solve for this model (the reason, from its own check).
+    """
+    cm = model.compiled()
+    if cm.solve is None:
+        model.check_inverse()
+        raise NotInvertibleError(f"{model.kind}: the model has no exact per-sample inverse")
+    return cm
 
 
 def _scale(model: HysteresisModel) -> float:
     rng = getattr(model, "input_range", None)
     if rng is not None:
         return float(rng[1] - rng[0])
-    if isinstance(model, GPIModel) and model.thresholds[-1] > 0:
-        return 2.0 * float(model.thresholds[-1])
+    r = np.asarray(model.thresholds)
+    if r.size and r[-1] > 0:
+        return 2.0 * float(r[-1])
     return 1.0
 
 
@@ -103,11 +97,12 @@ def family_state(model: HysteresisModel, z0: float, state) -> np.ndarray:
 
 def family_inverse(model: HysteresisModel, z: np.ndarray, state=None
                    ) -> tuple[np.ndarray, np.ndarray]:
-    """The input that makes ``model`` (gpi, preisach, bouc_wen) produce ``z``, sample by sample.
+    """The input that makes ``model`` produce ``z``, sample by sample (its compiled solve).
 
     Parameters
     ----------
-    model : GPIModel, PreisachModel or BoucWenModel
+    model : HysteresisModel
+        A model whose :meth:`~hystctl.models.base.HysteresisModel.compiled` has a solve.
     z : ndarray, shape (n,)
         Desired output, output units (validated by the caller).
     state : {"zero", "input"} or ndarray, optional
@@ -123,35 +118,16 @@ def family_inverse(model: HysteresisModel, z: np.ndarray, state=None
     Raises
     ------
     NotInvertibleError
-        A sample no input reaches (gpi, bouc_wen: beyond a fold; names the sample).
+        A sample no input reaches (beyond a fold; names the sample), or a model without an
+        exact inverse.
     """
-    st = np.ascontiguousarray(family_state(model, float(z[0]), state))
-    if isinstance(model, PreisachModel):
-        from hystctl.inverse.preisach import solve_sequence
-
-        if model.transition != 1.0:
-            from hystctl.inverse.preisach import check_preisach
-
-            check_preisach(model)
-        lo, _ = model.input_range
-        return solve_sequence(z, lo, model.step, model.weights, model.bias, st, model.n_levels)
-    if isinstance(model, GPIModel):
-        from hystctl.inverse.gpi import solve_sequence
-
-        v0 = float(st[0])
-        u, st, bad = solve_sequence(z, model.thresholds, model.weights, model.poly, model.bias,
-                                    st, _scale(model), v0)
-    elif isinstance(model, BoucWenModel):
-        from hystctl.inverse.bouc_wen import solve_sequence
-
-        u, st, bad = solve_sequence(z, st, *model.params(), _scale(model))
-    else:
-        raise InputError(f"family_inverse: unsupported model kind {model.kind!r}; valid: "
-                         f"{', '.join(FAMILY_KINDS)}")
+    cm = family_solver(model)
+    st0 = np.ascontiguousarray(family_state(model, float(z[0]), state))
+    u, st, bad = cm.sequences().inverse(z, cm.state(st0), cm.params)
     if bad >= 0:
         raise NotInvertibleError(
             f"{model.kind} numerical inverse: no input reaches the target z[{bad}] = "
             f"{z[bad]:.6g} from the state at that sample (the model folds back or saturates "
             "before it); the target is outside the model's reach"
         )
-    return u, st
+    return u, st[: st0.size]

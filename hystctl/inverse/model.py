@@ -46,20 +46,13 @@ from hystctl.inverse.analytic import (
 from hystctl.inverse.numerical import forward_state, numerical_inverse
 from hystctl.models.base import HysteresisModel, Signal
 
-__all__ = ["InverseModel", "InverseSchema", "INVERSE_METHODS"]
+__all__ = ["InverseModel", "InverseSchema", "inverse_methods"]
 
-#: methods available for each wrapped kind
-INVERSE_METHODS: dict[str, tuple[str, ...]] = {
-    "pi": ("numerical", "analytic"),
-    "mpim": ("numerical",),
-    "rdpi": ("numerical", "analytic"),
-    "gpi": ("numerical",),
-    "preisach": ("numerical",),
-    "bouc_wen": ("numerical",),
-}
 
-#: wrapped kinds whose thresholds and weights are play-operator ones (checked by the base)
-_PLAY_KINDS = ("pi", "mpim", "rdpi", "gpi")
+def inverse_methods(model) -> tuple[str, ...]:
+    """The methods that invert ``model`` (its class's ``inverse_methods``; none: not
+    invertible)."""
+    return tuple(getattr(type(model), "inverse_methods", ()))
 
 
 class InverseSchema(BaseModel):
@@ -81,7 +74,7 @@ class InverseModel(HysteresisModel):
     Attributes
     ----------
     of : HysteresisModel
-        The model inverted (a kind of :data:`INVERSE_METHODS`).
+        The model inverted (a kind whose class lists ``inverse_methods``).
     method : {"numerical", "analytic"}
         How the inverse is computed (module docstring).
     notes : str
@@ -102,26 +95,25 @@ class InverseModel(HysteresisModel):
     def __post_init__(self) -> None:
         if not isinstance(self.of, HysteresisModel) or isinstance(self.of, InverseModel):
             raise InputError(
-                f"inverse.model: expected a forward model of kind {', '.join(INVERSE_METHODS)}, "
-                f"got {type(self.of).__name__}"
+                "inverse.model: expected a forward model of an invertible kind (pi, mpim, "
+                f"rdpi, gpi, preisach, bouc_wen, ...), got {type(self.of).__name__}"
             )
         kind = self.of.kind
-        if kind not in INVERSE_METHODS:
-            raise InputError(
-                f"inverse.model: kind {kind!r} cannot be inverted; valid: "
-                f"{', '.join(INVERSE_METHODS)}"
-            )
-        if self.method not in INVERSE_METHODS[kind]:
+        methods = inverse_methods(self.of)
+        if not methods:
+            raise InputError(f"inverse.model: kind {kind!r} cannot be inverted (its model "
+                             "declares no inverse method)")
+        if self.method not in methods:
             raise InputError(
                 f"inverse.method: {self.method!r} is not available for a {kind} model; valid: "
-                f"{', '.join(INVERSE_METHODS[kind])}"
+                f"{', '.join(methods)}"
             )
         self.thresholds = np.array(self.of.thresholds)
         self.weights = np.array(self.of.weights)
         self.direction = "inverse" if self.of.direction == "forward" else "forward"
         self.input = self.of.output
         self.output = self.of.input
-        if kind in _PLAY_KINDS:
+        if self.of.play_operators:
             super().__post_init__()
 
     @property

@@ -30,7 +30,7 @@ import numpy as np
 from numba import njit
 
 from hystctl.errors import InputError, NotInvertibleError
-from hystctl.inverse.families import FAMILY_KINDS, family_inverse, family_state
+from hystctl.inverse.families import family_inverse, family_state
 from hystctl.inverse.kernels import solve_sequence, solve_step
 from hystctl.models.base import HysteresisModel
 from hystctl.models.mpim import MPIM
@@ -38,7 +38,11 @@ from hystctl.models.pi import PIModel
 from hystctl.models.rdpi import RDPIModel, rate_step
 from hystctl.operators import play_step
 
-__all__ = ["numerical_inverse", "relaxed_input", "forward_state"]
+__all__ = ["numerical_inverse", "relaxed_input", "forward_state", "OPERATOR_KINDS"]
+
+#: the kinds this module solves with its own kernels; every other kind brings its compiled
+#: solve (:mod:`hystctl.inverse.families`)
+OPERATOR_KINDS = ("pi", "mpim", "rdpi")
 
 
 @njit(cache=True)
@@ -203,7 +207,7 @@ def forward_state(model: HysteresisModel, z0: float, state) -> np.ndarray:
     MPIM) by the previous solution used as the solver's starting guess. The families of
     :mod:`hystctl.inverse.families` take their forward state only.
     """
-    if model.kind in FAMILY_KINDS:
+    if model.kind not in OPERATOR_KINDS:
         return family_state(model, z0, state)
     if state is None or isinstance(state, str):
         conv = state or "zero"
@@ -227,9 +231,10 @@ def numerical_inverse(
 
     Parameters
     ----------
-    model : PIModel, MPIM, RDPIModel, GPIModel, PreisachModel or BoucWenModel
-        The model to invert (its output units in, its input units out); the last three
-        through :func:`hystctl.inverse.families.family_inverse`.
+    model : HysteresisModel
+        The model to invert (its output units in, its input units out): PI, MPIM and RDPI
+        here, every other kind through its compiled solve
+        (:func:`hystctl.inverse.families.family_inverse`).
     z : array_like, shape (n,)
         Desired model output, in the model's output units.
     dt : float, optional
@@ -260,7 +265,7 @@ def numerical_inverse(
         raise InputError(f"numerical_inverse: expected a non-empty 1-D target, got {z.shape}")
     if not np.all(np.isfinite(z)):
         raise InputError("numerical_inverse: the target contains NaN or infinite values")
-    if model.kind in FAMILY_KINDS:
+    if model.kind not in OPERATOR_KINDS:
         return family_inverse(model, z, state)
     st = forward_state(model, float(z[0]), state)
     m = model.n_operators

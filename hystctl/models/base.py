@@ -15,17 +15,22 @@ what the signals mean.
 
 from __future__ import annotations
 
-from abc import ABC, abstractmethod
+import dataclasses
+import typing
+from abc import ABC
 from collections.abc import Callable
 from dataclasses import dataclass, field
-from typing import Any, ClassVar, Literal
+from typing import TYPE_CHECKING, Any, ClassVar, Literal
 
 import numpy as np
-from pydantic import BaseModel, ConfigDict, Field
+from pydantic import BaseModel, ConfigDict, Field, create_model
 
 from hystctl.errors import InputError
 
-__all__ = ["HysteresisModel", "Signal", "FileSchema", "SignalSchema"]
+if TYPE_CHECKING:
+    from hystctl.models.compiled import CompiledModel
+
+__all__ = ["HysteresisModel", "Signal", "FileSchema", "SignalSchema", "derived_schema"]
 
 
 @dataclass(frozen=True)
@@ -63,6 +68,69 @@ class FileSchema(_Strict):
     fit: dict[str, Any] | None = None
 
 
+#: the fields every model has (:class:`HysteresisModel`); a kind's own are the others
+_COMMON = ("thresholds", "weights", "direction", "input", "output", "notes")
+
+
+def _own_fields(cls) -> list[dataclasses.Field]:
+    return [f for f in dataclasses.fields(cls) if f.init and f.name not in _COMMON]
+
+
+def _file_type(tp):
+    """The model file's type of a dataclass field's type: an array is a list of numbers."""
+    if tp is np.ndarray:
+        return list[float]
+    args = typing.get_args(tp)
+    if args and type(None) in args:  # X | None
+        inner = [a for a in args if a is not type(None)]
+        return _file_type(inner[0]) | None if len(inner) == 1 else tp
+    return tp
+
+
+def _plain(value):
+    if isinstance(value, np.ndarray):
+        return value.tolist()
+    if isinstance(value, tuple):
+        return [_plain(v) for v in value]
+    if isinstance(value, np.generic):
+        return value.item()
+    return value
+
+
+def derived_schema(cls) -> type[BaseModel]:
+    """The model-file schema of a model class, from its dataclass fields (named once).
+
+    The common keys (:class:`FileSchema`), ``kind: <cls.kind>``, ``weights`` (a non-empty list)
+    and one key per field of the class's own, typed as the field (an ``ndarray`` is a list of
+    numbers) with the field's default; a field without a default is required.
+    """
+    hints = typing.get_type_hints(cls)
+    keys: dict[str, Any] = {"kind": (Literal[cls.kind], ...),
+                            "weights": (list[float], Field(min_length=1))}
+    for f in _own_fields(cls):
+        if f.default is not dataclasses.MISSING:
+            default = _plain(f.default)
+        elif f.default_factory is not dataclasses.MISSING:
+            default = _plain(f.default_factory())
+        else:
+            default = ...
+        keys[f.name] = (_file_type(hints[f.name]), default)
+    return create_model(f"{cls.__name__}Schema", __base__=FileSchema, **keys)
+
+
+class _DerivedSchema:
+    """``cls.Schema`` of a model class that does not write its own: :func:`derived_schema`."""
+
+    def __get__(self, obj, cls) -> type[BaseModel]:
+        if "__dataclass_fields__" not in cls.__dict__ or not cls.kind:
+            return FileSchema  # while @dataclass builds the class, and for the base itself
+        made = cls.__dict__.get("_derived_schema")
+        if made is None:
+            made = derived_schema(cls)
+            cls._derived_schema = made
+        return made
+
+
 @dataclass
 class HysteresisModel(ABC):
     """Base of PI, MPIM and rate-dependent PI models.
@@ -85,8 +153,15 @@ class HysteresisModel(ABC):
     #: input signals per sample (2 for a model of voltage and load, as the piezo paper's CRPI);
     #: ``predict`` takes shape (n,) for one, (n, n_inputs) for more
     n_inputs: ClassVar[int] = 1
-    #: the model file's schema of this kind (:mod:`hystctl.files.modelfile`)
-    Schema: ClassVar[type[BaseModel]] = FileSchema
+    #: how the model is inverted (:class:`hystctl.inverse.InverseModel`): ``"numerical"``
+    #: (the exact per-sample solve; a family's compiled one), ``"analytic"``; none: not
+    #: invertible
+    inverse_methods: ClassVar[tuple[str, ...]] = ()
+    #: thresholds and weights are play-operator ones (an inverse checks them as such)
+    play_operators: ClassVar[bool] = False
+    #: the model file's schema of this kind (:mod:`hystctl.files.modelfile`); derived from
+    #: the dataclass fields (:func:`derived_schema`) unless the kind writes its own
+    Schema: ClassVar[type[BaseModel]] = _DerivedSchema()
 
     thresholds: np.ndarray
     weights: np.ndarray
@@ -118,13 +193,37 @@ class HysteresisModel(ABC):
     def _check(self) -> None:  # noqa: B027 - optional hook, empty by default
         """Validate the kind's own parameters (override)."""
 
-    @abstractmethod
     def _predict(self, u: np.ndarray, dt: float | None, state: np.ndarray):
-        """Return ``(y, state)``; ``u`` is validated, ``state`` has ``state_size`` values."""
+        """Return ``(y, state)``; ``u`` is validated, ``state`` has ``state_size`` values.
 
-    @abstractmethod
+        Default: the compiled step (:meth:`compiled`) over the samples.
+        """
+        cm = self.compiled()
+        y, st = cm.sequences().forward(u, cm.state(state), cm.params)
+        return y, st[: state.size]
+
     def _params(self) -> dict[str, Any]:
-        """The kind's own parameters for the model file (plain lists and floats)."""
+        """The kind's own parameters for the model file (plain lists and floats).
+
+        Default: every own dataclass field (:func:`derived_schema`).
+        """
+        return {f.name: _plain(getattr(self, f.name)) for f in _own_fields(type(self))}
+
+    def compiled(self) -> CompiledModel:
+        """The family's compiled per-sample maps and this model's parameters
+        (:mod:`hystctl.models.compiled`); the twin, the family feedforward and the exact
+        numerical inverse run them.
+
+        Raises
+        ------
+        InputError
+            The kind has no compiled per-sample map (override).
+        """
+        raise InputError(f"{self.kind}: the model has no compiled per-sample map (compiled())")
+
+    def check_inverse(self, input_range=None) -> None:  # noqa: B027 - optional hook
+        """Raise :class:`~hystctl.errors.NotInvertibleError` unless the model is strictly
+        increasing for every history (on ``input_range`` where that matters); override."""
 
     def _initial_state(self, u0: float, convention) -> np.ndarray:
         from hystctl.operators import initial_state
@@ -208,8 +307,16 @@ class HysteresisModel(ABC):
 
     @classmethod
     def _own(cls, spec) -> dict[str, Any]:
-        """The kind's own constructor arguments from its schema (override)."""
-        return {}
+        """The kind's own constructor arguments from its schema.
+
+        Default: ``weights`` and every own dataclass field, as the schema read them (a list
+        for a tuple field becomes a tuple).
+        """
+        d: dict[str, Any] = {"weights": spec.weights}
+        for f in _own_fields(cls):
+            v = getattr(spec, f.name)
+            d[f.name] = tuple(v) if isinstance(v, list) and "tuple" in str(f.type) else v
+        return d
 
     def to_dict(self) -> dict[str, Any]:
         """Plain-data form written to a model file (see :mod:`hystctl.files.modelfile`)."""
@@ -228,6 +335,4 @@ class HysteresisModel(ABC):
 
     def copy(self, **changes):
         """A copy with some fields replaced (``model.copy(weights=...)``)."""
-        import dataclasses
-
         return dataclasses.replace(self, **changes)

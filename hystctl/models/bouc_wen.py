@@ -36,7 +36,7 @@ Invertibility
 -------------
 ``dy/du = kx + kw rho B`` with the bracket ``B`` in ``[0, max(1, 2 sigma)]``, every value
 reachable: the model increases for every history iff ``kx > 0`` and
-``kx + kw rho max(1, 2 sigma) > 0`` (:func:`hystctl.inverse.bouc_wen.check_bouc_wen`).
+``kx + kw rho max(1, 2 sigma) > 0`` (:func:`hystctl.models.bouc_wen.check_bouc_wen`).
 """
 
 from __future__ import annotations
@@ -49,11 +49,12 @@ import numpy as np
 from numba import njit
 from pydantic import BaseModel, ConfigDict, Field
 
-from hystctl.errors import InputError
+from hystctl.errors import InputError, NotInvertibleError
 from hystctl.models.base import HysteresisModel, Signal, SignalSchema
+from hystctl.models.compiled import CompiledModel
 
 __all__ = ["BoucWenModel", "BoucWenSchema", "bw_advance", "bw_step", "bw_output", "bw_states",
-           "from_classical", "MAX_SUBSTEPS"]
+           "from_classical", "MAX_SUBSTEPS", "check_bouc_wen", "solve_step"]
 
 #: most RK4 substeps per sample
 MAX_SUBSTEPS = 256
@@ -216,6 +217,7 @@ class BoucWenModel(HysteresisModel):
     """
 
     kind: ClassVar[str] = "bouc_wen"
+    inverse_methods: ClassVar[tuple[str, ...]] = ("numerical",)
     Schema: ClassVar = BoucWenSchema
 
     thresholds: np.ndarray = field(init=False, repr=False, default=None)
@@ -278,6 +280,16 @@ class BoucWenModel(HysteresisModel):
     def params(self) -> tuple:
         """``(kx, kw, rho, sigma, n, bias, substeps)``: the compiled kernels' arguments."""
         return (self.kx, self.kw, self.rho, self.sigma, self.n, self.bias, self.substeps)
+
+    def compiled(self) -> CompiledModel:
+        """:func:`bw_map` and :func:`bw_map_solve`; the compiled state is ``[u_prev, w]``."""
+        rng = getattr(self, "input_range", None)
+        scale = float(rng[1] - rng[0]) if rng is not None else 1.0
+        return CompiledModel(bw_map, bw_map_solve, (*self.params(), scale))
+
+    def check_inverse(self, input_range=None) -> None:
+        """:func:`check_bouc_wen`."""
+        check_bouc_wen(self)
 
     def classical(self) -> dict[str, float]:
         """The parameters of the classical form (B1): ``d, alpha, beta, gamma, n``.
@@ -360,3 +372,126 @@ class BoucWenModel(HysteresisModel):
         if self.notes:
             d["notes"] = self.notes
         return d
+
+
+# -- the exact inverse (moved with the model: its compiled solve is the model's own) -------
+
+_EPS = 2.220446049250313e-16
+
+
+def check_bouc_wen(model: BoucWenModel) -> None:
+    """Raise :class:`NotInvertibleError` unless ``dy/du > 0`` for every history.
+
+    ``dy/du = kx + kw rho B`` with ``B`` in ``[0, max(1, 2 sigma)]`` (module docstring of
+    :mod:`hystctl.models.bouc_wen`); the message names the bound that fails.
+    """
+    kx, kw, rho, sigma = model.kx, model.kw, model.rho, model.sigma
+    bmax = max(1.0, 2.0 * sigma)
+    if not kx > 0.0:
+        raise NotInvertibleError(
+            f"bouc_wen: not invertible: kx = {kx:.6g} <= 0, so once the hysteretic state "
+            "saturates (|w| -> 1, moving with the input) the output stops rising (or falls) "
+            "with the input; the model needs kx > 0"
+        )
+    worst = kx + kw * rho * bmax
+    if not worst > 0.0:
+        raise NotInvertibleError(
+            f"bouc_wen: not invertible: right after a reversal the slope dy/du = kx + kw rho "
+            f"max(1, 2 sigma) = {kx:.6g} + ({kw:.6g})({rho:.6g})({bmax:.6g}) = {worst:.6g} "
+            "<= 0, so the output moves against the input there and no inverse exists"
+        )
+
+
+@njit(cache=True)
+def _f(u, u_prev, w_prev, kx, kw, rho, sigma, n, b, substeps):
+    return kx * u + kw * bw_advance(w_prev, u - u_prev, rho, sigma, n, substeps) + b
+
+
+@njit(inline="always", cache=True)
+def solve_step(target, st, kx, kw, rho, sigma, n, b, substeps, scale):
+    """Input ``u`` whose output is ``target``; advances ``st = [u_prev, w]`` in place.
+
+    Parameters
+    ----------
+    target : float
+        Desired output.
+    st : ndarray, shape (2,)
+        State before the sample (overwritten with the state after it).
+    kx, kw, rho, sigma, n, b : float
+        The model's parameters (eq. B2).
+    substeps : int
+        RK4 steps per sample.
+    scale : float
+        Typical input range (> 0), for the first bracket step.
+
+    Returns
+    -------
+    u : float
+        NaN when no bracket was found (the model does not reach the target).
+    """
+    u0 = st[0]
+    w0 = st[1]
+    f0 = kx * u0 + kw * w0 + b
+    if f0 == target:
+        bw_step(u0, st, kx, kw, rho, sigma, n, b, substeps)
+        return u0
+    up = f0 < target
+    s = 1.0 if up else -1.0
+    slope = kx + kw * rho * bw_bracket(w0, s, sigma, n)
+    step = abs((target - f0) / slope) if slope > 0.0 else 1e-3 * scale
+    step = step * 1.01 + 1e-12 * scale
+    lo = u0
+    hi = u0
+    found = False
+    for _ in range(200):
+        if up:
+            lo = hi
+            hi = hi + step
+            if _f(hi, u0, w0, kx, kw, rho, sigma, n, b, substeps) >= target:
+                found = True
+                break
+        else:
+            hi = lo
+            lo = lo - step
+            if _f(lo, u0, w0, kx, kw, rho, sigma, n, b, substeps) <= target:
+                found = True
+                break
+        step *= 2.0
+    if not found:
+        return float("nan")
+    x = hi if up else lo
+    for _ in range(200):
+        fx = _f(x, u0, w0, kx, kw, rho, sigma, n, b, substeps)
+        if fx == target:
+            break
+        if fx < target:
+            lo = x
+        else:
+            hi = x
+        if hi - lo <= 4.0 * _EPS * max(1.0, abs(x)):
+            break
+        w_end = bw_advance(w0, x - u0, rho, sigma, n, substeps)
+        d = kx + kw * rho * bw_bracket(w_end, 1.0 if x > u0 else -1.0, sigma, n)
+        xn = x - (fx - target) / d if d > 0.0 else 0.5 * (lo + hi)
+        if not (lo < xn < hi):
+            xn = 0.5 * (lo + hi)
+        if xn == x:
+            break
+        x = xn
+    bw_step(x, st, kx, kw, rho, sigma, n, b, substeps)
+    return x
+
+
+@njit(inline="always", cache=True)
+def bw_map(u, state, params):
+    """One sample of eq. B2 (:mod:`hystctl.models.compiled`);
+    ``params = (kx, kw, rho, sigma, n, b, substeps, scale)``."""
+    return bw_step(u, state, params[0], params[1], params[2], params[3], params[4], params[5],
+                   params[6])
+
+
+@njit(inline="always", cache=True)
+def bw_map_solve(z, state, params):
+    """The input whose output is ``z`` (:func:`solve_step`)."""
+    return solve_step(z, state, params[0], params[1], params[2], params[3], params[4],
+                      params[5], params[6], params[7])

@@ -23,9 +23,9 @@ After a reversal the plays move as a prefix of the sorted thresholds (the operat
 ``P'(u) + W_i`` for some cumulative weight sum ``W_i = w_1 + ... + w_i`` (``W_0 = 0`` when the
 first threshold is positive), ``P(u) = sum_j c_j u^j``. The model is strictly increasing on
 an input interval for every history when ``min_u P'(u) + min_i W_i > 0``
-(:meth:`GPIModel.min_slope`, :func:`hystctl.inverse.gpi.check_gpi`); the exact numerical
-inverse (:mod:`hystctl.inverse.gpi`) needs it. The interval is the model's ``input_range``
-(recorded by the fit: the training input's range) unless one is given.
+(:meth:`GPIModel.min_slope`, :func:`check_gpi`); the exact numerical inverse
+(:func:`solve_step`) needs it. The interval is the model's ``input_range`` (recorded by the
+fit: the training input's range) unless one is given.
 
 State: the ``m`` play states (as :class:`~hystctl.models.PIModel`).
 """
@@ -39,11 +39,13 @@ import numpy as np
 from numba import njit
 from pydantic import Field
 
-from hystctl.errors import InputError
+from hystctl.errors import InputError, NotInvertibleError
 from hystctl.models.base import FileSchema, HysteresisModel
+from hystctl.models.compiled import CompiledModel
 from hystctl.operators import play_step
 
-__all__ = ["GPIModel", "GPISchema", "gpi_step", "gpi_eval", "gpi_output", "MAX_DEGREE"]
+__all__ = ["GPIModel", "GPISchema", "gpi_step", "gpi_eval", "gpi_output", "MAX_DEGREE",
+           "check_gpi", "solve_step", "gpi_range"]
 
 #: highest power of the input term
 MAX_DEGREE = 9
@@ -131,6 +133,8 @@ class GPIModel(HysteresisModel):
     """
 
     kind: ClassVar[str] = "gpi"
+    inverse_methods: ClassVar[tuple[str, ...]] = ("numerical",)
+    play_operators: ClassVar[bool] = True
     Schema: ClassVar = GPISchema
 
     poly: np.ndarray = field(default_factory=lambda: np.zeros(1))
@@ -176,6 +180,17 @@ class GPIModel(HysteresisModel):
         return {"weights": spec.weights, "poly": spec.poly, "bias": spec.bias,
                 "input_range": None if spec.input_range is None else tuple(spec.input_range)}
 
+    def compiled(self) -> CompiledModel:
+        """:func:`gpi_map` and :func:`gpi_map_solve`; the compiled state keeps the solver's
+        last solution after the play states (the first play state to start with)."""
+        params = (np.ascontiguousarray(self.thresholds), np.ascontiguousarray(self.weights),
+                  np.ascontiguousarray(self.poly), float(self.bias), gpi_scale(self))
+        return CompiledModel(gpi_map, gpi_map_solve, params, extra=_last_solution)
+
+    def check_inverse(self, input_range=None) -> None:
+        """:func:`check_gpi`."""
+        check_gpi(self, input_range)
+
     def poly_slope_min(self, lo: float, hi: float) -> tuple[float, float]:
         """Smallest ``P'(u) = sum_j j c_j u^(j-1)`` on ``[lo, hi]`` and where it is, input units."""
         c = self.poly
@@ -193,3 +208,171 @@ class GPIModel(HysteresisModel):
         cw = np.cumsum(self.weights)
         w_min = float(min(cw.min(), 0.0) if self.thresholds[0] > 0.0 else cw.min())
         return self.poly_slope_min(lo, hi)[0] + w_min
+
+
+# -- the exact inverse (moved with the model: its compiled solve is the model's own) -------
+
+_EPS = 2.220446049250313e-16
+
+
+def gpi_range(model: GPIModel, input_range=None) -> tuple[float, float]:
+    """The interval invertibility is checked on: ``input_range``, else the model's own.
+
+    Raises
+    ------
+    InputError
+        A nonlinear input term (degree >= 2) and no range to check it on.
+    """
+    if input_range is not None:
+        lo, hi = (float(x) for x in input_range)
+        if not (np.isfinite(lo) and np.isfinite(hi) and lo < hi):
+            raise InputError(f"input_range: expected (lo, hi) with lo < hi, got {input_range!r}")
+        return lo, hi
+    if model.input_range is not None:
+        return model.input_range
+    if model.degree == 1:
+        return (-1.0, 1.0)  # the slope does not depend on u
+    raise InputError(
+        "gpi: the model has no input_range and its input term is nonlinear (degree "
+        f"{model.degree}), so its slope depends on the input: give the input range to check "
+        "invertibility on (--input-range LO,HI), or add input_range: [lo, hi] to the model file"
+    )
+
+
+def check_gpi(model: GPIModel, input_range=None) -> None:
+    """Raise :class:`NotInvertibleError` unless the model increases on the range, any history.
+
+    The message names the operator whose cumulative weight sum is the smallest and the input
+    where the polynomial's slope is the smallest.
+    """
+    lo, hi = gpi_range(model, input_range)
+    cw = np.cumsum(model.weights)
+    i = int(np.argmin(cw))
+    w_min = float(cw[i])
+    first_free = model.thresholds[0] > 0.0
+    if first_free and w_min > 0.0:
+        w_min, i = 0.0, -1
+    p_min, u_at = model.poly_slope_min(lo, hi)
+    slope = p_min + w_min
+    if slope > 0.0:
+        return
+    ops = ("no operator moving (the first threshold is positive, so right after a reversal "
+           "every play holds)" if i < 0 else
+           f"operators 1..{i + 1} moving (cumulative weight sum w_1 + ... + w_{i + 1} = "
+           f"{cw[i]:.6g}, r_{i + 1} = {model.thresholds[i]:g})")
+    raise NotInvertibleError(
+        f"gpi: not invertible on the input range [{lo:g}, {hi:g}]: the worst-case slope dy/du "
+        f"is {slope:.6g} <= 0 -- the input term's slope P'(u) = {p_min:.6g} at u = {u_at:.6g} "
+        f"with {ops}; the model folds back there for some history, so no inverse exists "
+        "(identify with constraint='invertible', or check a narrower range)"
+    )
+
+
+@njit(inline="always", cache=True)
+def solve_step(target, v0, r, w, c, b, s, scale):
+    """Input ``v`` whose output is ``target``; advances the play states ``s`` in place.
+
+    Parameters
+    ----------
+    target : float
+        Desired output.
+    v0 : float
+        Starting guess (the previous solution; NaN: 0).
+    r, w : ndarray, shape (m,)
+        Thresholds and weights.
+    c : ndarray, shape (d,)
+        Polynomial coefficients ``c_1 .. c_d``.
+    b : float
+        Output offset.
+    s : ndarray, shape (m,)
+        Play states before the sample; overwritten with the states after it.
+    scale : float
+        Typical input range (> 0): the first bracket step is ``1e-3 scale`` at most.
+
+    Returns
+    -------
+    v : float
+        NaN when no bracket was found (the target is beyond a fold of the model).
+    """
+    v = v0 if v0 == v0 else 0.0
+    f, df = gpi_eval(v, r, w, c, b, s)
+    if f == target:
+        gpi_step(v, r, w, c, b, s)
+        return v
+    up = f < target
+    lo = v
+    hi = v
+    flo = f
+    fhi = f
+    step = (target - f) / df if df > 0.0 else 1e-3 * scale
+    step = abs(step) * 1.01 + 1e-12 * scale
+    found = False
+    for _ in range(200):
+        if up:
+            lo, flo = hi, fhi
+            hi = hi + step
+            fhi = gpi_eval(hi, r, w, c, b, s)[0]
+            if fhi >= target:
+                found = True
+                break
+        else:
+            hi, fhi = lo, flo
+            lo = lo - step
+            flo = gpi_eval(lo, r, w, c, b, s)[0]
+            if flo <= target:
+                found = True
+                break
+        step *= 2.0
+    if not found:
+        return np.nan
+    x = hi if up else lo
+    # Newton inside the bracket, bisection when a step leaves it
+    for _ in range(200):
+        fx, dfx = gpi_eval(x, r, w, c, b, s)
+        if fx == target:
+            break
+        if fx < target:
+            lo = x
+        else:
+            hi = x
+        if hi - lo <= 4.0 * _EPS * max(1.0, abs(x)):
+            break
+        xn = x - (fx - target) / dfx if dfx > 0.0 else 0.5 * (lo + hi)
+        if not (lo < xn < hi):
+            xn = 0.5 * (lo + hi)
+        if xn == x:
+            break
+        x = xn
+    gpi_step(x, r, w, c, b, s)
+    return x
+
+
+def gpi_scale(model: GPIModel) -> float:
+    """The solver's typical input range: the model's ``input_range``, else twice its largest
+    threshold, else 1."""
+    if model.input_range is not None:
+        return float(model.input_range[1] - model.input_range[0])
+    r_max = float(model.thresholds[-1])
+    return 2.0 * r_max if r_max > 0 else 1.0
+
+
+def _last_solution(state: np.ndarray) -> np.ndarray:
+    # the solver starts from the previous solution; before any, from the first play's state
+    # (the previous input when r_1 = 0)
+    return state[:1]
+
+
+@njit(inline="always", cache=True)
+def gpi_map(u, state, params):
+    """One sample of (G1) (:mod:`hystctl.models.compiled`); ``params = (r, w, c, b, scale)``."""
+    return gpi_step(u, params[0], params[1], params[2], params[3], state)
+
+
+@njit(inline="always", cache=True)
+def gpi_map_solve(z, state, params):
+    """The input whose output (G1) is ``z`` (:func:`solve_step` from the last solution, kept
+    at ``state[m]``); advances the play states."""
+    m = params[0].shape[0]
+    v = solve_step(z, state[m], params[0], params[1], params[2], params[3], state, params[4])
+    state[m] = v
+    return v

@@ -47,6 +47,8 @@ class MPIM(HysteresisModel):
     """
 
     kind: ClassVar[str] = "mpim"
+    inverse_methods: ClassVar[tuple[str, ...]] = ("numerical",)
+    play_operators: ClassVar[bool] = True
     Schema: ClassVar = MPIMSchema
 
     poly: np.ndarray = field(default_factory=lambda: np.zeros(3))

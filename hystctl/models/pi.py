@@ -6,9 +6,12 @@ from dataclasses import dataclass
 from typing import Any, ClassVar, Literal
 
 import numpy as np
+from numba import njit
 from pydantic import Field
 
 from hystctl.models.base import FileSchema, HysteresisModel
+from hystctl.models.compiled import CompiledModel
+from hystctl.models.gpi import gpi_step
 from hystctl.operators import play_sum
 
 __all__ = ["PIModel"]
@@ -46,6 +49,8 @@ class PIModel(HysteresisModel):
     """
 
     kind: ClassVar[str] = "pi"
+    inverse_methods: ClassVar[tuple[str, ...]] = ("numerical", "analytic")
+    play_operators: ClassVar[bool] = True
     Schema: ClassVar = PISchema
 
     bias: float = 0.0
@@ -71,6 +76,22 @@ class PIModel(HysteresisModel):
     def _own(cls, spec) -> dict[str, Any]:
         return {"weights": spec.weights, "bias": spec.bias, "input_bias": spec.input_bias}
 
+    def compiled(self) -> CompiledModel:
+        """:func:`pi_map`: eq. (G1) without the input polynomial, on ``u - input_bias``.
+
+        No compiled solve: the exact inverse of PI is :mod:`hystctl.inverse.numerical`'s (and
+        the analytic one, eqs. 16-18)."""
+        params = (np.ascontiguousarray(self.thresholds), np.ascontiguousarray(self.weights),
+                  np.zeros(1), float(self.bias), float(self.input_bias))
+        return CompiledModel(pi_map, None, params)
+
     def cumulative_weights(self) -> np.ndarray:
         """``sum_{j<=i} w_j``: the slope of each branch segment (eq. 18's denominators)."""
         return np.cumsum(self.weights)
+
+
+@njit(inline="always", cache=True)
+def pi_map(u, state, params):
+    """One sample of eq. (5) with offsets (:mod:`hystctl.models.compiled`);
+    ``params = (r, w, 0, z_b, u_b)``."""
+    return gpi_step(u - params[4], params[0], params[1], params[2], params[3], state)

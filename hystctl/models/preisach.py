@@ -28,7 +28,7 @@ For ``t = 0`` the ramps are steps and (P3) is the ideal relay: on at ``u >= alph
 For ``t = 1`` each hysteron is the average of ideal relays spread uniformly along the diagonal
 of its grid cell, the ramps of neighbouring bands tile the input range, and the output is
 continuous and piecewise linear in ``u`` -- strictly increasing when every diagonal weight is
-positive (:func:`hystctl.inverse.preisach.check_preisach`), which is what the exact inverse
+positive (:func:`hystctl.models.preisach.check_preisach`), which is what the exact inverse
 needs. Inputs outside ``[lo, hi]`` saturate every hysteron (the output is constant there).
 
 Weights are stored row by row of the triangle: hysteron ``(i, j)`` is entry
@@ -61,8 +61,9 @@ import numpy as np
 from numba import njit
 from pydantic import BaseModel, ConfigDict, Field
 
-from hystctl.errors import InputError
+from hystctl.errors import InputError, NotInvertibleError
 from hystctl.models.base import HysteresisModel, Signal, SignalSchema
+from hystctl.models.compiled import CompiledModel
 
 __all__ = [
     "PreisachModel",
@@ -74,6 +75,9 @@ __all__ = [
     "preisach_step",
     "preisach_output",
     "preisach_states",
+    "check_preisach",
+    "solve_step",
+    "edge_output",
 ]
 
 
@@ -289,6 +293,7 @@ class PreisachModel(HysteresisModel):
     """
 
     kind: ClassVar[str] = "preisach"
+    inverse_methods: ClassVar[tuple[str, ...]] = ("numerical",)
     Schema: ClassVar = PreisachSchema
 
     thresholds: np.ndarray = field(init=False, repr=False, default=None)
@@ -354,6 +359,21 @@ class PreisachModel(HysteresisModel):
     def levels(self) -> np.ndarray:
         """Band centres ``L_i`` in input units, shape (K,)."""
         return self.thresholds.copy()
+
+    def compiled(self) -> CompiledModel:
+        """:func:`preisach_map` and :func:`preisach_map_solve` (none for a transition below 1,
+        :func:`check_preisach`); the compiled state keeps the ``K`` band ramps (scratch) after
+        the hysteron states."""
+        lo, _ = self.input_range
+        params = (float(lo), float(self.step), float(self.transition),
+                  np.ascontiguousarray(self.weights), float(self.bias), int(self.n_operators))
+        k = self.n_levels
+        return CompiledModel(preisach_map, preisach_map_solve if self.transition == 1.0 else
+                             None, params, extra=lambda state: np.zeros(k))
+
+    def check_inverse(self, input_range=None) -> None:
+        """:func:`check_preisach`."""
+        check_preisach(self)
 
     def ramps(self, u: float) -> np.ndarray:
         """Band ramps ``rho_i(u)`` (eq. P2) at one input, shape (K,)."""
@@ -440,3 +460,163 @@ class PreisachModel(HysteresisModel):
         if self.notes:
             d["notes"] = self.notes
         return d
+
+
+# -- the exact inverse (moved with the model: its compiled solve is the model's own) -------
+
+
+def check_preisach(model: PreisachModel) -> None:
+    """Raise :class:`NotInvertibleError` unless (I2) holds and the hysterons tile the bands.
+
+    The message names the reason: a transition below 1 (flat output between switching bands;
+    piecewise constant for ideal relays) or the first level whose slope can vanish.
+    """
+    t = model.transition
+    if t < 1.0:
+        what = ("ideal relays (transition 0): the output is piecewise constant in the input"
+                if t == 0.0 else
+                f"transition {t:g} < 1: the hysterons switch over only part of each band, so "
+                "the output is flat between the switching parts")
+        raise NotInvertibleError(
+            f"preisach: not invertible: {what}, and a target between two of its values is "
+            "reached by no input (or by a whole interval of them); the exact inverse needs "
+            "transition 1 (hysterons that switch across their whole band)"
+        )
+    W = model.matrix()
+    K = model.n_levels
+    L = model.levels
+    for lvl in range(K):
+        row = W[lvl, :lvl]
+        col = W[lvl + 1:, lvl]
+        worst = W[lvl, lvl] + np.minimum(row, 0.0).sum() + np.minimum(col, 0.0).sum()
+        if not worst > 0.0:
+            detail = (f"its diagonal weight mu(L, L) = {W[lvl, lvl]:.6g}"
+                      if (row >= 0).all() and (col >= 0).all() else
+                      f"diagonal weight {W[lvl, lvl]:.6g} plus the negative weights of its row "
+                      f"and column = {worst:.6g}")
+            raise NotInvertibleError(
+                f"preisach: not invertible: level {lvl + 1} of {K} (band centred at "
+                f"u = {L[lvl]:.6g}): {detail} <= 0, so the output can stay flat (or fall) while "
+                "the input crosses that band; every level needs a positive reversible "
+                "(diagonal) weight (identify with constraint='invertible')"
+            )
+
+
+@njit(inline="always", cache=True)
+def edge_output(l_edge, w, b, g, n_levels):
+    """``f`` at the lower edge of band ``l_edge`` (``u = lo + l_edge h``; ``l_edge = K``: hi)."""
+    acc = b
+    q = 0
+    for i in range(n_levels):
+        for j in range(i + 1):
+            if i < l_edge:
+                acc += w[q]
+            elif j < l_edge:
+                acc += w[q] * g[q]
+            q += 1
+    return acc
+
+
+@njit(inline="always", cache=True)
+def _idx(i, j):
+    return i * (i + 1) // 2 + j
+
+
+@njit(inline="always", cache=True)
+def _band_solve(target, f0, lvl, w, g, n_levels):
+    # walk the pieces of (I1) from x = 0 with value f0 = f_l(0); the root of the piece that
+    # holds the target
+    x0 = 0.0
+    v0 = f0
+    for _ in range(n_levels + 2):
+        slope = w[_idx(lvl, lvl)]
+        nxt = 1.0
+        for j in range(lvl):
+            q = _idx(lvl, j)
+            s = g[q]
+            if s <= x0:
+                slope += w[q]
+            elif s < nxt:
+                nxt = s
+        for i in range(lvl + 1, n_levels):
+            q = _idx(i, lvl)
+            s = g[q]
+            if s > x0:
+                slope += w[q]
+                if s < nxt:
+                    nxt = s
+        v1 = v0 + slope * (nxt - x0)
+        if v1 >= target or nxt >= 1.0:
+            if slope > 0.0:
+                x = x0 + (target - v0) / slope
+                return min(max(x, x0), nxt)
+            return x0
+        x0 = nxt
+        v0 = v1
+    return x0
+
+
+@njit(inline="always", cache=True)
+def solve_step(target, lo, h, w, b, g, rho):
+    """Input ``u`` whose output is ``target``; advances the states ``g`` in place (forward step).
+
+    Parameters
+    ----------
+    target : float
+        Desired output, output units.
+    lo, h : float
+        Grid start and band width, input units (transition 1).
+    w : ndarray, shape (m,)
+        Hysteron weights, satisfying (I2).
+    b : float
+        Output offset.
+    g : ndarray, shape (m,)
+        Hysteron states before this sample; overwritten with the states after it.
+    rho : ndarray, shape (K,)
+        Scratch.
+
+    Returns
+    -------
+    u : float
+        Input units; ``lo`` or ``lo + K h`` for a target beyond the model's reach.
+    """
+    n_levels = rho.shape[0]
+    f_lo = b
+    f_hi = edge_output(n_levels, w, b, g, n_levels)
+    if target <= f_lo:
+        u = lo
+    elif target >= f_hi:
+        u = lo + n_levels * h
+    else:
+        # band l with f(edge l) <= target < f(edge l + 1)
+        a = 0
+        c = n_levels
+        fa = f_lo
+        while c - a > 1:
+            mid = (a + c) // 2
+            fm = edge_output(mid, w, b, g, n_levels)
+            if fm <= target:
+                a = mid
+                fa = fm
+            else:
+                c = mid
+        x = _band_solve(target, fa, a, w, g, n_levels)
+        u = lo + (a + x) * h
+    preisach_step(u, lo, h, 1.0, w, b, g, rho)
+    return u
+
+
+@njit(inline="always", cache=True)
+def preisach_map(u, state, params):
+    """One sample of eqs. P1-P3 (:mod:`hystctl.models.compiled`);
+    ``params = (lo, h, t, w, b, m)``, ``state = [g (m), rho (K, scratch)]``."""
+    m = params[5]
+    return preisach_step(u, params[0], params[1], params[2], params[3], params[4], state[:m],
+                         state[m:])
+
+
+@njit(inline="always", cache=True)
+def preisach_map_solve(z, state, params):
+    """The input whose output is ``z`` (:func:`solve_step`, transition 1)."""
+    m = params[5]
+    return solve_step(z, params[0], params[1], params[3], params[4], state[:m], state[m:])

@@ -95,6 +95,8 @@ class RDPIModel(HysteresisModel):
     """
 
     kind: ClassVar[str] = "rdpi"
+    inverse_methods: ClassVar[tuple[str, ...]] = ("numerical", "analytic")
+    play_operators: ClassVar[bool] = True
     needs_dt: ClassVar[bool] = True
     Schema: ClassVar = RDPISchema
 

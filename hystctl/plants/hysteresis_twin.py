@@ -19,9 +19,10 @@ a rising ramp from ``u_min`` to ``u_max`` from rest, so ``noise_std`` is a fract
 stroke. There is no normalization: references are in the output's units and the controller's
 model maps the plant's physical units.
 
-The per-sample step exists compiled (one update per model family, :func:`twin_output` and
-``*_twin_update``, what every loop runs) and in plain Python (:meth:`HysteresisTwin.output`,
-:meth:`HysteresisTwin.update`, through the model's ``predict``).
+The model is any family that hands out its compiled maps (:meth:`~hystctl.models.base.
+HysteresisModel.compiled`): the compiled update is one template
+(:mod:`hystctl.plants.hysteresis_twin_step`) specialised to the family's step, what every loop
+runs; the plain-Python :meth:`HysteresisTwin.update` runs the same step one sample at a time.
 """
 
 from __future__ import annotations
@@ -34,17 +35,13 @@ from numba import njit
 
 from hystctl.errors import InputError
 from hystctl.loop.compiled import CompiledPlant
-from hystctl.models import BoucWenModel, GPIModel, PIModel, PreisachModel, Signal
-from hystctl.models.bouc_wen import bw_step
-from hystctl.models.gpi import gpi_step
-from hystctl.models.preisach import preisach_step
+from hystctl.models import Signal
+from hystctl.models.base import HysteresisModel
+from hystctl.models.specialise import specialise
+from hystctl.plants import hysteresis_twin_step
 from hystctl.plants.base import Plant, check_dt
 
-__all__ = ["HysteresisTwin", "twin_output", "gpi_twin_update", "preisach_twin_update",
-           "bouc_wen_twin_update", "KINDS"]
-
-#: model kinds the twin runs as its physics
-KINDS = ("gpi", "preisach", "bouc_wen", "pi")
+__all__ = ["HysteresisTwin", "twin_output"]
 
 
 @njit(inline="always", cache=True)
@@ -53,43 +50,15 @@ def twin_output(state, params, noise, k, y):
     y[0] = state[0] + params[2] * noise[k, 0]
 
 
-@njit(inline="always", cache=True)
-def gpi_twin_update(u, state, params):
-    """Clip, one sample of eq. G1 on ``u - in_bias``;
-    ``params = (u_min, u_max, sigma_abs, r, w, c, b, in_bias)``."""
-    uc = min(max(u[0], params[0]), params[1])
-    state[0] = gpi_step(uc - params[7], params[3], params[4], params[5], params[6], state[1:])
-
-
-@njit(inline="always", cache=True)
-def preisach_twin_update(u, state, params):
-    """Clip, one sample of eqs. P1-P3; ``params = (u_min, u_max, sigma_abs, lo, h, t, w, b, m)``.
-
-    ``state = [h, g_1..g_m, rho_1..rho_K]`` (the last ``K``: the band ramps, scratch).
-    """
-    uc = min(max(u[0], params[0]), params[1])
-    m = params[8]
-    state[0] = preisach_step(uc, params[3], params[4], params[5], params[6], params[7],
-                             state[1:1 + m], state[1 + m:])
-
-
-@njit(inline="always", cache=True)
-def bouc_wen_twin_update(u, state, params):
-    """Clip, one sample of eq. B2;
-    ``params = (u_min, u_max, sigma_abs, kx, kw, rho, sigma, n, b, substeps)``."""
-    uc = min(max(u[0], params[0]), params[1])
-    state[0] = bw_step(uc, state[1:], params[3], params[4], params[5], params[6], params[7],
-                       params[8], params[9])
-
-
 @dataclass
 class HysteresisTwin(Plant):
     """A hysteresis model as a plant: amplifier range, the model, one-sample delay, noise.
 
     Attributes
     ----------
-    model : GPIModel, PreisachModel, BoucWenModel or PIModel
-        The physics, forward direction (input units -> output units).
+    model : HysteresisModel
+        The physics, forward direction (input units -> output units): any kind with compiled
+        maps (gpi, preisach, bouc_wen, pi, ...).
     u_min, u_max : float, optional
         The input's range (input units); default the model's ``input_range`` (a Preisach
         grid, a fitted GPI model's training range).
@@ -109,9 +78,14 @@ class HysteresisTwin(Plant):
 
     def __post_init__(self) -> None:
         m = self.model
-        if not isinstance(m, GPIModel | PreisachModel | BoucWenModel | PIModel):
-            raise InputError(f"hysteresis_twin.model: expected a model of kind "
-                             f"{', '.join(KINDS)}, got {getattr(m, 'kind', type(m).__name__)!r}")
+        if not isinstance(m, HysteresisModel):
+            raise InputError("hysteresis_twin.model: expected a hysteresis model, got "
+                             f"{getattr(m, 'kind', type(m).__name__)!r}")
+        try:
+            self._maps = m.compiled()
+        except InputError:
+            raise InputError(f"hysteresis_twin.model: a {m.kind} model has no compiled "
+                             "per-sample map, so it cannot be the twin's physics") from None
         if m.direction != "forward":
             raise InputError("hysteresis_twin.model: the physics must be a forward model "
                              "(input -> output); this one has direction inverse")
@@ -157,15 +131,12 @@ class HysteresisTwin(Plant):
                 "u_max": self.u_max, "noise_std": self.noise_std}
 
     def _model_state(self) -> np.ndarray:
-        s = self.model.initial_state(0.0, "zero")
-        if isinstance(self.model, PreisachModel):
-            s = np.concatenate([s, np.zeros(self.model.n_levels)])
-        return s
+        return self._maps.state(self.model.initial_state(0.0, "zero"))
 
     def initial_state(self) -> np.ndarray:
         """At rest: the model from its ``"zero"`` state after one sample at ``u_min``.
 
-        Layout ``[h, model state...]`` (Preisach: then ``K`` band-ramp scratch values).
+        Layout ``[h, the model's compiled state...]`` (its state, then the maps' scratch).
         """
         return self.update(np.array([self.u_min]), np.concatenate([[0.0], self._model_state()]),
                            1.0)
@@ -175,31 +146,16 @@ class HysteresisTwin(Plant):
         return np.array([float(state[0]) + self.noise_std * self._span * float(noise[0])])
 
     def update(self, u, state, dt) -> np.ndarray:
-        """Clip and advance the model one sample (plain Python, through ``predict``)."""
-        m = self.model
+        """Clip and advance the model one sample (its compiled step, called from Python)."""
         uc = min(max(float(u[0]), self.u_min), self.u_max)
-        n_model = m.initial_state(0.0, "zero").size
-        y, s = m.predict(np.array([uc]), state=np.array(state[1:1 + n_model]))
-        rest = m.ramps(uc) if isinstance(m, PreisachModel) else np.zeros(0)
-        return np.concatenate([[float(y[0])], s, rest])
+        new = np.array(state, dtype=float)
+        new[0] = self._maps.step(uc, new[1:], self._maps.params)
+        return new
 
     def compiled(self, dt: float) -> CompiledPlant:
-        """:func:`twin_output` and the model family's update, with this twin's parameters."""
+        """:func:`twin_output` and the twin's update specialised to the model's step."""
         check_dt(dt)
-        m = self.model
-        head = (self.u_min, self.u_max, self.noise_std * self._span)
-        if isinstance(m, PreisachModel):
-            lo, _ = m.input_range
-            params = head + (float(lo), float(m.step), float(m.transition),
-                             np.ascontiguousarray(m.weights), float(m.bias), int(m.n_operators))
-            return CompiledPlant(twin_output, preisach_twin_update, params)
-        if isinstance(m, BoucWenModel):
-            params = head + tuple(float(x) for x in m.params()[:6]) + (int(m.substeps),)
-            return CompiledPlant(twin_output, bouc_wen_twin_update, params)
-        if isinstance(m, GPIModel):
-            c, b, in_bias = m.poly, m.bias, 0.0
-        else:  # PI: eq. G1 without the polynomial, on u - input_bias
-            c, b, in_bias = np.zeros(1), m.bias, m.input_bias
-        params = head + (np.ascontiguousarray(m.thresholds), np.ascontiguousarray(m.weights),
-                         np.ascontiguousarray(c, dtype=float), float(b), float(in_bias))
-        return CompiledPlant(twin_output, gpi_twin_update, params)
+        made = specialise(hysteresis_twin_step, prefix="hysteresis_twin",
+                          model_step=self._maps.step)
+        params = (self.u_min, self.u_max, self.noise_std * self._span, self._maps.params)
+        return CompiledPlant(twin_output, made.twin_update, params)
