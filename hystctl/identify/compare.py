@@ -196,14 +196,7 @@ def parameter_count(model: HysteresisModel) -> int:
     own = getattr(model, "n_parameters", None)
     if isinstance(own, int):
         return own
-    m = model.n_operators
-    if model.kind == "pi":
-        return m + 1  # weights, bias
-    if model.kind == "mpim":
-        return 3 + m - int(model.thresholds[0] == 0.0)
-    if model.kind == "rdpi":
-        return 2 * m + 1
-    return m
+    return model.n_operators
 
 
 def _reversals(u: np.ndarray) -> int:

@@ -8,8 +8,8 @@
 :func:`check_invertible`           raise NotInvertibleError naming the operator or the range
 :func:`invert`                     check, then the natural inverse of each kind
 :mod:`hystctl.inverse.kernels`     compiled per-sample solver ``solve_step`` (closed loop)
-:mod:`hystctl.inverse.families`    generalized PI, Preisach, Bouc–Wen: solves and checks
-                                   (:mod:`~.gpi`, :mod:`~.preisach`, :mod:`~.bouc_wen`)
+:mod:`hystctl.inverse.families`    every family with a compiled solve (generalized PI,
+                                   Preisach, Bouc–Wen, ...): its model's own maps
 =================================  =============================================================
 """
 

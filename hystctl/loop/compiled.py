@@ -17,10 +17,8 @@ the hystctl package and of the parts' own modules, so an edit anywhere recompile
 generated loops never run stale code (unlike a plain ``cache=True`` kernel whose inlined
 callee changed, see the README).
 
-The cache folder is ``$HYSTCTL_CACHE_DIR``, else ``$XDG_CACHE_HOME/hystctl`` or
-``~/.cache/hystctl``, with a sub-folder ``loops``; where it cannot be written a temporary
-folder of the process is used (nothing is kept). Steps that are not importable by name (a
-function defined inside another, in ``__main__``) are compiled in memory, not cached.
+The mechanism, :func:`specialise`, and the cache folder, :func:`cache_dir`, live in
+:mod:`hystctl.models.specialise` (the maths use them too) and are re-exported here.
 """
 
 from __future__ import annotations

@@ -13,6 +13,10 @@
 :class:`BoucWenOscillator` Bouc–Wen hysteresis inside a mass-spring-damper (dynamic)
 ========================  ========================================================
 
+A family's compiled per-sample maps (``model.compiled()``, :mod:`hystctl.models.compiled`)
+are what the twin, the family feedforward and the exact inverse run; a new family is its model
+class, its fitter and one registry line (``docs/parts.md``).
+
 The kinds are listed once, in :data:`hystctl.models.catalog.MODELS`; the inverse of a model is
 :class:`hystctl.inverse.InverseModel` (model-file kind ``inverse``). Model files are read and
 written by :mod:`hystctl.files.modelfile` (I/O sits at the edge, not here).

@@ -102,19 +102,24 @@ def derived_schema(cls) -> type[BaseModel]:
 
     The common keys (:class:`FileSchema`), ``kind: <cls.kind>``, ``weights`` (a non-empty list)
     and one key per field of the class's own, typed as the field (an ``ndarray`` is a list of
-    numbers) with the field's default; a field without a default is required.
+    numbers) with the field's default; a field without a default is required. A field's
+    ``metadata={"file": {...}}`` adds pydantic's rules (``min_length``, ``max_length``, ...)
+    and ``"required": True`` (a key the file must write although the class has a default).
     """
     hints = typing.get_type_hints(cls)
     keys: dict[str, Any] = {"kind": (Literal[cls.kind], ...),
                             "weights": (list[float], Field(min_length=1))}
     for f in _own_fields(cls):
-        if f.default is not dataclasses.MISSING:
+        rules = dict(f.metadata.get("file", {}))
+        if rules.pop("required", False):
+            default = ...
+        elif f.default is not dataclasses.MISSING:
             default = _plain(f.default)
         elif f.default_factory is not dataclasses.MISSING:
             default = _plain(f.default_factory())
         else:
             default = ...
-        keys[f.name] = (_file_type(hints[f.name]), default)
+        keys[f.name] = (_file_type(hints[f.name]), Field(default, **rules))
     return create_model(f"{cls.__name__}Schema", __base__=FileSchema, **keys)
 
 
@@ -205,9 +210,10 @@ class HysteresisModel(ABC):
     def _params(self) -> dict[str, Any]:
         """The kind's own parameters for the model file (plain lists and floats).
 
-        Default: every own dataclass field (:func:`derived_schema`).
+        Default: every own dataclass field (:func:`derived_schema`) that is not None.
         """
-        return {f.name: _plain(getattr(self, f.name)) for f in _own_fields(type(self))}
+        return {f.name: _plain(v) for f in _own_fields(type(self))
+                if (v := getattr(self, f.name)) is not None}
 
     def compiled(self) -> CompiledModel:
         """The family's compiled per-sample maps and this model's parameters

@@ -33,18 +33,17 @@ State: the ``m`` play states (as :class:`~hystctl.models.PIModel`).
 from __future__ import annotations
 
 from dataclasses import dataclass, field
-from typing import Any, ClassVar, Literal
+from typing import ClassVar
 
 import numpy as np
 from numba import njit
-from pydantic import Field
 
 from hystctl.errors import InputError, NotInvertibleError
-from hystctl.models.base import FileSchema, HysteresisModel
+from hystctl.models.base import HysteresisModel
 from hystctl.models.compiled import CompiledModel
 from hystctl.operators import play_step
 
-__all__ = ["GPIModel", "GPISchema", "gpi_step", "gpi_eval", "gpi_output", "MAX_DEGREE",
+__all__ = ["GPIModel", "gpi_step", "gpi_eval", "gpi_output", "MAX_DEGREE",
            "check_gpi", "solve_step", "gpi_range"]
 
 #: highest power of the input term
@@ -103,17 +102,6 @@ def gpi_output(u, r, w, c, b, s):
     return out, s
 
 
-class GPISchema(FileSchema):
-    """Model file of kind ``gpi``: ``weights`` (w_i), ``poly: [c_1, ..., c_d]``, ``bias``, and
-    optionally ``input_range: [lo, hi]`` (where invertibility is checked)."""
-
-    kind: Literal["gpi"]
-    weights: list[float] = Field(min_length=1)
-    poly: list[float] = Field(min_length=1, max_length=MAX_DEGREE)
-    bias: float = 0.0
-    input_range: tuple[float, float] | None = None
-
-
 @dataclass
 class GPIModel(HysteresisModel):
     """Plays plus a polynomial input term (module docstring, eq. G1).
@@ -135,9 +123,9 @@ class GPIModel(HysteresisModel):
     kind: ClassVar[str] = "gpi"
     inverse_methods: ClassVar[tuple[str, ...]] = ("numerical",)
     play_operators: ClassVar[bool] = True
-    Schema: ClassVar = GPISchema
 
-    poly: np.ndarray = field(default_factory=lambda: np.zeros(1))
+    poly: np.ndarray = field(default_factory=lambda: np.zeros(1), metadata={"file": dict(
+        required=True, min_length=1, max_length=MAX_DEGREE)})
     bias: float = 0.0
     input_range: tuple[float, float] | None = None
 
@@ -168,17 +156,6 @@ class GPIModel(HysteresisModel):
     def _predict(self, u, dt, state):
         return gpi_output(u, self.thresholds, self.weights, self.poly, self.bias,
                           np.ascontiguousarray(state))
-
-    def _params(self) -> dict[str, Any]:
-        d: dict[str, Any] = {"poly": [float(x) for x in self.poly], "bias": self.bias}
-        if self.input_range is not None:
-            d["input_range"] = [float(x) for x in self.input_range]
-        return d
-
-    @classmethod
-    def _own(cls, spec) -> dict[str, Any]:
-        return {"weights": spec.weights, "poly": spec.poly, "bias": spec.bias,
-                "input_range": None if spec.input_range is None else tuple(spec.input_range)}
 
     def compiled(self) -> CompiledModel:
         """:func:`gpi_map` and :func:`gpi_map_solve`; the compiled state keeps the solver's

@@ -3,24 +3,15 @@
 from __future__ import annotations
 
 from dataclasses import dataclass, field
-from typing import Any, ClassVar, Literal
+from typing import ClassVar
 
 import numpy as np
-from pydantic import Field
 
 from hystctl.errors import InputError
-from hystctl.models.base import FileSchema, HysteresisModel, Signal
+from hystctl.models.base import HysteresisModel, Signal
 from hystctl.operators import one_sided_play_sum
 
 __all__ = ["MPIM", "TABLE_I"]
-
-
-class MPIMSchema(FileSchema):
-    """Model file of kind ``mpim``: ``weights`` (a_i) and ``poly: [g1, g2, g3]``."""
-
-    kind: Literal["mpim"]
-    weights: list[float] = Field(min_length=1)
-    poly: list[float] = Field(min_length=3, max_length=3)
 
 
 @dataclass
@@ -49,9 +40,14 @@ class MPIM(HysteresisModel):
     kind: ClassVar[str] = "mpim"
     inverse_methods: ClassVar[tuple[str, ...]] = ("numerical",)
     play_operators: ClassVar[bool] = True
-    Schema: ClassVar = MPIMSchema
 
-    poly: np.ndarray = field(default_factory=lambda: np.zeros(3))
+    poly: np.ndarray = field(default_factory=lambda: np.zeros(3), metadata={"file": dict(
+        required=True, min_length=3, max_length=3)})
+
+    @property
+    def n_parameters(self) -> int:
+        """Identified parameters: the cubic's three and the weights (a zero threshold's weight merged into ``g2``)."""
+        return 3 + self.n_operators - int(self.thresholds[0] == 0.0)
 
     def _check(self) -> None:
         self.poly = np.asarray(self.poly, dtype=float).ravel()
@@ -62,13 +58,6 @@ class MPIM(HysteresisModel):
         g1, g2, g3 = self.poly
         z, s = one_sided_play_sum(u, self.thresholds, self.weights, state)
         return g1 * u**3 + g2 * u + g3 + z, s
-
-    def _params(self) -> dict[str, Any]:
-        return {"poly": [float(x) for x in self.poly]}
-
-    @classmethod
-    def _own(cls, spec) -> dict[str, Any]:
-        return {"weights": spec.weights, "poly": spec.poly}
 
     def linear_gain(self) -> float:
         """``g2`` plus the weight of a zero-threshold operator: the identifiable linear term."""

@@ -3,27 +3,17 @@
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import Any, ClassVar, Literal
+from typing import ClassVar
 
 import numpy as np
 from numba import njit
-from pydantic import Field
 
-from hystctl.models.base import FileSchema, HysteresisModel
+from hystctl.models.base import HysteresisModel
 from hystctl.models.compiled import CompiledModel
 from hystctl.models.gpi import gpi_step
 from hystctl.operators import play_sum
 
 __all__ = ["PIModel"]
-
-
-class PISchema(FileSchema):
-    """Model file of kind ``pi``: ``weights``, ``bias`` (output offset), ``input_bias``."""
-
-    kind: Literal["pi"]
-    weights: list[float] = Field(min_length=1)
-    bias: float = 0.0
-    input_bias: float = 0.0
 
 
 @dataclass
@@ -51,10 +41,14 @@ class PIModel(HysteresisModel):
     kind: ClassVar[str] = "pi"
     inverse_methods: ClassVar[tuple[str, ...]] = ("numerical", "analytic")
     play_operators: ClassVar[bool] = True
-    Schema: ClassVar = PISchema
 
     bias: float = 0.0
     input_bias: float = 0.0
+
+    @property
+    def n_parameters(self) -> int:
+        """Identified parameters: weights and the output offset."""
+        return self.n_operators + 1
 
     def _check(self) -> None:
         self.bias = float(self.bias)
@@ -68,13 +62,6 @@ class PIModel(HysteresisModel):
         from hystctl.operators import initial_state
 
         return initial_state(self.thresholds, u0 - self.input_bias, convention)
-
-    def _params(self) -> dict[str, Any]:
-        return {"bias": self.bias, "input_bias": self.input_bias}
-
-    @classmethod
-    def _own(cls, spec) -> dict[str, Any]:
-        return {"weights": spec.weights, "bias": spec.bias, "input_bias": spec.input_bias}
 
     def compiled(self) -> CompiledModel:
         """:func:`pi_map`: eq. (G1) without the input polynomial, on ``u - input_bias``.

@@ -104,6 +104,11 @@ class RDPIModel(HysteresisModel):
     bias: float = 0.0
     rate_tau: float = 0.0
 
+    @property
+    def n_parameters(self) -> int:
+        """Identified parameters: slopes, offsets and the output offset."""
+        return 2 * self.n_operators + 1
+
     def _check(self) -> None:
         self.slopes = np.atleast_1d(np.asarray(self.slopes, dtype=float))
         if self.slopes.shape != self.thresholds.shape or not np.all(np.isfinite(self.slopes)):

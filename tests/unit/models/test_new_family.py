@@ -158,8 +158,9 @@ MODELS.add("asym_play", "asym_model:AsymPlayModel", "asymmetric-play PI (a test'
 '''
 
 DT = 1e-3
-PLANTED = dict(thresholds=[0.0, 0.6, 1.5, 3.0], down=[0.0, 1.2, 0.4, 2.0],
+PLANTED = dict(thresholds=[0.2, 0.6, 1.5, 3.0], down=[0.1, 1.2, 0.4, 2.0],
                weights=[0.3, 0.25, 0.2, 0.1], slope=0.5, bias=0.4)
+# (no play with both thresholds 0: it would be the input itself, merged with the slope)
 
 
 @pytest.fixture
