@@ -44,7 +44,7 @@ from typing import Any
 import numpy as np
 
 from hystctl.errors import HystctlError, InputError, NotInvertibleError
-from hystctl.identify.families import FITTERS
+from hystctl.identify.families import has_fitter
 from hystctl.identify.result import FitResult, errors
 from hystctl.identify.signals import training_signals
 from hystctl.models.base import HysteresisModel
@@ -196,14 +196,7 @@ def parameter_count(model: HysteresisModel) -> int:
     own = getattr(model, "n_parameters", None)
     if isinstance(own, int):
         return own
-    m = model.n_operators
-    if model.kind == "pi":
-        return m + 1  # weights, bias
-    if model.kind == "mpim":
-        return 3 + m - int(model.thresholds[0] == 0.0)
-    if model.kind == "rdpi":
-        return 2 * m + 1
-    return m
+    return model.n_operators
 
 
 def _reversals(u: np.ndarray) -> int:
@@ -455,7 +448,7 @@ def compare(kinds, u, y, *, dt: float | None = None, validate=None, split: float
         family_opts = {key: kw.pop(key) for key in list(kw) if key not in FIT_KEYS}
         if n_operators is not None and kind in ("pi", "mpim", "rdpi", "gpi"):
             kw.setdefault("n_operators", n_operators)
-        if family_opts and kind not in FITTERS and kind not in COMPOSITE_KINDS:
+        if family_opts and not has_fitter(kind) and kind not in COMPOSITE_KINDS:
             raise InputError(f"options: {kind} takes no option {sorted(family_opts)[0]!r}")
         try:
             if kind == "hammerstein":

@@ -95,12 +95,19 @@ class RDPIModel(HysteresisModel):
     """
 
     kind: ClassVar[str] = "rdpi"
+    inverse_methods: ClassVar[tuple[str, ...]] = ("numerical", "analytic")
+    play_operators: ClassVar[bool] = True
     needs_dt: ClassVar[bool] = True
     Schema: ClassVar = RDPISchema
 
     slopes: np.ndarray = field(default_factory=lambda: np.zeros(0))
     bias: float = 0.0
     rate_tau: float = 0.0
+
+    @property
+    def n_parameters(self) -> int:
+        """Identified parameters: slopes, offsets and the output offset."""
+        return 2 * self.n_operators + 1
 
     def _check(self) -> None:
         self.slopes = np.atleast_1d(np.asarray(self.slopes, dtype=float))
