@@ -188,7 +188,7 @@ def spec_page() -> str:
     from hystctl.models.catalog import MODELS
     from hystctl.plants import PLANTS
     from hystctl.signals import SIGNALS
-    from hystctl.spec import load as S
+    from hystctl.spec import schema as S
     from hystctl.stages import STAGES
 
     out = [HEADER, "# Spec reference\n\n",

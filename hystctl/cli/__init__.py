@@ -1,11 +1,16 @@
 """The ``hystctl`` command: the only place that prints or exits.
 
 Commands are thin: they parse options, call the core (identification, inverses, data files,
-the runner, the report) and print. One module per group of commands:
+the runner, the report) and print. One module per command, and the shared parts:
 
 ===============================  ==============================================================
 :mod:`hystctl.cli.app`           the typer app, the error handler, choices, the console
-:mod:`hystctl.cli.models`        ``identify``, ``predict``, ``invert``
+:mod:`hystctl.cli.options`       the options shared by commands: how a data file is read
+                                 (``ReadOptions``), its columns, output checks
+:mod:`hystctl.cli.output`        parameter and fit tables, the figures beside a model file
+:mod:`hystctl.cli.identify`      ``identify`` (a model from measured data or a spec)
+:mod:`hystctl.cli.predict`       ``predict`` (a model's output on measured input)
+:mod:`hystctl.cli.invert`        ``invert`` (a model's inverse as a model file)
 :mod:`hystctl.cli.experiments`   ``validate``, ``track``
 :mod:`hystctl.cli.report`        ``report``
 :mod:`hystctl.cli.compare`       ``compare`` (families ranked by held-out error)
@@ -15,10 +20,10 @@ the runner, the report) and print. One module per group of commands:
 :mod:`hystctl.cli.plot`          ``plot`` (redraw the figures of a run, experiment or model)
 ===============================  ==============================================================
 
-Adding a command: a function in one of these modules (or a new one imported below), decorated
-``@app.command()`` then ``@handle_errors``, options as ``Annotated[..., typer.Option(help=...)]``
-with enums for choices, output files written only at the end (atomically) so that a failed
-command leaves nothing behind.
+Adding a command: a module here (imported below) with a function decorated
+``@app.command()`` then ``@handle_errors`` (and ``@read_options()`` when it reads a data
+file), options as ``Annotated[..., typer.Option(help=...)]`` with enums for choices, output
+files written only at the end (atomically) so that a failed command leaves nothing behind.
 """
 
 from __future__ import annotations
@@ -26,16 +31,14 @@ from __future__ import annotations
 import os
 import sys
 
-from hystctl.cli import (  # noqa: F401  (register the commands)
-    codegen,
-    compare,
-    experiments,
-    imports,
-    models,
-    plot,
-    report,
-    rig,
-)
+# the commands register in this order, the order of `hystctl --help`
+from hystctl.cli import codegen, compare, experiments, imports  # noqa: F401
+
+# isort: split
+from hystctl.cli import identify, predict, invert  # noqa: F401  # isort: skip
+
+# isort: split
+from hystctl.cli import plot, report, rig  # noqa: F401
 from hystctl.cli.app import app, handle_errors, print_error
 from hystctl.errors import HystctlError
 

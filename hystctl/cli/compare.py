@@ -8,6 +8,7 @@ from typing import Annotated, Any
 import typer
 
 from hystctl.cli.app import app, console, handle_errors
+from hystctl.cli.options import ReadOptions, read_options
 from hystctl.errors import InputError
 
 __all__ = ["compare"]
@@ -46,6 +47,7 @@ def _pct(x) -> str:
 
 @app.command()
 @handle_errors
+@read_options()
 def compare(
     data: Annotated[
         list[Path], typer.Option("--data", help="Data file: CSV/TSV or MATLAB .mat (training "
@@ -76,10 +78,7 @@ def compare(
     warmup: Annotated[
         float, typer.Option("--warmup", help="Seconds of the held-out data run but not scored.")
     ] = 0.0,
-    sample_rate: Annotated[
-        float | None, typer.Option("--sample-rate", help="Samples per second (Hz).")
-    ] = None,
-    time: Annotated[str | None, typer.Option("--time", help="Time column (s).")] = None,
+    read: ReadOptions = ReadOptions(),
     operators: Annotated[
         int | None, typer.Option("--operators", min=1, help="Play operators (pi, gpi, mpim, rdpi).")
     ] = None,
@@ -121,7 +120,6 @@ def compare(
     of the output's range, parameters, fit time, invertible or not); with --out writes
     compare.csv/.md/.tex, loops.png/.pdf and models/KIND.yaml.
     """
-    from hystctl.files.datafile import read_table
     from hystctl.identify.compare import DEFAULT_KINDS, RATE_KINDS
 
     kinds = _kinds(models) if models is not None else []  # empty: the defaults, by dt
@@ -138,19 +136,16 @@ def compare(
                 opt = {"n_levels": "--levels", "degree": "--degree", "max_iter": "--max-iter"}
                 raise InputError(f"{opt[key]}: applies to {kind}, which is not among --models")
             options.setdefault(kind, {}).setdefault(key, value)
-    labels = {"u": "--input", "y": "--output", "t": "--time"}
     cols = {"u": input_col, "y": output_col}
     datas = list(data)
     validates = list(validate or [])
-    frames = [read_table(p, columns=cols, sample_rate=sample_rate, time=time, min_samples=10,
-                         labels=labels) for p in datas]
+    frames = [read.read(p, cols, min_samples=10) for p in datas]
     df = frames[0]
     dt = df.attrs.get("dt")
     from hystctl.signals.sampling import format_dts, same_dt
 
     held = None
-    vframes = [read_table(p, columns=cols, sample_rate=sample_rate, time=time, min_samples=2,
-                          labels=labels) for p in validates]
+    vframes = [read.read(p, cols, min_samples=2) for p in validates]
     for p, f in zip(datas[1:] + validates, frames[1:] + vframes, strict=True):
         other = f.attrs.get("dt")
         if dt is not None and other is not None and not same_dt(dt, other):
@@ -209,7 +204,7 @@ def compare(
 
     source = ({"file": str(datas[0])} if len(datas) == 1 else
               {"files": [str(p) for p in datas]})
-    source.update({"input": input_col, "output": output_col})
+    source.update({"input": input_col, "output": output_col, **read.record()})
     blocks = {}
     for c in result.candidates:
         if c.fit is None:

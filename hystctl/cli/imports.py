@@ -11,7 +11,7 @@ from typing import Annotated
 import typer
 
 from hystctl.cli.app import NoFigures, app, console, handle_errors
-from hystctl.cli.models import DecimalSep, FieldSep, TimeUnit
+from hystctl.cli.options import ReadOptions, read_options
 
 __all__ = ["import_run", "ExportFormat", "export_after_track", "check_before_track"]
 
@@ -51,6 +51,7 @@ def export_after_track(out: Path, summary, formats, rate: float | None, gain: fl
 
 @app.command("import")
 @handle_errors
+@read_options(exclude=("start", "stop"))
 def import_run(
     run: Annotated[
         Path,
@@ -72,20 +73,7 @@ def import_run(
         typer.Option("--input", help="Column of the applied input as recorded (any scale); "
                      "aligned on when given, else the output is aligned with the twin's."),
     ] = None,
-    time: Annotated[str | None, typer.Option("--time", help="Time column of the record.")
-                    ] = None,
-    sample_rate: Annotated[
-        float | None, typer.Option("--sample-rate", help="Samples per second (Hz) of a record "
-                                   "without a time column.")
-    ] = None,
-    time_unit: Annotated[TimeUnit, typer.Option("--time-unit", help="Unit of the --time "
-                                                 "column.")] = TimeUnit.s,
-    decimal: Annotated[DecimalSep, typer.Option("--decimal", help="Decimal separator: auto, "
-                                                "'.' or ','.")] = DecimalSep.auto,
-    delimiter: Annotated[FieldSep, typer.Option("--delimiter", help="Field separator (auto: "
-                                                "tab, ';', ',', else white space).")
-                         ] = FieldSep.auto,
-    encoding: Annotated[str, typer.Option("--encoding", help="Text encoding.")] = "utf-8",
+    read: ReadOptions = ReadOptions(),
     max_lag: Annotated[
         float | None, typer.Option("--max-lag", help="Largest lag searched, s (default: any "
                                    "at which the waveform fits in the record).")
@@ -107,10 +95,10 @@ def import_run(
     """
     from hystctl.playback.response import import_response
 
-    res = import_response(run, data, output=output_col, input=input_col, time=time,
-                          sample_rate=sample_rate, time_unit=time_unit.value,
-                          decimal=decimal.value, delimiter=delimiter.value, encoding=encoding,
-                          max_lag=max_lag,
+    res = import_response(run, data, output=output_col, input=input_col, time=read.time,
+                          sample_rate=read.sample_rate, time_unit=read.time_unit,
+                          decimal=read.decimal, delimiter=read.delimiter,
+                          encoding=read.encoding, max_lag=max_lag,
                           min_correlation=min_correlation, out=out)
     imp = res.meta["imported"]
     a = imp["alignment"]

@@ -8,6 +8,7 @@ from typing import Annotated
 import typer
 
 from hystctl.cli.app import app, console, handle_errors
+from hystctl.cli.options import ReadOptions, read_options
 from hystctl.errors import InputError
 
 __all__ = ["plot"]
@@ -15,6 +16,7 @@ __all__ = ["plot"]
 
 @app.command()
 @handle_errors
+@read_options()
 def plot(
     path: Annotated[
         Path,
@@ -37,13 +39,7 @@ def plot(
     load_col: Annotated[
         str | None, typer.Option("--load", help="With --data: the load column (crpi).")
     ] = None,
-    time: Annotated[
-        str | None, typer.Option("--time", help="With --data: the time column [s].")
-    ] = None,
-    sample_rate: Annotated[
-        float | None, typer.Option("--sample-rate", help="With --data: the sample rate in Hz "
-                                   "(a file without a time column).")
-    ] = None,
+    read: ReadOptions = ReadOptions(),
     out: Annotated[
         Path | None,
         typer.Option("--out", help="With a model file: the folder for MODEL.png/.pdf (default "
@@ -64,7 +60,6 @@ def plot(
         if not data or input_col is None or output_col is None:
             raise InputError(f"{path}: a model file is drawn against a recording: give --data "
                              "FILE --input COL --output COL (and --load COL for a crpi model)")
-        from hystctl.files.datafile import read_table
         from hystctl.report.fit_figures import FitRecord
 
         cols = {"u": input_col, "y": output_col}
@@ -72,9 +67,7 @@ def plot(
             cols["F"] = load_col
         records = []
         for i, f in enumerate(data):
-            df = read_table(f, columns=cols, sample_rate=sample_rate, time=time,
-                            min_samples=2, labels={"u": "--input", "y": "--output",
-                                                   "F": "--load", "t": "--time"})
+            df = read.read(f, cols, min_samples=2)
             u = df["u"].to_numpy()
             if "F" in df:
                 import numpy as np

@@ -46,8 +46,10 @@ from hystctl.identify.thresholds import uniform_thresholds
 from hystctl.models import HysteresisModel, Signal
 from hystctl.operators import check_thresholds
 from hystctl.operators import initial_state as initial_state_ops
+from hystctl.resources import limit
 
-__all__ = ["Recording", "StackedDesign", "fit_recordings", "score_recordings", "KINDS"]
+__all__ = ["Recording", "StackedDesign", "fit_recordings", "score_recordings", "KINDS",
+           "check_operator_cap"]
 
 #: the kinds fitted over several recordings (linear in their parameters, thresholds fixed)
 KINDS = ("pi", "mpim", "rdpi")
@@ -75,6 +77,10 @@ class Recording:
         The operator states before this recording's first sample.
     name : str
         For messages and the per-recording errors (e.g. the file name).
+    t : ndarray, shape (n,), optional
+        Sample times in s (a split of the record is by time when they are known).
+    load : ndarray, shape (n,), optional
+        The load in N, the second input of a model of voltage and load (``crpi``).
     """
 
     u: np.ndarray
@@ -83,6 +89,29 @@ class Recording:
     warmup: int = 0
     initial_state: object = "zero"
     name: str = ""
+    t: np.ndarray | None = None
+    load: np.ndarray | None = None
+
+
+def check_operator_cap(n_operators=None, thresholds=None) -> None:
+    """Refuse more operators than the ``fit_operators`` limit (:mod:`hystctl.resources`).
+
+    A fit's time grows with the square of its operators, and hundreds are already numerically
+    rank deficient on measured inputs; ``HYSTCTL_MAX_FIT_OPERATORS`` raises the limit.
+
+    Raises
+    ------
+    InputError
+        ``n_operators`` or the number of ``thresholds`` above the limit.
+    """
+    cap = int(limit("fit_operators", error=InputError))
+    if n_operators is not None and not isinstance(n_operators, bool) and isinstance(
+            n_operators, int | np.integer) and n_operators > cap:
+        raise InputError(f"n_operators: {n_operators} operators is above the fit's limit of "
+                         f"{cap} (raise it with HYSTCTL_MAX_FIT_OPERATORS)")
+    if thresholds is not None and np.size(thresholds) > cap:
+        raise InputError(f"thresholds: {np.size(thresholds)} operators is above the fit's "
+                         f"limit of {cap} (raise it with HYSTCTL_MAX_FIT_OPERATORS)")
 
 
 @dataclass
@@ -241,6 +270,7 @@ def fit_recordings(kind: str, recordings: Sequence[Recording], *, thresholds=Non
         per recording; ``states_`` each recording's state before its first sample.
     """
     t0 = time.perf_counter()
+    check_operator_cap(n_operators, thresholds)
     recs = _check(kind, recordings, rate_tau)
     if constraint not in CONSTRAINTS:
         raise InputError(f"constraint: unknown constraint {constraint!r}; valid: "

@@ -1,0 +1,555 @@
+"""``hystctl identify``: a model from measured data (or a spec's identification runs).
+
+Parses the options, reads the files (:class:`~hystctl.cli.options.ReadOptions`), calls
+:func:`hystctl.identify.fitrecording.fit_recording` and prints what it returns
+(:mod:`hystctl.cli.output`); the model file is written only at the end.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Annotated
+
+import typer
+
+from hystctl.cli.app import (
+    Constraint,
+    Direction,
+    Force,
+    Method,
+    ModelKind,
+    NoFigures,
+    app,
+    console,
+    exit_interrupted,
+    handle_errors,
+    print_note,
+    stoppable,
+)
+from hystctl.cli.options import (
+    InitialState,
+    InitialStateOpt,
+    LoadCol,
+    ReadOptions,
+    Regularize,
+    Training,
+    check_out,
+    parse_thresholds,
+    read_options,
+    sample_time,
+    warmup_samples,
+)
+from hystctl.cli.output import (
+    fit_figures,
+    fit_table,
+    model_tables,
+    sample_error,
+    save_and_show,
+    scored_rows,
+)
+from hystctl.errors import HystctlError, InputError
+
+__all__ = ["identify"]
+
+
+def _load_kinds() -> tuple[str, ...]:
+    """Model kinds with a second input, the load (the registry's tag ``load``)."""
+    from hystctl.models.catalog import MODELS
+
+    return tuple(MODELS.kinds("load"))
+
+
+@app.command()
+@handle_errors
+@read_options()
+def identify(
+    spec: Annotated[
+        Path | None,
+        typer.Argument(
+            help="An experiment spec (YAML) with identification runs; instead of --data.",
+            exists=True, dir_okay=False, show_default=False,
+        ),
+    ] = None,
+    data: Annotated[
+        list[Path] | None,
+        typer.Option("--data", help="Data file: CSV/TSV (with or without header) or MATLAB .mat. "
+                     "Repeat for one model over several recordings (pi, mpim, rdpi), each run "
+                     "from its own initial state and warm-up; with --load-data: the "
+                     "voltage-only recording of crpi.",
+                     exists=True, dir_okay=False, metavar="FILE"),
+    ] = None,
+    input_col: Annotated[
+        str | None, typer.Option("--input", help="Input column (name, 0-based index, variable).")
+    ] = None,
+    output_col: Annotated[
+        str | None, typer.Option("--output", help="Output column (name, 0-based index, variable).")
+    ] = None,
+    load_col: LoadCol = None,
+    model: Annotated[
+        ModelKind | None, typer.Option("--model", help="Model kind to fit.", case_sensitive=False)
+    ] = None,
+    operators: Annotated[
+        int | None,
+        typer.Option("--operators", min=1, help="Number of play operators (uniform thresholds)."),
+    ] = None,
+    thresholds: Annotated[
+        str | None,
+        typer.Option("--thresholds", help="Fixed thresholds, comma separated, e.g. 0,0.1,0.2,0.4."),
+    ] = None,
+    load_thresholds: Annotated[
+        str | None,
+        typer.Option("--load-thresholds", help="crpi: thresholds of the load hysteresis H2 (N), "
+                     "comma separated (default 5, uniform over the load's range)."),
+    ] = None,
+    hidden: Annotated[
+        int, typer.Option("--hidden", min=1, max=64,
+                          help="crpi, coupling: hidden units of the coupling network (eq. 8).")
+    ] = 6,
+    training: Annotated[
+        Training, typer.Option("--training", help="crpi, coupling: L-BFGS (default) or the "
+                               "paper's steepest descent (eq. 12).")
+    ] = Training.lbfgs,
+    method: Annotated[Method, typer.Option("--method", help="Identification method.")] = Method.lsq,
+    constraint: Annotated[
+        Constraint, typer.Option("--constraint", help="Constraint on the weights.")
+    ] = Constraint.none,
+    direction: Annotated[
+        Direction,
+        typer.Option("--direction", help="forward: input -> output; inverse: identified as DIHC."),
+    ] = Direction.forward,
+    read: ReadOptions = ReadOptions(),
+    input_unit: Annotated[str, typer.Option("--input-unit", help="Unit of the input.")] = "",
+    output_unit: Annotated[str, typer.Option("--output-unit", help="Unit of the output.")] = "",
+    seed: Annotated[int, typer.Option("--seed", help="Seed of the multistart method.")] = 0,
+    validate: Annotated[
+        list[Path] | None,
+        typer.Option("--validate", help="Held-out data file (same columns) to report errors on "
+                     "(repeatable: errors per file and over all).", exists=True, dir_okay=False,
+                     metavar="FILE"),
+    ] = None,
+    load_data: Annotated[
+        Path | None,
+        typer.Option("--load-data", help="crpi, the paper's procedure: a load-only recording "
+                     "(u at rest) that identifies H2; --data is then the voltage-only recording "
+                     "(H1) and --coupled-data the recording of both (lambda).",
+                     exists=True, dir_okay=False),
+    ] = None,
+    coupled_data: Annotated[
+        Path | None,
+        typer.Option("--coupled-data", help="crpi with --load-data: the recording of voltage "
+                     "and load together; the coupling network is trained on what H1 + H2 leave "
+                     "of it.", exists=True, dir_okay=False),
+    ] = None,
+    regularize: Annotated[
+        Regularize, typer.Option("--regularize", help="crpi from one recording: gcv (default: "
+                                 "ridge towards the voltage-only fit, chosen by generalized "
+                                 "cross-validation; confounded load directions dropped) or "
+                                 "none (plain least squares, as before).")
+    ] = Regularize.gcv,
+    split: Annotated[
+        float | None,
+        typer.Option("--split", help="Train on this first fraction of the record (by time) and "
+                     "report the errors on the rest, e.g. 0.5."),
+    ] = None,
+    warmup: Annotated[
+        list[float] | None,
+        typer.Option("--warmup", help="Seconds at the start the model runs over but that are "
+                     "neither fitted nor scored (the operators' memory settles). Once: every "
+                     "file; or once per file, in the order --data..., --validate...."),
+    ] = None,
+    initial_state: InitialStateOpt = InitialState.zero,
+    out: Annotated[
+        Path | None,
+        typer.Option("--out", help="Model file to write (with --data); output folder with SPEC."),
+    ] = None,
+    force: Force = False,
+    dynamics: Annotated[
+        str | None,
+        typer.Option("--dynamics", help="Also fit linear dynamics after the hysteresis "
+                     "(Hammerstein): arx:NA,NB, fir:NB (e.g. arx:3,3) or auto (the order, or "
+                     "none, that predicts --validate best, else the last 30 % of --data); the "
+                     "Hammerstein model is written, and both models' errors printed; one that "
+                     "fits worse than the static model is refused."),
+    ] = None,
+    no_figures: NoFigures = False,
+) -> None:
+    """Identify a hysteresis model from measured data and write it as a model file.
+
+    Prints the parameters and the fit errors (rms and max, in % of the output's peak-to-peak
+    range), the regressor's condition number and the fit time, and which samples were fitted
+    and scored; with --validate (another recording) and --split (the end of this one) also
+    the errors on held-out data, recorded in the model file's fit block.
+
+    A recording that starts mid-history: --warmup SECONDS runs the model over the first
+    seconds without fitting or scoring them; --initial-state estimate fits the operators'
+    memory at the first sample too (by least squares; from the warm-up when there is one).
+
+    Several recordings (--data repeated; pi, mpim, rdpi): one model over all of them, each
+    run from its own initial state after its own warm-up, their rows stacked into one least
+    squares (the signals are never joined); errors per recording and over all.
+
+    Voltage and load (--model crpi, --load COLUMN): H1[u] + H2[F] by one regularized fit
+    (the load directions H1 reproduces left out, ridge towards the voltage-only fit by
+    generalized cross-validation; --regularize none: plain least squares) and the coupling
+    network lambda(u, F) on its residual (piezo eqs. 6-9); what the recording cannot
+    determine (confounded H1 and H2, rate terms, the coupling) is printed as warnings and
+    recorded in the fit block, and held-out errors are compared with the voltage-only PI's.
+    The paper's procedure: --data (voltage only) --load-data (load only) --coupled-data
+    (both). --model coupling: the network alone, --output being the coupling displacement.
+
+    Beside the model file, MODEL.png and MODEL.pdf show the measured and the model output
+    against the input and the error against time, for the identification data and each
+    --validate file side by side (--no-figures: none); `hystctl plot MODEL.yaml --data ...`
+    redraws them.
+    """
+    con = console()
+    if spec is not None:
+        given = [name for name, v in [("--data", data or None), ("--input", input_col),
+                                      ("--output", output_col), ("--model", model),
+                                      ("--validate", validate or None),
+                                      ("--load-data", load_data),
+                                      ("--coupled-data", coupled_data)] if v is not None]
+        if given:
+            raise InputError(
+                f"SPEC and {', '.join(given)}: give either a spec file or --data/--input/"
+                "--output/--model, not both"
+            )
+        _identify_spec(con, spec, out, force)
+        return
+
+    datas = list(data or [])
+    validates = list(validate or [])
+    data = datas[0] if datas else None
+    warmups = list(warmup or [])
+    if len(warmups) > 1 and len(warmups) != len(datas) + len(validates):
+        raise InputError(f"--warmup: given {len(warmups)} times; give it once (every file) or "
+                         f"once per file ({len(datas)} --data and {len(validates)} --validate, "
+                         "in that order)")
+    data_warm = warmups[:len(datas)] if len(warmups) > 1 else warmups * len(datas)
+    val_warm = warmups[len(datas):] if len(warmups) > 1 else warmups * len(validates)
+    warmup = data_warm[0] if data_warm else None
+    missing = [name for name, v in [("--data", data), ("--input", input_col),
+                                    ("--output", output_col), ("--model", model),
+                                    ("--out", out)] if v is None]
+    if missing:
+        raise InputError(
+            f"{', '.join(missing)}: required (hystctl identify --data FILE --input COL "
+            "--output COL --model KIND --out MODEL.yaml, or hystctl identify SPEC)"
+        )
+    assert data is not None and out is not None and model is not None  # for type checkers
+    assert input_col is not None and output_col is not None
+    named = {f"--data {p}" if len(datas) > 1 else "--data": p for p in datas}
+    named.update({f"--validate {p}" if len(validates) > 1 else "--validate": p
+                  for p in validates})
+    named.update({"--load-data": load_data, "--coupled-data": coupled_data})
+    check_out(out, inputs=named, force=force)
+    two = model.value in _load_kinds()
+    if (load_data is None) != (coupled_data is None):
+        raise InputError("--load-data and --coupled-data: the paper's procedure takes both (H1 "
+                         "from --data, H2 from --load-data, lambda from --coupled-data); give "
+                         "both or neither")
+    if load_data is not None and model.value != "crpi":
+        raise InputError(f"--load-data/--coupled-data: the paper's separate-experiment "
+                         f"procedure identifies --model crpi, not {model.value}")
+    if len(datas) > 1 and (two or load_data is not None):
+        raise InputError(f"--data: --model {model.value} is fitted from one recording (or, "
+                         "with --load-data and --coupled-data, from one recording of each "
+                         "kind); give --data once")
+    if two and load_col is None:
+        raise InputError(f"--load: --model {model.value} is a model of voltage and load; give "
+                         "--load COLUMN (the load in N)")
+    if not two and load_col is not None:
+        raise InputError(f"--load: --model {model.value} has one input (--input); a load "
+                         f"column is for --model {' or '.join(_load_kinds())}")
+    if not two and load_thresholds is not None:
+        raise InputError("--load-thresholds: only --model crpi has a load hysteresis")
+    if two:
+        _identify_two_inputs(
+            con, model.value, data, input_col, load_col, output_col, out,
+            thresholds=thresholds, load_thresholds=load_thresholds, operators=operators,
+            hidden=hidden, training=training.value, seed=seed, validates=validates,
+            split=split, method=method, constraint=constraint, direction=direction,
+            warmup=warmup, initial_state=initial_state, regularize=regularize.value,
+            load_data=load_data, coupled_data=coupled_data,
+            units=(input_unit, output_unit), read=read, no_figures=no_figures)
+        return
+    if operators is not None and thresholds is not None:
+        raise InputError("--operators and --thresholds: give one of them, not both")
+    thr = parse_thresholds(thresholds) if thresholds is not None else None
+    if dynamics is not None:  # a malformed order is refused before any work
+        from hystctl.identify.hammerstein import parse_dynamics
+
+        parse_dynamics(dynamics)
+    if split is not None and not 0.0 < split < 1.0:
+        raise InputError(f"--split: must be a fraction between 0 and 1 (training part), got "
+                         f"{split!r}")
+    if method is not Method.lsq and (warmup or initial_state is not InitialState.zero):
+        raise InputError(f"--warmup/--initial-state: --method {method.value} fits from the "
+                         "papers' zero state over every sample; use --method lsq")
+    cols = {"u": input_col, "y": output_col}
+    units = (input_unit, output_unit)
+    if len(datas) > 1:
+        _identify_many(con, model.value, datas, validates, cols, out, read=read,
+                       thresholds=thr, operators=operators, constraint=constraint.value,
+                       direction=direction.value, warmup=(data_warm, val_warm),
+                       initial_state=initial_state.value, units=units,
+                       refused=[name for name, bad in (
+                           ("--split", split is not None), ("--dynamics", dynamics is not None),
+                           ("--method", method is not Method.lsq)) if bad],
+                       no_figures=no_figures)
+        return
+    _identify_one(con, model.value, data, validates, cols, out, read=read, thresholds=thr,
+                  operators=operators, method=method.value, constraint=constraint.value,
+                  direction=direction.value, seed=seed, warmup=warmup, val_warm=val_warm,
+                  initial_state=initial_state.value, units=units, split=split,
+                  dynamics=dynamics, no_figures=no_figures)
+
+
+def _identify_spec(con, spec: Path, out: Path | None, force: bool) -> None:
+    """``identify SPEC``: the spec's identification runs (:mod:`hystctl.engine.track`)."""
+    try:
+        from hystctl.engine.track import identify_spec
+    except ModuleNotFoundError as exc:
+        if exc.name not in ("hystctl.engine.track",):
+            raise
+        raise HystctlError(
+            f"{spec}: identification from a spec needs hystctl.engine.track, which is not "
+            "part of this installation yet; use hystctl identify --data FILE --input COL "
+            "--output COL --model KIND --out MODEL.yaml",
+            exit_code=1,
+        ) from None
+    out_dir = out if out is not None else Path("runs") / spec.stem / "identify"
+    try:
+        with stoppable():
+            result = identify_spec(spec, out, force=force, on_note=print_note)
+    except KeyboardInterrupt as exc:
+        raise exit_interrupted(exc, f"{out_dir} holds no half result (the earlier one, if "
+                               "any, or none)") from None
+    for t in model_tables(result.model_):
+        con.print(t)
+    con.print(fit_table(result))
+    con.print(f"scored: {result.n_samples} samples after a warm-up of {result.warmup} "
+              f"samples run, not fitted; initial state {result.initial_state} (which "
+              "samples: fit.json, region.scored)")
+
+
+def _recording(df, path: Path, *, warmup: int = 0, initial_state="zero", dt=None):
+    """A file's table as read, as a :class:`hystctl.identify.recordings.Recording`."""
+    from hystctl.identify.recordings import Recording
+
+    return Recording(df["u"].to_numpy(), df["y"].to_numpy(), dt, warmup, initial_state,
+                     str(path), t=df["t"].to_numpy() if "t" in df else None,
+                     load=df["F"].to_numpy() if "F" in df else None)
+
+
+def _held_recordings(paths, cols, read: ReadOptions, kind, needs_dt, warmups, init):
+    """``[(Recording, frame)]`` of the held-out files (each with its own warm-up, s)."""
+    out = []
+    for path, warmup in zip(paths, warmups or [None] * len(paths), strict=True):
+        vdf = read.read(path, cols, min_samples=2)
+        vdt = sample_time(vdf, kind, needs_dt, path)
+        out.append((_recording(vdf, path, warmup=warmup_samples(vdf, warmup, path),
+                               initial_state=init, dt=vdt), vdf))
+    return out
+
+
+def _identify_one(con, kind, data, validates, cols, out, *, read: ReadOptions, thresholds,
+                  operators, method, constraint, direction, seed, warmup, val_warm,
+                  initial_state, units, split, dynamics, no_figures) -> None:
+    """``identify --data FILE``: one input, one recording (and held-out files)."""
+    from hystctl.files.modelfile import model_class
+    from hystctl.identify import SampleError
+    from hystctl.identify.fitrecording import fit_recording
+    from hystctl.models import Signal
+
+    needs_dt = model_class(kind).needs_dt
+    df = read.read(data, cols, min_samples=10)
+    dt = sample_time(df, kind, needs_dt, data)
+    names = df.attrs["names"]
+    n_warm = warmup_samples(df, warmup, data)
+    vrecs = _held_recordings(validates, cols, read, kind, needs_dt, val_warm, initial_state)
+    if dynamics is not None:  # the options the Hammerstein fit needs, named as given
+        if df.attrs.get("dt") is None:
+            raise InputError("--dynamics: the dynamics need the sample time; give --time "
+                             "COLUMN or --sample-rate HZ")
+        if method != "lsq":
+            raise InputError(f"--dynamics: the Hammerstein fit fixes the thresholds (--method "
+                             f"lsq), got --method {method}")
+        if initial_state not in ("zero", "input"):
+            raise InputError("--dynamics: the Hammerstein fit starts from the zero state or "
+                             "relaxed at the first input; use --initial-state zero or input")
+    source = {"file": str(data), "input": cols["u"], "output": cols["y"], **read.record()}
+    if "decimal" in df.attrs:  # how the text file was read (detected or given)
+        source["read_as"] = {"decimal": df.attrs["decimal"], "delimiter": df.attrs["delimiter"]}
+    if warmup:
+        source["warmup_s"] = float(warmup)
+    rec = _recording(df, data, warmup=n_warm, initial_state=initial_state, dt=dt)
+    labels = {"split": "--split", "dynamics": "--dynamics", "n_operators": "--operators:",
+              "thresholds": "--thresholds:"}
+    if warmup:
+        labels["warmup"] = f"--warmup: {warmup:g} s ="
+    try:
+        fitted = fit_recording(
+            kind, rec, validate=[r for r, _ in vrecs], split=split, dynamics=dynamics,
+            source=source, labels=labels, thresholds=thresholds, n_operators=operators,
+            method=method, constraint=constraint, seed=seed, direction=direction,
+            input=Signal(names["u"], units[0]), output=Signal(names["y"], units[1]))
+    except SampleError as exc:
+        raise sample_error(exc, df, data, {"u": "--input", "y": "--output"}) from None
+    result, cut = fitted.result, fitted.cut
+    rows = scored_rows(fitted.scored, [df, *(f for _, f in vrecs)])
+    save_and_show(con, result, out, fitted.block, rows)
+    init = {"zero": "zero (the papers')", "input": "relaxed at the first input",
+            "estimate": "estimated" + (" from the warm-up" if n_warm else
+                                       " from the first samples"), "given": "given"}
+    con.print(f"scored: {rows[0][3]}; warm-up {n_warm} samples"
+              + (f" ({warmup:g} s)" if warmup else "")
+              + f" run, not fitted; initial state {init[result.initial_state]}"
+              + (f"; held out from sample {cut}" if cut is not None else ""))
+    con.print(f"wrote {out}")
+    if not no_figures:
+        recs = [("identification", df, n_warm, dt, result.state_)]
+        recs += [(f"held out ({Path(r.name).name})", frame, r.warmup, r.dt, initial_state)
+                 for r, frame in vrecs]
+        fit_figures(con, out, recs)
+
+
+def _identify_many(con, kind, datas, validates, cols, out, *, read: ReadOptions, thresholds,
+                   operators, constraint, direction, warmup, initial_state, units, refused,
+                   no_figures=False):
+    """``identify --data A --data B ...``: one model over several recordings
+    (:func:`hystctl.identify.recordings.fit_recordings`)."""
+    from hystctl.files.modelfile import model_class
+    from hystctl.identify.fitrecording import fit_recording
+    from hystctl.identify.recordings import KINDS
+    from hystctl.models import Signal
+
+    if refused:
+        raise InputError(f"{', '.join(refused)}: a fit over several recordings (--data given "
+                         f"{len(datas)} times) is a least-squares fit from each recording's "
+                         "own state; hold data out with --validate FILE (repeatable)")
+    if kind not in KINDS:
+        raise InputError(f"--data: several recordings are fitted for --model "
+                         f"{', '.join(KINDS)}; --model {kind} is fitted from one recording")
+    needs_dt = model_class(kind).needs_dt
+    data_warm, val_warm = warmup
+    recs, frames = [], []
+    for path, w in zip(datas, data_warm or [None] * len(datas), strict=True):
+        df = read.read(path, cols, min_samples=10)
+        dt = sample_time(df, kind, needs_dt, path)
+        recs.append(_recording(df, path, warmup=warmup_samples(df, w, path),
+                               initial_state=initial_state, dt=dt))
+        frames.append(df)
+    vrecs = _held_recordings(validates, cols, read, kind, needs_dt, val_warm, initial_state)
+    names = frames[0].attrs["names"]
+    source = {"files": [str(p) for p in datas], "input": cols["u"], "output": cols["y"],
+              **read.record()}
+    if data_warm:
+        source["warmup_s"] = [float(w) for w in data_warm]
+    fitted = fit_recording(kind, recs, validate=[r for r, _ in vrecs], source=source,
+                           labels={"n_operators": "--operators:", "thresholds": "--thresholds:"},
+                           thresholds=thresholds, n_operators=operators, constraint=constraint,
+                           direction=direction, input=Signal(names["u"], units[0]),
+                           output=Signal(names["y"], units[1]))
+    result = fitted.result
+    rows = scored_rows(fitted.scored, [*frames, *(f for _, f in vrecs)])
+    save_and_show(con, result, out, fitted.block, rows)
+    con.print(f"one {kind} model over {len(recs)} recordings, each run from its own initial "
+              f"state ({initial_state}) after its own warm-up ("
+              + ", ".join(f"{r.warmup} samples" for r in recs)
+              + "); their scored samples stacked into one least-squares problem")
+    con.print(f"wrote {out}")
+    if not no_figures:
+        figs = [(f"identification ({Path(r.name).name})", df, r.warmup, r.dt, state)
+                for r, df, state in zip(recs, frames, result.states_, strict=True)]
+        figs += [(f"held out ({Path(r.name).name})", frame, r.warmup, r.dt, initial_state)
+                 for r, frame in vrecs]
+        fit_figures(con, out, figs)
+
+
+def _identify_two_inputs(con, kind, data, input_col, load_col, output_col, out, *, thresholds,
+                         load_thresholds, operators, hidden, training, seed, validates, split,
+                         method, constraint, direction, warmup, initial_state, units,
+                         read: ReadOptions, regularize="gcv", load_data=None,
+                         coupled_data=None, no_figures=False):
+    """``identify --model crpi|coupling --load COL`` (:mod:`hystctl.identify.crpi`)."""
+    fixed = [name for name, bad in (
+        ("--method", method is not Method.lsq), ("--constraint", constraint is not Constraint.none),
+        ("--direction", direction is not Direction.forward), ("--warmup", bool(warmup)),
+        ("--initial-state", initial_state is not InitialState.zero)) if bad]
+    if fixed:
+        raise InputError(f"{', '.join(fixed)}: --model {kind} is fitted by least squares from "
+                         "the zero state, forward (voltage and load -> displacement); leave "
+                         "them at their defaults")
+    if kind == "coupling" and (thresholds or load_thresholds or operators):
+        raise InputError("--thresholds/--load-thresholds/--operators: the coupling network "
+                         "has no operators; use --hidden")
+    if load_data is not None and split is not None:
+        raise InputError("--split: the paper's procedure (--load-data, --coupled-data) fits "
+                         "three whole recordings; hold data out with --validate FILE")
+    from hystctl.identify.fitrecording import fit_recording
+    from hystctl.models import Signal
+    from hystctl.signals.sampling import format_dts, same_dt
+
+    cols = {"u": input_col, "F": load_col, "y": output_col}
+    thr = parse_thresholds(thresholds) if thresholds else None
+    lthr = parse_thresholds(load_thresholds, "--load-thresholds") if load_thresholds else None
+    in_unit, out_unit = units
+    separate = None
+    if load_data is not None:
+        vdf0 = read.read(data, {"u": input_col, "y": output_col}, min_samples=10)
+        ldf = read.read(load_data, {"F": load_col, "y": output_col}, min_samples=10)
+        df = read.read(coupled_data, cols, min_samples=10)
+        dt = sample_time(df, kind, True, coupled_data)
+        for path, frame in ((data, vdf0), (load_data, ldf)):
+            other = sample_time(frame, kind, True, path)
+            if not same_dt(other, dt):
+                a, b = format_dts(other, dt)
+                raise InputError(f"--sample-rate/--time: {path} is sampled every {a} s, "
+                                 f"{coupled_data} every {b} s; the rate-dependent parts take "
+                                 "one sample time")
+        from hystctl.identify.recordings import Recording
+
+        separate = (_recording(vdf0, data, dt=dt),  # the load-only one: u at rest, not read
+                    Recording(None, ldf["y"].to_numpy(), dt, name=str(load_data),
+                              load=ldf["F"].to_numpy()))
+        source = {"file": str(coupled_data), "voltage_only": str(data),
+                  "load_only": str(load_data), "input": input_col, "load": load_col,
+                  "output": output_col, **read.record()}
+    else:
+        df = read.read(data, cols, min_samples=10)
+        dt = sample_time(df, kind, kind == "crpi", data)
+        source = {"file": str(data), "input": input_col, "load": load_col,
+                  "output": output_col, **read.record()}
+    names = df.attrs["names"]
+    vframes = []
+    for path in validates:
+        vdf = read.read(path, cols, min_samples=2)
+        sample_time(vdf, kind, kind == "crpi", path)
+        vframes.append((path, vdf))
+    fitted = fit_recording(
+        kind, _recording(df, coupled_data if load_data is not None else data, dt=dt),
+        validate=[_recording(vdf, path, dt=dt) for path, vdf in vframes], split=split,
+        separate=separate, source=source, labels={"split": "--split"},
+        thresholds=thr, load_thresholds=lthr, n_operators=operators or 7, n_hidden=hidden,
+        training=training, seed=seed, input=Signal(names["u"], in_unit or "V"),
+        load=Signal(names["F"], "N"), output=Signal(names["y"], out_unit),
+        regularize=regularize)
+    result = fitted.result
+    rows = scored_rows(fitted.scored, [df, *(f for _, f in vframes)])
+    save_and_show(con, result, out, fitted.block, rows)
+    from rich.markup import escape
+
+    for w in fitted.warnings:
+        con.print(escape(f"warning: {w}"), style="bold yellow")
+    if load_data is not None:
+        con.print(f"H1 from {data}, H2 from {load_data}, lambda from {coupled_data} (the "
+                  "paper's procedure); initial state zero (the papers')")
+    else:
+        con.print(f"scored: {rows[0][3]}; inputs {names['u']} and {names['F']} (load); initial "
+                  "state zero (the papers')")
+    con.print(f"wrote {out}")
+    if not no_figures:
+        recs = [("identification", df, 0, dt, "zero")]
+        recs += [(f"held out ({Path(path).name})", vdf, 0, dt, "zero") for path, vdf in vframes]
+        fit_figures(con, out, recs)

@@ -1,0 +1,460 @@
+"""Identify a model from recordings and score it on held-out data, in one call.
+
+:func:`fit_recording` is what ``hystctl identify --data`` does between reading the files and
+printing, and what :func:`hystctl.fit` calls: data in (:class:`~.recordings.Recording`
+objects: the samples, the time axis, the warm-up and the initial state), a
+:class:`RecordingFit` out (the :class:`~.result.FitResult`, every scored part and the model
+file's ``fit:`` block). Nothing is printed or read from a file here.
+
+Held-out data, two schemes that may be combined:
+
+``split=f``
+    The first fraction ``f`` of the record trains (by time when the time axis is known, else
+    by samples), the rest is held out. The held-out part is run from the state the model has
+    at the split (the training samples are its history) and scored from there.
+``validate=[...]``
+    Other recordings, each run from its own initial state after its own warm-up; their errors
+    per recording and, for several, over all of them together.
+
+The families that fit one input (:func:`~.fitting.fit`), several recordings of ``pi``,
+``mpim`` or ``rdpi`` (:func:`~.recordings.fit_recordings`), voltage and load (``crpi``,
+``coupling``: :mod:`~.crpi`, the held-out errors beside the voltage-only PI's: never worse than
+the simplest model, silently) and a Hammerstein model after the hysteresis (``dynamics=``,
+:mod:`~.hammerstein`) all go through this one function.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+
+from hystctl.errors import InputError
+from hystctl.identify.crpi import fit_coupling, fit_crpi, fit_crpi_separate, score_against_pi
+from hystctl.identify.fitting import fit
+from hystctl.identify.hammerstein import (
+    check_not_worse,
+    fit_hammerstein,
+    order_text,
+    parse_dynamics,
+    select_dynamics,
+)
+from hystctl.identify.prediction import predict
+from hystctl.identify.recordings import (
+    Recording,
+    check_operator_cap,
+    fit_recordings,
+    score_recordings,
+)
+from hystctl.identify.result import FitResult
+from hystctl.models.catalog import MODELS
+
+__all__ = ["fit_recording", "RecordingFit", "Scored", "split_index"]
+
+#: the keys of an errors dict, as :func:`hystctl.identify.result.errors` returns them
+ERRORS = ("rms_pct", "max_pct", "rms", "max_abs")
+
+
+@dataclass
+class Scored:
+    """One scored part of a fit: the identification data or a held-out part.
+
+    Attributes
+    ----------
+    label : str
+        ``"identification"``, ``"held out (split)"``, ``"held out (NAME)"``, ...
+    n : int
+        Samples scored.
+    errors : mapping
+        ``rms_pct``, ``max_pct`` (% of the output's peak-to-peak range over the scored
+        samples), ``rms``, ``max_abs`` (output units); a :class:`FitResult` for a fit's own
+        samples.
+    recording : int or None
+        The recording these samples are of, numbered over ``[*data, *validate]`` as given to
+        :func:`fit_recording` (None: several recordings together, or see ``where``).
+    first, last : int
+        The first and last scored sample of that recording.
+    where : str
+        Where the samples are when they are not one span of one recording (``"validation"``,
+        ``"tail"`` for the samples ``dynamics="auto"`` chose the order on).
+    """
+
+    label: str
+    n: int
+    errors: Any
+    recording: int | None = None
+    first: int = 0
+    last: int = -1
+    where: str = ""
+
+
+@dataclass
+class RecordingFit:
+    """What :func:`fit_recording` returns.
+
+    Attributes
+    ----------
+    result : FitResult
+        The model to write (``result.model_``), fitted on the training samples.
+    scored : list of Scored
+        The identification part(s) first, then the held-out ones (a Hammerstein fit: then the
+        static model's, labelled ``static: ...``, and the orders ``auto`` compared).
+    block : dict
+        The model file's ``fit:`` block: the result, ``data`` (the ``source`` given),
+        ``split``, ``validation``, ``warnings`` (and for dynamics ``static``,
+        ``dynamics_selection``).
+    warnings : list of str
+        What the user must be told (printed and in ``block``).
+    cut : int or None
+        The first held-out sample of a split.
+    """
+
+    result: FitResult
+    scored: list[Scored]
+    block: dict
+    warnings: list[str] = field(default_factory=list)
+    cut: int | None = None
+
+
+def split_index(n: int, fraction: float | None, *, t=None, warmup: int = 0, name: str = "",
+                label: str = "split") -> int | None:
+    """The first held-out sample of a split at ``fraction`` of the record.
+
+    By time when ``t`` (s, increasing) is given: the first sample at or after
+    ``t[0] + fraction * (t[-1] - t[0])``; else ``round(fraction * n)``.
+
+    Raises
+    ------
+    InputError
+        A fraction outside (0, 1), or one that leaves no training sample after the warm-up or
+        no held-out sample (``label`` names the option in the message, ``name`` the record).
+    """
+    if fraction is None:
+        return None
+    if not 0.0 < fraction < 1.0:
+        raise InputError(f"{label}: must be a fraction between 0 and 1 (training part), got "
+                         f"{fraction!r}")
+    if t is not None:
+        t = np.asarray(t, dtype=float)
+        k = int(np.searchsorted(t, t[0] + fraction * (t[-1] - t[0]), side="left"))
+    else:
+        k = int(round(fraction * n))
+    if k <= warmup or k >= n:
+        part = "training samples after the warm-up" if k <= warmup else "held-out samples"
+        raise InputError(f"{label}: {fraction:g} of {name} leaves no {part} (split at sample "
+                         f"{k} of {n}, warm-up {warmup})")
+    return k
+
+
+def _relabel(exc: InputError, labels: Mapping[str, str]) -> InputError:
+    """``exc`` with a leading ``"keyword:"`` replaced by the caller's ``labels[keyword]``."""
+    key, sep, rest = exc.message.partition(":")
+    if sep and key in labels:
+        return type(exc)(labels[key] + rest)
+    return exc
+
+
+def _errors(e) -> dict:
+    return {k: float(e[k] if isinstance(e, Mapping) else getattr(e, k)) for k in ERRORS}
+
+
+def _held_out(model, validate: Sequence[Recording], first: int, block: dict
+              ) -> list[Scored]:
+    """Score ``validate`` (numbered from ``first``) and put ``fit.validation`` in ``block``.
+
+    One recording keeps the block of one (``file``, ``initial_state``, ``first_scored``,
+    errors); several give the errors per recording under ``recordings`` and over all of
+    them together beside.
+    """
+    per, overall = score_recordings(model, validate)
+    init = validate[0].initial_state
+    scored = [Scored(f"held out ({e['name']})", e["n"], e, first + j, e["first_scored"],
+                     len(rec.u) - 1) for j, (e, rec) in enumerate(zip(per, validate,
+                                                                      strict=True))]
+    one = {k: v for k, v in per[0].items() if k != "name"}
+    if len(per) == 1:
+        block["validation"] = {"file": per[0]["name"], "initial_state": init, **one}
+        return scored
+    scored.append(Scored("held out (all files)", overall["n"], overall))
+    block["validation"] = {"initial_state": init, "recordings": [
+        {"file": e["name"], **{k: v for k, v in e.items() if k != "name"}} for e in per],
+        **overall}
+    return scored
+
+
+def fit_recording(kind: str, data: Recording | Sequence[Recording], *,
+                  validate: Sequence[Recording] = (), split: float | None = None,
+                  dynamics: str | None = None,
+                  separate: tuple[Recording, Recording] | None = None,
+                  source: dict | None = None, labels: Mapping[str, str] | None = None,
+                  **options) -> RecordingFit:
+    """Identify a ``kind`` model from ``data`` and score it on held-out data (module docstring).
+
+    Parameters
+    ----------
+    kind : str
+        A model kind of :data:`hystctl.models.catalog.MODELS` that is fitted from data.
+    data : Recording or sequence of Recording
+        The identification recording: ``u``, ``y`` (and ``load``, N, for ``crpi`` and
+        ``coupling``), ``dt`` (s), ``t`` (s, for a split by time), ``warmup`` (samples run but
+        neither fitted nor scored) and ``initial_state``. Several: one ``pi``, ``mpim`` or
+        ``rdpi`` model over all of them (:func:`~.recordings.fit_recordings`).
+    validate : sequence of Recording
+        Held-out recordings (the same signals).
+    split : float, optional
+        The training fraction of ``data`` (one recording), the rest held out.
+    dynamics : str, optional
+        Fit linear dynamics after the hysteresis too (``"arx:NA,NB"``, ``"fir:NB"`` or
+        ``"auto"``: :func:`~.hammerstein.parse_dynamics`); the Hammerstein model is then the
+        result unless ``"auto"`` finds that no order predicts better. One that fits its own
+        data worse than the static model is refused (``DataError``).
+    separate : (Recording, Recording), optional
+        ``crpi`` by the paper's procedure: the voltage-only recording (H1: ``u``, ``y``) and
+        the load-only one (H2: ``load``, ``y``; its ``u`` is at rest and not used, may be
+        None); ``data`` is then the recording of both (the coupling network).
+    source : dict, optional
+        Where the data came from (files, columns); recorded as ``block["data"]``.
+    labels : mapping, optional
+        How the caller's messages name a keyword: the text that replaces ``"keyword:"`` at
+        the start of a message (``{"split": "--split", "n_operators": "--operators:"}``; a
+        value for ``split`` or ``dynamics`` is the name alone). Default: the keywords.
+    **options
+        The fit's keywords: those of :func:`~.fitting.fit` (``thresholds``, ``n_operators``,
+        ``method``, ``constraint``, ``seed``, ``input``, ``output``, ``direction``, ...), of
+        :func:`~.recordings.fit_recordings`, or of :func:`~.crpi.fit_crpi` /
+        :func:`~.crpi.fit_coupling` (``load_thresholds``, ``n_hidden``, ``training``,
+        ``regularize``, ``load``).
+
+    Returns
+    -------
+    RecordingFit
+
+    Raises
+    ------
+    InputError
+        Bad options or data (as the fit functions), a split that leaves nothing to train or
+        hold out, more operators than the ``fit_operators`` limit.
+    DataError
+        What the fit refuses (a rank-deficient regressor, a sample that overflows:
+        :class:`~.streaming.SampleError`, a Hammerstein model worse than its static part).
+    """
+    labels = dict(labels or {})
+    several = not isinstance(data, Recording)
+    recs = list(data) if several else [data]
+    validate = list(validate)
+    try:
+        check_operator_cap(options.get("n_operators"), options.get("thresholds"))
+        if kind in MODELS.kinds("load"):
+            return _two_inputs(kind, recs[0], validate, split, separate, source, labels,
+                               options)
+        if several:
+            return _several(kind, recs, validate, source, options)
+        return _one(kind, recs[0], validate, split, dynamics, source, labels, options)
+    except InputError as exc:
+        raise _relabel(exc, labels) from None
+
+
+def _one(kind, rec: Recording, validate, split, dynamics, source, labels, options
+         ) -> RecordingFit:
+    """One input, one recording: :func:`~.fitting.fit`, then the held-out parts."""
+    u_all, y_all = np.asarray(rec.u, dtype=float), np.asarray(rec.y, dtype=float)
+    n_warm = int(rec.warmup)
+    cut = split_index(len(u_all), split, t=rec.t, warmup=n_warm, name=rec.name,
+                      label=labels.get("split", "split"))
+    u, y = (u_all, y_all) if cut is None else (u_all[:cut], y_all[:cut])
+    result = fit(kind, u, y, dt=rec.dt, warmup=n_warm, initial_state=rec.initial_state,
+                 **options)
+    block = result.to_dict()
+    if source is not None:
+        block["data"] = source
+    scored = [Scored("identification", result.n_samples, result, 0, n_warm, len(u) - 1)]
+    if cut is not None:
+        held = predict(result.model_, u_all, y_all, dt=rec.dt, warmup=cut,
+                       initial_state=result.state_)
+        h = {**{k: float(v) for k, v in held.errors.items()}, "n": int(len(u_all) - cut)}
+        block["split"] = {"fraction": float(split), "first": int(cut),
+                          **({"t_first": float(rec.t[cut])} if rec.t is not None else {}), **h}
+        scored.append(Scored("held out (split)", h["n"], h, 0, cut, len(u_all) - 1))
+    if validate:
+        scored.extend(_held_out(result.model_, validate, 1, block))
+    out = RecordingFit(result, scored, block, list(result.warnings), cut)
+    if dynamics is not None:
+        out = _with_dynamics(kind, rec, out, validate, dynamics, labels, options)
+    return out
+
+
+def _several(kind, recs, validate, source, options) -> RecordingFit:
+    """One input, several recordings (:func:`~.recordings.fit_recordings`)."""
+    result = fit_recordings(kind, recs, **options)
+    block = result.to_dict()
+    if source is not None:
+        block["data"] = source
+    scored = [Scored(f"identification ({e['name']})", e["n"], e, j, e["first_scored"],
+                     len(rec.u) - 1)
+              for j, (e, rec) in enumerate(zip(result.recordings, recs, strict=True))]
+    scored.append(Scored("identification (all files)", result.n_samples, result))
+    if validate:
+        scored.extend(_held_out(result.model_, validate, len(recs), block))
+    return RecordingFit(result, scored, block, list(result.warnings))
+
+
+def _with_dynamics(kind, rec, static_fit: RecordingFit, validate, text, labels, options
+                   ) -> RecordingFit:
+    """A Hammerstein model beside the static one (:mod:`~.hammerstein`).
+
+    The static model is fitted as without dynamics; then the same hysteresis kind,
+    thresholds, warm-up and initial state with linear dynamics after it. The scored parts are
+    the Hammerstein ones, then the static ones labelled ``static: ...``; with ``"auto"`` the
+    order is chosen first (:func:`~.hammerstein.select_dynamics`: on the validation recording
+    when there is exactly one, else on the last part of the identification data) and its
+    rows come last, labelled ``auto: ORDER``; when no dynamics predict better, the static
+    model is the result, with the selection in its block.
+    """
+    name = labels.get("dynamics", "dynamics")
+    static, rows, block, cut = (static_fit.result, static_fit.scored, static_fit.block,
+                                static_fit.cut)
+    method = options.get("method", "lsq")
+    initial_state = rec.initial_state
+    if rec.dt is None:
+        raise InputError(f"{name}: the dynamics need the sample time (dt, s)")
+    if method != "lsq":
+        raise InputError(f"{name}: the Hammerstein fit fixes the thresholds (method lsq), "
+                         f"got method {method}")
+    if not (isinstance(initial_state, str) and initial_state in ("zero", "input")):
+        raise InputError(f"{name}: the Hammerstein fit starts from the zero state or relaxed "
+                         "at the first input (initial state zero or input)")
+    u_all, y_all = np.asarray(rec.u, dtype=float), np.asarray(rec.y, dtype=float)
+    u, y = (u_all, y_all) if cut is None else (u_all[:cut], y_all[:cut])
+    dt, warmup = rec.dt, int(rec.warmup)
+    vrec = validate[0] if len(validate) == 1 else None
+    thr = options.get("thresholds")
+    thr = thr if thr is not None else static.model_.thresholds
+    signals = {k: options[k] for k in ("input", "output", "direction") if k in options}
+    selection = None
+    try:
+        order = parse_dynamics(text)
+        if order == ("auto",):
+            val = None if vrec is None else (np.asarray(vrec.u, dtype=float),
+                                             np.asarray(vrec.y, dtype=float), vrec.warmup)
+            selection = select_dynamics(kind, u, y, dt=dt, thresholds=thr, warmup=warmup,
+                                        initial_state=initial_state, validate=val)
+            order = selection.chosen
+        res = None if order is None else fit_hammerstein(
+            kind, u, y, order, dt=dt, thresholds=thr, warmup=warmup,
+            initial_state=initial_state, **signals)
+    except InputError as exc:
+        msg = exc.message
+        raise InputError(msg if msg.startswith(name) else f"{name}: {msg}") from None
+    sel_rows = []
+    if selection is not None:
+        where_sel = "validation" if vrec is not None else "tail"
+        sel_rows = [Scored(f"auto: {r['order']}" + (" (chosen)" if r["order"] ==
+                                                    order_text(selection.chosen) else ""),
+                           r["n"], {"rms_pct": r["heldout_rms_pct"],
+                                    "max_pct": r["heldout_max_pct"],
+                                    "rms": r["heldout_rms"], "max_abs": r["heldout_max_abs"]},
+                           where=where_sel) for r in selection.rows if r["status"] == "ok"]
+    if res is None:  # auto chose no dynamics: the static model is the answer
+        block = {**block, "dynamics_selection": selection.to_dict()}
+        return RecordingFit(static, rows + sel_rows, block, static_fit.warnings, cut)
+    check_not_worse(res, float(static.rms_pct), float(static.max_pct))
+    label = order_text(order)
+    first = rows[0]
+    out_rows = [Scored("identification", res.n_samples, res, first.recording, first.first,
+                       first.last)]
+    new = {**res.to_dict(), "dynamics": label, "data": block.get("data"),
+           "static": {"kind": kind, "rms_pct": float(static.rms_pct),
+                      "max_pct": float(static.max_pct)}}
+    if selection is not None:
+        new["dynamics_selection"] = selection.to_dict()
+    if cut is not None:
+        held = predict(res.model_, u_all, y_all, dt=dt, warmup=cut, initial_state=res.state_)
+        h = {**{k: float(v) for k, v in held.errors.items()}, "n": int(len(u_all) - cut)}
+        new["split"] = {**block["split"], **h}
+        new["static"]["split"] = block["split"]
+        out_rows.append(Scored("held out (split)", h["n"], h, 0, cut, len(u_all) - 1))
+    if vrec is not None:
+        vp = predict(res.model_, vrec.u, vrec.y, dt=vrec.dt, warmup=vrec.warmup,
+                     initial_state=initial_state)
+        h = {**{k: float(v) for k, v in vp.errors.items()}, "n": int(vp.n_scored)}
+        new["validation"] = {**block["validation"], **h}
+        if selection is not None:
+            new["validation"]["chose_the_order"] = True
+        new["static"]["validation"] = block["validation"]
+        chose = " (chose the order)" if selection is not None else ""
+        last = rows[-1]
+        out_rows.append(Scored(last.label + chose, h["n"], h, last.recording, last.first,
+                               last.last, last.where))
+    out_rows += [Scored(f"static: {r.label}", r.n, r.errors, r.recording, r.first, r.last,
+                        r.where) for r in rows]
+    return RecordingFit(res, out_rows + sel_rows, new, list(res.warnings), cut)
+
+
+def _two_inputs(kind, rec: Recording, validate, split, separate, source, labels, options
+                ) -> RecordingFit:
+    """Voltage and load (``crpi``, ``coupling``: :mod:`~.crpi`), from the zero state.
+
+    The held-out errors of a ``crpi`` model are compared with those of the voltage-only PI
+    fitted on the same samples; a held-out part where the PI is better is a warning.
+    """
+    if rec.load is None:
+        raise InputError(f"load: the {kind} model is a model of voltage and load; give the "
+                         "load (N)")
+    u_all, f_all, y_all = (np.asarray(a, dtype=float) for a in (rec.u, rec.load, rec.y))
+    dt = rec.dt
+    cut = None if separate is not None else split_index(
+        len(u_all), split, t=rec.t, warmup=0, name=rec.name, label=labels.get("split", "split"))
+    sl = slice(None, cut)
+    opts = dict(options)
+    regularize = opts.pop("regularize", "gcv")
+    if separate is not None:
+        vo, lo = separate
+        result = fit_crpi_separate((vo.u, vo.y), (lo.load, lo.y), (u_all, f_all, y_all),
+                                   dt=dt, **opts)
+    elif kind == "crpi":
+        result = fit_crpi(u_all[sl], f_all[sl], y_all[sl], dt=dt, regularize=regularize,
+                          **opts)
+    else:
+        keep = ("n_hidden", "training", "seed", "output")
+        result = fit_coupling(u_all[sl], f_all[sl], y_all[sl],
+                              **{k: v for k, v in opts.items() if k in keep})
+    # the simplest model beside it: the voltage-only PI on the same (coupled) samples
+    baseline = None
+    if kind == "crpi" and (cut is not None or validate):
+        pi_signals = {k: opts[k] for k in ("input", "output") if k in opts}
+        baseline = fit("pi", u_all[sl], y_all[sl], **pi_signals).model_
+
+    def score(r: Recording, first=0):  # the model's errors on a recording of u, F, y
+        return score_against_pi(result.model_, baseline, r.u, r.load, r.y, dt=dt, first=first)
+
+    block = result.to_dict()
+    if source is not None:
+        block["data"] = source
+    if separate is not None:
+        scored = [Scored(e["name"], e["n"], e) for e in result.recordings]
+    else:
+        scored = [Scored("identification", result.n_samples, result, 0, 0,
+                         (cut or len(u_all)) - 1)]
+    held = []
+    if cut is not None:
+        h = score(rec, cut)
+        block["split"] = {"fraction": float(split), "first": int(cut), **h}
+        scored.append(Scored("held out (split)", h["n"], h, 0, cut, len(u_all) - 1))
+        held.append(("the split", h))
+    vblocks = []
+    for j, v in enumerate(validate):
+        h = score(v)
+        vblocks.append({"file": v.name, **h})
+        scored.append(Scored(f"held out ({v.name})", h["n"], h, 1 + j, 0, len(v.u) - 1))
+        held.append((v.name, h))
+    if vblocks:
+        block["validation"] = vblocks[0] if len(vblocks) == 1 else {"recordings": vblocks}
+    warnings = list(result.warnings)
+    for where, h in held:  # never worse than the simplest model, silently
+        if "warning" in h:
+            warnings.append(f"held out ({where}): {h.pop('warning')}")
+    if warnings:
+        block["warnings"] = warnings
+    return RecordingFit(result, scored, block, warnings, cut)
