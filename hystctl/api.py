@@ -12,7 +12,7 @@
     res.plot()                         # e_rms and e_m against frequency per controller
 
 The same defaults and the same errors as the command line: these functions call the core the
-commands call (:func:`hystctl.identify.fit`, :func:`hystctl.inverse.invert`,
+commands call (:func:`hystctl.identify.fit_recording`, :func:`hystctl.inverse.invert`,
 :func:`hystctl.engine.track.run_spec`) and raise the :class:`~hystctl.errors.HystctlError` family
 (``InputError``, ``SpecError``, ...) with the same messages. Arrays go in as numpy arrays in
 the model's units; figures are :class:`~hystctl.report.figure.Drawn` objects (``.figure`` is
@@ -144,34 +144,30 @@ def fit(u, y, model: str = "pi", *, load=None, dt: float | None = None, **option
     dt : float, optional
         Sample time in s (rate-dependent models).
     **options
-        The keywords of :func:`hystctl.identify.fit` (``thresholds``, ``n_operators``,
-        ``method``, ``constraint``, ``direction``, ``warmup``, ``initial_state``, ...) or of
-        :func:`hystctl.identify.fit_crpi`.
+        The keywords of :func:`hystctl.identify.fit_recording`: those of
+        :func:`hystctl.identify.fit` (``thresholds``, ``n_operators``, ``method``,
+        ``constraint``, ``direction``, ``warmup`` in samples, ``initial_state``, ...) or of
+        :func:`hystctl.identify.fit_crpi`, and ``split``, ``validate``, ``dynamics``.
 
     Returns
     -------
     Model
     """
+    from hystctl.identify import Recording, fit_recording
     from hystctl.models.catalog import MODELS
+
     two = tuple(MODELS.kinds("load"))
     if model in two:
         if load is None:
             raise InputError(f"fit: model {model!r} is a model of voltage and load; give load=")
-        from hystctl.identify import fit_coupling, fit_crpi
-
-        if model == "crpi":
-            if dt is None:
-                raise InputError("fit: model 'crpi' is rate-dependent; give dt= (s)")
-            res = fit_crpi(u, load, y, dt=dt, **options)
-        else:
-            res = fit_coupling(u, load, y, **options)
-        return Model(res.model_, res, dt)
-    if load is not None:
+        if model == "crpi" and dt is None:
+            raise InputError("fit: model 'crpi' is rate-dependent; give dt= (s)")
+    elif load is not None:
         raise InputError(f"fit: model {model!r} has one input; load= is for "
                          f"{' or '.join(two)}")
-    from hystctl.identify import fit as fit_core
-
-    res = fit_core(model, u, y, dt=dt, **options)
+    rec = Recording(u, y, dt, options.pop("warmup", 0), options.pop("initial_state", "zero"),
+                    load=load)
+    res = fit_recording(model, rec, **options).result
     return Model(res.model_, res, dt)
 
 

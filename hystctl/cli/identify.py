@@ -527,14 +527,17 @@ def _identify_two_inputs(con, kind, data, input_col, load_col, output_col, out, 
         vdf = read.read(path, cols, min_samples=2)
         sample_time(vdf, kind, kind == "crpi", path)
         vframes.append((path, vdf))
+    options = dict(n_hidden=hidden, training=training, seed=seed,
+                   output=Signal(names["y"], out_unit))
+    if kind == "crpi":
+        options.update(thresholds=thr, load_thresholds=lthr, n_operators=operators or 7,
+                       input=Signal(names["u"], in_unit or "V"), load=Signal(names["F"], "N"))
+        if separate is None:
+            options["regularize"] = regularize
     fitted = fit_recording(
         kind, _recording(df, coupled_data if load_data is not None else data, dt=dt),
         validate=[_recording(vdf, path, dt=dt) for path, vdf in vframes], split=split,
-        separate=separate, source=source, labels={"split": "--split"},
-        thresholds=thr, load_thresholds=lthr, n_operators=operators or 7, n_hidden=hidden,
-        training=training, seed=seed, input=Signal(names["u"], in_unit or "V"),
-        load=Signal(names["F"], "N"), output=Signal(names["y"], out_unit),
-        regularize=regularize)
+        separate=separate, source=source, labels={"split": "--split"}, **options)
     result = fitted.result
     rows = scored_rows(fitted.scored, [df, *(f for _, f in vframes)])
     save_and_show(con, result, out, fitted.block, rows)

@@ -15,6 +15,8 @@
 :func:`fit_coupling`        the coupling network (eq. 8) alone
 :data:`MAX_OPERATORS`       the most operators a fit accepts (1000)
 :func:`compare`             several families fitted on the same data, ranked by held-out error
+:func:`fit_recording`       a model from recordings and its held-out errors (split, other
+                            recordings, dynamics): what ``identify --data`` and ``hystctl.fit`` call
 :func:`fit_recordings`      one pi/mpim/rdpi model over several recordings, each from its own
                             initial state and warm-up
 :class:`Recording`          one recording of such a fit
@@ -29,7 +31,8 @@ by block in O(p^2) memory), :mod:`~.constraints` (non-negative and invertible fi
 procedure, for comparison), :mod:`~.initial` (initial operator states), :mod:`~.crpi`
 (two inputs: voltage and load), :mod:`~.confounding` (principal angles of regressor blocks),
 :mod:`~.ridge` (ridge towards a prior by generalized cross-validation), :mod:`~.recordings`
-(several recordings, one model), :mod:`~.network` (training the coupling network),
+(several recordings, one model), :mod:`~.fitrecording` (a model and its held-out errors
+from recordings), :mod:`~.network` (training the coupling network),
 :mod:`~.prediction`, :mod:`~.thresholds`, :mod:`~.result`, :mod:`~.window` (which samples an
 identification stage fits after its warm-up); the families beyond PI: :mod:`~.families` (the
 lookup), :mod:`~.gpi`, :mod:`~.preisach`, :mod:`~.bouc_wen`; :mod:`~.compare` (held-out
@@ -38,6 +41,7 @@ ranking).
 
 from hystctl.identify.compare import compare
 from hystctl.identify.crpi import crpi_diagnostics, fit_coupling, fit_crpi, fit_crpi_separate
+from hystctl.identify.fitrecording import RecordingFit, fit_recording
 from hystctl.identify.fitting import MAX_OPERATORS, fit
 from hystctl.identify.initial import initial_state
 from hystctl.identify.prediction import Prediction, evaluate, predict
@@ -49,4 +53,4 @@ from hystctl.identify.thresholds import uniform_thresholds
 __all__ = ["fit", "FitResult", "predict", "Prediction", "evaluate", "initial_state",
            "uniform_thresholds", "MAX_OPERATORS", "SampleError", "compare", "fit_crpi",
            "fit_coupling", "fit_crpi_separate", "crpi_diagnostics", "fit_recordings",
-           "Recording"]
+           "Recording", "fit_recording", "RecordingFit"]

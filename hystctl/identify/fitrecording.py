@@ -407,23 +407,21 @@ def _two_inputs(kind, rec: Recording, validate, split, separate, source, labels,
     cut = None if separate is not None else split_index(
         len(u_all), split, t=rec.t, warmup=0, name=rec.name, label=labels.get("split", "split"))
     sl = slice(None, cut)
-    opts = dict(options)
-    regularize = opts.pop("regularize", "gcv")
     if separate is not None:
+        if kind != "crpi":
+            raise InputError(f"separate: the paper's procedure identifies a crpi model, not "
+                             f"{kind}")
         vo, lo = separate
         result = fit_crpi_separate((vo.u, vo.y), (lo.load, lo.y), (u_all, f_all, y_all),
-                                   dt=dt, **opts)
+                                   dt=dt, **options)
     elif kind == "crpi":
-        result = fit_crpi(u_all[sl], f_all[sl], y_all[sl], dt=dt, regularize=regularize,
-                          **opts)
+        result = fit_crpi(u_all[sl], f_all[sl], y_all[sl], dt=dt, **options)
     else:
-        keep = ("n_hidden", "training", "seed", "output")
-        result = fit_coupling(u_all[sl], f_all[sl], y_all[sl],
-                              **{k: v for k, v in opts.items() if k in keep})
+        result = fit_coupling(u_all[sl], f_all[sl], y_all[sl], **options)
     # the simplest model beside it: the voltage-only PI on the same (coupled) samples
     baseline = None
     if kind == "crpi" and (cut is not None or validate):
-        pi_signals = {k: opts[k] for k in ("input", "output") if k in opts}
+        pi_signals = {k: options[k] for k in ("input", "output") if k in options}
         baseline = fit("pi", u_all[sl], y_all[sl], **pi_signals).model_
 
     def score(r: Recording, first=0):  # the model's errors on a recording of u, F, y

@@ -1,0 +1,124 @@
+"""fit_recording: the held-out errors against the model run by hand, one function for every caller.
+
+References: the planted PI model and its plays transcribed in plain Python
+(``support.reference.plain_pi``), the errors recomputed with numpy from their definition (% of
+the measured output's peak-to-peak range), the split sample found by a loop over the times.
+"""
+
+import numpy as np
+import pytest
+import yaml
+from support.reference import plain_pi, reversal_input
+from typer.testing import CliRunner
+
+import hystctl
+from hystctl.cli import app
+from hystctl.errors import InputError
+from hystctl.identify import Recording, fit_recording
+from hystctl.identify.fitrecording import split_index
+
+R = [0.0, 0.25, 0.5, 0.9]
+W = [0.8, 0.4, -0.15, 0.3]
+DT = 0.01
+
+
+def _recording(seed, n_reversals=40, noise=0.01, warmup=0, name=""):
+    u = reversal_input(seed, -1.0, 1.0, n_reversals=n_reversals)
+    y = plain_pi(u, R, W) + noise * np.random.default_rng(seed + 100).standard_normal(u.size)
+    t = DT * np.arange(u.size)
+    return Recording(u, y, DT, warmup, "zero", name, t=t)
+
+
+def _errors(y, y_hat):
+    e = np.abs(y - y_hat)
+    span = y.max() - y.min()
+    return {"rms_pct": 100 * np.sqrt(np.mean(e**2)) / span, "max_pct": 100 * e.max() / span}
+
+
+def test_split_is_held_out_from_the_state_the_training_samples_leave():
+    rec = _recording(1)
+    fitted = fit_recording("pi", rec, split=0.6, thresholds=R)
+    cut = fitted.cut
+    # the first sample at or after 60 % of the record's duration
+    t = rec.t
+    assert cut == next(k for k in range(t.size) if t[k] >= t[0] + 0.6 * (t[-1] - t[0]))
+    w = fitted.result.model_.weights
+    assert np.allclose(w, W, atol=0.01)  # planted weights, under 1 % noise
+    # the fitted model run by hand over the whole record from zero: the training samples are
+    # the held-out part's history
+    m = fitted.result.model_
+    y_hat = plain_pi(rec.u, R, w, bias=m.bias, input_bias=m.input_bias)
+    ref = _errors(rec.y[cut:], y_hat[cut:])
+    split = fitted.block["split"]
+    assert split["first"] == cut and split["n"] == rec.u.size - cut
+    assert split["t_first"] == pytest.approx(t[cut], rel=1e-15)
+    for k in ref:
+        assert split[k] == pytest.approx(ref[k], rel=1e-9)
+    assert [s.label for s in fitted.scored] == ["identification", "held out (split)"]
+    assert (fitted.scored[0].first, fitted.scored[0].last) == (0, cut - 1)
+
+
+def test_validation_recordings_run_from_their_own_state_after_their_warm_up():
+    rec = _recording(2)
+    held = [_recording(3, warmup=50, name="a.csv"), _recording(4, n_reversals=20, name="b.csv")]
+    fitted = fit_recording("pi", rec, validate=held, thresholds=R, source={"file": "x.csv"})
+    m = fitted.result.model_
+    val = fitted.block["validation"]
+    assert fitted.block["data"] == {"file": "x.csv"}
+    ys, yhs = [], []
+    for h, entry in zip(held, val["recordings"], strict=True):
+        y_hat = plain_pi(h.u, R, m.weights, bias=m.bias, input_bias=m.input_bias)[h.warmup:]
+        ref = _errors(h.y[h.warmup:], y_hat)
+        assert entry["file"] == h.name and entry["first_scored"] == h.warmup
+        for k in ref:
+            assert entry[k] == pytest.approx(ref[k], rel=1e-9)
+        ys.append(h.y[h.warmup:])
+        yhs.append(y_hat)
+    overall = _errors(np.concatenate(ys), np.concatenate(yhs))  # % of the joint range
+    for k in overall:
+        assert val[k] == pytest.approx(overall[k], rel=1e-9)
+    assert [s.label for s in fitted.scored][1:] == ["held out (a.csv)", "held out (b.csv)",
+                                                    "held out (all files)"]
+
+
+def test_python_api_and_command_line_fit_the_same_model(tmp_path, monkeypatch):
+    monkeypatch.chdir(tmp_path)
+    rec = _recording(5)
+    np.savetxt("rec.csv", np.column_stack([rec.t, rec.u, rec.y]), delimiter=",",
+               header="t,u,y", comments="", fmt="%.17g")
+    res = CliRunner().invoke(app, ["identify", "--data", "rec.csv", "--input", "u", "--output",
+                                   "y", "--time", "t", "--model", "pi", "--thresholds",
+                                   ",".join(map(str, R)), "--split", "0.7", "--out", "m.yaml",
+                                   "--no-figures"])
+    assert res.exit_code == 0, res.output
+    doc = yaml.safe_load(open("m.yaml"))
+    m = hystctl.fit(rec.u, rec.y, model="pi", thresholds=R, dt=DT)
+    cut = doc["fit"]["split"]["first"]
+    m_train = hystctl.fit(rec.u[:cut], rec.y[:cut], model="pi", thresholds=R, dt=DT)
+    assert np.array_equal(doc["weights"], m_train.model.weights)  # the same function
+    assert not np.array_equal(doc["weights"], m.model.weights)  # held-out samples not fitted
+    ref = _errors(rec.y[cut:], plain_pi(rec.u, R, doc["weights"], bias=doc["bias"],
+                                          input_bias=doc.get("input_bias", 0.0))[cut:])
+    assert doc["fit"]["split"]["rms_pct"] == pytest.approx(ref["rms_pct"], rel=1e-9)
+
+
+def test_operator_limit_holds_for_every_family_and_names_the_callers_option():
+    rec = _recording(6, n_reversals=5)
+    for kind in ("pi", "gpi", "preisach"):
+        with pytest.raises(InputError, match=r"^n_operators: 100000 operators is above the "
+                                             r"fit's limit of 1000"):
+            fit_recording(kind, rec, n_operators=100000)
+    with pytest.raises(InputError, match=r"^--operators: 100000 operators is above"):
+        fit_recording("gpi", rec, n_operators=100000, labels={"n_operators": "--operators:"})
+    with pytest.raises(InputError, match=r"^thresholds: 1001 operators is above"):
+        fit_recording("pi", [rec, rec], thresholds=np.linspace(0, 1, 1001))
+
+
+def test_split_index_by_time_and_by_samples():
+    t = np.array([0.0, 0.1, 0.15, 0.2, 0.7, 1.0])  # uneven: the split is by time
+    assert split_index(t.size, 0.5, t=t) == 4  # first t >= 0.5
+    assert split_index(10, 0.34) == 3  # no time axis: round(0.34 * 10)
+    with pytest.raises(InputError, match=r"^--split: 0.05 of rec.csv leaves no training"):
+        split_index(t.size, 0.05, t=t, warmup=1, name="rec.csv", label="--split")
+    with pytest.raises(InputError, match=r"^split: must be a fraction between 0 and 1"):
+        split_index(t.size, 1.0, t=t)
