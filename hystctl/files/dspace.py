@@ -29,7 +29,7 @@ signal's raster), else from ``SamplingPeriod``. A choice that matches nothing li
 signal by position, block path and unit.
 
 This module only looks at what :func:`scipy.io.loadmat` returned (``simplify_cells=True``);
-:mod:`hystctl.files.datafile` calls it and does the numeric checks.
+:mod:`hystctl.files.binary` calls it and does the numeric checks.
 """
 
 from __future__ import annotations
