@@ -1,4 +1,4 @@
-"""A user's own plant and controller for ``kind: python`` (docs/parts.md): a first-order stage, a PI.
+"""A user's own plant and controller (`kind: python`, docs/parts.md): a first-order stage, a PI.
 
 ``spec.yaml`` beside this file names them as ``my_rig:Stage`` and ``my_rig:PI``; hystctl
 imports this module from the spec's folder. Both classes are plain Python: they run in
