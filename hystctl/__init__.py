@@ -31,7 +31,7 @@ graph). Import the one you need.
 ``hystctl.plants``         simulated twins, replayed recordings and real rigs as plants: PLANTS
 ``hystctl.controllers``    feedforward, PI, combined, CRPI, ILC, Hammerstein: CONTROLLERS
 ``hystctl.learning``       iterative learning control: the law, its design, its convergence
-``hystctl.loop``           the closed loop: compiled per plant-controller pair, and its plain twin
+``hystctl.loop``           the closed loop: compiled per plant-controller pair; its plain reference
 ``hystctl.files``          measured data files (text, MATLAB, HDF5, npz), recordings, model files
 ``hystctl.rundir``         run folders: summary.csv, data.csv, meta.json, guards, locks
 ``hystctl.spec``           experiment specs: schema, expansion, checks, sizing, variations
