@@ -193,7 +193,7 @@ def test_decimal_separator_errors_name_line_and_option(tmp_path):
 
 
 def test_headerless_semicolon_file_forced_to_commas_gets_a_hint(tmp_path):
-    # issue 13: "duplicate column name(s) ['0', '0;0']" with no hint
+    # a semicolon file forced to commas once gave "duplicate column name(s)" without a hint
     p = _write(tmp_path / "a.csv", "0,0;0,0\n0,1;1,5\n")
     with pytest.raises(DataError, match=r"a.csv:1: duplicate column name\(s\) \['0'\].*"
                                         r"--delimiter ';' --decimal ','"):
@@ -203,7 +203,7 @@ def test_headerless_semicolon_file_forced_to_commas_gets_a_hint(tmp_path):
 
 
 def test_quoted_fields_with_newlines_and_comments(tmp_path):
-    # issue 13: a quoted field holding a newline was a traceback
+    # a quoted field holding a line break once gave a traceback
     text = ('# exported by a logger\nt,"u\n[V]",note\n0,1,"first\nsecond"\n# mid comment\n'
             '0.1,2,"x, y"\n\n0.2,3,plain\n')
     p = _write(tmp_path / "a.csv", text)

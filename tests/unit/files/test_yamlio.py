@@ -1,4 +1,4 @@
-"""Bounded YAML (issue 13): alias bombs, recursive aliases, duplicate keys, size and depth.
+"""Bounded YAML: alias bombs, recursive aliases, duplicate keys, size and depth.
 
 Every hostile file must be refused quickly, with ``file:line`` and exit code 2, and every
 valid file must load to exactly what PyYAML's stock SafeLoader gives (the independent

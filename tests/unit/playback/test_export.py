@@ -1,4 +1,4 @@
-"""Issue 10, item 5: rigs that play waveforms. ``track --export`` writes a feedforward run's
+"""Rigs that play waveforms. ``track --export`` writes a feedforward run's
 command (CSV, two columns, a Keysight 33500B .arb); ``hystctl import`` aligns a measured
 response with it by cross-correlation and scores it as a run.
 
