@@ -28,12 +28,12 @@ graph). Import the one you need.
 ``hystctl.models``         hysteresis models (PI, MPIM, RDPI, Preisach, Bouc-Wen, ...): MODELS
 ``hystctl.identify``       fitting them: least squares, variable projection, multi-start, dynamics
 ``hystctl.inverse``        inverting them: analytical PI inverse, rate-dependent, numerical
+``hystctl.files``          measured data files (text, MATLAB, HDF5, npz), recordings, model files
+``hystctl.rundir``         run folders: summary.csv, data.csv, meta.json, guards, locks
 ``hystctl.plants``         simulated twins, replayed recordings and real rigs as plants: PLANTS
 ``hystctl.controllers``    feedforward, PI, combined, CRPI, ILC, Hammerstein: CONTROLLERS
 ``hystctl.learning``       iterative learning control: the law, its design, its convergence
 ``hystctl.loop``           the closed loop: compiled per plant-controller pair; its plain reference
-``hystctl.files``          measured data files (text, MATLAB, HDF5, npz), recordings, model files
-``hystctl.rundir``         run folders: summary.csv, data.csv, meta.json, guards, locks
 ``hystctl.spec``           experiment specs: schema, expansion, checks, sizing, variations
 ``hystctl.stages``         model stages run before a spec's runs (identification): STAGES
 ``hystctl.engine``         running a spec: one run, a track, a Monte-Carlo study, the workers
