@@ -15,7 +15,7 @@ Both on one thread: ``_pin`` sizes the numeric thread pools, and pandas' own par
 reader (pandas >= 3.1, threads over byte ranges of a large file) is set to one thread with
 ``mode.max_threads`` (``hystctl`` itself leaves pandas' default, which may use more cores).
 
-Targets (issue 10): the load step <= 0.5 s and <= 300 MB peak (the whole process).
+Targets: the load step <= 0.5 s and <= 300 MB peak (the whole process).
 """
 
 from __future__ import annotations

@@ -1,4 +1,4 @@
-"""Hammerstein vs static models on the DEA twin (issue 12): held-out errors and feedforward.
+"""Hammerstein vs static models on the DEA twin: held-out errors and feedforward.
 
 Reproduce with ``.venv/bin/python scripts/hammerstein_dea.py [--out DIR]`` (about a minute).
 

@@ -1,5 +1,5 @@
 """Inverse of a Hammerstein model for feedforward: the dynamics inverted with preview, then
-the hysteresis (issue 12).
+the hysteresis.
 
 For a desired output ``r`` the Hammerstein model ``y = B/A [H[u]]``
 (:mod:`hystctl.models.hammerstein`) is inverted in two steps:

@@ -353,7 +353,7 @@ class DEATwin(Plant):
         return self.matrices(1e-3)[2].tolist()  # C does not depend on dt
 
     def linearization(self, dt: float, output_range=None) -> dict[str, Any]:
-        """Small-signal model ``u`` [kV] -> ``y`` [mm] for learning control (issue 12).
+        """Small-signal model ``u`` [kV] -> ``y`` [mm] for learning control.
 
         ``y = slope (y_range / u_span) G(z) u``: ``G`` the creep + mode stage (exact ZOH,
         unit DC gain, :meth:`matrices`), ``slope = dh/dV_n`` the hysteresis' incremental gain,

@@ -226,7 +226,7 @@ def bad_dir(tmp_path, monkeypatch):
                             for k in range(40)))
     (tmp_path / "semi.csv").write_text("0,0;0,0\n0,1;1,5\n" * 20)  # headerless
     huge = "\n".join(f"{0.01 * k},{1e308 if k == 5 else math.sin(k / 5)},{math.cos(k / 5)}"
-                     for k in range(40))  # issue 13: a LinAlgError traceback before
+                     for k in range(40))  # once a LinAlgError traceback
     (tmp_path / "huge.csv").write_text("t,u,y\n" + huge + "\n")
     import scipy.io
 
@@ -294,7 +294,7 @@ BAD = [
     ("bad --input-range", ["invert", "ok.yaml", "--input-range", "3,1"], ["--input-range"]),
     ("out folder missing", [*IDENT, "--data", "ok.csv", "--out-override", "no/such/m.yaml"],
      ["--out", "no"]),
-    # issue 10: measured data, bad input
+    # measured data, bad input
     ("decimal commas read as points", [*IDENT, "--data", "comma.csv", "--decimal", "."],
      ["comma.csv:2", "column 'u'", "'0,0000' is not a number", "(--decimal .)",
       "give --decimal ,"]),
@@ -314,7 +314,7 @@ BAD = [
      ["--initial-state estimate", "--output"]),
     ("bad --time-unit", [*IDENT, "--data", "ok.csv", "--time", "t", "--time-unit", "hours"],
      ["--time-unit"]),
-    # issue 13
+    # columns and numbers that once gave tracebacks or silent nonsense
     ("input and output the same column", ["identify", "--data", "ok.csv", "--input", "u",
                                           "--output", "u", "--model", "pi"],
      ["--input and --output", "column 'u'", "ok.csv"]),

@@ -24,7 +24,7 @@ def run(*args):
 
 def _identify(tmp_path, data, *opts):
     out = tmp_path / "m.yaml"
-    # --force: each call replaces the model file of the one before (issue 13: never silently)
+    # --force: each call replaces the model file of the one before (never silently)
     res = run("identify", "--data", data, "--model", "pi", "--thresholds", THR, "--out", out,
               "--force", *opts)
     assert res.exit_code == 0, res.output

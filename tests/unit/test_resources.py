@@ -1,4 +1,4 @@
-"""Resource limits (issue 13): jobs sized from their numbers, refused before allocation.
+"""Resource limits: jobs sized from their numbers, refused before allocation.
 
 The sizes are checked against arithmetic done here by hand; the refusals must come in
 microseconds (nothing is allocated or expanded) and name the numbers and the way out.

@@ -1,4 +1,4 @@
-"""Atomic writes and OS errors as messages (issue 13), against the real OS.
+"""Atomic writes and OS errors as messages, against the real OS.
 
 Faults the test machine cannot produce on demand (disk full; read-only or permission
 errors when the tests run as root, who bypasses permissions) are injected by patching the

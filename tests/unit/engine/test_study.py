@@ -1,4 +1,4 @@
-"""Monte-Carlo studies (issue 12, item 3): distributions, draws, the study, its backends.
+"""Monte-Carlo studies: distributions, draws, the study, its backends.
 
 The acceptance test runs a 200-variation study serially, on joblib and on a two-worker Dask
 LocalCluster and checks that every file a study writes for its results is byte-identical. The

@@ -1,5 +1,5 @@
 """Identification on measured-length records: the block solver against the in-memory one,
-bounded memory, warm-up and initial memory, and the bad inputs of issue 13."""
+bounded memory, warm-up and initial memory, and bad inputs that once gave tracebacks."""
 
 from __future__ import annotations
 
@@ -141,7 +141,7 @@ def test_predict_warmup_and_estimated_state():
     u, z = u_all[n_before:], z_all[n_before:]
     cold = predict(model, u, z)
     w = _forgotten(u, T2_R) + 1
-    # the empty memory puts the errors at the start (issue 10), none after the wipe-out
+    # the empty memory puts the errors at the start, none after the wipe-out
     assert cold.errors["max_pct"] > 1.0 and np.argmax(np.abs(cold.y_hat - z)) < w
     np.testing.assert_allclose(cold.y_hat[w:], z[w:], rtol=0, atol=1e-9)
     warm = predict(model, u, z, warmup=w)
@@ -181,7 +181,7 @@ def test_mpim_and_rdpi_estimates():
 def test_overflow_and_limits_are_messages():
     u = np.sin(np.linspace(0, 20, 500))
     y = 2 * u
-    y[123] = 1e308  # issue 13: LinAlgError traceback before
+    y[123] = 1e308  # once a LinAlgError traceback
     with pytest.raises(SampleError, match=r"output 'z': sample 123 is 1e\+308: too large"):
         from hystctl.models import Signal
 

@@ -1,5 +1,5 @@
 """Periodic steady state, the stable region of a repeated excitation, the pre-roll, the
-second mode of the twin, and DIHC + PI worked by hand (issue 8)."""
+second mode of the twin, and DIHC + PI worked by hand."""
 
 from __future__ import annotations
 

@@ -1,4 +1,4 @@
-"""Hammerstein models (issue 12): planted dynamics recovered, held-out errors against the static
+"""Hammerstein models: planted dynamics recovered, held-out errors against the static
 model on the DEA twin, the inverse composed with the forward model, files, CLI, bad orders."""
 
 from __future__ import annotations

@@ -1,4 +1,4 @@
-"""Output guards (issue 13): no output replaces an input or a user's file unless forced,
+"""Output guards: no output replaces an input or a user's file unless forced,
 checked before any work, against the real file system (links, hard links, FIFOs, devices).
 """
 

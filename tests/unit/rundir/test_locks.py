@@ -1,4 +1,4 @@
-"""One writer per run folder (issue 13): real processes contending for the lock.
+"""One writer per run folder: real processes contending for the lock.
 
 Each helper process is a plain ``python -c`` (no hystctl start-up cost beyond the import of
 :mod:`hystctl.rundir.locks`), and every wait has a timeout.

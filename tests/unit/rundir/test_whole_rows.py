@@ -1,4 +1,4 @@
-"""Whole rows (issue 13): data.csv is cut only at a row boundary, by SIGKILL or a full disk,
+"""Whole rows: data.csv is cut only at a row boundary, by SIGKILL or a full disk,
 and meta.json's sample count is the rows on disk.
 
 The rows are checked against values computed independently here (row i of column k is
