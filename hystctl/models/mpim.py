@@ -46,7 +46,8 @@ class MPIM(HysteresisModel):
 
     @property
     def n_parameters(self) -> int:
-        """Identified parameters: the cubic's three and the weights (a zero threshold's weight merged into ``g2``)."""
+        """Identified parameters: the cubic's three and the weights (a zero threshold's
+        weight merged into ``g2``)."""
         return 3 + self.n_operators - int(self.thresholds[0] == 0.0)
 
     def _check(self) -> None:
