@@ -188,7 +188,7 @@ def spec_page() -> str:
     from hystctl.models.catalog import MODELS
     from hystctl.plants import PLANTS
     from hystctl.signals import SIGNALS
-    from hystctl.spec import load as S
+    from hystctl.spec import schema as S
     from hystctl.stages import STAGES
 
     out = [HEADER, "# Spec reference\n\n",
@@ -227,20 +227,17 @@ def spec_page() -> str:
                "identification stage.\n\n")
     out += ["### `file`\n\n", _table(_pydantic_rows(S.ModelFileRef))]
     for kind in STAGES:
-        stage = STAGES.cls(kind) if hasattr(STAGES, "cls") else None
-        spec_cls = getattr(stage, "spec", None) or getattr(stage, "Spec", None)
-        if kind == "identify":
-            spec_cls = S.IdentifyStageSpec
-        elif kind == "identify_crpi":
-            from hystctl.stages.crpi import CRPIStageSpec, NetworkSpec
-
-            spec_cls = CRPIStageSpec
+        spec_cls = STAGES.cls(kind).spec
         out.append(f"### `{kind}` (identification stage)\n\n{STAGES[kind].summary}\n\n")
         if spec_cls is not None:
             out.append(_table(_pydantic_rows(spec_cls)))
         if kind == "identify":
-            out += ["#### `model.fit:`\n\n", _table(_pydantic_rows(S.FitSpec))]
+            from hystctl.stages.identify import FitSpec
+
+            out += ["#### `model.fit:`\n\n", _table(_pydantic_rows(FitSpec))]
         if kind == "identify_crpi":
+            from hystctl.stages.crpi import NetworkSpec
+
             out += ["#### `model.network:`\n\n", _table(_pydantic_rows(NetworkSpec))]
     out.append("### Inline models (a model file's fields)\n\n")
     for kind in MODELS:

@@ -53,26 +53,6 @@ Progress = Callable[[int, int, str], None]
 
 
 # -- the identification stage ----------------------------------------------------------------
-def _excite(plant, stage, dt: float, seed: int):
-    """Drive the plant open loop with the stage's excitation; ``(t, u, y)`` in s and the
-    first input's and output's units (kV, mm for the DEA twin)."""
-    from hystctl.spec.checks import excitation_duration
-
-    if stage.excitation.needs_duration and stage.duration is None:
-        raise SpecError(f"model.duration: a {stage.excitation.kind} excitation needs duration: "
-                        "[s]")
-    t, u = builders.build_signal(stage.excitation, excitation_duration(stage), dt)
-    y, _ = plant.respond(u, dt, seed=seed)
-    if y.ndim > 1:
-        y = y[:, 0]
-    return t, u, y
-
-
-#: the files an ``identify`` stage writes in its folder, in the order they are put in place
-IDENTIFY_FILES = ("data.csv", "fit.json", "model.yaml")
-_IDENTIFY_COLUMNS = ("t", "u", "y", "u_n", "y_n", "used")
-
-
 def _stage(loaded):
     """The spec's model stage (exit 2 when it has none)."""
     stage = loaded.spec.model
@@ -90,100 +70,6 @@ def _stage_of(loaded):
     return STAGES.get(_stage(loaded).kind)
 
 
-def _identify(loaded, plant=None):
-    """Excite the plant and fit: ``(FitResult, the excitation's columns, the region used)``."""
-    from hystctl.identify import fit
-    from hystctl.metrics.tracking import cycle_window
-    from hystctl.models import Signal
-    from hystctl.spec.expand import derive_seed
-
-    spec = loaded.spec
-    stage = _stage(loaded)
-    if plant is None:
-        plant = builders.build_plant(spec.plant, where=loaded.where("plant"), limits=spec.limits,
-                                     search=loaded.path.resolve().parent)
-    seed = derive_seed(spec.seed, 0)
-    t, u, y = _excite(plant, stage, spec.dt, seed)
-    norm = plant.normalization
-    # a plant without normalized units (a replay of a recording) is identified in its own
-    u_n, y_n = (norm.u_to_n(u), norm.y_to_n(y)) if norm is not None else (u, y)
-    mask = np.ones(t.size, dtype=bool)
-    region = {"kind": "all", "t_start_s": float(t[0]), "t_end_s": float(t[-1] + spec.dt)}
-    if stage.cycles is not None:
-        f = stage.excitation.frequency_hz
-        try:
-            mask = cycle_window(t, f, stage.cycles)
-        except HystctlError as exc:
-            raise SpecError(f"{loaded.where('model', 'cycles')}: model.cycles: {exc.message}") \
-                from None
-        region = {"kind": "cycles", "cycles": stage.cycles}
-    elif stage.region == "stable":
-        mask, region = _stable_mask(loaded, stage, t, y_n, spec.dt)
-    fs = stage.fit
-    if norm is not None:
-        v_sig = Signal("V", "normalized voltage")
-        d_sig = Signal("y", "normalized displacement")
-    else:
-        v_sig, d_sig = plant.inputs[0], plant.outputs[0]
-    # DIHC (DEA Fig. 7): the inverse model maps displacement to voltage, so fit y_n -> V_n
-    uin, uout = (y_n, u_n) if fs.direction == "inverse" else (u_n, y_n)
-    sin, sout = (d_sig, v_sig) if fs.direction == "inverse" else (v_sig, d_sig)
-    # a contiguous window after a transition (or the stage's warm-up) is fitted with what
-    # comes before it as warm-up: the model runs over it, nothing there is fitted or scored
-    win = _fit_window(loaded, stage, t, mask)
-    if win.warmup:
-        region["warmup_samples"] = win.warmup
-        region.pop("note", None)
-    region["scored"] = {"first": win.first, "last": win.last, "n": win.n,
-                        "t_first_s": float(t[win.first]), "t_last_s": float(t[win.last]),
-                        "warmup_s": float(stage.warmup), "initial_state": stage.initial_state}
-    mask = win.fitted
-    region["samples_used"] = win.n
-    try:
-        result = fit(
-            fs.kind, uin[win.selection], uout[win.selection], thresholds=fs.thresholds,
-            n_operators=fs.n_operators, method=fs.method, constraint=fs.constraint,
-            dt=spec.dt, seed=seed, n_starts=fs.n_starts, max_iter=fs.max_iter, input=sin,
-            output=sout, direction=fs.direction, warmup=win.warmup,
-            initial_state=stage.initial_state, options=fs.options or None,
-        )
-    except HystctlError as exc:
-        msg = exc.message
-        key = ("initial_state" if msg.startswith(("warmup/initial_state", "initial_state"))
-               else "warmup" if msg.startswith("warmup:") else "fit")
-        raise SpecError(f"{loaded.where('model', key)}: model.{key}: {exc.message}") from None
-    table = {"t": t, "u": u, "y": y}
-    if norm is not None:  # a plant in its own units (a replay) has no normalized columns
-        table.update(u_n=u_n, y_n=y_n)
-    table["used"] = mask
-    return result, table, region
-
-
-def _write_identification(out: Path, result, table, region) -> None:
-    """``model.yaml``, ``fit.json`` and ``data.csv`` of an identification, all three or none.
-
-    Each goes to a temporary file of its own beside its destination
-    (:func:`hystctl.safeio.atomic_open`); only when all three are written are they renamed into
-    place, ``model.yaml`` last. A full disk or a read-only folder is one message and leaves no
-    temporary file and no half result (an old result stays as it was).
-    """
-    from hystctl.files.modelfile import model_text
-    from hystctl.interrupts import deferred
-    from hystctl.rundir.folder import format_block, json_text
-    from hystctl.safeio import atomic_write_all, io_errors
-
-    with io_errors(out, "create the folder"):
-        out.mkdir(parents=True, exist_ok=True)
-    cols = [c for c in _IDENTIFY_COLUMNS if c in table]  # no u_n, y_n in a plant's own units
-    block = np.column_stack([np.asarray(table[c], dtype=float) for c in cols])
-    data = (",".join(cols) + "\n").encode() + format_block(block)
-    fit = {**result.to_dict(), "region": region}
-    texts = {"data.csv": data, "fit.json": json_text(fit),
-             "model.yaml": model_text(result.model_, fit=fit)}
-    with deferred():  # model.yaml renamed last; a stop request waits for all three
-        atomic_write_all(out, {name: texts[name] for name in IDENTIFY_FILES})
-
-
 def identify_model(loaded, *, plant=None, out: Path | None = None):
     """Run a spec's ``identify`` stage: excite the plant, fit, optionally write files.
 
@@ -194,7 +80,8 @@ def identify_model(loaded, *, plant=None, out: Path | None = None):
         Default: the spec's plant.
     out : Path, optional
         Folder for ``model.yaml``, ``fit.json`` and ``data.csv`` (the excitation and the
-        response), written all or none (:func:`_write_identification`). The caller owns the
+        response), written all or none (:func:`hystctl.stages.identify.identify_excitation`).
+        The caller owns the
         folder: :func:`identify_spec` checks and locks it, :func:`run_spec` writes
         ``DIR/identify`` inside the run folder it holds.
 
@@ -205,73 +92,6 @@ def identify_model(loaded, *, plant=None, out: Path | None = None):
         displacement -> normalized voltage, as Table I).
     """
     return _stage_of(loaded).run(loaded, plant=plant, out=out)
-
-
-def identify_excitation(loaded, *, plant=None, out: Path | None = None):
-    """The ``identify`` stage (:data:`hystctl.stages.base.IDENTIFY`): excite the plant, fit, and
-    write :data:`IDENTIFY_FILES` to ``out`` (all or none) when given."""
-    result, table, region = _identify(loaded, plant)
-    if out is not None:
-        _write_identification(Path(out), result, table, region)
-    return result
-
-
-def _fit_window(loaded, stage, t, region):
-    """The identification's fit window (:func:`hystctl.identify.window.fit_window`) after the
-    stage's ``warmup`` seconds (the first sample at or after ``t[0] + warmup``, as ``hystctl
-    identify --warmup``)."""
-    from hystctl.identify.window import fit_window
-
-    warm = int(np.searchsorted(t, t[0] + stage.warmup, side="left")) if stage.warmup else 0
-    try:
-        return fit_window(region, warmup=warm, lsq=stage.fit.method == "lsq")
-    except HystctlError as exc:
-        raise SpecError(f"{loaded.where('model', 'warmup')}: model.warmup: {stage.warmup:g} s: "
-                        f"{exc.message.removeprefix('warmup: ')}") from None
-
-
-def _stable_mask(loaded, stage, t, y, dt):
-    """The samples of the stable region of a repeated excitation (DEA Sec. II.C, Fig. 5B).
-
-    Returns the mask and a description for ``fit.json``: the repetition period, the drift of
-    every repetition against the one before (:func:`hystctl.metrics.tracking.stable_region`), the
-    first
-    stable repetition and the time window used.
-    """
-    from hystctl.metrics.tracking import stable_region
-
-    period_s = stage.excitation.period_s
-    where = loaded.where("model", "region")
-    if period_s is None:
-        raise SpecError(f"{where}: model.region: stable needs a repeating excitation (a "
-                        f"staircase with repeats, a sine); {stage.excitation.kind} does not repeat")
-    period = int(round(period_s / dt))
-    sr = stable_region(y, period, drift_tol=stage.drift_tol)
-    if sr["repetitions"] < 2:
-        raise SpecError(f"{where}: model.region: stable needs at least two repetitions of the "
-                        f"excitation to compare (got {sr['repetitions']}); add repeats: 3")
-    if sr["first_stable"] is None:
-        drifts = ", ".join(f"{d:.2e}" for d in sr["drift"][1:])
-        raise SpecError(f"{where}: model.region: the response still drifts at the last "
-                        f"repetition (drifts {drifts} of the range; tolerance "
-                        f"{stage.drift_tol:g}); add repeats or raise drift_tol")
-    start = sr["first_stable"] * period
-    stop = sr["repetitions"] * period
-    mask = np.zeros(t.size, dtype=bool)
-    mask[start:stop] = True
-    return mask, {
-        "kind": "stable",
-        "period_s": float(period_s),
-        "repetitions": sr["repetitions"],
-        "first_stable": sr["first_stable"],
-        "drift": [None if not np.isfinite(d) else float(d) for d in sr["drift"]],
-        "rms_change": [None if not np.isfinite(d) else float(d) for d in sr["rms_change"]],
-        "drift_tol": float(stage.drift_tol),
-        "t_start_s": float(t[start]),
-        "t_end_s": float(t[stop - 1] + dt),
-        "note": "fitted on the stable samples alone, the model's operators starting from zero "
-                "at the first of them (the identification method takes no warm-up)",
-    }
 
 
 def identify_spec(spec_path: str | Path, out: str | Path | None = None, *, force: bool = False,
@@ -723,7 +543,8 @@ def execute_run(run, out_dir: str | Path, model=None, *, on_chunk: Callable | No
         if s.drive is not None:
             exo = builders.to_plant_units(plant, v, s.drive.units, use="drive")
         else:
-            r = builders.to_plant_units(plant, v, s.reference.units or _default_units(plant))
+            units = s.reference.units or builders.default_units(plant)
+            r = builders.to_plant_units(plant, v, units)
             controller = builders.build_controller(
                 s.controller, model=model, plant=plant, dt=s.dt,
                 limits=builders.plant_limits(plant), search=run.folder,
@@ -902,11 +723,6 @@ def preroll_reference(plant, r, dt: float, *, ramp: float, hold: float) -> np.nd
     return np.concatenate([rise, np.full(n_hold, r0)])
 
 
-def _default_units(plant) -> str | None:
-    """A reference's units when the spec gives none: normalized for a normalized plant."""
-    return "normalized" if plant.normalization is not None else None
-
-
 def _execute_in_worker(run, out_dir, model, parent: int):
     """:func:`execute_run` in a worker process of the parent ``parent`` (its pid).
 
@@ -944,25 +760,6 @@ def check_result(loaded, model) -> None:
     kind = loaded.spec.model.kind if loaded.spec.model is not None else None
     if model is not None and kind in STAGES:
         STAGES.get(kind).check_result(loaded, model)
-
-
-def _check_identified(loaded, model) -> None:
-    """The spec checks an identified model can only get after identification (exit 2)."""
-    from hystctl.spec.checks import check_model_for_reference
-
-    for run in loaded.runs:
-        s = run.spec
-        if s.reference is None or not builders.uses_model(
-                builders.controller_class(s.controller, search=run.folder)):
-            continue
-        plant = builders.build_plant(s.plant, limits=s.limits, search=run.folder)
-        if plant.normalization is None:
-            continue
-        _, v = builders.build_signal(s.signal, s.run_duration, s.dt)
-        r = builders.to_plant_units(plant, v, s.reference.units or _default_units(plant))
-        check_model_for_reference(model, plant, plant.normalization.y_to_n(r),
-                                  builders.plant_limits(plant), where=loaded.where("model"),
-                                  run_id=run.run_id)
 
 
 def failed_runs(summary) -> list[str]:
@@ -1346,7 +1143,5 @@ own_folder = _own_folder
 replace_or_refuse = _replace_or_refuse
 #: the model shared by a spec's runs, identified into ``out/identify`` (:func:`_resolve_model`)
 resolve_model = _resolve_model
-#: the checks an identified model gets before the first run (:func:`_check_identified`)
-check_identified = _check_identified
 #: the files a spec's command reads (:func:`_spec_inputs`)
 spec_inputs = _spec_inputs

@@ -20,9 +20,12 @@ import numpy as np
 
 from hystctl.controllers import CONTROLLERS
 from hystctl.errors import HystctlError, SpecError
+from hystctl.inverse import check_invertible, numerical_inverse
+from hystctl.models.catalog import MODELS
 from hystctl.plants import PLANTS
 from hystctl.registry import PYTHON_KIND
-from hystctl.stages import STAGES
+from hystctl.resources import MIN_SAMPLES_PER_PERIOD
+from hystctl.units import IDENTITY
 
 __all__ = [
     "build_plant",
@@ -32,6 +35,9 @@ __all__ = [
     "build_controller",
     "controller_class",
     "check_controller_params",
+    "check_model_for_reference",
+    "check_sampling",
+    "default_units",
     "plant_limits",
     "to_plant_units",
     "signal_units",
@@ -178,9 +184,36 @@ def build_signal(sig, duration: float | None, dt: float) -> tuple[np.ndarray, np
     return sig.sample(duration, dt)
 
 
+def default_units(plant) -> str | None:
+    """A reference's units when the spec gives none: normalized for a normalized plant."""
+    return "normalized" if plant.normalization is not None else None
+
+
+def check_sampling(doc, sig, dt: float, what: str, tag: str = "") -> None:
+    """Refuse a ``dt`` that resolves the signal's highest frequency with fewer than
+    :data:`hystctl.resources.MIN_SAMPLES_PER_PERIOD` samples per period.
+
+    Raises
+    ------
+    SpecError
+        ``file:line: dt: ...`` with the largest ``dt`` that would do.
+    """
+    fmax = sig.max_frequency
+    if fmax <= 0:
+        return
+    per_period = 1.0 / (fmax * dt)
+    if per_period < MIN_SAMPLES_PER_PERIOD:
+        raise SpecError(
+            f"{doc.where(('dt',))}: dt: {dt:g} s resolves the {fmax:g} Hz {what} with "
+            f"{per_period:.3g} samples per period; at least {MIN_SAMPLES_PER_PERIOD} are "
+            f"needed (dt <= {1.0 / (fmax * MIN_SAMPLES_PER_PERIOD):.3g} s){tag}"
+        )
+
+
 # -- models -------------------------------------------------------------------------------------
 def build_model(model_spec, spec_path: Path, doc):
-    """The model of a ``file`` or inline ``model:`` (``None`` for an ``identify`` stage).
+    """The model of a ``file`` or inline ``model:`` (``None`` for a model stage, whose model
+    exists only once it has run).
 
     Raises
     ------
@@ -190,7 +223,7 @@ def build_model(model_spec, spec_path: Path, doc):
     from hystctl.files.modelfile import load_model
     from hystctl.files.modelfile import model_spec as inline_model
 
-    if model_spec is None or model_spec.kind in STAGES:
+    if model_spec is None or (model_spec.kind != "file" and model_spec.kind not in MODELS):
         return None
     if model_spec.kind == "file":
         path = Path(model_spec.path)
@@ -204,6 +237,73 @@ def build_model(model_spec, spec_path: Path, doc):
         return inline_model(doc, ("model",))
     except HystctlError as exc:
         raise SpecError(exc.message) from None
+
+
+def check_model_for_reference(model, plant, r_n, limits, *, where: str, run_id: str = "") -> None:
+    """Check that ``model`` can compensate the normalized reference ``r_n`` within ``limits``.
+
+    An inverse-direction model (DIHC) is applied to the reference and must be invertible (it
+    stands for the plant's inverse) and map the reference into the voltage limits; a forward
+    model must be invertible on the reference's range, reach the reference (its exact inverse
+    reproduces it) and need inputs inside the limits. ``r_n`` is in the plant's normalized
+    units, or its output units for a plant without a normalization.
+
+    Raises
+    ------
+    SpecError
+        Not invertible (the message from :func:`hystctl.inverse.check_invertible`), a
+        reference beyond the model's reach, or the feedforward voltage leaves ``limits``.
+    """
+    tag = f" [run {run_id}]" if run_id else ""
+    nz = plant.normalization or IDENTITY
+    rng = (float(np.min(r_n)), float(np.max(r_n)))
+    try:
+        check_invertible(model, input_range=rng if model.direction == "inverse" else None)
+    except HystctlError as exc:
+        raise SpecError(f"{where}: model: {exc.message}{tag}") from None
+    if model.direction != "inverse":
+        _check_reach(model, nz, np.asarray(r_n, dtype=float), limits, where, tag)
+        return
+    v_n, _ = model.predict(np.asarray(r_n, dtype=float))
+    v = nz.u_from_n(v_n)
+    lo, hi = limits
+    if v.min() < lo - 1e-9 or v.max() > hi + 1e-9:
+        raise SpecError(
+            f"{where}: model: the feedforward voltage for this reference spans "
+            f"[{v.min():.4g}, {v.max():.4g}] kV, outside the limits [{lo:g}, {hi:g}] kV; "
+            f"reduce the reference's range or widen limits{tag}"
+        )
+
+
+def _check_reach(model, nz, r_n, limits, where: str, tag: str) -> None:
+    """A forward model's exact inverse on the reference: it must reproduce the reference and
+    stay inside the limits (rate-dependent models are checked at run time)."""
+    if getattr(model, "needs_dt", False):
+        return
+    # a Hammerstein model's dynamics have unit static gain: what it can reach in steady state
+    # is what its static hysteresis reaches (the dynamics are inverted over the period by the
+    # controller, hystctl.inverse.dynamics)
+    model = getattr(model, "static", None) or model
+    try:
+        u_n, _ = numerical_inverse(model, r_n)
+    except HystctlError as exc:
+        raise SpecError(f"{where}: model: {exc.message}{tag}") from None
+    got, _ = model.predict(u_n)
+    miss = float(np.max(np.abs(got - r_n)))
+    if miss > 1e-6 * max(float(np.ptp(r_n)), float(np.max(np.abs(r_n))), 1e-12):
+        raise SpecError(
+            f"{where}: model: the reference spans [{r_n.min():.4g}, {r_n.max():.4g}] but the "
+            f"model reaches only [{got.min():.4g}, {got.max():.4g}] along it (misses by up to "
+            f"{miss:.4g}); reduce the reference's range{tag}"
+        )
+    u = nz.u_from_n(u_n)
+    lo, hi = limits
+    if u.min() < lo - 1e-9 or u.max() > hi + 1e-9:
+        raise SpecError(
+            f"{where}: model: the feedforward input for this reference spans "
+            f"[{u.min():.4g}, {u.max():.4g}], outside the limits [{lo:g}, {hi:g}]; reduce the "
+            f"reference's range or widen limits{tag}"
+        )
 
 
 # -- controllers --------------------------------------------------------------------------------

@@ -14,9 +14,6 @@ from hystctl.errors import HystctlError, SpecError
 from hystctl.files.yamlio import YamlDoc
 from hystctl.plants import PLANTS
 from hystctl.registry import PYTHON_KIND
-from hystctl.resources import (
-    MIN_SAMPLES_PER_PERIOD,
-)
 from hystctl.signals import SIGNALS
 from hystctl.spec import builders
 from hystctl.spec.schema import FIT_KINDS, ExperimentSpec, LoadedSpec, RunSpec
@@ -147,19 +144,6 @@ def _where_signal(doc: YamlDoc, run: RunSpec, name: str) -> str:
     return doc.where((field_name, name))
 
 
-def _check_sampling(doc: YamlDoc, sig, dt: float, what: str, tag: str = "") -> None:
-    fmax = sig.max_frequency
-    if fmax <= 0:
-        return
-    per_period = 1.0 / (fmax * dt)
-    if per_period < MIN_SAMPLES_PER_PERIOD:
-        raise SpecError(
-            f"{doc.where(('dt',))}: dt: {dt:g} s resolves the {fmax:g} Hz {what} with "
-            f"{per_period:.3g} samples per period; at least {MIN_SAMPLES_PER_PERIOD} are "
-            f"needed (dt <= {1.0 / (fmax * MIN_SAMPLES_PER_PERIOD):.3g} s){tag}"
-        )
-
-
 def _plant_of(loaded: LoadedSpec, s: ExperimentSpec, plant=None):
     if plant is not None:
         return plant
@@ -209,7 +193,7 @@ def check_spec(loaded: LoadedSpec, *, plant=None, model=None) -> None:
         s = run.spec
         sig = s.signal
         tag = f" [run {run.run_id}]"
-        _check_sampling(doc, sig, s.dt, "signal", tag)
+        builders.check_sampling(doc, sig, s.dt, "signal", tag)
         p = _plant_of(loaded, s, plant)
         if getattr(p, "hardware", False):  # a real rig (issue 11): hystctl.rig.checks
             from hystctl.rig.checks import check_rig_run
@@ -269,7 +253,7 @@ def check_spec(loaded: LoadedSpec, *, plant=None, model=None) -> None:
                 # one-input reach to check; its compensator splits the command itself and the
                 # loop clips every command to the plant's limits (hystctl.loop.limits)
                 if m is not None and getattr(m, "n_inputs", 1) == 1:
-                    check_model_for_reference(m, p, nz.y_to_n(r) if nz is not None else r,
+                    builders.check_model_for_reference(m, p, nz.y_to_n(r) if nz is not None else r,
                                               (lo, hi), where=doc.where(("model",)),
                                               run_id=run.run_id)
         _check_inputs(loaded, s, p, run)
@@ -314,47 +298,13 @@ def _check_inputs(loaded: LoadedSpec, s: ExperimentSpec, plant, run: RunSpec) ->
         if sig.units not in (None, unit):
             raise SpecError(f"{doc.where(('inputs', name, 'units'))}: inputs.{name}.units: "
                             f"input {name} is in {unit or 'no unit'}; use {unit}")
-        _check_sampling(doc, sig, s.dt, f"{name} signal", f" [run {run.run_id}]")
+        builders.check_sampling(doc, sig, s.dt, f"{name} signal", f" [run {run.run_id}]")
         _, v = builders.build_signal(sig, s.run_duration, s.dt)
         lo, hi = lim[name]
         if v.min() < lo - 1e-9 or v.max() > hi + 1e-9:
             raise SpecError(f"{where}: inputs.{name}: spans [{v.min():.4g}, {v.max():.4g}] "
                             f"{unit}, outside the plant's range [{lo:g}, {hi:g}] {unit} "
                             f"[run {run.run_id}]")
-
-
-def check_excitation(loaded: LoadedSpec, stage, plant=None) -> None:
-    """The identification excitation: resolvable by dt, inside the limits (it is an input)."""
-    doc, s = loaded.doc, loaded.spec
-    sig = stage.excitation
-    _check_sampling(doc, sig, s.dt, "excitation")
-    if sig.needs_duration and stage.duration is None:
-        raise SpecError(f"{doc.where(('model', 'excitation'))}: model.duration: a {sig.kind} "
-                        "excitation needs duration: [s]")
-    p = _plant_of(loaded, s, plant)
-    lo, hi = s.limits if s.limits is not None else builders.plant_limits(p)
-    _, v = builders.build_signal(sig, excitation_duration(stage), s.dt)
-    unit = p.inputs[0].unit
-    if v.min() < lo - 1e-9 or v.max() > hi + 1e-9:
-        raise SpecError(
-            f"{doc.where(('model', 'excitation'))}: model.excitation: the voltage spans "
-            f"[{v.min():.4g}, {v.max():.4g}] {unit}, outside the limits [{lo:g}, {hi:g}] {unit}"
-        )
-    if stage.warmup > 0 and stage.warmup >= (v.size - 0.5) * s.dt:  # issue 10
-        raise SpecError(
-            f"{doc.where(('model', 'warmup'))}: model.warmup: {stage.warmup:g} s is not shorter "
-            f"than the excitation ({v.size * s.dt:g} s); nothing would be fitted")
-
-
-def excitation_duration(stage) -> float | None:
-    """Length of an identification excitation in s: its own (a staircase), the stage's
-    ``duration``, or five cycles of its frequency."""
-    sig = stage.excitation
-    if sig.own_duration() is not None:
-        return None
-    if stage.duration is not None:
-        return stage.duration
-    return 5.0 / sig.frequency_hz
 
 
 def _check_window(doc: YamlDoc, s: ExperimentSpec, run: RunSpec) -> None:
@@ -373,77 +323,3 @@ def _check_window(doc: YamlDoc, s: ExperimentSpec, run: RunSpec) -> None:
             f"{doc.where(('score', 'cycles'))}: score.cycles: {s.score.cycles!r} selects no "
             f"samples of the {s.n_cycles} cycles of run {run.run_id}"
         )
-
-
-def check_model_for_reference(model, plant, r_n, limits, *, where: str, run_id: str = "") -> None:
-    """Check that ``model`` can compensate the normalized reference ``r_n`` within ``limits``.
-
-    An inverse-direction model (DIHC) is applied to the reference and must be invertible (it
-    stands for the plant's inverse) and map the reference into the voltage limits; a forward
-    model must be invertible on the reference's range, reach the reference (its exact inverse
-    reproduces it) and need inputs inside the limits. ``r_n`` is in the plant's normalized
-    units, or its output units for a plant without a normalization.
-
-    Raises
-    ------
-    SpecError
-        Not invertible (the message from :func:`hystctl.inverse.check_invertible`), a
-        reference beyond the model's reach, or the feedforward voltage leaves ``limits``.
-    """
-    from hystctl.inverse import check_invertible
-    from hystctl.units import IDENTITY
-
-    tag = f" [run {run_id}]" if run_id else ""
-    nz = plant.normalization or IDENTITY
-    rng = (float(np.min(r_n)), float(np.max(r_n)))
-    try:
-        check_invertible(model, input_range=rng if model.direction == "inverse" else None)
-    except HystctlError as exc:
-        raise SpecError(f"{where}: model: {exc.message}{tag}") from None
-    if model.direction != "inverse":
-        _check_reach(model, nz, np.asarray(r_n, dtype=float), limits, where, tag)
-        return
-    v_n, _ = model.predict(np.asarray(r_n, dtype=float))
-    v = nz.u_from_n(v_n)
-    lo, hi = limits
-    if v.min() < lo - 1e-9 or v.max() > hi + 1e-9:
-        raise SpecError(
-            f"{where}: model: the feedforward voltage for this reference spans "
-            f"[{v.min():.4g}, {v.max():.4g}] kV, outside the limits [{lo:g}, {hi:g}] kV; "
-            f"reduce the reference's range or widen limits{tag}"
-        )
-
-
-def _check_reach(model, nz, r_n, limits, where: str, tag: str) -> None:
-    """A forward model's exact inverse on the reference: it must reproduce the reference and
-    stay inside the limits (rate-dependent models are checked at run time)."""
-    if getattr(model, "needs_dt", False):
-        return
-    # a Hammerstein model's dynamics have unit static gain: what it can reach in steady state
-    # is what its static hysteresis reaches (the dynamics are inverted over the period by the
-    # controller, hystctl.inverse.dynamics)
-    model = getattr(model, "static", None) or model
-    from hystctl.inverse import numerical_inverse
-
-    try:
-        u_n, _ = numerical_inverse(model, r_n)
-    except HystctlError as exc:
-        raise SpecError(f"{where}: model: {exc.message}{tag}") from None
-    got, _ = model.predict(u_n)
-    miss = float(np.max(np.abs(got - r_n)))
-    if miss > 1e-6 * max(float(np.ptp(r_n)), float(np.max(np.abs(r_n))), 1e-12):
-        raise SpecError(
-            f"{where}: model: the reference spans [{r_n.min():.4g}, {r_n.max():.4g}] but the "
-            f"model reaches only [{got.min():.4g}, {got.max():.4g}] along it (misses by up to "
-            f"{miss:.4g}); reduce the reference's range{tag}"
-        )
-    u = nz.u_from_n(u_n)
-    lo, hi = limits
-    if u.min() < lo - 1e-9 or u.max() > hi + 1e-9:
-        raise SpecError(
-            f"{where}: model: the feedforward input for this reference spans "
-            f"[{u.min():.4g}, {u.max():.4g}], outside the limits [{lo:g}, {hi:g}]; reduce the "
-            f"reference's range or widen limits{tag}"
-        )
-
-

@@ -7,22 +7,15 @@ import hashlib
 import itertools
 from typing import Any
 
-import numpy as np
-
 from hystctl.errors import SpecError
 from hystctl.files.yamlio import YamlDoc, validate
+from hystctl.noise import derive_seed
 from hystctl.resources import (
     check_sweep_size,
 )
 from hystctl.spec import recordings as spec_recordings
 from hystctl.spec.checks import _check_kinds, _finite_problem, _shape_problem
 from hystctl.spec.schema import _SPEC, ExperimentSpec, LoadedSpec, RunSpec
-
-
-def derive_seed(seed: int, *key: int) -> int:
-    """A 32-bit seed derived from ``seed`` and ``key`` (numpy ``SeedSequence`` spawn keys)."""
-    ss = np.random.SeedSequence(int(seed), spawn_key=tuple(int(k) for k in key))
-    return int(ss.generate_state(1, dtype=np.uint32)[0])
 
 
 def _label(value: Any) -> str:

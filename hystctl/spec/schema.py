@@ -23,7 +23,7 @@ from hystctl.resources import (
 )
 from hystctl.signals import SIGNALS
 from hystctl.spec.variations import VariationsSpec
-from hystctl.stages.crpi import CRPIStageSpec
+from hystctl.stages import STAGES
 
 
 class _Strict(BaseModel):
@@ -68,55 +68,6 @@ class ModelFileRef(_Strict):
 FIT_KINDS = tuple(sorted(MODELS.kinds("fit")))
 
 
-class FitSpec(_Strict):
-    """What :func:`hystctl.identify.fit` is asked to identify."""
-
-    kind: Literal[FIT_KINDS]  # type: ignore[valid-type]
-    direction: Literal["forward", "inverse"] = "inverse"
-    thresholds: list[float] | None = None
-    n_operators: int | None = Field(default=None, ge=1)
-    method: Literal["lsq", "varpro", "multistart"] = "lsq"
-    constraint: Literal["none", "nonneg", "invertible"] = "none"
-    n_starts: int | None = Field(default=None, ge=1)
-    max_iter: int = Field(default=1000, ge=1)
-    options: dict[str, Any] = Field(
-        default_factory=dict,
-        description="a family's own options (preisach n_levels/smoothness, gpi degree, "
-                    "bouc_wen n/substeps; hystctl.identify.families)",
-    )
-
-
-class IdentifyStageSpec(_Strict):
-    """Excite the plant with a voltage, record, and fit a model before the runs (Fig. 7)."""
-
-    kind: Literal["identify"]
-    excitation: SignalSpec
-    fit: FitSpec
-    duration: float | None = Field(default=None, gt=0)
-    cycles: str | int | list[int] | None = Field(
-        default=None, description="cycles of the excitation used for the fit (default all)"
-    )
-    region: Literal["all", "stable"] = Field(
-        default="all",
-        description="stable: fit only the repetitions after the response stopped drifting "
-        "(DEA Sec. II.C; hystctl.metrics.tracking.stable_region)",
-    )
-    drift_tol: float = Field(default=5e-4, gt=0, description="stable region: largest drift "
-                             "between repetitions, fraction of the response range")
-    # issue 10: a recording that starts mid-history (hystctl.identify.fit's warmup/initial_state)
-    warmup: float = Field(default=0.0, ge=0, description="s at the start of the excitation "
-                          "the model runs over but that are neither fitted nor scored")
-    initial_state: Literal["zero", "input", "estimate"] = Field(
-        default="zero", description="operator states before the first sample "
-        "(hystctl.identify.initial)")
-
-    @model_validator(mode="after")
-    def _one_selection(self):
-        if self.region == "stable" and self.cycles is not None:
-            raise ValueError("give region: stable or cycles:, not both")
-        return self
-
-
 class InlineModelSpec(BaseModel):
     """An inline model mapping, as in a model file.
 
@@ -129,9 +80,8 @@ class InlineModelSpec(BaseModel):
     kind: Literal[FIT_KINDS]  # type: ignore[valid-type]
 
 
-#: the spec classes of the model stages (:data:`hystctl.stages.STAGES`, one per stage kind;
-#: ``tests/unit/stages/test_stages.py`` checks that both list the same kinds)
-STAGE_SPECS = (IdentifyStageSpec, CRPIStageSpec)
+#: the spec classes of the model stages: each stage's own (:data:`hystctl.stages.STAGES`)
+STAGE_SPECS = tuple(STAGES.cls(k).spec for k in STAGES)
 
 ModelSourceSpec = Annotated[
     Union[(ModelFileRef, *STAGE_SPECS, InlineModelSpec)],  # noqa: UP007 - built from a tuple

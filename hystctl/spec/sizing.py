@@ -8,8 +8,6 @@ from hystctl.errors import SpecError
 from hystctl.resources import (
     BYTES_PER_VALUE,
     RunSize,
-    check_fit_size,
-    check_operators,
     check_runs_size,
     size_runs,
     size_signal,
@@ -93,34 +91,3 @@ def size_spec(loaded: LoadedSpec, *, overrides=None) -> RunSize:
     )
     at = doc.where(("sweep",)) + ": sweep" if base.sweep else where
     return check_runs_size(size, where=at, overrides=overrides, error=SpecError)
-
-
-def size_identification(loaded: LoadedSpec, stage, overrides) -> float:
-    """The excitation's samples and the fit's operators and regressor, before either exists;
-    the bytes of its data.csv."""
-    doc, s = loaded.doc, loaded.spec
-    sig = stage.excitation
-    own = sig.own_duration()
-    if own is not None:
-        key = "repeats" if getattr(sig, "repeats", 1) > 1 else "frequency"
-        seconds, at = float(own), ("model", "excitation", key)
-    elif stage.duration is not None:
-        seconds, at = float(stage.duration), ("model", "duration")
-    elif sig.frequency_hz:
-        seconds, at = 5.0 / sig.frequency_hz, ("model", "excitation", "frequency")
-    else:
-        return 0.0  # a sweep without duration: refused by the spec checks
-    size = size_signal(seconds, s.dt, sig, columns=6)
-    check_runs_size(size, where=f"{doc.where(at)}: {'.'.join(at)}", overrides=overrides,
-                    error=SpecError)
-    fit = stage.fit
-    n_ops = len(fit.thresholds) if fit.thresholds is not None else fit.n_operators
-    if n_ops is not None:
-        key = "thresholds" if fit.thresholds is not None else "n_operators"
-        where = f"{doc.where(('model', 'fit', key))}: model.fit.{key}"
-        check_operators(n_ops, where=where, overrides=overrides, error=SpecError)
-        check_fit_size(int(size.samples_per_run), n_ops, where=where, overrides=overrides,
-                       error=SpecError)
-    return size.bytes_to_write
-
-

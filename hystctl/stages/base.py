@@ -10,14 +10,15 @@ its kind:
 ===================  ========================================================================
 ``identify``         the DEA paper's (Fig. 7): one excitation, one fit
                      (:data:`hystctl.stages.identify.IDENTIFY`; its spec
-                     :class:`hystctl.spec.schema.IdentifyStageSpec`)
+                     :class:`hystctl.stages.identify.IdentifyStageSpec`)
 ``identify_crpi``    the piezo paper's: PI, RDPI, H2, the coupling network, CRPI
                      (:data:`hystctl.stages.crpi.STAGE`)
 ===================  ========================================================================
 
-A new stage is a pydantic spec class with ``kind: Literal["..."]`` (added to the spec's
-``model:`` union, :data:`hystctl.spec.load.MODEL_SPECS`; a test checks that the union and the
-registry list the same stages), a :class:`ModelStage` instance and its registry line.
+A new stage is one module: a pydantic spec class with ``kind: Literal["..."]``, a
+:class:`ModelStage` instance whose :attr:`~ModelStage.spec` is that class, and its registry
+line. The spec's ``model:`` union is built from the registry
+(:data:`hystctl.spec.schema.STAGE_SPECS`), so the stage is listed once.
 
 This module is the interface only and imports nothing of hystctl: the stages' modules derive
 from it, and the spec and the runner reach them through the registry.
@@ -38,12 +39,16 @@ class ModelStage:
     ----------
     kind : str
         The ``model.kind`` it is registered under.
+    spec : type
+        Its pydantic spec class (``kind: Literal[kind]``), a member of the spec's ``model:``
+        union.
     files : tuple of str
         The files :meth:`run` writes in its folder (``identify SPEC --out DIR`` checks them
         before anything runs; they are replaced only with ``--force``).
     """
 
     kind: str = ""
+    spec: type | None = None
     files: tuple[str, ...] = ()
 
     def signals(self, stage) -> list[tuple[tuple, Any]]:

@@ -42,6 +42,7 @@ import numpy as np
 from pydantic import BaseModel, ConfigDict, Field
 
 from hystctl.errors import HystctlError, SpecError
+from hystctl.noise import derive_seed
 from hystctl.resources import (
     BYTES_PER_VALUE,
     RunSize,
@@ -119,6 +120,7 @@ class CRPIStage(ModelStage):
     :class:`hystctl.stages.base.ModelStage`: its registry entry is :data:`STAGE`."""
 
     kind = STAGE_KIND
+    spec = CRPIStageSpec
     files = FILES
 
     def signals(self, stage):
@@ -186,13 +188,6 @@ def check_crpi_stage(loaded, plant) -> None:
             raise SpecError(f"{doc.where(path)}: {'.'.join(str(p) for p in path)}: spans "
                             f"[{v.min():.4g}, {v.max():.4g}] {unit}, outside the plant's range "
                             f"[{lo:g}, {hi:g}] {unit}")
-
-
-def derive_seed(seed: int, *key: int) -> int:
-    """The seeds of the stage's runs: :func:`hystctl.spec.expand.derive_seed`'s rule (spawn
-    keys)."""
-    ss = np.random.SeedSequence(int(seed), spawn_key=tuple(int(k) for k in key))
-    return int(ss.generate_state(1, dtype=np.uint32)[0])
 
 
 def _run(plant, u, F, dt, seed):

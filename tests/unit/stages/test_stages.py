@@ -24,12 +24,18 @@ def _literal_kind(cls) -> str:
     return kind
 
 
-def test_the_spec_union_and_the_registry_list_the_same_stages():
+@pytest.mark.parametrize("kind", STAGES.kinds())
+def test_a_stage_carries_its_spec_and_the_spec_model_union_is_built_from_it(kind):
+    # the stage object is the one place a stage is listed: its spec class says its kind,
+    # and the spec's model: union and kind list take it from the registry
     from hystctl.spec.checks import KINDS
-    from hystctl.spec.schema import STAGE_SPECS
+    from hystctl.spec.schema import ModelSourceSpec
 
-    assert [_literal_kind(c) for c in STAGE_SPECS] == STAGES.kinds()
-    assert set(STAGES.kinds()) <= set(KINDS[("model",)])
+    cls = STAGES.cls(kind).spec
+    assert _literal_kind(cls) == kind
+    union, _ = typing.get_args(ModelSourceSpec)  # Annotated[Union[...], discriminator]
+    assert cls in typing.get_args(union)
+    assert kind in KINDS[("model",)]
 
 
 @pytest.mark.parametrize("kind", STAGES.kinds())
