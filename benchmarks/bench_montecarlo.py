@@ -103,7 +103,7 @@ def main() -> int:
             _ticks.append((time.perf_counter(), samples // 1000))
 
         t0 = time.perf_counter()
-        study = run_study(loaded, tmp / name, backend, figure=False, on_progress=tick)
+        study = run_study(loaded, tmp / name, backend, on_progress=tick)
         wall = time.perf_counter() - t0
         steady = (sum(n for _, n in ticks[1:]) / (ticks[-1][0] - ticks[0][0])
                   if len(ticks) > 2 else float("nan"))

@@ -1,6 +1,6 @@
 """The paced real-time loop against ``hystctl emulate``: lateness at 1 kHz, and how fast it holds.
 
-This process is the host: it runs ``hystctl.engine.track.run_spec`` on a rig spec (the DEA twin
+This process is the host: it runs ``hystctl.rig.session.run_rig_spec`` on a rig spec (the DEA twin
 served by a ``hystctl emulate`` subprocess on loopback; DIHC + PI 0.4 + 4/s, the compiled
 controller step; the default 20 ms reply timeout) and reads the run's ``meta.json`` timing:
 lateness (cycle start - deadline) and round trip median / p99 / max, overruns, lost samples
@@ -119,15 +119,15 @@ _RUN_NUMBER = itertools.count()
 
 
 def run(url: str, rate: float, seconds: float, sched: dict, folder: Path) -> dict:
-    from hystctl.engine.track import run_spec
+    from hystctl.rig.session import run_rig_spec
 
     lines = "".join(f"    {k}: {v}\n" for k, v in sched.items()).rstrip("\n")
-    # a folder of its own per run: a run_spec into a folder holding a result is refused
+    # a folder of its own per run: a run into a folder holding a result is refused
     spec = folder / f"rig-{next(_RUN_NUMBER):02d}-{int(rate)}hz-{seconds:g}s.yaml"
     spec.write_text(SPEC.format(url=url, dt=repr(1.0 / rate), seconds=seconds, sched=lines))
     out = folder / spec.stem
     before = load()
-    summary = run_spec(spec, out, jobs=1)
+    summary = run_rig_spec(spec, out)
     meta = json.loads((out / "000" / "meta.json").read_text())
     t = meta["timing"]
     ok = (meta["status"] == "COMPLETED" and t["lost_samples"] == 0

@@ -236,10 +236,16 @@ def track(spec: str | os.PathLike, out: str | os.PathLike | None = None, *, jobs
     TrackResult
     """
     from hystctl.engine.track import run_spec
+    from hystctl.rig.session import hardware_runs, run_rig_spec
+    from hystctl.spec.load import load_spec
 
     spec = Path(spec)
     folder = Path(out) if out is not None else Path("runs") / spec.stem
-    summary = run_spec(spec, folder, jobs=jobs, force=force, resume=resume)
+    loaded = load_spec(spec)
+    if hardware_runs(loaded.runs):  # a real rig is paced, not simulated
+        summary = run_rig_spec(spec, folder, force=force, resume=resume, loaded=loaded)
+    else:
+        summary = run_spec(spec, folder, jobs=jobs, force=force, resume=resume, loaded=loaded)
     return TrackResult(folder, summary)
 
 

@@ -69,6 +69,7 @@ def validate_spec(
     A spec naming its own classes (kind: python) has their modules found but not imported,
     and the checks that need the classes skipped, unless --import-user-code is given.
     """
+    from hystctl.rig.checks import check_rig_spec
     from hystctl.spec.checks import check_spec
     from hystctl.spec.load import load_spec, locate_user_code, user_code
 
@@ -78,6 +79,7 @@ def validate_spec(
         found = locate_user_code(loaded)
     elif loaded.spec.variations is None:
         check_spec(loaded)
+        check_rig_spec(loaded)  # what a real rig cannot do (hystctl.rig.checks)
     else:  # a study's variations are drawn and their plants checked as the spec is loaded
         loaded = load_spec(spec)
     model = loaded.spec.model
@@ -178,6 +180,7 @@ def track(
     """
     from hystctl.cli.app import exit_interrupted, print_note, stoppable
     from hystctl.engine.track import raise_on_failures, run_spec
+    from hystctl.rig.session import hardware_runs, run_rig_spec
     from hystctl.spec.load import load_spec
 
     out = out if out is not None else Path("runs") / spec.stem
@@ -203,8 +206,14 @@ def track(
         from hystctl.cli.progress import SampleBar
 
         with stoppable(), SampleBar(spec.stem) as bar:
-            summary = run_spec(spec, out, jobs=jobs, on_progress=None if quiet else bar,
-                               force=force, resume=resume, on_note=print_note, loaded=loaded)
+            if hardware_runs(loaded.runs):  # a real rig: paced, its checks first
+                summary = run_rig_spec(spec, out, on_progress=None if quiet else bar,
+                                       force=force, resume=resume, on_note=print_note,
+                                       loaded=loaded)
+            else:
+                summary = run_spec(spec, out, jobs=jobs, on_progress=None if quiet else bar,
+                                   force=force, resume=resume, on_note=print_note,
+                                   loaded=loaded)
     except KeyboardInterrupt as exc:
         raise exit_interrupted(exc, "unfinished runs are marked INTERRUPTED; data so far in "
                                f"{out}") from None

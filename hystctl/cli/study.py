@@ -31,13 +31,15 @@ def track_study(loaded, out: Path, *, jobs: int | None, scheduler: str | None,
     from hystctl.engine.backends import backend_for
     from hystctl.engine.study import run_study
     from hystctl.errors import RunError
+    from hystctl.report.montecarlo import save_bands
 
     tasks = len(loaded.runs) * loaded.variations.n
     backend = backend_for(jobs, scheduler, tasks=tasks, timeout=timeout)
     try:
         with stoppable(), SampleBar(Path(loaded.path).stem) as bar:
             study = run_study(loaded, out, backend, force=force, resume=resume,
-                              on_progress=None if quiet else bar, on_note=print_note)
+                              on_progress=None if quiet else bar, on_note=print_note,
+                              draw=save_bands)
     except KeyboardInterrupt as exc:
         raise exit_interrupted(exc, "the finished variations are in summary.csv (--resume "
                                f"runs the others); {out}") from None

@@ -10,8 +10,8 @@ which tasks finish; the caller puts them in order.
 backend           what runs the tasks
 ================  ==========================================================================
 :class:`Serial`   this process, one task after the other
-:class:`Joblib`   ``--jobs N``: joblib's loky process pool on this machine (the engine
-                  ``hystctl track`` uses for plain runs); each worker is set up once (its
+:class:`Joblib`   ``--jobs N``: joblib's loky process pool on this machine (the one pool
+                  of ``hystctl track`` and of a study); each worker is set up once (its
                   initializer warms it) and watches this process (it ends when this ends)
 :class:`Dask`     ``--scheduler tcp://HOST:8786`` (a running ``dask.distributed`` scheduler
                   and its workers, on this or other machines) or ``--scheduler local[:N]``
@@ -50,6 +50,7 @@ from typing import Any
 from hystctl.errors import InputError
 
 __all__ = [
+    "crash_text",
     "Backend",
     "Serial",
     "Joblib",
@@ -68,7 +69,8 @@ SCHEDULER_TIMEOUT_S = 10.0
 LOCAL = "local"
 #: schemes of a Dask scheduler address
 _SCHEMES = ("tcp", "tls", "ws", "wss")
-_PACKAGE = Path(__file__).resolve().parent
+#: the package whose sources the fingerprint covers (all of hystctl, not only this folder)
+_PACKAGE = Path(__file__).resolve().parents[1]
 
 
 @dataclass(frozen=True)
@@ -179,7 +181,7 @@ def _loky_call(fn: Callable, token: str, task: Any) -> Any:
     return fn(_SHARED[token], task)
 
 
-def _crash_text(exc: BaseException) -> str:
+def crash_text(exc: BaseException) -> str:
     """``"exit code SIGKILL(-9)"`` from loky's TerminatedWorkerError, else its first line."""
     text = str(exc)
     m = re.search(r"exit codes? of the workers? (?:is|are) \{?([^}\n]+)\}?", text)
@@ -197,14 +199,19 @@ class Joblib(Backend):
         Worker processes.
     window : int
         Tasks in flight per worker.
+    reuse : bool
+        Keep the workers for the next pool of this process (``track``'s runs, whose tasks
+        carry all they need: ``shared`` is then None and nothing is warmed), as joblib's
+        ``Parallel`` does; a stop or a crash still kills them.
     """
 
     name = "joblib"
 
-    def __init__(self, n_jobs: int, *, window: int = 2) -> None:
+    def __init__(self, n_jobs: int, *, window: int = 2, reuse: bool = False) -> None:
         super().__init__()
         self.workers = int(n_jobs)
         self.window = max(1, int(window))
+        self.reuse = bool(reuse)
         self._executor = None
         self._token = ""
 
@@ -213,6 +220,14 @@ class Joblib(Backend):
 
         from joblib.externals.loky import get_reusable_executor
 
+        _quiet_tracker_relaunch()
+        if self.reuse:
+            # the same initializer every time, so loky hands back the workers it has
+            self._token = "reused"
+            self._executor = get_reusable_executor(
+                max_workers=self.workers, reuse=True, timeout=300,
+                initializer=_loky_init, initargs=(os.getpid(), self._token, None, None))
+            return self._executor
         self._token = secrets.token_hex(8)
         self._executor = get_reusable_executor(
             max_workers=self.workers, reuse=False, timeout=30,
@@ -223,6 +238,8 @@ class Joblib(Backend):
         from concurrent.futures import FIRST_COMPLETED, wait
         from concurrent.futures.process import BrokenProcessPool
 
+        if self.reuse and (shared is not None or warm is not None):
+            raise ValueError("a reused pool takes neither shared data nor a warm-up")
         pool = self._pool(warm, shared)
         todo = list(range(len(tasks)))[::-1]
         futures: dict[Any, int] = {}
@@ -241,7 +258,7 @@ class Joblib(Backend):
                 except BrokenProcessPool as exc:
                     broken = exc
                     result = TaskFailed(f"a worker process died unexpectedly "
-                                        f"({_crash_text(exc)})")
+                                        f"({crash_text(exc)})")
                 self.in_flight.discard(k)
                 yield k, result
             if broken is not None:
@@ -249,14 +266,58 @@ class Joblib(Backend):
                 for k in sorted(futures.values()):
                     self.in_flight.discard(k)
                     yield k, TaskFailed(f"stopped: a worker process died unexpectedly "
-                                        f"({_crash_text(broken)})")
+                                        f"({crash_text(broken)})")
                 futures.clear()
                 pool = self._pool(warm, shared)
 
     def close(self, *, kill: bool = False) -> None:
         if self._executor is not None:
-            self._executor.shutdown(wait=True, kill_workers=kill)
+            if kill or not self.reuse:
+                self._executor.shutdown(wait=True, kill_workers=kill)
             self._executor = None
+
+
+def _quiet_tracker_relaunch() -> None:
+    """When joblib's resource tracker process is killed, loky starts a new one, which is then
+    told to forget the pool's semaphores and folders it never saw and prints a ``KeyError``
+    traceback for each on hystctl's stderr (its runs are not affected). The new tracker is
+    started with /dev/null as its stderr, and loky's warning about the relaunch is not shown:
+    the pool releases its resources as it ends. Installed once, in the main process."""
+    import warnings
+
+    try:
+        from joblib.externals.loky.backend import resource_tracker as rt
+    except ImportError:  # pragma: no cover - another joblib layout: its own behaviour
+        return
+    tracker = getattr(rt, "_resource_tracker", None)
+    if tracker is None or getattr(tracker, "_hystctl_quiet", False):
+        return
+    teardown, launch = tracker._teardown_dead_process, tracker._launch
+    died = {"yes": False}
+
+    def quiet_teardown():
+        died["yes"] = True
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")
+            teardown()
+
+    def quiet_launch():
+        if not died["yes"]:
+            return launch()
+        # the child inherits file descriptor 2 whatever it is passed: for the moment of the
+        # spawn, 2 is /dev/null
+        saved = os.dup(2)
+        null = os.open(os.devnull, os.O_WRONLY)
+        try:
+            os.dup2(null, 2)
+            return launch()
+        finally:
+            os.dup2(saved, 2)
+            os.close(saved)
+            os.close(null)
+
+    tracker._teardown_dead_process, tracker._launch = quiet_teardown, quiet_launch
+    tracker._hystctl_quiet = True
 
 
 # -- Dask ---------------------------------------------------------------------------------------

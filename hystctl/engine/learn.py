@@ -1,9 +1,12 @@
-"""The learning stage of a tracking run: learn the ILC table, then record with it fixed.
+"""The learning stage of a run: a table controller learns its table, then records with it fixed.
 
-:func:`learning_stage` is what :func:`hystctl.engine.track.execute_run` calls for a controller that
-learns (``kind: ilc``), after the pre-roll and before the recorded run: it designs and checks
-the law (:func:`hystctl.learning.design`), runs the iterations (:func:`hystctl.learning.learn`)
-and writes two files beside the run's ``data.csv``:
+:func:`learn_table` is what the run engine (:func:`hystctl.engine.run.run_one`) calls for a
+controller that learns (``kind: ilc``, ``hammerstein_ff``), after the pre-roll and before the
+recorded run, in ``track`` and in every variation of a Monte-Carlo study alike: it sets the
+starting table (:func:`starting_table`), designs and checks the law
+(:func:`hystctl.learning.design`) and runs the iterations (:func:`hystctl.learning.learn`).
+The engine hands the two tables to the run's sink; a run folder keeps them beside its
+``data.csv``:
 
 ``ilc_table.csv``
     the learned feedforward, one period: ``t`` [s from the period's start], ``r`` [mm], ``u_ilc``
@@ -26,7 +29,7 @@ import numpy as np
 
 from hystctl.errors import DataError, HystctlError, InputError, SpecError
 
-__all__ = ["learning_stage", "learn_table", "starting_table", "read_table", "check_run",
+__all__ = ["learn_table", "starting_table", "read_table", "check_run",
            "one_period", "TABLE_FILE", "LEARNING_FILE"]
 
 TABLE_FILE = "ilc_table.csv"
@@ -134,56 +137,20 @@ def starting_table(ilc, r_period: np.ndarray, dt: float, folder: Path | None) ->
     return None
 
 
-def learning_stage(plant, ilc, r: np.ndarray, spec, run, state, folder: Path):
-    """Learn ``ilc``'s table before the recorded run; write the stage's files (module doc).
+def learn_table(plant, ilc, r: np.ndarray, spec, state, *, seed: int,
+                search: Path | None = None):
+    """The table learned (or set, with ``iterations: 0``) on ``plant`` (module docstring).
 
     Parameters
     ----------
     plant : Plant
     ilc : IterativeLearning
     r : ndarray, shape (n,)
-        The run's reference in plant units (mm); one period of it is learned.
+        The run's reference in plant units; one period of it is learned.
     spec : ExperimentSpec
         The run's resolved spec (``frequency``, ``dt``).
-    run : RunSpec
-        The run (seed, the spec's folder for a relative ``table:``).
     state : LoopState or None
         After the pre-roll.
-    folder : Path
-        The run's folder.
-
-    Returns
-    -------
-    state : LoopState
-        Where the recorded run starts: after the iterations, sample count and seed of the run.
-    info : dict
-        For ``meta.json``: the law and its bound, e_rms per iteration, the files.
-    """
-    from hystctl.rundir.folder import DataWriter
-
-    state, info, res = learn_table(plant, ilc, r, spec, state, seed=run.seed,
-                                   search=run.folder)
-    n = res.table.size
-    r_period = one_period(np.asarray(r, dtype=float), spec.frequency, spec.dt)
-    folder = Path(folder)
-    with DataWriter(folder / TABLE_FILE, ("t", "r", "u_ilc")) as w:
-        w.append({"t": np.arange(n) * spec.dt, "r": r_period, "u_ilc": res.table})
-    df = res.to_pandas()
-    with DataWriter(folder / LEARNING_FILE, tuple(df.columns)) as w:
-        w.append({c: df[c].to_numpy(dtype=float) for c in df.columns})
-    info.update(table_file=TABLE_FILE, learning_file=LEARNING_FILE)
-    return state, info
-
-
-def learn_table(plant, ilc, r: np.ndarray, spec, state, *, seed: int,
-                search: Path | None = None):
-    """:func:`learning_stage` without its files: the table learned (or set, with
-    ``iterations: 0``) on ``plant``, for the runner and for a Monte-Carlo variation alike.
-
-    Parameters
-    ----------
-    plant, ilc, r, spec, state
-        As :func:`learning_stage`.
     seed : int
         The noise seed of the iterations and of the recorded run after them.
     search : Path, optional

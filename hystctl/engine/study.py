@@ -43,7 +43,8 @@ Files of a study folder
 ``study.json``
     The draws and their distributions, the seeds, the backend, the timing, the kept data.
 ``bands.png``, ``bands.pdf``
-    :func:`hystctl.report.montecarlo.plot_bands`.
+    drawn by the caller (``draw``: the CLI passes :func:`hystctl.report.montecarlo.save_bands`),
+    inside the folder's lock; the engine does not know the report.
 ``<run>-v<i>/``
     ``data.csv`` and ``meta.json`` of the variations whose data is kept (``keep_data``: the
     first N, and the worst M by e_rms, simulated again after the study).
@@ -56,14 +57,31 @@ import math
 import time
 from collections.abc import Callable
 from dataclasses import dataclass, field
-from datetime import UTC, datetime
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
-from hystctl.errors import HystctlError, SpecError
-from hystctl.safeio import OutputError
+from hystctl import interrupts
+from hystctl.engine.backends import TaskFailed, environment
+from hystctl.engine.run import MemorySink, build_controller, build_signals, now, run_one
+from hystctl.engine.track import check_result, resolve_model
+from hystctl.errors import HystctlError, InputError, SpecError
+from hystctl.loop import simulate
+from hystctl.rundir import claim
+from hystctl.rundir.folder import (
+    SUMMARY_COLUMNS,
+    SUMMARY_FORMATS,
+    DataWriter,
+    count_data_rows,
+    finish_meta,
+    json_text,
+    read_meta,
+    versions,
+    write_meta,
+)
+from hystctl.rundir.guards import FolderOwner, check_output_folder, claim_folder, hystctl_entries
+from hystctl.safeio import OutputError, atomic_write, io_errors
 from hystctl.spec import builders
 
 __all__ = [
@@ -140,19 +158,14 @@ class Plan:
         return f"{self.runs[p].run_id}-{tag}" if self.runs[p].labels else tag
 
     def nominal(self, p: int):
-        """``(plant, t, reference in plant units, inputs)`` of run ``p``, built once here."""
+        """``(plant, signals)`` of run ``p``: its nominal plant and its signals in that
+        plant's units (:func:`hystctl.engine.run.build_signals`), built once here."""
         got = self._parts.get(p)
         if got is None:
             run = self.runs[p]
             s = run.spec
             plant = builders.build_plant(s.plant, limits=s.limits, search=run.folder)
-            t, v = builders.build_signal(s.signal, s.run_duration, s.dt)
-            units = s.reference.units or ("normalized" if plant.normalization is not None
-                                          else None)
-            r = builders.to_plant_units(plant, v, units)
-            exo = {name: builders.build_signal(sig, s.run_duration, s.dt)[1]
-                   for name, sig in s.inputs.items()}
-            got = self._parts[p] = (plant, t, r, exo)
+            got = self._parts[p] = (plant, build_signals(run, plant))
         return got
 
 
@@ -162,21 +175,15 @@ def make_plan(loaded, model) -> Plan:
 
 
 # -- one variation ----------------------------------------------------------------------------
-def _controller(plan: Plan, p: int, nominal):
-    s = plan.runs[p].spec
-    return builders.build_controller(s.controller, model=plan.model, plant=nominal, dt=s.dt,
-                                     limits=builders.plant_limits(nominal),
-                                     search=plan.runs[p].folder)
-
-
 def simulate_variation(plan: Plan, p: int, i: int, *, keep: bool = False) -> dict[str, Any]:
     """Run ``p`` of the plan on variation ``i``: its summary row, and its data when kept.
 
-    The run is simulated as :func:`hystctl.engine.track.execute_run` simulates it (pre-roll, the
-    learning of a learning controller on this variation, the loop, the score over the spec's
-    cycles: :func:`hystctl.engine.score.tracking`), in one call of :func:`hystctl.loop.simulate`
-    (which gives the samples of any chunking). A failure of the run is its row (FAILED, with
-    the message and the samples computed before it), never an exception.
+    The run is the run engine's (:func:`hystctl.engine.run.run_one`, as ``track`` runs it:
+    pre-roll, the learning of a learning controller on this variation, the loop, the score
+    over the spec's cycles), on the drawn plant with the variation's noise seed; the
+    controller and the signals are built against the nominal plant. Its rows go to memory
+    (:class:`hystctl.engine.run.MemorySink`), never to a file. A failure of the run is its row
+    (FAILED, with the message and the samples computed before it), never an exception.
 
     Returns
     -------
@@ -184,54 +191,31 @@ def simulate_variation(plan: Plan, p: int, i: int, *, keep: bool = False) -> dic
         ``row`` (the summary row), ``data`` (``{column: array}`` when ``keep``, else None),
         ``meta`` (what the kept run's meta.json records beside the spec).
     """
-    from hystctl.engine.score import tracking
-    from hystctl.engine.track import preroll
-    from hystctl.loop import PartialRun, loop_path, simulate
-
     run = plan.runs[p]
     s = run.spec
     var = plan.variations
-    nominal, t, r, exo = plan.nominal(p)
+    nominal, signals = plan.nominal(p)
     values = var.values(s.plant, nominal, i)
     seed = var.noise_seed(i)
     row = _row(plan, p, i, values, seed)
-    meta: dict[str, Any] = {"started": _now()}
     t0 = time.perf_counter()
-    data = None
+    sink = MemorySink(keep=keep)
+    meta: dict[str, Any] = {"started": now()}
     try:
-        plant = builders.build_plant(var.plant_spec(s.plant, nominal, i), limits=s.limits,
-                                     search=run.folder)
-        controller = _controller(plan, p, nominal)
-        meta.update(plant=plant.to_dict(), controller=controller.to_dict(),
-                    loop=loop_path(plant, controller, s.dt)[0], dt=s.dt)
-        state = None
-        if s.preroll is not None:
-            state, meta["preroll"] = preroll(plant, controller, r, s.dt, ramp=s.preroll.ramp,
-                                             hold=s.preroll.hold, exo=exo, seed=seed)
-        if getattr(controller, "learns", False):
-            # learning control learns on this variation, as the runner's learning stage (no
-            # files: the kept run's meta.json has what it learned)
-            from hystctl.engine.learn import learn_table
-
-            state, meta["learning"], _ = learn_table(plant, controller, r, s, state, seed=seed,
-                                                     search=run.folder)
-        try:
-            res, _ = simulate(plant, controller, r, s.dt, seed=seed, state=state,
-                              exo=exo or None)
-        except PartialRun as partial:
-            if keep:
-                data = partial.result.columns()
-            row["n_samples"] = len(partial.result)
-            raise
-        if keep:
-            data = res.columns()
-        sc, meta["score"] = tracking(t, r, res.outputs[controller.references[0]], s)
-        row.update(_scored(sc), n_samples=len(res), status="COMPLETED", error=None)
+        plant_spec = var.plant_spec(s.plant, nominal, i)
     except Exception as exc:  # noqa: BLE001 - a failed variation is its row; the others go on
-        msg = exc.message if isinstance(exc, HystctlError) else f"{type(exc).__name__}: {exc}"
-        row.update(status="FAILED", error=msg)
+        row.update(status="FAILED",
+                   error=exc.message if isinstance(exc, HystctlError)
+                   else f"{type(exc).__name__}: {exc}")
+        return {"row": row, "data": None, "meta": meta if keep else None}
+    out = run_one(run, sink, model=plan.model, meta=meta, plant_spec=plant_spec,
+                  nominal=nominal, signals=signals, seed=seed)
+    row.update(n_samples=out.samples, status=out.status, error=out.error)
+    if out.score is not None:
+        row.update(_scored(out.score))
+    meta.pop("model", None)  # the kept run's meta.json has the study's model
     meta["duration_s"] = round(time.perf_counter() - t0, 6)
-    return {"row": row, "data": data, "meta": meta if keep else None}
+    return {"row": row, "data": sink.data, "meta": meta if keep else None}
 
 
 def _row(plan: Plan, p: int, i: int, values: dict, seed: int) -> dict[str, Any]:
@@ -256,10 +240,6 @@ def _scored(sc: dict) -> dict[str, Any]:
             "settled_cycle": sc["settled_cycle"]}
 
 
-def _now() -> str:
-    return datetime.now(UTC).isoformat(timespec="milliseconds")
-
-
 def run_batch(plan: Plan, items) -> list[dict[str, Any]]:
     """:func:`simulate_variation` of every ``(p, i, keep)`` of a task (a worker's call)."""
     return [simulate_variation(plan, p, i, keep=keep) for p, i, keep in items]
@@ -272,36 +252,30 @@ def warm(plan: Plan) -> None:
     pair is compiled on a machine); doing it here, before the first batch, keeps that cost
     out of the batches and off the figures of the benchmark.
     """
-    from hystctl.loop import simulate
-
     seen = set()
     for p, run in enumerate(plan.runs):
         try:
-            nominal, _, r, exo = plan.nominal(p)
-            controller = _controller(plan, p, nominal)
+            nominal, sig = plan.nominal(p)
+            controller = build_controller(run, plan.model, nominal)
             key = (type(nominal), type(controller))
             if key in seen:
                 continue
             seen.add(key)
-            n = min(4, r.size)
-            simulate(nominal, controller, r[:n], run.spec.dt,
-                     exo={k: v[:n] for k, v in exo.items()} or None)
+            n = min(4, sig.t.size)
+            simulate(nominal, controller, None if sig.r is None else sig.r[:n], run.spec.dt,
+                     exo={k: v[:n] for k, v in sig.exo.items()} or None)
         except Exception:  # noqa: BLE001, S112 - each variation then fails with the reason
             continue
 
 
 # -- summary.csv and study.csv ----------------------------------------------------------------
 def _columns(plan: Plan) -> tuple[str, ...]:
-    from hystctl.rundir.folder import SUMMARY_COLUMNS
-
     head = list(SUMMARY_COLUMNS)
     head.insert(head.index("index") + 1, "variation")
     return (*head, *plan.variations.columns())
 
 
 def _fmt(value: Any, col: str, drawn: set[str]) -> str:
-    from hystctl.rundir.folder import SUMMARY_FORMATS
-
     if value is None:
         return ""
     if isinstance(value, str):
@@ -412,7 +386,8 @@ class Study:
     kept : list of str
         The variations whose data.csv is in the folder.
     figure : dict
-        ``{"png": path, "pdf": path}`` of the bands figure (empty when not drawn).
+        What ``draw`` wrote: ``{"png": path, "pdf": path}`` of the bands figure (empty when
+        not drawn).
     """
 
     summary: Any
@@ -447,7 +422,7 @@ def _batches(plan: Plan, todo: list[tuple[int, int]], keep_first: set, workers: 
 
 def run_study(loaded, out_dir, backend, *, force: bool = False, resume: bool = False,
               on_progress: Callable | None = None, on_note: Callable[[str], None] | None = None,
-              figure: bool = True) -> Study:
+              draw: Callable | None = None) -> Study:
     """Run a study spec into a run folder (module docstring).
 
     Parameters
@@ -465,8 +440,10 @@ def run_study(loaded, out_dir, backend, *, force: bool = False, resume: bool = F
         ``on_progress(samples, total, label)`` per finished batch.
     on_note : callable, optional
         Lines for the user (a lock taken over, a result replaced or resumed).
-    figure : bool
-        Draw ``bands.png`` / ``bands.pdf``.
+    draw : callable, optional
+        ``draw(folder, table, summary) -> {format: path}``: the figure of the study, drawn in
+        the folder while it is held (``bands.png`` / ``bands.pdf``:
+        :func:`hystctl.report.montecarlo.save_bands`); none when omitted.
 
     Returns
     -------
@@ -480,10 +457,6 @@ def run_study(loaded, out_dir, backend, *, force: bool = False, resume: bool = F
     KeyboardInterrupt
         Ctrl-C, SIGTERM, SIGHUP: after the summary is written.
     """
-    from hystctl.engine import track as runner
-    from hystctl.errors import InputError
-    from hystctl.rundir.guards import FolderOwner, check_output_folder, claim_folder
-
     if loaded.variations is None:
         raise SpecError(f"{loaded.path}: variations: this spec is not a study")
     if force and resume:
@@ -492,7 +465,7 @@ def run_study(loaded, out_dir, backend, *, force: bool = False, resume: bool = F
     out = Path(out_dir)
     note = on_note or (lambda line: None)
     owner = FolderOwner.of("track", loaded.path, loaded.spec.experiment)
-    inputs = runner.spec_inputs(loaded)
+    inputs = claim.spec_inputs(loaded)
     size = loaded.size.bytes_to_write
     # read-only first: a folder we may not use is refused before a cluster is started
     pre = check_output_folder(out, owner=owner, inputs=inputs, force=force, writes=STUDY_FILES,
@@ -501,18 +474,18 @@ def run_study(loaded, out_dir, backend, *, force: bool = False, resume: bool = F
     if stale and not force and not resume:
         _refuse_earlier(out, pre, stale)
     with backend:
-        with runner.own_folder(out, owner=owner, inputs=inputs, force=force, writes=STUDY_FILES,
-                               expected_bytes=size, note=note) as check:
+        with claim.own_folder(out, owner=owner, inputs=inputs, force=force, writes=STUDY_FILES,
+                              expected_bytes=size, note=note) as check:
             stale = [p for p in check.stale if p.name != ".hystctl-folder.json"]
             earlier: dict[int, dict] = {}
             if stale and not force and not resume:
                 _refuse_earlier(out, check, stale)
             if stale and force:
-                runner.replace_or_refuse(out, check, force=True, what="result", note=note,
-                                         stale=stale)
+                claim.replace_or_refuse(out, check, force=True, what="result", note=note,
+                                        stale=stale)
             claim_folder(out, owner)
-            model = runner.resolve_model(loaded, out)
-            runner.check_result(loaded, model)
+            model = resolve_model(loaded, out)
+            check_result(loaded, model)
             plan = make_plan(loaded, model)
             if stale and resume:
                 if not check.same_owner:
@@ -522,16 +495,15 @@ def run_study(loaded, out_dir, backend, *, force: bool = False, resume: bool = F
                 earlier = _earlier_rows(out, plan)
                 note(f"{out}: resuming: kept {len(earlier)} completed variation(s), running "
                      f"{plan.total - len(earlier)}")
-            return _run(plan, loaded, out, backend, earlier, on_progress, note, figure)
+            return _run(plan, loaded, out, backend, earlier, on_progress, note, draw)
 
 
 def _refuse_earlier(out: Path, check, stale) -> None:
-    from hystctl.engine.track import _describe
-
     whose = "this spec" if check.same_owner else (
         check.owner.describe() if check.owner else "hystctl")
-    raise OutputError(f"--out {out}: holds an earlier result of {whose} ({_describe(out, stale)})"
-                      "; use --resume to keep its completed variations and run the others, or "
+    raise OutputError(f"--out {out}: holds an earlier result of {whose} "
+                      f"({claim.describe(out, stale)}); use --resume to keep its completed "
+                      "variations and run the others, or "
                       "--force to replace it")
 
 
@@ -582,11 +554,7 @@ def _earlier_rows(out: Path, plan: Plan) -> dict[int, dict]:
 
 
 def _run(plan: Plan, loaded, out: Path, backend, earlier: dict[int, dict], on_progress, note,
-         figure: bool) -> Study:
-    from hystctl import interrupts
-    from hystctl.engine.backends import TaskFailed
-    from hystctl.safeio import atomic_write
-
+         draw: Callable | None) -> Study:
     var = plan.variations
     keep = var.spec.keep
     first = plan.n if keep == "all" else min(plan.n, keep.first)
@@ -604,7 +572,7 @@ def _run(plan: Plan, loaded, out: Path, backend, earlier: dict[int, dict], on_pr
     per_run = [int(np.floor(r.spec.run_duration / r.spec.dt + 1e-9)) for r in plan.runs]
     total = sum(per_run[p] for p, _ in todo)
     tasks = _batches(plan, todo, keep_first, backend.workers)
-    started = _now()
+    started = now()
     warm(plan)  # compiled (or loaded) here first: the workers then load it from the cache
     t0 = time.perf_counter()
     last = time.monotonic()
@@ -660,11 +628,9 @@ def _run(plan: Plan, loaded, out: Path, backend, earlier: dict[int, dict], on_pr
                     len(todo))
     summary = _read_summary(out)
     files = {}
-    if figure:
-        from hystctl.report.montecarlo import save_bands
-
+    if draw is not None:
         with interrupts.deferred():
-            files = save_bands(out, table, summary)
+            files = draw(out, table, summary)
     return Study(summary, table, out, backend.describe(), seconds, len(todo), _kept(out), files)
 
 
@@ -700,10 +666,6 @@ def _read_summary(out: Path):
 
 def _write_json(out: Path, plan: Plan, loaded, backend, started, seconds, kept, status,
                 ran: int = 0) -> None:
-    from hystctl.engine.backends import environment
-    from hystctl.rundir.folder import json_text
-    from hystctl.safeio import atomic_write
-
     data = {
         "experiment": loaded.spec.experiment,
         "status": status,
@@ -714,7 +676,7 @@ def _write_json(out: Path, plan: Plan, loaded, backend, started, seconds, kept, 
         "model": plan.model.to_dict() if plan.model is not None else None,
         "backend": backend.describe(),
         "started": started,
-        "ended": _now(),
+        "ended": now(),
         "seconds": None if seconds is None else round(seconds, 3),
         "ran": ran,
         "runs_per_s": None if not seconds or not ran else round(ran / seconds, 2),
@@ -738,9 +700,6 @@ def _variation_spec(plan: Plan, p: int, i: int) -> dict:
 def _write_kept(out: Path, plan: Plan, res: dict) -> str:
     """A kept variation's folder: meta.json (RUNNING, then its terminal status) and data.csv
     in whole rows (:class:`hystctl.rundir.folder.DataWriter`)."""
-    from hystctl.rundir.folder import DataWriter, finish_meta, versions, write_meta
-    from hystctl.safeio import io_errors
-
     row = res["row"]
     i = int(row["variation"])
     p = next(q for q in range(len(plan.runs)) if plan.index(q, i) == row["index"])
@@ -775,8 +734,6 @@ def _write_kept(out: Path, plan: Plan, res: dict) -> str:
 
 def _kept_complete(out: Path, plan: Plan, row: dict) -> bool:
     """Whether an earlier kept variation's folder is whole (COMPLETED, its rows on disk)."""
-    from hystctl.rundir.folder import count_data_rows, read_meta
-
     folder = out / str(row["run"])
     if not folder.is_dir():
         return False
@@ -792,8 +749,6 @@ def _kept_complete(out: Path, plan: Plan, row: dict) -> bool:
 def _remove_unkept(out: Path, plan: Plan, keep_first, worst: int, kept_ok: set) -> None:
     """Run folders of an earlier result that this study will not keep as they are."""
     import shutil
-
-    from hystctl.rundir.guards import hystctl_entries
 
     ok_ids = set()
     for p in range(len(plan.runs)):

@@ -255,7 +255,7 @@ def run_command(folder: str | Path) -> RunCommand:
         u = builders.to_plant_units(plant, v, spec.drive.units, use="drive")
         how = "an open-loop drive"
     else:
-        from hystctl.engine.track import preroll_reference
+        from hystctl.engine.preroll import preroll_reference
         from hystctl.files.modelfile import model_from_dict
 
         units = spec.reference.units or ("normalized" if plant.normalization else None)

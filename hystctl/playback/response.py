@@ -117,7 +117,7 @@ def import_response(run_folder: str | Path, data: str | Path, *, output: str | i
         One message naming the file, the column or the option; nothing is written.
     """
     from hystctl.engine import score as runscore
-    from hystctl.engine.track import summary_row
+    from hystctl.engine.run import summary_row
     from hystctl.files.recording import read_recording
     from hystctl.playback.align import MIN_CORRELATION, find_lag
     from hystctl.playback.export import run_command

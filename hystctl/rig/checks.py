@@ -1,17 +1,41 @@
-"""What ``hystctl validate`` checks of a spec that drives a real rig (before anything runs).
+"""What is checked of a spec that drives a real rig (before anything runs).
 
-Called by :func:`hystctl.spec.checks.check_spec` for every run whose plant declares ``hardware =
-True``. The rig's own parameters (every input's range, slew rate and safe value, every
-output's range) are checked when the plant is built (:class:`hystctl.plants.rig.RigPlant`);
-here, what the rest of the spec asks of it.
+:func:`check_rig_spec` is called by :func:`hystctl.rig.session.run_rig_spec` (``track``) and
+by ``hystctl validate`` for a spec whose plant declares ``hardware = True``; the spec's own
+checks (:mod:`hystctl.spec.checks`) know nothing of rigs. The rig's own parameters (every
+input's range, slew rate and safe value, every output's range) are checked when the plant is
+built (:class:`hystctl.plants.rig.RigPlant`); here, what the rest of the spec asks of it.
 """
 
 from __future__ import annotations
 
-from hystctl.errors import SpecError
+from hystctl.errors import HystctlError, SpecError
+from hystctl.plants.rig import RigPlant
+from hystctl.spec import builders
 from hystctl.stages import STAGES
 
-__all__ = ["check_rig_run"]
+__all__ = ["check_rig_spec", "check_rig_run"]
+
+
+def check_rig_spec(loaded, plant=None) -> None:
+    """:func:`check_rig_run` of every run of ``loaded`` whose plant is a real device
+    (``plant``: the spec's plant, when already built).
+
+    Raises
+    ------
+    SpecError
+        The first thing a rig cannot do, ``file:line: field: message``.
+    """
+    for run in loaded.runs:
+        try:
+            cls = builders.plant_class(run.spec.plant, search=run.folder)
+        except HystctlError:
+            continue  # the spec's own checks report it
+        if not getattr(cls, "hardware", False):
+            continue
+        p = plant if plant is not None else builders.build_plant(
+            run.spec.plant, where=loaded.where("plant"), search=loaded.path.resolve().parent)
+        check_rig_run(loaded, run, p)
 
 
 def check_rig_run(loaded, run, plant) -> None:
@@ -23,8 +47,6 @@ def check_rig_run(loaded, run, plant) -> None:
     * several samples per frame (``batch``) with a controller: a closed loop needs every
       measurement before its next command.
     """
-    from hystctl.plants.rig import RigPlant
-
     doc = loaded.doc
     s = run.spec
     if not isinstance(plant, RigPlant):
@@ -38,8 +60,6 @@ def check_rig_run(loaded, run, plant) -> None:
                         "data (hystctl identify --data RUN/data.csv), then give model: {kind: "
                         "file}")
     if s.controller is not None:
-        from hystctl.spec import builders
-
         cls = builders.controller_class(s.controller, search=run.folder)
         if getattr(cls, "learns", False) and getattr(s.controller, "iterations", 0):
             raise SpecError(

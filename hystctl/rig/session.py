@@ -1,9 +1,12 @@
 """One run on a real rig, from spec to run folder; and the check of a spec's rigs before it.
 
-:func:`run_on_rig` is the hardware branch of :func:`hystctl.engine.track.execute_run`: where a
+:func:`run_rig_spec` is ``hystctl track`` of a spec whose plant is a real device: the rig's
+checks (:func:`hystctl.rig.checks.check_rig_spec`) and :func:`preflight`, then the scheduler of
+every spec (:func:`hystctl.engine.track.run_spec`: the folder, its lock, resume, the summary)
+with this module's ``execute`` (:func:`execute_on_rig`), one run after another. Where a
 simulated run is computed chunk by chunk, a rig run is *paced* (:mod:`hystctl.rig.paced`)::
 
-    build the parts (as a simulated run)  ->  take the port's lock  ->  open the link
+    build the parts (the run engine's)  ->  take the port's lock  ->  open the link
       ->  hello (y(0))  ->  [pre-roll, paced, preroll.csv]  ->  the run, paced, data.csv
       ->  safe values  ->  every row on disk  ->  meta.json: status, reason, timing, score
 
@@ -32,12 +35,20 @@ from typing import Any
 
 import numpy as np
 
+from hystctl.engine.learn import one_period, starting_table
+from hystctl.engine.preroll import preroll_reference
+from hystctl.engine.run import base_meta, build_controller, build_signals, summary_row
+from hystctl.engine.score import tracking
+from hystctl.engine.track import execute_run, run_spec
 from hystctl.errors import HystctlError
 from hystctl.interrupts import Interrupted
+from hystctl.rig.checks import check_rig_spec
 from hystctl.rig.faults import RigError
 from hystctl.spec import builders
+from hystctl.spec.load import load_spec
 
-__all__ = ["RigOutcome", "is_hardware", "hardware_runs", "preflight", "run_on_rig"]
+__all__ = ["RigOutcome", "is_hardware", "hardware_runs", "preflight", "run_on_rig",
+           "execute_on_rig", "run_rig_spec"]
 
 
 @dataclass
@@ -73,6 +84,41 @@ def is_hardware(run) -> bool:
 def hardware_runs(runs) -> bool:
     """Whether any run of a spec drives a real device (then every run is serial)."""
     return any(is_hardware(r) for r in runs)
+
+
+def run_rig_spec(spec_path, out_dir, *, force: bool = False, resume: bool = False,
+                 on_progress=None, on_note=None, loaded=None):
+    """``hystctl track`` of a spec that drives a real rig (module docstring).
+
+    The rig's checks and :func:`preflight` come first: a spec a rig cannot run, a missing
+    port, a silent device or a port in use is one message, exit code 2, before any run folder
+    exists. Then :func:`hystctl.engine.track.run_spec` with :func:`execute_on_rig`: the same
+    folder rules as a simulated spec, the runs one after another.
+
+    Returns
+    -------
+    pandas.DataFrame
+        The summary (:func:`hystctl.engine.track.run_spec`).
+    """
+    loaded = loaded if loaded is not None else load_spec(spec_path)
+    check_rig_spec(loaded)
+    preflight(loaded)
+    return run_spec(spec_path, out_dir, jobs=1, on_progress=on_progress, force=force,
+                    resume=resume, on_note=on_note, loaded=loaded, execute=execute_on_rig)
+
+
+def execute_on_rig(run, out_dir, model=None, *, on_chunk=None) -> dict[str, Any]:
+    """One run on its rig into ``out_dir/<run_id>/``; its summary row. A stop request
+    re-raises :class:`KeyboardInterrupt` after the run is marked INTERRUPTED (as a simulated
+    run)."""
+    folder = Path(out_dir) / run.run_id
+    if not is_hardware(run):  # a spec mixing a twin's runs with a rig's: the twin simulated
+        return execute_run(run, out_dir, model, on_chunk=on_chunk)
+    meta = base_meta(run)
+    if model is not None:
+        meta["model"] = model.to_dict()
+    out = run_on_rig(run, folder, meta, model, on_chunk=on_chunk)
+    return summary_row(run, out.status, score=out.score, n=out.samples, error=out.error)
 
 
 def _rig_of(run, where: str = "plant"):
@@ -215,44 +261,22 @@ class _Parts:
 
 
 def _parts(run, plant, model) -> _Parts:
-    """The run's signals and controller, in plant units (as :func:`hystctl.engine.track.execute_run`
-    builds them for a simulated plant)."""
+    """The run's signals and controller, in plant units: the run engine's
+    (:func:`hystctl.engine.run.build_signals`, :func:`~hystctl.engine.run.build_controller`),
+    the inputs as the frame's columns (every input at rest where no signal drives it)."""
     s = run.spec
-    t, v = builders.build_signal(s.signal, s.run_duration, s.dt)
-    n = t.size
+    sig = build_signals(run, plant)
+    n = sig.t.size
     names = plant.input_names
     exo = np.tile(plant.rest_input(), (n, 1))
-    controller = None
-    r = None
-    if s.drive is not None:
-        exo[:, 0] = builders.to_plant_units(plant, v, s.drive.units, use="drive")
-    else:
-        units = s.reference.units or ("normalized" if plant.normalization is not None else None)
-        r = builders.to_plant_units(plant, v, units)
-        controller = builders.build_controller(
-            s.controller, model=model, plant=plant, dt=s.dt,
-            limits=builders.plant_limits(plant), search=run.folder)
-        if getattr(controller, "learns", False):
-            # a table controller (ilc, hammerstein_ff) replays its table on a rig: the table
-            # file, or the one its model gives (hystctl.rig.checks refuses iterations > 0)
-            from hystctl.engine.learn import one_period, starting_table
-
-            starting_table(controller, one_period(r, s.frequency, s.dt), s.dt, run.folder)
-    for name, sig in s.inputs.items():
-        exo[:, names.index(name)] = builders.build_signal(sig, s.run_duration, s.dt)[1]
-    return _Parts(t, r, exo, controller)
-
-
-def _preroll_reference(plant, controller, r, y0, dt: float, ramp: float, hold: float):
-    """The pre-roll's reference: half-cosine from the measured ``y(0)`` to ``r(0)``, held
-    (:func:`hystctl.engine.track.preroll`'s shape, from where the rig really is)."""
-    n_ramp = int(round(ramp / dt))
-    n_hold = int(round(hold / dt))
-    rest = float(y0[plant.output_names.index(controller.references[0])])
-    r0 = float(r[0])
-    k = np.arange(n_ramp)
-    rise = rest + (r0 - rest) * 0.5 * (1.0 - np.cos(np.pi * k / max(n_ramp, 1)))
-    return np.concatenate([rise, np.full(n_hold, r0)])
+    for name, values in sig.exo.items():
+        exo[:, names.index(name)] = values
+    controller = build_controller(run, model, plant)
+    if controller is not None and getattr(controller, "learns", False):
+        # a table controller (ilc, hammerstein_ff) replays its table on a rig: the table
+        # file, or the one its model gives (hystctl.rig.checks refuses iterations > 0)
+        starting_table(controller, one_period(sig.r, s.frequency, s.dt), s.dt, run.folder)
+    return _Parts(sig.t, sig.r, exo, controller)
 
 
 def _paced_run(run, plant, parts, folder, meta, finish, state, on_chunk) -> RigOutcome:
@@ -302,8 +326,10 @@ def _paced_run(run, plant, parts, folder, meta, finish, state, on_chunk) -> RigO
         phases = []
         if s.preroll is not None and controller is not None and (s.preroll.ramp or
                                                                   s.preroll.hold):
-            pre = _preroll_reference(plant, controller, parts.r, y0, s.dt, s.preroll.ramp,
-                                     s.preroll.hold)
+            # the simulated pre-roll's shape, from where the rig really is: its measured y(0)
+            rest = float(y0[plant.output_names.index(controller.references[0])])
+            pre = preroll_reference(plant, parts.r, s.dt, ramp=s.preroll.ramp,
+                                    hold=s.preroll.hold, rest=rest)
             pre_exo = np.tile(parts.exo[0], (pre.size, 1))
             rec = Recorder(folder / "preroll.csv", columns, pre.size, block_rows=block,
                            plant=plant)
@@ -325,7 +351,7 @@ def _paced_run(run, plant, parts, folder, meta, finish, state, on_chunk) -> RigO
         fault = None
         for i, (name, ref_p, exo_p, n_p, rec) in enumerate(phases):
             # a controller with preview sees the run's first references after the pre-roll's
-            # last, as in the simulated pre-roll (hystctl.engine.track.preroll)
+            # last, as in the simulated pre-roll (hystctl.engine.preroll.preroll)
             ahead = phases[i + 1][1] if i + 1 < len(phases) else None
             res = loop.run(ref_p, exo_p, n_p, rec, stop, ahead=ahead)
             if name == "preroll":
@@ -383,8 +409,6 @@ def _paced_run(run, plant, parts, folder, meta, finish, state, on_chunk) -> RigO
         try:
             # scored as a simulated run (hystctl.engine.score.tracking), on the nominal grid
             # k Ts the reference was sampled on
-            from hystctl.engine.score import tracking
-
             t = np.arange(parts.t.size) * s.dt
             state["score"], meta["score"] = tracking(t, parts.r, state["writer"].tracked, s)
         except HystctlError as exc:
