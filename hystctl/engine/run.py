@@ -40,6 +40,7 @@ from hystctl.loop import PartialRun, loop_path, simulate
 from hystctl.rundir.folder import versions
 from hystctl.safeio import OutputError
 from hystctl.spec import builders
+from hystctl.spec.builders import RunSignals, build_signals
 
 __all__ = ["Sink", "MemorySink", "Outcome", "RunSignals", "run_one", "build_signals",
            "build_controller", "base_meta", "summary_row", "data_columns", "signal_table",
@@ -153,43 +154,6 @@ class Outcome:
 
 
 # -- the parts -------------------------------------------------------------------------------
-@dataclass
-class RunSignals:
-    """A run's signals in plant units, sampled once.
-
-    Attributes
-    ----------
-    t : ndarray, shape (n,)
-        Sample times [s].
-    r : ndarray or None
-        The reference (closed loop), in the plant's output units.
-    exo : dict
-        ``{input name: values}`` of the inputs the controller does not command: the spec's
-        ``inputs:`` and, open loop, the drive on the plant's first input.
-    drive : ndarray or None
-        The drive of an open-loop run, in the first input's units.
-    """
-
-    t: np.ndarray
-    r: np.ndarray | None
-    exo: dict[str, np.ndarray]
-    drive: np.ndarray | None = None
-
-
-def build_signals(run, plant) -> RunSignals:
-    """A run's signals in ``plant``'s units (:class:`RunSignals`)."""
-    s = run.spec
-    t, v = builders.build_signal(s.signal, s.run_duration, s.dt)
-    exo = {name: builders.build_signal(sig, s.run_duration, s.dt)[1]
-           for name, sig in s.inputs.items()}
-    if s.drive is not None:
-        drive = builders.to_plant_units(plant, v, s.drive.units, use="drive")
-        exo[plant.input_names[0]] = drive
-        return RunSignals(t, None, exo, drive)
-    r = builders.to_plant_units(plant, v, s.reference.units or builders.default_units(plant))
-    return RunSignals(t, r, exo)
-
-
 def build_controller(run, model, plant):
     """A run's controller, built against ``plant`` (its limits and normalization); None for
     an open-loop drive."""

@@ -13,6 +13,7 @@ from __future__ import annotations
 
 import dataclasses
 import inspect
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
@@ -38,6 +39,8 @@ __all__ = [
     "check_model_for_reference",
     "check_sampling",
     "default_units",
+    "RunSignals",
+    "build_signals",
     "plant_limits",
     "to_plant_units",
     "signal_units",
@@ -304,6 +307,46 @@ def _check_reach(model, nz, r_n, limits, where: str, tag: str) -> None:
             f"[{u.min():.4g}, {u.max():.4g}], outside the limits [{lo:g}, {hi:g}]; reduce the "
             f"reference's range or widen limits{tag}"
         )
+
+
+# -- a run's signals ---------------------------------------------------------------------------
+@dataclass
+class RunSignals:
+    """A run's signals in plant units, sampled once.
+
+    Attributes
+    ----------
+    t : ndarray, shape (n,)
+        Sample times [s].
+    r : ndarray or None
+        The reference (closed loop), in the plant's output units.
+    exo : dict
+        ``{input name: values}`` of the inputs the controller does not command: the spec's
+        ``inputs:`` and, open loop, the drive on the plant's first input.
+    drive : ndarray or None
+        The drive of an open-loop run, in the first input's units.
+    """
+
+    t: np.ndarray
+    r: np.ndarray | None
+    exo: dict[str, np.ndarray]
+    drive: np.ndarray | None = None
+
+
+def build_signals(run, plant) -> RunSignals:
+    """A run's signals in ``plant``'s units (:class:`RunSignals`): the run engine's
+    (:mod:`hystctl.engine.run`), a rig's and the identify stage's checks all sample them
+    here."""
+    s = run.spec
+    t, v = build_signal(s.signal, s.run_duration, s.dt)
+    exo = {name: build_signal(sig, s.run_duration, s.dt)[1]
+           for name, sig in s.inputs.items()}
+    if s.drive is not None:
+        drive = to_plant_units(plant, v, s.drive.units, use="drive")
+        exo[plant.input_names[0]] = drive
+        return RunSignals(t, None, exo, drive)
+    r = to_plant_units(plant, v, s.reference.units or default_units(plant))
+    return RunSignals(t, r, exo)
 
 
 # -- controllers --------------------------------------------------------------------------------

@@ -356,8 +356,7 @@ def check_identified(loaded, model) -> None:
         plant = builders.build_plant(s.plant, limits=s.limits, search=run.folder)
         if plant.normalization is None:
             continue
-        _, v = builders.build_signal(s.signal, s.run_duration, s.dt)
-        r = builders.to_plant_units(plant, v, s.reference.units or builders.default_units(plant))
+        r = builders.build_signals(run, plant).r
         builders.check_model_for_reference(model, plant, plant.normalization.y_to_n(r),
                                            builders.plant_limits(plant),
                                            where=loaded.where("model"), run_id=run.run_id)
