@@ -123,33 +123,80 @@ def test_track_end_to_end(small, tmp_path):
     assert (out / "summary.csv").read_bytes() == (tmp_path / "q" / "summary.csv").read_bytes()
 
 
-def test_track_failed_run_exit_1_names_it(small, tmp_path, monkeypatch):
-    real = runner._simulate_chunk
+#: a user's controller (a real part, docs/parts.md) that tracks with a proportional law and
+#: raises at sample ``at``: how a run fails, through the engine's own seams
+BOMB = """\
+from dataclasses import dataclass, field
 
-    def fake(plant, controller, r, dt, seed, state):
-        if controller.kind == "pi" and state is not None:
+import numpy as np
+
+from hystctl.controllers.base import Controller
+
+
+@dataclass
+class Bomb(Controller):
+    kp: float = 0.5
+    at: int = 600
+    interrupt: bool = False
+    _k: int = field(default=0, repr=False)
+
+    def reset(self):
+        self._k = 0
+
+    def step(self, r, y):
+        self._k += 1
+        if self._k == self.at:
+            if self.interrupt:
+                raise KeyboardInterrupt
             raise ValueError("plant exploded")
-        return real(plant, controller, r, dt, seed, state)
+        return min(max(2.0 + self.kp * (r - y), self.limits[0]), self.limits[1])
 
-    monkeypatch.setattr(runner, "_simulate_chunk", fake)
-    res = cli("track", small, "--out", tmp_path / "out", "--jobs", "1", "--quiet")
+    def get_state(self):
+        return np.array([float(self._k)])
+
+    def set_state(self, state):
+        self._k = int(state[0])
+"""
+
+
+def _with_bomb(small: Path, **params) -> Path:
+    """``small`` with its third run (``002-pi``) a :data:`BOMB` controller named pi."""
+    (small.parent / "bomb.py").write_text(BOMB, encoding="utf-8")
+    args = ", ".join(f"{k}: {json.dumps(v)}" for k, v in params.items())
+    text = small.read_text().replace(
+        "{kind: pi}", '{kind: python, target: "bomb:Bomb", name: pi, params: {' + args + "}}")
+    small.write_text(text, encoding="utf-8")
+    return small
+
+
+def test_track_failed_run_exit_1_names_it(small, tmp_path):
+    # the part fails in the run's second chunk (chunk 0.5 s = 500 samples, at sample 600)
+    res = cli("track", _with_bomb(small, at=600), "--out", tmp_path / "out", "--jobs", "1",
+              "--quiet")
     assert res.exit_code == 1, res.output
-    assert "1 run(s) failed" in res.output and "002-pi: ValueError: plant exploded" in res.output
+    assert "1 run(s) failed" in res.output and "002-pi: " in res.output
+    assert "ValueError: plant exploded" in res.output
     assert "Traceback" not in res.output
     csv = pd.read_csv(tmp_path / "out" / "summary.csv")
     assert list(csv["status"]) == ["COMPLETED", "COMPLETED", "FAILED", "COMPLETED"]
+    # the samples before the failure are on disk: the whole first chunk and 99 of the second
+    meta = json.loads((tmp_path / "out" / "002-pi" / "meta.json").read_text())
+    assert meta["status"] == "FAILED" and meta["samples"] == 599 == csv["n_samples"][2]
 
 
-def test_track_ctrl_c_exit_130(small, tmp_path, monkeypatch):
-    def fake(*args):
-        raise KeyboardInterrupt
-
-    monkeypatch.setattr(runner, "_simulate_chunk", fake)
-    res = cli("track", small, "--out", tmp_path / "out", "--jobs", "1", "--quiet")
+def test_track_ctrl_c_exit_130(small, tmp_path):
+    # a stop request in the middle of the third run: it is INTERRUPTED, the runs before it
+    # are COMPLETED, the one after it PENDING
+    res = cli("track", _with_bomb(small, at=600, interrupt=True), "--out", tmp_path / "out",
+              "--jobs", "1", "--quiet")
     assert res.exit_code == 130, res.output
     assert "interrupted" in res.output
-    meta = json.loads((tmp_path / "out" / "000-none" / "meta.json").read_text())
+    meta = json.loads((tmp_path / "out" / "002-pi" / "meta.json").read_text())
     assert meta["status"] == "INTERRUPTED"
+    assert json.loads((tmp_path / "out" / "000-none" / "meta.json").read_text())["status"] \
+        == "COMPLETED"
+    csv = pd.read_csv(tmp_path / "out" / "summary.csv")
+    assert list(csv["status"]) == ["COMPLETED", "COMPLETED", "INTERRUPTED", "PENDING"]
 
 
 def test_identify_spec_recovers_the_internal_mpim_on_an_ideal_twin(tmp_path):

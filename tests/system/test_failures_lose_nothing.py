@@ -310,15 +310,23 @@ def test_1_identify_predict_invert_never_replace_an_input(tmp_path, data_dir):
     assert leftovers(tmp_path) == []
 
 
-def test_1_identify_spec_never_overwrites_a_users_files(tmp_path, monkeypatch):
+#: a user's plant (a real part, docs/parts.md): the DEA twin, except that exciting it fails
+UNEXCITED = """\
+from hystctl.plants import DEATwin
+
+
+class Unexcited(DEATwin):
+    def respond(self, *args, **kwargs):
+        raise AssertionError("the plant was excited before the output was checked")
+"""
+
+
+def test_1_identify_spec_never_overwrites_a_users_files(tmp_path):
     """``identify SPEC --out DIR`` silently replaced the user's ``DIR/data.csv`` and
     ``DIR/model.yaml``; an existing file as ``--out`` failed after the fit (5)."""
-    spec = write(tmp_path / "ident.yaml", IDENT)
-
-    def no_fit(*args, **kwargs):
-        raise AssertionError("the plant was excited before the output was checked")
-
-    monkeypatch.setattr(runner, "_identify", no_fit)
+    write(tmp_path / "unexcited.py", UNEXCITED)
+    spec = write(tmp_path / "ident.yaml", IDENT.replace(
+        "plant: {kind: dea_twin}", 'plant: {kind: python, target: "unexcited:Unexcited"}'))
     users = write(tmp_path / "mine" / "data.csv", "my,recording\n1,2\n")
     write(tmp_path / "mine" / "model.yaml", "kind: pi  # mine\n")
     res = cli("identify", spec, "--out", tmp_path / "mine")

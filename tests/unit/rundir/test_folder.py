@@ -14,6 +14,7 @@ import pytest
 
 import hystctl.engine.track as runner
 from hystctl.rundir.folder import SUMMARY_COLUMNS, format_block, format_summary
+from hystctl.rundir.sink import RunFolder
 
 #: four short closed-loop runs (1 Hz, 2 cycles) and chunks of 0.3 s, so every run is written
 #: in 7 chunks; the model is the published Table I MPIM given inline
@@ -138,25 +139,36 @@ def test_open_loop_drive_folder(tmp_path):
     np.testing.assert_allclose(data["y"], y, rtol=0, atol=1e-8)
 
 
-def _inject(monkeypatch, exc, *, run_kind: str, at_chunk: int):
-    """Make the closed loop raise ``exc`` at chunk ``at_chunk`` (1-based) of ``run_kind``."""
-    real = runner._simulate_chunk
-    calls = {"n": 0}
+class _FailingFolder(RunFolder):
+    """A run folder whose ``at``-th block of rows raises ``exc`` instead of being written: a
+    fault on demand through the engine's public sink (``run_spec(sink=...)``)."""
 
-    def fake(plant, controller, r, dt, seed, state):
-        if controller.kind == run_kind:
-            calls["n"] += 1
-            if calls["n"] == at_chunk:
-                raise exc
-        return real(plant, controller, r, dt, seed, state)
+    def __init__(self, folder, exc, at: int) -> None:
+        super().__init__(folder)
+        self.exc, self.at, self.blocks = exc, at, 0
 
-    monkeypatch.setattr(runner, "_simulate_chunk", fake)
+    def append(self, block):
+        self.blocks += 1
+        if self.blocks == self.at:
+            raise self.exc
+        super().append(block)
 
 
-def test_failure_mid_run_keeps_data_and_other_runs(small, tmp_path, monkeypatch):
+def _failing(exc, *, run_kind: str, at_chunk: int):
+    """A sink factory: the run of controller ``run_kind`` fails at chunk ``at_chunk``
+    (1-based), every other run writes its folder as usual."""
+    def sink(run, folder):
+        if run.spec.controller.kind == run_kind:
+            return _FailingFolder(folder, exc, at_chunk)
+        return RunFolder(folder)
+
+    return sink
+
+
+def test_failure_mid_run_keeps_data_and_other_runs(small, tmp_path):
     ok = runner.run_spec(small, tmp_path / "ok", jobs=1)
-    _inject(monkeypatch, FloatingPointError("solver diverged"), run_kind="pi", at_chunk=3)
-    df = runner.run_spec(small, tmp_path / "bad", jobs=1)
+    df = runner.run_spec(small, tmp_path / "bad", jobs=1, sink=_failing(
+        FloatingPointError("solver diverged"), run_kind="pi", at_chunk=3))
     assert list(df["status"]) == ["COMPLETED", "COMPLETED", "FAILED", "COMPLETED"]
     assert runner.failed_runs(df) == ["002-pi"]
     assert "FloatingPointError: solver diverged" in df["error"][2]
@@ -180,11 +192,11 @@ def test_failure_mid_run_keeps_data_and_other_runs(small, tmp_path, monkeypatch)
     assert ok["status"].eq("COMPLETED").all()
 
 
-def test_keyboard_interrupt_marks_interrupted_and_keeps_data(small, tmp_path, monkeypatch):
-    _inject(monkeypatch, KeyboardInterrupt(), run_kind="feedforward", at_chunk=4)
+def test_keyboard_interrupt_marks_interrupted_and_keeps_data(small, tmp_path):
     out = tmp_path / "out"
     with pytest.raises(KeyboardInterrupt):
-        runner.run_spec(small, out, jobs=1)
+        runner.run_spec(small, out, jobs=1, sink=_failing(
+            KeyboardInterrupt(), run_kind="feedforward", at_chunk=4))
     meta = json.loads((out / "001-feedforward" / "meta.json").read_text())
     assert meta["status"] == "INTERRUPTED" and meta["samples"] == 3 * CHUNK
     lines = (out / "001-feedforward" / "data.csv").read_text().splitlines()
