@@ -11,8 +11,9 @@ import numpy as np
 import pytest
 
 from hystctl.errors import SpecError
+from hystctl.resources import MIN_SAMPLES_PER_PERIOD
 from hystctl.spec.expand import derive_seed, expand
-from hystctl.spec.load import MIN_SAMPLES_PER_PERIOD, load_spec
+from hystctl.spec.load import load_spec
 
 EXPERIMENTS = Path(__file__).resolve().parents[3] / "experiments" / "dea"
 
