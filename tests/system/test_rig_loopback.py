@@ -96,10 +96,12 @@ def emulators(tmp_path_factory):
     stop_all(procs)
 
 
-def _track(spec: Path, out: Path, **kw):
-    from hystctl.engine.track import run_spec
+def _track(spec: Path, out: Path, *, jobs: int = 1):
+    """``hystctl track`` through the library (:func:`hystctl.api.track`): a rig's spec is paced
+    by :func:`hystctl.rig.session.run_rig_spec`, a twin's simulated; the summary."""
+    from hystctl.api import track
 
-    return guarded(run_spec, spec, out, jobs=1, **kw)
+    return guarded(track, spec, out, jobs=jobs).summary
 
 
 def _meta(out: Path, run: str = "000") -> dict:
@@ -420,12 +422,11 @@ def test_runs_on_a_rig_are_serial(emulators, tmp_path, monkeypatch):
         raise AssertionError("worker processes were started for a rig")
 
     monkeypatch.setattr(joblib, "Parallel", refuse)
+    monkeypatch.setattr("hystctl.engine.track.Joblib", refuse)  # track's pool
     emu = emulators["plain"]
     spec = dea_spec(tmp_path / "rig.yaml", rig_plant(emu.url), name="serial",
                     extra="sweep: {reference.frequency: [1.0, 2.0]}\n")
     summary = _track(spec, tmp_path / "out")  # jobs=1 is not what keeps it serial: see below
     assert list(summary["status"]) == ["COMPLETED", "COMPLETED"]
-    from hystctl.engine.track import run_spec
-
-    summary = guarded(run_spec, spec, tmp_path / "out2", jobs=2)
+    summary = _track(spec, tmp_path / "out2", jobs=2)
     assert list(summary["status"]) == ["COMPLETED", "COMPLETED"]
