@@ -316,7 +316,7 @@ def run_spec(
         raise InputError("--force and --resume: give one of them (--force replaces the earlier "
                          "result, --resume keeps its completed runs)")
     loaded = loaded if loaded is not None else load_spec(spec_path)
-    if loaded.spec.variations is not None:  # issue 12: its own engine, hystctl.engine.study
+    if loaded.spec.variations is not None:  # a study has its own engine, hystctl.engine.study
         raise SpecError(f"{loaded.where('variations')}: variations: a Monte-Carlo study runs "
                         "with hystctl.engine.study.run_study (hystctl track does)")
     out_dir = Path(out_dir)

@@ -71,7 +71,7 @@ MARKER = ".hystctl-folder.json"
 #: the piezo paper's CRPI stage holds its parts' models and data too)
 RUN_FILES = ("summary.csv", "meta.json", "data.csv", "model.yaml", "fit.json", "pi.yaml",
              "rdpi.yaml", "h2.yaml", "coupling.yaml", "data_load.csv", "data_coupling.csv")
-#: ... and a Monte-Carlo study at its top (hystctl.engine.study, issue 12)
+#: ... and a Monte-Carlo study at its top (hystctl.engine.study)
 RUN_FILES += ("study.csv", "study.json", "bands.png", "bands.pdf")
 
 #: inputs of a command: ``{"--data": "a.csv", "SPEC": "spec.yaml"}`` or just paths
