@@ -69,8 +69,8 @@ def validate_spec(
     A spec naming its own classes (kind: python) has their modules found but not imported,
     and the checks that need the classes skipped, unless --import-user-code is given.
     """
-    from hystctl.rig.checks import check_rig_spec
     from hystctl.spec.checks import check_spec
+    from hystctl.spec.hardware import check_rig_spec
     from hystctl.spec.load import load_spec, locate_user_code, user_code
 
     loaded = load_spec(spec, check=False)  # reads no user code
@@ -79,7 +79,7 @@ def validate_spec(
         found = locate_user_code(loaded)
     elif loaded.spec.variations is None:
         check_spec(loaded)
-        check_rig_spec(loaded)  # what a real rig cannot do (hystctl.rig.checks)
+        check_rig_spec(loaded)  # what a real rig cannot do (hystctl.spec.hardware)
     else:  # a study's variations are drawn and their plants checked as the spec is loaded
         loaded = load_spec(spec)
     model = loaded.spec.model

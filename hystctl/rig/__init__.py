@@ -19,9 +19,8 @@
                                            values, watchdog, stop requests, statistics
 :mod:`hystctl.rig.faults`                  the errors (exit 2) and run faults (exit 1), in
                                            words
-:mod:`hystctl.rig.checks`                  what ``validate`` refuses of a rig spec
-:mod:`hystctl.rig.session`                 one run on a rig (the runner's hardware branch),
-                                           and the check of a spec's rigs before it runs
+:mod:`hystctl.rig.session`                 a spec run on its rig: the spec's rig checks,
+                                           the preflight, the engine's scheduler
 :mod:`hystctl.rig.emulator`                ``hystctl emulate``: a simulated plant behind the
                                            protocol, with fault injection
 :mod:`hystctl.rig.emulator_template`       the emulator's per-frame kernel around a compiled

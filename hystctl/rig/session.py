@@ -1,7 +1,7 @@
-"""One run on a real rig, from spec to run folder; and the check of a spec's rigs before it.
+"""One run on a real rig, from spec to run folder: the spec's rig checks and the preflight first.
 
 :func:`run_rig_spec` is ``hystctl track`` of a spec whose plant is a real device: the rig's
-checks (:func:`hystctl.rig.checks.check_rig_spec`) and :func:`preflight`, then the scheduler of
+checks (:func:`hystctl.spec.hardware.check_rig_spec`) and :func:`preflight`, then the scheduler of
 every spec (:func:`hystctl.engine.track.run_spec`: the folder, its lock, resume, the summary)
 with this module's ``execute`` (:func:`execute_on_rig`), one run after another. Where a
 simulated run is computed chunk by chunk, a rig run is *paced* (:mod:`hystctl.rig.paced`)::
@@ -42,9 +42,9 @@ from hystctl.engine.score import tracking
 from hystctl.engine.track import execute_run, run_spec
 from hystctl.errors import HystctlError
 from hystctl.interrupts import Interrupted
-from hystctl.rig.checks import check_rig_spec
 from hystctl.rig.faults import RigError
 from hystctl.spec import builders
+from hystctl.spec.hardware import check_rig_spec
 from hystctl.spec.load import load_spec
 
 __all__ = ["RigOutcome", "is_hardware", "hardware_runs", "preflight", "run_on_rig",
@@ -274,7 +274,7 @@ def _parts(run, plant, model) -> _Parts:
     controller = build_controller(run, model, plant)
     if controller is not None and getattr(controller, "learns", False):
         # a table controller (ilc, hammerstein_ff) replays its table on a rig: the table
-        # file, or the one its model gives (hystctl.rig.checks refuses iterations > 0)
+        # file, or the one its model gives (hystctl.spec.hardware refuses iterations > 0)
         starting_table(controller, one_period(sig.r, s.frequency, s.dt), s.dt, run.folder)
     return _Parts(sig.t, sig.r, exo, controller)
 

@@ -16,6 +16,7 @@ from hystctl.plants import PLANTS
 from hystctl.registry import PYTHON_KIND
 from hystctl.signals import SIGNALS
 from hystctl.spec import builders
+from hystctl.spec.hardware import check_rig_run
 from hystctl.spec.schema import FIT_KINDS, ExperimentSpec, LoadedSpec, RunSpec
 from hystctl.stages import STAGES
 
@@ -195,9 +196,7 @@ def check_spec(loaded: LoadedSpec, *, plant=None, model=None) -> None:
         tag = f" [run {run.run_id}]"
         builders.check_sampling(doc, sig, s.dt, "signal", tag)
         p = _plant_of(loaded, s, plant)
-        if getattr(p, "hardware", False):  # a real rig (issue 11): hystctl.rig.checks
-            from hystctl.rig.checks import check_rig_run
-
+        if getattr(p, "hardware", False):  # a real device (hystctl.spec.hardware)
             check_rig_run(loaded, run, p)
         hw_lo, hw_hi = builders.plant_limits(p)
         unit = p.inputs[0].unit

@@ -1,10 +1,12 @@
-"""What is checked of a spec that drives a real rig (before anything runs).
+"""What a spec may ask of a real device: checked before anything runs.
 
-:func:`check_rig_spec` is called by :func:`hystctl.rig.session.run_rig_spec` (``track``) and
-by ``hystctl validate`` for a spec whose plant declares ``hardware = True``; the spec's own
-checks (:mod:`hystctl.spec.checks`) know nothing of rigs. The rig's own parameters (every
-input's range, slew rate and safe value, every output's range) are checked when the plant is
-built (:class:`hystctl.plants.rig.RigPlant`); here, what the rest of the spec asks of it.
+:func:`check_rig_run` is part of the spec's checks (:func:`hystctl.spec.checks.check_spec`)
+for every run whose plant declares ``hardware = True``; :func:`check_rig_spec` runs it over a
+whole spec (:func:`hystctl.rig.session.run_rig_spec`, ``hystctl validate``). It knows the
+rig plant (:class:`hystctl.plants.rig.RigPlant`), not the rig's link or loop, so it sits with
+the spec's other checks, below the engine and the rig. The rig's own parameters (every input's
+range, slew rate and safe value, every output's range) are checked when the plant is built;
+here, what the rest of the spec asks of it.
 """
 
 from __future__ import annotations
