@@ -12,7 +12,13 @@ import numpy as np
 
 from hystctl.errors import InputError
 
-__all__ = ["NOISE_BLOCK", "sensor_noise", "noise_matrix"]
+__all__ = ["NOISE_BLOCK", "sensor_noise", "noise_matrix", "derive_seed"]
+
+def derive_seed(seed: int, *key: int) -> int:
+    """A 32-bit seed derived from ``seed`` and ``key`` (numpy ``SeedSequence`` spawn keys)."""
+    ss = np.random.SeedSequence(int(seed), spawn_key=tuple(int(k) for k in key))
+    return int(ss.generate_state(1, dtype=np.uint32)[0])
+
 
 #: samples per independently seeded noise block
 NOISE_BLOCK = 65536

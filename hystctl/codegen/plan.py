@@ -90,9 +90,8 @@ class Plan:
     source: dict[str, Any] = field(default_factory=dict)
 
     def initial_state(self) -> np.ndarray:
-        """The controller's state after ``reset()`` (the project's flat layout)."""
-        self.controller.reset()
-        return np.asarray(self.controller.get_state(), dtype=float).copy()
+        """The controller's initial state (the project's flat layout)."""
+        return np.array(self.controller.initial_state(), dtype=float)
 
 
 class _LayoutPlant:

@@ -14,7 +14,8 @@ base controller's command) and ``hammerstein_ff``
 Hammerstein model as feedforward).
 
 The kinds are registered once, in :data:`hystctl.controllers.CONTROLLERS`. Every controller
-derives from :class:`Controller` (``reset()``, ``step(r, y) -> u``, ``compiled(plant, dt)``);
+derives from :class:`Controller` (``initial_state()``, ``step(r, y, state) -> (u, state)``,
+``compiled(plant, dt)``);
 the four DEA kinds share the two-level structure of :mod:`hystctl.controllers.two_level`.
 """
 

@@ -2,16 +2,18 @@
 
 A controller commands some of the plant's inputs (:attr:`Controller.commands`, ``("u",)`` by
 default) from references of some of its outputs (:attr:`Controller.references`, ``("y",)``)
-and the measured outputs. Per sample, in plain Python (the readable reference, the paced
-real-time loop, and what a user's own class writes)::
+and the measured outputs, with explicit state, as a plant (:mod:`hystctl.plants.base`). Per
+sample, in plain Python (the readable reference, the paced real-time loop, and what a user's
+own class writes)::
 
-    u = controller.step(r, y)      r: reference(s), y: measured output(s) -> command(s)
+    state(0)        = controller.initial_state()
+    u, state(k+1)   = controller.step(r(k), y(k), state(k))
 
-with the state kept by the object (:meth:`reset`, :meth:`get_state`, :meth:`set_state`). A
-controller that also has a compiled step returns it from :meth:`Controller.compiled`; the
-compiled loop (:mod:`hystctl.loop`) then runs it. A subclass that overrides :meth:`step`
-without a compiled step of its own runs through the Python loop: its parent's compiled step is
-never used in its place.
+``step`` never modifies the ``state`` it is given and keeps nothing in the object: a run
+continues from any state (chunk by chunk, or from a pre-roll or a learning stage's), and the
+compiled step (:meth:`Controller.compiled`, run by :mod:`hystctl.loop`) has the same flat
+state layout. A subclass that overrides :meth:`step` without a compiled step of its own runs
+through the Python loop: its parent's compiled step is never used in its place.
 
 **Preview.** A controller whose class sets ``preview = p > 0`` is handed the reference ``p``
 samples ahead, ``r(k + p)`` instead of ``r(k)``, by both loops (compiled and Python): the
@@ -28,6 +30,7 @@ Writing your own controller: ``docs/parts.md``.
 
 from __future__ import annotations
 
+import inspect
 from abc import ABC, abstractmethod
 from dataclasses import dataclass
 from typing import Any, ClassVar
@@ -40,7 +43,7 @@ from hystctl.errors import InputError
 __all__ = ["Controller", "PYTHON_STEPS"]
 
 #: the Python methods whose override disables a parent's compiled step
-PYTHON_STEPS = ("step", "reset", "get_state", "set_state", "_ff_step")
+PYTHON_STEPS = ("step", "initial_state", "_ff_step")
 
 
 @dataclass
@@ -57,6 +60,9 @@ class Controller(ABC):
 
     Class attributes
     ----------------
+    Each has its default here; a kind sets the ones it differs in, and the engines read them
+    as plain attributes (``cls.learns``), never with a default of their own.
+
     kind : str
         The registry name (:data:`hystctl.controllers.CONTROLLERS`).
     commands : tuple of str
@@ -66,6 +72,21 @@ class Controller(ABC):
     preview : int
         Samples of the reference the controller sees ahead (module docstring; default 0:
         ``r(k)``).
+    needs_inputs, needs_outputs : tuple of str
+        Plant inputs (besides :attr:`commands`) and outputs (besides :attr:`references`) the
+        controller needs: the spec refuses a plant without them (``crpi_ff`` reads the load
+        cell ``F_m``).
+    uses_model : bool
+        The spec's ``model:`` is passed to the constructor as ``model`` (a feedforward).
+    learns : bool
+        The engine learns the controller's table before the recorded run
+        (:mod:`hystctl.learning`, :mod:`hystctl.engine.learn`).
+    file_params : tuple of str
+        Constructor parameters that are paths, found from the spec's folder when relative.
+    compiled_matches_python : bool
+        Read from a class's *own* body only (:func:`hystctl.loop.compiled.compiled_steps_apply`):
+        the Python hooks this class overrides feed the compiled step it inherits, so that
+        step is still its own.
     Spec : pydantic model or None
         The spec schema of the kind's parameters (built-in kinds; ``kind: python`` controllers
         take a free ``params:`` mapping).
@@ -75,33 +96,47 @@ class Controller(ABC):
     commands: ClassVar[tuple[str, ...]] = ("u",)
     references: ClassVar[tuple[str, ...]] = ("y",)
     preview: ClassVar[int] = 0
+    needs_inputs: ClassVar[tuple[str, ...]] = ()
+    needs_outputs: ClassVar[tuple[str, ...]] = ()
+    uses_model: ClassVar[bool] = False
+    learns: ClassVar[bool] = False
+    file_params: ClassVar[tuple[str, ...]] = ()
+    compiled_matches_python: ClassVar[bool] = False
     Spec: ClassVar[type[BaseModel] | None] = None
 
     dt: float | None = None
     limits: tuple[float, float] | None = None
 
     # -- the per-sample step -------------------------------------------------------------
-    @abstractmethod
-    def reset(self) -> None:
-        """Back to the initial state."""
-
-    @abstractmethod
-    def step(self, r, y):
-        """One sample: reference(s) ``r`` and measured output(s) ``y`` -> command(s).
-
-        Floats for one reference / output / command, arrays (in the order of
-        :attr:`references`, the plant's outputs, :attr:`commands`) otherwise.
-        """
-
-    def get_state(self) -> np.ndarray:
-        """The state as a flat float array (default: none)."""
+    def initial_state(self) -> np.ndarray:
+        """The state before the first sample, a flat float array (default: none)."""
         return np.zeros(0)
 
-    def set_state(self, state) -> None:
-        """Continue from a state returned by :meth:`get_state` (default: nothing to set)."""
-        if np.asarray(state).size:
-            raise InputError(f"{self.kind or type(self).__name__}: this controller keeps no "
-                             "state to set; override get_state/set_state")
+    @abstractmethod
+    def step(self, r, y, state):
+        """One sample: reference(s) ``r``, measured output(s) ``y`` and the state -> the
+        command(s) and the next state.
+
+        ``r``, ``y`` and the command are floats for one reference / output / command, arrays
+        (in the order of :attr:`references`, the plant's outputs, :attr:`commands`)
+        otherwise. ``state`` (:meth:`initial_state`'s layout) is not modified.
+
+        Returns
+        -------
+        u : float or ndarray
+        state : ndarray
+            A new array.
+        """
+
+    @classmethod
+    def check_run(cls, ctrl_spec, **kw) -> None:
+        """The kind's own checks of a run before anything runs (default: none).
+
+        Called by :func:`hystctl.spec.checks.check_spec` with the run's ``plant``, ``dt``,
+        ``frequency``, ``reference`` (plant units), ``folder`` (the spec's) and ``where``
+        (``where(path)`` gives ``file:line``); raises :class:`~hystctl.errors.SpecError`.
+        """
+        return None
 
     def compiled(self, plant, dt: float):
         """The compiled step and parameters for ``plant`` at ``dt``, or None.
@@ -114,7 +149,12 @@ class Controller(ABC):
 
     # -- binding to a loop ---------------------------------------------------------------
     def bind(self, dt: float) -> None:
-        """Set the sample time (when ``None``) or check that it is the loop's."""
+        """Set the sample time (when ``None``) or check that it is the loop's.
+
+        Also refuses a class written for the interface before explicit state (``step(r, y)``
+        with ``reset``/``get_state``), with what to write instead.
+        """
+        check_step_signature(type(self))
         if self.dt is None:
             self.dt = float(dt)
         elif abs(self.dt - dt) > 1e-12 * dt:
@@ -137,3 +177,24 @@ class Controller(ABC):
         """Plain-data parameters (for a run's ``meta.json``)."""
         return {"kind": self.kind or f"{type(self).__module__}:{type(self).__qualname__}",
                 "dt": self.dt, "limits": None if self.limits is None else list(self.limits)}
+
+
+def check_step_signature(cls) -> None:
+    """Refuse a controller class whose :meth:`~Controller.step` does not take the state.
+
+    Raises
+    ------
+    InputError
+        ``step(r, y)``: the interface before explicit state.
+    """
+    try:
+        params = inspect.signature(cls.step).parameters
+    except (TypeError, ValueError):
+        return  # not introspectable (a compiled or builtin callable): the loop will say
+    positional = [p for p in params.values()
+                  if p.kind in (p.POSITIONAL_ONLY, p.POSITIONAL_OR_KEYWORD)]
+    if len(positional) < 4 and not any(p.kind == p.VAR_POSITIONAL for p in params.values()):
+        raise InputError(
+            f"controller {cls.__name__}: step(r, y) keeps its state in the object; write "
+            "step(self, r, y, state) -> (u, state) with initial_state() (docs/parts.md, "
+            "'A controller')")

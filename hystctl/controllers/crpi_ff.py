@@ -219,7 +219,6 @@ class CRPICompensator(Controller):
     coupling: bool = True
     load_share: float = 0.0
     normalization: Any = field(default=None, repr=False)
-    _state: np.ndarray = field(default=None, repr=False)
 
     def __post_init__(self) -> None:
         from hystctl.models.crpi import CRPIModel
@@ -239,7 +238,6 @@ class CRPICompensator(Controller):
         # -H2 is the increasing map eqs. 16-21 invert (a compressive load lowers z)
         self._h2 = _rdpi_parts(h2.copy(**changes), f"{self.kind}: model.h2 (negated)")
         self._net = self.model.coupling if (self.coupling and self.model.coupling) else None
-        self.reset()
 
     # -- limits -------------------------------------------------------------------------
     def _lim(self, name: str, default: tuple[float, float]) -> tuple[float, float]:
@@ -262,26 +260,15 @@ class CRPICompensator(Controller):
     def _size(self) -> int:
         return inverse_size(self._m1) + inverse_size(self._m2) + 1
 
-    def reset(self) -> None:
-        """Every operator at 0, previous inputs unknown (NaN: the first rate is 0), u = 0."""
+    def initial_state(self) -> np.ndarray:
+        """Every operator at 0, previous inputs unknown (NaN: the first rate is 0), u = 0: the
+        flat state of :func:`crpi_ff_step` (module docstring)."""
         st = np.zeros(self._size())
         o2 = inverse_size(self._m1)
         for o, m in ((0, self._m1), (o2, self._m2)):
             st[o + m] = np.nan  # previous input: none yet
             st[o + 2 * m + 2] = np.nan  # previous output of the zero-rate inverse
-        self._state = st
-
-    def get_state(self) -> np.ndarray:
-        """The flat state of :func:`crpi_ff_step` (module docstring)."""
-        return self._state.copy()
-
-    def set_state(self, state) -> None:
-        """Continue from :meth:`get_state` (or the compiled loop's state)."""
-        state = np.asarray(state, dtype=float)
-        if state.shape != (self._size(),):
-            raise InputError(f"{self.kind}: controller state has shape {state.shape}, expected "
-                             f"({self._size()},)")
-        self._state = state.copy()
+        return st
 
     # -- the compiled step --------------------------------------------------------------
     def loop_params(self, plant, dt: float) -> CRPIParams:
@@ -331,7 +318,7 @@ class CRPICompensator(Controller):
                              f"{', '.join(plant.output_names)})")
         self._p = self.loop_params(plant, self.dt)
 
-    def step(self, r, y):
+    def step(self, r, y, state):
         """One sample in plain Python (module docstring, steps 1-4; :func:`crpi_ff_step`).
 
         Parameters
@@ -340,17 +327,24 @@ class CRPICompensator(Controller):
             ``z_d(k + 1)`` in um (the loops hand it one sample ahead, ``preview = 1``).
         y : array_like
             The plant's outputs at ``k`` (the load cell ``F_m`` [N] among them).
+        state : ndarray
+            :meth:`initial_state`'s layout (not modified).
 
         Returns
         -------
-        float or ndarray
+        u : float or ndarray
             ``u`` [V] (``crpi_ff``), or ``[u, F]`` [V, N] (``crpi_split``).
+        state : ndarray
+            The next state.
         """
         p = getattr(self, "_p", None)
         if p is None:
             raise InputError(f"{self.kind}: not bound to a plant; run it through "
                              "hystctl.loop.simulate (or call bind_plant(plant) first)")
-        st = self._state
+        st = np.array(state, dtype=float)
+        if st.shape != (self._size(),):
+            raise InputError(f"{self.kind}: controller state has shape {st.shape}, expected "
+                             f"({self._size()},)")
         zd = float(np.ravel(r)[0])
         net = (p.net_a, p.net_b, p.net_c, p.net_w, p.net_d, p.net_kp, p.net_kb)
         if p.rho > 0.0:
@@ -378,7 +372,7 @@ class CRPICompensator(Controller):
                                 p.alpha1, p.r01, p.w01, net, p.use_net, p.u_lo, p.u_hi)
         u = min(max(u, p.u_lo), p.u_hi)
         st[p.i_u] = u
-        return u if p.rho == 0.0 else np.array([u, f])
+        return (u if p.rho == 0.0 else np.array([u, f])), st
 
     def to_dict(self) -> dict[str, Any]:
         """Plain-data parameters (for a run's ``meta.json``)."""

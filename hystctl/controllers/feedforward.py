@@ -135,11 +135,12 @@ class Feedforward(TwoLevel):
             return self._family.n_states
         return int(self._r.size)
 
-    def reset(self) -> None:
-        """Back to the initial state (a family's model at its ``"zero"`` state)."""
-        super().reset()
+    def initial_state(self) -> np.ndarray:
+        """``[I, v_ff_prev, model state]`` at rest (a family's model at its ``"zero"``
+        state)."""
         if self._family is not None:
-            self._ff_state = self._family.initial_state()
+            return np.concatenate([np.zeros(2), self._family.initial_state()])
+        return super().initial_state()
 
     def compiled(self, plant, dt: float) -> CompiledController:
         """The two-level step, or a family's own (:mod:`hystctl.controllers.families`)."""
@@ -162,24 +163,22 @@ class Feedforward(TwoLevel):
             self._in_bias,
         )
 
-    def _ff_step(self, r_n: float) -> float:
+    def _ff_step(self, r_n: float, state: np.ndarray) -> float:
+        sf = state[2:]
         if self._family is not None:
-            v, self._ff_state = self._family.python_step(r_n, self._ff_state)
+            v, sf[:] = self._family.python_step(r_n, sf)
             if self._family.mode == FF_INVERT:
-                self._ff_prev = v
+                state[1] = v
             return v
         if self._mode == FF_EVAL:
             # the model's own (compiled) forward map, one sample, explicit state
-            v, s = self._fwd.predict(np.array([r_n]), state=self._ff_state)
-            self._ff_state = s
+            v, sf[:] = self._fwd.predict(np.array([r_n]), state=sf.copy())
             return float(v[0])
-        s = self._ff_state.copy()
         x = solve_step(
-            r_n, self._ff_prev, self._r, self._a, self._g1, self._g2, self._g3, s,
+            r_n, state[1], self._r, self._a, self._g1, self._g2, self._g3, sf,
             self._one_sided, 1.0,
         )
-        self._ff_state = s
-        self._ff_prev = x
+        state[1] = x
         return x + self._in_bias
 
     def _params(self) -> dict[str, Any]:

@@ -19,7 +19,8 @@ import numpy as np
 from pydantic import BaseModel, ConfigDict, Field
 
 from hystctl.controllers.ilc import IterativeLearning
-from hystctl.errors import InputError
+from hystctl.errors import HystctlError, InputError, SpecError
+from hystctl.learning.table import one_period
 
 __all__ = ["HammersteinFeedforward"]
 
@@ -72,9 +73,6 @@ class HammersteinFeedforward(IterativeLearning):
     @classmethod
     def check_run(cls, ctrl_spec, *, dt: float, frequency, reference, where, **kw) -> None:
         """Spec-time check: a whole number of samples per period (the table's length)."""
-        from hystctl.engine.learn import one_period
-        from hystctl.errors import HystctlError, SpecError
-
         try:
             one_period(np.asarray(reference, dtype=float), frequency, dt)
         except HystctlError as exc:

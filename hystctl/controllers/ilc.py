@@ -37,6 +37,7 @@ from pydantic import BaseModel, ConfigDict, Field, field_validator
 from hystctl.controllers.base import Controller
 from hystctl.controllers.two_level import two_level_step
 from hystctl.errors import InputError
+from hystctl.learning.table import check_run
 from hystctl.loop.compiled import CompiledController
 from hystctl.units import Normalization
 
@@ -205,13 +206,10 @@ class IterativeLearning(Controller):
         self.table_file = self.table if isinstance(self.table, str) else None
         given = None if self.table is None or isinstance(self.table, str) else self.table
         self.set_table(np.zeros(1) if given is None else given)
-        self.reset()
 
     @classmethod
     def check_run(cls, ctrl_spec, **kw) -> None:
-        """Spec-time checks (:func:`hystctl.engine.learn.check_run`)."""
-        from hystctl.engine.learn import check_run
-
+        """Spec-time checks (:func:`hystctl.learning.table.check_run`)."""
         check_run(ctrl_spec, cls, **kw)
 
     def _build_base(self, spec: dict) -> Controller:
@@ -243,34 +241,21 @@ class IterativeLearning(Controller):
         """The table in use (a copy), command units per sample of one period."""
         return self._table.copy()
 
-    # -- state -------------------------------------------------------------------------------
-    def reset(self) -> None:
-        """Base reset, phase 0."""
-        self.base.reset()
-        self._phase = 0
+    # -- state and step ----------------------------------------------------------------
+    def initial_state(self) -> np.ndarray:
+        """``[phase, base state...]``: phase 0, the base at rest (the compiled step's layout)."""
+        return np.concatenate([[0.0], np.asarray(self.base.initial_state(), dtype=float)])
 
-    def get_state(self) -> np.ndarray:
-        """``[phase, base state...]``."""
-        return np.concatenate([[float(self._phase)], np.asarray(self.base.get_state(), float)])
-
-    def set_state(self, state) -> None:
-        """Continue from :meth:`get_state`'s layout (also the compiled loop's)."""
-        state = np.asarray(state, dtype=float)
-        n_base = np.asarray(self.base.get_state()).size
-        if state.shape != (1 + n_base,):
-            raise InputError(f"ilc: controller state has shape {state.shape}, expected "
-                             f"({1 + n_base},)")
-        self._phase = int(state[0]) % self._table.size
-        self.base.set_state(state[1:])
-
-    # -- the steps ---------------------------------------------------------------------------
-    def step(self, r, y):
+    def step(self, r, y, state):
         """The base's command plus the table at the current phase, clipped to the limits."""
-        u = float(np.ravel(self.base.step(r, y))[0])
-        v = u + float(self._table[self._phase])
-        self._phase = (self._phase + 1) % self._table.size
+        state = np.asarray(state, dtype=float)
+        u, base_state = self.base.step(r, y, state[1:])
+        phase = int(state[0]) % self._table.size
+        v = float(np.ravel(u)[0]) + float(self._table[phase])
         lo, hi = self.limits
-        return lo if not v >= lo else min(v, hi)
+        nxt = np.concatenate([[float((phase + 1) % self._table.size)],
+                              np.asarray(base_state, dtype=float)])
+        return (lo if not v >= lo else min(v, hi)), nxt
 
     def bind(self, dt: float) -> None:
         """Bind the sample time of this controller and of the base."""

@@ -8,9 +8,9 @@ Every controller of the DEA paper is a special case of (normalized units, DEA Fi
         + kp e_n + I,  e_n = r_n - y_n         PI feedback, eq. 8  ("pi", "combined")
     u   = clip(u_zero + u_span v, u_min, u_max)                     u in kV
 
-:class:`TwoLevel` runs one sample at a time in plain Python (``reset()``, ``step(r, y) -> u``,
-the independent reference); :func:`two_level_step` is the same structure compiled, the step
-the loops run (:mod:`hystctl.loop`), with the parameters of :meth:`TwoLevel.compiled`.
+:class:`TwoLevel` runs one sample at a time in plain Python (``step(r, y, state) -> (u,
+state)``, the independent reference); :func:`two_level_step` is the same structure compiled,
+the step the loops run (:mod:`hystctl.loop`), with the parameters of :meth:`TwoLevel.compiled`.
 
 PI discretization and anti-windup
 ---------------------------------
@@ -187,7 +187,6 @@ class TwoLevel(Controller):
                 raise InputError(f"{self.kind}.{name}: expected a finite number, got {v!r}")
             setattr(self, name, float(v))
         self._setup()
-        self.reset()
 
     # -- hooks ---------------------------------------------------------------------------
     def _setup(self) -> None:
@@ -200,32 +199,18 @@ class TwoLevel(Controller):
         """``(mode, r, a, g1, g2, g3, one_sided, in_bias)`` of the feedforward (override)."""
         return (FF_NONE, np.zeros(0), np.zeros(0), 0.0, 0.0, 0.0, True, 0.0)
 
-    def _ff_step(self, r_n: float) -> float:
-        """Feedforward output for one sample; advances ``self._ff_state`` (override)."""
+    def _ff_step(self, r_n: float, state: np.ndarray) -> float:
+        """Feedforward output for one sample; advances ``state[1:]`` in place (override).
+
+        ``state`` is the step's own copy, ``[I, v_ff_prev, s_1..s_m]``.
+        """
         return 0.0
 
     # -- state -----------------------------------------------------------------------------
-    def reset(self) -> None:
-        """Back to the initial state: integral 0, feedforward operators at 0 (DEA eq. 3)."""
-        self._integral = 0.0
-        self._ff_prev = 0.0
-        self._ff_state = np.zeros(self._ff_n_states())
-
-    def get_state(self) -> np.ndarray:
-        """State as one array ``[I, v_ff_prev, s_1..s_m]`` (the compiled loop's layout)."""
-        return np.concatenate([[self._integral, self._ff_prev], self._ff_state])
-
-    def set_state(self, state) -> None:
-        """Continue from a state returned by :meth:`get_state` or the compiled loop."""
-        state = np.asarray(state, dtype=float)
-        if state.shape != (2 + self._ff_n_states(),):
-            raise InputError(
-                f"{self.kind}: controller state has shape {state.shape}, "
-                f"expected ({2 + self._ff_n_states()},)"
-            )
-        self._integral = float(state[0])
-        self._ff_prev = float(state[1])
-        self._ff_state = state[2:].copy()
+    def initial_state(self) -> np.ndarray:
+        """``[I, v_ff_prev, s_1..s_m]`` at rest: integral 0, feedforward operators at 0 (DEA
+        eq. 3); the compiled step's layout."""
+        return np.zeros(2 + self._ff_n_states())
 
     # -- the per-sample step ---------------------------------------------------------------
     @property
@@ -234,31 +219,36 @@ class TwoLevel(Controller):
         nz = self.normalization
         return ((self.limits[0] - nz.u_zero) / nz.u_span, (self.limits[1] - nz.u_zero) / nz.u_span)
 
-    def step(self, r: float, y) -> float:
+    def step(self, r: float, y, state) -> tuple[float, np.ndarray]:
         """One sample: reference ``r`` and measurement ``y`` in mm -> command ``u`` in kV.
 
         The command is clipped to :attr:`limits`; see the module docstring for the structure,
-        the PI discretization and the anti-windup.
+        the PI discretization and the anti-windup. ``state`` is :meth:`initial_state`'s
+        layout (not modified; the next state is returned).
         """
         nz = self.normalization
+        s = np.array(state, dtype=float)
+        if s.shape != (2 + self._ff_n_states(),):
+            raise InputError(f"{self.kind}: controller state has shape {s.shape}, expected "
+                             f"({2 + self._ff_n_states()},)")
         r_n = (float(np.ravel(r)[0]) - nz.y_zero) / nz.y_range
-        v = self.lin_gain * r_n + self.lin_offset + self._ff_step(r_n)
+        v = self.lin_gain * r_n + self.lin_offset + self._ff_step(r_n, s)
         if self.use_pi:
             if self.dt is None:
                 raise InputError(f"{self.kind}: no sample time: build it with dt=... or run "
                                  "it in a loop, which binds it")
             y_n = (float(np.ravel(y)[0]) - nz.y_zero) / nz.y_range
             e = r_n - y_n
-            integral = self._integral + self.ki * self.dt * e
+            integral = s[0] + self.ki * self.dt * e
             vt = v + self.kp * e + integral
             vmin, vmax = self.v_limits
             if (vt > vmax and e > 0.0) or (vt < vmin and e < 0.0):
                 # conditional integration: do not integrate into a saturated actuator
-                integral = self._integral
+                integral = s[0]
                 vt = v + self.kp * e + integral
-            self._integral = integral
+            s[0] = integral
             v = vt
-        return min(max(nz.u_zero + nz.u_span * v, self.limits[0]), self.limits[1])
+        return min(max(nz.u_zero + nz.u_span * v, self.limits[0]), self.limits[1]), s
 
     def loop_params(self, y_index: int = 0) -> ControllerParams:
         """The parameters of :func:`two_level_step` (same maths as :meth:`step`)."""

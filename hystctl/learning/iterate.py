@@ -28,6 +28,9 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from hystctl.errors import InputError
+from hystctl.loop import LoopState, simulate
+from hystctl.metrics.tracking import e_m, e_rms
+from hystctl.noise import derive_seed
 
 __all__ = ["LearningResult", "learn", "period_samples", "noise_floor_pct"]
 
@@ -135,10 +138,6 @@ def learn(plant, ilc, law, r_period, dt: float, *, seed: int, state=None,
     -------
     LearningResult
     """
-    from hystctl.loop import LoopState, simulate
-    from hystctl.metrics.tracking import e_m, e_rms
-    from hystctl.spec.expand import derive_seed
-
     r_period = np.ascontiguousarray(r_period, dtype=float)
     n = r_period.size
     if law is None and int(ilc.iterations) > 0:

@@ -65,7 +65,7 @@ class LoopState:
     plant : ndarray
         Plant state (:meth:`Plant.initial_state` layout).
     controller : ndarray
-        Controller state (:meth:`Controller.get_state` layout).
+        Controller state (:meth:`Controller.initial_state` layout).
     k : int
         Samples simulated so far (selects the time and the noise of the next sample).
     seed : int
@@ -326,9 +326,7 @@ def loop_path(plant, controller, dt: float) -> tuple[str, CompiledPlant | None,
 def _initial(plant, controller, state, seed):
     seed = int(seed)
     if state is None:
-        if controller is not None:
-            controller.reset()
-        cstate = controller.get_state() if controller is not None else np.zeros(0)
+        cstate = controller.initial_state() if controller is not None else np.zeros(0)
         return LoopState(np.asarray(plant.initial_state(), dtype=float).copy(),
                          np.asarray(cstate, dtype=float).copy(), 0, seed,
                          np.asarray(plant.rest_input(), dtype=float).copy())
@@ -340,7 +338,8 @@ def _initial(plant, controller, state, seed):
         )
     if state.plant.shape != np.shape(plant.initial_state()):
         raise InputError("loop: the state's plant part does not fit this plant")
-    if controller is not None and state.controller.shape != np.shape(controller.get_state()):
+    if controller is not None and state.controller.shape != np.shape(
+            controller.initial_state()):
         raise InputError("loop: the state's controller part does not fit this controller")
     u_last = state.u_last if state.u_last is not None else plant.rest_input()
     return LoopState(state.plant, state.controller, state.k, seed,
@@ -421,8 +420,7 @@ def _python_loop(plant, controller, ref, exo, noise, cmd_idx, lo, hi, rate, st, 
     us = np.empty((n, n_in))
     ys = np.empty((n, n_out))
     ps = np.array(st.plant, dtype=float)
-    if controller is not None:
-        controller.set_state(st.controller)
+    cs = np.array(st.controller, dtype=float)
     u_last = np.array(st.u_last, dtype=float)
     one_ref = len(refs) <= 1
     for k in range(n):
@@ -437,8 +435,12 @@ def _python_loop(plant, controller, ref, exo, noise, cmd_idx, lo, hi, rate, st, 
                                f"{plant.output_names[bad]}, not a finite measurement")
             u = exo[k].copy()
             if controller is not None and cmd_idx.size:
-                c = controller.step(ref[k, 0] if one_ref else ref[k].copy(),
-                                    y[0] if n_out == 1 else y.copy())
+                out = controller.step(ref[k, 0] if one_ref else ref[k].copy(),
+                                      y[0] if n_out == 1 else y.copy(), cs)
+                if not (isinstance(out, tuple) and len(out) == 2):
+                    raise InputError(f"controller {type(controller).__name__}: step() must "
+                                     f"return (command(s), state), got {type(out).__name__}")
+                c, cs_next = out
                 c = np.asarray(c, dtype=float).ravel()
                 if c.size != cmd_idx.size:
                     raise InputError(f"controller {type(controller).__name__}: step() returned "
@@ -457,20 +459,20 @@ def _python_loop(plant, controller, ref, exo, noise, cmd_idx, lo, hi, rate, st, 
             u = np.where(u >= lo, u, lo)  # a NaN command goes to the lower limit
             u = np.minimum(u, hi)
             ps = np.asarray(plant.update(u, ps, dt), dtype=float)
+            if controller is not None and cmd_idx.size:
+                cs = np.asarray(cs_next, dtype=float)
         except (Exception, SystemExit) as exc:  # noqa: BLE001 - reported with the samples so far
             from hystctl.errors import HystctlError
 
             what = exc.message if isinstance(exc, HystctlError) else f"{type(exc).__name__}: {exc}"
             if isinstance(exc, SystemExit):  # a part's own code ended itself: its failure
                 what = f"a part's code called sys.exit({exc.code!r})"
-            cs = controller.get_state() if controller is not None else np.zeros(0)
-            return us[:k], ys[:k], ps, np.asarray(cs, dtype=float), u_last, \
+            return us[:k], ys[:k], ps, cs, u_last, \
                 f"sample {st.k + k} (t = {(st.k + k) * dt:g} s): {what}"
         us[k] = u
         ys[k] = y
         u_last = u
-    cs = controller.get_state() if controller is not None else np.zeros(0)
-    return us, ys, ps, np.asarray(cs, dtype=float), u_last, None
+    return us, ys, ps, cs, u_last, None
 
 
 def simulate(plant, controller, r, dt: float, *, seed: int = 0, state: LoopState | None = None,

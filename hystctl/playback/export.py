@@ -205,9 +205,11 @@ def _probe(controller, r, limits) -> tuple[np.ndarray, float]:
     (``y = r`` and ``y = the reference's mean``): the command and their largest difference."""
     out = []
     for y in (r, np.full(r.size, float(np.mean(r)))):
-        controller.reset()
-        out.append(np.array([float(np.asarray(controller.step(float(r[k]), float(y[k]))).ravel()[0])
-                             for k in range(r.size)]))
+        state, u = controller.initial_state(), np.empty(r.size)
+        for k in range(r.size):
+            c, state = controller.step(float(r[k]), float(y[k]), state)
+            u[k] = float(np.asarray(c).ravel()[0])
+        out.append(u)
     lo, hi = limits
     a, b = (np.clip(c, lo, hi) for c in out)
     return a, float(np.max(np.abs(a - b)))

@@ -227,14 +227,12 @@ class PacedLoop:
         self.kernels = specialise(host_template,
                                   controller_step=cc.step if cc is not None else null_step)
         if controller is not None:
+            self.cstate = np.array(controller.initial_state(), dtype=float)
             if cc is not None:
                 self.kernel = self.kernels.command
                 self.cparams = cc.params
-                controller.reset()
-                self.cstate = np.asarray(controller.get_state(), dtype=float).copy()
                 self.path = "paced (compiled controller step)"
             else:
-                controller.reset()
                 self.path = "paced (Python controller step: " + path.partition("(")[2].rstrip(
                     ")") + ")"
         else:
@@ -513,7 +511,7 @@ class PacedLoop:
                                        scratch, tx, rec, row, info)
                 elif controller is not None:
                     r = ref_c[k, 0] if one_ref else ref_c[k].copy()
-                    out = controller.step(r, y[0] if one_out else y.copy())
+                    out, cs = controller.step(r, y[0] if one_out else y.copy(), cs)
                     c[:] = out
                     code, ntx = command_python(k, seq, t - self.origin, c, ref, n_ref, exo,
                                                 cmd_to_in, lo, hi, slew, u_last, u, u_prev, y,

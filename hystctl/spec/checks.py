@@ -37,7 +37,7 @@ KINDS: dict[tuple[str, ...], tuple[str, ...]] = {
 _PYTHON_TEXT = f"{PYTHON_KIND} (target: 'package.module:Class')"
 
 
-def _shape_problem(s: ExperimentSpec) -> tuple[tuple, str] | None:
+def shape_problem(s: ExperimentSpec) -> tuple[tuple, str] | None:
     """The first structural problem of a validated spec: ``(field path, message)``."""
     if s.reference is None and s.drive is None:
         if s.model is not None and s.model.kind in STAGES:
@@ -82,7 +82,7 @@ def _signals_of(s: ExperimentSpec) -> list[tuple[tuple[str, ...], Any]]:
     return out
 
 
-def _finite_problem(s: ExperimentSpec) -> tuple[tuple, str] | None:
+def finite_problem(s: ExperimentSpec) -> tuple[tuple, str] | None:
     """A number YAML spells ``.inf`` or ``.nan`` where a spec needs a finite one.
 
     Checked before anything is derived from it: ``frequency: .inf`` once passed ``> 0`` and
@@ -120,7 +120,7 @@ def _check_kind_at(doc: YamlDoc, value: Any, where: tuple, name: str, valid) -> 
     raise SpecError(f"{doc.where(at)}: {name}.kind: {got}; valid kinds: {text}")
 
 
-def _check_kinds(doc: YamlDoc) -> None:
+def check_kinds(doc: YamlDoc) -> None:
     """Unknown or missing ``kind:`` first, with the valid kinds (clearer than a union error)."""
     raw = doc.data
     for path, valid in KINDS.items():

@@ -7,22 +7,15 @@ import hashlib
 import itertools
 from typing import Any
 
-import numpy as np
-
 from hystctl.errors import SpecError
 from hystctl.files.yamlio import YamlDoc, validate
+from hystctl.noise import derive_seed
 from hystctl.resources import (
     check_sweep_size,
 )
 from hystctl.spec import recordings as spec_recordings
-from hystctl.spec.checks import _check_kinds, _finite_problem, _shape_problem
-from hystctl.spec.schema import _SPEC, ExperimentSpec, LoadedSpec, RunSpec
-
-
-def derive_seed(seed: int, *key: int) -> int:
-    """A 32-bit seed derived from ``seed`` and ``key`` (numpy ``SeedSequence`` spawn keys)."""
-    ss = np.random.SeedSequence(int(seed), spawn_key=tuple(int(k) for k in key))
-    return int(ss.generate_state(1, dtype=np.uint32)[0])
+from hystctl.spec.checks import check_kinds, finite_problem, shape_problem
+from hystctl.spec.schema import SPEC_ADAPTER, ExperimentSpec, LoadedSpec, RunSpec
 
 
 def _label(value: Any) -> str:
@@ -87,13 +80,14 @@ def expand(spec: ExperimentSpec | LoadedSpec, *, doc: YamlDoc | None = None) -> 
         return list(spec.runs)
     if doc is None:
         doc = YamlDoc(spec.model_dump(mode="python", exclude_none=True), "<spec>", {})
-    return _expand_raw(doc)[1]
+    return expand_doc(doc)[1]
 
 
-
-def _expand_raw(doc: YamlDoc) -> tuple[ExperimentSpec, list[RunSpec]]:
+def expand_doc(doc: YamlDoc) -> tuple[ExperimentSpec, list[RunSpec]]:
+    """The base spec and the runs of a spec document: kinds checked first, then every run
+    validated (``file:line`` of the swept value in a message), sized and shape-checked."""
     raw = doc.data
-    _check_kinds(doc)
+    check_kinds(doc)
     sweep = raw.get("sweep") or {}
     if not isinstance(sweep, dict):
         raise SpecError(f"{doc.where(('sweep',))}: sweep: expected a mapping of field: [values]")
@@ -142,13 +136,13 @@ def _expand_raw(doc: YamlDoc) -> tuple[ExperimentSpec, list[RunSpec]]:
             labels[key] = _label(value)
         run_doc = YamlDoc(data, doc.source, lines)
         try:
-            run_spec = validate(_SPEC, run_doc, error=SpecError)
+            run_spec = validate(SPEC_ADAPTER, run_doc, error=SpecError)
         except SpecError as exc:
             if not labels:
                 raise
             which = ", ".join(f"{k}={v}" for k, v in labels.items())
             raise SpecError(f"{exc.message}\n  (in the sweep run {index}: {which})") from None
-        problem = _finite_problem(run_spec) or _shape_problem(run_spec)
+        problem = finite_problem(run_spec) or shape_problem(run_spec)
         if problem is not None:
             fpath, msg = problem
             field_name = ".".join(fpath) or "(top level)"

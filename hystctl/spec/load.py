@@ -62,7 +62,7 @@ from hystctl.errors import HystctlError, SpecError
 from hystctl.files.yamlio import load_yaml
 from hystctl.registry import PYTHON_KIND
 from hystctl.spec.checks import check_spec
-from hystctl.spec.expand import _expand_raw
+from hystctl.spec.expand import expand_doc
 from hystctl.spec.schema import LoadedSpec
 from hystctl.spec.sizing import size_spec
 from hystctl.spec.variations import prepare_variations
@@ -94,7 +94,7 @@ def load_spec(path: str | Path, *, check: bool = True) -> LoadedSpec:
         raise SpecError(
             f"{doc.where(())}: expected a mapping with experiment:, plant:, reference:, ..."
         )
-    first, runs = _expand_raw(doc)
+    first, runs = expand_doc(doc)
     spec = first.model_copy(update={"sweep": doc.data.get("sweep") or {}})
     loaded = LoadedSpec(spec=spec, runs=runs, doc=doc, path=path)
     loaded.size = size_spec(loaded)  # before check_spec samples a signal

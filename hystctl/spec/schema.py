@@ -2,7 +2,8 @@
 
 One class per section of a spec file (plant, signals, model, controller, score, pre-roll,
 the experiment itself); :class:`RunSpec` is one run of the sweep and :class:`LoadedSpec` a
-validated file with its runs. Reading, checking and expanding are in :mod:`hystctl.spec.load`.
+validated file with its runs. Reading is :mod:`hystctl.spec.load`, checking
+:mod:`hystctl.spec.checks`, expanding the sweep :mod:`hystctl.spec.expand`.
 """
 
 from __future__ import annotations
@@ -260,7 +261,8 @@ class ExperimentSpec(_Strict):
         return int(math.floor(self.run_duration * f + 1e-9))
 
 
-_SPEC = TypeAdapter(ExperimentSpec)
+#: validates one run's mapping into an :class:`ExperimentSpec`
+SPEC_ADAPTER = TypeAdapter(ExperimentSpec)
 
 
 # -- runs --------------------------------------------------------------------------------

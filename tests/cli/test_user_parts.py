@@ -24,7 +24,7 @@ DT = 1e-3
 
 USER_MODULE = textwrap.dedent('''
     """A user's parts, written as docs/parts.md shows."""
-    from dataclasses import dataclass, field
+    from dataclasses import dataclass
 
     import numpy as np
 
@@ -68,21 +68,15 @@ USER_MODULE = textwrap.dedent('''
         """A PI controller in physical units (V per um)."""
         kp: float = 0.5
         ki: float = 20.0
-        _i: float = field(default=0.0, repr=False)
 
-        def reset(self):
-            self._i = 0.0
+        def initial_state(self):
+            return np.zeros(1)
 
-        def step(self, r, y):
+        def step(self, r, y, state):
             e = r - y
-            self._i += self.ki * self.dt * e
-            return min(max(self.kp * e + self._i, self.limits[0]), self.limits[1])
-
-        def get_state(self):
-            return np.array([self._i])
-
-        def set_state(self, state):
-            self._i = float(state[0])
+            i = state[0] + self.ki * self.dt * e
+            u = min(max(self.kp * e + i, self.limits[0]), self.limits[1])
+            return u, np.array([i])
 
 
     class NotAPlant:
@@ -123,7 +117,7 @@ def by_hand(mod, n):
     """The same classes, stepped by this test's own loop (no hystctl loop)."""
     plant = mod.Stage(gain=2.5)
     ctrl = mod.PI(kp=0.3, dt=DT, limits=(0.0, 10.0))
-    ctrl.reset()
+    cs = ctrl.initial_state()
     t = np.arange(n) * DT
     r = 10.0 + 4.0 * np.sin(2 * np.pi * 2.0 * t - np.pi / 2)
     f = 15.0 * np.sin(2 * np.pi * 0.5 * t - np.pi / 2)
@@ -132,7 +126,7 @@ def by_hand(mod, n):
     y = np.empty(n)
     for k in range(n):
         y[k] = plant.output(x, np.zeros(0))[0]
-        u[k] = ctrl.step(r[k], y[k])
+        u[k], cs = ctrl.step(r[k], y[k], cs)
         x = plant.update(np.array([u[k], f[k]]), x, DT)
     return t, r, u, f, y
 
@@ -253,8 +247,9 @@ def test_a_part_raising_mid_run_fails_the_run_and_keeps_the_samples(user):
 class Offset(Feedforward):
     """A user's DIHC that adds 0.1 kV: its step() must run, not the parent's compiled step."""
 
-    def step(self, r, y):
-        return min(super().step(r, y) + 0.1, self.limits[1])
+    def step(self, r, y, state):
+        u, state = super().step(r, y, state)
+        return min(u + 0.1, self.limits[1]), state
 
 
 def test_a_controller_overriding_step_runs_its_own_step():

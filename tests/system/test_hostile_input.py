@@ -53,6 +53,7 @@ USER_CONTROLLER = textwrap.dedent('''
     import sys
     from dataclasses import dataclass
 
+    import numpy as np
     from hystctl.controllers import Controller
 
 
@@ -60,21 +61,20 @@ USER_CONTROLLER = textwrap.dedent('''
     class Bad(Controller):
         mode: str = "nan"
         at: int = 100
-        _k: int = 0
 
-        def reset(self):
-            self._k = 0
+        def initial_state(self):
+            return np.zeros(1)  # samples stepped
 
-        def step(self, r, y):
-            self._k += 1
-            if self._k > self.at:
+        def step(self, r, y, state):
+            k = state[0] + 1
+            if k > self.at:
                 if self.mode == "nan":
-                    return float("nan")
+                    return float("nan"), np.array([k])
                 if self.mode == "inf":
-                    return float("-inf")
+                    return float("-inf"), np.array([k])
                 if self.mode == "exit":
                     sys.exit(0)
-            return 1.0
+            return 1.0, np.array([k])
 ''')
 
 USER_SPEC = """\
@@ -707,11 +707,8 @@ SENDER = textwrap.dedent('''
     class PI(Controller):
         kp: float = 0.5
 
-        def reset(self):
-            pass
-
-        def step(self, r, y):
-            return min(max(self.kp * (r - y) + 1.0, self.limits[0]), self.limits[1])
+        def step(self, r, y, state):
+            return min(max(self.kp * (r - y) + 1.0, self.limits[0]), self.limits[1]), state
 ''')
 
 

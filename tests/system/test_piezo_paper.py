@@ -249,9 +249,9 @@ def test_a_users_subclass_runs_the_python_step():
     from hystctl.loop import loop_path
 
     class Logged(CRPISplit):
-        def step(self, r, y):
+        def step(self, r, y, state):
             self.seen = getattr(self, "seen", 0) + 1
-            return super().step(r, y)
+            return super().step(r, y, state)
 
     twin = PiezoTwin()
     r = _triangle(800)
@@ -281,9 +281,8 @@ def test_preview_is_the_reference_one_sample_ahead_and_chunking_changes_nothing(
     # the Python loop hands the step r(k + 1) too: the step alone, fed r shifted by hand
     c2 = CRPISplit(model=_crpi(), inverse="analytic", limits=(-30.0, 150.0), dt=DT)
     c2.bind_plant(twin)
-    c2.reset()
     ys = twin.output(twin.initial_state(), np.zeros(2))
-    first = c2.step(r[1], ys)
+    first, _ = c2.step(r[1], ys, c2.initial_state())
     assert first[0] == pytest.approx(one.u[0], abs=1e-12)
 
 
@@ -292,7 +291,7 @@ def test_python_step_needs_a_plant():
 
     c = CRPICompensator(model=_crpi(), inverse="analytic", limits=(-30.0, 150.0), dt=DT)
     with pytest.raises(HystctlError, match="not bound to a plant"):
-        c.step(10.0, np.zeros(2))
+        c.step(10.0, np.zeros(2), c.initial_state())
 
 
 def test_exact_inverse_is_exact_for_the_model_and_the_analytic_is_not():

@@ -58,29 +58,25 @@ class Wild(Controller):
     raise_at: int = -1
     sleep_at: int = -1
 
-    def __post_init__(self):
-        self.reset()
-
-    def reset(self):
-        self._rng = np.random.default_rng(self.seed)
-        self._k = 0
+    def initial_state(self):
+        return np.zeros(2)  # the sample count, the current wild target
 
     def bind_plant(self, plant):  # the loops, the paced one too, call it before a run
         self._outputs = tuple(plant.output_names)
 
-    def step(self, r, y):
+    def step(self, r, y, state):
         if getattr(self, "_outputs", None) != ("y",):
             raise RuntimeError("not bound to the plant")
-        k = self._k
-        self._k += 1
+        k, target = int(state[0]), float(state[1])
         if k == self.raise_at:
             raise RuntimeError("the wild controller gave up")
         if k == self.sleep_at:
             import time
             time.sleep(3.0)
+        rng = np.random.default_rng([self.seed, k])
         if k % 150 == 0:  # a new wild target now and then, noise on top every sample
-            self._target = float(self._rng.choice([-1e9, 1e9, 1e300, -5.0, 2.0, 3.49]))
-        return self._target + float(self._rng.normal(0, 2))
+            target = float(rng.choice([-1e9, 1e9, 1e300, -5.0, 2.0, 3.49]))
+        return target + float(rng.normal(0, 2)), np.array([k + 1.0, target])
 '''
 
 

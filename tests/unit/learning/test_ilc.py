@@ -155,12 +155,13 @@ def test_ilc_never_commands_outside_the_limits(scale, lo, width, seed, base):
     ilc.set_table(scale * rng.standard_normal(n))
     cc = ilc.compiled(plant, DT)
     ref = rng.uniform(0.0, 5.0, (n, 1))
-    state = ilc.get_state()
+    state = ilc.initial_state()
+    py_state = ilc.initial_state()
     out = np.zeros(1)
     for k in range(n):
         y = np.array([rng.uniform(-1.0, 6.0)])
         cc.step(ref, k, y, state, cc.params, out)  # the compiled step itself, no loop clip
-        u = ilc.step(ref[k, 0], y[0])
+        u, py_state = ilc.step(ref[k, 0], y[0], py_state)
         assert limits[0] <= out[0] <= limits[1]
         assert limits[0] <= u <= limits[1]
         assert out[0] == pytest.approx(u, abs=1e-12)
@@ -230,7 +231,7 @@ def test_track_writes_the_table_and_replays_it(tmp_path, identified):
     assert len(learning["e_rms_pct"]) == 6 and learning["e_rms_pct"][-1] < 0.5
     assert learning["design"]["gain_upper"] > 0.5
     assert s1["e_rms_pct"][0] < 0.5
-    from hystctl.engine.learn import read_table
+    from hystctl.learning.table import read_table
 
     table = read_table(run1 / "ilc_table.csv")
     assert table.size == 1000

@@ -63,9 +63,9 @@ def _spec(d, name, text):
 
 
 def test_replay_plays_the_twins_own_samples(rec):
+    from hystctl.noise import derive_seed
     from hystctl.plants import DEATwin
     from hystctl.plants.replay import Replay
-    from hystctl.spec.expand import derive_seed
     from hystctl.spec.load import load_spec
 
     data = pd.read_csv(rec / "rec" / "000" / "data.csv")

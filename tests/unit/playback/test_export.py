@@ -199,11 +199,8 @@ USER = textwrap.dedent('''
         """u = gain * r: a feedforward written by a user."""
         gain: float = 3.0
 
-        def reset(self):
-            pass
-
-        def step(self, r, y):
-            return min(max(0.5 + self.gain * r, self.limits[0]), self.limits[1])
+        def step(self, r, y, state):
+            return min(max(0.5 + self.gain * r, self.limits[0]), self.limits[1]), state
 
 
     @dataclass
@@ -211,11 +208,8 @@ USER = textwrap.dedent('''
         """A proportional feedback."""
         kp: float = 2.0
 
-        def reset(self):
-            pass
-
-        def step(self, r, y):
-            return min(max(1.5 + self.kp * (r - y), self.limits[0]), self.limits[1])
+        def step(self, r, y, state):
+            return min(max(1.5 + self.kp * (r - y), self.limits[0]), self.limits[1]), state
 ''')
 
 USER_SPEC = """\

@@ -11,8 +11,10 @@ import numpy as np
 import pytest
 
 from hystctl.errors import SpecError
-from hystctl.spec.expand import derive_seed, expand
-from hystctl.spec.load import MIN_SAMPLES_PER_PERIOD, load_spec
+from hystctl.noise import derive_seed
+from hystctl.resources import MIN_SAMPLES_PER_PERIOD
+from hystctl.spec.expand import expand
+from hystctl.spec.load import load_spec
 
 EXPERIMENTS = Path(__file__).resolve().parents[3] / "experiments" / "dea"
 
