@@ -12,16 +12,21 @@ import numpy as np
 
 from hystctl.errors import InputError
 
-__all__ = ["NOISE_BLOCK", "sensor_noise", "noise_matrix", "derive_seed"]
-
-def derive_seed(seed: int, *key: int) -> int:
-    """A 32-bit seed derived from ``seed`` and ``key`` (numpy ``SeedSequence`` spawn keys)."""
-    ss = np.random.SeedSequence(int(seed), spawn_key=tuple(int(k) for k in key))
-    return int(ss.generate_state(1, dtype=np.uint32)[0])
-
+__all__ = ["NOISE_BLOCK", "derive_seed", "sensor_noise", "noise_matrix"]
 
 #: samples per independently seeded noise block
 NOISE_BLOCK = 65536
+
+
+def derive_seed(seed: int, *key: int) -> int:
+    """A 32-bit seed derived from ``seed`` and ``key`` (numpy ``SeedSequence`` spawn keys).
+
+    Every seed of a spec comes from its ``seed:`` this way: key ``(0, ...)`` the model
+    stages' runs, ``(1, i)`` run ``i``, ``(2,)`` a run's pre-roll, ``(3, j)`` learning
+    iteration ``j``, ``(8, i)`` Monte-Carlo variation ``i``.
+    """
+    ss = np.random.SeedSequence(int(seed), spawn_key=tuple(int(k) for k in key))
+    return int(ss.generate_state(1, dtype=np.uint32)[0])
 
 
 def sensor_noise(seed: int, start: int, n: int, channel: int = 0, *,

@@ -46,7 +46,7 @@ class Plan:
     step : {"two_level", "crpi"}
         Which compiled step the C reproduces.
     params : dict
-        The step's parameters by name (the fields of ``ControllerParams`` or ``CRPIParams``).
+        The step's parameters by name (``ControllerParams.flat()`` or ``CRPIParams``'s fields).
     n_ref, n_out, n_cmd : int
         References handed to the step, the plant's outputs it reads, commands it returns.
     preview : int
@@ -140,8 +140,8 @@ def plan_for(controller, plant, dt: float, *, lo=None, hi=None, slew=None, safe=
         A controller whose step is not generated (named, with the kinds that are).
     """
     from hystctl.controllers.base import PYTHON_STEPS
-    from hystctl.controllers.crpi_ff import CRPIParams, crpi_ff_step
-    from hystctl.controllers.two_level import ControllerParams, two_level_step
+    from hystctl.controllers.crpi_ff import crpi_ff_step
+    from hystctl.controllers.two_level import two_level_step
     from hystctl.loop.compiled import compiled_steps_apply
 
     kind = getattr(controller, "kind", "") or type(controller).__name__
@@ -151,16 +151,16 @@ def plan_for(controller, plant, dt: float, *, lo=None, hi=None, slew=None, safe=
     cc = controller.compiled(plant, dt) if compiled_steps_apply(controller, PYTHON_STEPS) \
         else None
     if cc is not None and cc.step is two_level_step:
-        step, fields = "two_level", ControllerParams._fields
+        step = "two_level"
     elif cc is not None and cc.step is crpi_ff_step:
-        step, fields = "crpi", CRPIParams._fields
+        step = "crpi"
     else:
         raise InputError(
             f"codegen: controller {kind} has no generated C step; generated are none, "
             "feedforward and combined with an MPIM or PI model, pi, crpi_ff and crpi_split "
             "(a generalized PI, Preisach or Bouc-Wen feedforward, a learning or a Python "
             "controller runs on the host)")
-    params = dict(zip(fields, cc.params, strict=True))
+    params = cc.params.flat() if step == "two_level" else cc.params._asdict()
     commands = tuple(controller.commands)
     n_cmd = len(commands)
     if lo is None or hi is None or slew is None or safe is None:

@@ -94,9 +94,8 @@ class CRPISplitSpec(BaseModel):
 class CRPIParams(NamedTuple):
     """The parameters of :func:`crpi_ff_step` and :meth:`CRPICompensator.step` (V, N,
     um, s). ``H1`` sits at state offset 0, the *negated* load model ``-H2`` (increasing)
-    at ``o2``, the last voltage at ``i_u``; the network's five coefficients are flat (a nested
-    tuple would not be borrowed by the loop, :mod:`hystctl.loop.borrow`, and its arrays would
-    be released once too often)."""
+    at ``o2``, the last voltage at ``i_u``; the network's coefficients follow
+    (:meth:`~hystctl.models.network.CouplingNetwork.loop_coefficients`)."""
 
     dt: float
     o2: int
@@ -145,44 +144,45 @@ def _rdpi_parts(model, what):
 
 @njit(inline="always", cache=True)
 def crpi_ff_step(ref, k, y, state, p, out):
-    """Compiled step (module docstring); ``p`` is a :class:`CRPIParams` as a plain tuple.
+    """Compiled step (module docstring); ``p`` is a :class:`CRPIParams`.
 
     ``ref[k, 0]`` is ``z_d(k + 1)``: the loops hand it the reference one sample ahead
     (``preview = 1``).
     """
     zd = ref[k, 0]
-    dt = p[0]
-    o2 = p[1]
-    if p[2] > 0.0:
+    dt = p.dt
+    o2 = p.o2
+    if p.rho > 0.0:
         # eq. 15 on -H2: the load that gives z_2 = rho z_d
-        f = rdpi_inverse_step(-p[2] * zd, state, o2, p[11], p[12], p[13], p[14], dt, p[15],
-                              p[16], p[17])
+        f = rdpi_inverse_step(-p.rho * zd, state, o2, p.r2, p.k2n, p.a2n, p.b2n, dt, p.alpha2,
+                              p.r02, p.w02)
         if f != f:
-            f = state[o2 + p[11].shape[0]]  # no inverse at this rate: hold the load
-        f = min(max(f, p[21]), p[22])
-        z2 = p[2] * zd
+            f = state[o2 + p.r2.shape[0]]  # no inverse at this rate: hold the load
+        f = min(max(f, p.f_lo), p.f_hi)
+        z2 = p.rho * zd
     else:
-        f = y[p[23]]
-        z2 = -rdpi_forward_step(f, state, o2, p[11], p[12], p[13], p[14], dt, p[15])
-    u_prev = state[p[24]]
-    if p[3] == 2:
-        u = zd / p[32]
-    elif p[3] == 0:
+        f = y[p.i_fm]
+        z2 = -rdpi_forward_step(f, state, o2, p.r2, p.k2n, p.a2n, p.b2n, dt, p.alpha2)
+    u_prev = state[p.i_u]
+    if p.mode == 2:
+        u = zd / p.gain
+    elif p.mode == 0:
         lam = 0.0
-        if p[18]:
-            lam = network_eval(u_prev, f, p[25], p[26], p[27], p[28], p[29], p[30], p[31])
-        u = rdpi_inverse_step(zd - z2 - lam, state, 0, p[4], p[5], p[6], p[7], dt, p[8],
-                              p[9], p[10])
+        if p.use_net:
+            lam = network_eval(u_prev, f, p.net_a, p.net_b, p.net_c, p.net_w, p.net_d, p.net_kp,
+                               p.net_kb)
+        u = rdpi_inverse_step(zd - z2 - lam, state, 0, p.r1, p.k1, p.a1, p.b1, dt, p.alpha1,
+                              p.r01, p.w01)
         if u != u:
             u = u_prev
     else:
-        u = crpi_solve_u(zd - z2, f, u_prev, state, 0, p[4], p[5], p[6], p[7], dt, p[8],
-                         p[9], p[10], p[25], p[26], p[27], p[28], p[29], p[30], p[31], p[18],
-                         p[19], p[20])
-    u = min(max(u, p[19]), p[20])
-    state[p[24]] = u
+        u = crpi_solve_u(zd - z2, f, u_prev, state, 0, p.r1, p.k1, p.a1, p.b1, dt, p.alpha1,
+                         p.r01, p.w01, p.net_a, p.net_b, p.net_c, p.net_w, p.net_d, p.net_kp,
+                         p.net_kb, p.use_net, p.u_lo, p.u_hi)
+    u = min(max(u, p.u_lo), p.u_hi)
+    state[p.i_u] = u
     out[0] = u
-    if p[2] > 0.0:
+    if p.rho > 0.0:
         out[1] = f
 
 
@@ -304,7 +304,7 @@ class CRPICompensator(Controller):
     def compiled(self, plant, dt: float) -> CompiledController:
         """:func:`crpi_ff_step` with this compensator's parameters."""
         self.bind(dt)
-        return CompiledController(crpi_ff_step, tuple(self.loop_params(plant, dt)))
+        return CompiledController(crpi_ff_step, self.loop_params(plant, dt))
 
     # -- the plain Python step ----------------------------------------------------------
     def bind_plant(self, plant) -> None:

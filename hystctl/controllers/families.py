@@ -10,9 +10,9 @@ with its exact solve (:mod:`hystctl.inverse.families`). One compiled step per fa
 same maths as the Python step :meth:`FamilyFF.python_step` (the reference the compiled loop is
 tested against).
 
-Parameters of a step: the 21 :class:`~hystctl.controllers.two_level.ControllerParams` (with
-``ff_mode = FF_NONE``), then ``mode`` (``FF_EVAL``/``FF_INVERT``) and the family's own
-(``p[21:]``). Controller state: ``[I, v_ff_prev, model state...]``; the Preisach step also keeps
+Parameters of a step: ``p[0]`` the :class:`~hystctl.controllers.two_level.ControllerParams`
+(with ``ff.mode = FF_NONE``), then ``mode`` (``FF_EVAL``/``FF_INVERT``) and the family's own
+(``p[1:]``). Controller state: ``[I, v_ff_prev, model state...]``; the Preisach step also keeps
 its ``K`` band ramps at the end of the state (scratch, rewritten every sample).
 """
 
@@ -39,44 +39,44 @@ __all__ = ["FamilyFF", "family_feedforward", "gpi_ff_step", "preisach_ff_step",
 
 @njit(inline="always", cache=True)
 def gpi_ff_step(ref, k, y, state, p, out):
-    """Two-level step with a generalized PI feedforward; ``p[21:] = (mode, r, w, c, b, scale)``."""
-    r_n = reference_n(ref, k, p)
+    """Two-level step with a generalized PI feedforward; ``p[1:] = (mode, r, w, c, b, scale)``."""
+    r_n = reference_n(ref, k, p[0])
     s = state[2:]
-    if p[21] == 1:
-        ff = gpi_step(r_n, p[22], p[23], p[24], p[25], s)
+    if p[1] == 1:
+        ff = gpi_step(r_n, p[2], p[3], p[4], p[5], s)
     else:
-        ff = gpi_solve(r_n, state[1], p[22], p[23], p[24], p[25], s, p[26])
+        ff = gpi_solve(r_n, state[1], p[2], p[3], p[4], p[5], s, p[6])
         state[1] = ff
-    two_level_tail(r_n, ff, y, state, p, out)
+    two_level_tail(r_n, ff, y, state, p[0], out)
 
 
 @njit(inline="always", cache=True)
 def preisach_ff_step(ref, k, y, state, p, out):
-    """Two-level step with a Preisach feedforward; ``p[21:] = (mode, lo, h, t, w, b, m)``."""
-    r_n = reference_n(ref, k, p)
-    m = p[27]
+    """Two-level step with a Preisach feedforward; ``p[1:] = (mode, lo, h, t, w, b, m)``."""
+    r_n = reference_n(ref, k, p[0])
+    m = p[7]
     g = state[2:2 + m]
     rho = state[2 + m:]
-    if p[21] == 1:
-        ff = preisach_step(r_n, p[22], p[23], p[24], p[25], p[26], g, rho)
+    if p[1] == 1:
+        ff = preisach_step(r_n, p[2], p[3], p[4], p[5], p[6], g, rho)
     else:
-        ff = preisach_solve(r_n, p[22], p[23], p[25], p[26], g, rho)
+        ff = preisach_solve(r_n, p[2], p[3], p[5], p[6], g, rho)
         state[1] = ff
-    two_level_tail(r_n, ff, y, state, p, out)
+    two_level_tail(r_n, ff, y, state, p[0], out)
 
 
 @njit(inline="always", cache=True)
 def bouc_wen_ff_step(ref, k, y, state, p, out):
     """Two-level step with a Bouc–Wen feedforward;
-    ``p[21:] = (mode, kx, kw, rho, sigma, n, b, substeps, scale)``."""
-    r_n = reference_n(ref, k, p)
+    ``p[1:] = (mode, kx, kw, rho, sigma, n, b, substeps, scale)``."""
+    r_n = reference_n(ref, k, p[0])
     st = state[2:]
-    if p[21] == 1:
-        ff = bw_step(r_n, st, p[22], p[23], p[24], p[25], p[26], p[27], p[28])
+    if p[1] == 1:
+        ff = bw_step(r_n, st, p[2], p[3], p[4], p[5], p[6], p[7], p[8])
     else:
-        ff = bw_solve(r_n, st, p[22], p[23], p[24], p[25], p[26], p[27], p[28], p[29])
+        ff = bw_solve(r_n, st, p[2], p[3], p[4], p[5], p[6], p[7], p[8], p[9])
         state[1] = ff
-    two_level_tail(r_n, ff, y, state, p, out)
+    two_level_tail(r_n, ff, y, state, p[0], out)
 
 
 @dataclass
@@ -92,7 +92,7 @@ class FamilyFF:
     step : numba dispatcher
         The compiled controller step of the family.
     params : tuple
-        The family's part of the step's parameters (``p[21:]``).
+        The family's part of the step's parameters (``p[1:]``).
     n_states : int
         Feedforward states kept after ``[I, v_ff_prev]``.
     """

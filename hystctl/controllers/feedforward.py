@@ -149,7 +149,7 @@ class Feedforward(TwoLevel):
         self.bind(dt)
         y_index = plant.output_names.index(self.references[0])
         return CompiledController(self._family.step,
-                                  tuple(self.loop_params(y_index)) + self._family.params)
+                                  (self.loop_params(y_index), *self._family.params))
 
     def _ff_params(self) -> tuple:
         return (

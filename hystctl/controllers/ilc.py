@@ -28,7 +28,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass, field
 from functools import cache
-from typing import Any, ClassVar, Literal
+from typing import Any, ClassVar, Literal, NamedTuple
 
 import numpy as np
 from numba import njit
@@ -41,7 +41,7 @@ from hystctl.learning.table import check_run
 from hystctl.loop.compiled import CompiledController
 from hystctl.units import Normalization
 
-__all__ = ["IterativeLearning", "ILCSpec", "ilc_two_level_step", "ilc_step_for"]
+__all__ = ["IterativeLearning", "ILCSpec", "ILCParams", "ilc_two_level_step", "ilc_step_for"]
 
 
 def _base_specs():
@@ -80,15 +80,24 @@ class ILCSpec(BaseModel):
         return v
 
 
+class ILCParams(NamedTuple):
+    """The parameters of an ILC step: the table around the base's step."""
+
+    table: np.ndarray  # one period, command units (kV) per sample
+    u_min: float
+    u_max: float
+    base: tuple  # the base controller's compiled parameters
+
+
 @njit(inline="always", cache=True)
 def _add_table(state, p, out):
-    table = p[0]
+    table = p.table
     i = int(state[0])
     v = out[0] + table[i]
-    if not v >= p[1]:  # also NaN: never past the limits
-        v = p[1]
-    elif v > p[2]:
-        v = p[2]
+    if not v >= p.u_min:  # also NaN: never past the limits
+        v = p.u_min
+    elif v > p.u_max:
+        v = p.u_max
     out[0] = v
     i += 1
     if i >= table.shape[0]:
@@ -98,11 +107,11 @@ def _add_table(state, p, out):
 
 @njit(inline="always", cache=True)
 def ilc_two_level_step(ref, k, y, state, p, out):
-    """Compiled step around a DEA two-level base: ``p = (table, u_min, u_max, base params)``.
+    """Compiled step around a DEA two-level base; ``p`` is an :class:`ILCParams`.
 
     ``state = [phase, base state]``; the base's :func:`two_level_step`, then the table.
     """
-    two_level_step(ref, k, y, state[1:], p[3], out)
+    two_level_step(ref, k, y, state[1:], p.base, out)
     _add_table(state, p, out)
 
 
@@ -118,7 +127,7 @@ def ilc_step_for(base_step):
 
     @njit(inline="always")
     def ilc_step(ref, k, y, state, p, out):
-        base_step(ref, k, y, state[1:], p[3], out)
+        base_step(ref, k, y, state[1:], p.base, out)
         _add_table(state, p, out)
 
     return ilc_step
@@ -273,7 +282,7 @@ class IterativeLearning(Controller):
         cb = self.base.compiled(plant, dt)
         if cb is None:
             return None
-        params = (self._table, float(self.limits[0]), float(self.limits[1]), cb.params)
+        params = ILCParams(self._table, float(self.limits[0]), float(self.limits[1]), cb.params)
         return CompiledController(ilc_step_for(cb.step), params)
 
     def to_dict(self) -> dict[str, Any]:

@@ -38,31 +38,44 @@ from hystctl.loop.compiled import CompiledController
 from hystctl.operators import op_step
 from hystctl.units import IDENTITY, Normalization
 
-__all__ = ["TwoLevel", "ControllerParams", "two_level_step", "two_level_tail", "reference_n",
-           "FF_NONE", "FF_EVAL", "FF_INVERT"]
+__all__ = ["TwoLevel", "ControllerParams", "FFParams", "PIParams", "two_level_step",
+           "two_level_tail", "reference_n", "FF_NONE", "FF_EVAL", "FF_INVERT"]
 
 #: feedforward modes of the compiled loop: none, evaluate an inverse-direction model (DIHC),
 #: invert a forward model sample by sample
 FF_NONE, FF_EVAL, FF_INVERT = 0, 1, 2
 
 
-class ControllerParams(NamedTuple):
-    """The parameters of :func:`two_level_step` (normalized units unless noted)."""
+class FFParams(NamedTuple):
+    """The feedforward ``FF`` of the structure (normalized units)."""
 
-    ff_mode: int
-    ff_r: np.ndarray
-    ff_a: np.ndarray
-    ff_g1: float
-    ff_g2: float
-    ff_g3: float
-    ff_one_sided: bool
-    ff_in_bias: float
+    mode: int  # FF_NONE, FF_EVAL or FF_INVERT
+    r: np.ndarray  # operator thresholds
+    a: np.ndarray  # operator weights
+    g1: float  # the MPIM's polynomial g1 x^3 + g2 x + g3 (a PI model: g3 is its bias)
+    g2: float
+    g3: float
+    one_sided: bool  # the MPIM's one-sided play operators (a PI model's are two-sided)
+    in_bias: float  # a PI model's input bias
+
+
+class PIParams(NamedTuple):
+    """The PI feedback ``kp + ki/s`` (DEA eq. 8), backward Euler at ``dt``."""
+
+    on: bool
+    kp: float  # normalized voltage per normalized error
+    ki: float  # 1/s
+    dt: float  # s
+
+
+class ControllerParams(NamedTuple):
+    """The parameters of :func:`two_level_step`, nested by part: ``p.ff.r``, ``p.pi.kp``,
+    ``p.y_zero``."""
+
+    ff: FFParams
     lin_gain: float
     lin_offset: float
-    use_pi: bool
-    kp: float
-    ki: float
-    dt: float
+    pi: PIParams
     u_min: float  # kV
     u_max: float  # kV
     u_zero: float  # kV
@@ -71,11 +84,22 @@ class ControllerParams(NamedTuple):
     y_range: float  # mm
     y_index: int  # the measured output among the plant's outputs
 
+    def flat(self) -> dict:
+        """Every parameter by one flat name (``ff_mode``, ``use_pi``, ``kp``, ...): the
+        names the generated C step (:mod:`hystctl.codegen`) spells."""
+        ff, pi = self.ff, self.pi
+        return {"ff_mode": ff.mode, "ff_r": ff.r, "ff_a": ff.a, "ff_g1": ff.g1, "ff_g2": ff.g2,
+                "ff_g3": ff.g3, "ff_one_sided": ff.one_sided, "ff_in_bias": ff.in_bias,
+                "lin_gain": self.lin_gain, "lin_offset": self.lin_offset, "use_pi": pi.on,
+                "kp": pi.kp, "ki": pi.ki, "dt": pi.dt, "u_min": self.u_min,
+                "u_max": self.u_max, "u_zero": self.u_zero, "u_span": self.u_span,
+                "y_zero": self.y_zero, "y_range": self.y_range, "y_index": self.y_index}
+
 
 @njit(inline="always", cache=True)
 def reference_n(ref, k, p):
     """The normalized reference ``r_n = (r(k) - y_zero) / y_range`` of the structure."""
-    return (ref[k, 0] - p[18]) / p[19]
+    return (ref[k, 0] - p.y_zero) / p.y_range
 
 
 @njit(inline="always", cache=True)
@@ -83,28 +107,25 @@ def two_level_tail(r_n, ff, y, state, p, out):
     """The structure after the feedforward: linear map, PI with anti-windup, clip to the limits.
 
     ``ff`` is the feedforward's normalized voltage; ``state[0]`` (the integral) is updated in
-    place and ``out[0]`` is the command in kV. Shared by :func:`two_level_step` and the
-    family steps of :mod:`hystctl.controllers.families`.
+    place and ``out[0]`` is the command in kV. ``p`` is a :class:`ControllerParams`. Shared
+    by :func:`two_level_step` and the family steps of :mod:`hystctl.controllers.families`.
     """
-    y_zero = p[18]
-    y_range = p[19]
-    v = p[8] * r_n + p[9] + ff
-    u_zero = p[16]
-    u_span = p[17]
-    if p[10]:
-        e = r_n - (y[p[20]] - y_zero) / y_range
+    v = p.lin_gain * r_n + p.lin_offset + ff
+    pi = p.pi
+    if pi.on:
+        e = r_n - (y[p.y_index] - p.y_zero) / p.y_range
         integral = state[0]
-        i_new = integral + p[12] * p[13] * e
-        vt = v + p[11] * e + i_new
-        vmin = (p[14] - u_zero) / u_span
-        vmax = (p[15] - u_zero) / u_span
+        i_new = integral + pi.ki * pi.dt * e
+        vt = v + pi.kp * e + i_new
+        vmin = (p.u_min - p.u_zero) / p.u_span
+        vmax = (p.u_max - p.u_zero) / p.u_span
         if (vt > vmax and e > 0.0) or (vt < vmin and e < 0.0):
             # conditional integration: hold the integral against a saturated actuator
             i_new = integral
-            vt = v + p[11] * e + i_new
+            vt = v + pi.kp * e + i_new
         state[0] = i_new
         v = vt
-    out[0] = min(max(u_zero + u_span * v, p[14]), p[15])
+    out[0] = min(max(p.u_zero + p.u_span * v, p.u_min), p.u_max)
 
 
 @njit(inline="always", cache=True)
@@ -115,25 +136,24 @@ def two_level_step(ref, k, y, state, p, out):
     of the feedforward model), updated in place; ``out[0]`` is the command in kV.
     """
     r_n = reference_n(ref, k, p)
-    ff = 0.0
+    v_ff = 0.0
     sf = state[2:]
-    ff_r = p[1]
-    ff_a = p[2]
-    if p[0] == 1:
+    f = p.ff
+    if f.mode == 1:
         # DIHC: evaluate an inverse-direction model on the reference
-        xf = r_n - p[7]
+        xf = r_n - f.in_bias
         acc = 0.0
-        for j in range(ff_r.shape[0]):
-            sj = op_step(xf, ff_r[j], sf[j], p[6])
+        for j in range(f.r.shape[0]):
+            sj = op_step(xf, f.r[j], sf[j], f.one_sided)
             sf[j] = sj
-            acc += ff_a[j] * sj
-        ff = p[3] * xf * xf * xf + p[4] * xf + p[5] + acc
-    elif p[0] == 2:
+            acc += f.a[j] * sj
+        v_ff = f.g1 * xf * xf * xf + f.g2 * xf + f.g3 + acc
+    elif f.mode == 2:
         # invert a forward model sample by sample (exact)
-        v_ff = solve_step(r_n, state[1], ff_r, ff_a, p[3], p[4], p[5], sf, p[6], 1.0)
-        state[1] = v_ff
-        ff = v_ff + p[7]
-    two_level_tail(r_n, ff, y, state, p, out)
+        x = solve_step(r_n, state[1], f.r, f.a, f.g1, f.g2, f.g3, sf, f.one_sided, 1.0)
+        state[1] = x
+        v_ff = x + f.in_bias
+    two_level_tail(r_n, v_ff, y, state, p, out)
 
 
 @dataclass
@@ -254,35 +274,19 @@ class TwoLevel(Controller):
         """The parameters of :func:`two_level_step` (same maths as :meth:`step`)."""
         mode, r, a, g1, g2, g3, one_sided, in_bias = self._ff_params()
         nz = self.normalization
-        return ControllerParams(
-            int(mode),
-            np.ascontiguousarray(r, dtype=float),
-            np.ascontiguousarray(a, dtype=float),
-            float(g1),
-            float(g2),
-            float(g3),
-            bool(one_sided),
-            float(in_bias),
-            self.lin_gain,
-            self.lin_offset,
-            bool(self.use_pi),
-            self.kp,
-            self.ki,
-            float(self.dt),
-            self.limits[0],
-            self.limits[1],
-            float(nz.u_zero),
-            float(nz.u_span),
-            float(nz.y_zero),
-            float(nz.y_range),
-            int(y_index),
-        )
+        ff = FFParams(int(mode), np.ascontiguousarray(r, dtype=float),
+                      np.ascontiguousarray(a, dtype=float), float(g1), float(g2), float(g3),
+                      bool(one_sided), float(in_bias))
+        pi = PIParams(bool(self.use_pi), self.kp, self.ki, float(self.dt))
+        return ControllerParams(ff, self.lin_gain, self.lin_offset, pi, self.limits[0],
+                                self.limits[1], float(nz.u_zero), float(nz.u_span),
+                                float(nz.y_zero), float(nz.y_range), int(y_index))
 
     def compiled(self, plant, dt: float) -> CompiledController:
         """:func:`two_level_step` with this controller's parameters (``dt`` bound first)."""
         self.bind(dt)
         y_index = plant.output_names.index(self.references[0])
-        return CompiledController(two_level_step, tuple(self.loop_params(y_index)))
+        return CompiledController(two_level_step, self.loop_params(y_index))
 
     def to_dict(self) -> dict[str, Any]:
         """Plain-data parameters (for a run's ``meta.json``)."""
