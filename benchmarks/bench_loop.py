@@ -68,7 +68,7 @@ def main() -> int:
     run = loop_for(cp.output, cp.update, cc.step)
     kargs = (r.reshape(-1, 1), np.full((n, 1), 0.5), noise_matrix(1, 0, n, 1),
              np.array([0]), np.array([0.5]), np.array([3.5]), np.array([np.inf]),
-             np.array([0.5]), twin.initial_state(), cp.params, c.get_state(), cc.params, 1, 1)
+             np.array([0.5]), twin.initial_state(), cp.params, c.initial_state(), cc.params, 1, 1)
     t_kernel = _pin.best_of(lambda: run(*kargs), repeat=5)
     t_noise = _pin.best_of(lambda: sensor_noise(1, 0, n), repeat=5)
     v_n = (0.5 - 0.4 * np.cos(2 * np.pi * 0.5 * t))
