@@ -646,7 +646,7 @@ def test_refuse_an_unknown_user_controller_parameter_before_the_run(tmp_path):
     spec = write(tmp_path / "u.yaml", USER_SPEC.replace("{mode: MODE}",
                                                         "{mode: nan, bogus: 3}"))
     want = (f"{spec}:5: controller.params: unknown parameter(s) bogus of userctl:Bad; valid: "
-            "dt, limits, mode, at, _k")
+            "dt, limits, mode, at")
     one_message(cli("validate", spec, "--import-user-code", cwd=tmp_path), want)
     one_message(cli("track", spec, "--out", tmp_path / "out", "--quiet", cwd=tmp_path), want)
     assert not (tmp_path / "out" / "000").exists()
