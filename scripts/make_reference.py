@@ -5,7 +5,7 @@ docs/spec.md (every spec key and every kind's fields), from the code itself.
     .venv/bin/python scripts/make_reference.py --check   # exit 1 if either is out of date
 
 The command reference comes from the typer application (each option's flags, type, default
-and help text); the spec reference from the pydantic models of ``hystctl.spec.load`` and the
+and help text); the spec reference from the pydantic models of ``hystctl.spec.schema`` and the
 registries (every plant, controller, signal, model and stage kind: each field with its type,
 default and description; a plant's parameters from its dataclass fields and the ``Attributes``
 section of its docstring, where the units are). ``tests/system/test_docs_reference.py`` runs
@@ -188,7 +188,7 @@ def spec_page() -> str:
     from hystctl.models.catalog import MODELS
     from hystctl.plants import PLANTS
     from hystctl.signals import SIGNALS
-    from hystctl.spec import load as S
+    from hystctl.spec import schema as S
     from hystctl.stages import STAGES
 
     out = [HEADER, "# Spec reference\n\n",
