@@ -147,6 +147,7 @@ class Feedforward(TwoLevel):
         if self._family is None:
             return super().compiled(plant, dt)
         self.bind(dt)
+        self.bind_plant(plant)
         y_index = plant.output_names.index(self.references[0])
         return CompiledController(self._family.step,
                                   (self.loop_params(y_index), *self._family.params))

@@ -271,6 +271,10 @@ class IterativeLearning(Controller):
         super().bind(dt)
         self.base.bind(dt)
 
+    def bind_plant(self, plant) -> None:
+        """Bind the base to the plant (its Python step may read the plant's layout)."""
+        self.base.bind_plant(plant)
+
     def compiled(self, plant, dt: float):
         """The compiled step (:func:`ilc_step_for` the base's), or None when the base has none."""
         from hystctl.controllers.base import PYTHON_STEPS

@@ -168,14 +168,16 @@ class TwoLevel(Controller):
     ----------
     dt : float or None
         Sample time ``Ts`` in s (the PI integrator's step); bound by the loop when None.
-    limits : tuple of float
-        ``(u_min, u_max)`` in kV; the command never leaves them.
+    limits : tuple of float or None
+        ``(u_min, u_max)`` in the command's units (kV for the DEA twin); the command never
+        leaves them. ``None``: the plant's range of the command, taken when the controller
+        is bound to the plant (:meth:`bind_plant`, :meth:`compiled`).
     normalization : Normalization
         kV/mm <-> normalized units; must be the one the feedforward model was identified in
         (the builder passes the plant's). Default: none (physical units).
     """
 
-    limits: tuple[float, float] | None = (0.5, 3.5)
+    limits: tuple[float, float] | None = None
     normalization: Normalization = field(default_factory=lambda: IDENTITY)
 
     # the structure's parameters (subclasses fix them)
@@ -190,15 +192,8 @@ class TwoLevel(Controller):
             from hystctl.signals.sampling import check_dt
 
             self.dt = check_dt(self.dt)
-        try:
-            lo, hi = (float(x) for x in self.limits)
-        except (TypeError, ValueError):
-            raise InputError(
-                f"{self.kind}.limits: expected (u_min, u_max) in kV, got {self.limits!r}"
-            ) from None
-        if not (np.isfinite(lo) and np.isfinite(hi) and lo < hi):
-            raise InputError(f"{self.kind}.limits: need finite u_min < u_max in kV, got {lo}, {hi}")
-        self.limits = (lo, hi)
+        if self.limits is not None:
+            self.limits = self._checked_limits(self.limits)
         if not isinstance(self.normalization, Normalization):
             raise InputError(f"{self.kind}.normalization: expected a Normalization")
         for name in ("lin_gain", "lin_offset", "kp", "ki"):
@@ -207,6 +202,21 @@ class TwoLevel(Controller):
                 raise InputError(f"{self.kind}.{name}: expected a finite number, got {v!r}")
             setattr(self, name, float(v))
         self._setup()
+
+    def _checked_limits(self, limits) -> tuple[float, float]:
+        try:
+            lo, hi = (float(x) for x in limits)
+        except (TypeError, ValueError):
+            raise InputError(
+                f"{self.kind}.limits: expected (u_min, u_max), got {limits!r}") from None
+        if not (np.isfinite(lo) and np.isfinite(hi) and lo < hi):
+            raise InputError(f"{self.kind}.limits: need finite u_min < u_max, got {lo}, {hi}")
+        return (lo, hi)
+
+    def bind_plant(self, plant) -> None:
+        """Take the plant's range of the command as :attr:`limits` when none were given."""
+        if self.limits is None:
+            self.limits = self._checked_limits(plant.input_limits[self.commands[0]])
 
     # -- hooks ---------------------------------------------------------------------------
     def _setup(self) -> None:
@@ -246,6 +256,9 @@ class TwoLevel(Controller):
         the PI discretization and the anti-windup. ``state`` is :meth:`initial_state`'s
         layout (not modified; the next state is returned).
         """
+        if self.limits is None:
+            raise InputError(f"{self.kind}: no limits: build it with limits=(u_min, u_max) or "
+                             "run it in a loop, which takes the plant's")
         nz = self.normalization
         s = np.array(state, dtype=float)
         if s.shape != (2 + self._ff_n_states(),):
@@ -285,6 +298,7 @@ class TwoLevel(Controller):
     def compiled(self, plant, dt: float) -> CompiledController:
         """:func:`two_level_step` with this controller's parameters (``dt`` bound first)."""
         self.bind(dt)
+        self.bind_plant(plant)
         y_index = plant.output_names.index(self.references[0])
         return CompiledController(two_level_step, self.loop_params(y_index))
 

@@ -11,6 +11,8 @@ from hystctl.models import MPIM, TABLE_I, PIModel
 from hystctl.units import Normalization
 
 NZ = Normalization(u_zero=0.5, u_span=3.0, y_zero=0.0, y_range=5.0)
+#: the DEA twin's amplifier window [kV] (stepped without a loop, a controller needs its limits)
+LIM = (0.5, 3.5)
 
 
 def steps(c, refs, ys=None, state=None):
@@ -25,11 +27,11 @@ def steps(c, refs, ys=None, state=None):
 
 
 def test_none_maps():
-    c = make_controller("none", normalization=NZ)
+    c = make_controller("none", normalization=NZ, limits=LIM)
     r_n = np.array([0.1, 0.5, 0.9])
     u, _ = steps(c, 5.0 * r_n)
     np.testing.assert_allclose(u, 0.5 + 3.0 * r_n, atol=1e-15)
-    c = make_controller("none", map="no_bias", normalization=NZ)
+    c = make_controller("none", map="no_bias", normalization=NZ, limits=LIM)
     u, _ = steps(c, 5.0 * r_n)
     np.testing.assert_allclose(u, [0.5, 1.5, 2.7], atol=1e-15)  # 3 r_n kV, clipped at 0.5
     with pytest.raises(InputError, match="normalized, no_bias"):
@@ -37,7 +39,7 @@ def test_none_maps():
 
 
 def test_pi_matches_hand_computed_sequence():
-    c = make_controller("pi", kp=0.4, ki=4.0, dt=1e-3, normalization=NZ)
+    c = make_controller("pi", kp=0.4, ki=4.0, dt=1e-3, normalization=NZ, limits=LIM)
     # errors 0.1, 0.2, -0.05 (normalized), y = 0
     u, state = steps(c, [5.0 * e for e in (0.1, 0.2, -0.05)])
     # I = 0.0004, 0.0012; v = 0.0404, 0.0812 -> u = 0.5 + 3 v
@@ -49,7 +51,7 @@ def test_pi_matches_hand_computed_sequence():
 
 
 def test_pi_anti_windup_conditional_integration():
-    c = make_controller("pi", kp=0.4, ki=4.0, dt=1e-3, normalization=NZ)
+    c = make_controller("pi", kp=0.4, ki=4.0, dt=1e-3, normalization=NZ, limits=LIM)
     # 10 s of a large positive error with the actuator saturated at 3.5 kV
     s = c.initial_state()
     for _ in range(10_000):
@@ -67,7 +69,7 @@ def test_pi_anti_windup_conditional_integration():
 
 
 def test_feedforward_is_the_model_on_the_reference():
-    c = make_controller("feedforward", model=TABLE_I, normalization=NZ)
+    c = make_controller("feedforward", model=TABLE_I, normalization=NZ, limits=LIM)
     t = np.arange(3000) * 1e-3
     r_n = 0.5 - 0.4 * np.cos(2 * np.pi * t)
     u = np.array(steps(c, 5.0 * r_n)[0])
@@ -87,7 +89,8 @@ def test_feedforward_inverts_a_forward_model():
     # the same through B's InverseModel wrapper (kind "inverse"): identical commands
     from hystctl.inverse import InverseModel
 
-    c2 = make_controller("feedforward", model=InverseModel(of=fwd), normalization=NZ)
+    c2 = make_controller("feedforward", model=InverseModel(of=fwd), normalization=NZ,
+                         limits=LIM)
     u2 = np.array(steps(c2, 5.0 * r_n)[0])
     np.testing.assert_array_equal(u2, u)
     pim = PIModel(thresholds=[0.0, 0.1], weights=[1.0, -1.5])
@@ -107,6 +110,8 @@ def test_registry_and_errors():
         make_controller("pi", model=TABLE_I)
     with pytest.raises(InputError, match="limits"):
         make_controller("none", limits=(3.0, 1.0))
+    with pytest.raises(InputError, match="no limits"):  # generic: no actuator's range built in
+        make_controller("none", normalization=NZ).step(1.0, 0.0, np.zeros(2))
     c = make_controller("hystctl.controllers.pi:PIController", ki=2.0)
     assert c.kind == "pi" and c.to_dict()["ki"] == 2.0
 
