@@ -38,6 +38,7 @@ from typing import Any, ClassVar
 import numpy as np
 from pydantic import BaseModel
 
+from hystctl.controllers.params import StrictSpec
 from hystctl.errors import InputError
 
 __all__ = ["Controller", "PYTHON_STEPS"]
@@ -88,8 +89,11 @@ class Controller(ABC):
         the Python hooks this class overrides feed the compiled step it inherits, so that
         step is still its own.
     Spec : pydantic model or None
-        The spec schema of the kind's parameters (built-in kinds; ``kind: python`` controllers
-        take a free ``params:`` mapping).
+        The spec schema of the kind's parameters, derived from its :func:`param` fields
+        (:func:`~hystctl.controllers.params.spec_model`; built-in kinds: ``kind: python``
+        controllers take a free ``params:`` mapping).
+    spec_base : pydantic model
+        The base of :attr:`Spec`: where a kind puts validators of its own.
     """
 
     kind: ClassVar[str] = ""
@@ -103,6 +107,7 @@ class Controller(ABC):
     file_params: ClassVar[tuple[str, ...]] = ()
     compiled_matches_python: ClassVar[bool] = False
     Spec: ClassVar[type[BaseModel] | None] = None
+    spec_base: ClassVar[type[BaseModel]] = StrictSpec
 
     dt: float | None = None
     limits: tuple[float, float] | None = None

@@ -3,28 +3,17 @@
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import Any, ClassVar, Literal
-
-from pydantic import BaseModel, ConfigDict, Field
+from typing import Any, ClassVar
 
 from hystctl.controllers.feedforward import Feedforward
-from hystctl.controllers.pi import _check_gains
+from hystctl.controllers.params import spec_model
+from hystctl.controllers.pi import PIGains, check_gains
 
-__all__ = ["Combined"]
-
-
-class CombinedSpec(BaseModel):
-    """Spec of ``controller: {kind: combined}``: DIHC feedforward + PI feedback (DEA Fig. 11)."""
-
-    model_config = ConfigDict(extra="forbid")
-    kind: Literal["combined"]
-    name: str | None = None
-    kp: float = Field(default=0.4, ge=0)
-    ki: float = Field(default=4.0, ge=0)
+__all__ = ["Combined", "CombinedSpec"]
 
 
 @dataclass
-class Combined(Feedforward):
+class Combined(PIGains, Feedforward):
     """``u = DIHC(r) + PI(r - y)`` (DEA Fig. 11), in normalized units, clipped to the limits.
 
     The feedforward is :class:`~hystctl.controllers.feedforward.Feedforward`, the feedback is
@@ -41,17 +30,16 @@ class Combined(Feedforward):
     """
 
     kind: ClassVar[str] = "combined"
-    Spec: ClassVar = CombinedSpec
-
-    kp: float = 0.4
-    ki: float = 4.0
 
     def _setup(self) -> None:
         super()._setup()
-        _check_gains(self)
+        check_gains(self)
         self.use_pi = True
 
     def _params(self) -> dict[str, Any]:
         d = super()._params()
         d.update(kp=self.kp, ki=self.ki)
         return d
+
+
+Combined.Spec = CombinedSpec = spec_model(Combined, "CombinedSpec")

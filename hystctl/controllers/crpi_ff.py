@@ -46,9 +46,9 @@ from typing import Any, ClassVar, Literal, NamedTuple
 
 import numpy as np
 from numba import njit
-from pydantic import BaseModel, ConfigDict, Field
 
 from hystctl.controllers.base import Controller
+from hystctl.controllers.params import param, spec_model
 from hystctl.errors import InputError
 from hystctl.inverse.analytic import pi_inverse_params
 from hystctl.inverse.check import check_pi_weights
@@ -64,31 +64,11 @@ from hystctl.inverse.crpi import (
 from hystctl.loop.compiled import CompiledController
 from hystctl.models.network import network_eval, network_eval_py
 
-__all__ = ["CRPICompensator", "CRPISplit", "CRPIParams", "crpi_ff_step", "INVERSES"]
+__all__ = ["CRPICompensator", "CRPISplit", "CRPIParams", "CRPIFFSpec", "CRPISplitSpec",
+           "crpi_ff_step", "INVERSES"]
 
 #: how the voltage is computed (module docstring, step 3)
 INVERSES = ("analytic", "exact", "linear")
-
-
-class CRPIFFSpec(BaseModel):
-    """Spec of ``crpi_ff``: the voltage compensates the measured load (load share 0)."""
-
-    model_config = ConfigDict(extra="forbid")
-    kind: Literal["crpi_ff"]
-    name: str | None = None
-    inverse: Literal["analytic", "exact", "linear"] = "analytic"
-    coupling: bool = Field(default=True, description="include lambda(u, F) (eq. 8)")
-
-
-class CRPISplitSpec(BaseModel):
-    """Spec of ``crpi_split``: a share ``load_share`` of z_d to the load (eq. 15)."""
-
-    model_config = ConfigDict(extra="forbid")
-    kind: Literal["crpi_split"]
-    name: str | None = None
-    inverse: Literal["analytic", "exact"] = "analytic"
-    coupling: bool = True
-    load_share: float = Field(default=0.02, gt=0, lt=1)
 
 
 class CRPIParams(NamedTuple):
@@ -212,11 +192,10 @@ class CRPICompensator(Controller):
     #: plant inputs the model needs (the spec refuses a plant without them)
     needs_inputs: ClassVar[tuple[str, ...]] = ("u", "F")
     uses_model: ClassVar[bool] = True
-    Spec: ClassVar = CRPIFFSpec
 
     model: Any = None
-    inverse: str = "analytic"
-    coupling: bool = True
+    inverse: Literal["analytic", "exact", "linear"] = param("analytic")
+    coupling: bool = param(True, description="include lambda(u, F) (eq. 8)")
     load_share: float = 0.0
     normalization: Any = field(default=None, repr=False)
 
@@ -389,12 +368,17 @@ class CRPISplit(CRPICompensator):
     kind: ClassVar[str] = "crpi_split"
     commands: ClassVar[tuple[str, ...]] = ("u", "F")
     needs_outputs: ClassVar[tuple[str, ...]] = ()
-    Spec: ClassVar = CRPISplitSpec
     compiled_matches_python = True
 
-    load_share: float = 0.02
+    inverse: Literal["analytic", "exact"] = param("analytic")
+    load_share: float = param(0.02, gt=0, lt=1, description="the share rho of z_d given to "
+                              "the load (eq. 15)")
 
     def __post_init__(self) -> None:
         if not (0.0 < float(self.load_share) < 1.0):
             raise InputError(f"crpi_split.load_share: must be in (0, 1), got {self.load_share}")
         super().__post_init__()
+
+
+CRPICompensator.Spec = CRPIFFSpec = spec_model(CRPICompensator, "CRPIFFSpec")
+CRPISplit.Spec = CRPISplitSpec = spec_model(CRPISplit, "CRPISplitSpec")

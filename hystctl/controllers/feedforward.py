@@ -3,19 +3,19 @@
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import Any, ClassVar, Literal
+from typing import Any, ClassVar
 
 import numpy as np
-from pydantic import BaseModel, ConfigDict
 
 from hystctl.controllers.families import family_feedforward
+from hystctl.controllers.params import spec_model
 from hystctl.controllers.two_level import FF_EVAL, FF_INVERT, FF_NONE, TwoLevel
 from hystctl.errors import InputError, NotInvertibleError
 from hystctl.inverse.kernels import solve_step
 from hystctl.loop.compiled import CompiledController
 from hystctl.models import MPIM, PIModel
 
-__all__ = ["Feedforward", "feedforward_arrays"]
+__all__ = ["Feedforward", "FeedforwardSpec", "feedforward_arrays"]
 
 
 def feedforward_arrays(model) -> tuple:
@@ -74,14 +74,6 @@ def _check_invertible(model) -> None:
             )
 
 
-class FeedforwardSpec(BaseModel):
-    """Spec of ``controller: {kind: feedforward}``: DIHC with the spec's ``model:``."""
-
-    model_config = ConfigDict(extra="forbid")
-    kind: Literal["feedforward"]
-    name: str | None = None
-
-
 @dataclass
 class Feedforward(TwoLevel):
     """DIHC: the identified hysteresis model applied to the normalized reference.
@@ -99,7 +91,6 @@ class Feedforward(TwoLevel):
     """
 
     kind: ClassVar[str] = "feedforward"
-    Spec: ClassVar = FeedforwardSpec
     #: the spec's ``model:`` is this controller's
     uses_model: ClassVar[bool] = True
     #: ``_ff_step`` (Python) and ``_ff_params`` (the inherited compiled step's parameters)
@@ -184,3 +175,6 @@ class Feedforward(TwoLevel):
 
     def _params(self) -> dict[str, Any]:
         return {"model": self.model.to_dict()}
+
+
+Feedforward.Spec = FeedforwardSpec = spec_model(Feedforward, "FeedforwardSpec")

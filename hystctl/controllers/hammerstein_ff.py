@@ -13,31 +13,16 @@ computed instead of learned (``iterations: N > 0`` refines it by learning, from 
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import Any, ClassVar, Literal
+from typing import Any, ClassVar
 
 import numpy as np
-from pydantic import BaseModel, ConfigDict, Field
 
 from hystctl.controllers.ilc import IterativeLearning
+from hystctl.controllers.params import param, spec_model
 from hystctl.errors import HystctlError, InputError, SpecError
 from hystctl.learning.table import one_period
 
-__all__ = ["HammersteinFeedforward"]
-
-
-class HammersteinFFSpec(BaseModel):
-    """Spec of ``controller: {kind: hammerstein_ff}`` with a Hammerstein ``model:``."""
-
-    model_config = ConfigDict(extra="forbid")
-    kind: Literal["hammerstein_ff"]
-    name: str | None = None
-    kp: float = Field(default=0.0, ge=0, description="PI feedback on top (0: feedforward only)")
-    ki: float = Field(default=0.0, ge=0)
-    inverse_hz: float = Field(default=20.0, gt=0, description="harmonics of the reference "
-                              "above it are dropped in the dynamics inverse [Hz]")
-    iterations: int = Field(default=0, ge=0, le=500, description="ILC refinement (0: none)")
-    gain: float = Field(default=0.5, gt=0)
-    q_hz: float = Field(default=8.0, gt=0)
+__all__ = ["HammersteinFeedforward", "HammersteinFFSpec"]
 
 
 @dataclass
@@ -55,12 +40,22 @@ class HammersteinFeedforward(IterativeLearning):
     """
 
     kind: ClassVar[str] = "hammerstein_ff"
-    Spec: ClassVar = HammersteinFFSpec
 
-    kp: float = 0.0
-    ki: float = 0.0
-    inverse_hz: float = 20.0
-    iterations: int = 0
+    #: not parameters of this kind: the base is the PI of kp, ki, and the table is computed
+    #: from the model (refined by learning when iterations > 0)
+    base: Any = None
+    table: Any = None
+    #: the learning law's other settings stay the ILC defaults (a spec cannot set them here)
+    q_order: int = 2
+    learn: str = "inverse"
+    lead_s: float = 0.0
+    periods: int = 3
+    force: bool = False
+    kp: float = param(0.0, ge=0, description="PI feedback on top (0: feedforward only)")
+    ki: float = param(0.0, ge=0)
+    inverse_hz: float = param(20.0, gt=0, description="harmonics of the reference above it are "
+                              "dropped in the dynamics inverse [Hz]")
+    iterations: int = param(0, ge=0, le=500, description="ILC refinement (0: none)")
 
     def __post_init__(self) -> None:
         if getattr(self.model, "kind", None) != "hammerstein":
@@ -91,3 +86,7 @@ class HammersteinFeedforward(IterativeLearning):
         """Plain-data parameters (``meta.json``)."""
         return {**super().to_dict(), "kind": self.kind, "kp": self.kp, "ki": self.ki,
                 "inverse_hz": self.inverse_hz, "model": self.model.to_dict()}
+
+
+HammersteinFeedforward.Spec = HammersteinFFSpec = spec_model(HammersteinFeedforward,
+                                                              "HammersteinFFSpec")

@@ -32,9 +32,10 @@ from typing import Any, ClassVar, Literal, NamedTuple
 
 import numpy as np
 from numba import njit
-from pydantic import BaseModel, ConfigDict, Field, field_validator
+from pydantic import field_validator
 
 from hystctl.controllers.base import Controller
+from hystctl.controllers.params import StrictSpec, param, spec_model
 from hystctl.controllers.two_level import two_level_step
 from hystctl.errors import InputError
 from hystctl.learning.table import check_run
@@ -49,26 +50,10 @@ def _base_specs():
     return {k: CONTROLLERS.cls(k).Spec for k in CONTROLLERS if k != "ilc"}
 
 
-class ILCSpec(BaseModel):
-    """Spec of ``controller: {kind: ilc, base: {...}, ...}`` (module docstring)."""
+class _ILCSpecBase(StrictSpec):
+    """The ILC schema's own check: ``base:`` is a controller spec another kind would accept."""
 
-    model_config = ConfigDict(extra="forbid")
-    kind: Literal["ilc"]
-    name: str | None = None
-    base: dict[str, Any] = Field(description="the wrapped controller, e.g. {kind: combined}")
-    iterations: int = Field(default=10, ge=0, le=500, description="table updates before the run")
-    gain: float = Field(default=0.5, gt=0, description="learning gain (ILC-1)")
-    q_hz: float = Field(default=8.0, gt=0, description="Q filter cut-off [Hz]")
-    q_order: int = Field(default=2, ge=1, le=8, description="Butterworth order of one pass")
-    learn: Literal["inverse", "lead"] = Field(default="inverse", description="learning filter")
-    lead_s: float = Field(default=0.0, ge=0, description="phase lead of learn: lead [s]")
-    periods: int = Field(default=3, ge=2, le=100, description="periods per iteration (the "
-                         "first settles, the others' error is averaged)")
-    force: bool = Field(default=False, description="run a gain outside the convergence bound")
-    table: str | None = Field(default=None, description="a learned table to start from "
-                              "(ilc_table.csv of an earlier run), relative to the spec")
-
-    @field_validator("base")
+    @field_validator("base", check_fields=False)
     @classmethod
     def _base(cls, v):
         specs = _base_specs()
@@ -160,22 +145,25 @@ class IterativeLearning(Controller):
     """
 
     kind: ClassVar[str] = "ilc"
-    Spec: ClassVar = ILCSpec
+    spec_base: ClassVar = _ILCSpecBase
     #: the spec's model: goes to the base (DIHC); a base without one ignores it
     uses_model: ClassVar[bool] = True
     #: the runner learns the table before the recorded run (:mod:`hystctl.engine.learn`)
     learns: ClassVar[bool] = True
 
-    base: Any = None
-    iterations: int = 10
-    gain: float = 0.5
-    q_hz: float = 8.0
-    q_order: int = 2
-    learn: str = "inverse"
-    lead_s: float = 0.0
-    periods: int = 3
-    force: bool = False
-    table: Any = None
+    base: Any = param(spec_type=dict[str, Any],
+                      description="the wrapped controller, e.g. {kind: combined}")
+    iterations: int = param(10, ge=0, le=500, description="table updates before the run")
+    gain: float = param(0.5, gt=0, description="learning gain (ILC-1)")
+    q_hz: float = param(8.0, gt=0, description="Q filter cut-off [Hz]")
+    q_order: int = param(2, ge=1, le=8, description="Butterworth order of one pass")
+    learn: Literal["inverse", "lead"] = param("inverse", description="learning filter")
+    lead_s: float = param(0.0, ge=0, description="phase lead of learn: lead [s]")
+    periods: int = param(3, ge=2, le=100, description="periods per iteration (the first "
+                         "settles, the others' error is averaged)")
+    force: bool = param(False, description="run a gain outside the convergence bound")
+    table: Any = param(None, spec_type=str | None, description="a learned table to start "
+                       "from (ilc_table.csv of an earlier run), relative to the spec")
     model: Any = None
     normalization: Normalization | None = None
     _table: np.ndarray = field(default=None, repr=False)  # type: ignore[assignment]
@@ -297,3 +285,6 @@ class IterativeLearning(Controller):
                 "learn": self.learn, "lead_s": self.lead_s, "periods": self.periods,
                 "force": self.force, "table": self.table_file,
                 "table_samples": int(self._table.size)}
+
+
+IterativeLearning.Spec = ILCSpec = spec_model(IterativeLearning, "ILCSpec")

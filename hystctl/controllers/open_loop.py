@@ -5,31 +5,17 @@ from __future__ import annotations
 from dataclasses import dataclass
 from typing import Any, ClassVar, Literal
 
-from pydantic import BaseModel, ConfigDict, Field
-
+from hystctl.controllers.params import param, spec_model
 from hystctl.controllers.two_level import TwoLevel
 from hystctl.errors import InputError
 
-__all__ = ["OpenLoop", "OPEN_LOOP_MAPS"]
+__all__ = ["OpenLoop", "OpenLoopSpec", "OPEN_LOOP_MAPS"]
 
 #: the documented maps: name -> description
 OPEN_LOOP_MAPS = {
     "normalized": "V_n = r_n, i.e. u = u_zero + u_span r_n (0.5 + 3 r_n kV)",
     "no_bias": "u = u_span r_n (3 r_n kV): the 0.5 kV bias dropped, clipped at 0.5 kV",
 }
-
-
-class OpenLoopSpec(BaseModel):
-    """Spec of ``controller: {kind: none}``: the documented linear map reference -> voltage."""
-
-    model_config = ConfigDict(extra="forbid")
-    kind: Literal["none"]
-    name: str | None = None
-    map: Literal["normalized", "no_bias"] = Field(
-        default="normalized",
-        description="normalized: u = 0.5 + 3 r_n kV; no_bias: u = 3 r_n kV "
-        "(hystctl.controllers.OPEN_LOOP_MAPS)",
-    )
 
 
 @dataclass
@@ -54,9 +40,10 @@ class OpenLoop(TwoLevel):
     """
 
     kind: ClassVar[str] = "none"
-    Spec: ClassVar = OpenLoopSpec
 
-    map: str = "normalized"
+    map: Literal["normalized", "no_bias"] = param(
+        "normalized", description="normalized: u = 0.5 + 3 r_n kV; no_bias: u = 3 r_n kV "
+        "(hystctl.controllers.OPEN_LOOP_MAPS)")
 
     def _setup(self) -> None:
         if self.map not in OPEN_LOOP_MAPS:
@@ -70,3 +57,6 @@ class OpenLoop(TwoLevel):
 
     def _params(self) -> dict[str, Any]:
         return {"map": self.map, "description": OPEN_LOOP_MAPS[self.map]}
+
+
+OpenLoop.Spec = OpenLoopSpec = spec_model(OpenLoop, "OpenLoopSpec")

@@ -3,28 +3,27 @@
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import Any, ClassVar, Literal
+from typing import Any, ClassVar
 
-from pydantic import BaseModel, ConfigDict, Field
-
+from hystctl.controllers.params import param, spec_model
 from hystctl.controllers.two_level import TwoLevel
 from hystctl.errors import InputError
 
-__all__ = ["PIController"]
-
-
-class PISpec(BaseModel):
-    """Spec of ``controller: {kind: pi}``: PI feedback ``kp + ki/s`` (DEA eq. 8: 0.4 + 4/s)."""
-
-    model_config = ConfigDict(extra="forbid")
-    kind: Literal["pi"]
-    name: str | None = None
-    kp: float = Field(default=0.4, ge=0)
-    ki: float = Field(default=4.0, ge=0)
+__all__ = ["PIController", "PIGains", "PISpec", "check_gains"]
 
 
 @dataclass
-class PIController(TwoLevel):
+class PIGains:
+    """The gains of the PI feedback ``kp + ki/s`` (DEA eq. 8: 0.4 + 4/s), declared once for
+    the kinds that feed back (``pi``, ``combined``)."""
+
+    kp: float = param(0.4, ge=0, description="proportional gain (normalized voltage per "
+                      "normalized error)")
+    ki: float = param(4.0, ge=0, description="integral gain [1/s]")
+
+
+@dataclass
+class PIController(PIGains, TwoLevel):
     """PI feedback ``C(s) = kp + ki/s`` (DEA eq. 8: ``kp = 0.4``, ``ki = 4 1/s``).
 
     Units: normalized error ``e_n = r_n - y_n`` -> normalized voltage ``V_n``, the reading
@@ -43,19 +42,19 @@ class PIController(TwoLevel):
     """
 
     kind: ClassVar[str] = "pi"
-    Spec: ClassVar = PISpec
-
-    kp: float = 0.4
-    ki: float = 4.0
 
     def _setup(self) -> None:
-        _check_gains(self)
+        check_gains(self)
         self.use_pi = True
 
     def _params(self) -> dict[str, Any]:
         return {"kp": self.kp, "ki": self.ki}
 
 
-def _check_gains(c: TwoLevel) -> None:
+PIController.Spec = PISpec = spec_model(PIController, "PISpec")
+
+
+def check_gains(c: TwoLevel) -> None:
+    """Refuse negative PI gains (the loop would feed back positively)."""
     if c.kp < 0 or c.ki < 0:
         raise InputError(f"{c.kind}: PI gains must be >= 0, got kp={c.kp}, ki={c.ki}")
