@@ -5,7 +5,7 @@ imports this module from the spec's folder. Both classes are plain Python: they 
 hystctl's Python loop (docs/parts.md, "Compiled steps").
 """
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 
 import numpy as np
 
@@ -51,23 +51,19 @@ class Stage(Plant):
 class PI(Controller):
     """A PI controller in physical units (V per um), integrator clipped with the command.
 
-    ``i(k) = i(k-1) + ki dt e(k)``, ``u(k) = kp e(k) + i(k)``, ``e = r - y``.
+    ``i(k) = i(k-1) + ki dt e(k)``, ``u(k) = kp e(k) + i(k)``, ``e = r - y``. The integral is
+    the controller's state: passed in and returned, never kept in the object, so a run
+    continues from any state (chunk by chunk, after a pre-roll, on a rig).
     """
 
     kp: float = 0.5
     ki: float = 20.0
-    _i: float = field(default=0.0, repr=False)
 
-    def reset(self):
-        self._i = 0.0
+    def initial_state(self):                  # the integral, before the first sample
+        return np.zeros(1)
 
-    def step(self, r, y):                     # floats here: one reference, one output
+    def step(self, r, y, state):              # floats here: one reference, one output
         e = r - y
-        self._i += self.ki * self.dt * e      # dt and limits are set by hystctl
-        return min(max(self.kp * e + self._i, self.limits[0]), self.limits[1])
-
-    def get_state(self):                      # so that a run can continue chunk by chunk
-        return np.array([self._i])
-
-    def set_state(self, state):
-        self._i = float(state[0])
+        i = state[0] + self.ki * self.dt * e  # dt and limits are set by hystctl
+        u = min(max(self.kp * e + i, self.limits[0]), self.limits[1])
+        return u, np.array([i])               # the command and the next state (a new array)

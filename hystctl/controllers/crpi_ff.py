@@ -46,9 +46,9 @@ from typing import Any, ClassVar, Literal, NamedTuple
 
 import numpy as np
 from numba import njit
-from pydantic import BaseModel, ConfigDict, Field
 
 from hystctl.controllers.base import Controller
+from hystctl.controllers.params import param, spec_model
 from hystctl.errors import InputError
 from hystctl.inverse.analytic import pi_inverse_params
 from hystctl.inverse.check import check_pi_weights
@@ -64,39 +64,18 @@ from hystctl.inverse.crpi import (
 from hystctl.loop.compiled import CompiledController
 from hystctl.models.network import network_eval, network_eval_py
 
-__all__ = ["CRPICompensator", "CRPISplit", "CRPIParams", "crpi_ff_step", "INVERSES"]
+__all__ = ["CRPICompensator", "CRPISplit", "CRPIParams", "CRPIFFSpec", "CRPISplitSpec",
+           "crpi_ff_step", "INVERSES"]
 
 #: how the voltage is computed (module docstring, step 3)
 INVERSES = ("analytic", "exact", "linear")
 
 
-class CRPIFFSpec(BaseModel):
-    """Spec of ``crpi_ff``: the voltage compensates the measured load (load share 0)."""
-
-    model_config = ConfigDict(extra="forbid")
-    kind: Literal["crpi_ff"]
-    name: str | None = None
-    inverse: Literal["analytic", "exact", "linear"] = "analytic"
-    coupling: bool = Field(default=True, description="include lambda(u, F) (eq. 8)")
-
-
-class CRPISplitSpec(BaseModel):
-    """Spec of ``crpi_split``: a share ``load_share`` of z_d to the load (eq. 15)."""
-
-    model_config = ConfigDict(extra="forbid")
-    kind: Literal["crpi_split"]
-    name: str | None = None
-    inverse: Literal["analytic", "exact"] = "analytic"
-    coupling: bool = True
-    load_share: float = Field(default=0.02, gt=0, lt=1)
-
-
 class CRPIParams(NamedTuple):
     """The parameters of :func:`crpi_ff_step` and :meth:`CRPICompensator.step` (V, N,
     um, s). ``H1`` sits at state offset 0, the *negated* load model ``-H2`` (increasing)
-    at ``o2``, the last voltage at ``i_u``; the network's five coefficients are flat (a nested
-    tuple would not be borrowed by the loop, :mod:`hystctl.loop.borrow`, and its arrays would
-    be released once too often)."""
+    at ``o2``, the last voltage at ``i_u``; the network's coefficients follow
+    (:meth:`~hystctl.models.network.CouplingNetwork.loop_coefficients`)."""
 
     dt: float
     o2: int
@@ -145,44 +124,45 @@ def _rdpi_parts(model, what):
 
 @njit(inline="always", cache=True)
 def crpi_ff_step(ref, k, y, state, p, out):
-    """Compiled step (module docstring); ``p`` is a :class:`CRPIParams` as a plain tuple.
+    """Compiled step (module docstring); ``p`` is a :class:`CRPIParams`.
 
     ``ref[k, 0]`` is ``z_d(k + 1)``: the loops hand it the reference one sample ahead
     (``preview = 1``).
     """
     zd = ref[k, 0]
-    dt = p[0]
-    o2 = p[1]
-    if p[2] > 0.0:
+    dt = p.dt
+    o2 = p.o2
+    if p.rho > 0.0:
         # eq. 15 on -H2: the load that gives z_2 = rho z_d
-        f = rdpi_inverse_step(-p[2] * zd, state, o2, p[11], p[12], p[13], p[14], dt, p[15],
-                              p[16], p[17])
+        f = rdpi_inverse_step(-p.rho * zd, state, o2, p.r2, p.k2n, p.a2n, p.b2n, dt, p.alpha2,
+                              p.r02, p.w02)
         if f != f:
-            f = state[o2 + p[11].shape[0]]  # no inverse at this rate: hold the load
-        f = min(max(f, p[21]), p[22])
-        z2 = p[2] * zd
+            f = state[o2 + p.r2.shape[0]]  # no inverse at this rate: hold the load
+        f = min(max(f, p.f_lo), p.f_hi)
+        z2 = p.rho * zd
     else:
-        f = y[p[23]]
-        z2 = -rdpi_forward_step(f, state, o2, p[11], p[12], p[13], p[14], dt, p[15])
-    u_prev = state[p[24]]
-    if p[3] == 2:
-        u = zd / p[32]
-    elif p[3] == 0:
+        f = y[p.i_fm]
+        z2 = -rdpi_forward_step(f, state, o2, p.r2, p.k2n, p.a2n, p.b2n, dt, p.alpha2)
+    u_prev = state[p.i_u]
+    if p.mode == 2:
+        u = zd / p.gain
+    elif p.mode == 0:
         lam = 0.0
-        if p[18]:
-            lam = network_eval(u_prev, f, p[25], p[26], p[27], p[28], p[29], p[30], p[31])
-        u = rdpi_inverse_step(zd - z2 - lam, state, 0, p[4], p[5], p[6], p[7], dt, p[8],
-                              p[9], p[10])
+        if p.use_net:
+            lam = network_eval(u_prev, f, p.net_a, p.net_b, p.net_c, p.net_w, p.net_d, p.net_kp,
+                               p.net_kb)
+        u = rdpi_inverse_step(zd - z2 - lam, state, 0, p.r1, p.k1, p.a1, p.b1, dt, p.alpha1,
+                              p.r01, p.w01)
         if u != u:
             u = u_prev
     else:
-        u = crpi_solve_u(zd - z2, f, u_prev, state, 0, p[4], p[5], p[6], p[7], dt, p[8],
-                         p[9], p[10], p[25], p[26], p[27], p[28], p[29], p[30], p[31], p[18],
-                         p[19], p[20])
-    u = min(max(u, p[19]), p[20])
-    state[p[24]] = u
+        u = crpi_solve_u(zd - z2, f, u_prev, state, 0, p.r1, p.k1, p.a1, p.b1, dt, p.alpha1,
+                         p.r01, p.w01, p.net_a, p.net_b, p.net_c, p.net_w, p.net_d, p.net_kp,
+                         p.net_kb, p.use_net, p.u_lo, p.u_hi)
+    u = min(max(u, p.u_lo), p.u_hi)
+    state[p.i_u] = u
     out[0] = u
-    if p[2] > 0.0:
+    if p.rho > 0.0:
         out[1] = f
 
 
@@ -212,14 +192,12 @@ class CRPICompensator(Controller):
     #: plant inputs the model needs (the spec refuses a plant without them)
     needs_inputs: ClassVar[tuple[str, ...]] = ("u", "F")
     uses_model: ClassVar[bool] = True
-    Spec: ClassVar = CRPIFFSpec
 
     model: Any = None
-    inverse: str = "analytic"
-    coupling: bool = True
+    inverse: Literal["analytic", "exact", "linear"] = param("analytic")
+    coupling: bool = param(True, description="include lambda(u, F) (eq. 8)")
     load_share: float = 0.0
     normalization: Any = field(default=None, repr=False)
-    _state: np.ndarray = field(default=None, repr=False)
 
     def __post_init__(self) -> None:
         from hystctl.models.crpi import CRPIModel
@@ -239,7 +217,6 @@ class CRPICompensator(Controller):
         # -H2 is the increasing map eqs. 16-21 invert (a compressive load lowers z)
         self._h2 = _rdpi_parts(h2.copy(**changes), f"{self.kind}: model.h2 (negated)")
         self._net = self.model.coupling if (self.coupling and self.model.coupling) else None
-        self.reset()
 
     # -- limits -------------------------------------------------------------------------
     def _lim(self, name: str, default: tuple[float, float]) -> tuple[float, float]:
@@ -262,26 +239,15 @@ class CRPICompensator(Controller):
     def _size(self) -> int:
         return inverse_size(self._m1) + inverse_size(self._m2) + 1
 
-    def reset(self) -> None:
-        """Every operator at 0, previous inputs unknown (NaN: the first rate is 0), u = 0."""
+    def initial_state(self) -> np.ndarray:
+        """Every operator at 0, previous inputs unknown (NaN: the first rate is 0), u = 0: the
+        flat state of :func:`crpi_ff_step` (module docstring)."""
         st = np.zeros(self._size())
         o2 = inverse_size(self._m1)
         for o, m in ((0, self._m1), (o2, self._m2)):
             st[o + m] = np.nan  # previous input: none yet
             st[o + 2 * m + 2] = np.nan  # previous output of the zero-rate inverse
-        self._state = st
-
-    def get_state(self) -> np.ndarray:
-        """The flat state of :func:`crpi_ff_step` (module docstring)."""
-        return self._state.copy()
-
-    def set_state(self, state) -> None:
-        """Continue from :meth:`get_state` (or the compiled loop's state)."""
-        state = np.asarray(state, dtype=float)
-        if state.shape != (self._size(),):
-            raise InputError(f"{self.kind}: controller state has shape {state.shape}, expected "
-                             f"({self._size()},)")
-        self._state = state.copy()
+        return st
 
     # -- the compiled step --------------------------------------------------------------
     def loop_params(self, plant, dt: float) -> CRPIParams:
@@ -317,7 +283,7 @@ class CRPICompensator(Controller):
     def compiled(self, plant, dt: float) -> CompiledController:
         """:func:`crpi_ff_step` with this compensator's parameters."""
         self.bind(dt)
-        return CompiledController(crpi_ff_step, tuple(self.loop_params(plant, dt)))
+        return CompiledController(crpi_ff_step, self.loop_params(plant, dt))
 
     # -- the plain Python step ----------------------------------------------------------
     def bind_plant(self, plant) -> None:
@@ -331,7 +297,7 @@ class CRPICompensator(Controller):
                              f"{', '.join(plant.output_names)})")
         self._p = self.loop_params(plant, self.dt)
 
-    def step(self, r, y):
+    def step(self, r, y, state):
         """One sample in plain Python (module docstring, steps 1-4; :func:`crpi_ff_step`).
 
         Parameters
@@ -340,17 +306,24 @@ class CRPICompensator(Controller):
             ``z_d(k + 1)`` in um (the loops hand it one sample ahead, ``preview = 1``).
         y : array_like
             The plant's outputs at ``k`` (the load cell ``F_m`` [N] among them).
+        state : ndarray
+            :meth:`initial_state`'s layout (not modified).
 
         Returns
         -------
-        float or ndarray
+        u : float or ndarray
             ``u`` [V] (``crpi_ff``), or ``[u, F]`` [V, N] (``crpi_split``).
+        state : ndarray
+            The next state.
         """
         p = getattr(self, "_p", None)
         if p is None:
             raise InputError(f"{self.kind}: not bound to a plant; run it through "
                              "hystctl.loop.simulate (or call bind_plant(plant) first)")
-        st = self._state
+        st = np.array(state, dtype=float)
+        if st.shape != (self._size(),):
+            raise InputError(f"{self.kind}: controller state has shape {st.shape}, expected "
+                             f"({self._size()},)")
         zd = float(np.ravel(r)[0])
         net = (p.net_a, p.net_b, p.net_c, p.net_w, p.net_d, p.net_kp, p.net_kb)
         if p.rho > 0.0:
@@ -378,7 +351,7 @@ class CRPICompensator(Controller):
                                 p.alpha1, p.r01, p.w01, net, p.use_net, p.u_lo, p.u_hi)
         u = min(max(u, p.u_lo), p.u_hi)
         st[p.i_u] = u
-        return u if p.rho == 0.0 else np.array([u, f])
+        return (u if p.rho == 0.0 else np.array([u, f])), st
 
     def to_dict(self) -> dict[str, Any]:
         """Plain-data parameters (for a run's ``meta.json``)."""
@@ -395,12 +368,17 @@ class CRPISplit(CRPICompensator):
     kind: ClassVar[str] = "crpi_split"
     commands: ClassVar[tuple[str, ...]] = ("u", "F")
     needs_outputs: ClassVar[tuple[str, ...]] = ()
-    Spec: ClassVar = CRPISplitSpec
     compiled_matches_python = True
 
-    load_share: float = 0.02
+    inverse: Literal["analytic", "exact"] = param("analytic")
+    load_share: float = param(0.02, gt=0, lt=1, description="the share rho of z_d given to "
+                              "the load (eq. 15)")
 
     def __post_init__(self) -> None:
         if not (0.0 < float(self.load_share) < 1.0):
             raise InputError(f"crpi_split.load_share: must be in (0, 1), got {self.load_share}")
         super().__post_init__()
+
+
+CRPICompensator.Spec = CRPIFFSpec = spec_model(CRPICompensator, "CRPIFFSpec")
+CRPISplit.Spec = CRPISplitSpec = spec_model(CRPISplit, "CRPISplitSpec")

@@ -10,8 +10,9 @@ HysteresisModel.compiled`, :mod:`hystctl.models.compiled`): the compiled step is
 Python step :meth:`FamilyFF.python_step` runs the same maps one sample at a time (the
 reference the compiled loop is tested against).
 
-Parameters of a step: the 21 :class:`~hystctl.controllers.two_level.ControllerParams` (with
-``ff_mode = FF_NONE``), then ``mode`` (``FF_EVAL``/``FF_INVERT``) and the model's parameters.
+Parameters of a step: ``p[0]`` the :class:`~hystctl.controllers.two_level.ControllerParams`
+(with ``ff.mode = FF_NONE``), then ``mode`` (``FF_EVAL``/``FF_INVERT``) and the model's
+parameters (``p[1:]``).
 Controller state: ``[I, v_ff_prev, the model's compiled state...]`` (the model's state and the
 maps' scratch, e.g. the Preisach band ramps).
 """
@@ -51,7 +52,7 @@ class FamilyFF:
     step : numba dispatcher
         The compiled controller step (the template specialised to the family).
     params : tuple
-        The family's part of the step's parameters (``p[21:]``: mode, model parameters).
+        The family's part of the step's parameters (``p[1:]``: mode, model parameters).
     n_states : int
         Feedforward states kept after ``[I, v_ff_prev]``.
     """

@@ -21,15 +21,16 @@ __all__ = ["family_ff_step"]
 def family_ff_step(ref, k, y, state, p, out):
     """The two-level step with the family's feedforward (``controller_step`` interface).
 
-    ``p`` is the 21 :class:`~hystctl.controllers.two_level.ControllerParams`, then ``mode``
-    (1: evaluate an inverse-direction model, 2: invert a forward one) and the model's
-    parameters (one tuple); ``state = [I, v_ff_prev, the model's compiled state...]``.
+    ``p[0]`` is the :class:`~hystctl.controllers.two_level.ControllerParams`, ``p[1]`` the
+    ``mode`` (1: evaluate an inverse-direction model, 2: invert a forward one) and ``p[2]``
+    the model's parameters (one tuple); ``state = [I, v_ff_prev, the model's compiled
+    state...]``.
     """
-    r_n = reference_n(ref, k, p)
+    r_n = reference_n(ref, k, p[0])
     s = state[2:]
-    if p[21] == 1:
-        ff = model_step(r_n, s, p[22])
+    if p[1] == 1:
+        ff = model_step(r_n, s, p[2])
     else:
-        ff = model_solve(r_n, s, p[22])
+        ff = model_solve(r_n, s, p[2])
         state[1] = ff
-    two_level_tail(r_n, ff, y, state, p, out)
+    two_level_tail(r_n, ff, y, state, p[0], out)

@@ -3,19 +3,19 @@
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import Any, ClassVar, Literal
+from typing import Any, ClassVar
 
 import numpy as np
-from pydantic import BaseModel, ConfigDict
 
 from hystctl.controllers.families import family_feedforward
+from hystctl.controllers.params import spec_model
 from hystctl.controllers.two_level import FF_EVAL, FF_INVERT, FF_NONE, TwoLevel
 from hystctl.errors import InputError, NotInvertibleError
 from hystctl.inverse.kernels import solve_step
 from hystctl.loop.compiled import CompiledController
 from hystctl.models import MPIM, PIModel
 
-__all__ = ["Feedforward", "feedforward_arrays"]
+__all__ = ["Feedforward", "FeedforwardSpec", "feedforward_arrays"]
 
 
 def feedforward_arrays(model) -> tuple:
@@ -74,14 +74,6 @@ def _check_invertible(model) -> None:
             )
 
 
-class FeedforwardSpec(BaseModel):
-    """Spec of ``controller: {kind: feedforward}``: DIHC with the spec's ``model:``."""
-
-    model_config = ConfigDict(extra="forbid")
-    kind: Literal["feedforward"]
-    name: str | None = None
-
-
 @dataclass
 class Feedforward(TwoLevel):
     """DIHC: the identified hysteresis model applied to the normalized reference.
@@ -99,7 +91,6 @@ class Feedforward(TwoLevel):
     """
 
     kind: ClassVar[str] = "feedforward"
-    Spec: ClassVar = FeedforwardSpec
     #: the spec's ``model:`` is this controller's
     uses_model: ClassVar[bool] = True
     #: ``_ff_step`` (Python) and ``_ff_params`` (the inherited compiled step's parameters)
@@ -135,20 +126,22 @@ class Feedforward(TwoLevel):
             return self._family.n_states
         return int(self._r.size)
 
-    def reset(self) -> None:
-        """Back to the initial state (a family's model at its ``"zero"`` state)."""
-        super().reset()
+    def initial_state(self) -> np.ndarray:
+        """``[I, v_ff_prev, model state]`` at rest (a family's model at its ``"zero"``
+        state)."""
         if self._family is not None:
-            self._ff_state = self._family.initial_state()
+            return np.concatenate([np.zeros(2), self._family.initial_state()])
+        return super().initial_state()
 
     def compiled(self, plant, dt: float) -> CompiledController:
         """The two-level step, or a family's own (:mod:`hystctl.controllers.families`)."""
         if self._family is None:
             return super().compiled(plant, dt)
         self.bind(dt)
+        self.bind_plant(plant)
         y_index = plant.output_names.index(self.references[0])
         return CompiledController(self._family.step,
-                                  tuple(self.loop_params(y_index)) + self._family.params)
+                                  (self.loop_params(y_index), *self._family.params))
 
     def _ff_params(self) -> tuple:
         return (
@@ -162,25 +155,26 @@ class Feedforward(TwoLevel):
             self._in_bias,
         )
 
-    def _ff_step(self, r_n: float) -> float:
+    def _ff_step(self, r_n: float, state: np.ndarray) -> float:
+        sf = state[2:]
         if self._family is not None:
-            v, self._ff_state = self._family.python_step(r_n, self._ff_state)
+            v, sf[:] = self._family.python_step(r_n, sf)
             if self._family.mode == FF_INVERT:
-                self._ff_prev = v
+                state[1] = v
             return v
         if self._mode == FF_EVAL:
             # the model's own (compiled) forward map, one sample, explicit state
-            v, s = self._fwd.predict(np.array([r_n]), state=self._ff_state)
-            self._ff_state = s
+            v, sf[:] = self._fwd.predict(np.array([r_n]), state=sf.copy())
             return float(v[0])
-        s = self._ff_state.copy()
         x = solve_step(
-            r_n, self._ff_prev, self._r, self._a, self._g1, self._g2, self._g3, s,
+            r_n, state[1], self._r, self._a, self._g1, self._g2, self._g3, sf,
             self._one_sided, 1.0,
         )
-        self._ff_state = s
-        self._ff_prev = x
+        state[1] = x
         return x + self._in_bias
 
     def _params(self) -> dict[str, Any]:
         return {"model": self.model.to_dict()}
+
+
+Feedforward.Spec = FeedforwardSpec = spec_model(Feedforward, "FeedforwardSpec")

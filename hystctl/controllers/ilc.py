@@ -28,19 +28,21 @@ from __future__ import annotations
 
 from dataclasses import dataclass, field
 from functools import cache
-from typing import Any, ClassVar, Literal
+from typing import Any, ClassVar, Literal, NamedTuple
 
 import numpy as np
 from numba import njit
-from pydantic import BaseModel, ConfigDict, Field, field_validator
+from pydantic import field_validator
 
 from hystctl.controllers.base import Controller
+from hystctl.controllers.params import StrictSpec, param, spec_model
 from hystctl.controllers.two_level import two_level_step
 from hystctl.errors import InputError
+from hystctl.learning.table import check_run
 from hystctl.loop.compiled import CompiledController
 from hystctl.units import Normalization
 
-__all__ = ["IterativeLearning", "ILCSpec", "ilc_two_level_step", "ilc_step_for"]
+__all__ = ["IterativeLearning", "ILCSpec", "ILCParams", "ilc_two_level_step", "ilc_step_for"]
 
 
 def _base_specs():
@@ -48,26 +50,10 @@ def _base_specs():
     return {k: CONTROLLERS.cls(k).Spec for k in CONTROLLERS if k != "ilc"}
 
 
-class ILCSpec(BaseModel):
-    """Spec of ``controller: {kind: ilc, base: {...}, ...}`` (module docstring)."""
+class _ILCSpecBase(StrictSpec):
+    """The ILC schema's own check: ``base:`` is a controller spec another kind would accept."""
 
-    model_config = ConfigDict(extra="forbid")
-    kind: Literal["ilc"]
-    name: str | None = None
-    base: dict[str, Any] = Field(description="the wrapped controller, e.g. {kind: combined}")
-    iterations: int = Field(default=10, ge=0, le=500, description="table updates before the run")
-    gain: float = Field(default=0.5, gt=0, description="learning gain (ILC-1)")
-    q_hz: float = Field(default=8.0, gt=0, description="Q filter cut-off [Hz]")
-    q_order: int = Field(default=2, ge=1, le=8, description="Butterworth order of one pass")
-    learn: Literal["inverse", "lead"] = Field(default="inverse", description="learning filter")
-    lead_s: float = Field(default=0.0, ge=0, description="phase lead of learn: lead [s]")
-    periods: int = Field(default=3, ge=2, le=100, description="periods per iteration (the "
-                         "first settles, the others' error is averaged)")
-    force: bool = Field(default=False, description="run a gain outside the convergence bound")
-    table: str | None = Field(default=None, description="a learned table to start from "
-                              "(ilc_table.csv of an earlier run), relative to the spec")
-
-    @field_validator("base")
+    @field_validator("base", check_fields=False)
     @classmethod
     def _base(cls, v):
         specs = _base_specs()
@@ -79,15 +65,24 @@ class ILCSpec(BaseModel):
         return v
 
 
+class ILCParams(NamedTuple):
+    """The parameters of an ILC step: the table around the base's step."""
+
+    table: np.ndarray  # one period, command units (kV) per sample
+    u_min: float
+    u_max: float
+    base: tuple  # the base controller's compiled parameters
+
+
 @njit(inline="always", cache=True)
 def _add_table(state, p, out):
-    table = p[0]
+    table = p.table
     i = int(state[0])
     v = out[0] + table[i]
-    if not v >= p[1]:  # also NaN: never past the limits
-        v = p[1]
-    elif v > p[2]:
-        v = p[2]
+    if not v >= p.u_min:  # also NaN: never past the limits
+        v = p.u_min
+    elif v > p.u_max:
+        v = p.u_max
     out[0] = v
     i += 1
     if i >= table.shape[0]:
@@ -97,11 +92,11 @@ def _add_table(state, p, out):
 
 @njit(inline="always", cache=True)
 def ilc_two_level_step(ref, k, y, state, p, out):
-    """Compiled step around a DEA two-level base: ``p = (table, u_min, u_max, base params)``.
+    """Compiled step around a DEA two-level base; ``p`` is an :class:`ILCParams`.
 
     ``state = [phase, base state]``; the base's :func:`two_level_step`, then the table.
     """
-    two_level_step(ref, k, y, state[1:], p[3], out)
+    two_level_step(ref, k, y, state[1:], p.base, out)
     _add_table(state, p, out)
 
 
@@ -117,7 +112,7 @@ def ilc_step_for(base_step):
 
     @njit(inline="always")
     def ilc_step(ref, k, y, state, p, out):
-        base_step(ref, k, y, state[1:], p[3], out)
+        base_step(ref, k, y, state[1:], p.base, out)
         _add_table(state, p, out)
 
     return ilc_step
@@ -150,22 +145,25 @@ class IterativeLearning(Controller):
     """
 
     kind: ClassVar[str] = "ilc"
-    Spec: ClassVar = ILCSpec
+    spec_base: ClassVar = _ILCSpecBase
     #: the spec's model: goes to the base (DIHC); a base without one ignores it
     uses_model: ClassVar[bool] = True
     #: the runner learns the table before the recorded run (:mod:`hystctl.engine.learn`)
     learns: ClassVar[bool] = True
 
-    base: Any = None
-    iterations: int = 10
-    gain: float = 0.5
-    q_hz: float = 8.0
-    q_order: int = 2
-    learn: str = "inverse"
-    lead_s: float = 0.0
-    periods: int = 3
-    force: bool = False
-    table: Any = None
+    base: Any = param(spec_type=dict[str, Any],
+                      description="the wrapped controller, e.g. {kind: combined}")
+    iterations: int = param(10, ge=0, le=500, description="table updates before the run")
+    gain: float = param(0.5, gt=0, description="learning gain (ILC-1)")
+    q_hz: float = param(8.0, gt=0, description="Q filter cut-off [Hz]")
+    q_order: int = param(2, ge=1, le=8, description="Butterworth order of one pass")
+    learn: Literal["inverse", "lead"] = param("inverse", description="learning filter")
+    lead_s: float = param(0.0, ge=0, description="phase lead of learn: lead [s]")
+    periods: int = param(3, ge=2, le=100, description="periods per iteration (the first "
+                         "settles, the others' error is averaged)")
+    force: bool = param(False, description="run a gain outside the convergence bound")
+    table: Any = param(None, spec_type=str | None, description="a learned table to start "
+                       "from (ilc_table.csv of an earlier run), relative to the spec")
     model: Any = None
     normalization: Normalization | None = None
     _table: np.ndarray = field(default=None, repr=False)  # type: ignore[assignment]
@@ -205,13 +203,10 @@ class IterativeLearning(Controller):
         self.table_file = self.table if isinstance(self.table, str) else None
         given = None if self.table is None or isinstance(self.table, str) else self.table
         self.set_table(np.zeros(1) if given is None else given)
-        self.reset()
 
     @classmethod
     def check_run(cls, ctrl_spec, **kw) -> None:
-        """Spec-time checks (:func:`hystctl.engine.learn.check_run`)."""
-        from hystctl.engine.learn import check_run
-
+        """Spec-time checks (:func:`hystctl.learning.table.check_run`)."""
         check_run(ctrl_spec, cls, **kw)
 
     def _build_base(self, spec: dict) -> Controller:
@@ -243,39 +238,30 @@ class IterativeLearning(Controller):
         """The table in use (a copy), command units per sample of one period."""
         return self._table.copy()
 
-    # -- state -------------------------------------------------------------------------------
-    def reset(self) -> None:
-        """Base reset, phase 0."""
-        self.base.reset()
-        self._phase = 0
+    # -- state and step ----------------------------------------------------------------
+    def initial_state(self) -> np.ndarray:
+        """``[phase, base state...]``: phase 0, the base at rest (the compiled step's layout)."""
+        return np.concatenate([[0.0], np.asarray(self.base.initial_state(), dtype=float)])
 
-    def get_state(self) -> np.ndarray:
-        """``[phase, base state...]``."""
-        return np.concatenate([[float(self._phase)], np.asarray(self.base.get_state(), float)])
-
-    def set_state(self, state) -> None:
-        """Continue from :meth:`get_state`'s layout (also the compiled loop's)."""
-        state = np.asarray(state, dtype=float)
-        n_base = np.asarray(self.base.get_state()).size
-        if state.shape != (1 + n_base,):
-            raise InputError(f"ilc: controller state has shape {state.shape}, expected "
-                             f"({1 + n_base},)")
-        self._phase = int(state[0]) % self._table.size
-        self.base.set_state(state[1:])
-
-    # -- the steps ---------------------------------------------------------------------------
-    def step(self, r, y):
+    def step(self, r, y, state):
         """The base's command plus the table at the current phase, clipped to the limits."""
-        u = float(np.ravel(self.base.step(r, y))[0])
-        v = u + float(self._table[self._phase])
-        self._phase = (self._phase + 1) % self._table.size
+        state = np.asarray(state, dtype=float)
+        u, base_state = self.base.step(r, y, state[1:])
+        phase = int(state[0]) % self._table.size
+        v = float(np.ravel(u)[0]) + float(self._table[phase])
         lo, hi = self.limits
-        return lo if not v >= lo else min(v, hi)
+        nxt = np.concatenate([[float((phase + 1) % self._table.size)],
+                              np.asarray(base_state, dtype=float)])
+        return (lo if not v >= lo else min(v, hi)), nxt
 
     def bind(self, dt: float) -> None:
         """Bind the sample time of this controller and of the base."""
         super().bind(dt)
         self.base.bind(dt)
+
+    def bind_plant(self, plant) -> None:
+        """Bind the base to the plant (its Python step may read the plant's layout)."""
+        self.base.bind_plant(plant)
 
     def compiled(self, plant, dt: float):
         """The compiled step (:func:`ilc_step_for` the base's), or None when the base has none."""
@@ -288,7 +274,7 @@ class IterativeLearning(Controller):
         cb = self.base.compiled(plant, dt)
         if cb is None:
             return None
-        params = (self._table, float(self.limits[0]), float(self.limits[1]), cb.params)
+        params = ILCParams(self._table, float(self.limits[0]), float(self.limits[1]), cb.params)
         return CompiledController(ilc_step_for(cb.step), params)
 
     def to_dict(self) -> dict[str, Any]:
@@ -299,3 +285,6 @@ class IterativeLearning(Controller):
                 "learn": self.learn, "lead_s": self.lead_s, "periods": self.periods,
                 "force": self.force, "table": self.table_file,
                 "table_samples": int(self._table.size)}
+
+
+IterativeLearning.Spec = ILCSpec = spec_model(IterativeLearning, "ILCSpec")
