@@ -8,7 +8,7 @@
 # (1 Hz: gain < 0.55 with q_hz 8; 0.5 Hz: gain < 0.43 with q_hz 5; `hystctl validate` prints
 # the bound for a gain outside it).
 experiment: dea-ilc
-description: DIHC + PI + ILC at 0.5 and 1 Hz (issue 12)
+description: DIHC + PI + ILC at 0.5 and 1 Hz
 plant: {kind: dea_twin}
 seed: 2024
 dt: 0.001

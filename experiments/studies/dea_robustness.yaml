@@ -1,4 +1,4 @@
-# Monte-Carlo robustness of the DEA paper's controllers (issue 12, docs/montecarlo.md):
+# Monte-Carlo robustness of the DEA paper's controllers (docs/montecarlo.md):
 # DIHC and DIHC + PI, designed on the nominal twin (the MPIM identified once from its 0.1 Hz
 # staircase, as experiments/dea/tracking.yaml), tracking 0.2, 0.5 and 1 Hz on 200 plausible
 # variations of the twin: creep, mode, sensor noise and each hysteresis weight (+- 2 %) drawn anew.

@@ -86,7 +86,7 @@ def validate_spec(
     what = "no model" if model is None else f"model: {model.kind}"
     if model is not None and model.kind == "identify":
         what += f" ({model.fit.kind} from a {model.excitation.kind} excitation)"
-    if loaded.variations is not None:  # a Monte-Carlo study (issue 12)
+    if loaded.variations is not None:  # a Monte-Carlo study
         from hystctl.cli.study import study_line
 
         what += f"; {study_line(loaded)}"
@@ -121,7 +121,7 @@ def track(
                      "spec in the run folder, and run the others."),
     ] = False,
     quiet: Annotated[bool, typer.Option("--quiet", help="No progress bar or table (CI).")] = False,
-    # issue 10: rigs that play waveforms (hystctl.playback.export; the options in
+    # rigs that play waveforms (hystctl.playback.export; the options in
     # hystctl.cli.imports)
     export: Annotated[
         list[ExportFormat] | None,
@@ -185,7 +185,7 @@ def track(
 
     out = out if out is not None else Path("runs") / spec.stem
     loaded = load_spec(spec)
-    if loaded.variations is not None:  # a Monte-Carlo study (issue 12): hystctl.engine.study
+    if loaded.variations is not None:  # a Monte-Carlo study: hystctl.engine.study
         from hystctl.cli.study import track_study
 
         if export:

@@ -1,4 +1,4 @@
-"""``hystctl track`` of a Monte-Carlo study (a spec with ``variations:``; issue 12).
+"""``hystctl track`` of a Monte-Carlo study (a spec with ``variations:``).
 
 :func:`track_study` is what ``track`` calls for such a spec: it picks the backend
 (``--jobs``, ``--scheduler``; :mod:`hystctl.engine.backends`), runs :func:`hystctl.engine.study.

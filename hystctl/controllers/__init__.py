@@ -7,7 +7,7 @@
 ``combined``    :class:`Combined`      DIHC + PI, the two-level controller (Fig. 11)
 ==============================  ======================================================
 
-Beyond the papers (issue 12, ``docs/learning.md``): ``ilc``
+Beyond the papers (``docs/learning.md``): ``ilc``
 (:class:`~hystctl.controllers.ilc.IterativeLearning`, a learned periodic table added to any
 base controller's command) and ``hammerstein_ff``
 (:class:`~hystctl.controllers.hammerstein_ff.HammersteinFeedforward`, the inverse of a

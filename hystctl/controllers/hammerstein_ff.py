@@ -1,4 +1,4 @@
-"""Kind ``hammerstein_ff``: the inverse of a Hammerstein model as feedforward (issue 12).
+"""Kind ``hammerstein_ff``: the inverse of a Hammerstein model as feedforward.
 
 ``u = H^{-1}[(A/B) r]`` (:func:`hystctl.inverse.dynamics.hammerstein_feedforward`): the
 dynamics inverted over one period of the periodic reference (a preview, stable whatever the

@@ -1,4 +1,4 @@
-"""Iterative learning control (ILC) for periodic references (issue 12, ``docs/learning.md``).
+"""Iterative learning control (ILC) for periodic references (``docs/learning.md``).
 
 =================================  ==============================================================
 :class:`LearningLaw`               the update ``u_{j+1} = Q(u_j + gain L0 e_j)`` (:mod:`.law`)

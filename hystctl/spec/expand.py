@@ -147,7 +147,7 @@ def expand_doc(doc: YamlDoc) -> tuple[ExperimentSpec, list[RunSpec]]:
             fpath, msg = problem
             field_name = ".".join(fpath) or "(top level)"
             raise SpecError(f"{run_doc.where(fpath)}: {field_name}: {msg}")
-        spec_recordings.resolve(run_spec, run_doc)  # issue 10: recordings, replay plants
+        spec_recordings.resolve(run_spec, run_doc)  # recorded signals, replay plants
         if run_spec.signal is None:
             return run_spec, []  # identification only
         runs.append(

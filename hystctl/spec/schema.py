@@ -121,7 +121,7 @@ class ScoreSpec(_Strict):
 
     cycles: str | int | list[int] = "last"
     settle: SettleSpec = Field(default_factory=SettleSpec)
-    # issue 10: an open-loop run that names a model is scored by the model's prediction
+    # an open-loop run that names a model is scored by the model's prediction
     warmup: float = Field(default=0.0, ge=0, description="drive with model: s the model runs "
                           "over before its prediction is scored")
     initial_state: Literal["zero", "input", "estimate"] = Field(
@@ -169,7 +169,7 @@ class ExperimentSpec(_Strict):
         "alone, not by the noise each drew")
     chunk: float = Field(default=10.0, gt=0, description="seconds simulated per data.csv write")
     sweep: dict[str, list[Any]] = Field(default_factory=dict)
-    #: a Monte-Carlo study (issue 12): the runs on ``n`` drawn plants (hystctl.spec.variations)
+    #: a Monte-Carlo study: the runs on ``n`` drawn plants (hystctl.spec.variations)
     variations: VariationsSpec | None = None
 
     @field_validator("limits")

@@ -1,4 +1,4 @@
-"""Fault injection (issue 13): each failure of the issue, reproduced, and nothing recorded lost.
+"""Fault injection: each failure a run can meet, reproduced, and nothing recorded lost.
 
 Signals go to a real ``hystctl track`` process (and its process group, as a terminal's Ctrl-C
 does); disks fill for real in a small tmpfs mounted in a private mount namespace (it vanishes

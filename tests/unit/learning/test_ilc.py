@@ -1,4 +1,4 @@
-"""Iterative learning control (issue 12): the law, its convergence bound computed two ways, the
+"""Iterative learning control: the law, its convergence bound computed two ways, the
 compiled step against the Python one, the limits, bad gains, the DEA target, the table file."""
 
 from __future__ import annotations
