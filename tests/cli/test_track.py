@@ -126,7 +126,7 @@ def test_track_end_to_end(small, tmp_path):
 #: a user's controller (a real part, docs/parts.md) that tracks with a proportional law and
 #: raises at sample ``at``: how a run fails, through the engine's own seams
 BOMB = """\
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 
 import numpy as np
 
@@ -138,24 +138,18 @@ class Bomb(Controller):
     kp: float = 0.5
     at: int = 600
     interrupt: bool = False
-    _k: int = field(default=0, repr=False)
 
-    def reset(self):
-        self._k = 0
+    def initial_state(self):
+        return np.zeros(1)  # the samples stepped so far
 
-    def step(self, r, y):
-        self._k += 1
-        if self._k == self.at:
+    def step(self, r, y, state):
+        k = state[0] + 1
+        if k == self.at:
             if self.interrupt:
                 raise KeyboardInterrupt
             raise ValueError("plant exploded")
-        return min(max(2.0 + self.kp * (r - y), self.limits[0]), self.limits[1])
-
-    def get_state(self):
-        return np.array([float(self._k)])
-
-    def set_state(self, state):
-        self._k = int(state[0])
+        u = min(max(2.0 + self.kp * (r - y), self.limits[0]), self.limits[1])
+        return u, np.array([k])
 """
 
 
