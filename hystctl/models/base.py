@@ -30,7 +30,8 @@ from hystctl.errors import InputError
 if TYPE_CHECKING:
     from hystctl.models.compiled import CompiledModel
 
-__all__ = ["HysteresisModel", "Signal", "FileSchema", "SignalSchema", "derived_schema"]
+__all__ = ["HysteresisModel", "Signal", "FileSchema", "SignalSchema", "derived_keys",
+           "derived_schema", "has_operators"]
 
 
 @dataclass(frozen=True)
@@ -97,18 +98,23 @@ def _plain(value):
     return value
 
 
-def derived_schema(cls) -> type[BaseModel]:
-    """The model-file schema of a model class, from its dataclass fields (named once).
+def has_operators(cls) -> bool:
+    """The kind's model file writes ``thresholds`` and ``weights`` (a class without operators
+    declares ``thresholds`` with ``init=False``)."""
+    return cls.__dataclass_fields__["thresholds"].init
 
-    The common keys (:class:`FileSchema`), ``kind: <cls.kind>``, ``weights`` (a non-empty list)
-    and one key per field of the class's own, typed as the field (an ``ndarray`` is a list of
-    numbers) with the field's default; a field without a default is required. A field's
-    ``metadata={"file": {...}}`` adds pydantic's rules (``min_length``, ``max_length``, ...)
-    and ``"required": True`` (a key the file must write although the class has a default).
+
+def derived_keys(cls) -> dict[str, Any]:
+    """The model file's keys of the class's own fields, in field order, as
+    :func:`pydantic.create_model` takes them (``name: (type, Field(...))``).
+
+    Each key is typed as the field (an ``ndarray`` is a list of numbers) with the field's
+    default; a field without a default is required. A field's ``metadata={"file": {...}}``
+    adds pydantic's rules (``min_length``, ``max_length``, ...) and ``"required": True`` (a
+    key the file must write although the class has a default).
     """
     hints = typing.get_type_hints(cls)
-    keys: dict[str, Any] = {"kind": (Literal[cls.kind], ...),
-                            "weights": (list[float], Field(min_length=1))}
+    keys: dict[str, Any] = {}
     for f in _own_fields(cls):
         rules = dict(f.metadata.get("file", {}))
         if rules.pop("required", False):
@@ -120,7 +126,35 @@ def derived_schema(cls) -> type[BaseModel]:
         else:
             default = ...
         keys[f.name] = (_file_type(hints[f.name]), Field(default, **rules))
-    return create_model(f"{cls.__name__}Schema", __base__=FileSchema, **keys)
+    return keys
+
+
+def _signal_default(cls, name: str) -> SignalSchema:
+    sig = cls.__dataclass_fields__[name].default_factory()
+    return SignalSchema(name=sig.name, unit=sig.unit)
+
+
+def derived_schema(cls) -> type[BaseModel]:
+    """The model-file schema of a model class, from its dataclass fields (named once).
+
+    The common keys (:class:`FileSchema`), ``kind: <cls.kind>``, ``weights`` (a non-empty list)
+    and the keys of the class's own fields (:func:`derived_keys`). A class without operators
+    (:func:`has_operators`) has no ``thresholds`` and ``weights``: ``kind``, ``direction``
+    (typed as the class's field), ``input`` and ``output`` (the class's defaults), its own
+    keys, ``notes`` and ``fit``.
+    """
+    kind = (Literal[cls.kind], ...)
+    if has_operators(cls):
+        return create_model(f"{cls.__name__}Schema", __base__=FileSchema, kind=kind,
+                            weights=(list[float], Field(min_length=1)), **derived_keys(cls))
+    direction = typing.get_type_hints(cls)["direction"]
+    return create_model(
+        f"{cls.__name__}Schema", __base__=_Strict, kind=kind,
+        direction=(direction if typing.get_origin(direction) is Literal
+                   else Literal["forward", "inverse"], "forward"),
+        input=(SignalSchema, _signal_default(cls, "input")),
+        output=(SignalSchema, _signal_default(cls, "output")),
+        **derived_keys(cls), notes=(str, ""), fit=(dict[str, Any] | None, None))
 
 
 class _DerivedSchema:
@@ -301,24 +335,25 @@ class HysteresisModel(ABC):
         """
         return cls(**cls._common(spec), **cls._own(spec))
 
-    @staticmethod
-    def _common(spec) -> dict[str, Any]:
-        return dict(
-            thresholds=spec.thresholds,
+    @classmethod
+    def _common(cls, spec) -> dict[str, Any]:
+        d: dict[str, Any] = {"thresholds": spec.thresholds} if has_operators(cls) else {}
+        d.update(
             direction=spec.direction,
             input=Signal(spec.input.name, spec.input.unit),
             output=Signal(spec.output.name, spec.output.unit),
             notes=spec.notes,
         )
+        return d
 
     @classmethod
     def _own(cls, spec) -> dict[str, Any]:
         """The kind's own constructor arguments from its schema.
 
-        Default: ``weights`` and every own dataclass field, as the schema read them (a list
-        for a tuple field becomes a tuple).
+        Default: ``weights`` (a class with operators) and every own dataclass field, as the
+        schema read them (a list for a tuple field becomes a tuple).
         """
-        d: dict[str, Any] = {"weights": spec.weights}
+        d: dict[str, Any] = {"weights": spec.weights} if has_operators(cls) else {}
         for f in _own_fields(cls):
             v = getattr(spec, f.name)
             d[f.name] = tuple(v) if isinstance(v, list) and "tuple" in str(f.type) else v
@@ -331,9 +366,10 @@ class HysteresisModel(ABC):
             "direction": self.direction,
             "input": {"name": self.input.name, "unit": self.input.unit},
             "output": {"name": self.output.name, "unit": self.output.unit},
-            "thresholds": [float(x) for x in self.thresholds],
-            "weights": [float(x) for x in self.weights],
         }
+        if has_operators(type(self)):
+            d["thresholds"] = [float(x) for x in self.thresholds]
+            d["weights"] = [float(x) for x in self.weights]
         d.update(self._params())
         if self.notes:
             d["notes"] = self.notes
