@@ -1,4 +1,8 @@
-"""Rate-dependent Prandtl–Ishlinskii model (piezo paper eq. 6)."""
+"""Rate-dependent Prandtl–Ishlinskii model (piezo paper eq. 6).
+
+The model file's keys are derived from the fields but for ``weights``, written ``offsets``
+(the paper's name), after ``slopes``: :func:`_schema` names that one key.
+"""
 
 from __future__ import annotations
 
@@ -7,10 +11,10 @@ from typing import Any, ClassVar, Literal
 
 import numpy as np
 from numba import njit
-from pydantic import Field
+from pydantic import BaseModel, Field, create_model
 
 from hystctl.errors import InputError
-from hystctl.models.base import FileSchema, HysteresisModel
+from hystctl.models.base import FileSchema, HysteresisModel, derived_keys
 from hystctl.operators import play_step
 
 __all__ = ["RDPIModel", "rate_step"]
@@ -54,16 +58,6 @@ def _rdpi_kernel(u, r, k, a, bias, dt, alpha, s):
     return out, s
 
 
-class RDPISchema(FileSchema):
-    """Model file of kind ``rdpi``: ``slopes`` (k_i), ``offsets`` (a_i), ``bias``, ``rate_tau``."""
-
-    kind: Literal["rdpi"]
-    slopes: list[float] = Field(min_length=1)
-    offsets: list[float] = Field(min_length=1)
-    bias: float = 0.0
-    rate_tau: float = Field(default=0.0, ge=0.0)
-
-
 @dataclass
 class RDPIModel(HysteresisModel):
     """Rate-dependent PI model with dynamic weights ``w_i = k_i du/dt + a_i`` (eq. 6).
@@ -98,11 +92,11 @@ class RDPIModel(HysteresisModel):
     inverse_methods: ClassVar[tuple[str, ...]] = ("numerical", "analytic")
     play_operators: ClassVar[bool] = True
     needs_dt: ClassVar[bool] = True
-    Schema: ClassVar = RDPISchema
 
-    slopes: np.ndarray = field(default_factory=lambda: np.zeros(0))
+    slopes: np.ndarray = field(default_factory=lambda: np.zeros(0), metadata={"file": dict(
+        required=True, min_length=1)})
     bias: float = 0.0
-    rate_tau: float = 0.0
+    rate_tau: float = field(default=0.0, metadata={"file": dict(ge=0.0)})
 
     @property
     def n_parameters(self) -> int:
@@ -136,18 +130,6 @@ class RDPIModel(HysteresisModel):
             self.alpha(float(dt)), state,
         )
 
-    def _params(self) -> dict[str, Any]:
-        return {
-            "slopes": [float(x) for x in self.slopes],
-            "bias": self.bias,
-            "rate_tau": self.rate_tau,
-        }
-
-    @classmethod
-    def _own(cls, spec) -> dict[str, Any]:
-        return {"weights": spec.offsets, "slopes": spec.slopes, "bias": spec.bias,
-                "rate_tau": spec.rate_tau}
-
     def weights_at(self, rate: float) -> np.ndarray:
         """Dynamic weights ``k_i * rate + a_i`` at a given ``du/dt`` (input units / s)."""
         return self.slopes * rate + self.weights
@@ -157,3 +139,15 @@ class RDPIModel(HysteresisModel):
         # The paper's names: the rate-independent part of each weight is its "offset".
         d["offsets"] = d.pop("weights")
         return d
+
+
+def _schema() -> type[BaseModel]:
+    """Model file of kind ``rdpi``: ``slopes`` (k_i), ``offsets`` (a_i, the ``weights``),
+    ``bias``, ``rate_tau``."""
+    own = derived_keys(RDPIModel)
+    return create_model("RDPISchema", __base__=FileSchema, kind=(Literal["rdpi"], ...),
+                        slopes=own.pop("slopes"),
+                        weights=(list[float], Field(min_length=1, alias="offsets")), **own)
+
+
+RDPIModel.Schema = _schema()
