@@ -46,16 +46,15 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field
-from typing import Any, ClassVar, Literal
+from typing import ClassVar
 
 import numpy as np
 from numba import njit
-from pydantic import BaseModel, ConfigDict, Field
 
 from hystctl.errors import InputError
-from hystctl.models.base import HysteresisModel, Signal, SignalSchema
+from hystctl.models.base import HysteresisModel, Signal
 
-__all__ = ["LuGreModel", "LuGreSchema", "lugre_output", "lugre_states", "lugre_step"]
+__all__ = ["LuGreModel", "lugre_output", "lugre_states", "lugre_step"]
 
 
 @njit(inline="always", cache=True)
@@ -127,28 +126,6 @@ def lugre_states(x, dt, rho, ratio, vs, st):
     return out
 
 
-class LuGreSchema(BaseModel):
-    """Model file of kind ``lugre``: ``sigma0, fc, fs, vs, sigma1, sigma2, bias``."""
-
-    model_config = ConfigDict(extra="forbid")
-    kind: Literal["lugre"]
-    direction: Literal["forward", "inverse"] = "forward"
-    input: SignalSchema = SignalSchema(name="x")
-    output: SignalSchema = SignalSchema(name="F")
-    sigma0: float = Field(description="bristle stiffness (output units per input unit)")
-    fc: float = Field(description="Coulomb force (output units)")
-    fs: float | None = Field(default=None, description="static force (output units; default "
-                             "fc: no Stribeck effect)")
-    vs: float = Field(default=1.0, description="Stribeck velocity (input units / s)")
-    sigma1: float = Field(default=0.0, description="micro-damping (output units s / input "
-                          "unit)")
-    sigma2: float = Field(default=0.0, description="viscous coefficient (output units s / "
-                          "input unit)")
-    bias: float = Field(default=0.0, description="output offset (output units)")
-    notes: str = ""
-    fit: dict[str, Any] | None = None
-
-
 _PARAMS = ("sigma0", "fc", "fs", "vs", "sigma1", "sigma2", "bias")
 
 
@@ -176,7 +153,6 @@ class LuGreModel(HysteresisModel):
 
     kind: ClassVar[str] = "lugre"
     needs_dt: ClassVar[bool] = True
-    Schema: ClassVar = LuGreSchema
 
     thresholds: np.ndarray = field(init=False, repr=False, default=None)
     weights: np.ndarray = field(init=False, repr=False, default=None)
@@ -184,8 +160,8 @@ class LuGreModel(HysteresisModel):
     input: Signal = field(default_factory=lambda: Signal("x", ""))
     output: Signal = field(default_factory=lambda: Signal("F", ""))
     notes: str = ""
-    sigma0: float = 1.0
-    fc: float = 1.0
+    sigma0: float = field(default=1.0, metadata={"file": dict(required=True)})
+    fc: float = field(default=1.0, metadata={"file": dict(required=True)})
     fs: float | None = None
     vs: float = 1.0
     sigma1: float = 0.0
@@ -249,26 +225,3 @@ class LuGreModel(HysteresisModel):
 
     def _predict(self, u, dt, state):
         return lugre_output(u, float(dt), *self.params(), np.ascontiguousarray(state))
-
-    def _params(self) -> dict[str, Any]:
-        return {}
-
-    @classmethod
-    def from_schema(cls, spec, build):
-        """Build the model from its model-file schema."""
-        return cls(**{k: getattr(spec, k) for k in _PARAMS}, direction=spec.direction,
-                   input=Signal(spec.input.name, spec.input.unit),
-                   output=Signal(spec.output.name, spec.output.unit), notes=spec.notes)
-
-    def to_dict(self) -> dict[str, Any]:
-        """Plain data for a model file."""
-        d: dict[str, Any] = {
-            "kind": self.kind,
-            "direction": self.direction,
-            "input": {"name": self.input.name, "unit": self.input.unit},
-            "output": {"name": self.output.name, "unit": self.output.unit},
-        }
-        d.update({k: float(getattr(self, k)) for k in _PARAMS})
-        if self.notes:
-            d["notes"] = self.notes
-        return d
