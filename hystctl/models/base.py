@@ -110,8 +110,9 @@ def derived_keys(cls) -> dict[str, Any]:
 
     Each key is typed as the field (an ``ndarray`` is a list of numbers) with the field's
     default; a field without a default is required. A field's ``metadata={"file": {...}}``
-    adds pydantic's rules (``min_length``, ``max_length``, ...) and ``"required": True`` (a
-    key the file must write although the class has a default).
+    adds pydantic's rules (``min_length``, ``max_length``, ...), ``"required": True`` (a
+    key the file must write although the class has a default) and ``"default"`` (the file's,
+    when it is not the class's).
     """
     hints = typing.get_type_hints(cls)
     keys: dict[str, Any] = {}
@@ -119,6 +120,8 @@ def derived_keys(cls) -> dict[str, Any]:
         rules = dict(f.metadata.get("file", {}))
         if rules.pop("required", False):
             default = ...
+        elif "default" in rules:
+            default = rules.pop("default")
         elif f.default is not dataclasses.MISSING:
             default = _plain(f.default)
         elif f.default_factory is not dataclasses.MISSING:

@@ -52,12 +52,11 @@ from typing import Any, ClassVar, Literal
 
 import numpy as np
 from numba import njit
-from pydantic import BaseModel, ConfigDict, Field
 
 from hystctl.errors import InputError
-from hystctl.models.base import HysteresisModel, Signal, SignalSchema
+from hystctl.models.base import HysteresisModel, Signal
 
-__all__ = ["BoucWenOscillator", "BoucWenOscillatorSchema", "FORMS", "INTERPOLATIONS",
+__all__ = ["BoucWenOscillator", "FORMS", "INTERPOLATIONS",
            "BENCHMARK", "osc_simulate", "osc_simulate_py", "fine_input", "decimate_output",
            "MAX_SUBSTEPS", "FORM_CODE"]
 
@@ -362,32 +361,9 @@ def _prime_factors(n: int) -> list[int]:
     return out
 
 
-class BoucWenOscillatorSchema(BaseModel):
-    """Model file of kind ``bouc_wen_oscillator`` (module docstring)."""
-
-    model_config = ConfigDict(extra="forbid")
-    kind: Literal["bouc_wen_oscillator"]
-    direction: Literal["forward"] = "forward"
-    input: SignalSchema = SignalSchema(name="u", unit="N")
-    output: SignalSchema = SignalSchema(name="y", unit="m")
-    form: Literal["benchmark", "piezo"] = "benchmark"
-    m: float = Field(gt=0)
-    c: float = Field(ge=0)
-    k: float = Field(gt=0)
-    alpha: float
-    beta: float
-    gamma: float
-    delta: float = 0.0
-    nu: float = 1.0
-    d: float = 1.0
-    substeps: int = Field(default=20, ge=1, le=MAX_SUBSTEPS)
-    interpolation: Literal["hold", "linear", "bandlimited"] = "hold"
-    output_filter: Literal["none", "decimate"] = "none"
-    notes: str = ""
-    fit: dict[str, Any] | None = None
-
-
 _PARAMS = ("m", "c", "k", "alpha", "beta", "gamma", "delta", "nu", "d")
+#: a key the model file must write (the class has the benchmark's value)
+_REQUIRED = {"file": {"required": True}}
 
 
 @dataclass
@@ -418,27 +394,26 @@ class BoucWenOscillator(HysteresisModel):
 
     kind: ClassVar[str] = "bouc_wen_oscillator"
     needs_dt: ClassVar[bool] = True
-    Schema: ClassVar = BoucWenOscillatorSchema
 
     thresholds: np.ndarray = field(init=False, repr=False, default=None)
     weights: np.ndarray = field(init=False, repr=False, default=None)
-    direction: str = "forward"
+    direction: Literal["forward"] = "forward"
     input: Signal = field(default_factory=lambda: Signal("u", "N"))
     output: Signal = field(default_factory=lambda: Signal("y", "m"))
     notes: str = ""
-    form: str = "benchmark"
-    m: float = BENCHMARK["m"]
-    c: float = BENCHMARK["c"]
-    k: float = BENCHMARK["k"]
-    alpha: float = BENCHMARK["alpha"]
-    beta: float = BENCHMARK["beta"]
-    gamma: float = BENCHMARK["gamma"]
-    delta: float = BENCHMARK["delta"]
+    form: Literal["benchmark", "piezo"] = "benchmark"
+    m: float = field(default=BENCHMARK["m"], metadata={"file": dict(required=True, gt=0)})
+    c: float = field(default=BENCHMARK["c"], metadata={"file": dict(required=True, ge=0)})
+    k: float = field(default=BENCHMARK["k"], metadata={"file": dict(required=True, gt=0)})
+    alpha: float = field(default=BENCHMARK["alpha"], metadata=_REQUIRED)
+    beta: float = field(default=BENCHMARK["beta"], metadata=_REQUIRED)
+    gamma: float = field(default=BENCHMARK["gamma"], metadata=_REQUIRED)
+    delta: float = field(default=BENCHMARK["delta"], metadata={"file": dict(default=0.0)})
     nu: float = BENCHMARK["nu"]
     d: float = 1.0
-    substeps: int = 20
-    interpolation: str = "hold"
-    output_filter: str = "none"
+    substeps: int = field(default=20, metadata={"file": dict(ge=1, le=MAX_SUBSTEPS)})
+    interpolation: Literal["hold", "linear", "bandlimited"] = "hold"
+    output_filter: Literal["none", "decimate"] = "none"
 
     def __post_init__(self) -> None:
         where = self.kind
@@ -539,30 +514,8 @@ class BoucWenOscillator(HysteresisModel):
         return self.simulate(u, float(dt), state)
 
     def _params(self) -> dict[str, Any]:
-        return {}
-
-    @classmethod
-    def from_schema(cls, spec, build):
-        """Build the model from its model-file schema."""
-        own = {n: getattr(spec, n) for n in _PARAMS}
-        return cls(form=spec.form, **own, substeps=spec.substeps,
-                   interpolation=spec.interpolation, output_filter=spec.output_filter,
-                   input=Signal(spec.input.name, spec.input.unit),
-                   output=Signal(spec.output.name, spec.output.unit), notes=spec.notes)
-
-    def to_dict(self) -> dict[str, Any]:
-        """Plain data for a model file."""
-        d: dict[str, Any] = {
-            "kind": self.kind, "direction": self.direction,
-            "input": {"name": self.input.name, "unit": self.input.unit},
-            "output": {"name": self.output.name, "unit": self.output.unit},
-            "form": self.form,
-        }
-        names = _PARAMS if self.form == "benchmark" else ("m", "c", "k", "alpha", "beta",
-                                                           "gamma", "d")
-        d.update({n: float(getattr(self, n)) for n in names})
-        d.update(substeps=self.substeps, interpolation=self.interpolation,
-                 output_filter=self.output_filter)
-        if self.notes:
-            d["notes"] = self.notes
+        """Every field of the kind's own; the piezo form has no ``delta`` and ``nu``."""
+        d = super()._params()
+        if self.form == "piezo":
+            del d["delta"], d["nu"]
         return d
