@@ -137,19 +137,21 @@ def _signal_default(cls, name: str) -> SignalSchema:
     return SignalSchema(name=sig.name, unit=sig.unit)
 
 
-def derived_schema(cls) -> type[BaseModel]:
+def derived_schema(cls, keys: dict[str, Any] | None = None) -> type[BaseModel]:
     """The model-file schema of a model class, from its dataclass fields (named once).
 
     The common keys (:class:`FileSchema`), ``kind: <cls.kind>``, ``weights`` (a non-empty list)
     and the keys of the class's own fields (:func:`derived_keys`). A class without operators
     (:func:`has_operators`) has no ``thresholds`` and ``weights``: ``kind``, ``direction``
     (typed as the class's field), ``input`` and ``output`` (the class's defaults), its own
-    keys, ``notes`` and ``fit``.
+    keys, ``notes`` and ``fit``. ``keys`` replaces ``weights`` and the own keys (a kind whose
+    file names or orders a key its own way builds them from :func:`derived_keys`).
     """
     kind = (Literal[cls.kind], ...)
     if has_operators(cls):
-        return create_model(f"{cls.__name__}Schema", __base__=FileSchema, kind=kind,
-                            weights=(list[float], Field(min_length=1)), **derived_keys(cls))
+        if keys is None:
+            keys = {"weights": (list[float], Field(min_length=1)), **derived_keys(cls)}
+        return create_model(f"{cls.__name__}Schema", __base__=FileSchema, kind=kind, **keys)
     direction = typing.get_type_hints(cls)["direction"]
     return create_model(
         f"{cls.__name__}Schema", __base__=_Strict, kind=kind,
@@ -157,7 +159,8 @@ def derived_schema(cls) -> type[BaseModel]:
                    else Literal["forward", "inverse"], "forward"),
         input=(SignalSchema, _signal_default(cls, "input")),
         output=(SignalSchema, _signal_default(cls, "output")),
-        **derived_keys(cls), notes=(str, ""), fit=(dict[str, Any] | None, None))
+        **(derived_keys(cls) if keys is None else keys), notes=(str, ""),
+        fit=(dict[str, Any] | None, None))
 
 
 class _DerivedSchema:

@@ -50,24 +50,26 @@ Everett function
 eq. 1.42): the output drop along the first-order reversal curve that rises until every
 hysteron with ``alpha <= L_i`` is on and then falls until those with ``beta >= L_j`` are off
 (:meth:`PreisachModel.everett`; the plot is :func:`hystctl.report.families.everett_figure`).
+
+Model file: keys derived from the fields but ``weights`` (the triangle's rows, not operator
+weights) and the order written (``transition`` before ``bias``), which are by hand.
 """
 
 from __future__ import annotations
 
 from dataclasses import dataclass, field
-from typing import Any, ClassVar, Literal
+from typing import Any, ClassVar
 
 import numpy as np
 from numba import njit
-from pydantic import BaseModel, ConfigDict, Field
+from pydantic import Field
 
 from hystctl.errors import InputError, NotInvertibleError
-from hystctl.models.base import HysteresisModel, Signal, SignalSchema
+from hystctl.models.base import HysteresisModel, Signal, derived_keys, derived_schema
 from hystctl.models.compiled import CompiledModel
 
 __all__ = [
     "PreisachModel",
-    "PreisachSchema",
     "hysteron_index",
     "n_hysterons",
     "levels_of",
@@ -248,27 +250,6 @@ def _flatten(weights, what: str) -> tuple[np.ndarray, int]:
     return w.copy(), K
 
 
-class PreisachSchema(BaseModel):
-    """Model file of kind ``preisach``.
-
-    ``input_range: [lo, hi]`` (the grid, input units), ``weights``: ``K`` rows of the triangle
-    (row ``i``: ``mu(L_i, L_0) .. mu(L_i, L_i)``), ``bias``, ``transition`` (fraction of a band
-    over which a hysteron switches, ``[0, 1]``).
-    """
-
-    model_config = ConfigDict(extra="forbid")
-    kind: Literal["preisach"]
-    direction: Literal["forward", "inverse"] = "forward"
-    input: SignalSchema = SignalSchema(name="u")
-    output: SignalSchema = SignalSchema(name="y")
-    input_range: tuple[float, float]
-    weights: list[list[float]] = Field(min_length=1)
-    bias: float = 0.0
-    transition: float = Field(default=1.0, ge=0.0, le=1.0)
-    notes: str = ""
-    fit: dict[str, Any] | None = None
-
-
 @dataclass
 class PreisachModel(HysteresisModel):
     """Discrete Preisach model (module docstring, eqs. P1-P3).
@@ -294,7 +275,6 @@ class PreisachModel(HysteresisModel):
 
     kind: ClassVar[str] = "preisach"
     inverse_methods: ClassVar[tuple[str, ...]] = ("numerical",)
-    Schema: ClassVar = PreisachSchema
 
     thresholds: np.ndarray = field(init=False, repr=False, default=None)
     weights: np.ndarray = None
@@ -302,9 +282,10 @@ class PreisachModel(HysteresisModel):
     input: Signal = field(default_factory=lambda: Signal("u", ""))
     output: Signal = field(default_factory=lambda: Signal("y", ""))
     notes: str = ""
-    input_range: tuple[float, float] = (0.0, 1.0)
+    input_range: tuple[float, float] = field(default=(0.0, 1.0), metadata={"file": dict(
+        required=True)})
     bias: float = 0.0
-    transition: float = 1.0
+    transition: float = field(default=1.0, metadata={"file": dict(ge=0.0, le=1.0)})
 
     def __post_init__(self) -> None:
         if self.weights is None:
@@ -435,31 +416,26 @@ class PreisachModel(HysteresisModel):
                                np.ascontiguousarray(state), self._K)
 
     def _params(self) -> dict[str, Any]:
-        return {}
+        """The file's order: ``transition`` before ``bias``, the triangle's rows last."""
+        return {"input_range": [float(x) for x in self.input_range],
+                "transition": float(self.transition), "bias": float(self.bias),
+                "weights": self.rows()}
 
     @classmethod
-    def from_schema(cls, spec, build):
-        """Build the model from its validated model-file schema."""
-        return cls(weights=[list(r) for r in spec.weights], input_range=tuple(spec.input_range),
-                   bias=spec.bias, transition=spec.transition, direction=spec.direction,
-                   input=Signal(spec.input.name, spec.input.unit),
-                   output=Signal(spec.output.name, spec.output.unit), notes=spec.notes)
+    def _own(cls, spec) -> dict[str, Any]:
+        return {"weights": [list(r) for r in spec.weights], **super()._own(spec)}
 
-    def to_dict(self) -> dict[str, Any]:
-        """Plain data for a model file (the triangle's rows, not the flat weights)."""
-        d: dict[str, Any] = {
-            "kind": self.kind,
-            "direction": self.direction,
-            "input": {"name": self.input.name, "unit": self.input.unit},
-            "output": {"name": self.output.name, "unit": self.output.unit},
-            "input_range": [float(x) for x in self.input_range],
-            "transition": float(self.transition),
-            "bias": float(self.bias),
-            "weights": self.rows(),
-        }
-        if self.notes:
-            d["notes"] = self.notes
-        return d
+
+def _schema() -> type:
+    """Model file of kind ``preisach``: the keys derived from the fields, and ``weights`` (the
+    triangle's rows) after ``input_range``."""
+    own = derived_keys(PreisachModel)
+    return derived_schema(PreisachModel, {"input_range": own.pop("input_range"),
+                                          "weights": (list[list[float]], Field(min_length=1)),
+                                          **own})
+
+
+PreisachModel.Schema = _schema()
 
 
 # -- the exact inverse (moved with the model: its compiled solve is the model's own) -------
