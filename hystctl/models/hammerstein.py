@@ -16,6 +16,9 @@ dynamics have ``a = [1]``.
 The state is ``[H's state, the filter's state]`` (``lfilter``'s ``zi``, length
 ``max(len(a), len(b)) - 1``); the papers' zero initial state puts the filter at rest at
 ``w = 0``, the ``"input"`` convention at rest at ``w = H(u(0))`` (:func:`scipy.signal.lfilter_zi`).
+
+Model file: the common keys derived; ``static`` and ``dynamics`` by hand (a nested model file,
+and the fields ``b, a, dt, dynamics`` grouped under one key).
 """
 
 from __future__ import annotations
@@ -27,7 +30,7 @@ import numpy as np
 from pydantic import BaseModel, ConfigDict, Field
 
 from hystctl.errors import InputError
-from hystctl.models.base import HysteresisModel, Signal, SignalSchema
+from hystctl.models.base import HysteresisModel, derived_schema
 from hystctl.signals.sampling import DT_REL_TOL, format_dts, same_dt
 
 __all__ = ["HammersteinModel", "DYNAMICS_KINDS", "continuous_poles"]
@@ -44,20 +47,6 @@ class DynamicsSchema(BaseModel):
     b: list[float] = Field(min_length=1)
     a: list[float] = Field(default_factory=lambda: [1.0], min_length=1)
     dt: float = Field(gt=0, description="sample time Ts [s]")
-
-
-class HammersteinSchema(BaseModel):
-    """Model file of kind ``hammerstein``: ``static`` (a model file) and ``dynamics``."""
-
-    model_config = ConfigDict(extra="forbid")
-    kind: Literal["hammerstein"]
-    direction: Literal["forward", "inverse"] = "forward"
-    input: SignalSchema = SignalSchema(name="u")
-    output: SignalSchema = SignalSchema(name="y")
-    static: dict[str, Any]
-    dynamics: DynamicsSchema
-    notes: str = ""
-    fit: dict[str, Any] | None = None
 
 
 def continuous_poles(a, dt: float) -> np.ndarray:
@@ -82,7 +71,6 @@ class HammersteinModel(HysteresisModel):
     """
 
     kind: ClassVar[str] = "hammerstein"
-    Schema: ClassVar = HammersteinSchema
 
     thresholds: np.ndarray = field(init=False, repr=False, default=None)
     weights: np.ndarray = field(init=False, repr=False, default=None)
@@ -168,26 +156,20 @@ class HammersteinModel(HysteresisModel):
         return y, np.concatenate([s, zf])
 
     def _params(self) -> dict[str, Any]:
-        return {}
+        """``static: {...}, dynamics: {kind, b, a, dt}``."""
+        return {"static": self.static.to_dict(),
+                "dynamics": {"kind": self.dynamics, "b": [float(x) for x in self.b],
+                             "a": [float(x) for x in self.a], "dt": float(self.dt)}}
 
     @classmethod
     def from_schema(cls, spec, build):
         """The static model file under ``static:``, the dynamics under ``dynamics:``."""
         d = spec.dynamics
-        return cls(static=build("static"), b=d.b, a=d.a, dt=d.dt, dynamics=d.kind,
-                   direction=spec.direction, input=Signal(spec.input.name, spec.input.unit),
-                   output=Signal(spec.output.name, spec.output.unit), notes=spec.notes)
+        return cls(**cls._common(spec), static=build("static"), b=d.b, a=d.a, dt=d.dt,
+                   dynamics=d.kind)
 
-    def to_dict(self) -> dict[str, Any]:
-        """``{kind: hammerstein, static: {...}, dynamics: {kind, b, a, dt}}``."""
-        d: dict[str, Any] = {
-            "kind": self.kind, "direction": self.direction,
-            "input": {"name": self.input.name, "unit": self.input.unit},
-            "output": {"name": self.output.name, "unit": self.output.unit},
-            "static": self.static.to_dict(),
-            "dynamics": {"kind": self.dynamics, "b": [float(x) for x in self.b],
-                         "a": [float(x) for x in self.a], "dt": float(self.dt)},
-        }
-        if self.notes:
-            d["notes"] = self.notes
-        return d
+
+#: model file of kind ``hammerstein``: ``static`` (a model file) and ``dynamics``, with the
+#: common keys derived
+HammersteinModel.Schema = derived_schema(
+    HammersteinModel, {"static": (dict[str, Any], ...), "dynamics": (DynamicsSchema, ...)})
