@@ -37,6 +37,8 @@ Invertibility
 ``dy/du = kx + kw rho B`` with the bracket ``B`` in ``[0, max(1, 2 sigma)]``, every value
 reachable: the model increases for every history iff ``kx > 0`` and
 ``kx + kw rho max(1, 2 sigma) > 0`` (:func:`hystctl.models.bouc_wen.check_bouc_wen`).
+
+The schema is by hand: a file writes one of two forms, the classical one's keys not fields.
 """
 
 from __future__ import annotations

@@ -19,6 +19,8 @@ Model file (kind ``crpi``)::
     h1: {kind: rdpi, input: {name: u, unit: V}, ...}         # a model file of its own
     h2: {kind: rdpi, input: {name: F, unit: N}, ...}
     coupling: {kind: coupling, ...}                          # optional
+
+The schema is by hand: its keys are model files of their own (and no ``input``).
 """
 
 from __future__ import annotations

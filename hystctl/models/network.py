@@ -45,6 +45,8 @@ Model file (kind ``coupling``)::
     output_layer: {weights: [w1, ...], bias: b}                   # n values
     scaling: {input_offset: [u0, F0], input_scale: [su, sF], output_offset: y0,
               output_scale: sy, product_scale: [U, P]}            # product: y0 = 0
+
+The schema is by hand: nested sections for flat fields and a check across them (shapes).
 """
 
 from __future__ import annotations
