@@ -7,14 +7,14 @@ The model file's keys are derived from the fields but for ``weights``, written `
 from __future__ import annotations
 
 from dataclasses import dataclass, field
-from typing import Any, ClassVar, Literal
+from typing import Any, ClassVar
 
 import numpy as np
 from numba import njit
-from pydantic import BaseModel, Field, create_model
+from pydantic import BaseModel, Field
 
 from hystctl.errors import InputError
-from hystctl.models.base import FileSchema, HysteresisModel, derived_keys
+from hystctl.models.base import HysteresisModel, derived_keys, derived_schema
 from hystctl.operators import play_step
 
 __all__ = ["RDPIModel", "rate_step"]
@@ -145,9 +145,9 @@ def _schema() -> type[BaseModel]:
     """Model file of kind ``rdpi``: ``slopes`` (k_i), ``offsets`` (a_i, the ``weights``),
     ``bias``, ``rate_tau``."""
     own = derived_keys(RDPIModel)
-    return create_model("RDPISchema", __base__=FileSchema, kind=(Literal["rdpi"], ...),
-                        slopes=own.pop("slopes"),
-                        weights=(list[float], Field(min_length=1, alias="offsets")), **own)
+    return derived_schema(RDPIModel, {
+        "slopes": own.pop("slopes"),
+        "weights": (list[float], Field(min_length=1, alias="offsets")), **own})
 
 
 RDPIModel.Schema = _schema()
