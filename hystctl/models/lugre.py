@@ -129,6 +129,11 @@ def lugre_states(x, dt, rho, ratio, vs, st):
 _PARAMS = ("sigma0", "fc", "fs", "vs", "sigma1", "sigma2", "bias")
 
 
+def _file(description: str, **rules) -> dict:
+    """A field's model-file metadata: its description (docs/spec.md) and rules."""
+    return {"file": dict(description=description, **rules)}
+
+
 @dataclass
 class LuGreModel(HysteresisModel):
     """LuGre friction model (module docstring, eqs. L1-L3).
@@ -160,13 +165,17 @@ class LuGreModel(HysteresisModel):
     input: Signal = field(default_factory=lambda: Signal("x", ""))
     output: Signal = field(default_factory=lambda: Signal("F", ""))
     notes: str = ""
-    sigma0: float = field(default=1.0, metadata={"file": dict(required=True)})
-    fc: float = field(default=1.0, metadata={"file": dict(required=True)})
-    fs: float | None = None
-    vs: float = 1.0
-    sigma1: float = 0.0
-    sigma2: float = 0.0
-    bias: float = 0.0
+    sigma0: float = field(default=1.0, metadata=_file(
+        "bristle stiffness (output units per input unit)", required=True))
+    fc: float = field(default=1.0, metadata=_file("Coulomb force (output units)", required=True))
+    fs: float | None = field(default=None, metadata=_file(
+        "static force (output units; default fc: no Stribeck effect)"))
+    vs: float = field(default=1.0, metadata=_file("Stribeck velocity (input units / s)"))
+    sigma1: float = field(default=0.0, metadata=_file(
+        "micro-damping (output units s / input unit)"))
+    sigma2: float = field(default=0.0, metadata=_file(
+        "viscous coefficient (output units s / input unit)"))
+    bias: float = field(default=0.0, metadata=_file("output offset (output units)"))
 
     def __post_init__(self) -> None:
         if self.fs is None:
