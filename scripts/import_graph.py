@@ -20,6 +20,10 @@ import re
 import sys
 from pathlib import Path
 
+import numpy as np
+from scipy.sparse import coo_matrix
+from scipy.sparse.csgraph import connected_components
+
 ROOT = Path(__file__).resolve().parents[1]
 PKG = ROOT / "hystctl"
 DOC = ROOT / "docs" / "architecture.md"
@@ -136,39 +140,18 @@ def registries(mods) -> list[tuple[str, str, str, str, int]]:
 
 
 def cycles(edges: dict[str, set[str]]) -> list[list[str]]:
-    """The strongly connected components of more than one module (Tarjan)."""
-    index: dict[str, int] = {}
-    low: dict[str, int] = {}
-    stack: list[str] = []
-    on: set[str] = set()
-    out: list[list[str]] = []
-
-    def visit(v: str) -> None:
-        index[v] = low[v] = len(index)
-        stack.append(v)
-        on.add(v)
-        for w in sorted(edges[v]):
-            if w not in index:
-                visit(w)
-                low[v] = min(low[v], low[w])
-            elif w in on:
-                low[v] = min(low[v], index[w])
-        if low[v] == index[v]:
-            comp = []
-            while True:
-                w = stack.pop()
-                on.discard(w)
-                comp.append(w)
-                if w == v:
-                    break
-            if len(comp) > 1:
-                out.append(sorted(comp))
-
-    sys.setrecursionlimit(max(sys.getrecursionlimit(), 10 * len(edges)))
-    for v in sorted(edges):
-        if v not in index:
-            visit(v)
-    return sorted(out)
+    """The strongly connected components of more than one module (scipy's csgraph)."""
+    names = sorted(edges)
+    at = {m: i for i, m in enumerate(names)}
+    pairs = np.array([(at[a], at[b]) for a in names for b in edges[a] if b in at],
+                     dtype=int).reshape(-1, 2)
+    graph = coo_matrix((np.ones(len(pairs)), (pairs[:, 0], pairs[:, 1])),
+                       shape=(len(names), len(names)))
+    _, label = connected_components(graph, directed=True, connection="strong")
+    comps: dict[int, list[str]] = {}
+    for m, c in zip(names, label, strict=True):
+        comps.setdefault(int(c), []).append(m)
+    return sorted(c for c in comps.values() if len(c) > 1)
 
 
 def render() -> str:

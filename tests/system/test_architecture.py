@@ -16,7 +16,10 @@ from __future__ import annotations
 import ast
 from pathlib import Path
 
+import numpy as np
 import pytest
+from scipy.sparse import coo_matrix
+from scipy.sparse.csgraph import connected_components
 
 PKG = Path(__file__).resolve().parents[2] / "hystctl"
 CORE = ("hystctl.signals", "hystctl.operators", "hystctl.models", "hystctl.identify",
@@ -89,40 +92,19 @@ GRAPH = {m: _imports(m, p) for m, p in MODS.items()}
 
 
 def _cycles() -> list[list[str]]:
+    # the strongly connected components of more than one module
     edges = {m: GRAPH[m][0] for m in MODS}
-    index: dict[str, int] = {}
-    low: dict[str, int] = {}
-    stack: list[str] = []
-    on: set[str] = set()
-    out: list[list[str]] = []
-    counter = [0]
-
-    def visit(v: str) -> None:
-        index[v] = low[v] = counter[0]
-        counter[0] += 1
-        stack.append(v)
-        on.add(v)
-        for w in edges[v]:
-            if w not in index:
-                visit(w)
-                low[v] = min(low[v], low[w])
-            elif w in on:
-                low[v] = min(low[v], index[w])
-        if low[v] == index[v]:
-            comp = []
-            while True:
-                w = stack.pop()
-                on.discard(w)
-                comp.append(w)
-                if w == v:
-                    break
-            if len(comp) > 1:
-                out.append(sorted(comp))
-
-    for v in MODS:
-        if v not in index:
-            visit(v)
-    return out
+    names = sorted(edges)
+    at = {m: i for i, m in enumerate(names)}
+    pairs = np.array([(at[a], at[b]) for a in names for b in edges[a] if b in at],
+                     dtype=int).reshape(-1, 2)
+    graph = coo_matrix((np.ones(len(pairs)), (pairs[:, 0], pairs[:, 1])),
+                       shape=(len(names), len(names)))
+    _, label = connected_components(graph, directed=True, connection="strong")
+    comps: dict[int, list[str]] = {}
+    for m, c in zip(names, label, strict=True):
+        comps.setdefault(int(c), []).append(m)
+    return sorted(c for c in comps.values() if len(c) > 1)
 
 
 def _is(mod: str, prefixes) -> bool:
