@@ -29,7 +29,7 @@ import _pin  # noqa: F401  (first: pins threads and the core)
 import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "tests"))
-from reference import plain_bouc_wen, plain_gpi, plain_preisach, reversal_input  # noqa: E402
+from support.reference import plain_bouc_wen, plain_gpi, plain_preisach, reversal_input  # noqa: E402
 
 from hystctl.identify import fit  # noqa: E402
 from hystctl.models import BoucWenModel, GPIModel, PreisachModel  # noqa: E402

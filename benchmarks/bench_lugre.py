@@ -2,7 +2,7 @@
 
 1. Forward map (``LuGreModel.predict``, compiled, explicit state ``[x_prev, z]``) on
    1,000,000 samples of a two-tone displacement at 1 kHz, beside the plain-Python
-   transcription of eqs. L1-L3 (``tests/unit/models/test_lugre.py``'s ``_reference``) on 5,000
+   transcription of eqs. L1-L3 (``tests/support/reference.py``'s ``plain_lugre``) on 5,000
    samples
    of the same record, timed in the same run; samples/s and their ratio. Target: >= 30x.
 2. Fit time of ``hystctl.identify.fit("lugre", ...)`` with its defaults (variable
@@ -20,12 +20,14 @@ import _pin  # noqa: F401  (first: pins threads and the core)
 import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "tests"))
-from test_lugre import PLANTED, _reference  # noqa: E402
+from support.reference import plain_lugre  # noqa: E402
 
 from hystctl.identify import fit  # noqa: E402
 from hystctl.models.lugre import LuGreModel  # noqa: E402
 
 DT = 1e-3
+#: a friction damper in mm and N (the parameters the tests plant)
+PLANTED = dict(sigma0=2000.0, fc=40.0, fs=60.0, vs=5.0, sigma1=3.0, sigma2=1.5, bias=0.5)
 TARGET_RATIO = 30.0
 TARGET_FIT_S = 5.0
 
@@ -42,9 +44,9 @@ def main() -> int:
     m.predict(x[:100], dt=DT)  # compile / load the cache outside the timing
     t = _pin.best_of(lambda: m.predict(x, dt=DT), repeat=5)
     xs = x[:5000].tolist()
-    t_ref = _pin.best_of(lambda: _reference(xs, PLANTED, (0.0, 0.0), DT), repeat=3)
+    t_ref = _pin.best_of(lambda: plain_lugre(xs, PLANTED, (0.0, 0.0), DT), repeat=3)
     np.testing.assert_allclose(m.predict(x[:5000], dt=DT)[0],
-                               _reference(xs, PLANTED, (0.0, 0.0), DT), rtol=0, atol=1e-9)
+                               plain_lugre(xs, PLANTED, (0.0, 0.0), DT), rtol=0, atol=1e-9)
     rate, ref = x.size / t, len(xs) / t_ref
     ok = rate / ref >= TARGET_RATIO
     print(f"{'forward map':30s} {'samples/s':>12s} {'plain Python':>13s} {'ratio':>8s}  target")

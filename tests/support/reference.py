@@ -6,6 +6,8 @@ hystctl against these compares it with the equations, not with itself.
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 
 
@@ -140,3 +142,22 @@ def reversal_input(seed, lo, hi, n_reversals=60, per_unit=20.0, *, start=None):
     segs = [np.linspace(a, b, max(2, int(abs(b - a) * per_unit)))[1:]
             for a, b in zip(pts[:-1], pts[1:], strict=True)]
     return np.concatenate([[pts[0]], *segs])
+
+
+def plain_lugre(x, p, st, dt):
+    """LuGre friction (L1)-(L3) in plain Python (exact step of the linear bristle equation per
+    sample); ``p`` the parameters by name, ``st = (x_prev, z)``."""
+    xp, z = st
+    out = []
+    for xk in x:
+        v = (xk - xp) / dt
+        zdot = 0.0
+        if v != 0.0:
+            g = p["fc"] + (p["fs"] - p["fc"]) * math.exp(-((v / p["vs"]) ** 2))
+            c = p["sigma0"] * abs(v) / g
+            zss = math.copysign(g / p["sigma0"], v)
+            z = zss + (z - zss) * math.exp(-c * dt)
+            zdot = v - c * z
+        xp = xk
+        out.append(p["sigma0"] * z + p["sigma1"] * zdot + p["sigma2"] * v + p["bias"])
+    return np.array(out)

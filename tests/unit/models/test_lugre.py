@@ -9,6 +9,7 @@ import math
 import numpy as np
 import pytest
 from scipy.integrate import solve_ivp
+from support.reference import plain_lugre
 
 from hystctl.errors import FitError, InputError, NotInvertibleError
 from hystctl.identify import fit
@@ -17,24 +18,6 @@ from hystctl.models.lugre import LuGreModel
 DT = 1e-3
 #: a friction damper in mm and N: stiff bristles, Stribeck, viscous
 PLANTED = dict(sigma0=2000.0, fc=40.0, fs=60.0, vs=5.0, sigma1=3.0, sigma2=1.5, bias=0.5)
-
-
-def _reference(x, p, st, dt):
-    """(L1)-(L3) in plain Python (exact step of the linear bristle equation per sample)."""
-    xp, z = st
-    out = []
-    for xk in x:
-        v = (xk - xp) / dt
-        zdot = 0.0
-        if v != 0.0:
-            g = p["fc"] + (p["fs"] - p["fc"]) * math.exp(-((v / p["vs"]) ** 2))
-            c = p["sigma0"] * abs(v) / g
-            zss = math.copysign(g / p["sigma0"], v)
-            z = zss + (z - zss) * math.exp(-c * dt)
-            zdot = v - c * z
-        xp = xk
-        out.append(p["sigma0"] * z + p["sigma1"] * zdot + p["sigma2"] * v + p["bias"])
-    return np.array(out)
 
 
 def _harmonic(n=6000, f=(0.5, 1.3), amp=(2.0, 0.7)):
@@ -62,7 +45,7 @@ def test_compiled_map_equals_plain_python_to_1e12(params):
     for conv in ("zero", "input"):
         st = m.initial_state(x[0], conv)
         y, _ = m.predict(x, dt=DT, state=conv)
-        ref = _reference(x, params, st, DT)
+        ref = plain_lugre(x, params, st, DT)
         np.testing.assert_allclose(y, ref, rtol=0, atol=1e-12 * np.abs(ref).max())
     # a run continued from its returned state equals one run
     y1, s1 = m.predict(x[:1000], dt=DT)
