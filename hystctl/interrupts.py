@@ -45,6 +45,7 @@ __all__ = [
     "exit_code",
     "stop_signals",
     "deferred",
+    "through_compiled",
     "check",
     "watch_parent",
     "orphaned",
@@ -188,6 +189,42 @@ def deferred() -> Iterator[None]:
     if _state.depth == 0 and _state.pending is not None:
         exc, _state.pending = _state.pending, None
         raise exc
+
+
+@contextmanager
+def through_compiled() -> Iterator[None]:
+    """Let a stop request that lands inside a call of compiled code stop the run as itself.
+
+    A signal handler runs between Python bytecodes; when it raises while numba's dispatcher is
+    matching a call's arguments (C code that runs Python), the compiled function still runs and
+    returns, and Python reports ``SystemError: ... returned a result with an exception set``,
+    with the :class:`Interrupted` in its chain of causes (directly, or behind an error the
+    dispatcher's own Python code raised on the way). Inside this block that error is the stop
+    request again, so the run is INTERRUPTED (not FAILED) and the command exits ``128 +
+    signal``. Stop requests are not held here: a long compilation stays interruptible.
+    """
+    try:
+        yield
+    except SystemError as exc:
+        stop = _stop_in_chain(exc)
+        if stop is not None:
+            raise stop from None
+        raise
+
+
+def _stop_in_chain(exc: BaseException) -> KeyboardInterrupt | None:
+    """The first :class:`KeyboardInterrupt` among ``exc``'s causes and contexts, or None."""
+    seen: set[int] = set()
+    todo = [exc.__cause__, exc.__context__]
+    while todo:
+        e = todo.pop(0)
+        if e is None or id(e) in seen:
+            continue
+        seen.add(id(e))
+        if isinstance(e, KeyboardInterrupt):
+            return e
+        todo += [e.__cause__, e.__context__]
+    return None
 
 
 def check() -> None:

@@ -32,6 +32,7 @@ from typing import Any
 import numpy as np
 
 from hystctl.errors import InputError, RunError
+from hystctl.interrupts import through_compiled
 from hystctl.loop.compiled import (
     CompiledController,
     CompiledPlant,
@@ -382,10 +383,11 @@ def _run(plant, controller, r, dt, *, seed, state, exo, limits, slew, force_pyth
         path, cp, cc = loop_path(plant, controller, dt)
     if cp is not None:
         run = loop_for(cp.output, cp.update, cc.step)
-        us, ys, ps, cs, u_last = run(
-            ref_c, exo_arr, noise, cmd_idx, lo, hi, rate, st.u_last, st.plant, cp.params,
-            st.controller, cc.params, len(plant.output_names), len(commands),
-        )
+        with through_compiled():  # Ctrl-C / SIGTERM during the call: the run is INTERRUPTED
+            us, ys, ps, cs, u_last = run(
+                ref_c, exo_arr, noise, cmd_idx, lo, hi, rate, st.u_last, st.plant, cp.params,
+                st.controller, cc.params, len(plant.output_names), len(commands),
+            )
     else:
         us, ys, ps, cs, u_last, err = _python_loop(
             plant, controller, ref_c, exo_arr, noise, cmd_idx, lo, hi, rate, st, dt, refs)

@@ -181,7 +181,10 @@ def test_preroll_is_paced_and_kept_apart(emulators, tmp_path):
     pre = pd.read_csv(tmp_path / "out" / "000" / "preroll.csv")
     data = pd.read_csv(tmp_path / "out" / "000" / "data.csv")
     assert len(pre) == 300 and len(data) == 1000
-    assert pre["t"].iloc[0] < 0.01 and data["t"].iloc[0] < 0.01  # each phase from t = 0
+    # each phase has its own clock from t = 0: the run's first sample is not at the pre-roll's
+    # end (0.3 s). t is the measured time of a paced loop, so the first sample may be late by
+    # the machine's scheduling (25 ms seen under load); half the pre-roll tells the two apart
+    assert pre["t"].iloc[0] < 0.15 and data["t"].iloc[0] < 0.15
     # the pre-roll's reference ramps from the measured y(0) to the run's r(0)
     assert pre["r"].iloc[0] == pytest.approx(pre["y"].iloc[0], abs=1e-9)
     assert pre["r"].iloc[-1] == pytest.approx(data["r"].iloc[0])

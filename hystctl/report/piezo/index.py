@@ -113,9 +113,16 @@ def index_part(result: SectionResult, *, base: Path) -> str:
     for method in ("lbfgs", "sdbp"):
         nfo = fit.get(f"network_{method}")
         if nfo:
-            # no wall times here: they differ from run to run (benchmarks/ measures them)
+            # neither wall times nor L-BFGS's iteration count here: both differ from machine to
+            # machine (the count with the CPU's rounding, 229 on one and 243 on another, while
+            # the minimum it reaches agrees to 1e-9); benchmarks/ measures them
+            if method == "lbfgs":
+                stop = (f"its gradient tolerance, best of {len(nfo['restarts'])} seeded "
+                        "restarts" if nfo.get("converged") else "NOT converged")
+            else:
+                stop = f"{nfo['iterations']} epochs (fixed)"
             net_rows.append(f"| {method} | {nfo['rms_all']:.4f} | {nfo['max_all']:.4f} | "
-                            f"{nfo['iterations']} |")
+                            f"{stop} |")
     net_max_nm = {m: 1e3 * float(fit[f"network_{m}"]["max_all"]) for m in ("lbfgs", "sdbp")
                   if fit.get(f"network_{m}")}
     start = _start_of_max(runs)
@@ -199,7 +206,7 @@ def index_part(result: SectionResult, *, base: Path) -> str:
         "Coupling network (eq. 8), both trainings on the same data (rms / max error over all "
         "coupling samples, um):",
         "",
-        "| training | rms | max | iterations |",
+        "| training | rms | max | stopped by |",
         "| :--- | ---: | ---: | ---: |",
         *net_rows,
         "",
