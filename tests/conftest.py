@@ -18,6 +18,10 @@ import pytest
 
 ROOT = Path(__file__).resolve().parents[1]
 
+# the checks of the shared helpers (tests/support/: a fault test's run-folder check, the
+# one-message check) report their operands as the tests' own asserts do
+pytest.register_assert_rewrite("support")
+
 # The commands draw their figures by default (about a second per run); the suite runs track
 # and identify hundreds of times for other reasons, so it skips them unless a test asks
 # (tests/unit/report/test_figures.py checks the defaults with HYSTCTL_NO_FIGURES=0). Inherited by
