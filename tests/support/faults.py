@@ -26,14 +26,16 @@ import hystctl.engine.track as runner
 from hystctl.cli import app
 from hystctl.rundir.folder import TERMINAL, read_data_csv
 
-#: four runs of 12 s at 1 ms, written in chunks of 10 rows (1200 writes a run: slow enough to
-#: be stopped in the middle, about 1 s a run); the model is Table I's, given inline
+#: four runs of 12 s at 1 ms, written in chunks of 2 rows (6000 writes a run: slow enough to
+#: be stopped in the middle, about 0.8 s a run on a 2-core machine of 2026; in chunks of 10 rows
+#: a run took 0.25 s there and a killed parent's workers finished theirs before noticing); the
+#: model is Table I's, given inline
 SLOW = """\
 experiment: faults
 plant: {kind: dea_twin}
 seed: 7
 dt: 0.001
-chunk: 0.01
+chunk: 0.002
 model:
   kind: mpim
   direction: inverse
@@ -47,6 +49,8 @@ sweep:
   controller: [{kind: none}, {kind: feedforward}, {kind: pi}, {kind: combined}]
 """
 ROWS = 12_000
+#: rows SLOW writes at a time (its chunk: 0.002 s at 1 ms)
+ROWS_PER_CHUNK = 2
 RUN_IDS = ("000-none", "001-feedforward", "002-pi", "003-combined")
 
 #: an identification spec on the twin: a 1 Hz staircase (5 s), fitted in milliseconds
@@ -98,9 +102,9 @@ def write(path: Path, text: str) -> Path:
 
 def reference_runs(tmp_path_factory) -> dict[str, bytes]:
     """data.csv of each run of SLOW, run undisturbed in this process, in chunks of 10 s
-    instead of 10 ms (a run gives the same samples however it is chunked)."""
+    instead of 2 ms (a run gives the same samples however it is chunked)."""
     folder = tmp_path_factory.mktemp("reference")
-    spec = write(folder / "slow.yaml", SLOW.replace("chunk: 0.01", "chunk: 10"))
+    spec = write(folder / "slow.yaml", SLOW.replace("chunk: 0.002", "chunk: 10"))
     df = runner.run_spec(spec, folder / "out", jobs=1)
     assert list(df["status"]) == ["COMPLETED"] * 4
     return {rid: (folder / "out" / rid / "data.csv").read_bytes() for rid in RUN_IDS}

@@ -25,6 +25,7 @@ import pytest
 from support.faults import (
     IDENT,
     ROWS,
+    ROWS_PER_CHUNK,
     SLOW,
     can_mount,
     check_folder,
@@ -119,8 +120,8 @@ def test_disk_full_in_a_track_is_one_message_and_a_failed_run(slow, tmp_path, mo
 
     def pwrite(fd, data, offset):
         calls["n"] += 1
-        # in the second run (10 rows a chunk): half the chunk, then the disk is full
-        if calls["n"] == ROWS // 10 + 500:
+        # in the second run: half the chunk, then the disk is full
+        if calls["n"] == ROWS // ROWS_PER_CHUNK + 500:
             real(fd, bytes(data[: len(data) // 2]), offset)
             raise OSError(errno.ENOSPC, os.strerror(errno.ENOSPC))
         return real(fd, data, offset)

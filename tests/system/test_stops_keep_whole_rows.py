@@ -231,7 +231,7 @@ def test_an_earlier_result_is_resumed_or_replaced_never_mixed(tmp_path):
     """A track into a folder holding an older result left the stale run folders beside the
     new summary."""
     spec = write(tmp_path / "s.yaml", SLOW.replace("cycles: 12", "cycles: 2")
-                 .replace("chunk: 0.01", "chunk: 1"))
+                 .replace("chunk: 0.002", "chunk: 1"))
     out = tmp_path / "out"
     assert cli("track", spec, "--out", out, "--quiet", "--jobs", "1").exit_code == 0
     write(out / "notes.txt", "my notes\n")  # a user's file beside the runs
