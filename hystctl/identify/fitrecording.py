@@ -282,6 +282,10 @@ def _one(kind, rec: Recording, validate, split, dynamics, source, labels, option
     out = RecordingFit(result, scored, block, list(result.warnings), cut)
     if dynamics is not None:
         out = _with_dynamics(kind, rec, out, validate, dynamics, labels, options)
+    if cut is not None or validate:
+        baseline = _pi_baseline(kind, [rec], options, cut, out.result.model_)
+        if baseline is not None:
+            _beside_pi(out, baseline, rec, validate, cut)
     return out
 
 
@@ -297,7 +301,71 @@ def _several(kind, recs, validate, source, options) -> RecordingFit:
     scored.append(Scored("identification (all files)", result.n_samples, result))
     if validate:
         scored.extend(_held_out(result.model_, validate, len(recs), block))
-    return RecordingFit(result, scored, block, list(result.warnings))
+    out = RecordingFit(result, scored, block, list(result.warnings))
+    baseline = (_pi_baseline(kind, recs, options, None, result.model_) if validate
+                else None)
+    if baseline is not None:
+        _beside_pi(out, baseline, recs[0], validate, None)
+    return out
+
+
+#: options of a fit that the static PI beside it shares (the same signals; the same operators
+#: where the model's static part is a PI: rdpi, a Hammerstein PI)
+_SHARED = ("input", "output")
+_SHARED_OPERATORS = ("thresholds", "n_operators")
+
+
+def _pi_baseline(kind: str, recs: Sequence[Recording], options, cut, model):
+    """The simplest model beside a one-input fit: the static PI fitted on the same samples
+    (the same warm-up and initial state; for ``rdpi`` the same operators), or None where the
+    comparison means nothing (the fit is a PI, or of the inverse direction, e.g. DIHC)."""
+    if getattr(model, "kind", kind) == "pi" or getattr(model, "direction",
+                                                       "forward") != "forward":
+        return None
+    keep = {k: options[k] for k in _SHARED if options.get(k) is not None}
+    if kind in ("pi", "rdpi"):  # a Hammerstein PI's static part, an RDPI's
+        keep.update({k: options[k] for k in _SHARED_OPERATORS if options.get(k) is not None})
+    if len(recs) > 1:
+        return fit_recordings("pi", recs, **keep)
+    rec = recs[0]
+    u, y = np.asarray(rec.u, dtype=float), np.asarray(rec.y, dtype=float)
+    if cut is not None:
+        u, y = u[:cut], y[:cut]
+    return fit("pi", u, y, dt=rec.dt, warmup=int(rec.warmup),
+               initial_state=rec.initial_state, **keep)
+
+
+def _beside_pi(out: RecordingFit, baseline: FitResult, rec: Recording, validate, cut) -> None:
+    """Put the static PI's held-out errors beside the model's (``pi_rms_pct`` in each
+    held-out block) and warn where the PI generalizes better: never worse than the simplest
+    model, silently."""
+    block, worse = out.block, []
+    if cut is not None:
+        held = predict(baseline.model_, rec.u, rec.y, dt=rec.dt, warmup=cut,
+                       initial_state=baseline.state_)
+        pi = float(held.errors["rms_pct"])
+        block["split"]["pi_rms_pct"] = pi
+        if block["split"]["rms_pct"] > pi:
+            worse.append(("the split", block["split"]["rms_pct"], pi))
+    if validate:
+        per, overall = score_recordings(baseline.model_, validate)
+        v = block["validation"]
+        entries = v.get("recordings", [v])
+        for e, p in zip(entries, per, strict=True):
+            e["pi_rms_pct"] = float(p["rms_pct"])
+            if e["rms_pct"] > e["pi_rms_pct"]:
+                worse.append((e["file"], e["rms_pct"], e["pi_rms_pct"]))
+        if "recordings" in v:
+            v["pi_rms_pct"] = float(overall["rms_pct"])
+    kind = out.result.model_.kind
+    for where, mine, pi in worse:
+        out.warnings.append(
+            f"held out ({where}): the {kind} model's rms error {mine:.4g} % is above the "
+            f"static PI's {pi:.4g} %, fitted on the same samples: it generalizes worse than "
+            "the simplest model (a rate-dependent or dynamic part fitted at too few rates "
+            "extrapolates; identify from recordings at more rates, or use pi)")
+    if worse:
+        block["warnings"] = list(out.warnings)
 
 
 def _with_dynamics(kind, rec, static_fit: RecordingFit, validate, text, labels, options

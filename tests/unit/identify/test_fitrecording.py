@@ -8,7 +8,7 @@ the measured output's peak-to-peak range), the split sample found by a loop over
 import numpy as np
 import pytest
 import yaml
-from support.reference import plain_pi, reversal_input
+from support.reference import plain_pi, plain_rdpi, reversal_input
 from typer.testing import CliRunner
 
 import hystctl
@@ -122,3 +122,56 @@ def test_split_index_by_time_and_by_samples():
         split_index(t.size, 0.05, t=t, warmup=1, name="rec.csv", label="--split")
     with pytest.raises(InputError, match=r"^split: must be a fraction between 0 and 1"):
         split_index(t.size, 1.0, t=t)
+
+
+# -- never worse than the simplest model, silently ---------------------------------------
+K = [0.004, 0.002, 0.0, -0.001]  # planted rate slopes of an RDPI (eq. 6), s per input unit
+
+
+def _rdpi_recording(seed, per_unit, name, noise=0.002):
+    u = reversal_input(seed, -1.0, 1.0, n_reversals=40, per_unit=per_unit)
+    y = plain_rdpi(u, R, K, W, 0.0, DT) + noise * np.random.default_rng(seed).standard_normal(
+        u.size)
+    return Recording(u, y, DT, 0, "zero", name, t=DT * np.arange(u.size))
+
+
+def _pi_by_hand(train, held):
+    """The static PI on the same samples, fitted by least squares on plain-Python plays and
+    scored on ``held`` with numpy (independent of fit_recording)."""
+    def plays(u):
+        return np.column_stack([plain_pi(u, R, np.eye(len(R))[i]) for i in range(len(R))])
+    X = np.vstack([np.column_stack([plays(r.u), np.ones(r.u.size)]) for r in train])
+    y = np.concatenate([r.y for r in train])
+    theta = np.linalg.lstsq(X, y, rcond=None)[0]
+    y_hat = plays(held.u) @ theta[:-1] + theta[-1]
+    return _errors(held.y, y_hat)["rms_pct"]
+
+
+def test_rate_terms_that_generalize_are_not_warned_and_the_pi_is_beside_them():
+    a, b, held = (_rdpi_recording(1, 40.0, "a"), _rdpi_recording(3, 20.0, "b"),
+                  _rdpi_recording(2, 8.0, "held"))
+    fitted = fit_recording("rdpi", [a, b], validate=[held], thresholds=R)
+    v = fitted.block["validation"]
+    assert v["pi_rms_pct"] == pytest.approx(_pi_by_hand([a, b], held), rel=1e-6)
+    assert v["rms_pct"] < 0.1 * v["pi_rms_pct"]  # the planted rate terms predict 5x the rate
+    assert fitted.warnings == []
+
+
+def test_a_fit_that_generalizes_worse_than_the_pi_says_so():
+    # the identification record carries a rate-correlated artifact the held-out one lacks:
+    # the RDPI fits it as rate terms, which then predict the held-out record worse than a PI
+    u = reversal_input(1, -1.0, 1.0, n_reversals=40, per_unit=40.0)
+    y = plain_pi(u, R, W) + 0.02 * np.abs(np.gradient(u, DT)) * np.sign(u)
+    train = Recording(u, y, DT, 0, "zero", "train", t=DT * np.arange(u.size))
+    u2 = reversal_input(2, -1.0, 1.0, n_reversals=40, per_unit=8.0)
+    held = Recording(u2, plain_pi(u2, R, W), DT, 0, "zero", "held", t=DT * np.arange(u2.size))
+    fitted = fit_recording("rdpi", train, validate=[held], thresholds=R)
+    v = fitted.block["validation"]
+    pi = _pi_by_hand([train], held)
+    assert v["pi_rms_pct"] == pytest.approx(pi, rel=1e-6) and v["rms_pct"] > pi
+    (w,) = fitted.warnings
+    assert w.startswith("held out (held): the rdpi model's rms error") and "static PI's" in w
+    assert fitted.block["warnings"] == [w]
+    # a PI fit has no PI beside it
+    assert "pi_rms_pct" not in fit_recording("pi", train, validate=[held],
+                                             thresholds=R).block["validation"]
