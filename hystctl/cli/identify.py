@@ -46,6 +46,7 @@ from hystctl.cli.output import (
     sample_error,
     save_and_show,
     scored_rows,
+    show_warnings,
 )
 from hystctl.errors import HystctlError, InputError
 
@@ -399,6 +400,7 @@ def _identify_one(con, kind, data, validates, cols, out, *, read: ReadOptions, t
     result, cut = fitted.result, fitted.cut
     rows = scored_rows(fitted.scored, [df, *(f for _, f in vrecs)])
     save_and_show(con, result, out, fitted.block, rows)
+    show_warnings(con, fitted.warnings)
     init = {"zero": "zero (the papers')", "input": "relaxed at the first input",
             "estimate": "estimated" + (" from the warm-up" if n_warm else
                                        " from the first samples"), "given": "given"}
@@ -454,6 +456,7 @@ def _identify_many(con, kind, datas, validates, cols, out, *, read: ReadOptions,
     result = fitted.result
     rows = scored_rows(fitted.scored, [*frames, *(f for _, f in vrecs)])
     save_and_show(con, result, out, fitted.block, rows)
+    show_warnings(con, fitted.warnings)
     con.print(f"one {kind} model over {len(recs)} recordings, each run from its own initial "
               f"state ({initial_state}) after its own warm-up ("
               + ", ".join(f"{r.warmup} samples" for r in recs)
@@ -541,10 +544,7 @@ def _identify_two_inputs(con, kind, data, input_col, load_col, output_col, out, 
     result = fitted.result
     rows = scored_rows(fitted.scored, [df, *(f for _, f in vframes)])
     save_and_show(con, result, out, fitted.block, rows)
-    from rich.markup import escape
-
-    for w in fitted.warnings:
-        con.print(escape(f"warning: {w}"), style="bold yellow")
+    show_warnings(con, fitted.warnings)
     if load_data is not None:
         con.print(f"H1 from {data}, H2 from {load_data}, lambda from {coupled_data} (the "
                   "paper's procedure); initial state zero (the papers')")

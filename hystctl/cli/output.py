@@ -110,6 +110,15 @@ def save_and_show(con, result, out: Path, block: dict, rows: list) -> None:
     con.print(fit_table(result, rows))
 
 
+def show_warnings(con, warnings) -> None:
+    """Each of a fit's warnings on its own line, in the warning style (a held-out part where
+    the simplest model predicts better, confounded regressors, ...)."""
+    from rich.markup import escape
+
+    for w in warnings:
+        con.print(escape(f"warning: {w}"), style="bold yellow")
+
+
 def fit_table(result, rows: list | None = None):
     """The fit errors: one row per scored part (identification, held-out parts)."""
     from rich.markup import escape

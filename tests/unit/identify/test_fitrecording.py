@@ -175,3 +175,25 @@ def test_a_fit_that_generalizes_worse_than_the_pi_says_so():
     # a PI fit has no PI beside it
     assert "pi_rms_pct" not in fit_recording("pi", train, validate=[held],
                                              thresholds=R).block["validation"]
+
+
+def test_identify_prints_the_warning_and_writes_the_model(tmp_path):
+    u = reversal_input(1, -1.0, 1.0, n_reversals=40, per_unit=40.0)
+    y = plain_pi(u, R, W) + 0.02 * np.abs(np.gradient(u, DT)) * np.sign(u)
+    u2 = reversal_input(2, -1.0, 1.0, n_reversals=40, per_unit=8.0)
+    for name, (uu, yy) in {"train": (u, y), "held": (u2, plain_pi(u2, R, W))}.items():
+        t = DT * np.arange(uu.size)
+        (tmp_path / f"{name}.csv").write_text("t,u,y\n" + "\n".join(
+            f"{a!r},{b!r},{c!r}" for a, b, c in zip(t.tolist(), uu.tolist(), yy.tolist(),
+                                                   strict=True)) + "\n")
+    res = CliRunner().invoke(app, [
+        "identify", "--data", str(tmp_path / "train.csv"), "--validate",
+        str(tmp_path / "held.csv"), "--input", "u", "--output", "y", "--time", "t",
+        "--model", "rdpi", "--thresholds", ",".join(map(str, R)), "--no-figures",
+        "--out", str(tmp_path / "m.yaml")])
+    assert res.exit_code == 0, res.output
+    text = " ".join(res.output.split())
+    assert "warning: held out (" in text and "above the static PI's" in text
+    block = yaml.safe_load((tmp_path / "m.yaml").read_text())["fit"]
+    assert block["validation"]["pi_rms_pct"] < block["validation"]["rms_pct"]
+    assert any("static PI's" in w for w in block["warnings"])
