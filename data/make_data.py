@@ -53,6 +53,50 @@ TABLE_2_PI = PIModel(
 )
 
 
+#: the dSPACE ControlDesk capture: its file, and its signals' block paths as ControlDesk writes
+#: them (Y(1) the amplifier's command, Y(2) the displacement sensor)
+CAPTURE = "dspace_capture.mat"
+CAPTURE_NAMES = {"Pdrag": '"Model Root"/"Pdrag"/"In1"', "Sensor": '"Model Root"/"Sensor"/"Out1"'}
+CAPTURE_UNITS = {"Pdrag": "V", "Sensor": "um"}
+
+
+def write_capture(df: pd.DataFrame, path: Path) -> None:
+    """``df`` (``t`` and the columns of CAPTURE_NAMES) as a ControlDesk capture.
+
+    Its columns are named as a reader selects them (the block names; ``t`` is the capture's
+    ``X``), so the file reads back as ``df`` with ``columns={"t": "X", "Pdrag": "Pdrag", ...}``.
+
+    The struct layout ControlDesk saves (hystctl/files/dspace.py): ``X`` the time axis,
+    ``Y`` a 1 x K struct array (``Name`` the block path, ``Data`` a 1 x n row, ``Unit``),
+    ``Capture.SamplingPeriod``. A fixed header text, as ``write_table``, so that equal data
+    give equal bytes.
+    """
+    import scipy.io
+
+    t = df["t"].to_numpy(dtype=float)
+    y = np.zeros((1, len(CAPTURE_NAMES)), dtype=[("Name", "O"), ("Type", "O"),
+                                                  ("Raster", "O"), ("Data", "O"),
+                                                  ("Unit", "O"), ("XIndex", "O")])
+    for i, (col, name) in enumerate(CAPTURE_NAMES.items()):
+        y[0, i] = (name, "Signal", "Periodic Task 1", df[col].to_numpy(dtype=float)[None, :],
+                   CAPTURE_UNITS[col], 1.0)
+    x = np.zeros((1, 1), dtype=[("Name", "O"), ("Type", "O"), ("Data", "O"), ("Unit", "O")])
+    x[0, 0] = ("Time", "Time", t[None, :], "s")
+    capture = {"X": x, "Y": y,
+               "Capture": {"SamplingPeriod": float(t[1] - t[0]), "Length": float(t.size)}}
+    scipy.io.savemat(path, {"capture": capture})
+    with open(path, "r+b") as fh:
+        fh.write(b"MATLAB 5.0 MAT-file, written by data/make_data.py".ljust(116, b" "))
+
+
+def write(df: pd.DataFrame, path: Path) -> None:
+    """One data file: the capture's struct, or ``write_table``'s columns."""
+    if path.name == CAPTURE:
+        write_capture(df, path)
+    else:
+        write_table(df, path)
+
+
 def dea_displacement(v_n: np.ndarray) -> np.ndarray:
     """Normalized displacement ``y`` whose Table I MPIM voltage is ``v_n`` (exact inverse).
 
@@ -116,6 +160,8 @@ def make_all(out: Path) -> dict[str, pd.DataFrame]:
     multi = pd.DataFrame({"t": t, "u": u, "z": z})
     files["piezo_multiloop.csv"] = multi
     files["piezo_multiloop.mat"] = multi
+    # the same as a dSPACE ControlDesk capture (signals Pdrag = u, Sensor = z)
+    files[CAPTURE] = pd.DataFrame({"t": t, "Pdrag": u, "Sensor": z})
     # piezo held-out data: the paper's identification excitation 50 sin(5 pi t), 0..0.2 s
     t = signals.time_vector(0.2, DT_PIEZO, endpoint=True)
     u = signals.sine(t, amplitude=50.0, frequency=2.5)
@@ -143,9 +189,11 @@ def main(argv: list[str] | None = None) -> int:
             files = make_all(Path(tmp))
             bad, close = [], []
             for name, df in files.items():
-                write_table(df, Path(tmp) / name)
+                write(df, Path(tmp) / name)
                 if not (HERE / name).exists():
                     bad.append(f"{name} (missing)")
+                elif name == CAPTURE and _digest(HERE / name) != _digest(Path(tmp) / name):
+                    bad.append(name)  # computed by the PI model alone: must match bit for bit
                 elif _digest(HERE / name) != _digest(Path(tmp) / name):
                     # the DEA y is rounded to 1e-10: a last-bit change of the inverse solver can
                     # flip one rounding; accept differences below CHECK_ATOL, report them
@@ -162,7 +210,7 @@ def main(argv: list[str] | None = None) -> int:
             print(f"all {len(files)} files reproduce byte for byte")
         return 0
     for name, df in make_all(args.out).items():
-        write_table(df, args.out / name)
+        write(df, args.out / name)
         size = (args.out / name).stat().st_size
         print(f"{name}: {len(df)} rows, {size / 1024:.0f} KiB")
     return 0

@@ -139,7 +139,9 @@ def test_shipped_data_are_listed_and_reproduce(data_dir):
     files = _make_data_module(data_dir).make_all(data_dir)
     assert sorted(files) == shipped
     for name, df in files.items():
-        back = read_table(data_dir / name, columns=list(df.columns))
+        # a dSPACE capture's time axis is its X (hystctl/files/dspace.py)
+        cols = {c: "X" if c == "t" and name.startswith("dspace_") else c for c in df.columns}
+        back = read_table(data_dir / name, columns=cols)
         for c in df.columns:
             # the DEA displacement is stored rounded to 1e-10; a solver that differs in the last
             # bit can flip that rounding, which moves V_kV = 3.5 TABLE_I(y) by < 3.5 * 2.2e-10
