@@ -132,7 +132,8 @@ def _mark(lines: list[str], fence: int) -> str | None:
     k = fence - 1
     while k >= 0 and not lines[k].strip():
         k -= 1
-    return lines[k] if k >= 0 else None
+    # a mark is a line of its own: the comment quoted in a sentence is not one
+    return lines[k] if k >= 0 and lines[k].strip().startswith("<!--") else None
 
 
 def _skip(mark: str | None) -> str | None:

@@ -124,6 +124,7 @@ def test_blocks_are_cut_as_a_reader_reads_them(tmp_path: Path) -> None:
     # read from the line before the fence (blank lines between)
     (tmp_path / "page.md").write_text(
         "text\n"
+        "a sentence quoting `<!-- doc-test: skip (reason) -->`:\n"
         "```sh\n"
         "hystctl identify --data a.csv \\\n"
         "    --output 'Y(2)' --out m.yaml   # the model\n"
@@ -151,11 +152,11 @@ def test_blocks_are_cut_as_a_reader_reads_them(tmp_path: Path) -> None:
         "```\n", encoding="utf-8")
     found = blocks(tmp_path, "page.md")
     assert [(b.lang, b.line, b.skip, b.file) for b in found] == [
-        ("sh", 2, None, None), ("bash", 10, "needs a serial device", None),
-        ("yaml", 14, None, "spec.yaml"), ("console", 17, None, None), ("python", 21, None, None)]
+        ("sh", 3, None, None), ("bash", 11, "needs a serial device", None),
+        ("yaml", 15, None, "spec.yaml"), ("console", 18, None, None), ("python", 22, None, None)]
     first = found[0].commands
     assert [(c.line, c.text) for c in first] == [
-        (3, "hystctl identify --data a.csv --output 'Y(2)' --out m.yaml"), (6, "make test")]
+        (4, "hystctl identify --data a.csv --output 'Y(2)' --out m.yaml"), (7, "make test")]
     assert not_rerun(first[1].text) and not not_rerun(first[0].text)
     assert [c.text for c in found[3].commands] == ["hystctl --help"]
     assert found[2].source == "experiment: x\n" and found[4].source == "print('#1')\n"
