@@ -91,7 +91,10 @@ def identify(
     ] = None,
     operators: Annotated[
         int | None,
-        typer.Option("--operators", min=1, help="Number of play operators (uniform thresholds)."),
+        typer.Option("--operators", min=1,
+                     help="Number of play operators, thresholds uniform over the input's "
+                     "range (default without --thresholds: 5 for mpim, 7 for pi, rdpi and "
+                     "gpi)."),
     ] = None,
     thresholds: Annotated[
         str | None,

@@ -70,7 +70,9 @@ class Sine(SignalKind):
     amplitude: float = Field(gt=0)
     offset: float = 0.0
     frequency: float = Field(gt=0, description="Hz")
-    phase: float = -math.pi / 2
+    phase: float = Field(default=-math.pi / 2, description="rad; the default, -pi/2, starts "
+                         "the sine at its minimum, offset - amplitude (a sweep or a "
+                         "staircase from rest)")
 
     def sample(self, duration, dt):
         t = waveforms.time_vector(duration, dt)
