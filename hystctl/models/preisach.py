@@ -75,6 +75,9 @@ __all__ = [
     "levels_of",
     "band_ramp",
     "preisach_step",
+    "banded_step",
+    "banded_sums",
+    "band_of",
     "preisach_output",
     "preisach_states",
     "check_preisach",
@@ -157,9 +160,158 @@ def preisach_step(u, lo, h, t, w, b, g, rho):
     return acc
 
 
+def banded_sums(w: np.ndarray, n_levels: int) -> np.ndarray:
+    """``cum[p]``: the weights of the rows ``i < p`` summed, ``p = 0 .. K`` (shape (K + 1,)),
+    the table of :func:`banded_step`."""
+    cum = np.zeros(n_levels + 1)
+    for i in range(n_levels):
+        cum[i + 1] = cum[i] + float(np.sum(w[hysteron_index(i, 0):hysteron_index(i, i) + 1]))
+    return cum
+
+
+@njit(cache=True)
+def _cum(w, n_levels):
+    cum = np.zeros(n_levels + 1)
+    q = 0
+    for i in range(n_levels):
+        s = 0.0
+        for _ in range(i + 1):
+            s += w[q]
+            q += 1
+        cum[i + 1] = cum[i] + s
+    return cum
+
+
+@njit(inline="always", cache=True)
+def band_of(u, lo, h, n_levels):
+    """Band ``p`` that holds ``u`` (``lo + p h <= u < lo + (p + 1) h``), or -1 outside
+    ``[lo, lo + K h)`` (and for NaN); the key of :func:`banded_step`'s cache."""
+    if not (u >= lo and u < lo + n_levels * h):
+        return -1
+    p = int((u - lo) / h)
+    if p > n_levels - 1:
+        p = n_levels - 1
+    return p
+
+
+@njit(inline="always", cache=True)
+def banded_step(u, lo, h, t, w, b, g, aux, cum, n):
+    """One sample of eqs. P2, P3, P1, the same as :func:`preisach_step`, in O(K) a sample.
+
+    Inside band ``p`` every ramp but ``rho_p`` is 0 or 1 (``rho_i = 1`` for ``i < p``, 0 for
+    ``i > p``, also for a transition below 1), so (P3) sets the rows ``i < p`` to 1 and the
+    columns ``j > p`` to 0, clamps row ``p`` from below and column ``p`` from above by
+    ``x = rho_p(u)``, and leaves the block ``i > p, j < p`` as it was. After a sample in band
+    ``p`` the rows below it are 1 and the columns above it 0: another sample in the same band
+    touches row and column ``p`` alone (``K`` hysterons), and the output is
+    ``b + cum[p] + S + (row and column p)`` with ``S`` the block's weighted sum, kept with
+    ``p`` in ``aux``. A sample in another band sets only the rows (columns) between the two
+    bands and sums the new block afresh (no running sum: no rounding carried over samples).
+
+    Parameters
+    ----------
+    u, lo, h, t, w, b, g
+        As :func:`preisach_step` (``g`` advanced in place).
+    aux : ndarray, shape (2,)
+        ``[p, S]``: the band of the last sample (-1: unknown, e.g. a state set from outside,
+        or the input was outside the grid) and its block's sum; updated in place.
+    cum : ndarray, shape (K + 1,)
+        :func:`banded_sums` of ``w``.
+    n : int
+        ``K``.
+
+    Returns
+    -------
+    y : float
+        Output, equal to :func:`preisach_step`'s to rounding (the sum's order differs).
+    """
+    p = band_of(u, lo, h, n)
+    prev = int(aux[0])
+    if p < 0:
+        aux[0] = -1.0
+        aux[1] = 0.0
+        m = g.shape[0]
+        if u >= lo + n * h:  # every ramp is 1
+            for q in range(m):
+                g[q] = 1.0
+            return b + cum[n]
+        if u < lo:  # every ramp is 0
+            for q in range(m):
+                g[q] = 0.0
+            return b
+        # NaN: the clamps of (P3) do nothing
+        acc = b
+        for q in range(m):
+            acc += w[q] * g[q]
+        return acc
+    x = band_ramp(u, lo, h, t, p)
+    if prev != p:
+        # the rows from the last band's neighbour below up to p - 1 to 1, the columns from
+        # p + 1 up to the last band's neighbour above to 0 (all of them without a last band);
+        # the neighbours p - 1 and p + 1 by their ramps, which rounding can leave a hair
+        # short of 1 (0) for an input on a band's edge
+        if prev < 0:
+            lo_row = 0
+            hi_col = n - 1
+        else:
+            lo_row = prev - 1 if prev > 0 else 0
+            hi_col = prev + 1 if prev < n - 1 else n - 1
+        for i in range(lo_row, p - 1):
+            base = i * (i + 1) // 2
+            for j in range(i + 1):
+                g[base + j] = 1.0
+        if p >= 1:
+            r = band_ramp(u, lo, h, t, p - 1)
+            base = (p - 1) * p // 2
+            for j in range(p - 1):
+                if g[base + j] < r:
+                    g[base + j] = r
+            g[base + p - 1] = r
+        if p + 1 <= n - 1:
+            r = band_ramp(u, lo, h, t, p + 1)
+            q = (p + 1) * (p + 2) // 2 + p + 1  # hysteron (p + 1, p + 1)
+            g[q] = r
+            for i in range(p + 2, n):
+                q += i
+                if g[q] > r:
+                    g[q] = r
+        for i in range(p + 2, n):
+            base = i * (i + 1) // 2
+            top = i if i < hi_col else hi_col
+            for j in range(p + 2, top + 1):
+                g[base + j] = 0.0
+        s = 0.0
+        for i in range(p + 1, n):
+            base = i * (i + 1) // 2
+            for j in range(p):
+                s += w[base + j] * g[base + j]
+        aux[0] = float(p)
+        aux[1] = s
+    base = p * (p + 1) // 2
+    acc = 0.0
+    for j in range(p):
+        s = g[base + j]
+        if s < x:
+            s = x
+            g[base + j] = s
+        acc += w[base + j] * s
+    g[base + p] = x
+    acc += w[base + p] * x
+    q = base + p + p + 1  # hysteron (p + 1, p)
+    for i in range(p + 1, n):
+        s = g[q]
+        if s > x:
+            s = x
+            g[q] = s
+        acc += w[q] * s
+        q += i + 1
+    return b + cum[p] + aux[1] + acc
+
+
 @njit(cache=True)
 def preisach_output(u, lo, h, t, w, b, g, n_levels):
-    """The model's output for a whole input (compiled; ``g`` is copied, not modified).
+    """The model's output for a whole input (compiled; ``g`` is copied, not modified), by
+    :func:`banded_step` (equal to :func:`preisach_step`'s to rounding).
 
     Returns
     -------
@@ -169,9 +321,10 @@ def preisach_output(u, lo, h, t, w, b, g, n_levels):
     """
     out = np.empty(u.shape[0])
     g = g.copy()
-    rho = np.empty(n_levels)
+    aux = np.array([-1.0, 0.0])
+    cum = _cum(w, n_levels)
     for k in range(u.shape[0]):
-        out[k] = preisach_step(u[k], lo, h, t, w, b, g, rho)
+        out[k] = banded_step(u[k], lo, h, t, w, b, g, aux, cum, n_levels)
     return out, g
 
 

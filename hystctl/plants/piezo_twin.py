@@ -69,11 +69,13 @@ from hystctl.errors import InputError
 from hystctl.loop.compiled import CompiledPlant
 from hystctl.models.base import Signal
 from hystctl.models.preisach import (
+    band_of,
+    banded_step,
+    banded_sums,
     demagnetized,
     levels_of,
     n_hysterons,
     preisach_states,
-    preisach_step,
 )
 from hystctl.operators import play_step
 from hystctl.plants.base import Plant, check_dt
@@ -113,7 +115,8 @@ PRIORS = {
 }
 
 # state layout: v, P_prev, x_c, p, p', the Table 2 play states, the voltage hysterons, the
-# load hysterons
+# load hysterons, then the two stages' caches [band, block sum] (voltage, load;
+# hystctl.models.preisach.banded_step: a band of -1 is no cache)
 _V, _PP, _X = 0, 1, slice(2, 5)
 _S0 = 5
 _NPLAY = len(TABLE2_PI[0])
@@ -189,6 +192,15 @@ class PreisachStage:
         rho = np.clip((x - self.lo) / self.h - np.arange(self.n_levels), 0.0, 1.0)
         g = np.maximum(rho[self.ii], np.minimum(rho[self.jj], g))
         return float(self.w @ g) - self.rest_out, g
+
+    def cache_py(self, x: float, g: np.ndarray) -> list[float]:
+        """The compiled step's cache after a sample ``x`` that left the states ``g``:
+        ``[band, block sum]`` (:func:`hystctl.models.preisach.banded_step`)."""
+        p = band_of(float(x), self.lo, self.h, self.n_levels)
+        if p < 0:
+            return [-1.0, 0.0]
+        block = (self.ii > p) & (self.jj < p)
+        return [float(p), float(self.w[block] @ g[block])]
 
 
 @dataclass
@@ -356,10 +368,12 @@ class PiezoTwin(Plant):
         """At rest: linear stages at 0, plays at 0 (eq. 4's ``y(0)``), hysterons demagnetized
         about 0 V and 0 N.
 
-        Layout: ``[v, P_prev, x_c, p, p', s_1..s_7, voltage hysterons, load hysterons]``.
+        Layout: ``[v, P_prev, x_c, p, p', s_1..s_7, voltage hysterons, load hysterons,
+        band_v, S_v, band_F, S_F]``: the last four are the compiled Preisach steps' caches
+        (:func:`hystctl.models.preisach.banded_step`), -1 (none) at rest.
         """
         sv, sf = self._stages
-        return np.concatenate([np.zeros(_G0), sv.rest, sf.rest])
+        return np.concatenate([np.zeros(_G0), sv.rest, sf.rest, [-1.0, 0.0, -1.0, 0.0]])
 
     def amp_coefficient(self, dt: float) -> float:
         """``a = exp(-2 pi f_amp dt)`` (0 without the amplifier stage)."""
@@ -386,6 +400,8 @@ class PiezoTwin(Plant):
             self.u_min, self.u_max, self.F_min, self.F_max,
             self.noise_std, self.load_noise_std,
             np.array(TABLE2_PI[0]), np.array(TABLE2_PI[1]),
+            banded_sums(sv.w, sv.n_levels), banded_sums(sf.w, sf.n_levels),
+            of + sf.w.shape[0],
         )
         return CompiledPlant(piezo_output, piezo_update, params)
 
@@ -409,7 +425,9 @@ class PiezoTwin(Plant):
         ov, of = self._offsets()
         sv, sf = self._stages
         s = [float(x) for x in state[_S0:_G0]]
+        oa = of + sf.w.shape[0]
         gv = np.array(state[ov:of], dtype=float)
+        cache = [float(x) for x in state[oa:oa + 4]]
         if self.hysteresis == "table2_pi":
             # piezo eq. 4 for each operator, eq. 5 for the sum
             s = [max(v - ri, min(v + ri, si)) for ri, si in zip(TABLE2_PI[0], s, strict=True)]
@@ -417,13 +435,15 @@ class PiezoTwin(Plant):
         else:
             hv, gv = sv.step_py(v, gv)
             xv = self.d * v + hv
-        hf, gf = sf.step_py(pc, np.array(state[of:], dtype=float))
+            cache[:2] = sv.cache_py(v, gv)
+        hf, gf = sf.step_py(pc, np.array(state[of:oa], dtype=float))
+        cache[2:] = sf.cache_py(pc, gf)
         d_f = 1.0 / self.stiffness
         q = xv * (1.0 - self.coupling * pc) - d_f * ((1.0 - self.alpha_F) * pc
                                                       + self.alpha_F * hf)
         x = [float(val) for val in state[_X]]
         xn = [sum(ad[i][j] * x[j] for j in range(3)) + bd[i] * q for i in range(3)]
-        return np.concatenate([[v, pc, *xn, *s], gv, gf])
+        return np.concatenate([[v, pc, *xn, *s], gv, gf, cache])
 
 
 @njit(inline="always", cache=True)
@@ -445,6 +465,7 @@ def piezo_update(u, state, params):
     ov = params[10]
     of = params[16]
     nf = params[13]
+    oa = params[31]
     if params[0] == 1:
         r = params[27]
         w = params[28]
@@ -454,12 +475,11 @@ def piezo_update(u, state, params):
             state[5 + i] = si
             xv += w[i] * si
     else:
-        rho = np.empty(nv)
-        xv = params[2] * v + preisach_step(v, params[5], params[6], 1.0, params[8], 0.0,
-                                           state[ov:of], rho) - params[9]
-    rho_f = np.empty(nf)
-    hf = preisach_step(pc, params[11], params[12], 1.0, params[14], 0.0,
-                       state[of:of + params[14].shape[0]], rho_f) - params[15]
+        xv = params[2] * v + banded_step(v, params[5], params[6], 1.0, params[8], 0.0,
+                                         state[ov:of], state[oa:oa + 2], params[29],
+                                         nv) - params[9]
+    hf = banded_step(pc, params[11], params[12], 1.0, params[14], 0.0, state[of:oa],
+                     state[oa + 2:oa + 4], params[30], nf) - params[15]
     q = xv * (1.0 - params[17] * pc) - params[3] * ((1.0 - params[4]) * pc + params[4] * hf)
     ad = params[18]
     bd = params[19]

@@ -226,3 +226,20 @@ def test_repeated_triangles_under_the_analytic_compensator_are_periodic():
     # saw; the later ones leave the reversal at 10 um, which it did not (docs/piezo_twin.md):
     # the second is not within 1.5x the first under the compensator (several times it)
     assert per[1] > 1.5 * per[0]
+
+
+def test_compiled_step_agrees_with_plain_python_on_a_long_random_reversal_input():
+    # the compiled Preisach stages touch the input's band alone (banded_step) and keep a
+    # cache in the state; the plain step updates every hysteron (eqs. P2, P3): equal to 1e-12
+    from support.reference import reversal_input
+
+    twin = PiezoTwin(amp_hz=None)  # the voltage reaches the stage unfiltered: more reversals
+    u = reversal_input(1, -40.0, 160.0, n_reversals=300, per_unit=1.0)
+    F = reversal_input(2, -110.0, 110.0, n_reversals=300, per_unit=1.0)
+    n = min(u.size, F.size, 20_000)
+    uF = np.column_stack([u[:n], F[:n]])
+    y_c, s_c = twin.respond(uF, DT, seed=4)
+    y_p, s_p = respond(twin, uF, DT, seed=4, reference=True)
+    assert n == 20_000
+    assert np.max(np.abs(y_c - y_p)) < 1e-12
+    assert np.max(np.abs(s_c - s_p)) < 1e-12 * max(1.0, np.max(np.abs(s_c)))
