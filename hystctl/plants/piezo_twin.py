@@ -70,6 +70,7 @@ from hystctl.loop.compiled import CompiledPlant
 from hystctl.models.base import Signal
 from hystctl.models.preisach import (
     band_of,
+    band_ramp,
     banded_step,
     banded_sums,
     demagnetized,
@@ -115,7 +116,7 @@ PRIORS = {
 }
 
 # state layout: v, P_prev, x_c, p, p', the Table 2 play states, the voltage hysterons, the
-# load hysterons, then the two stages' caches [band, block sum] (voltage, load;
+# load hysterons, then the two stages' caches [band, block sum, ramp, row, column] (voltage, load;
 # hystctl.models.preisach.banded_step: a band of -1 is no cache)
 _V, _PP, _X = 0, 1, slice(2, 5)
 _S0 = 5
@@ -195,12 +196,18 @@ class PreisachStage:
 
     def cache_py(self, x: float, g: np.ndarray) -> list[float]:
         """The compiled step's cache after a sample ``x`` that left the states ``g``:
-        ``[band, block sum]`` (:func:`hystctl.models.preisach.banded_step`)."""
+        ``[band, block sum, ramp, row sum, column sum]``
+        (:func:`hystctl.models.preisach.banded_step`; only the band when it is -1)."""
         p = band_of(float(x), self.lo, self.h, self.n_levels)
         if p < 0:
-            return [-1.0, 0.0]
-        block = (self.ii > p) & (self.jj < p)
-        return [float(p), float(self.w[block] @ g[block])]
+            return [-1.0, 0.0, 0.0, 0.0, 0.0]
+        ii, jj, w = self.ii, self.jj, self.w
+        block = (ii > p) & (jj < p)
+        row = (ii == p) & (jj < p)
+        col = (jj == p) & (ii > p)
+        ramp = band_ramp(float(x), self.lo, self.h, 1.0, p)
+        return [float(p), float(w[block] @ g[block]), ramp, float(w[row] @ g[row]),
+                float(w[col] @ g[col])]
 
 
 @dataclass
@@ -369,11 +376,12 @@ class PiezoTwin(Plant):
         about 0 V and 0 N.
 
         Layout: ``[v, P_prev, x_c, p, p', s_1..s_7, voltage hysterons, load hysterons,
-        band_v, S_v, band_F, S_F]``: the last four are the compiled Preisach steps' caches
-        (:func:`hystctl.models.preisach.banded_step`), -1 (none) at rest.
+        voltage cache (5), load cache (5)]``: the caches of the compiled Preisach steps
+        (:func:`hystctl.models.preisach.banded_step`), band -1 (none) at rest.
         """
         sv, sf = self._stages
-        return np.concatenate([np.zeros(_G0), sv.rest, sf.rest, [-1.0, 0.0, -1.0, 0.0]])
+        none = [-1.0, 0.0, 0.0, 0.0, 0.0]
+        return np.concatenate([np.zeros(_G0), sv.rest, sf.rest, none, none])
 
     def amp_coefficient(self, dt: float) -> float:
         """``a = exp(-2 pi f_amp dt)`` (0 without the amplifier stage)."""
@@ -427,7 +435,7 @@ class PiezoTwin(Plant):
         s = [float(x) for x in state[_S0:_G0]]
         oa = of + sf.w.shape[0]
         gv = np.array(state[ov:of], dtype=float)
-        cache = [float(x) for x in state[oa:oa + 4]]
+        cache = [float(x) for x in state[oa:oa + 10]]
         if self.hysteresis == "table2_pi":
             # piezo eq. 4 for each operator, eq. 5 for the sum
             s = [max(v - ri, min(v + ri, si)) for ri, si in zip(TABLE2_PI[0], s, strict=True)]
@@ -435,9 +443,9 @@ class PiezoTwin(Plant):
         else:
             hv, gv = sv.step_py(v, gv)
             xv = self.d * v + hv
-            cache[:2] = sv.cache_py(v, gv)
+            cache[:5] = sv.cache_py(v, gv)
         hf, gf = sf.step_py(pc, np.array(state[of:oa], dtype=float))
-        cache[2:] = sf.cache_py(pc, gf)
+        cache[5:] = sf.cache_py(pc, gf)
         d_f = 1.0 / self.stiffness
         q = xv * (1.0 - self.coupling * pc) - d_f * ((1.0 - self.alpha_F) * pc
                                                       + self.alpha_F * hf)
@@ -476,10 +484,10 @@ def piezo_update(u, state, params):
             xv += w[i] * si
     else:
         xv = params[2] * v + banded_step(v, params[5], params[6], 1.0, params[8], 0.0,
-                                         state[ov:of], state[oa:oa + 2], params[29],
+                                         state[ov:of], state[oa:oa + 5], params[29],
                                          nv) - params[9]
     hf = banded_step(pc, params[11], params[12], 1.0, params[14], 0.0, state[of:oa],
-                     state[oa + 2:oa + 4], params[30], nf) - params[15]
+                     state[oa + 5:oa + 10], params[30], nf) - params[15]
     q = xv * (1.0 - params[17] * pc) - params[3] * ((1.0 - params[4]) * pc + params[4] * hf)
     ad = params[18]
     bd = params[19]

@@ -31,7 +31,7 @@ def _both(u, lo, h, t, w, b, g0, cum, n):
     g_old = g0.copy()
     g_new = g0.copy()
     rho = np.empty(n)
-    aux = np.array([-1.0, 0.0])
+    aux = np.array([-1.0, 0.0, 0.0, 0.0, 0.0])
     worst = 0.0
     for k in range(u.shape[0]):
         y_old[k] = preisach_step(u[k], lo, h, t, w, b, g_old, rho)
@@ -84,12 +84,23 @@ def test_banded_step_from_any_state_and_nan():
     assert dg <= 1e-12
 
 
+@njit(cache=False)
+def _banded(u, lo, h, t, w, b, g0, cum, n):
+    out = np.empty(u.shape[0])
+    g = g0.copy()
+    aux = np.array([-1.0, 0.0, 0.0, 0.0, 0.0])
+    for k in range(u.shape[0]):
+        out[k] = banded_step(u[k], lo, h, t, w, b, g, aux, cum, n)
+    return out
+
+
 @pytest.mark.parametrize("t", [1.0, 0.5, 0.0])
-def test_model_forward_equals_the_plain_equations_on_a_long_walk(t):
+def test_banded_step_equals_the_plain_equations_on_a_long_walk(t):
     K, lo, hi = 9, 0.0, 10.0
     rng = np.random.default_rng(2)
     rows = [list(rng.uniform(0.05, 1.0, i + 1)) for i in range(K)]
     u = reversal_input(11, lo - 1.0, hi + 1.0, n_reversals=150, per_unit=10.0)
     m = PreisachModel(weights=rows, input_range=(lo, hi), bias=0.25, transition=t)
-    y, _ = m.predict(u)
+    g0 = m.initial_state(u[0], "zero")
+    y = _banded(u, lo, m.step, t, m.weights, 0.25, g0, banded_sums(m.weights, K), K)
     np.testing.assert_allclose(y, plain_preisach(u, lo, hi, rows, 0.25, t), rtol=0, atol=1e-12)
