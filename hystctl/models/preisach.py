@@ -76,6 +76,7 @@ __all__ = [
     "band_ramp",
     "preisach_step",
     "banded_step",
+    "banded_step_at",
     "banded_sums",
     "band_of",
     "preisach_output",
@@ -182,6 +183,103 @@ def band_of(u, lo, h, n_levels):
 
 
 @njit(inline="always", cache=True)
+def banded_step_at(u, lo, h, t, w, b, g, og, aux, oa, cum, n):
+    """:func:`banded_step` on ``g[og:og + m]`` and ``aux[oa:oa + 5]``: offsets, not slices
+    (no view made a sample); ``g`` and ``aux`` may be the same array."""
+    p = band_of(u, lo, h, n)
+    prev = int(aux[oa])
+    if p < 0:
+        aux[oa] = -1.0
+        for q in range(1, 5):
+            aux[oa + q] = 0.0
+        m = w.shape[0]
+        if u >= lo + n * h:  # every ramp is 1
+            for q in range(m):
+                g[og + q] = 1.0
+            return b + cum[n]
+        if u < lo:  # every ramp is 0
+            for q in range(m):
+                g[og + q] = 0.0
+            return b
+        # NaN: the clamps of (P3) do nothing
+        acc = b
+        for q in range(m):
+            acc += w[q] * g[og + q]
+        return acc
+    x = band_ramp(u, lo, h, t, p)
+    if prev != p:
+        # the rows from the last band's neighbour below up to p - 1 to 1, the columns from
+        # p + 1 up to the last band's neighbour above to 0 (all of them without a last band);
+        # the neighbours p - 1 and p + 1 by their ramps, which rounding can leave a hair
+        # short of 1 (0) for an input on a band's edge
+        if prev < 0:
+            lo_row = 0
+            hi_col = n - 1
+        else:
+            lo_row = prev - 1 if prev > 0 else 0
+            hi_col = prev + 1 if prev < n - 1 else n - 1
+        for i in range(lo_row, p - 1):
+            base = i * (i + 1) // 2
+            for j in range(i + 1):
+                g[og + base + j] = 1.0
+        if p >= 1:
+            r = band_ramp(u, lo, h, t, p - 1)
+            base = (p - 1) * p // 2
+            for j in range(p - 1):
+                if g[og + base + j] < r:
+                    g[og + base + j] = r
+            g[og + base + p - 1] = r
+        if p + 1 <= n - 1:
+            r = band_ramp(u, lo, h, t, p + 1)
+            q = (p + 1) * (p + 2) // 2 + p + 1  # hysteron (p + 1, p + 1)
+            g[og + q] = r
+            for i in range(p + 2, n):
+                q += i
+                if g[og + q] > r:
+                    g[og + q] = r
+        for i in range(p + 2, n):
+            base = i * (i + 1) // 2
+            top = i if i < hi_col else hi_col
+            for j in range(p + 2, top + 1):
+                g[og + base + j] = 0.0
+        s = 0.0
+        for i in range(p + 1, n):
+            base = i * (i + 1) // 2
+            for j in range(p):
+                s += w[base + j] * g[og + base + j]
+        aux[oa] = float(p)
+        aux[oa + 1] = s
+        aux[oa + 2] = np.nan  # row and column p both afresh
+    base = p * (p + 1) // 2
+    xp = aux[oa + 2]
+    # after the last sample (at xp, same band) row p is >= xp and column p <= xp: a rise
+    # leaves the column as it is, a fall the row
+    if x > xp or not xp == xp:
+        row = 0.0
+        for j in range(p):
+            s = g[og + base + j]
+            if s < x:
+                s = x
+                g[og + base + j] = s
+            row += w[base + j] * s
+        aux[oa + 3] = row
+    if x < xp or not xp == xp:
+        col = 0.0
+        q = base + p + p + 1  # hysteron (p + 1, p)
+        for i in range(p + 1, n):
+            s = g[og + q]
+            if s > x:
+                s = x
+                g[og + q] = s
+            col += w[q] * s
+            q += i + 1
+        aux[oa + 4] = col
+    g[og + base + p] = x
+    aux[oa + 2] = x
+    return b + cum[p] + aux[oa + 1] + aux[oa + 3] + w[base + p] * x + aux[oa + 4]
+
+
+@njit(inline="always", cache=True)
 def banded_step(u, lo, h, t, w, b, g, aux, cum, n):
     """One sample of eqs. P2, P3, P1, the same as :func:`preisach_step`, in O(K) a sample.
 
@@ -219,97 +317,7 @@ def banded_step(u, lo, h, t, w, b, g, aux, cum, n):
     y : float
         Output, equal to :func:`preisach_step`'s to rounding (the sum's order differs).
     """
-    p = band_of(u, lo, h, n)
-    prev = int(aux[0])
-    if p < 0:
-        aux[0] = -1.0
-        for q in range(1, 5):
-            aux[q] = 0.0
-        m = g.shape[0]
-        if u >= lo + n * h:  # every ramp is 1
-            for q in range(m):
-                g[q] = 1.0
-            return b + cum[n]
-        if u < lo:  # every ramp is 0
-            for q in range(m):
-                g[q] = 0.0
-            return b
-        # NaN: the clamps of (P3) do nothing
-        acc = b
-        for q in range(m):
-            acc += w[q] * g[q]
-        return acc
-    x = band_ramp(u, lo, h, t, p)
-    if prev != p:
-        # the rows from the last band's neighbour below up to p - 1 to 1, the columns from
-        # p + 1 up to the last band's neighbour above to 0 (all of them without a last band);
-        # the neighbours p - 1 and p + 1 by their ramps, which rounding can leave a hair
-        # short of 1 (0) for an input on a band's edge
-        if prev < 0:
-            lo_row = 0
-            hi_col = n - 1
-        else:
-            lo_row = prev - 1 if prev > 0 else 0
-            hi_col = prev + 1 if prev < n - 1 else n - 1
-        for i in range(lo_row, p - 1):
-            base = i * (i + 1) // 2
-            for j in range(i + 1):
-                g[base + j] = 1.0
-        if p >= 1:
-            r = band_ramp(u, lo, h, t, p - 1)
-            base = (p - 1) * p // 2
-            for j in range(p - 1):
-                if g[base + j] < r:
-                    g[base + j] = r
-            g[base + p - 1] = r
-        if p + 1 <= n - 1:
-            r = band_ramp(u, lo, h, t, p + 1)
-            q = (p + 1) * (p + 2) // 2 + p + 1  # hysteron (p + 1, p + 1)
-            g[q] = r
-            for i in range(p + 2, n):
-                q += i
-                if g[q] > r:
-                    g[q] = r
-        for i in range(p + 2, n):
-            base = i * (i + 1) // 2
-            top = i if i < hi_col else hi_col
-            for j in range(p + 2, top + 1):
-                g[base + j] = 0.0
-        s = 0.0
-        for i in range(p + 1, n):
-            base = i * (i + 1) // 2
-            for j in range(p):
-                s += w[base + j] * g[base + j]
-        aux[0] = float(p)
-        aux[1] = s
-        aux[2] = np.nan  # row and column p both afresh
-    base = p * (p + 1) // 2
-    xp = aux[2]
-    # after the last sample (at xp, same band) row p is >= xp and column p <= xp: a rise
-    # leaves the column as it is, a fall the row
-    if x > xp or not xp == xp:
-        row = 0.0
-        for j in range(p):
-            s = g[base + j]
-            if s < x:
-                s = x
-                g[base + j] = s
-            row += w[base + j] * s
-        aux[3] = row
-    if x < xp or not xp == xp:
-        col = 0.0
-        q = base + p + p + 1  # hysteron (p + 1, p)
-        for i in range(p + 1, n):
-            s = g[q]
-            if s > x:
-                s = x
-                g[q] = s
-            col += w[q] * s
-            q += i + 1
-        aux[4] = col
-    g[base + p] = x
-    aux[2] = x
-    return b + cum[p] + aux[1] + aux[3] + w[base + p] * x + aux[4]
+    return banded_step_at(u, lo, h, t, w, b, g, 0, aux, 0, cum, n)
 
 
 @njit(cache=True)

@@ -71,7 +71,7 @@ from hystctl.models.base import Signal
 from hystctl.models.preisach import (
     band_of,
     band_ramp,
-    banded_step,
+    banded_step_at,
     banded_sums,
     demagnetized,
     levels_of,
@@ -483,11 +483,10 @@ def piezo_update(u, state, params):
             state[5 + i] = si
             xv += w[i] * si
     else:
-        xv = params[2] * v + banded_step(v, params[5], params[6], 1.0, params[8], 0.0,
-                                         state[ov:of], state[oa:oa + 5], params[29],
-                                         nv) - params[9]
-    hf = banded_step(pc, params[11], params[12], 1.0, params[14], 0.0, state[of:oa],
-                     state[oa + 5:oa + 10], params[30], nf) - params[15]
+        xv = params[2] * v + banded_step_at(v, params[5], params[6], 1.0, params[8], 0.0,
+                                            state, ov, state, oa, params[29], nv) - params[9]
+    hf = banded_step_at(pc, params[11], params[12], 1.0, params[14], 0.0, state, of, state,
+                        oa + 5, params[30], nf) - params[15]
     q = xv * (1.0 - params[17] * pc) - params[3] * ((1.0 - params[4]) * pc + params[4] * hf)
     ad = params[18]
     bd = params[19]
