@@ -161,6 +161,13 @@ def preisach_step(u, lo, h, t, w, b, g, rho):
     return acc
 
 
+#: length of :func:`banded_step`'s cache
+AUX = 6
+
+#: :func:`banded_step` sums its block afresh every this many band changes
+BLOCK_REFRESH = 16
+
+
 def banded_sums(w: np.ndarray, n_levels: int) -> np.ndarray:
     """``cum[p]``: the weights of the rows ``i < p`` summed, ``p = 0 .. K`` (shape (K + 1,)),
     the table of :func:`banded_step`."""
@@ -184,13 +191,13 @@ def band_of(u, lo, h, n_levels):
 
 @njit(inline="always", cache=True)
 def banded_step_at(u, lo, h, t, w, b, g, og, aux, oa, cum, n):
-    """:func:`banded_step` on ``g[og:og + m]`` and ``aux[oa:oa + 5]``: offsets, not slices
+    """:func:`banded_step` on ``g[og:og + m]`` and ``aux[oa:oa + AUX]``: offsets, not slices
     (no view made a sample); ``g`` and ``aux`` may be the same array."""
     p = band_of(u, lo, h, n)
     prev = int(aux[oa])
     if p < 0:
         aux[oa] = -1.0
-        for q in range(1, 5):
+        for q in range(1, AUX):
             aux[oa + q] = 0.0
         m = w.shape[0]
         if u >= lo + n * h:  # every ramp is 1
@@ -208,6 +215,33 @@ def banded_step_at(u, lo, h, t, w, b, g, og, aux, oa, cum, n):
         return acc
     x = band_ramp(u, lo, h, t, p)
     if prev != p:
+        # the block's sum: from the last one, less the strip that leaves it and plus the
+        # strip that enters it (both summed before the rows and columns are set), or afresh
+        # (without a last band, and every BLOCK_REFRESH band changes: bounded rounding)
+        cnt = aux[oa + 5]
+        fresh = prev < 0 or cnt >= BLOCK_REFRESH - 1
+        if not fresh:
+            leave = 0.0
+            enter = 0.0
+            if p > prev:
+                for i in range(prev + 1, p + 1):  # rows prev + 1 .. p, columns < prev
+                    base = i * (i + 1) // 2
+                    for j in range(prev):
+                        leave += w[base + j] * g[og + base + j]
+                for i in range(p + 1, n):  # columns prev .. p - 1, rows > p
+                    base = i * (i + 1) // 2
+                    for j in range(prev, p):
+                        enter += w[base + j] * g[og + base + j]
+            else:
+                for i in range(prev + 1, n):  # columns p .. prev - 1, rows > prev
+                    base = i * (i + 1) // 2
+                    for j in range(p, prev):
+                        leave += w[base + j] * g[og + base + j]
+                for i in range(p + 1, prev + 1):  # rows p + 1 .. prev, columns < p
+                    base = i * (i + 1) // 2
+                    for j in range(p):
+                        enter += w[base + j] * g[og + base + j]
+            block = (aux[oa + 1] - leave) + enter
         # the rows from the last band's neighbour below up to p - 1 to 1, the columns from
         # p + 1 up to the last band's neighbour above to 0 (all of them without a last band);
         # the neighbours p - 1 and p + 1 by their ramps, which rounding can leave a hair
@@ -242,13 +276,17 @@ def banded_step_at(u, lo, h, t, w, b, g, og, aux, oa, cum, n):
             top = i if i < hi_col else hi_col
             for j in range(p + 2, top + 1):
                 g[og + base + j] = 0.0
-        s = 0.0
-        for i in range(p + 1, n):
-            base = i * (i + 1) // 2
-            for j in range(p):
-                s += w[base + j] * g[og + base + j]
+        if fresh:
+            block = 0.0
+            for i in range(p + 1, n):
+                base = i * (i + 1) // 2
+                for j in range(p):
+                    block += w[base + j] * g[og + base + j]
+            aux[oa + 5] = 0.0
+        else:
+            aux[oa + 5] = cnt + 1.0
         aux[oa] = float(p)
-        aux[oa + 1] = s
+        aux[oa + 1] = block
         aux[oa + 2] = np.nan  # row and column p both afresh
     base = p * (p + 1) // 2
     xp = aux[oa + 2]
@@ -291,22 +329,26 @@ def banded_step(u, lo, h, t, w, b, g, aux, cum, n):
     touches row and column ``p`` alone (``K`` hysterons; a rise only the row, a fall only the
     column), and the output is ``b + cum[p] + S + (row and column p)`` with ``S`` the block's
     weighted sum, kept with ``p`` in ``aux``. A sample in another band sets only the rows
-    (columns) between the two bands and sums the new block afresh. Every kept sum is a fresh
-    sum of values unchanged since it was taken: no running sum, no rounding carried over
-    samples. The states are those of :func:`preisach_step` (the neighbouring bands' rows by
-    their ramps, which rounding leaves a hair below 1 on a band's edge); the output differs
-    by the order of the sum (measured: <= 2e-13 on a stroke of 50).
+    (columns) between the two bands and updates ``S`` by the strips that leave and enter the
+    block (O(K) per band crossed), summing it afresh every :data:`BLOCK_REFRESH` band changes
+    (the rounding carried over is that of at most 16 updates). The row and column sums are
+    fresh sums of values unchanged since they were taken.
+
+    The states are those of :func:`preisach_step` (the neighbouring bands' rows by their
+    ramps, which rounding leaves a hair below 1 on a band's edge); the output differs by the
+    order of the sum (measured: <= 2e-13 on a stroke of 50,
+    ``tests/unit/models/test_preisach_banded.py``).
 
     Parameters
     ----------
     u, lo, h, t, w, b, g
         As :func:`preisach_step` (``g`` advanced in place).
-    aux : ndarray, shape (5,)
-        ``[p, S, x, R, C]``: the band of the last sample (-1: unknown, e.g. a state set from
-        outside, or the input was outside the grid), its block's sum, its ramp ``x`` and the
-        weighted sums of row ``p`` (``j < p``) and column ``p`` (``i > p``); updated in
-        place. A rise within the band clamps the row alone (the column is ``<= x`` already),
-        a fall the column alone.
+    aux : ndarray, shape (AUX,) = (6,)
+        ``[p, S, x, R, C, c]``: the band of the last sample (-1: unknown, e.g. a state set
+        from outside, or the input was outside the grid), its block's sum, its ramp ``x``, the
+        weighted sums of row ``p`` (``j < p``) and column ``p`` (``i > p``), and the band
+        changes since the block was last summed afresh; updated in place. A rise within the
+        band clamps the row alone (the column is ``<= x`` already), a fall the column alone.
     cum : ndarray, shape (K + 1,)
         :func:`banded_sums` of ``w``.
     n : int

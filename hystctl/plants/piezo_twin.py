@@ -69,6 +69,8 @@ from hystctl.errors import InputError
 from hystctl.loop.compiled import CompiledPlant
 from hystctl.models.base import Signal
 from hystctl.models.preisach import (
+    AUX,
+    BLOCK_REFRESH,
     band_of,
     band_ramp,
     banded_step_at,
@@ -116,7 +118,7 @@ PRIORS = {
 }
 
 # state layout: v, P_prev, x_c, p, p', the Table 2 play states, the voltage hysterons, the
-# load hysterons, then the two stages' caches [band, block sum, ramp, row, column] (voltage, load;
+# load hysterons, then the two stages' caches (voltage, load;
 # hystctl.models.preisach.banded_step: a band of -1 is no cache)
 _V, _PP, _X = 0, 1, slice(2, 5)
 _S0 = 5
@@ -194,20 +196,24 @@ class PreisachStage:
         g = np.maximum(rho[self.ii], np.minimum(rho[self.jj], g))
         return float(self.w @ g) - self.rest_out, g
 
-    def cache_py(self, x: float, g: np.ndarray) -> list[float]:
-        """The compiled step's cache after a sample ``x`` that left the states ``g``:
-        ``[band, block sum, ramp, row sum, column sum]``
-        (:func:`hystctl.models.preisach.banded_step`; only the band when it is -1)."""
+    def cache_py(self, x: float, g: np.ndarray, last: list[float]) -> list[float]:
+        """The compiled step's cache after a sample ``x`` that left the states ``g``, the
+        cache before it ``last``: ``[band, block sum, ramp, row sum, column sum, band changes
+        since the block was summed afresh]`` (:func:`hystctl.models.preisach.banded_step`;
+        the block summed afresh here; only the band when it is -1)."""
         p = band_of(float(x), self.lo, self.h, self.n_levels)
         if p < 0:
-            return [-1.0, 0.0, 0.0, 0.0, 0.0]
+            return [-1.0] + [0.0] * (AUX - 1)
+        prev, count = int(last[0]), last[5]
+        if p != prev:
+            count = 0.0 if prev < 0 or count >= BLOCK_REFRESH - 1 else count + 1.0
         ii, jj, w = self.ii, self.jj, self.w
         block = (ii > p) & (jj < p)
         row = (ii == p) & (jj < p)
         col = (jj == p) & (ii > p)
         ramp = band_ramp(float(x), self.lo, self.h, 1.0, p)
         return [float(p), float(w[block] @ g[block]), ramp, float(w[row] @ g[row]),
-                float(w[col] @ g[col])]
+                float(w[col] @ g[col]), count]
 
 
 @dataclass
@@ -376,11 +382,11 @@ class PiezoTwin(Plant):
         about 0 V and 0 N.
 
         Layout: ``[v, P_prev, x_c, p, p', s_1..s_7, voltage hysterons, load hysterons,
-        voltage cache (5), load cache (5)]``: the caches of the compiled Preisach steps
+        voltage cache (6), load cache (6)]``: the caches of the compiled Preisach steps
         (:func:`hystctl.models.preisach.banded_step`), band -1 (none) at rest.
         """
         sv, sf = self._stages
-        none = [-1.0, 0.0, 0.0, 0.0, 0.0]
+        none = [-1.0] + [0.0] * (AUX - 1)
         return np.concatenate([np.zeros(_G0), sv.rest, sf.rest, none, none])
 
     def amp_coefficient(self, dt: float) -> float:
@@ -435,7 +441,7 @@ class PiezoTwin(Plant):
         s = [float(x) for x in state[_S0:_G0]]
         oa = of + sf.w.shape[0]
         gv = np.array(state[ov:of], dtype=float)
-        cache = [float(x) for x in state[oa:oa + 10]]
+        cache = [float(x) for x in state[oa:oa + 2 * AUX]]
         if self.hysteresis == "table2_pi":
             # piezo eq. 4 for each operator, eq. 5 for the sum
             s = [max(v - ri, min(v + ri, si)) for ri, si in zip(TABLE2_PI[0], s, strict=True)]
@@ -443,9 +449,9 @@ class PiezoTwin(Plant):
         else:
             hv, gv = sv.step_py(v, gv)
             xv = self.d * v + hv
-            cache[:5] = sv.cache_py(v, gv)
+            cache[:AUX] = sv.cache_py(v, gv, cache[:AUX])
         hf, gf = sf.step_py(pc, np.array(state[of:oa], dtype=float))
-        cache[5:] = sf.cache_py(pc, gf)
+        cache[AUX:] = sf.cache_py(pc, gf, cache[AUX:])
         d_f = 1.0 / self.stiffness
         q = xv * (1.0 - self.coupling * pc) - d_f * ((1.0 - self.alpha_F) * pc
                                                       + self.alpha_F * hf)
@@ -486,7 +492,7 @@ def piezo_update(u, state, params):
         xv = params[2] * v + banded_step_at(v, params[5], params[6], 1.0, params[8], 0.0,
                                             state, ov, state, oa, params[29], nv) - params[9]
     hf = banded_step_at(pc, params[11], params[12], 1.0, params[14], 0.0, state, of, state,
-                        oa + 5, params[30], nf) - params[15]
+                        oa + AUX, params[30], nf) - params[15]
     q = xv * (1.0 - params[17] * pc) - params[3] * ((1.0 - params[4]) * pc + params[4] * hf)
     ad = params[18]
     bd = params[19]

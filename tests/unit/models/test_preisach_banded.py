@@ -31,7 +31,8 @@ def _both(u, lo, h, t, w, b, g0, cum, n):
     g_old = g0.copy()
     g_new = g0.copy()
     rho = np.empty(n)
-    aux = np.array([-1.0, 0.0, 0.0, 0.0, 0.0])
+    aux = np.zeros(6)
+    aux[0] = -1.0
     worst = 0.0
     for k in range(u.shape[0]):
         y_old[k] = preisach_step(u[k], lo, h, t, w, b, g_old, rho)
@@ -88,7 +89,8 @@ def test_banded_step_from_any_state_and_nan():
 def _banded(u, lo, h, t, w, b, g0, cum, n):
     out = np.empty(u.shape[0])
     g = g0.copy()
-    aux = np.array([-1.0, 0.0, 0.0, 0.0, 0.0])
+    aux = np.zeros(6)
+    aux[0] = -1.0
     for k in range(u.shape[0]):
         out[k] = banded_step(u[k], lo, h, t, w, b, g, aux, cum, n)
     return out
