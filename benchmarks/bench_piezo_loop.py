@@ -1,7 +1,7 @@
 """Closed-loop throughput on one core: piezo twin + inverse CRPI compensator, network in the loop.
 
-Times :func:`hystctl.loop.simulate` of the piezo twin (amplifier, two exact Bouc–Wen stages,
-coupling, creep + mode, two noise channels) under the ``crpi_split`` compensator (analytic
+Times :func:`hystctl.loop.simulate` of the piezo twin (amplifier, two discrete Preisach
+stages, coupling, creep + mode, two noise channels) under the ``crpi_split`` compensator (analytic
 eqs. 19–21 for the voltage and eq. 15 for the load, the eq. 8 coupling network evaluated
 inline every sample), against the plain-Python reference of the same pair in the same run:
 :func:`hystctl.loop.simulate_reference`, the Python loop over the twin's Python step
