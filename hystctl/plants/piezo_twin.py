@@ -383,7 +383,9 @@ class PiezoTwin(Plant):
 
         Layout: ``[v, P_prev, x_c, p, p', s_1..s_7, voltage hysterons, load hysterons,
         voltage cache (6), load cache (6)]``: the caches of the compiled Preisach steps
-        (:func:`hystctl.models.preisach.banded_step`), band -1 (none) at rest.
+        (:func:`hystctl.models.preisach.banded_step`), band -1 (none) at rest. A state whose
+        hysterons are set by hand must set both bands to -1 too (entries ``-12`` and ``-6``):
+        the caches hold sums of the hysterons they were taken from.
         """
         sv, sf = self._stages
         none = [-1.0] + [0.0] * (AUX - 1)
