@@ -6,10 +6,8 @@ feedforward + PI 0.4 + 4/s) driving the DEA twin (MPIM-inverse hysteresis solved
 creep, mode, sensor noise, saturation), and :func:`hystctl.loop.simulate_reference` (plain
 Python per-sample loop over ``Controller.step`` and the twin's plain Python step) in the same
 run; prints samples/s and the ratio. Also reports the loop kernel alone (noise pre-generated)
-and the twin's per-sample inverse (:func:`hystctl.inverse.kernels.solve_step`) alone, started
-from the last solution (:func:`~hystctl.inverse.kernels.solve_sequence`) and as the twin starts
-it (from the line through the last two solutions, ``2 h(k-1) - h(k-2)``), to show where the
-time goes, and how long the first call takes in this process (the pair's loop loaded
+and the twin's per-sample inverse (:func:`hystctl.inverse.kernels.solve_step`) alone, to show
+where the time goes, and how long the first call takes in this process (the pair's loop loaded
 from the cache of generated loops, or compiled).
 
 Targets: >= 1e7 samples/s and >= 100x the plain reference.
@@ -21,10 +19,9 @@ import time
 
 import _pin  # noqa: F401  (first: pins threads and the core)
 import numpy as np
-from numba import njit
 
 from hystctl.controllers import make_controller
-from hystctl.inverse.kernels import solve_sequence, solve_step_inline
+from hystctl.inverse.kernels import solve_sequence
 from hystctl.loop import loop_path, simulate, simulate_reference
 from hystctl.loop.compiled import loop_for
 from hystctl.models import TABLE_I
@@ -48,21 +45,6 @@ def best_cpu(fn, repeat: int) -> float:
         fn()
         best = min(best, time.process_time() - t0)
     return best
-
-
-@njit(cache=True)
-def solve_as_the_twin(target, r, a, g1, g2, g3, s):
-    """The twin's solve over a sequence, each started at ``2 h(k-1) - h(k-2)``."""
-    out = np.empty(target.shape[0])
-    s = s.copy()
-    h = 0.0
-    h_prev = 0.0
-    for k in range(target.shape[0]):
-        x = solve_step_inline(target[k], 2.0 * h - h_prev, r, a, g1, g2, g3, s, True, 1.0)
-        h_prev = h
-        h = x
-        out[k] = x
-    return out
 
 
 def main() -> int:
@@ -95,9 +77,6 @@ def main() -> int:
         lambda: solve_sequence(v_n, m.thresholds, m.weights, *m.poly, np.zeros(5), True, 1.0, 0.0),
         repeat=5,
     )
-    solve_as_the_twin(v_n[:10], m.thresholds, m.weights, *m.poly, np.zeros(5))
-    t_twin_solve = _pin.best_of(
-        lambda: solve_as_the_twin(v_n, m.thresholds, m.weights, *m.poly, np.zeros(5)), repeat=5)
 
     n_ref = 20_000
     t_ref = _pin.best_of(lambda: simulate_reference(twin, c, r[:n_ref], DT, seed=1), repeat=2)
@@ -114,7 +93,6 @@ def main() -> int:
     print(f"{'  loop kernel alone (noise given)':44s} {n / t_kernel:12.3e}")
     print(f"{'  sensor_noise alone':44s} {n / t_noise:12.3e}")
     print(f"{'  twin inverse solve_step alone (sequence)':44s} {n / t_solve:12.3e}")
-    print(f"{'    started as the twin does (2h - h_prev)':44s} {n / t_twin_solve:12.3e}")
     print(f"{'simulate_reference (plain Python, n=20k)':44s} {ref:12.3e}")
     print(f"ratio {ratio:.1f}x; compiled vs reference max |diff| {agree:.2e} (u kV, y mm)")
     print(f"first call in this process (loop loaded or compiled): {first:.2f} s")
