@@ -73,9 +73,8 @@ INTERNAL_MPIM = MPIM(
     notes="DEA twin internal MPIM: identified, it gives Table I (scripts/calibrate_twin.py)",
 )
 
-#: plant-state layout: ``state[0:3]`` linear states, ``state[3]`` last hysteresis output,
-#: ``state[4:4 + m]`` MPIM operator states, ``state[-1]`` the hysteresis output before the last
-#: (the solve starts from the straight line through the two: ``2 h(k-1) - h(k-2)``)
+#: plant-state layout: ``state[0:3]`` linear states, ``state[3]`` last hysteresis output
+#: (the solve's start guess), ``state[4:]`` MPIM operator states
 STATE_X = slice(0, 3)
 STATE_H = 3
 
@@ -275,16 +274,14 @@ class DEATwin(Plant):
     def initial_state(self) -> np.ndarray:
         """At rest at ``u_zero``: linear states 0, hysteresis 0, operator states 0 (DEA eq. 3).
 
-        Layout: ``[x_c, p, p', h, s_1..s_m, h_prev]`` (:data:`STATE_X`, :data:`STATE_H`) for
-        one mode; with more linear states (a second mode, creep branch or lag: :meth:`matrices`)
-        ``[x (n), h, s_1..s_m, w_1..w_n, h_prev]`` (``w``: scratch of the compiled step, not a
-        state). ``h_prev``, the output before the last, only steers the solve's start
-        (``2 h - h_prev``: the solution is the same to rounding from any start).
+        Layout: ``[x_c, p, p', h, s_1..s_m]`` (:data:`STATE_X`, :data:`STATE_H`) for one mode;
+        with more linear states (a second mode, creep branch or lag: :meth:`matrices`)
+        ``[x (n), h, s_1..s_m, w_1..w_n]`` (``w``: scratch of the compiled step, not a state).
         """
         if not self._general:
-            return np.zeros(4 + self.model.n_operators + 1)
+            return np.zeros(4 + self.model.n_operators)
         n = self.n_linear
-        return np.zeros(2 * n + 1 + self.model.n_operators + 1)
+        return np.zeros(2 * n + 1 + self.model.n_operators)
 
     def matrices(self, dt: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """Exact ZOH discretization ``(Ad (n, n), Bd (n,), C (n,))`` at sample time ``dt`` s."""
@@ -342,15 +339,14 @@ class DEATwin(Plant):
         nx = self.n_linear
         m = self.model.n_operators
         s = [float(x) for x in state[nx + 1:nx + 1 + m]]
-        h_last = float(state[nx])
-        h = _mpim_inverse_python(vn, h_last, r, a, g1, g2, g3, s)
+        h = _mpim_inverse_python(vn, float(state[nx]), r, a, g1, g2, g3, s)
         # DEA eq. 3 for each operator at the solution (written out in plain Python on purpose:
         # this step is the independent reference of the compiled one)
         s = [max(h - ri, min(h, si)) for ri, si in zip(r, s, strict=True)]
         x = [float(v) for v in state[:nx]]
         xn = [sum(ad[i][j] * x[j] for j in range(nx)) + bd[i] * h for i in range(nx)]
         tail = [] if nx == 3 else [0.0] * nx  # the compiled step's scratch
-        return np.array(xn + [h] + s + tail + [h_last])
+        return np.array(xn + [h] + s + tail)
 
     @property
     def _c(self) -> list[float]:
@@ -407,19 +403,14 @@ def twin_update(u, state, params):
     """Compiled update: saturate, ``h`` with ``MPIM(h) = V_n`` (exact), ZOH creep + mode.
 
     ``params = (r, a, g1, g2, g3, Ad, Bd, C, u_min, u_max, u_zero, u_span, sigma, y_range)``;
-    ``state = [x_c, p, p', h, s_1..s_m, h_prev]``, updated in place; the solve starts from
-    ``2 h - h_prev`` (the last two outputs' line: about one Halley step less on a smooth drive
-    than from ``h``, measured 34 -> 28 ns a solve; the same solution to rounding).
+    ``state = [x_c, p, p', h, s_1..s_m]``, updated in place.
     """
     ad = params[5]
     bd = params[6]
-    m = params[0].shape[0]
     uc = min(max(u[0], params[8]), params[9])
-    s = state[4:4 + m]
-    h_last = state[3]
-    h = solve_step_inline((uc - params[10]) / params[11], 2.0 * h_last - state[4 + m], params[0],
-                          params[1], params[2], params[3], params[4], s, True, 1.0)
-    state[4 + m] = h_last
+    s = state[4:]
+    h = solve_step_inline((uc - params[10]) / params[11], state[3], params[0], params[1], params[2],
+                   params[3], params[4], s, True, 1.0)
     x0 = state[0]
     x1 = state[1]
     x2 = state[2]
@@ -441,19 +432,16 @@ def twin_output_n(state, params, noise, k, y):
 
 @njit(inline="always", cache=True)
 def twin_update_n(u, state, params):
-    """:func:`twin_update` for ``n`` linear states;
-    ``state = [x (n), h, s (m), scratch (n), h_prev]``."""
+    """:func:`twin_update` for ``n`` linear states; ``state = [x (n), h, s (m), scratch (n)]``."""
     ad = params[5]
     bd = params[6]
     nx = ad.shape[0]
     m = params[0].shape[0]
     uc = min(max(u[0], params[8]), params[9])
     s = state[nx + 1:nx + 1 + m]
-    h_last = state[nx]
-    h = solve_step_inline((uc - params[10]) / params[11], 2.0 * h_last - state[2 * nx + 1 + m],
-                          params[0], params[1], params[2], params[3], params[4], s, True, 1.0)
-    state[2 * nx + 1 + m] = h_last
-    w = state[nx + 1 + m:2 * nx + 1 + m]
+    h = solve_step_inline((uc - params[10]) / params[11], state[nx], params[0], params[1],
+                          params[2], params[3], params[4], s, True, 1.0)
+    w = state[nx + 1 + m:]
     for i in range(nx):
         acc = bd[i] * h
         for j in range(nx):

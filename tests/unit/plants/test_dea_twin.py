@@ -159,30 +159,3 @@ def test_identified_twin_gives_back_table_i():
                                [g[0], g[1] + a[0], g[2]], rtol=0, atol=0.01)
     # and the twin's own internal MPIM is not Table I: the creep and the mode are compensated
     assert np.max(np.abs(DEATwin().model.weights - TABLE_I.weights)) > 0.02
-
-
-@pytest.mark.parametrize("second_mode", [False, True])
-def test_solve_started_on_the_last_two_outputs_line_equals_the_solve_from_the_last(second_mode):
-    # the twin's step starts its solve at 2 h(k-1) - h(k-2); the solution is the one from
-    # h(k-1) (hystctl.inverse.kernels.solve_sequence) to rounding, reversals and limits included
-    from support.reference import reversal_input
-
-    from hystctl.inverse.kernels import solve_sequence
-
-    kw = {"mode2_hz": 40.0, "mode2_fraction": 0.2} if second_mode else {}
-    twin = DEATwin(noise_std=0.0, **kw)
-    cp = twin.compiled(DT)
-    u = reversal_input(5, twin.u_min - 0.3, twin.u_max + 0.3, n_reversals=200, per_unit=2000.0)
-    u = u[:30_000]
-    st = twin.initial_state()
-    nx = twin.n_linear
-    h = np.empty(u.size)
-    for k in range(u.size):
-        cp.update(np.array([u[k]]), st, cp.params)
-        h[k] = st[nx]
-    m = twin.model
-    vn = (np.clip(u, twin.u_min, twin.u_max) - twin.u_zero) / twin.u_span
-    ref, _ = solve_sequence(vn, m.thresholds, m.weights, *m.poly, np.zeros(m.n_operators), True,
-                            1.0, 0.0)
-    assert u.size == 30_000
-    assert np.max(np.abs(h - ref)) < 1e-12
