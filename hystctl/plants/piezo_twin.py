@@ -69,11 +69,16 @@ from hystctl.errors import InputError
 from hystctl.loop.compiled import CompiledPlant
 from hystctl.models.base import Signal
 from hystctl.models.preisach import (
+    AUX,
+    BLOCK_REFRESH,
+    band_of,
+    band_ramp,
+    banded_step_at,
+    banded_sums,
     demagnetized,
     levels_of,
     n_hysterons,
     preisach_states,
-    preisach_step,
 )
 from hystctl.operators import play_step
 from hystctl.plants.base import Plant, check_dt
@@ -113,7 +118,8 @@ PRIORS = {
 }
 
 # state layout: v, P_prev, x_c, p, p', the Table 2 play states, the voltage hysterons, the
-# load hysterons
+# load hysterons, then the two stages' caches (voltage, load;
+# hystctl.models.preisach.banded_step: a band of -1 is no cache)
 _V, _PP, _X = 0, 1, slice(2, 5)
 _S0 = 5
 _NPLAY = len(TABLE2_PI[0])
@@ -189,6 +195,25 @@ class PreisachStage:
         rho = np.clip((x - self.lo) / self.h - np.arange(self.n_levels), 0.0, 1.0)
         g = np.maximum(rho[self.ii], np.minimum(rho[self.jj], g))
         return float(self.w @ g) - self.rest_out, g
+
+    def cache_py(self, x: float, g: np.ndarray, last: list[float]) -> list[float]:
+        """The compiled step's cache after a sample ``x`` that left the states ``g``, the
+        cache before it ``last``: ``[band, block sum, ramp, row sum, column sum, band changes
+        since the block was summed afresh]`` (:func:`hystctl.models.preisach.banded_step`;
+        the block summed afresh here; only the band when it is -1)."""
+        p = band_of(float(x), self.lo, self.h, self.n_levels)
+        if p < 0:
+            return [-1.0] + [0.0] * (AUX - 1)
+        prev, count = int(last[0]), last[5]
+        if p != prev:
+            count = 0.0 if prev < 0 or count >= BLOCK_REFRESH - 1 else count + 1.0
+        ii, jj, w = self.ii, self.jj, self.w
+        block = (ii > p) & (jj < p)
+        row = (ii == p) & (jj < p)
+        col = (jj == p) & (ii > p)
+        ramp = band_ramp(float(x), self.lo, self.h, 1.0, p)
+        return [float(p), float(w[block] @ g[block]), ramp, float(w[row] @ g[row]),
+                float(w[col] @ g[col]), count]
 
 
 @dataclass
@@ -356,10 +381,15 @@ class PiezoTwin(Plant):
         """At rest: linear stages at 0, plays at 0 (eq. 4's ``y(0)``), hysterons demagnetized
         about 0 V and 0 N.
 
-        Layout: ``[v, P_prev, x_c, p, p', s_1..s_7, voltage hysterons, load hysterons]``.
+        Layout: ``[v, P_prev, x_c, p, p', s_1..s_7, voltage hysterons, load hysterons,
+        voltage cache (6), load cache (6)]``: the caches of the compiled Preisach steps
+        (:func:`hystctl.models.preisach.banded_step`), band -1 (none) at rest. A state whose
+        hysterons are set by hand must set both bands to -1 too (entries ``-12`` and ``-6``):
+        the caches hold sums of the hysterons they were taken from.
         """
         sv, sf = self._stages
-        return np.concatenate([np.zeros(_G0), sv.rest, sf.rest])
+        none = [-1.0] + [0.0] * (AUX - 1)
+        return np.concatenate([np.zeros(_G0), sv.rest, sf.rest, none, none])
 
     def amp_coefficient(self, dt: float) -> float:
         """``a = exp(-2 pi f_amp dt)`` (0 without the amplifier stage)."""
@@ -386,6 +416,8 @@ class PiezoTwin(Plant):
             self.u_min, self.u_max, self.F_min, self.F_max,
             self.noise_std, self.load_noise_std,
             np.array(TABLE2_PI[0]), np.array(TABLE2_PI[1]),
+            banded_sums(sv.w, sv.n_levels), banded_sums(sf.w, sf.n_levels),
+            of + sf.w.shape[0],
         )
         return CompiledPlant(piezo_output, piezo_update, params)
 
@@ -409,7 +441,9 @@ class PiezoTwin(Plant):
         ov, of = self._offsets()
         sv, sf = self._stages
         s = [float(x) for x in state[_S0:_G0]]
+        oa = of + sf.w.shape[0]
         gv = np.array(state[ov:of], dtype=float)
+        cache = [float(x) for x in state[oa:oa + 2 * AUX]]
         if self.hysteresis == "table2_pi":
             # piezo eq. 4 for each operator, eq. 5 for the sum
             s = [max(v - ri, min(v + ri, si)) for ri, si in zip(TABLE2_PI[0], s, strict=True)]
@@ -417,13 +451,15 @@ class PiezoTwin(Plant):
         else:
             hv, gv = sv.step_py(v, gv)
             xv = self.d * v + hv
-        hf, gf = sf.step_py(pc, np.array(state[of:], dtype=float))
+            cache[:AUX] = sv.cache_py(v, gv, cache[:AUX])
+        hf, gf = sf.step_py(pc, np.array(state[of:oa], dtype=float))
+        cache[AUX:] = sf.cache_py(pc, gf, cache[AUX:])
         d_f = 1.0 / self.stiffness
         q = xv * (1.0 - self.coupling * pc) - d_f * ((1.0 - self.alpha_F) * pc
                                                       + self.alpha_F * hf)
         x = [float(val) for val in state[_X]]
         xn = [sum(ad[i][j] * x[j] for j in range(3)) + bd[i] * q for i in range(3)]
-        return np.concatenate([[v, pc, *xn, *s], gv, gf])
+        return np.concatenate([[v, pc, *xn, *s], gv, gf, cache])
 
 
 @njit(inline="always", cache=True)
@@ -445,6 +481,7 @@ def piezo_update(u, state, params):
     ov = params[10]
     of = params[16]
     nf = params[13]
+    oa = params[31]
     if params[0] == 1:
         r = params[27]
         w = params[28]
@@ -454,12 +491,10 @@ def piezo_update(u, state, params):
             state[5 + i] = si
             xv += w[i] * si
     else:
-        rho = np.empty(nv)
-        xv = params[2] * v + preisach_step(v, params[5], params[6], 1.0, params[8], 0.0,
-                                           state[ov:of], rho) - params[9]
-    rho_f = np.empty(nf)
-    hf = preisach_step(pc, params[11], params[12], 1.0, params[14], 0.0,
-                       state[of:of + params[14].shape[0]], rho_f) - params[15]
+        xv = params[2] * v + banded_step_at(v, params[5], params[6], 1.0, params[8], 0.0,
+                                            state, ov, state, oa, params[29], nv) - params[9]
+    hf = banded_step_at(pc, params[11], params[12], 1.0, params[14], 0.0, state, of, state,
+                        oa + AUX, params[30], nf) - params[15]
     q = xv * (1.0 - params[17] * pc) - params[3] * ((1.0 - params[4]) * pc + params[4] * hf)
     ad = params[18]
     bd = params[19]
