@@ -16,6 +16,15 @@ from hystctl.report.tables import to_markdown
 __all__ = ["index_part"]
 
 
+
+def _to_rounding(err: float) -> str:
+    """``"to rounding (below 1e-13)"`` for a difference at rounding level, else ``"to
+    3.2e-07"``: the digits of a difference near 1e-16 move with any change of summation order
+    or CPU kernel (6.9e-16 before the banded Preisach step, 6.8e-16 after), a bound does not."""
+    if err < 1e-13:
+        return "to rounding (below 1e-13)"
+    return f"to {err:.1e}"
+
 def _peak_50v(model) -> float:
     u = 50 * np.sin(5 * np.pi * np.arange(2000) * 1e-4)
     return float(model.predict(u, dt=1e-4)[0].max())
@@ -160,8 +169,9 @@ def index_part(result: SectionResult, *, base: Path) -> str:
         "",
         "### Table 2",
         "",
-        f"The classical identification on the twin mode that *is* Table 2's PI recovers the "
-        f"published weights to {mode_err:.1e} (the test's bound: 1e-6). On the twin the "
+        "The classical identification on the twin mode that *is* Table 2's PI recovers the "
+        # the digits of a difference at rounding level move with the CPU: print its decade
+        f"published weights {_to_rounding(mode_err)} (the test's bound: 1e-6). On the twin the "
         "identified weights differ from the paper's (a different actuator); the RDPI's slopes "
         f"are {k_ratio.min():.0f} to {k_ratio.max():,.0f} times smaller than Table 2's, and "
         f"{k_signs} of {k_paper.size} signs differ.",
