@@ -1,4 +1,4 @@
-"""Every documented command runs as shown, on the shipped data, in order (issue #28).
+"""Every documented command runs as shown, on the shipped data, in order.
 
 The pages: README.md, docs/*.md, experiments/README.md, examples/README.md and
 examples/*/README.md. Their ``sh``/``bash``/``console`` and ``python`` blocks
