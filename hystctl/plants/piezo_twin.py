@@ -69,17 +69,13 @@ from hystctl.errors import InputError
 from hystctl.loop.compiled import CompiledPlant
 from hystctl.models.base import Signal
 from hystctl.models.preisach import (
-    AUX,
-    BLOCK_REFRESH,
-    band_of,
     band_ramp,
-    banded_step_at,
-    banded_sums,
     demagnetized,
     levels_of,
     n_hysterons,
     preisach_states,
 )
+from hystctl.models.preisach_banded import AUX, BLOCK_REFRESH, band_of, banded_step_at, banded_sums
 from hystctl.operators import play_step
 from hystctl.plants.base import Plant, check_dt
 from hystctl.plants.dea_twin import twin_matrices
@@ -119,7 +115,7 @@ PRIORS = {
 
 # state layout: v, P_prev, x_c, p, p', the Table 2 play states, the voltage hysterons, the
 # load hysterons, then the two stages' caches (voltage, load;
-# hystctl.models.preisach.banded_step: a band of -1 is no cache)
+# hystctl.models.preisach_banded.banded_step: a band of -1 is no cache)
 _V, _PP, _X = 0, 1, slice(2, 5)
 _S0 = 5
 _NPLAY = len(TABLE2_PI[0])
@@ -199,7 +195,7 @@ class PreisachStage:
     def cache_py(self, x: float, g: np.ndarray, last: list[float]) -> list[float]:
         """The compiled step's cache after a sample ``x`` that left the states ``g``, the
         cache before it ``last``: ``[band, block sum, ramp, row sum, column sum, band changes
-        since the block was summed afresh]`` (:func:`hystctl.models.preisach.banded_step`;
+        since the block was summed afresh]`` (:func:`hystctl.models.preisach_banded.banded_step`;
         the block summed afresh here; only the band when it is -1)."""
         p = band_of(float(x), self.lo, self.h, self.n_levels)
         if p < 0:
@@ -383,7 +379,7 @@ class PiezoTwin(Plant):
 
         Layout: ``[v, P_prev, x_c, p, p', s_1..s_7, voltage hysterons, load hysterons,
         voltage cache (6), load cache (6)]``: the caches of the compiled Preisach steps
-        (:func:`hystctl.models.preisach.banded_step`), band -1 (none) at rest. A state whose
+        (:func:`hystctl.models.preisach_banded.banded_step`), band -1 (none) at rest. A state whose
         hysterons are set by hand must set both bands to -1 too (entries ``-12`` and ``-6``):
         the caches hold sums of the hysterons they were taken from.
         """

@@ -13,13 +13,8 @@ import pytest
 from numba import njit
 from support.reference import plain_preisach, reversal_input
 
-from hystctl.models.preisach import (
-    PreisachModel,
-    banded_step,
-    banded_sums,
-    demagnetized,
-    preisach_step,
-)
+from hystctl.models.preisach import PreisachModel, demagnetized, preisach_step
+from hystctl.models.preisach_banded import banded_step, banded_sums
 
 
 @njit(cache=False)

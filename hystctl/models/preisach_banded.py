@@ -1,0 +1,222 @@
+"""The O(K) step of the discrete Preisach operator (eqs. P1-P3): the input's band only.
+
+:func:`~hystctl.models.preisach.preisach_step` updates every hysteron each sample (O(K^2) for K
+bands). Inside band ``p`` every ramp but ``rho_p`` is exactly 0 or 1, so a sample only sets the
+rows below ``p`` to 1 and the columns above it to 0, clamps row and column ``p``, and leaves the
+block between them alone: :func:`banded_step` touches row and column ``p`` within a band, and
+on a band change the rows or columns crossed, with the block's sum updated by the strips that
+leave and enter it (summed afresh every :data:`BLOCK_REFRESH` band changes). Its outputs equal
+:func:`~hystctl.models.preisach.preisach_step`'s to the order of summation (2e-13 on a 50-unit
+stroke, ``tests/unit/models/test_preisach_banded.py``); the hysteron states are identical. The
+piezo twin's two stages use it (:mod:`hystctl.plants.piezo_twin`).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from numba import njit
+
+from hystctl.models.preisach import band_ramp, hysteron_index
+
+__all__ = ["AUX", "BLOCK_REFRESH", "banded_sums", "band_of", "banded_step", "banded_step_at"]
+
+
+#: length of :func:`banded_step`'s cache
+AUX = 6
+
+#: :func:`banded_step` sums its block afresh every this many band changes
+BLOCK_REFRESH = 16
+
+
+def banded_sums(w: np.ndarray, n_levels: int) -> np.ndarray:
+    """``cum[p]``: the weights of the rows ``i < p`` summed, ``p = 0 .. K`` (shape (K + 1,)),
+    the table of :func:`banded_step`."""
+    cum = np.zeros(n_levels + 1)
+    for i in range(n_levels):
+        cum[i + 1] = cum[i] + float(np.sum(w[hysteron_index(i, 0):hysteron_index(i, i) + 1]))
+    return cum
+
+
+@njit(inline="always", cache=True)
+def band_of(u, lo, h, n_levels):
+    """Band ``p`` that holds ``u`` (``lo + p h <= u < lo + (p + 1) h``), or -1 outside
+    ``[lo, lo + K h)`` (and for NaN); the key of :func:`banded_step`'s cache."""
+    if not (u >= lo and u < lo + n_levels * h):
+        return -1
+    p = int((u - lo) / h)
+    if p > n_levels - 1:
+        p = n_levels - 1
+    return p
+
+
+@njit(inline="always", cache=True)
+def banded_step_at(u, lo, h, t, w, b, g, og, aux, oa, cum, n):
+    """:func:`banded_step` on ``g[og:og + m]`` and ``aux[oa:oa + AUX]``: offsets, not slices
+    (no view made a sample); ``g`` and ``aux`` may be the same array."""
+    p = band_of(u, lo, h, n)
+    prev = int(aux[oa])
+    if p < 0:
+        aux[oa] = -1.0
+        for q in range(1, AUX):
+            aux[oa + q] = 0.0
+        m = w.shape[0]
+        if u >= lo + n * h:  # every ramp is 1
+            for q in range(m):
+                g[og + q] = 1.0
+            return b + cum[n]
+        if u < lo:  # every ramp is 0
+            for q in range(m):
+                g[og + q] = 0.0
+            return b
+        # NaN: the clamps of (P3) do nothing
+        acc = b
+        for q in range(m):
+            acc += w[q] * g[og + q]
+        return acc
+    x = band_ramp(u, lo, h, t, p)
+    if prev != p:
+        # the block's sum: from the last one, less the strip that leaves it and plus the
+        # strip that enters it (both summed before the rows and columns are set), or afresh
+        # (without a last band, and every BLOCK_REFRESH band changes: bounded rounding)
+        cnt = aux[oa + 5]
+        fresh = prev < 0 or cnt >= BLOCK_REFRESH - 1
+        if not fresh:
+            leave = 0.0
+            enter = 0.0
+            if p > prev:
+                for i in range(prev + 1, p + 1):  # rows prev + 1 .. p, columns < prev
+                    base = i * (i + 1) // 2
+                    for j in range(prev):
+                        leave += w[base + j] * g[og + base + j]
+                for i in range(p + 1, n):  # columns prev .. p - 1, rows > p
+                    base = i * (i + 1) // 2
+                    for j in range(prev, p):
+                        enter += w[base + j] * g[og + base + j]
+            else:
+                for i in range(prev + 1, n):  # columns p .. prev - 1, rows > prev
+                    base = i * (i + 1) // 2
+                    for j in range(p, prev):
+                        leave += w[base + j] * g[og + base + j]
+                for i in range(p + 1, prev + 1):  # rows p + 1 .. prev, columns < p
+                    base = i * (i + 1) // 2
+                    for j in range(p):
+                        enter += w[base + j] * g[og + base + j]
+            block = (aux[oa + 1] - leave) + enter
+        # the rows from the last band's neighbour below up to p - 1 to 1, the columns from
+        # p + 1 up to the last band's neighbour above to 0 (all of them without a last band);
+        # the neighbours p - 1 and p + 1 by their ramps, which rounding can leave a hair
+        # short of 1 (0) for an input on a band's edge
+        if prev < 0:
+            lo_row = 0
+            hi_col = n - 1
+        else:
+            lo_row = prev - 1 if prev > 0 else 0
+            hi_col = prev + 1 if prev < n - 1 else n - 1
+        for i in range(lo_row, p - 1):
+            base = i * (i + 1) // 2
+            for j in range(i + 1):
+                g[og + base + j] = 1.0
+        if p >= 1:
+            r = band_ramp(u, lo, h, t, p - 1)
+            base = (p - 1) * p // 2
+            for j in range(p - 1):
+                if g[og + base + j] < r:
+                    g[og + base + j] = r
+            g[og + base + p - 1] = r
+        if p + 1 <= n - 1:
+            r = band_ramp(u, lo, h, t, p + 1)
+            q = (p + 1) * (p + 2) // 2 + p + 1  # hysteron (p + 1, p + 1)
+            g[og + q] = r
+            for i in range(p + 2, n):
+                q += i
+                if g[og + q] > r:
+                    g[og + q] = r
+        for i in range(p + 2, n):
+            base = i * (i + 1) // 2
+            top = i if i < hi_col else hi_col
+            for j in range(p + 2, top + 1):
+                g[og + base + j] = 0.0
+        if fresh:
+            block = 0.0
+            for i in range(p + 1, n):
+                base = i * (i + 1) // 2
+                for j in range(p):
+                    block += w[base + j] * g[og + base + j]
+            aux[oa + 5] = 0.0
+        else:
+            aux[oa + 5] = cnt + 1.0
+        aux[oa] = float(p)
+        aux[oa + 1] = block
+        aux[oa + 2] = np.nan  # row and column p both afresh
+    base = p * (p + 1) // 2
+    xp = aux[oa + 2]
+    # after the last sample (at xp, same band) row p is >= xp and column p <= xp: a rise
+    # leaves the column as it is, a fall the row
+    if x > xp or not xp == xp:
+        row = 0.0
+        for j in range(p):
+            s = g[og + base + j]
+            if s < x:
+                s = x
+                g[og + base + j] = s
+            row += w[base + j] * s
+        aux[oa + 3] = row
+    if x < xp or not xp == xp:
+        col = 0.0
+        q = base + p + p + 1  # hysteron (p + 1, p)
+        for i in range(p + 1, n):
+            s = g[og + q]
+            if s > x:
+                s = x
+                g[og + q] = s
+            col += w[q] * s
+            q += i + 1
+        aux[oa + 4] = col
+    g[og + base + p] = x
+    aux[oa + 2] = x
+    return b + cum[p] + aux[oa + 1] + aux[oa + 3] + w[base + p] * x + aux[oa + 4]
+
+
+@njit(inline="always", cache=True)
+def banded_step(u, lo, h, t, w, b, g, aux, cum, n):
+    """One sample of eqs. P2, P3, P1, the same as :func:`preisach_step`, in O(K) a sample.
+
+    Inside band ``p`` every ramp but ``rho_p`` is 0 or 1 (``rho_i = 1`` for ``i < p``, 0 for
+    ``i > p``, also for a transition below 1), so (P3) sets the rows ``i < p`` to 1 and the
+    columns ``j > p`` to 0, clamps row ``p`` from below and column ``p`` from above by
+    ``x = rho_p(u)``, and leaves the block ``i > p, j < p`` as it was. After a sample in band
+    ``p`` the rows below it are 1 and the columns above it 0: another sample in the same band
+    touches row and column ``p`` alone (``K`` hysterons; a rise only the row, a fall only the
+    column), and the output is ``b + cum[p] + S + (row and column p)`` with ``S`` the block's
+    weighted sum, kept with ``p`` in ``aux``. A sample in another band sets only the rows
+    (columns) between the two bands and updates ``S`` by the strips that leave and enter the
+    block (O(K) per band crossed), summing it afresh every :data:`BLOCK_REFRESH` band changes
+    (the rounding carried over is that of at most 16 updates). The row and column sums are
+    fresh sums of values unchanged since they were taken.
+
+    The states are those of :func:`preisach_step` (the neighbouring bands' rows by their
+    ramps, which rounding leaves a hair below 1 on a band's edge); the output differs by the
+    order of the sum (measured: <= 2e-13 on a stroke of 50,
+    ``tests/unit/models/test_preisach_banded.py``).
+
+    Parameters
+    ----------
+    u, lo, h, t, w, b, g
+        As :func:`preisach_step` (``g`` advanced in place).
+    aux : ndarray, shape (AUX,) = (6,)
+        ``[p, S, x, R, C, c]``: the band of the last sample (-1: unknown, e.g. a state set
+        from outside, or the input was outside the grid), its block's sum, its ramp ``x``, the
+        weighted sums of row ``p`` (``j < p``) and column ``p`` (``i > p``), and the band
+        changes since the block was last summed afresh; updated in place. A rise within the
+        band clamps the row alone (the column is ``<= x`` already), a fall the column alone.
+    cum : ndarray, shape (K + 1,)
+        :func:`banded_sums` of ``w``.
+    n : int
+        ``K``.
+
+    Returns
+    -------
+    y : float
+        Output, equal to :func:`preisach_step`'s to rounding (the sum's order differs).
+    """
+    return banded_step_at(u, lo, h, t, w, b, g, 0, aux, 0, cum, n)
