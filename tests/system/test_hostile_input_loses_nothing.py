@@ -22,7 +22,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from support.faults import cli, deadline, write
+from support.faults import children, cli, deadline, write
 from support.hostile import SMALL, USER_CONTROLLER, USER_SPEC, single_threaded
 
 
@@ -193,19 +193,6 @@ def four_reference(tmp_path_factory) -> dict[str, bytes]:
             if p.is_dir()}
 
 
-def _children(pid: int) -> list[int]:
-    kids = []
-    for d in os.listdir("/proc"):
-        if d.isdigit():
-            try:
-                text = Path(f"/proc/{d}/stat").read_text()
-            except OSError:
-                continue
-            if int(text[text.rfind(")") + 2:].split()[1]) == pid:
-                kids.append(int(d))
-    return kids
-
-
 def _cmdline(pid: int) -> bytes:
     try:
         return Path(f"/proc/{pid}/cmdline").read_bytes().replace(b"\0", b" ")
@@ -247,8 +234,8 @@ def test_fault_sigkill_of_one_worker_runs_the_lost_runs_again(tmp_path, hystctl_
     spec = write(tmp_path / "four.yaml", FOUR)
     out = tmp_path / "out"
     proc = _track_until_rows(hystctl_exe, spec, out)
-    workers = [k for k in _children(proc.pid) if b"popen_loky" in _cmdline(k)]
-    assert workers, _children(proc.pid)
+    workers = [k for k in children(proc.pid) if b"popen_loky" in _cmdline(k)]
+    assert workers, children(proc.pid)
     os.kill(workers[0], signal.SIGKILL)
     rc, err = _finish(proc)
     assert rc == 0, err
@@ -268,9 +255,9 @@ def test_fault_killing_the_resource_tracker_prints_no_traceback(tmp_path, hystct
     spec = write(tmp_path / "four.yaml", FOUR)
     out = tmp_path / "out"
     proc = _track_until_rows(hystctl_exe, spec, out)
-    trackers = [k for k in _children(proc.pid)
+    trackers = [k for k in children(proc.pid)
                 if b"loky.backend.resource_tracker" in _cmdline(k)]
-    assert trackers, [_cmdline(k) for k in _children(proc.pid)]
+    assert trackers, [_cmdline(k) for k in children(proc.pid)]
     os.kill(trackers[0], signal.SIGKILL)
     rc, err = _finish(proc)
     assert rc == 0, err
