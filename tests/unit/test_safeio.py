@@ -11,13 +11,13 @@ import errno
 import json
 import multiprocessing as mp
 import os
-import signal
 import stat
 import subprocess
 import sys
 from pathlib import Path
 
 import pytest
+from support.faults import deadline
 
 from hystctl.safeio import (
     OutputError,
@@ -32,15 +32,8 @@ from hystctl.safeio import (
 @pytest.fixture(autouse=True)
 def _deadline():
     """Fail instead of hanging (pytest-timeout is not installed): 20 s per test."""
-
-    def boom(signum, frame):
-        raise TimeoutError("test exceeded its 20 s deadline")
-
-    old = signal.signal(signal.SIGALRM, boom)
-    signal.alarm(20)
-    yield
-    signal.alarm(0)
-    signal.signal(signal.SIGALRM, old)
+    with deadline(20):
+        yield
 
 
 def leftovers(folder: Path) -> list[str]:

@@ -8,12 +8,12 @@ reference for the fast loader's shortcuts).
 from __future__ import annotations
 
 import math
-import signal
 import time
 from pathlib import Path
 
 import pytest
 import yaml
+from support.faults import deadline
 
 from hystctl.errors import ModelFileError, SpecError
 from hystctl.files.modelfile import load_model
@@ -23,15 +23,8 @@ from hystctl.files.yamlio import load_yaml
 @pytest.fixture(autouse=True)
 def _deadline():
     """Fail instead of hanging (pytest-timeout is not installed): 20 s per test."""
-
-    def boom(signum, frame):
-        raise TimeoutError("test exceeded its 20 s deadline")
-
-    old = signal.signal(signal.SIGALRM, boom)
-    signal.alarm(20)
-    yield
-    signal.alarm(0)
-    signal.signal(signal.SIGALRM, old)
+    with deadline(20):
+        yield
 
 
 def billion_laughs(levels: int = 9) -> str:

@@ -8,11 +8,11 @@ import errno
 import json
 import os
 import shutil
-import signal
 from collections import namedtuple
 from pathlib import Path
 
 import pytest
+from support.faults import deadline
 
 from hystctl.rundir.guards import (
     MARKER,
@@ -30,15 +30,8 @@ from hystctl.safeio import OutputError
 @pytest.fixture(autouse=True)
 def _deadline():
     """Fail instead of hanging (pytest-timeout is not installed): 20 s per test."""
-
-    def boom(signum, frame):
-        raise TimeoutError("test exceeded its 20 s deadline")
-
-    old = signal.signal(signal.SIGALRM, boom)
-    signal.alarm(20)
-    yield
-    signal.alarm(0)
-    signal.signal(signal.SIGALRM, old)
+    with deadline(20):
+        yield
 
 
 @pytest.fixture

@@ -8,7 +8,6 @@ from __future__ import annotations
 
 import json
 import os
-import signal
 import socket
 import subprocess
 import sys
@@ -16,6 +15,7 @@ import time
 from pathlib import Path
 
 import pytest
+from support.faults import deadline
 
 from hystctl.rundir.locks import LOCK_NAME, FolderLock, LockError, process_start, read_lock
 
@@ -23,15 +23,8 @@ from hystctl.rundir.locks import LOCK_NAME, FolderLock, LockError, process_start
 @pytest.fixture(autouse=True)
 def _deadline():
     """Fail instead of hanging (pytest-timeout is not installed): 20 s per test."""
-
-    def boom(signum, frame):
-        raise TimeoutError("test exceeded its 20 s deadline")
-
-    old = signal.signal(signal.SIGALRM, boom)
-    signal.alarm(20)
-    yield
-    signal.alarm(0)
-    signal.signal(signal.SIGALRM, old)
+    with deadline(20):
+        yield
 
 
 HOLDER = """

@@ -17,6 +17,7 @@ import time
 
 import numpy as np
 import pytest
+from support.faults import deadline
 
 from hystctl.errors import DataError
 from hystctl.rundir.folder import (
@@ -34,15 +35,8 @@ from hystctl.safeio import OutputError
 @pytest.fixture(autouse=True)
 def _deadline():
     """Fail instead of hanging (pytest-timeout is not installed): 20 s per test."""
-
-    def boom(signum, frame):
-        raise TimeoutError("test exceeded its 20 s deadline")
-
-    old = signal.signal(signal.SIGALRM, boom)
-    signal.alarm(20)
-    yield
-    signal.alarm(0)
-    signal.signal(signal.SIGALRM, old)
+    with deadline(20):
+        yield
 
 
 COLUMNS = ("t", "r", "u", "y", "r_n", "u_n", "y_n")
