@@ -65,6 +65,28 @@ def _plant_spec(source: Path | None, kind: str | None, params: list[str]):
     return spec, (source.resolve().parent if source is not None else None)
 
 
+def _controller_library(manifest: Path):
+    """The generated controller of ``--controller NAME.json``, compiled (device-side
+    control)."""
+    import json
+
+    from hystctl import codegen
+
+    try:
+        info = json.loads(manifest.read_text(encoding="utf-8"))
+        name = info["name"]
+    except (OSError, ValueError, KeyError, TypeError):
+        raise InputError(f"--controller {manifest}: not the NAME.json of `hystctl codegen` "
+                         "(it names the generated files)") from None
+    if not (manifest.parent / f"{name}.c").is_file():
+        raise InputError(f"--controller {manifest}: {name}.c is not beside it (the files "
+                         "`hystctl codegen` wrote)")
+    if codegen.find_compiler() is None:
+        raise InputError("--controller: no C compiler found (cc, gcc, clang or $CC): the "
+                         "generated controller cannot be built")
+    return codegen.Library(codegen.compile_library(manifest.parent, name), manifest)
+
+
 @app.command()
 @handle_errors
 def emulate(
@@ -125,6 +147,17 @@ def emulate(
     ] = None,
     cpu: Annotated[int | None, typer.Option(min=0, help="Serve on this CPU (the host's paced "
                                             "loop on the same one answers fastest).")] = None,
+    controller: Annotated[Path | None, typer.Option(
+        "--controller", help="Serve device-side control with this generated controller: the "
+        "NAME.json of `hystctl codegen` (its NAME.c is compiled with cc beside it); the "
+        "emulator runs the very C a device's firmware is built with.", exists=True,
+        dir_okay=False)] = None,
+    protocol: Annotated[int, typer.Option(min=1, max=2, help="The highest protocol version "
+                                          "spoken (1: a device whose firmware predates "
+                                          "device-side control).")] = 2,
+    starve: Annotated[int | None, typer.Option(min=0, help="Device-side control: lose the "
+                                               "reference frames from this one on (an "
+                                               "underrun).")] = None,
 ) -> None:
     """Serve a simulated plant over loopback TCP with the rig protocol, in real time.
 
@@ -133,7 +166,10 @@ def emulate(
     one sample per command through the plant's compiled steps (the simulations' own kernels).
     Faults are injected by command-frame index within each connection (0-based): `--drop`,
     `--late` (by `--late-ms`), `--garbage`, `--bad-crc`, `--bad-seq` (repeatable), `--stall`,
-    `--close`, `--stuck`, `--out-of-range`, `--silent`, `--bad-hello`. Ctrl-C or SIGTERM
+    `--close`, `--stuck`, `--out-of-range`, `--silent`, `--bad-hello`. With `--controller`
+    (a generated NAME.json) it also serves device-side control: the generated C step closes
+    the loop on the emulator's clock, block by block (docs/rig_protocol.md); `--starve` loses
+    its reference frames, `--stall` and `--close` count its data frames. Ctrl-C or SIGTERM
     stops it.
     """
     import signal
@@ -163,15 +199,21 @@ def emulate(
                     garbage=set(garbage or ()), bad_crc=set(bad_crc or ()),
                     bad_seq=set(bad_seq or ()), stall=stall, close=close, stuck=stuck,
                     out_of_range=out_of_range, out_of_range_value=out_of_range_value,
-                    silent=silent, bad_hello=None if bad_hello is None else bad_hello.value)
+                    silent=silent, bad_hello=None if bad_hello is None else bad_hello.value,
+                    starve=starve)
+    library = _controller_library(controller) if controller is not None else None
     emu = Emulator(the_plant, port=port, faults=faults, seed=seed, safe=safe_values,
-                   watchdog_s=None if watchdog_ms is None else watchdog_ms / 1e3, record=record)
+                   watchdog_s=None if watchdog_ms is None else watchdog_ms / 1e3, record=record,
+                   library=library, protocol=protocol)
     sched = emu.realtime(realtime_priority, cpu)
     emu.warm_up()
     ins = ", ".join(f"{s.name} [{s.unit}]" for s in the_plant.inputs)
     outs = ", ".join(f"{s.name} [{s.unit}]" for s in the_plant.outputs)
-    typer.echo(f"hystctl emulate: {the_plant.kind} (inputs {ins}; outputs {outs}); faults: "
-               f"{faults.describe()}; {sched}")
+    mode = "paced" + (f" and device-side control ({library.info['controller']}, "
+                      f"{library.info['precision']}, id {library.info.get('id', 0):06x})"
+                      if library is not None else "") + f", protocol {protocol}"
+    typer.echo(f"hystctl emulate: {the_plant.kind} (inputs {ins}; outputs {outs}); {mode}; "
+               f"faults: {faults.describe()}; {sched}")
     typer.echo(f"listening on {emu.url}")
 
     def _stop(signum, frame) -> None:

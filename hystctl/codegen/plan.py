@@ -93,6 +93,31 @@ class Plan:
         """The controller's initial state (the project's flat layout)."""
         return np.array(self.controller.initial_state(), dtype=float)
 
+    def identity(self) -> int:
+        """The controller's id: 24 bits of the SHA-256 of every number the step computes with
+        (the step, its parameters, sizes, preview, limits, slew, safe values, ``Ts``).
+
+        The generated header defines it (``NAME_ID``) and a device in device-side control
+        reports it in its hello, so that the host can check, before anything moves, that the
+        firmware was built from the controller the spec describes (24 bits: exact in a
+        float32 frame value). The precision is not part of it (the hello says it apart).
+        """
+        import hashlib
+
+        h = hashlib.sha256(self.step.encode())
+        for key in sorted(self.params):
+            h.update(key.encode())
+            v = self.params[key]
+            try:
+                h.update(np.ascontiguousarray(v, dtype=np.float64).tobytes())
+            except (TypeError, ValueError):
+                h.update(repr(v).encode())
+        h.update(np.array([self.n_ref, self.n_out, self.n_cmd, self.preview, self.dt],
+                          dtype=np.float64).tobytes())
+        for a in (self.lo, self.hi, self.slew, self.safe):
+            h.update(np.ascontiguousarray(a, dtype=np.float64).tobytes())
+        return int.from_bytes(h.digest()[:3], "big")
+
 
 class _LayoutPlant:
     """The little of a plant a controller's ``compiled`` reads: outputs, input limits."""

@@ -233,7 +233,7 @@ def generate(plan: Plan, out: str | Path, *, name: str = "hystctl_ctrl",
         refs=", ".join(f"r_{o}" for o in plan.outputs[:plan.n_ref]) or "r",
         outputs=", ".join(plan.outputs), commands=", ".join(plan.commands),
         ts=c_number(plan.dt), lo=_list(plan.lo), hi=_list(plan.hi), slew=_list(plan.slew),
-        safe=_list(plan.safe),
+        safe=_list(plan.safe), ident=plan.identity(),
         slew_note="units per sample: the declared rate times Ts" if np.all(
             np.isfinite(plan.slew)) else "INFINITY: no slew limit",
     )
@@ -254,7 +254,8 @@ def generate(plan: Plan, out: str | Path, *, name: str = "hystctl_ctrl",
         r_rows=_rows(ref, c_number), y_rows=_rows(ys, c_number), u_rows=_rows(u, c_number))
     manifest = {
         "name": name, "precision": precision, "ctype": ctype, "step": plan.step,
-        "controller": kind, "n_ref": plan.n_ref, "n_out": plan.n_out, "n_cmd": plan.n_cmd,
+        "controller": kind, "id": plan.identity(), "n_ref": plan.n_ref, "n_out": plan.n_out,
+        "n_cmd": plan.n_cmd,
         "preview": plan.preview, "dt": plan.dt, "commands": list(plan.commands),
         "outputs": list(plan.outputs), "units": plan.units,
         "lo": plan.lo.tolist(), "hi": plan.hi.tolist(),

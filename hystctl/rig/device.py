@@ -22,7 +22,7 @@ import numpy as np
 
 from hystctl.errors import InputError
 
-__all__ = ["DeviceKernel"]
+__all__ = ["DeviceKernel", "DeviceBlock"]
 
 _KERNELS: dict = {}
 
@@ -145,3 +145,87 @@ class DeviceKernel:
         self._run(ref, np.ascontiguousarray(noise, dtype=float), exo, self.cmd_to_in, self.lo,
                   self.hi, self.ps, self.cp.params, self.state, yb, cb, ys, us, status)
         return ys, us, status
+
+
+class DeviceBlock:
+    """The device's loop by blocks, as ``hystctl emulate`` runs it in device-side control.
+
+    The same loop as :class:`DeviceKernel` (the plant's compiled steps around the generated
+    C step), with the device's clock per sample (its lateness, overruns) and the values of a
+    D frame as output, from :mod:`hystctl.rig.device_template`: compiled per plant and
+    cached on disk (the step's address is an argument, :mod:`hystctl.rig.ccall`).
+
+    Parameters
+    ----------
+    plant : Plant
+        A simulated plant with compiled steps.
+    library : hystctl.codegen.Library
+        The generated controller (its commands must be plant inputs, its outputs the plant's).
+    dt : float
+        Sample time [s].
+    """
+
+    def __init__(self, plant, library, dt: float) -> None:
+        from hystctl.loop.compiled import specialise
+        from hystctl.rig import ccall, device_template
+
+        info = library.info
+        names = list(plant.input_names)
+        missing = [c for c in info["commands"] if c not in names]
+        if missing or list(info["outputs"]) != list(plant.output_names):
+            raise InputError(f"device: the generated controller commands {info['commands']} "
+                             f"and reads {info['outputs']}; plant {plant.kind} has inputs "
+                             f"{names} and outputs {list(plant.output_names)}")
+        self.plant = plant
+        self.library = library
+        self.dt = float(dt)
+        self.dt_ns = int(round(self.dt * 1e9))
+        self.cp = plant.compiled(self.dt)
+        self.mod = specialise(device_template, plant_output=self.cp.output,
+                              plant_update=self.cp.update)
+        self.step_fn = ccall.step_address(library)
+        self.clock_fn = ccall.clock_address()
+        self.cmd_to_in = np.array([names.index(c) for c in info["commands"]], dtype=np.int64)
+        lim = plant.input_limits
+        self.lo = np.array([lim[n][0] for n in names], dtype=float)
+        self.hi = np.array([lim[n][1] for n in names], dtype=float)
+        self.exo = np.asarray(plant.rest_input(), dtype=float).copy()
+        self.n_in, self.n_out, self.n_ref = len(names), len(plant.output_names), library.n_ref
+        self.width = self.n_out + self.n_in + 2
+        dtype = library.dtype
+        self.rb = np.zeros(max(self.n_ref, 1), dtype=dtype)[:self.n_ref]
+        self.yb = np.zeros(self.n_out, dtype=dtype)
+        self.cb = np.zeros(library.n_cmd, dtype=dtype)
+        self.u = self.exo.copy()
+        self.y = np.zeros(self.n_out)
+        self.ts = np.zeros(2, dtype=np.int64)
+        self.state = np.zeros(ctypes.sizeof(library._state), dtype=np.uint8)  # NAME_state
+        self.reset()
+
+    def reset(self) -> None:
+        """The plant at rest, the controller at ``NAME_init``, the inputs at rest."""
+        self.ps = np.asarray(self.plant.initial_state(), dtype=float).copy()
+        self.library._init(self.state.ctypes.data)
+        self.u[:] = self.exo
+
+    def measure(self, noise, row: int) -> np.ndarray:
+        """``y`` now, with the noise of ``noise[row]`` (the hello's ``y(0)``)."""
+        self.mod.measure(self.ps, self.cp.params, noise, row, self.y)
+        return self.y.copy()
+
+    def safe(self) -> np.ndarray:
+        """``NAME_safe``: the commands at their safe values (applied to :attr:`u`)."""
+        fn = getattr(self.library._lib, f"{self.library.name}_safe")
+        fn.argtypes = [ctypes.c_void_p, ctypes.c_void_p]
+        fn(self.state.ctypes.data, self.cb.ctypes.data)
+        self.u[self.cmd_to_in] = self.cb
+        return self.u.copy()
+
+    def run(self, ref, r0: int, n: int, noise, row0: int, t0_ns: int, k0: int,
+            out: np.ndarray) -> tuple[int, int]:
+        """Samples ``k0 .. k0 + n - 1`` (:func:`hystctl.rig.device_template.block`)."""
+        done, status = self.mod.block(
+            self.step_fn, self.clock_fn, self.state, ref, r0, n, noise, row0, self.exo,
+            self.cmd_to_in, self.lo, self.hi, self.ps, self.cp.params, self.rb, self.yb,
+            self.cb, self.u, self.y, np.int64(t0_ns), k0, self.dt_ns, self.ts, out)
+        return int(done), int(status)

@@ -23,6 +23,13 @@ Every frame received is written to ``record`` (CSV: ``session, frame, kind, seq,
 kinds ``H`` hello, ``C`` one row per commanded sample, ``S`` the host's safe frame, ``W`` the
 watchdog's safe values, ``D`` the safe values applied when the connection ended): what the
 actuator was told, for tests and for the bench.
+
+With a generated controller (``library``, ``hystctl emulate --controller``) the emulator also
+serves device-side control (a version-2 hello, :mod:`hystctl.rig.emulator_device`): the
+controller's C step closes the loop on the emulator's own clock, block by block, and the
+record has ``R`` (a reference frame: its first sample and size), ``B`` (a block run: its
+samples and status bits), ``U`` (an underrun) and ``F`` (a non-finite command) rows instead of
+per-sample ``C`` rows. ``protocol=1`` emulates a device that speaks only version 1.
 """
 
 from __future__ import annotations
@@ -78,6 +85,11 @@ class Faults:
         Never answer anything, the hello included (a device that never answers).
     bad_hello : {"crc", "seq", "garbage"} or None
         Answer the hello with a bad checksum, a wrong sequence number, or garbage bytes.
+    starve : int or None
+        Device-side control: from this reference frame on, the references are lost (never
+        taken): the device underruns at the first block that needs them.
+
+    In device-side control ``stall`` and ``close`` count the device's D frames.
     """
 
     drop: set[int] = field(default_factory=set)
@@ -93,6 +105,7 @@ class Faults:
     out_of_range_value: float = 1e6
     silent: bool = False
     bad_hello: str | None = None
+    starve: int | None = None
 
     def describe(self) -> str:
         """The active faults in words (``"none"`` when there are none)."""
@@ -102,7 +115,7 @@ class Faults:
             if v:
                 parts.append(f"{name} {','.join(str(x) for x in sorted(v))}"
                              + (f" by {self.late_ms:g} ms" if name == "late" else ""))
-        for name in ("stall", "close", "stuck", "out_of_range"):
+        for name in ("stall", "close", "stuck", "out_of_range", "starve"):
             v = getattr(self, name)
             if v is not None:
                 parts.append(f"{name} from {v}")
@@ -209,6 +222,12 @@ class Emulator:
         Apply the safe values when no frame came for this long within a session [s].
     record : Path, optional
         Where every frame received is written (module docstring).
+    library : hystctl.codegen.Library, optional
+        The generated controller a device built with it runs: device-side control is served
+        (a version-2 hello); without it such a hello is answered ``E 12``.
+    protocol : {1, 2}
+        The highest protocol version spoken (1: a device that refuses device-side control
+        with ``E 9``, as one whose firmware predates it).
 
     Raises
     ------
@@ -218,7 +237,8 @@ class Emulator:
 
     def __init__(self, plant, *, port: int = 0, faults: Faults | None = None,
                  seed: int | None = None, safe=None, watchdog_s: float | None = None,
-                 record: str | os.PathLike | None = None) -> None:
+                 record: str | os.PathLike | None = None, library=None,
+                 protocol: int = F.VERSION_DEVICE) -> None:
         from hystctl.loop.compiled import compiled_steps_apply
 
         if getattr(plant, "hardware", False):
@@ -237,6 +257,14 @@ class Emulator:
             raise InputError(f"emulate: --safe needs {len(plant.input_names)} value(s) "
                              f"({', '.join(plant.input_names)})")
         self.watchdog_s = watchdog_s
+        if protocol not in F.VERSIONS:
+            raise InputError(f"emulate: --protocol {protocol}: this emulator speaks versions "
+                             f"{', '.join(map(str, F.VERSIONS))}")
+        self.protocol = int(protocol)
+        self.library = library
+        self._devices: dict[float, object] = {}
+        if library is not None:
+            self.device_block(library.info["dt"])  # a controller that does not fit: refused now
         lim = plant.input_limits
         self.lo = np.array([lim[n][0] for n in plant.input_names], dtype=float)
         self.hi = np.array([lim[n][1] for n in plant.input_names], dtype=float)
@@ -286,8 +314,23 @@ class Emulator:
                                             plant_update=cp.update)
         return self._kernels[key]
 
+    def device_block(self, dt: float):
+        """The device-side loop at ``dt`` (:class:`hystctl.rig.device.DeviceBlock`, memoized;
+        sessions are served one at a time and reset it)."""
+        if dt not in self._devices:
+            from hystctl.rig.device import DeviceBlock
+
+            self._devices[dt] = DeviceBlock(self.plant, self.library, dt)
+        return self._devices[dt]
+
     def warm_up(self, dt: float = 1e-3) -> None:
-        """Compile (or load) the kernel now, so the first session answers at once."""
+        """Compile (or load) the kernels now, so the first session answers at once."""
+        if self.library is not None:
+            dev = self.device_block(self.library.info["dt"])
+            out = np.zeros(2 * dev.width, dtype=np.float32)
+            dev.run(np.zeros((2, max(dev.n_ref, 1))), 0, 2, np.zeros((2, max(
+                self.plant.n_noise, 1))), 0, time.monotonic_ns(), 0, out)
+            dev.reset()
         s = _Session(self, dt, 0)
         s.kernel.measure(s.ps, s.pp, s.buf, 0, s.y)
         n = F.put_frame(self.rx, F.COMMAND, 1, len(self.lo), 0, 0,
@@ -454,12 +497,25 @@ class Emulator:
             while True:
                 wait = None
                 if session is not None and self.watchdog_s and not session.watchdog \
-                        and not session.latched:
+                        and not session.latched and not getattr(session, "running", False):
                     wait = max(0.0, self.watchdog_s - (time.monotonic() - session.last_frame))
+                if getattr(session, "running", False):
+                    # device-side control: the next block at its due time, on this clock
+                    from hystctl.rig.emulator_device import EARLY_S
+
+                    until = (session.due_ns() - time.monotonic_ns()) / 1e9 - EARLY_S
+                    if until <= 0:
+                        if self._device_block(conn, session):
+                            why = f"closed by the close fault at D frame {fl.close}"
+                            break
+                        continue
+                    wait = until if wait is None else min(wait, until)
                 total = self._next_frame(conn, poller, wait)
                 if total == -2:
                     why = "the emulator was stopped"
                     break
+                if total == -1 and getattr(session, "running", False):
+                    continue
                 if total == -1:
                     session.watchdog = True
                     self._log(session.frames, "W", session.k, self.safe)
@@ -497,6 +553,9 @@ class Emulator:
         if ftype == F.SAFE:
             self._safe(conn, session, total, fl.silent)
             return session, False
+        if ftype == F.REFERENCE or getattr(session, "device", False):
+            self._reference(conn, session, ftype, total)
+            return session, False
         if ftype == F.COMMAND:
             if session is None or session.latched or session.watchdog:
                 code = 4 if session is None else (8 if session.watchdog else 10)
@@ -533,9 +592,20 @@ class Emulator:
             return None
         v = fr.values.ravel()
         n_in, n_out = len(plant.input_names), len(plant.output_names)
-        if v.size < 6 or int(v[0]) != F.VERSION:
+        version = int(v[0]) if v.size else 0
+        if v.size < 6 or version not in F.VERSIONS or version > self.protocol:
             self._send(conn, F.encode_frame("E", 0, [9]), silent)
             return None
+        if version == F.VERSION_DEVICE:
+            from hystctl.rig.emulator_device import device_hello
+
+            seed = (int(v[4]) << 16) | int(v[5]) if self.seed is None else int(self.seed)
+            session, reply = device_hello(self, v, seed)
+            if session is not None:
+                self._log(0, "H", 0, [session.dt, seed, session.block, session.lead,
+                                      session.total])
+            self._send(conn, reply, silent)
+            return session
         if int(v[2]) != n_in or int(v[3]) != n_out:
             self._send(conn, F.encode_frame("E", 0, [6]), silent)
             return None
@@ -579,6 +649,49 @@ class Emulator:
         if self.faults.stall is not None and session.frames > self.faults.stall:
             return  # a stalled device answers nothing
         self._send(conn, F.encode_frame("M", fr.seq, session.y, status=F.ST_SAFE), silent)
+
+    def _reference(self, conn, s, ftype: int, total: int) -> None:
+        """A frame of a device-mode session: an R frame's references are taken; any other
+        (a C frame) is malformed here. A bad one latches the safe values."""
+        silent = self.faults.silent
+        if s is None or not getattr(s, "device", False) or ftype != F.REFERENCE:
+            code = 4 if s is None else 2
+            if s is not None and getattr(s, "device", False):
+                s.go_safe("a frame that is not a reference")
+            self._send(conn, F.encode_frame("E", 0, [code], status=F.ST_SAFE if s else 0),
+                       silent)
+            return
+        try:
+            fr = F.parse_frame(bytes(self.rx[:total]))
+        except F.FrameError:
+            s.go_safe("a reference frame with a bad checksum")
+            self._send(conn, F.encode_frame("E", s.have, [1], status=F.ST_SAFE), silent)
+            return
+        starve = self.faults.starve
+        if starve is not None and s.r_frames >= starve:
+            s.r_frames += 1  # lost on the way: never taken
+            return
+        if s.latched:
+            return  # after an underrun or a fault: the host has been told
+        code = s.reference(fr)
+        self._log(s.r_frames, "R", fr.seq, [fr.n] if not code else [fr.n, code])
+        if code:
+            s.go_safe(f"reference frame error {code}")
+            self._send(conn, F.encode_frame("E", fr.seq, [code], status=F.ST_SAFE), silent)
+
+    def _device_block(self, conn, s) -> bool:
+        """Run a device-mode session's next block and send its frame; True: close (fault)."""
+        fl = self.faults
+        f = s.frames
+        frame, event = s.run_block()
+        self._log(f, event, s.k, [frame[5]])  # samples run so far, the frame's status
+        if fl.close is not None and f == fl.close:
+            s.go_safe("the connection closed")
+            return True
+        if fl.silent or (fl.stall is not None and f >= fl.stall) or f in fl.drop:
+            return False
+        self._send(conn, frame, False)
+        return False
 
     def _command(self, conn, s: _Session, total: int) -> bool:
         """Serve one command frame; True when the connection is to be closed."""

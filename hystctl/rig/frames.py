@@ -10,7 +10,8 @@ Layout (little-endian), ``12 + 4 n w`` bytes::
 
     offset  size    field
     0       2       sync        0xA5 0x5A
-    2       1       type        H hello, C command, S safe, M measurement, E error (ASCII)
+    2       1       type        H hello, C command, S safe, M measurement, E error,
+                                R reference block, D data block (ASCII)
     3       1       n           samples in the frame (1..255)
     4       1       width       values per sample (inputs for C/S, outputs for M)
     5       1       status      device status bits (:data:`STATUS_BITS`); 0 from the host
@@ -32,8 +33,10 @@ from numba import njit
 
 __all__ = [
     "SYNC0", "SYNC1", "HEADER", "OVERHEAD", "MAX_SAMPLES", "MAX_WIDTH", "VERSION",
-    "HELLO", "COMMAND", "SAFE", "MEASURE", "ERROR",
-    "ST_SAFE", "ST_WATCHDOG", "ST_CLIPPED", "ST_OVERRUN", "ST_FAULT", "STATUS_BITS",
+    "VERSION_DEVICE", "VERSIONS", "MODE_DEVICE",
+    "HELLO", "COMMAND", "SAFE", "MEASURE", "ERROR", "REFERENCE", "DATA",
+    "ST_SAFE", "ST_WATCHDOG", "ST_CLIPPED", "ST_OVERRUN", "ST_UNDERRUN", "ST_FAULT",
+    "STATUS_BITS", "E_UNDERRUN", "E_NO_DEVICE_MODE", "E_CONTROLLER", "device_hello_values",
     "ERROR_CODES", "frame_length", "crc16", "crc16_py", "put_frame", "check_frame",
     "get_values", "Frame", "FrameError", "encode_frame", "parse_frame", "status_text",
     "hello_values",
@@ -46,8 +49,15 @@ HEADER = 10
 OVERHEAD = 12
 MAX_SAMPLES = 255
 MAX_WIDTH = 255
-#: protocol version carried by the hello frames
+#: protocol version carried by the hello frames of the paced mode (the host keeps the clock)
 VERSION = 1
+#: the version that adds device-side control (R and D frames; docs/rig_protocol.md): a device
+#: that speaks only version 1 refuses its hello with E 9
+VERSION_DEVICE = 2
+#: the versions this implementation speaks
+VERSIONS = (VERSION, VERSION_DEVICE)
+#: the mode value of a version-2 hello: the device closes the loop on its own timer
+MODE_DEVICE = 1
 
 # frame types (ASCII letters: readable in a byte dump)
 HELLO = ord("H")
@@ -55,16 +65,21 @@ COMMAND = ord("C")
 SAFE = ord("S")
 MEASURE = ord("M")
 ERROR = ord("E")
+REFERENCE = ord("R")  # device mode, host -> device: a block of references
+DATA = ord("D")       # device mode, device -> host: a block of y, u, timing, flags
 
 # status bits of a device's frames
 ST_SAFE = 0x01      # the outputs are at their safe values (latched until the next hello)
 ST_WATCHDOG = 0x02  # the device's own watchdog tripped (no command in time)
 ST_CLIPPED = 0x04   # the device clipped a command to its own limits (the limits disagree)
 ST_OVERRUN = 0x08   # the device missed its own sample timer
-ST_FAULT = 0x80     # a device-side fault (sensor, amplifier)
+ST_UNDERRUN = 0x10  # device mode: a reference block did not arrive by its deadline
+ST_FAULT = 0x80     # a device-side fault (sensor, amplifier, a non-finite command)
 STATUS_BITS = {ST_SAFE: "outputs at their safe values", ST_WATCHDOG: "its watchdog tripped",
                ST_CLIPPED: "it clipped a command to its own limits",
-               ST_OVERRUN: "it missed its sample timer", ST_FAULT: "a device fault"}
+               ST_OVERRUN: "it missed its sample timer",
+               ST_UNDERRUN: "no reference block arrived by its deadline (underrun)",
+               ST_FAULT: "a device fault"}
 
 #: error codes of an E frame (its one value)
 ERROR_CODES = {1: "bad checksum", 2: "malformed frame", 3: "wrong sequence number",
@@ -72,7 +87,14 @@ ERROR_CODES = {1: "bad checksum", 2: "malformed frame", 3: "wrong sequence numbe
                6: "inputs/outputs do not match", 7: "busy (another host is connected)",
                8: "watchdog tripped: outputs at their safe values until the next hello",
                9: "protocol version not supported",
-               10: "outputs latched at their safe values (after a safe frame): send a hello"}
+               10: "outputs latched at their safe values (after a safe frame): send a hello",
+               11: "reference underrun: no reference block by its deadline; outputs at their "
+                   "safe values",
+               12: "device-side control is not built into this device (no generated "
+                   "controller)",
+               13: "the device's generated controller does not match the hello (references "
+                   "or block size)"}
+E_UNDERRUN, E_NO_DEVICE_MODE, E_CONTROLLER = 11, 12, 13
 
 # check_frame results
 OK, SHORT, BAD_SYNC, BAD_CRC, BAD_TYPE, BAD_SHAPE, BAD_SEQ, DEVICE_ERROR = range(8)
@@ -239,7 +261,7 @@ def encode_frame(ftype: str, seq: int, values, *, status: int = 0) -> bytes:
 
     Parameters
     ----------
-    ftype : {"H", "C", "S", "M", "E"}
+    ftype : {"H", "C", "S", "M", "E", "R", "D"}
     seq : int
     values : array_like, shape (n, width) or (width,)
         Rounded to float32.
@@ -289,4 +311,23 @@ def hello_values(dt: float, n_in: int, n_out: int, seed: int) -> np.ndarray:
     """
     seed = int(seed) & 0xFFFFFFFF
     return np.array([VERSION, round(dt * 1e9), n_in, n_out, seed >> 16, seed & 0xFFFF],
+                    dtype=np.float64)
+
+
+def device_hello_values(dt: float, n_in: int, n_out: int, seed: int, *, n_ref: int,
+                        block: int, lead: int, samples: int) -> np.ndarray:
+    """The host's hello of device-side control (version 2, docs/rig_protocol.md)::
+
+        [2, dt in ns, n_in, n_out, seed >> 16, seed & 0xFFFF, MODE_DEVICE, n_ref, block,
+         lead, samples >> 16, samples & 0xFFFF]
+
+    ``block`` samples per R and D frame, ``lead`` R frames the device holds before its clock
+    starts, ``samples`` in the run (up to 2**32 - 1). Every value is exact in float32.
+    """
+    seed = int(seed) & 0xFFFFFFFF
+    samples = int(samples)
+    if not 0 < samples < 2 ** 32:
+        raise ValueError(f"a device-mode run has 1 .. 2**32 - 1 samples, got {samples}")
+    return np.array([VERSION_DEVICE, round(dt * 1e9), n_in, n_out, seed >> 16, seed & 0xFFFF,
+                     MODE_DEVICE, n_ref, block, lead, samples >> 16, samples & 0xFFFF],
                     dtype=np.float64)

@@ -70,7 +70,26 @@ def check_rig_run(loaded, run, plant) -> None:
                 "on a simulated plant; on a real rig it replays a table: learn it on the "
                 "rig's twin (this spec with the twin as plant:), then give table: "
                 "RUN/ilc_table.csv and iterations: 0 here")
+    if plant.params.mode == "device":
+        _check_device_mode(doc, s)
     if s.controller is not None and plant.params.batch > 1:
         raise SpecError(f"{doc.where(('plant', 'params', 'batch'))}: plant.params.batch: "
                         f"{plant.params.batch} samples per frame need an open-loop drive: a "
                         "controller needs every measurement before its next command (batch: 1)")
+
+
+def _check_device_mode(doc, s) -> None:
+    """``mode: device``: the device runs the controller on its own, from the references
+    alone (docs/rig_protocol.md, device-side control)."""
+    if s.controller is None:
+        raise SpecError(f"{doc.where(('plant', 'params', 'mode'))}: plant.params.mode: device "
+                        "runs the spec's controller on the device; an open-loop drive: runs "
+                        "paced (mode: paced)")
+    if s.preroll is not None:
+        raise SpecError(f"{doc.where(('preroll',))}: preroll: a device-mode run streams one "
+                        "reference; put the approach into the reference or run the pre-roll "
+                        "paced (mode: paced)")
+    if s.inputs:
+        raise SpecError(f"{doc.where(('inputs',))}: inputs: a device in device-side control "
+                        "holds the inputs its controller does not command at their safe "
+                        "values; signals of them need mode: paced")
