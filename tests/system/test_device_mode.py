@@ -55,6 +55,28 @@ N = 4000
 SLEW = 20000 * 1e-4  # V per sample
 
 
+def _held_exactly(v: np.ndarray) -> np.ndarray:
+    """Whether each 9-decimal value of data.csv is the image of exactly one float32 (its
+    float32 neighbours print otherwise): then the float32 the device had is known."""
+    def q(x):  # the 9-decimal grid point a value prints as (hystctl.rundir.folder's rule)
+        x = np.asarray(x, dtype=float)
+        return np.sign(x) * np.floor(np.abs(x) * 1e9 + 0.5)
+
+    f = v.astype(np.float32)
+    qv = np.rint(v * 1e9)
+    return ((q(f) == qv) & (q(np.nextafter(f, np.float32(-np.inf))) != qv)
+            & (q(np.nextafter(f, np.float32(np.inf))) != qv))
+
+
+def _rounds_alike(v: np.ndarray) -> np.ndarray:
+    """Whether every value within half a 9-decimal step of ``v`` (the host's float64 reference
+    the CSV printed as ``v``) has the float32 of ``v``: then the device got ``float32(v)``."""
+    f = v.astype(np.float32)
+    lo = (f.astype(float) + np.nextafter(f, np.float32(-np.inf)).astype(float)) / 2
+    hi = (f.astype(float) + np.nextafter(f, np.float32(np.inf)).astype(float)) / 2
+    return (v - 5e-10 > lo) & (v + 5e-10 < hi)
+
+
 def _spec(path: Path, url: str, *, lead: int = 8, kp: float = 0.3) -> Path:
     path.write_text(SPEC.format(url=url, lead=lead, kp=kp), encoding="utf-8")
     return path
@@ -127,6 +149,8 @@ def test_every_sample_recorded_and_the_step_recomputed(firmware, tmp_path):
     assert np.max(np.abs(np.diff(np.concatenate([[0.0], u])))) <= SLEW * (1 + 1e-6)
     assert np.ptp(u) > 50  # the loop really moved the actuator
     # the generated step on the recorded r and y gives the recorded u, bit for bit in float32
+    # (the premise: data.csv's 9 decimals name the float32 values the device had, one each)
+    assert _held_exactly(d.y.to_numpy()).all() and _rounds_alike(d.r.to_numpy()).all()
     lib = codegen.Library(firmware["lib"], firmware["manifest"])
     again, status = lib.run(d.r.to_numpy().astype(np.float32), d.y.to_numpy())
     assert not status.any()
