@@ -9,7 +9,8 @@ time per sample), and the largest difference of ``y`` and ``u`` from ``hystctl.l
 with the project's controller on the same samples (the reference, timed in the same run).
 
 This is the loop's work, not the protocol: no frames are exchanged here (the device-side mode
-of ``docs/rig_protocol.md`` is not implemented yet).
+of ``docs/rig_protocol.md`` end to end, frames and recorder included, is
+``bench_device_mode.py``).
 
 Targets: 0 difference in double; the median block faster than its real time by a factor of
 10 (a block of 255 samples at 20 kHz in under 1.3 ms). The p99 and the slowest block are

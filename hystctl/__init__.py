@@ -38,7 +38,7 @@ graph). Import the one you need.
 ``hystctl.stages``         model stages run before a spec's runs (identification): STAGES
 ``hystctl.engine``         running a spec: one run, a track, a Monte-Carlo study, the workers
 ``hystctl.playback``       waveform export for a rig that plays files, its response taken back
-``hystctl.rig``            real rigs that stream: frames, link, paced loop, emulator
+``hystctl.rig``            real rigs that stream: frames, link, paced loop, device mode, emulator
 ``hystctl.report``         the papers' tables and figures: SECTIONS
 ``hystctl.codegen``        portable C99 of a controller for a real-time target
 ``hystctl.cli``            the ``hystctl`` command: the only place that prints or exits

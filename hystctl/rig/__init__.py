@@ -1,4 +1,4 @@
-"""Real rigs that stream: the frame protocol, the link, the paced loop, the emulator.
+"""Real rigs that stream: frames, link, paced loop, device-side control, emulator.
 
 ``docs/rig_protocol.md`` is the protocol and the reference firmware; a rig is the plant kind
 ``rig`` (:class:`hystctl.plants.rig.RigPlant`). The modules, one concept each:
@@ -25,10 +25,21 @@
                                            protocol, with fault injection
 :mod:`hystctl.rig.emulator_template`       the emulator's per-frame kernel around a compiled
                                            plant (a template)
+:mod:`hystctl.rig.device_loop`             device-side control, the host's side: references
+                                           out in blocks, the device's data blocks recorded
+:mod:`hystctl.rig.device`                  the device's loop for a simulated plant around
+                                           the generated C step (whole runs, and by blocks)
+:mod:`hystctl.rig.device_template`         its compiled block loop with the device's clock
+                                           (a template, specialised per plant)
+:mod:`hystctl.rig.ccall`                   calling a C function by its address from a
+                                           cached compiled loop
+:mod:`hystctl.rig.emulator_device`         device-side control in ``hystctl emulate``: the
+                                           session, its clock, underruns
 =========================================  ====================================================
 
 Nothing here is imported by ``hystctl --help``, and pyserial only by :mod:`hystctl.rig.link`.
 """
 
 __all__ = ["frames", "link", "portlock", "kernels", "host_template", "recorder", "paced",
-           "faults", "checks", "session", "emulator", "emulator_template"]
+           "faults", "checks", "session", "emulator", "emulator_template", "device_loop",
+           "device", "device_template", "ccall", "emulator_device"]

@@ -314,6 +314,10 @@ class Emulator:
                                             plant_update=cp.update)
         return self._kernels[key]
 
+    def noise_stream(self, seed: int) -> NoiseStream:
+        """The sensor noise of a session with ``seed`` (:class:`NoiseStream`)."""
+        return NoiseStream(seed, self.plant.n_noise)
+
     def device_block(self, dt: float):
         """The device-side loop at ``dt`` (:class:`hystctl.rig.device.DeviceBlock`, memoized;
         sessions are served one at a time and reset it)."""

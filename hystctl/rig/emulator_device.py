@@ -42,8 +42,6 @@ class DeviceSession:
 
     def __init__(self, emu, dt: float, seed: int, *, block: int, lead: int,
                  samples: int) -> None:
-        from hystctl.rig.emulator import NoiseStream
-
         self.dt = dt
         self.dt_ns = int(round(dt * 1e9))
         self.dev = emu.device_block(dt)
@@ -58,7 +56,7 @@ class DeviceSession:
         self.latched = False
         self.watchdog = False
         self.stopped = ""  # why the loop stopped before the end (underrun, fault)
-        self.noise = NoiseStream(seed, emu.plant.n_noise)
+        self.noise = emu.noise_stream(seed)
         self.buf = self.noise.take(4096)
         self.base = 0
         self.out = np.zeros(F.MAX_SAMPLES * self.dev.width, dtype=np.float32)
