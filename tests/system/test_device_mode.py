@@ -112,7 +112,7 @@ def _in_process(firmware, **kw):
     spec = PlantSpec(**load_yaml(firmware["root"] / "twin.yaml").data)
     plant = builders.build_plant(spec, where="twin.yaml", search=firmware["root"])
     lib = codegen.Library(firmware["lib"], firmware["manifest"])
-    emu = Emulator(plant, library=lib, faults=Faults(starve=kw.pop("starve", None)), **kw)
+    emu = Emulator(plant, library=lib, faults=Faults(**kw.pop("faults", {})), **kw)
     emu.warm_up()
     t = threading.Thread(target=emu.serve, kwargs={"sessions": 2}, daemon=True)
     t.start()
@@ -162,8 +162,15 @@ def test_every_sample_recorded_and_the_step_recomputed(firmware, tmp_path):
     assert kinds[last + 1:].count("B") == N // 200 and "S" in kinds[last + 1:]
 
 
-def test_an_underrun_sends_the_device_to_its_safe_value(firmware, tmp_path):
-    emu, thread = _in_process(firmware, starve=4)
+@pytest.mark.parametrize("fault, words, rows", [
+    # the references of block 4 on are lost: the device stops at sample 800 on its own
+    ({"starve": 4}, "underrun: the device at {url} had no reference for sample 800", 800),
+    # the link is lost at the device's third data frame (its samples ran, unseen)
+    ({"close": 2}, "the device at {url} closed the connection after sample 400", 400),
+])
+def test_an_underrun_or_a_lost_link_sends_the_device_to_its_safe_value(firmware, tmp_path,
+                                                                       fault, words, rows):
+    emu, thread = _in_process(firmware, faults=fault)
     try:
         spec = _spec(tmp_path / "s.yaml", emu.url, lead=2)
         res = invoke("track", spec, "--out", tmp_path / "runs", "--quiet", "--no-figures")
@@ -171,11 +178,13 @@ def test_an_underrun_sends_the_device_to_its_safe_value(firmware, tmp_path):
         meta = json.loads((folder / "meta.json").read_text())
         assert res.exit_code == 1, res.output
         assert meta["status"] == "FAILED"
-        assert meta["error"].startswith("underrun: the device at ")
-        assert "had no reference for sample 800" in meta["error"]
-        # every sample the device ran is recorded: the four blocks it had references for
+        assert meta["error"].startswith(words.format(url=emu.url)), meta["error"]
+        # every sample the host was told of is recorded: whole blocks, in order
         d = pd.read_csv(folder / "data.csv")
-        assert len(d) == meta["timing"]["samples_recorded"] == 800
+        assert len(d) == meta["timing"]["samples_recorded"] == rows
+        assert meta["timing"]["lost_samples"] == N - rows
+        # the device at its safe value (0 V), from a command that was moving
+        assert emu.device_block(1e-4).u[0] == 0.0 and d.u.iloc[-1] > 1.0
         dev = emu.device_block(1e-4)
         assert dev.u[0] == 0.0 and 0 < d.u.iloc[-1]  # at its safe value, from a moving one
     finally:
