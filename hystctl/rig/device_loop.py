@@ -106,6 +106,8 @@ class DeviceLoop:
         self.safe_error: str | None = None
         self.device: dict = {}
         self._rec = None
+        self.watchdog = None  # (the paced loop's scheduling helpers read it)
+        self.scheduling = "SCHED_OTHER"
         self.path = (f"device (the generated controller on the device's timer; blocks of "
                      f"{self.block} samples, {self.lead} ahead)")
 
@@ -231,6 +233,11 @@ class DeviceLoop:
         nblocks = -(-n // self.block)
         self._next_block = 0
         fault = None
+        from hystctl.rig.paced import PacedLoop
+
+        # the rig's realtime_priority and cpu, as the paced loop takes them (the lead is the
+        # host's only deadline: a stall longer than lead blocks is an underrun)
+        sched = PacedLoop._realtime(self, recorder)
         try:
             for _ in range(min(self.lead, nblocks)):
                 self._send_block()
@@ -240,6 +247,8 @@ class DeviceLoop:
             self.send_safe()
             recorder.done = self.received
             raise
+        finally:
+            PacedLoop._normal(sched)
         if fault is not None or self.received < n:
             self.send_safe()
             recorder.done = self.received
@@ -420,6 +429,7 @@ class DeviceLoop:
             "device_overruns": self.n_overruns,
             "device_overrun_list": self.overruns,
             "host_longest_wait_ms": round(self.gaps_max * 1e3, 2),
+            "host_scheduling": self.scheduling,
             "timeout_s": self.timeout,
             "load_average": list(os.getloadavg()) if hasattr(os, "getloadavg") else None,
             "histogram_resolution_us": 1,

@@ -509,6 +509,7 @@ class Emulator:
 
                     until = (session.due_ns() - time.monotonic_ns()) / 1e9 - EARLY_S
                     if until <= 0:
+                        self._pump(conn, session)  # the references that are here already
                         if self._device_block(conn, session):
                             why = f"closed by the close fault at D frame {fl.close}"
                             break
@@ -682,6 +683,32 @@ class Emulator:
         if code:
             s.go_safe(f"reference frame error {code}")
             self._send(conn, F.encode_frame("E", fr.seq, [code], status=F.ST_SAFE), silent)
+
+    def _pump(self, conn, s) -> None:
+        """Take every R frame that has arrived (without waiting), before a block runs: a
+        block is an underrun only when its references are not here, not when they are
+        unread (blocks run back to back after a late one)."""
+        rx, view, cap = self.rxb, self.rxv, len(self.rxb)
+        while self._have < cap:
+            try:
+                n = conn.recv_into(view[self._have:], cap - self._have)
+            except (BlockingIOError, InterruptedError):
+                break
+            except OSError:
+                return
+            if n == 0:
+                break  # the end of the connection: the serving loop sees it next
+            self._have += n
+        while self._have >= F.HEADER and rx[0] == F.SYNC0 and rx[1] == F.SYNC1 \
+                and rx[2] == F.REFERENCE:
+            total = F.OVERHEAD + 4 * rx[3] * rx[4]
+            if self._have < total:
+                return
+            s.last_frame = time.monotonic()
+            try:
+                self._reference(conn, s, F.REFERENCE, total)
+            finally:
+                self._consume(total)
 
     def _device_block(self, conn, s) -> bool:
         """Run a device-mode session's next block and send its frame; True: close (fault)."""
