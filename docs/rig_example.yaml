@@ -16,6 +16,8 @@ plant:
     stuck_s: 0.5             # s of identical readings: a stuck sensor
     # realtime_priority: 50  # SCHED_FIFO for the paced loop (root or CAP_SYS_NICE)
     # cpu: 1                 # and its CPU (the emulator's --cpu: the same one)
+    # mode: device           # the controller on the device, built from `hystctl codegen`
+    #                        # (needs no preroll:); docs/rig_protocol.md, device-side control
 seed: 1
 dt: 0.001
 model:                       # or {kind: file, path: model.yaml} from `hystctl identify --data`
