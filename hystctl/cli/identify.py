@@ -48,7 +48,7 @@ from hystctl.cli.output import (
     scored_rows,
     show_warnings,
 )
-from hystctl.errors import HystctlError, InputError
+from hystctl.errors import HystctlError, InputError, SpecError
 
 __all__ = ["identify"]
 
@@ -218,6 +218,27 @@ def identify(
                 f"SPEC and {', '.join(given)}: give either a spec file or --data/--input/"
                 "--output/--model, not both"
             )
+        from hystctl.files.yamlio import load_yaml
+        from hystctl.spec.identification import is_identification
+
+        doc = load_yaml(spec, error=SpecError)
+        if is_identification(doc.data):
+            extra = [name for name, v in [
+                ("--operators", operators), ("--thresholds", thresholds),
+                ("--split", split), ("--warmup", warmup or None), ("--dynamics", dynamics),
+                ("--load", load_col), ("--load-thresholds", load_thresholds),
+                ("--method", None if method is Method.lsq else method),
+                ("--constraint", None if constraint is Constraint.none else constraint),
+                ("--direction", None if direction is Direction.forward else direction),
+                ("--initial-state", None if initial_state is InitialState.zero else 1),
+                ("--input-unit", input_unit or None), ("--output-unit", output_unit or None),
+                ("--seed", seed or None), ("--time/--sample-rate/...", read.record() or None)]
+                if v is not None]
+            if extra:
+                raise InputError(f"SPEC and {', '.join(extra)}: an identification spec says "
+                                 "this per recording and in its fit: section; give it there")
+            _identify_recordings(con, spec, doc, out, force=force, no_figures=no_figures)
+            return
         _identify_spec(con, spec, out, force)
         return
 
@@ -292,21 +313,29 @@ def identify(
                          "papers' zero state over every sample; use --method lsq")
     cols = {"u": input_col, "y": output_col}
     units = (input_unit, output_unit)
+    init = initial_state.value
+    srcs = [_FlagSource(p, cols, read, w, init, "--data")
+            for p, w in zip(datas, data_warm or [None] * len(datas), strict=True)]
+    vsrcs = [_FlagSource(p, cols, read, w, init, "--validate")
+             for p, w in zip(validates, val_warm or [None] * len(validates), strict=True)]
+    fit_opts = dict(thresholds=thr, operators=operators, method=method.value,
+                    constraint=constraint.value, direction=direction.value, seed=seed)
+    source = {"input": cols["u"], "output": cols["y"], **read.record()}
     if len(datas) > 1:
-        _identify_many(con, model.value, datas, validates, cols, out, read=read,
-                       thresholds=thr, operators=operators, constraint=constraint.value,
-                       direction=direction.value, warmup=(data_warm, val_warm),
-                       initial_state=initial_state.value, units=units,
+        source = {"files": [str(p) for p in datas], **source}
+        if data_warm:
+            source["warmup_s"] = [float(w) for w in data_warm]
+        _identify_many(con, model.value, srcs, vsrcs, out, units=units, source=source,
                        refused=[name for name, bad in (
                            ("--split", split is not None), ("--dynamics", dynamics is not None),
                            ("--method", method is not Method.lsq)) if bad],
-                       no_figures=no_figures)
+                       no_figures=no_figures, **fit_opts)
         return
-    _identify_one(con, model.value, data, validates, cols, out, read=read, thresholds=thr,
-                  operators=operators, method=method.value, constraint=constraint.value,
-                  direction=direction.value, seed=seed, warmup=warmup, val_warm=val_warm,
-                  initial_state=initial_state.value, units=units, split=split,
-                  dynamics=dynamics, no_figures=no_figures)
+    source = {"file": str(data), **source}
+    if warmup:
+        source["warmup_s"] = float(warmup)
+    _identify_one(con, model.value, srcs[0], vsrcs, out, units=units, split=split,
+                  dynamics=dynamics, no_figures=no_figures, source=source, **fit_opts)
 
 
 def _identify_spec(con, spec: Path, out: Path | None, force: bool) -> None:
@@ -346,20 +375,45 @@ def _recording(df, path: Path, *, warmup: int = 0, initial_state="zero", dt=None
                      load=df["F"].to_numpy() if "F" in df else None)
 
 
-def _held_recordings(paths, cols, read: ReadOptions, kind, needs_dt, warmups, init):
-    """``[(Recording, frame)]`` of the held-out files (each with its own warm-up, s)."""
-    out = []
-    for path, warmup in zip(paths, warmups or [None] * len(paths), strict=True):
-        vdf = read.read(path, cols, min_samples=2)
-        vdt = sample_time(vdf, kind, needs_dt, path)
-        out.append((_recording(vdf, path, warmup=warmup_samples(vdf, warmup, path),
-                               initial_state=init, dt=vdt), vdf))
-    return out
+class _FlagSource:
+    """A recording named by ``--data``/``--validate`` and the shared options: read, warm-up
+    and sample time as :class:`~hystctl.spec.identification.RecordingEntry` reads one of a
+    spec (the same reader, the same checks, the options' names in messages)."""
+
+    def __init__(self, path: Path, cols, read: ReadOptions, warmup, initial_state: str,
+                 option: str) -> None:
+        self.path, self.cols, self.read, self.option = path, cols, read, option
+        self.warmup, self.initial_state = warmup, initial_state
+
+    def read_frame(self, min_samples: int = 2):
+        return self.read.read(self.path, self.cols, min_samples=min_samples)
+
+    def warmup_samples(self, df) -> int:
+        return warmup_samples(df, self.warmup, self.path)
+
+    def sample_time(self, df, kind: str, needs_dt: bool):
+        return sample_time(df, kind, needs_dt, self.path)
 
 
-def _identify_one(con, kind, data, validates, cols, out, *, read: ReadOptions, thresholds,
-                  operators, method, constraint, direction, seed, warmup, val_warm,
-                  initial_state, units, split, dynamics, no_figures) -> None:
+def _read_recording(src, kind: str, needs_dt: bool, min_samples: int):
+    """``(Recording, frame)`` of a source (its own warm-up, initial state, sample time)."""
+    df = src.read_frame(min_samples)
+    dt = src.sample_time(df, kind, needs_dt)
+    return _recording(df, src.path, warmup=src.warmup_samples(df),
+                      initial_state=src.initial_state, dt=dt), df
+
+
+def _flag_labels(warmup) -> dict:
+    labels = {"split": "--split", "dynamics": "--dynamics", "n_operators": "--operators:",
+              "thresholds": "--thresholds:"}
+    if warmup:
+        labels["warmup"] = f"--warmup: {warmup:g} s ="
+    return labels
+
+
+def _identify_one(con, kind, src, vsrcs, out, *, thresholds, operators, method, constraint,
+                  direction, seed, units, split, dynamics, no_figures, source,
+                  labels=None) -> None:
     """``identify --data FILE``: one input, one recording (and held-out files)."""
     from hystctl.files.modelfile import model_class
     from hystctl.identify import SampleError
@@ -367,11 +421,10 @@ def _identify_one(con, kind, data, validates, cols, out, *, read: ReadOptions, t
     from hystctl.models import Signal
 
     needs_dt = model_class(kind).needs_dt
-    df = read.read(data, cols, min_samples=10)
-    dt = sample_time(df, kind, needs_dt, data)
+    rec, df = _read_recording(src, kind, needs_dt, 10)
     names = df.attrs["names"]
-    n_warm = warmup_samples(df, warmup, data)
-    vrecs = _held_recordings(validates, cols, read, kind, needs_dt, val_warm, initial_state)
+    n_warm, warmup, initial_state = rec.warmup, src.warmup, src.initial_state
+    vrecs = [_read_recording(v, kind, needs_dt, 2) for v in vsrcs]
     if dynamics is not None:  # the options the Hammerstein fit needs, named as given
         if df.attrs.get("dt") is None:
             raise InputError("--dynamics: the dynamics need the sample time; give --time "
@@ -382,24 +435,17 @@ def _identify_one(con, kind, data, validates, cols, out, *, read: ReadOptions, t
         if initial_state not in ("zero", "input"):
             raise InputError("--dynamics: the Hammerstein fit starts from the zero state or "
                              "relaxed at the first input; use --initial-state zero or input")
-    source = {"file": str(data), "input": cols["u"], "output": cols["y"], **read.record()}
     if "decimal" in df.attrs:  # how the text file was read (detected or given)
         source["read_as"] = {"decimal": df.attrs["decimal"], "delimiter": df.attrs["delimiter"]}
-    if warmup:
-        source["warmup_s"] = float(warmup)
-    rec = _recording(df, data, warmup=n_warm, initial_state=initial_state, dt=dt)
-    labels = {"split": "--split", "dynamics": "--dynamics", "n_operators": "--operators:",
-              "thresholds": "--thresholds:"}
-    if warmup:
-        labels["warmup"] = f"--warmup: {warmup:g} s ="
     try:
         fitted = fit_recording(
             kind, rec, validate=[r for r, _ in vrecs], split=split, dynamics=dynamics,
-            source=source, labels=labels, thresholds=thresholds, n_operators=operators,
-            method=method, constraint=constraint, seed=seed, direction=direction,
+            source=source, labels=labels if labels is not None else _flag_labels(warmup),
+            thresholds=thresholds, n_operators=operators, method=method,
+            constraint=constraint, seed=seed, direction=direction,
             input=Signal(names["u"], units[0]), output=Signal(names["y"], units[1]))
     except SampleError as exc:
-        raise sample_error(exc, df, data, {"u": "--input", "y": "--output"}) from None
+        raise sample_error(exc, df, src.path, {"u": "--input", "y": "--output"}) from None
     result, cut = fitted.result, fitted.cut
     rows = scored_rows(fitted.scored, [df, *(f for _, f in vrecs)])
     save_and_show(con, result, out, fitted.block, rows)
@@ -413,15 +459,14 @@ def _identify_one(con, kind, data, validates, cols, out, *, read: ReadOptions, t
               + (f"; held out from sample {cut}" if cut is not None else ""))
     con.print(f"wrote {out}")
     if not no_figures:
-        recs = [("identification", df, n_warm, dt, result.state_)]
-        recs += [(f"held out ({Path(r.name).name})", frame, r.warmup, r.dt, initial_state)
+        recs = [("identification", df, n_warm, rec.dt, result.state_)]
+        recs += [(f"held out ({Path(r.name).name})", frame, r.warmup, r.dt, r.initial_state)
                  for r, frame in vrecs]
         fit_figures(con, out, recs)
 
 
-def _identify_many(con, kind, datas, validates, cols, out, *, read: ReadOptions, thresholds,
-                   operators, constraint, direction, warmup, initial_state, units, refused,
-                   no_figures=False):
+def _identify_many(con, kind, srcs, vsrcs, out, *, thresholds, operators, method, constraint,
+                   direction, seed, units, refused, source, labels=None, no_figures=False):
     """``identify --data A --data B ...``: one model over several recordings
     (:func:`hystctl.identify.recordings.fit_recordings`)."""
     from hystctl.files.modelfile import model_class
@@ -429,30 +474,22 @@ def _identify_many(con, kind, datas, validates, cols, out, *, read: ReadOptions,
     from hystctl.identify.recordings import KINDS
     from hystctl.models import Signal
 
+    del method, seed  # refused (--method) or unused by a least-squares fit over recordings
     if refused:
         raise InputError(f"{', '.join(refused)}: a fit over several recordings (--data given "
-                         f"{len(datas)} times) is a least-squares fit from each recording's "
+                         f"{len(srcs)} times) is a least-squares fit from each recording's "
                          "own state; hold data out with --validate FILE (repeatable)")
     if kind not in KINDS:
         raise InputError(f"--data: several recordings are fitted for --model "
                          f"{', '.join(KINDS)}; --model {kind} is fitted from one recording")
     needs_dt = model_class(kind).needs_dt
-    data_warm, val_warm = warmup
-    recs, frames = [], []
-    for path, w in zip(datas, data_warm or [None] * len(datas), strict=True):
-        df = read.read(path, cols, min_samples=10)
-        dt = sample_time(df, kind, needs_dt, path)
-        recs.append(_recording(df, path, warmup=warmup_samples(df, w, path),
-                               initial_state=initial_state, dt=dt))
-        frames.append(df)
-    vrecs = _held_recordings(validates, cols, read, kind, needs_dt, val_warm, initial_state)
+    pairs = [_read_recording(s, kind, needs_dt, 10) for s in srcs]
+    recs, frames = [r for r, _ in pairs], [f for _, f in pairs]
+    vrecs = [_read_recording(v, kind, needs_dt, 2) for v in vsrcs]
     names = frames[0].attrs["names"]
-    source = {"files": [str(p) for p in datas], "input": cols["u"], "output": cols["y"],
-              **read.record()}
-    if data_warm:
-        source["warmup_s"] = [float(w) for w in data_warm]
     fitted = fit_recording(kind, recs, validate=[r for r, _ in vrecs], source=source,
-                           labels={"n_operators": "--operators:", "thresholds": "--thresholds:"},
+                           labels=labels if labels is not None else
+                           {"n_operators": "--operators:", "thresholds": "--thresholds:"},
                            thresholds=thresholds, n_operators=operators, constraint=constraint,
                            direction=direction, input=Signal(names["u"], units[0]),
                            output=Signal(names["y"], units[1]))
@@ -460,18 +497,101 @@ def _identify_many(con, kind, datas, validates, cols, out, *, read: ReadOptions,
     rows = scored_rows(fitted.scored, [*frames, *(f for _, f in vrecs)])
     save_and_show(con, result, out, fitted.block, rows)
     show_warnings(con, fitted.warnings)
+    inits = sorted({r.initial_state for r in recs})
     con.print(f"one {kind} model over {len(recs)} recordings, each run from its own initial "
-              f"state ({initial_state}) after its own warm-up ("
+              f"state ({', '.join(inits)}) after its own warm-up ("
               + ", ".join(f"{r.warmup} samples" for r in recs)
               + "); their scored samples stacked into one least-squares problem")
     con.print(f"wrote {out}")
     if not no_figures:
         figs = [(f"identification ({Path(r.name).name})", df, r.warmup, r.dt, state)
                 for r, df, state in zip(recs, frames, result.states_, strict=True)]
-        figs += [(f"held out ({Path(r.name).name})", frame, r.warmup, r.dt, initial_state)
+        figs += [(f"held out ({Path(r.name).name})", frame, r.warmup, r.dt, r.initial_state)
                  for r, frame in vrecs]
         fit_figures(con, out, figs)
 
+
+def _identify_recordings(con, spec: Path, doc, out: Path | None, *, force: bool,
+                         no_figures: bool) -> None:
+    """``identify SPEC`` of an identification spec (:mod:`hystctl.spec.identification`): the
+    fit of repeated ``--data``/``--validate``/``--warmup`` flags, each recording read, warmed
+    up and started as the spec says."""
+    from hystctl.models.catalog import MODELS
+    from hystctl.spec.identification import load_identification
+
+    loaded = load_identification(spec, doc)
+    sp = loaded.spec
+    if sp.fit is None:
+        raise SpecError(f"{loaded.where()}: fit: required by hystctl identify (e.g. fit: "
+                        "{kind: pi}); the spec has no fit: section")
+    f = sp.fit
+    where = loaded.where
+    kinds = list(MODELS.kinds("fit"))
+    if f.kind not in kinds:
+        raise SpecError(f"{where('fit', 'kind')}: fit.kind: unknown or unfittable model kind "
+                        f"{f.kind!r}; valid: {', '.join(kinds)}")
+    if f.kind in _load_kinds():
+        raise SpecError(f"{where('fit', 'kind')}: fit.kind: {f.kind} is a model of voltage "
+                        "and load, identified with --data, --load and (the paper's "
+                        "procedure) --load-data, --coupled-data; an identification spec "
+                        "lists one-input recordings")
+    if f.thresholds is not None and f.n_operators is not None:
+        raise SpecError(f"{where('fit', 'thresholds')}: fit.thresholds and fit.n_operators: "
+                        "give one of them, not both")
+    if out is None:
+        raise InputError("--out: required (hystctl identify SPEC --out MODEL.yaml for an "
+                         "identification spec)")
+    thr = None
+    if f.thresholds is not None:
+        from hystctl.operators import check_thresholds
+
+        try:
+            thr = [float(x) for x in check_thresholds(f.thresholds, name="fit.thresholds")]
+        except HystctlError as exc:
+            raise SpecError(f"{where('fit', 'thresholds')}: {exc.message}") from None
+    srcs, vsrcs = loaded.recordings, loaded.validate
+    several = len(srcs) > 1
+    if several:
+        bad = [k for k, v in (("split", f.split), ("dynamics", f.dynamics)) if v is not None]
+        bad += ["method"] if f.method != "lsq" else []
+        if bad:
+            raise SpecError(f"{where('fit', bad[0])}: fit.{bad[0]}: a fit over several "
+                            f"recordings ({len(srcs)} under recordings:) is a least-squares "
+                            "fit from each recording's own state; hold data out under "
+                            "validate:")
+    if f.method != "lsq":
+        for e in [*srcs, *vsrcs]:
+            if e.warmup or e.initial_state != "zero":
+                key = "warmup" if e.warmup else "initial_state"
+                raise SpecError(f"{e.where(key)}: fit.method {f.method} fits from the "
+                                "papers' zero state over every sample; use method: lsq")
+    if f.dynamics is not None:
+        from hystctl.identify.hammerstein import parse_dynamics
+
+        try:
+            parse_dynamics(f.dynamics)
+        except HystctlError as exc:
+            raise SpecError(f"{where('fit', 'dynamics')}: fit.{exc.message}") from None
+    named = {f"{e.name}.path": e.path for e in [*srcs, *vsrcs]}
+    named["the spec"] = spec
+    check_out(out, inputs=named, force=force)
+    source = {"spec": str(spec), "files": [str(e.path) for e in srcs],
+              "input": [e.cols["u"] for e in srcs], "output": [e.cols["y"] for e in srcs],
+              "warmup_s": [e.warmup for e in srcs]}
+    fit_opts = dict(thresholds=thr, operators=f.n_operators, method=f.method,
+                    constraint=f.constraint, direction=f.direction, seed=f.seed)
+    labels = {k: f"{where('fit', k)}: fit.{k}" + (":" if k in ("n_operators", "thresholds")
+                                                  else "")
+              for k in ("split", "dynamics", "n_operators", "thresholds")}
+    if several:
+        _identify_many(con, f.kind, srcs, vsrcs, out, units=srcs[0].units, source=source,
+                       refused=[], labels=labels, no_figures=no_figures, **fit_opts)
+        return
+    if srcs[0].warmup:
+        labels["warmup"] = f"{srcs[0].where('warmup')}: {srcs[0].warmup:g} s ="
+    _identify_one(con, f.kind, srcs[0], vsrcs, out, units=srcs[0].units, split=f.split,
+                  dynamics=f.dynamics, no_figures=no_figures, source=source, labels=labels,
+                  **fit_opts)
 
 def _identify_two_inputs(con, kind, data, input_col, load_col, output_col, out, *, thresholds,
                          load_thresholds, operators, hidden, training, seed, validates, split,

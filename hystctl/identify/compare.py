@@ -32,6 +32,15 @@ data still only rank. When no order beats the static model there, the candidate 
 as failed with that reason (the static kind itself is ranked). With the sample time known,
 the default families include it and the rate-dependent PI (:data:`RATE_KINDS`).
 
+The simplest model beside them
+------------------------------
+The static PI (:data:`REFERENCE`) is always scored on the same held-out data. Named among the
+families, it is ranked with them; otherwise it is fitted on the same training samples as the
+*reference* (:attr:`Comparison.reference`, not ranked), and when it predicts better than
+every family compared, :attr:`Comparison.recommended` is the PI and
+:attr:`Comparison.warnings` says so: a family that generalizes worse than the simplest model
+is never recommended silently.
+
 Errors are in % of the measured held-out output's peak-to-peak range (DEA eqs. 6-7 with
 ``|y - y_hat|``), over the scored samples.
 """
@@ -49,8 +58,8 @@ from hystctl.identify.result import FitResult, errors
 from hystctl.identify.signals import training_signals
 from hystctl.models.base import HysteresisModel
 
-__all__ = ["compare", "Comparison", "Candidate", "DEFAULT_KINDS", "RATE_KINDS", "default_kinds",
-           "parameter_count"]
+__all__ = ["compare", "compare_recordings", "Comparison", "Candidate", "DEFAULT_KINDS",
+           "RATE_KINDS", "REFERENCE", "default_kinds", "parameter_count"]
 
 #: the families compared when none are named
 DEFAULT_KINDS = ("pi", "gpi", "preisach", "bouc_wen")
@@ -61,6 +70,8 @@ RATE_KINDS = ("rdpi", "hammerstein")
 COMPOSITE_KINDS = ("hammerstein",)
 #: options of the ``hammerstein`` candidate: the static kind, the dynamics, the input delay
 HAMMERSTEIN_OPTIONS = ("static", "dynamics", "nk")
+#: the simplest model, scored beside every comparison
+REFERENCE = "pi"
 #: fewest training samples
 MIN_SAMPLES = 10
 #: fewest held-out samples scored: a ranking on a handful of samples ranks noise (a split of
@@ -153,22 +164,36 @@ class Comparison:
     y_scored: np.ndarray = field(repr=False)
     t_scored: np.ndarray = field(repr=False)
     t_unit: str = "s"
+    reference: Candidate | None = None
+    warnings: list[str] = field(default_factory=list)
 
     @property
     def best(self) -> Candidate:
         """The family with the smallest held-out rms error."""
         return self.candidates[0]
 
+    @property
+    def recommended(self) -> Candidate:
+        """The model to use: :attr:`best`, unless the static PI (:attr:`reference`, fitted on
+        the same samples beside families that did not include it) predicts the held-out
+        data better; then the PI (and :attr:`warnings` says so)."""
+        ref = self.reference
+        if ref is not None and ref.status == "ok" and (
+                ref.held["rms_pct"] < self.best.held["rms_pct"]):
+            return ref
+        return self.best
+
     def to_pandas(self):
-        """One row per family: rank, errors (in-sample and held out, %), parameters, time."""
+        """One row per family: rank, errors (in-sample and held out, %), parameters, time;
+        the reference last (no rank)."""
         import pandas as pd
 
         rows = []
-        for c in self.candidates:
+        for c in [*self.candidates, *([self.reference] if self.reference else [])]:
             f, h = c.fit, c.held
             rows.append({
                 "rank": c.rank,
-                "family": c.kind,
+                "family": f"{c.kind} (reference)" if c is self.reference else c.kind,
                 "status": c.status,
                 "parameters": c.n_parameters,
                 "heldout_rms_pct": None if h is None else h["rms_pct"],
@@ -274,7 +299,12 @@ def _invertibility(model: HysteresisModel, lo: float, hi: float) -> tuple[bool, 
 
 
 def _several(u, y, more, validate, split, warmup, dt):
-    """Several training and/or held-out recordings: each its own history (module docstring)."""
+    """Several training and/or held-out recordings: each its own history (module docstring).
+
+    An item of ``more`` or ``validate`` is ``(u, y)`` (run from rest; a held-out one after
+    ``warmup`` s) or a :class:`~hystctl.identify.recordings.Recording` with its own warm-up
+    (samples) and initial state.
+    """
     from hystctl.identify.recordings import Recording
 
     if split is not None:
@@ -283,28 +313,34 @@ def _several(u, y, more, validate, split, warmup, dt):
     if validate is None:
         raise InputError("compare: give held-out data (--validate FILE); the families are "
                          "never ranked by their in-sample error")
-    held = [validate] if isinstance(validate, tuple) else list(validate)
+    held = [validate] if isinstance(validate, tuple | Recording) else list(validate)
     w = int(round(float(warmup or 0.0) / dt)) if warmup and dt else 0
     train = []
-    for j, (uj, yj) in enumerate([(u, y), *more]):
-        uj, yj = training_signals(uj, yj)
-        train.append(Recording(uj, yj, dt, 0, "zero", f"training recording {j + 1}"))
+    for j, item in enumerate([(u, y), *more]):
+        own = item if isinstance(item, Recording) else Recording(*item, dt, 0, "zero")
+        uj, yj = training_signals(own.u, own.y)
+        train.append(Recording(uj, yj, dt, own.warmup, own.initial_state,
+                               own.name or f"training recording {j + 1}"))
     vs = []
-    for j, (uj, yj) in enumerate(held):
+    for j, item in enumerate(held):
+        own = item if isinstance(item, Recording) else Recording(*item, dt, w, "zero")
         try:
-            uj, yj = training_signals(uj, yj, min_samples=2)
+            uj, yj = training_signals(own.u, own.y, min_samples=2)
         except InputError as exc:
             raise InputError(f"--validate: {exc.message}") from None
-        if uj.size - w < 2:
-            raise InputError(f"--warmup: {warmup:g} s leaves fewer than 2 held-out samples of "
-                             f"held-out recording {j + 1}")
-        vs.append(Recording(uj, yj, dt, w, "zero", f"held-out recording {j + 1}"))
+        name = own.name or f"held-out recording {j + 1}"
+        if uj.size - own.warmup < 2:
+            raise InputError(f"--warmup: {own.warmup} samples leave fewer than 2 held-out "
+                             f"samples of {name}")
+        vs.append(Recording(uj, yj, dt, own.warmup, own.initial_state, name))
     return train, vs
 
 
-def _compare_several(kinds, train, held, *, dt, options, n_operators, keep_going, common):
+def _compare_several(kinds, train, held, *, dt, options, n_operators, keep_going, common,
+                     reference=()):
     """:func:`compare` over several recordings: the kinds of
     :func:`~hystctl.identify.recordings.fit_recordings` fitted over all of them."""
+    from hystctl.identify.prediction import predict
     from hystctl.identify.recordings import KINDS, fit_recordings, score_recordings
 
     u_tr = np.concatenate([r.u for r in train])  # ranges only, never a signal
@@ -325,17 +361,101 @@ def _compare_several(kinds, train, held, *, dt, options, n_operators, keep_going
             res = fit_recordings(kind, train, **kw, **common)
             per, overall = score_recordings(res.model_, held)
         except HystctlError as exc:
-            if not keep_going and kind in KINDS:
+            if not (keep_going or kind in reference) and kind in KINDS:
                 raise type(exc)(f"compare: family {kind}: {exc.message}") from None
             out.append(Candidate(kind, "failed", note=exc.message))
             continue
         ok, why = _invertibility(res.model_, lo, hi)
-        y_hat = np.concatenate([res.model_.predict(r.u, dt=dt)[0][r.warmup:] for r in held])
+        y_hat = np.concatenate([predict(res.model_, r.u, r.y, dt=r.dt, warmup=r.warmup,
+                                        initial_state=r.initial_state).y_hat[r.warmup:]
+                                for r in held])
         held_err = {k: overall[k] for k in ("rms_pct", "max_pct", "rms", "max_abs")}
         out.append(Candidate(kind, "ok", fit=res, held=held_err, y_hat=y_hat,
                              n_parameters=parameter_count(res.model_), invertible=ok,
                              why_not=why, note=res.notes))
     return out
+
+
+def _checked_kinds(kinds, dt, options) -> tuple[list[str], dict]:
+    """The families to compare (:func:`default_kinds` when none), checked, and their
+    options."""
+    from hystctl.models.catalog import MODELS
+
+    kinds = list(kinds or []) or default_kinds(dt)
+    valid = MODELS.kinds("fit") + list(COMPOSITE_KINDS)
+    for k in kinds:
+        if k not in valid:
+            raise InputError(f"--models: unknown or unfittable kind {k!r}; valid: "
+                             f"{', '.join(valid)}")
+    dup = sorted({k for k in kinds if kinds.count(k) > 1})
+    if dup:
+        raise InputError(f"--models: {dup[0]!r} is named twice")
+    options = {k: dict(v) for k, v in (options or {}).items()}
+    for k in options:
+        if k not in kinds:
+            raise InputError(f"options: {k!r} is not among the compared families "
+                             f"({', '.join(kinds)})")
+    return kinds, options
+
+
+def _ranked(out: list[Candidate], extra: list[str], n_kinds: int) -> tuple[list, Candidate | None,
+                                                                        list[str]]:
+    """The candidates in ranking order (failed last), the reference taken out of them when it
+    was not asked for (``extra``), and the warnings: never worse than the simplest model,
+    silently."""
+    ref = next((c for c in out if c.kind in extra), None)
+    out = [c for c in out if c.kind not in extra]
+    good = sorted((c for c in out if c.status == "ok"),
+                  key=lambda c: (c.held["rms_pct"], c.held["max_pct"]))
+    if not good:
+        reasons = "; ".join(f"{c.kind}: {c.note}" for c in out)
+        raise InputError(f"compare: no family could be fitted ({reasons})")
+    for i, c in enumerate(good):
+        c.rank = i + 1
+    warnings = []
+    if ref is None:
+        ref = next((c for c in good if c.kind == REFERENCE), None)
+        if ref is not None and good[0] is ref and n_kinds > 1:
+            warnings.append(f"none of the other families predicts the held-out data better "
+                            f"than the static {REFERENCE} ({ref.held['rms_pct']:.4g} %); the "
+                            f"{REFERENCE} is recommended")
+        ref = None  # ranked with the others
+    elif ref.status != "ok":
+        warnings.append(f"the static {REFERENCE}, the reference every family is held against, "
+                        f"could not be fitted ({ref.note}); the ranking has no reference")
+    elif ref.held["rms_pct"] < good[0].held["rms_pct"]:
+        warnings.append(f"the best family compared, {good[0].label} "
+                        f"({good[0].held['rms_pct']:.4g} %), predicts the held-out data worse "
+                        f"than the static {REFERENCE} ({ref.held['rms_pct']:.4g} %) fitted on "
+                        f"the same samples: the {REFERENCE} is recommended (add it to the "
+                        "families to rank it)")
+    return good + [c for c in out if c.status != "ok"], ref, warnings
+
+
+def compare_recordings(kinds, train, held, *, dt: float | None, options=None,
+                       n_operators: int | None = None, keep_going: bool = False,
+                       input=None, output=None, warmup: float = 0.0) -> Comparison:
+    """:func:`compare` over :class:`~hystctl.identify.recordings.Recording` objects: several
+    training recordings and/or several held-out ones, each with its own warm-up (samples)
+    and initial state; ``warmup`` (s) is only for the caption."""
+    kinds, options = _checked_kinds(kinds, dt, options)
+    extra = [] if REFERENCE in kinds else [REFERENCE]
+    common = {k: v for k, v in (("input", input), ("output", output)) if v is not None}
+    out = _compare_several(kinds + extra, list(train), list(held), dt=dt, options=options,
+                           n_operators=n_operators, keep_going=keep_going, common=common,
+                           reference=extra)
+    ranked, ref, warnings = _ranked(out, extra, len(kinds))
+    u_sc = np.concatenate([r.u[r.warmup:] for r in held])
+    y_sc = np.concatenate([r.y[r.warmup:] for r in held])
+    t_sc = np.arange(u_sc.size) * (dt if dt is not None else 1.0)
+    own = any(r.warmup for r in train) or len({r.warmup for r in held}) > 1
+    desc = (f"{len(train)} training recording(s), {len(held)} held-out recording(s), "
+            + ("each after its own warm-up" if own else "each run from rest"
+               + (f" after a warm-up of {warmup:g} s" if warmup else
+                  f" after a warm-up of {held[0].warmup} samples" if held[0].warmup else ""))
+            + "; held-out errors over all of them together")
+    return Comparison(ranked, desc, int(sum(r.u.size for r in train)), int(u_sc.size), u_sc,
+                      y_sc, t_sc, "s" if dt is not None else "sample", ref, warnings)
 
 
 def compare(kinds, u, y, *, dt: float | None = None, validate=None, split: float | None = None,
@@ -350,14 +470,16 @@ def compare(kinds, u, y, *, dt: float | None = None, validate=None, split: float
         Model kinds that :func:`hystctl.identify.fit` fits (``pi``, ``gpi``, ``preisach``,
         ``bouc_wen``, ``mpim``, ``rdpi``, ...) and ``hammerstein`` (a static kind with linear
         dynamics after it; options ``static``, default ``pi``, ``dynamics``, default
-        ``auto``, and ``nk``); default :func:`default_kinds` when empty.
+        ``auto``, and ``nk``); default :func:`default_kinds` when empty. The static PI is
+        scored beside them when it is not among them (:attr:`Comparison.reference`).
     u, y : array_like, shape (n,)
         Input and measured output (training data, or the whole record with ``split``).
     dt : float, optional
         Sample time in s (``rdpi``; ``warmup``; the times of the scored samples).
     validate : (array_like, array_like) or list of them, optional
         Held-out input and output (module docstring); several recordings are each run from
-        rest and scored over all of them together.
+        rest and scored over all of them together (an item may be a
+        :class:`~hystctl.identify.recordings.Recording` with its own warm-up).
     more : list of (array_like, array_like), optional
         Further training recordings: the kinds ``pi``, ``mpim`` and ``rdpi`` are then fitted
         over all of them, each from its own zero state
@@ -394,42 +516,15 @@ def compare(kinds, u, y, *, dt: float | None = None, validate=None, split: float
         A family's fit failed (without ``keep_going``): its message, prefixed with the kind.
     """
     from hystctl.identify.fitting import fit
-    from hystctl.models.catalog import MODELS
-    kinds = list(kinds or []) or default_kinds(dt)
-    valid = MODELS.kinds("fit") + list(COMPOSITE_KINDS)
-    for k in kinds:
-        if k not in valid:
-            raise InputError(f"--models: unknown or unfittable kind {k!r}; valid: "
-                             f"{', '.join(valid)}")
-    dup = sorted({k for k in kinds if kinds.count(k) > 1})
-    if dup:
-        raise InputError(f"--models: {dup[0]!r} is named twice")
-    options = {k: dict(v) for k, v in (options or {}).items()}
-    for k in options:
-        if k not in kinds:
-            raise InputError(f"options: {k!r} is not among the compared families "
-                             f"({', '.join(kinds)})")
-    if more or isinstance(validate, list):
+    from hystctl.identify.recordings import Recording
+
+    kinds, options = _checked_kinds(kinds, dt, options)
+    if more or isinstance(validate, list | Recording):
         train, held = _several(u, y, list(more or []), validate, split, warmup, dt)
-        common = {k: v for k, v in (("input", input), ("output", output)) if v is not None}
-        out = _compare_several(kinds, train, held, dt=dt, options=options,
-                               n_operators=n_operators, keep_going=keep_going, common=common)
-        good = sorted((c for c in out if c.status == "ok"),
-                      key=lambda c: (c.held["rms_pct"], c.held["max_pct"]))
-        if not good:
-            reasons = "; ".join(f"{c.kind}: {c.note}" for c in out)
-            raise InputError(f"compare: no family could be fitted ({reasons})")
-        for i, c in enumerate(good):
-            c.rank = i + 1
-        u_sc = np.concatenate([r.u[r.warmup:] for r in held])
-        y_sc = np.concatenate([r.y[r.warmup:] for r in held])
-        t_sc = np.arange(u_sc.size) * (dt if dt is not None else 1.0)
-        desc = (f"{len(train)} training recording(s), {len(held)} held-out recording(s), "
-                "each run from rest" + (f" after a warm-up of {warmup:g} s" if warmup else "")
-                + "; held-out errors over all of them together")
-        return Comparison(good + [c for c in out if c.status != "ok"], desc,
-                          int(sum(r.u.size for r in train)), int(u_sc.size), u_sc, y_sc,
-                          t_sc, "s" if dt is not None else "sample")
+        return compare_recordings(kinds, train, held, dt=dt, options=options,
+                                  n_operators=n_operators, keep_going=keep_going, input=input,
+                                  output=output, warmup=warmup)
+    extra = [] if REFERENCE in kinds else [REFERENCE]
     u_tr, y_tr, u_run, y_run, start, desc, warm_s = _held_out(u, y, validate, split, warmup, dt)
     n_scored = u_run.size - start
     if n_scored < 2:
@@ -443,7 +538,7 @@ def compare(kinds, u, y, *, dt: float | None = None, validate=None, split: float
     common = {"input": input, "output": output}
     common = {k: v for k, v in common.items() if v is not None}
     out: list[Candidate] = []
-    for kind in kinds:
+    for kind in kinds + extra:
         kw = dict(options.get(kind, {}))
         family_opts = {key: kw.pop(key) for key in list(kw) if key not in FIT_KEYS}
         if n_operators is not None and kind in ("pi", "mpim", "rdpi", "gpi"):
@@ -462,7 +557,7 @@ def compare(kinds, u, y, *, dt: float | None = None, validate=None, split: float
             y_hat, _ = res.model_.predict(u_run, dt=dt)
             held = errors(y_sc, y_hat[start:])
         except HystctlError as exc:
-            if not keep_going:
+            if not (keep_going or kind in extra):
                 raise type(exc)(f"compare: family {kind}: {exc.message}") from None
             out.append(Candidate(kind, "failed", note=exc.message))
             continue
@@ -470,17 +565,10 @@ def compare(kinds, u, y, *, dt: float | None = None, validate=None, split: float
         out.append(Candidate(kind, "ok", fit=res, held=held, y_hat=y_hat[start:],
                              n_parameters=parameter_count(res.model_), invertible=ok,
                              why_not=why, note=res.notes))
-    good = sorted((c for c in out if c.status == "ok"),
-                  key=lambda c: (c.held["rms_pct"], c.held["max_pct"]))
-    if not good:
-        reasons = "; ".join(f"{c.kind}: {c.note}" for c in out)
-        raise InputError(f"compare: no family could be fitted ({reasons})")
-    for i, c in enumerate(good):
-        c.rank = i + 1
-    failed = [c for c in out if c.status != "ok"]
+    ranked, ref, warnings = _ranked(out, extra, len(kinds))
     t = (np.arange(u_run.size) * dt if dt is not None else np.arange(u_run.size, dtype=float))
-    return Comparison(good + failed, desc, int(u_tr.size), int(n_scored), u_run[start:],
-                      y_sc, t[start:], "s" if dt is not None else "sample")
+    return Comparison(ranked, desc, int(u_tr.size), int(n_scored), u_run[start:],
+                      y_sc, t[start:], "s" if dt is not None else "sample", ref, warnings)
 
 
 def _fit_hammerstein(u, y, dt, opts: dict, kw: dict, common: dict):
