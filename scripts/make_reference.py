@@ -112,12 +112,12 @@ def _annotation(a) -> str:
     return _cell(text)
 
 
-def _pydantic_rows(model) -> list[tuple[str, str, str, str]]:
+def _pydantic_rows(model, keep_kind: bool = False) -> list[tuple[str, str, str, str]]:
     from pydantic_core import PydanticUndefined
 
     rows = []
     for name, f in model.model_fields.items():
-        if name == "kind":
+        if name == "kind" and not keep_kind:
             continue
         required = f.default is PydanticUndefined and f.default_factory is None
         if required:
@@ -246,6 +246,59 @@ def spec_page() -> str:
         out.append(f"#### `{kind}`\n\n{MODELS[kind].summary}\n\n")
         if schema is not None:
             out.append(_table(_pydantic_rows(schema)))
+    out.append(_identification_section())
+    return "".join(out)
+
+
+#: the identification spec's page section: what it is, a runnable example, then the tables
+IDENTIFICATION_INTRO = """\
+## Identification specs (`hystctl identify SPEC`, `hystctl compare SPEC`)
+
+Recordings for identification and validation, listed in a spec instead of typed as repeated
+`--data`, `--validate` and `--warmup` flags: each with its own file, columns, time axis,
+warm-up and initial state, so that a CSV, a dSPACE capture (signals by block name) and a
+`.mat` file with other column names can be fitted together. One model is fitted over all
+`recordings:`, each run from its own history (the signals are never joined), and scored on
+every `validate:` recording, each from its own initial state after its own warm-up. A spec is
+an identification spec when it lists `recordings:` (and has no `experiment:`).
+
+A recording's fields are a `replay` plant's `params` (the file, its columns and how it is
+read) and an identification stage's `warmup` and `initial_state`; a relative `path` is
+found from the spec's folder. `fit:` is what `hystctl identify SPEC --out MODEL.yaml` fits
+(its options of the same names), `compare:` what `hystctl compare SPEC [--out DIR]` ranks.
+The numbers are those of the same fit typed as flags (the files are read by the same
+reader: `tests/cli/test_identification_spec.py` compares the model files). A bad field is
+one line `spec.yaml:LINE: recordings.1.warmup: ...` each, exit code 2. Not in a spec: the
+models of voltage and load (`crpi`, `coupling`: `--load`, `--load-data`, `--coupled-data`).
+
+<!-- doc-test: file piezo_recordings.yaml -->
+```yaml
+recordings:                       # one model over both, each from its own history
+  - {path: data/piezo_multiloop.csv, u: u, y: z, time: t, u_unit: V, y_unit: um}
+  - {path: data/dspace_capture.mat, u: Pdrag, y: Sensor, warmup: 0.1}   # dSPACE block names
+validate:                         # held out
+  - {path: data/piezo_validation.csv, u: u, y: z, time: t, warmup: 0.02}
+fit: {kind: pi, thresholds: [0, 5, 10, 15, 20, 25, 45]}
+compare: {models: [pi, mpim, rdpi]}
+```
+
+```sh
+hystctl identify piezo_recordings.yaml --out piezo_pi.yaml
+hystctl compare piezo_recordings.yaml
+```
+
+"""
+
+
+def _identification_section() -> str:
+    from hystctl.spec import identification as I
+
+    out = [IDENTIFICATION_INTRO, "### Top level\n\n",
+           _table(_pydantic_rows(I.IdentificationSpec))]
+    for title, model in (("`recordings:` and `validate:` (each recording)", I.RecordingSpec),
+                         ("`fit:` (hystctl identify SPEC)", I.FitSection),
+                         ("`compare:` (hystctl compare SPEC)", I.CompareSection)):
+        out += [f"### {title}\n\n", _table(_pydantic_rows(model, keep_kind=True))]
     return "".join(out)
 
 

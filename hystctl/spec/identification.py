@@ -67,14 +67,18 @@ class RecordingSpec(_Strict):
     time: str | int | None = Field(default=None, description="time column")
     sample_rate: float | None = Field(default=None, gt=0,
                                       description="Hz, for a file without a time column")
-    time_unit: Literal["s", "ms", "us", "ns", "min"] = "s"
-    decimal: Literal["auto", ".", ","] = "auto"
-    delimiter: Literal["auto", ",", ";", "tab", "space", "|"] = "auto"
-    encoding: str = "utf-8"
+    time_unit: Literal["s", "ms", "us", "ns", "min"] = Field(
+        default="s", description="unit of the time column (converted to s)")
+    decimal: Literal["auto", ".", ","] = Field(default="auto",
+                                               description="a text file's decimal separator")
+    delimiter: Literal["auto", ",", ";", "tab", "space", "|"] = Field(
+        default="auto", description="a text file's field separator")
+    encoding: str = Field(default="utf-8", description="a text file's encoding")
     start: float | None = Field(default=None, description="s: keep samples with t >= start")
     stop: float | None = Field(default=None, description="s: keep samples with t < stop")
-    u_unit: str = ""
-    y_unit: str = ""
+    u_unit: str = Field(default="", description="input unit (of the first recording: the "
+                        "model's)")
+    y_unit: str = Field(default="", description="output unit (as u_unit)")
     warmup: float = Field(default=0.0, ge=0, allow_inf_nan=False,
                           description="s at the start the model runs over but that are "
                                       "neither fitted nor scored")
@@ -87,12 +91,17 @@ class FitSection(_Strict):
     """What ``hystctl identify SPEC`` fits (its options of the same names)."""
 
     kind: str = Field(description="model kind (hystctl identify --model)")
-    direction: Literal["forward", "inverse"] = "forward"
-    thresholds: list[float] | None = None
-    n_operators: int | None = Field(default=None, ge=1)
-    method: Literal["lsq", "varpro", "multistart"] = "lsq"
-    constraint: Literal["none", "nonneg", "invertible"] = "none"
-    seed: int = 0
+    direction: Literal["forward", "inverse"] = Field(
+        default="forward", description="forward: u -> y; inverse: identified as DIHC")
+    thresholds: list[float] | None = Field(default=None, description="fixed thresholds "
+                                           "(input units)")
+    n_operators: int | None = Field(default=None, ge=1, description="operators, uniform over "
+                                    "the inputs' range (instead of thresholds)")
+    method: Literal["lsq", "varpro", "multistart"] = Field(
+        default="lsq", description="several recordings: lsq")
+    constraint: Literal["none", "nonneg", "invertible"] = Field(
+        default="none", description="on the weights")
+    seed: int = Field(default=0, description="of the multistart method")
     split: float | None = Field(default=None, gt=0, lt=1,
                                 description="one recording: the training fraction")
     dynamics: str | None = Field(default=None, description="arx:NA,NB, fir:NB or auto "
@@ -104,12 +113,15 @@ class CompareSection(_Strict):
 
     models: list[str] | None = Field(default=None, description="families (default: as "
                                      "hystctl compare --models)")
-    split: float | None = Field(default=None, gt=0, lt=1)
-    n_operators: int | None = Field(default=None, ge=1)
+    split: float | None = Field(default=None, gt=0, lt=1, description="one recording, no "
+                                "validate: the training fraction")
+    n_operators: int | None = Field(default=None, ge=1, description="operators of pi, gpi, "
+                                    "mpim, rdpi")
     options: dict[str, dict[str, Any]] = Field(default_factory=dict,
                                                description="KIND: {OPTION: VALUE} (--set)")
-    keep_going: bool = False
-    seed: int = 0
+    keep_going: bool = Field(default=False, description="rank the others when a family "
+                             "fails to fit")
+    seed: int = Field(default=0, description="of random starts")
 
 
 class IdentificationSpec(_Strict):
@@ -120,8 +132,8 @@ class IdentificationSpec(_Strict):
                                             "recordings, each its own history")
     validate_: list[RecordingSpec] = Field(default_factory=list, alias="validate",
                                            description="held-out recordings")
-    fit: FitSection | None = None
-    compare: CompareSection | None = None
+    fit: FitSection | None = Field(default=None, description="hystctl identify SPEC")
+    compare: CompareSection | None = Field(default=None, description="hystctl compare SPEC")
 
 
 @dataclass
