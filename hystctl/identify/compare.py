@@ -350,18 +350,27 @@ def _compare_several(kinds, train, held, *, dt, options, n_operators, keep_going
         kw = dict(options.get(kind, {}))
         if n_operators is not None:
             kw.setdefault("n_operators", n_operators)
+        own = {k: kw.pop(k) for k in HAMMERSTEIN_OPTIONS if k in kw} \
+            if kind == "hammerstein" else {}
         unknown = sorted(set(kw) - {"thresholds", "n_operators", "constraint"})
         try:
-            if kind not in KINDS:
+            if kind not in (*KINDS, *COMPOSITE_KINDS):
                 raise InputError(f"fitted from one recording at a time; with several "
-                                 f"recordings compare ranks {', '.join(KINDS)}")
+                                 f"recordings compare ranks {', '.join(KINDS)} and "
+                                 f"{', '.join(COMPOSITE_KINDS)}")
             if unknown:
                 raise InputError(f"option {unknown[0]!r} is not taken by a fit over several "
                                  "recordings")
-            res = fit_recordings(kind, train, **kw, **common)
+            if kind == "hammerstein":
+                res, refused = _hammerstein_several(train, dt, own, kw, common)
+                if refused:
+                    out.append(Candidate(kind, "failed", note=refused))
+                    continue
+            else:
+                res = fit_recordings(kind, train, **kw, **common)
             per, overall = score_recordings(res.model_, held)
         except HystctlError as exc:
-            if not (keep_going or kind in reference) and kind in KINDS:
+            if not (keep_going or kind in reference) and kind in (*KINDS, *COMPOSITE_KINDS):
                 raise type(exc)(f"compare: family {kind}: {exc.message}") from None
             out.append(Candidate(kind, "failed", note=exc.message))
             continue
@@ -619,6 +628,68 @@ def _fit_hammerstein(u, y, dt, opts: dict, kw: dict, common: dict):
                           f"{static} is the one to rank")
         order, how = sel.chosen, f" (auto: {sel.criterion})"
     res = fit_hammerstein(static, u, y, order, dt=dt, thresholds=thr, nk=nk, **common)
+    try:
+        check_not_worse(res, base.rms_pct, base.max_pct)
+    except HystctlError as exc:
+        return None, exc.message
+    res.notes = f"{static} + {order_text(order)}{how}; {res.notes}"
+    return res, ""
+
+
+def _hammerstein_options(opts: dict, dt):
+    """``(static kind, order, nk)`` of the ``hammerstein`` candidate's options."""
+    from hystctl.identify.hammerstein import parse_dynamics
+
+    bad = sorted(set(opts) - set(HAMMERSTEIN_OPTIONS))
+    if bad:
+        raise InputError(f"options: hammerstein takes no option {bad[0]!r}; valid: "
+                         f"{', '.join(HAMMERSTEIN_OPTIONS)}")
+    if dt is None:
+        raise InputError("hammerstein: the dynamics need the sample time; give --sample-rate HZ "
+                         "or --time COLUMN")
+    static = str(opts.get("static", "pi"))
+    if static not in ("pi", "mpim", "rdpi"):
+        raise InputError(f"options: hammerstein.static: {static!r}; valid: pi, mpim, rdpi")
+    nk = opts.get("nk", 1)
+    if isinstance(nk, bool) or not isinstance(nk, int) or nk < 0:
+        raise InputError(f"options: hammerstein.nk: the delay must be an integer >= 0 samples, "
+                         f"got {nk!r}")
+    return static, parse_dynamics(str(opts.get("dynamics", "auto"))), nk
+
+
+def _hammerstein_several(train, dt, opts: dict, kw: dict, common: dict):
+    """The ``hammerstein`` candidate over several training recordings
+    (:mod:`~hystctl.identify.hammerstein_recordings`): ``dynamics: auto`` chooses the order
+    on the last training recording with the orders fitted on the others, never on the
+    held-out recordings that rank the families; the chosen order is then fitted over all of
+    them. Returns ``(FitResult, "")`` or ``(None, reason)`` as :func:`_fit_hammerstein`."""
+    from hystctl.identify.hammerstein import check_not_worse, order_text
+    from hystctl.identify.hammerstein_recordings import (
+        fit_hammerstein_recordings,
+        select_dynamics_recordings,
+    )
+    from hystctl.identify.recordings import DEFAULT_OPERATORS, fit_recordings
+    from hystctl.identify.thresholds import uniform_thresholds
+
+    static, order, nk = _hammerstein_options(opts, dt)
+    thr = kw.get("thresholds")
+    if thr is None:
+        u_all = np.concatenate([r.u for r in train])  # the range only
+        thr = uniform_thresholds(static, u_all, kw.get("n_operators") or
+                                 DEFAULT_OPERATORS[static])
+    base = fit_recordings(static, train, thresholds=thr, **common)
+    how = ""
+    if order == ("auto",):
+        if len(train) < 2:
+            raise InputError("hammerstein: dynamics auto over recordings chooses the order on "
+                             "the last training recording; give two or more")
+        sel = select_dynamics_recordings(static, train, thresholds=thr, nk=nk)
+        if sel.chosen is None:
+            return None, (f"no dynamics order predicted the last training recording better "
+                          f"than the static {static} ({sel.criterion}); the static {static} "
+                          "is the one to rank")
+        order, how = sel.chosen, f" (auto: {sel.criterion})"
+    res = fit_hammerstein_recordings(static, train, order, thresholds=thr, nk=nk, **common)
     try:
         check_not_worse(res, base.rms_pct, base.max_pct)
     except HystctlError as exc:

@@ -1,0 +1,269 @@
+"""A Hammerstein model from several recordings: one hysteresis, one filter, each its own history.
+
+The single-recording fit (:mod:`~.hammerstein`) alternates ``theta`` (the hysteresis weights,
+least squares on the output error for given dynamics) and the dynamics (one
+Steiglitz-McBride step). Over recordings ``j = 1..J`` the same two steps hold with every
+quantity built per recording and the rows stacked (as :mod:`~.recordings` stacks the static
+fit's), never the signals joined:
+
+* ``Phi_j`` from recording ``j``'s own operator state before its first sample (``"zero"`` or
+  ``"input"``) and its own sample time;
+* its columns filtered by ``B/A`` from the filter's own initial state (at 0, or at rest at
+  the first ``w``: ``rest``), scored from ``warmup_j``;
+* the prefiltered ARX rows of each recording from its own equation-error start.
+
+Each round's poles are reflected into the unit
+circle (:func:`~.hammerstein.polystab`), FIR taps smoothed by the ridge chosen by GCV
+(:func:`~.hammerstein.ridge_gcv`), and the scale moved into ``theta`` so that
+``B(1)/A(1) = 1``. Two starts, as the one-recording fit's: the over-parametrized least
+squares of Bai over the stacked rows, and the static least squares with the dynamics a pure
+delay (so the fit ends no worse than that); the better output error is kept. The separable
+refinement of the one-recording fit is not used here.
+
+:func:`select_dynamics_recordings` chooses the order on the *last* training recording with
+the orders fitted on the others (a model fitted at one rate and chosen at another, the
+procedure of the measured-data acceptance: "fit at 20 Hz with the model chosen on 40 Hz").
+"""
+
+from __future__ import annotations
+
+import time
+from collections.abc import Sequence
+
+import numpy as np
+
+from hystctl.errors import DataError, HystctlError, InputError
+from hystctl.identify.hammerstein import (
+    AUTO_ORDERS,
+    MAX_ROUNDS,
+    Selection,
+    _arx_rows,
+    _filter_cols,
+    _lstsq,
+    _shift,
+    _shift_cols,
+    _static_common,
+    order_text,
+    polystab,
+    ridge_gcv,
+)
+from hystctl.identify.recordings import (
+    DEFAULT_OPERATORS,
+    Recording,
+    fit_recordings,
+    score_recordings,
+)
+from hystctl.identify.regressors import design
+from hystctl.identify.result import FitResult
+from hystctl.identify.thresholds import uniform_thresholds
+from hystctl.models.hammerstein import HammersteinModel
+from hystctl.operators import check_thresholds
+from hystctl.operators import initial_state as _ops_state
+
+__all__ = ["fit_hammerstein_recordings", "select_dynamics_recordings"]
+
+
+def _parts(kind, recs, r, na, nb, nk):
+    """Per recording: ``(Phi, y, equation-error rows, output-error rows, rest)``."""
+    out = []
+    for rec in recs:
+        u = np.asarray(rec.u, dtype=float)
+        init = rec.initial_state
+        if not (isinstance(init, str) and init in ("zero", "input")):
+            raise InputError(f"{rec.name}: initial_state: the Hammerstein fit starts from "
+                             "'zero' or 'input'")
+        d = design(kind, u, r, dt=rec.dt if kind == "rdpi" else None,
+                   state=_ops_state(r, float(u[0]), init))
+        w = int(rec.warmup)
+        out.append((d, np.asarray(rec.y, dtype=float), slice(max(na, nk + nb - 1, 0) + w,
+                                                               None), slice(w, None),
+                    init == "input"))
+    return out
+
+
+def _static_start(parts, na, nb, nk):
+    """The static least squares with the dynamics a pure delay of ``nk`` samples."""
+    a = np.concatenate([[1.0], np.zeros(na)])
+    b = np.zeros(nk + nb)
+    b[nk] = 1.0
+    theta, _ = _lstsq(np.vstack([_shift_cols(d.A, nk)[eq] for d, _, eq, _, _ in parts]),
+                      np.concatenate([y[eq] for _, y, eq, _, _ in parts]))
+    return a, b, theta
+
+
+def _bai_start(parts, na, nb, nk):
+    """The over-parametrized least squares of Bai (Automatica 34(3), 1998) over the stacked
+    rows of every recording, split by the rank-1 SVD (as :mod:`~.hammerstein`'s start; exact
+    on noise-free data of a model of the class). None when the joint regressor is rank
+    deficient or the split has no static gain."""
+    phi0 = parts[0][0].A
+    const = [j for j in range(phi0.shape[1]) if np.all(phi0[:, j] == 1.0)]
+    ops = [j for j in range(phi0.shape[1]) if j not in const]
+    m, t = [], []
+    for d, y, eq, _, _ in parts:
+        phi = d.A
+        cols = ([-_shift(y, i) for i in range(1, na + 1)]
+                + [_shift(phi[:, c], nk + j) for j in range(nb) for c in ops])
+        m.append(np.column_stack(cols + ([phi[:, const]] if const else []))[eq])
+        t.append(y[eq])
+    m, t = np.vstack(m), np.concatenate(t)
+    coef, rank = _lstsq(m, t)
+    if rank < m.shape[1]:
+        return None
+    a = polystab(np.concatenate([[1.0], coef[:na]]))
+    c = coef[na:na + nb * len(ops)].reshape(nb, len(ops))
+    uu, sv, vt = np.linalg.svd(c)
+    b = np.concatenate([np.zeros(nk), uu[:, 0] * sv[0]])
+    theta = np.zeros(phi0.shape[1])
+    theta[ops] = vt[0]
+    g = b.sum() / a.sum()
+    if not (np.isfinite(g) and abs(g) > 1e-12 * max(np.abs(b).max(), 1e-300)):
+        return None
+    b, theta = b / g, theta * g
+    if const:
+        theta[const] = coef[na + nb * len(ops):] / a.sum()
+    return a, b, theta
+
+
+def _alternate(parts, a, b, theta, na, nb, nk):
+    """Alternating rounds from ``(a, b)`` over the stacked recordings (module docstring);
+    ``(a, b, theta, cost, rounds, lam)`` of the round with the least output error."""
+    best, lam = None, None
+    one = np.ones(1)
+    for i in range(1, MAX_ROUNDS + 1):
+        cols = [(_filter_cols(d.A, b, a, rest)[oe], y[oe]) for d, y, _, oe, rest in parts]
+        theta, _ = _lstsq(np.vstack([c for c, _ in cols]), np.concatenate([t for _, t in cols]))
+        cost = float(sum(np.sum((t - c @ theta) ** 2) for c, t in cols))
+        if best is not None and not cost < best[3] * (1.0 - 1e-6):
+            break
+        best = (a, b, theta, cost, i, lam)
+        m, t = [], []
+        for d, y, eq, _, _ in parts:
+            yf = _filter_cols(y, one, a)
+            wf = _filter_cols(d.A @ theta, one, a)
+            m.append(_arx_rows(yf, wf, na, nb, nk)[eq])
+            t.append(yf[eq])
+        m, t = np.vstack(m), np.concatenate(t)
+        coef, lam = (_lstsq(m, t)[0], None) if na else ridge_gcv(m, t)
+        a_new = polystab(np.concatenate([[1.0], coef[:na]]))
+        b_new = np.concatenate([np.zeros(nk), coef[na:]])
+        g = b_new.sum() / a_new.sum()
+        if not (np.isfinite(g) and abs(g) > 1e-12 * max(np.abs(b_new).max(), 1e-300)):
+            break
+        a, b = a_new, b_new / g
+    return best
+
+
+def fit_hammerstein_recordings(kind: str, recordings: Sequence[Recording], dynamics, *,
+                               thresholds=None, n_operators: int | None = None, nk: int = 1,
+                               input=None, output=None) -> FitResult:
+    """One Hammerstein model ``H`` then ``B/A`` over several recordings (module docstring).
+
+    Parameters
+    ----------
+    kind : {"pi", "mpim", "rdpi"}
+    recordings : sequence of Recording
+        Each with its own input, output, sample time (s; all the same), warm-up (samples)
+        and initial state (``"zero"`` or ``"input"``).
+    dynamics : tuple
+        ``("arx", na, nb)`` or ``("fir", nb)``.
+    thresholds, n_operators
+        As :func:`~.recordings.fit_recordings` (uniform over every input's range).
+    nk : int
+        Input delay in samples.
+
+    Returns
+    -------
+    FitResult
+        The simulated output's errors over every scored sample (``recordings``: per
+        recording), ``states_`` each recording's initial state.
+    """
+    t0 = time.perf_counter()
+    recs = list(recordings)
+    dts = {rec.dt for rec in recs}
+    if len(dts) != 1 or None in dts:
+        raise InputError("dynamics: the recordings of a Hammerstein fit share one sample time")
+    dt = float(dts.pop())
+    na, nb = (int(dynamics[1]), int(dynamics[2])) if dynamics[0] == "arx" else \
+        (0, int(dynamics[1]))
+    u_all = np.concatenate([np.asarray(rec.u, dtype=float) for rec in recs])
+    r = (check_thresholds(thresholds, name="thresholds") if thresholds is not None else
+         uniform_thresholds(kind, u_all, n_operators or DEFAULT_OPERATORS[kind]))
+    parts = _parts(kind, recs, r, na, nb, nk)
+    rows = sum(y[eq].size for _, y, eq, _, _ in parts)
+    text = order_text(tuple(dynamics))
+    if na + nb > rows // 10:
+        raise InputError(f"dynamics {text}: {na + nb} coefficients need at least "
+                         f"{10 * (na + nb)} fitted samples (ten per coefficient); the data "
+                         f"have {rows}")
+    starts = [_bai_start(parts, na, nb, nk), _static_start(parts, na, nb, nk)]
+    best = None
+    for name, start in zip(("over-parametrized LS", "the static fit"), starts, strict=True):
+        if start is None:
+            continue
+        cand = _alternate(parts, *start, na, nb, nk)
+        if best is None or cand[3] < best[3]:
+            best, start_name = cand, name
+    a, b, theta, _, rounds, lam = best
+    common = {"direction": "forward"}
+    common.update({k: v for k, v in (("input", input), ("output", output)) if v is not None})
+    static = parts[0][0].model(theta, **_static_common(common))
+    model = HammersteinModel(static=static, b=b, a=a, dt=dt, dynamics=dynamics[0], **common)
+    note = (f"Hammerstein {kind} + {text} (delay {nk}) over {len(recs)} recordings, each from "
+            f"its own initial state: from {start_name}, {rounds} round(s) of output-error "
+            "theta / Steiglitz-McBride dynamics (poles reflected into the unit circle)"
+            + (f"; taps smoothed by a first-difference ridge, lambda {lam:.3g} (GCV)"
+               if lam is not None else ""))
+    model.notes = note
+    per, overall = score_recordings(model, recs)
+    states = [model.initial_state(float(np.asarray(rec.u)[0]), rec.initial_state)
+              for rec in recs]
+    e = {k: overall[k] for k in ("rms_pct", "max_pct", "rms", "max_abs")}
+    return FitResult(model_=model, method="hammerstein", cond=float("nan"),
+                     n_samples=int(overall["n"]), notes=note,
+                     seconds=time.perf_counter() - t0, warmup=int(recs[0].warmup),
+                     initial_state=str(recs[0].initial_state), state_=states[0],
+                     recordings=per, states_=states, **e)
+
+
+def select_dynamics_recordings(kind: str, recordings: Sequence[Recording], *, thresholds,
+                               nk: int = 1, orders=AUTO_ORDERS) -> Selection:
+    """The order (or none) that predicts the last recording best, fitted on the others.
+
+    Every order of ``orders`` and no dynamics (the static least squares over the same
+    recordings, :func:`~.recordings.fit_recordings`) is fitted on ``recordings[:-1]`` and
+    scored on ``recordings[-1]`` from its own initial state after its own warm-up; the
+    smallest rms error wins (ties by the maximum). An order the data refuse is listed with
+    the reason.
+    """
+    recs = list(recordings)
+    if len(recs) < 2:
+        raise InputError("recordings: choosing the dynamics on a recording needs at least two")
+    train, last = recs[:-1], recs[-1]
+    rows, best = [], None
+    for dyn in (None, *orders):
+        name = order_text(dyn)
+        try:
+            res = (fit_recordings(kind, train, thresholds=thresholds) if dyn is None else
+                   fit_hammerstein_recordings(kind, train, dyn, thresholds=thresholds, nk=nk))
+            (held,), _ = score_recordings(res.model_, [last])
+        except HystctlError as exc:
+            rows.append({"order": name, "status": exc.message})
+            continue
+        if not np.isfinite(held["rms_pct"]):
+            rows.append({"order": name, "status": "the prediction is not finite"})
+            continue
+        rows.append({"order": name, "status": "ok", "fit_rms_pct": float(res.rms_pct),
+                     "heldout_rms_pct": float(held["rms_pct"]),
+                     "heldout_max_pct": float(held["max_pct"]),
+                     "heldout_rms": float(held["rms"]), "heldout_max_abs": float(held["max_abs"]),
+                     "n": int(held["n"])})
+        key = (held["rms_pct"], held["max_pct"])
+        if best is None or key < best[0]:
+            best = (key, dyn)
+    if best is None:
+        raise DataError("dynamics auto: no order could be fitted: " + "; ".join(
+            f"{r['order']}: {r['status']}" for r in rows))
+    return Selection(best[1], rows, f"output error on the last training recording "
+                                    f"({last.name}), the orders fitted on the other "
+                                    f"{len(train)}")
