@@ -57,8 +57,9 @@ def compare(
     ] = None,
     data: Annotated[
         list[Path] | None, typer.Option("--data", help="Data file: CSV/TSV or MATLAB .mat "
-                                        "(training data; repeatable: pi, mpim, rdpi fitted "
-                                        "over all recordings, each from its own state).",
+                                        "(training data; repeatable: pi, mpim, rdpi and "
+                                        "hammerstein fitted over all recordings, each from "
+                                        "its own state).",
                                         exists=True, dir_okay=False, metavar="FILE")
     ] = None,
     input_col: Annotated[

@@ -171,7 +171,8 @@ def identify(
         str | None,
         typer.Option("--dynamics", help="Also fit linear dynamics after the hysteresis "
                      "(Hammerstein): arx:NA,NB, fir:NB (e.g. arx:3,3) or auto (the order, or "
-                     "none, that predicts --validate best, else the last 30 % of --data); the "
+                     "none, that predicts --validate best, else the last 30 % of --data; with "
+                     "--data repeated: the last --data, fitted on the others); the "
                      "Hammerstein model is written, and both models' errors printed; one that "
                      "fits worse than the static model is refused."),
     ] = None,
@@ -327,9 +328,9 @@ def identify(
             source["warmup_s"] = [float(w) for w in data_warm]
         _identify_many(con, model.value, srcs, vsrcs, out, units=units, source=source,
                        refused=[name for name, bad in (
-                           ("--split", split is not None), ("--dynamics", dynamics is not None),
+                           ("--split", split is not None),
                            ("--method", method is not Method.lsq)) if bad],
-                       no_figures=no_figures, **fit_opts)
+                       dynamics=dynamics, no_figures=no_figures, **fit_opts)
         return
     source = {"file": str(data), **source}
     if warmup:
@@ -466,7 +467,8 @@ def _identify_one(con, kind, src, vsrcs, out, *, thresholds, operators, method, 
 
 
 def _identify_many(con, kind, srcs, vsrcs, out, *, thresholds, operators, method, constraint,
-                   direction, seed, units, refused, source, labels=None, no_figures=False):
+                   direction, seed, units, refused, source, labels=None, dynamics=None,
+                   no_figures=False):
     """``identify --data A --data B ...``: one model over several recordings
     (:func:`hystctl.identify.recordings.fit_recordings`)."""
     from hystctl.files.modelfile import model_class
@@ -482,14 +484,16 @@ def _identify_many(con, kind, srcs, vsrcs, out, *, thresholds, operators, method
     if kind not in KINDS:
         raise InputError(f"--data: several recordings are fitted for --model "
                          f"{', '.join(KINDS)}; --model {kind} is fitted from one recording")
-    needs_dt = model_class(kind).needs_dt
-    pairs = [_read_recording(s, kind, needs_dt, 10) for s in srcs]
+    needs_dt = model_class(kind).needs_dt or dynamics is not None
+    what = "hammerstein" if dynamics is not None else kind
+    pairs = [_read_recording(s, what, needs_dt, 10) for s in srcs]
     recs, frames = [r for r, _ in pairs], [f for _, f in pairs]
-    vrecs = [_read_recording(v, kind, needs_dt, 2) for v in vsrcs]
+    vrecs = [_read_recording(v, what, needs_dt, 2) for v in vsrcs]
     names = frames[0].attrs["names"]
     fitted = fit_recording(kind, recs, validate=[r for r, _ in vrecs], source=source,
-                           labels=labels if labels is not None else
-                           {"n_operators": "--operators:", "thresholds": "--thresholds:"},
+                           dynamics=dynamics, labels=labels if labels is not None else
+                           {"n_operators": "--operators:", "thresholds": "--thresholds:",
+                            "dynamics": "--dynamics"},
                            thresholds=thresholds, n_operators=operators, constraint=constraint,
                            direction=direction, input=Signal(names["u"], units[0]),
                            output=Signal(names["y"], units[1]))
@@ -498,10 +502,14 @@ def _identify_many(con, kind, srcs, vsrcs, out, *, thresholds, operators, method
     save_and_show(con, result, out, fitted.block, rows)
     show_warnings(con, fitted.warnings)
     inits = sorted({r.initial_state for r in recs})
-    con.print(f"one {kind} model over {len(recs)} recordings, each run from its own initial "
+    got = result.model_.kind
+    con.print(f"one {kind if got != 'hammerstein' else 'hammerstein ' + kind} model over "
+              f"{len(recs)} recordings, each run from its own initial "
               f"state ({', '.join(inits)}) after its own warm-up ("
               + ", ".join(f"{r.warmup} samples" for r in recs)
-              + "); their scored samples stacked into one least-squares problem")
+              + ("); their scored samples stacked into one least-squares problem"
+                 if got != "hammerstein" else "); one hysteresis and one filter fitted on "
+                 "their scored samples together (output error)"))
     con.print(f"wrote {out}")
     if not no_figures:
         figs = [(f"identification ({Path(r.name).name})", df, r.warmup, r.dt, state)
@@ -552,7 +560,7 @@ def _identify_recordings(con, spec: Path, doc, out: Path | None, *, force: bool,
     srcs, vsrcs = loaded.recordings, loaded.validate
     several = len(srcs) > 1
     if several:
-        bad = [k for k, v in (("split", f.split), ("dynamics", f.dynamics)) if v is not None]
+        bad = ["split"] if f.split is not None else []
         bad += ["method"] if f.method != "lsq" else []
         if bad:
             raise SpecError(f"{where('fit', bad[0])}: fit.{bad[0]}: a fit over several "
@@ -585,7 +593,8 @@ def _identify_recordings(con, spec: Path, doc, out: Path | None, *, force: bool,
               for k in ("split", "dynamics", "n_operators", "thresholds")}
     if several:
         _identify_many(con, f.kind, srcs, vsrcs, out, units=srcs[0].units, source=source,
-                       refused=[], labels=labels, no_figures=no_figures, **fit_opts)
+                       refused=[], labels=labels, dynamics=f.dynamics, no_figures=no_figures,
+                       **fit_opts)
         return
     if srcs[0].warmup:
         labels["warmup"] = f"{srcs[0].where('warmup')}: {srcs[0].warmup:g} s ="

@@ -17,7 +17,8 @@ Held-out data, two schemes that may be combined:
     per recording and, for several, over all of them together.
 
 The families that fit one input (:func:`~.fitting.fit`), several recordings of ``pi``,
-``mpim`` or ``rdpi`` (:func:`~.recordings.fit_recordings`), voltage and load (``crpi``,
+``mpim`` or ``rdpi`` (:func:`~.recordings.fit_recordings`; with dynamics:
+:mod:`~.hammerstein_recordings`), voltage and load (``crpi``,
 ``coupling``: :mod:`~.crpi`, the held-out errors beside the voltage-only PI's: never worse than
 the simplest model, silently) and a Hammerstein model after the hysteresis (``dynamics=``,
 :mod:`~.hammerstein`) all go through this one function.
@@ -208,7 +209,8 @@ def fit_recording(kind: str, data: Recording | Sequence[Recording], *,
     dynamics : str, optional
         Fit linear dynamics after the hysteresis too (``"arx:NA,NB"``, ``"fir:NB"`` or
         ``"auto"``: :func:`~.hammerstein.parse_dynamics`); the Hammerstein model is then the
-        result unless ``"auto"`` finds that no order predicts better. One that fits its own
+        result unless ``"auto"`` finds that no order predicts better (over several
+        recordings: chosen on the last one, fitted on the others). One that fits its own
         data worse than the static model is refused (``DataError``).
     separate : (Recording, Recording), optional
         ``crpi`` by the paper's procedure: the voltage-only recording (H1: ``u``, ``y``) and
@@ -250,7 +252,8 @@ def fit_recording(kind: str, data: Recording | Sequence[Recording], *,
             return _two_inputs(kind, recs[0], validate, split, separate, source, labels,
                                options)
         if several:
-            return _several(kind, recs, validate, source, options)
+            return _several(kind, recs, validate, source, options, dynamics,
+                            labels.get("dynamics", "dynamics"))
         return _one(kind, recs[0], validate, split, dynamics, source, labels, options)
     except InputError as exc:
         raise _relabel(exc, labels) from None
@@ -289,10 +292,14 @@ def _one(kind, rec: Recording, validate, split, dynamics, source, labels, option
     return out
 
 
-def _several(kind, recs, validate, source, options) -> RecordingFit:
-    """One input, several recordings (:func:`~.recordings.fit_recordings`)."""
+def _several(kind, recs, validate, source, options, dynamics=None, name="dynamics"
+             ) -> RecordingFit:
+    """One input, several recordings (:func:`~.recordings.fit_recordings`; with ``dynamics``
+    a Hammerstein model over them: :func:`_several_dynamics`)."""
     result = fit_recordings(kind, recs, **options)
     block = result.to_dict()
+    if dynamics is not None:
+        result, block = _several_dynamics(kind, recs, result, dynamics, name, options)
     if source is not None:
         block["data"] = source
     scored = [Scored(f"identification ({e['name']})", e["n"], e, j, e["first_scored"],
@@ -307,6 +314,52 @@ def _several(kind, recs, validate, source, options) -> RecordingFit:
     if baseline is not None:
         _beside_pi(out, baseline, recs[0], validate, None)
     return out
+
+
+def _several_dynamics(kind, recs, static: FitResult, text: str, name: str, options):
+    """A Hammerstein model over several recordings beside the static fit ``static``
+    (:mod:`~.hammerstein_recordings`): ``"auto"`` chooses the order (or none) on the last
+    recording with the orders fitted on the others; a model that fits worse than its static
+    part is refused. Returns the result and its ``fit:`` block (the static model's when auto
+    chose none)."""
+    from hystctl.identify.hammerstein_recordings import (
+        fit_hammerstein_recordings,
+        select_dynamics_recordings,
+    )
+
+    if any(not (isinstance(r.initial_state, str) and r.initial_state in ("zero", "input"))
+           for r in recs):
+        raise InputError(f"{name}: the Hammerstein fit starts from the zero state or relaxed "
+                         "at the first input (initial state zero or input)")
+    if options.get("direction", "forward") != "forward" or options.get(
+            "constraint", "none") != "none":
+        raise InputError(f"{name}: the Hammerstein fit over recordings is forward, without a "
+                         "weight constraint")
+    if any(r.dt is None for r in recs):
+        raise InputError(f"{name}: the dynamics need the sample time (dt, s)")
+    signals = {k: options[k] for k in ("input", "output") if options.get(k) is not None}
+    thr = options.get("thresholds")
+    thr = thr if thr is not None else static.model_.thresholds
+    try:
+        order = parse_dynamics(text)
+        selection = None
+        if order == ("auto",):
+            selection = select_dynamics_recordings(kind, recs, thresholds=thr)
+            order = selection.chosen
+            if order is None:
+                return static, {**static.to_dict(),
+                                "dynamics_selection": selection.to_dict()}
+        res = fit_hammerstein_recordings(kind, recs, order, thresholds=thr, **signals)
+    except InputError as exc:
+        msg = exc.message
+        raise InputError(msg if msg.startswith(name) else f"{name}: {msg}") from None
+    check_not_worse(res, float(static.rms_pct), float(static.max_pct))
+    block = {**res.to_dict(), "dynamics": order_text(order),
+             "static": {"kind": kind, "rms_pct": float(static.rms_pct),
+                        "max_pct": float(static.max_pct)}}
+    if selection is not None:
+        block["dynamics_selection"] = selection.to_dict()
+    return res, block
 
 
 #: options of a fit that the static PI beside it shares (the same signals; the same operators

@@ -47,3 +47,19 @@ def test_compare_ranks_the_dynamics_over_recordings():
     assert c.best.kind == "hammerstein" and c.recommended is c.best and not c.warnings
     assert by["hammerstein"].held["rms_pct"] < 0.5 * by["pi"].held["rms_pct"]
     assert "last training recording (4 Hz)" in by["hammerstein"].note
+
+
+def test_identify_over_recordings_with_dynamics_is_the_same_fit():
+    from hystctl.identify.fitrecording import fit_recording
+
+    train = [_rec(2.0, 2, 1), _rec(4.0, 3, 2, warmup=50)]
+    held = [_rec(10.0, 6, 3, warmup=100)]
+    out = fit_recording("pi", train, validate=held, dynamics="arx:1,1",
+                        thresholds=TRUE.thresholds)
+    direct = fit_hammerstein_recordings("pi", train, ("arx", 1, 1), thresholds=TRUE.thresholds)
+    np.testing.assert_array_equal(out.result.model_.a, direct.model_.a)
+    assert out.block["dynamics"] == "arx:1,1" and out.block["static"]["kind"] == "pi"
+    assert abs(out.result.model_.a[1] + POLE) < 1e-3  # the planted lag, through the noise
+    # held out beside the static PI fitted on the same samples: better, no warning
+    v = out.block["validation"]
+    assert v["rms_pct"] < 0.5 * v["pi_rms_pct"] and not out.warnings
