@@ -35,7 +35,9 @@ def _record(f, periods, seed, *, lag=True, artefact=0.0):
 def test_hysteresis_with_dynamics_is_ranked_first_where_the_lag_matters():
     u, y, _ = _record(2.0, 3, 1)
     uv, yv, wv = _record(10.0, 6, 2)
-    c = compare(["pi", "rdpi", "hammerstein"], u, y, dt=DT, validate=(uv, yv), warmup=0.1)
+    # the planted order (auto's choice on the training data: test_hammerstein_recordings)
+    c = compare(["pi", "rdpi", "hammerstein"], u, y, dt=DT, validate=(uv, yv), warmup=0.1,
+                options={"hammerstein": {"dynamics": "arx:1,1"}})
     by = {x.kind: x for x in c.candidates}
     assert c.best.kind == "hammerstein" and c.recommended is c.best and not c.warnings
     # independent reference: the lag itself is what the static PI misses; the true static
