@@ -202,7 +202,11 @@ def spec_page() -> str:
     for title, model in (("`plant:`", S.PlantSpec), ("`score:`", S.ScoreSpec),
                          ("`score.settle:` (the steady-state test)", S.SettleSpec),
                          ("`preroll:`", S.PrerollSpec)):
-        out += [f"## {title}\n\n", _table(_pydantic_rows(model))]
+        # the section's own docstring, its reST literals as Markdown code
+        intro = re.sub(r":\w+:`~?([^`]+)`", r"`\1`",
+                       " ".join((inspect.getdoc(model) or "").split()).replace("``", "`"))
+        out += [f"## {title}\n\n", f"{intro}\n\n" if intro else "",
+                _table(_pydantic_rows(model))]
     out.append("## Plants (`plant: {kind: ..., params: {...}}`)\n\n")
     for kind in PLANTS:
         entry = PLANTS[kind]

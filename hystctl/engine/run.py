@@ -355,7 +355,8 @@ def _loop(run, sink, plant, controller, sig: RunSignals, model, meta, seed: int,
     state = None
     if s.preroll is not None and controller is not None:
         state, meta["preroll"] = preroll(plant, controller, r, s.dt, ramp=s.preroll.ramp,
-                                         hold=s.preroll.hold, exo=exo_all, seed=seed)
+                                         hold=s.preroll.hold, join=s.preroll.join,
+                                         exo=exo_all, seed=seed)
     if controller is not None and getattr(controller, "learns", False):
         state, meta["learning"] = _learn(run, sink, plant, controller, r, state, seed)
     # the output the controller tracks (scored against its reference)

@@ -278,7 +278,7 @@ def run_command(folder: str | Path) -> RunCommand:
                             "; a waveform file holds one channel")
         if spec.preroll is not None:
             pre_r = preroll_reference(plant, r, spec.dt, ramp=spec.preroll.ramp,
-                                      hold=spec.preroll.hold)
+                                      hold=spec.preroll.hold, join=spec.preroll.join)
         else:
             pre_r = np.zeros(0)
         r_all = np.concatenate([pre_r, r])

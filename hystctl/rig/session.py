@@ -40,7 +40,7 @@ from hystctl.engine.preroll import preroll_reference
 from hystctl.engine.run import base_meta, build_controller, build_signals, summary_row
 from hystctl.engine.score import tracking
 from hystctl.engine.track import execute_run, run_spec
-from hystctl.errors import HystctlError
+from hystctl.errors import HystctlError, SpecError
 from hystctl.interrupts import Interrupted
 from hystctl.rig.faults import RigError
 from hystctl.spec import builders
@@ -328,14 +328,19 @@ def _paced_run(run, plant, parts, folder, meta, finish, state, on_chunk) -> RigO
                                                                   s.preroll.hold):
             # the simulated pre-roll's shape, from where the rig really is: its measured y(0)
             rest = float(y0[plant.output_names.index(controller.references[0])])
-            pre = preroll_reference(plant, parts.r, s.dt, ramp=s.preroll.ramp,
-                                    hold=s.preroll.hold, rest=rest)
+            try:
+                pre = preroll_reference(plant, parts.r, s.dt, ramp=s.preroll.ramp,
+                                        hold=s.preroll.hold, rest=rest, join=s.preroll.join)
+            except SpecError as exc:  # join: slope from where the rig is (nothing sent yet)
+                loop.send_safe()
+                return finish("FAILED", f"{exc.message} (the rig's measured y(0) = {rest:.6g})")
             pre_exo = np.tile(parts.exo[0], (pre.size, 1))
             rec = Recorder(folder / "preroll.csv", columns, pre.size, block_rows=block,
                            plant=plant)
             recorders.append(rec)
             phases.append(("preroll", pre.reshape(-1, 1), pre_exo, pre.size, rec))
             meta["preroll"] = {"ramp_s": float(s.preroll.ramp), "hold_s": float(s.preroll.hold),
+                               "join": s.preroll.join,
                                "samples": int(pre.size), "reference_start": float(parts.r[0]),
                                "output_at_start": float(y0[0]), "file": "preroll.csv"}
 

@@ -14,7 +14,7 @@ from hystctl.errors import HystctlError, SpecError
 from hystctl.files.yamlio import YamlDoc
 from hystctl.plants import PLANTS
 from hystctl.registry import PYTHON_KIND
-from hystctl.signals import SIGNALS
+from hystctl.signals import SIGNALS, joins
 from hystctl.spec import builders
 from hystctl.spec.hardware import check_rig_run
 from hystctl.spec.schema import FIT_KINDS, ExperimentSpec, LoadedSpec, RunSpec
@@ -49,6 +49,12 @@ def shape_problem(s: ExperimentSpec) -> tuple[tuple, str] | None:
     if s.reference is not None and s.controller is None:
         return (("reference",), "a reference needs a controller: {kind: none|feedforward|pi|"
                 "combined}")
+    if s.preroll is not None and s.preroll.join == "slope":
+        if s.preroll.hold > 0:
+            return (("preroll", "hold"), "join: slope enters the reference at speed; a hold at "
+                    "r(0) would stop the plant there: give hold: 0 (or join: value)")
+        if s.preroll.ramp <= 0:
+            return (("preroll", "ramp"), "join: slope needs a ramp: give ramp > 0 s")
     sig = s.signal
     name = "reference" if s.reference is not None else "drive"
     own = sig.problem()
@@ -255,9 +261,24 @@ def check_spec(loaded: LoadedSpec, *, plant=None, model=None) -> None:
                     builders.check_model_for_reference(m, p, nz.y_to_n(r) if nz is not None else r,
                                               (lo, hi), where=doc.where(("model",)),
                                               run_id=run.run_id)
+            if s.preroll is not None and not getattr(p, "hardware", False):
+                _check_preroll(doc, s, p, r, tag)
         _check_inputs(loaded, s, p, run)
         if s.frequency is not None and s.drive is None:
             _check_window(doc, s, run)
+
+
+def _check_preroll(doc: YamlDoc, s: ExperimentSpec, plant, r: np.ndarray, tag: str) -> None:
+    """``preroll:`` joins the reference from the simulated plant's rest output (a rig's rest
+    is its measured ``y(0)``, checked when the run starts: :mod:`hystctl.rig.session`)."""
+    rest = float(np.asarray(plant.output(plant.initial_state(),
+                                         np.zeros(max(plant.n_noise, 1))))[0])
+    try:
+        joins.ramp_to(r, s.dt, ramp=s.preroll.ramp, hold=s.preroll.hold, rest=rest,
+                      join=s.preroll.join)
+    except joins.JoinError as exc:
+        raise SpecError(f"{doc.where(('preroll', exc.field))}: preroll.{exc.field}: "
+                        f"{exc.message}{tag}") from None
 
 
 def _check_inputs(loaded: LoadedSpec, s: ExperimentSpec, plant, run: RunSpec) -> None:

@@ -133,12 +133,26 @@ class PrerollSpec(_Strict):
     """Bring the plant to the reference's first value before t = 0 (no start-up step).
 
     Before the recorded run the same controller tracks a reference that ramps from the plant's
-    rest output to ``r(0)`` (half-cosine, ``ramp`` s) and holds it (``hold`` s); these samples
-    are simulated, not written (``meta.json`` says what was done), with noise of their own.
+    rest output to ``r(0)`` (``ramp`` s) and holds it (``hold`` s); these samples are simulated,
+    not written (``meta.json`` says what was done), with noise of their own. ``join: value``
+    ramps as a half-cosine and arrives at rest; ``join: slope`` enters the run at speed: the
+    ramp leaves rest at zero velocity and arrives at ``r(0)`` with the reference's first slope,
+    no hold, no reversal (:mod:`hystctl.signals.joins`), as ``preroll: {ramp: 0.1, hold: 0,
+    join: slope}`` enters the piezo paper's Fig. 8 triangle (``experiments/piezo/fig8.yaml``).
+    A ``join: slope`` it cannot make (a hold; a ramp shorter than ``2 |r(0) - rest| /
+    |slope|``, the constant-acceleration ramp; a reference that starts flat, or back towards
+    the rest value) is one message naming the field and what would be right: checked from
+    the simulated plant's rest output before anything runs, and from a rig's measured
+    ``y(0)`` when its run starts (nothing is commanded then).
     """
 
     ramp: float = Field(default=2.0, ge=0, description="s")
-    hold: float = Field(default=0.0, ge=0, description="s")
+    hold: float = Field(default=0.0, ge=0, description="s (join: slope: 0)")
+    join: Literal["value", "slope"] = Field(
+        default="value",
+        description="how the ramp meets r(0): value (half-cosine, arrives at rest) or slope "
+        "(rest + (r(0) - rest) ((t + T) / T)^m, arrives with the reference's first slope; "
+        "needs ramp >= 2 |r(0) - rest| / |slope| and hold: 0)")
 
 
 class ExperimentSpec(_Strict):

@@ -194,6 +194,37 @@ def test_preroll_is_paced_and_kept_apart(emulators, tmp_path):
     assert len(_commands_within_limits(rows)) == 1300  # one session: no gap, no reset
 
 
+def test_a_slope_join_is_paced_from_the_measured_y0(emulators, tmp_path):
+    # preroll.join: slope on a rig: the ramp from the measured y(0) arrives at r(0) with the
+    # reference's first step (hystctl.signals.joins); a reference it cannot join from there
+    # (the sine's minimum: flat) fails the run with the field named, the rig at its safe value
+    from hystctl.signals.joins import ramp_to
+
+    emu = emulators["plain"]
+    spec = dea_spec(tmp_path / "rig.yaml", rig_plant(emu.url), name="join",
+                    extra="preroll: {ramp: 0.5, hold: 0, join: slope}\n")
+    spec.write_text(spec.read_text().replace("phase: -1.5707963267948966", "phase: 0"))
+    summary = _track(spec, tmp_path / "out")
+    assert list(summary["status"]) == ["COMPLETED"], summary["error"].tolist()
+    pre = pd.read_csv(tmp_path / "out" / "000" / "preroll.csv")
+    data = pd.read_csv(tmp_path / "out" / "000" / "data.csv")
+    r = data["r"].to_numpy()
+    y0 = _meta(tmp_path / "out")["preroll"]["output_at_start"]
+    want = ramp_to(r, 1e-3, ramp=0.5, hold=0.0, rest=y0, join="slope")
+    # to the digits the CSV files keep (about 1e-8 of r's 2.5 mm, and of its first step)
+    np.testing.assert_allclose(pre["r"].to_numpy(), want, rtol=0, atol=1e-7)
+    assert r[0] - pre["r"].iloc[-1] == pytest.approx(r[1] - r[0], rel=1e-4)
+    flat = dea_spec(tmp_path / "flat.yaml", rig_plant(emu.url), name="flat",
+                    extra="preroll: {ramp: 0.5, hold: 0, join: slope}\n")
+    before = _sessions_ended(emu.record)
+    summary = _track(flat, tmp_path / "flat")
+    assert list(summary["status"]) == ["FAILED"]
+    error = str(summary["error"].iloc[0])
+    assert error.startswith("preroll.ramp: ") and "measured y(0)" in error
+    rows = _wait_session_end(emu.record, before)
+    assert [r[2] for r in rows][-2:] == ["S", "D"] and rows[-2][4] == [0.5]
+
+
 def test_piezo_drive_with_two_inputs_in_batched_frames(emulators, tmp_path):
     emu = emulators["piezo"]
     body = """\
