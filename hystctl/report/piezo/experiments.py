@@ -18,7 +18,9 @@ EXPERIMENTS: tuple[ExperimentDef, ...] = (
     # Table 3, Fig. 6: held-out Case 1 and Case 2 runs
     ExperimentDef("case1", "case1.yaml", tables=True),
     ExperimentDef("case2", "case2.yaml", tables=True),
-    # Fig. 7: compensation of Case 1; Fig. 8 and the compensation table: the triangle
+    # Fig. 7: compensation of Case 1; Fig. 8 and the compensation table: the triangle as
+    # printed (one, entered at speed) and repeated (the second scored: beyond the paper)
     ExperimentDef("fig7", "fig7.yaml"),
     ExperimentDef("fig8", "fig8.yaml", tables=True),
+    ExperimentDef("fig8_repeated", "fig8_repeated.yaml", tables=True),
 )

@@ -243,11 +243,13 @@ def fig8(runs: RunSet):
 
 def _caption8(info):
     (w_max, w_mean), (o_max, o_mean) = paper.COMPENSATION["with"], paper.COMPENSATION["without"]
-    return ("The triangle 10 -> 46 -> 10 um in 0.15 s, twice (after a pre-roll to 10, not "
-            "drawn); the second is scored. Max / mean |z_d - y| over it: "
+    return ("The paper's experiment as printed: the triangle 10 -> 46 -> 10 um in 0.15 s, "
+            "once (after a pre-roll from rest that joins it at speed, not drawn), all scored. "
+            "Max / mean |z_d - y|: "
             + "; ".join(f"{k} {info['max_' + k]:.3f} / {info['mean_' + k]:.3f}"
                         for k in FIG8_RUNS if "max_" + k in info)
-            + f" um (paper: {o_max:g} / {o_mean:g} without, {w_max:g} / {w_mean:g} with).")
+            + f" um (paper: {o_max:g} / {o_mean:g} without, {w_max:g} / {w_mean:g} with). The "
+            "triangle repeated (beyond the paper) is in the compensation table.")
 
 
 def _caption4(info):

@@ -30,47 +30,63 @@ def _peak_50v(model) -> float:
     return float(model.predict(u, dt=1e-4)[0].max())
 
 
-def _start_of_max(runs) -> dict:
-    """Where the analytic compensator's largest Fig. 8 error sits, and the pre-roll's hold."""
-    e = runs.require("fig8", "the compensation paragraph")
-    run = e.first_run(PAPER_ROW)
-    data = e.data(run)
-    meta = e.meta(run)
-    score = meta.get("score") or {}
-    t0 = float(e.select(PAPER_ROW).iloc[0]["window_start_s"])  # the scored window's start
-    scored = data["t"].to_numpy() >= t0 - 1e-9
-    # the first, unscored triangle: it leaves the pre-roll's ramp from rest
-    first_tri = {}
-    for ctrl in ("none", PAPER_ROW):
-        d = e.data(e.first_run(ctrl))
-        ef = np.abs(d["r"].to_numpy() - d["y"].to_numpy())[~scored]
-        first_tri[ctrl] = (float(ef.max()), float(ef.mean()))
-    data = data[scored].reset_index(drop=True)
-    err = np.abs(data["r"].to_numpy() - data["y"].to_numpy())
-    k = int(np.argmax(err))
-    pre = meta.get("preroll") or {}
+def _lag(meta: dict) -> float:
+    """First-order lags of the twin's linear stages [s]: amplifier 1 / (2 pi f), mode
+    2 zeta / w."""
     twin = meta.get("plant") or {}
-    # first-order lags of the twin's linear stages: amplifier 1 / (2 pi f), mode 2 zeta / w
     lag = 0.0
     if twin.get("amp_hz"):
         lag += 1.0 / (2 * np.pi * float(twin["amp_hz"]))
     if twin.get("mode_hz"):
         lag += 2.0 * float(twin["mode_zeta"]) / (2 * np.pi * float(twin["mode_hz"]))
-    ident = runs.identification("fig8/identify")  # the model fig8 compensates with
-    peak = float(ident.data["y"].max()) if ident is not None else float("nan")
+    return lag
+
+
+def _printed(runs) -> dict:
+    """The printed Fig. 8 experiment (one triangle, entered at speed): how the pre-roll joined
+    it, what its first samples do, where the largest error of :data:`PAPER_ROW` sits, and how
+    far the exact inverse's voltage is from the analytic one."""
+    e = runs.require("fig8", "the compensation paragraph")
+    run = e.first_run(PAPER_ROW)
+    data = e.data(run)
+    meta = e.meta(run)
+    pre = meta.get("preroll") or {}
+    t, r = data["t"].to_numpy(), data["r"].to_numpy()
+    err = np.abs(r - data["y"].to_numpy())
+    k = int(np.argmax(err))
+    k_peak = int(np.argmax(r))
     exact = e.first_run("crpi_exact")
-    du = (np.abs(e.data(exact)["u"].to_numpy()[scored] - data["u"].to_numpy())
+    du = (np.abs(e.data(exact)["u"].to_numpy() - data["u"].to_numpy())
           if exact is not None else np.full(1, np.nan))
     return {"du": float(du.max()), "du_median": float(np.median(du)),
-            "du_t": float(data["t"].iloc[int(np.argmax(du))]),
-            "max": float(err[k]), "t": float(data["t"].iloc[k] - data["t"].iloc[0]),
-            "r": float(data["r"].iloc[k]), "first": float(err[0]),
-            "first_20": float(err[:20].max()), "after_20": float(err[20:].max()),
-            "window": str(score.get("window", "")),
-            "first_red_max": 100 * (1 - first_tri[PAPER_ROW][0] / first_tri["none"][0]),
-            "first_red_mean": 100 * (1 - first_tri[PAPER_ROW][1] / first_tri["none"][1]),
-            "hold": float(pre.get("error_hold_mean", float("nan"))),
-            "hold_ms": 1e3 * float(pre.get("hold_s", 0.0)), "lag_s": lag, "id_peak": peak}
+            "du_t": float(t[int(np.argmax(du))]),
+            "max": float(err[k]), "t": float(t[k] - t[0]), "r": float(r[k]),
+            "after_peak_ms": 1e3 * float(t[k] - t[k_peak]),
+            "first": float(err[0]), "first_20": float(err[:20].max()),
+            "after_20": float(err[20:].max()),
+            "r0": float(r[0]), "slope": float((r[1] - r[0]) / (t[1] - t[0])),
+            "duration": float(t[-1] - t[0] + (t[1] - t[0])), "n": int(t.size),
+            "join": str(pre.get("join", "value")), "ramp_s": float(pre.get("ramp_s", 0.0)),
+            "hold_s": float(pre.get("hold_s", 0.0)),
+            "slope_joined": float(pre.get("slope_joined", float("nan"))),
+            "exponent": float(pre.get("exponent", float("nan"))),
+            "rest": float(pre.get("rest", float("nan"))),
+            "lag_s": _lag(meta)}
+
+
+def _repeated(runs) -> dict:
+    """The repeated triangle (beyond the paper): where the scored second triangle's largest
+    error of :data:`PAPER_ROW` sits, counted from the reversal at 10 um it leaves."""
+    e = runs.require("fig8_repeated", "the compensation paragraph")
+    row = e.select(PAPER_ROW).iloc[0]
+    data = e.data(str(row["run"]))
+    scored = data["t"].to_numpy() >= float(row["window_start_s"]) - 1e-9
+    d = data[scored].reset_index(drop=True)
+    err = np.abs(d["r"].to_numpy() - d["y"].to_numpy())
+    k = int(np.argmax(err))
+    return {"t_ms": 1e3 * float(d["t"].iloc[k] - d["t"].iloc[0]), "r": float(d["r"].iloc[k]),
+            "max": float(err[k]), "cycles": int(round(float(data["t"].iloc[-1]) / float(
+                row["window_end_s"] - row["window_start_s"])))}
 
 
 def index_part(result: SectionResult, *, base: Path) -> str:
@@ -109,7 +125,9 @@ def index_part(result: SectionResult, *, base: Path) -> str:
     h1_40 = {m: float(idx.loc[("case1", runs1[-1], m), "mean_err"]) for m in ("h1_pi", "h1_rdpi")}
     c2max = {"max": float(idx.loc[("case2", first, "crpi"), "max_err"]),
              "late": float(idx.loc[("case2", first, "crpi"), "max_err_late"])}
-    c = comp.set_index("controller")
+    # the rows compared with the paper: its experiment as printed; the repeated triangle apart
+    c = comp[comp["protocol"] == "printed"].set_index("controller")
+    rep = comp[comp["protocol"] == "repeated"].set_index("controller")
     red = float(c.loc[PAPER_ROW, "reduction_max_pct"])
     red_mean = float(c.loc[PAPER_ROW, "reduction_mean_pct"])
     pred = paper.reductions()
@@ -117,6 +135,8 @@ def index_part(result: SectionResult, *, base: Path) -> str:
     best_both = best.loc[[k for k in best.index if k.startswith("crpi")]]
     b_mean = best_both["reduction_mean_pct"].idxmax()
     b_max = best_both["reduction_max_pct"].idxmax()
+    reached = (best_both.loc[b_mean, "reduction_mean_pct"] >= pred["mean_pct"]
+               and best_both.loc[b_max, "reduction_max_pct"] >= pred["max_pct"])
     fit = (result.runs.identification("identify").fit or {}).get("parts", {})
     net_rows = []
     for method in ("lbfgs", "sdbp"):
@@ -134,7 +154,7 @@ def index_part(result: SectionResult, *, base: Path) -> str:
                             f"{stop} |")
     net_max_nm = {m: 1e3 * float(fit[f"network_{m}"]["max_all"]) for m in ("lbfgs", "sdbp")
                   if fit.get(f"network_{m}")}
-    start = _start_of_max(runs)
+    start, again = _printed(runs), _repeated(runs)
     m = models(runs)
     gain = float(m["rdpi"].predict(np.linspace(0, 50, 501), dt=1e-3)[0][-1] / 50)
     twin = link(repo_root() / "docs" / "piezo_twin.md", base, "docs/piezo_twin.md")
@@ -235,53 +255,70 @@ def index_part(result: SectionResult, *, base: Path) -> str:
         "",
         "### Compensation (Fig. 8 triangle)",
         "",
+        "The paper's Fig. 8 is one triangle, z = 480 t + 10 up to 46 um at 0.075 s and back "
+        "down to 10 um at 0.15 s, from 10 um at t = 0, after its identification from rest; it "
+        f"prints no earlier triangle. Ours runs that experiment as printed: one triangle "
+        f"({start['n']} samples, {start['duration']:g} s, all scored) from z_d(0) = "
+        f"{start['r0']:g} um at {start['slope']:.0f} um/s. A pre-roll (not recorded; "
+        f"{start['ramp_s']:g} s, the same controller) brings the twin from rest to "
+        f"{start['r0']:g} um and joins the ramp at speed (`preroll.join: "
+        f"{start['join']}`: z_d = {start['rest']:.3g} + {start['r0'] - start['rest']:.4g} "
+        f"((t + T) / T)^m, T = {start['ramp_s']:g} s, m = {start['exponent']:.3f}, from the "
+        "twin's rest output at zero velocity to the triangle's first value with its slope, "
+        f"{start['slope_joined']:.0f} um/s; no hold, no reversal before it). The first "
+        f"samples are the triangle's slope (error {start['first']:.3f} um at the first sample, "
+        f"at most {start['first_20']:.3f} over the first 2 ms, {start['after_20']:.3f} after). "
         "The paper's Fig. 8 drives u and F (Fig. 8a, b); so does the row compared with it, "
         f"`{PAPER_ROW}` (a load share of 2 % of z_d commanded to the load, eq. 15; the voltage "
-        "the rest, eqs. 14, 19-21). The rows `u_only` drive the voltage alone with F = 0. A "
-        "pre-roll (not recorded; a 0.1 s half-cosine ramp from rest to 10 um with the same "
-        "controller, no hold) brings the twin to the triangle's first value; the triangle then "
-        "runs twice and the second is scored, so the scored record enters at speed, through "
-        "the reversal at 10 um it ends on: the first scored samples are the slope leaving that "
-        f"reversal (error {start['first']:.3f} um at the first sample, at most "
-        f"{start['first_20']:.3f} over the first 2 ms, {start['after_20']:.3f} after), not a "
-        "hold. Every run sees the same sensor noise (`common_noise`), so the rows differ by the "
-        "controllers alone. \"Without compensator\" is not defined by the paper; ours is u = "
+        "the rest, eqs. 14, 19-21). The rows `u_only` drive the voltage alone with F = 0. Every "
+        "run sees the same sensor noise (`common_noise`), so the rows differ by the controllers "
+        "alone. \"Without compensator\" is not defined by the paper; ours is u = "
         f"z_d / g, g the identified H1's gain from 0 to 50 V ({gain:.4f} um/V), F = 0.",
         "",
         "| reduction | paper (computed from its errors) | ours, `" + PAPER_ROW + "` | "
-        "ours, best with u and F |",
-        "| :--- | ---: | ---: | ---: |",
+        "ours, best with u and F | ours, `" + PAPER_ROW + "`, repeated triangle (beyond the "
+        "paper) |",
+        "| :--- | ---: | ---: | ---: | ---: |",
         f"| mean error | {pred['mean_pct']:.1f} % | {red_mean:.1f} % | "
-        f"{best_both.loc[b_mean, 'reduction_mean_pct']:.1f} % (`{b_mean}`) |",
+        f"{best_both.loc[b_mean, 'reduction_mean_pct']:.1f} % (`{b_mean}`) | "
+        f"{rep.loc[PAPER_ROW, 'reduction_mean_pct']:.1f} % |",
         f"| max error | {pred['max_pct']:.1f} % | {red:.1f} % | "
-        f"{best_both.loc[b_max, 'reduction_max_pct']:.1f} % (`{b_max}`) |",
+        f"{best_both.loc[b_max, 'reduction_max_pct']:.1f} % (`{b_max}`) | "
+        f"{rep.loc[PAPER_ROW, 'reduction_max_pct']:.1f} % |",
         "",
         f"The paper's \"about {paper.COMPENSATION['reduction_text_pct']:.0f} %\" is its mean "
         f"reduction (1 - {paper.COMPENSATION['with'][1]:g} / "
         f"{paper.COMPENSATION['without'][1]:g}); its max reduction is {pred['max_pct']:.1f} %. "
-        f"The largest scored error of `{PAPER_ROW}`, {start['max']:.3f} um, sits "
-        f"{start['t']:.4f} s into the scored triangle (z_d = {start['r']:.1f} um). "
-        "The exact CRPI inverse "
-        f"(`crpi_exact`): max {c.loc['crpi_exact', 'max_err']:.4f}, mean "
+        + ("On the twin the paper's experiment as printed reaches both of the paper's "
+           "reductions. " if reached else
+           "On the twin the paper's experiment as printed does **not** reach the paper's "
+           "reductions. ")
+        + f"The largest error of `{PAPER_ROW}`, {start['max']:.3f} um, sits "
+        f"{start['t']:.4f} s into the triangle (z_d = {start['r']:.1f} um, "
+        f"{start['after_peak_ms']:.1f} ms after the reversal at the peak). The exact CRPI "
+        f"inverse (`crpi_exact`): max {c.loc['crpi_exact', 'max_err']:.4f}, mean "
         f"{c.loc['crpi_exact', 'mean_err']:.4f} um; its voltage differs from the analytic one "
         f"by {start['du_median']:.3f} V (median; at most {start['du']:.2f} V, at t = "
-        f"{start['du_t']:.4f} s). "
-        + ("On the twin the paper's reductions are **not reached**. " if (
-            best_both.loc[b_mean, "reduction_mean_pct"] < pred["mean_pct"]
-            or best_both.loc[b_max, "reduction_max_pct"] < pred["max_pct"]) else
-           "On the twin the paper's reductions are reached. ")
-        + "Why, measured: on the first, unscored triangle, which leaves the pre-roll's ramp "
-        f"from rest, `{PAPER_ROW}` reduces the maximum by {start['first_red_max']:.1f} % and "
-        f"the mean by {start['first_red_mean']:.1f} %; the scored one leaves the reversal at "
-        f"10 um after 46 um, and its largest error sits {1e3 * start['t']:.1f} ms after that "
-        "reversal. The paper's "
-        "identification input, one half-sine 0 -> 50 -> 0 V from rest, has no reversal away "
-        "from 0 V: the branch that leaves one is extrapolated by the PI family's Masing rule, "
-        "which the twin's Preisach density (not a PI's) does not obey. The exact static "
-        "inverse of the twin's own hysteresis, known here, gets past the paper's numbers; an "
-        f"identified PI-type model does not: every variant is measured in {budget}. The "
-        f"twin's amplifier and mode lag the hysteresis by {1e3 * start['lag_s']:.2f} ms, "
-        f"{start['lag_s'] * 480:.2f} um on the 480 um/s slopes.",
+        f"{start['du_t']:.4f} s). The twin's amplifier and mode lag the hysteresis by "
+        f"{1e3 * start['lag_s']:.2f} ms, {start['lag_s'] * start['slope']:.2f} um on the "
+        f"{start['slope']:.0f} um/s slopes.",
+        "",
+        "**Repeated triangle: beyond the paper.** `fig8_repeated.yaml` runs the triangle "
+        + ("twice" if again["cycles"] == 2 else f"{again['cycles']} times")
+        + " after a half-cosine pre-roll that halts at 10 um and scores "
+        "the last, as a periodic triangle's steady state; the paper has no such run. There "
+        f"`{PAPER_ROW}` reduces the mean error by {rep.loc[PAPER_ROW, 'reduction_mean_pct']:.1f} "
+        f"% and the maximum by {rep.loc[PAPER_ROW, 'reduction_max_pct']:.1f} % (max "
+        f"{rep.loc[PAPER_ROW, 'max_err']:.3f}, mean {rep.loc[PAPER_ROW, 'mean_err']:.3f} um). "
+        "Why it is lower, measured: the scored triangle leaves the reversal at 10 um after 46 "
+        f"um, and its largest error sits {again['t_ms']:.1f} ms after that reversal (z_d = "
+        f"{again['r']:.1f} um). The paper's identification input, one half-sine 0 -> 50 -> 0 V "
+        "from rest, has no reversal away from 0 V: the branch that leaves one is extrapolated "
+        "by the PI family's Masing rule, which the twin's Preisach density (not a PI's) does "
+        "not obey; the printed triangle leaves a rise from rest, the branch the identification "
+        "saw. The exact static inverse of the twin's own hysteresis, known here, gets past the "
+        "paper's numbers on the repeated triangle too; an identified PI-type model does not: "
+        f"every variant is measured in {budget}.",
         "",
         to_markdown(comp, digits=4),
         "",

@@ -19,7 +19,7 @@ from hystctl.report.section import TableDef
 from hystctl.report.tables import Block
 
 __all__ = ["models", "model_errors", "table2", "table3", "compensation", "TABLES", "DT",
-           "PAPER_ROW"]
+           "PAPER_ROW", "PROTOCOLS"]
 
 #: sample time of every piezo experiment [s]
 DT = 1e-4
@@ -143,32 +143,47 @@ def _conditions(data: pd.DataFrame) -> str:
 #: the Fig. 8 row set beside the paper's: u and F both compensated (the paper's Fig. 8a, b)
 PAPER_ROW = "crpi"
 
+#: the Fig. 8 experiments, ``protocol -> (run folder, label)``: the paper's experiment as
+#: printed (one triangle from 10 um, entered at speed after the pre-roll; the rows compared
+#: with the paper) and the triangle repeated, its second scored (beyond the paper: the paper
+#: prints no earlier triangle)
+PROTOCOLS = {
+    "printed": ("fig8", "Fig. 8 as printed: one triangle, entered at speed"),
+    "repeated": ("fig8_repeated", "repeated triangle: beyond the paper (the second scored)"),
+}
+
 
 def compensation(runs: RunSet) -> pd.DataFrame:
-    """The Fig. 8 triangle: max and mean |z_d - z| per controller, the reductions vs none.
+    """The Fig. 8 triangle: max and mean |z_d - z| per protocol and controller, the reductions
+    against the same protocol's ``none``.
 
-    The paper's errors stand beside ``none`` (without compensator) and :data:`PAPER_ROW` (u
-    and F both compensated, as its Fig. 8); its reductions, computed from its printed errors
-    (:func:`hystctl.report.piezo.paper.reductions`), beside :data:`PAPER_ROW`'s: mean against
-    mean, max against max.
+    The paper's errors stand beside the printed experiment's ``none`` (without compensator)
+    and :data:`PAPER_ROW` (u and F both compensated, as its Fig. 8); its reductions, computed
+    from its printed errors (:func:`hystctl.report.piezo.paper.reductions`), beside
+    :data:`PAPER_ROW`'s: mean against mean, max against max. The repeated triangle
+    (:data:`PROTOCOLS`) has no paper column: the paper has no such run.
     """
-    e = runs.require("fig8", "the compensation table")
-    s = e.summary.set_index("controller")
-    if "none" not in s.index:
-        raise DataError(f"{e.folder}: the fig8 experiment has no 'none' run")
-    base_max, base_mean = float(s.loc["none", "max_abs"]), float(s.loc["none", "mean_abs"])
     red = paper.reductions()
     rows = []
-    for ctrl, row in s.iterrows():
-        mx, me = float(row["max_abs"]), float(row["mean_abs"])
-        pub = paper.COMPENSATION["without" if ctrl == "none" else "with"] \
-            if ctrl in ("none", PAPER_ROW) else (NA, NA)
-        rows.append({"controller": ctrl, "max_err": mx, "mean_err": me,
-                     "reduction_max_pct": 100 * (1 - mx / base_max),
-                     "reduction_mean_pct": 100 * (1 - me / base_mean),
-                     "paper_max": pub[0], "paper_mean": pub[1],
-                     "paper_reduction_max_pct": red["max_pct"] if ctrl == PAPER_ROW else NA,
-                     "paper_reduction_mean_pct": red["mean_pct"] if ctrl == PAPER_ROW else NA})
+    for protocol, (name, _) in PROTOCOLS.items():
+        e = runs.require(name, "the compensation table")
+        s = e.summary.set_index("controller")
+        if "none" not in s.index:
+            raise DataError(f"{e.folder}: the {name} experiment has no 'none' run")
+        base_max, base_mean = float(s.loc["none", "max_abs"]), float(s.loc["none", "mean_abs"])
+        printed = protocol == "printed"
+        for ctrl, row in s.iterrows():
+            mx, me = float(row["max_abs"]), float(row["mean_abs"])
+            pub = paper.COMPENSATION["without" if ctrl == "none" else "with"] \
+                if printed and ctrl in ("none", PAPER_ROW) else (NA, NA)
+            paper_row = printed and ctrl == PAPER_ROW
+            rows.append({"protocol": protocol, "controller": ctrl, "max_err": mx,
+                         "mean_err": me,
+                         "reduction_max_pct": 100 * (1 - mx / base_max),
+                         "reduction_mean_pct": 100 * (1 - me / base_mean),
+                         "paper_max": pub[0], "paper_mean": pub[1],
+                         "paper_reduction_max_pct": red["max_pct"] if paper_row else NA,
+                         "paper_reduction_mean_pct": red["mean_pct"] if paper_row else NA})
     return pd.DataFrame(rows)
 
 
@@ -220,6 +235,7 @@ def _table3_blocks(t: pd.DataFrame) -> list[Block]:
 
 def _comp_blocks(t: pd.DataFrame) -> list[Block]:
     d = pd.DataFrame({
+        "experiment": [PROTOCOLS[p][1] for p in t["protocol"]],
         "controller": t["controller"],
         "max ours": [_f(v) for v in t["max_err"]], "max paper": [_f(v) for v in t["paper_max"]],
         "mean ours": [_f(v) for v in t["mean_err"]],
@@ -245,7 +261,7 @@ TABLES: tuple[TableDef, ...] = (
               "ours_k": (1e-9, 1e-6), "table2_mode_err": (1e-6, 0.0)}),
     TableDef("table3", table3, _table3_blocks, ("case", "run", "model"),
              {c: (1e-9, 1e-6) for c in ("max_err", "max_err_late", "min_err", "mean_err")}),
-    TableDef("compensation", compensation, _comp_blocks, ("controller",),
+    TableDef("compensation", compensation, _comp_blocks, ("protocol", "controller"),
              {c: (1e-9, 1e-5) for c in ("max_err", "mean_err", "reduction_max_pct",
                                         "reduction_mean_pct")}),
 )
