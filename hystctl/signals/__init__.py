@@ -1,6 +1,7 @@
 """References and excitations: waveforms (:mod:`~hystctl.signals.waveforms`) and the signal
 kinds a spec names (:mod:`~hystctl.signals.kinds`, and :mod:`~hystctl.signals.recorded`: a
-column of a recording; registered in :data:`hystctl.signals.SIGNALS`).
+column of a recording; registered in :data:`hystctl.signals.SIGNALS`); the pre-roll's ramps
+from rest into a reference, at rest or at speed (:mod:`~hystctl.signals.joins`).
 
 The waveform functions are re-exported here: ``from hystctl.signals import sine, staircase``.
 """
