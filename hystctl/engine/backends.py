@@ -21,6 +21,12 @@ backend           what runs the tasks
 At most a *window* of tasks (a few per worker) is submitted at a time, so that on a stop the
 caller knows which tasks had started (:attr:`Backend.in_flight`) and which had not.
 
+Where it can (:func:`_may_fork`), a study's joblib pool and a local Dask cluster fork their
+workers from this process instead of starting fresh interpreters: a forked worker has
+hystctl imported (and, on joblib, the loop loaded and the shared data in memory) and starts
+in milliseconds, a fresh one spends about 1 s importing and loading first. The workers of
+``track``'s reused pool are started by loky as before.
+
 Failures of the machinery, not of the work: a joblib worker process that dies breaks loky's
 pool, so every task in flight then fails with the reason (``a worker process died
 unexpectedly (exit code SIGKILL(-9))``) and the remaining tasks go on in a fresh pool; a Dask
@@ -170,11 +176,23 @@ def _loky_init(parent: int, token: str, warm: Callable | None, shared: Any) -> N
     from hystctl import interrupts
 
     signal.signal(signal.SIGINT, signal.SIG_IGN)
+    _default_stop_signals()
     interrupts.watch_parent(parent)
     _SHARED.clear()
     _SHARED[token] = shared
     if warm is not None:
         warm(shared)
+
+
+def _default_stop_signals() -> None:
+    """SIGTERM and SIGHUP back to their default (the process ends) in a worker: a forked
+    worker inherits its parent's handlers (the CLI's, which stop the parent's study), a
+    spawned one has the defaults already."""
+    import signal
+
+    for name in ("SIGTERM", "SIGHUP"):
+        if hasattr(signal, name):
+            signal.signal(getattr(signal, name), signal.SIG_DFL)
 
 
 def _loky_call(fn: Callable, token: str, task: Any) -> Any:
@@ -229,9 +247,20 @@ class Joblib(Backend):
                 initializer=_loky_init, initargs=(os.getpid(), self._token, None, None))
             return self._executor
         self._token = secrets.token_hex(8)
-        self._executor = get_reusable_executor(
-            max_workers=self.workers, reuse=False, timeout=30,
-            initializer=_loky_init, initargs=(os.getpid(), self._token, warm, shared))
+        args = (os.getpid(), self._token, warm, shared)
+        context = _fork_context()
+        if context is None:
+            self._executor = get_reusable_executor(
+                max_workers=self.workers, reuse=False, timeout=30, initializer=_loky_init,
+                initargs=args)
+        else:
+            # forked: the workers start with this process's imports, loops and plan (loky's
+            # reusable executor refuses fork; its plain executor is the same pool)
+            from joblib.externals.loky import ProcessPoolExecutor
+
+            self._executor = ProcessPoolExecutor(
+                max_workers=self.workers, context=context, initializer=_loky_init,
+                initargs=args)
         return self._executor
 
     def run(self, fn, shared, tasks, *, warm=None):
@@ -275,6 +304,44 @@ class Joblib(Backend):
             if kill or not self.reuse:
                 self._executor.shutdown(wait=True, kill_workers=kill)
             self._executor = None
+
+
+def _may_fork() -> bool:
+    """Whether this process may start its workers by ``fork``: where there is one, and only
+    from a process that runs no other thread (a thread holding a lock at the fork would
+    leave the child a lock no one releases). stdout and stderr are flushed first, so that no
+    child writes this process's pending output again.
+
+    A forked worker starts in milliseconds with everything this process has: hystctl
+    imported, the pair's loop loaded and, on joblib, the plan built. A spawned one imports
+    hystctl and loads the cached loops first, about 1 s of CPU a worker: most of what a
+    10,000-variation study lost on two workers (``benchmarks/bench_montecarlo.py``).
+    """
+    import multiprocessing as mp
+    import sys
+    import threading
+
+    if "fork" not in mp.get_all_start_methods() or threading.active_count() != 1:
+        return False
+    for stream in (sys.stdout, sys.stderr):
+        try:
+            stream.flush()
+        except (AttributeError, OSError, ValueError):  # closed or replaced: nothing pending
+            pass
+    return True
+
+
+def _fork_context():
+    """loky's fork context (:func:`_may_fork`), else None (loky's own start method)."""
+    import warnings
+
+    if not _may_fork():
+        return None
+    from joblib.externals.loky.backend import get_context
+
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")  # loky's note that fork does not respect POSIX
+        return get_context("fork")
 
 
 def _quiet_tracker_relaunch() -> None:
@@ -461,12 +528,19 @@ class Dask(Backend):
         if self.kind == LOCAL:
             # a task whose worker died is failed, not silently run again elsewhere; no
             # statistical profiler sampling the task thread every 10 ms (it shares the GIL)
+            # the workers forked from this process when it may (_may_fork): hystctl imported
+            # already, no second interpreter start a worker
+            fork = _may_fork()
             with dask.config.set({"distributed.scheduler.allowed-failures": 0,
-                                  "distributed.worker.profile.enabled": False}):
+                                  "distributed.worker.profile.enabled": False,
+                                  **({"distributed.worker.multiprocessing-method": "fork"}
+                                     if fork else {})}):
                 self.cluster = LocalCluster(n_workers=int(self.target), threads_per_worker=1,
                                             processes=True, dashboard_address=None,
                                             silence_logs=logging.CRITICAL)
                 self.client = Client(self.cluster, timeout=self.timeout)
+            if fork:
+                self.client.run(_default_stop_signals)
         else:
             if self.target.startswith("tcp://"):
                 _probe_scheduler(self.scheduler, self.target, self.timeout)

@@ -106,6 +106,8 @@ CHECKPOINT_S = 10.0
 #: (about 0.1-0.3 s of the compiled loop: a stop or a dead worker loses little)
 _MAX_BATCH = 250
 _MAX_BATCH_SAMPLES = 2_000_000
+#: samples per task at least when the spec gives no ``batch`` (the last, smallest tasks)
+_MIN_BATCH_SAMPLES = 20_000
 #: statistics of study.csv, per metric
 _STATS = ("p5", "p50", "p95", "worst", "mean")
 
@@ -321,7 +323,7 @@ def study_table(plan: Plan, rows: dict[int, dict]):
     import pandas as pd
 
     out = []
-    cols = _columns(plan)
+    cols = ("index", "run", "status", "e_rms_pct", "e_m_pct")  # what the table reads
     for p, run in enumerate(plan.runs):
         mine = [_as_written(rows[plan.index(p, i)], cols) for i in range(plan.n)]
         ok = [r for r in mine if r["status"] == "COMPLETED"]
@@ -408,16 +410,29 @@ class Study:
 
 def _batches(plan: Plan, todo: list[tuple[int, int]], keep_first: set, workers: int
              ) -> list[list[tuple[int, int, bool]]]:
-    """The tasks: ``todo`` cut into batches of the spec's ``batch`` (default: about four per
-    worker, at most :data:`_MAX_BATCH` variations and :data:`_MAX_BATCH_SAMPLES` samples);
-    results never depend on it."""
-    size = plan.variations.spec.batch
-    if size is None:
-        longest = max(r.spec.run_duration / r.spec.dt for r in plan.runs)
-        cap = max(1, min(_MAX_BATCH, int(_MAX_BATCH_SAMPLES // max(longest, 1.0))))
-        size = max(1, min(cap, math.ceil(len(todo) / (4 * max(1, workers)))))
+    """The tasks: ``todo`` cut into batches; results never depend on it.
+
+    The spec's ``batch`` fixes their size. By default they shrink as the study goes on
+    (guided): each is a quarter of one worker's share of what is left, at most
+    :data:`_MAX_BATCH` variations and :data:`_MAX_BATCH_SAMPLES` samples, and at least
+    :data:`_MIN_BATCH_SAMPLES` samples (a task's own cost, a few ms, stays small beside it).
+    Large batches first keep that cost low; small ones last let the workers finish together
+    instead of one waiting for the other's last large batch.
+    """
     items = [(p, i, (p, i) in keep_first) for p, i in todo]
-    return [items[a:a + size] for a in range(0, len(items), size)]
+    size = plan.variations.spec.batch
+    if size is not None:
+        return [items[a:a + size] for a in range(0, len(items), size)]
+    longest = max(max(r.spec.run_duration / r.spec.dt for r in plan.runs), 1.0)
+    cap = max(1, min(_MAX_BATCH, int(_MAX_BATCH_SAMPLES // longest)))
+    least = max(1, min(cap, math.ceil(_MIN_BATCH_SAMPLES / longest)))
+    share = 4 * max(1, workers)
+    out, a = [], 0
+    while a < len(items):
+        n = max(least, min(cap, math.ceil((len(items) - a) / share)))
+        out.append(items[a:a + n])
+        a += n
+    return out
 
 
 def run_study(loaded, out_dir, backend, *, force: bool = False, resume: bool = False,

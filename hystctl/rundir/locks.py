@@ -388,6 +388,25 @@ class FolderLock:
 _HELD: set[FolderLock] = set()
 
 
+def _forget_in_child() -> None:
+    """In a forked child (a study's worker): let go of the parent's locks without releasing
+    them. The child's copy of each descriptor is closed (the parent's ``flock`` stays: it is
+    held while any descriptor of the open file is, and the parent keeps its own), so a child
+    that outlives its parent never keeps the folder looking written to."""
+    for lock in list(_HELD):
+        fd, lock._fd = lock._fd, None
+        if fd is not None:
+            try:
+                os.close(fd)
+            except OSError:  # pragma: no cover - closed already
+                pass
+    _HELD.clear()
+
+
+if hasattr(os, "register_at_fork"):
+    os.register_at_fork(after_in_child=_forget_in_child)
+
+
 @atexit.register
 def _release_all() -> None:
     for lock in list(_HELD):

@@ -487,7 +487,13 @@ def test_workers_end_with_a_killed_parent(tmp_path, hystctl_exe):
 
 
 def _workers_of(pid: int) -> set[int]:
+    """The worker processes of ``pid``: its children started by spawn (``spawn_main``) or
+    forked from it (its own command line)."""
     out = set()
+    try:
+        own = (Path(f"/proc/{pid}") / "cmdline").read_bytes()
+    except OSError:
+        return out
     for d in Path("/proc").iterdir():
         if not d.name.isdigit():
             continue
@@ -496,7 +502,7 @@ def _workers_of(pid: int) -> set[int]:
             cmd = (d / "cmdline").read_bytes()
         except OSError:
             continue
-        if int(stat[1]) == pid and b"spawn_main" in cmd:
+        if int(stat[1]) == pid and (b"spawn_main" in cmd or cmd == own):
             out.add(int(d.name))
     return out
 
