@@ -246,6 +246,52 @@ def studies(tmp_path_factory):
     return spec, outs
 
 
+def test_batches_shrink_toward_the_end_and_cover_every_variation(tmp_path):
+    """The default batches: every variation once and in order, at most 250, never growing,
+    and at least 20 (20,000 samples of 1000) except the study's last remainder."""
+    from hystctl.engine.study import _batches, make_plan
+    from hystctl.spec.load import load_spec
+
+    loaded = load_spec(write(tmp_path, STUDY.replace("n: 200", "n: 1000")))
+    plan = make_plan(loaded, None)
+    todo = [(0, i) for i in range(plan.n)]
+    for workers in (1, 2, 8):
+        sizes = [len(b) for b in _batches(plan, todo, set(), workers)]
+        items = [it for b in _batches(plan, todo, {(0, 1)}, workers) for it in b]
+        assert [(p, i) for p, i, _ in items] == todo
+        assert [i for _, i, keep in items if keep] == [1]
+        assert max(sizes) <= 250 and min(sizes[:-1]) >= 20
+        assert all(a >= b for a, b in zip(sizes, sizes[1:], strict=False))
+        assert sizes[0] == min(250, -(-plan.n // (4 * workers)))
+
+
+FORKED = """
+import sys, threading
+from hystctl.engine import backends
+from hystctl.engine.backends import Joblib
+from hystctl.engine.study import run_study
+from hystctl.spec.load import load_spec
+
+loaded = load_spec(sys.argv[1])
+assert threading.active_count() == 1 and backends._fork_context() is not None
+run_study(loaded, sys.argv[2], Joblib(2))
+print("forked")
+"""
+
+
+def test_forked_workers_give_the_serial_results(studies, tmp_path):
+    """A single-threaded process (``hystctl track``) forks its joblib workers (the test
+    process runs threads, so the fixture's pools were spawned): the serial summary and table,
+    byte for byte. (A local Dask cluster is forked the same way; the killed-parent test below
+    runs one.)"""
+    spec, outs = studies
+    res = subprocess.run([sys.executable, "-c", FORKED, str(spec), str(tmp_path / "forked")],
+                         capture_output=True, text=True, timeout=180, check=False)
+    assert res.returncode == 0 and "forked" in res.stdout, res.stderr[-2000:]
+    for f in RESULT_FILES:
+        assert (tmp_path / "forked" / f).read_bytes() == (outs["serial"] / f).read_bytes()
+
+
 def test_serial_joblib_and_dask_give_identical_results(studies):
     _, outs = studies
     ref = outs["serial"]

@@ -161,6 +161,32 @@ def test_forked_child_does_not_release_the_parents_lock(tmp_path):
             FolderLock(tmp_path, "third").acquire()
 
 
+def test_forked_child_lets_go_of_the_lock_and_the_parent_keeps_it(tmp_path):
+    """A forked child (a study's worker) closes its copy of the lock's descriptor: a child
+    that outlives its parent does not keep the folder looking written to, and closing the
+    copy leaves the parent's flock in place."""
+    import fcntl
+
+    with FolderLock(tmp_path, "parent") as lock:
+        fd = lock._fd
+        pid = os.fork()
+        if pid == 0:
+            try:
+                os.fstat(fd)
+                os._exit(1)  # the descriptor is still open in the child
+            except OSError:
+                os._exit(0 if lock._fd is None else 2)
+        _, status = os.waitpid(pid, 0)
+        assert os.WEXITSTATUS(status) == 0
+        other = os.open(tmp_path / LOCK_NAME, os.O_RDONLY)
+        try:
+            with pytest.raises(BlockingIOError):
+                fcntl.flock(other, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        finally:
+            os.close(other)
+        assert read_lock(tmp_path).pid == os.getpid()
+
+
 def test_lock_in_a_missing_folder_is_a_message(tmp_path):
     with pytest.raises(LockError, match=r"cannot create the lock file .*: no such file"):
         FolderLock(tmp_path / "missing", "x").acquire()
