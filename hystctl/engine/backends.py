@@ -195,6 +195,15 @@ def _default_stop_signals() -> None:
             signal.signal(getattr(signal, name), signal.SIG_DFL)
 
 
+def _spawned_signals() -> None:
+    """A forked Dask worker's signal handlers as a spawned one has them: Python's own
+    KeyboardInterrupt for SIGINT, the defaults for SIGTERM and SIGHUP."""
+    import signal
+
+    signal.signal(signal.SIGINT, signal.default_int_handler)
+    _default_stop_signals()
+
+
 def _loky_call(fn: Callable, token: str, task: Any) -> Any:
     return fn(_SHARED[token], task)
 
@@ -540,7 +549,7 @@ class Dask(Backend):
                                             silence_logs=logging.CRITICAL)
                 self.client = Client(self.cluster, timeout=self.timeout)
             if fork:
-                self.client.run(_default_stop_signals)
+                self.client.run(_spawned_signals)
         else:
             if self.target.startswith("tcp://"):
                 _probe_scheduler(self.scheduler, self.target, self.timeout)
