@@ -11,7 +11,9 @@ Beyond the papers (``docs/learning.md``): ``ilc``
 (:class:`~hystctl.controllers.ilc.IterativeLearning`, a learned periodic table added to any
 base controller's command) and ``hammerstein_ff``
 (:class:`~hystctl.controllers.hammerstein_ff.HammersteinFeedforward`, the inverse of a
-Hammerstein model as feedforward).
+Hammerstein model as feedforward) and ``oscillator_ff``
+(:class:`~hystctl.controllers.oscillator_ff.OscillatorFF`, the per-sample inverse of a Bouc–Wen
+oscillator as feedforward).
 
 The kinds are registered once, in :data:`hystctl.controllers.CONTROLLERS`. Every controller
 derives from :class:`Controller` (``initial_state()``, ``step(r, y, state) -> (u, state)``,
@@ -102,3 +104,6 @@ CONTROLLERS.add("ilc", "hystctl.controllers.ilc:IterativeLearning",
 CONTROLLERS.add("hammerstein_ff", "hystctl.controllers.hammerstein_ff:HammersteinFeedforward",
                 "inverse Hammerstein feedforward: dynamics inverted with preview, then the "
                 "hysteresis (+ optional PI)", "model")
+CONTROLLERS.add("oscillator_ff", "hystctl.controllers.oscillator_ff:OscillatorFF",
+                "inverse Bouc-Wen oscillator feedforward: the discretized model solved per sample "
+                "for the next reference (preview 1; + optional PI)", "model")

@@ -143,6 +143,14 @@ class Controller(ABC):
         """
         return None
 
+    @classmethod
+    def check_model(cls, model, *, where: str) -> bool:
+        """The kind's own check of the spec's model before anything runs; False (the default)
+        leaves it to the generic check (:func:`hystctl.spec.builders.check_model_for_reference`:
+        a static inverse on the reference's range). Raises
+        :class:`~hystctl.errors.SpecError` (``where`` is ``file:line``)."""
+        return False
+
     def compiled(self, plant, dt: float):
         """The compiled step and parameters for ``plant`` at ``dt``, or None.
 

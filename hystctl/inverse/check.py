@@ -121,11 +121,12 @@ def check_invertible(model: HysteresisModel, input_range=None, *, rates=None) ->
         check_invertible(model.of, input_range, rates=rates)
         return
     if model.kind == "bouc_wen_oscillator":
-        # the dynamics have relative degree two: no per-sample static inverse of the input
+        # the dynamics have relative degree two: no static inverse of the input
         raise NotInvertibleError(
             "bouc_wen_oscillator: a dynamic model (hysteresis inside a mass-spring-damper) has "
-            "no static inverse; its feedforward is the flat inversion of a planned reference, "
-            "hystctl.inverse.bouc_wen_oscillator.flat_feedforward (benchmark form)")
+            "no static inverse; its feedforward is the per-sample inverse of the discretized "
+            "model with a preview (controller kind oscillator_ff), or the flat inversion of a "
+            "planned reference (hystctl.inverse.bouc_wen_oscillator.flat_feedforward)")
     if model.kind == "hammerstein":
         # linear dynamics of unit gain after the hysteresis: invertible with it (preview)
         check_invertible(model.static, input_range, rates=rates)

@@ -57,8 +57,8 @@ from hystctl.errors import InputError
 from hystctl.models.base import HysteresisModel, Signal
 
 __all__ = ["BoucWenOscillator", "FORMS", "INTERPOLATIONS",
-           "BENCHMARK", "osc_simulate", "osc_simulate_py", "fine_input", "decimate_output",
-           "MAX_SUBSTEPS", "FORM_CODE"]
+           "BENCHMARK", "osc_simulate", "osc_simulate_py", "osc_hold", "osc_hold_step",
+           "fine_input", "decimate_output", "MAX_SUBSTEPS", "FORM_CODE"]
 
 #: the two forms (module docstring)
 FORMS = ("benchmark", "piezo")
@@ -228,6 +228,34 @@ def osc_simulate(form, p, uf, linear, substeps, dt, state, fine):
     out[2] = z
     out[3] = u_prev
     return y, xf, out
+
+
+@njit(cache=True)
+def osc_hold(form, p, x, v, z, u_prev, u, substeps, dt):
+    """``(x, x', z or h)`` one sample on from ``(x, x', z)`` under a held input ``u`` (the
+    previous sample's ``u_prev``): the ``hold`` steps of :func:`osc_simulate`, allocation free
+    (the twin's update and the per-sample inverse of :mod:`hystctl.inverse.bouc_wen_oscillator`)."""
+    h = dt / substeps
+    if form == 1 and u != u_prev:
+        z = _jump(p, z, u - u_prev)
+    for _ in range(substeps):
+        xn, vn, zn = _rk4(form, p, x, v, z, u, u, 0.0, h)
+        tau = _crossing(form, v, z, vn, zn)
+        if tau < 1.0:
+            xt, vt, zt = _rk4(form, p, x, v, z, u, u, 0.0, tau * h)
+            xn, vn, zn = _rk4(form, p, xt, vt, zt, u, u, 0.0, (1.0 - tau) * h)
+        x, v, z = xn, vn, zn
+    return x, v, z
+
+
+@njit(cache=True)
+def osc_hold_step(form, p, u, st, substeps, dt):
+    """Advance ``st = [x, x', z or h, u_prev]`` in place by one sample under a held ``u``."""
+    x, v, z = osc_hold(form, p, st[0], st[1], st[2], st[3], u, substeps, dt)
+    st[0] = x
+    st[1] = v
+    st[2] = z
+    st[3] = u
 
 
 def osc_simulate_py(form, p, uf, linear, substeps, dt, state):
@@ -470,6 +498,31 @@ class BoucWenOscillator(HysteresisModel):
         ``z ~ alpha x`` near rest) or ``sqrt(k / m) / 2 pi`` (piezo)."""
         stiff = self.k + self.alpha if self.form == "benchmark" else self.k
         return math.sqrt(max(stiff, self.k) / self.m) / (2.0 * math.pi)
+
+    def check_inverse(self, input_range=None) -> None:
+        """Raise :class:`~hystctl.errors.NotInvertibleError` unless the next displacement
+        under a held input increases with that input for every history (the per-sample
+        inverse of :mod:`hystctl.inverse.bouc_wen_oscillator` needs it).
+
+        Benchmark form: always (the held force enters the acceleration with the gain
+        ``1/m > 0``). Piezo form: the mode's forcing ``w = d u - h(u)`` must increase with the
+        held input; ``dw/du = d (1 - alpha) + beta sgn(du) h + gamma |h|`` (eq. O4 in ``u``)
+        with ``|h| <= alpha d / (beta + gamma)``, so ``d > 0``, ``alpha < 1``, ``beta + gamma
+        > 0`` and ``(1 - alpha)(beta + gamma) > alpha (beta - gamma)`` (``h`` against the
+        motion at its bound).
+        """
+        from hystctl.errors import NotInvertibleError
+
+        if self.form == "benchmark":
+            return
+        a, b, g, d = self.alpha, self.beta, self.gamma, self.d
+        if not (d > 0.0 and a < 1.0 and b + g > 0.0
+                and (1.0 - a) * (b + g) > a * (b - g)):
+            raise NotInvertibleError(
+                f"{self.kind} (piezo form): d u - h(u) does not increase with the input for "
+                f"every history (d = {d:g}, alpha = {a:g}, beta = {b:g}, gamma = {g:g}; needs "
+                "d > 0, alpha < 1, beta + gamma > 0 and (1 - alpha)(beta + gamma) > "
+                "alpha (beta - gamma)); it has no inverse")
 
     # -- simulation ----------------------------------------------------------------------
     def simulate(self, u, dt: float, state=None, *, u_next: float | None = None):

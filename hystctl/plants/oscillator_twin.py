@@ -37,10 +37,8 @@ from hystctl.models.base import Signal
 from hystctl.models.bouc_wen_oscillator import (
     FORM_CODE,
     BoucWenOscillator,
-    _crossing,
-    _jump,
-    _rk4,
     decimate_output,
+    osc_hold_step,
     osc_simulate,
     osc_simulate_py,
 )
@@ -53,26 +51,6 @@ __all__ = ["OscillatorTwin", "osc_twin_output", "osc_twin_update", "osc_hold_ste
 BENCHMARK_FS = 750.0
 BENCHMARK_UP = 20
 BENCHMARK_NOISE = 8.0e-6
-
-
-@njit(cache=True)
-def osc_hold_step(form, p, u, st, substeps, dt):
-    """Advance ``st = [x, x', z or h, u_prev]`` in place by one sample under a held ``u``."""
-    h = dt / substeps
-    x, v, z = st[0], st[1], st[2]
-    if form == 1 and u != st[3]:
-        z = _jump(p, z, u - st[3])
-    for _ in range(substeps):
-        xn, vn, zn = _rk4(form, p, x, v, z, u, u, 0.0, h)
-        tau = _crossing(form, v, z, vn, zn)
-        if tau < 1.0:
-            xt, vt, zt = _rk4(form, p, x, v, z, u, u, 0.0, tau * h)
-            xn, vn, zn = _rk4(form, p, xt, vt, zt, u, u, 0.0, (1.0 - tau) * h)
-        x, v, z = xn, vn, zn
-    st[0] = x
-    st[1] = v
-    st[2] = z
-    st[3] = u
 
 
 @njit(inline="always", cache=True)

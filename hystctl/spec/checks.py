@@ -251,7 +251,10 @@ def check_spec(loaded: LoadedSpec, *, plant=None, model=None) -> None:
                 # a model of two inputs (the piezo paper's CRPI: voltage and load) has no
                 # one-input reach to check; its compensator splits the command itself and the
                 # loop clips every command to the plant's limits (hystctl.loop.limits)
-                if m is not None and getattr(m, "n_inputs", 1) == 1:
+                own_check = getattr(ctrl_cls, "check_model", None)
+                own = m is not None and own_check is not None and own_check(
+                    m, where=doc.where(("model",)))
+                if m is not None and getattr(m, "n_inputs", 1) == 1 and not own:
                     builders.check_model_for_reference(m, p, nz.y_to_n(r) if nz is not None else r,
                                               (lo, hi), where=doc.where(("model",)),
                                               run_id=run.run_id)
