@@ -347,11 +347,17 @@ def _stable_mask(loaded, stage, t, y, dt):
 def check_identified(loaded, model) -> None:
     """The spec checks an identified model can only get after identification (exit 2): it
     serves every run's reference whose controller uses a model
-    (:func:`hystctl.spec.builders.check_model_for_reference`)."""
+    (:func:`hystctl.spec.builders.check_model_for_reference`, or the controller's own
+    ``check_model``)."""
     for run in loaded.runs:
         s = run.spec
-        if s.reference is None or not builders.uses_model(
-                builders.controller_class(s.controller, search=run.folder)):
+        if s.reference is None:
+            continue
+        cls = builders.controller_class(s.controller, search=run.folder)
+        if not builders.uses_model(cls):
+            continue
+        own_check = getattr(cls, "check_model", None)
+        if own_check is not None and own_check(model, where=loaded.where("model")):
             continue
         plant = builders.build_plant(s.plant, limits=s.limits, search=run.folder)
         if plant.normalization is None:

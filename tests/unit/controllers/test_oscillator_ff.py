@@ -150,3 +150,26 @@ def test_from_a_spec_on_the_oscillator_twin(tmp_path):
     (tmp_path / "s.yaml").write_text(yaml.safe_dump(spec))
     res = CliRunner().invoke(app, ["validate", str(tmp_path / "s.yaml")])
     assert res.exit_code == 2 and "bouc_wen_oscillator" in res.output, res.output
+
+
+def test_an_identified_oscillator_passes_the_kinds_own_check(tmp_path):
+    """After an identification stage, the model is checked by the controller's
+    ``check_model`` (the generic check would refuse a dynamic model: no static inverse)."""
+    from hystctl.errors import SpecError
+    from hystctl.spec.load import load_spec
+    from hystctl.stages.identify import check_identified
+
+    spec = {"experiment": "osc", "plant": {"kind": "dea_twin"}, "dt": 0.001, "seed": 1,
+            "model": {"kind": "identify", "excitation": {"kind": "staircase", "frequency": 0.1},
+                      "fit": {"kind": "bouc_wen_oscillator", "direction": "forward"}},
+            "controller": {"kind": "oscillator_ff"},
+            "reference": {"kind": "sine", "units": "normalized", "amplitude": 0.4,
+                          "offset": 0.5, "frequency": 1.0},
+            "cycles": 1}
+    (tmp_path / "s.yaml").write_text(yaml.safe_dump(spec))
+    loaded = load_spec(tmp_path / "s.yaml")
+    check_identified(loaded, BoucWenOscillator(form="piezo", c=1e3, k=1e6, alpha=0.3,
+                                               beta=0.02, gamma=0.01, d=1.0))
+    with pytest.raises(SpecError, match="alpha < 1"):
+        check_identified(loaded, BoucWenOscillator(form="piezo", c=1e3, k=1e6, alpha=1.3,
+                                                   beta=0.02, gamma=0.01, d=1.0))
