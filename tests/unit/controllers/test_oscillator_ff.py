@@ -9,7 +9,9 @@ References, each independent of the inverse under test:
 * the oscillator's own twin (model = plant, no noise) in the compiled loop: the same;
 * the controller's plain-Python step, through the Python loop, against the compiled step;
 * limits: the commands and the model's state against a run of the model on the clipped
-  commands.
+  commands;
+* on the piezo twin (another physics): the same model's hysteresis inverse alone, and the
+  error's own cycle-to-cycle course (stability).
 """
 
 import dataclasses
@@ -173,3 +175,32 @@ def test_an_identified_oscillator_passes_the_kinds_own_check(tmp_path):
     with pytest.raises(SpecError, match="alpha < 1"):
         check_identified(loaded, BoucWenOscillator(form="piezo", c=1e3, k=1e6, alpha=1.3,
                                                    beta=0.02, gamma=0.01, d=1.0))
+
+
+def test_stable_on_the_piezo_twin_and_ahead_of_its_static_part():
+    """The model identified on the piezo twin by ``experiments/piezo/oscillator_ff.yaml``
+    (rounded) on the twin itself at 200 Hz, 10 -> 46 um, from rest: commands inside the
+    limits, the error does not grow from cycle to cycle, and it is far below that of the same
+    model's hysteresis inverse alone (``d u - h(u) = r``, the mode ignored: its lag)."""
+    from hystctl.inverse.bouc_wen_oscillator import _piezo_inputs
+    from hystctl.plants.piezo_twin import PiezoTwin
+
+    model = BoucWenOscillator(form="piezo", m=1.0, c=8047.1, k=2.01024e7, alpha=0.3196,
+                              beta=0.038108, gamma=0.024549, d=0.95044, substeps=5)
+    n, cycles = 50, 8  # 200 Hz at 10 kHz
+    t = np.arange(n * cycles) * DT_P
+    ramp = np.minimum(t / 0.01, 1.0)  # into the sine from rest over two cycles
+    r = ramp * (28.0 - 18.0 * np.cos(2 * np.pi * 200.0 * t))
+    twin = PiezoTwin(noise_std=0.0, load_noise_std=0.0)
+    exo = {"F": np.zeros(r.size)}
+    ctrl = make_controller("oscillator_ff", model=model, dt=DT_P, limits=(-30.0, 150.0))
+    res, _ = simulate(twin, ctrl, r, DT_P, exo=exo)
+    u, e = res.inputs["u"], np.abs(res.outputs["y"] - r)
+    assert np.all(np.isfinite(u)) and u.min() >= -30.0 and u.max() <= 150.0
+    per_cycle = e.reshape(cycles, n).mean(axis=1)
+    assert per_cycle[-1] <= 1.1 * per_cycle[3], per_cycle
+    u_static = _piezo_inputs(r[1:], model.params(), 0.0)  # aimed at r(k + 1), as the preview
+    res_s, _ = simulate(twin, None, None, DT_P,
+                        exo={"u": np.append(u_static, u_static[-1]), "F": exo["F"]})
+    e_s = np.abs(res_s.outputs["y"] - r)
+    assert e[-n:].mean() < 0.5 * e_s[-n:].mean(), (e[-n:].mean(), e_s[-n:].mean())
