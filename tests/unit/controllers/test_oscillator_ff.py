@@ -194,13 +194,14 @@ def test_stable_on_the_piezo_twin_and_ahead_of_its_static_part():
     twin = PiezoTwin(noise_std=0.0, load_noise_std=0.0)
     exo = {"F": np.zeros(r.size)}
     ctrl = make_controller("oscillator_ff", model=model, dt=DT_P, limits=(-30.0, 150.0))
-    res, _ = simulate(twin, ctrl, r, DT_P, exo=exo)
+    # the plain Python loop of both parts: no loop of this pair to compile for one test
+    res, _ = simulate_reference(twin, ctrl, r, DT_P, exo=exo)
     u, e = res.inputs["u"], np.abs(res.outputs["y"] - r)
     assert np.all(np.isfinite(u)) and u.min() >= -30.0 and u.max() <= 150.0
     per_cycle = e.reshape(cycles, n).mean(axis=1)
     assert per_cycle[-1] <= 1.1 * per_cycle[3], per_cycle
     u_static = _piezo_inputs(r[1:], model.params(), 0.0)  # aimed at r(k + 1), as the preview
-    res_s, _ = simulate(twin, None, None, DT_P,
+    res_s, _ = simulate_reference(twin, None, None, DT_P,
                         exo={"u": np.append(u_static, u_static[-1]), "F": exo["F"]})
     e_s = np.abs(res_s.outputs["y"] - r)
     assert e[-n:].mean() < 0.5 * e_s[-n:].mean(), (e[-n:].mean(), e_s[-n:].mean())
