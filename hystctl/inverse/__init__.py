@@ -11,6 +11,11 @@
 :mod:`hystctl.inverse.families`    every family with a compiled solve (generalized PI,
                                    Preisach, Bouc–Wen, ...): its model's own maps
 =================================  =============================================================
+
+The Bouc–Wen oscillator, a dynamic model, has no static inverse:
+:mod:`hystctl.inverse.bouc_wen_oscillator` inverts it along a planned record
+(``flat_feedforward``) or one sample at a time (``osc_inverse_step``, the controller
+``oscillator_ff``).
 """
 
 from __future__ import annotations
