@@ -3,12 +3,19 @@
 The paced loop (:mod:`hystctl.rig.paced`) writes each sample's row into :attr:`Recorder.rec`,
 a ring of ``n_blocks`` blocks of ``block_rows`` rows allocated before the run, and hands
 every completed block to the writer thread with :meth:`Recorder.commit` (one queue put, no
-copy, no formatting). The thread formats the rows (:func:`hystctl.rundir.folder.format_block`,
-through
-:class:`hystctl.rundir.folder.DataWriter`: whole rows, one write per piece) in pieces of
-:data:`PIECE_ROWS` rows, so it holds the interpreter lock only briefly, and computes the
-plant's derived columns. A writer that falls a whole ring behind (a disk slower than the run)
+copy, no formatting). A writer that falls a whole ring behind (a disk slower than the run)
 is a fault of the run, never silently overwritten data; a write error (disk full) too.
+
+The thread takes the interpreter lock as little as it can, because every time it holds the
+lock when the loop wants it, the loop waits, and under normal scheduling a thread that waits
+for the lock may lose its CPU for a scheduler's time slice (measured before: overruns of
+1-4 ms in the first samples after a block boundary, ``benchmarks/bench_recorder.py``). Per
+block it makes a handful of numpy calls (the rows in file order, the plant's derived columns),
+then one call of the compiled formatter (:mod:`hystctl.rundir.rowtext`, ``nogil``: the text
+of every row, in pieces of :data:`PIECE_ROWS` rows, into a preallocated buffer) and one
+``pwrite`` (:meth:`hystctl.rundir.folder.DataWriter.append_text`, whole rows); if that write
+fails (disk full), the pieces are written one by one, so the file keeps every whole piece that
+fits, as before. The formatter is compiled or loaded when the recorder is made, not in the run.
 
 :meth:`Recorder.close` hands the last, partial block, waits for the thread and closes the file
 (``fsync``): everything recorded is on disk, in whole rows, and :attr:`Recorder.rows` says how
@@ -24,11 +31,9 @@ from pathlib import Path
 import numpy as np
 
 from hystctl.errors import HystctlError
+from hystctl.rundir.rowtext import PIECE_ROWS, RowText
 
 __all__ = ["Recorder", "PIECE_ROWS"]
-
-#: rows formatted per step of the writer thread (keeps its hold of the GIL short)
-PIECE_ROWS = 200
 
 
 class Recorder:
@@ -81,6 +86,13 @@ class Recorder:
         # the simulated runs' columns first (t, r, inputs, outputs, derived), then the rig's
         self.file_columns = tuple(c for c in self.columns if c not in tail) + derived + tail
         self._writer = DataWriter(Path(path), self.file_columns)
+        # the rows of one write, in file order: the recorded columns, then the derived ones
+        self._chunk = PIECE_ROWS * -(-self.block_rows // PIECE_ROWS)  # whole pieces
+        self._block = np.zeros((self._chunk, len(self.file_columns)))
+        self._to_file = np.array([self.file_columns.index(c) for c in self.columns])
+        self._derived = [(c, self.file_columns.index(c)) for c in derived]
+        self._text = RowText(self._chunk, len(self.file_columns), PIECE_ROWS)
+        self._text.format(self._block[:1])  # compiled or loaded now, not in the run
         self.tracked = np.full(n_rows, np.nan) if tracked is not None else None
         self._tracked_col = self.columns.index(tracked) if tracked is not None else None
         self._on_rows = on_rows
@@ -121,9 +133,8 @@ class Recorder:
                 continue  # the file is failed: keep draining, write nothing more
             start, stop = item
             try:
-                for a in range(start, stop, PIECE_ROWS):
-                    b = min(stop, a + PIECE_ROWS)
-                    self._write(a, b)
+                for a in range(start, stop, self._chunk):
+                    self._write(a, min(stop, a + self._chunk))
             except HystctlError as exc:
                 self.error = exc
             except Exception as exc:  # noqa: BLE001 - reported by the loop as its fault
@@ -137,15 +148,32 @@ class Recorder:
                     pass
 
     def _write(self, a: int, b: int) -> None:
+        """Rows ``[a, b)`` (at most one chunk of whole pieces) to the file."""
+        n = b - a
         ra, rb = a % self.size, (b - 1) % self.size + 1
-        block = self.rec[ra:rb] if ra < rb else np.concatenate([self.rec[ra:], self.rec[:rb]])
-        cols = {c: block[:, j] for j, c in enumerate(self.columns)}
+        rows = self.rec[ra:rb] if ra < rb else np.concatenate([self.rec[ra:], self.rec[:rb]])
+        block = self._block[:n]
+        block[:, self._to_file] = rows
         if self._plant is not None:
-            cols.update(self._plant.derived_columns(cols))
-        self._writer.append(cols)
+            cols = {c: rows[:, j] for j, c in enumerate(self.columns)}
+            derived = self._plant.derived_columns(cols)
+            for c, j in self._derived:
+                block[:, j] = derived[c]
+        size = self._text.format(block)  # without the interpreter lock
+        text = memoryview(self._text.out)
+        try:
+            self._writer.append_text(text[:size], n)
+        except HystctlError:
+            # the file ends where it did: keep every whole piece that still fits, then fail
+            start = 0
+            for p, a_p in enumerate(range(0, n, PIECE_ROWS)):
+                end = int(self._text.ends[p])
+                self._writer.append_text(text[start:end], min(n, a_p + PIECE_ROWS) - a_p)
+                self.rows = self._writer.rows
+                start = end
         self.rows = self._writer.rows
         if self.tracked is not None:
-            self.tracked[a:b] = block[:, self._tracked_col]
+            self.tracked[a:b] = rows[:, self._tracked_col]
 
     # -- the end --------------------------------------------------------------------------
     def close(self, upto: int | None = None, *, timeout: float | None = None) -> None:

@@ -59,6 +59,7 @@ import numpy as np
 
 from hystctl.errors import DataError
 from hystctl.interrupts import deferred, signal_reason
+from hystctl.rundir.rowtext import DATA_DECIMALS, format_rows
 from hystctl.safeio import (
     OutputError,
     atomic_write,
@@ -118,11 +119,8 @@ SUMMARY_COLUMNS = (
     "error",
 )
 
-#: decimals of every number in data.csv: fixed-point, trailing zeros dropped (1e-9 mm, kV or
-#: s: orders of magnitude below the sensor noise, and exact on a 1 ms time grid)
-DATA_DECIMALS = 9
-#: numbers at or beyond this magnitude are written with DATA_FORMAT instead
-_FIXED_MAX = 1e9
+#: the notation of a piece of data.csv rows holding an infinity or a number of magnitude
+#: FIXED_MAX or more (the others are fixed-point with DATA_DECIMALS: hystctl.rundir.rowtext)
 DATA_FORMAT = "%.17g"
 
 #: printf formats of summary.csv's numeric columns
@@ -142,91 +140,15 @@ STATUSES = ("PENDING", "RUNNING", "COMPLETED", "FAILED", "INTERRUPTED")
 TERMINAL = ("COMPLETED", "FAILED", "INTERRUPTED")
 
 
-def _format_kernel():
-    from numba import njit
-
-    @njit(cache=True)
-    def kernel(block, decimals, out):  # pragma: no cover - compiled
-        scale = 10**decimals
-        pos = 0
-        n, m = block.shape
-        digits = np.empty(32, dtype=np.uint8)
-        for i in range(n):
-            for j in range(m):
-                x = block[i, j]
-                if x != x:
-                    out[pos] = 110  # "nan"
-                    out[pos + 1] = 97
-                    out[pos + 2] = 110
-                    pos += 3
-                else:
-                    if x < 0:
-                        out[pos] = 45  # "-"
-                        pos += 1
-                        x = -x
-                    q = np.int64(np.floor(x * scale + 0.5))
-                    ip = q // scale
-                    fp = q - ip * scale
-                    # integer part
-                    nd = 0
-                    if ip == 0:
-                        digits[0] = 48
-                        nd = 1
-                    while ip > 0:
-                        digits[nd] = 48 + ip % 10
-                        ip //= 10
-                        nd += 1
-                    for d in range(nd - 1, -1, -1):
-                        out[pos] = digits[d]
-                        pos += 1
-                    # fraction without trailing zeros
-                    if fp > 0:
-                        nf = decimals
-                        while fp % 10 == 0:
-                            fp //= 10
-                            nf -= 1
-                        out[pos] = 46  # "."
-                        pos += 1
-                        for d in range(nf - 1, -1, -1):
-                            out[pos + d] = 48 + fp % 10
-                            fp //= 10
-                        pos += nf
-                out[pos] = 44 if j < m - 1 else 10  # "," or newline
-                pos += 1
-        return pos
-
-    return kernel
-
-
-_KERNEL = None
-
-
 def format_block(block: np.ndarray) -> bytes:
-    """CSV rows of a 2-D float array: fixed-point with :data:`DATA_DECIMALS` decimals.
+    """CSV rows of a 2-D float array, one piece (:mod:`hystctl.rundir.rowtext`).
 
-    The same numbers always give the same bytes (the formatting is exact integer arithmetic
-    on the rounded value), and it is ~20x faster than :func:`numpy.savetxt` (compiled).
-    Trailing zeros are dropped (``0.5``, ``12``); ``-0`` prints as ``0`` unless the rounded
-    value is non-zero.
+    Fixed-point with :data:`DATA_DECIMALS` decimals, trailing zeros dropped (``0.5``, ``12``),
+    ``-0`` as ``0``; the whole block in ``%.17g`` (:data:`DATA_FORMAT`) when it holds an
+    infinity or a number of magnitude 1e9 or more. The same numbers always give the same bytes
+    (exact integer arithmetic on the rounded value, compiled, without the interpreter lock).
     """
-    global _KERNEL
-    block = np.ascontiguousarray(block, dtype=float)
-    if block.size == 0:
-        return b""
-    finite = block[np.isfinite(block)]
-    if np.isinf(block).any() or (finite.size and np.abs(finite).max() >= _FIXED_MAX):
-        import io
-
-        buf = io.StringIO()
-        np.savetxt(buf, block, fmt=DATA_FORMAT, delimiter=",")
-        return buf.getvalue().encode()
-    # values that round to zero lose their sign: "-0" would differ from "0" for no reason
-    block = np.where(np.abs(block) < 0.5 * 10.0**-DATA_DECIMALS, 0.0, block)
-    if _KERNEL is None:
-        _KERNEL = _format_kernel()
-    out = np.empty(block.size * 32 + block.shape[0], dtype=np.uint8)
-    n = _KERNEL(block, DATA_DECIMALS, out)
-    return out[:n].tobytes()
+    return format_rows(block)
 
 
 class DataWriter:
@@ -346,10 +268,14 @@ class DataWriter:
         block = np.column_stack([np.asarray(data[c], dtype=float) for c in self.columns])
         if block.shape[0] == 0:
             return
-        buf = format_block(block)
+        self.append_text(format_block(block), block.shape[0])
+
+    def append_text(self, text, rows: int) -> None:
+        """Write ``rows`` whole rows already formatted (``text``: bytes or a buffer of them,
+        each row ending with a newline) as one chunk; as :meth:`append` otherwise."""
         with deferred():
-            self._write(buf)
-            self.rows += block.shape[0]
+            self._write(text)
+            self.rows += rows
 
     def close(self) -> None:
         """Close the file (idempotent), ``fsync``-ing it first unless told not to."""
