@@ -20,10 +20,10 @@ the formatter included).
    ``hystctl emulate`` subprocess; 100 ms reply timeout, so that a stall shows as lateness
    instead of failing the run), the earlier writer and the new one alternately: per-sample
    lateness from ``data.csv`` (its ``t`` is the measured cycle start, the grid is ``k Ts``),
-   the samples later than 1 ms, and the *boundary excess*: the share of block boundaries
-   whose first 8 samples hold a sample later than 1 ms, divided by the same share for every
-   other window of 8 samples (1 = no pattern at the boundaries; the machine's own stalls make
-   the "elsewhere" share).
+   the samples later than 1 ms, and the *boundary excess*: the share of late samples among
+   the first 8 samples after each block boundary (the run's first block excepted) divided by
+   their share among all other samples (1 = no pattern at the boundaries; the machine's own
+   stalls make the others' share).
 
 Targets: the texts equal; the formatter >= 1e6 rows/s and >= 10x plain Python; in (2) the new
 writer holds the lock at most half as long as the earlier one; in (3) the new writer's
@@ -265,14 +265,19 @@ def boundary(folder: Path) -> dict:
     t = pd.read_csv(out / "data.csv", usecols=["t"])["t"].to_numpy()
     late = (t - np.arange(t.size) * 1e-3) * 1e6
     n_blk = t.size // BLOCK
-    win = late[:n_blk * BLOCK].reshape(-1, BLOCK // WINDOW, WINDOW).max(axis=2) > STALL_US
-    at = win[1:, 0]  # the first window after each boundary (the first block has none)
-    rest = win[:, 1:]
-    p_at, p_rest = at.mean(), rest.mean()
+    stalled = late[BLOCK:n_blk * BLOCK].reshape(-1, BLOCK) > STALL_US  # the first block: none
+    win = stalled.reshape(n_blk - 1, BLOCK // WINDOW, WINDOW).any(axis=2)
+    at, rest = win[:, 0], win[:, 1:]  # the window after each boundary, and the others
+    s_at, s_rest = stalled[:, :WINDOW].mean(), stalled[:, WINDOW:].mean()
     return {"status": meta["status"], "overruns": meta["timing"]["overruns"],
             "late": int((late > STALL_US).sum()), "p99": float(np.percentile(late, 99)),
-            "at": int(at.sum()), "n_at": at.size, "p_at": p_at, "p_rest": p_rest,
-            "excess": p_at / p_rest if p_rest > 0 else (math.inf if p_at > 0 else 1.0)}
+            "at": int(at.sum()), "n_at": at.size, "p_at": at.mean(), "p_rest": rest.mean(),
+            "s_at": int(stalled[:, :WINDOW].sum()), "n_s_at": stalled[:, :WINDOW].size,
+            "f_at": s_at, "f_rest": s_rest, "excess": _ratio(s_at, s_rest)}
+
+
+def _ratio(a: float, b: float) -> float:
+    return a / b if b > 0 else (math.inf if a > 0 else 1.0)
 
 
 def paced(seconds: float, pairs: int) -> bool:
@@ -298,22 +303,24 @@ def paced(seconds: float, pairs: int) -> bool:
                     res[name].append(b)
                     print(f"   {name} writer, 1 kHz x {seconds:g} s: {b['status']}, "
                           f"{b['overruns']} overruns, {b['late']} samples > 1 ms late, p99 "
-                          f"{b['p99']:.0f} us; boundaries with a stall in their first "
-                          f"{WINDOW} samples {b['at']}/{b['n_at']} ({b['p_at']:.1%}) vs "
-                          f"{b['p_rest']:.1%} of other windows: excess {b['excess']:.2f}; "
-                          f"{before} before, {load()} after")
+                          f"{b['p99']:.0f} us; in the first {WINDOW} samples after a boundary "
+                          f"{b['s_at']}/{b['n_s_at']} late ({b['f_at']:.2%}) vs "
+                          f"{b['f_rest']:.2%} of the others: excess {b['excess']:.2f} "
+                          f"(boundaries with one: {b['at']}/{b['n_at']}, other windows "
+                          f"{b['p_rest']:.0%}); {before} before, {load()} after")
     finally:
         R.Recorder = keep
         emu.stop()
-    summary = {}
+    ok = True
     for name, rs in res.items():
-        at = sum(r["at"] for r in rs)
-        n_at = sum(r["n_at"] for r in rs)
-        p_rest = np.mean([r["p_rest"] for r in rs])
-        summary[name] = (at, n_at, (at / n_at) / p_rest if p_rest > 0 else math.inf)
-    for name, (at, n_at, ex) in summary.items():
-        print(f"   {name} writer, all runs: {at}/{n_at} boundaries stalled, excess {ex:.2f}")
-    return summary["new"][2] <= 2.0
+        s_at = sum(r["s_at"] for r in rs) / sum(r["n_s_at"] for r in rs)
+        f_rest = np.mean([r["f_rest"] for r in rs])
+        ex = _ratio(s_at, f_rest)
+        print(f"   {name} writer, all runs: {s_at:.2%} of the samples after a boundary late, "
+              f"{f_rest:.2%} of the others: excess {ex:.2f}")
+        if name == "new":
+            ok = ex <= 2.0
+    return ok
 
 
 def main() -> int:

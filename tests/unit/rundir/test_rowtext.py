@@ -89,7 +89,7 @@ def test_each_piece_chooses_its_notation():
 
 def test_the_kernels_release_the_interpreter_lock():
     k = kernels()
-    for fn in (k.format_pieces, k.put_g17):
+    for fn in (k.format_pieces, k.put_g17, k.times):
         assert fn.targetoptions.get("nogil") is True
 
 
