@@ -24,13 +24,17 @@ the formatter included).
    the first 8 samples after each block boundary (the run's first block excepted) divided by
    their share among all other samples (1 = no pattern at the boundaries; the machine's own
    stalls make the others' share).
+4. With ``--isolated``: the same, with the host loop and the emulator under ``SCHED_FIFO`` 50
+   on cpu 1 and the writer thread left at normal scheduling (the loop cannot find it to raise
+   it): the machine's other load no longer delays the loop, so a delay at the boundaries is
+   the writer's (through the interpreter lock). Root or CAP_SYS_NICE.
 
 Targets: the texts equal; the formatter >= 1e6 rows/s and >= 10x plain Python; in (2) the new
 writer holds the lock at most half as long as the earlier one; in (3) the new writer's
 boundary excess <= 2 (the earlier writer's is printed beside it). The load average is
 printed: on a shared 2-core machine it moves (3) more than anything else.
 
-    .venv/bin/python benchmarks/bench_recorder.py [--seconds 30] [--pairs 2]
+    .venv/bin/python benchmarks/bench_recorder.py [--seconds 30] [--pairs 2] [--isolated]
 """
 
 from __future__ import annotations
@@ -280,23 +284,50 @@ def _ratio(a: float, b: float) -> float:
     return a / b if b > 0 else (math.inf if a > 0 else 1.0)
 
 
-def paced(seconds: float, pairs: int) -> bool:
-    emu = Emulator()
+class _Unraised:
+    """A recorder whose writer thread the paced loop cannot find (its ``native_id`` stays
+    None): under ``SCHED_FIFO`` the loop leaves it at normal scheduling."""
+
+    @property
+    def native_id(self):
+        return None
+
+    @native_id.setter
+    def native_id(self, value) -> None:
+        pass
+
+
+class OldUnraised(_Unraised, OldRecorder):
+    pass
+
+
+class NewUnraised(_Unraised, R.Recorder):
+    pass
+
+
+def paced(seconds: float, pairs: int, *, isolated: bool = False, cpu: int = 1) -> bool:
+    """Alternate runs of the earlier and the new writer; with ``isolated``, the host loop and
+    the emulator under ``SCHED_FIFO`` 50 on ``cpu`` and the writer at normal scheduling."""
+    opts = ["--realtime-priority", "50", "--cpu", str(cpu)] if isolated else []
+    sched = {"timeout": 0.1, **({"realtime_priority": 50, "cpu": cpu} if isolated else {})}
+    emu = Emulator(*opts)
     keep = R.Recorder
+    classes = (("old", OldUnraised), ("new", NewUnraised)) if isolated else \
+        (("old", OldRecorder), ("new", keep))
     res = {"old": [], "new": []}
     try:
         with tempfile.TemporaryDirectory(prefix="bench-recorder-") as tmp:
             tmp = Path(tmp)
             (tmp / "warm").mkdir()
-            run(emu.url, 1000.0, 1.0, {"timeout": 0.1}, tmp / "warm")  # load every kernel
+            run(emu.url, 1000.0, 1.0, sched, tmp / "warm")  # load every kernel
             for i in range(pairs):
-                for name, cls in (("old", OldRecorder), ("new", keep)):
+                for name, cls in classes:
                     R.Recorder = cls
                     before = load()
                     folder = tmp / f"{name}-{i}"
                     folder.mkdir()
                     try:
-                        run(emu.url, 1000.0, seconds, {"timeout": 0.1}, folder)
+                        run(emu.url, 1000.0, seconds, sched, folder)
                     finally:
                         R.Recorder = keep
                     b = boundary(folder)
@@ -328,6 +359,9 @@ def main() -> int:
     ap.add_argument("--seconds", type=float, default=30.0)
     ap.add_argument("--pairs", type=int, default=2)
     ap.add_argument("--skip-paced", action="store_true")
+    ap.add_argument("--isolated", action="store_true",
+                    help="also (4): the loop and the emulator under SCHED_FIFO on one cpu, the "
+                         "writer thread at normal scheduling (root or CAP_SYS_NICE)")
     args = ap.parse_args()
     _pin.header("bench_recorder")
     ok = formatter()
@@ -336,6 +370,10 @@ def main() -> int:
         print(f"3) paced 1 kHz runs under normal scheduling, blocks of {BLOCK} rows, earlier and "
               f"new writer alternately ({args.pairs} pairs)")
         ok = paced(args.seconds, args.pairs) and ok
+    if args.isolated:
+        print(f"4) the same, the host loop and the emulator under SCHED_FIFO 50 on cpu 1 and "
+              f"the writer thread left at normal scheduling ({args.pairs} pairs)")
+        ok = paced(args.seconds, args.pairs, isolated=True) and ok
     print("ok" if ok else "MISSED")
     return 0 if ok else 1
 
