@@ -123,3 +123,24 @@ def test_a_writer_a_whole_ring_behind_stops_the_loop_and_loses_nothing(tmp_path)
     rec.close(3 * BLOCK)
     assert rec.rows == 1500
     assert (tmp_path / "data.csv").read_text() == ",".join(FILE) + "\n" + text(0, 1500)
+
+
+def test_a_piece_holding_an_infinity_is_written_in_seventeen_digits(tmp_path):
+    """Each piece of PIECE_ROWS rows from the start of a block handed to the writer chooses its
+    notation, as a simulated run's chunk does: only the piece with the infinity is in Python's
+    ``%.17g``."""
+    n = 2 * BLOCK
+    rec = Recorder(tmp_path / "data.csv", COLUMNS, n, block_rows=BLOCK, n_blocks=3,
+                   plant=Normalized())
+    for k in range(n):
+        rec.rec[rec.row(k)] = values(k)
+    rec.rec[650, 4] = np.inf  # the rtt of sample 650: the piece [500, 700) of the 2nd block
+    assert rec.commit(BLOCK) and rec.commit(n)
+    rec.close(n)
+    wide = []
+    for k in range(500, 500 + PIECE_ROWS):
+        t, r, u, y, rtt = values(k)
+        row = (t, r, u, y, (y - 1.0) / 4.0, np.inf if k == 650 else rtt)
+        wide.append(",".join("%.17g" % v for v in row) + "\n")  # noqa: UP031 - printf on purpose
+    want = text(0, 500) + "".join(wide) + text(500 + PIECE_ROWS, n)
+    assert (tmp_path / "data.csv").read_text() == ",".join(FILE) + "\n" + want
