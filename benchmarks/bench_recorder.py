@@ -349,6 +349,10 @@ def paced(seconds: float, pairs: int, *, isolated: bool = False, cpu: int = 1) -
         ex = _ratio(s_at, f_rest)
         print(f"   {name} writer, all runs: {s_at:.2%} of the samples after a boundary late, "
               f"{f_rest:.2%} of the others: excess {ex:.2f}")
+        if f_rest > 0.05:
+            print(f"   ({name}: more than 5 % of the samples away from the boundaries are late: "
+                  "the machine's own stalls dominate, and the excess can hide a boundary "
+                  "pattern)")
         if name == "new":
             ok = ex <= 2.0
     return ok
