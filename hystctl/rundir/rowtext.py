@@ -17,7 +17,8 @@ a paced rig run):
 
 The kernels are numba functions compiled with ``nogil=True``: a writer thread formats its
 rows while another thread (the paced loop of :mod:`hystctl.rig.paced`) keeps the interpreter.
-They write into a caller's preallocated byte buffer (:func:`buffer_for`) and allocate nothing.
+They write into a caller's preallocated byte buffer (:func:`buffer_for`; :class:`RowText` holds
+one with the kernels' scratch arrays).
 """
 
 from __future__ import annotations
@@ -41,6 +42,7 @@ WIDTH = 32
 #: base-1e9 limbs of the exact value of a double (m 5**1074 < 10**770: 86 limbs)
 _LIMBS = 96
 
+
 def kernels():
     """The compiled kernels (:mod:`hystctl.rundir.rowkernels`: numba is imported, and they are
     compiled or loaded from its cache, on the first call).
@@ -62,6 +64,7 @@ class RowText:
 
     def __init__(self, rows: int, columns: int, piece: int) -> None:
         self.piece = max(1, int(piece))
+        self.rows, self.columns = max(rows, 1), max(columns, 1)
         self.out = buffer_for(rows, columns)
         self.ends = np.zeros(-(-max(rows, 1) // self.piece), dtype=np.int64)
         self.limbs = np.zeros(_LIMBS, dtype=np.int64)
@@ -70,7 +73,19 @@ class RowText:
 
     def format(self, block: np.ndarray) -> int:
         """Write ``block``'s rows into :attr:`out`; the bytes written (:attr:`ends` holds the
-        end of each piece). The interpreter lock is released while it runs."""
+        end of each piece). The interpreter lock is released while it runs.
+
+        Raises
+        ------
+        ValueError
+            A block larger than the space (the kernels check no bounds), or not a C-ordered
+            2-D float array.
+        """
+        if block.ndim != 2 or block.dtype != np.float64 or not block.flags.c_contiguous:
+            raise ValueError("rows of numbers are a C-ordered 2-D float64 array")
+        if block.shape[0] > self.rows or block.shape[1] > self.columns:
+            raise ValueError(f"{block.shape[0]} x {block.shape[1]} numbers: this RowText has "
+                             f"room for {self.rows} x {self.columns}")
         return self._k.format_pieces(block, self.piece, DATA_DECIMALS, _ZERO, FIXED_MAX,
                                      self.out, self.ends, self.limbs, self.digits)
 

@@ -14,7 +14,7 @@ import numpy as np
 import pytest
 
 from hystctl.rundir.folder import format_block
-from hystctl.rundir.rowtext import FIXED_MAX, format_rows, kernels
+from hystctl.rundir.rowtext import FIXED_MAX, RowText, format_rows, kernels
 
 
 def fixed(x: float) -> str:
@@ -98,3 +98,12 @@ def test_one_value_in_seventeen_digits(x):
     out = np.zeros(64, dtype=np.uint8)
     n = kernels().put_g17(x, out, 0, np.zeros(96, dtype=np.int64), np.zeros(900, dtype=np.int64))
     assert out[:n].tobytes().decode() == g17(x)
+
+
+def test_a_block_larger_than_the_space_is_refused_not_written_past():
+    text = RowText(2, 3, 200)
+    for bad in (np.zeros((3, 3)), np.zeros((2, 4)), np.zeros((2, 3), dtype=np.float32),
+                np.zeros((3, 2)).T):
+        with pytest.raises(ValueError):
+            text.format(bad)
+    assert text.format(np.ones((2, 3))) == len(b"1,1,1\n1,1,1\n")
