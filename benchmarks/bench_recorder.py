@@ -28,6 +28,8 @@ the formatter included).
    on cpu 1 and the writer thread left at normal scheduling (the loop cannot find it to raise
    it): the machine's other load no longer delays the loop, so a delay at the boundaries is
    the writer's (through the interpreter lock). Root or CAP_SYS_NICE.
+5. With ``--control``: (3) with a writer thread that writes nothing while the run lasts in
+   place of the earlier writer: the boundary excess of a loop whose writer does no work.
 
 Targets: the texts equal; the formatter >= 1e6 rows/s and >= 10x plain Python; in (2) the new
 writer holds the lock at most half as long as the earlier one; in (3) the new writer's
@@ -35,6 +37,7 @@ boundary excess <= 2 (the earlier writer's is printed beside it). The load avera
 printed: on a shared 2-core machine it moves (3) more than anything else.
 
     .venv/bin/python benchmarks/bench_recorder.py [--seconds 30] [--pairs 2] [--isolated]
+        [--control] [--skip-paced]
 """
 
 from __future__ import annotations
@@ -273,7 +276,8 @@ def boundary(folder: Path) -> dict:
     win = stalled.reshape(n_blk - 1, BLOCK // WINDOW, WINDOW).any(axis=2)
     at, rest = win[:, 0], win[:, 1:]  # the window after each boundary, and the others
     s_at, s_rest = stalled[:, :WINDOW].mean(), stalled[:, WINDOW:].mean()
-    return {"status": meta["status"], "overruns": meta["timing"]["overruns"],
+    where = sorted({int(k) % BLOCK for k, _, _ in meta["timing"]["overrun_list"]})
+    return {"status": meta["status"], "overruns": meta["timing"]["overruns"], "where": where,
             "late": int((late > STALL_US).sum()), "p99": float(np.percentile(late, 99)),
             "at": int(at.sum()), "n_at": at.size, "p_at": at.mean(), "p_rest": rest.mean(),
             "s_at": int(stalled[:, :WINDOW].sum()), "n_s_at": stalled[:, :WINDOW].size,
@@ -305,16 +309,48 @@ class NewUnraised(_Unraised, R.Recorder):
     pass
 
 
-def paced(seconds: float, pairs: int, *, isolated: bool = False, cpu: int = 1) -> bool:
+class NullRecorder(R.Recorder):
+    """The control: a writer thread that writes nothing while the run lasts (a ring of 64
+    blocks holds the rows; they are written at :meth:`close`)."""
+
+    def __init__(self, *a, **k) -> None:
+        k["n_blocks"] = 64
+        super().__init__(*a, **k)
+        self._later: list = []
+
+    def _write(self, a: int, b: int) -> None:
+        self._later.append((a, b))
+        self.rows = b
+
+    def close(self, upto=None, *, timeout=None) -> None:
+        if upto is not None and upto > self._committed:
+            self._q.put((self._committed, upto))
+            self._committed = upto
+        self._q.put(None)
+        self._thread.join(timeout)
+        for a, b in self._later:
+            NEW._write(self, a, b)
+        self._writer.close()
+
+
+NEW = R.Recorder
+
+
+def paced(seconds: float, pairs: int, *, isolated: bool = False, cpu: int = 1,
+          control: bool = False) -> bool:
     """Alternate runs of the earlier and the new writer; with ``isolated``, the host loop and
     the emulator under ``SCHED_FIFO`` 50 on ``cpu`` and the writer at normal scheduling."""
     opts = ["--realtime-priority", "50", "--cpu", str(cpu)] if isolated else []
     sched = {"timeout": 0.1, **({"realtime_priority": 50, "cpu": cpu} if isolated else {})}
     emu = Emulator(*opts)
     keep = R.Recorder
-    classes = (("old", OldUnraised), ("new", NewUnraised)) if isolated else \
-        (("old", OldRecorder), ("new", keep))
-    res = {"old": [], "new": []}
+    if isolated:
+        classes = (("old", OldUnraised), ("new", NewUnraised))
+    elif control:
+        classes = (("null", NullRecorder), ("new", keep))
+    else:
+        classes = (("old", OldRecorder), ("new", keep))
+    res = {name: [] for name, _ in classes}
     try:
         with tempfile.TemporaryDirectory(prefix="bench-recorder-") as tmp:
             tmp = Path(tmp)
@@ -339,6 +375,8 @@ def paced(seconds: float, pairs: int, *, isolated: bool = False, cpu: int = 1) -
                           f"{b['f_rest']:.2%} of the others: excess {b['excess']:.2f} "
                           f"(boundaries with one: {b['at']}/{b['n_at']}, other windows "
                           f"{b['p_rest']:.0%}); {before} before, {load()} after")
+                    if b["where"]:
+                        print(f"      overruns at samples k mod {BLOCK} = {b['where'][:20]}")
     finally:
         R.Recorder = keep
         emu.stop()
@@ -366,6 +404,9 @@ def main() -> int:
     ap.add_argument("--isolated", action="store_true",
                     help="also (4): the loop and the emulator under SCHED_FIFO on one cpu, the "
                          "writer thread at normal scheduling (root or CAP_SYS_NICE)")
+    ap.add_argument("--control", action="store_true",
+                    help="also (5): a writer that writes nothing during the run against the "
+                         "new one")
     args = ap.parse_args()
     _pin.header("bench_recorder")
     ok = formatter()
@@ -374,6 +415,11 @@ def main() -> int:
         print(f"3) paced 1 kHz runs under normal scheduling, blocks of {BLOCK} rows, earlier and "
               f"new writer alternately ({args.pairs} pairs)")
         ok = paced(args.seconds, args.pairs) and ok
+    if args.control:
+        print(f"5) the control: a writer that writes nothing during the run (its rows at the "
+              f"end) and the new writer alternately, normal scheduling ({args.pairs} pairs; "
+              f"seconds <= 60)")
+        ok = paced(min(args.seconds, 60.0), args.pairs, control=True) and ok
     if args.isolated:
         print(f"4) the same, the host loop and the emulator under SCHED_FIFO 50 on cpu 1 and "
               f"the writer thread left at normal scheduling ({args.pairs} pairs)")
