@@ -398,12 +398,7 @@ def _paced_run(run, plant, parts, folder, meta, finish, state, on_chunk) -> RigO
             if res.stopped:
                 break
         loop.send_safe()  # the end of every run: the actuator at its safe values
-        if fault is not None:
-            status, reason = "FAILED", fault.reason
-        elif stop.signum is not None:
-            status, reason, interrupted = "INTERRUPTED", stop.reason, True
-        else:
-            status = "COMPLETED"
+        status, reason, interrupted = _ended(fault.reason if fault is not None else None, stop)
     except KeyboardInterrupt:  # a second stop request: at once (the safe values are out)
         if loop is not None:
             loop.send_safe()
@@ -411,17 +406,11 @@ def _paced_run(run, plant, parts, folder, meta, finish, state, on_chunk) -> RigO
     except Exception as exc:  # noqa: BLE001 - a rig run records every failure
         if loop is not None:
             loop.send_safe()
-        reason = exc.message if isinstance(exc, HystctlError) else \
-            f"{type(exc).__name__}: {exc}"
-        status = "FAILED"
+        status, reason = "FAILED", _failure(exc)
     finally:
         stop.closing = True
         try:
-            closing = _close_recorders(recorders)
-            if closing and status == "COMPLETED":
-                status, reason = "FAILED", closing
-            elif closing:
-                reason = f"{reason}; {closing}"
+            status, reason = _with_closing(status, reason, _close_recorders(recorders))
             if loop is not None:
                 loop.stop_watchdog()
             if link is not None:
@@ -511,12 +500,8 @@ def _device_run(run, plant, parts, folder, meta, finish, state, on_chunk) -> Rig
         state["writer"] = rec
         res = loop.run(ref_c, r_rec, rec, stop)
         loop.send_safe()  # the end of every run: the actuator at its safe values
-        if res.fault is not None:
-            status, reason = "FAILED", res.fault.reason
-        elif stop.signum is not None:
-            status, reason, interrupted = "INTERRUPTED", stop.reason, True
-        else:
-            status = "COMPLETED"
+        status, reason, interrupted = _ended(
+            res.fault.reason if res.fault is not None else None, stop)
     except KeyboardInterrupt:  # a second stop request: at once (the safe values are out)
         if loop is not None:
             loop.send_safe()
@@ -524,17 +509,12 @@ def _device_run(run, plant, parts, folder, meta, finish, state, on_chunk) -> Rig
     except Exception as exc:  # noqa: BLE001 - a rig run records every failure
         if loop is not None:
             loop.send_safe()
-        reason = exc.message if isinstance(exc, HystctlError) else \
-            f"{type(exc).__name__}: {exc}"
-        status = "FAILED"
+        status, reason = "FAILED", _failure(exc)
     finally:
         stop.closing = True
         try:
-            closing = _close_recorders([rec] if rec is not None else [])
-            if closing and status == "COMPLETED":
-                status, reason = "FAILED", closing
-            elif closing:
-                reason = f"{reason}; {closing}"
+            status, reason = _with_closing(
+                status, reason, _close_recorders([rec] if rec is not None else []))
             if link is not None:
                 link.close()
             lock.release()
@@ -563,6 +543,32 @@ def _device_run(run, plant, parts, folder, meta, finish, state, on_chunk) -> Rig
         raise Interrupted(stop.signum if stop.signum is not None else signal.SIGINT, stop.reason)
     return out
 
+
+
+def _ended(fault: str | None, stop) -> tuple[str, str | None, bool]:
+    """``(status, reason, interrupted)`` of a run whose loop returned: FAILED with the loop's
+    fault, else INTERRUPTED when a stop was asked, else COMPLETED."""
+    if fault is not None:
+        return "FAILED", fault, False
+    if stop.signum is not None:
+        return "INTERRUPTED", stop.reason, True
+    return "COMPLETED", None, False
+
+
+def _failure(exc: BaseException) -> str:
+    """The reason recorded for an exception that ended a rig run: a hystctl error's message,
+    else the exception's type and text."""
+    return exc.message if isinstance(exc, HystctlError) else f"{type(exc).__name__}: {exc}"
+
+
+def _with_closing(status: str, reason: str | None, closing: str | None):
+    """``(status, reason)`` once the recorders are closed: a recorder that could not write
+    everything fails a COMPLETED run and is added to any other run's reason."""
+    if closing and status == "COMPLETED":
+        return "FAILED", closing
+    if closing:
+        return status, f"{reason}; {closing}"
+    return status, reason
 
 def _close_recorders(recorders) -> str | None:
     """Close every recorder (each writes what it has); the first error's message."""
