@@ -594,26 +594,11 @@ def _fit_hammerstein(u, y, dt, opts: dict, kw: dict, common: dict):
         check_not_worse,
         fit_hammerstein,
         order_text,
-        parse_dynamics,
         select_dynamics,
     )
     from hystctl.identify.thresholds import uniform_thresholds
 
-    bad = sorted(set(opts) - set(HAMMERSTEIN_OPTIONS))
-    if bad:
-        raise InputError(f"options: hammerstein takes no option {bad[0]!r}; valid: "
-                         f"{', '.join(HAMMERSTEIN_OPTIONS)}")
-    if dt is None:
-        raise InputError("hammerstein: the dynamics need the sample time; give --sample-rate HZ "
-                         "or --time COLUMN")
-    static = str(opts.get("static", "pi"))
-    if static not in ("pi", "mpim", "rdpi"):
-        raise InputError(f"options: hammerstein.static: {static!r}; valid: pi, mpim, rdpi")
-    nk = opts.get("nk", 1)
-    if isinstance(nk, bool) or not isinstance(nk, int) or nk < 0:
-        raise InputError(f"options: hammerstein.nk: the delay must be an integer >= 0 samples, "
-                         f"got {nk!r}")
-    order = parse_dynamics(str(opts.get("dynamics", "auto")))
+    static, order, nk = _hammerstein_options(opts, dt)
     thr = kw.get("thresholds")
     if thr is None:
         thr = uniform_thresholds(static, u, kw.get("n_operators") or
