@@ -36,7 +36,7 @@ from hystctl.identify.result import FitResult, errors
 from hystctl.identify.signals import count, model_labels, refuse, state_name, training_signals
 from hystctl.models.bouc_wen import MAX_SUBSTEPS, BoucWenModel, bw_states
 
-__all__ = ["fit_bouc_wen", "DEFAULT_STARTS", "DEFAULT_MAX_ITER"]
+__all__ = ["fit_bouc_wen", "fit_bouc_wen_recordings", "DEFAULT_STARTS", "DEFAULT_MAX_ITER"]
 
 #: local searches started from the best points of the screening grid
 DEFAULT_STARTS = 3
@@ -54,28 +54,34 @@ _N = (1.0, 6.0)
 AUTO_SUBSTEPS_MAX = 16
 
 
-def _typical_step(u: np.ndarray) -> float:
-    """The 99.9th percentile of the input's steps (input units)."""
-    return float(np.quantile(np.abs(np.diff(u)), 0.999)) if u.size > 1 else 0.0
+def _typical_step(us) -> float:
+    """The 99.9th percentile of the input's steps (input units), over the steps within each
+    input of ``us`` (an array, or a list of recordings' inputs)."""
+    us = [us] if isinstance(us, np.ndarray) else list(us)
+    steps = [np.abs(np.diff(u)) for u in us if u.size > 1]
+    return float(np.quantile(np.concatenate(steps), 0.999)) if steps else 0.0
 
 
-def _auto_substeps(u: np.ndarray) -> int:
-    n = math.ceil(_typical_step(u) / (np.ptp(u) / 200.0))
+def _auto_substeps(us, span: float) -> int:
+    n = math.ceil(_typical_step(us) / (span / 200.0))
     return int(min(AUTO_SUBSTEPS_MAX, max(1, n)))
 
 
 class _Problem:
-    """The projected residual ``r(theta) = y - A(theta) x(theta)``, scaled by ``1/ptp(y)``."""
+    """The projected residual ``r(theta) = y - A(theta) x(theta)``, scaled by ``1/ptp(y)``.
 
-    def __init__(self, u, y, n_fixed, substeps, st0, first):
-        self.u = u
-        self.y = y[first:]
-        self.first = first
-        self.span_u = float(np.ptp(u))
+    ``parts`` are ``(u, y, state, first)`` of each recording: ``w`` is simulated over each
+    from its own state and its rows from ``first`` on are stacked (:mod:`~.multirec`).
+    """
+
+    def __init__(self, parts, n_fixed, substeps):
+        self.parts = parts
+        self.y = np.concatenate([y[first:] for _, y, _, first in parts])
+        self.u = np.concatenate([u[first:] for u, _, _, first in parts])
+        self.span_u = float(np.ptp(np.concatenate([u for u, _, _, _ in parts])))
         self.span_y = float(np.ptp(self.y))
         self.n_fixed = n_fixed
         self.substeps = substeps
-        self.st0 = st0
 
     def unpack(self, theta):
         rho = math.exp(theta[0]) / self.span_u
@@ -85,8 +91,9 @@ class _Problem:
 
     def linear(self, theta):
         rho, sigma, n = self.unpack(theta)
-        w = bw_states(self.u, rho, sigma, n, self.substeps, self.st0)[self.first:]
-        A = np.column_stack([self.u[self.first:], w, np.ones_like(w)])
+        w = np.concatenate([bw_states(u, rho, sigma, n, self.substeps, st0)[first:]
+                            for u, _, st0, first in self.parts])
+        A = np.column_stack([self.u, w, np.ones_like(w)])
         x, *_ = np.linalg.lstsq(A, self.y, rcond=None)
         return x, A
 
@@ -144,6 +151,58 @@ def fit_bouc_wen(u, y, *, n: float | None = None, substeps="auto", n_starts: int
         The optimizer did not converge (the residual reached is in the message).
     """
     t0 = time.perf_counter()
+    _refuse(thresholds, n_operators, method, constraint, form, unused)
+    u, y = training_signals(u, y)
+    labels, n, starts, max_iter = _options(n, n_starts, max_iter, input, output, direction)
+    warmup = check_warmup(warmup, u.size, least=7,
+                          what="fitted (the 6 Bouc-Wen parameters need more samples than that)")
+    st0 = _state(u, initial_state)
+    model, cond, notes = _fit([(u, y, st0, warmup)], n, substeps, starts, max_iter, form,
+                              labels)
+    y_hat, _ = model.predict(u, state=st0)
+    return FitResult(model_=model, method="nls", cond=cond, n_samples=int(u.size - warmup),
+                     notes=notes, seconds=time.perf_counter() - t0, warmup=warmup,
+                     initial_state=state_name(initial_state), state_=st0,
+                     **errors(y[warmup:], y_hat[warmup:]))
+
+
+def fit_bouc_wen_recordings(recordings, *, n: float | None = None, substeps="auto",
+                            n_starts: int | None = None, max_iter: int | None = None,
+                            form: str = "normalized", method: str = "lsq", input=None,
+                            output=None, direction: str | None = None, thresholds=None,
+                            n_operators=None, constraint: str = "none", **unused
+                            ) -> FitResult:
+    """One Bouc–Wen model over several recordings (:mod:`~.multirec`): the same variable
+    projection, its residual the concatenation of every recording's scored residual, ``w``
+    simulated over each recording from its own state (``[u_prev, w]``: ``"zero"``,
+    ``"input"`` or given); the starts, bounds and tolerances of :func:`fit_bouc_wen`.
+
+    Parameters
+    ----------
+    recordings : sequence of :class:`~hystctl.identify.recordings.Recording`
+    n, substeps, n_starts, max_iter, form, method, input, output, direction
+        As :func:`fit_bouc_wen` (``substeps="auto"`` from the steps within every recording).
+
+    Returns
+    -------
+    FitResult
+        Errors over all scored samples; per recording in ``recordings``.
+    """
+    from hystctl.identify.multirec import checked_recordings, recordings_result
+
+    t0 = time.perf_counter()
+    _refuse(thresholds, n_operators, method, constraint, form, unused)
+    recs = checked_recordings("bouc_wen", recordings, least=7)
+    labels, n, starts, max_iter = _options(n, n_starts, max_iter, input, output, direction)
+    states = [_state(rec.u, rec.initial_state) for rec in recs]
+    model, cond, notes = _fit([(rec.u, rec.y, st, rec.warmup)
+                               for rec, st in zip(recs, states, strict=True)],
+                              n, substeps, starts, max_iter, form, labels)
+    return recordings_result(model, recs, states, method="nls", cond=cond, notes=notes,
+                             t0=t0)
+
+
+def _refuse(thresholds, n_operators, method, constraint, form, unused) -> None:
     refuse("bouc_wen", {"thresholds": thresholds, "n_operators": n_operators, **unused},
            "n (exponent), substeps, n_starts, max_iter, form")
     if method != "lsq":
@@ -154,29 +213,46 @@ def fit_bouc_wen(u, y, *, n: float | None = None, substeps="auto", n_starts: int
                          "given); invertibility is checked on the result (hystctl invert)")
     if form not in ("normalized", "classical"):
         raise InputError(f"form: {form!r}; use normalized or classical")
-    u, y = training_signals(u, y)
+
+
+def _options(n, n_starts, max_iter, input, output, direction):
     labels = model_labels(input, output, direction)
     if n is not None:
         n = float(n)
         if not (math.isfinite(n) and n >= 1.0):
             raise InputError(f"n: the Bouc-Wen exponent must be a number >= 1, got {n!r}")
+    starts = count(n_starts, "n_starts", DEFAULT_STARTS)
+    max_iter = count(max_iter, "max_iter", DEFAULT_MAX_ITER)
+    return labels, n, starts, max_iter
+
+
+def _state(u, initial_state) -> np.ndarray:
+    probe = BoucWenModel()
+    return (probe.initial_state(float(u[0]), initial_state) if isinstance(initial_state, str)
+            else probe.initial_state(float(u[0]), np.asarray(initial_state, dtype=float)))
+
+
+def _fit(parts, n, substeps, starts, max_iter, form, labels):
+    """The variable projection over ``parts`` (:class:`_Problem`): ``(model, cond, notes)``.
+
+    Raises
+    ------
+    FitError
+        The optimizer did not converge (the residual reached is in the message).
+    """
+    us = [u for u, _, _, _ in parts]
+    span = float(np.ptp(np.concatenate(us)))
     if substeps == "auto":
-        N = _auto_substeps(u)
+        N = _auto_substeps(us, span)
     else:
         N = count(substeps, "substeps", 1)
         if N > MAX_SUBSTEPS:
             raise InputError(f"substeps: at most {MAX_SUBSTEPS}, got {N}")
-    starts = count(n_starts, "n_starts", DEFAULT_STARTS)
-    max_iter = count(max_iter, "max_iter", DEFAULT_MAX_ITER)
-    warmup = check_warmup(warmup, u.size, least=7,
-                          what="fitted (the 6 Bouc-Wen parameters need more samples than that)")
-    probe = BoucWenModel()
-    st0 = (probe.initial_state(float(u[0]), initial_state) if isinstance(initial_state, str)
-           else probe.initial_state(float(u[0]), np.asarray(initial_state, dtype=float)))
 
     from scipy.optimize import least_squares
 
-    prob = _Problem(u, y, n, N, st0, warmup)
+    prob = _Problem(parts, n, N)
+    n_scored = prob.y.size
     lower = [_LOG_RHO[0], _SIGMA[0]] + ([] if n is not None else [_N[0]])
     upper = [_LOG_RHO[1], _SIGMA[1]] + ([] if n is not None else [_N[1]])
     grid = [[math.log(a), s] + ([] if n is not None else [2.0])
@@ -199,7 +275,7 @@ def fit_bouc_wen(u, y, *, n: float | None = None, substeps="auto", n_starts: int
     best = min(ok, key=lambda r: r.cost) if ok else None
     if best is not None:
         rho, _, _ = prob.unpack(best.x)
-        step = _typical_step(u) / N
+        step = _typical_step(us) / N
         if substeps == "auto" and rho * step > RHO_STEP and N < MAX_SUBSTEPS:
             N = int(min(MAX_SUBSTEPS, math.ceil(rho * step * N / RHO_STEP)))
             prob.substeps = N
@@ -208,7 +284,7 @@ def fit_bouc_wen(u, y, *, n: float | None = None, substeps="auto", n_starts: int
     if best is None or best.status <= 0 or not np.isfinite(best.cost):
         r = best if best is not None else min(results, key=lambda q: np.nan_to_num(q.cost,
                                                                                    nan=np.inf))
-        rms = (100.0 * math.sqrt(2.0 * r.cost / (u.size - warmup)) if np.isfinite(r.cost)
+        rms = (100.0 * math.sqrt(2.0 * r.cost / n_scored) if np.isfinite(r.cost)
                else float("nan"))
         rho, sigma, n_ = prob.unpack(r.x)
         why = ("stopped at the limit of max_iter = "
@@ -233,8 +309,7 @@ def fit_bouc_wen(u, y, *, n: float | None = None, substeps="auto", n_starts: int
     if form == "classical":
         model.classical()  # raises when the result has no classical form
         model.form = "classical"
-    y_hat, _ = model.predict(u, state=st0)
-    return FitResult(model_=model, method="nls", cond=cond, n_samples=int(u.size - warmup),
-                     notes=notes, seconds=time.perf_counter() - t0, warmup=warmup,
-                     initial_state=state_name(initial_state), state_=st0,
-                     **errors(y[warmup:], y_hat[warmup:]))
+    return model, cond, notes
+
+
+fit_bouc_wen.recordings = fit_bouc_wen_recordings  # the fit over several recordings

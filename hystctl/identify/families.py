@@ -3,7 +3,9 @@
 Every family names its fitter in its registry line (:data:`hystctl.models.catalog.MODELS`,
 ``fit="module:function"``); :func:`fit_family` imports it and passes it the common keywords
 its signature names (the others do not apply to the family) and the family's own
-``options``. A family whose fitter reads a common keyword differently (Preisach's levels are
+``options``. A fitter that also fits over several recordings names that function as its
+``recordings`` attribute; :func:`fit_several` calls it (or, for the PI kinds,
+:func:`~hystctl.identify.recordings.fit_recordings`). A family whose fitter reads a common keyword differently (Preisach's levels are
 its operators) registers a small adaptor beside its fitter.
 """
 
@@ -16,7 +18,8 @@ from hystctl.errors import InputError
 from hystctl.models.catalog import MODELS
 from hystctl.registry import import_target
 
-__all__ = ["fit_family", "has_fitter", "family_options", "COMMON_KEYWORDS"]
+__all__ = ["fit_family", "fit_several", "has_fitter", "several_kinds", "family_options",
+           "COMMON_KEYWORDS"]
 
 #: the keywords of :func:`hystctl.identify.fit` every fitter may name
 COMMON_KEYWORDS = frozenset({
@@ -82,3 +85,51 @@ def fit_family(kind: str, u, y, *, rate_tau=0.0, free_first=False, initial_state
     if clash:
         raise InputError(f"options: {clash[0]!r} is a keyword of fit(), not a family option")
     return fitter(u, y, **kw, **opts)
+
+
+def several_kinds() -> list[str]:
+    """The kinds fitted over several recordings (:func:`fit_several`), in catalog order."""
+    from hystctl.identify.recordings import KINDS
+
+    return [k for k in MODELS.kinds("fit")
+            if k in KINDS or (has_fitter(k) and hasattr(_fitter(k), "recordings"))]
+
+
+def fit_several(kind: str, recordings, *, options: dict[str, Any] | None = None,
+                rate_tau=0.0, **common):
+    """One ``kind`` model over several recordings, each from its own history.
+
+    The PI kinds (``pi``, ``mpim``, ``rdpi``) by
+    :func:`~hystctl.identify.recordings.fit_recordings`; a family by its fitter's
+    ``recordings`` function (:mod:`hystctl.identify.multirec`), given the common keywords
+    its signature names (``thresholds``, ``n_operators``, ``constraint``, ``input``,
+    ``output``, ``direction``, ...) and the family's own ``options``. The recordings carry
+    their own warm-ups, initial states and sample times.
+
+    Raises
+    ------
+    InputError
+        A kind that is not fitted over several recordings (the valid ones named), an option
+        the family does not take, one given twice.
+    """
+    from hystctl.identify.recordings import KINDS, fit_recordings
+
+    if kind in KINDS:
+        if options:
+            raise InputError(f"options: the {kind} fit over several recordings takes no "
+                             f"option {sorted(options)[0]!r}")
+        return fit_recordings(kind, recordings, rate_tau=rate_tau, **common)
+    several = getattr(_fitter(kind), "recordings", None) if has_fitter(kind) else None
+    if several is None:
+        raise InputError(f"kind: several recordings are fitted for {', '.join(several_kinds())}"
+                         f"; the {kind} family is fitted from one recording at a time")
+    if rate_tau not in (0, 0.0, None):
+        raise InputError(f"rate_tau: the {kind} family takes no rate filter")
+    named = {k for k, p in inspect.signature(several).parameters.items()
+             if p.kind is inspect.Parameter.KEYWORD_ONLY}
+    kw = {k: v for k, v in common.items() if k in named and k in COMMON_KEYWORDS}
+    opts = dict(options or {})
+    clash = sorted(set(opts) & set(kw))
+    if clash:
+        raise InputError(f"options: {clash[0]!r} is a keyword of fit(), not a family option")
+    return several(recordings, **kw, **opts)

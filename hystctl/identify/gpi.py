@@ -44,7 +44,7 @@ from hystctl.models.gpi import MAX_DEGREE, GPIModel
 from hystctl.operators import check_thresholds, play
 from hystctl.resources import check_operators
 
-__all__ = ["fit_gpi", "DEFAULT_OPERATORS", "DEFAULT_DEGREE", "SLOPE_POINTS"]
+__all__ = ["fit_gpi", "fit_gpi_recordings", "DEFAULT_OPERATORS", "DEFAULT_DEGREE", "SLOPE_POINTS"]
 
 #: plays when neither thresholds nor their number is given (as for PI)
 DEFAULT_OPERATORS = 7
@@ -111,6 +111,71 @@ def fit_gpi(u, y, *, thresholds=None, n_operators: int | None = None, degree: in
         Collinear columns (names them), an operator the input never moves.
     """
     t0 = time.perf_counter()
+    _refuse(constraint, method, unused)
+    u, y = training_signals(u, y)
+    labels, r, d = _options(u, thresholds, n_operators, degree, input, output, direction)
+    s0 = initial_ops(r, float(u[0]), initial_state)
+    A, names, merged = _design(u, r, d, s0)
+    warmup = check_warmup(warmup, u.size, least=A.shape[1] + 1,
+                          what=f"fitted ({A.shape[1]} parameters need more samples than that)")
+    lo, hi = float(u.min()), float(u.max())
+    eps = 1e-3 * float(np.ptp(y)) / float(np.ptp(u))
+    model, cond, notes = _fit(A[warmup:], y[warmup:], names, r, d, merged, lo, hi, eps,
+                              constraint, float(np.ptp(u)), labels)
+    y_hat, _ = model.predict(u, state=s0)
+    return FitResult(model_=model, method="lsq", cond=cond, n_samples=int(u.size - warmup),
+                     notes=notes, seconds=time.perf_counter() - t0,
+                     warmup=warmup, initial_state=state_name(initial_state), state_=s0,
+                     **errors(y[warmup:], y_hat[warmup:]))
+
+
+def fit_gpi_recordings(recordings, *, thresholds=None, n_operators: int | None = None,
+                       degree: int | None = None, constraint: str = "none",
+                       method: str = "lsq", input=None, output=None,
+                       direction: str | None = None, **unused) -> FitResult:
+    """One generalized PI model over several recordings (:mod:`~.multirec`): each
+    recording's columns from its own play states and warm-up, the scored rows stacked into
+    one least-squares problem.
+
+    Parameters
+    ----------
+    recordings : sequence of :class:`~hystctl.identify.recordings.Recording`
+        Each with its own input, output, warm-up (samples) and initial state (``"zero"``,
+        ``"input"`` or the play states).
+    thresholds, n_operators, degree, constraint, method, input, output, direction
+        As :func:`fit_gpi`; the default thresholds are uniform over every input's range, the
+        invertibility constraint holds on that range.
+
+    Returns
+    -------
+    FitResult
+        Errors over all scored samples; per recording in ``recordings``.
+    """
+    from hystctl.identify.multirec import checked_recordings, recordings_result, scored
+
+    t0 = time.perf_counter()
+    _refuse(constraint, method, unused)
+    recs = checked_recordings("gpi", recordings, least=1)
+    u_all = np.concatenate([rec.u for rec in recs])  # ranges only, never a signal
+    labels, r, d = _options(u_all, thresholds, n_operators, degree, input, output, direction)
+    states = [initial_ops(r, float(rec.u[0]), rec.initial_state) for rec in recs]
+    parts = [_design(rec.u, r, d, s) for rec, s in zip(recs, states, strict=True)]
+    A = np.vstack([p[0][rec.warmup:] for p, rec in zip(parts, recs, strict=True)])
+    names, merged = parts[0][1], parts[0][2]
+    if A.shape[0] <= A.shape[1]:
+        raise InputError(f"recordings: {A.shape[0]} scored samples cannot determine "
+                         f"{A.shape[1]} parameters; give more samples than parameters")
+    y_all = np.concatenate([rec.y for rec in recs])
+    lo, hi = float(u_all.min()), float(u_all.max())
+    eps = 1e-3 * float(np.ptp(y_all)) / float(np.ptp(u_all))
+    model, cond, notes = _fit(A, scored(recs), names, r, d, merged, lo, hi, eps, constraint,
+                              float(np.ptp(u_all)), labels)
+    return recordings_result(model, recs, states, method="lsq", cond=cond, notes=notes,
+                             t0=t0)
+
+
+def _refuse(constraint, method, unused) -> None:
+    """Refuse the options the family does not offer, an unknown method or constraint."""
     refuse("gpi", unused, "thresholds, n_operators (--operators), degree, constraint")
     if method != "lsq":
         raise InputError(f"method: the gpi family is fitted by linear least squares with fixed "
@@ -118,7 +183,11 @@ def fit_gpi(u, y, *, thresholds=None, n_operators: int | None = None, degree: in
     if constraint not in ("none", "nonneg", "invertible"):
         raise InputError(f"constraint: unknown constraint {constraint!r}; valid: none, nonneg, "
                          "invertible")
-    u, y = training_signals(u, y)
+
+
+def _options(u, thresholds, n_operators, degree, input, output, direction):
+    """The model's labels, the thresholds (uniform over ``u``'s range when not given) and the
+    polynomial's degree, checked."""
     labels = model_labels(input, output, direction)
     d = count(degree, "degree", DEFAULT_DEGREE)
     if d > MAX_DEGREE:
@@ -131,18 +200,18 @@ def fit_gpi(u, y, *, thresholds=None, n_operators: int | None = None, degree: in
     else:
         r = uniform_thresholds("pi", u, count(n_operators, "n_operators", DEFAULT_OPERATORS))
     check_operators(r.size, where="gpi thresholds", error=InputError)
-    s0 = initial_ops(r, float(u[0]), initial_state)
-    A, names, merged = _design(u, r, d, s0)
-    warmup = check_warmup(warmup, u.size, least=A.shape[1] + 1,
-                          what=f"fitted ({A.shape[1]} parameters need more samples than that)")
-    A, yf = A[warmup:], y[warmup:]
+    return labels, r, d
+
+
+def _fit(A, yf, names, r, d, merged, lo, hi, eps, constraint, span_u, labels):
+    """The model of the least squares ``A x = yf`` (the scored rows) under ``constraint``:
+    ``(model, cond, notes)``."""
     dead = np.flatnonzero(np.einsum("ij,ij->j", A, A) == 0.0)
     if dead.size:
         raise DataError(f"thresholds: column {names[dead[0]]} is identically zero on this input "
                         f"(the operator never moves); thresholds must stay below half the "
-                        f"input's range ({np.ptp(u) / 2:g})")
+                        f"input's range ({span_u / 2:g})")
     m = r.size
-    lo, hi = float(u.min()), float(u.max())
     notes = []
     if constraint == "none":
         x, cond = solve(A, yf, names=names)
@@ -154,7 +223,6 @@ def fit_gpi(u, y, *, thresholds=None, n_operators: int | None = None, degree: in
             x = solve_bounded(A, yf, lower, np.full(A.shape[1], np.inf))
             notes.append("constraint nonneg: play weights >= 0")
         else:
-            eps = 1e-3 * float(np.ptp(y)) / float(np.ptp(u))
             x = _invertible(A, yf, r, d, merged, lo, hi, eps)
             notes.append(f"constraint invertible (slope >= {eps:.3g} on [{lo:g}, {hi:g}])")
     w = x[:m].copy()
@@ -176,11 +244,7 @@ def fit_gpi(u, y, *, thresholds=None, n_operators: int | None = None, degree: in
         except NotInvertibleError as exc:  # the constraint holds at the points, not between
             notes.append(f"not invertible between the constraint points: {exc.message}")
     model.notes = "; ".join(notes)
-    y_hat, _ = model.predict(u, state=s0)
-    return FitResult(model_=model, method="lsq", cond=cond, n_samples=int(u.size - warmup),
-                     notes="; ".join(notes), seconds=time.perf_counter() - t0,
-                     warmup=warmup, initial_state=state_name(initial_state), state_=s0,
-                     **errors(y[warmup:], y_hat[warmup:]))
+    return model, cond, "; ".join(notes)
 
 
 def _invertible(A, y, r, d, merged, lo, hi, eps) -> np.ndarray:
@@ -210,3 +274,6 @@ def _invertible(A, y, r, d, merged, lo, hi, eps) -> np.ndarray:
         rows.append(g)
         h.append(eps)
     return solve_constrained(A, y, np.array(rows), np.array(h), n_aux=1)
+
+
+fit_gpi.recordings = fit_gpi_recordings  # the fit over several recordings

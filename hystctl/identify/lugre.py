@@ -30,7 +30,7 @@ from hystctl.identify.result import FitResult, errors
 from hystctl.identify.signals import count, model_labels, refuse, state_name, training_signals
 from hystctl.models.lugre import LuGreModel, lugre_states
 
-__all__ = ["fit_lugre", "DEFAULT_STARTS", "DEFAULT_MAX_ITER"]
+__all__ = ["fit_lugre", "fit_lugre_recordings", "DEFAULT_STARTS", "DEFAULT_MAX_ITER"]
 
 #: local searches started from the best points of the screening grid
 DEFAULT_STARTS = 3
@@ -43,14 +43,19 @@ _LOG_VS = (math.log(1e-4), math.log(10.0))
 
 
 class _Problem:
-    """The projected residual ``r(theta) = y - A(theta) x(theta)``, scaled by ``1/ptp(y)``."""
+    """The projected residual ``r(theta) = y - A(theta) x(theta)``, scaled by ``1/ptp(y)``.
 
-    def __init__(self, u, y, dt, dahl, st0, first):
-        self.u, self.dt, self.dahl, self.st0, self.first = u, dt, dahl, st0, first
-        self.y = y[first:]
-        self.span_u = float(np.ptp(u))
+    ``parts`` are ``(u, y, dt, state, first)`` of each recording: the regressors are
+    simulated over each from its own state with its own sample time, and the rows from
+    ``first`` on are stacked (:mod:`~.multirec`).
+    """
+
+    def __init__(self, parts, dahl):
+        self.parts, self.dahl = parts, dahl
+        self.y = np.concatenate([y[first:] for _, y, _, _, first in parts])
+        self.span_u = float(np.ptp(np.concatenate([u for u, _, _, _, _ in parts])))
         self.span_y = float(np.ptp(self.y))
-        v = np.abs(np.diff(u)) / dt
+        v = np.concatenate([np.abs(np.diff(u)) / dt for u, _, dt, _, _ in parts])
         self.vmax = float(v.max()) if v.size and v.max() > 0 else 1.0
 
     def unpack(self, theta):
@@ -61,8 +66,10 @@ class _Problem:
 
     def design(self, theta):
         rho, ratio, vs = self.unpack(theta)
-        st = np.array([self.st0[0], self.st0[1] * rho])  # z -> w = rho z (Fc z / Fc)
-        s = lugre_states(self.u, self.dt, rho, ratio, vs, st)[self.first:]
+        s = np.concatenate([
+            lugre_states(u, dt, rho, ratio, vs,  # z -> w = rho z (Fc z / Fc)
+                         np.array([st0[0], st0[1] * rho]))[first:]
+            for u, _, dt, st0, first in self.parts])
         cols = [s[:, 0]] + ([] if self.dahl else [s[:, 1]]) + [s[:, 2], np.ones(s.shape[0])]
         return np.column_stack(cols)
 
@@ -154,12 +161,83 @@ def fit_lugre(u, y, *, dt=None, dahl: bool = False, n_starts: int | None = None,
     n_par = 4 if dahl else 7
     warmup = check_warmup(warmup, u.size, least=n_par + 1,
                           what=f"fitted (the {n_par} parameters need more samples than that)")
-    st0 = LuGreModel().initial_state(float(u[0]), initial_state if isinstance(
+    st0 = _state(u, initial_state)
+    model, cond, notes = _fit([(u, y, float(dt), st0, warmup)], dahl, starts, max_iter, labels)
+    y_hat, _ = model.predict(u, dt=float(dt), state=st0)
+    return FitResult(model_=model, method="nls", cond=cond, n_samples=int(u.size - warmup),
+                     notes=notes, seconds=time.perf_counter() - t0, warmup=warmup,
+                     initial_state=state_name(initial_state), state_=st0,
+                     **errors(y[warmup:], y_hat[warmup:]))
+
+
+def fit_lugre_recordings(recordings, *, dahl: bool = False, n_starts: int | None = None,
+                         max_iter: int | None = None, method: str = "lsq", input=None,
+                         output=None, direction: str | None = None, thresholds=None,
+                         n_operators=None, constraint: str = "none", **unused) -> FitResult:
+    """One LuGre (or Dahl) model over several recordings (:mod:`~.multirec`): the same
+    variable projection, its residual the concatenation of every recording's scored
+    residual, each simulated from its own state (``[x_prev, z]``) with its own sample time;
+    the starts, bounds and tolerances of :func:`fit_lugre`.
+
+    Parameters
+    ----------
+    recordings : sequence of :class:`~hystctl.identify.recordings.Recording`
+        Each with its own displacement, force, sample time ``dt`` (s), warm-up and initial
+        state.
+    dahl, n_starts, max_iter, method, input, output, direction
+        As :func:`fit_lugre`.
+
+    Returns
+    -------
+    FitResult
+        Errors over all scored samples; per recording in ``recordings``.
+    """
+    from hystctl.identify.multirec import checked_recordings, recordings_result
+
+    t0 = time.perf_counter()
+    _refuse(thresholds, n_operators, method, constraint, dahl, unused)
+    n_par = 4 if dahl else 7
+    recs = checked_recordings("lugre", recordings, least=n_par + 1, need_dt=True)
+    labels = model_labels(input, output, direction)
+    starts = count(n_starts, "n_starts", DEFAULT_STARTS)
+    max_iter = count(max_iter, "max_iter", DEFAULT_MAX_ITER)
+    states = [_state(rec.u, rec.initial_state) for rec in recs]
+    model, cond, notes = _fit([(rec.u, rec.y, rec.dt, st, rec.warmup)
+                               for rec, st in zip(recs, states, strict=True)],
+                              dahl, starts, max_iter, labels)
+    return recordings_result(model, recs, states, method="nls", cond=cond, notes=notes,
+                             t0=t0)
+
+
+def _refuse(thresholds, n_operators, method, constraint, dahl, unused) -> None:
+    refuse("lugre", {"thresholds": thresholds, "n_operators": n_operators, **unused},
+           "dahl, n_starts, max_iter")
+    if method != "lsq":
+        raise InputError(f"method: the lugre family is fitted by nonlinear least squares "
+                         f"(method 'lsq'), not {method!r}")
+    if constraint != "none":
+        raise InputError(f"constraint: the lugre fit takes no constraint ({constraint!r})")
+    if not isinstance(dahl, bool):
+        raise InputError(f"dahl: expected true or false, got {dahl!r}")
+
+
+def _state(u, initial_state) -> np.ndarray:
+    return LuGreModel().initial_state(float(u[0]), initial_state if isinstance(
         initial_state, str) else np.asarray(initial_state, dtype=float))
 
+
+def _fit(parts, dahl, starts, max_iter, labels):
+    """The variable projection over ``parts`` (:class:`_Problem`): ``(model, cond, notes)``.
+
+    Raises
+    ------
+    FitError
+        The optimizer did not converge, or the Coulomb force came out ``<= 0``.
+    """
     from scipy.optimize import least_squares
 
-    prob = _Problem(u, y, float(dt), dahl, st0, warmup)
+    prob = _Problem(parts, dahl)
+    n_scored = prob.y.size
     if dahl:
         lower, upper = [_LOG_A[0]], [_LOG_A[1]]
         grid = [[math.log(a)] for a in (1, 3, 10, 30, 100, 300, 1e3, 3e3, 1e4, 3e4)]
@@ -182,7 +260,7 @@ def fit_lugre(u, y, *, dt=None, dahl: bool = False, n_starts: int | None = None,
     ok = [r for r in results if np.all(np.isfinite(r.x)) and np.isfinite(r.cost)]
     best = min(ok, key=lambda r: r.cost) if ok else None
     r = best if best is not None else results[0]
-    rms = (100.0 * math.sqrt(2.0 * r.cost / (u.size - warmup)) if np.isfinite(r.cost)
+    rms = (100.0 * math.sqrt(2.0 * r.cost / n_scored) if np.isfinite(r.cost)
            else float("nan"))
     rho, ratio, vs = prob.unpack(r.x)
     at = f"rho = {rho:.6g}, Fs/Fc = {ratio:.6g}, vs = {vs:.6g}"
@@ -206,8 +284,7 @@ def fit_lugre(u, y, *, dt=None, dahl: bool = False, n_starts: int | None = None,
              f"start(s), {nfev} residual evaluations")
     model = prob.model(best.x, **labels)
     model.notes = notes
-    y_hat, _ = model.predict(u, dt=float(dt), state=st0)
-    return FitResult(model_=model, method="nls", cond=cond, n_samples=int(u.size - warmup),
-                     notes=notes, seconds=time.perf_counter() - t0, warmup=warmup,
-                     initial_state=state_name(initial_state), state_=st0,
-                     **errors(y[warmup:], y_hat[warmup:]))
+    return model, cond, notes
+
+
+fit_lugre.recordings = fit_lugre_recordings  # the fit over several recordings

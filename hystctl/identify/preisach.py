@@ -52,7 +52,7 @@ from hystctl.models.preisach import (
 )
 from hystctl.resources import check_operators
 
-__all__ = ["fit_preisach", "grid_limit", "DEFAULT_LEVELS", "MIN_LEVELS", "MIN_BAND_SAMPLES"]
+__all__ = ["fit_preisach", "fit_preisach_recordings", "grid_limit", "DEFAULT_LEVELS", "MIN_LEVELS", "MIN_BAND_SAMPLES"]
 
 #: grid levels when none are given (78 hysterons)
 DEFAULT_LEVELS = 12
@@ -122,12 +122,13 @@ def _check_grid(u: np.ndarray, lo: float, hi: float, K: int) -> None:
                     error=InputError)
 
 
-def _reduce(u, lo, h, t, K, y, g0, first: int = 0) -> np.ndarray:
+def _reduce(u, lo, h, t, K, y, g0, first: int = 0, R=None) -> np.ndarray:
     """``R`` of the QR factorization of ``[G, 1, y]`` over the samples from ``first`` on,
-    built block by block from the hysteron states ``g0`` (module docstring)."""
+    built block by block from the hysteron states ``g0`` (module docstring); given ``R`` (of
+    other recordings' rows), these rows are stacked below it and re-factored."""
     m = n_hysterons(K)
     g = g0
-    R = np.zeros((0, m + 2))
+    R = np.zeros((0, m + 2)) if R is None else R
     for k0 in range(0, u.size, BLOCK):
         G, g = preisach_states(u[k0:k0 + BLOCK], lo, h, t, g, K)
         skip = max(0, first - k0)
@@ -139,8 +140,6 @@ def _reduce(u, lo, h, t, K, y, g0, first: int = 0) -> np.ndarray:
         blk[:, m] = 1.0
         blk[:, m + 1] = y[k0 + skip:k0 + BLOCK]
         R = np.linalg.qr(np.vstack([R, blk]), mode="r")
-    if R.shape[0] < m + 2:  # fewer samples than columns (refused earlier; for safety)
-        R = np.vstack([R, np.zeros((m + 2 - R.shape[0], m + 2))])
     return R
 
 
@@ -205,6 +204,77 @@ def fit_preisach(u, y, *, n_levels: int | None = None, input_range=None, smoothn
         Bad signals or options; a grid too coarse or too fine for the data (with the limits).
     """
     t0 = time.perf_counter()
+    smoothness, transition = _checks(thresholds, method, constraint, smoothness, transition,
+                                     unused)
+    u, y = training_signals(u, y)
+    labels = model_labels(input, output, direction)
+    K, lo, hi = _grid(u, n_levels, input_range)
+    h = (hi - lo) / K
+    m = n_hysterons(K)
+    warmup = check_warmup(warmup, u.size, least=m + 2,
+                          what=f"fitted ({m + 1} parameters need more samples than that)")
+    probe = PreisachModel(weights=np.zeros(m), input_range=(lo, hi), transition=transition)
+    g0 = _state(probe, u, initial_state)
+    R = _reduce(u, lo, h, transition, K, y, g0, first=warmup)
+    model, cond, notes = _solve(R, K, lo, hi, smoothness, constraint, transition,
+                                float(np.ptp(y[warmup:])), labels)
+    y_hat, _ = model.predict(u, state=g0)
+    e = errors(y[warmup:], y_hat[warmup:])
+    return FitResult(model_=model, method="nnls", cond=cond, n_samples=int(u.size - warmup),
+                     notes=notes, seconds=time.perf_counter() - t0, warmup=warmup,
+                     initial_state=state_name(initial_state), state_=g0, **e)
+
+
+def fit_preisach_recordings(recordings, *, n_levels: int | None = None, input_range=None,
+                            smoothness: float = 0.0, constraint: str = "nonneg",
+                            transition: float = 1.0, input=None, output=None,
+                            direction: str | None = None, thresholds=None,
+                            method: str = "lsq", **unused) -> FitResult:
+    """One Preisach model over several recordings (:mod:`~.multirec`): each recording's
+    hysterons from its own states (its ``initial_state``) and warm-up, the scored rows of
+    every recording reduced into one QR factor and one bounded least-squares problem.
+
+    Parameters
+    ----------
+    recordings : sequence of :class:`~hystctl.identify.recordings.Recording`
+    n_levels, input_range, smoothness, constraint, transition, input, output, direction
+        As :func:`fit_preisach`; the grid covers every input's range by default, and its
+        limits (samples per band, parameters at most half the samples) count the samples of
+        all recordings.
+
+    Returns
+    -------
+    FitResult
+        Errors over all scored samples; per recording in ``recordings``.
+    """
+    from hystctl.identify.multirec import checked_recordings, recordings_result, scored
+
+    t0 = time.perf_counter()
+    smoothness, transition = _checks(thresholds, method, constraint, smoothness, transition,
+                                     unused)
+    recs = checked_recordings("preisach", recordings, least=1)
+    labels = model_labels(input, output, direction)
+    u_all = np.concatenate([rec.u for rec in recs])  # the grid's limits only, never a signal
+    K, lo, hi = _grid(u_all, n_levels, input_range)
+    h = (hi - lo) / K
+    m = n_hysterons(K)
+    n = sum(rec.u.size - rec.warmup for rec in recs)
+    if n < m + 2:
+        raise InputError(f"recordings: {n} scored samples; {m + 1} parameters need more "
+                         "samples than that")
+    probe = PreisachModel(weights=np.zeros(m), input_range=(lo, hi), transition=transition)
+    states = [_state(probe, rec.u, rec.initial_state) for rec in recs]
+    R = None
+    for rec, g0 in zip(recs, states, strict=True):
+        R = _reduce(rec.u, lo, h, transition, K, rec.y, g0, first=rec.warmup, R=R)
+    model, cond, notes = _solve(R, K, lo, hi, smoothness, constraint, transition,
+                                float(np.ptp(scored(recs))), labels)
+    return recordings_result(model, recs, states, method="nnls", cond=cond, notes=notes,
+                             t0=t0)
+
+
+def _checks(thresholds, method, constraint, smoothness, transition, unused):
+    """The options the family refuses, and ``smoothness``, ``transition`` checked."""
     refuse("preisach", {"thresholds": thresholds, **unused},
            "n_levels (--operators), input_range, smoothness, constraint")
     if method != "lsq":
@@ -219,8 +289,11 @@ def fit_preisach(u, y, *, n_levels: int | None = None, input_range=None, smoothn
     transition = float(transition)
     if not 0.0 <= transition <= 1.0:
         raise InputError(f"transition: must be in [0, 1] (fraction of a band), got {transition}")
-    u, y = training_signals(u, y)
-    labels = model_labels(input, output, direction)
+    return smoothness, transition
+
+
+def _grid(u, n_levels, input_range) -> tuple[int, float, float]:
+    """``(K, lo, hi)``: the levels and the input interval of the grid, checked against ``u``."""
     K = count(n_levels, "n_levels", DEFAULT_LEVELS, lo=0)
     if input_range is None:
         lo, hi = float(u.min()), float(u.max())
@@ -232,15 +305,23 @@ def fit_preisach(u, y, *, n_levels: int | None = None, input_range=None, smoothn
         if not (np.isfinite(lo) and np.isfinite(hi) and lo < hi):
             raise InputError(f"input_range: need finite lo < hi, got [{lo}, {hi}]")
     _check_grid(u, lo, hi, K)
-    h = (hi - lo) / K
-    m = n_hysterons(K)
-    warmup = check_warmup(warmup, u.size, least=m + 2,
-                          what=f"fitted ({m + 1} parameters need more samples than that)")
-    probe = PreisachModel(weights=np.zeros(m), input_range=(lo, hi), transition=transition)
-    g0 = (probe.initial_state(float(u[0]), initial_state) if isinstance(initial_state, str)
-          else probe.initial_state(float(u[0]), np.asarray(initial_state, dtype=float)))
+    return K, lo, hi
 
-    R = _reduce(u, lo, h, transition, K, y, g0, first=warmup)
+
+def _state(probe: PreisachModel, u, initial_state) -> np.ndarray:
+    """The hysteron states before ``u[0]``: a convention or given values."""
+    if isinstance(initial_state, str):
+        return probe.initial_state(float(u[0]), initial_state)
+    return probe.initial_state(float(u[0]), np.asarray(initial_state, dtype=float))
+
+
+def _solve(R, K, lo, hi, smoothness, constraint, transition, span_y, labels):
+    """The bounded least squares on the QR factor ``R`` of ``[G, 1, y]`` (module docstring):
+    ``(model, cond, notes)``; ``span_y`` is the scored output's range (the invertibility
+    margin)."""
+    m = n_hysterons(K)
+    if R.shape[0] < m + 2:  # fewer samples than columns (refused earlier; for safety)
+        R = np.vstack([R, np.zeros((m + 2 - R.shape[0], m + 2))])
     A, c = R[: m + 1, : m + 1], R[: m + 1, m + 1]
     scale = np.sqrt(np.einsum("ij,ij->j", A, A))
     dead = np.flatnonzero(scale == 0.0)
@@ -257,7 +338,7 @@ def fit_preisach(u, y, *, n_levels: int | None = None, input_range=None, smoothn
     lower = np.zeros(m + 1)
     lower[m] = -np.inf
     if constraint == "invertible":
-        margin = 1e-3 * float(np.ptp(y[warmup:])) / K
+        margin = 1e-3 * span_y / K
         lower[[hysteron_index(i, i) for i in range(K)]] = margin
     upper = np.full(m + 1, np.inf)
     from scipy.optimize import lsq_linear
@@ -281,11 +362,7 @@ def fit_preisach(u, y, *, n_levels: int | None = None, input_range=None, smoothn
         notes.append(f"constraint invertible: diagonal weights >= {margin:.3g}")
     model = PreisachModel(weights=x[:m], input_range=(lo, hi), bias=float(x[m]),
                           transition=transition, notes="; ".join(notes), **labels)
-    y_hat, _ = model.predict(u, state=g0)
-    e = errors(y[warmup:], y_hat[warmup:])
-    return FitResult(model_=model, method="nnls", cond=cond, n_samples=int(u.size - warmup),
-                     notes="; ".join(notes), seconds=time.perf_counter() - t0, warmup=warmup,
-                     initial_state=state_name(initial_state), state_=g0, **e)
+    return model, cond, "; ".join(notes)
 
 
 def fit_keywords(u, y, *, n_operators=None, constraint="none", thresholds=None, method="lsq",
@@ -294,14 +371,30 @@ def fit_keywords(u, y, *, n_operators=None, constraint="none", thresholds=None, 
     """:func:`fit_preisach` with :func:`hystctl.identify.fit`'s keywords (the registered
     fitter): ``n_operators`` is ``n_levels`` (give one), ``constraint="none"`` (fit's default)
     is the family's ``"nonneg"``."""
-    if n_operators is not None:
-        if "n_levels" in kw and kw["n_levels"] != n_operators:
-            raise InputError(f"n_levels: {kw['n_levels']} disagrees with n_operators "
-                             f"{n_operators} (for preisach they are the same); give one")
-        kw.setdefault("n_levels", n_operators)
+    _levels(n_operators, kw)
     return fit_preisach(u, y, constraint="nonneg" if constraint == "none" else constraint,
                         thresholds=thresholds, method=method, input=input, output=output,
                         direction=direction, warmup=warmup, initial_state=initial_state, **kw)
 
 
+def _levels(n_operators, kw) -> None:
+    if n_operators is not None:
+        if "n_levels" in kw and kw["n_levels"] != n_operators:
+            raise InputError(f"n_levels: {kw['n_levels']} disagrees with n_operators "
+                             f"{n_operators} (for preisach they are the same); give one")
+        kw.setdefault("n_levels", n_operators)
+
+
+def fit_keywords_recordings(recordings, *, n_operators=None, constraint="none",
+                            thresholds=None, method="lsq", input=None, output=None,
+                            direction=None, **kw) -> FitResult:
+    """:func:`fit_preisach_recordings` with the keywords of :func:`fit_keywords`."""
+    _levels(n_operators, kw)
+    return fit_preisach_recordings(
+        recordings, constraint="nonneg" if constraint == "none" else constraint,
+        thresholds=thresholds, method=method, input=input, output=output,
+        direction=direction, **kw)
+
+
 fit_keywords.options_from = fit_preisach  # its options: family_options()
+fit_keywords.recordings = fit_keywords_recordings  # the fit over several recordings
