@@ -74,8 +74,9 @@ def identify(
     data: Annotated[
         list[Path] | None,
         typer.Option("--data", help="Data file: CSV/TSV (with or without header) or MATLAB .mat. "
-                     "Repeat for one model over several recordings (pi, mpim, rdpi), each run "
-                     "from its own initial state and warm-up; with --load-data: the "
+                     "Repeat for one model over several recordings (every --model but "
+                     "bouc_wen_oscillator, crpi and coupling), each run from its own initial "
+                     "state and warm-up; with --load-data: the "
                      "voltage-only recording of crpi.",
                      exists=True, dir_okay=False, metavar="FILE"),
     ] = None,
@@ -189,9 +190,11 @@ def identify(
     seconds without fitting or scoring them; --initial-state estimate fits the operators'
     memory at the first sample too (by least squares; from the warm-up when there is one).
 
-    Several recordings (--data repeated; pi, mpim, rdpi): one model over all of them, each
-    run from its own initial state after its own warm-up, their rows stacked into one least
-    squares (the signals are never joined); errors per recording and over all.
+    Several recordings (--data repeated; every one-input model but bouc_wen_oscillator): one
+    model over all of them, each run from its own initial state after its own warm-up, their
+    rows stacked into one least squares (pi, mpim, rdpi, gpi, preisach) or one output-error
+    residual (bouc_wen, lugre; the signals are never joined); errors per recording and over
+    all.
 
     Voltage and load (--model crpi, --load COLUMN): H1[u] + H2[F] by one regularized fit
     (the load directions H1 reproduces left out, ridge towards the voltage-only fit by
@@ -470,10 +473,10 @@ def _identify_many(con, kind, srcs, vsrcs, out, *, thresholds, operators, method
                    direction, seed, units, refused, source, labels=None, dynamics=None,
                    no_figures=False):
     """``identify --data A --data B ...``: one model over several recordings
-    (:func:`hystctl.identify.recordings.fit_recordings`)."""
+    (:func:`hystctl.identify.families.fit_several`)."""
     from hystctl.files.modelfile import model_class
+    from hystctl.identify.families import several_kinds
     from hystctl.identify.fitrecording import fit_recording
-    from hystctl.identify.recordings import KINDS
     from hystctl.models import Signal
 
     del method, seed  # refused (--method) or unused by a least-squares fit over recordings
@@ -481,9 +484,10 @@ def _identify_many(con, kind, srcs, vsrcs, out, *, thresholds, operators, method
         raise InputError(f"{', '.join(refused)}: a fit over several recordings (--data given "
                          f"{len(srcs)} times) is a least-squares fit from each recording's "
                          "own state; hold data out with --validate FILE (repeatable)")
-    if kind not in KINDS:
+    if kind not in several_kinds():
         raise InputError(f"--data: several recordings are fitted for --model "
-                         f"{', '.join(KINDS)}; --model {kind} is fitted from one recording")
+                         f"{', '.join(several_kinds())}; --model {kind} is fitted from one "
+                         "recording")
     needs_dt = model_class(kind).needs_dt or dynamics is not None
     what = "hammerstein" if dynamics is not None else kind
     pairs = [_read_recording(s, what, needs_dt, 10) for s in srcs]
@@ -508,8 +512,11 @@ def _identify_many(con, kind, srcs, vsrcs, out, *, thresholds, operators, method
               f"state ({', '.join(inits)}) after its own warm-up ("
               + ", ".join(f"{r.warmup} samples" for r in recs)
               + ("); their scored samples stacked into one least-squares problem"
-                 if got != "hammerstein" else "); one hysteresis and one filter fitted on "
-                 "their scored samples together (output error)"))
+                 if got in ("pi", "mpim", "rdpi", "gpi", "preisach") else
+                 "); one output-error residual over their scored samples, each simulated "
+                 "from its own state" if got != "hammerstein" else
+                 "); one hysteresis and one filter fitted on their scored samples together "
+                 "(output error)"))
     con.print(f"wrote {out}")
     if not no_figures:
         figs = [(f"identification ({Path(r.name).name})", df, r.warmup, r.dt, state)

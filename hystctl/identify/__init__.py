@@ -19,6 +19,8 @@
                             recordings, dynamics): what ``identify --data`` and ``hystctl.fit`` call
 :func:`fit_recordings`      one pi/mpim/rdpi model over several recordings, each from its own
                             initial state and warm-up
+:func:`fit_several`         one model of any family but the oscillator over several
+                            recordings (the PI kinds, gpi, preisach, bouc_wen, lugre)
 :class:`Recording`          one recording of such a fit
 :func:`fit_crpi_separate`   the CRPI model by the paper's procedure (three recordings)
 :func:`crpi_diagnostics`    what one recording of u and F can determine (confounding)
@@ -35,12 +37,14 @@ procedure, for comparison), :mod:`~.initial` (initial operator states), :mod:`~.
 from recordings), :mod:`~.network` (training the coupling network),
 :mod:`~.prediction`, :mod:`~.thresholds`, :mod:`~.result`, :mod:`~.window` (which samples an
 identification stage fits after its warm-up); the families beyond PI: :mod:`~.families` (the
-lookup), :mod:`~.gpi`, :mod:`~.preisach`, :mod:`~.bouc_wen`; :mod:`~.compare` (held-out
-ranking).
+lookup), :mod:`~.gpi`, :mod:`~.preisach`, :mod:`~.bouc_wen`, :mod:`~.lugre`,
+:mod:`~.multirec` (what their fits over several recordings share); :mod:`~.compare`
+(held-out ranking).
 """
 
 from hystctl.identify.compare import compare
 from hystctl.identify.crpi import crpi_diagnostics, fit_coupling, fit_crpi, fit_crpi_separate
+from hystctl.identify.families import fit_several
 from hystctl.identify.fitrecording import RecordingFit, fit_recording
 from hystctl.identify.fitting import MAX_OPERATORS, fit
 from hystctl.identify.initial import initial_state
@@ -52,5 +56,5 @@ from hystctl.identify.thresholds import uniform_thresholds
 
 __all__ = ["fit", "FitResult", "predict", "Prediction", "evaluate", "initial_state",
            "uniform_thresholds", "MAX_OPERATORS", "SampleError", "compare", "fit_crpi",
-           "fit_coupling", "fit_crpi_separate", "crpi_diagnostics", "fit_recordings",
+           "fit_coupling", "fit_crpi_separate", "crpi_diagnostics", "fit_recordings", "fit_several",
            "Recording", "fit_recording", "RecordingFit"]

@@ -338,26 +338,32 @@ def _several(u, y, more, validate, split, warmup, dt):
 
 def _compare_several(kinds, train, held, *, dt, options, n_operators, keep_going, common,
                      reference=()):
-    """:func:`compare` over several recordings: the kinds of
-    :func:`~hystctl.identify.recordings.fit_recordings` fitted over all of them."""
+    """:func:`compare` over several recordings: every kind of
+    :func:`~hystctl.identify.families.several_kinds` fitted over all of them
+    (:func:`~hystctl.identify.families.fit_several`), each recording from its own state."""
+    from hystctl.identify.families import fit_several, several_kinds
     from hystctl.identify.prediction import predict
-    from hystctl.identify.recordings import KINDS, fit_recordings, score_recordings
+    from hystctl.identify.recordings import KINDS, score_recordings
 
     u_tr = np.concatenate([r.u for r in train])  # ranges only, never a signal
     lo, hi = float(u_tr.min()), float(u_tr.max())
+    fitted = several_kinds()
     out: list[Candidate] = []
     for kind in kinds:
         kw = dict(options.get(kind, {}))
-        if n_operators is not None:
+        if n_operators is not None and kind in ("pi", "mpim", "rdpi", "gpi"):
             kw.setdefault("n_operators", n_operators)
-        own = {k: kw.pop(k) for k in HAMMERSTEIN_OPTIONS if k in kw} \
-            if kind == "hammerstein" else {}
-        unknown = sorted(set(kw) - {"thresholds", "n_operators", "constraint"})
+        own = {k: kw.pop(k) for k in list(kw) if k not in FIT_KEYS}
+        if own and not has_fitter(kind) and kind not in COMPOSITE_KINDS:
+            raise InputError(f"options: {kind} takes no option {sorted(own)[0]!r}")
+        unknown = (sorted(set(kw) - {"thresholds", "n_operators", "constraint"})
+                   if kind in (*KINDS, *COMPOSITE_KINDS) else [])
+        if kind not in (*fitted, *COMPOSITE_KINDS):
+            out.append(Candidate(kind, "failed", note=(
+                f"fitted from one recording at a time; with several recordings compare "
+                f"ranks {', '.join(fitted)} and {', '.join(COMPOSITE_KINDS)}")))
+            continue
         try:
-            if kind not in (*KINDS, *COMPOSITE_KINDS):
-                raise InputError(f"fitted from one recording at a time; with several "
-                                 f"recordings compare ranks {', '.join(KINDS)} and "
-                                 f"{', '.join(COMPOSITE_KINDS)}")
             if unknown:
                 raise InputError(f"option {unknown[0]!r} is not taken by a fit over several "
                                  "recordings")
@@ -367,10 +373,10 @@ def _compare_several(kinds, train, held, *, dt, options, n_operators, keep_going
                     out.append(Candidate(kind, "failed", note=refused))
                     continue
             else:
-                res = fit_recordings(kind, train, **kw, **common)
+                res = fit_several(kind, train, options=own or None, **kw, **common)
             per, overall = score_recordings(res.model_, held)
         except HystctlError as exc:
-            if not (keep_going or kind in reference) and kind in (*KINDS, *COMPOSITE_KINDS):
+            if not (keep_going or kind in reference):
                 raise type(exc)(f"compare: family {kind}: {exc.message}") from None
             out.append(Candidate(kind, "failed", note=exc.message))
             continue

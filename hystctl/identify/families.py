@@ -5,8 +5,9 @@ Every family names its fitter in its registry line (:data:`hystctl.models.catalo
 its signature names (the others do not apply to the family) and the family's own
 ``options``. A fitter that also fits over several recordings names that function as its
 ``recordings`` attribute; :func:`fit_several` calls it (or, for the PI kinds,
-:func:`~hystctl.identify.recordings.fit_recordings`). A family whose fitter reads a common keyword differently (Preisach's levels are
-its operators) registers a small adaptor beside its fitter.
+:func:`~hystctl.identify.recordings.fit_recordings`). A family whose fitter reads a common
+keyword differently (Preisach's levels are its operators) registers a small adaptor beside
+its fitter.
 """
 
 from __future__ import annotations
@@ -103,8 +104,9 @@ def fit_several(kind: str, recordings, *, options: dict[str, Any] | None = None,
     :func:`~hystctl.identify.recordings.fit_recordings`; a family by its fitter's
     ``recordings`` function (:mod:`hystctl.identify.multirec`), given the common keywords
     its signature names (``thresholds``, ``n_operators``, ``constraint``, ``input``,
-    ``output``, ``direction``, ...) and the family's own ``options``. The recordings carry
-    their own warm-ups, initial states and sample times.
+    ``output``, ``direction``, ...) and the family's own options (in ``options``, or as
+    further keywords). The recordings carry their own warm-ups, initial states and sample
+    times.
 
     Raises
     ------
@@ -125,10 +127,15 @@ def fit_several(kind: str, recordings, *, options: dict[str, Any] | None = None,
                          f"; the {kind} family is fitted from one recording at a time")
     if rate_tau not in (0, 0.0, None):
         raise InputError(f"rate_tau: the {kind} family takes no rate filter")
+    own = {k for k in ("dt", "warmup", "initial_state") if common.get(k) is not None}
+    if own:
+        raise InputError(f"{sorted(own)[0]}: over several recordings each recording carries "
+                         "its own sample time, warm-up and initial state (Recording)")
     named = {k for k, p in inspect.signature(several).parameters.items()
              if p.kind is inspect.Parameter.KEYWORD_ONLY}
     kw = {k: v for k, v in common.items() if k in named and k in COMMON_KEYWORDS}
-    opts = dict(options or {})
+    opts = {**{k: v for k, v in common.items() if k not in COMMON_KEYWORDS},
+            **dict(options or {})}
     clash = sorted(set(opts) & set(kw))
     if clash:
         raise InputError(f"options: {clash[0]!r} is a keyword of fit(), not a family option")

@@ -16,9 +16,9 @@ Held-out data, two schemes that may be combined:
     Other recordings, each run from its own initial state after its own warm-up; their errors
     per recording and, for several, over all of them together.
 
-The families that fit one input (:func:`~.fitting.fit`), several recordings of ``pi``,
-``mpim`` or ``rdpi`` (:func:`~.recordings.fit_recordings`; with dynamics:
-:mod:`~.hammerstein_recordings`), voltage and load (``crpi``,
+The families that fit one input (:func:`~.fitting.fit`), several recordings of any of them
+but the oscillator (:func:`~.families.fit_several`; with dynamics, of ``pi``, ``mpim`` or
+``rdpi``: :mod:`~.hammerstein_recordings`), voltage and load (``crpi``,
 ``coupling``: :mod:`~.crpi`, the held-out errors beside the voltage-only PI's: never worse than
 the simplest model, silently) and a Hammerstein model after the hysteresis (``dynamics=``,
 :mod:`~.hammerstein`) all go through this one function.
@@ -34,6 +34,7 @@ import numpy as np
 
 from hystctl.errors import InputError
 from hystctl.identify.crpi import fit_coupling, fit_crpi, fit_crpi_separate, score_against_pi
+from hystctl.identify.families import fit_several
 from hystctl.identify.fitting import fit
 from hystctl.identify.hammerstein import (
     check_not_worse,
@@ -43,6 +44,7 @@ from hystctl.identify.hammerstein import (
     select_dynamics,
 )
 from hystctl.identify.prediction import predict
+from hystctl.identify.recordings import KINDS as RECORDING_KINDS
 from hystctl.identify.recordings import (
     Recording,
     check_operator_cap,
@@ -200,8 +202,8 @@ def fit_recording(kind: str, data: Recording | Sequence[Recording], *,
     data : Recording or sequence of Recording
         The identification recording: ``u``, ``y`` (and ``load``, N, for ``crpi`` and
         ``coupling``), ``dt`` (s), ``t`` (s, for a split by time), ``warmup`` (samples run but
-        neither fitted nor scored) and ``initial_state``. Several: one ``pi``, ``mpim`` or
-        ``rdpi`` model over all of them (:func:`~.recordings.fit_recordings`).
+        neither fitted nor scored) and ``initial_state``. Several: one model over all of them
+        (:func:`~.families.fit_several`), each recording from its own state.
     validate : sequence of Recording
         Held-out recordings (the same signals).
     split : float, optional
@@ -294,9 +296,14 @@ def _one(kind, rec: Recording, validate, split, dynamics, source, labels, option
 
 def _several(kind, recs, validate, source, options, dynamics=None, name="dynamics"
              ) -> RecordingFit:
-    """One input, several recordings (:func:`~.recordings.fit_recordings`; with ``dynamics``
-    a Hammerstein model over them: :func:`_several_dynamics`)."""
-    result = fit_recordings(kind, recs, **options)
+    """One input, several recordings (:func:`~.families.fit_several`: every family that
+    fits over several recordings; with ``dynamics`` a Hammerstein model over them:
+    :func:`_several_dynamics`)."""
+    if dynamics is not None and kind not in RECORDING_KINDS:
+        raise InputError(f"{name}: the Hammerstein fit takes a hysteresis model that is "
+                         f"linear in its parameters ({', '.join(RECORDING_KINDS)}), got "
+                         f"{kind!r}")
+    result = fit_several(kind, recs, **options)
     block = result.to_dict()
     if dynamics is not None:
         result, block = _several_dynamics(kind, recs, result, dynamics, name, options)

@@ -214,32 +214,9 @@ def fit_hammerstein(kind: str, u, y, dynamics, *, dt: float, thresholds=None,
     sl = slice(start, None)  # the equation-error steps need na, nk + nb - 1 past samples
     oe = slice(int(warmup), None)  # the output error is scored from the first sample after
 
-    # two starts, each improved by alternating rounds; the better output error is kept
-    starts = [_bai_start(phi, y, na, nb, nk, sl, text),
-              _static_start(phi, y, na, nb, nk, sl)]
-    best = None
-    for name, (a0, b0, th0, _) in zip(("over-parametrized LS", "the static fit"), starts,
-                                      strict=True):
-        if a0 is None:
-            continue
-        cand = _alternate(phi, y, a0, b0, th0, na, nb, nk, sl, oe, rest)
-        if best is None or cand[3] < best[3]:
-            best, start_name = cand, name
-    a, b, theta, cost, rounds, lam, rank = best
-    if na and rank[0] < rank[1]:
-        raise DataError(
-            f"dynamics {text}: the data do not support this order: the regressor of the "
-            f"dynamics has rank {rank[0]} < {rank[1]} columns (the input does not excite that "
-            "many dynamics, or the extra poles would cancel zeros) -- lower the order")
-    notes = [f"Hammerstein {kind} + {text} (delay {nk}): from {start_name}, {rounds} round(s) "
-             "of output-error theta / Steiglitz-McBride dynamics (poles reflected into the "
-             "unit circle)"]
-    if lam is not None:
-        notes.append(f"taps smoothed by a first-difference ridge, lambda {lam:.3g} (GCV)")
-
-    if refine and na:
-        a, b, theta, note = _refine(phi, y, a, b, theta, na, nb, nk, oe, rest)
-        notes.append(note)
+    parts = [(phi, y, sl, oe, rest)]
+    a, b, theta, notes = identify_parts(parts, na, nb, nk, refine=refine)
+    notes[0] = f"Hammerstein {kind} + {text} (delay {nk}): {notes[0]}"
     model = HammersteinModel(static=d.model(theta, **_static_common(common)), b=b, a=a,
                              dt=float(dt), dynamics=dyn[0], **common)
     y_hat = _filter_cols(phi @ theta, b, a, rest)
@@ -253,29 +230,84 @@ def fit_hammerstein(kind: str, u, y, dynamics, *, dt: float, thresholds=None,
                      state_=model.initial_state(u[0], initial_state), **e)
 
 
-def _bai_start(phi, y, na, nb, nk, sl, text):
+def identify_parts(parts, na: int, nb: int, nk: int, *, refine: bool = True):
+    """The Hammerstein fit of ``(a, b, theta)`` on ``parts`` (module docstring, stages 1-2).
+
+    ``parts`` holds, per recording, ``(Phi, y, eq, oe, rest)``: its hysteresis regressor
+    (from its own operator state), its output, the rows of its equation-error steps (``eq``:
+    after its warm-up and the ``na``, ``nk + nb - 1`` past samples they need), the rows its
+    output error is fitted on (``oe``: after its warm-up) and whether its filter starts at
+    rest at the first ``w`` (``rest``). The rows of every recording are stacked, the signals
+    never joined (each is filtered from its own start), so one recording and several are the
+    same fit (:mod:`~.hammerstein_recordings`).
+
+    Returns
+    -------
+    a, b, theta : ndarray
+    notes : list of str
+        How the result was obtained: the start and rounds first, then the taps' ridge and
+        the refinement.
+
+    Raises
+    ------
+    DataError
+        An ARX regressor of lower rank than its columns: the data do not support the order.
+    """
+    text = f"arx:{na},{nb}" if na else f"fir:{nb}"
+    # two starts, each improved by alternating rounds; the better output error is kept
+    starts = [_bai_start(parts, na, nb, nk), _static_start(parts, na, nb, nk)]
+    best = None
+    for name, (a0, b0, th0, _) in zip(("over-parametrized LS", "the static fit"), starts,
+                                      strict=True):
+        if a0 is None:
+            continue
+        cand = _alternate(parts, a0, b0, th0, na, nb, nk)
+        if best is None or cand[3] < best[3]:
+            best, start_name = cand, name
+    a, b, theta, cost, rounds, lam, rank = best
+    if na and rank[0] < rank[1]:
+        raise DataError(
+            f"dynamics {text}: the data do not support this order: the regressor of the "
+            f"dynamics has rank {rank[0]} < {rank[1]} columns (the input does not excite that "
+            "many dynamics, or the extra poles would cancel zeros) -- lower the order")
+    notes = [f"from {start_name}, {rounds} round(s) of output-error theta / Steiglitz-McBride "
+             "dynamics (poles reflected into the unit circle)"]
+    if lam is not None:
+        notes.append(f"taps smoothed by a first-difference ridge, lambda {lam:.3g} (GCV)")
+    if refine and na:
+        a, b, theta, note = _refine(parts, a, b, theta, na, nb, nk)
+        notes.append(note)
+    return a, b, theta, notes
+
+
+def _bai_start(parts, na, nb, nk):
     """The over-parametrized least squares of Bai (Automatica 34(3), 1998), split by SVD.
 
-    The products ``b_j theta_l`` of (HM-2) are free coefficients of one linear problem; the
-    rank-1 split of their matrix is exact on noise-free data of a model of the class.
-    Returns ``(a, b, theta, None)`` at unit static gain; ``(None, None, None, (rank,
-    columns))`` when the joint regressor is rank deficient (at a fast sample rate the shifted
-    copies are nearly collinear: the start is skipped, the rank recorded), and ``(None, None,
-    None, None)`` when the split has no static gain.
+    The products ``b_j theta_l`` of (HM-2) are free coefficients of one linear problem over
+    the stacked rows of every part; the rank-1 split of their matrix is exact on noise-free
+    data of a model of the class. Returns ``(a, b, theta, None)`` at unit static gain;
+    ``(None, None, None, (rank, columns))`` when the joint regressor is rank deficient (at a
+    fast sample rate the shifted copies are nearly collinear: the start is skipped, the rank
+    recorded), and ``(None, None, None, None)`` when the split has no static gain.
     """
-    const = [j for j in range(phi.shape[1]) if np.all(phi[:, j] == 1.0)]
-    ops = [j for j in range(phi.shape[1]) if j not in const]
-    cols = ([-_shift(y, i) for i in range(1, na + 1)]
-            + [_shift(phi[:, c], nk + j) for j in range(nb) for c in ops])
-    m = np.column_stack(cols + ([phi[:, const]] if const else []))
-    coef, rank = _lstsq(m[sl], y[sl])
+    phi0 = parts[0][0]
+    const = [j for j in range(phi0.shape[1]) if np.all(phi0[:, j] == 1.0)]
+    ops = [j for j in range(phi0.shape[1]) if j not in const]
+    rows, targets = [], []
+    for phi, y, sl, _, _ in parts:
+        cols = ([-_shift(y, i) for i in range(1, na + 1)]
+                + [_shift(phi[:, c], nk + j) for j in range(nb) for c in ops])
+        rows.append(np.column_stack(cols + ([phi[:, const]] if const else []))[sl])
+        targets.append(y[sl])
+    m = np.vstack(rows)
+    coef, rank = _lstsq(m, np.concatenate(targets))
     if rank < m.shape[1]:
         return None, None, None, (rank, m.shape[1])
     a = polystab(np.concatenate([[1.0], coef[:na]]))
     c = coef[na:na + nb * len(ops)].reshape(nb, len(ops))
     uu, sv, vt = np.linalg.svd(c)
     b = np.concatenate([np.zeros(nk), uu[:, 0] * sv[0]])
-    theta = np.zeros(phi.shape[1])
+    theta = np.zeros(phi0.shape[1])
     theta[ops] = vt[0]
     g = b.sum() / a.sum()
     if not (np.isfinite(g) and abs(g) > 1e-12 * max(np.abs(b).max(), 1e-300)):
@@ -286,7 +318,7 @@ def _bai_start(phi, y, na, nb, nk, sl, text):
     return a, b, theta, None
 
 
-def _static_start(phi, y, na, nb, nk, sl):
+def _static_start(parts, na, nb, nk):
     """The static least squares with the dynamics a pure delay of ``nk`` samples.
 
     Starting here too means the alternating rounds (which only keep a lower output error)
@@ -295,7 +327,8 @@ def _static_start(phi, y, na, nb, nk, sl):
     a = np.concatenate([[1.0], np.zeros(na)])
     b = np.zeros(nk + nb)
     b[nk] = 1.0
-    theta, _ = _lstsq(_shift_cols(phi, nk)[sl], y[sl])
+    theta, _ = _lstsq(np.vstack([_shift_cols(phi, nk)[sl] for phi, _, sl, _, _ in parts]),
+                      np.concatenate([y[sl] for _, y, sl, _, _ in parts]))
     return a, b, theta, None
 
 
@@ -306,8 +339,9 @@ def _shift_cols(phi, d):
     return out
 
 
-def _alternate(phi, y, a, b, theta, na, nb, nk, sl, oe, rest):
-    """Alternating rounds from ``(a, b)``: ``theta`` on the output error, then the dynamics.
+def _alternate(parts, a, b, theta, na, nb, nk):
+    """Alternating rounds from ``(a, b)``: ``theta`` on the output error, then the dynamics,
+    each over the stacked rows of every part (:func:`identify_parts`).
 
     ``theta`` is linear for given dynamics (the columns of ``Phi`` filtered by ``B/A``); the
     dynamics come from one Steiglitz-McBride step (IEEE TAC 10(4), 1965: the ARX problem on
@@ -332,21 +366,25 @@ def _alternate(phi, y, a, b, theta, na, nb, nk, sl, oe, rest):
     rank = (na + nb, na + nb)
     one = np.ones(1)
     for i in range(1, MAX_ROUNDS + 1):
-        cols = _filter_cols(phi, b, a, rest)
-        theta, _ = _lstsq(cols[oe], y[oe])
-        cost = float(np.sum((y[oe] - cols[oe] @ theta) ** 2))
+        cols = [(_filter_cols(phi, b, a, rest)[oe], y[oe]) for phi, y, _, oe, rest in parts]
+        theta, _ = _lstsq(np.vstack([c for c, _ in cols]), np.concatenate([t for _, t in cols]))
+        cost = float(sum(np.sum((t - c @ theta) ** 2) for c, t in cols))
         if best is not None and not cost < best[3] * (1.0 - 1e-6):
             break
         best = (a, b, theta, cost, i)
         lam_best = lam
-        yf = _filter_cols(y, one, a)
-        wf = _filter_cols(phi @ theta, one, a)
-        m = _arx_rows(yf, wf, na, nb, nk)[sl]
+        rows, targets = [], []
+        for phi, y, sl, _, _ in parts:
+            yf = _filter_cols(y, one, a)
+            wf = _filter_cols(phi @ theta, one, a)
+            rows.append(_arx_rows(yf, wf, na, nb, nk)[sl])
+            targets.append(yf[sl])
+        m, t = np.vstack(rows), np.concatenate(targets)
         if na:
-            coef, rk = _lstsq(m, yf[sl])
+            coef, rk = _lstsq(m, t)
             rank = min(rank, (rk, m.shape[1]))
         else:
-            coef, lam = ridge_gcv(m, yf[sl])
+            coef, lam = ridge_gcv(m, t)
         a_new = polystab(np.concatenate([[1.0], coef[:na]]))
         b_new = np.concatenate([np.zeros(nk), coef[na:]])
         g = b_new.sum() / a_new.sum()
@@ -450,7 +488,7 @@ def _static_common(common: dict) -> dict:
     return out
 
 
-def _refine(phi, y, a, b, theta, na, nb, nk, oe, rest):
+def _refine(parts, a, b, theta, na, nb, nk):
     """Separable least squares on the output error over the dynamics (module docstring).
 
     The poles are parametrized by ``k_i = tanh(kappa_i)``, the reflection coefficients of
@@ -466,9 +504,9 @@ def _refine(phi, y, a, b, theta, na, nb, nk, oe, rest):
 
     def inner(p):
         a_, b_ = unpack(p)
-        cols = _filter_cols(phi, b_, a_, rest)
-        th, _ = _lstsq(cols[oe], y[oe])
-        return a_, b_, th, y[oe] - cols[oe] @ th
+        cols = [(_filter_cols(phi, b_, a_, rest)[oe], y[oe]) for phi, y, _, oe, rest in parts]
+        th, _ = _lstsq(np.vstack([c for c, _ in cols]), np.concatenate([t for _, t in cols]))
+        return a_, b_, th, np.concatenate([t - c @ th for c, t in cols])
 
     def resid(p):
         return inner(p)[3]

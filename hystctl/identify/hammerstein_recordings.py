@@ -12,13 +12,13 @@ fit's), never the signals joined:
   the first ``w``: ``rest``), scored from ``warmup_j``;
 * the prefiltered ARX rows of each recording from its own equation-error start.
 
-Each round's poles are reflected into the unit
-circle (:func:`~.hammerstein.polystab`), FIR taps smoothed by the ridge chosen by GCV
-(:func:`~.hammerstein.ridge_gcv`), and the scale moved into ``theta`` so that
-``B(1)/A(1) = 1``. Two starts, as the one-recording fit's: the over-parametrized least
-squares of Bai over the stacked rows, and the static least squares with the dynamics a pure
-delay (so the fit ends no worse than that); the better output error is kept. The separable
-refinement of the one-recording fit is not used here.
+The fit itself is the one-recording fit's, on these stacked rows
+(:func:`~.hammerstein.identify_parts`: one recording is the case ``J = 1``): two starts (the
+over-parametrized least squares of Bai, and the static least squares with the dynamics a pure
+delay, so the fit ends no worse than that), alternating rounds with the poles reflected into
+the unit circle and FIR taps smoothed by the ridge chosen by GCV, the same rank check (an ARX
+regressor of lower rank than its columns: the order is refused with a message) and the same
+separable output-error refinement over the dynamics.
 
 :func:`select_dynamics_recordings` chooses the order on the *last* training recording with
 the orders fitted on the others (a model fitted at one rate and chosen at another, the
@@ -35,17 +35,10 @@ import numpy as np
 from hystctl.errors import DataError, HystctlError, InputError
 from hystctl.identify.hammerstein import (
     AUTO_ORDERS,
-    MAX_ROUNDS,
     Selection,
-    _arx_rows,
-    _filter_cols,
-    _lstsq,
-    _shift,
-    _shift_cols,
     _static_common,
+    identify_parts,
     order_text,
-    polystab,
-    ridge_gcv,
 )
 from hystctl.identify.recordings import (
     DEFAULT_OPERATORS,
@@ -64,8 +57,9 @@ __all__ = ["fit_hammerstein_recordings", "select_dynamics_recordings"]
 
 
 def _parts(kind, recs, r, na, nb, nk):
-    """Per recording: ``(Phi, y, equation-error rows, output-error rows, rest)``."""
-    out = []
+    """The first recording's design (for the model) and, per recording, ``(Phi, y,
+    equation-error rows, output-error rows, rest)`` (:func:`~.hammerstein.identify_parts`)."""
+    out, first = [], None
     for rec in recs:
         u = np.asarray(rec.u, dtype=float)
         init = rec.initial_state
@@ -75,83 +69,11 @@ def _parts(kind, recs, r, na, nb, nk):
         d = design(kind, u, r, dt=rec.dt if kind == "rdpi" else None,
                    state=_ops_state(r, float(u[0]), init))
         w = int(rec.warmup)
-        out.append((d, np.asarray(rec.y, dtype=float), slice(max(na, nk + nb - 1, 0) + w,
+        first = d if first is None else first
+        out.append((d.A, np.asarray(rec.y, dtype=float), slice(max(na, nk + nb - 1, 0) + w,
                                                                None), slice(w, None),
                     init == "input"))
-    return out
-
-
-def _static_start(parts, na, nb, nk):
-    """The static least squares with the dynamics a pure delay of ``nk`` samples."""
-    a = np.concatenate([[1.0], np.zeros(na)])
-    b = np.zeros(nk + nb)
-    b[nk] = 1.0
-    theta, _ = _lstsq(np.vstack([_shift_cols(d.A, nk)[eq] for d, _, eq, _, _ in parts]),
-                      np.concatenate([y[eq] for _, y, eq, _, _ in parts]))
-    return a, b, theta
-
-
-def _bai_start(parts, na, nb, nk):
-    """The over-parametrized least squares of Bai (Automatica 34(3), 1998) over the stacked
-    rows of every recording, split by the rank-1 SVD (as :mod:`~.hammerstein`'s start; exact
-    on noise-free data of a model of the class). None when the joint regressor is rank
-    deficient or the split has no static gain."""
-    phi0 = parts[0][0].A
-    const = [j for j in range(phi0.shape[1]) if np.all(phi0[:, j] == 1.0)]
-    ops = [j for j in range(phi0.shape[1]) if j not in const]
-    m, t = [], []
-    for d, y, eq, _, _ in parts:
-        phi = d.A
-        cols = ([-_shift(y, i) for i in range(1, na + 1)]
-                + [_shift(phi[:, c], nk + j) for j in range(nb) for c in ops])
-        m.append(np.column_stack(cols + ([phi[:, const]] if const else []))[eq])
-        t.append(y[eq])
-    m, t = np.vstack(m), np.concatenate(t)
-    coef, rank = _lstsq(m, t)
-    if rank < m.shape[1]:
-        return None
-    a = polystab(np.concatenate([[1.0], coef[:na]]))
-    c = coef[na:na + nb * len(ops)].reshape(nb, len(ops))
-    uu, sv, vt = np.linalg.svd(c)
-    b = np.concatenate([np.zeros(nk), uu[:, 0] * sv[0]])
-    theta = np.zeros(phi0.shape[1])
-    theta[ops] = vt[0]
-    g = b.sum() / a.sum()
-    if not (np.isfinite(g) and abs(g) > 1e-12 * max(np.abs(b).max(), 1e-300)):
-        return None
-    b, theta = b / g, theta * g
-    if const:
-        theta[const] = coef[na + nb * len(ops):] / a.sum()
-    return a, b, theta
-
-
-def _alternate(parts, a, b, theta, na, nb, nk):
-    """Alternating rounds from ``(a, b)`` over the stacked recordings (module docstring);
-    ``(a, b, theta, cost, rounds, lam)`` of the round with the least output error."""
-    best, lam = None, None
-    one = np.ones(1)
-    for i in range(1, MAX_ROUNDS + 1):
-        cols = [(_filter_cols(d.A, b, a, rest)[oe], y[oe]) for d, y, _, oe, rest in parts]
-        theta, _ = _lstsq(np.vstack([c for c, _ in cols]), np.concatenate([t for _, t in cols]))
-        cost = float(sum(np.sum((t - c @ theta) ** 2) for c, t in cols))
-        if best is not None and not cost < best[3] * (1.0 - 1e-6):
-            break
-        best = (a, b, theta, cost, i, lam)
-        m, t = [], []
-        for d, y, eq, _, _ in parts:
-            yf = _filter_cols(y, one, a)
-            wf = _filter_cols(d.A @ theta, one, a)
-            m.append(_arx_rows(yf, wf, na, nb, nk)[eq])
-            t.append(yf[eq])
-        m, t = np.vstack(m), np.concatenate(t)
-        coef, lam = (_lstsq(m, t)[0], None) if na else ridge_gcv(m, t)
-        a_new = polystab(np.concatenate([[1.0], coef[:na]]))
-        b_new = np.concatenate([np.zeros(nk), coef[na:]])
-        g = b_new.sum() / a_new.sum()
-        if not (np.isfinite(g) and abs(g) > 1e-12 * max(np.abs(b_new).max(), 1e-300)):
-            break
-        a, b = a_new, b_new / g
-    return best
+    return first, out
 
 
 def fit_hammerstein_recordings(kind: str, recordings: Sequence[Recording], dynamics, *,
@@ -189,31 +111,20 @@ def fit_hammerstein_recordings(kind: str, recordings: Sequence[Recording], dynam
     u_all = np.concatenate([np.asarray(rec.u, dtype=float) for rec in recs])
     r = (check_thresholds(thresholds, name="thresholds") if thresholds is not None else
          uniform_thresholds(kind, u_all, n_operators or DEFAULT_OPERATORS[kind]))
-    parts = _parts(kind, recs, r, na, nb, nk)
+    d0, parts = _parts(kind, recs, r, na, nb, nk)
     rows = sum(y[eq].size for _, y, eq, _, _ in parts)
     text = order_text(tuple(dynamics))
     if na + nb > rows // 10:
         raise InputError(f"dynamics {text}: {na + nb} coefficients need at least "
                          f"{10 * (na + nb)} fitted samples (ten per coefficient); the data "
                          f"have {rows}")
-    starts = [_bai_start(parts, na, nb, nk), _static_start(parts, na, nb, nk)]
-    best = None
-    for name, start in zip(("over-parametrized LS", "the static fit"), starts, strict=True):
-        if start is None:
-            continue
-        cand = _alternate(parts, *start, na, nb, nk)
-        if best is None or cand[3] < best[3]:
-            best, start_name = cand, name
-    a, b, theta, _, rounds, lam = best
+    a, b, theta, notes = identify_parts(parts, na, nb, nk)
     common = {"direction": "forward"}
     common.update({k: v for k, v in (("input", input), ("output", output)) if v is not None})
-    static = parts[0][0].model(theta, **_static_common(common))
+    static = d0.model(theta, **_static_common(common))
     model = HammersteinModel(static=static, b=b, a=a, dt=dt, dynamics=dynamics[0], **common)
     note = (f"Hammerstein {kind} + {text} (delay {nk}) over {len(recs)} recordings, each from "
-            f"its own initial state: from {start_name}, {rounds} round(s) of output-error "
-            "theta / Steiglitz-McBride dynamics (poles reflected into the unit circle)"
-            + (f"; taps smoothed by a first-difference ridge, lambda {lam:.3g} (GCV)"
-               if lam is not None else ""))
+            f"its own initial state: " + "; ".join(notes))
     model.notes = note
     per, overall = score_recordings(model, recs)
     states = [model.initial_state(float(np.asarray(rec.u)[0]), rec.initial_state)

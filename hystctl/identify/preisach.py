@@ -52,7 +52,8 @@ from hystctl.models.preisach import (
 )
 from hystctl.resources import check_operators
 
-__all__ = ["fit_preisach", "fit_preisach_recordings", "grid_limit", "DEFAULT_LEVELS", "MIN_LEVELS", "MIN_BAND_SAMPLES"]
+__all__ = ["fit_preisach", "fit_preisach_recordings", "grid_limit", "DEFAULT_LEVELS",
+           "MIN_LEVELS", "MIN_BAND_SAMPLES"]
 
 #: grid levels when none are given (78 hysterons)
 DEFAULT_LEVELS = 12

@@ -160,8 +160,9 @@ def stack(kind: str, recordings: Sequence[Recording], thresholds: np.ndarray, st
 
 def _check(kind: str, recordings, rate_tau: float) -> list[Recording]:
     if kind not in KINDS:
-        raise InputError(f"kind: several recordings are fitted for {', '.join(KINDS)}; the "
-                         f"{kind} family is fitted from one recording at a time")
+        raise InputError(f"kind: fit_recordings fits {', '.join(KINDS)}; the {kind} family "
+                         "is fitted over several recordings by "
+                         "hystctl.identify.fit_several")
     if not recordings:
         raise InputError("recordings: give at least one recording")
     out = []

@@ -125,7 +125,7 @@ def test_recordings_that_start_mid_history_each_get_their_own_estimated_state():
 
 def test_several_recordings_refused_for_a_family_and_named_per_recording():
     recs = _recordings(PLANTED)
-    with pytest.raises(InputError, match="one recording at a time"):
+    with pytest.raises(InputError, match="fit_several"):  # the families have their own fits
         fit_recordings("preisach", recs)
     bad = [recs[0], Recording(recs[1].u, recs[1].y[:-1], DT, 0, "zero", "short.csv")]
     with pytest.raises(InputError, match="short.csv"):
@@ -287,7 +287,7 @@ def test_cli_compare_ranks_over_several_recordings(tmp_path):
                "--operators", "5", "--keep-going")
     assert res.exit_code == 0, res.output
     assert "best by held-out rms error: rdpi" in res.output
-    assert "gpi: failed: fitted from one recording at a time" in res.output
+    assert "failed" not in res.output  # gpi too is fitted over both recordings
 
 
 def test_cli_crpi_warns_on_a_confounded_recording_and_records_it(tmp_path, twin_case):
