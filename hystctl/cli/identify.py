@@ -74,10 +74,9 @@ def identify(
     data: Annotated[
         list[Path] | None,
         typer.Option("--data", help="Data file: CSV/TSV (with or without header) or MATLAB .mat. "
-                     "Repeat for one model over several recordings (every --model but "
-                     "bouc_wen_oscillator, crpi and coupling), each run from its own initial "
-                     "state and warm-up; with --load-data: the "
-                     "voltage-only recording of crpi.",
+                     "Repeat for one model over several recordings (every --model but crpi "
+                     "and coupling), each run from its own initial state and warm-up; with "
+                     "--load-data: the voltage-only recording of crpi.",
                      exists=True, dir_okay=False, metavar="FILE"),
     ] = None,
     input_col: Annotated[
@@ -190,10 +189,10 @@ def identify(
     seconds without fitting or scoring them; --initial-state estimate fits the operators'
     memory at the first sample too (by least squares; from the warm-up when there is one).
 
-    Several recordings (--data repeated; every one-input model but bouc_wen_oscillator): one
-    model over all of them, each run from its own initial state after its own warm-up, their
-    rows stacked into one least squares (pi, mpim, rdpi, gpi, preisach) or one output-error
-    residual (bouc_wen, lugre; the signals are never joined); errors per recording and over
+    Several recordings (--data repeated; every one-input model): one model over all of them,
+    each run from its own initial state after its own warm-up, their rows stacked into one
+    least squares (pi, mpim, rdpi, gpi, preisach) or one output-error residual (bouc_wen,
+    lugre, bouc_wen_oscillator; the signals are never joined); errors per recording and over
     all.
 
     Voltage and load (--model crpi, --load COLUMN): H1[u] + H2[F] by one regularized fit

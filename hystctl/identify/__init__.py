@@ -19,8 +19,8 @@
                             recordings, dynamics): what ``identify --data`` and ``hystctl.fit`` call
 :func:`fit_recordings`      one pi/mpim/rdpi model over several recordings, each from its own
                             initial state and warm-up
-:func:`fit_several`         one model of any family but the oscillator over several
-                            recordings (the PI kinds, gpi, preisach, bouc_wen, lugre)
+:func:`fit_several`         one model of any one-input family over several recordings,
+                            each from its own initial state, warm-up and sample time
 :class:`Recording`          one recording of such a fit
 :func:`fit_crpi_separate`   the CRPI model by the paper's procedure (three recordings)
 :func:`crpi_diagnostics`    what one recording of u and F can determine (confounding)

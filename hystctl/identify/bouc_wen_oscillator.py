@@ -71,8 +71,11 @@ from hystctl.models.bouc_wen_oscillator import (
     osc_simulate,
 )
 
-__all__ = ["fit_bouc_wen_oscillator", "arx_start", "auto_substeps", "DEFAULT_SHORT"]
+__all__ = ["fit_bouc_wen_oscillator", "fit_bouc_wen_oscillator_recordings", "arx_start",
+           "auto_substeps", "DEFAULT_SHORT"]
 
+#: the kind, for messages
+KIND = "bouc_wen_oscillator"
 #: samples of the leading part the multistart runs on (continuation in record length)
 DEFAULT_SHORT = 4096
 #: local searches of the multistart (from the best screened starts)
@@ -95,16 +98,21 @@ def auto_substeps(u: np.ndarray, dt: float, omega_n: float | None = None) -> int
     return int(min(n, MAX_SUBSTEPS))
 
 
-def arx_start(u: np.ndarray, y: np.ndarray, dt: float) -> dict[str, float]:
+def arx_start(u, y, dt: float) -> dict[str, float]:
     """``m, c, K`` of the second-order mode of an ARX(2, 2) fit (module docstring, step 1).
+
+    ``u`` and ``y`` may be sequences of recordings (sampled every ``dt``): their rows are
+    stacked, each recording's from its own samples.
 
     Raises
     ------
     FitError
         The ARX poles are not a stable mode (no second-order start from these data).
     """
-    A = np.column_stack([-y[1:-1], -y[:-2], u[1:-1], u[:-2]])
-    theta, *_ = np.linalg.lstsq(A, y[2:], rcond=None)
+    us, ys = ((u, y) if isinstance(u, list | tuple) else ([u], [y]))
+    A = np.vstack([np.column_stack([-y[1:-1], -y[:-2], u[1:-1], u[:-2]])
+                   for u, y in zip(us, ys, strict=True)])
+    theta, *_ = np.linalg.lstsq(A, np.concatenate([y[2:] for y in ys]), rcond=None)
     a1, a2, b1, b2 = (float(q) for q in theta)
     poles = np.roots([1.0, a1, a2]).astype(complex)
     if np.any(np.abs(poles) >= 1.0) or np.any(np.abs(poles) == 0.0):
@@ -124,21 +132,23 @@ def arx_start(u: np.ndarray, y: np.ndarray, dt: float) -> dict[str, float]:
 
 
 class _Problem:
-    """The output-error residual of one form over one record (scaled by ``1 / rms(y)``)."""
+    """The output-error residual of one form over recordings (scaled by ``1 / rms(y)``).
 
-    def __init__(self, form, u, y, dt, substeps, interpolation, output_filter, st0, first,
-                 fixed):
+    ``parts`` are ``(u, y, dt, state, first)`` of each recording: each is simulated from its
+    own state with its own sample time and scored from its own ``first`` sample; the
+    residual is their concatenation (:mod:`~.multirec`).
+    """
+
+    def __init__(self, form, parts, substeps, interpolation, output_filter, fixed):
         self.form = form
-        self.y = y
-        self.dt = dt
+        self.parts = parts
         self.N = substeps
-        self.uf = fine_input(u, substeps, interpolation)
+        self.ufs = [fine_input(u, substeps, interpolation) for u, _, _, _, _ in parts]
         self.linear = interpolation != "hold"
         self.decim = output_filter == "decimate" and substeps > 1
-        self.st0 = st0
-        self.first = first
         self.fixed = fixed
-        self.scale = float(np.sqrt(np.mean((y[first:] - np.mean(y[first:])) ** 2))) or 1.0
+        self.y = np.concatenate([y[first:] for _, y, _, _, first in parts])
+        self.scale = float(np.sqrt(np.mean((self.y - np.mean(self.y)) ** 2))) or 1.0
         self.nfev = 0
 
     def params(self, theta) -> np.ndarray:
@@ -152,22 +162,26 @@ class _Problem:
         k, c, alpha, beta = (math.exp(q) for q in theta[:4])
         return np.array([f["m"], c, k, alpha, beta, beta * float(theta[4]), 0.0, 1.0, 1.0])
 
-    def simulate(self, p):
-        y, xf, _ = osc_simulate(FORM_CODE[self.form], p, self.uf, self.linear, self.N,
-                                self.dt, self.st0, self.decim)
-        if self.decim:
-            y = decimate_output(xf, self.N)
-        return y
+    def simulate(self, p) -> np.ndarray:
+        """The scored samples of every recording's simulated output, concatenated."""
+        out = []
+        for uf, (_, _, dt, st0, first) in zip(self.ufs, self.parts, strict=True):
+            y, xf, _ = osc_simulate(FORM_CODE[self.form], p, uf, self.linear, self.N, dt, st0,
+                                    self.decim)
+            if self.decim:
+                y = decimate_output(xf, self.N)
+            out.append(y[first:])
+        return np.concatenate(out)
 
     def solve(self, theta):
-        """``(p, y_sim)``: the parameters (``d`` projected for the piezo form) and output."""
+        """``(p, y_sim)``: the parameters (``d`` projected for the piezo form) and the scored
+        output."""
         p = self.params(theta)
         ys = self.simulate(p)
         if self.form == "piezo":
-            a = ys[self.first:]
             with np.errstate(over="ignore", invalid="ignore"):
-                den = float(a @ a)
-            d = float(a @ self.y[self.first:]) / den if den > 0.0 else 1.0
+                den = float(ys @ ys)
+            d = float(ys @ self.y) / den if den > 0.0 else 1.0
             p[8] = d
             ys = d * ys
             # h scales with d (module docstring): x(d) = d x(1) exactly
@@ -176,7 +190,7 @@ class _Problem:
     def residual(self, theta):
         self.nfev += 1
         _, ys = self.solve(theta)
-        r = (ys[self.first:] - self.y[self.first:]) / self.scale
+        r = (ys - self.y) / self.scale
         if not np.all(np.isfinite(r)):
             return np.full(r.size, 1e6)
         return r
@@ -263,50 +277,132 @@ def fit_bouc_wen_oscillator(u, y, *, dt=None, form: str = "benchmark", substeps=
         No stable start, or a local search stopped on its evaluation limit.
     """
     t0 = time.perf_counter()
-    kind = "bouc_wen_oscillator"
-    refuse(kind, {"thresholds": thresholds, "n_operators": n_operators, "n_starts": n_starts,
-                  "max_iter": max_iter, **unused},
-           "form, substeps, interpolation, output_filter, beta, m, fix_nu, short, start")
-    if method != "lsq":
-        raise InputError(f"method: the {kind} family is fitted by output-error least squares "
-                         f"(method 'lsq'), not {method!r}")
-    if constraint != "none":
-        raise InputError(f"constraint: the {kind} fit takes no constraint ({constraint!r})")
-    if form not in FORMS:
-        raise InputError(f"form: {form!r}; valid: {', '.join(FORMS)}")
-    if interpolation not in INTERPOLATIONS:
-        raise InputError(f"interpolation: {interpolation!r}; valid: {', '.join(INTERPOLATIONS)}")
-    if output_filter not in ("none", "decimate"):
-        raise InputError(f"output_filter: {output_filter!r}; valid: none, decimate")
+    _refuse(thresholds, n_operators, n_starts, max_iter, method, constraint, form,
+            interpolation, output_filter, unused)
     if dt is None or not (isinstance(dt, int | float) and math.isfinite(dt) and dt > 0):
-        raise InputError(f"dt: the {kind} model is dynamic and needs the sample time dt > 0 "
+        raise InputError(f"dt: the {KIND} model is dynamic and needs the sample time dt > 0 "
                          "(s): give --sample-rate HZ or a time column")
     dt = float(dt)
     u, y = training_signals(u, y, min_samples=20)
     labels = model_labels(input, output, direction)
     warmup = check_warmup(warmup, u.size, least=20, what="fitted")
     short = count(short, "short", DEFAULT_SHORT, lo=100)
+    rng = _rng(seed)
+    st0 = _state(u, initial_state, form)
+    model, cond, notes, y_hat = _fit([(u, y, dt, st0, warmup)], form, substeps,
+                                     interpolation, output_filter, beta, m, fix_nu, short,
+                                     start, rng, labels)
+    return FitResult(model_=model, method="output_error", cond=cond,
+                     n_samples=int(u.size - warmup), notes=notes,
+                     seconds=time.perf_counter() - t0, warmup=warmup,
+                     initial_state=state_name(initial_state), state_=st0,
+                     **errors(y[warmup:], y_hat))
+
+
+def fit_bouc_wen_oscillator_recordings(
+        recordings, *, form: str = "benchmark", substeps="auto",
+        interpolation: str = "bandlimited", output_filter: str = "none",
+        beta: float | None = None, m: float | None = None, fix_nu: float | None = None,
+        short: int | None = None, start: dict | None = None, method: str = "lsq", input=None,
+        output=None, direction: str | None = None, thresholds=None, n_operators=None,
+        constraint: str = "none", n_starts=None, max_iter=None, seed: int = 0,
+        **unused) -> FitResult:
+    """One Bouc–Wen oscillator over several recordings (:mod:`~.multirec`): one output-error
+    residual, the concatenation of every recording simulated from its own state (at rest or
+    given) with its own sample time and scored after its own warm-up.
+
+    The ARX start is fitted on the stacked rows of the recordings sampled as the first one;
+    the multistart screens and searches on the first ``short`` samples of every recording
+    and refines on all of them; the substeps (``"auto"``) are the most any recording needs.
+    The other options are :func:`fit_bouc_wen_oscillator`'s.
+
+    Returns
+    -------
+    FitResult
+        Errors over all scored samples; per recording in ``recordings``.
+    """
+    from hystctl.identify.multirec import checked_recordings, recordings_result
+
+    t0 = time.perf_counter()
+    _refuse(thresholds, n_operators, n_starts, max_iter, method, constraint, form,
+            interpolation, output_filter, unused)
+    recs = checked_recordings(KIND, recordings, least=20, need_dt=True, min_samples=20)
+    labels = model_labels(input, output, direction)
+    short = count(short, "short", DEFAULT_SHORT, lo=100)
+    rng = _rng(seed)
+    states = []
+    for rec in recs:
+        try:
+            states.append(_state(rec.u, rec.initial_state, form))
+        except InputError as exc:
+            raise InputError(f"{rec.name}: {exc.message}") from None
+    model, cond, notes, _ = _fit([(rec.u, rec.y, rec.dt, st, rec.warmup)
+                                  for rec, st in zip(recs, states, strict=True)], form,
+                                 substeps, interpolation, output_filter, beta, m, fix_nu,
+                                 short, start, rng, labels)
+    return recordings_result(model, recs, states, method="output_error", cond=cond,
+                             notes=notes, t0=t0)
+
+
+def _refuse(thresholds, n_operators, n_starts, max_iter, method, constraint, form,
+            interpolation, output_filter, unused) -> None:
+    refuse(KIND, {"thresholds": thresholds, "n_operators": n_operators, "n_starts": n_starts,
+                  "max_iter": max_iter, **unused},
+           "form, substeps, interpolation, output_filter, beta, m, fix_nu, short, start")
+    if method != "lsq":
+        raise InputError(f"method: the {KIND} family is fitted by output-error least squares "
+                         f"(method 'lsq'), not {method!r}")
+    if constraint != "none":
+        raise InputError(f"constraint: the {KIND} fit takes no constraint ({constraint!r})")
+    if form not in FORMS:
+        raise InputError(f"form: {form!r}; valid: {', '.join(FORMS)}")
+    if interpolation not in INTERPOLATIONS:
+        raise InputError(f"interpolation: {interpolation!r}; valid: {', '.join(INTERPOLATIONS)}")
+    if output_filter not in ("none", "decimate"):
+        raise InputError(f"output_filter: {output_filter!r}; valid: none, decimate")
+
+
+def _rng(seed) -> np.random.Generator:
     if isinstance(seed, bool) or not isinstance(seed, int | np.integer):
         raise InputError(f"seed: expected an integer, got {seed!r}")
-    rng = np.random.default_rng(int(seed))
+    return np.random.default_rng(int(seed))
 
-    lin = arx_start(u[warmup:], y[warmup:], dt) if start is None else None
-    wn = lin["wn"] if lin else None
-    if substeps == "auto":
-        N = auto_substeps(u, dt, wn)
-    else:
-        N = count(substeps, "substeps", 20)
-        if N > MAX_SUBSTEPS:
-            raise InputError(f"substeps: at most {MAX_SUBSTEPS}, got {N}")
+
+def _state(u, initial_state, form) -> np.ndarray:
     if isinstance(initial_state, str) and initial_state != "zero":
-        raise InputError(f"initial_state: the {kind} fit starts from rest ('zero') or a given "
+        raise InputError(f"initial_state: the {KIND} fit starts from rest ('zero') or a given "
                          f"state [x, x', z, u_prev], not {initial_state!r} (the rest state "
                          "under the first input depends on the parameters being fitted); use "
                          "a warm-up")
     probe = BoucWenOscillator(form=form)
-    st0 = (probe.initial_state(float(u[0]), initial_state) if isinstance(initial_state, str)
-           else probe.initial_state(float(u[0]), np.asarray(initial_state, dtype=float)))
+    return (probe.initial_state(float(u[0]), initial_state) if isinstance(initial_state, str)
+            else probe.initial_state(float(u[0]), np.asarray(initial_state, dtype=float)))
 
+
+def _fit(parts, form, substeps, interpolation, output_filter, beta, m, fix_nu, short, start,
+         rng, labels):
+    """The output-error fit over ``parts`` (``(u, y, dt, state, first)`` per recording,
+    :class:`_Problem`): ``(model, cond, notes, scored y_hat)``.
+
+    Raises
+    ------
+    FitError
+        No stable start, or a local search stopped on its evaluation limit.
+    """
+    kind = KIND
+    dt0 = parts[0][2]
+    same = [(u[first:], y[first:]) for u, y, dt, _, first in parts if dt == dt0]
+    lin = (arx_start([u for u, _ in same], [y for _, y in same], dt0) if start is None
+           else None)
+    wn = lin["wn"] if lin else None
+    if substeps == "auto":
+        N = max(auto_substeps(u, dt, wn) for u, _, dt, _, _ in parts)
+    else:
+        N = count(substeps, "substeps", 20)
+        if N > MAX_SUBSTEPS:
+            raise InputError(f"substeps: at most {MAX_SUBSTEPS}, got {N}")
+    y_sc = np.concatenate([y[first:] for _, y, _, _, first in parts])
+    n_all = sum(u.size for u, _, _, _, _ in parts)
     fixed: dict[str, float] = {}
     if form == "benchmark":
         fixed["beta"] = float(beta) if beta is not None else 1.0e3
@@ -314,7 +410,7 @@ def fit_bouc_wen_oscillator(u, y, *, dt=None, form: str = "benchmark", substeps=
             raise InputError(f"beta: the normalization must be > 0, got {beta!r}")
         if m is not None:
             raise InputError("m: the benchmark form fits the mass; m fixes the piezo form's")
-        y_rms = float(np.std(y[warmup:])) or 1.0
+        y_rms = float(np.std(y_sc)) or 1.0
     else:
         fixed["m"] = float(m) if m is not None else 1.0
         if beta is not None or fix_nu is not None:
@@ -353,7 +449,7 @@ def fit_bouc_wen_oscillator(u, y, *, dt=None, form: str = "benchmark", substeps=
         else:
             # the mode of the ARX start: k/m = wn^2, c/m = 2 zeta wn; the loop's shape on a
             # grid: alpha (the hysteretic share), beta ptp(u) (how fast h saturates), gamma/beta
-            span = float(np.ptp(u)) or 1.0
+            span = float(np.ptp(np.concatenate([u for u, _, _, _, _ in parts]))) or 1.0
             for a in (0.1, 0.3, 0.6):
                 for b in (0.5, 2.0, 8.0):
                     for t in (-0.5, 0.0, 0.5):
@@ -364,10 +460,11 @@ def fit_bouc_wen_oscillator(u, y, *, dt=None, form: str = "benchmark", substeps=
                         th[2:4] += 0.01 * rng.standard_normal(2)
                         starts.append(th)
 
-    def make(first_n):
-        sl = slice(0, first_n)
-        return _Problem(form, u[sl], y[sl], dt, N, interpolation, output_filter, st0,
-                        min(warmup, first_n - 20), fixed)
+    def make(first_n):  # the first first_n samples of every recording
+        return _Problem(form, [(u[:first_n], y[:first_n], dt, st0,
+                                min(first, u[:first_n].size - 20))
+                               for u, y, dt, st0, first in parts], N, interpolation,
+                        output_filter, fixed)
 
     if form == "benchmark" and fix_nu is not None:
         fixed["nu"] = float(fix_nu)
@@ -380,7 +477,7 @@ def fit_bouc_wen_oscillator(u, y, *, dt=None, form: str = "benchmark", substeps=
     if len(starts) > 1:
         # screen every start by its cost on the leading part, search locally from the best
         # N_LOCAL of them there, keep the best (ties: the lower start index)
-        lead = make(min(short, u.size))
+        lead = make(short)
         costs = []
         for i, th in enumerate(starts):
             r = lead.residual(th)
@@ -392,12 +489,12 @@ def fit_bouc_wen_oscillator(u, y, *, dt=None, form: str = "benchmark", substeps=
             results.append((float(r.cost) if np.isfinite(r.cost) else math.inf, i, r))
         nfev += lead.nfev
         theta = min(results, key=lambda q: (q[0], q[1]))[2].x
-    prob = make(u.size)
+    prob = make(max(u.size for u, _, _, _, _ in parts))
     lo, hi = _bounds(theta, form)
     res = _local(prob, theta, lo, hi)
     nfev += prob.nfev
     if res.status <= 0 or not np.isfinite(res.cost):
-        rms = math.sqrt(2.0 * res.cost / max(u.size - warmup, 1)) * prob.scale
+        rms = math.sqrt(2.0 * res.cost / max(prob.y.size, 1)) * prob.scale
         raise FitError(f"{kind}: the output-error search did not converge ({res.message}) "
                        f"after {prob.nfev} simulations: rms residual {rms:.4g} (output units) "
                        f"at {prob.params(res.x).round(6).tolist()}; nothing is returned as a "
@@ -410,19 +507,17 @@ def fit_bouc_wen_oscillator(u, y, *, dt=None, form: str = "benchmark", substeps=
     names = ("m", "c", "k", "alpha", "beta", "gamma", "delta", "nu", "d")
     pd = dict(zip(names, (float(q) for q in p), strict=True))
     notes = (f"output error ({form} form), {n_tried} start(s) screened and the best "
-             f"{min(N_LOCAL, n_tried)} searched on the first {min(short, u.size)} samples, "
-             f"then refined on all {u.size}; {nfev} simulations; "
+             f"{min(N_LOCAL, n_tried)} searched on the first "
+             f"{min(short, parts[0][0].size) if len(parts) == 1 else short} samples"
+             + ("" if len(parts) == 1 else " (at most) of each recording")
+             + f", then refined on all {n_all}; {nfev} simulations; "
              f"{N} RK4 substeps per sample, input {interpolation}, output {output_filter}; "
              + (f"beta fixed at {fixed['beta']:g} (only beta gamma, beta delta are determined)"
                 if form == "benchmark" else
                 f"m fixed at {fixed['m']:g} (only k/m, c/m are determined); d projected"))
     model = BoucWenOscillator(form=form, **pd, substeps=N, interpolation=interpolation,
                               output_filter=output_filter, notes=notes, **labels)
-    return FitResult(model_=model, method="output_error", cond=cond,
-                     n_samples=int(u.size - warmup), notes=notes,
-                     seconds=time.perf_counter() - t0, warmup=warmup,
-                     initial_state=state_name(initial_state), state_=st0,
-                     **errors(y[warmup:], y_hat[warmup:]))
+    return model, cond, notes, y_hat
 
 
 def fit_keywords(u, y, *, max_iter=1000, thresholds=None, n_operators=None, constraint="none",
@@ -437,4 +532,11 @@ def fit_keywords(u, y, *, max_iter=1000, thresholds=None, n_operators=None, cons
         initial_state=initial_state, **kw)
 
 
+def fit_keywords_recordings(recordings, *, max_iter=None, **kw) -> FitResult:
+    """:func:`fit_bouc_wen_oscillator_recordings` with the keywords of :func:`fit_keywords`."""
+    return fit_bouc_wen_oscillator_recordings(
+        recordings, max_iter=None if max_iter == 1000 else max_iter, **kw)
+
+
 fit_keywords.options_from = fit_bouc_wen_oscillator  # its options: family_options()
+fit_keywords.recordings = fit_keywords_recordings  # the fit over several recordings

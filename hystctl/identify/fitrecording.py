@@ -17,7 +17,7 @@ Held-out data, two schemes that may be combined:
     per recording and, for several, over all of them together.
 
 The families that fit one input (:func:`~.fitting.fit`), several recordings of any of them
-but the oscillator (:func:`~.families.fit_several`; with dynamics, of ``pi``, ``mpim`` or
+(:func:`~.families.fit_several`; with dynamics, of ``pi``, ``mpim`` or
 ``rdpi``: :mod:`~.hammerstein_recordings`), voltage and load (``crpi``,
 ``coupling``: :mod:`~.crpi`, the held-out errors beside the voltage-only PI's: never worse than
 the simplest model, silently) and a Hammerstein model after the hysteresis (``dynamics=``,

@@ -1,14 +1,14 @@
 """What the families' fits over several recordings share: the checked recordings, the result.
 
 A family fitted over recordings ``j = 1..J`` (:mod:`~.gpi`, :mod:`~.preisach`,
-:mod:`~.bouc_wen`, :mod:`~.lugre`) runs its model over each recording from *that* recording's
-own initial state (``"zero"``, ``"input"`` or given) and sample time, lets its first
-``warmup_j`` samples only advance the model's state, and fits one set of parameters on the
-scored samples of all of them: the linear families stack their regressors' scored rows, the
-nonlinear ones minimize one output-error residual that is the concatenation of the
-recordings' residuals, each simulated from its own state. The signals are never joined (that
-would carry one recording's memory into the next one's first sample). The errors are reported
-per recording and over every scored sample together, as
+:mod:`~.bouc_wen`, :mod:`~.lugre`, :mod:`~.bouc_wen_oscillator`) runs its model over each
+recording from *that* recording's own initial state (``"zero"``, ``"input"`` or given) and
+sample time, lets its first ``warmup_j`` samples only advance the model's state, and fits
+one set of parameters on the scored samples of all of them: the linear families stack their
+regressors' scored rows, the nonlinear ones minimize one output-error residual that is the
+concatenation of the recordings' residuals, each simulated from its own state. The signals
+are never joined (that would carry one recording's memory into the next one's first sample).
+The errors are reported per recording and over every scored sample together, as
 :func:`~.recordings.score_recordings` gives them.
 """
 

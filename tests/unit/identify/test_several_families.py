@@ -81,6 +81,29 @@ def test_planted_lugre_recovered_from_recordings_with_their_own_sample_times():
     np.testing.assert_allclose(got, [2000.0, 40.0, 60.0, 5.0, 3.0, 1.5, 0.5], rtol=1e-6)
 
 
+def test_planted_oscillator_recovered_from_two_recordings_of_two_bands():
+    from hystctl.models import BoucWenOscillator
+    from hystctl.signals.multisine import random_phase_multisine
+
+    dt = 1.0 / 750.0
+    truth = BoucWenOscillator(form="piezo", m=1.0, c=120.0, k=(2 * np.pi * 90) ** 2,
+                              alpha=0.35, beta=0.02, gamma=0.008, d=0.12, substeps=8,
+                              interpolation="linear")
+    recs = []
+    for j, (lo, hi, n, warm) in enumerate(((1.0, 40.0, 600, 0), (20.0, 150.0, 500, 30))):
+        u = 60.0 + 50.0 * random_phase_multisine(n, 750.0, lo, hi, 0.4,
+                                                 rng=np.random.default_rng(8 + j))
+        y, _ = truth.predict(u, dt=dt)
+        recs.append(Recording(u, y, dt, warm, "zero", f"{lo:g}-{hi:g} Hz"))
+    opts = {"form": "piezo", "substeps": 8, "interpolation": "linear"}
+    m = fit_several("bouc_wen_oscillator", recs, **opts).model_
+    for name in ("c", "k", "alpha", "beta", "gamma", "d"):
+        assert abs(getattr(m, name) / getattr(truth, name) - 1.0) < 1e-8, name
+    one = fit("bouc_wen_oscillator", recs[1].u, recs[1].y, dt=dt, warmup=30, options=opts)
+    alone = fit_several("bouc_wen_oscillator", recs[1:], **opts)
+    np.testing.assert_array_equal(alone.model_.params(), one.model_.params())
+
+
 def _params(model):
     keys = {"gpi": ("weights", "poly", "bias"), "preisach": ("weights", "bias"),
             "bouc_wen": ("kx", "kw", "rho", "sigma", "n", "bias"),
@@ -113,7 +136,8 @@ def test_bad_recordings_and_options_are_one_message():
         fit_several("preisach", recs, warmup=10)
     with pytest.raises(InputError, match="2 Hz: dt: the lugre model is rate dependent"):
         fit_several("lugre", [Recording(r.u, r.y, None, 0, "zero", r.name) for r in recs])
-    assert {"gpi", "preisach", "bouc_wen", "lugre", "pi", "rdpi"} <= set(several_kinds())
+    assert set(several_kinds()) == {"pi", "mpim", "rdpi", "gpi", "preisach", "bouc_wen",
+                                    "bouc_wen_oscillator", "lugre"}
 
 
 def test_hammerstein_over_one_recording_is_the_one_recording_fit_and_refuses_a_rank_drop():
@@ -156,7 +180,8 @@ def test_compare_ranks_every_family_over_twin_recordings():
              for j, f in enumerate((2.0, 5.0))]
     held = [Recording(*record(12.5, 12), ts, 0, "zero", "12.5 Hz")]
     kinds = ["pi", "mpim", "rdpi", "gpi", "preisach", "bouc_wen", "lugre", "hammerstein"]
-    res = compare_recordings(kinds, train, held, dt=ts, options={"preisach": {"n_levels": 8}})
+    res = compare_recordings(kinds, train, held, dt=ts, options={
+        "preisach": {"n_levels": 8}, "hammerstein": {"dynamics": "arx:1,1"}})
     assert sorted(c.kind for c in res.candidates) == sorted(kinds)
     assert all(c.status == "ok" and c.rank is not None for c in res.candidates), [
         (c.kind, c.note) for c in res.candidates if c.status != "ok"]
