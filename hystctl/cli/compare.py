@@ -57,8 +57,8 @@ def compare(
     ] = None,
     data: Annotated[
         list[Path] | None, typer.Option("--data", help="Data file: CSV/TSV or MATLAB .mat "
-                                        "(training data; repeatable: pi, mpim, rdpi and "
-                                        "hammerstein fitted over all recordings, each from "
+                                        "(training data; repeatable: every family, and "
+                                        "hammerstein, fitted over all recordings, each from "
                                         "its own state).",
                                         exists=True, dir_okay=False, metavar="FILE")
     ] = None,
