@@ -496,10 +496,8 @@ def compare(kinds, u, y, *, dt: float | None = None, validate=None, split: float
         rest and scored over all of them together (an item may be a
         :class:`~hystctl.identify.recordings.Recording` with its own warm-up).
     more : list of (array_like, array_like), optional
-        Further training recordings: the kinds ``pi``, ``mpim`` and ``rdpi`` are then fitted
-        over all of them, each from its own zero state
-        (:func:`hystctl.identify.recordings.fit_recordings`); the other families, which fit
-        one recording, are reported as failed with that reason.
+        Further training recordings: every kind is then fitted over all of them, each from
+        its own zero state (:func:`hystctl.identify.families.fit_several`).
     split : float, optional
         Training fraction of the record, in (0, 1).
     warmup : float
