@@ -13,6 +13,7 @@ from __future__ import annotations
 
 import dataclasses
 import inspect
+import re
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -79,7 +80,18 @@ def _check_numbers(cls, params: dict[str, Any], *, where: str, what: str) -> Non
             raise SpecError(f"{where}: {what}.params.{f.name}: expected a number, got {v!r}")
 
 
-def _construct(cls, params: dict[str, Any], *, where: str, what: str, kind: str):
+def _at_param(message: str, what: str, params: dict[str, Any], where: str, locate) -> str:
+    """``file:line`` of the parameter a message names (``plant.params.u ...``: the line of
+    ``u:`` under ``params:``), else ``where``."""
+    if locate is None:
+        return where
+    m = re.search(rf"\b{re.escape(what)}\.params\.(\w+)", message)
+    if m is None or m.group(1) not in params:
+        return where
+    return locate(m.group(1)) or where
+
+
+def _construct(cls, params: dict[str, Any], *, where: str, what: str, kind: str, locate=None):
     names = params_of(cls)
     if names is not None:
         unknown = sorted(set(params) - set(names))
@@ -92,7 +104,8 @@ def _construct(cls, params: dict[str, Any], *, where: str, what: str, kind: str)
     try:
         return cls(**params)
     except HystctlError as exc:
-        raise SpecError(f"{where}: {what}: {exc.message}") from None
+        at = _at_param(exc.message, what, params, where, locate)
+        raise SpecError(f"{at}: {what}: {exc.message}") from None
     except (Exception, SystemExit) as exc:  # noqa: BLE001 - a user's class may raise anything
         raise SpecError(f"{where}: {what}.params: {type(exc).__name__}: {exc}") from None
 
@@ -107,7 +120,8 @@ def plant_class(plant_spec, *, where: str = "plant", search: Path | None = None)
         raise SpecError(f"{where}: {exc.message}") from None
 
 
-def build_plant(plant_spec, *, where: str = "plant", limits=None, search: Path | None = None):
+def build_plant(plant_spec, *, where: str = "plant", limits=None, search: Path | None = None,
+                locate=None):
     """The plant of a spec; ``params`` are the plant class's constructor arguments.
 
     Parameters
@@ -120,6 +134,10 @@ def build_plant(plant_spec, *, where: str = "plant", limits=None, search: Path |
         plant whose fields are ``u_min``/``u_max``).
     search : Path, optional
         Folder a ``kind: python`` target is also imported from (the spec's).
+    locate : callable, optional
+        ``locate(name)`` is the ``file:line`` of ``plant.params.name``: an error the plant
+        raises about one of its parameters (a replay's column ``u`` not in the file) is
+        reported at that parameter's line rather than at ``plant:``.
 
     Raises
     ------
@@ -151,7 +169,8 @@ def build_plant(plant_spec, *, where: str = "plant", limits=None, search: Path |
         if isinstance(value, str) and value and search is not None \
                 and not Path(value).is_absolute():
             params[key] = str(Path(search) / value)
-    return _construct(cls, params, where=where, what="plant", kind=plant_spec.kind)
+    return _construct(cls, params, where=where, what="plant", kind=plant_spec.kind,
+                      locate=locate)
 
 
 def plant_limits(plant) -> tuple[float, float]:

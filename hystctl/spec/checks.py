@@ -154,8 +154,10 @@ def _where_signal(doc: YamlDoc, run: RunSpec, name: str) -> str:
 def _plant_of(loaded: LoadedSpec, s: ExperimentSpec, plant=None):
     if plant is not None:
         return plant
-    return builders.build_plant(s.plant, where=loaded.doc.where(("plant",)),
-                                search=loaded.path.resolve().parent)
+    doc = loaded.doc
+    return builders.build_plant(s.plant, where=doc.where(("plant",)),
+                                search=loaded.path.resolve().parent,
+                                locate=lambda key: doc.where(("plant", "params", key)))
 
 
 def _units_ok(doc: YamlDoc, plant, sig, use: str, where: tuple) -> str:

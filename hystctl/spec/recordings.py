@@ -102,8 +102,9 @@ def resolve(spec, doc) -> None:
                     f"path: is the input of a replay plant, and plant {spec.plant.kind} is not "
                     "one; give path: FILE and column: NAME")
             if plant is None:
-                plant = builders.build_plant(spec.plant, where=doc.where(("plant",)),
-                                             search=_folder(doc))
+                plant = builders.build_plant(
+                    spec.plant, where=doc.where(("plant",)), search=_folder(doc),
+                    locate=lambda key: doc.where(("plant", "params", key)))
             _attach(spec, doc, path, sig, plant.recorded("u"), plant.dt, plant.recording.source,
                     what=f"the recording of plant replay ({plant.recording.source})")
         else:

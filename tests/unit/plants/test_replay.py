@@ -229,6 +229,10 @@ BAD = [
     ("a recorded drive on a twin without path", "drive: {kind: recorded}\n",
      {"kind: replay": "kind: dea_twin", "  params: {path: r.csv, u: u, y: y, time: t}\n": ""},
      ["bad.yaml:5: drive: a recorded signal without path: is the input of a replay plant"]),
+    ("a column not in the file, at its own line", "drive: {kind: recorded}\n",
+     {"  params: {path: r.csv, u: u, y: y, time: t}\n":
+      "  params:\n    path: r.csv\n    u: nope\n    y: y\n    time: t\n"},
+     ["bad.yaml:6: plant: ", "plant.params.u column 'nope' not found", "'t', 'u', 'y'"]),
     ("time column not increasing", "drive: {kind: recorded}\n", {"r.csv": "time.csv"},
      ["bad.yaml:2: plant:", "time.csv:4", "time column 't'", "does not increase"]),
     ("decimal commas read as points", "drive: {kind: recorded}\n",
