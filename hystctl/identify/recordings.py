@@ -55,6 +55,8 @@ __all__ = ["Recording", "StackedDesign", "fit_recordings", "score_recordings", "
 KINDS = ("pi", "mpim", "rdpi")
 #: operators when neither thresholds nor their number is given (as :func:`~.fitting.fit`)
 DEFAULT_OPERATORS = {"mpim": 5, "pi": 7, "rdpi": 7}
+#: how an RDPI's rate slopes are fitted over several recordings (:mod:`.rate_ridge`)
+RATE_RIDGE = ("auto", "none")
 #: rounds of the alternating state estimate and weight fit (``initial_state="estimate"``)
 ESTIMATE_ROUNDS = 4
 
@@ -207,6 +209,31 @@ def _ops_state(kind, r, rec: Recording) -> np.ndarray:
     return s
 
 
+def _shrunk(d, recs, r, ops, rate_tau, constraint, eps, lo, hi, x_plain):
+    """RDPI over several recordings: the slopes' ridge chosen by leave-one-recording-out
+    prediction (:mod:`hystctl.identify.rate_ridge`), and the fit with it (the constraint
+    applied to the penalized problem). Returns ``(x, RateRidge)``."""
+    from dataclasses import replace as dc_replace
+
+    from hystctl.identify import rate_ridge
+
+    parts = [rate_ridge.compressed(*stack("rdpi", [rec], r, [s], rate_tau))
+             for rec, s in zip(recs, ops, strict=True)]
+    m = r.size
+    rate = slice(m, 2 * m)
+    how, scales, top = rate_ridge.choose(parts, rate)
+    if how.lam == 0.0:
+        return x_plain, how
+    lam = how.lam if np.isfinite(how.lam) else 1e12  # inf: slopes pinned at zero
+    P = rate_ridge.penalty_rows(lam, rate, scales, top)
+    A = np.vstack([*(c.R for c in parts), P])
+    z = np.concatenate([*(c.z for c in parts), np.zeros(P.shape[0])])
+    x, _ = linear_fit(dc_replace(d, A=A), z, constraint, eps=eps, lo=lo, hi=hi)
+    if not np.isfinite(how.lam):
+        x[rate] = 0.0
+    return x, how
+
+
 def score_recordings(model: HysteresisModel, recordings: Sequence[Recording], states=None
                      ) -> tuple[list[dict], dict]:
     """Errors of ``model`` on each recording (its scored samples) and over all of them.
@@ -243,8 +270,9 @@ def score_recordings(model: HysteresisModel, recordings: Sequence[Recording], st
 
 def fit_recordings(kind: str, recordings: Sequence[Recording], *, thresholds=None,
                    n_operators: int | None = None, constraint: str = "none",
-                   rate_tau: float = 0.0, input: Signal | None = None,
-                   output: Signal | None = None, direction: str | None = None) -> FitResult:
+                   rate_tau: float = 0.0, rate_ridge: str = "auto",
+                   input: Signal | None = None, output: Signal | None = None,
+                   direction: str | None = None) -> FitResult:
     """Fit one ``pi``, ``mpim`` or ``rdpi`` model over several recordings (module docstring).
 
     Parameters
@@ -260,6 +288,11 @@ def fit_recordings(kind: str, recordings: Sequence[Recording], *, thresholds=Non
         On the linear parameters (:mod:`hystctl.identify.constraints`), over all recordings.
     rate_tau : float
         RDPI: the rate filter's time constant in s.
+    rate_ridge : {"auto", "none"}
+        RDPI over two or more recordings: ``"auto"`` shrinks the rate slopes towards zero
+        by a ridge penalty chosen by leave-one-recording-out prediction
+        (:mod:`hystctl.identify.rate_ridge`; the notes say what it chose); ``"none"``: plain
+        least squares (slopes that fit the static part's misfit are extrapolated as they are).
     input, output : Signal, optional
     direction : {"forward", "inverse"}, optional
 
@@ -277,6 +310,10 @@ def fit_recordings(kind: str, recordings: Sequence[Recording], *, thresholds=Non
                          f"{', '.join(CONSTRAINTS)}")
     if direction is not None and direction not in ("forward", "inverse"):
         raise InputError(f"direction: {direction!r} is not valid; use 'forward' or 'inverse'")
+    if rate_ridge not in RATE_RIDGE:
+        raise InputError(f"rate_ridge: {rate_ridge!r} is not valid; use "
+                         f"{' or '.join(RATE_RIDGE)}")
+    shrink = kind == "rdpi" and rate_ridge == "auto" and len(recs) > 1
     u_all = np.concatenate([rec.u for rec in recs])  # for the range only, never as a signal
     if thresholds is not None:
         r = check_thresholds(thresholds, name="thresholds")
@@ -293,10 +330,14 @@ def fit_recordings(kind: str, recordings: Sequence[Recording], *, thresholds=Non
     y_all = np.concatenate([rec.y[rec.warmup:] for rec in recs])
     eps = slope_margin(u_all, y_all)
     lo, hi = float(u_all.min()), float(u_all.max())
+    chosen: list = []
 
     def solve(ops):
         d, b = stack(kind, recs, r, ops, rate_tau)
         x, cond = linear_fit(d, b, constraint, eps=eps, lo=lo, hi=hi)
+        if shrink:
+            x, how = _shrunk(d, recs, r, ops, rate_tau, constraint, eps, lo, hi, x)
+            chosen[:] = [how]
         model = d.model(x, **common)
         return model, cond, [operator_state(model, s) for s in ops]
 
@@ -340,6 +381,8 @@ def fit_recordings(kind: str, recordings: Sequence[Recording], *, thresholds=Non
         _, model, cond, states = best
     per, overall = score_recordings(model, recs, states)
     notes = [f"one fit over {len(recs)} recordings, each from its own initial state"]
+    if chosen:
+        notes.append(chosen[0].sentence())
     if kind == "mpim" and model.thresholds[0] == 0.0:
         notes.append("a_1 (r=0) merged into g2: poly[1] = g2 + a_1, weights[0] = 0.0")
     if constraint != "none":
