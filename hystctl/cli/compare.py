@@ -83,7 +83,8 @@ def compare(
         typer.Option("--split", help="Train on this first fraction of --data, hold out the rest."),
     ] = None,
     warmup: Annotated[
-        float, typer.Option("--warmup", help="Seconds of the held-out data run but not scored.")
+        float, typer.Option("--warmup", help="Seconds at the start of every recording run but "
+                                             "not scored (held out) or fitted (training).")
     ] = 0.0,
     read: ReadOptions = ReadOptions(),
     operators: Annotated[
@@ -339,6 +340,7 @@ def _compare_spec(spec: Path, out: Path | None, force: bool) -> None:
             result = run_compare(cs.models or [], frames[0]["u"].to_numpy(),
                                  frames[0]["y"].to_numpy(), dt=dt, validate=held,
                                  split=cs.split, warmup=held_e[0].warmup if held_e else 0.0,
+                                 train_warmup=train_e[0].warmup,
                                  seed=cs.seed, **common)
         else:
             if cs.split is not None:

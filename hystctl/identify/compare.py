@@ -19,9 +19,11 @@ Held-out data
     held-out part's warm-up (the history it had), and only samples after the split (plus
     ``warmup`` seconds) are scored.
 
-(These are the held-out schemes of the measured-data issue; until its ``identify --split`` /
-``--warmup`` land, this module implements what ``compare`` needs itself. Training always starts
-from the ``"zero"`` state at the first training sample.)
+Training starts from the ``"zero"`` state at the first training sample, and its first
+``warmup`` seconds are run but not fitted (``train_warmup`` says otherwise), as every
+held-out recording's: a record that starts at rest, or mid-history, gives the fit the same
+settled rows it gives the score. With several recordings each training recording gets the
+same warm-up unless it carries its own (:class:`~hystctl.identify.recordings.Recording`).
 
 Hysteresis with dynamics
 ------------------------
@@ -317,7 +319,7 @@ def _several(u, y, more, validate, split, warmup, dt):
     w = int(round(float(warmup or 0.0) / dt)) if warmup and dt else 0
     train = []
     for j, item in enumerate([(u, y), *more]):
-        own = item if isinstance(item, Recording) else Recording(*item, dt, 0, "zero")
+        own = item if isinstance(item, Recording) else Recording(*item, dt, w, "zero")
         uj, yj = training_signals(own.u, own.y)
         train.append(Recording(uj, yj, dt, own.warmup, own.initial_state,
                                own.name or f"training recording {j + 1}"))
@@ -457,11 +459,12 @@ def compare_recordings(kinds, train, held, *, dt: float | None, options=None,
     u_sc = np.concatenate([r.u[r.warmup:] for r in held])
     y_sc = np.concatenate([r.y[r.warmup:] for r in held])
     t_sc = np.arange(u_sc.size) * (dt if dt is not None else 1.0)
-    own = any(r.warmup for r in train) or len({r.warmup for r in held}) > 1
+    own = len({r.warmup for r in [*train, *held]}) > 1
     desc = (f"{len(train)} training recording(s), {len(held)} held-out recording(s), "
             + ("each after its own warm-up" if own else "each run from rest"
-               + (f" after a warm-up of {warmup:g} s" if warmup else
-                  f" after a warm-up of {held[0].warmup} samples" if held[0].warmup else ""))
+               + (f" after a warm-up of {warmup:g} s (run, not fitted or scored)" if warmup else
+                  f" after a warm-up of {held[0].warmup} samples (run, not fitted or scored)"
+                  if held[0].warmup else ""))
             + "; held-out errors over all of them together")
     return Comparison(ranked, desc, int(sum(r.u.size for r in train)), int(u_sc.size), u_sc,
                       y_sc, t_sc, "s" if dt is not None else "sample", ref, warnings)
@@ -470,7 +473,8 @@ def compare_recordings(kinds, train, held, *, dt: float | None, options=None,
 def compare(kinds, u, y, *, dt: float | None = None, validate=None, split: float | None = None,
             warmup: float = 0.0, options: dict[str, dict[str, Any]] | None = None,
             n_operators: int | None = None, keep_going: bool = False, seed: int = 0,
-            input=None, output=None, more=None) -> Comparison:
+            input=None, output=None, more=None, train_warmup: float | None = None
+            ) -> Comparison:
     """Fit several families on the same training data and rank them by held-out error.
 
     Parameters
@@ -497,7 +501,10 @@ def compare(kinds, u, y, *, dt: float | None = None, validate=None, split: float
     split : float, optional
         Training fraction of the record, in (0, 1).
     warmup : float
-        Seconds at the start of the held-out samples that are run but not scored.
+        Seconds at the start of the held-out samples that are run but not scored, and at
+        the start of the training samples that are run but not fitted (module docstring).
+    train_warmup : float, optional
+        Seconds of the training samples run but not fitted, when not ``warmup``.
     options : dict, optional
         Per kind, keywords for :func:`~hystctl.identify.fit`: the common ones
         (``thresholds``, ``n_operators``, ``constraint``, ``max_iter``, ...) and the family's
@@ -529,6 +536,9 @@ def compare(kinds, u, y, *, dt: float | None = None, validate=None, split: float
 
     kinds, options = _checked_kinds(kinds, dt, options)
     if more or isinstance(validate, list | Recording):
+        if train_warmup is not None:
+            raise InputError("train_warmup: with several recordings give each its own "
+                             "warm-up (a Recording)")
         train, held = _several(u, y, list(more or []), validate, split, warmup, dt)
         return compare_recordings(kinds, train, held, dt=dt, options=options,
                                   n_operators=n_operators, keep_going=keep_going, input=input,
@@ -539,6 +549,9 @@ def compare(kinds, u, y, *, dt: float | None = None, validate=None, split: float
     if n_scored < 2:
         raise InputError(f"--warmup: {warm_s:g} s leaves {max(n_scored, 0)} held-out sample(s) "
                          "to score; shorten the warm-up or hold out more data")
+    w_tr = _training_warmup(warm_s if train_warmup is None else train_warmup, dt, u_tr.size)
+    if w_tr:
+        desc += f"; the first {w_tr} training samples run, not fitted"
     y_sc = y_run[start:]
     if not np.ptp(y_sc) > 0.0:
         raise InputError("held-out data: the scored output is constant; errors in % of its "
@@ -556,13 +569,16 @@ def compare(kinds, u, y, *, dt: float | None = None, validate=None, split: float
             raise InputError(f"options: {kind} takes no option {sorted(family_opts)[0]!r}")
         try:
             if kind == "hammerstein":
-                res, refused = _fit_hammerstein(u_tr, y_tr, dt, family_opts, kw, common)
+                res, refused = _fit_hammerstein(u_tr, y_tr, dt, family_opts, kw, common,
+                                                warmup=w_tr)
                 if refused:
                     out.append(Candidate(kind, "failed", note=refused))
                     continue
             else:
+                # the papers' other methods fit from the zero state over every sample
+                ws = {"warmup": w_tr} if w_tr and kw.get("method", "lsq") == "lsq" else {}
                 res = fit(kind, u_tr, y_tr, dt=dt, seed=seed, options=family_opts or None,
-                          **kw, **common)
+                          **kw, **ws, **common)
             y_hat, _ = res.model_.predict(u_run, dt=dt)
             held = errors(y_sc, y_hat[start:])
         except HystctlError as exc:
@@ -580,7 +596,25 @@ def compare(kinds, u, y, *, dt: float | None = None, validate=None, split: float
                       y_sc, t[start:], "s" if dt is not None else "sample", ref, warnings)
 
 
-def _fit_hammerstein(u, y, dt, opts: dict, kw: dict, common: dict):
+def _training_warmup(seconds, dt, n: int) -> int:
+    """Samples of the training data run but not fitted (``seconds`` of them)."""
+    seconds = float(seconds or 0.0)
+    if not (np.isfinite(seconds) and seconds >= 0.0):
+        raise InputError(f"train_warmup: must be a number of seconds >= 0, got {seconds!r}")
+    if seconds == 0.0:
+        return 0
+    if dt is None:
+        raise InputError("--warmup: a warm-up in seconds needs the sample time; give "
+                         "--sample-rate HZ or --time COLUMN")
+    w = int(round(seconds / dt))
+    if n - w < MIN_SAMPLES:
+        raise InputError(f"--warmup: {seconds:g} s ({w} samples) leaves {max(n - w, 0)} of the "
+                         f"{n} training samples to fit; at least {MIN_SAMPLES} are needed "
+                         "(shorten the warm-up or give a longer recording)")
+    return w
+
+
+def _fit_hammerstein(u, y, dt, opts: dict, kw: dict, common: dict, warmup: int = 0):
     """The ``hammerstein`` candidate: a static kind (default ``pi``) and its dynamics.
 
     ``dynamics: auto`` (the default) chooses the order on the last part of the *training*
@@ -603,16 +637,17 @@ def _fit_hammerstein(u, y, dt, opts: dict, kw: dict, common: dict):
     if thr is None:
         thr = uniform_thresholds(static, u, kw.get("n_operators") or
                                  {"mpim": 5, "pi": 7, "rdpi": 7}[static])
-    base = fit(static, u, y, thresholds=thr, dt=dt, **common)
+    base = fit(static, u, y, thresholds=thr, dt=dt, warmup=warmup, **common)
     how = ""
     if order == ("auto",):
-        sel = select_dynamics(static, u, y, dt=dt, thresholds=thr, nk=nk)
+        sel = select_dynamics(static, u, y, dt=dt, thresholds=thr, nk=nk, warmup=warmup)
         if sel.chosen is None:
             return None, (f"no dynamics order predicted the last part of the training data "
                           f"better than the static {static} ({sel.criterion}); the static "
                           f"{static} is the one to rank")
         order, how = sel.chosen, f" (auto: {sel.criterion})"
-    res = fit_hammerstein(static, u, y, order, dt=dt, thresholds=thr, nk=nk, **common)
+    res = fit_hammerstein(static, u, y, order, dt=dt, thresholds=thr, nk=nk, warmup=warmup,
+                          **common)
     try:
         check_not_worse(res, base.rms_pct, base.max_pct)
     except HystctlError as exc:

@@ -116,11 +116,11 @@ def test_one_recording_with_its_own_state_equals_the_flags(recs):
 def test_compare_spec_equals_the_flags(recs):
     spec = _spec(recs, "cmp.yaml", (
         "recordings:\n"
-        "  - {path: a.csv, time: t}\n"
-        "  - {path: b.mat, time: X}\n"
+        "  - {path: a.csv, time: t, warmup: 0.02}\n"
+        "  - {path: b.mat, time: X, warmup: 0.02}\n"
         "validate:\n"
         "  - {path: c.csv, time: t, warmup: 0.02}\n"
-        "compare: {models: [rdpi, mpim]}\n"))
+        "compare: {models: [rdpi, mpim]}\n"))  # --warmup: every recording's, training too
     _ok(["compare", spec, "--out", str(recs / "cmp_spec")])
     _ok(["compare", "--data", str(recs / "a.csv"), "--data", str(recs / "b.csv"),
          "--validate", str(recs / "c.csv"), "--input", "u", "--output", "y", "--time", "t",

@@ -205,3 +205,28 @@ def test_cli_out_folder_guard(csvs, tmp_path):
     res = run(*args, "--force")
     assert res.exit_code == 0, res.output
     assert (out / "keep.txt").read_text() == "mine" and (out / "compare.csv").exists()
+
+
+def test_training_data_get_the_warm_up_too():
+    """One training and one held-out recording: the first ``warmup`` seconds of the training
+    data are run, not fitted, as the held-out data's are not scored; a PI planted
+    mid-history (its memory set by a drive before the recording) is then recovered."""
+    from support.measured import T2_R, T2_W, multi_loop
+    from support.reference import plain_pi
+
+    n_before, n, fs = 3_000, 20_000, 5000.0
+    u_all = multi_loop(n_before + n, fs=fs)
+    z_all = np.asarray(plain_pi(u_all, T2_R, T2_W))
+    u, y = u_all[n_before:], z_all[n_before:]
+    kw = dict(dt=1.0 / fs, validate=(u, y), warmup=1.5, options={"pi": {"thresholds": T2_R}})
+    warm = compare(["pi"], u, y, **kw)
+    pi = warm.best
+    assert pi.fit.warmup == 7_500 and pi.fit.n_samples == n - 7_500
+    np.testing.assert_allclose(pi.model_.weights, T2_W, rtol=0, atol=1e-9)
+    assert "the first 7500 training samples run, not fitted" in warm.held_out
+    cold = compare(["pi"], u, y, train_warmup=0.0, **kw).best  # from rest: biased
+    assert np.max(np.abs(cold.model_.weights - T2_W)) > 1e-3
+    # several training recordings: each gets the same warm-up
+    both = compare(["pi"], u, y, more=[(u, y)], **kw).best
+    assert [r["first_scored"] for r in both.fit.recordings] == [7_500, 7_500]
+    np.testing.assert_allclose(both.model_.weights, T2_W, rtol=0, atol=1e-9)
