@@ -633,12 +633,22 @@ def _fit_hammerstein(u, y, dt, opts: dict, kw: dict, common: dict, warmup: int =
     from hystctl.identify.thresholds import uniform_thresholds
 
     static, order, nk = _hammerstein_options(opts, dt)
-    thr = kw.get("thresholds")
-    if thr is None:
-        thr = uniform_thresholds(static, u, kw.get("n_operators") or
-                                 {"mpim": 5, "pi": 7, "rdpi": 7}[static])
-    base = fit(static, u, y, thresholds=thr, dt=dt, warmup=warmup, **common)
+
+    def thresholds_for(kind):
+        thr = kw.get("thresholds")
+        return thr if thr is not None else uniform_thresholds(
+            kind, u, kw.get("n_operators") or {"mpim": 5, "pi": 7, "rdpi": 7}[kind])
+
+    if "auto" in (static, nk):
+        # the last part of one recording runs at the rates of the rest: on the piezo twin's
+        # 5 Hz recording the pair chosen there predicted 25 Hz at 32 % (the static PI: 4.2 %)
+        raise InputError("hammerstein: static auto and nk auto choose on the last training "
+                         "recording, fitted on the others; the last part of one recording "
+                         "runs at the same rates and cannot tell; give two or more --data "
+                         "recordings at different rates")
     how = ""
+    thr = thresholds_for(static)
+    base = fit(static, u, y, thresholds=thr, dt=dt, warmup=warmup, **common)
     if order == ("auto",):
         sel = select_dynamics(static, u, y, dt=dt, thresholds=thr, nk=nk, warmup=warmup)
         if sel.chosen is None:
@@ -656,6 +666,13 @@ def _fit_hammerstein(u, y, dt, opts: dict, kw: dict, common: dict, warmup: int =
     return res, ""
 
 
+def _auto_pick(select, static, nk, order, thresholds_for):
+    """``static: auto`` / ``nk: auto``: :func:`hystctl.identify.hammerstein_choice.choose`."""
+    from hystctl.identify.hammerstein_choice import choose
+
+    return choose(select, static, nk, order, thresholds_for=thresholds_for)
+
+
 def _hammerstein_options(opts: dict, dt):
     """``(static kind, order, nk)`` of the ``hammerstein`` candidate's options."""
     from hystctl.identify.hammerstein import parse_dynamics
@@ -667,13 +684,11 @@ def _hammerstein_options(opts: dict, dt):
     if dt is None:
         raise InputError("hammerstein: the dynamics need the sample time; give --sample-rate HZ "
                          "or --time COLUMN")
+    from hystctl.identify.hammerstein_choice import check_choice
+
     static = str(opts.get("static", "pi"))
-    if static not in ("pi", "mpim", "rdpi"):
-        raise InputError(f"options: hammerstein.static: {static!r}; valid: pi, mpim, rdpi")
     nk = opts.get("nk", 1)
-    if isinstance(nk, bool) or not isinstance(nk, int) or nk < 0:
-        raise InputError(f"options: hammerstein.nk: the delay must be an integer >= 0 samples, "
-                         f"got {nk!r}")
+    check_choice(static, nk)
     return static, parse_dynamics(str(opts.get("dynamics", "auto"))), nk
 
 
@@ -692,13 +707,28 @@ def _hammerstein_several(train, dt, opts: dict, kw: dict, common: dict):
     from hystctl.identify.thresholds import uniform_thresholds
 
     static, order, nk = _hammerstein_options(opts, dt)
-    thr = kw.get("thresholds")
-    if thr is None:
+
+    def thresholds_for(kind):
+        thr = kw.get("thresholds")
         u_all = np.concatenate([r.u for r in train])  # the range only
-        thr = uniform_thresholds(static, u_all, kw.get("n_operators") or
-                                 DEFAULT_OPERATORS[static])
-    base = fit_recordings(static, train, thresholds=thr, **common)
+        return thr if thr is not None else uniform_thresholds(
+            kind, u_all, kw.get("n_operators") or DEFAULT_OPERATORS[kind])
+
     how = ""
+    if "auto" in (static, nk):  # static kind and/or delay chosen with the order
+        if len(train) < 2:
+            raise InputError("hammerstein: static or nk auto over recordings chooses on the "
+                             "last training recording; give two or more")
+        pick = _auto_pick(lambda kind, thr, d, orders: select_dynamics_recordings(
+            kind, train, thresholds=thr, nk=d, orders=orders), static, nk, order,
+            thresholds_for)
+        if pick.order is None:
+            return None, (f"no dynamics predicted the last training recording better than "
+                          f"the static {pick.static} ({pick.criterion}); the static "
+                          f"{pick.static} is the one to rank")
+        static, nk, order, how = pick.static, pick.nk, pick.order, f" (auto: {pick.sentence()})"
+    thr = thresholds_for(static)
+    base = fit_recordings(static, train, thresholds=thr, **common)
     if order == ("auto",):
         if len(train) < 2:
             raise InputError("hammerstein: dynamics auto over recordings chooses the order on "
