@@ -8,6 +8,8 @@ quotes (every number *predicted* on a recording the model was not fitted to, unl
 
 1. **Several recordings**: RDPI and PI fitted at 2 and 5 Hz (first period of each run, not
    scored), predicting 25 Hz; and fitted at 5 Hz alone.
+   (It also writes 1 and 10 Hz, a second pair five times apart: ``compare --data OUT/f1.csv
+   --data OUT/f2.csv --validate OUT/f10.csv``.)
 2. **Two inputs**: u (0-100 V) and F (0-100 N) in phase at 2.5 Hz (confounded); held out at
    a quarter and half a period of phase shift: the voltage-only PI, the plain CRPI fit (the
    old behaviour, ``regularize="none"``), the default, and the paper's procedure (voltage-only,
@@ -48,6 +50,8 @@ def record(f_u, amp_u=50.0, f_F=None, amp_F=0.0, phase=0.0, periods=3, seed=0):
 def main(out: Path) -> None:
     out.mkdir(parents=True, exist_ok=True)
     recs = {f"f{f:g}": record(f, seed=10 + i) for i, f in enumerate((2.0, 5.0, 25.0))}
+    # a second 5x pair (1 + 2 Hz -> 10 Hz), seeds after the first three's
+    recs.update({f"f{f:g}": record(f, seed=13 + i) for i, f in enumerate((1.0, 10.0))})
     recs.update({
         "confounded": record(2.5, amp_F=50.0, seed=1),
         "held_quarter": record(2.5, amp_F=50.0, phase=np.pi / 2, seed=2),

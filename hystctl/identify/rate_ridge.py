@@ -28,7 +28,10 @@ computed from each recording's compressed ``p x p`` problem
 c_j``.
 
 This decides on training data only. The twin shows its limit: two recordings at 2 and 5 Hz
-test an extrapolation of 2.5x in rate, not 5x.
+test an extrapolation of 2.5x in rate, not 5x (the slopes chosen there halve the error of
+the plain fit at 25 Hz, 24 % -> 9.5 %, and stay twice the static PI's 4.2 %). Data that
+run faster than :data:`RATE_REACH` times the training data are said so
+(:func:`extrapolation`).
 """
 
 from __future__ import annotations
@@ -37,10 +40,13 @@ from dataclasses import dataclass
 
 import numpy as np
 
-__all__ = ["RateRidge", "Compressed", "compressed", "choose", "penalty_rows", "GRID"]
+__all__ = ["RateRidge", "Compressed", "compressed", "choose", "penalty_rows", "extrapolation",
+           "GRID", "RATE_REACH"]
 
 #: relative ridge strengths tried between 0 and inf
 GRID = np.logspace(-10.0, 4.0, 29)
+#: rates beyond this multiple of the fastest training rate: the slopes are extrapolated
+RATE_REACH = 1.5
 
 
 @dataclass
@@ -167,3 +173,30 @@ def choose(parts: list[Compressed], rate: slice) -> tuple[RateRidge, np.ndarray,
     # ties (to rounding) go to the stronger penalty: the simpler model
     lam = max(k for k, v in scores.items() if v <= best * (1.0 + 1e-9))
     return RateRidge(lam, scores), scales, top
+
+
+def _fastest(parts, dt: float) -> float:
+    """The 99th percentile of ``|du/dt|`` over the parts' samples (input units per s; a
+    percentile, so that one noisy sample does not set it)."""
+    rates = [np.abs(np.diff(np.asarray(p, dtype=float).ravel())) / dt for p in parts
+             if np.size(p) > 1]
+    return float(np.percentile(np.concatenate(rates), 99.0)) if rates else 0.0
+
+
+def extrapolation(train_u, held_u, dt: float) -> str:
+    """Why a rate-dependent PI's slopes are extrapolated on ``held_u``, or ``""``.
+
+    Parameters
+    ----------
+    train_u, held_u : sequence of ndarray
+        The fitted and the predicted input samples (e.g. V), one array per recording.
+    dt : float
+        Sample time in s.
+    """
+    fast_tr, fast_held = _fastest(train_u, dt), _fastest(held_u, dt)
+    if not (fast_tr > 0.0 and fast_held > RATE_REACH * fast_tr):
+        return ""
+    return (f"the held-out input moves up to {fast_held / fast_tr:.3g}x as fast as the "
+            f"training data ({fast_held:.4g} against {fast_tr:.4g} input units/s, 99th "
+            "percentiles of |du/dt|): its rate terms k_i du/dt p_i (eq. 6) are extrapolated "
+            "there; train on recordings that span the rates it must predict")
