@@ -456,7 +456,7 @@ def compare_recordings(kinds, train, held, *, dt: float | None, options=None,
                            n_operators=n_operators, keep_going=keep_going, common=common,
                            reference=extra)
     ranked, ref, warnings = _ranked(out, extra, len(kinds))
-    warnings += _rate_warnings(ranked, [r.u[r.warmup:] for r in train],
+    warnings += _rate_warnings(ranked, ref, [r.u[r.warmup:] for r in train],
                                [r.u[r.warmup:] for r in held], dt)
     u_sc = np.concatenate([r.u[r.warmup:] for r in held])
     y_sc = np.concatenate([r.y[r.warmup:] for r in held])
@@ -593,16 +593,20 @@ def compare(kinds, u, y, *, dt: float | None = None, validate=None, split: float
                              n_parameters=parameter_count(res.model_), invertible=ok,
                              why_not=why, note=res.notes))
     ranked, ref, warnings = _ranked(out, extra, len(kinds))
-    warnings += _rate_warnings(ranked, [u_tr[w_tr:]], [u_run[start:]], dt)
+    warnings += _rate_warnings(ranked, ref, [u_tr[w_tr:]], [u_run[start:]], dt)
     t = (np.arange(u_run.size) * dt if dt is not None else np.arange(u_run.size, dtype=float))
     return Comparison(ranked, desc, int(u_tr.size), int(n_scored), u_run[start:],
                       y_sc, t[start:], "s" if dt is not None else "sample", ref, warnings)
 
 
-def _rate_warnings(candidates, train_u, held_u, dt) -> list[str]:
-    """A rate-dependent PI ranked on held-out data faster than its training data
-    (:func:`hystctl.identify.rate_ridge.extrapolation`)."""
-    if dt is None or not any(c.kind == "rdpi" and c.status == "ok" for c in candidates):
+def _rate_warnings(ranked, ref, train_u, held_u, dt) -> list[str]:
+    """A rate-dependent PI recommended on held-out data faster than its training data
+    (:func:`hystctl.identify.rate_ridge.extrapolation`): it predicted them, and its slopes
+    are extrapolated all the same."""
+    best = ranked[0]
+    if ref is not None and ref.status == "ok" and ref.held["rms_pct"] < best.held["rms_pct"]:
+        best = ref
+    if dt is None or best.kind != "rdpi":
         return []
     from hystctl.identify.rate_ridge import extrapolation
 

@@ -73,12 +73,15 @@ def test_rate_ridge_choice_is_checked():
 
 
 def test_compare_says_when_the_rates_are_extrapolated():
+    """Recommended on held-out data five times faster than its training data, an RDPI is
+    said to extrapolate its slopes there (planted rate dependence: it predicts them)."""
     from hystctl.identify.compare import compare_recordings
 
-    train = _recordings(STATIC, (1.0, 2.5))
-    fast = compare_recordings(["rdpi"], train, _recordings(STATIC, (12.5,)), dt=DT)
+    train = _recordings(PLANTED, (1.0, 2.5))
+    fast = compare_recordings(["rdpi"], train, _recordings(PLANTED, (12.5,)), dt=DT)
+    assert fast.recommended.kind == "rdpi"
     (w,) = [w for w in fast.warnings if w.startswith("rdpi: the held-out input moves up to")]
     ratio = float(w.split("up to ")[1].split("x")[0])
     assert 4.5 < ratio < 5.5  # 12.5 Hz against 2.5 Hz, the same envelope
-    same = compare_recordings(["rdpi"], train, _recordings(STATIC, (2.0,)), dt=DT)
-    assert not [w for w in same.warnings if w.startswith("rdpi:")]
+    same = compare_recordings(["rdpi"], train, _recordings(PLANTED, (2.0,)), dt=DT)
+    assert same.recommended.kind == "rdpi" and not same.warnings
