@@ -32,11 +32,11 @@ from hystctl.identify.regressors import design
 from hystctl.identify.result import FitResult, errors
 from hystctl.identify.ridge import ridge_gcv
 from hystctl.identify.thresholds import uniform_thresholds
-from hystctl.models import CRPIModel, PIModel, RDPIModel, Signal
+from hystctl.models import CouplingNetwork, CRPIModel, PIModel, RDPIModel, Signal
 from hystctl.operators import check_thresholds
 
 __all__ = ["fit_crpi", "fit_crpi_separate", "crpi_diagnostics", "score_against_pi",
-           "fit_coupling", "REGULARIZE"]
+           "fit_coupling", "bilinear_coupling", "REGULARIZE"]
 
 #: how a one-recording fit is regularized (:func:`fit_crpi`)
 REGULARIZE = ("gcv", "none")
@@ -260,10 +260,18 @@ def fit_crpi_separate(voltage, load_only, coupled, *, dt: float, thresholds=None
         squares, its bias the displacement at rest.
     load_only : (F, y)
         A recording driven by the load alone (voltage at rest): ``H2`` (eq. 7) by least
-        squares on ``y`` less the displacement at rest (``H1``'s output at zero voltage).
+        squares with the recording's own constant, its displacement at rest (measured there,
+        not ``H1``'s output at zero voltage: a PI-type ``H1`` fitted over a loop misses the
+        displacement at 0 V by its intercept error, which a fit to ``y - H1[0]`` would have
+        put into ``H2``'s plays).
     coupled : (u, F, y)
-        Both together: the coupling network ``lambda(u, F)`` (eq. 8) trained on
-        ``y - H1[u] - H2[F]``.
+        Both together: the coupling network ``lambda(u, F)`` (eq. 8, product form) trained on
+        ``y - H1[u] - H2[F]``. When ``u`` and ``F`` move together there (one line of the
+        ``(u, F)`` plane) the network cannot be learnt off that line; ``lambda`` is then its
+        lowest-order term, the network with a constant output: ``lambda = theta u F``
+        (:func:`bilinear_coupling`), ``theta`` by least squares on the same residual (one
+        coefficient: determined along the line, and zero whenever ``u = 0`` or ``F = 0``
+        as the paper's definition of ``lambda`` asks).
     dt : float
         Sample time in s of every recording.
     Other parameters as :func:`fit_crpi`.
@@ -272,7 +280,9 @@ def fit_crpi_separate(voltage, load_only, coupled, *, dt: float, thresholds=None
     -------
     FitResult
         Errors of the whole model on the coupled recording; ``recordings`` the errors of
-        ``H1`` on the voltage-only and of ``H1 + H2`` on the load-only recording.
+        ``H1`` on the voltage-only and of ``H1 + H2`` on the load-only recording;
+        ``diagnostics`` the load-only recording's displacement at rest beside ``H1[0]``, and
+        the coupling fitted (``"network"`` or ``"bilinear"`` with ``theta``).
     """
     t0 = time.perf_counter()
     uv, yv = (_column(x, n) for x, n in zip(voltage, ("--data input", "--data output"),
@@ -299,33 +309,44 @@ def fit_crpi_separate(voltage, load_only, coupled, *, dt: float, thresholds=None
     d1 = design(h1, uv, r1, dt=dt)
     x1, c1 = solve(d1.A, yv, names=[f"H1 {c}" for c in d1.names])
     part1 = d1.model(x1, input=u_sig, output=y_sig)
-    # H2 explains what the load adds to the displacement at rest (H1 at u = 0)
-    rest = float(part1.predict(np.zeros(1), dt=dt)[0][0])
+    h1_rest = float(part1.predict(np.zeros(1), dt=dt)[0][0])
+    # H2 explains what the load adds to the load-only recording's own displacement at rest
+    # (its constant column, dropped from the model: the bias is H1's)
     d2 = design("rdpi", fl, r2, dt=dt)
-    x2, c2 = solve(d2.A[:, :-1], yl - rest, names=[f"H2 {c}" for c in d2.names[:-1]])
+    x2, c2 = solve(d2.A, yl, names=[f"H2 {c}" for c in d2.names[:-1]] + ["rest"])
     m2 = r2.size
-    part2 = RDPIModel(thresholds=r2, weights=x2[:m2], slopes=x2[m2:], bias=0.0,
+    part2 = RDPIModel(thresholds=r2, weights=x2[:m2], slopes=x2[m2:2 * m2], bias=0.0,
                       input=f_sig, output=y_sig)
     without = CRPIModel(h1=part1, h2=part2, output=y_sig)
     y12 = without.predict(np.column_stack([uc, fc]), dt=dt)[0]
     signals = block_report(uc[:, None], fc[:, None], ("u", "F"))
-    warnings, net = [], None
+    warnings = []
+    diag = {"u_F_correlation_coupled": float(signals.rho[0]),
+            "coupling_identifiable": not signals.confounded,
+            "load_only_rest": float(x2[-1]), "H1_at_zero_voltage": h1_rest}
     if signals.confounded:
+        coupling, theta = bilinear_coupling(uc, fc, yc - y12, output=Signal("lambda",
+                                                                            y_sig.unit))
+        diag["coupling"] = {"form": "bilinear", "theta": theta}
+        how = "lambda = theta u F (eq. 8's network at a constant output) on its residual"
+        net_note = f"coupling bilinear: theta {theta:.4g} {y_sig.unit or 'output'}/(V N)"
         warnings.append(
             f"u and F move together on the coupled recording (correlation "
             f"{float(signals.rho[0]):.6f}): the coupling network lambda(u, F) would be fitted "
-            "along one line of the (u, F) plane and extrapolate off it; the model has no "
-            "coupling term (record u and F at different frequencies or phases for it)")
+            "along one line of the (u, F) plane and extrapolate off it; lambda is its "
+            f"lowest-order product term theta u F (theta = {theta:.4g}) instead (record u and F "
+            "at different frequencies or phases for the network)")
     else:
         net = train_network(uc, fc, yc - y12, n_hidden=n_hidden, method=training, seed=seed,
                             max_iter=max_iter, output=Signal("lambda", y_sig.unit))
-    model = CRPIModel(h1=part1, h2=part2, coupling=None if net is None else net.model_,
-                      output=y_sig,
+        coupling = net.model_
+        diag["coupling"] = {"form": "network", "hidden": int(n_hidden)}
+        how = "lambda (eq. 8) on the coupled recording's residual"
+        net_note = f"network {net.method}: {net.iterations} iterations, rms {net.rms:.4g}"
+    model = CRPIModel(h1=part1, h2=part2, coupling=coupling, output=y_sig,
                       notes="piezo eq. 9 by the paper's procedure: H1 from a voltage-only "
-                      "recording, H2 from a load-only one, "
-                      + ("lambda (eq. 8) on the coupled recording's residual" if net else
-                         "no coupling term (u and F move together on the coupled recording)")
-                      + " (hystctl.identify.crpi)")
+                      "recording, H2 from a load-only one (its own displacement at rest), "
+                      + how + " (hystctl.identify.crpi)")
     y_hat = model.predict(np.column_stack([uc, fc]), dt=dt)[0]
     e = errors(yc, y_hat)
     e1 = errors(yv, part1.predict(uv, dt=dt)[0])
@@ -335,14 +356,42 @@ def fit_crpi_separate(voltage, load_only, coupled, *, dt: float, thresholds=None
            {"name": "load-only (H1 at rest + H2)", "n": int(fl.size), **e2},
            {"name": "coupled (H1 + H2, no lambda)", "n": int(uc.size), **e12},
            {"name": "coupled (the model)", "n": int(uc.size), **e}]
-    return FitResult(model_=model, method="lsq" + ("+" + net.method if net else ""),
-                     cond=float(max(c1, c2)), n_samples=int(yc.size),
-                     seconds=time.perf_counter() - t0,
-                     notes=(f"network {net.method}: {net.iterations} iterations, rms "
-                            f"{net.rms:.4g}" if net else "no coupling network"),
-                     recordings=per, warnings=warnings,
-                     diagnostics={"u_F_correlation_coupled": float(signals.rho[0]),
-                                  "coupling_identifiable": not signals.confounded}, **e)
+    method = "lsq+" + ("bilinear" if signals.confounded else net.method)
+    return FitResult(model_=model, method=method, cond=float(max(c1, c2)),
+                     n_samples=int(yc.size), seconds=time.perf_counter() - t0, notes=net_note,
+                     recordings=per, warnings=warnings, diagnostics=diag, **e)
+
+
+def bilinear_coupling(u, F, r, *, output: Signal | None = None
+                      ) -> tuple[CouplingNetwork, float]:
+    """``lambda = theta u F`` by least squares on ``r``: eq. 8's product form at a constant
+    network output (one hidden unit with zero weights), the coupling's lowest-order term.
+
+    Parameters
+    ----------
+    u, F : ndarray, shape (n,)
+        Voltage [V] and load [N].
+    r : ndarray, shape (n,)
+        What ``H1 + H2`` leave of the displacement (output units).
+    output : Signal, optional
+        Name and unit of ``lambda``.
+
+    Returns
+    -------
+    (CouplingNetwork, float)
+        The network (``form="product"``, scales ``U = max|u|``, ``P = max|F|``) and
+        ``theta`` in output units per V N.
+    """
+    a = u * F
+    aa = float(a @ a)
+    theta = float(a @ r) / aa if aa > 0 else 0.0
+    U, P = float(np.max(np.abs(u))) or 1.0, float(np.max(np.abs(F))) or 1.0
+    net = CouplingNetwork(w_in=np.zeros((1, 2)), b_in=np.zeros(1), w_out=np.zeros(1),
+                          b_out=theta * U * P, form="product", product_scale=[U, P],
+                          output=output or Signal("lambda", ""),
+                          notes="lambda = theta u F: eq. 8's network at a constant output "
+                          "(hystctl.identify.crpi.bilinear_coupling)")
+    return net, theta
 
 
 def score_against_pi(model: CRPIModel, baseline: PIModel | None, u, F, y, *, dt: float,

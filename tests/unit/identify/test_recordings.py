@@ -191,20 +191,74 @@ def test_crpi_on_a_confounded_recording_before_and_after(twin_case):
         assert _held(after, twin_case[key]) < e_pi
 
 
-def test_paper_procedure_is_not_worse_than_the_voltage_only_pi_held_out(twin_case):
+def test_paper_procedure_has_half_the_voltage_only_pis_error_held_out(twin_case):
     u, F, y = twin_case["confounded"]
     pi = fit("pi", u, y).model_
     res = fit_crpi_separate(twin_case["voltage"][::2], twin_case["load"][1:], (u, F, y),
                             dt=TS)
-    assert res.model_.coupling is None and res.warnings  # u, F together: no lambda
+    # u, F together on the coupled recording: lambda is the bilinear term, said so
+    assert res.diagnostics["coupling"]["form"] == "bilinear" and res.warnings
+    # the twin's coupling x_v (1 - c_uF P): theta ~ -c_uF x_v / u (3e-4 um/N, ~0.8 um/V)
+    assert -3.5e-4 < res.diagnostics["coupling"]["theta"] < -1.5e-4
     ratios = []
     for key in ("held_half_pi", "held_pi"):
         hu, _, hy = twin_case[key]
         ratios.append(_held(res.model_, twin_case[key]) / predict(pi, hu, hy).errors["rms_pct"])
-    # never worse than the voltage-only PI (on the Preisach twin it is 0.7-0.9 of it, not the
-    # half the goal asks: what H1 and H2 leave is the coupling, and with u and F in phase on
-    # the coupled recording there is no coupling term)
-    assert max(ratios) < 1.0
+    # about 0.2 of the PI's error at a quarter and half a period of phase shift
+    assert max(ratios) < 0.5
+
+
+# -- two inputs, planted: the paper's procedure recovers H1, H2 and lambda = theta u F --------
+PLANTED_H1 = RDPIModel(thresholds=R, weights=PLANTED.weights, slopes=PLANTED.slopes / 10,
+                       bias=PLANTED.bias)
+R2 = np.array([0.0, 8.0, 16.0])
+PLANTED_H2 = RDPIModel(thresholds=R2, weights=[-0.06, -0.02, 0.012],
+                       slopes=[1e-5, -2e-5, 5e-6], bias=0.0)
+THETA = -1e-3
+
+
+def _planted_two_inputs(u, F):
+    """``H1[u] + H2[F] + theta u F`` (eq. 9 with eq. 8's lowest-order term), from zero."""
+    return (PLANTED_H1.predict(u, dt=DT)[0] + PLANTED_H2.predict(F, dt=DT)[0]
+            + THETA * u * F)
+
+
+def test_paper_procedure_recovers_a_planted_model_and_halves_the_pis_error():
+    import yaml
+
+    from hystctl.files.modelfile import model_from_dict, model_text
+
+    n = 2000
+    u = _drive(2.0, n)
+    F_alone = 25.0 + 20.0 * np.sin(2 * np.pi * 1.5 * np.arange(n) * DT)
+    # the load-only recording's sensor zeroed at rest: its displacement at rest is 0, not
+    # H1's 1.5 (a fit of H2 to y - H1[0] without its own constant would be biased)
+    y_load = _planted_two_inputs(np.zeros(n), F_alone) - PLANTED_H1.bias
+    F_c = 0.5 * u  # the coupled recording: u and F in phase
+    y_c = _planted_two_inputs(u, F_c)
+    res = fit_crpi_separate((u, PLANTED_H1.predict(u, dt=DT)[0]), (F_alone, y_load),
+                            (u, F_c, y_c), dt=DT, thresholds=R, load_thresholds=R2)
+    m = res.model_
+    np.testing.assert_allclose(m.h1.weights, PLANTED_H1.weights, atol=1e-9)
+    np.testing.assert_allclose(m.h1.slopes, PLANTED_H1.slopes, atol=1e-11)
+    np.testing.assert_allclose(m.h2.weights, PLANTED_H2.weights, atol=1e-9)
+    np.testing.assert_allclose(m.h2.slopes, PLANTED_H2.slopes, atol=1e-10)
+    assert abs(res.diagnostics["coupling"]["theta"] - THETA) < 1e-9
+    assert abs(res.diagnostics["load_only_rest"]) < 1e-9
+    # held out at another phase relation, where the load matters: a PI of the voltage alone
+    # errs several times more with the load than on the same voltage without it
+    F_h = 22.0 + 20.0 * np.cos(2 * np.pi * 2.0 * np.arange(n) * DT)
+    y_h, y_0 = _planted_two_inputs(u, F_h), _planted_two_inputs(u, np.zeros(n))
+    pi_v = fit("pi", u, y_0, thresholds=R).model_
+    assert (errors(y_h, pi_v.predict(u)[0])["rms_pct"]
+            > 3 * errors(y_0, pi_v.predict(u)[0])["rms_pct"])
+    e = errors(y_h, m.predict(np.column_stack([u, F_h]), dt=DT)[0])["rms_pct"]
+    for pi in (pi_v, fit("pi", u, y_c, thresholds=R).model_):  # and on the coupled samples
+        assert e < 1e-6 < 0.5 * errors(y_h, pi.predict(u)[0])["rms_pct"]
+    # the bilinear coupling is a coupling model file like the network's
+    back = model_from_dict(yaml.safe_load(model_text(m.coupling)))
+    x = np.column_stack([u, F_h])
+    np.testing.assert_allclose(back.predict(x)[0], THETA * u * F_h, rtol=1e-12, atol=1e-12)
 
 
 # -- sample times ----------------------------------------------------------------------------
