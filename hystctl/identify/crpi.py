@@ -153,7 +153,8 @@ def fit_crpi(u, F, y, *, dt: float, thresholds=None, load_thresholds=None, h1: s
         left out, and the rest is a ridge fit towards the voltage-only fit (``H1`` alone,
         ``H2 = 0``) with the ridge chosen by generalized cross-validation
         (:func:`~hystctl.identify.ridge.ridge_gcv`); no coupling network when ``u`` and
-        ``F`` move together. ``"none"``: one plain least-squares fit of ``H1 + H2`` and the
+        ``F`` move together, nor when ``H1`` and ``H2`` are confounded (the residual is then
+        not the coupling). ``"none"``: one plain least-squares fit of ``H1 + H2`` and the
         network on its residual, whatever the data.
 
     Returns
@@ -210,6 +211,17 @@ def fit_crpi(u, F, y, *, dt: float, thresholds=None, load_thresholds=None, h1: s
                    f"{info['lambda']:.3g} s_1^2 by GCV ({info['dof']:.3g} effective "
                    f"parameters); H2 on {W.shape[1]} of {A2.shape[1]} load directions (the "
                    "others confounded with H1)")
+        if coupling_ok and diag["H1_H2"]["confounded"]:
+            # how H1 and H2 split the confounded directions is arbitrary: the residual is not
+            # the coupling, and a network on it learns that split along the recording's path
+            coupling_ok = False
+            diag["coupling_identifiable"] = False
+            warnings.append(
+                "no coupling network: with H1 and H2 confounded, what they leave of this "
+                "recording is not the coupling lambda(u, F) alone (a network trained on it "
+                "learns how the fit split the confounded directions, and extrapolates that to "
+                "other phase relations); identify lambda by the paper's procedure "
+                "(--load-data, --coupled-data) or from u and F at different frequencies")
     m1, m2 = r1.size, r2.size
     n1 = m1 if h1 == "pi" else 2 * m1
     u_sig = input or Signal("u", "V")

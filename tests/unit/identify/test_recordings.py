@@ -191,6 +191,16 @@ def test_crpi_on_a_confounded_recording_before_and_after(twin_case):
         assert _held(after, twin_case[key]) < e_pi
 
 
+def test_no_coupling_network_on_the_residual_of_a_confounded_fit(twin_case):
+    # u and F a quarter period apart at one frequency: not on one line of the (u, F) plane,
+    # but H1 and H2 confounded (every signal a function of one phase): no network
+    u, F, y = twin_case["held_half_pi"]
+    res = fit_crpi(u, F, y, dt=TS)
+    assert res.diagnostics["H1_H2"]["confounded"] and abs(res.diagnostics["u_F_correlation"]) < 0.9
+    assert res.model_.coupling is None and not res.diagnostics["coupling_identifiable"]
+    assert any("no coupling network" in w for w in res.warnings)
+
+
 def test_paper_procedure_has_half_the_voltage_only_pis_error_held_out(twin_case):
     u, F, y = twin_case["confounded"]
     pi = fit("pi", u, y).model_
