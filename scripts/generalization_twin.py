@@ -11,14 +11,24 @@ quotes (every number *predicted* on a recording the model was not fitted to, unl
 2. **Two inputs**: u (0-100 V) and F (0-100 N) in phase at 2.5 Hz (confounded); held out at
    a quarter and half a period of phase shift: the voltage-only PI, the plain CRPI fit (the
    old behaviour, ``regularize="none"``), the default, and the paper's procedure (voltage-only,
-   load-only and the confounded coupled recording).
+   load-only and the confounded coupled recording). Then what limits them:
+
+   a. how much of the PI's error is the load's: each PI on the held-out voltage with the
+      load and with ``F = 0`` (same voltage, same noise seed), the load's own share of the
+      displacement and the twin's coupling ``z(u, F) - z(u, 0) - z(0, F) + z(0, 0)``;
+   b. floors: the RDPI ``H1`` fitted *in-sample* on the ``F = 0`` file, the CRPI class
+      (plain least squares and the network) fitted *in-sample* on each held-out file;
+   c. which coupling generalizes: one-recording fits (the default) and the paper's procedure
+      from coupled recordings in phase, a quarter period apart and with F at 4 Hz, held out at
+      five phase relations; the paper's procedure with its rule (network, or ``theta u F``
+      when u and F move together) and with the other coupling.
 
 The same numbers come from the command line on the files written, e.g.
 ``hystctl identify --data OUT/f2.csv --data OUT/f5.csv --validate OUT/f25.csv --input u
 --output y --time t --model rdpi --warmup 0.5 --warmup 0.2 --warmup 0.04 --out m.yaml``.
 
 Usage: ``.venv/bin/python scripts/generalization_twin.py [OUT]`` (default ``runs/twin_recs``;
-about a minute).
+a few minutes: seven coupling networks are trained).
 """
 
 from __future__ import annotations
@@ -30,7 +40,10 @@ import numpy as np
 import pandas as pd
 
 from hystctl.identify import Recording, fit, fit_crpi, fit_crpi_separate, fit_recordings, predict
+from hystctl.identify.crpi import bilinear_coupling
+from hystctl.identify.network import train_network
 from hystctl.identify.result import errors
+from hystctl.models import CRPIModel
 from hystctl.plants.piezo_twin import PiezoTwin
 
 TS = 1e-4
@@ -54,6 +67,11 @@ def main(out: Path) -> None:
         "held_half": record(2.5, amp_F=50.0, phase=np.pi, seed=6),
         "voltage": record(2.5, seed=3),
         "load": record(2.5, amp_u=0.0, amp_F=50.0, seed=4),
+        "coupled_quarter": record(2.5, amp_F=50.0, phase=np.pi / 2, seed=7),
+        "coupled_F4": record(2.5, amp_F=50.0, f_F=4.0, seed=8),
+        "held_inphase": record(2.5, amp_F=50.0, seed=20),
+        "held_3quarter": record(2.5, amp_F=50.0, phase=1.5 * np.pi, seed=21),
+        "held_F1.5": record(2.5, amp_F=50.0, f_F=1.5, seed=30),
     })
     for name, (t, u, F, y) in recs.items():
         pd.DataFrame({"t": t, "u": u, "F": F, "y": y}).to_csv(out / f"{name}.csv", index=False,
@@ -88,6 +106,69 @@ def main(out: Path) -> None:
             e = errors(hy, m.predict(np.column_stack([hu, hF]), dt=TS)[0])["rms_pct"]
             row.append(f"{label} {e:.3f}")
         print(f"   {key:12s}: " + "; ".join(row))
+    limits(recs, pi)
+
+
+def _pred(m, u, F):
+    if m.n_inputs == 1:  # the voltage-only PI
+        return m.predict(u)[0]
+    return m.predict(np.column_stack([u, F]), dt=TS)[0]
+
+
+def _rms(y, y_hat):
+    return errors(y, y_hat)["rms_pct"]
+
+
+def limits(recs, pi) -> None:
+    """Section 2 a-c of the module docstring."""
+    phases = {"held_quarter": (np.pi / 2, 2), "held_half": (np.pi, 6)}
+    piv = fit("pi", recs["voltage"][1], recs["voltage"][3]).model_
+    print("\n2a. the load's share of the PI's error (rms % of the range; same voltage, F = 0)")
+    for key, (ph, seed) in phases.items():
+        _, hu, hF, hy = recs[key]
+        y_u0 = record(2.5, seed=seed)[3]
+        y_0F = record(2.5, amp_u=0.0, amp_F=50.0, phase=ph, seed=seed)[3]
+        y_00 = record(2.5, amp_u=0.0, seed=seed)[3]
+        rng = np.ptp(hy)
+        share = hy - y_u0
+        lam = hy - y_u0 - y_0F + y_00
+        print(f"   {key:12s}: PI of the coupled recording {_rms(hy, pi.predict(hu)[0]):.3f} with "
+              f"the load, {_rms(y_u0, pi.predict(hu)[0]):.3f} at F = 0; PI of the voltage-only "
+              f"recording {_rms(hy, piv.predict(hu)[0]):.3f}, {_rms(y_u0, piv.predict(hu)[0]):.3f}"
+              f"; the load's share {100 * np.std(share) / rng:.3f} (coupling "
+              f"{100 * np.sqrt(np.mean(lam ** 2)) / rng:.3f})")
+        h1 = fit("rdpi", hu, y_u0, dt=TS).rms_pct
+        cls = fit_crpi(hu, hF, hy, dt=TS, regularize="none").rms_pct
+        print(f"   {'':12s}  floors (in-sample): RDPI H1 on the F = 0 file {h1:.3f}; CRPI class "
+              f"(least squares + network) on this file {cls:.3f}")
+
+    print("\n2c. coupled recording -> held out at five phase relations (rms %, predicted)")
+    held = ("held_inphase", "held_quarter", "held_half", "held_3quarter", "held_F1.5")
+    print("   " + " " * 34 + "".join(f"{k[5:]:>10s}" for k in held))
+    volt, load = recs["voltage"][1::2], recs["load"][2:]
+    for cname in ("confounded", "coupled_quarter", "coupled_F4"):
+        _, u, F, y = recs[cname]
+        pi_c = fit("pi", u, y).model_
+        joint = fit_crpi(u, F, y, dt=TS).model_
+        staged = fit_crpi_separate(volt, load, (u, F, y), dt=TS)
+        m = staged.model_
+        form = staged.diagnostics["coupling"]["form"]
+        rest = y - _pred(m.without_coupling(), u, F)
+        if form == "bilinear":
+            name = "network"
+            # the network along the line (the rule refuses it): trained here by hand
+            other = CRPIModel(h1=m.h1, h2=m.h2, coupling=train_network(u, F, rest).model_)
+        else:
+            other, name = CRPIModel(h1=m.h1, h2=m.h2,
+                                    coupling=bilinear_coupling(u, F, rest)[0]), "theta u F"
+        rows = {"voltage-only PI": pi_c, "one recording (default)": joint,
+                f"paper's procedure ({'theta u F' if form == 'bilinear' else form})": m,
+                f"paper's procedure, {name}": other}
+        print(f"   from {cname}:")
+        for label, model in rows.items():
+            print(f"     {label:32s}" + "".join(
+                f"{_rms(recs[k][3], _pred(model, recs[k][1], recs[k][2])):10.3f}"
+                for k in held))
 
 
 if __name__ == "__main__":

@@ -142,7 +142,8 @@ def identify(
         Path | None,
         typer.Option("--coupled-data", help="crpi with --load-data: the recording of voltage "
                      "and load together; the coupling network is trained on what H1 + H2 leave "
-                     "of it.", exists=True, dir_okay=False),
+                     "of it (lambda = theta u F when u and F move together there).",
+                     exists=True, dir_okay=False),
     ] = None,
     regularize: Annotated[
         Regularize, typer.Option("--regularize", help="crpi from one recording: gcv (default: "

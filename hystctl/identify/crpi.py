@@ -292,7 +292,8 @@ def fit_crpi_separate(voltage, load_only, coupled, *, dt: float, thresholds=None
     -------
     FitResult
         Errors of the whole model on the coupled recording; ``recordings`` the errors of
-        ``H1`` on the voltage-only and of ``H1 + H2`` on the load-only recording;
+        ``H1`` on the voltage-only and of ``H2`` plus its displacement at rest on the load-only
+        recording;
         ``diagnostics`` the load-only recording's displacement at rest beside ``H1[0]``, and
         the coupling fitted (``"network"`` or ``"bilinear"`` with ``theta``).
     """
@@ -362,10 +363,10 @@ def fit_crpi_separate(voltage, load_only, coupled, *, dt: float, thresholds=None
     y_hat = model.predict(np.column_stack([uc, fc]), dt=dt)[0]
     e = errors(yc, y_hat)
     e1 = errors(yv, part1.predict(uv, dt=dt)[0])
-    e2 = errors(yl, without.predict(np.column_stack([np.zeros_like(fl), fl]), dt=dt)[0])
+    e2 = errors(yl, float(x2[-1]) + part2.predict(fl, dt=dt)[0])
     e12 = errors(yc, y12)
     per = [{"name": "voltage-only (H1)", "n": int(uv.size), **e1},
-           {"name": "load-only (H1 at rest + H2)", "n": int(fl.size), **e2},
+           {"name": "load-only (its rest + H2)", "n": int(fl.size), **e2},
            {"name": "coupled (H1 + H2, no lambda)", "n": int(uc.size), **e12},
            {"name": "coupled (the model)", "n": int(uc.size), **e}]
     method = "lsq+" + ("bilinear" if signals.confounded else net.method)

@@ -255,6 +255,9 @@ def test_paper_procedure_recovers_a_planted_model_and_halves_the_pis_error():
     np.testing.assert_allclose(m.h2.slopes, PLANTED_H2.slopes, atol=1e-10)
     assert abs(res.diagnostics["coupling"]["theta"] - THETA) < 1e-9
     assert abs(res.diagnostics["load_only_rest"]) < 1e-9
+    rows = {r["name"]: r["rms"] for r in res.recordings}  # each recording reproduced
+    assert max(rows["voltage-only (H1)"], rows["load-only (its rest + H2)"],
+               rows["coupled (the model)"]) < 1e-9 < rows["coupled (H1 + H2, no lambda)"]
     # held out at another phase relation, where the load matters: a PI of the voltage alone
     # errs several times more with the load than on the same voltage without it
     F_h = 22.0 + 20.0 * np.cos(2 * np.pi * 2.0 * np.arange(n) * DT)
