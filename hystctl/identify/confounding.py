@@ -38,7 +38,7 @@ from dataclasses import dataclass
 import numpy as np
 
 __all__ = ["BlockReport", "principal_angles", "separable_directions", "block_report",
-           "CONFOUNDED", "GUARD"]
+           "rate_explained", "CONFOUNDED", "GUARD", "RATE_BINS"]
 
 #: canonical correlation above which a direction of a block is confounded with the other
 CONFOUNDED = 0.99
@@ -103,6 +103,12 @@ def separable_directions(B1: np.ndarray, B2: np.ndarray, threshold: float | None
         threshold = GUARD if rho.size and rho[0] > CONFOUNDED else 1.0
     keep = rho <= threshold
     return W[:, keep], rho
+
+
+#: bands of the input in :func:`rate_explained`
+RATE_BINS = 40
+#: :func:`rate_explained` averages the rate over this fraction (1 / RATE_SMOOTH) of the record
+RATE_SMOOTH = 200
 
 
 def _scaled_cond(B: np.ndarray) -> float:
@@ -172,3 +178,52 @@ def block_report(B1: np.ndarray, B2: np.ndarray, names: tuple[str, str],
     rho, _ = principal_angles(B1, B2)
     return BlockReport(names, (_scaled_cond(B1), _scaled_cond(B2)), rho,
                        int(np.sum(rho > threshold)), threshold)
+
+
+def rate_explained(u: np.ndarray, rate: np.ndarray, bins: int = RATE_BINS) -> float:
+    """How much of the rate ``du/dt`` the input's value and direction alone determine.
+
+    The fraction of the rate's variance explained by its mean over each cell of ``bins``
+    equal bands of ``u`` times the direction of motion (rising, falling, at rest):
+
+    .. math:: R^2 = 1 - \\sum_k (\\dot u_k - \\bar{\\dot u}_{c(k)})^2 /
+              \\sum_k (\\dot u_k - \\bar{\\dot u})^2
+
+    The rate is first averaged over ``n / RATE_SMOOTH`` samples (sensor noise on ``u``).
+    Near 1 (a periodic input at one frequency: one rate profile) every rate term
+    ``k_i du/dt p_i`` of eq. 6 is a function of the branch and the position on it, as the
+    static hysteresis is, so the fit cannot say whether what they model depends on the rate
+    or is rate-independent shape the PI class misses; predictions at other rates are not
+    determined by the data.
+
+    Parameters
+    ----------
+    u : ndarray, shape (n,)
+        Input (V).
+    rate : ndarray, shape (n,)
+        Its rate estimate (V/s), e.g. :func:`hystctl.identify.regressors.rate_sequence`.
+    bins : int
+        Bands of ``u`` over its range.
+
+    Returns
+    -------
+    float
+        ``R^2`` in [0, 1] (1 when the rate does not vary).
+    """
+    u, rate = np.asarray(u, dtype=float), np.asarray(rate, dtype=float)
+    # a centred moving average over 1/200 of the record: sensor noise on u, amplified by
+    # the difference, would otherwise pass for rates of its own
+    w = max(1, u.size // RATE_SMOOTH)
+    if w > 1:
+        k = np.ones(w)
+        rate = np.convolve(rate, k, "same") / np.convolve(np.ones(u.size), k, "same")
+    tot = float(np.sum((rate - rate.mean()) ** 2))
+    if tot == 0.0 or u.size < 2:
+        return 1.0
+    lo, span = float(u.min()), float(np.ptp(u)) or 1.0
+    band = np.minimum(((u - lo) / span * bins).astype(int), bins - 1)
+    cell = band * 3 + (np.sign(rate).astype(int) + 1)
+    n = np.bincount(cell, minlength=3 * bins)
+    mean = np.bincount(cell, weights=rate, minlength=3 * bins) / np.maximum(n, 1)
+    res = float(np.sum((rate - mean[cell]) ** 2))
+    return max(0.0, 1.0 - res / tot)

@@ -25,7 +25,12 @@ import time
 import numpy as np
 
 from hystctl.errors import InputError
-from hystctl.identify.confounding import block_report, separable_directions
+from hystctl.identify.confounding import (
+    CONFOUNDED,
+    block_report,
+    rate_explained,
+    separable_directions,
+)
 from hystctl.identify.linear import scaled_cond, solve
 from hystctl.identify.network import train_network
 from hystctl.identify.regressors import design
@@ -81,6 +86,8 @@ def _diagnostics(h1: str, d1, A1: np.ndarray, A2: np.ndarray, u: np.ndarray,
                 f"H1's rate terms k_i du/dt p_i (eq. 6) are not identifiable apart from its "
                 f"offsets on this recording (canonical correlation {float(rates.rho[0]):.6f}): "
                 "one rate profile; fit H1 over recordings at several frequencies")
+        else:
+            warnings += _one_rate_profile(u, d1, diag)
     coupling_ok = not signals.confounded
     if not coupling_ok:
         warnings.append(
@@ -89,6 +96,20 @@ def _diagnostics(h1: str, d1, A1: np.ndarray, A2: np.ndarray, u: np.ndarray,
             "plane and extrapolate off it; the model has no coupling term")
     diag["coupling_identifiable"] = coupling_ok
     return diag, warnings, coupling_ok
+
+
+def _one_rate_profile(u: np.ndarray, d1, diag: dict) -> list[str]:
+    """The warning when an RDPI ``H1``'s recording has one rate profile
+    (:func:`~hystctl.identify.confounding.rate_explained`), recorded in ``diag``."""
+    r2 = rate_explained(u, d1.rate)
+    diag["H1_rate_profile_r2"] = r2
+    if r2 <= CONFOUNDED:
+        return []
+    return [f"H1's rate terms k_i du/dt p_i (eq. 6) are fitted on one rate profile (the voltage "
+            f"and its direction explain {r2:.4f} of du/dt): they cannot be told apart from "
+            "rate-independent shape the PI class misses, so the model is determined at this "
+            "recording's rates only and may be worse than a PI at others; fit H1 over "
+            "recordings at several frequencies, or a classical H1 (eq. 5)"]
 
 
 def crpi_diagnostics(u, F, *, dt: float, thresholds=None, load_thresholds=None,
@@ -321,6 +342,10 @@ def fit_crpi_separate(voltage, load_only, coupled, *, dt: float, thresholds=None
           if load_thresholds is not None else uniform_thresholds("rdpi", fl, n_load_operators))
     d1 = design(h1, uv, r1, dt=dt)
     x1, c1 = solve(d1.A, yv, names=[f"H1 {c}" for c in d1.names])
+    warnings: list[str] = []
+    diag: dict = {}
+    if h1 == "rdpi":
+        warnings += _one_rate_profile(uv, d1, diag)
     part1 = d1.model(x1, input=u_sig, output=y_sig)
     h1_rest = float(part1.predict(np.zeros(1), dt=dt)[0][0])
     # H2 explains what the load adds to the load-only recording's own displacement at rest
@@ -333,10 +358,9 @@ def fit_crpi_separate(voltage, load_only, coupled, *, dt: float, thresholds=None
     without = CRPIModel(h1=part1, h2=part2, output=y_sig)
     y12 = without.predict(np.column_stack([uc, fc]), dt=dt)[0]
     signals = block_report(uc[:, None], fc[:, None], ("u", "F"))
-    warnings = []
-    diag = {"u_F_correlation_coupled": float(signals.rho[0]),
-            "coupling_identifiable": not signals.confounded,
-            "load_only_rest": float(x2[-1]), "H1_at_zero_voltage": h1_rest}
+    diag.update({"u_F_correlation_coupled": float(signals.rho[0]),
+                 "coupling_identifiable": not signals.confounded,
+                 "load_only_rest": float(x2[-1]), "H1_at_zero_voltage": h1_rest})
     if signals.confounded:
         coupling, theta = bilinear_coupling(uc, fc, yc - y12, output=Signal("lambda",
                                                                             y_sig.unit))

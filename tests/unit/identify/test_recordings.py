@@ -208,6 +208,9 @@ def test_paper_procedure_has_half_the_voltage_only_pis_error_held_out(twin_case)
                             dt=TS)
     # u, F together on the coupled recording: lambda is the bilinear term, said so
     assert res.diagnostics["coupling"]["form"] == "bilinear" and res.warnings
+    # one voltage-only recording at 2.5 Hz: the rate terms are fitted on one rate profile
+    assert res.diagnostics["H1_rate_profile_r2"] > 0.99
+    assert any("one rate profile" in w for w in res.warnings)
     # the twin's coupling x_v (1 - c_uF P): theta ~ -c_uF x_v / u (3e-4 um/N, ~0.8 um/V)
     assert -3.5e-4 < res.diagnostics["coupling"]["theta"] < -1.5e-4
     ratios = []
@@ -255,6 +258,7 @@ def test_paper_procedure_recovers_a_planted_model_and_halves_the_pis_error():
     np.testing.assert_allclose(m.h2.slopes, PLANTED_H2.slopes, atol=1e-10)
     assert abs(res.diagnostics["coupling"]["theta"] - THETA) < 1e-9
     assert abs(res.diagnostics["load_only_rest"]) < 1e-9
+    assert not any("one rate profile" in w for w in res.warnings)  # the envelope varies it
     rows = {r["name"]: r["rms"] for r in res.recordings}  # each recording reproduced
     assert max(rows["voltage-only (H1)"], rows["load-only (its rest + H2)"],
                rows["coupled (the model)"]) < 1e-9 < rows["coupled (H1 + H2, no lambda)"]
@@ -272,6 +276,19 @@ def test_paper_procedure_recovers_a_planted_model_and_halves_the_pis_error():
     back = model_from_dict(yaml.safe_load(model_text(m.coupling)))
     x = np.column_stack([u, F_h])
     np.testing.assert_allclose(back.predict(x)[0], THETA * u * F_h, rtol=1e-12, atol=1e-12)
+
+
+def test_one_rate_profile_is_told_from_several():
+    from hystctl.identify.confounding import rate_explained
+    from hystctl.identify.regressors import rate_sequence
+
+    t = np.arange(20000) * 1e-4
+    one = 50.0 - 50.0 * np.cos(2 * np.pi * 2.5 * t)  # the rate a function of (u, direction)
+    two = 50.0 - 25.0 * np.cos(2 * np.pi * 2.0 * t) - 25.0 * np.cos(2 * np.pi * 5.3 * t)
+    noisy = one + 0.05 * np.random.default_rng(0).normal(size=t.size)
+    r2 = [rate_explained(u, rate_sequence(u, 1e-4)) for u in (one, two, noisy)]
+    assert r2[0] > 0.99 and r2[1] < 0.9 and r2[2] > 0.99
+    assert rate_explained(np.full(10, 2.0), np.zeros(10)) == 1.0
 
 
 # -- sample times ----------------------------------------------------------------------------
