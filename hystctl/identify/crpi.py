@@ -10,7 +10,9 @@ identified here in two steps:
    side (:func:`hystctl.identify.regressors.design`) with one constant column (the bias, kept
    in ``H1``; ``H2``'s is 0). ``h1="pi"`` fits a classical ``H1`` (eq. 5) instead.
 2. the coupling network ``lambda(u, F)`` (eq. 8) trained on what step 1 leaves,
-   ``y - H1[u] - H2[F]`` (:func:`hystctl.identify.network.train_network`).
+   ``y - H1[u] - H2[F]`` (:func:`hystctl.identify.network.train_network`); not when ``u``
+   and ``F`` lie on one line, nor when ``H1`` and ``H2`` are confounded (what step 1 leaves
+   is then how it split the confounded directions, not the coupling).
 
 From one recording the coupling cannot be told apart from what ``H1`` and ``H2`` miss of the
 voltage and load hysteresis alone: the network learns both. The separate-experiment stage is
