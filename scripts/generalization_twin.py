@@ -21,14 +21,16 @@ quotes (every number *predicted* on a recording the model was not fitted to, unl
    c. which coupling generalizes: one-recording fits (the default) and the paper's procedure
       from coupled recordings in phase, a quarter period apart and with F at 4 Hz, held out at
       five phase relations; the paper's procedure with its rule (network, or ``theta u F``
-      when u and F move together) and with the other coupling.
+      when u and F move together) and with the other coupling;
+   d. other rates: the paper's procedure (2.5 Hz recordings) with an RDPI and with a classical
+      ``H1``, held out at 1, 5 and 10 Hz (u and F a quarter or half a period apart).
 
 The same numbers come from the command line on the files written, e.g.
 ``hystctl identify --data OUT/f2.csv --data OUT/f5.csv --validate OUT/f25.csv --input u
 --output y --time t --model rdpi --warmup 0.5 --warmup 0.2 --warmup 0.04 --out m.yaml``.
 
 Usage: ``.venv/bin/python scripts/generalization_twin.py [OUT]`` (default ``runs/twin_recs``;
-a few minutes: seven coupling networks are trained).
+about five minutes on a loaded machine: seven coupling networks are trained).
 """
 
 from __future__ import annotations
@@ -169,6 +171,17 @@ def limits(recs, pi) -> None:
             print(f"     {label:32s}" + "".join(
                 f"{_rms(recs[k][3], _pred(model, recs[k][1], recs[k][2])):10.3f}"
                 for k in held))
+
+    print("\n2d. the paper's procedure at 2.5 Hz -> other rates (rms %, predicted)")
+    _, u, F, y = recs["confounded"]
+    pi = fit("pi", u, y).model_
+    staged = {h: fit_crpi_separate(volt, load, (u, F, y), dt=TS, h1=h).model_
+              for h in ("rdpi", "pi")}
+    for f, ph in ((1.0, np.pi), (2.5, np.pi / 2), (5.0, np.pi / 2), (10.0, np.pi)):
+        _, hu, hF, hy = record(f, amp_F=50.0, phase=ph, seed=40)
+        print(f"   {f:4g} Hz: PI {_rms(hy, pi.predict(hu)[0]):.3f}; RDPI H1 "
+              f"{_rms(hy, _pred(staged['rdpi'], hu, hF)):.3f}; classical H1 "
+              f"{_rms(hy, _pred(staged['pi'], hu, hF)):.3f}")
 
 
 if __name__ == "__main__":

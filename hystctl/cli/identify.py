@@ -27,6 +27,7 @@ from hystctl.cli.app import (
     stoppable,
 )
 from hystctl.cli.options import (
+    H1Kind,
     InitialState,
     InitialStateOpt,
     LoadCol,
@@ -151,6 +152,11 @@ def identify(
                                  "cross-validation; confounded load directions dropped) or "
                                  "none (plain least squares, as before).")
     ] = Regularize.gcv,
+    h1: Annotated[
+        H1Kind, typer.Option("--h1", help="crpi: the voltage part H1, rdpi (default, eq. 6) or "
+                             "pi (classical, eq. 5: rate terms fitted on one rate profile "
+                             "predict other rates badly; a warning says when).")
+    ] = H1Kind.rdpi,
     split: Annotated[
         float | None,
         typer.Option("--split", help="Train on this first fraction of the record (by time) and "
@@ -229,6 +235,7 @@ def identify(
                 ("--operators", operators), ("--thresholds", thresholds),
                 ("--split", split), ("--warmup", warmup or None), ("--dynamics", dynamics),
                 ("--load", load_col), ("--load-thresholds", load_thresholds),
+                ("--h1", None if h1 is H1Kind.rdpi else h1),
                 ("--method", None if method is Method.lsq else method),
                 ("--constraint", None if constraint is Constraint.none else constraint),
                 ("--direction", None if direction is Direction.forward else direction),
@@ -290,6 +297,9 @@ def identify(
                          f"column is for --model {' or '.join(_load_kinds())}")
     if not two and load_thresholds is not None:
         raise InputError("--load-thresholds: only --model crpi has a load hysteresis")
+    if h1 is not H1Kind.rdpi and model.value != "crpi":
+        raise InputError(f"--h1: only --model crpi has a voltage part H1, not --model "
+                         f"{model.value}")
     if two:
         _identify_two_inputs(
             con, model.value, data, input_col, load_col, output_col, out,
@@ -297,7 +307,7 @@ def identify(
             hidden=hidden, training=training.value, seed=seed, validates=validates,
             split=split, method=method, constraint=constraint, direction=direction,
             warmup=warmup, initial_state=initial_state, regularize=regularize.value,
-            load_data=load_data, coupled_data=coupled_data,
+            h1=h1.value, load_data=load_data, coupled_data=coupled_data,
             units=(input_unit, output_unit), read=read, no_figures=no_figures)
         return
     if operators is not None and thresholds is not None:
@@ -606,7 +616,7 @@ def _identify_recordings(con, spec: Path, doc, out: Path | None, *, force: bool,
 def _identify_two_inputs(con, kind, data, input_col, load_col, output_col, out, *, thresholds,
                          load_thresholds, operators, hidden, training, seed, validates, split,
                          method, constraint, direction, warmup, initial_state, units,
-                         read: ReadOptions, regularize="gcv", load_data=None,
+                         read: ReadOptions, regularize="gcv", h1="rdpi", load_data=None,
                          coupled_data=None, no_figures=False):
     """``identify --model crpi|coupling --load COL`` (:mod:`hystctl.identify.crpi`)."""
     fixed = [name for name, bad in (
@@ -666,7 +676,7 @@ def _identify_two_inputs(con, kind, data, input_col, load_col, output_col, out, 
     options = dict(n_hidden=hidden, training=training, seed=seed,
                    output=Signal(names["y"], out_unit))
     if kind == "crpi":
-        options.update(thresholds=thr, load_thresholds=lthr, n_operators=operators or 7,
+        options.update(thresholds=thr, load_thresholds=lthr, n_operators=operators or 7, h1=h1,
                        input=Signal(names["u"], in_unit or "V"), load=Signal(names["F"], "N"))
         if separate is None:
             options["regularize"] = regularize

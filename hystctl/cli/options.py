@@ -33,7 +33,7 @@ from hystctl.errors import InputError
 
 __all__ = ["ReadOptions", "read_options", "DataFile", "InputCol", "LoadCol", "DecimalSep",
            "FieldSep", "TimeUnit", "InitialState", "InitialStateOpt", "Warmup", "Training",
-           "Regularize", "check_out", "parse_thresholds", "sample_time", "warmup_samples",
+           "Regularize", "H1Kind", "check_out", "parse_thresholds", "sample_time", "warmup_samples",
            "LABELS"]
 
 #: the option that selects each column, for messages about it
@@ -90,6 +90,13 @@ class Regularize(StrEnum):
 
     gcv = "gcv"
     none = "none"
+
+
+class H1Kind(StrEnum):
+    """The voltage part of a crpi model: rate-dependent (eq. 6) or classical (eq. 5)."""
+
+    rdpi = "rdpi"
+    pi = "pi"
 
 
 # -- how a data file is read -------------------------------------------------------------------

@@ -404,3 +404,14 @@ def test_cli_crpi_warns_on_a_confounded_recording_and_records_it(tmp_path, twin_
                "--input", "u", "--load", "F", "--output", "y", "--time", "t", "--model",
                "crpi", "--out", tmp_path / "x.yaml")
     assert bad.exit_code == 2 and "--coupled-data" in bad.output
+    # a classical H1 (eq. 5), no rate terms; refused for a model without H1
+    out4 = tmp_path / "crpi_pi.yaml"
+    res = _run("identify", "--data", names["voltage"], "--load-data", names["load"],
+               "--coupled-data", names["confounded"], "--input", "u", "--load", "F",
+               "--output", "y", "--time", "t", "--model", "crpi", "--h1", "pi", "--out", out4,
+               "--no-figures")
+    assert res.exit_code == 0, res.output
+    assert yaml.safe_load(out4.read_text())["h1"]["kind"] == "pi"
+    bad = _run("identify", "--data", names["voltage"], "--input", "u", "--output", "y",
+               "--time", "t", "--model", "pi", "--h1", "pi", "--out", tmp_path / "y.yaml")
+    assert bad.exit_code == 2 and "--h1" in bad.output and "Traceback" not in bad.output
