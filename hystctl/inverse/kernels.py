@@ -29,6 +29,29 @@ one to advance the states). Anything unexpected (a model that is not increasing,
 within the walk) falls back to :func:`solve_bracketed`: an expanding bracket with safeguarded
 Newton steps.
 
+Continuation from the previous sample
+-------------------------------------
+:func:`solve_step_near` is :func:`solve_step` for a plant's per-sample solve, where the target
+moves little from one sample to the next. On the piece next to the previous solution ``v``,
+``d = x - v`` solves ``p1 d + b d^2 + g1 d^3 = delta`` (``p1 = f'(v)`` on the piece,
+``b = 3 g1 v``, ``delta = target - f(v)``), and its root is the reversion of that series
+(Lagrange inversion): with ``t = delta / p1``, ``beta = b / p1``, ``gamma = g1 / p1``,
+
+.. math:: d = t + \\sum_{k \\ge 2} a_k t^k,\\quad a_k = \\frac{1}{k} [x^{k-1}]
+          (1 + \\beta x + \\gamma x^2)^{-k}
+
+(``a_2 = -beta``, ``a_3 = 2 beta^2 - gamma``, ... to ``a_9``, :func:`_series`). With
+``rho = 1 / w``, ``w = max(1, 2 (|beta| + |gamma|))``, ``|1 + beta x + gamma x^2| >= 1/2`` on
+``|x| = rho``, so Cauchy's estimate gives ``|a_k t^k| <= (rho / k) q^k`` with
+``q = 2 |t| w``: for ``q <= 1/2`` the terms after ``t^9`` add up to at most ``q^10 / (5 w)``,
+and the series is taken when that is below ``eps / 4 * max(1, |x|)`` (the stopping rule of
+the Halley steps) and ``x`` lies on the piece. Both directions' coefficients depend only on
+the previous solution and the operator states, so they are computed before the target is
+known; once it is, the root costs one subtraction, one product and a polynomial of degree 9
+(Estrin's scheme). Anything else (a step too large for the bound, a root beyond the piece's
+breakpoint, a slope that is not positive) is :func:`solve_step`. The root is the piece's, to
+rounding, as the Halley steps find it: the two agree to a few units in the last place.
+
 The solve needs ``f`` increasing; :func:`hystctl.inverse.check_invertible` checks that before
 a model is inverted. If ``f`` is not monotone the result is still a root, but not necessarily
 the one the forward model would produce.
@@ -41,7 +64,8 @@ from numba import njit
 
 from hystctl.operators import op_step
 
-__all__ = ["eval_step", "solve_step", "solve_step_inline", "solve_bracketed", "solve_sequence"]
+__all__ = ["eval_step", "solve_step", "solve_step_inline", "solve_step_near", "solve_bracketed",
+           "solve_sequence"]
 
 _EPS = 2.220446049250313e-16
 
@@ -477,11 +501,84 @@ def solve_step(target, v0, r, a, g1, g2, g3, s, one_sided, scale):
     return x
 
 
-#: :func:`solve_step` compiled to be inlined into a compiled loop: the per-sample solve of a
-#: plant's hysteresis is the loop's inner step (measured on the DEA twin + DIHC + PI loop:
-#: 1.3e7 samples/s calling it, 1.5e7 inlined; the price is a few seconds more compilation,
-#: once, since the loops are cached)
+#: :func:`solve_step` compiled to be inlined into a compiled loop (measured on the DEA twin +
+#: DIHC + PI loop: 1.3e7 samples/s calling it, 1.5e7 inlined; the price is a few seconds more
+#: compilation, once, since the loops are cached). A plant's per-sample solve is
+#: :func:`solve_step_near`.
 solve_step_inline = njit(inline="always", cache=True)(solve_step.py_func)
+
+
+@njit(inline="always", cache=True)
+def _series(p1, b, g1):
+    # the inverse series of p1 d + b d^2 + g1 d^3 = delta (module docstring): 1/p1, a_2..a_9
+    # and w of the truncation bound
+    inv = 1.0 / p1
+    be = b * inv
+    ga = g1 * inv
+    b2 = be * be
+    g2 = ga * ga
+    a2 = -be
+    a3 = 2.0 * b2 - ga
+    a4 = be * (-5.0 * b2 + 5.0 * ga)
+    a5 = b2 * (14.0 * b2 - 21.0 * ga) + 3.0 * g2
+    a6 = be * (b2 * (-42.0 * b2 + 84.0 * ga) - 28.0 * g2)
+    a7 = b2 * (b2 * (132.0 * b2 - 330.0 * ga) + 180.0 * g2) - 12.0 * g2 * ga
+    a8 = be * (b2 * (b2 * (-429.0 * b2 + 1287.0 * ga) - 990.0 * g2) + 165.0 * g2 * ga)
+    a9 = (b2 * (b2 * (b2 * (1430.0 * b2 - 5005.0 * ga) + 5005.0 * g2) - 1430.0 * g2 * ga)
+          + 55.0 * g2 * g2)
+    w = max(1.0, 2.0 * (abs(be) + abs(ga)))
+    return inv, a2, a3, a4, a5, a6, a7, a8, a9, w
+
+
+@njit(inline="always", cache=True)
+def _series_root(delta, c, v):
+    # v + d for f(v + d) - f(v) = delta on one piece, by the series c = _series(...), and
+    # whether its truncation is below eps / 4 * max(1, |x|) (module docstring)
+    inv, a2, a3, a4, a5, a6, a7, a8, a9, w = c
+    t = delta * inv
+    t2 = t * t
+    t4 = t2 * t2
+    lo = (1.0 + a2 * t) + t2 * (a3 + a4 * t)
+    hi = (a5 + a6 * t) + t2 * (a7 + a8 * t)
+    x = v + t * (lo + t4 * (hi + t4 * a9))
+    q = 2.0 * abs(t) * w
+    q2 = q * q
+    q4 = q2 * q2
+    return x, q <= 0.5 and q4 * q4 * q2 <= 1.25 * _EPS * max(1.0, abs(x)) * w
+
+
+@njit(inline="always", cache=True)
+def solve_step_near(target, v0, r, a, g1, g2, g3, s, one_sided, scale):
+    """:func:`solve_step` continued from the previous sample: the per-sample solve of a plant.
+
+    Same arguments, result and state update as :func:`solve_step` (``v0`` the previous
+    solution, ``s`` the states it left). On the piece next to ``v0`` in the target's
+    direction the root is the inverse series of that piece's cubic (module docstring,
+    "Continuation from the previous sample"), whose coefficients do not depend on the target;
+    when its truncation bound or the piece's breakpoint does not allow it, :func:`solve_step`
+    (called, not inlined: it is rare).
+    """
+    v = v0
+    c1u, c0u, eu, c1d, c0d, ed = _pieces(v, r, a, g2, s, one_sided)
+    # f(v) on either piece (equal up to rounding) and both series, before the target is used
+    fu = g3 + c0u + v * (c1u + g1 * v * v)
+    fd = g3 + c0d + v * (c1d + g1 * v * v)
+    p1u = c1u + 3.0 * g1 * v * v
+    p1d = c1d + 3.0 * g1 * v * v
+    cu = _series(p1u, 3.0 * g1 * v, g1)
+    cd = _series(p1d, 3.0 * g1 * v, g1)
+    up = fu < target
+    if up:
+        x, ok = _series_root(target - fu, cu, v)
+        ok = ok and p1u > 0.0 and x <= eu
+    else:
+        x, ok = _series_root(target - fd, cd, v)
+        ok = ok and p1d > 0.0 and x >= ed
+    if not ok:
+        return solve_step(target, v0, r, a, g1, g2, g3, s, one_sided, scale)
+    for i in range(r.shape[0]):
+        s[i] = _op(x, r[i], s[i], one_sided)
+    return x
 
 
 @njit(cache=True)

@@ -15,8 +15,9 @@ Signal chain per sample ``k`` (``Ts`` = ``dt``, 1 ms in the paper)::
 
 The MPIM of the paper is identified in the inverse direction (displacement -> voltage), so the
 physical hysteresis of the twin is its inverse, computed each sample by the compiled exact
-solve :func:`hystctl.inverse.kernels.solve_step` (``MPIM(h) = V_n`` to rounding, any
-history).
+solve :func:`hystctl.inverse.kernels.solve_step_near` (``MPIM(h) = V_n`` to rounding, any
+history: the inverse series of the MPIM's piece next to the previous sample's ``h``, else the
+piece walk of :func:`hystctl.inverse.kernels.solve_step`).
 
 The per-sample step exists twice: compiled (:func:`twin_output`, :func:`twin_update`, what
 every loop runs) and in plain Python (:meth:`DEATwin.output`, :meth:`DEATwin.update`, with its
@@ -45,7 +46,7 @@ import numpy as np
 from numba import njit
 
 from hystctl.errors import InputError
-from hystctl.inverse.kernels import solve_step_inline
+from hystctl.inverse.kernels import solve_step_near
 from hystctl.loop.compiled import CompiledPlant
 from hystctl.models import MPIM, Signal
 from hystctl.plants.base import Plant, check_dt
@@ -311,7 +312,7 @@ class DEATwin(Plant):
             np.ascontiguousarray(self.model.weights),
             g1, g2, g3, ad, bd, c,
             float(self.u_min), float(self.u_max), float(self.u_zero), float(self.u_span),
-            float(self.noise_std), float(self.y_range),
+            float(self.noise_std), float(self.y_range), 1.0 / float(self.u_span),
         )
         if self._general:
             return CompiledPlant(twin_output_n, twin_update_n, params)
@@ -402,15 +403,17 @@ def twin_output(state, params, noise, k, y):
 def twin_update(u, state, params):
     """Compiled update: saturate, ``h`` with ``MPIM(h) = V_n`` (exact), ZOH creep + mode.
 
-    ``params = (r, a, g1, g2, g3, Ad, Bd, C, u_min, u_max, u_zero, u_span, sigma, y_range)``;
-    ``state = [x_c, p, p', h, s_1..s_m]``, updated in place.
+    ``params = (r, a, g1, g2, g3, Ad, Bd, C, u_min, u_max, u_zero, u_span, sigma, y_range,
+    1 / u_span)``; ``state = [x_c, p, p', h, s_1..s_m]``, updated in place. ``V_n`` is taken as
+    ``(U - u_zero) * (1 / u_span)``: a product instead of a division on the loop's path (it
+    differs from the plain Python step's quotient by at most one unit in the last place).
     """
     ad = params[5]
     bd = params[6]
     uc = min(max(u[0], params[8]), params[9])
     s = state[4:]
-    h = solve_step_inline((uc - params[10]) / params[11], state[3], params[0], params[1], params[2],
-                   params[3], params[4], s, True, 1.0)
+    h = solve_step_near((uc - params[10]) * params[14], state[3], params[0], params[1], params[2],
+                        params[3], params[4], s, True, 1.0)
     x0 = state[0]
     x1 = state[1]
     x2 = state[2]
@@ -439,8 +442,8 @@ def twin_update_n(u, state, params):
     m = params[0].shape[0]
     uc = min(max(u[0], params[8]), params[9])
     s = state[nx + 1:nx + 1 + m]
-    h = solve_step_inline((uc - params[10]) / params[11], state[nx], params[0], params[1],
-                          params[2], params[3], params[4], s, True, 1.0)
+    h = solve_step_near((uc - params[10]) * params[14], state[nx], params[0], params[1],
+                        params[2], params[3], params[4], s, True, 1.0)
     w = state[nx + 1 + m:]
     for i in range(nx):
         acc = bd[i] * h

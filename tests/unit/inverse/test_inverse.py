@@ -25,7 +25,7 @@ from hystctl.inverse import (
     pi_inverse_state,
     rdpi_inverse,
 )
-from hystctl.inverse.kernels import solve_step
+from hystctl.inverse.kernels import _series, _series_root, solve_step, solve_step_near
 from hystctl.models import MPIM, TABLE_I, PIModel, RDPIModel, Signal
 
 # piezo paper, Table 2, classical PI
@@ -180,6 +180,64 @@ def test_solve_step_matches_plain_bisection(one_sided):
         op = (lambda x, ri, si: max(x - ri, min(x, si))) if one_sided else (
             lambda x, ri, si: max(x - ri, min(x + ri, si)))
         np.testing.assert_array_equal(s_new, [op(v, ri, si) for ri, si in zip(r, s, strict=True)])
+
+
+@pytest.mark.parametrize("one_sided", [True, False])
+def test_solve_step_near_continues_to_the_root(one_sided):
+    # a slow walk with reversals (the continuation's case) and jumps (beyond the series'
+    # bound or the piece: the piece walk's case), against plain bisection and the piece walk
+    rng = np.random.default_rng(11)
+    r = np.array([0.0, 0.1, 0.2, 0.4, 0.9])
+    a = np.array([1.0, -0.1, 0.2, -0.05, 0.3])
+    g = (0.05, 0.5, 0.1) if one_sided else (0.0, 0.0, 0.1)
+    steps = rng.normal(0.0, 3e-3, 400)
+    steps[::50] = rng.uniform(-1.0, 1.0, 8)
+    op = (lambda x, ri, si: max(x - ri, min(x, si))) if one_sided else (
+        lambda x, ri, si: max(x - ri, min(x + ri, si)))
+    s = np.zeros(5)
+    v = 0.0
+    for target in 0.3 + np.cumsum(steps):
+        before = s.copy()
+        ref = _plain_solve(target, r, a, g, before, one_sided)
+        walk = solve_step(target, v, r, a, *g, before.copy(), one_sided, 1.0)
+        v = solve_step_near(target, v, r, a, *g, s, one_sided, 1.0)
+        assert abs(v - ref) <= 1e-12
+        assert abs(v - walk) <= 8 * 2.2e-16 * max(1.0, abs(v))  # the same root
+        np.testing.assert_array_equal(s, [op(v, ri, si) for ri, si in zip(r, before, strict=True)])
+
+
+def _exact_root(p1, b, g1, delta, d):
+    # Newton's steps in exact rational arithmetic from d (quadratic convergence: three steps
+    # take an error of 1e-16 far below the double's resolution)
+    from fractions import Fraction
+
+    p1, b, g1, delta, d = (Fraction(x) for x in (p1, b, g1, delta, d))
+    for _ in range(3):
+        d -= (p1 * d + b * d * d + g1 * d**3 - delta) / (p1 + 2 * b * d + 3 * g1 * d * d)
+    return d
+
+
+def test_the_inverse_series_finds_the_piece_root_to_rounding():
+    # the series of solve_step_near alone: where its bound accepts it, the root of
+    # p1 d + b d^2 + g1 d^3 = delta to within eps * max(1, |x|), against exact arithmetic
+    from fractions import Fraction
+
+    rng = np.random.default_rng(5)
+    taken = 0
+    for _ in range(300):
+        p1, b, g1, v = (rng.uniform(0.2, 3.0), rng.uniform(-2, 2), rng.uniform(-1, 1),
+                        rng.uniform(-1, 1))
+        delta = p1 * rng.choice([-1.0, 1.0]) * 10 ** rng.uniform(-7, -1)
+        x, ok = _series_root(delta, _series(p1, b, g1), v)
+        if abs(delta / p1) < 1e-3 * p1 / (p1 + abs(b) + abs(g1)):
+            assert ok  # small steps are the series' own
+        if ok:
+            taken += 1
+            exact = Fraction(v) + _exact_root(p1, b, g1, delta, x - v)
+            assert abs(float(Fraction(x) - exact)) <= 2.2e-16 * max(1.0, abs(x))
+    assert taken > 100
+    # a step beyond the bound is refused (the piece walk takes it)
+    assert not _series_root(0.3, _series(1.0, 1.0, 0.5), 0.0)[1]
 
 
 # -- rate-dependent PI ---------------------------------------------------------------------
