@@ -7,7 +7,9 @@
 :func:`numerical_inverse`          exact per-sample solve on the model's state (every kind)
 :func:`check_invertible`           raise NotInvertibleError naming the operator or the range
 :func:`invert`                     check, then the natural inverse of each kind
-:mod:`hystctl.inverse.kernels`     compiled per-sample solver ``solve_step`` (closed loop)
+:mod:`hystctl.inverse.kernels`     compiled per-sample solver ``solve_step`` (closed loop);
+                                   ``solve_step_near``, continued from the previous sample
+                                   (a plant's per-sample solve)
 :mod:`hystctl.inverse.families`    every family with a compiled solve (generalized PI,
                                    Preisach, Bouc–Wen, ...): its model's own maps
 =================================  =============================================================
