@@ -188,7 +188,7 @@ class OscillatorFF(TwoLevel):
         s[1] = r_next
         v = v_ff
         if self.use_pi:
-            y_n = (float(np.ravel(y)[0]) - nz.y_zero) / nz.y_range
+            y_n = (float(np.ravel(y)[0]) - nz.y_zero) * (1.0 / nz.y_range)  # two_level_tail's
             e = r_now - y_n
             integral = s[0] + self.ki * self.dt * e
             vt = v + self.kp * e + integral

@@ -2,11 +2,17 @@
 
 Every controller of the DEA paper is a special case of (normalized units, DEA Fig. 11)::
 
-    r_n = (r - y_zero) / y_range,   y_n = (y - y_zero) / y_range       r, y in mm
+    r_n = (r - y_zero) / y_range,   y_n = (y - y_zero) y_scale         r, y in mm
     v   = lin_gain r_n + lin_offset            linear map          (kind "none")
         + FF(r_n)                              DIHC feedforward    ("feedforward", "combined")
         + kp e_n + I,  e_n = r_n - y_n         PI feedback, eq. 8  ("pi", "combined")
     u   = clip(u_zero + u_span v, u_min, u_max)                     u in kV
+
+``y_scale = 1 / y_range``: the measurement, on the loop's path (``y(k)`` -> ``u(k)`` -> the
+plant -> ``y(k+1)``), is normalized by a product instead of a division (a division's latency
+is several products'); it differs from the quotient by at most one unit in the last place,
+and the plain-Python step, the compiled step and the generated C all take the product. The
+reference, off that path, keeps the quotient.
 
 :class:`TwoLevel` runs one sample at a time in plain Python (``step(r, y, state) -> (u,
 state)``, the independent reference); :func:`two_level_step` is the same structure compiled,
@@ -82,6 +88,7 @@ class ControllerParams(NamedTuple):
     u_span: float  # kV
     y_zero: float  # mm
     y_range: float  # mm
+    y_scale: float  # 1 / y_range, 1/mm (the measurement's normalization, a product)
     y_index: int  # the measured output among the plant's outputs
 
     def flat(self) -> dict:
@@ -93,7 +100,8 @@ class ControllerParams(NamedTuple):
                 "lin_gain": self.lin_gain, "lin_offset": self.lin_offset, "use_pi": pi.on,
                 "kp": pi.kp, "ki": pi.ki, "dt": pi.dt, "u_min": self.u_min,
                 "u_max": self.u_max, "u_zero": self.u_zero, "u_span": self.u_span,
-                "y_zero": self.y_zero, "y_range": self.y_range, "y_index": self.y_index}
+                "y_zero": self.y_zero, "y_range": self.y_range, "y_scale": self.y_scale,
+                "y_index": self.y_index}
 
 
 @njit(inline="always", cache=True)
@@ -113,7 +121,7 @@ def two_level_tail(r_n, ff, y, state, p, out):
     v = p.lin_gain * r_n + p.lin_offset + ff
     pi = p.pi
     if pi.on:
-        e = r_n - (y[p.y_index] - p.y_zero) / p.y_range
+        e = r_n - (y[p.y_index] - p.y_zero) * p.y_scale
         integral = state[0]
         i_new = integral + pi.ki * pi.dt * e
         vt = v + pi.kp * e + i_new
@@ -270,7 +278,7 @@ class TwoLevel(Controller):
             if self.dt is None:
                 raise InputError(f"{self.kind}: no sample time: build it with dt=... or run "
                                  "it in a loop, which binds it")
-            y_n = (float(np.ravel(y)[0]) - nz.y_zero) / nz.y_range
+            y_n = (float(np.ravel(y)[0]) - nz.y_zero) * (1.0 / nz.y_range)
             e = r_n - y_n
             integral = s[0] + self.ki * self.dt * e
             vt = v + self.kp * e + integral
@@ -293,7 +301,8 @@ class TwoLevel(Controller):
         pi = PIParams(bool(self.use_pi), self.kp, self.ki, float(self.dt))
         return ControllerParams(ff, self.lin_gain, self.lin_offset, pi, self.limits[0],
                                 self.limits[1], float(nz.u_zero), float(nz.u_span),
-                                float(nz.y_zero), float(nz.y_range), int(y_index))
+                                float(nz.y_zero), float(nz.y_range),
+                                1.0 / float(nz.y_range), int(y_index))
 
     def compiled(self, plant, dt: float) -> CompiledController:
         """:func:`two_level_step` with this controller's parameters (``dt`` bound first)."""

@@ -16,8 +16,8 @@ The part interface (``docs/parts.md``), all compiled with ``@njit(inline="always
                                                  under the inputs u
 
 ``state`` is a flat float array updated in place; ``params`` a tuple of numbers and arrays.
-Per sample ``k``: measure ``y(k)``, compute the commands, build the plant inputs (exogenous
-signals ``exo[k]``, commanded ones replaced by the commands), limit every input's slew rate
+Per sample ``k``: measure ``y(k)``, build the plant inputs (exogenous signals ``exo[k]``,
+commanded ones replaced by the commands the controller computes), limit every input's slew rate
 (``|u(k) - u(k-1)| <= slew`` per sample) and then clip it to its range ``[lo, hi]`` (the hard
 limit, last: the safety net of a real rig), apply them for one sample. Every array the steps
 receive is a borrowed view (:mod:`hystctl.loop.borrow`): reference counting per sample would
@@ -77,13 +77,22 @@ def run(ref, exo, noise, cmd_to_in, lo, hi, slew, u_last, ps, pp, cs, cp, n_out,
     refb, noiseb = borrow(ref), borrow(noise)
     ulb, lob, hib, slewb = borrow(u_last), borrow(lo), borrow(hi), borrow(slew)
     ppb, cpb = borrow_tuple(pp), borrow_tuple(cp)
+    # the commands are the plant's first inputs in order (the usual case): the controller
+    # writes them into the inputs directly, one copy fewer on the loop's path
+    direct = 0 < n_cmd <= n_in
+    for j in range(n_cmd):
+        direct = direct and cmd_to_in[j] == j
+    out = ub[:n_cmd] if direct else cb
+    # a commanded input's column of exo is never read (the loop's caller leaves it unfilled)
+    first_exo = n_cmd if direct else 0
     for k in range(n):
         plant_output(psb, ppb, noiseb, k, yb)
-        controller_step(refb, k, yb, csb, cpb, cb)
-        for i in range(n_in):
+        for i in range(first_exo, n_in):
             ub[i] = exo[k, i]
-        for j in range(n_cmd):
-            ub[cmd_to_in[j]] = cb[j]
+        controller_step(refb, k, yb, csb, cpb, out)
+        if not direct:
+            for j in range(n_cmd):
+                ub[cmd_to_in[j]] = cb[j]
         # slew first, range last (the one compiled clip of every loop, hystctl.loop.limits)
         slew_and_clip(ub, ulb, lob, hib, slewb)
         for i in range(n_in):
