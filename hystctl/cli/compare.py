@@ -175,6 +175,13 @@ def compare(
             options.setdefault(kind, {}).setdefault(key, value)
     cols = {"u": input_col, "y": output_col}
     datas = list(data)
+    if "rate_ridge" in options.get("rdpi", {}):
+        from hystctl.identify.rate_ridge import check_choice
+
+        check_choice(options["rdpi"]["rate_ridge"], "--set rdpi.rate_ridge")
+        if len(datas) < 2:
+            raise InputError("--set rdpi.rate_ridge: the rate slopes' ridge applies to an rdpi "
+                             "fitted over several recordings; give --data more than once")
     validates = list(validate or [])
     frames = [read.read(p, cols, min_samples=10) for p in datas]
     df = frames[0]

@@ -77,7 +77,8 @@ def identify(
         typer.Option("--data", help="Data file: CSV/TSV (with or without header) or MATLAB .mat. "
                      "Repeat for one model over several recordings (every --model but crpi "
                      "and coupling), each run from its own initial state and warm-up; with "
-                     "--load-data: the voltage-only recording of crpi.",
+                     "--load-data: the voltage-only recording(s) of crpi (repeated: H1 over "
+                     "all of them, e.g. at different frequencies).",
                      exists=True, dir_okay=False, metavar="FILE"),
     ] = None,
     input_col: Annotated[
@@ -157,6 +158,15 @@ def identify(
                              "pi (classical, eq. 5: rate terms fitted on one rate profile "
                              "predict other rates badly; a warning says when).")
     ] = H1Kind.rdpi,
+    rate_ridge: Annotated[
+        str | None,
+        typer.Option("--rate-ridge", metavar="auto|none|LAMBDA",
+                     help="rdpi over several recordings (--data repeated; crpi: its RDPI H1 "
+                     "over several voltage-only ones): the rate slopes shrunk by a ridge "
+                     "chosen by leave-one-recording-out prediction (auto, the default), "
+                     "plain least squares (none) or a given ridge strength >= 0, relative to "
+                     "the scaled Gram matrix's largest eigenvalue."),
+    ] = None,
     split: Annotated[
         float | None,
         typer.Option("--split", help="Train on this first fraction of the record (by time) and "
@@ -237,6 +247,7 @@ def identify(
                 ("--operators", operators), ("--thresholds", thresholds),
                 ("--split", split), ("--warmup", warmup or None), ("--dynamics", dynamics),
                 ("--load", load_col), ("--load-thresholds", load_thresholds),
+                ("--rate-ridge", rate_ridge),
                 ("--h1", None if h1 is H1Kind.rdpi else h1),
                 ("--method", None if method is Method.lsq else method),
                 ("--constraint", None if constraint is Constraint.none else constraint),
@@ -287,10 +298,24 @@ def identify(
     if load_data is not None and model.value != "crpi":
         raise InputError(f"--load-data/--coupled-data: the paper's separate-experiment "
                          f"procedure identifies --model crpi, not {model.value}")
-    if len(datas) > 1 and (two or load_data is not None):
-        raise InputError(f"--data: --model {model.value} is fitted from one recording (or, "
-                         "with --load-data and --coupled-data, from one recording of each "
-                         "kind); give --data once")
+    if len(datas) > 1 and two and load_data is None:
+        raise InputError(f"--data: --model {model.value} is fitted from one recording of "
+                         "voltage and load, or by the paper's procedure from voltage-only "
+                         "recordings (--data, repeatable), --load-data and --coupled-data; "
+                         "give --data once")
+    if rate_ridge is not None:
+        from hystctl.identify.rate_ridge import check_choice
+
+        rate_ridge = check_choice(rate_ridge, "--rate-ridge")
+        rdpi = (model.value == "rdpi" if load_data is None
+                else model.value == "crpi" and h1 is H1Kind.rdpi)
+        if not rdpi or len(datas) < 2:
+            raise InputError("--rate-ridge: the rate slopes' ridge applies to --model rdpi "
+                             "over several recordings (--data repeated), or to crpi's RDPI H1 "
+                             "over several voltage-only recordings (--data repeated with "
+                             f"--load-data); got --model {model.value}"
+                             + (" --h1 pi" if h1 is not H1Kind.rdpi else "")
+                             + f" with --data given {len(datas)} time(s)")
     if two and load_col is None:
         raise InputError(f"--load: --model {model.value} is a model of voltage and load; give "
                          "--load COLUMN (the load in N)")
@@ -304,12 +329,12 @@ def identify(
                          f"{model.value}")
     if two:
         _identify_two_inputs(
-            con, model.value, data, input_col, load_col, output_col, out,
+            con, model.value, datas, input_col, load_col, output_col, out,
             thresholds=thresholds, load_thresholds=load_thresholds, operators=operators,
             hidden=hidden, training=training.value, seed=seed, validates=validates,
             split=split, method=method, constraint=constraint, direction=direction,
             warmup=warmup, initial_state=initial_state, regularize=regularize.value,
-            h1=h1.value, load_data=load_data, coupled_data=coupled_data,
+            h1=h1.value, load_data=load_data, coupled_data=coupled_data, rate_ridge=rate_ridge,
             units=(input_unit, output_unit), read=read, no_figures=no_figures)
         return
     if operators is not None and thresholds is not None:
@@ -335,6 +360,8 @@ def identify(
     fit_opts = dict(thresholds=thr, operators=operators, method=method.value,
                     constraint=constraint.value, direction=direction.value, seed=seed)
     source = {"input": cols["u"], "output": cols["y"], **read.record()}
+    if rate_ridge is not None:
+        fit_opts["rate_ridge"] = rate_ridge
     if len(datas) > 1:
         source = {"files": [str(p) for p in datas], **source}
         if data_warm:
@@ -481,7 +508,7 @@ def _identify_one(con, kind, src, vsrcs, out, *, thresholds, operators, method, 
 
 def _identify_many(con, kind, srcs, vsrcs, out, *, thresholds, operators, method, constraint,
                    direction, seed, units, refused, source, labels=None, dynamics=None,
-                   no_figures=False):
+                   no_figures=False, rate_ridge=None):
     """``identify --data A --data B ...``: one model over several recordings
     (:func:`hystctl.identify.families.fit_several`)."""
     from hystctl.files.modelfile import model_class
@@ -510,7 +537,8 @@ def _identify_many(con, kind, srcs, vsrcs, out, *, thresholds, operators, method
                             "dynamics": "--dynamics"},
                            thresholds=thresholds, n_operators=operators, constraint=constraint,
                            direction=direction, input=Signal(names["u"], units[0]),
-                           output=Signal(names["y"], units[1]))
+                           output=Signal(names["y"], units[1]),
+                           **({} if rate_ridge is None else {"rate_ridge": rate_ridge}))
     result = fitted.result
     rows = scored_rows(fitted.scored, [*frames, *(f for _, f in vrecs)])
     save_and_show(con, result, out, fitted.block, rows)
@@ -605,6 +633,17 @@ def _identify_recordings(con, spec: Path, doc, out: Path | None, *, force: bool,
               "warmup_s": [e.warmup for e in srcs]}
     fit_opts = dict(thresholds=thr, operators=f.n_operators, method=f.method,
                     constraint=f.constraint, direction=f.direction, seed=f.seed)
+    if f.rate_ridge is not None:
+        from hystctl.identify.rate_ridge import check_choice
+
+        try:
+            fit_opts["rate_ridge"] = check_choice(f.rate_ridge, "fit.rate_ridge")
+        except HystctlError as exc:
+            raise SpecError(f"{where('fit', 'rate_ridge')}: {exc.message}") from None
+        if f.kind != "rdpi" or not several:
+            raise SpecError(f"{where('fit', 'rate_ridge')}: fit.rate_ridge: the rate slopes' "
+                            "ridge applies to kind rdpi over several recordings, got "
+                            f"{f.kind} over {len(srcs)}")
     labels = {k: f"{where('fit', k)}: fit.{k}" + (":" if k in ("n_operators", "thresholds")
                                                   else "")
               for k in ("split", "dynamics", "n_operators", "thresholds")}
@@ -619,12 +658,15 @@ def _identify_recordings(con, spec: Path, doc, out: Path | None, *, force: bool,
                   dynamics=f.dynamics, no_figures=no_figures, source=source, labels=labels,
                   **fit_opts)
 
-def _identify_two_inputs(con, kind, data, input_col, load_col, output_col, out, *, thresholds,
-                         load_thresholds, operators, hidden, training, seed, validates, split,
-                         method, constraint, direction, warmup, initial_state, units,
-                         read: ReadOptions, regularize="gcv", h1="rdpi", load_data=None,
-                         coupled_data=None, no_figures=False):
-    """``identify --model crpi|coupling --load COL`` (:mod:`hystctl.identify.crpi`)."""
+def _identify_two_inputs(con, kind, datas, input_col, load_col, output_col, out, *,
+                         thresholds, load_thresholds, operators, hidden, training, seed,
+                         validates, split, method, constraint, direction, warmup,
+                         initial_state, units, read: ReadOptions, regularize="gcv", h1="rdpi",
+                         load_data=None, coupled_data=None, rate_ridge=None,
+                         no_figures=False):
+    """``identify --model crpi|coupling --load COL`` (:mod:`hystctl.identify.crpi`); the
+    paper's procedure from the voltage-only recordings ``datas`` (one or more)."""
+    data = datas[0]
     fixed = [name for name, bad in (
         ("--method", method is not Method.lsq), ("--constraint", constraint is not Constraint.none),
         ("--direction", direction is not Direction.forward), ("--warmup", bool(warmup)),
@@ -649,11 +691,11 @@ def _identify_two_inputs(con, kind, data, input_col, load_col, output_col, out, 
     in_unit, out_unit = units
     separate = None
     if load_data is not None:
-        vdf0 = read.read(data, {"u": input_col, "y": output_col}, min_samples=10)
+        vdfs = [read.read(p, {"u": input_col, "y": output_col}, min_samples=10) for p in datas]
         ldf = read.read(load_data, {"F": load_col, "y": output_col}, min_samples=10)
         df = read.read(coupled_data, cols, min_samples=10)
         dt = sample_time(df, kind, True, coupled_data)
-        for path, frame in ((data, vdf0), (load_data, ldf)):
+        for path, frame in (*zip(datas, vdfs, strict=True), (load_data, ldf)):
             other = sample_time(frame, kind, True, path)
             if not same_dt(other, dt):
                 a, b = format_dts(other, dt)
@@ -662,10 +704,13 @@ def _identify_two_inputs(con, kind, data, input_col, load_col, output_col, out, 
                                  "one sample time")
         from hystctl.identify.recordings import Recording
 
-        separate = (_recording(vdf0, data, dt=dt),  # the load-only one: u at rest, not read
+        vrecs = [_recording(v, p, dt=dt) for p, v in zip(datas, vdfs, strict=True)]
+        separate = (vrecs[0] if len(vrecs) == 1 else vrecs,
+                    # the load-only one: u at rest, not read
                     Recording(None, ldf["y"].to_numpy(), dt, name=str(load_data),
                               load=ldf["F"].to_numpy()))
-        source = {"file": str(coupled_data), "voltage_only": str(data),
+        source = {"file": str(coupled_data),
+                  "voltage_only": str(data) if len(datas) == 1 else [str(p) for p in datas],
                   "load_only": str(load_data), "input": input_col, "load": load_col,
                   "output": output_col, **read.record()}
     else:
@@ -686,6 +731,8 @@ def _identify_two_inputs(con, kind, data, input_col, load_col, output_col, out, 
                        input=Signal(names["u"], in_unit or "V"), load=Signal(names["F"], "N"))
         if separate is None:
             options["regularize"] = regularize
+        if rate_ridge is not None:
+            options["rate_ridge"] = rate_ridge
     fitted = fit_recording(
         kind, _recording(df, coupled_data if load_data is not None else data, dt=dt),
         validate=[_recording(vdf, path, dt=dt) for path, vdf in vframes], split=split,
@@ -695,8 +742,9 @@ def _identify_two_inputs(con, kind, data, input_col, load_col, output_col, out, 
     save_and_show(con, result, out, fitted.block, rows)
     show_warnings(con, fitted.warnings)
     if load_data is not None:
-        con.print(f"H1 from {data}, H2 from {load_data}, lambda from {coupled_data} (the "
-                  "paper's procedure); initial state zero (the papers')")
+        con.print(f"H1 from {', '.join(str(p) for p in datas)}, H2 from {load_data}, lambda "
+                  f"from {coupled_data} (the paper's procedure); initial state zero (the "
+                  "papers')")
     else:
         con.print(f"scored: {rows[0][3]}; inputs {names['u']} and {names['F']} (load); initial "
                   "state zero (the papers')")

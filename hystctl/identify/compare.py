@@ -55,7 +55,7 @@ from typing import Any
 import numpy as np
 
 from hystctl.errors import HystctlError, InputError, NotInvertibleError
-from hystctl.identify.families import has_fitter
+from hystctl.identify.families import SEVERAL_OPTIONS, has_fitter
 from hystctl.identify.result import FitResult, errors
 from hystctl.identify.signals import training_signals
 from hystctl.models.base import HysteresisModel
@@ -356,7 +356,8 @@ def _compare_several(kinds, train, held, *, dt, options, n_operators, keep_going
         if n_operators is not None and kind in ("pi", "mpim", "rdpi", "gpi"):
             kw.setdefault("n_operators", n_operators)
         own = {k: kw.pop(k) for k in list(kw) if k not in FIT_KEYS}
-        if own and not has_fitter(kind) and kind not in COMPOSITE_KINDS:
+        if own and not has_fitter(kind) and kind not in COMPOSITE_KINDS \
+                and not set(own) <= set(SEVERAL_OPTIONS.get(kind, ())):
             raise InputError(f"options: {kind} takes no option {sorted(own)[0]!r}")
         unknown = (sorted(set(kw) - {"thresholds", "n_operators", "constraint"})
                    if kind in (*KINDS, *COMPOSITE_KINDS) else [])

@@ -35,6 +35,7 @@ from hystctl.identify.confounding import (
 )
 from hystctl.identify.linear import scaled_cond, solve
 from hystctl.identify.network import train_network
+from hystctl.identify.recordings import Recording
 from hystctl.identify.regressors import design
 from hystctl.identify.result import FitResult, errors
 from hystctl.identify.ridge import ridge_gcv
@@ -285,14 +286,19 @@ def fit_crpi_separate(voltage, load_only, coupled, *, dt: float, thresholds=None
                       load_thresholds=None, h1: str = "rdpi", n_operators: int = 7,
                       n_load_operators: int = 5, n_hidden: int = 6, training: str = "lbfgs",
                       seed: int = 0, max_iter: int | None = None, input: Signal | None = None,
-                      load: Signal | None = None, output: Signal | None = None) -> FitResult:
+                      load: Signal | None = None, output: Signal | None = None,
+                      rate_ridge: str | float = "auto") -> FitResult:
     """The paper's procedure: ``H1``, ``H2`` and ``lambda`` from three recordings.
 
     Parameters
     ----------
-    voltage : (u, y)
+    voltage : (u, y) or sequence of Recording
         A recording driven by the voltage alone (load at rest): ``H1`` (eq. 6 or 5) by least
-        squares, its bias the displacement at rest.
+        squares, its bias the displacement at rest. Several (``Recording`` objects, e.g. at
+        different frequencies, so that an RDPI's rate terms are determined): one ``H1`` over
+        all of them, each run from its own initial state after its own warm-up
+        (:func:`~hystctl.identify.recordings.fit_recordings`, thresholds uniform over all
+        their voltages; a recording without ``dt`` takes ``dt``).
     load_only : (F, y)
         A recording driven by the load alone (voltage at rest): ``H2`` (eq. 7) by least
         squares with the recording's own constant, its displacement at rest (measured there,
@@ -309,20 +315,29 @@ def fit_crpi_separate(voltage, load_only, coupled, *, dt: float, thresholds=None
         as the paper's definition of ``lambda`` asks).
     dt : float
         Sample time in s of every recording.
+    rate_ridge : {"auto", "none"} or float
+        An RDPI ``H1``'s rate slopes over several voltage-only recordings (or a number given
+        for one): as :func:`~hystctl.identify.recordings.fit_recordings`.
     Other parameters as :func:`fit_crpi`.
 
     Returns
     -------
     FitResult
         Errors of the whole model on the coupled recording; ``recordings`` the errors of
-        ``H1`` on the voltage-only and of ``H2`` plus its displacement at rest on the load-only
-        recording;
-        ``diagnostics`` the load-only recording's displacement at rest beside ``H1[0]``, and
-        the coupling fitted (``"network"`` or ``"bilinear"`` with ``theta``).
+        ``H1`` on the voltage-only recording(s) (each scored after its warm-up) and of ``H2``
+        plus its displacement at rest on the load-only recording; ``diagnostics`` the
+        load-only recording's displacement at rest beside ``H1[0]``, ``H1_recordings`` how
+        ``H1`` was fitted over several (the rate ridge chosen), and the coupling fitted
+        (``"network"`` or ``"bilinear"`` with ``theta``).
     """
     t0 = time.perf_counter()
-    uv, yv = (_column(x, n) for x, n in zip(voltage, ("--data input", "--data output"),
-                                           strict=True))
+    several = _voltage_recordings(voltage, dt)
+    if several is None:
+        uv, yv = (_column(x, n) for x, n in zip(voltage, ("--data input", "--data output"),
+                                               strict=True))
+    else:  # the range of every voltage (for the thresholds) and the checks below, not a signal
+        uv = np.concatenate([r.u for r in several])
+        yv = np.concatenate([r.y for r in several])
     fl, yl = (_column(x, n) for x, n in zip(load_only, ("--load-data load", "--load-data output"),
                                            strict=True))
     uc, fc, yc = (_column(x, n) for x, n in zip(coupled, ("--coupled-data input",
@@ -342,13 +357,21 @@ def fit_crpi_separate(voltage, load_only, coupled, *, dt: float, thresholds=None
           else uniform_thresholds(h1, uv, n_operators))
     r2 = (check_thresholds(load_thresholds, name="--load-thresholds")
           if load_thresholds is not None else uniform_thresholds("rdpi", fl, n_load_operators))
-    d1 = design(h1, uv, r1, dt=dt)
-    x1, c1 = solve(d1.A, yv, names=[f"H1 {c}" for c in d1.names])
     warnings: list[str] = []
     diag: dict = {}
-    if h1 == "rdpi":
-        warnings += _one_rate_profile(uv, d1, diag)
-    part1 = d1.model(x1, input=u_sig, output=y_sig)
+    from hystctl.identify.rate_ridge import check_choice
+
+    if several is None and isinstance(check_choice(rate_ridge), str):
+        d1 = design(h1, uv, r1, dt=dt)
+        x1, c1 = solve(d1.A, yv, names=[f"H1 {c}" for c in d1.names])
+        if h1 == "rdpi":
+            warnings += _one_rate_profile(uv, d1, diag)
+        part1 = d1.model(x1, input=u_sig, output=y_sig)
+        e1 = [{"name": "voltage-only (H1)", "n": int(uv.size),
+               **errors(yv, part1.predict(uv, dt=dt)[0])}]
+    else:
+        part1, c1, e1 = _h1_over(several or [Recording(uv, yv, dt, name="voltage-only")], h1,
+                                 r1, rate_ridge, u_sig, y_sig, diag, warnings)
     h1_rest = float(part1.predict(np.zeros(1), dt=dt)[0][0])
     # H2 explains what the load adds to the load-only recording's own displacement at rest
     # (its constant column, dropped from the model: the bias is H1's)
@@ -383,15 +406,16 @@ def fit_crpi_separate(voltage, load_only, coupled, *, dt: float, thresholds=None
         how = "lambda (eq. 8) on the coupled recording's residual"
         net_note = f"network {net.method}: {net.iterations} iterations, rms {net.rms:.4g}"
     model = CRPIModel(h1=part1, h2=part2, coupling=coupling, output=y_sig,
-                      notes="piezo eq. 9 by the paper's procedure: H1 from a voltage-only "
-                      "recording, H2 from a load-only one (its own displacement at rest), "
+                      notes="piezo eq. 9 by the paper's procedure: H1 from "
+                      + (f"{len(several)} voltage-only recordings ({part1.notes})"
+                         if several else "a voltage-only recording")
+                      + ", H2 from a load-only one (its own displacement at rest), "
                       + how + " (hystctl.identify.crpi)")
     y_hat = model.predict(np.column_stack([uc, fc]), dt=dt)[0]
     e = errors(yc, y_hat)
-    e1 = errors(yv, part1.predict(uv, dt=dt)[0])
     e2 = errors(yl, float(x2[-1]) + part2.predict(fl, dt=dt)[0])
     e12 = errors(yc, y12)
-    per = [{"name": "voltage-only (H1)", "n": int(uv.size), **e1},
+    per = [*e1,
            {"name": "load-only (its rest + H2)", "n": int(fl.size), **e2},
            {"name": "coupled (H1 + H2, no lambda)", "n": int(uc.size), **e12},
            {"name": "coupled (the model)", "n": int(uc.size), **e}]
@@ -399,6 +423,47 @@ def fit_crpi_separate(voltage, load_only, coupled, *, dt: float, thresholds=None
     return FitResult(model_=model, method=method, cond=float(max(c1, c2)),
                      n_samples=int(yc.size), seconds=time.perf_counter() - t0, notes=net_note,
                      recordings=per, warnings=warnings, diagnostics=diag, **e)
+
+
+def _voltage_recordings(voltage, dt: float) -> list | None:
+    """The voltage-only recordings of :func:`fit_crpi_separate` when given as ``Recording``
+    objects (their missing sample times ``dt``), else None (one ``(u, y)`` pair)."""
+    from dataclasses import replace
+
+    if isinstance(voltage, Recording):
+        voltage = [voltage]
+    items = list(voltage)
+    if not items or not all(isinstance(r, Recording) for r in items):
+        if any(isinstance(r, Recording) for r in items):
+            raise InputError("--data: give the voltage-only recordings as Recording objects "
+                             "or one (u, y) pair, not both")
+        return None
+    return [r if r.dt is not None else replace(r, dt=dt) for r in items]
+
+
+def _h1_over(recs, h1, r1, rate_ridge, u_sig, y_sig, diag, warnings):
+    """``H1`` over the voltage-only recordings ``recs``, each from its own state
+    (:func:`~hystctl.identify.recordings.fit_recordings`); its per-recording errors, the rate
+    ridge in ``diag`` and the one-rate-profile warning (all recordings' rates together)."""
+    from hystctl.identify.recordings import fit_recordings
+    from hystctl.identify.regressors import rate_sequence
+
+    res = fit_recordings(h1, recs, thresholds=r1, rate_ridge=rate_ridge, input=u_sig,
+                         output=y_sig)
+    diag["H1_recordings"] = res.notes
+    if h1 == "rdpi":
+        u = np.concatenate([r.u[r.warmup:] for r in recs])
+        rate = np.concatenate([rate_sequence(r.u, r.dt)[r.warmup:] for r in recs])
+        r2 = rate_explained(u, rate)
+        diag["H1_rate_profile_r2"] = r2
+        if r2 > CONFOUNDED and not np.all(res.model_.slopes == 0.0):
+            warnings.append(
+                f"H1's rate terms k_i du/dt p_i (eq. 6) are fitted on one rate profile (the "
+                f"voltage and its direction explain {r2:.4f} of du/dt over the {len(recs)} "
+                "voltage-only recording(s)): the model is determined at these rates only; "
+                "give recordings at several frequencies, or a classical H1 (eq. 5)")
+    per = [{**e, "name": f"voltage-only (H1): {e['name']}"} for e in res.recordings]
+    return res.model_, float(res.cond), per
 
 
 def bilinear_coupling(u, F, r, *, output: Signal | None = None

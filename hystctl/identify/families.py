@@ -20,12 +20,15 @@ from hystctl.models.catalog import MODELS
 from hystctl.registry import import_target
 
 __all__ = ["fit_family", "fit_several", "has_fitter", "several_kinds", "family_options",
-           "COMMON_KEYWORDS"]
+           "COMMON_KEYWORDS", "SEVERAL_OPTIONS"]
 
 #: the keywords of :func:`hystctl.identify.fit` every fitter may name
 COMMON_KEYWORDS = frozenset({
     "thresholds", "n_operators", "method", "constraint", "dt", "seed", "n_starts", "max_iter",
     "input", "output", "direction", "warmup", "initial_state"})
+#: the own options of the PI kinds' fit over several recordings
+#: (:func:`~hystctl.identify.recordings.fit_recordings`)
+SEVERAL_OPTIONS = {"pi": (), "mpim": (), "rdpi": ("rate_ridge",)}
 
 
 def has_fitter(kind: str) -> bool:
@@ -105,7 +108,8 @@ def fit_several(kind: str, recordings, *, options: dict[str, Any] | None = None,
     ``recordings`` function (:mod:`hystctl.identify.multirec`), given the common keywords
     its signature names (``thresholds``, ``n_operators``, ``constraint``, ``input``,
     ``output``, ``direction``, ...) and the family's own options (in ``options``, or as
-    further keywords). The recordings carry their own warm-ups, initial states and sample
+    further keywords; the PI kinds': :data:`SEVERAL_OPTIONS`, e.g. ``rdpi``'s
+    ``rate_ridge``). The recordings carry their own warm-ups, initial states and sample
     times.
 
     Raises
@@ -117,10 +121,13 @@ def fit_several(kind: str, recordings, *, options: dict[str, Any] | None = None,
     from hystctl.identify.recordings import KINDS, fit_recordings
 
     if kind in KINDS:
-        if options:
+        bad = sorted(set(options or {}) - set(SEVERAL_OPTIONS[kind]))
+        if bad:
+            valid = SEVERAL_OPTIONS[kind]
             raise InputError(f"options: the {kind} fit over several recordings takes no "
-                             f"option {sorted(options)[0]!r}")
-        return fit_recordings(kind, recordings, rate_tau=rate_tau, **common)
+                             f"option {bad[0]!r}"
+                             + (f" (valid: {', '.join(valid)})" if valid else ""))
+        return fit_recordings(kind, recordings, rate_tau=rate_tau, **common, **(options or {}))
     several = getattr(_fitter(kind), "recordings", None) if has_fitter(kind) else None
     if several is None:
         raise InputError(f"kind: several recordings are fitted for {', '.join(several_kinds())}"

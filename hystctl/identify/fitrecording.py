@@ -214,8 +214,9 @@ def fit_recording(kind: str, data: Recording | Sequence[Recording], *,
         result unless ``"auto"`` finds that no order predicts better (over several
         recordings: chosen on the last one, fitted on the others). One that fits its own
         data worse than the static model is refused (``DataError``).
-    separate : (Recording, Recording), optional
-        ``crpi`` by the paper's procedure: the voltage-only recording (H1: ``u``, ``y``) and
+    separate : (Recording or list of Recording, Recording), optional
+        ``crpi`` by the paper's procedure: the voltage-only recording(s) (H1: ``u``, ``y``;
+        several: one H1 over all of them, each from its own state) and
         the load-only one (H2: ``load``, ``y``; its ``u`` is at rest and not used, may be
         None); ``data`` is then the recording of both (the coupling network).
     source : dict, optional
@@ -540,7 +541,8 @@ def _two_inputs(kind, rec: Recording, validate, split, separate, source, labels,
             raise InputError(f"separate: the paper's procedure identifies a crpi model, not "
                              f"{kind}")
         vo, lo = separate
-        result = fit_crpi_separate((vo.u, vo.y), (lo.load, lo.y), (u_all, f_all, y_all),
+        volt = (vo.u, vo.y) if isinstance(vo, Recording) else list(vo)
+        result = fit_crpi_separate(volt, (lo.load, lo.y), (u_all, f_all, y_all),
                                    dt=dt, **options)
     elif kind == "crpi":
         result = fit_crpi(u_all[sl], f_all[sl], y_all[sl], dt=dt, **options)

@@ -40,11 +40,13 @@ from dataclasses import dataclass
 
 import numpy as np
 
-__all__ = ["RateRidge", "Compressed", "compressed", "choose", "penalty_rows", "extrapolation",
-           "GRID", "RATE_REACH"]
+__all__ = ["RateRidge", "Compressed", "compressed", "choose", "given", "penalty_rows",
+           "extrapolation", "check_choice", "GRID", "RATE_REACH", "CHOICES"]
 
 #: relative ridge strengths tried between 0 and inf
 GRID = np.logspace(-10.0, 4.0, 29)
+#: the named choices of ``rate_ridge`` (besides a ridge strength >= 0)
+CHOICES = ("auto", "none")
 #: rates beyond this multiple of the fastest training rate: the slopes are extrapolated
 RATE_REACH = 1.5
 
@@ -86,6 +88,9 @@ class RateRidge:
 
     def sentence(self) -> str:
         """One line for the fit's notes."""
+        if not self.scores:  # given, not chosen
+            return (f"rate slopes shrunk by the given ridge (rate_ridge {self.lam:.3g}, "
+                    "relative to the scaled Gram matrix's largest eigenvalue)")
         plain, best = self.pct(0.0), self.pct(self.lam)
         if self.lam == np.inf:
             what = "slopes zero: the rate terms predicted no recording better than none"
@@ -173,6 +178,48 @@ def choose(parts: list[Compressed], rate: slice) -> tuple[RateRidge, np.ndarray,
     # ties (to rounding) go to the stronger penalty: the simpler model
     lam = max(k for k, v in scores.items() if v <= best * (1.0 + 1e-9))
     return RateRidge(lam, scores), scales, top
+
+
+def given(parts: list[Compressed], rate: slice, lam: float
+          ) -> tuple[RateRidge, np.ndarray, float]:
+    """As :func:`choose`, for a ridge strength ``lam`` given (one recording or more)."""
+    scales = _scales(parts)
+    Gs = sum(c.R.T @ c.R for c in parts) / np.outer(scales, scales)
+    return RateRidge(float(lam), {}), scales, float(np.linalg.eigvalsh(Gs)[-1])
+
+
+def check_choice(value, name: str = "rate_ridge") -> str | float:
+    """``rate_ridge`` as given: ``"auto"``, ``"none"`` or a ridge strength ``lambda >= 0``
+    (relative, module docstring; ``inf``: the slopes zero), a number or its text.
+
+    Returns
+    -------
+    str or float
+        The choice, a number as a float (``0`` is ``"none"``).
+
+    Raises
+    ------
+    InputError
+        Anything else, naming ``name`` and what is valid.
+    """
+    from hystctl.errors import InputError
+
+    if isinstance(value, str) and value.strip().lower() in CHOICES:
+        return value.strip().lower()
+    lam = None
+    if isinstance(value, int | float | np.integer | np.floating) and not isinstance(value, bool):
+        lam = float(value)
+    elif isinstance(value, str):
+        try:
+            lam = float(value)
+        except ValueError:
+            lam = None
+    if lam is None or np.isnan(lam) or lam < 0.0:
+        raise InputError(f"{name}: {value!r} is not valid; use auto (chosen by "
+                         "leave-one-recording-out prediction), none (plain least squares) or "
+                         "a ridge strength >= 0 relative to the scaled Gram matrix's largest "
+                         "eigenvalue, e.g. 1e-3 (inf: slopes zero)")
+    return "none" if lam == 0.0 else lam
 
 
 def _fastest(parts, dt: float) -> float:

@@ -55,8 +55,6 @@ __all__ = ["Recording", "StackedDesign", "fit_recordings", "score_recordings", "
 KINDS = ("pi", "mpim", "rdpi")
 #: operators when neither thresholds nor their number is given (as :func:`~.fitting.fit`)
 DEFAULT_OPERATORS = {"mpim": 5, "pi": 7, "rdpi": 7}
-#: how an RDPI's rate slopes are fitted over several recordings (:mod:`.rate_ridge`)
-RATE_RIDGE = ("auto", "none")
 #: rounds of the alternating state estimate and weight fit (``initial_state="estimate"``)
 ESTIMATE_ROUNDS = 4
 
@@ -210,10 +208,10 @@ def _ops_state(kind, r, rec: Recording) -> np.ndarray:
     return s
 
 
-def _shrunk(d, recs, r, ops, rate_tau, constraint, eps, lo, hi, x_plain):
+def _shrunk(d, recs, r, ops, rate_tau, constraint, eps, lo, hi, x_plain, lam_given=None):
     """RDPI over several recordings: the slopes' ridge chosen by leave-one-recording-out
-    prediction (:mod:`hystctl.identify.rate_ridge`), and the fit with it (the constraint
-    applied to the penalized problem). Returns ``(x, RateRidge)``."""
+    prediction (:mod:`hystctl.identify.rate_ridge`), or ``lam_given``, and the fit with it
+    (the constraint applied to the penalized problem). Returns ``(x, RateRidge)``."""
     from dataclasses import replace as dc_replace
 
     from hystctl.identify import rate_ridge
@@ -222,7 +220,8 @@ def _shrunk(d, recs, r, ops, rate_tau, constraint, eps, lo, hi, x_plain):
              for rec, s in zip(recs, ops, strict=True)]
     m = r.size
     rate = slice(m, 2 * m)
-    how, scales, top = rate_ridge.choose(parts, rate)
+    how, scales, top = (rate_ridge.choose(parts, rate) if lam_given is None
+                        else rate_ridge.given(parts, rate, lam_given))
     if how.lam == 0.0:
         return x_plain, how
     lam = how.lam if np.isfinite(how.lam) else 1e12  # inf: slopes pinned at zero
@@ -271,7 +270,7 @@ def score_recordings(model: HysteresisModel, recordings: Sequence[Recording], st
 
 def fit_recordings(kind: str, recordings: Sequence[Recording], *, thresholds=None,
                    n_operators: int | None = None, constraint: str = "none",
-                   rate_tau: float = 0.0, rate_ridge: str = "auto",
+                   rate_tau: float = 0.0, rate_ridge: str | float = "auto",
                    input: Signal | None = None, output: Signal | None = None,
                    direction: str | None = None) -> FitResult:
     """Fit one ``pi``, ``mpim`` or ``rdpi`` model over several recordings (module docstring).
@@ -289,11 +288,14 @@ def fit_recordings(kind: str, recordings: Sequence[Recording], *, thresholds=Non
         On the linear parameters (:mod:`hystctl.identify.constraints`), over all recordings.
     rate_tau : float
         RDPI: the rate filter's time constant in s.
-    rate_ridge : {"auto", "none"}
+    rate_ridge : {"auto", "none"} or float
         RDPI over two or more recordings: ``"auto"`` shrinks the rate slopes towards zero
         by a ridge penalty chosen by leave-one-recording-out prediction
         (:mod:`hystctl.identify.rate_ridge`; the notes say what it chose); ``"none"``: plain
-        least squares (slopes that fit the static part's misfit are extrapolated as they are).
+        least squares (slopes that fit the static part's misfit are extrapolated as they are);
+        a number ``>= 0``: that ridge strength (relative to the scaled Gram matrix's largest
+        eigenvalue; ``inf``: slopes zero), over one recording or more
+        (:func:`~hystctl.identify.rate_ridge.check_choice`).
     input, output : Signal, optional
     direction : {"forward", "inverse"}, optional
 
@@ -311,10 +313,12 @@ def fit_recordings(kind: str, recordings: Sequence[Recording], *, thresholds=Non
                          f"{', '.join(CONSTRAINTS)}")
     if direction is not None and direction not in ("forward", "inverse"):
         raise InputError(f"direction: {direction!r} is not valid; use 'forward' or 'inverse'")
-    if rate_ridge not in RATE_RIDGE:
-        raise InputError(f"rate_ridge: {rate_ridge!r} is not valid; use "
-                         f"{' or '.join(RATE_RIDGE)}")
-    shrink = kind == "rdpi" and rate_ridge == "auto" and len(recs) > 1
+    from hystctl.identify.rate_ridge import check_choice
+
+    rate_ridge = check_choice(rate_ridge)
+    lam_given = None if isinstance(rate_ridge, str) else rate_ridge
+    shrink = kind == "rdpi" and (lam_given is not None or (rate_ridge == "auto"
+                                                            and len(recs) > 1))
     u_all = np.concatenate([rec.u for rec in recs])  # for the range only, never as a signal
     if thresholds is not None:
         r = check_thresholds(thresholds, name="thresholds")
@@ -337,7 +341,7 @@ def fit_recordings(kind: str, recordings: Sequence[Recording], *, thresholds=Non
         d, b = stack(kind, recs, r, ops, rate_tau)
         x, cond = linear_fit(d, b, constraint, eps=eps, lo=lo, hi=hi)
         if shrink:
-            x, how = _shrunk(d, recs, r, ops, rate_tau, constraint, eps, lo, hi, x)
+            x, how = _shrunk(d, recs, r, ops, rate_tau, constraint, eps, lo, hi, x, lam_given)
             chosen[:] = [how]
         model = d.model(x, **common)
         return model, cond, [operator_state(model, s) for s in ops]

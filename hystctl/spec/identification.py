@@ -106,6 +106,9 @@ class FitSection(_Strict):
                                 description="one recording: the training fraction")
     dynamics: str | None = Field(default=None, description="arx:NA,NB, fir:NB or auto "
                                  "(hystctl identify --dynamics)")
+    rate_ridge: str | float | None = Field(
+        default=None, description="rdpi over several recordings: auto, none or a ridge "
+        "strength >= 0 (hystctl identify --rate-ridge)")
 
 
 class CompareSection(_Strict):

@@ -67,7 +67,7 @@ def test_slopes_that_fit_a_static_misfit_are_dropped():
 
 
 def test_rate_ridge_choice_is_checked():
-    with pytest.raises(InputError, match="rate_ridge: 'gcv' is not valid; use auto or none"):
+    with pytest.raises(InputError, match="rate_ridge: .gcv. is not valid; use auto"):
         fit_recordings("rdpi", _recordings(PLANTED, (1.0, 4.0)), thresholds=R,
                        rate_ridge="gcv")
 
