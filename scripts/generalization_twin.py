@@ -25,7 +25,14 @@ quotes (every number *predicted* on a recording the model was not fitted to, unl
       five phase relations; the paper's procedure with its rule (network, or ``theta u F``
       when u and F move together) and with the other coupling;
    d. other rates: the paper's procedure (2.5 Hz recordings) with an RDPI and with a classical
-      ``H1``, held out at 1, 5 and 10 Hz (u and F a quarter or half a period apart).
+      ``H1``, held out at 1, 2.5, 5 and 10 Hz (u and F a quarter or half a period apart,
+      ``rate_*.csv``); and with the RDPI ``H1`` fitted over two voltage-only recordings, 1 +
+      2.5 Hz or 2.5 + 5 Hz (``voltage_f1.csv``, ``voltage.csv``, ``voltage_f5.csv``), its
+      rate slopes shrunk by leave-one-recording-out prediction (``rate_ridge="auto"``) and
+      not (``"none"``). From the command line, e.g. ``hystctl identify --data
+      OUT/voltage.csv --data OUT/voltage_f5.csv --load-data OUT/load.csv --coupled-data
+      OUT/confounded.csv --validate OUT/rate_10.csv --input u --load F --output y --time t
+      --model crpi --out m.yaml``.
 
 The same numbers come from the command line on the files written, e.g.
 ``hystctl identify --data OUT/f2.csv --data OUT/f5.csv --validate OUT/f25.csv --input u
@@ -51,6 +58,8 @@ from hystctl.models import CRPIModel
 from hystctl.plants.piezo_twin import PiezoTwin
 
 TS = 1e-4
+#: section 2d's held-out rates (Hz) and the load's phase lag there (rad)
+RATES = ((1.0, np.pi), (2.5, np.pi / 2), (5.0, np.pi / 2), (10.0, np.pi))
 
 
 def record(f_u, amp_u=50.0, f_F=None, amp_F=0.0, phase=0.0, periods=3, seed=0):
@@ -78,7 +87,12 @@ def main(out: Path) -> None:
         "held_inphase": record(2.5, amp_F=50.0, seed=20),
         "held_3quarter": record(2.5, amp_F=50.0, phase=1.5 * np.pi, seed=21),
         "held_F1.5": record(2.5, amp_F=50.0, f_F=1.5, seed=30),
+        "voltage_f1": record(1.0, seed=50),
+        "voltage_f5": record(5.0, seed=51),
     })
+    # held out at other rates (section 2d)
+    recs.update({f"rate_{f:g}": record(f, amp_F=50.0, phase=ph, seed=40)
+                 for f, ph in RATES})
     for name, (t, u, F, y) in recs.items():
         pd.DataFrame({"t": t, "u": u, "F": F, "y": y}).to_csv(out / f"{name}.csv", index=False,
                                                              float_format="%.10g")
@@ -176,16 +190,30 @@ def limits(recs, pi) -> None:
                 f"{_rms(recs[k][3], _pred(model, recs[k][1], recs[k][2])):10.3f}"
                 for k in held))
 
-    print("\n2d. the paper's procedure at 2.5 Hz -> other rates (rms %, predicted)")
+    print("\n2d. the paper's procedure (load-only and coupled at 2.5 Hz) -> other rates "
+          "(rms %, predicted)")
     _, u, F, y = recs["confounded"]
-    pi = fit("pi", u, y).model_
-    staged = {h: fit_crpi_separate(volt, load, (u, F, y), dt=TS, h1=h).model_
-              for h in ("rdpi", "pi")}
-    for f, ph in ((1.0, np.pi), (2.5, np.pi / 2), (5.0, np.pi / 2), (10.0, np.pi)):
-        _, hu, hF, hy = record(f, amp_F=50.0, phase=ph, seed=40)
-        print(f"   {f:4g} Hz: PI {_rms(hy, pi.predict(hu)[0]):.3f}; RDPI H1 "
-              f"{_rms(hy, _pred(staged['rdpi'], hu, hF)):.3f}; classical H1 "
-              f"{_rms(hy, _pred(staged['pi'], hu, hF)):.3f}")
+    rows = {"voltage-only PI (coupled samples)": fit("pi", u, y).model_}
+    for h, name in (("rdpi", "RDPI H1"), ("pi", "classical H1")):
+        rows[f"{name} from 2.5 Hz"] = fit_crpi_separate(volt, load, (u, F, y), dt=TS,
+                                                        h1=h).model_
+
+    def vrec(name):  # a voltage-only recording from rest, each from its own zero state
+        return Recording(recs[name][1], recs[name][3], TS, 0, "zero", name)
+
+    for label, names in (("1 + 2.5 Hz", ("voltage_f1", "voltage")),
+                         ("2.5 + 5 Hz", ("voltage", "voltage_f5"))):
+        for how in ("auto", "none"):
+            res = fit_crpi_separate([vrec(n) for n in names], load, (u, F, y), dt=TS,
+                                    rate_ridge=how)
+            rows[f"RDPI H1 from {label}, {how}"] = res.model_
+            if how == "auto":
+                print(f"   H1 from {label}: {res.diagnostics['H1_recordings']}")
+    print("   " + " " * 34 + "".join(f"{f:>8g} Hz" for f, _ in RATES))
+    for label, model in rows.items():
+        print(f"   {label:34s}" + "".join(
+            f"{_rms(recs[k][3], _pred(model, recs[k][1], recs[k][2])):11.3f}"
+            for k in (f"rate_{f:g}" for f, _ in RATES)))
 
 
 if __name__ == "__main__":

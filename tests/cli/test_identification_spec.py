@@ -167,3 +167,22 @@ def test_a_bad_recording_is_named_where_it_is(recs, body, where, words):
     assert res.exit_code == 2 and "Traceback" not in res.output
     assert where in res.output and all(w in res.output for w in words), res.output
     assert not (recs / "x.yaml").exists()
+
+
+def test_rate_ridge_in_the_spec_equals_the_flag_and_a_bad_one_is_located(recs):
+    body = ("recordings:\n"
+            "  - {path: a.csv, u: u, y: y, time: t}\n"
+            "  - {path: b.csv, u: u, y: y, time: t}\n"
+            "fit: {kind: rdpi, n_operators: 5, rate_ridge: RIDGE}\n")
+    spec = _spec(recs, "ridge.yaml", body.replace("RIDGE", "0.001"))
+    _ok(["identify", spec, "--out", str(recs / "ridge_spec.yaml"), "--force"])
+    _ok(["identify", "--data", str(recs / "a.csv"), "--data", str(recs / "b.csv"), "--input",
+         "u", "--output", "y", "--time", "t", "--model", "rdpi", "--operators", "5",
+         "--rate-ridge", "1e-3", "--out", str(recs / "ridge_flags.yaml"), "--force"])
+    (m1, _), (m2, _) = _model(recs / "ridge_spec.yaml"), _model(recs / "ridge_flags.yaml")
+    assert m1 == m2 and "given ridge" in m1["notes"]
+    spec = _spec(recs, "ridge_bad.yaml", body.replace("RIDGE", "-1"))
+    res = runner.invoke(app, ["identify", spec, "--out", str(recs / "x.yaml")],
+                        env={"COLUMNS": "200"})
+    assert res.exit_code == 2 and "ridge_bad.yaml:4: fit.rate_ridge: -1" in res.output, \
+        res.output
