@@ -84,6 +84,17 @@ def test_a_given_rate_ridge_shrinks_the_slopes_and_bad_values_are_refused():
     for bad in ("gcv", -1.0, "nan", True):
         with pytest.raises(InputError, match="rate_ridge: .* is not valid; use auto"):
             fit_recordings("rdpi", volt, thresholds=R, rate_ridge=bad)
+    # compare passes the option on: its rdpi is the fit with the same ridge
+    from hystctl.identify.compare import compare_recordings
+    from hystctl.identify.recordings import score_recordings
+
+    held = [Recording(_sine(2.0), H1.predict(_sine(2.0), dt=DT)[0], DT, 0, "zero", "2 Hz")]
+    cmp = compare_recordings(["rdpi"], volt, held, dt=DT, n_operators=5,
+                             options={"rdpi": {"rate_ridge": 10.0}})
+    (c,) = [c for c in cmp.candidates if c.kind == "rdpi"]
+    mine = fit_recordings("rdpi", volt, n_operators=5, rate_ridge=10.0)
+    np.testing.assert_array_equal(c.fit.model_.slopes, mine.model_.slopes)
+    assert c.held["rms_pct"] == score_recordings(mine.model_, held)[1]["rms_pct"]
 
 
 def _run(*args):
