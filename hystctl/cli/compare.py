@@ -277,6 +277,9 @@ def _show(result, data) -> None:
             con.print(escape(f"{c.kind}: failed: {c.note}"))
         elif not c.invertible:
             con.print(escape(f"no inverse: {c.why_not}"))
+        if c.status == "ok" and c.kind == "hammerstein" and " (auto: " in c.note:
+            # what the training data chose for it (the held-out data only rank)
+            con.print(escape(f"hammerstein: {c.note.split(' (auto: ', 1)[1].split('); ')[0]}"))
     show_warnings(con, result.warnings)
 
 

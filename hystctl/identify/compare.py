@@ -28,11 +28,13 @@ same warm-up unless it carries its own (:class:`~hystctl.identify.recordings.Rec
 Hysteresis with dynamics
 ------------------------
 ``hammerstein`` is ranked beside the static families: a static kind (``pi`` unless
-``options["hammerstein"]["static"]`` says otherwise) followed by linear dynamics whose order
-(``dynamics: auto``) is chosen on the last part of the *training* samples, so the held-out
-data still only rank. When no order beats the static model there, the candidate is reported
-as failed with that reason (the static kind itself is ranked). With the sample time known,
-the default families include it and the rate-dependent PI (:data:`RATE_KINDS`).
+``options["hammerstein"]["static"]`` says otherwise; over two or more training recordings
+the static kind and the input delay are chosen with the order unless given) followed by
+linear dynamics whose order (``dynamics: auto``) is chosen on the last part of the
+*training* samples (the last training recording), so the held-out data still only rank.
+When no order beats the static model there, the candidate is reported as failed with
+that reason (the static kind itself is ranked). With the sample time known, the default
+families include it and the rate-dependent PI (:data:`RATE_KINDS`).
 
 The simplest model beside them
 ------------------------------
@@ -719,7 +721,11 @@ def _hammerstein_several(train, dt, opts: dict, kw: dict, common: dict):
     (:mod:`~hystctl.identify.hammerstein_recordings`): ``dynamics: auto`` chooses the order
     on the last training recording with the orders fitted on the others, never on the
     held-out recordings that rank the families; the chosen order is then fitted over all of
-    them. Returns ``(FitResult, "")`` or ``(None, reason)`` as :func:`_fit_hammerstein`."""
+    them. With two or more, ``static`` and ``nk`` default to ``"auto"`` (chosen with the
+    order, :mod:`~hystctl.identify.hammerstein_choice`). No separable output-error
+    refinement: on the piezo twin it fitted the training rates closer and predicted five
+    times faster ones several times worse (``fit_hammerstein_recordings``, ``refine``).
+    Returns ``(FitResult, "")`` or ``(None, reason)`` as :func:`_fit_hammerstein`."""
     from hystctl.identify.hammerstein import check_not_worse, order_text
     from hystctl.identify.hammerstein_recordings import (
         fit_hammerstein_recordings,
@@ -728,6 +734,8 @@ def _hammerstein_several(train, dt, opts: dict, kw: dict, common: dict):
     from hystctl.identify.recordings import DEFAULT_OPERATORS, fit_recordings
     from hystctl.identify.thresholds import uniform_thresholds
 
+    if len(train) >= 2:  # the static kind and the delay chosen unless given
+        opts = {"static": "auto", "nk": "auto", **opts}
     static, order, nk = _hammerstein_options(opts, dt)
 
     def thresholds_for(kind):
@@ -741,9 +749,10 @@ def _hammerstein_several(train, dt, opts: dict, kw: dict, common: dict):
         if len(train) < 2:
             raise InputError("hammerstein: static or nk auto over recordings chooses on the "
                              "last training recording; give two or more")
+        static_rows: dict = {}  # the static fit does not depend on the delay
         pick = _auto_pick(lambda kind, thr, d, orders: select_dynamics_recordings(
-            kind, train, thresholds=thr, nk=d, orders=orders), static, nk, order,
-            thresholds_for)
+            kind, train, thresholds=thr, nk=d, orders=orders, refine=False,
+            static_rows=static_rows), static, nk, order, thresholds_for)
         if pick.order is None:
             return None, (f"no dynamics predicted the last training recording better than "
                           f"the static {pick.static} ({pick.criterion}); the static "
@@ -755,13 +764,14 @@ def _hammerstein_several(train, dt, opts: dict, kw: dict, common: dict):
         if len(train) < 2:
             raise InputError("hammerstein: dynamics auto over recordings chooses the order on "
                              "the last training recording; give two or more")
-        sel = select_dynamics_recordings(static, train, thresholds=thr, nk=nk)
+        sel = select_dynamics_recordings(static, train, thresholds=thr, nk=nk, refine=False)
         if sel.chosen is None:
             return None, (f"no dynamics order predicted the last training recording better "
                           f"than the static {static} ({sel.criterion}); the static {static} "
                           "is the one to rank")
         order, how = sel.chosen, f" (auto: {sel.criterion})"
-    res = fit_hammerstein_recordings(static, train, order, thresholds=thr, nk=nk, **common)
+    res = fit_hammerstein_recordings(static, train, order, thresholds=thr, nk=nk,
+                                     refine=False, **common)
     try:
         check_not_worse(res, base.rms_pct, base.max_pct)
     except HystctlError as exc:

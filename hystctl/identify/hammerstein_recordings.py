@@ -78,7 +78,7 @@ def _parts(kind, recs, r, na, nb, nk):
 
 def fit_hammerstein_recordings(kind: str, recordings: Sequence[Recording], dynamics, *,
                                thresholds=None, n_operators: int | None = None, nk: int = 1,
-                               input=None, output=None) -> FitResult:
+                               input=None, output=None, refine: bool = True) -> FitResult:
     """One Hammerstein model ``H`` then ``B/A`` over several recordings (module docstring).
 
     Parameters
@@ -93,6 +93,11 @@ def fit_hammerstein_recordings(kind: str, recordings: Sequence[Recording], dynam
         As :func:`~.recordings.fit_recordings` (uniform over every input's range).
     nk : int
         Input delay in samples.
+    refine : bool
+        Run the separable output-error refinement after the alternating rounds
+        (:func:`~.hammerstein.identify_parts`). ``compare`` over recordings does not: on the
+        piezo twin it lowered the 2 Hz fit's error from 1.47 to 0.56 % and raised the
+        prediction at 5 Hz from 1.45 to 14.4 % (MPIM + arx:3,3, delay 8).
 
     Returns
     -------
@@ -118,7 +123,7 @@ def fit_hammerstein_recordings(kind: str, recordings: Sequence[Recording], dynam
         raise InputError(f"dynamics {text}: {na + nb} coefficients need at least "
                          f"{10 * (na + nb)} fitted samples (ten per coefficient); the data "
                          f"have {rows}")
-    a, b, theta, notes = identify_parts(parts, na, nb, nk)
+    a, b, theta, notes = identify_parts(parts, na, nb, nk, refine=refine)
     common = {"direction": "forward"}
     common.update({k: v for k, v in (("input", input), ("output", output)) if v is not None})
     static = d0.model(theta, **_static_common(common))
@@ -138,14 +143,17 @@ def fit_hammerstein_recordings(kind: str, recordings: Sequence[Recording], dynam
 
 
 def select_dynamics_recordings(kind: str, recordings: Sequence[Recording], *, thresholds,
-                               nk: int = 1, orders=AUTO_ORDERS) -> Selection:
+                               nk: int = 1, orders=AUTO_ORDERS, refine: bool = True,
+                               static_rows=None) -> Selection:
     """The order (or none) that predicts the last recording best, fitted on the others.
 
     Every order of ``orders`` and no dynamics (the static least squares over the same
     recordings, :func:`~.recordings.fit_recordings`) is fitted on ``recordings[:-1]`` and
     scored on ``recordings[-1]`` from its own initial state after its own warm-up; the
     smallest rms error wins (ties by the maximum). An order the data refuse is listed with
-    the reason.
+    the reason. ``refine`` as :func:`fit_hammerstein_recordings`; ``static_rows``: a dict
+    that keeps the no-dynamics row per ``kind`` (it does not depend on ``nk``), so that a
+    search over delays fits the static model once.
     """
     recs = list(recordings)
     if len(recs) < 2:
@@ -154,12 +162,21 @@ def select_dynamics_recordings(kind: str, recordings: Sequence[Recording], *, th
     rows, best = [], None
     for dyn in (None, *orders):
         name = order_text(dyn)
+        if dyn is None and static_rows is not None and kind in static_rows:
+            row, held = static_rows[kind]
+            rows.append(dict(row))
+            if held is not None:
+                best = ((held["rms_pct"], held["max_pct"]), None)
+            continue
         try:
             res = (fit_recordings(kind, train, thresholds=thresholds) if dyn is None else
-                   fit_hammerstein_recordings(kind, train, dyn, thresholds=thresholds, nk=nk))
+                   fit_hammerstein_recordings(kind, train, dyn, thresholds=thresholds, nk=nk,
+                                              refine=refine))
             (held,), _ = score_recordings(res.model_, [last])
         except HystctlError as exc:
             rows.append({"order": name, "status": exc.message})
+            if dyn is None and static_rows is not None:
+                static_rows[kind] = (dict(rows[-1]), None)
             continue
         if not np.isfinite(held["rms_pct"]):
             rows.append({"order": name, "status": "the prediction is not finite"})
@@ -169,6 +186,8 @@ def select_dynamics_recordings(kind: str, recordings: Sequence[Recording], *, th
                      "heldout_max_pct": float(held["max_pct"]),
                      "heldout_rms": float(held["rms"]), "heldout_max_abs": float(held["max_abs"]),
                      "n": int(held["n"])})
+        if dyn is None and static_rows is not None:
+            static_rows[kind] = (dict(rows[-1]), held)
         key = (held["rms_pct"], held["max_pct"])
         if best is None or key < best[0]:
             best = (key, dyn)

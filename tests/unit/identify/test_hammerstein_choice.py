@@ -2,9 +2,10 @@
 
 Reference: planted recordings of a modified PI (a cubic input term: no PI has its loops)
 followed by a first-order lag behind a delay of three samples. Over two training
-recordings ``static: auto`` and ``nk: auto`` choose the planted kind and delay on the last
-training recording, and the model predicts a recording at five times the slower rate
-better than the default (a PI, one sample of delay) fitted on the same data.
+recordings the static kind and the delay are chosen by default (``static: auto``,
+``nk: auto``): the planted kind and delay, on the last training recording, and the model
+predicts a recording at five times the slower rate better than an explicit PI with one
+sample of delay fitted on the same data (which is kept as given).
 """
 
 from __future__ import annotations
@@ -38,16 +39,19 @@ def _rec(f, periods, seed, warmup=0):
 def test_static_kind_and_delay_chosen_on_the_last_training_recording():
     train = [_rec(1.0, 2, 1, warmup=100), _rec(2.0, 3, 2, warmup=100)]
     held = [_rec(5.0, 4, 3, warmup=200)]
-    auto = {"static": "auto", "nk": "auto", "dynamics": "arx:1,1"}
-    c = compare_recordings(["hammerstein"], train, held, dt=DT, options={"hammerstein": auto})
+    # over two recordings the static kind and the delay are chosen by default
+    c = compare_recordings(["hammerstein"], train, held, dt=DT,
+                           options={"hammerstein": {"dynamics": "arx:1,1"}})
     h = c.best
     assert h.kind == "hammerstein" and h.model_.static.kind == "mpim"
     assert np.flatnonzero(h.model_.b)[0] == NK  # b starts with nk zeros
     np.testing.assert_allclose(h.model_.a, [1.0, -POLE], atol=2e-3)
     assert "static mpim, delay 3 sample(s) and arx:1,1 chosen among 18" in h.note
-    plain = compare_recordings(["hammerstein"], train, held, dt=DT,
-                               options={"hammerstein": {"dynamics": "arx:1,1"}}).best
-    assert plain.model_.static.kind == "pi"
+    # an explicit static kind and delay are kept
+    plain = compare_recordings(["hammerstein"], train, held, dt=DT, options={
+        "hammerstein": {"dynamics": "arx:1,1", "static": "pi", "nk": 1}}).best
+    assert plain.model_.static.kind == "pi" and np.flatnonzero(plain.model_.b)[0] == 1
+    assert "chosen among" not in plain.note
     assert h.held["rms_pct"] < 0.25 * plain.held["rms_pct"]
 
 

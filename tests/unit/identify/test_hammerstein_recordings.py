@@ -42,7 +42,8 @@ def test_planted_lag_and_weights_are_recovered_over_recordings():
 def test_compare_ranks_the_dynamics_over_recordings():
     train = [_rec(2.0, 2, 1), _rec(4.0, 3, 2)]
     held = [_rec(10.0, 6, 3, warmup=100)]
-    c = compare_recordings(["pi", "rdpi", "hammerstein"], train, held, dt=DT)
+    c = compare_recordings(["pi", "rdpi", "hammerstein"], train, held, dt=DT,
+                           options={"hammerstein": {"static": "pi", "nk": 1}})
     by = {x.kind: x for x in c.candidates}
     assert c.best.kind == "hammerstein" and c.recommended is c.best and not c.warnings
     assert by["hammerstein"].held["rms_pct"] < 0.5 * by["pi"].held["rms_pct"]

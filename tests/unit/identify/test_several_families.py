@@ -181,7 +181,8 @@ def test_compare_ranks_every_family_over_twin_recordings():
     held = [Recording(*record(12.5, 12), ts, 0, "zero", "12.5 Hz")]
     kinds = ["pi", "mpim", "rdpi", "gpi", "preisach", "bouc_wen", "lugre", "hammerstein"]
     res = compare_recordings(kinds, train, held, dt=ts, options={
-        "preisach": {"n_levels": 8}, "hammerstein": {"dynamics": "arx:1,1"}})
+        "preisach": {"n_levels": 8},
+        "hammerstein": {"dynamics": "arx:1,1", "static": "pi", "nk": 1}})
     assert sorted(c.kind for c in res.candidates) == sorted(kinds)
     assert all(c.status == "ok" and c.rank is not None for c in res.candidates), [
         (c.kind, c.note) for c in res.candidates if c.status != "ok"]
