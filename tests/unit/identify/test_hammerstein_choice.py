@@ -72,3 +72,25 @@ def test_bad_choices(opts, needle):
     with pytest.raises(InputError, match=needle.replace("(", r"\(").replace(")", r"\)")):
         compare(["hammerstein"], r.u, r.y, dt=DT, validate=(r.u, r.y),
                 options={"hammerstein": opts})
+
+
+def test_cli_compare_says_what_was_chosen_and_on_what(tmp_path):
+    import pandas as pd
+    from typer.testing import CliRunner
+
+    from hystctl.cli import app
+
+    files = []
+    for j, (f, periods) in enumerate(((1.0, 2), (2.0, 3), (5.0, 4))):
+        r = _rec(f, periods, j + 1)
+        files.append(str(tmp_path / f"r{j}.csv"))
+        pd.DataFrame({"t": np.arange(r.u.size) * DT, "u": r.u, "y": r.y}).to_csv(
+            files[-1], index=False)
+    res = CliRunner().invoke(app, [
+        "compare", "--data", files[0], "--data", files[1], "--validate", files[2], "--input",
+        "u", "--output", "y", "--time", "t", "--warmup", "0.1", "--models", "hammerstein",
+        "--set", "hammerstein.dynamics=arx:1,1"])
+    assert res.exit_code == 0, res.output
+    out = " ".join(res.output.split())
+    assert "hammerstein: static mpim, delay 3 sample(s) and arx:1,1 chosen among 18" in out
+    assert "on the last training recording" in out
