@@ -752,7 +752,7 @@ def _hammerstein_several(train, dt, opts: dict, kw: dict, common: dict):
                              "last training recording; give two or more")
         static_rows: dict = {}  # the static fit does not depend on the delay
         pick = _auto_pick(lambda kind, thr, d, orders: select_dynamics_recordings(
-            kind, train, thresholds=thr, nk=d, orders=orders, refine=False,
+            kind, train, thresholds=thr, nk=d, orders=orders,
             static_rows=static_rows), static, nk, order, thresholds_for)
         if pick.order is None:
             return None, (f"no dynamics predicted the last training recording better than "
@@ -765,14 +765,13 @@ def _hammerstein_several(train, dt, opts: dict, kw: dict, common: dict):
         if len(train) < 2:
             raise InputError("hammerstein: dynamics auto over recordings chooses the order on "
                              "the last training recording; give two or more")
-        sel = select_dynamics_recordings(static, train, thresholds=thr, nk=nk, refine=False)
+        sel = select_dynamics_recordings(static, train, thresholds=thr, nk=nk)
         if sel.chosen is None:
             return None, (f"no dynamics order predicted the last training recording better "
                           f"than the static {static} ({sel.criterion}); the static {static} "
                           "is the one to rank")
         order, how = sel.chosen, f" (auto: {sel.criterion})"
-    res = fit_hammerstein_recordings(static, train, order, thresholds=thr, nk=nk,
-                                     refine=False, **common)
+    res = fit_hammerstein_recordings(static, train, order, thresholds=thr, nk=nk, **common)
     try:
         check_not_worse(res, base.rms_pct, base.max_pct)
     except HystctlError as exc:

@@ -17,8 +17,10 @@ The fit itself is the one-recording fit's, on these stacked rows
 over-parametrized least squares of Bai, and the static least squares with the dynamics a pure
 delay, so the fit ends no worse than that), alternating rounds with the poles reflected into
 the unit circle and FIR taps smoothed by the ridge chosen by GCV, the same rank check (an ARX
-regressor of lower rank than its columns: the order is refused with a message) and the same
-separable output-error refinement over the dynamics.
+regressor of lower rank than its columns: the order is refused with a message). The
+one-recording fit's separable output-error refinement over the dynamics is available
+(``refine=True``) but off: over recordings at several rates it fitted the training rates
+closer and predicted faster ones several times worse (:func:`fit_hammerstein_recordings`).
 
 :func:`select_dynamics_recordings` chooses the order on the *last* training recording with
 the orders fitted on the others (a model fitted at one rate and chosen at another, the
@@ -78,7 +80,7 @@ def _parts(kind, recs, r, na, nb, nk):
 
 def fit_hammerstein_recordings(kind: str, recordings: Sequence[Recording], dynamics, *,
                                thresholds=None, n_operators: int | None = None, nk: int = 1,
-                               input=None, output=None, refine: bool = True) -> FitResult:
+                               input=None, output=None, refine: bool = False) -> FitResult:
     """One Hammerstein model ``H`` then ``B/A`` over several recordings (module docstring).
 
     Parameters
@@ -95,9 +97,10 @@ def fit_hammerstein_recordings(kind: str, recordings: Sequence[Recording], dynam
         Input delay in samples.
     refine : bool
         Run the separable output-error refinement after the alternating rounds
-        (:func:`~.hammerstein.identify_parts`). ``compare`` over recordings does not: on the
-        piezo twin it lowered the 2 Hz fit's error from 1.47 to 0.56 % and raised the
-        prediction at 5 Hz from 1.45 to 14.4 % (MPIM + arx:3,3, delay 8).
+        (:func:`~.hammerstein.identify_parts`), as the one-recording fit does. Off by default
+        (``identify`` and ``compare`` over recordings): on the piezo twin it lowered the 1 Hz
+        fit's error from 1.47 to 0.56 % and raised the prediction at 2 Hz from 1.45 to
+        14.4 % (MPIM + arx:3,3, delay 8), and at 25 Hz from 2 + 5 Hz from 1.53 to 7.24 %.
 
     Returns
     -------
@@ -143,7 +146,7 @@ def fit_hammerstein_recordings(kind: str, recordings: Sequence[Recording], dynam
 
 
 def select_dynamics_recordings(kind: str, recordings: Sequence[Recording], *, thresholds,
-                               nk: int = 1, orders=AUTO_ORDERS, refine: bool = True,
+                               nk: int = 1, orders=AUTO_ORDERS, refine: bool = False,
                                static_rows=None) -> Selection:
     """The order (or none) that predicts the last recording best, fitted on the others.
 

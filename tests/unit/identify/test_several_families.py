@@ -153,7 +153,7 @@ def test_hammerstein_over_one_recording_is_the_one_recording_fit_and_refuses_a_r
     thr = pi.thresholds
     one = fit_hammerstein("pi", u, y, ("arx", 1, 1), dt=DT, thresholds=thr)
     rec = fit_hammerstein_recordings("pi", [Recording(u, y, DT, 0, "zero", "r")],
-                                     ("arx", 1, 1), thresholds=thr)
+                                     ("arx", 1, 1), thresholds=thr, refine=True)
     for key in ("a", "b"):
         np.testing.assert_array_equal(getattr(rec.model_, key), getattr(one.model_, key))
     np.testing.assert_array_equal(rec.model_.static.weights, one.model_.static.weights)
