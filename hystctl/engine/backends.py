@@ -428,6 +428,27 @@ def parse_scheduler(text: str) -> tuple[str, int | str]:
     return "address", f"{scheme}://{host}:{port}"
 
 
+#: a local cluster's settings. A task whose worker died is failed, not silently run again
+#: elsewhere. The rest keeps the cluster's own upkeep off the two cores the tasks share with
+#: it: every worker's event loop shares the GIL with its task thread, and the scheduler's and
+#: the nannies' share this process with the client. Dask's defaults there are for the
+#: dashboard: no statistical profiler sampling the task thread every 10 ms, no GIL
+#: contention poll (every 1 ms, where ``gilknocker`` is installed), the event loops' health
+#: tick every 1 s (not 20 ms), the system monitor (CPU, memory, disk and network counters,
+#: shown on the dashboard) every 5 s (not 0.5 s) and without disk counters, and the memory
+#: watch of each worker and its nanny (spill, pause, restart at 95 %) every 1 s, not
+#: 0.1 s: a study's workers hold one batch at a time
+_LOCAL_CONFIG = {
+    "distributed.scheduler.allowed-failures": 0,
+    "distributed.worker.profile.enabled": False,
+    "distributed.admin.system-monitor.gil.enabled": False,
+    "distributed.admin.tick.interval": "1s",
+    "distributed.admin.system-monitor.interval": "5s",
+    "distributed.admin.system-monitor.disk": False,
+    "distributed.worker.memory.monitor-interval": "1s",
+}
+#: where a local cluster's scheduler serves its HTTP routes: any free port of the loopback
+_LOOPBACK_ANY_PORT = "127.0.0.1:0"
 #: the most a Dask handshake frame may say it holds (a real one is about 200 bytes)
 _GREETING_MAX = 1 << 20
 
@@ -535,17 +556,20 @@ class Dask(Backend):
         from distributed import Client, LocalCluster
 
         if self.kind == LOCAL:
-            # a task whose worker died is failed, not silently run again elsewhere; no
-            # statistical profiler sampling the task thread every 10 ms (it shares the GIL)
             # the workers forked from this process when it may (_may_fork): hystctl imported
             # already, no second interpreter start a worker
             fork = _may_fork()
-            with dask.config.set({"distributed.scheduler.allowed-failures": 0,
-                                  "distributed.worker.profile.enabled": False,
+            with dask.config.set({**_LOCAL_CONFIG,
                                   **({"distributed.worker.multiprocessing-method": "fork"}
                                      if fork else {})}):
+                # no dashboard; the scheduler still serves its HTTP routes (health,
+                # metrics), by default on 8787: on a free port of the loopback instead, so
+                # that a second cluster on the machine does not warn "Port 8787 is already
+                # in use" (and none listens beyond this machine)
                 self.cluster = LocalCluster(n_workers=int(self.target), threads_per_worker=1,
                                             processes=True, dashboard_address=None,
+                                            scheduler_kwargs={"dashboard_address":
+                                                              _LOOPBACK_ANY_PORT},
                                             silence_logs=logging.CRITICAL)
                 self.client = Client(self.cluster, timeout=self.timeout)
             if fork:
@@ -594,9 +618,11 @@ class Dask(Backend):
         from distributed import as_completed
 
         client = self.client
+        # the shared data travels once to each worker and stays there; the warm-up runs on
+        # that copy (the one the tasks get), so what it builds is there for the first task
         [shared_f] = client.scatter([shared], broadcast=True, hash=False)
         if warm is not None:
-            client.run(_warm_on_worker, warm, shared)
+            client.run(_warm_on_worker, warm, shared_f.key)
         todo = list(range(len(tasks)))[::-1]
         futures: dict[str, int] = {}
         limit = max(1, self.workers) * self.window
@@ -607,8 +633,8 @@ class Dask(Backend):
         def submit() -> None:
             while todo and len(futures) < limit:
                 k = todo.pop()
-                fut = client.submit(fn, shared_f, tasks[k], pure=False, retries=0,
-                                    key=f"hystctl-task-{k}-{os.getpid()}-{id(self)}")
+                fut = client.submit(_dask_call, fn, shared_f, _pack(tasks[k]), pure=False,
+                                    retries=0, key=f"hystctl-task-{k}-{os.getpid()}-{id(self)}")
                 futures[fut.key] = k
                 self.in_flight.add(k)
                 pending.add(fut)
@@ -619,6 +645,8 @@ class Dask(Backend):
             if fut.status != "finished":  # an error comes as (type, exception, traceback)
                 exc = result[1] if isinstance(result, tuple) and len(result) == 3 else result
                 result = TaskFailed(_dask_failure(exc))
+            else:
+                result = _unpack(result)
             fut.release()
             self.in_flight.discard(k)
             yield k, result
@@ -639,8 +667,30 @@ class Dask(Backend):
         return f"dask ({where}, {self.workers} worker{'s' if self.workers != 1 else ''})"
 
 
-def _warm_on_worker(warm: Callable, shared: Any) -> None:
-    warm(shared)
+def _warm_on_worker(warm: Callable, key: str, dask_worker=None) -> None:
+    """``warm`` on the worker's copy of the scattered shared data (``client.run`` passes the
+    worker as ``dask_worker``)."""
+    warm(dask_worker.data[key])
+
+
+def _pack(obj: Any) -> bytes:
+    """A task or a result as one pickle. Dask serializes a list element by element (one frame,
+    one pickle and one read each: 250 of them for a batch of 250 variations, on the worker's
+    and the client's event loops, beside the compiled loop); bytes travel as one frame."""
+    import pickle
+
+    return pickle.dumps(obj, protocol=pickle.HIGHEST_PROTOCOL)
+
+
+def _unpack(blob: bytes) -> Any:
+    import pickle
+
+    return pickle.loads(blob)  # noqa: S301 - our own workers' results, as Dask would unpickle
+
+
+def _dask_call(fn: Callable, shared: Any, task: bytes) -> bytes:
+    """A Dask task: ``fn(shared, task)``, the task and its result packed (:func:`_pack`)."""
+    return _pack(fn(shared, _unpack(task)))
 
 
 def _first_line(exc: BaseException) -> str:
