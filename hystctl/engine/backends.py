@@ -31,10 +31,13 @@ Failures of the machinery, not of the work: a joblib worker process that dies br
 pool, so every task in flight then fails with the reason (``a worker process died
 unexpectedly (exit code SIGKILL(-9))``) and the remaining tasks go on in a fresh pool; a Dask
 worker that dies fails the task it ran (``KilledWorker``) while the cluster goes on (a local
-cluster allows no retry, so that a task is never silently run twice, and runs without the
-statistical profiler, which samples the task thread every 10 ms; a remote scheduler follows
-its own ``distributed.scheduler.allowed-failures``). Such a task's result is a
+cluster allows no retry, so that a task is never silently run twice; a remote scheduler
+follows its own ``distributed.scheduler.allowed-failures``). Such a task's result is a
 :class:`TaskFailed`.
+
+On Dask the shared data is scattered to every worker once and warmed on that copy; a task
+and its result travel as one pickle each (:func:`_pack`), and a local cluster's own upkeep
+is slowed to what a study needs (:data:`_LOCAL_CONFIG`).
 
 A scheduler address that does not answer is refused within ``timeout`` seconds, before
 anything has started (:class:`~hystctl.errors.InputError`, exit code 2), and so is a cluster
