@@ -23,13 +23,14 @@ whole ``run_study``, with the folder's checks and lock, the cluster's start, the
 start and warm-up, the variations, the files and the workers' stop), runs/s, the speed-up
 over serial and the scaling efficiency (speed-up / 2 workers), both from "all"; beside them
 the wall time of the variations alone (``Study.seconds``) and the efficiency from it; the
-steady rate (from the first finished batch to the last: the workers warm), with the load
-average before and after. ``HYSTCTL_BENCH_MC_REPEAT=R`` runs the three R times, each
-round in a fresh interpreter (its efficiency against its own serial), and prints the
-spread. On a 2-core machine
-shared with other work, a load average above 2 means the two workers do not get two cores:
-the efficiency then measures the neighbours as much as the code, which is why it is
-printed, not a target.
+steady rate (from the first finished batch to the last: the workers warm), the CPU time of
+this process and its workers over the study (the machinery's cost beside serial's, which the
+neighbours' load barely moves), with the load average before and after.
+``HYSTCTL_BENCH_MC_REPEAT=R`` runs the three R times, each round in a fresh interpreter (its
+efficiency against its own serial), and prints the spread. On a 2-core machine shared with
+other work, a load average above 2 means the two workers do not get two cores: the
+efficiency then measures the neighbours as much as the code, which is why it is printed,
+not a target.
 
 Target: the three summary.csv (and study.csv) files are byte-identical.
 """
@@ -81,6 +82,12 @@ def _load() -> float:
     return os.getloadavg()[0] if hasattr(os, "getloadavg") else float("nan")
 
 
+def _cpu() -> float:
+    """CPU seconds of this process and of its ended children (the workers, once stopped)."""
+    t = os.times()
+    return t.user + t.system + t.children_user + t.children_system
+
+
 def main() -> int:
     _pin.header("bench_montecarlo (2 worker processes on purpose; threads=1 per process)")
     from hystctl.engine.backends import Dask, Joblib, Serial
@@ -102,7 +109,7 @@ def main() -> int:
     warm(make_plan(loaded, builders.build_model(loaded.spec.model, loaded.path, loaded.doc)))
     print(f"the pair's loop loaded (or compiled) in this process in "
           f"{time.perf_counter() - t0:.2f} s")
-    results = {}
+    results, cpus = {}, {}
     # Dask last: it leaves a thread in this process (its offload pool), and a process with
     # threads starts its workers by spawn, not fork (hystctl.engine.backends._may_fork)
     for name, make in (("serial", Serial), ("joblib", lambda: Joblib(2)),
@@ -114,9 +121,11 @@ def main() -> int:
         def tick(samples, total, label, _ticks=ticks):
             _ticks.append((time.perf_counter(), samples // 1000))
 
+        c0 = _cpu()
         t0 = time.perf_counter()
         study = run_study(loaded, tmp / name, backend, on_progress=tick)
         wall = time.perf_counter() - t0
+        cpus[name] = _cpu() - c0
         steady = (sum(n for _, n in ticks[1:]) / (ticks[-1][0] - ticks[0][0])
                   if len(ticks) > 2 else float("nan"))
         results[name] = (study, wall, before, _load(), steady)
@@ -124,13 +133,13 @@ def main() -> int:
     base, base_all = results["serial"][0].seconds, results["serial"][1]
     print(f"{'backend':8s} {'workers':>7s} {'variations [s]':>14s} {'all [s]':>8s} "
           f"{'runs/s':>8s} {'speed-up':>8s} {'efficiency':>10s} {'eff. (var.)':>11s} "
-          f"{'steady runs/s':>13s} {'load before/after':>18s}")
+          f"{'steady runs/s':>13s} {'cpu [s]':>8s} {'load before/after':>18s}")
     for name, (study, wall, before, after, steady) in results.items():
         workers = 1 if name == "serial" else 2
         speed = base_all / wall
         print(f"{name:8s} {workers:7d} {study.seconds:14.2f} {wall:8.2f} {N / wall:8.0f} "
               f"{speed:8.2f} {speed / workers:10.2f} {base / study.seconds / workers:11.2f} "
-              f"{steady:13.0f} {before:8.1f} / {after:.1f}")
+              f"{steady:13.0f} {cpus[name]:8.2f} {before:8.1f} / {after:.1f}")
     same = all((tmp / n / f).read_bytes() == (tmp / "serial" / f).read_bytes()
                for n in ("joblib", "dask") for f in ("summary.csv", "study.csv"))
     table = results["serial"][0].table
@@ -141,7 +150,9 @@ def main() -> int:
           "started, the workers started and warmed, the variations run, the files written, "
           "the workers stopped); 'efficiency': serial's 'all' / (2 x this 'all'), the figure "
           "of the target; 'variations [s]': the variations only (Study.seconds), 'eff. "
-          "(var.)' from it; 'steady': from the first finished batch to the last")
+          "(var.)' from it; 'steady': from the first finished batch to the last; 'cpu': "
+          "the CPU time of this process and of the workers over 'all' (what the backend "
+          "costs beyond serial's, whatever the neighbours do)")
     effs = {n: base_all / results[n][1] / 2 for n in ("joblib", "dask")}
     print(f"{_ROUND_TAG} joblib {effs['joblib']:.4f} dask {effs['dask']:.4f} same {same}")
     print(f"summaries serial / joblib / dask byte-identical: {same}")
