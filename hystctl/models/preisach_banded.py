@@ -14,7 +14,7 @@ piezo twin's two stages use it (:mod:`hystctl.plants.piezo_twin`).
 from __future__ import annotations
 
 import numpy as np
-from numba import njit
+from numba import njit, uintp
 
 from hystctl.models.preisach import band_ramp, hysteron_index
 
@@ -47,6 +47,86 @@ def band_of(u, lo, h, n_levels):
     if p > n_levels - 1:
         p = n_levels - 1
     return p
+
+
+@njit(inline="always", cache=True)
+def _row_raise(g, og, w, base, p, x):
+    """Row ``p`` (hysterons ``base + j``, ``j < p``) clamped from below by ``x`` in place; its
+    weighted sum.
+
+    Four partial sums (``j mod 4``) added pairwise at the end: a fixed order of summation (the
+    same numbers on every machine) whose additions do not wait on each other. The indices are
+    unsigned (``uintp``): numba then indexes without its test for negative indices."""
+    s0 = 0.0
+    s1 = 0.0
+    s2 = 0.0
+    s3 = 0.0
+    b = uintp(base)
+    o = uintp(og) + b
+    m = uintp(p)
+    one, two, three, four = uintp(1), uintp(2), uintp(3), uintp(4)
+    j = uintp(0)
+    while j + four <= m:
+        v0 = max(g[o + j], x)
+        v1 = max(g[o + j + one], x)
+        v2 = max(g[o + j + two], x)
+        v3 = max(g[o + j + three], x)
+        g[o + j] = v0
+        g[o + j + one] = v1
+        g[o + j + two] = v2
+        g[o + j + three] = v3
+        s0 += w[b + j] * v0
+        s1 += w[b + j + one] * v1
+        s2 += w[b + j + two] * v2
+        s3 += w[b + j + three] * v3
+        j += four
+    while j < m:
+        v0 = max(g[o + j], x)
+        g[o + j] = v0
+        s0 += w[b + j] * v0
+        j += one
+    return (s0 + s1) + (s2 + s3)
+
+
+@njit(inline="always", cache=True)
+def _column_lower(g, og, w, q, i0, n, x):
+    """Column ``p`` (hysterons ``(i, p)``, ``i = i0 = p + 1 .. n - 1``, the first at index
+    ``q``, the next ``i + 1`` further) clamped from above by ``x`` in place; its weighted sum,
+    in four partial sums and on unsigned indices as :func:`_row_raise`."""
+    s0 = 0.0
+    s1 = 0.0
+    s2 = 0.0
+    s3 = 0.0
+    o = uintp(og)
+    k = uintp(q)
+    i = uintp(i0)
+    m = uintp(n)
+    one, two, three, four = uintp(1), uintp(2), uintp(3), uintp(4)
+    while i + four <= m:
+        k1 = k + i + one
+        k2 = k1 + i + two
+        k3 = k2 + i + three
+        v0 = min(g[o + k], x)
+        v1 = min(g[o + k1], x)
+        v2 = min(g[o + k2], x)
+        v3 = min(g[o + k3], x)
+        g[o + k] = v0
+        g[o + k1] = v1
+        g[o + k2] = v2
+        g[o + k3] = v3
+        s0 += w[k] * v0
+        s1 += w[k1] * v1
+        s2 += w[k2] * v2
+        s3 += w[k3] * v3
+        k = k3 + i + four
+        i += four
+    while i < m:
+        v0 = min(g[o + k], x)
+        g[o + k] = v0
+        s0 += w[k] * v0
+        k += i + one
+        i += one
+    return (s0 + s1) + (s2 + s3)
 
 
 @njit(inline="always", cache=True)
@@ -153,25 +233,9 @@ def banded_step_at(u, lo, h, t, w, b, g, og, aux, oa, cum, n):
     # after the last sample (at xp, same band) row p is >= xp and column p <= xp: a rise
     # leaves the column as it is, a fall the row
     if x > xp or not xp == xp:
-        row = 0.0
-        for j in range(p):
-            s = g[og + base + j]
-            if s < x:
-                s = x
-                g[og + base + j] = s
-            row += w[base + j] * s
-        aux[oa + 3] = row
+        aux[oa + 3] = _row_raise(g, og, w, base, p, x)
     if x < xp or not xp == xp:
-        col = 0.0
-        q = base + p + p + 1  # hysteron (p + 1, p)
-        for i in range(p + 1, n):
-            s = g[og + q]
-            if s > x:
-                s = x
-                g[og + q] = s
-            col += w[q] * s
-            q += i + 1
-        aux[oa + 4] = col
+        aux[oa + 4] = _column_lower(g, og, w, base + p + p + 1, p + 1, n, x)
     g[og + base + p] = x
     aux[oa + 2] = x
     return b + cum[p] + aux[oa + 1] + aux[oa + 3] + w[base + p] * x + aux[oa + 4]
