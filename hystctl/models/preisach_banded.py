@@ -50,6 +50,15 @@ def band_of(u, lo, h, n_levels):
 
 
 @njit(inline="always", cache=True)
+def _ramp(y, u, lo, h, t, i):
+    """``rho_i(u)`` (eq. P2) given ``y = (u - lo) / h``: ``clip(y - i, 0, 1)`` for a linear
+    transition across the band (``t = 1``, no second division), else :func:`band_ramp`."""
+    if t == 1.0:
+        return min(max(y - i, 0.0), 1.0)
+    return band_ramp(u, lo, h, t, i)
+
+
+@njit(inline="always", cache=True)
 def _row_raise(g, og, w, base, p, x):
     """Row ``p`` (hysterons ``base + j``, ``j < p``) clamped from below by ``x`` in place; its
     weighted sum.
@@ -133,7 +142,15 @@ def _column_lower(g, og, w, q, i0, n, x):
 def banded_step_at(u, lo, h, t, w, b, g, og, aux, oa, cum, n):
     """:func:`banded_step` on ``g[og:og + m]`` and ``aux[oa:oa + AUX]``: offsets, not slices
     (no view made a sample); ``g`` and ``aux`` may be the same array."""
-    p = band_of(u, lo, h, n)
+    # band_of, with (u - lo) / h kept: the ramps of a linear transition (t = 1) are
+    # clip(y - i, 0, 1), eq. P2 as the plain-Python step evaluates it, one division a sample
+    y = (u - lo) / h
+    if not (u >= lo and u < lo + n * h):
+        p = -1
+    else:
+        p = int(y)
+        if p > n - 1:
+            p = n - 1
     prev = int(aux[oa])
     if p < 0:
         aux[oa] = -1.0
@@ -153,7 +170,7 @@ def banded_step_at(u, lo, h, t, w, b, g, og, aux, oa, cum, n):
         for q in range(m):
             acc += w[q] * g[og + q]
         return acc
-    x = band_ramp(u, lo, h, t, p)
+    x = _ramp(y, u, lo, h, t, p)
     if prev != p:
         # the block's sum: from the last one, less the strip that leaves it and plus the
         # strip that enters it (both summed before the rows and columns are set), or afresh
@@ -197,14 +214,14 @@ def banded_step_at(u, lo, h, t, w, b, g, og, aux, oa, cum, n):
             for j in range(i + 1):
                 g[og + base + j] = 1.0
         if p >= 1:
-            r = band_ramp(u, lo, h, t, p - 1)
+            r = _ramp(y, u, lo, h, t, p - 1)
             base = (p - 1) * p // 2
             for j in range(p - 1):
                 if g[og + base + j] < r:
                     g[og + base + j] = r
             g[og + base + p - 1] = r
         if p + 1 <= n - 1:
-            r = band_ramp(u, lo, h, t, p + 1)
+            r = _ramp(y, u, lo, h, t, p + 1)
             q = (p + 1) * (p + 2) // 2 + p + 1  # hysteron (p + 1, p + 1)
             g[og + q] = r
             for i in range(p + 2, n):

@@ -207,7 +207,7 @@ class PreisachStage:
         block = (ii > p) & (jj < p)
         row = (ii == p) & (jj < p)
         col = (jj == p) & (ii > p)
-        ramp = band_ramp(float(x), self.lo, self.h, 1.0, p)
+        ramp = min(max((float(x) - self.lo) / self.h - p, 0.0), 1.0)  # eq. P2, as step_py
         return [float(p), float(w[block] @ g[block]), ramp, float(w[row] @ g[row]),
                 float(w[col] @ g[col]), count]
 
