@@ -8,7 +8,13 @@ inline every sample), against the plain-Python reference of the same pair in the
 (:meth:`PiezoTwin.output`, :meth:`PiezoTwin.update`) and the compensator's
 (:meth:`CRPICompensator.step`), which agree with the compiled path to 1e-12.
 
-Targets: >= 5e6 samples/s and >= 100x the plain reference.
+For information it also times each part alone in a compiled micro-loop on the signals of the
+timed run (the twin's update on the applied inputs, each Preisach stage on its input, the
+compensator's step, the network, each analytic inverse), in ns per sample of CPU time: where
+the loop's time goes. The micro-loops call only functions main has had since the banded
+step, so the same file run with another checkout first on ``PYTHONPATH`` times that code.
+
+Targets: >= 1e7 samples/s (the project's goal for this loop) and >= 100x the plain reference.
 """
 
 from __future__ import annotations
@@ -17,13 +23,18 @@ import time
 
 import _pin  # noqa: F401  (first: pins threads)
 import numpy as np
+from numba import njit
 
-from hystctl.controllers.crpi_ff import CRPISplit
+from hystctl.controllers.crpi_ff import CRPISplit, crpi_ff_step
+from hystctl.inverse.crpi import rdpi_inverse_step
 from hystctl.loop import loop_path, simulate, simulate_reference
+from hystctl.loop.borrow import borrow, borrow_tuple
 from hystctl.models import CouplingNetwork, CRPIModel, RDPIModel, Signal
-from hystctl.plants.piezo_twin import PiezoTwin
+from hystctl.models.network import network_eval
+from hystctl.models.preisach_banded import AUX, banded_step_at
+from hystctl.plants.piezo_twin import PiezoTwin, piezo_update
 
-TARGET_RATE = 5e6
+TARGET_RATE = 1e7
 TARGET_RATIO = 100.0
 DT = 1e-4
 
@@ -45,6 +56,113 @@ def python_reference(twin, ctrl, r, seed):
     """The plain Python path of the same pair: displacement ``y`` per sample."""
     res, _ = simulate_reference(twin, ctrl, r, DT, seed=seed)
     return res.y
+
+
+@njit
+def _twin_alone(u, state, params):
+    inputs = np.zeros(2)
+    sb, pb, ub = borrow(state), borrow_tuple(params), borrow(inputs)
+    acc = 0.0
+    for k in range(u.shape[0]):
+        ub[0] = u[k, 0]
+        ub[1] = u[k, 1]
+        piezo_update(ub, sb, pb)
+        acc += sb[2]
+    return acc
+
+
+@njit
+def _voltage_stage_alone(u, state, p):
+    sb, p = borrow(state), borrow_tuple(p)
+    acc = 0.0
+    v = 0.0
+    for k in range(u.shape[0]):
+        v = p[1] * v + (1.0 - p[1]) * u[k, 0]  # the amplifier: the stage's input
+        acc += banded_step_at(v, p[5], p[6], 1.0, p[8], 0.0, sb, p[10], sb, p[31], p[29], p[7])
+    return acc
+
+
+@njit
+def _load_stage_alone(u, state, p):
+    sb, p = borrow(state), borrow_tuple(p)
+    acc = 0.0
+    for k in range(u.shape[0]):
+        acc += banded_step_at(u[k, 1], p[11], p[12], 1.0, p[14], 0.0, sb, p[16], sb,
+                              p[31] + AUX, p[30], p[13])
+    return acc
+
+
+@njit
+def _compensator_alone(ref, state, params):
+    sb, pb, rb = borrow(state), borrow_tuple(params), borrow(ref)
+    out, y = np.zeros(2), np.zeros(2)
+    acc = 0.0
+    for k in range(ref.shape[0]):
+        crpi_ff_step(rb, k, y, sb, pb, out)
+        acc += out[0]
+    return acc
+
+
+@njit
+def _network_alone(u, p):
+    acc = 0.0
+    for k in range(u.shape[0]):
+        acc += network_eval(u[k, 0], u[k, 1], p.net_a, p.net_b, p.net_c, p.net_w, p.net_d,
+                            p.net_kp, p.net_kb)
+    return acc
+
+
+@njit
+def _h1_inverse_alone(ref, state, p):
+    sb = borrow(state)
+    acc = 0.0
+    for k in range(ref.shape[0]):
+        acc += rdpi_inverse_step((1.0 - p.rho) * ref[k, 0], sb, 0, p.r1, p.k1, p.a1, p.b1,
+                                 p.dt, p.alpha1, p.r01, p.w01)
+    return acc
+
+
+@njit
+def _h2_inverse_alone(ref, state, p):
+    sb = borrow(state)
+    acc = 0.0
+    for k in range(ref.shape[0]):
+        acc += rdpi_inverse_step(-p.rho * ref[k, 0], sb, p.o2, p.r2, p.k2n, p.a2n, p.b2n, p.dt,
+                                 p.alpha2, p.r02, p.w02)
+    return acc
+
+
+def parts(twin, ctrl, r) -> None:
+    """Print each part's ns per sample alone (CPU time, best of 3; module docstring)."""
+    res, _ = simulate(twin, ctrl, r, DT, seed=1)
+    u = np.ascontiguousarray(np.column_stack([res.inputs["u"], res.inputs["F"]]))
+    ahead = np.ascontiguousarray(np.r_[r[1:], r[-1:]].reshape(-1, 1))  # preview = 1
+    pp = twin.compiled(DT).params
+    cp = ctrl.loop_params(twin, DT)
+    runs = (
+        ("twin update (both stages, amplifier, coupling, creep + mode)",
+         lambda: _twin_alone(u, twin.initial_state(), pp)),
+        ("  voltage Preisach stage (90 levels)",
+         lambda: _voltage_stage_alone(u, twin.initial_state(), pp)),
+        ("  load Preisach stage (40 levels)",
+         lambda: _load_stage_alone(u, twin.initial_state(), pp)),
+        ("compensator step (crpi_split, analytic)",
+         lambda: _compensator_alone(ahead, ctrl.initial_state(), cp)),
+        ("  network (eq. 8)", lambda: _network_alone(u, cp)),
+        ("  H1 inverse (eqs. 19-21)",
+         lambda: _h1_inverse_alone(ahead, ctrl.initial_state(), cp)),
+        ("  H2 inverse (eq. 15)",
+         lambda: _h2_inverse_alone(ahead, ctrl.initial_state(), cp)),
+    )
+    print("each part alone, ns/sample of CPU time (for information):")
+    for name, fn in runs:
+        fn()
+        best = float("inf")
+        for _ in range(3):
+            c0 = time.process_time()
+            fn()
+            best = min(best, time.process_time() - c0)
+        print(f"  {name:62s} {best / len(r) * 1e9:6.1f}")
 
 
 def main() -> int:
@@ -81,6 +199,7 @@ def main() -> int:
     print(f"plain Python reference (n={n_ref}): {ref:.3e} samples/s")
     print(f"ratio {ratio:.1f}x; compiled vs reference max |diff z| {agree:.2e} um")
     print(f"first call in this process (loop loaded or compiled): {first:.2f} s")
+    parts(twin, ctrl, r)
     print(f"{'ok' if passed else 'MISSED'} (>= {TARGET_RATE:.0e} samples/s, >= "
           f"{TARGET_RATIO:.0f}x)")
     return 0 if passed else 1

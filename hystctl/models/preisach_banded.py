@@ -5,7 +5,11 @@ bands). Inside band ``p`` every ramp but ``rho_p`` is exactly 0 or 1, so a sampl
 rows below ``p`` to 1 and the columns above it to 0, clamps row and column ``p``, and leaves the
 block between them alone: :func:`banded_step` touches row and column ``p`` within a band, and
 on a band change the rows or columns crossed, with the block's sum updated by the strips that
-leave and enter it (summed afresh every :data:`BLOCK_REFRESH` band changes). Its outputs equal
+leave and enter it (summed afresh every :data:`BLOCK_REFRESH` band changes). The row and the
+column are clamped and summed in four partial sums on unsigned indices (:func:`_row_raise`):
+a fixed order, so the same numbers on every machine, without a chain of dependent additions
+or numba's test for negative indices; with a linear transition (``t = 1``, the twin's) the
+ramps come from one division, ``y = (u - lo) / h``, as ``clip(y - i, 0, 1)``. Its outputs equal
 :func:`~hystctl.models.preisach.preisach_step`'s to the order of summation (2e-13 on a 50-unit
 stroke, ``tests/unit/models/test_preisach_banded.py``); the hysteron states are identical. The
 piezo twin's two stages use it (:mod:`hystctl.plants.piezo_twin`).
