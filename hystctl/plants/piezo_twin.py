@@ -69,7 +69,6 @@ from hystctl.errors import InputError
 from hystctl.loop.compiled import CompiledPlant
 from hystctl.models.base import Signal
 from hystctl.models.preisach import (
-    band_ramp,
     demagnetized,
     levels_of,
     n_hysterons,
