@@ -26,19 +26,36 @@ __all__ = ["AUX", "BLOCK_REFRESH", "banded_sums", "band_of", "banded_step", "ban
 
 
 #: length of :func:`banded_step`'s cache
-AUX = 6
+AUX = 12
 
 #: :func:`banded_step` sums its block afresh every this many band changes
 BLOCK_REFRESH = 16
 
 
 def banded_sums(w: np.ndarray, n_levels: int) -> np.ndarray:
-    """``cum[p]``: the weights of the rows ``i < p`` summed, ``p = 0 .. K`` (shape (K + 1,)),
-    the table of :func:`banded_step`."""
-    cum = np.zeros(n_levels + 1)
+    """The tables of :func:`banded_step`, one array of shape (K + 1 + 2 m,).
+
+    ``[0 : K + 1]``: ``cum[p]``, the weights of the rows ``i < p`` summed (``p = 0 .. K``);
+    then, per hysteron ``(i, j)`` in :func:`hystctl.models.preisach.hysteron_index` order, the
+    weights of its row before it (``w(i, j')``, ``j' < j``: at the diagonal, the whole row
+    ``j < i``), then the weights of its column between the diagonal and it (``w(i', j)``,
+    ``j < i' < i``; at the diagonal, the whole column ``i' > j``): the weights of a run of
+    equal states in row or column ``p`` as a difference of two entries."""
+    m = n_levels * (n_levels + 1) // 2
+    out = np.zeros(n_levels + 1 + 2 * m)
+    row = out[n_levels + 1:n_levels + 1 + m]
+    col = out[n_levels + 1 + m:]
     for i in range(n_levels):
-        cum[i + 1] = cum[i] + float(np.sum(w[hysteron_index(i, 0):hysteron_index(i, i) + 1]))
-    return cum
+        base = hysteron_index(i, 0)
+        out[i + 1] = out[i] + float(np.sum(w[base:base + i + 1]))
+        row[base:base + i + 1] = np.concatenate([[0.0], np.cumsum(w[base:base + i])])
+    for j in range(n_levels):
+        acc = 0.0
+        for i in range(j + 1, n_levels):
+            col[hysteron_index(i, j)] = acc
+            acc += float(w[hysteron_index(i, j)])
+        col[hysteron_index(j, j)] = acc
+    return out
 
 
 @njit(inline="always", cache=True)
@@ -140,6 +157,56 @@ def _column_lower(g, og, w, q, i0, n, x):
         k += i + one
         i += one
     return (s0 + s1) + (s2 + s3)
+
+
+@njit(inline="always", cache=True)
+def _row_run(g, og, w, base, p):
+    """``(j_r, F_r)`` of row ``p``: where the run of states equal to its last one starts and
+    the weighted sum before it; ``(-1, 0)`` when the row is not non-increasing in ``j`` (a
+    state set from outside: no shortcut, :func:`banded_step`)."""
+    if p == 0:
+        return 0, 0.0
+    o = uintp(og) + uintp(base)
+    for j in range(p - 1):
+        if g[o + uintp(j)] < g[o + uintp(j + 1)]:
+            return -1, 0.0
+    last = g[o + uintp(p - 1)]
+    j = p - 1
+    while j > 0 and g[o + uintp(j - 1)] == last:
+        j -= 1
+    acc = 0.0
+    for i in range(j):
+        acc += w[uintp(base + i)] * g[o + uintp(i)]
+    return j, acc
+
+
+@njit(inline="always", cache=True)
+def _column_run(g, og, w, q, i0, n):
+    """``(c, F_c)`` of column ``p`` (first hysteron at ``q``, rows ``i0 = p + 1 .. n - 1``):
+    how many states from its top are equal to the first one and the weighted sum of the rest;
+    ``(-1, 0)`` when the column is not non-increasing in ``i``."""
+    if i0 >= n:
+        return 0, 0.0
+    o = uintp(og)
+    k = q
+    for i in range(i0, n - 1):
+        if g[o + uintp(k)] < g[o + uintp(k + i + 1)]:
+            return -1, 0.0
+        k += i + 1
+    first = g[o + uintp(q)]
+    c = 1
+    k = q + i0 + 1
+    acc = 0.0
+    i = i0 + 1
+    while i < n and g[o + uintp(k)] == first:
+        c += 1
+        k += i + 1
+        i += 1
+    while i < n:
+        acc += w[uintp(k)] * g[o + uintp(k)]
+        k += i + 1
+        i += 1
+    return c, acc
 
 
 @njit(inline="always", cache=True)
@@ -251,12 +318,68 @@ def banded_step_at(u, lo, h, t, w, b, g, og, aux, oa, cum, n):
         aux[oa + 2] = np.nan  # row and column p both afresh
     base = p * (p + 1) // 2
     xp = aux[oa + 2]
+    m = w.shape[0]
+    rows = n + 1  # the tables of banded_sums after cum
+    cols = n + 1 + m
     # after the last sample (at xp, same band) row p is >= xp and column p <= xp: a rise
     # leaves the column as it is, a fall the row
-    if x > xp or not xp == xp:
+    if not xp == xp:
         aux[oa + 3] = _row_raise(g, og, w, base, p, x)
-    if x < xp or not xp == xp:
         aux[oa + 4] = _column_lower(g, og, w, base + p + p + 1, p + 1, n, x)
+        jr, fr = _row_run(g, og, w, base, p)
+        aux[oa + 6] = g[og + base + p - 1] if p > 0 and jr >= 0 else 0.0
+        aux[oa + 7] = float(jr)
+        aux[oa + 8] = fr
+        c, fc = _column_run(g, og, w, base + p + p + 1, p + 1, n)
+        aux[oa + 9] = g[og + base + p + p + 1] if p < n - 1 and c >= 0 else 0.0
+        aux[oa + 10] = float(c)
+        aux[oa + 11] = fc
+    elif x > xp:
+        jr = int(aux[oa + 7])
+        if jr < 0:
+            aux[oa + 3] = _row_raise(g, og, w, base, p, x)
+        elif x > aux[oa + 6]:
+            # row p is non-increasing: its states below x are the run at its end (j >= jr,
+            # at level L_r) and the states just before it that x reaches
+            fr = aux[oa + 8]
+            o = uintp(og + base)
+            while jr > 0 and g[o + uintp(jr - 1)] <= x:
+                jr -= 1
+                fr -= w[uintp(base + jr)] * g[o + uintp(jr)]
+            for j in range(jr, p):
+                g[o + uintp(j)] = x
+            aux[oa + 6] = x
+            aux[oa + 7] = float(jr)
+            aux[oa + 8] = fr
+            aux[oa + 3] = fr + x * (cum[uintp(rows + base + p)] - cum[uintp(rows + base + jr)])
+    elif x < xp:
+        c = int(aux[oa + 10])
+        q0 = base + p + p + 1  # hysteron (p + 1, p)
+        if c < 0:
+            aux[oa + 4] = _column_lower(g, og, w, q0, p + 1, n, x)
+        elif x < aux[oa + 9]:
+            # column p is non-increasing: its states above x are the run at its top (c of
+            # them, at level L_c) and the states just after it that x reaches
+            fc = aux[oa + 11]
+            o = uintp(og)
+            i = p + 1
+            k = q0
+            for _ in range(c):
+                g[o + uintp(k)] = x
+                k += i + 1
+                i += 1
+            while i < n and g[o + uintp(k)] >= x:
+                fc -= w[uintp(k)] * g[o + uintp(k)]
+                g[o + uintp(k)] = x
+                c += 1
+                k += i + 1
+                i += 1
+            # the weights of the run: the column's before row i (or the whole column)
+            run = cum[uintp(cols + k)] if i < n else cum[uintp(cols + base + p)]
+            aux[oa + 9] = x
+            aux[oa + 10] = float(c)
+            aux[oa + 11] = fc
+            aux[oa + 4] = fc + x * run
     g[og + base + p] = x
     aux[oa + 2] = x
     return b + cum[p] + aux[oa + 1] + aux[oa + 3] + w[base + p] * x + aux[oa + 4]

@@ -194,8 +194,13 @@ class PreisachStage:
     def cache_py(self, x: float, g: np.ndarray, last: list[float]) -> list[float]:
         """The compiled step's cache after a sample ``x`` that left the states ``g``, the
         cache before it ``last``: ``[band, block sum, ramp, row sum, column sum, band changes
-        since the block was summed afresh]`` (:func:`hystctl.models.preisach_banded.banded_step`;
-        the block summed afresh here; only the band when it is -1)."""
+        since the block was summed afresh, L_r, j_r, F_r, L_c, c, F_c]``
+        (:func:`hystctl.models.preisach_banded.banded_step`; the sums afresh here; only the
+        band when it is -1). Row ``p`` (``j < p``) ends in a run of states equal to its last,
+        ``L_r``, from ``j_r`` on, ``F_r`` the weighted sum before it; column ``p`` (``i > p``)
+        starts with ``c`` states equal to its first, ``L_c``, ``F_c`` the weighted sum of the
+        rest; ``j_r = -1`` (``c = -1``, levels and sums 0) for a row (column) that was not
+        non-increasing when the band was entered."""
         p = band_of(float(x), self.lo, self.h, self.n_levels)
         if p < 0:
             return [-1.0] + [0.0] * (AUX - 1)
@@ -207,8 +212,25 @@ class PreisachStage:
         row = (ii == p) & (jj < p)
         col = (jj == p) & (ii > p)
         ramp = min(max((float(x) - self.lo) / self.h - p, 0.0), 1.0)  # eq. P2, as step_py
+        gr, wr = g[row], w[row]  # row p in j order
+        gc, wc = g[col], w[col]  # column p in i order
+        runs = []
+        for vals, wts, shortcut, at_end in ((gr, wr, last[7], True), (gc, wc, last[10], False)):
+            if p == prev and shortcut < 0 or np.any(np.diff(vals) > 0):
+                runs += [0.0, -1.0, 0.0]  # not non-increasing: no shortcut in this band
+            elif vals.size == 0:
+                runs += [0.0, 0.0, 0.0]
+            else:
+                level = vals[-1] if at_end else vals[0]
+                same = vals == level
+                # the run's length: at the row's end, at the column's top
+                k = vals.size if same.all() else int(np.argmin(same[::-1] if at_end else same))
+                if at_end:
+                    runs += [float(level), float(vals.size - k), float(wts[:-k] @ vals[:-k])]
+                else:
+                    runs += [float(level), float(k), float(wts[k:] @ vals[k:])]
         return [float(p), float(w[block] @ g[block]), ramp, float(w[row] @ g[row]),
-                float(w[col] @ g[col]), count]
+                float(w[col] @ g[col]), count, *runs]
 
 
 @dataclass
@@ -377,9 +399,9 @@ class PiezoTwin(Plant):
         about 0 V and 0 N.
 
         Layout: ``[v, P_prev, x_c, p, p', s_1..s_7, voltage hysterons, load hysterons,
-        voltage cache (6), load cache (6)]``: the caches of the compiled Preisach steps
+        voltage cache (12), load cache (12)]``: the caches of the compiled Preisach steps
         (:func:`hystctl.models.preisach_banded.banded_step`), band -1 (none) at rest. A state whose
-        hysterons are set by hand must set both bands to -1 too (entries ``-12`` and ``-6``):
+        hysterons are set by hand must set both bands to -1 too (entries ``-24`` and ``-12``):
         the caches hold sums of the hysterons they were taken from.
         """
         sv, sf = self._stages

@@ -14,7 +14,7 @@ from numba import njit
 from support.reference import plain_preisach, reversal_input
 
 from hystctl.models.preisach import PreisachModel, demagnetized, preisach_step
-from hystctl.models.preisach_banded import banded_step, banded_sums
+from hystctl.models.preisach_banded import AUX, banded_step, banded_sums
 
 
 @njit(cache=False)
@@ -26,7 +26,7 @@ def _both(u, lo, h, t, w, b, g0, cum, n):
     g_old = g0.copy()
     g_new = g0.copy()
     rho = np.empty(n)
-    aux = np.zeros(6)
+    aux = np.zeros(AUX)
     aux[0] = -1.0
     worst = 0.0
     for k in range(u.shape[0]):
@@ -84,7 +84,7 @@ def test_banded_step_from_any_state_and_nan():
 def _banded(u, lo, h, t, w, b, g0, cum, n):
     out = np.empty(u.shape[0])
     g = g0.copy()
-    aux = np.zeros(6)
+    aux = np.zeros(AUX)
     aux[0] = -1.0
     for k in range(u.shape[0]):
         out[k] = banded_step(u[k], lo, h, t, w, b, g, aux, cum, n)
