@@ -105,6 +105,7 @@ def _compensator_alone(ref, state, params):
 
 @njit
 def _network_alone(u, p):
+    p = borrow_tuple(p)
     acc = 0.0
     for k in range(u.shape[0]):
         acc += network_eval(u[k, 0], u[k, 1], p.net_a, p.net_b, p.net_c, p.net_w, p.net_d,
@@ -114,7 +115,7 @@ def _network_alone(u, p):
 
 @njit
 def _h1_inverse_alone(ref, state, p):
-    sb = borrow(state)
+    sb, p = borrow(state), borrow_tuple(p)
     acc = 0.0
     for k in range(ref.shape[0]):
         acc += rdpi_inverse_step((1.0 - p.rho) * ref[k, 0], sb, 0, p.r1, p.k1, p.a1, p.b1,
@@ -124,7 +125,7 @@ def _h1_inverse_alone(ref, state, p):
 
 @njit
 def _h2_inverse_alone(ref, state, p):
-    sb = borrow(state)
+    sb, p = borrow(state), borrow_tuple(p)
     acc = 0.0
     for k in range(ref.shape[0]):
         acc += rdpi_inverse_step(-p.rho * ref[k, 0], sb, p.o2, p.r2, p.k2n, p.a2n, p.b2n, p.dt,

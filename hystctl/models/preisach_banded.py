@@ -80,6 +80,31 @@ def _ramp(y, u, lo, h, t, i):
 
 
 @njit(inline="always", cache=True)
+def _wsum(g, og, w, start, count):
+    """``sum_q w[q] g[og + q]`` over ``q = start .. start + count - 1`` (part of a row), in
+    four partial sums on unsigned indices as :func:`_row_raise`."""
+    s0 = 0.0
+    s1 = 0.0
+    s2 = 0.0
+    s3 = 0.0
+    b = uintp(start)
+    o = uintp(og) + b
+    m = uintp(count) if count > 0 else uintp(0)
+    one, two, three, four = uintp(1), uintp(2), uintp(3), uintp(4)
+    j = uintp(0)
+    while j + four <= m:
+        s0 += w[b + j] * g[o + j]
+        s1 += w[b + j + one] * g[o + j + one]
+        s2 += w[b + j + two] * g[o + j + two]
+        s3 += w[b + j + three] * g[o + j + three]
+        j += four
+    while j < m:
+        s0 += w[b + j] * g[o + j]
+        j += one
+    return (s0 + s1) + (s2 + s3)
+
+
+@njit(inline="always", cache=True)
 def _row_raise(g, og, w, base, p, x):
     """Row ``p`` (hysterons ``base + j``, ``j < p``) clamped from below by ``x`` in place; its
     weighted sum.
@@ -253,22 +278,14 @@ def banded_step_at(u, lo, h, t, w, b, g, og, aux, oa, cum, n):
             enter = 0.0
             if p > prev:
                 for i in range(prev + 1, p + 1):  # rows prev + 1 .. p, columns < prev
-                    base = i * (i + 1) // 2
-                    for j in range(prev):
-                        leave += w[base + j] * g[og + base + j]
+                    leave += _wsum(g, og, w, i * (i + 1) // 2, prev)
                 for i in range(p + 1, n):  # columns prev .. p - 1, rows > p
-                    base = i * (i + 1) // 2
-                    for j in range(prev, p):
-                        enter += w[base + j] * g[og + base + j]
+                    enter += _wsum(g, og, w, i * (i + 1) // 2 + prev, p - prev)
             else:
                 for i in range(prev + 1, n):  # columns p .. prev - 1, rows > prev
-                    base = i * (i + 1) // 2
-                    for j in range(p, prev):
-                        leave += w[base + j] * g[og + base + j]
+                    leave += _wsum(g, og, w, i * (i + 1) // 2 + p, prev - p)
                 for i in range(p + 1, prev + 1):  # rows p + 1 .. prev, columns < p
-                    base = i * (i + 1) // 2
-                    for j in range(p):
-                        enter += w[base + j] * g[og + base + j]
+                    enter += _wsum(g, og, w, i * (i + 1) // 2, p)
             block = (aux[oa + 1] - leave) + enter
         # the rows from the last band's neighbour below up to p - 1 to 1, the columns from
         # p + 1 up to the last band's neighbour above to 0 (all of them without a last band);
@@ -299,7 +316,7 @@ def banded_step_at(u, lo, h, t, w, b, g, og, aux, oa, cum, n):
                 q += i
                 if g[og + q] > r:
                     g[og + q] = r
-        for i in range(p + 2, n):
+        for i in range(p + 2, n if hi_col >= p + 2 else 0):
             base = i * (i + 1) // 2
             top = i if i < hi_col else hi_col
             for j in range(p + 2, top + 1):
@@ -307,9 +324,7 @@ def banded_step_at(u, lo, h, t, w, b, g, og, aux, oa, cum, n):
         if fresh:
             block = 0.0
             for i in range(p + 1, n):
-                base = i * (i + 1) // 2
-                for j in range(p):
-                    block += w[base + j] * g[og + base + j]
+                block += _wsum(g, og, w, i * (i + 1) // 2, p)
             aux[oa + 5] = 0.0
         else:
             aux[oa + 5] = cnt + 1.0
