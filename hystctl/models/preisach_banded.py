@@ -5,11 +5,22 @@ bands). Inside band ``p`` every ramp but ``rho_p`` is exactly 0 or 1, so a sampl
 rows below ``p`` to 1 and the columns above it to 0, clamps row and column ``p``, and leaves the
 block between them alone: :func:`banded_step` touches row and column ``p`` within a band, and
 on a band change the rows or columns crossed, with the block's sum updated by the strips that
-leave and enter it (summed afresh every :data:`BLOCK_REFRESH` band changes). The row and the
-column are clamped and summed in four partial sums on unsigned indices (:func:`_row_raise`):
-a fixed order, so the same numbers on every machine, without a chain of dependent additions
-or numba's test for negative indices; with a linear transition (``t = 1``, the twin's) the
-ramps come from one division, ``y = (u - lo) / h``, as ``clip(y - i, 0, 1)``. Its outputs equal
+leave and enter it (summed afresh every :data:`BLOCK_REFRESH` band changes).
+
+Within a band a sample does not sum row and column ``p`` again. The states are non-increasing
+along every row and every column (the update ``max(rho_i, min(rho_j, g))`` keeps that, the
+ramps being non-increasing in the band), so row ``p`` ends in a run of equal states and column
+``p`` starts with one: a rise to ``x`` sets that run and the states just before it that are
+``<= x`` to ``x``, and the row's sum is the sum before the run (kept, less the states that
+join it) plus ``x`` times the run's weights (a difference of two entries of a table of
+:func:`banded_sums`); a fall does the same to the column. So a sample in the band costs the
+states it sets, not ``K``. The row and the column are summed afresh when the input enters the
+band, where the step also checks that they are non-increasing (a state set from outside may
+not be: then every sample sums them, as before). Sums are taken in four partial sums on
+unsigned indices (:func:`_wsum`): a fixed order, so the same numbers on every machine, without
+a chain of dependent additions or numba's test for negative indices; with a linear transition
+(``t = 1``, the twin's) the ramps come from one division, ``y = (u - lo) / h``, as ``clip(y -
+i, 0, 1)``. Its outputs equal
 :func:`~hystctl.models.preisach.preisach_step`'s to the order of summation (2e-13 on a 50-unit
 stroke, ``tests/unit/models/test_preisach_banded.py``); the hysteron states are identical. The
 piezo twin's two stages use it (:mod:`hystctl.plants.piezo_twin`).
@@ -402,7 +413,8 @@ def banded_step_at(u, lo, h, t, w, b, g, og, aux, oa, cum, n):
 
 @njit(inline="always", cache=True)
 def banded_step(u, lo, h, t, w, b, g, aux, cum, n):
-    """One sample of eqs. P2, P3, P1, the same as :func:`preisach_step`, in O(K) a sample.
+    """One sample of eqs. P2, P3, P1, the same as :func:`preisach_step`, in O(K) a sample at
+    most (a sample inside the last one's band: the states it sets).
 
     Inside band ``p`` every ramp but ``rho_p`` is 0 or 1 (``rho_i = 1`` for ``i < p``, 0 for
     ``i > p``, also for a transition below 1), so (P3) sets the rows ``i < p`` to 1 and the
@@ -414,8 +426,10 @@ def banded_step(u, lo, h, t, w, b, g, aux, cum, n):
     weighted sum, kept with ``p`` in ``aux``. A sample in another band sets only the rows
     (columns) between the two bands and updates ``S`` by the strips that leave and enter the
     block (O(K) per band crossed), summing it afresh every :data:`BLOCK_REFRESH` band changes
-    (the rounding carried over is that of at most 16 updates). The row and column sums are
-    fresh sums of values unchanged since they were taken.
+    (the rounding carried over is that of at most 16 updates). Inside the band the row's
+    (column's) sum is the sum outside its run of equal states plus ``x`` times the run's
+    weights, the run grown by the states ``x`` reaches (module docstring): O(states set), the
+    rounding carried over that of one band visit.
 
     The states are those of :func:`preisach_step` (the neighbouring bands' rows by their
     ramps, which rounding leaves a hair below 1 on a band's edge); the output differs by the
@@ -426,13 +440,17 @@ def banded_step(u, lo, h, t, w, b, g, aux, cum, n):
     ----------
     u, lo, h, t, w, b, g
         As :func:`preisach_step` (``g`` advanced in place).
-    aux : ndarray, shape (AUX,) = (6,)
-        ``[p, S, x, R, C, c]``: the band of the last sample (-1: unknown, e.g. a state set
-        from outside, or the input was outside the grid), its block's sum, its ramp ``x``, the
-        weighted sums of row ``p`` (``j < p``) and column ``p`` (``i > p``), and the band
-        changes since the block was last summed afresh; updated in place. A rise within the
-        band clamps the row alone (the column is ``<= x`` already), a fall the column alone.
-    cum : ndarray, shape (K + 1,)
+    aux : ndarray, shape (AUX,) = (12,)
+        ``[p, S, x, R, C, c, L_r, j_r, F_r, L_c, n_c, F_c]``: the band of the last sample (-1:
+        unknown, e.g. a state set from outside, or the input was outside the grid), its
+        block's sum, its ramp ``x``, the weighted sums of row ``p`` (``j < p``) and column
+        ``p`` (``i > p``), the band changes since the block was last summed afresh; the level
+        of the run of equal states at the row's end, where it starts, the weighted sum before
+        it; the level of the run at the column's top, its length, the weighted sum after it
+        (``j_r`` or ``n_c`` -1, levels and sums 0: that row or column was not non-increasing
+        when the band was entered); updated in place. A rise within the band clamps the row
+        alone (the column is ``<= x`` already), a fall the column alone.
+    cum : ndarray, shape (K + 1 + 2 m,)
         :func:`banded_sums` of ``w``.
     n : int
         ``K``.
