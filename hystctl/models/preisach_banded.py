@@ -115,7 +115,17 @@ def _wsum(g, og, w, start, count):
     return (s0 + s1) + (s2 + s3)
 
 
-@njit(inline="always", cache=True)
+@njit(cache=True)  # a call, not inlined: only on a band change (compile time)
+def _strip(g, og, w, i0, i1, j0, count):
+    """``sum w g`` over the hysterons ``(i, j)``, ``i0 <= i < i1``, ``j0 <= j < j0 + count``
+    (a strip of whole rows' parts), row by row in :func:`_wsum`'s order."""
+    acc = 0.0
+    for i in range(i0, i1):
+        acc += _wsum(g, og, w, i * (i + 1) // 2 + j0, count)
+    return acc
+
+
+@njit(cache=True)  # a call, not inlined: only on a band change (compile time)
 def _row_raise(g, og, w, base, p, x):
     """Row ``p`` (hysterons ``base + j``, ``j < p``) clamped from below by ``x`` in place; its
     weighted sum.
@@ -154,7 +164,7 @@ def _row_raise(g, og, w, base, p, x):
     return (s0 + s1) + (s2 + s3)
 
 
-@njit(inline="always", cache=True)
+@njit(cache=True)  # a call, not inlined: only on a band change (compile time)
 def _column_lower(g, og, w, q, i0, n, x):
     """Column ``p`` (hysterons ``(i, p)``, ``i = i0 = p + 1 .. n - 1``, the first at index
     ``q``, the next ``i + 1`` further) clamped from above by ``x`` in place; its weighted sum,
@@ -195,7 +205,7 @@ def _column_lower(g, og, w, q, i0, n, x):
     return (s0 + s1) + (s2 + s3)
 
 
-@njit(inline="always", cache=True)
+@njit(cache=True)  # a call, not inlined: only on a band change (compile time)
 def _row_run(g, og, w, base, p):
     """``(j_r, F_r)`` of row ``p``: where the run of states equal to its last one starts and
     the weighted sum before it; ``(-1, 0)`` when the row is not non-increasing in ``j`` (a
@@ -216,7 +226,7 @@ def _row_run(g, og, w, base, p):
     return j, acc
 
 
-@njit(inline="always", cache=True)
+@njit(cache=True)  # a call, not inlined: only on a band change (compile time)
 def _column_run(g, og, w, q, i0, n):
     """``(c, F_c)`` of column ``p`` (first hysteron at ``q``, rows ``i0 = p + 1 .. n - 1``):
     how many states from its top are equal to the first one and the weighted sum of the rest;
@@ -285,18 +295,12 @@ def banded_step_at(u, lo, h, t, w, b, g, og, aux, oa, cum, n):
         cnt = aux[oa + 5]
         fresh = prev < 0 or cnt >= BLOCK_REFRESH - 1
         if not fresh:
-            leave = 0.0
-            enter = 0.0
             if p > prev:
-                for i in range(prev + 1, p + 1):  # rows prev + 1 .. p, columns < prev
-                    leave += _wsum(g, og, w, i * (i + 1) // 2, prev)
-                for i in range(p + 1, n):  # columns prev .. p - 1, rows > p
-                    enter += _wsum(g, og, w, i * (i + 1) // 2 + prev, p - prev)
+                leave = _strip(g, og, w, prev + 1, p + 1, 0, prev)  # rows prev + 1 .. p, j < prev
+                enter = _strip(g, og, w, p + 1, n, prev, p - prev)  # j = prev .. p - 1, rows > p
             else:
-                for i in range(prev + 1, n):  # columns p .. prev - 1, rows > prev
-                    leave += _wsum(g, og, w, i * (i + 1) // 2 + p, prev - p)
-                for i in range(p + 1, prev + 1):  # rows p + 1 .. prev, columns < p
-                    enter += _wsum(g, og, w, i * (i + 1) // 2, p)
+                leave = _strip(g, og, w, prev + 1, n, p, prev - p)  # j = p .. prev - 1, i > prev
+                enter = _strip(g, og, w, p + 1, prev + 1, 0, p)  # rows p + 1 .. prev, j < p
             block = (aux[oa + 1] - leave) + enter
         # the rows from the last band's neighbour below up to p - 1 to 1, the columns from
         # p + 1 up to the last band's neighbour above to 0 (all of them without a last band);
@@ -333,9 +337,7 @@ def banded_step_at(u, lo, h, t, w, b, g, og, aux, oa, cum, n):
             for j in range(p + 2, top + 1):
                 g[og + base + j] = 0.0
         if fresh:
-            block = 0.0
-            for i in range(p + 1, n):
-                block += _wsum(g, og, w, i * (i + 1) // 2, p)
+            block = _strip(g, og, w, p + 1, n, 0, p)
             aux[oa + 5] = 0.0
         else:
             aux[oa + 5] = cnt + 1.0
