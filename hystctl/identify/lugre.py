@@ -140,18 +140,10 @@ def fit_lugre(u, y, *, dt=None, dahl: bool = False, n_starts: int | None = None,
         The optimizer did not converge, or the Coulomb force came out ``<= 0``.
     """
     t0 = time.perf_counter()
-    refuse("lugre", {"thresholds": thresholds, "n_operators": n_operators, **unused},
-           "dahl, n_starts, max_iter")
-    if method != "lsq":
-        raise InputError(f"method: the lugre family is fitted by nonlinear least squares "
-                         f"(method 'lsq'), not {method!r}")
-    if constraint != "none":
-        raise InputError(f"constraint: the lugre fit takes no constraint ({constraint!r})")
+    _refuse(thresholds, n_operators, method, constraint, dahl, unused)
     if dt is None or not (isinstance(dt, int | float) and math.isfinite(dt) and dt > 0):
         raise InputError("dt: the LuGre model is rate dependent: it needs the sample time "
                          f"dt > 0 s (--sample-rate HZ or --time COLUMN), got {dt!r}")
-    if not isinstance(dahl, bool):
-        raise InputError(f"dahl: expected true or false, got {dahl!r}")
     u, y = training_signals(u, y)
     if not np.ptp(u) > 0:
         raise InputError("input: the displacement is constant; friction needs motion")
