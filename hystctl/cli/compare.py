@@ -247,16 +247,21 @@ def _show(result, data) -> None:
     """Print the ranking, the reference (the static PI when not ranked), the recommendation
     and the warnings."""
     con = console()
+    from rich import box
     from rich.markup import escape
     from rich.table import Table
 
     from hystctl.cli.output import show_warnings
 
-    t = Table(title=escape(f"families ranked by held-out error: {data}"), title_justify="left")
-    for name in ("rank", "family", "params", "held rms%", "held max%", "fit rms%", "fit max%",
-                 "fit s", "inverse"):
-        t.add_column(name, justify="left" if name == "family" else "right",
-                     no_wrap=name == "family")
+    # narrow enough for 80 columns (a pipe, a CI log): no vertical rules, the headers on two
+    # lines; the numbers are never cut, a long family label folds onto a second line instead
+    t = Table(title=escape(f"families ranked by held-out error: {data}"), title_justify="left",
+              box=box.SIMPLE_HEAD)
+    for name in ("rank", "family", "params", "held\nrms %", "held\nmax %", "fit\nrms %",
+                 "fit\nmax %", "fit s", "inverse"):
+        fam = name == "family"
+        t.add_column(name, justify="left" if fam else "right", no_wrap=not fam,
+                     overflow="fold", min_width=16 if fam else None)
     rows = list(result.candidates)
     if result.reference is not None:
         rows.append(result.reference)
