@@ -574,6 +574,11 @@ def compare(kinds, u, y, *, dt: float | None = None, validate=None, split: float
         family_opts = {key: kw.pop(key) for key in list(kw) if key not in FIT_KEYS}
         if n_operators is not None and kind in ("pi", "mpim", "rdpi", "gpi"):
             kw.setdefault("n_operators", n_operators)
+        only_several = sorted(set(family_opts) & set(SEVERAL_OPTIONS.get(kind, ())))
+        if only_several:
+            raise InputError(f"options: {kind}.{only_several[0]} applies to a fit over several "
+                             "training recordings (give two or more; one recording has one "
+                             "rate profile)")
         if family_opts and not has_fitter(kind) and kind not in COMPOSITE_KINDS:
             raise InputError(f"options: {kind} takes no option {sorted(family_opts)[0]!r}")
         try:

@@ -112,6 +112,9 @@ def test_a_failed_family_is_reported_with_keep_going():
       "options": {"hammerstein": {"order": 2}}}, "hammerstein takes no option 'order'"),
     ({"split": 0.5, "kinds": ["pi", "pi"]}, "named twice"),
     ({"split": 0.5, "options": {"gpi": {"smoothness": 1.0}}}, "does not take smoothness"),
+    ({"split": 0.5, "dt": DT, "kinds": ["pi", "rdpi"],
+      "options": {"rdpi": {"rate_ridge": "auto"}}}, "rdpi.rate_ridge applies to a fit over "
+                                                      "several training recordings"),
 ])
 def test_bad_input(kw, needle):
     u, y = twin_data("gpi", 1)
