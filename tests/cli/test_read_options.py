@@ -76,9 +76,8 @@ def test_compare_reads_a_decimal_comma_file_as_its_point_twin(tmp_path, monkeypa
     assert a.exit_code == 0 and b.exit_code == 0, (a.output, b.output)
 
     def numbers(text):  # the table's numbers, without the file name and the fit time
-        lines = [ln for ln in text.splitlines() if "pi" in ln and "│" in ln]
-        cells = [c.strip() for c in lines[0].split("│") if c.strip()]
-        return cells[:7]  # rank, family, params, held rms/max, fit rms/max
+        lines = [ln.split() for ln in text.splitlines() if ln.split()[:2] == ["1", "pi"]]
+        return lines[0][:7]  # rank, family, params, held rms/max, fit rms/max
 
     assert numbers(a.stdout) == numbers(b.stdout)
     assert float(numbers(a.stdout)[3]) > 0.0  # a real held-out error was printed
