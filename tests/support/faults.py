@@ -123,10 +123,17 @@ def can_mount(tmp_path_factory) -> bool:
 
 
 def refused_fast(args, needles, seconds: float = 5.0):
-    """``hystctl ARGS`` refused (exit 2, no traceback, every needle said) within ``seconds``."""
-    t0 = time.perf_counter()
+    """``hystctl ARGS`` refused (exit 2, no traceback, every needle said) within ``seconds``
+    of this process's CPU time.
+
+    The command runs in this process, and what is bounded is the work done before the
+    refusal (a model built, a file parsed whole), which is CPU time: the wall clock also
+    counts the time other processes hold the core, and a test timed on it failed under load
+    at 5.15 s of wall time. A hang is caught by the tests' own deadlines.
+    """
+    t0 = time.process_time()
     res = cli(*args)
-    elapsed = time.perf_counter() - t0
+    elapsed = time.process_time() - t0
     assert res.exit_code == 2, res.output
     assert "Traceback" not in res.output
     for needle in needles:
