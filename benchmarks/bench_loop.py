@@ -42,6 +42,17 @@ TARGET_RATIO = 100.0
 DT = 1e-3
 
 
+def _sizes() -> tuple:
+    """The loop's last arguments for one input, output and command: its ``sizes`` tuple, or
+    ``n_out, n_cmd`` in a checkout from before the loop was compiled for its sizes (this file
+    also times other checkouts, put first on ``PYTHONPATH``)."""
+    try:
+        from hystctl.loop import loop_sizes
+    except ImportError:
+        return (1, 1)
+    return (loop_sizes(1, 1, 1),)
+
+
 def best_cpu(fn, repeat: int) -> float:
     """Smallest CPU time (``time.process_time``) of ``repeat`` calls, in s.
 
@@ -76,7 +87,8 @@ def main() -> int:
     _, cp, cc = loop_path(twin, c, DT)
     kargs = (r.reshape(-1, 1), np.full((n, 1), 0.5), noise_matrix(1, 0, n, 1),
              np.array([0]), np.array([0.5]), np.array([3.5]), np.array([np.inf]),
-             np.array([0.5]), twin.initial_state(), cp.params, c.initial_state(), cc.params, 1, 1)
+             np.array([0.5]), twin.initial_state(), cp.params, c.initial_state(), cc.params,
+             *_sizes())
     beside = kargs[:8] + (beside_state(twin),) + kargs[9:]
     run = loop_for(cp.output, cp.update, cc.step)
     run_identity = loop_for(cp.output, update_identity, cc.step)

@@ -121,7 +121,10 @@ def two_level_tail(r_n, ff, y, state, p, out):
     v = p.lin_gain * r_n + p.lin_offset + ff
     pi = p.pi
     if pi.on:
-        e = r_n - (y[p.y_index] - p.y_zero) * p.y_scale
+        # one output: index it by the constant (a loop keeps a constant-indexed y in a
+        # register, hystctl.loop.local)
+        ym = y[0] if y.shape[0] == 1 else y[p.y_index]
+        e = r_n - (ym - p.y_zero) * p.y_scale
         integral = state[0]
         i_new = integral + pi.ki * pi.dt * e
         vt = v + pi.kp * e + i_new

@@ -54,6 +54,7 @@ __all__ = [
     "respond",
     "loop_path",
     "loop_limits",
+    "loop_sizes",
 ]
 
 
@@ -386,7 +387,8 @@ def _run(plant, controller, r, dt, *, seed, state, exo, limits, slew, force_pyth
         with through_compiled():  # Ctrl-C / SIGTERM during the call: the run is INTERRUPTED
             us, ys, ps, cs, u_last = run(
                 ref_c, exo_arr, noise, cmd_idx, lo, hi, rate, st.u_last, st.plant, cp.params,
-                st.controller, cc.params, len(plant.output_names), len(commands),
+                st.controller, cc.params, loop_sizes(exo_arr.shape[1], len(plant.output_names),
+                                                     len(commands)),
             )
     else:
         us, ys, ps, cs, u_last, err = _python_loop(
@@ -397,6 +399,12 @@ def _run(plant, controller, r, dt, *, seed, state, exo, limits, slew, force_pyth
             raise PartialRun(err, res, new)
     res = _result(plant, refs, ref, us, ys, dt, st.k, path)
     return res, LoopState(ps, cs, st.k + n, st.seed, u_last)
+
+
+def loop_sizes(n_in: int, n_out: int, n_cmd: int) -> tuple:
+    """The ``sizes`` argument of the compiled loop (:func:`hystctl.loop.template.run`): tuples
+    of ``n_in``, ``n_out`` and ``n_cmd`` items, whose lengths the loop is compiled for."""
+    return ((0.0,) * n_in, (0.0,) * n_out, (0.0,) * n_cmd)
 
 
 def _length(exo, r) -> int:

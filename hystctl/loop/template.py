@@ -31,6 +31,7 @@ from numba import njit
 
 from hystctl.loop.borrow import borrow, borrow_tuple
 from hystctl.loop.limits import slew_and_clip
+from hystctl.loop.local import local_array
 from hystctl.loop.nulls import null_output as plant_output  # PARTS
 from hystctl.loop.nulls import null_step as controller_step  # PARTS
 from hystctl.loop.nulls import null_update as plant_update  # PARTS
@@ -39,7 +40,7 @@ __all__ = ["run"]
 
 
 @njit(cache=True)
-def run(ref, exo, noise, cmd_to_in, lo, hi, slew, u_last, ps, pp, cs, cp, n_out, n_cmd):
+def run(ref, exo, noise, cmd_to_in, lo, hi, slew, u_last, ps, pp, cs, cp, sizes):
     """Run ``len(ref)`` samples; returns ``(U, Y, plant state, controller state, u_last)``.
 
     Parameters
@@ -47,7 +48,7 @@ def run(ref, exo, noise, cmd_to_in, lo, hi, slew, u_last, ps, pp, cs, cp, n_out,
     ref : ndarray, shape (n, n_ref)
         References of the controller, in the plant's output units.
     exo : ndarray, shape (n, n_in)
-        Exogenous plant inputs (a drive, a load profile); commanded inputs are overwritten.
+        Exogenous plant inputs (a drive, a load profile); commanded inputs are never read.
     noise : ndarray, shape (n, n_noise)
         Standard-normal sensor noise (the plant scales it).
     cmd_to_in : ndarray of int, shape (n_cmd,)
@@ -60,44 +61,57 @@ def run(ref, exo, noise, cmd_to_in, lo, hi, slew, u_last, ps, pp, cs, cp, n_out,
         Plant and controller state (copied; the inputs are not modified).
     pp, cp : tuple
         Plant and controller parameters.
-    n_out, n_cmd : int
-        Plant outputs and controller commands.
+    sizes : tuple of three tuples
+        Tuples of ``n_in``, ``n_out`` and ``n_cmd`` items (plant inputs, plant outputs,
+        controller commands; the items are not read): their lengths are constants of the
+        compiled loop, which keeps the inputs, outputs and commands in registers
+        (:mod:`hystctl.loop.local`).
     """
     n = ref.shape[0]
-    n_in = exo.shape[1]
+    n_in = len(sizes[0])
+    n_out = len(sizes[1])
+    n_cmd = len(sizes[2])
     us = np.empty((n, n_in))
     ys = np.empty((n, n_out))
     ps = ps.copy()
     cs = cs.copy()
-    u_last = u_last.copy()
-    y = np.zeros(n_out)
-    c = np.zeros(max(n_cmd, 1))
-    u = np.zeros(n_in)
-    psb, csb, yb, cb, ub = borrow(ps), borrow(cs), borrow(y), borrow(c), borrow(u)
+    # inputs, outputs, commands, limits: in the loop's frame, indexed by constants only
+    y = local_array(sizes[1])
+    c = local_array(sizes[2])
+    u = local_array(sizes[0])
+    ul = local_array(sizes[0])
+    lol = local_array(sizes[0])
+    hil = local_array(sizes[0])
+    sll = local_array(sizes[0])
+    for i in range(n_in):
+        ul[i] = u_last[i]
+        lol[i] = lo[i]
+        hil[i] = hi[i]
+        sll[i] = slew[i]
+    psb, csb = borrow(ps), borrow(cs)
     refb, noiseb = borrow(ref), borrow(noise)
-    ulb, lob, hib, slewb = borrow(u_last), borrow(lo), borrow(hi), borrow(slew)
     ppb, cpb = borrow_tuple(pp), borrow_tuple(cp)
-    # the commands are the plant's first inputs in order (the usual case): the controller
-    # writes them into the inputs directly, one copy fewer on the loop's path
-    direct = 0 < n_cmd <= n_in
-    for j in range(n_cmd):
-        direct = direct and cmd_to_in[j] == j
-    out = ub[:n_cmd] if direct else cb
-    # a commanded input's column of exo is never read (the loop's caller leaves it unfilled)
-    first_exo = n_cmd if direct else 0
     for k in range(n):
-        plant_output(psb, ppb, noiseb, k, yb)
-        for i in range(first_exo, n_in):
-            ub[i] = exo[k, i]
-        controller_step(refb, k, yb, csb, cpb, out)
-        if not direct:
-            for j in range(n_cmd):
-                ub[cmd_to_in[j]] = cb[j]
-        # slew first, range last (the one compiled clip of every loop, hystctl.loop.limits)
-        slew_and_clip(ub, ulb, lob, hib, slewb)
+        plant_output(psb, ppb, noiseb, k, y)
+        controller_step(refb, k, y, csb, cpb, c)
+        # every input: its command if commanded, else its exogenous signal (a commanded
+        # input's column of exo is left unfilled by the loop's caller and never read)
         for i in range(n_in):
-            us[k, i] = ub[i]
-        plant_update(ub, psb, ppb)
+            commanded = False
+            for j in range(n_cmd):
+                if cmd_to_in[j] == i:
+                    u[i] = c[j]
+                    commanded = True
+            if not commanded:
+                u[i] = exo[k, i]
+        # slew first, range last (the one compiled clip of every loop, hystctl.loop.limits)
+        slew_and_clip(u, ul, lol, hil, sll)
+        for i in range(n_in):
+            us[k, i] = u[i]
+        plant_update(u, psb, ppb)
         for i in range(n_out):
-            ys[k, i] = yb[i]
-    return us, ys, ps, cs, u_last
+            ys[k, i] = y[i]
+    u_out = np.empty(n_in)
+    for i in range(n_in):
+        u_out[i] = ul[i]
+    return us, ys, ps, cs, u_out
