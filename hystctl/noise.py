@@ -20,10 +20,13 @@ import numpy as np
 from llvmlite import ir
 from numba import njit, types
 from numba.extending import intrinsic
-
-# numpy's ziggurat tables for float64 (numba's copy, as its own Generator support uses them)
-from numba.np.random._constants import fi_double, ki_double, wi_double, ziggurat_nor_inv_r, \
-    ziggurat_nor_r
+from numba.np.random._constants import (  # numpy's float64 ziggurat tables (numba's copy)
+    fi_double,
+    ki_double,
+    wi_double,
+    ziggurat_nor_inv_r,
+    ziggurat_nor_r,
+)
 
 from hystctl.errors import InputError
 
