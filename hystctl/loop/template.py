@@ -108,9 +108,10 @@ def run(ref, exo, noise, cmd_to_in, lo, hi, slew, u_last, ps, pp, cs, cp, sizes)
         slew_and_clip(u, ul, lol, hil, sll)
         for i in range(n_in):
             us[k, i] = u[i]
-        plant_update(u, psb, ppb)
         for i in range(n_out):
             ys[k, i] = y[i]
+        # last: no store between the plant's new state and its next output reading it
+        plant_update(u, psb, ppb)
     u_out = np.empty(n_in)
     for i in range(n_in):
         u_out[i] = ul[i]
