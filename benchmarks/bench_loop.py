@@ -42,15 +42,17 @@ TARGET_RATIO = 100.0
 DT = 1e-3
 
 
-def _sizes() -> tuple:
-    """The loop's last arguments for one input, output and command: its ``sizes`` tuple, or
-    ``n_out, n_cmd`` in a checkout from before the loop was compiled for its sizes (this file
-    also times other checkouts, put first on ``PYTHONPATH``)."""
+def _tail(n: int):
+    """The loop's last arguments for one input, output and command, per call: its ``sizes``
+    and fresh result arrays (as :func:`hystctl.loop.simulate` allocates them), or ``n_out,
+    n_cmd`` in a checkout from before the loop was compiled for its sizes (this file also
+    times other checkouts, put first on ``PYTHONPATH``)."""
     try:
         from hystctl.loop import loop_sizes
     except ImportError:
-        return (1, 1)
-    return (loop_sizes(1, 1, 1),)
+        return lambda: (1, 1)
+    sizes = loop_sizes(1, 1, 1)
+    return lambda: (sizes, np.empty((n, 1)), np.empty((n, 1)))
 
 
 def best_cpu(fn, repeat: int) -> float:
@@ -87,21 +89,21 @@ def main() -> int:
     _, cp, cc = loop_path(twin, c, DT)
     kargs = (r.reshape(-1, 1), np.full((n, 1), 0.5), noise_matrix(1, 0, n, 1),
              np.array([0]), np.array([0.5]), np.array([3.5]), np.array([np.inf]),
-             np.array([0.5]), twin.initial_state(), cp.params, c.initial_state(), cc.params,
-             *_sizes())
+             np.array([0.5]), twin.initial_state(), cp.params, c.initial_state(), cc.params)
     beside = kargs[:8] + (beside_state(twin),) + kargs[9:]
+    tail = _tail(n)
     run = loop_for(cp.output, cp.update, cc.step)
     run_identity = loop_for(cp.output, update_identity, cc.step)
     run_beside = loop_for(cp.output, update_beside, cc.step)
     v_n = (0.5 - 0.4 * np.cos(2 * np.pi * 0.5 * t))
     m = twin.model
-    run_identity(*kargs)  # compile / load outside the timing
-    run_beside(*beside)
+    run_identity(*kargs, *tail())  # compile / load outside the timing
+    run_beside(*beside, *tail())
     near_sequence(v_n[:10], m.thresholds, m.weights, *m.poly, np.zeros(5), True, 1.0, 0.0)
     parts = {
-        "loop kernel alone (noise given)": lambda: run(*kargs),
-        "  the same, hysteresis h = V_n (no solve)": lambda: run_identity(*kargs),
-        "  the same, the solve beside the path": lambda: run_beside(*beside),
+        "loop kernel alone (noise given)": lambda: run(*kargs, *tail()),
+        "  the same, hysteresis h = V_n (no solve)": lambda: run_identity(*kargs, *tail()),
+        "  the same, the solve beside the path": lambda: run_beside(*beside, *tail()),
         "sensor_noise alone": lambda: sensor_noise(1, 0, n),
         "twin inverse solve_step_near alone (sequence)": lambda: near_sequence(
             v_n, m.thresholds, m.weights, *m.poly, np.zeros(5), True, 1.0, 0.0),

@@ -389,6 +389,7 @@ def _run(plant, controller, r, dt, *, seed, state, exo, limits, slew, force_pyth
                 ref_c, exo_arr, noise, cmd_idx, lo, hi, rate, st.u_last, st.plant, cp.params,
                 st.controller, cc.params, loop_sizes(exo_arr.shape[1], len(plant.output_names),
                                                      len(commands)),
+                np.empty((n, exo_arr.shape[1])), np.empty((n, len(plant.output_names))),
             )
     else:
         us, ys, ps, cs, u_last, err = _python_loop(
