@@ -21,7 +21,12 @@ commanded ones replaced by the commands the controller computes), limit every in
 (``|u(k) - u(k-1)| <= slew`` per sample) and then clip it to its range ``[lo, hi]`` (the hard
 limit, last: the safety net of a real rig), apply them for one sample. Every array the steps
 receive is a borrowed view (:mod:`hystctl.loop.borrow`): reference counting per sample would
-cost more than the steps.
+cost more than the steps. ``y``, the commands and the inputs are arrays in the loop's own frame
+of sizes fixed at compilation (:mod:`hystctl.loop.local`): in registers, the values pass from
+the sensor through the controller and the limits to the plant without a trip through memory.
+The results of a sample are stored before the plant's update, so that nothing is stored
+between the plant's new state and its next output reading it (the compiler passes it on in
+registers).
 """
 
 from __future__ import annotations
