@@ -16,11 +16,12 @@ join it) plus ``x`` times the run's weights (a difference of two entries of a ta
 :func:`banded_sums`); a fall does the same to the column. So a sample in the band costs the
 states it sets, not ``K``. The row and the column are summed afresh when the input enters the
 band, where the step also checks that they are non-increasing (a state set from outside may
-not be: then every sample sums them, as before). Sums are taken in four partial sums on
-unsigned indices (:func:`_wsum`): a fixed order, so the same numbers on every machine, without
-a chain of dependent additions or numba's test for negative indices; with a linear transition
-(``t = 1``, the twin's) the ramps come from one division, ``y = (u - lo) / h``, as ``clip(y -
-i, 0, 1)``. Its outputs equal
+not be: then every sample sums them, as before); the clamp, both sums and the run are one pass
+over the row (:func:`_row_enter`) and one over the column (:func:`_column_enter`). Sums are
+taken in four partial sums on unsigned indices (:func:`_wsum`): a fixed order, so the same
+numbers on every machine, without a chain of dependent additions or numba's test for negative
+indices; with a linear transition (``t = 1``, the twin's) the ramps come from one division,
+``y = (u - lo) / h``, as ``clip(y - i, 0, 1)``. Its outputs equal
 :func:`~hystctl.models.preisach.preisach_step`'s to the order of summation (2e-13 on a 50-unit
 stroke, ``tests/unit/models/test_preisach_banded.py``); the hysteron states are identical. The
 piezo twin's two stages use it (:mod:`hystctl.plants.piezo_twin`).
@@ -120,6 +121,21 @@ def _strip(g, og, w, i0, i1, j0, count):
     """``sum w g`` over the hysterons ``(i, j)``, ``i0 <= i < i1``, ``j0 <= j < j0 + count``
     (a strip of whole rows' parts), row by row in :func:`_wsum`'s order."""
     acc = 0.0
+    if count == 1:
+        # one column (a band change by one): _wsum of one term is that term plus zeros, so
+        # the same sum, without the partial sums' set-up and a call per row
+        if i0 >= i1:
+            return acc
+        o = uintp(og)
+        k = uintp(i0 * (i0 + 1) // 2 + j0)
+        i = uintp(i0)
+        m = uintp(i1)
+        one = uintp(1)
+        while i < m:
+            acc += w[k] * g[o + k]
+            i += one
+            k += i
+        return acc
     for i in range(i0, i1):
         acc += _wsum(g, og, w, i * (i + 1) // 2 + j0, count)
     return acc
@@ -206,53 +222,169 @@ def _column_lower(g, og, w, q, i0, n, x):
 
 
 @njit(cache=True)  # a call, not inlined: only on a band change (compile time)
-def _row_run(g, og, w, base, p):
-    """``(j_r, F_r)`` of row ``p``: where the run of states equal to its last one starts and
-    the weighted sum before it; ``(-1, 0)`` when the row is not non-increasing in ``j`` (a
-    state set from outside: no shortcut, :func:`banded_step`)."""
+def _row_enter(g, og, w, base, p, x):
+    """Row ``p`` on entering its band: clamped from below by ``x`` in place, and its cache
+    entries, in one pass.
+
+    Returns ``(R, L_r, j_r, F_r)``: the row's weighted sum (four partial sums, as
+    :func:`_row_raise`), the level of the run of states equal to its last one, where that run
+    starts and the weighted sum before it (one sum in ``j`` order); ``(R, 0, -1, 0)`` when
+    the row is not non-increasing (a state set from outside: no shortcut in this band). The
+    run's start and sum are taken where a state differs from the one before, by selects, not
+    branches (the states' pattern is data, a branch on it is mispredicted)."""
+    s0 = 0.0
+    s1 = 0.0
+    s2 = 0.0
+    s3 = 0.0
     if p == 0:
-        return 0, 0.0
-    o = uintp(og) + uintp(base)
-    for j in range(p - 1):
-        if g[o + uintp(j)] < g[o + uintp(j + 1)]:
-            return -1, 0.0
-    last = g[o + uintp(p - 1)]
-    j = p - 1
-    while j > 0 and g[o + uintp(j - 1)] == last:
-        j -= 1
-    acc = 0.0
-    for i in range(j):
-        acc += w[uintp(base + i)] * g[o + uintp(i)]
-    return j, acc
+        return 0.0, 0.0, 0, 0.0
+    b = uintp(base)
+    o = uintp(og) + b
+    m = uintp(p)
+    one, two, three, four = uintp(1), uintp(2), uintp(3), uintp(4)
+    # the run: its start (the last j whose state differs from the one before) and the sum
+    # before it; whether a state exceeds the one before (not non-increasing)
+    seq = 0.0
+    fr = 0.0
+    jr = uintp(0)
+    rising = False
+    last = max(g[o], x)
+    j = uintp(0)
+    while j + four <= m:
+        v0 = max(g[o + j], x)
+        v1 = max(g[o + j + one], x)
+        v2 = max(g[o + j + two], x)
+        v3 = max(g[o + j + three], x)
+        g[o + j] = v0
+        g[o + j + one] = v1
+        g[o + j + two] = v2
+        g[o + j + three] = v3
+        t0 = w[b + j] * v0
+        t1 = w[b + j + one] * v1
+        t2 = w[b + j + two] * v2
+        t3 = w[b + j + three] * v3
+        s0 += t0
+        s1 += t1
+        s2 += t2
+        s3 += t3
+        ch = v0 != last
+        rising = rising | (last < v0)
+        jr = (j) if ch else jr
+        fr = seq if ch else fr
+        seq += t0
+        ch = v1 != v0
+        rising = rising | (v0 < v1)
+        jr = (j + one) if ch else jr
+        fr = seq if ch else fr
+        seq += t1
+        ch = v2 != v1
+        rising = rising | (v1 < v2)
+        jr = (j + two) if ch else jr
+        fr = seq if ch else fr
+        seq += t2
+        ch = v3 != v2
+        rising = rising | (v2 < v3)
+        jr = (j + three) if ch else jr
+        fr = seq if ch else fr
+        seq += t3
+        last = v3
+        j += four
+    while j < m:
+        v0 = max(g[o + j], x)
+        g[o + j] = v0
+        t0 = w[b + j] * v0
+        s0 += t0
+        ch = v0 != last
+        rising = rising | (last < v0)
+        jr = j if ch else jr
+        fr = seq if ch else fr
+        seq += t0
+        last = v0
+        j += one
+    total = (s0 + s1) + (s2 + s3)
+    if rising:
+        return total, 0.0, -1, 0.0
+    return total, last, int(jr), fr
 
 
 @njit(cache=True)  # a call, not inlined: only on a band change (compile time)
-def _column_run(g, og, w, q, i0, n):
-    """``(c, F_c)`` of column ``p`` (first hysteron at ``q``, rows ``i0 = p + 1 .. n - 1``):
-    how many states from its top are equal to the first one and the weighted sum of the rest;
-    ``(-1, 0)`` when the column is not non-increasing in ``i``."""
+def _column_enter(g, og, w, q, i0, n, x):
+    """Column ``p`` (first hysteron at ``q``, rows ``i0 = p + 1 .. n - 1``) on entering its
+    band: clamped from above by ``x`` in place, and its cache entries, in one pass.
+
+    Returns ``(C, L_c, c, F_c)``: the column's weighted sum (four partial sums, as
+    :func:`_column_lower`), the level and the length of the run of states equal to its
+    first one and the weighted sum of the rest (one sum in ``i`` order); ``(C, 0, -1, 0)``
+    when the column is not non-increasing. Selects, not branches, as :func:`_row_enter`."""
+    s0 = 0.0
+    s1 = 0.0
+    s2 = 0.0
+    s3 = 0.0
     if i0 >= n:
-        return 0, 0.0
+        return 0.0, 0.0, 0, 0.0
     o = uintp(og)
-    k = q
-    for i in range(i0, n - 1):
-        if g[o + uintp(k)] < g[o + uintp(k + i + 1)]:
-            return -1, 0.0
-        k += i + 1
-    first = g[o + uintp(q)]
-    c = 1
-    k = q + i0 + 1
-    acc = 0.0
-    i = i0 + 1
-    while i < n and g[o + uintp(k)] == first:
-        c += 1
-        k += i + 1
-        i += 1
-    while i < n:
-        acc += w[uintp(k)] * g[o + uintp(k)]
-        k += i + 1
-        i += 1
-    return c, acc
+    k = uintp(q)
+    i = uintp(i0)
+    m = uintp(n)
+    one, two, three, four = uintp(1), uintp(2), uintp(3), uintp(4)
+    first = min(g[o + k], x)
+    prev = first
+    c = 0
+    run = True
+    fc = 0.0
+    rising = False
+    while i + four <= m:
+        k1 = k + i + one
+        k2 = k1 + i + two
+        k3 = k2 + i + three
+        v0 = min(g[o + k], x)
+        v1 = min(g[o + k1], x)
+        v2 = min(g[o + k2], x)
+        v3 = min(g[o + k3], x)
+        g[o + k] = v0
+        g[o + k1] = v1
+        g[o + k2] = v2
+        g[o + k3] = v3
+        t0 = w[k] * v0
+        t1 = w[k1] * v1
+        t2 = w[k2] * v2
+        t3 = w[k3] * v3
+        s0 += t0
+        s1 += t1
+        s2 += t2
+        s3 += t3
+        rising = rising | (prev < v0) | (v0 < v1) | (v1 < v2) | (v2 < v3)
+        run = run & (v0 == first)
+        c += 1 if run else 0
+        fc += 0.0 if run else t0
+        run = run & (v1 == first)
+        c += 1 if run else 0
+        fc += 0.0 if run else t1
+        run = run & (v2 == first)
+        c += 1 if run else 0
+        fc += 0.0 if run else t2
+        run = run & (v3 == first)
+        c += 1 if run else 0
+        fc += 0.0 if run else t3
+        prev = v3
+        k = k3 + i + four
+        i += four
+    while i < m:
+        v0 = min(g[o + k], x)
+        g[o + k] = v0
+        t0 = w[k] * v0
+        s0 += t0
+        rising = rising | (prev < v0)
+        run = run & (v0 == first)
+        c += 1 if run else 0
+        fc += 0.0 if run else t0
+        prev = v0
+        k += i + one
+        i += one
+    total = (s0 + s1) + (s2 + s3)
+    if rising:
+        return total, 0.0, -1, 0.0
+    return total, first, c, fc
 
 
 @njit(inline="always", cache=True)
@@ -352,14 +484,14 @@ def banded_step_at(u, lo, h, t, w, b, g, og, aux, oa, cum, n):
     # after the last sample (at xp, same band) row p is >= xp and column p <= xp: a rise
     # leaves the column as it is, a fall the row
     if not xp == xp:
-        aux[oa + 3] = _row_raise(g, og, w, base, p, x)
-        aux[oa + 4] = _column_lower(g, og, w, base + p + p + 1, p + 1, n, x)
-        jr, fr = _row_run(g, og, w, base, p)
-        aux[oa + 6] = g[og + base + p - 1] if p > 0 and jr >= 0 else 0.0
+        s, lr, jr, fr = _row_enter(g, og, w, base, p, x)
+        aux[oa + 3] = s
+        aux[oa + 6] = lr
         aux[oa + 7] = float(jr)
         aux[oa + 8] = fr
-        c, fc = _column_run(g, og, w, base + p + p + 1, p + 1, n)
-        aux[oa + 9] = g[og + base + p + p + 1] if p < n - 1 and c >= 0 else 0.0
+        s, lc, c, fc = _column_enter(g, og, w, base + p + p + 1, p + 1, n, x)
+        aux[oa + 4] = s
+        aux[oa + 9] = lc
         aux[oa + 10] = float(c)
         aux[oa + 11] = fc
     elif x > xp:
