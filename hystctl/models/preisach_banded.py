@@ -448,14 +448,20 @@ def banded_step_at(u, lo, h, t, w, b, g, og, aux, oa, cum, n):
             base = i * (i + 1) // 2
             for j in range(i + 1):
                 g[og + base + j] = 1.0
-        if p >= 1:
+        # with a linear transition (t = 1) the neighbours' ramps are exactly 1 and 0, and after
+        # a sample in band prev the rows below prev - 1 are exactly 1, the columns above
+        # prev + 1 exactly 0 (set so on entering a band, never touched within it): a move up
+        # by one band leaves column p + 1 (= prev + 2) as its clamp would, a move down row
+        # p - 1 (= prev - 2)
+        linear = t == 1.0 and prev >= 0
+        if p >= 1 and not (linear and p == prev - 1):
             r = _ramp(y, u, lo, h, t, p - 1)
             base = (p - 1) * p // 2
             for j in range(p - 1):
                 if g[og + base + j] < r:
                     g[og + base + j] = r
             g[og + base + p - 1] = r
-        if p + 1 <= n - 1:
+        if p + 1 <= n - 1 and not (linear and p == prev + 1):
             r = _ramp(y, u, lo, h, t, p + 1)
             q = (p + 1) * (p + 2) // 2 + p + 1  # hysteron (p + 1, p + 1)
             g[og + q] = r
