@@ -58,11 +58,11 @@ from hystctl.inverse.crpi import (
     inverse_size,
     rdpi_forward_step,
     rdpi_forward_step_py,
-    rdpi_inverse_step,
+    rdpi_inverse_step_pre,
     rdpi_inverse_step_py,
 )
 from hystctl.loop.compiled import CompiledController
-from hystctl.models.network import network_eval, network_eval_py
+from hystctl.models.network import network_eval_py
 
 __all__ = ["CRPICompensator", "CRPISplit", "CRPIParams", "CRPIFFSpec", "CRPISplitSpec",
            "crpi_ff_step", "INVERSES"]
@@ -110,6 +110,11 @@ class CRPIParams(NamedTuple):
     net_kp: float
     net_kb: float
     gain: float  # the linear baseline's um / V
+    inv_dt: float  # 1 / dt, and the cumulative sums of a and k (rdpi_inverse_step_pre)
+    ca1: np.ndarray
+    ck1: np.ndarray
+    ca2: np.ndarray
+    ck2: np.ndarray
 
 
 def _rdpi_parts(model, what):
@@ -120,6 +125,17 @@ def _rdpi_parts(model, what):
     tau = float(getattr(model, "rate_tau", 0.0))
     check_pi_weights(r, a, what=what)
     return r, k, a, float(model.bias), tau
+
+
+@njit(inline="always", cache=True)
+def _network_at(u, f, a, b, c, w, d, kp, kb):
+    """Eq. 8 as :func:`~hystctl.models.network.network_eval`, the load's part of each hidden
+    unit's argument ``b_j F + c_j`` summed first: it needs only ``F``, so it is off the chain
+    from the last voltage ``u``. The same ``lambda`` to rounding."""
+    acc = d
+    for j in range(a.shape[0]):
+        acc += w[j] / (1.0 + math.exp(-(a[j] * u + (b[j] * f + c[j]))))
+    return acc * (kp + kb * u * f)
 
 
 @njit(inline="always", cache=True)
@@ -134,8 +150,8 @@ def crpi_ff_step(ref, k, y, state, p, out):
     o2 = p.o2
     if p.rho > 0.0:
         # eq. 15 on -H2: the load that gives z_2 = rho z_d
-        f = rdpi_inverse_step(-p.rho * zd, state, o2, p.r2, p.k2n, p.a2n, p.b2n, dt, p.alpha2,
-                              p.r02, p.w02)
+        f = rdpi_inverse_step_pre(-p.rho * zd, state, o2, p.r2, p.k2n, p.a2n, p.b2n, p.inv_dt,
+                                  p.alpha2, p.r02, p.w02, p.ca2, p.ck2)
         if f != f:
             f = state[o2 + p.r2.shape[0]]  # no inverse at this rate: hold the load
         f = min(max(f, p.f_lo), p.f_hi)
@@ -149,10 +165,10 @@ def crpi_ff_step(ref, k, y, state, p, out):
     elif p.mode == 0:
         lam = 0.0
         if p.use_net:
-            lam = network_eval(u_prev, f, p.net_a, p.net_b, p.net_c, p.net_w, p.net_d, p.net_kp,
-                               p.net_kb)
-        u = rdpi_inverse_step(zd - z2 - lam, state, 0, p.r1, p.k1, p.a1, p.b1, dt, p.alpha1,
-                              p.r01, p.w01)
+            lam = _network_at(u_prev, f, p.net_a, p.net_b, p.net_c, p.net_w, p.net_d, p.net_kp,
+                              p.net_kb)
+        u = rdpi_inverse_step_pre(zd - z2 - lam, state, 0, p.r1, p.k1, p.a1, p.b1, p.inv_dt,
+                                  p.alpha1, p.r01, p.w01, p.ca1, p.ck1)
         if u != u:
             u = u_prev
     else:
@@ -272,6 +288,7 @@ class CRPICompensator(Controller):
             self._net is not None, u_lo, u_hi, f_lo, f_hi,
             plant.output_names.index("F_m") if "F_m" in plant.output_names else -1,
             self._size() - 1, *net, self.linear_gain(),
+            1.0 / float(dt), np.cumsum(a1), np.cumsum(k1), np.cumsum(a2n), np.cumsum(k2n),
         )
 
     def linear_gain(self) -> float:

@@ -61,7 +61,8 @@ from hystctl.models.rdpi import rate_step
 from hystctl.operators import play_step
 
 __all__ = ["inverse_size", "rdpi_forward_step", "zero_rate_rate", "rdpi_inverse_step",
-           "crpi_solve_u", "rdpi_forward_step_py", "rdpi_inverse_step_py", "crpi_solve_u_py"]
+           "rdpi_inverse_step_pre", "crpi_solve_u", "rdpi_forward_step_py",
+           "rdpi_inverse_step_py", "crpi_solve_u_py"]
 
 
 def inverse_size(m: int) -> int:
@@ -144,6 +145,71 @@ def rdpi_inverse_step(z, st, o, r, k, a, bias, dt, alpha, r0, w0):
     for i in range(m):
         st[o + i] = play_step(u, r[i], st[o + i])
     rd = rate_step(u, st[o + m], st[o + m + 1], dt, alpha)
+    st[o + m] = u
+    st[o + m + 1] = rd
+    return u
+
+
+@njit(inline="always", cache=True)
+def _rate_inv(u, u_prev, d_prev, inv_dt, alpha):
+    # rate_step with the sample time's reciprocal (1 / dt) precomputed: a multiply where
+    # rate_step divides (the same rate to one rounding)
+    if u_prev != u_prev:
+        return 0.0
+    return d_prev + alpha * ((u - u_prev) * inv_dt - d_prev)
+
+
+@njit(inline="always", cache=True)
+def rdpi_inverse_step_pre(z, st, o, r, k, a, bias, inv_dt, alpha, r0, w0, ca, ck):
+    """:func:`rdpi_inverse_step` with per-model constants precomputed (a controller's params).
+
+    ``inv_dt = 1 / dt``; ``ca``, ``ck``: the cumulative sums of ``a`` and ``k``, so the
+    cumulative dynamic weight ``W_i = ca_i + ck_i dh`` (eq. 19) and the forward PI at the last
+    input ``sum_i a_i p_i + dh sum_i k_i p_i`` need no running sum after the rate ``dh`` is
+    known: the sums over the states start before it (they need only the last sample's
+    states), which shortens the sample-to-sample chain. The same voltage to rounding.
+    """
+    m = r.shape[0]
+    fa = 0.0
+    fk = 0.0
+    for i in range(m):
+        s = st[o + i]
+        fa += a[i] * s
+        fk += k[i] * s
+    x = z - bias
+    oq0 = o + m + 2
+    us = 0.0
+    for i in range(m):
+        q0 = play_step(x, r0[i], st[oq0 + i])
+        st[oq0 + i] = q0
+        us += w0[i] * q0
+    dh = _rate_inv(us, st[oq0 + m], st[oq0 + m + 1], inv_dt, alpha)
+    st[oq0 + m] = us
+    st[oq0 + m + 1] = dh
+    bad = False
+    for i in range(m):
+        bad |= ca[i] + ck[i] * dh <= 0.0  # no inverse at this rate (eqs. 19-21)
+    if bad:
+        return np.nan
+    f0 = fa + dh * fk
+    v = st[o + m]
+    if v != v:
+        v = 0.0
+    d = 1.0 if x >= f0 else -1.0
+    gap = d * (x - f0)
+    slope = 0.0
+    for i in range(m):
+        e = st[o + i] + d * r[i]
+        run = d * (e - v)
+        if slope > 0.0 and slope * run >= gap:
+            break
+        gap -= slope * run
+        v = e
+        slope = ca[i] + ck[i] * dh
+    u = v + d * gap / slope
+    for i in range(m):
+        st[o + i] = play_step(u, r[i], st[o + i])
+    rd = _rate_inv(u, st[o + m], st[o + m + 1], inv_dt, alpha)
     st[o + m] = u
     st[o + m + 1] = rd
     return u
