@@ -150,8 +150,8 @@ def crpi_ff_step(ref, k, y, state, p, out):
     o2 = p.o2
     if p.rho > 0.0:
         # eq. 15 on -H2: the load that gives z_2 = rho z_d
-        f = rdpi_inverse_step_pre(-p.rho * zd, state, o2, p.r2, p.k2n, p.a2n, p.b2n, p.inv_dt,
-                                  p.alpha2, p.r02, p.w02, p.ca2, p.ck2)
+        f = rdpi_inverse_step_pre(-p.rho * zd - p.b2n, state, o2, p.r2, p.k2n, p.a2n,
+                                  p.inv_dt, p.alpha2, p.r02, p.w02, p.ca2, p.ck2)
         if f != f:
             f = state[o2 + p.r2.shape[0]]  # no inverse at this rate: hold the load
         f = min(max(f, p.f_lo), p.f_hi)
@@ -167,8 +167,10 @@ def crpi_ff_step(ref, k, y, state, p, out):
         if p.use_net:
             lam = _network_at(u_prev, f, p.net_a, p.net_b, p.net_c, p.net_w, p.net_d, p.net_kp,
                               p.net_kb)
-        u = rdpi_inverse_step_pre(zd - z2 - lam, state, 0, p.r1, p.k1, p.a1, p.b1, p.inv_dt,
-                                  p.alpha1, p.r01, p.w01, p.ca1, p.ck1)
+        # the target's known part (less the bias) first: lambda, which needs the last
+        # voltage, comes in last
+        u = rdpi_inverse_step_pre((zd - z2 - p.b1) - lam, state, 0, p.r1, p.k1, p.a1,
+                                  p.inv_dt, p.alpha1, p.r01, p.w01, p.ca1, p.ck1)
         if u != u:
             u = u_prev
     else:

@@ -160,14 +160,16 @@ def _rate_inv(u, u_prev, d_prev, inv_dt, alpha):
 
 
 @njit(inline="always", cache=True)
-def rdpi_inverse_step_pre(z, st, o, r, k, a, bias, inv_dt, alpha, r0, w0, ca, ck):
+def rdpi_inverse_step_pre(x, st, o, r, k, a, inv_dt, alpha, r0, w0, ca, ck):
     """:func:`rdpi_inverse_step` with per-model constants precomputed (a controller's params).
 
-    ``inv_dt = 1 / dt``; ``ca``, ``ck``: the cumulative sums of ``a`` and ``k``, so the
-    cumulative dynamic weight ``W_i = ca_i + ck_i dh`` (eq. 19) and the forward PI at the last
-    input ``sum_i a_i p_i + dh sum_i k_i p_i`` need no running sum after the rate ``dh`` is
-    known: the sums over the states start before it (they need only the last sample's
-    states), which shortens the sample-to-sample chain. The same voltage to rounding.
+    ``x``: the target minus the model's bias (the caller subtracts the bias from the parts of
+    the target it knows first); ``inv_dt = 1 / dt``; ``ca``, ``ck``: the cumulative sums of
+    ``a`` and ``k``, so the cumulative dynamic weight ``W_i = ca_i + ck_i dh`` (eq. 19) and
+    the forward PI at the last input ``sum_i a_i p_i + dh sum_i k_i p_i`` need no running sum
+    after the rate ``dh`` is known: the sums over the states start before it (they need only
+    the last sample's states), which shortens the sample-to-sample chain. The same voltage to
+    rounding.
     """
     m = r.shape[0]
     fa = 0.0
@@ -176,7 +178,6 @@ def rdpi_inverse_step_pre(z, st, o, r, k, a, bias, inv_dt, alpha, r0, w0, ca, ck
         s = st[o + i]
         fa += a[i] * s
         fk += k[i] * s
-    x = z - bias
     oq0 = o + m + 2
     us = 0.0
     for i in range(m):
