@@ -174,13 +174,12 @@ def rdpi_inverse_step_pre(x, st, o, r, k, a, inv_dt, alpha, r0, w0, ca, ck):
     m = r.shape[0]
     fa = 0.0
     fk = 0.0
+    oq0 = o + m + 2
+    us = 0.0
     for i in range(m):
         s = st[o + i]
         fa += a[i] * s
         fk += k[i] * s
-    oq0 = o + m + 2
-    us = 0.0
-    for i in range(m):
         q0 = play_step(x, r0[i], st[oq0 + i])
         st[oq0 + i] = q0
         us += w0[i] * q0
