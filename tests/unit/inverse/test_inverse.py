@@ -519,3 +519,43 @@ def test_table_i_never_returns_an_unbounded_input():
                 # unreachable: v must be the fold, the local maximum of f below the target
                 assert f < target
                 assert f >= f_at(v - 1e-3) and f >= f_at(v + 1e-3)
+
+
+@pytest.mark.parametrize("tau", [0.0, 3e-4])
+def test_rdpi_inverse_step_pre_equals_eqs_19_21_as_printed(tau):
+    # the compensator's step with its constants precomputed (1/dt, cumulative sums) against
+    # the plain transcription of eqs. 19-21 (rdpi_inverse_step_py), on a random-reversal target
+    # with slopes large enough that some rates have no inverse (NaN on both sides)
+    from numba import njit
+
+    from hystctl.inverse.analytic import pi_inverse_params
+    from hystctl.inverse.crpi import inverse_size, rdpi_inverse_step_pre, rdpi_inverse_step_py
+
+    @njit
+    def run(x, st, r, k, a, inv_dt, alpha, r0, w0, ca, ck):
+        out = np.empty(x.shape[0])
+        for t in range(x.shape[0]):
+            out[t] = rdpi_inverse_step_pre(x[t], st, 0, r, k, a, inv_dt, alpha, r0, w0, ca, ck)
+        return out
+
+    r = np.array([0.0, 5, 10, 15, 20, 25, 45])
+    a = np.array([0.65, 0.16, 0.05, 0.04, 0.01, 0.07, 0.02])
+    k = np.array([1e-4, 3e-6, -9e-5, -4e-5, 2e-5, -1e-4, -1e-4])
+    bias, dt = 0.3, 1e-4
+    alpha = dt / (tau + dt)
+    r0, w0 = pi_inverse_params(r, a)
+    rng = np.random.default_rng(3)
+    z = np.cumsum(rng.normal(scale=0.4, size=1500)) + 20.0
+    m = r.size
+    st0 = np.zeros(inverse_size(m))
+    st0[m] = st0[2 * m + 2] = np.nan
+    st_c = st0.copy()
+    u_c = run(z - bias, st_c, r, k, a, 1.0 / dt, alpha, r0, w0, np.cumsum(a), np.cumsum(k))
+    st_p = list(st0)
+    u_p = np.array([rdpi_inverse_step_py(zt, st_p, 0, r, k, a, bias, dt, alpha, r0, w0)
+                    for zt in z])
+    assert np.array_equal(np.isnan(u_c), np.isnan(u_p))
+    assert np.isnan(u_p).any() and not np.isnan(u_p).all()
+    ok = ~np.isnan(u_p)
+    assert np.max(np.abs(u_c[ok] - u_p[ok])) < 1e-12 * max(1.0, np.max(np.abs(u_p[ok])))
+    assert np.max(np.abs(st_c - np.array(st_p))) < 1e-12 * max(1.0, np.max(np.abs(st_c)))
