@@ -27,6 +27,11 @@ building blocks of the piezo compensator (:mod:`hystctl.controllers.crpi_ff`):
     call, and compact enough to inline twice (``H1``, ``H2``) without a long compilation (the
     generic :func:`hystctl.inverse.kernels.solve_step_inline` does the same job, but inlined
     twice it tripled the loop's compile time, 8 -> 24 s of CPU, and ran no faster).
+:func:`rdpi_inverse_step_pre`
+    the same step with the model's constants precomputed by the caller (``1 / dt``, the
+    cumulative sums of ``a`` and ``k``, the target less the bias) and the sums over the last
+    sample's states taken before the rate: what the piezo compensator's compiled step runs
+    (same voltage to rounding, tested against the plain transcription).
 :func:`crpi_solve_u`
     beyond the paper: the exact voltage ``u`` with ``H1[u](k) + lambda(u, F(k)) = target``
     for a known (commanded or measured) load, the coupling included, at the analytic inverse's
