@@ -137,6 +137,7 @@ def _two_level_context(plan: Plan, name: str, precision: str) -> dict:
 
 def _crpi_context(plan: Plan, name: str) -> dict:
     from hystctl.controllers.crpi_ff import INVERSES
+    from hystctl.models.lanes import LANES, exp_constants
 
     p = plan.params
     mode = INVERSES[int(p["mode"])]
@@ -149,17 +150,20 @@ def _crpi_context(plan: Plan, name: str) -> dict:
     if mode != "linear":
         parts.append(dict(id="H1", m=int(np.size(p["r1"])), r=_list(p["r1"]), k=_list(p["k1"]),
                           a=_list(p["a1"]), r0=_list(p["r01"]), w0=_list(p["w01"]),
+                          ca=_list(p["ca1"]), ck=_list(p["ck1"]),
                           bias=c_number(p["b1"]), alpha=c_number(p["alpha1"]),
                           what="H1: displacement from the voltage"))
     parts.append(dict(id="H2", m=int(np.size(p["r2"])), r=_list(p["r2"]), k=_list(p["k2n"]),
                       a=_list(p["a2n"]), r0=_list(p["r02"]), w0=_list(p["w02"]),
+                      ca=_list(p["ca2"]), ck=_list(p["ck2"]),
                       bias=c_number(p["b2n"]), alpha=c_number(p["alpha2"]),
                       what="-H2: (minus) displacement from the load"))
     m_max = max(int(np.size(p["r1"])), int(np.size(p["r2"])))
     net = dict(n=int(np.size(p["net_a"])), a=_list(p["net_a"]), b=_list(p["net_b"]),
                c=_list(p["net_c"]), w=_list(p["net_w"]), d=c_number(p["net_d"]),
                kp=c_number(p["net_kp"]), kb=c_number(p["net_kb"]),
-               form="plain" if float(p["net_kb"]) == 0.0 else "product")
+               form="plain" if float(p["net_kb"]) == 0.0 else "product", lanes=LANES,
+               exp={k: c_number(v) for k, v in exp_constants().items()})
     NAME = name.upper()
     extra = (
         "/* the state of one rate-dependent PI part (piezo eq. 6) and of its inverse's rate "

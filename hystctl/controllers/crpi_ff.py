@@ -62,7 +62,7 @@ from hystctl.inverse.crpi import (
     rdpi_inverse_step_py,
 )
 from hystctl.loop.compiled import CompiledController
-from hystctl.models.network import network_eval_py
+from hystctl.models.network import network_eval, network_eval_py
 
 __all__ = ["CRPICompensator", "CRPISplit", "CRPIParams", "CRPIFFSpec", "CRPISplitSpec",
            "crpi_ff_step", "INVERSES"]
@@ -128,17 +128,6 @@ def _rdpi_parts(model, what):
 
 
 @njit(inline="always", cache=True)
-def _network_at(u, f, a, b, c, w, d, kp, kb):
-    """Eq. 8 as :func:`~hystctl.models.network.network_eval`, the load's part of each hidden
-    unit's argument ``b_j F + c_j`` summed first: it needs only ``F``, so it is off the chain
-    from the last voltage ``u``. The same ``lambda`` to rounding."""
-    acc = d
-    for j in range(a.shape[0]):
-        acc += w[j] / (1.0 + math.exp(-(a[j] * u + (b[j] * f + c[j]))))
-    return acc * (kp + kb * u * f)
-
-
-@njit(inline="always", cache=True)
 def crpi_ff_step(ref, k, y, state, p, out):
     """Compiled step (module docstring); ``p`` is a :class:`CRPIParams`.
 
@@ -165,8 +154,8 @@ def crpi_ff_step(ref, k, y, state, p, out):
     elif p.mode == 0:
         lam = 0.0
         if p.use_net:
-            lam = _network_at(u_prev, f, p.net_a, p.net_b, p.net_c, p.net_w, p.net_d, p.net_kp,
-                              p.net_kb)
+            lam = network_eval(u_prev, f, p.net_a, p.net_b, p.net_c, p.net_w, p.net_d, p.net_kp,
+                               p.net_kb)
         # the target's known part (less the bias) first: lambda, which needs the last
         # voltage, comes in last
         u = rdpi_inverse_step_pre((zd - z2 - p.b1) - lam, state, 0, p.r1, p.k1, p.a1,

@@ -25,8 +25,9 @@ form cannot.
 
 The network is static (no state): ``predict`` takes shape (n, 2), columns ``u`` and ``F``.
 Its forward pass for compiled code is :func:`network_eval` (plain coefficients, inlined; no
-library call per sample); :func:`network_eval_du` also gives ``d lambda / d u`` (the exact
-inverse's Newton step). Both take the coefficients with the scaling folded in
+library call per sample; the hidden units in SIMD lanes, :mod:`hystctl.models.lanes`);
+:func:`network_eval_du` also gives ``d lambda / d u`` (the exact inverse's Newton step).
+Both take the coefficients with the scaling folded in
 (:meth:`CouplingNetwork.loop_coefficients`), the same function with two divisions and four
 multiplications fewer per sample, for both forms::
 
@@ -61,6 +62,7 @@ from pydantic import BaseModel, ConfigDict, Field, model_validator
 
 from hystctl.errors import InputError
 from hystctl.models.base import HysteresisModel, Signal, SignalSchema
+from hystctl.models.lanes import LANES, divide, exp_lanes, lanes
 
 __all__ = ["CouplingNetwork", "network_eval", "network_eval_du", "network_eval_py", "FORMS"]
 
@@ -71,10 +73,26 @@ FORMS = ("plain", "product")
 @njit(inline="always", cache=True)
 def network_eval(u, f, a, b, c, w, d, kp, kb):
     """Eq. 8 at one sample: ``lambda(u, F)`` in output units; coefficients as
-    :meth:`CouplingNetwork.loop_coefficients` (module docstring)."""
+    :meth:`CouplingNetwork.loop_coefficients` (module docstring).
+
+    The hidden units are evaluated :data:`~hystctl.models.lanes.LANES` at a time in SIMD
+    lanes (:func:`~hystctl.models.lanes.exp_lanes`), the load's part ``b_j F + c_j`` of each
+    argument first (it is off the chain from the last voltage), then summed in a fixed order:
+    per block of lanes the pairwise sum ``((s_0 + s_1) + (s_2 + s_3)) + ((s_4 + s_5) + (s_6 +
+    s_7))``, the blocks in index order after ``d``. The zero units that pad the coefficients
+    to whole blocks add exactly 0; a remainder (unpadded coefficients) is summed one by one.
+    """
+    s = lanes()
+    n = a.shape[0]
+    full = n - n % LANES
     acc = d
-    for j in range(a.shape[0]):
-        acc += w[j] / (1.0 + math.exp(-(a[j] * u + b[j] * f + c[j])))
+    for c0 in range(0, full, LANES):
+        for j in range(LANES):  # constant length: unrolled and vectorized
+            i = c0 + j
+            s[j] = divide(w[i], 1.0 + exp_lanes(-(a[i] * u + (b[i] * f + c[i]))))
+        acc += ((s[0] + s[1]) + (s[2] + s[3])) + ((s[4] + s[5]) + (s[6] + s[7]))
+    for i in range(full, n):
+        acc += w[i] / (1.0 + exp_lanes(-(a[i] * u + (b[i] * f + c[i]))))
     return acc * (kp + kb * u * f)
 
 
@@ -287,7 +305,8 @@ class CouplingNetwork(HysteresisModel):
         the scaling folded into the weights (``a_j = w_1j / s_u``, ``b_j = w_2j / s_F``,
         ``c_j = b_j - a_j u_0 - b_j F_0``; plain form: ``w_j = w_j s_y``, ``d = b s_y + y_0``,
         ``(k_p, k_b) = (1, 0)``; product form: ``w_j``, ``d = b``, ``(k_p, k_b) = (0, s_y /
-        (U P))``)."""
+        (U P))``), the arrays padded with zero units (``a_j = b_j = c_j = w_j = 0``, each adds
+        exactly 0) to a whole number of :data:`~hystctl.models.lanes.LANES`."""
         (s_u, s_f), (u0, f0) = self.input_scale, self.input_offset
         a = np.ascontiguousarray(self.w_in[:, 0] / s_u)
         b = np.ascontiguousarray(self.w_in[:, 1] / s_f)
@@ -301,6 +320,8 @@ class CouplingNetwork(HysteresisModel):
             w = np.ascontiguousarray(self.w_out * self.output_scale)
             d = float(self.b_out * self.output_scale + self.output_offset)
             kp, kb = 1.0, 0.0
+        pad = -a.size % LANES
+        a, b, c, w = (np.ascontiguousarray(np.r_[v, np.zeros(pad)]) for v in (a, b, c, w))
         return a, b, c, w, d, kp, kb
 
     def _params(self) -> dict[str, Any]:
