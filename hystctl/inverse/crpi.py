@@ -31,7 +31,8 @@ building blocks of the piezo compensator (:mod:`hystctl.controllers.crpi_ff`):
     the same step with the model's constants precomputed by the caller (``1 / dt``, the
     cumulative sums of ``a`` and ``k``, the target less the bias) and the sums over the last
     sample's states taken before the rate: what the piezo compensator's compiled step runs
-    (same voltage to rounding, tested against the plain transcription).
+    (same voltage to rounding, tested against the plain transcription), and what its
+    generated C computes, in the same order (``hystctl/codegen/templates/crpi.c.j2``).
 :func:`crpi_solve_u`
     beyond the paper: the exact voltage ``u`` with ``H1[u](k) + lambda(u, F(k)) = target``
     for a known (commanded or measured) load, the coupling included, at the analytic inverse's
@@ -200,18 +201,31 @@ def rdpi_inverse_step_pre(x, st, o, r, k, a, inv_dt, alpha, r0, w0, ca, ck):
     v = st[o + m]
     if v != v:
         v = 0.0
-    d = 1.0 if x >= f0 else -1.0
-    gap = d * (x - f0)
     slope = 0.0
-    for i in range(m):
-        e = st[o + i] + d * r[i]
-        run = d * (e - v)
-        if slope > 0.0 and slope * run >= gap:
-            break
-        gap -= slope * run
-        v = e
-        slope = ca[i] + ck[i] * dh
-    u = v + d * gap / slope
+    # the walk of rdpi_inverse_step, one loop per direction d = +-1: the same operations (a
+    # product by d = +-1 is a sign change, exact), without the products by d per operator
+    if x >= f0:
+        gap = x - f0
+        for i in range(m):
+            e = st[o + i] + r[i]
+            run = e - v
+            if slope > 0.0 and slope * run >= gap:
+                break
+            gap -= slope * run
+            v = e
+            slope = ca[i] + ck[i] * dh
+        u = v + gap / slope
+    else:
+        gap = -(x - f0)
+        for i in range(m):
+            e = st[o + i] - r[i]
+            run = -(e - v)
+            if slope > 0.0 and slope * run >= gap:
+                break
+            gap -= slope * run
+            v = e
+            slope = ca[i] + ck[i] * dh
+        u = v + -gap / slope
     for i in range(m):
         st[o + i] = play_step(u, r[i], st[o + i])
     rd = _rate_inv(u, st[o + m], st[o + m + 1], inv_dt, alpha)

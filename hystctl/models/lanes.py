@@ -69,7 +69,7 @@ def exp_constants() -> dict[str, float]:
 @intrinsic
 def _bits(typingctx, x):
     # the bits of a double as an int64 (a move, no conversion)
-    if not isinstance(x, types.Float) or x.bitwidth != 64:
+    if x != types.float64:
         return None
 
     def codegen(context, builder, signature, args):
@@ -94,7 +94,7 @@ def _double_of(typingctx, i):
 @intrinsic
 def _clamp(typingctx, x, lo, hi):
     # lo where x < lo, hi where x > hi, else x (a NaN passes): two selects, no branch
-    if not all(isinstance(t, types.Float) for t in (x, lo, hi)):
+    if not all(t == types.float64 for t in (x, lo, hi)):
         return None
 
     def codegen(context, builder, signature, args):
@@ -109,7 +109,7 @@ def _clamp(typingctx, x, lo, hi):
 def divide(typingctx, a, b):
     """``a / b``, the IEEE division (inf or NaN where ``b`` is 0), without the zero check
     numba adds to ``/`` (a branch, which stops the vectorization of a loop)."""
-    if not (isinstance(a, types.Float) and isinstance(b, types.Float)):
+    if not (a == types.float64 and b == types.float64):
         return None
 
     def codegen(context, builder, signature, args):
