@@ -159,8 +159,9 @@ def _crpi_context(plan: Plan, name: str) -> dict:
                       bias=c_number(p["b2n"]), alpha=c_number(p["alpha2"]),
                       what="-H2: (minus) displacement from the load"))
     m_max = max(int(np.size(p["r1"])), int(np.size(p["r2"])))
-    net = dict(n=int(np.size(p["net_a"])), a=_list(p["net_a"]), b=_list(p["net_b"]),
-               c=_list(p["net_c"]), w=_list(p["net_w"]), d=c_number(p["net_d"]),
+    net = dict(n=int(np.size(p["net_a"])), units=int(p["net_n"]),
+               a=_list(p["net_a"]), b=_list(p["net_b"]), c=_list(p["net_c"]),
+               w=_list(p["net_w"]), d=c_number(p["net_d"]),
                kp=c_number(p["net_kp"]), kb=c_number(p["net_kb"]),
                form="plain" if float(p["net_kb"]) == 0.0 else "product", lanes=LANES,
                exp={k: c_number(v) for k, v in exp_constants().items()})

@@ -115,6 +115,7 @@ class CRPIParams(NamedTuple):
     ck1: np.ndarray
     ca2: np.ndarray
     ck2: np.ndarray
+    net_n: int  # the network's hidden units before net_a.. are padded to whole lanes
 
 
 def _rdpi_parts(model, what):
@@ -163,9 +164,12 @@ def crpi_ff_step(ref, k, y, state, p, out):
         if u != u:
             u = u_prev
     else:
+        # the exact solve's network without the lanes' zero units (each Newton step's
+        # lambda and derivative, unit by unit)
+        n = p.net_n
         u = crpi_solve_u(zd - z2, f, u_prev, state, 0, p.r1, p.k1, p.a1, p.b1, dt, p.alpha1,
-                         p.r01, p.w01, p.net_a, p.net_b, p.net_c, p.net_w, p.net_d, p.net_kp,
-                         p.net_kb, p.use_net, p.u_lo, p.u_hi)
+                         p.r01, p.w01, p.net_a[:n], p.net_b[:n], p.net_c[:n], p.net_w[:n],
+                         p.net_d, p.net_kp, p.net_kb, p.use_net, p.u_lo, p.u_hi)
     u = min(max(u, p.u_lo), p.u_hi)
     state[p.i_u] = u
     out[0] = u
@@ -264,11 +268,12 @@ class CRPICompensator(Controller):
         r01, w01 = pi_inverse_params(r1, a1)
         r02, w02 = pi_inverse_params(r2, a2n)
         if self._net is not None:
-            net = self._net.loop_coefficients()
+            network = self._net
         else:
             from hystctl.models.network import CouplingNetwork
 
-            net = CouplingNetwork().loop_coefficients()
+            network = CouplingNetwork()
+        net = network.loop_coefficients()
         u_lo, u_hi = self._lim("u", plant.input_limits["u"])
         f_lo, f_hi = self._lim("F", plant.input_limits["F"])
         return CRPIParams(
@@ -280,6 +285,7 @@ class CRPICompensator(Controller):
             plant.output_names.index("F_m") if "F_m" in plant.output_names else -1,
             self._size() - 1, *net, self.linear_gain(),
             1.0 / float(dt), np.cumsum(a1), np.cumsum(k1), np.cumsum(a2n), np.cumsum(k2n),
+            network.n_hidden,
         )
 
     def linear_gain(self) -> float:
@@ -355,8 +361,9 @@ class CRPICompensator(Controller):
             if math.isnan(u):
                 u = u_prev
         else:  # exact: H1[u] + lambda(u, F) = z_d - H2[F]
+            units = tuple(v[:p.net_n] for v in net[:4]) + net[4:]  # without the zero units
             u = crpi_solve_u_py(zd - z2, f, u_prev, st, 0, p.r1, p.k1, p.a1, p.b1, p.dt,
-                                p.alpha1, p.r01, p.w01, net, p.use_net, p.u_lo, p.u_hi)
+                                p.alpha1, p.r01, p.w01, units, p.use_net, p.u_lo, p.u_hi)
         u = min(max(u, p.u_lo), p.u_hi)
         st[p.i_u] = u
         return (u if p.rho == 0.0 else np.array([u, f])), st
