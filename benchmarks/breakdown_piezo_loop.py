@@ -34,7 +34,7 @@ from _piezo_loop_parts import linear_update, no_update, plain_output, replay_ste
 from bench_piezo_loop import DT, model
 
 from hystctl.controllers.crpi_ff import CRPISplit
-from hystctl.loop import loop_limits, loop_path, previewed, simulate
+from hystctl.loop import loop_limits, loop_path, loop_sizes, previewed, simulate
 from hystctl.loop.compiled import loop_for
 from hystctl.noise import noise_matrix
 from hystctl.plants.piezo_twin import PiezoTwin
@@ -66,6 +66,7 @@ def main() -> int:
     exo = np.empty((n, 2))
     lo, hi, rate = loop_limits(twin, ctrl, DT)
     cmd = np.array([0, 1])
+    sizes = loop_sizes(2, 2, 2)
 
     def ns(seconds: float) -> float:
         return seconds / n * 1e9
@@ -95,8 +96,10 @@ def main() -> int:
         run = loop_for(out, upd, step)
 
         def call(run=run, ref=ref):
+            # the result arrays allocated per call, as simulate does
             return run(ref, exo, noise, cmd, lo, hi, rate, twin.rest_input(),
-                       twin.initial_state(), cp.params, ctrl.initial_state(), cc.params, 2, 2)
+                       twin.initial_state(), cp.params, ctrl.initial_state(), cc.params,
+                       sizes, np.empty((n, 2)), np.empty((n, 2)))
 
         call()
         r0 = resource.getrusage(resource.RUSAGE_SELF)

@@ -364,6 +364,9 @@ class PiezoTwin(Plant):
         self._stages = (self._stages[0],
                         PreisachStage(wf.lo, wf.h, wf.n_levels, wf.w * scale, wf.rest,
                                       wf.rest_out * scale, wf.ii, wf.jj))
+        # the banded step's tables of both stages, once per twin (a loop in Python over the
+        # hysterons: taken per call they cost about 4 ms, 4 ns a sample of a 1M-sample run)
+        self._banded = tuple(banded_sums(st.w, st.n_levels) for st in self._stages)
 
     @property
     def stages(self) -> tuple:
@@ -433,7 +436,7 @@ class PiezoTwin(Plant):
             self.u_min, self.u_max, self.F_min, self.F_max,
             self.noise_std, self.load_noise_std,
             np.array(TABLE2_PI[0]), np.array(TABLE2_PI[1]),
-            banded_sums(sv.w, sv.n_levels), banded_sums(sf.w, sf.n_levels),
+            self._banded[0], self._banded[1],
             of + sf.w.shape[0],
         )
         return CompiledPlant(piezo_output, piezo_update, params)
