@@ -52,6 +52,7 @@ import os
 import re
 from abc import ABC, abstractmethod
 from collections.abc import Callable, Iterator, Sequence
+from contextlib import contextmanager
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -343,6 +344,31 @@ def _may_fork() -> bool:
     return True
 
 
+@contextmanager
+def _frozen_heap(fork: bool) -> Iterator[None]:
+    """While workers are forked from this process: its objects moved out of the garbage
+    collector's generations (``gc.freeze``), back in afterwards.
+
+    A forked child shares this process's memory page by page until it writes to a page.
+    Its first full collection walks (and so writes to) the header of every object it
+    inherited: about 160,000 of them after a study's imports, 0.1 s of a worker's CPU in
+    its first task, every page of the heap copied. Frozen, the inherited objects stay out
+    of the child's collections; this process gets them back (``gc.unfreeze``) once its
+    children are started (what was garbage among them is collected afterwards as it would
+    have been).
+    """
+    import gc
+
+    if not fork:
+        yield
+        return
+    gc.freeze()
+    try:
+        yield
+    finally:
+        gc.unfreeze()
+
+
 def _fork_context():
     """loky's fork context (:func:`_may_fork`), else None (loky's own start method)."""
     import warnings
@@ -569,11 +595,12 @@ class Dask(Backend):
                 # metrics), by default on 8787: on a free port of the loopback instead, so
                 # that a second cluster on the machine does not warn "Port 8787 is already
                 # in use" (and none listens beyond this machine)
-                self.cluster = LocalCluster(n_workers=int(self.target), threads_per_worker=1,
-                                            processes=True, dashboard_address=None,
-                                            scheduler_kwargs={"dashboard_address":
-                                                              _LOOPBACK_ANY_PORT},
-                                            silence_logs=logging.CRITICAL)
+                with _frozen_heap(fork):
+                    self.cluster = LocalCluster(
+                        n_workers=int(self.target), threads_per_worker=1, processes=True,
+                        dashboard_address=None,
+                        scheduler_kwargs={"dashboard_address": _LOOPBACK_ANY_PORT},
+                        silence_logs=logging.CRITICAL)
                 self.client = Client(self.cluster, timeout=self.timeout)
             if fork:
                 self.client.run(_spawned_signals)
@@ -590,13 +617,18 @@ class Dask(Backend):
                     "docs/montecarlo.md), or use --scheduler local[:N]") from None
         self.address = self.client.scheduler.address
         try:
-            self._check_workers()
+            self._check_workers(same_environment=self.kind == LOCAL)
         except BaseException:
             self.close(kill=True)
             raise
 
-    def _check_workers(self) -> None:
-        """At least one worker, each with the client's environment (identical results)."""
+    def _check_workers(self, *, same_environment: bool = False) -> None:
+        """At least one worker, each with the client's environment (identical results).
+
+        ``same_environment``: the workers are this process's own (a local cluster: forked
+        from it, or started by this interpreter from the same files), so their environment
+        is this one and is not asked for (it hashes hystctl's sources on every worker).
+        """
         import time
 
         deadline = time.monotonic() + self.timeout
@@ -606,6 +638,9 @@ class Dask(Backend):
                                  f"{self.address} has no workers (waited {self.timeout:g} "
                                  "s); start dask worker processes for it (docs/montecarlo.md)")
             time.sleep(0.1)
+        if same_environment:
+            self.workers = len(self.client.scheduler_info()["workers"])
+            return
         mine = environment()
         for worker, theirs in sorted(self.client.run(environment).items()):
             diff = [f"{k} {theirs.get(k)} (here {v})" for k, v in mine.items()
