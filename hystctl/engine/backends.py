@@ -21,11 +21,13 @@ backend           what runs the tasks
 At most a *window* of tasks (a few per worker) is submitted at a time, so that on a stop the
 caller knows which tasks had started (:attr:`Backend.in_flight`) and which had not.
 
-Where it can (:func:`_may_fork`), a study's joblib pool and a local Dask cluster fork their
-workers from this process instead of starting fresh interpreters: a forked worker has
-hystctl imported (and, on joblib, the loop loaded and the shared data in memory) and starts
-in milliseconds, a fresh one spends about 1 s importing and loading first. The workers of
-``track``'s reused pool are started by loky as before.
+Where it can (:func:`~hystctl.engine.forking.may_fork`), a study's joblib pool and a local
+Dask cluster fork their workers from this process instead of starting fresh interpreters: a
+forked worker has hystctl imported (and, on joblib, the loop loaded and the shared data in
+memory) and starts in milliseconds, a fresh one spends about 1 s importing and loading first.
+The workers of ``track``'s reused pool are started by loky as before. Such a local cluster
+is started by the first :meth:`Dask.run`, its first task running meanwhile in a process
+forked for it (:class:`~hystctl.engine.forking.HeadStart`).
 
 Failures of the machinery, not of the work: a joblib worker process that dies breaks loky's
 pool, so every task in flight then fails with the reason (``a worker process died
@@ -37,7 +39,8 @@ follows its own ``distributed.scheduler.allowed-failures``). Such a task's resul
 
 On Dask the shared data is scattered to every worker once and warmed on that copy; a task
 and its result travel as one pickle each (:func:`_pack`), and a local cluster's own upkeep
-is slowed to what a study needs (:data:`_LOCAL_CONFIG`).
+is slowed to what a study needs (:data:`_LOCAL_CONFIG`); its workers' environment is this
+process's (they are its own), so it is not asked for.
 
 A scheduler address that does not answer is refused within ``timeout`` seconds, before
 anything has started (:class:`~hystctl.errors.InputError`, exit code 2), and so is a cluster
@@ -52,11 +55,14 @@ import os
 import re
 from abc import ABC, abstractmethod
 from collections.abc import Callable, Iterator, Sequence
-from contextlib import contextmanager
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
+from hystctl.engine.forking import default_stop_signals as _default_stop_signals
+from hystctl.engine.forking import frozen_heap as _frozen_heap
+from hystctl.engine.forking import may_fork as _may_fork
+from hystctl.engine.forking import spawned_signals as _spawned_signals
 from hystctl.errors import InputError
 
 __all__ = [
@@ -188,26 +194,6 @@ def _loky_init(parent: int, token: str, warm: Callable | None, shared: Any) -> N
         warm(shared)
 
 
-def _default_stop_signals() -> None:
-    """SIGTERM and SIGHUP back to their default (the process ends) in a worker: a forked
-    worker inherits its parent's handlers (the CLI's, which stop the parent's study), a
-    spawned one has the defaults already."""
-    import signal
-
-    for name in ("SIGTERM", "SIGHUP"):
-        if hasattr(signal, name):
-            signal.signal(getattr(signal, name), signal.SIG_DFL)
-
-
-def _spawned_signals() -> None:
-    """A forked Dask worker's signal handlers as a spawned one has them: Python's own
-    KeyboardInterrupt for SIGINT, the defaults for SIGTERM and SIGHUP."""
-    import signal
-
-    signal.signal(signal.SIGINT, signal.default_int_handler)
-    _default_stop_signals()
-
-
 def _loky_call(fn: Callable, token: str, task: Any) -> Any:
     return fn(_SHARED[token], task)
 
@@ -317,56 +303,6 @@ class Joblib(Backend):
             if kill or not self.reuse:
                 self._executor.shutdown(wait=True, kill_workers=kill)
             self._executor = None
-
-
-def _may_fork() -> bool:
-    """Whether this process may start its workers by ``fork``: where there is one, and only
-    from a process that runs no other thread (a thread holding a lock at the fork would
-    leave the child a lock no one releases). stdout and stderr are flushed first, so that no
-    child writes this process's pending output again.
-
-    A forked worker starts in milliseconds with everything this process has: hystctl
-    imported, the pair's loop loaded and, on joblib, the plan built. A spawned one imports
-    hystctl and loads the cached loops first, about 1 s of CPU a worker: most of what a
-    10,000-variation study lost on two workers (``benchmarks/bench_montecarlo.py``).
-    """
-    import multiprocessing as mp
-    import sys
-    import threading
-
-    if "fork" not in mp.get_all_start_methods() or threading.active_count() != 1:
-        return False
-    for stream in (sys.stdout, sys.stderr):
-        try:
-            stream.flush()
-        except (AttributeError, OSError, ValueError):  # closed or replaced: nothing pending
-            pass
-    return True
-
-
-@contextmanager
-def _frozen_heap(fork: bool) -> Iterator[None]:
-    """While workers are forked from this process: its objects moved out of the garbage
-    collector's generations (``gc.freeze``), back in afterwards.
-
-    A forked child shares this process's memory page by page until it writes to a page.
-    Its first full collection walks (and so writes to) the header of every object it
-    inherited: about 160,000 of them after a study's imports, 0.1 s of a worker's CPU in
-    its first task, every page of the heap copied. Frozen, the inherited objects stay out
-    of the child's collections; this process gets them back (``gc.unfreeze``) once its
-    children are started (what was garbage among them is collected afterwards as it would
-    have been).
-    """
-    import gc
-
-    if not fork:
-        yield
-        return
-    gc.freeze()
-    try:
-        yield
-    finally:
-        gc.unfreeze()
 
 
 def _fork_context():
@@ -577,8 +513,27 @@ class Dask(Backend):
         self.client = None
         self.cluster = None
         self.address = ""
+        if self.kind == LOCAL:
+            self.workers = int(self.target)
+        #: a local cluster whose start waits for the first :meth:`run` (its first task is
+        #: run meanwhile by a forked process: :class:`hystctl.engine.forking.HeadStart`)
+        self._deferred = False
+        self._head = None
 
     def start(self) -> None:
+        """Connect to the scheduler (or start the local cluster) and check the workers.
+
+        A local cluster that can fork its workers (:func:`_may_fork`) is started by the
+        first :meth:`run` instead, with the first task running meanwhile in a forked process
+        (:class:`hystctl.engine.forking.HeadStart`): the cluster's start (about 0.3 s of this
+        process) then overlaps with work on the other core.
+        """
+        if self.kind == LOCAL and _may_fork():
+            self._deferred = True
+            return
+        self._start()
+
+    def _start(self) -> None:
         import logging
 
         import dask
@@ -653,6 +608,15 @@ class Dask(Backend):
         self.workers = len(self.client.scheduler_info()["workers"])
 
     def run(self, fn, shared, tasks, *, warm=None):
+        head = None
+        if self._deferred:
+            self._deferred = False
+            if tasks and _may_fork():
+                from hystctl.engine.forking import HeadStart
+
+                self.in_flight.add(0)
+                head = self._head = HeadStart(fn, shared, tasks[0], warm)
+            self._start()
         from distributed import as_completed
 
         client = self.client
@@ -661,7 +625,7 @@ class Dask(Backend):
         [shared_f] = client.scatter([shared], broadcast=True, hash=False)
         if warm is not None:
             client.run(_warm_on_worker, warm, shared_f.key)
-        todo = list(range(len(tasks)))[::-1]
+        todo = list(range(1 if head is not None else 0, len(tasks)))[::-1]
         futures: dict[str, int] = {}
         limit = max(1, self.workers) * self.window
         # results are gathered as each task finishes: a worker that dies later cannot lose
@@ -678,6 +642,13 @@ class Dask(Backend):
                 pending.add(fut)
 
         submit()
+        if head is not None:
+            # the cluster has its tasks: the head start's result (ready by now, as a rule)
+            ok, result = head.result()
+            result = result if ok else TaskFailed(result)
+            self._head = None
+            self.in_flight.discard(0)
+            yield 0, result
         for fut, result in pending:
             k = futures.pop(fut.key)
             if fut.status != "finished":  # an error comes as (type, exception, traceback)
@@ -691,6 +662,10 @@ class Dask(Backend):
             submit()
 
     def close(self, *, kill: bool = False) -> None:
+        if self._head is not None:  # a stop before its result was taken
+            self._head.kill()
+            self._head = None
+        self._deferred = False
         for obj in (self.client, self.cluster):
             if obj is None:
                 continue

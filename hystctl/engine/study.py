@@ -381,8 +381,8 @@ class Study:
     backend : str
         The backend's description.
     seconds : float
-        Wall time of the variations run now, the workers' warm-up included (not the spec's
-        loading, the folder checks, the identification or the cluster's start).
+        Wall time of the variations run now with the workers' warm-up (on a local Dask
+        cluster also its start, which overlaps the first task), not the set-up before them.
     ran : int
         Variations run now (the others were kept by ``--resume``).
     kept : list of str

@@ -1,13 +1,22 @@
-"""The Dask backend's local cluster: where the warm-up lands, what it listens on.
+"""The Dask backend's local cluster: where the warm-up lands, what it listens on, the first
+task run while the cluster starts.
 
 (The study's results on every backend, byte for byte, are checked in ``test_study.py``.)
 """
 
 from __future__ import annotations
 
+import json
 import operator
+import os
+import signal
 import socket
+import subprocess
+import sys
 import warnings
+from pathlib import Path
+
+import pytest
 
 from hystctl.engine.backends import Dask, Serial, TaskFailed
 
@@ -40,3 +49,46 @@ def test_a_local_cluster_warms_the_tasks_copy_and_keeps_off_port_8787():
     assert got[0] == got[2] == "on the worker's copy" and got[1] == [1.0, 2.0]
     assert not [w for w in seen if "already in use" in str(w.message)]
     assert http == "127.0.0.1"
+
+
+
+def _fatal_first(shared, task):
+    """``(shared[task], pid)``; the task ``"fatal"`` kills its own process (a plant that takes
+    its worker down)."""
+    if task == "fatal":
+        os.kill(os.getpid(), signal.SIGKILL)
+    return shared[task], os.getpid()
+
+
+_HEAD_START = """
+import json, os, sys
+sys.path.insert(0, sys.argv[1])
+from test_backends import _fatal_first
+from hystctl.engine.backends import Dask, TaskFailed
+with Dask("local:1", timeout=60) as dask:
+    got = dict(dask.run(_fatal_first, {"a": 1, "b": 2}, sys.argv[2].split(",")))
+    workers = sorted(dask.client.run(os.getpid).values())
+print(json.dumps({"got": {k: v.reason if isinstance(v, TaskFailed) else v
+                          for k, v in got.items()}, "workers": workers, "me": os.getpid()}))
+"""
+
+
+@pytest.mark.parametrize("first", ["a", "fatal"])
+def test_the_first_task_runs_while_the_local_cluster_starts(first):
+    """In a process that may fork (a fresh one: no other thread), the first task runs in a
+    process of its own, forked while the cluster starts, on the shared data as this process
+    has it; the cluster runs the others. When that process dies, its task fails with the
+    reason and the others complete."""
+    out = subprocess.run([sys.executable, "-c", _HEAD_START, str(Path(__file__).parent),
+                          f"{first},b,a"], capture_output=True, text=True, timeout=120,
+                         check=False)
+    assert out.returncode == 0, out.stderr
+    res = json.loads(out.stdout.splitlines()[-1])
+    got, workers = res["got"], res["workers"]
+    assert [got["1"][0], got["2"][0]] == [2, 1]
+    assert got["1"][1] in workers and got["2"][1] in workers
+    if first == "a":
+        assert got["0"][0] == 1 and got["0"][1] not in [*workers, res["me"]]
+    else:
+        assert got["0"] == ("the process that ran it while the Dask cluster started died "
+                            "unexpectedly (exit code SIGKILL(-9))")
