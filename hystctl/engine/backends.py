@@ -142,6 +142,10 @@ class Backend(ABC):
         """Yield ``(task index, fn(shared, task))`` as tasks finish (any order), or
         ``(index, TaskFailed)``; ``warm(shared)`` is run once per worker first."""
 
+    def release(self) -> None:  # noqa: B027 - a backend without workers has none to let go
+        """Every result is in: the workers may begin to stop (:meth:`close` still waits for
+        them); no more :meth:`run`."""
+
     def close(self, *, kill: bool = False) -> None:  # noqa: B027 - nothing to release
         """Release the workers (``kill``: a stop, do not wait for work in progress)."""
 
@@ -519,6 +523,7 @@ class Dask(Backend):
         #: run meanwhile by a forked process: :class:`hystctl.engine.forking.HeadStart`)
         self._deferred = False
         self._head = None
+        self._stopping = None  # the thread that stops a local cluster after its last result
 
     def start(self) -> None:
         """Connect to the scheduler (or start the local cluster) and check the workers.
@@ -661,23 +666,44 @@ class Dask(Backend):
             yield k, result
             submit()
 
+    def release(self) -> None:
+        """A local cluster stops in a thread of its own, while the caller writes its files
+        (:meth:`close` waits for it: no worker outlives the study); a remote one is left
+        to :meth:`close`."""
+        import threading
+
+        if self.kind != LOCAL or self._stopping is not None or self.client is None:
+            return
+        objs, self.client, self.cluster = (self.client, self.cluster), None, None
+        self._stopping = threading.Thread(target=_close_all, args=objs,
+                                          name="hystctl-dask-stop")
+        self._stopping.start()
+
     def close(self, *, kill: bool = False) -> None:
         if self._head is not None:  # a stop before its result was taken
             self._head.kill()
             self._head = None
         self._deferred = False
-        for obj in (self.client, self.cluster):
-            if obj is None:
-                continue
-            try:
-                obj.close()
-            except Exception:  # noqa: BLE001 - closing a cluster that is going away anyway
-                pass
+        if self._stopping is not None:
+            self._stopping.join()
+            self._stopping = None
+        _close_all(self.client, self.cluster)
         self.client = self.cluster = None
 
     def describe(self) -> str:
         where = "local cluster" if self.kind == LOCAL else f"scheduler {self.address}"
         return f"dask ({where}, {self.workers} worker{'s' if self.workers != 1 else ''})"
+
+
+def _close_all(*objs) -> None:
+    """Close a client and its cluster (None: nothing), whatever each says."""
+    for obj in objs:
+        if obj is None:
+            continue
+        try:
+            obj.close()
+        except Exception:  # noqa: BLE001 - closing a cluster that is going away anyway
+            pass
 
 
 def _warm_on_worker(warm: Callable, key: str, dask_worker=None) -> None:

@@ -20,8 +20,7 @@ byte-identical summaries, whatever the batch size or the order in which batches 
 Workers never write: a batch returns its rows (and the data of the variations whose
 ``data.csv`` is kept) and this process writes everything, in the run folder it holds locked
 (:mod:`hystctl.rundir.folder`: whole rows, atomic ``meta.json`` with a terminal status). So a
-cluster
-needs no shared file system, and the rules of a plain ``track`` hold: an earlier result needs
+cluster needs no shared file system, and the rules of a plain ``track`` hold: an earlier result needs
 ``--force`` or ``--resume``; Ctrl-C or SIGTERM ends with the finished rows written, the
 variations in flight INTERRUPTED and the others PENDING; a worker that dies fails its
 batch's variations (FAILED, with the reason) and the study goes on. ``summary.csv`` is also
@@ -614,6 +613,7 @@ def _run(plan: Plan, loaded, out: Path, backend, earlier: dict[int, dict], on_pr
                         plan, rows, set(), "not run yet"), cols))
                 last = time.monotonic()
         seconds = time.perf_counter() - t0
+        backend.release()  # every result is in: a local cluster stops while the files go down
         _keep_worst(plan, rows, worst, keep_first, kept_ok, out, note)
     except KeyboardInterrupt as exc:
         reason = interrupts.reason_of(exc)
