@@ -22,10 +22,12 @@ first and its time printed apart. Printed per backend: the study end to end ("al
 whole ``run_study``, with the folder's checks and lock, the cluster's start, the workers'
 start and warm-up, the variations, the files and the workers' stop), runs/s, the speed-up
 over serial and the scaling efficiency (speed-up / 2 workers), both from "all"; beside them
-the wall time of the variations alone (``Study.seconds``) and the efficiency from it; the
-steady rate (from the first finished batch to the last: the workers warm), the CPU time of
-this process and its workers over the study (the machinery's cost beside serial's, which the
-neighbours' load barely moves), with the load average before and after.
+the wall time of the variations alone (``Study.seconds``; on Dask it holds the local
+cluster's start, which overlaps the first batch, run meanwhile by a forked process) and the
+efficiency from it; the steady rate (from the first finished batch to the last: the workers
+warm), the CPU time of this process and its workers over the study (the machinery's cost
+beside serial's, which the neighbours' load barely moves), with the load average before and
+after. ``bench_dask_phases.py`` breaks the Dask study's fixed cost into its phases.
 ``HYSTCTL_BENCH_MC_REPEAT=R`` runs the three R times, each round in a fresh interpreter (its
 efficiency against its own serial), and prints the spread. On a 2-core machine shared with
 other work, a load average above 2 means the two workers do not get two cores: the
@@ -149,7 +151,8 @@ def main() -> int:
     print("'all [s]': run_study end to end (the folder checked and locked, the cluster "
           "started, the workers started and warmed, the variations run, the files written, "
           "the workers stopped); 'efficiency': serial's 'all' / (2 x this 'all'), the figure "
-          "of the target; 'variations [s]': the variations only (Study.seconds), 'eff. "
+          "of the target; 'variations [s]': the variations only (Study.seconds; Dask's "
+          "with its cluster's start, which overlaps the first batch), 'eff. "
           "(var.)' from it; 'steady': from the first finished batch to the last; 'cpu': "
           "the CPU time of this process and of the workers over 'all' (what the backend "
           "costs beyond serial's, whatever the neighbours do)")

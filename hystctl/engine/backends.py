@@ -647,13 +647,6 @@ class Dask(Backend):
                 pending.add(fut)
 
         submit()
-        if head is not None:
-            # the cluster has its tasks: the head start's result (ready by now, as a rule)
-            ok, result = head.result()
-            result = result if ok else TaskFailed(result)
-            self._head = None
-            self.in_flight.discard(0)
-            yield 0, result
         for fut, result in pending:
             k = futures.pop(fut.key)
             if fut.status != "finished":  # an error comes as (type, exception, traceback)
@@ -665,6 +658,18 @@ class Dask(Backend):
             self.in_flight.discard(k)
             yield k, result
             submit()
+            if head is not None and head.ready():
+                yield 0, self._head_result()
+                head = None
+        if head is not None:  # the cluster is done first: wait for the head start
+            yield 0, self._head_result()
+
+    def _head_result(self) -> Any:
+        """The head start's result (it is done or about to be), or a ``TaskFailed``."""
+        ok, result = self._head.result()
+        self._head = None
+        self.in_flight.discard(0)
+        return result if ok else TaskFailed(result)
 
     def release(self) -> None:
         """A local cluster stops in a thread of its own, while the caller writes its files

@@ -7,8 +7,8 @@ the pair's loop loaded, the plan built); :func:`may_fork` says when forking is s
 every object it inherited. The joblib pool and the local Dask cluster of
 :mod:`hystctl.engine.backends` use them.
 
-The head start (:class:`HeadStart`). Starting a local cluster (:class:`~hystctl.engine.
-backends.Dask` on ``local[:N]``) takes this process about 0.3 s of one core: importing
+The head start (:class:`HeadStart`). Starting a local cluster (``Dask`` on ``local[:N]``,
+:mod:`hystctl.engine.backends`) takes this process about 0.3 s of one core: importing
 ``dask`` and ``distributed``, starting the scheduler and the nannies, forking the workers. A
 thread cannot use the other core meanwhile (the start and the variations both hold the GIL);
 a process can. So the first task is given to a process forked just before the cluster starts
@@ -45,7 +45,7 @@ def may_fork() -> bool:
     child writes this process's pending output again.
 
     A forked worker starts in milliseconds with everything this process has: hystctl
-    imported, the pair's loop loaded and, on joblib, the plan built. A spawned one imports
+    imported, the pair's loop loaded and the plan built. A spawned one imports
     hystctl and loads the cached loops first, about 1 s of CPU a worker: most of what a
     10,000-variation study lost on two workers (``benchmarks/bench_montecarlo.py``).
     """
@@ -131,6 +131,11 @@ class HeadStart:
         with frozen_heap(True):
             self.process.start()
         child.close()
+
+    def ready(self) -> bool:
+        """Whether :meth:`result` would answer at once (the result sent, or the process
+        gone)."""
+        return self._conn.poll()
 
     def result(self) -> tuple[bool, Any]:
         """``(True, result)`` (waits for it), or ``(False, why)`` when the process died or

@@ -19,9 +19,9 @@ byte-identical summaries, whatever the batch size or the order in which batches 
 
 Workers never write: a batch returns its rows (and the data of the variations whose
 ``data.csv`` is kept) and this process writes everything, in the run folder it holds locked
-(:mod:`hystctl.rundir.folder`: whole rows, atomic ``meta.json`` with a terminal status). So a
-cluster needs no shared file system, and the rules of a plain ``track`` hold: an earlier result needs
-``--force`` or ``--resume``; Ctrl-C or SIGTERM ends with the finished rows written, the
+(:mod:`hystctl.rundir.folder`: whole rows, atomic ``meta.json`` with a terminal status). So
+a cluster needs no shared file system, and the rules of a plain ``track`` hold: an earlier
+result needs ``--force`` or ``--resume``; Ctrl-C or SIGTERM ends with the finished rows written, the
 variations in flight INTERRUPTED and the others PENDING; a worker that dies fails its
 batch's variations (FAILED, with the reason) and the study goes on. ``summary.csv`` is also
 written every :data:`CHECKPOINT_S` seconds while the study runs, so that even a study whose
