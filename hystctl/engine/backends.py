@@ -21,11 +21,13 @@ backend           what runs the tasks
 At most a *window* of tasks (a few per worker) is submitted at a time, so that on a stop the
 caller knows which tasks had started (:attr:`Backend.in_flight`) and which had not.
 
-Where it can (:func:`_may_fork`), a study's joblib pool and a local Dask cluster fork their
-workers from this process instead of starting fresh interpreters: a forked worker has
-hystctl imported (and, on joblib, the loop loaded and the shared data in memory) and starts
-in milliseconds, a fresh one spends about 1 s importing and loading first. The workers of
-``track``'s reused pool are started by loky as before.
+Where it can (:func:`~hystctl.engine.forking.may_fork`), a study's joblib pool and a local
+Dask cluster fork their workers from this process instead of starting fresh interpreters: a
+forked worker has hystctl imported (and, on joblib, the loop loaded and the shared data in
+memory) and starts in milliseconds, a fresh one spends about 1 s importing and loading first.
+The workers of ``track``'s reused pool are started by loky as before. Such a local cluster
+is started by the first :meth:`Dask.run`, its first task running meanwhile in a process
+forked for it (:class:`~hystctl.engine.forking.HeadStart`).
 
 Failures of the machinery, not of the work: a joblib worker process that dies breaks loky's
 pool, so every task in flight then fails with the reason (``a worker process died
@@ -37,7 +39,8 @@ follows its own ``distributed.scheduler.allowed-failures``). Such a task's resul
 
 On Dask the shared data is scattered to every worker once and warmed on that copy; a task
 and its result travel as one pickle each (:func:`_pack`), and a local cluster's own upkeep
-is slowed to what a study needs (:data:`_LOCAL_CONFIG`).
+is slowed to what a study needs (:data:`_LOCAL_CONFIG`); its workers' environment is this
+process's (they are its own), so it is not asked for.
 
 A scheduler address that does not answer is refused within ``timeout`` seconds, before
 anything has started (:class:`~hystctl.errors.InputError`, exit code 2), and so is a cluster
@@ -56,6 +59,10 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
+from hystctl.engine.forking import default_stop_signals as _default_stop_signals
+from hystctl.engine.forking import frozen_heap as _frozen_heap
+from hystctl.engine.forking import may_fork as _may_fork
+from hystctl.engine.forking import spawned_signals as _spawned_signals
 from hystctl.errors import InputError
 
 __all__ = [
@@ -135,6 +142,10 @@ class Backend(ABC):
         """Yield ``(task index, fn(shared, task))`` as tasks finish (any order), or
         ``(index, TaskFailed)``; ``warm(shared)`` is run once per worker first."""
 
+    def release(self) -> None:  # noqa: B027 - a backend without workers has none to let go
+        """Every result is in: the workers may begin to stop (:meth:`close` still waits for
+        them); no more :meth:`run`."""
+
     def close(self, *, kill: bool = False) -> None:  # noqa: B027 - nothing to release
         """Release the workers (``kill``: a stop, do not wait for work in progress)."""
 
@@ -185,26 +196,6 @@ def _loky_init(parent: int, token: str, warm: Callable | None, shared: Any) -> N
     _SHARED[token] = shared
     if warm is not None:
         warm(shared)
-
-
-def _default_stop_signals() -> None:
-    """SIGTERM and SIGHUP back to their default (the process ends) in a worker: a forked
-    worker inherits its parent's handlers (the CLI's, which stop the parent's study), a
-    spawned one has the defaults already."""
-    import signal
-
-    for name in ("SIGTERM", "SIGHUP"):
-        if hasattr(signal, name):
-            signal.signal(getattr(signal, name), signal.SIG_DFL)
-
-
-def _spawned_signals() -> None:
-    """A forked Dask worker's signal handlers as a spawned one has them: Python's own
-    KeyboardInterrupt for SIGINT, the defaults for SIGTERM and SIGHUP."""
-    import signal
-
-    signal.signal(signal.SIGINT, signal.default_int_handler)
-    _default_stop_signals()
 
 
 def _loky_call(fn: Callable, token: str, task: Any) -> Any:
@@ -316,31 +307,6 @@ class Joblib(Backend):
             if kill or not self.reuse:
                 self._executor.shutdown(wait=True, kill_workers=kill)
             self._executor = None
-
-
-def _may_fork() -> bool:
-    """Whether this process may start its workers by ``fork``: where there is one, and only
-    from a process that runs no other thread (a thread holding a lock at the fork would
-    leave the child a lock no one releases). stdout and stderr are flushed first, so that no
-    child writes this process's pending output again.
-
-    A forked worker starts in milliseconds with everything this process has: hystctl
-    imported, the pair's loop loaded and, on joblib, the plan built. A spawned one imports
-    hystctl and loads the cached loops first, about 1 s of CPU a worker: most of what a
-    10,000-variation study lost on two workers (``benchmarks/bench_montecarlo.py``).
-    """
-    import multiprocessing as mp
-    import sys
-    import threading
-
-    if "fork" not in mp.get_all_start_methods() or threading.active_count() != 1:
-        return False
-    for stream in (sys.stdout, sys.stderr):
-        try:
-            stream.flush()
-        except (AttributeError, OSError, ValueError):  # closed or replaced: nothing pending
-            pass
-    return True
 
 
 def _fork_context():
@@ -551,8 +517,28 @@ class Dask(Backend):
         self.client = None
         self.cluster = None
         self.address = ""
+        if self.kind == LOCAL:
+            self.workers = int(self.target)
+        #: a local cluster whose start waits for the first :meth:`run` (its first task is
+        #: run meanwhile by a forked process: :class:`hystctl.engine.forking.HeadStart`)
+        self._deferred = False
+        self._head = None
+        self._stopping = None  # the thread that stops a local cluster after its last result
 
     def start(self) -> None:
+        """Connect to the scheduler (or start the local cluster) and check the workers.
+
+        A local cluster that can fork its workers (:func:`_may_fork`) is started by the
+        first :meth:`run` instead, with the first task running meanwhile in a forked process
+        (:class:`hystctl.engine.forking.HeadStart`): the cluster's start (about 0.3 s of this
+        process) then overlaps with work on the other core.
+        """
+        if self.kind == LOCAL and _may_fork():
+            self._deferred = True
+            return
+        self._start()
+
+    def _start(self) -> None:
         import logging
 
         import dask
@@ -569,11 +555,12 @@ class Dask(Backend):
                 # metrics), by default on 8787: on a free port of the loopback instead, so
                 # that a second cluster on the machine does not warn "Port 8787 is already
                 # in use" (and none listens beyond this machine)
-                self.cluster = LocalCluster(n_workers=int(self.target), threads_per_worker=1,
-                                            processes=True, dashboard_address=None,
-                                            scheduler_kwargs={"dashboard_address":
-                                                              _LOOPBACK_ANY_PORT},
-                                            silence_logs=logging.CRITICAL)
+                with _frozen_heap(fork):
+                    self.cluster = LocalCluster(
+                        n_workers=int(self.target), threads_per_worker=1, processes=True,
+                        dashboard_address=None,
+                        scheduler_kwargs={"dashboard_address": _LOOPBACK_ANY_PORT},
+                        silence_logs=logging.CRITICAL)
                 self.client = Client(self.cluster, timeout=self.timeout)
             if fork:
                 self.client.run(_spawned_signals)
@@ -590,13 +577,18 @@ class Dask(Backend):
                     "docs/montecarlo.md), or use --scheduler local[:N]") from None
         self.address = self.client.scheduler.address
         try:
-            self._check_workers()
+            self._check_workers(same_environment=self.kind == LOCAL)
         except BaseException:
             self.close(kill=True)
             raise
 
-    def _check_workers(self) -> None:
-        """At least one worker, each with the client's environment (identical results)."""
+    def _check_workers(self, *, same_environment: bool = False) -> None:
+        """At least one worker, each with the client's environment (identical results).
+
+        ``same_environment``: the workers are this process's own (a local cluster: forked
+        from it, or started by this interpreter from the same files), so their environment
+        is this one and is not asked for (it hashes hystctl's sources on every worker).
+        """
         import time
 
         deadline = time.monotonic() + self.timeout
@@ -606,6 +598,9 @@ class Dask(Backend):
                                  f"{self.address} has no workers (waited {self.timeout:g} "
                                  "s); start dask worker processes for it (docs/montecarlo.md)")
             time.sleep(0.1)
+        if same_environment:
+            self.workers = len(self.client.scheduler_info()["workers"])
+            return
         mine = environment()
         for worker, theirs in sorted(self.client.run(environment).items()):
             diff = [f"{k} {theirs.get(k)} (here {v})" for k, v in mine.items()
@@ -618,6 +613,15 @@ class Dask(Backend):
         self.workers = len(self.client.scheduler_info()["workers"])
 
     def run(self, fn, shared, tasks, *, warm=None):
+        head = None
+        if self._deferred:
+            self._deferred = False
+            if tasks and _may_fork():
+                from hystctl.engine.forking import HeadStart
+
+                self.in_flight.add(0)
+                head = self._head = HeadStart(fn, shared, tasks[0], warm)
+            self._start()
         from distributed import as_completed
 
         client = self.client
@@ -626,7 +630,7 @@ class Dask(Backend):
         [shared_f] = client.scatter([shared], broadcast=True, hash=False)
         if warm is not None:
             client.run(_warm_on_worker, warm, shared_f.key)
-        todo = list(range(len(tasks)))[::-1]
+        todo = list(range(1 if head is not None else 0, len(tasks)))[::-1]
         futures: dict[str, int] = {}
         limit = max(1, self.workers) * self.window
         # results are gathered as each task finishes: a worker that dies later cannot lose
@@ -654,20 +658,57 @@ class Dask(Backend):
             self.in_flight.discard(k)
             yield k, result
             submit()
+            if head is not None and head.ready():
+                yield 0, self._head_result()
+                head = None
+        if head is not None:  # the cluster is done first: wait for the head start
+            yield 0, self._head_result()
+
+    def _head_result(self) -> Any:
+        """The head start's result (it is done or about to be), or a ``TaskFailed``."""
+        ok, result = self._head.result()
+        self._head = None
+        self.in_flight.discard(0)
+        return result if ok else TaskFailed(result)
+
+    def release(self) -> None:
+        """A local cluster stops in a thread of its own, while the caller writes its files
+        (:meth:`close` waits for it: no worker outlives the study); a remote one is left
+        to :meth:`close`."""
+        import threading
+
+        if self.kind != LOCAL or self._stopping is not None or self.client is None:
+            return
+        objs, self.client, self.cluster = (self.client, self.cluster), None, None
+        self._stopping = threading.Thread(target=_close_all, args=objs,
+                                          name="hystctl-dask-stop")
+        self._stopping.start()
 
     def close(self, *, kill: bool = False) -> None:
-        for obj in (self.client, self.cluster):
-            if obj is None:
-                continue
-            try:
-                obj.close()
-            except Exception:  # noqa: BLE001 - closing a cluster that is going away anyway
-                pass
+        if self._head is not None:  # a stop before its result was taken
+            self._head.kill()
+            self._head = None
+        self._deferred = False
+        if self._stopping is not None:
+            self._stopping.join()
+            self._stopping = None
+        _close_all(self.client, self.cluster)
         self.client = self.cluster = None
 
     def describe(self) -> str:
         where = "local cluster" if self.kind == LOCAL else f"scheduler {self.address}"
         return f"dask ({where}, {self.workers} worker{'s' if self.workers != 1 else ''})"
+
+
+def _close_all(*objs) -> None:
+    """Close a client and its cluster (None: nothing), whatever each says."""
+    for obj in objs:
+        if obj is None:
+            continue
+        try:
+            obj.close()
+        except Exception:  # noqa: BLE001 - closing a cluster that is going away anyway
+            pass
 
 
 def _warm_on_worker(warm: Callable, key: str, dask_worker=None) -> None:
