@@ -9,7 +9,8 @@ CPU time per sample (best of 3, n = 1M) of
 * the pair's generated loop alone (:func:`hystctl.loop.compiled.loop_for`, the noise given),
   and the same loop with parts swapped for stand-ins (``_piezo_loop_parts.py``): the
   compensator replaced by a replay of the inputs the real run applied (the twin sees the
-  same inputs), the twin's update by one without its Preisach stages or by none, the output
+  same inputs), the twin's update by one without its Preisach stages, with one of them, or
+  by none, the output
   by one without noise. Differences of two loops' times are the cost of what was swapped.
 
 Each loop's line also gives one call's user and system time and its page faults: the loop
@@ -20,7 +21,7 @@ faults them in afresh (system time). Run with
 to keep freed blocks in the process: the faults, and their system time, go.
 
 Usage: ``PYTHONPATH=. .venv/bin/python benchmarks/breakdown_piezo_loop.py``. The first run
-compiles six loops (about a minute of CPU); later runs load them from the cache.
+compiles eight loops (over a minute of CPU); later runs load them from the cache.
 """
 
 from __future__ import annotations
@@ -30,7 +31,14 @@ import time
 
 import _pin  # noqa: F401  (first: pins threads)
 import numpy as np
-from _piezo_loop_parts import linear_update, no_update, plain_output, replay_step
+from _piezo_loop_parts import (
+    linear_update,
+    load_stage_update,
+    no_update,
+    plain_output,
+    replay_step,
+    voltage_stage_update,
+)
 from bench_piezo_loop import DT, model
 
 from hystctl.controllers.crpi_ff import CRPISplit
@@ -82,6 +90,10 @@ def main() -> int:
         ("loop alone (noise given): twin + compensator", cp.output, cp.update, cc.step, ahead),
         ("  compensator, no twin update", cp.output, no_update, cc.step, ahead),
         ("  compensator, twin without its Preisach stages", cp.output, linear_update, cc.step,
+         ahead),
+        ("  compensator, twin with its voltage stage only", cp.output, voltage_stage_update,
+         cc.step, ahead),
+        ("  compensator, twin with its load stage only", cp.output, load_stage_update, cc.step,
          ahead),
         ("  replayed inputs, twin", cp.output, cp.update, replay_step, applied),
         ("  replayed inputs, twin, output without noise", plain_output, cp.update,
