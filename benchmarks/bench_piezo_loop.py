@@ -11,8 +11,9 @@ inline every sample), against the plain-Python reference of the same pair in the
 For information it also times each part alone in a compiled micro-loop on the signals of the
 timed run (the twin's update on the applied inputs, each Preisach stage on its input, the
 compensator's step, the network, each analytic inverse), in ns per sample of CPU time: where
-the loop's time goes. The micro-loops call only functions main has had since the banded
-step, so the same file run with another checkout first on ``PYTHONPATH`` times that code.
+the loop's time goes. The micro-loops call only functions main has had since the precomputed inverse
+step (:func:`rdpi_inverse_step_pre`, called as :func:`crpi_ff_step` calls it), so the same file
+run with another checkout first on ``PYTHONPATH`` times that code.
 
 Targets: >= 1e7 samples/s (the project's goal for this loop) and >= 100x the plain reference.
 """
@@ -26,7 +27,7 @@ import numpy as np
 from numba import njit
 
 from hystctl.controllers.crpi_ff import CRPISplit, crpi_ff_step
-from hystctl.inverse.crpi import rdpi_inverse_step
+from hystctl.inverse.crpi import rdpi_inverse_step_pre
 from hystctl.loop import loop_path, simulate, simulate_reference
 from hystctl.loop.borrow import borrow, borrow_tuple
 from hystctl.models import CouplingNetwork, CRPIModel, RDPIModel, Signal
@@ -118,8 +119,10 @@ def _h1_inverse_alone(ref, state, p):
     sb, p = borrow(state), borrow_tuple(p)
     acc = 0.0
     for k in range(ref.shape[0]):
-        acc += rdpi_inverse_step((1.0 - p.rho) * ref[k, 0], sb, 0, p.r1, p.k1, p.a1, p.b1,
-                                 p.dt, p.alpha1, p.r01, p.w01)
+        # as crpi_ff_step calls it: the target less the bias, the precomputed constants
+        acc += rdpi_inverse_step_pre((1.0 - p.rho) * ref[k, 0] - p.b1, sb, 0, p.r1, p.k1, p.a1,
+                                     p.inv_dt, p.alpha1, p.r01, p.w01, p.ca1, p.ck1,
+                                     p.dh_lo1, p.dh_hi1)
     return acc
 
 
@@ -128,8 +131,9 @@ def _h2_inverse_alone(ref, state, p):
     sb, p = borrow(state), borrow_tuple(p)
     acc = 0.0
     for k in range(ref.shape[0]):
-        acc += rdpi_inverse_step(-p.rho * ref[k, 0], sb, p.o2, p.r2, p.k2n, p.a2n, p.b2n, p.dt,
-                                 p.alpha2, p.r02, p.w02)
+        acc += rdpi_inverse_step_pre(-p.rho * ref[k, 0] - p.b2n, sb, p.o2, p.r2, p.k2n, p.a2n,
+                                     p.inv_dt, p.alpha2, p.r02, p.w02, p.ca2, p.ck2,
+                                     p.dh_lo2, p.dh_hi2)
     return acc
 
 

@@ -56,6 +56,7 @@ from hystctl.inverse.crpi import (
     crpi_solve_u,
     crpi_solve_u_py,
     inverse_size,
+    rate_bounds,
     rdpi_forward_step,
     rdpi_forward_step_py,
     rdpi_inverse_step_pre,
@@ -116,6 +117,10 @@ class CRPIParams(NamedTuple):
     ca2: np.ndarray
     ck2: np.ndarray
     net_n: int  # the network's hidden units before net_a.. are padded to whole lanes
+    dh_lo1: float  # the rates with no inverse, rate_bounds(ca1, ck1) and (ca2, ck2)
+    dh_hi1: float
+    dh_lo2: float
+    dh_hi2: float
 
 
 def _rdpi_parts(model, what):
@@ -141,7 +146,8 @@ def crpi_ff_step(ref, k, y, state, p, out):
     if p.rho > 0.0:
         # eq. 15 on -H2: the load that gives z_2 = rho z_d
         f = rdpi_inverse_step_pre(-p.rho * zd - p.b2n, state, o2, p.r2, p.k2n, p.a2n,
-                                  p.inv_dt, p.alpha2, p.r02, p.w02, p.ca2, p.ck2)
+                                  p.inv_dt, p.alpha2, p.r02, p.w02, p.ca2, p.ck2, p.dh_lo2,
+                                  p.dh_hi2)
         if f != f:
             f = state[o2 + p.r2.shape[0]]  # no inverse at this rate: hold the load
         f = min(max(f, p.f_lo), p.f_hi)
@@ -160,7 +166,8 @@ def crpi_ff_step(ref, k, y, state, p, out):
         # the target's known part (less the bias) first: lambda, which needs the last
         # voltage, comes in last
         u = rdpi_inverse_step_pre((zd - z2 - p.b1) - lam, state, 0, p.r1, p.k1, p.a1,
-                                  p.inv_dt, p.alpha1, p.r01, p.w01, p.ca1, p.ck1)
+                                  p.inv_dt, p.alpha1, p.r01, p.w01, p.ca1, p.ck1, p.dh_lo1,
+                                  p.dh_hi1)
         if u != u:
             u = u_prev
     else:
@@ -275,6 +282,7 @@ class CRPICompensator(Controller):
             network = CouplingNetwork()
         net = network.loop_coefficients()
         u_lo, u_hi = self._lim("u", plant.input_limits["u"])
+        ca1, ck1, ca2, ck2 = np.cumsum(a1), np.cumsum(k1), np.cumsum(a2n), np.cumsum(k2n)
         f_lo, f_hi = self._lim("F", plant.input_limits["F"])
         return CRPIParams(
             float(dt), inverse_size(self._m1), float(self.load_share),
@@ -284,8 +292,8 @@ class CRPICompensator(Controller):
             self._net is not None, u_lo, u_hi, f_lo, f_hi,
             plant.output_names.index("F_m") if "F_m" in plant.output_names else -1,
             self._size() - 1, *net, self.linear_gain(),
-            1.0 / float(dt), np.cumsum(a1), np.cumsum(k1), np.cumsum(a2n), np.cumsum(k2n),
-            network.n_hidden,
+            1.0 / float(dt), ca1, ck1, ca2, ck2, network.n_hidden,
+            *rate_bounds(ca1, ck1), *rate_bounds(ca2, ck2),
         )
 
     def linear_gain(self) -> float:

@@ -67,8 +67,44 @@ from hystctl.models.rdpi import rate_step
 from hystctl.operators import play_step
 
 __all__ = ["inverse_size", "rdpi_forward_step", "zero_rate_rate", "rdpi_inverse_step",
-           "rdpi_inverse_step_pre", "crpi_solve_u", "rdpi_forward_step_py",
+           "rdpi_inverse_step_pre", "rate_bounds", "crpi_solve_u", "rdpi_forward_step_py",
            "rdpi_inverse_step_py", "crpi_solve_u_py"]
+
+
+def rate_bounds(ca, ck) -> tuple[float, float]:
+    """``(lo, hi)``: the rates ``dh`` with no inverse are exactly ``dh <= lo`` or ``dh >= hi``.
+
+    ``ca``, ``ck``: the cumulative sums of ``a`` and ``k``. Some cumulative dynamic weight is
+    ``W_i = ca_i + ck_i dh <= 0`` (eq. 19; no inverse at this rate) exactly where the loop over
+    the operators in double finds one: each test, rounding included, is monotone in ``dh``
+    (non-decreasing for ``ck_i > 0``, non-increasing for ``ck_i < 0``), so it holds on
+    ``dh <= t_i`` or on ``dh >= t_i``, ``t_i`` the last double where it does; ``lo`` is the
+    largest ``t_i`` of the first kind, ``hi`` the smallest of the second, NaN where there is
+    none (every comparison with NaN is false, as the loop's at a NaN rate). ``ca_i > 0``
+    (:func:`hystctl.inverse.check.check_pi_weights`), so ``ck_i = 0`` never fails.
+    """
+    lo = hi = math.nan
+    for c0, c1 in zip(np.asarray(ca, dtype=np.float64), np.asarray(ck, dtype=np.float64),
+                      strict=True):
+        if c1 == 0.0:
+            continue
+        up = c1 < 0.0  # the test holds above t
+
+        def fails(dh, c0=c0, c1=c1):
+            return bool(c0 + c1 * np.float64(dh) <= 0.0)
+
+        t = np.float64(-c0 / c1)  # within a few ulps of the boundary; stepped onto it
+        inward = np.inf if up else -np.inf  # the direction the test holds in
+        while not fails(t) and not math.isinf(t):
+            t = np.nextafter(t, inward)
+        while not math.isinf(t) and fails(np.nextafter(t, -inward)):
+            t = np.nextafter(t, -inward)
+        t = float(t)
+        if up:
+            hi = t if math.isnan(hi) else min(hi, t)
+        else:
+            lo = t if math.isnan(lo) else max(lo, t)
+    return lo, hi
 
 
 def inverse_size(m: int) -> int:
@@ -166,7 +202,7 @@ def _rate_inv(u, u_prev, d_prev, inv_dt, alpha):
 
 
 @njit(inline="always", cache=True)
-def rdpi_inverse_step_pre(x, st, o, r, k, a, inv_dt, alpha, r0, w0, ca, ck):
+def rdpi_inverse_step_pre(x, st, o, r, k, a, inv_dt, alpha, r0, w0, ca, ck, dh_lo, dh_hi):
     """:func:`rdpi_inverse_step` with per-model constants precomputed (a controller's params).
 
     ``x``: the target minus the model's bias (the caller subtracts the bias from the parts of
@@ -175,7 +211,8 @@ def rdpi_inverse_step_pre(x, st, o, r, k, a, inv_dt, alpha, r0, w0, ca, ck):
     the forward PI at the last input ``sum_i a_i p_i + dh sum_i k_i p_i`` need no running sum
     after the rate ``dh`` is known: the sums over the states start before it (they need only
     the last sample's states), which shortens the sample-to-sample chain. The same voltage to
-    rounding.
+    rounding. ``dh_lo``, ``dh_hi``: :func:`rate_bounds` of ``ca``, ``ck``: the rates with no
+    inverse, two comparisons for the loop over the operators' ``W_i <= 0`` (the same verdict).
     """
     m = r.shape[0]
     fa = 0.0
@@ -192,11 +229,8 @@ def rdpi_inverse_step_pre(x, st, o, r, k, a, inv_dt, alpha, r0, w0, ca, ck):
     dh = _rate_inv(us, st[oq0 + m], st[oq0 + m + 1], inv_dt, alpha)
     st[oq0 + m] = us
     st[oq0 + m + 1] = dh
-    bad = False
-    for i in range(m):
-        bad |= ca[i] + ck[i] * dh <= 0.0  # no inverse at this rate (eqs. 19-21)
-    if bad:
-        return np.nan
+    if dh <= dh_lo or dh >= dh_hi:
+        return np.nan  # some W_i <= 0: no inverse at this rate (eqs. 19-21; rate_bounds)
     f0 = fa + dh * fk
     v = st[o + m]
     if v != v:

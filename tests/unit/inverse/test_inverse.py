@@ -529,13 +529,19 @@ def test_rdpi_inverse_step_pre_equals_eqs_19_21_as_printed(tau):
     from numba import njit
 
     from hystctl.inverse.analytic import pi_inverse_params
-    from hystctl.inverse.crpi import inverse_size, rdpi_inverse_step_pre, rdpi_inverse_step_py
+    from hystctl.inverse.crpi import (
+        inverse_size,
+        rate_bounds,
+        rdpi_inverse_step_pre,
+        rdpi_inverse_step_py,
+    )
 
     @njit
-    def run(x, st, r, k, a, inv_dt, alpha, r0, w0, ca, ck):
+    def run(x, st, r, k, a, inv_dt, alpha, r0, w0, ca, ck, lo, hi):
         out = np.empty(x.shape[0])
         for t in range(x.shape[0]):
-            out[t] = rdpi_inverse_step_pre(x[t], st, 0, r, k, a, inv_dt, alpha, r0, w0, ca, ck)
+            out[t] = rdpi_inverse_step_pre(x[t], st, 0, r, k, a, inv_dt, alpha, r0, w0, ca, ck,
+                                           lo, hi)
         return out
 
     r = np.array([0.0, 5, 10, 15, 20, 25, 45])
@@ -550,7 +556,8 @@ def test_rdpi_inverse_step_pre_equals_eqs_19_21_as_printed(tau):
     st0 = np.zeros(inverse_size(m))
     st0[m] = st0[2 * m + 2] = np.nan
     st_c = st0.copy()
-    u_c = run(z - bias, st_c, r, k, a, 1.0 / dt, alpha, r0, w0, np.cumsum(a), np.cumsum(k))
+    ca, ck = np.cumsum(a), np.cumsum(k)
+    u_c = run(z - bias, st_c, r, k, a, 1.0 / dt, alpha, r0, w0, ca, ck, *rate_bounds(ca, ck))
     st_p = list(st0)
     u_p = np.array([rdpi_inverse_step_py(zt, st_p, 0, r, k, a, bias, dt, alpha, r0, w0)
                     for zt in z])
@@ -559,3 +566,26 @@ def test_rdpi_inverse_step_pre_equals_eqs_19_21_as_printed(tau):
     ok = ~np.isnan(u_p)
     assert np.max(np.abs(u_c[ok] - u_p[ok])) < 1e-12 * max(1.0, np.max(np.abs(u_p[ok])))
     assert np.max(np.abs(st_c - np.array(st_p))) < 1e-12 * max(1.0, np.max(np.abs(st_c)))
+
+
+def test_rate_bounds_give_the_loops_verdict_to_the_last_bit():
+    # the two bounds against the loop over the operators' W_i = ca_i + ck_i dh <= 0 they
+    # replace, on rates at and a few ulps around every operator's boundary, and far away
+    from hystctl.inverse.crpi import rate_bounds
+
+    rng = np.random.default_rng(5)
+    for _ in range(20):
+        ca = np.cumsum(rng.uniform(0.01, 1.0, size=6))
+        ck = np.cumsum(rng.normal(scale=1e-3, size=6))
+        ck[rng.integers(6)] = 0.0
+        lo, hi = rate_bounds(ca, ck)
+        dhs = [np.nan, np.inf, -np.inf, 0.0, 1e300, -1e300]
+        for c0, c1 in zip(ca, ck, strict=True):
+            if c1 != 0.0:
+                t = -c0 / c1
+                for n in range(-4, 5):
+                    dhs.append(t + n * np.spacing(t))
+        for dh in dhs:
+            with np.errstate(invalid="ignore"):  # 0 * inf: NaN, no verdict, as in the loop
+                loop = bool(np.any(ca + ck * dh <= 0.0))
+            assert (dh <= lo or dh >= hi) == loop, (ca, ck, dh)
