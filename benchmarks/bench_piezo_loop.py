@@ -27,7 +27,7 @@ import numpy as np
 from numba import njit
 
 from hystctl.controllers.crpi_ff import CRPISplit, crpi_ff_step
-from hystctl.inverse.crpi import rdpi_inverse_step_pre
+from hystctl.inverse.crpi import pi_inverse_step_pre, rdpi_inverse_step_pre
 from hystctl.loop import loop_path, simulate, simulate_reference
 from hystctl.loop.borrow import borrow, borrow_tuple
 from hystctl.models import CouplingNetwork, CRPIModel, RDPIModel, Signal
@@ -131,9 +131,13 @@ def _h2_inverse_alone(ref, state, p):
     sb, p = borrow(state), borrow_tuple(p)
     acc = 0.0
     for k in range(ref.shape[0]):
-        acc += rdpi_inverse_step_pre(-p.rho * ref[k, 0] - p.b2n, sb, p.o2, p.r2, p.k2n, p.a2n,
-                                     p.inv_dt, p.alpha2, p.r02, p.w02, p.ca2, p.ck2,
-                                     p.dh_lo2, p.dh_hi2)
+        if p.h2_rate_free:  # as crpi_ff_step: without the rate where every slope is 0
+            acc += pi_inverse_step_pre(-p.rho * ref[k, 0] - p.b2n, sb, p.o2, p.r2, p.a2n,
+                                       p.inv_dt, p.alpha2, p.ca2)
+        else:
+            acc += rdpi_inverse_step_pre(-p.rho * ref[k, 0] - p.b2n, sb, p.o2, p.r2, p.k2n,
+                                         p.a2n, p.inv_dt, p.alpha2, p.r02, p.w02, p.ca2, p.ck2,
+                                         p.dh_lo2, p.dh_hi2)
     return acc
 
 

@@ -56,6 +56,7 @@ from hystctl.inverse.crpi import (
     crpi_solve_u,
     crpi_solve_u_py,
     inverse_size,
+    pi_inverse_step_pre,
     rate_bounds,
     rdpi_forward_step,
     rdpi_forward_step_py,
@@ -121,6 +122,7 @@ class CRPIParams(NamedTuple):
     dh_hi1: float
     dh_lo2: float
     dh_hi2: float
+    h2_rate_free: bool  # every slope of -H2 is 0: pi_inverse_step_pre, without the rate
 
 
 def _rdpi_parts(model, what):
@@ -145,9 +147,13 @@ def crpi_ff_step(ref, k, y, state, p, out):
     o2 = p.o2
     if p.rho > 0.0:
         # eq. 15 on -H2: the load that gives z_2 = rho z_d
-        f = rdpi_inverse_step_pre(-p.rho * zd - p.b2n, state, o2, p.r2, p.k2n, p.a2n,
-                                  p.inv_dt, p.alpha2, p.r02, p.w02, p.ca2, p.ck2, p.dh_lo2,
-                                  p.dh_hi2)
+        if p.h2_rate_free:
+            f = pi_inverse_step_pre(-p.rho * zd - p.b2n, state, o2, p.r2, p.a2n, p.inv_dt,
+                                    p.alpha2, p.ca2)
+        else:
+            f = rdpi_inverse_step_pre(-p.rho * zd - p.b2n, state, o2, p.r2, p.k2n, p.a2n,
+                                      p.inv_dt, p.alpha2, p.r02, p.w02, p.ca2, p.ck2, p.dh_lo2,
+                                      p.dh_hi2)
         if f != f:
             f = state[o2 + p.r2.shape[0]]  # no inverse at this rate: hold the load
         f = min(max(f, p.f_lo), p.f_hi)
@@ -293,7 +299,7 @@ class CRPICompensator(Controller):
             plant.output_names.index("F_m") if "F_m" in plant.output_names else -1,
             self._size() - 1, *net, self.linear_gain(),
             1.0 / float(dt), ca1, ck1, ca2, ck2, network.n_hidden,
-            *rate_bounds(ca1, ck1), *rate_bounds(ca2, ck2),
+            *rate_bounds(ca1, ck1), *rate_bounds(ca2, ck2), bool(np.all(k2n == 0.0)),
         )
 
     def linear_gain(self) -> float:

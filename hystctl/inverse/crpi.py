@@ -67,8 +67,8 @@ from hystctl.models.rdpi import rate_step
 from hystctl.operators import play_step
 
 __all__ = ["inverse_size", "rdpi_forward_step", "zero_rate_rate", "rdpi_inverse_step",
-           "rdpi_inverse_step_pre", "rate_bounds", "crpi_solve_u", "rdpi_forward_step_py",
-           "rdpi_inverse_step_py", "crpi_solve_u_py"]
+           "rdpi_inverse_step_pre", "pi_inverse_step_pre", "rate_bounds", "crpi_solve_u",
+           "rdpi_forward_step_py", "rdpi_inverse_step_py", "crpi_solve_u_py"]
 
 
 def rate_bounds(ca, ck) -> tuple[float, float]:
@@ -232,18 +232,19 @@ def rdpi_inverse_step_pre(x, st, o, r, k, a, inv_dt, alpha, r0, w0, ca, ck, dh_l
     if dh <= dh_lo or dh >= dh_hi:
         return np.nan  # some W_i <= 0: no inverse at this rate (eqs. 19-21; rate_bounds)
     f0 = fa + dh * fk
-    v = st[o + m]
-    if v != v:
-        v = 0.0
-    slope = 0.0
     # the walk of rdpi_inverse_step, one loop per direction d = +-1: the same operations (a
-    # product by d = +-1 is a sign change, exact), without the products by d per operator
+    # product by d = +-1 is a sign change, exact), without the products by d per operator;
+    # its first step taken before the loop: from slope 0 it cannot stop there, and its
+    # gap -= 0 * run leaves the gap as it is (run is finite), so the last input is not needed,
+    # and after it the slope is some W_i > 0 (or NaN), so the loop's stop needs no test of it
     if x >= f0:
         gap = x - f0
-        for i in range(m):
+        v = st[o] + r[0]  # operator 0 (r = 0) always moves (module docstring)
+        slope = ca[0] + ck[0] * dh
+        for i in range(1, m):
             e = st[o + i] + r[i]
             run = e - v
-            if slope > 0.0 and slope * run >= gap:
+            if slope * run >= gap:
                 break
             gap -= slope * run
             v = e
@@ -251,14 +252,67 @@ def rdpi_inverse_step_pre(x, st, o, r, k, a, inv_dt, alpha, r0, w0, ca, ck, dh_l
         u = v + gap / slope
     else:
         gap = -(x - f0)
-        for i in range(m):
+        v = st[o] - r[0]  # operator 0 (r = 0) always moves (module docstring)
+        slope = ca[0] + ck[0] * dh
+        for i in range(1, m):
             e = st[o + i] - r[i]
             run = -(e - v)
-            if slope > 0.0 and slope * run >= gap:
+            if slope * run >= gap:
                 break
             gap -= slope * run
             v = e
             slope = ca[i] + ck[i] * dh
+        u = v + -gap / slope
+    for i in range(m):
+        st[o + i] = play_step(u, r[i], st[o + i])
+    rd = _rate_inv(u, st[o + m], st[o + m + 1], inv_dt, alpha)
+    st[o + m] = u
+    st[o + m + 1] = rd
+    return u
+
+
+@njit(inline="always", cache=True)
+def pi_inverse_step_pre(x, st, o, r, a, inv_dt, alpha, ca):
+    """:func:`rdpi_inverse_step_pre` of a rate-independent part (every slope ``k_i = 0``).
+
+    The same voltage for every finite rate estimate: with ``k = 0`` the sum ``fk`` is ``+0``,
+    ``f0 = fa + dh * 0 = fa`` and ``W_i = ca_i + 0 * dh = ca_i`` exactly (``fa`` is never
+    ``-0``, ``ca_i > 0``), and no ``W_i`` fails, so the rate is not needed: the zero-rate
+    inverse that estimates it (its states at ``o + m + 2`` are left as they are) and the
+    products by it are skipped. (An infinite rate, which needs a target near 1e308, would
+    give NaN there: 0 * inf.)
+    """
+    m = r.shape[0]
+    fa = 0.0
+    for i in range(m):
+        fa += a[i] * st[o + i]
+    f0 = fa
+    # the walk of rdpi_inverse_step_pre, its first step before the loop (see there)
+    if x >= f0:
+        gap = x - f0
+        v = st[o] + r[0]  # operator 0 (r = 0) always moves (module docstring)
+        slope = ca[0]
+        for i in range(1, m):
+            e = st[o + i] + r[i]
+            run = e - v
+            if slope * run >= gap:
+                break
+            gap -= slope * run
+            v = e
+            slope = ca[i]
+        u = v + gap / slope
+    else:
+        gap = -(x - f0)
+        v = st[o] - r[0]  # operator 0 (r = 0) always moves (module docstring)
+        slope = ca[0]
+        for i in range(1, m):
+            e = st[o + i] - r[i]
+            run = -(e - v)
+            if slope * run >= gap:
+                break
+            gap -= slope * run
+            v = e
+            slope = ca[i]
         u = v + -gap / slope
     for i in range(m):
         st[o + i] = play_step(u, r[i], st[o + i])

@@ -589,3 +589,41 @@ def test_rate_bounds_give_the_loops_verdict_to_the_last_bit():
             with np.errstate(invalid="ignore"):  # 0 * inf: NaN, no verdict, as in the loop
                 loop = bool(np.any(ca + ck * dh <= 0.0))
             assert (dh <= lo or dh >= hi) == loop, (ca, ck, dh)
+
+
+def test_pi_inverse_step_pre_is_the_rate_step_at_zero_slopes_bit_for_bit():
+    # a rate-free part (every k_i = 0, the piezo load model) skips the rate estimate: the same
+    # voltage, to the last bit, as the full step with k = 0 on a random-reversal target
+    from numba import njit
+
+    from hystctl.inverse.analytic import pi_inverse_params
+    from hystctl.inverse.crpi import (
+        inverse_size,
+        pi_inverse_step_pre,
+        rate_bounds,
+        rdpi_inverse_step_pre,
+    )
+
+    @njit
+    def run(x, st_full, st_free, r, k, a, inv_dt, alpha, r0, w0, ca, ck, lo, hi):
+        out = np.empty((x.shape[0], 2))
+        for t in range(x.shape[0]):
+            out[t, 0] = rdpi_inverse_step_pre(x[t], st_full, 0, r, k, a, inv_dt, alpha, r0, w0,
+                                              ca, ck, lo, hi)
+            out[t, 1] = pi_inverse_step_pre(x[t], st_free, 0, r, a, inv_dt, alpha, ca)
+        return out
+
+    r = np.array([0.0, 10, 20, 30, 40])
+    a = np.array([0.014, 0.0, 3e-4, 3e-3, -4e-3])
+    k = np.zeros(5)
+    dt = 1e-4
+    r0, w0 = pi_inverse_params(r, a)
+    rng = np.random.default_rng(11)
+    x = np.cumsum(rng.normal(scale=2.0, size=3000))
+    st = np.zeros(inverse_size(5))
+    st[5] = st[12] = np.nan
+    ca, ck = np.cumsum(a), np.cumsum(k)
+    out = run(x, st.copy(), st.copy(), r, k, a, 1.0 / dt, 0.5, r0, w0, ca, ck,
+              *rate_bounds(ca, ck))
+    assert np.array_equal(out[:, 0], out[:, 1])
+    assert np.ptp(out[:, 0]) > 100.0  # the input moves through every operator
