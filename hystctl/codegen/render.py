@@ -183,7 +183,8 @@ def _crpi_context(plan: Plan, name: str) -> dict:
     note = (f"kind {kind}, inverse {mode}"
             + (", coupling network" if use_net else ", no coupling term"))
     return dict(
-        p=fmt, mode=mode, split=split, use_net=use_net, net=net, parts=parts, ff_note=note,
+        p=fmt, mode=mode, split=split, h2_rate_free=bool(p["h2_rate_free"]), use_net=use_net,
+        net=net, parts=parts, ff_note=note,
         u_unit=plan.units.get("u", "V"),
         reference="hystctl.controllers.crpi_ff.crpi_ff_step",
         extra_types=extra,

@@ -62,20 +62,20 @@ def _net(seed=0, form="plain"):
                            input_offset=[50, 0], input_scale=[50, 60], **extra)
 
 
-def _crpi_model(form="plain"):
+def _crpi_model(form="plain", load_slopes=(1e-6, 0, 0)):
     h1 = RDPIModel(thresholds=[0, 5, 10, 20, 45], weights=[0.6, 0.15, 0.1, 0.05, 0.02],
                    slopes=[1e-5, -2e-6, 3e-6, 1e-6, -1e-6], bias=0.1)
     h2 = RDPIModel(thresholds=[0, 20, 40], weights=[-0.014, -0.002, 0.001],
-                   slopes=[1e-6, 0, 0], input=Signal("F", "N"))
+                   slopes=list(load_slopes), input=Signal("F", "N"))
     return CRPIModel(h1=h1, h2=h2, coupling=_net(form=form))
 
 
-def _crpi(kind, inverse, coupling=True, form="plain"):
+def _crpi(kind, inverse, coupling=True, form="plain", load_slopes=(1e-6, 0, 0)):
     from hystctl.controllers.crpi_ff import CRPICompensator, CRPISplit
     from hystctl.plants.piezo_twin import PiezoTwin
 
     cls = CRPICompensator if kind == "crpi_ff" else CRPISplit
-    c = cls(model=_crpi_model(form), inverse=inverse, coupling=coupling, dt=1e-4,
+    c = cls(model=_crpi_model(form, load_slopes), inverse=inverse, coupling=coupling, dt=1e-4,
             limits={"u": (-30.0, 150.0), "F": (-100.0, 100.0)})
     return codegen.plan_for(c, PiezoTwin(), 1e-4)
 
@@ -99,6 +99,11 @@ CASES = {
     "crpi_ff-exact-product": lambda tmp: _crpi("crpi_ff", "exact", form="product"),
     "crpi_split-analytic": lambda tmp: _crpi("crpi_split", "analytic"),
     "crpi_split-exact": lambda tmp: _crpi("crpi_split", "exact"),
+    # a rate-free load model (every slope 0): its inverse without the rate estimate
+    "crpi_split-analytic-rate-free-load": lambda tmp: _crpi("crpi_split", "analytic",
+                                                            load_slopes=(0, 0, 0)),
+    "crpi_split-exact-rate-free-load": lambda tmp: _crpi("crpi_split", "exact",
+                                                         load_slopes=(0, 0, 0)),
 }
 
 
