@@ -64,7 +64,12 @@ from hystctl.inverse.crpi import (
     rdpi_inverse_step_py,
 )
 from hystctl.loop.compiled import CompiledController
-from hystctl.models.network import network_eval, network_eval_py
+from hystctl.models.network import (
+    arguments_in_range,
+    network_eval,
+    network_eval_in_range,
+    network_eval_py,
+)
 
 __all__ = ["CRPICompensator", "CRPISplit", "CRPIParams", "CRPIFFSpec", "CRPISplitSpec",
            "crpi_ff_step", "INVERSES"]
@@ -123,6 +128,7 @@ class CRPIParams(NamedTuple):
     dh_lo2: float
     dh_hi2: float
     h2_rate_free: bool  # every slope of -H2 is 0: pi_inverse_step_pre, without the rate
+    net_in_range: bool  # the network's arguments stay within exp's range (split: u, F clipped)
 
 
 def _rdpi_parts(model, what):
@@ -167,8 +173,12 @@ def crpi_ff_step(ref, k, y, state, p, out):
     elif p.mode == 0:
         lam = 0.0
         if p.use_net:
-            lam = network_eval(u_prev, f, p.net_a, p.net_b, p.net_c, p.net_w, p.net_d, p.net_kp,
-                               p.net_kb)
+            if p.net_in_range:  # the same value without exp's clamp (arguments_in_range)
+                lam = network_eval_in_range(u_prev, f, p.net_a, p.net_b, p.net_c, p.net_w,
+                                            p.net_d, p.net_kp, p.net_kb)
+            else:
+                lam = network_eval(u_prev, f, p.net_a, p.net_b, p.net_c, p.net_w, p.net_d,
+                                   p.net_kp, p.net_kb)
         # the target's known part (less the bias) first: lambda, which needs the last
         # voltage, comes in last
         u = rdpi_inverse_step_pre((zd - z2 - p.b1) - lam, state, 0, p.r1, p.k1, p.a1,
@@ -300,6 +310,10 @@ class CRPICompensator(Controller):
             self._size() - 1, *net, self.linear_gain(),
             1.0 / float(dt), ca1, ck1, ca2, ck2, network.n_hidden,
             *rate_bounds(ca1, ck1), *rate_bounds(ca2, ck2), bool(np.all(k2n == 0.0)),
+            # the voltage network's inputs: the last voltage and (split) the commanded load,
+            # both clipped to their limits; a measured load (crpi_ff) has no such bound
+            bool(self.load_share > 0.0) and arguments_in_range(
+                net[0], net[1], net[2], max(abs(u_lo), abs(u_hi)), max(abs(f_lo), abs(f_hi))),
         )
 
     def linear_gain(self) -> float:

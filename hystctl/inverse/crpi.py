@@ -33,6 +33,11 @@ building blocks of the piezo compensator (:mod:`hystctl.controllers.crpi_ff`):
     sample's states taken before the rate: what the piezo compensator's compiled step runs
     (same voltage to rounding, tested against the plain transcription), and what its
     generated C computes, in the same order (``hystctl/codegen/templates/crpi.c.j2``).
+:func:`pi_inverse_step_pre`
+    the same for a rate-free part (every slope 0, the piezo load model): the rate estimate
+    changes nothing there for any finite rate, so it is not computed (bit for bit the same
+    voltage, tested). :func:`rate_bounds` gives both steps' no-inverse test as two bounds on
+    the rate, computed once.
 :func:`crpi_solve_u`
     beyond the paper: the exact voltage ``u`` with ``H1[u](k) + lambda(u, F(k)) = target``
     for a known (commanded or measured) load, the coupling included, at the analytic inverse's

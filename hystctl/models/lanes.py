@@ -39,7 +39,7 @@ from numba import njit
 from numba.core import cgutils, types
 from numba.extending import intrinsic
 
-__all__ = ["LANES", "exp_lanes", "lanes", "divide", "exp_constants"]
+__all__ = ["LANES", "exp_lanes", "exp_lanes_in_range", "lanes", "divide", "exp_constants"]
 
 #: the width of :func:`lanes`: 8 doubles, one AVX-512 register or two AVX2 ones
 LANES = 8
@@ -134,7 +134,13 @@ def lanes(typingctx):
 def exp_lanes(x):
     """``exp(x)`` to 1 ulp from IEEE double operations in a fixed order (module docstring);
     branch-free, so that LLVM vectorizes a loop of it."""
-    x = _clamp(x, _LO, _HI)  # a NaN passes
+    return exp_lanes_in_range(_clamp(x, _LO, _HI))  # a NaN passes
+
+
+@njit(inline="always", cache=True)
+def exp_lanes_in_range(x):
+    """:func:`exp_lanes` without its clamp to ``[-746, 710]``: the same operations and value
+    where ``x`` is known to lie within (or is NaN), two selects fewer."""
     t = x * _LOG2E + _SHIFT
     kf = t - _SHIFT  # round(x / ln 2)
     r = (x - kf * _L_HI) - kf * _L_LO

@@ -62,9 +62,10 @@ from pydantic import BaseModel, ConfigDict, Field, model_validator
 
 from hystctl.errors import InputError
 from hystctl.models.base import HysteresisModel, Signal, SignalSchema
-from hystctl.models.lanes import LANES, divide, exp_lanes, lanes
+from hystctl.models.lanes import LANES, divide, exp_lanes, exp_lanes_in_range, lanes
 
-__all__ = ["CouplingNetwork", "network_eval", "network_eval_du", "network_eval_py", "FORMS"]
+__all__ = ["CouplingNetwork", "network_eval", "network_eval_in_range", "arguments_in_range",
+           "network_eval_du", "network_eval_py", "FORMS"]
 
 #: the network's forms (module docstring)
 FORMS = ("plain", "product")
@@ -94,6 +95,36 @@ def network_eval(u, f, a, b, c, w, d, kp, kb):
     for i in range(full, n):
         acc += w[i] / (1.0 + exp_lanes(-(a[i] * u + (b[i] * f + c[i]))))
     return acc * (kp + kb * u * f)
+
+
+@njit(inline="always", cache=True)
+def network_eval_in_range(u, f, a, b, c, w, d, kp, kb):
+    """:func:`network_eval` where every unit's argument is known to lie within ``[-746,
+    710]`` (:func:`arguments_in_range`): the same operations without the exponential's clamp
+    (:func:`~hystctl.models.lanes.exp_lanes_in_range`), so the same value, sooner."""
+    s = lanes()
+    n = a.shape[0]
+    full = n - n % LANES
+    acc = d
+    for c0 in range(0, full, LANES):
+        for j in range(LANES):  # constant length: unrolled and vectorized
+            i = c0 + j
+            s[j] = divide(w[i], 1.0 + exp_lanes_in_range(-(a[i] * u + (b[i] * f + c[i]))))
+        acc += ((s[0] + s[1]) + (s[2] + s[3])) + ((s[4] + s[5]) + (s[6] + s[7]))
+    for i in range(full, n):
+        acc += w[i] / (1.0 + exp_lanes_in_range(-(a[i] * u + (b[i] * f + c[i]))))
+    return acc * (kp + kb * u * f)
+
+
+def arguments_in_range(a, b, c, u_max: float, f_max: float) -> bool:
+    """Whether ``|a_j u + b_j F + c_j| <= 700`` for every unit, ``|u| <= u_max``,
+    ``|F| <= f_max``, rounding included (a relative 1e-9 over the bound): then
+    :func:`network_eval_in_range` gives :func:`network_eval`'s value (``exp_lanes``'s clamp
+    to ``[-746, 710]`` never acts). False for infinite or NaN limits."""
+    if not (math.isfinite(u_max) and math.isfinite(f_max)):
+        return False
+    bound = (np.abs(a) * float(u_max) + np.abs(b) * float(f_max) + np.abs(c)) * (1.0 + 1e-9)
+    return bool(np.all(np.isfinite(bound)) and np.all(bound <= 700.0))
 
 
 @njit(inline="always", cache=True)

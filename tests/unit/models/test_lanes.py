@@ -68,3 +68,24 @@ def test_network_eval_in_lanes_equals_eq_8_for_one_two_and_partial_blocks():
             scale = max(1.0, abs(ref))
             assert abs(network_eval(ui, fi, *coef) - ref) < 1e-14 * scale
             assert abs(network_eval(ui, fi, a, b, c, w, *coef[4:]) - ref) < 1e-14 * scale
+
+
+def test_network_eval_in_range_is_network_eval_bit_for_bit_within_its_bound():
+    # where arguments_in_range holds (|u| <= 150 V, |F| <= 100 N) the network without exp's
+    # clamp gives network_eval's value to the last bit, the limits themselves included; at
+    # limits that would take an argument beyond exp's range the bound says no
+    from hystctl.models.network import arguments_in_range, network_eval_in_range
+
+    rng = np.random.default_rng(2)
+    net = CouplingNetwork(w_in=rng.normal(size=(6, 2)), b_in=rng.normal(size=6),
+                          w_out=rng.normal(size=6), input_offset=[40, 0],
+                          input_scale=[40, 90], b_out=0.3)
+    coef = net.loop_coefficients()
+    assert arguments_in_range(*coef[:3], 150.0, 100.0)
+    assert not arguments_in_range(*coef[:3], 1e5, 100.0)
+    assert not arguments_in_range(*coef[:3], math.inf, 100.0)
+    u = np.r_[rng.uniform(-150.0, 150.0, 300), -150.0, 150.0, 150.0, np.nan]
+    f = np.r_[rng.uniform(-100.0, 100.0, 300), -100.0, 100.0, -100.0, 0.0]
+    got = np.array([network_eval_in_range(ui, fi, *coef) for ui, fi in zip(u, f, strict=True)])
+    ref = np.array([network_eval(ui, fi, *coef) for ui, fi in zip(u, f, strict=True)])
+    assert np.array_equal(got, ref, equal_nan=True)
