@@ -11,9 +11,10 @@ inline every sample), against the plain-Python reference of the same pair in the
 For information it also times each part alone in a compiled micro-loop on the signals of the
 timed run (the twin's update on the applied inputs, each Preisach stage on its input, the
 compensator's step, the network, each analytic inverse), in ns per sample of CPU time: where
-the loop's time goes. The micro-loops call only functions main has had since the precomputed inverse
-step (:func:`rdpi_inverse_step_pre`, called as :func:`crpi_ff_step` calls it), so the same file
-run with another checkout first on ``PYTHONPATH`` times that code.
+the loop's time goes. The micro-loops call each part as :func:`crpi_ff_step` calls it (the
+inverses with their precomputed constants, the rate-free load model and the unclamped network
+where the parameters say so), so they need a checkout with these functions first on
+``PYTHONPATH``.
 
 Targets: >= 1e7 samples/s (the project's goal for this loop) and >= 100x the plain reference.
 """
@@ -31,7 +32,7 @@ from hystctl.inverse.crpi import pi_inverse_step_pre, rdpi_inverse_step_pre
 from hystctl.loop import loop_path, simulate, simulate_reference
 from hystctl.loop.borrow import borrow, borrow_tuple
 from hystctl.models import CouplingNetwork, CRPIModel, RDPIModel, Signal
-from hystctl.models.network import network_eval
+from hystctl.models.network import network_eval, network_eval_in_range
 from hystctl.models.preisach_banded import AUX, banded_step_at
 from hystctl.plants.piezo_twin import PiezoTwin, piezo_update
 
@@ -109,8 +110,12 @@ def _network_alone(u, p):
     p = borrow_tuple(p)
     acc = 0.0
     for k in range(u.shape[0]):
-        acc += network_eval(u[k, 0], u[k, 1], p.net_a, p.net_b, p.net_c, p.net_w, p.net_d,
-                            p.net_kp, p.net_kb)
+        if p.net_in_range:  # as crpi_ff_step: without exp's clamp where it cannot act
+            acc += network_eval_in_range(u[k, 0], u[k, 1], p.net_a, p.net_b, p.net_c, p.net_w,
+                                         p.net_d, p.net_kp, p.net_kb)
+        else:
+            acc += network_eval(u[k, 0], u[k, 1], p.net_a, p.net_b, p.net_c, p.net_w, p.net_d,
+                                p.net_kp, p.net_kb)
     return acc
 
 
