@@ -101,8 +101,7 @@ def network_eval(u, f, a, b, c, w, d, kp, kb):
 def network_eval_in_range(u, f, a, b, c, w, d, kp, kb):
     """:func:`network_eval` where every unit's argument is known to lie within ``[-746,
     710]`` (:func:`arguments_in_range`): the same operations without the exponential's clamp
-    (:func:`~hystctl.models.lanes.exp_lanes_in_range`), so the same value, sooner. ``u``,
-    ``F`` finite or NaN (as the bound needs)."""
+    (:func:`~hystctl.models.lanes.exp_lanes_in_range`), so the same value, sooner."""
     s = lanes()
     n = a.shape[0]
     full = n - n % LANES
@@ -114,10 +113,6 @@ def network_eval_in_range(u, f, a, b, c, w, d, kp, kb):
         acc += ((s[0] + s[1]) + (s[2] + s[3])) + ((s[4] + s[5]) + (s[6] + s[7]))
     for i in range(full, n):
         acc += w[i] / (1.0 + exp_lanes_in_range(-(a[i] * u + (b[i] * f + c[i]))))
-    if kp == 1.0 and kb == 0.0:
-        # the plain form's factor 1 + 0 u F is exactly 1 for finite u, F (and a NaN input
-        # has made acc NaN already): the product by it, on the chain from u, is skipped
-        return acc
     return acc * (kp + kb * u * f)
 
 
