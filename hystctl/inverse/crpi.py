@@ -33,6 +33,11 @@ building blocks of the piezo compensator (:mod:`hystctl.controllers.crpi_ff`):
     sample's states taken before the rate: what the piezo compensator's compiled step runs
     (same voltage to rounding, tested against the plain transcription), and what its
     generated C computes, in the same order (``hystctl/codegen/templates/crpi.c.j2``).
+:func:`pi_inverse_step_pre`
+    the same for a rate-free part (every slope 0, the piezo load model): the rate estimate
+    changes nothing there for any finite rate, so it is not computed (bit for bit the same
+    voltage, tested). :func:`rate_bounds` gives both steps' no-inverse test as two bounds on
+    the rate, computed once.
 :func:`crpi_solve_u`
     beyond the paper: the exact voltage ``u`` with ``H1[u](k) + lambda(u, F(k)) = target``
     for a known (commanded or measured) load, the coupling included, at the analytic inverse's
@@ -67,8 +72,44 @@ from hystctl.models.rdpi import rate_step
 from hystctl.operators import play_step
 
 __all__ = ["inverse_size", "rdpi_forward_step", "zero_rate_rate", "rdpi_inverse_step",
-           "rdpi_inverse_step_pre", "crpi_solve_u", "rdpi_forward_step_py",
-           "rdpi_inverse_step_py", "crpi_solve_u_py"]
+           "rdpi_inverse_step_pre", "pi_inverse_step_pre", "rate_bounds", "crpi_solve_u",
+           "rdpi_forward_step_py", "rdpi_inverse_step_py", "crpi_solve_u_py"]
+
+
+def rate_bounds(ca, ck) -> tuple[float, float]:
+    """``(lo, hi)``: the rates ``dh`` with no inverse are exactly ``dh <= lo`` or ``dh >= hi``.
+
+    ``ca``, ``ck``: the cumulative sums of ``a`` and ``k``. Some cumulative dynamic weight is
+    ``W_i = ca_i + ck_i dh <= 0`` (eq. 19; no inverse at this rate) exactly where the loop over
+    the operators in double finds one: each test, rounding included, is monotone in ``dh``
+    (non-decreasing for ``ck_i > 0``, non-increasing for ``ck_i < 0``), so it holds on
+    ``dh <= t_i`` or on ``dh >= t_i``, ``t_i`` the last double where it does; ``lo`` is the
+    largest ``t_i`` of the first kind, ``hi`` the smallest of the second, NaN where there is
+    none (every comparison with NaN is false, as the loop's at a NaN rate). ``ca_i > 0``
+    (:func:`hystctl.inverse.check.check_pi_weights`), so ``ck_i = 0`` never fails.
+    """
+    lo = hi = math.nan
+    for c0, c1 in zip(np.asarray(ca, dtype=np.float64), np.asarray(ck, dtype=np.float64),
+                      strict=True):
+        if c1 == 0.0:
+            continue
+        up = c1 < 0.0  # the test holds above t
+
+        def fails(dh, c0=c0, c1=c1):
+            return bool(c0 + c1 * np.float64(dh) <= 0.0)
+
+        t = np.float64(-c0 / c1)  # within a few ulps of the boundary; stepped onto it
+        inward = np.inf if up else -np.inf  # the direction the test holds in
+        while not fails(t) and not math.isinf(t):
+            t = np.nextafter(t, inward)
+        while not math.isinf(t) and fails(np.nextafter(t, -inward)):
+            t = np.nextafter(t, -inward)
+        t = float(t)
+        if up:
+            hi = t if math.isnan(hi) else min(hi, t)
+        else:
+            lo = t if math.isnan(lo) else max(lo, t)
+    return lo, hi
 
 
 def inverse_size(m: int) -> int:
@@ -166,7 +207,7 @@ def _rate_inv(u, u_prev, d_prev, inv_dt, alpha):
 
 
 @njit(inline="always", cache=True)
-def rdpi_inverse_step_pre(x, st, o, r, k, a, inv_dt, alpha, r0, w0, ca, ck):
+def rdpi_inverse_step_pre(x, st, o, r, k, a, inv_dt, alpha, r0, w0, ca, ck, dh_lo, dh_hi):
     """:func:`rdpi_inverse_step` with per-model constants precomputed (a controller's params).
 
     ``x``: the target minus the model's bias (the caller subtracts the bias from the parts of
@@ -175,7 +216,8 @@ def rdpi_inverse_step_pre(x, st, o, r, k, a, inv_dt, alpha, r0, w0, ca, ck):
     the forward PI at the last input ``sum_i a_i p_i + dh sum_i k_i p_i`` need no running sum
     after the rate ``dh`` is known: the sums over the states start before it (they need only
     the last sample's states), which shortens the sample-to-sample chain. The same voltage to
-    rounding.
+    rounding. ``dh_lo``, ``dh_hi``: :func:`rate_bounds` of ``ca``, ``ck``: the rates with no
+    inverse, two comparisons for the loop over the operators' ``W_i <= 0`` (the same verdict).
     """
     m = r.shape[0]
     fa = 0.0
@@ -192,24 +234,22 @@ def rdpi_inverse_step_pre(x, st, o, r, k, a, inv_dt, alpha, r0, w0, ca, ck):
     dh = _rate_inv(us, st[oq0 + m], st[oq0 + m + 1], inv_dt, alpha)
     st[oq0 + m] = us
     st[oq0 + m + 1] = dh
-    bad = False
-    for i in range(m):
-        bad |= ca[i] + ck[i] * dh <= 0.0  # no inverse at this rate (eqs. 19-21)
-    if bad:
-        return np.nan
+    if dh <= dh_lo or dh >= dh_hi:
+        return np.nan  # some W_i <= 0: no inverse at this rate (eqs. 19-21; rate_bounds)
     f0 = fa + dh * fk
-    v = st[o + m]
-    if v != v:
-        v = 0.0
-    slope = 0.0
     # the walk of rdpi_inverse_step, one loop per direction d = +-1: the same operations (a
-    # product by d = +-1 is a sign change, exact), without the products by d per operator
+    # product by d = +-1 is a sign change, exact), without the products by d per operator;
+    # its first step taken before the loop: from slope 0 it cannot stop there, and its
+    # gap -= 0 * run leaves the gap as it is (run is finite), so the last input is not needed,
+    # and after it the slope is some W_i > 0 (or NaN), so the loop's stop needs no test of it
     if x >= f0:
         gap = x - f0
-        for i in range(m):
+        v = st[o] + r[0]  # operator 0 (r = 0) always moves (module docstring)
+        slope = ca[0] + ck[0] * dh
+        for i in range(1, m):
             e = st[o + i] + r[i]
             run = e - v
-            if slope > 0.0 and slope * run >= gap:
+            if slope * run >= gap:
                 break
             gap -= slope * run
             v = e
@@ -217,14 +257,67 @@ def rdpi_inverse_step_pre(x, st, o, r, k, a, inv_dt, alpha, r0, w0, ca, ck):
         u = v + gap / slope
     else:
         gap = -(x - f0)
-        for i in range(m):
+        v = st[o] - r[0]  # operator 0 (r = 0) always moves (module docstring)
+        slope = ca[0] + ck[0] * dh
+        for i in range(1, m):
             e = st[o + i] - r[i]
             run = -(e - v)
-            if slope > 0.0 and slope * run >= gap:
+            if slope * run >= gap:
                 break
             gap -= slope * run
             v = e
             slope = ca[i] + ck[i] * dh
+        u = v + -gap / slope
+    for i in range(m):
+        st[o + i] = play_step(u, r[i], st[o + i])
+    rd = _rate_inv(u, st[o + m], st[o + m + 1], inv_dt, alpha)
+    st[o + m] = u
+    st[o + m + 1] = rd
+    return u
+
+
+@njit(inline="always", cache=True)
+def pi_inverse_step_pre(x, st, o, r, a, inv_dt, alpha, ca):
+    """:func:`rdpi_inverse_step_pre` of a rate-independent part (every slope ``k_i = 0``).
+
+    The same voltage for every finite rate estimate: with ``k = 0`` the sum ``fk`` is ``+0``,
+    ``f0 = fa + dh * 0 = fa`` and ``W_i = ca_i + 0 * dh = ca_i`` exactly (``fa`` is never
+    ``-0``, ``ca_i > 0``), and no ``W_i`` fails, so the rate is not needed: the zero-rate
+    inverse that estimates it (its states at ``o + m + 2`` are left as they are) and the
+    products by it are skipped. (An infinite rate, which needs a target near 1e308, would
+    give NaN there: 0 * inf.)
+    """
+    m = r.shape[0]
+    fa = 0.0
+    for i in range(m):
+        fa += a[i] * st[o + i]
+    f0 = fa
+    # the walk of rdpi_inverse_step_pre, its first step before the loop (see there)
+    if x >= f0:
+        gap = x - f0
+        v = st[o] + r[0]  # operator 0 (r = 0) always moves (module docstring)
+        slope = ca[0]
+        for i in range(1, m):
+            e = st[o + i] + r[i]
+            run = e - v
+            if slope * run >= gap:
+                break
+            gap -= slope * run
+            v = e
+            slope = ca[i]
+        u = v + gap / slope
+    else:
+        gap = -(x - f0)
+        v = st[o] - r[0]  # operator 0 (r = 0) always moves (module docstring)
+        slope = ca[0]
+        for i in range(1, m):
+            e = st[o + i] - r[i]
+            run = -(e - v)
+            if slope * run >= gap:
+                break
+            gap -= slope * run
+            v = e
+            slope = ca[i]
         u = v + -gap / slope
     for i in range(m):
         st[o + i] = play_step(u, r[i], st[o + i])
