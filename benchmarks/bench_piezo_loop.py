@@ -11,8 +11,10 @@ inline every sample), against the plain-Python reference of the same pair in the
 For information it also times each part alone in a compiled micro-loop on the signals of the
 timed run (the twin's update on the applied inputs, each Preisach stage on its input, the
 compensator's step, the network, each analytic inverse), in ns per sample of CPU time: where
-the loop's time goes. The micro-loops call only functions main has had since the banded
-step, so the same file run with another checkout first on ``PYTHONPATH`` times that code.
+the loop's time goes. The micro-loops call each part as :func:`crpi_ff_step` calls it (the
+inverses with their precomputed constants, the rate-free load model and the unclamped network
+where the parameters say so), so they need a checkout with these functions first on
+``PYTHONPATH``.
 
 Targets: >= 1e7 samples/s (the project's goal for this loop) and >= 100x the plain reference.
 """
@@ -26,11 +28,11 @@ import numpy as np
 from numba import njit
 
 from hystctl.controllers.crpi_ff import CRPISplit, crpi_ff_step
-from hystctl.inverse.crpi import rdpi_inverse_step
+from hystctl.inverse.crpi import pi_inverse_step_pre, rdpi_inverse_step_pre
 from hystctl.loop import loop_path, simulate, simulate_reference
 from hystctl.loop.borrow import borrow, borrow_tuple
 from hystctl.models import CouplingNetwork, CRPIModel, RDPIModel, Signal
-from hystctl.models.network import network_eval
+from hystctl.models.network import network_eval, network_eval_in_range
 from hystctl.models.preisach_banded import AUX, banded_step_at
 from hystctl.plants.piezo_twin import PiezoTwin, piezo_update
 
@@ -108,8 +110,12 @@ def _network_alone(u, p):
     p = borrow_tuple(p)
     acc = 0.0
     for k in range(u.shape[0]):
-        acc += network_eval(u[k, 0], u[k, 1], p.net_a, p.net_b, p.net_c, p.net_w, p.net_d,
-                            p.net_kp, p.net_kb)
+        if p.net_in_range:  # as crpi_ff_step: without exp's clamp where it cannot act
+            acc += network_eval_in_range(u[k, 0], u[k, 1], p.net_a, p.net_b, p.net_c, p.net_w,
+                                         p.net_d, p.net_kp, p.net_kb)
+        else:
+            acc += network_eval(u[k, 0], u[k, 1], p.net_a, p.net_b, p.net_c, p.net_w, p.net_d,
+                                p.net_kp, p.net_kb)
     return acc
 
 
@@ -118,8 +124,10 @@ def _h1_inverse_alone(ref, state, p):
     sb, p = borrow(state), borrow_tuple(p)
     acc = 0.0
     for k in range(ref.shape[0]):
-        acc += rdpi_inverse_step((1.0 - p.rho) * ref[k, 0], sb, 0, p.r1, p.k1, p.a1, p.b1,
-                                 p.dt, p.alpha1, p.r01, p.w01)
+        # as crpi_ff_step calls it: the target less the bias, the precomputed constants
+        acc += rdpi_inverse_step_pre((1.0 - p.rho) * ref[k, 0] - p.b1, sb, 0, p.r1, p.k1, p.a1,
+                                     p.inv_dt, p.alpha1, p.r01, p.w01, p.ca1, p.ck1,
+                                     p.dh_lo1, p.dh_hi1)
     return acc
 
 
@@ -128,8 +136,13 @@ def _h2_inverse_alone(ref, state, p):
     sb, p = borrow(state), borrow_tuple(p)
     acc = 0.0
     for k in range(ref.shape[0]):
-        acc += rdpi_inverse_step(-p.rho * ref[k, 0], sb, p.o2, p.r2, p.k2n, p.a2n, p.b2n, p.dt,
-                                 p.alpha2, p.r02, p.w02)
+        if p.h2_rate_free:  # as crpi_ff_step: without the rate where every slope is 0
+            acc += pi_inverse_step_pre(-p.rho * ref[k, 0] - p.b2n, sb, p.o2, p.r2, p.a2n,
+                                       p.inv_dt, p.alpha2, p.ca2)
+        else:
+            acc += rdpi_inverse_step_pre(-p.rho * ref[k, 0] - p.b2n, sb, p.o2, p.r2, p.k2n,
+                                         p.a2n, p.inv_dt, p.alpha2, p.r02, p.w02, p.ca2, p.ck2,
+                                         p.dh_lo2, p.dh_hi2)
     return acc
 
 
