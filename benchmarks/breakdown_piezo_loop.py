@@ -6,11 +6,13 @@ CPU time per sample (best of 3, n = 1M) of
 * :func:`hystctl.loop.simulate` of the piezo twin + ``crpi_split`` (as ``bench_piezo_loop.py``),
   the two noise channels alone (:func:`hystctl.noise.noise_matrix`), and the reference
   shifted by the preview (:func:`hystctl.loop.previewed`);
-* the pair's generated loop alone (:func:`hystctl.loop.compiled.loop_for`, the noise given),
-  and the same loop with parts swapped for stand-ins (``_piezo_loop_parts.py``): the
-  compensator replaced by a replay of the inputs the real run applied (the twin sees the
-  same inputs), the twin's update by one without its Preisach stages, with one of them, or
-  by none, the output
+* the pair's generated loop alone (:func:`hystctl.loop.compiled.loop_for`, the noise given):
+  the one ``simulate`` runs (``crpi_split`` reads no plant output: every command first, then
+  the twin, :func:`hystctl.loop.template.run_open`), the per-sample one
+  (:func:`hystctl.loop.template.run`), and the per-sample loop with parts swapped for
+  stand-ins (``_piezo_loop_parts.py``): the compensator replaced by a replay of the inputs the
+  real run applied (the twin sees the same inputs), the twin's update by one without its
+  Preisach stages, with one of them, or by none, the output
   by one without noise. Differences of two loops' times are the cost of what was swapped.
 
 Each loop's line also gives one call's user and system time and its page faults: the loop
@@ -21,7 +23,7 @@ faults them in afresh (system time). Run with
 to keep freed blocks in the process: the faults, and their system time, go.
 
 Usage: ``PYTHONPATH=. .venv/bin/python benchmarks/breakdown_piezo_loop.py``. The first run
-compiles eight loops (over a minute of CPU); later runs load them from the cache.
+compiles nine loops (over a minute of CPU); later runs load them from the cache.
 """
 
 from __future__ import annotations
@@ -86,8 +88,13 @@ def main() -> int:
           f"{ns(best_cpu(lambda: noise_matrix(1, 0, n, 2))):13.1f}")
     print(f"{'  previewed reference':58s} "
           f"{ns(best_cpu(lambda: previewed(r.reshape(-1, 1), None, 1))):13.1f}")
+    # simulate's loop: crpi_split reads no output, so every command first, then the twin
+    # (hystctl.loop.template.run_open); the rows below it run the per-sample loop (run)
+    open_run = loop_for(cp.output, cp.update, cc.step, reads_outputs=cc.reads_outputs)
     loops = (
-        ("loop alone (noise given): twin + compensator", cp.output, cp.update, cc.step, ahead),
+        ("loop alone (noise given), commands first, then the twin", cp.output, cp.update,
+         cc.step, ahead, open_run),
+        ("loop alone per sample: twin + compensator", cp.output, cp.update, cc.step, ahead),
         ("  compensator, no twin update", cp.output, no_update, cc.step, ahead),
         ("  compensator, twin without its Preisach stages", cp.output, linear_update, cc.step,
          ahead),
@@ -104,8 +111,8 @@ def main() -> int:
          replay_step, applied),
         ("  the same, output without noise", plain_output, no_update, replay_step, applied),
     )
-    for name, out, upd, step, ref in loops:
-        run = loop_for(out, upd, step)
+    for name, out, upd, step, ref, *given in loops:
+        run = given[0] if given else loop_for(out, upd, step)
 
         def call(run=run, ref=ref):
             # the result arrays allocated per call, as simulate does

@@ -325,7 +325,8 @@ class CRPICompensator(Controller):
     def compiled(self, plant, dt: float) -> CompiledController:
         """:func:`crpi_ff_step` with this compensator's parameters."""
         self.bind(dt)
-        return CompiledController(crpi_ff_step, self.loop_params(plant, dt))
+        return CompiledController(crpi_ff_step, self.loop_params(plant, dt),
+                                  reads_outputs=self.load_share == 0.0)
 
     # -- the plain Python step ----------------------------------------------------------
     def bind_plant(self, plant) -> None:

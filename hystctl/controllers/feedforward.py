@@ -141,7 +141,8 @@ class Feedforward(TwoLevel):
         self.bind_plant(plant)
         y_index = plant.output_names.index(self.references[0])
         return CompiledController(self._family.step,
-                                  (self.loop_params(y_index), *self._family.params))
+                                  (self.loop_params(y_index), *self._family.params),
+                                  reads_outputs=bool(self.use_pi))
 
     def _ff_params(self) -> tuple:
         return (

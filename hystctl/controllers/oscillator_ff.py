@@ -150,7 +150,8 @@ class OscillatorFF(TwoLevel):
         self.bind_plant(plant)
         y_index = plant.output_names.index(self.references[0])
         return CompiledController(oscillator_ff_step,
-                                  OscFFParams(self.loop_params(y_index), self.osc_params(dt)))
+                                  OscFFParams(self.loop_params(y_index), self.osc_params(dt)),
+                                  reads_outputs=bool(self.use_pi))
 
     # -- the plain Python step -----------------------------------------------------------
     def step(self, r, y, state):

@@ -312,7 +312,8 @@ class TwoLevel(Controller):
         self.bind(dt)
         self.bind_plant(plant)
         y_index = plant.output_names.index(self.references[0])
-        return CompiledController(two_level_step, self.loop_params(y_index))
+        return CompiledController(two_level_step, self.loop_params(y_index),
+                                  reads_outputs=bool(self.use_pi))
 
     def to_dict(self) -> dict[str, Any]:
         """Plain-data parameters (for a run's ``meta.json``)."""

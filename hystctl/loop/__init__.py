@@ -9,7 +9,9 @@ and range and held for one sample ``Ts``.
 Two paths, same samples:
 
 * **compiled** (:func:`simulate` when both parts have compiled steps): the loop of
-  :mod:`hystctl.loop.template`, specialised to the pair (:mod:`hystctl.loop.compiled`);
+  :mod:`hystctl.loop.template`, specialised to the pair (:mod:`hystctl.loop.compiled`); for a
+  controller that does not read the plant's outputs (a pure feedforward), the loop that
+  computes every command first and then the plant over them (the same samples, faster);
 * **Python** (:func:`simulate_reference`, and :func:`simulate` when a part has no compiled
   step or overrides its parent's Python step): a plain loop over the parts' Python steps,
   ``plant.output``, ``controller.step``, ``plant.update``. For the built-in parts it is the
@@ -316,7 +318,7 @@ def loop_path(plant, controller, dt: float) -> tuple[str, CompiledPlant | None,
     if cp is None:
         return f"python (plant {type(plant).__name__} has no compiled step)", None, None
     if controller is None:
-        return "compiled", cp, CompiledController(null_step, NULL_PARAMS)
+        return "compiled", cp, CompiledController(null_step, NULL_PARAMS, reads_outputs=False)
     cc = (controller.compiled(plant, dt)
           if compiled_steps_apply(controller, PYTHON_STEPS) else None)
     if cc is None:
@@ -383,7 +385,7 @@ def _run(plant, controller, r, dt, *, seed, state, exo, limits, slew, force_pyth
     else:
         path, cp, cc = loop_path(plant, controller, dt)
     if cp is not None:
-        run = loop_for(cp.output, cp.update, cc.step)
+        run = loop_for(cp.output, cp.update, cc.step, reads_outputs=cc.reads_outputs)
         with through_compiled():  # Ctrl-C / SIGTERM during the call: the run is INTERRUPTED
             us, ys, ps, cs, u_last = run(
                 ref_c, exo_arr, noise, cmd_idx, lo, hi, rate, st.u_last, st.plant, cp.params,

@@ -62,36 +62,45 @@ class CompiledController:
         ``step(ref, k, y, state, params, out)``.
     params : tuple
         Numbers and float arrays.
+    reads_outputs : bool
+        Whether the step reads the plant's outputs ``y``. ``False`` (a pure feedforward): the
+        loop computes every command first, then the plant over them
+        (:func:`hystctl.loop.template.run_open`, the same samples).
     """
 
     step: Callable
     params: tuple
+    reads_outputs: bool = True
 
 
-_LOOPS: dict[tuple, Callable] = {}
+_LOOPS: dict[tuple, Any] = {}
 
 
-def loop_for(plant_output: Callable, plant_update: Callable, controller_step: Callable):
+def loop_for(plant_output: Callable, plant_update: Callable, controller_step: Callable, *,
+             reads_outputs: bool = True):
     """The compiled loop (:func:`hystctl.loop.template.run`) of one pair of parts.
 
     Parameters
     ----------
     plant_output, plant_update, controller_step : numba dispatchers
         The parts' steps (``@njit(inline="always")``), see :mod:`hystctl.loop.template`.
+    reads_outputs : bool
+        ``False``: the loop for a controller that does not read the plant's outputs
+        (:func:`hystctl.loop.template.run_open`, every command first).
 
     Returns
     -------
     numba dispatcher
-        ``run(ref, exo, noise, cmd_to_in, lo, hi, slew, u_last, ps, pp, cs, cp, n_out,
-        n_cmd)``; one per pair and process (memoized), compiled on first call.
+        ``run(ref, exo, noise, cmd_to_in, lo, hi, slew, u_last, ps, pp, cs, cp, sizes, us,
+        ys)`` (or ``run_open``, the same signature); one module per pair and process
+        (memoized), each loop compiled on its first call.
     """
     key = (plant_output, plant_update, controller_step)
-    if key in _LOOPS:
-        return _LOOPS[key]
-    run = specialise(template, prefix="loop", plant_output=plant_output,
-                     plant_update=plant_update, controller_step=controller_step).run
-    _LOOPS[key] = run
-    return run
+    if key not in _LOOPS:
+        _LOOPS[key] = specialise(template, prefix="loop", plant_output=plant_output,
+                                 plant_update=plant_update, controller_step=controller_step)
+    mod = _LOOPS[key]
+    return mod.run if reads_outputs else mod.run_open
 
 
 def compiled_steps_apply(obj: Any, python_steps: tuple[str, ...]) -> bool:
