@@ -19,7 +19,8 @@ hystctl imported, the pair's loop loaded, a serial study run first), best of the
   the study, and their CPU time (a forked worker's first one walks every object it
   inherited unless the heap was frozen across the fork);
 * ``head start variations``: variations run while the cluster started (by the process forked
-  for the first task; 0 where the cluster starts before any task);
+  for the first tasks, until the cluster's workers are ready; 0 where the cluster starts
+  before any task);
 * ``stop``: ``Dask.close`` once every result is in and written;
 * ``all - variations``: ``run_study`` whole minus ``Study.seconds``, beside serial's.
 
@@ -131,7 +132,10 @@ def one_round() -> dict:
     workers: dict[int, list] = {}
     for pid, t, cpu, n, full, full_cpu in rows:
         workers.setdefault(pid, []).append((t, cpu, n, full, full_cpu))
-    cluster = [sorted(v) for v in workers.values() if len(v) > 1]  # the head start runs one
+    # the head start: the process that began first (before the cluster); its tasks are the
+    # first ones, until the cluster's workers are ready
+    head = min(workers, key=lambda pid: min(workers[pid])[0]) if len(workers) > 2 else None
+    cluster = [sorted(v) for pid, v in workers.items() if pid != head]
     got["workers busy"] = max(v[0][0] for v in cluster) - m0
     extra = []
     for v in cluster:
@@ -141,7 +145,7 @@ def one_round() -> dict:
     got["first task CPU extra"] = max(extra) if extra else float("nan")
     got["full collections"] = sum(v[-1][3] for v in cluster)
     got["full collections CPU"] = sum(v[-1][4] for v in cluster)
-    got["head start variations"] = sum(v[0][2] for v in workers.values() if len(v) == 1)
+    got["head start variations"] = sum(n for _, _, n, _, _ in workers.get(head, []))
     got["all - variations"] = wall - res.seconds
     got["serial all - variations"] = serial_fixed
     got["all"] = wall

@@ -26,8 +26,8 @@ Dask cluster fork their workers from this process instead of starting fresh inte
 forked worker has hystctl imported (and, on joblib, the loop loaded and the shared data in
 memory) and starts in milliseconds, a fresh one spends about 1 s importing and loading first.
 The workers of ``track``'s reused pool are started by loky as before. Such a local cluster
-is started by the first :meth:`Dask.run`, its first task running meanwhile in a process
-forked for it (:class:`~hystctl.engine.forking.HeadStart`).
+is started by the first :meth:`Dask.run`, a process forked for it running the first tasks
+meanwhile, until the cluster's workers are ready (:class:`~hystctl.engine.forking.HeadStart`).
 
 Failures of the machinery, not of the work: a joblib worker process that dies breaks loky's
 pool, so every task in flight then fails with the reason (``a worker process died
@@ -519,7 +519,7 @@ class Dask(Backend):
         self.address = ""
         if self.kind == LOCAL:
             self.workers = int(self.target)
-        #: a local cluster whose start waits for the first :meth:`run` (its first task is
+        #: a local cluster whose start waits for the first :meth:`run` (its first tasks are
         #: run meanwhile by a forked process: :class:`hystctl.engine.forking.HeadStart`)
         self._deferred = False
         self._head = None
@@ -529,7 +529,7 @@ class Dask(Backend):
         """Connect to the scheduler (or start the local cluster) and check the workers.
 
         A local cluster that can fork its workers (:func:`_may_fork`) is started by the
-        first :meth:`run` instead, with the first task running meanwhile in a forked process
+        first :meth:`run` instead, with the first tasks running meanwhile in a forked process
         (:class:`hystctl.engine.forking.HeadStart`): the cluster's start (about 0.3 s of this
         process) then overlaps with work on the other core.
         """
@@ -619,8 +619,8 @@ class Dask(Backend):
             if tasks and _may_fork():
                 from hystctl.engine.forking import HeadStart
 
-                self.in_flight.add(0)
-                head = self._head = HeadStart(fn, shared, tasks[0], warm)
+                # the tasks from the first, in a forked process, until the cluster is ready
+                head = self._head = HeadStart(fn, shared, tasks, warm)
             self._start()
         from distributed import as_completed
 
@@ -630,7 +630,9 @@ class Dask(Backend):
         [shared_f] = client.scatter([shared], broadcast=True, hash=False)
         if warm is not None:
             client.run(_warm_on_worker, warm, shared_f.key)
-        todo = list(range(1 if head is not None else 0, len(tasks)))[::-1]
+        # the workers are ready: the head start takes no more tasks, the cluster the rest
+        first = head.stop() if head is not None else 0
+        todo = list(range(first, len(tasks)))[::-1]
         futures: dict[str, int] = {}
         limit = max(1, self.workers) * self.window
         # results are gathered as each task finishes: a worker that dies later cannot lose
@@ -643,7 +645,7 @@ class Dask(Backend):
                 fut = client.submit(_dask_call, fn, shared_f, _pack(tasks[k]), pure=False,
                                     retries=0, key=f"hystctl-task-{k}-{os.getpid()}-{id(self)}")
                 futures[fut.key] = k
-                self.in_flight.add(k)
+                self._flying.add(k)
                 pending.add(fut)
 
         submit()
@@ -655,21 +657,30 @@ class Dask(Backend):
             else:
                 result = _unpack(result)
             fut.release()
-            self.in_flight.discard(k)
+            self._flying.discard(k)
             yield k, result
             submit()
-            if head is not None and head.ready():
-                yield 0, self._head_result()
-                head = None
-        if head is not None:  # the cluster is done first: wait for the head start
-            yield 0, self._head_result()
+            if head is not None:
+                yield from self._head_results(wait=False)
+        if head is not None:  # the cluster is done first: wait for the head start's last
+            yield from self._head_results(wait=True)
+            self._head = None
 
-    def _head_result(self) -> Any:
-        """The head start's result (it is done or about to be), or a ``TaskFailed``."""
-        ok, result = self._head.result()
-        self._head = None
-        self.in_flight.discard(0)
-        return result if ok else TaskFailed(result)
+    def _head_results(self, *, wait: bool) -> Iterator[tuple[int, Any]]:
+        """The head start's results received (``wait``: all of them), a failure as a
+        ``TaskFailed``."""
+        for k, ok, result in self._head.results(wait=wait):
+            yield k, result if ok else TaskFailed(result)
+
+    @property
+    def in_flight(self) -> set[int]:
+        """Tasks on the cluster or taken by the head start, not yet handed back."""
+        head = self._head
+        return self._flying | (head.unfinished() if head is not None else set())
+
+    @in_flight.setter
+    def in_flight(self, value: set[int]) -> None:
+        self._flying = set(value)
 
     def release(self) -> None:
         """A local cluster stops in a thread of its own, while the caller writes its files

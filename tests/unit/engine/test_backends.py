@@ -13,6 +13,7 @@ import signal
 import socket
 import subprocess
 import sys
+import time
 import warnings
 from pathlib import Path
 
@@ -53,10 +54,12 @@ def test_a_local_cluster_warms_the_tasks_copy_and_keeps_off_port_8787():
 
 
 def _fatal_first(shared, task):
-    """``(shared[task], pid)``; the task ``"fatal"`` kills its own process (a plant that takes
-    its worker down)."""
+    """``(shared[task], pid)`` after 10 ms (a batch's time: the head start takes a few of them
+    while the cluster starts, never all); the task ``"fatal"`` kills its own process (a plant
+    that takes its worker down)."""
     if task == "fatal":
         os.kill(os.getpid(), signal.SIGKILL)
+    time.sleep(0.01)
     return shared[task], os.getpid()
 
 
@@ -72,23 +75,36 @@ print(json.dumps({"got": {k: v.reason if isinstance(v, TaskFailed) else v
                           for k, v in got.items()}, "workers": workers, "me": os.getpid()}))
 """
 
+#: tasks of the head-start tests: 200 x 10 ms, far more than a cluster's start takes
+_TASKS = 200
+
 
 @pytest.mark.parametrize("first", ["a", "fatal"])
-def test_the_first_task_runs_while_the_local_cluster_starts(first):
-    """In a process that may fork (a fresh one: no other thread), the first task runs in a
+def test_the_first_tasks_run_while_the_local_cluster_starts(first):
+    """In a process that may fork (a fresh one: no other thread), the first tasks run in a
     process of its own, forked while the cluster starts, on the shared data as this process
-    has it; the cluster runs the others. When that process dies, its task fails with the
-    reason and the others complete."""
+    has it, until the cluster is ready; the cluster runs the others. When that process dies,
+    its task fails with the reason and the others complete on the cluster."""
+    names = [first] + ["b", "a"] * ((_TASKS - 1) // 2)
     out = subprocess.run([sys.executable, "-c", _HEAD_START, str(Path(__file__).parent),
-                          f"{first},b,a"], capture_output=True, text=True, timeout=120,
+                          ",".join(names)], capture_output=True, text=True, timeout=120,
                          check=False)
     assert out.returncode == 0, out.stderr
     res = json.loads(out.stdout.splitlines()[-1])
     got, workers = res["got"], res["workers"]
-    assert [got["1"][0], got["2"][0]] == [2, 1]
-    assert got["1"][1] in workers and got["2"][1] in workers
+    assert sorted(got, key=int) == [str(k) for k in range(len(names))]  # each one, once
+    for k, name in enumerate(names[1:], 1):
+        assert got[str(k)][0] == {"a": 1, "b": 2}[name]
+    pids = [v[1] if isinstance(v, list) else None for _, v in sorted(got.items(),
+                                                                     key=lambda kv: int(kv[0]))]
     if first == "a":
-        assert got["0"][0] == 1 and got["0"][1] not in [*workers, res["me"]]
+        head = pids[0]
+        assert got["0"][0] == 1 and head not in [*workers, res["me"]]
+        # the head start's tasks are the first ones, the cluster's the rest
+        taken = pids.index(next(p for p in pids if p != head))
+        assert taken >= 2, taken  # a cluster's start takes longer than two tasks
+        assert set(pids[taken:]) <= set(workers), pids
     else:
         assert got["0"] == ("the process that ran it while the Dask cluster started died "
                             "unexpectedly (exit code SIGKILL(-9))")
+        assert set(pids[1:]) <= set(workers)  # it took no other task

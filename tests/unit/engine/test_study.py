@@ -500,9 +500,11 @@ def test_a_dead_worker_fails_its_batch_and_the_study_goes_on(tmp_path, opts):
     failed = summary["status"] == "FAILED"
     assert failed[fatal].all() and (summary["status"] == "COMPLETED").sum() >= 5
     assert set(summary["status"]) <= {"COMPLETED", "FAILED"}
-    why = "a worker process died unexpectedly" if opts[0] == "--jobs" else \
-        "the Dask worker tcp://"
-    assert summary.loc[failed, "error"].str.contains(why, regex=False).all()
+    # on Dask, a batch of the first ones may have run in the process forked while the
+    # cluster started (hystctl.engine.forking.HeadStart)
+    why = ("a worker process died unexpectedly" if opts[0] == "--jobs" else
+           "the Dask worker tcp://|the process that ran it while the Dask cluster started died")
+    assert summary.loc[failed, "error"].str.contains(why, regex=True).all()
     assert (summary.loc[~failed, "plant.params.fatal"] <= 0.9).all()
 
 
