@@ -4,7 +4,7 @@ Times :func:`hystctl.loop.simulate` of the piezo twin (amplifier, two discrete P
 stages, coupling, creep + mode, two noise channels) under the ``crpi_split`` compensator (analytic
 eqs. 19–21 for the voltage and eq. 15 for the load, the eq. 8 coupling network evaluated
 inline every sample; ``crpi_split`` reads no plant output, so the loop computes every command
-first and then the twin over them, :func:`hystctl.loop.template.run_open`, the same samples as
+first and then the twin over them, :func:`hystctl.loop.compiled.open_loop_for`, the same samples as
 the per-sample loop), against the plain-Python reference of the same pair in the same run:
 :func:`hystctl.loop.simulate_reference`, the Python loop over the twin's Python step
 (:meth:`PiezoTwin.output`, :meth:`PiezoTwin.update`) and the compensator's

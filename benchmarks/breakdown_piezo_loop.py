@@ -8,7 +8,7 @@ CPU time per sample (best of 3, n = 1M) of
   shifted by the preview (:func:`hystctl.loop.previewed`);
 * the pair's generated loop alone (:func:`hystctl.loop.compiled.loop_for`, the noise given):
   the one ``simulate`` runs (``crpi_split`` reads no plant output: every command first, then
-  the twin, :func:`hystctl.loop.template.run_open`), the per-sample one
+  the twin, :func:`hystctl.loop.compiled.open_loop_for`), the per-sample one
   (:func:`hystctl.loop.template.run`), and the per-sample loop with parts swapped for
   stand-ins (``_piezo_loop_parts.py``): the compensator replaced by a replay of the inputs the
   real run applied (the twin sees the same inputs), the twin's update by one without its
@@ -89,7 +89,7 @@ def main() -> int:
     print(f"{'  previewed reference':58s} "
           f"{ns(best_cpu(lambda: previewed(r.reshape(-1, 1), None, 1))):13.1f}")
     # simulate's loop: crpi_split reads no output, so every command first, then the twin
-    # (hystctl.loop.template.run_open); the rows below it run the per-sample loop (run)
+    # (hystctl.loop.compiled.open_loop_for); the rows below it run the per-sample loop (run)
     open_run = loop_for(cp.output, cp.update, cc.step, reads_outputs=cc.reads_outputs)
     loops = (
         ("loop alone (noise given), commands first, then the twin", cp.output, cp.update,

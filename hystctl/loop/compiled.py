@@ -27,11 +27,11 @@ from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Any
 
-from hystctl.loop import template
+from hystctl.loop import commands_pass, plant_pass, template
 from hystctl.models.specialise import cache_dir, specialise
 
-__all__ = ["CompiledPlant", "CompiledController", "loop_for", "specialise", "cache_dir",
-           "compiled_steps_apply"]
+__all__ = ["CompiledPlant", "CompiledController", "loop_for", "open_loop_for", "specialise",
+           "cache_dir", "compiled_steps_apply"]
 
 @dataclass(frozen=True)
 class CompiledPlant:
@@ -64,8 +64,8 @@ class CompiledController:
         Numbers and float arrays.
     reads_outputs : bool
         Whether the step reads the plant's outputs ``y``. ``False`` (a pure feedforward): the
-        loop computes every command first, then the plant over them
-        (:func:`hystctl.loop.template.run_open`, the same samples).
+        run computes every command first, then the plant over them (:func:`open_loop_for`,
+        the same samples).
     """
 
     step: Callable
@@ -73,7 +73,7 @@ class CompiledController:
     reads_outputs: bool = True
 
 
-_LOOPS: dict[tuple, Any] = {}
+_LOOPS: dict[tuple, Callable] = {}
 
 
 def loop_for(plant_output: Callable, plant_update: Callable, controller_step: Callable, *,
@@ -85,22 +85,46 @@ def loop_for(plant_output: Callable, plant_update: Callable, controller_step: Ca
     plant_output, plant_update, controller_step : numba dispatchers
         The parts' steps (``@njit(inline="always")``), see :mod:`hystctl.loop.template`.
     reads_outputs : bool
-        ``False``: the loop for a controller that does not read the plant's outputs
-        (:func:`hystctl.loop.template.run_open`, every command first).
+        ``False``: the run of a controller that does not read the plant's outputs, in two
+        passes (:func:`open_loop_for`).
 
     Returns
     -------
-    numba dispatcher
+    callable
         ``run(ref, exo, noise, cmd_to_in, lo, hi, slew, u_last, ps, pp, cs, cp, sizes, us,
-        ys)`` (or ``run_open``, the same signature); one module per pair and process
-        (memoized), each loop compiled on its first call.
+        ys)``; one per pair and process (memoized), compiled on first call.
     """
+    if not reads_outputs:
+        return open_loop_for(plant_output, plant_update, controller_step)
     key = (plant_output, plant_update, controller_step)
     if key not in _LOOPS:
         _LOOPS[key] = specialise(template, prefix="loop", plant_output=plant_output,
-                                 plant_update=plant_update, controller_step=controller_step)
-    mod = _LOOPS[key]
-    return mod.run if reads_outputs else mod.run_open
+                                 plant_update=plant_update, controller_step=controller_step).run
+    return _LOOPS[key]
+
+
+def open_loop_for(plant_output: Callable, plant_update: Callable, controller_step: Callable):
+    """:func:`hystctl.loop.template.run` for a controller that does not read the plant's
+    outputs, in two compiled passes: every command (:func:`hystctl.loop.commands_pass.commands`,
+    compiled per controller step), then the plant over them
+    (:func:`hystctl.loop.plant_pass.drive`, compiled per plant); the same arguments, returns
+    and samples. Each pass is compiled once for all the pairs it is part of.
+    """
+    key = ("open", plant_output, plant_update, controller_step)
+    if key in _LOOPS:
+        return _LOOPS[key]
+    first = specialise(commands_pass, prefix="commands", controller_step=controller_step).commands
+    then = specialise(plant_pass, prefix="plant", plant_output=plant_output,
+                      plant_update=plant_update).drive
+
+    def run(ref, exo, noise, cmd_to_in, lo, hi, slew, u_last, ps, pp, cs, cp, sizes, us, ys):
+        us, cs, u_out = first(ref, exo, cmd_to_in, lo, hi, slew, u_last, cs, cp, sizes, us)
+        # the plant's pass sees only the inputs' and outputs' counts: compiled once per plant
+        ys, ps = then(us, noise, ps, pp, sizes[:2], ys)
+        return us, ys, ps, cs, u_out
+
+    _LOOPS[key] = run
+    return run
 
 
 def compiled_steps_apply(obj: Any, python_steps: tuple[str, ...]) -> bool:

@@ -29,14 +29,9 @@ between the plant's new state and its next output reading it (the compiler passe
 registers).
 
 A controller whose commands do not depend on the plant's outputs (``reads_outputs=False`` in
-its :class:`~hystctl.loop.compiled.CompiledController`: a pure feedforward) runs in
-:func:`run_open` instead: every command of the call first (limited as above), then the plant
-over them. The samples are :func:`run`'s, bit for bit (the same operations on the same values);
-it is faster because the controller's and the plant's chains of dependent operations, and
-their data-dependent branches, are not interleaved sample by sample (the piezo twin under
-``crpi_split``: 87 against 80 ns a sample, ``benchmarks/breakdown_piezo_loop.py``). Its
-controller is handed NaN outputs, so one that reads them after all gives wrong commands, never
-plausible ones.
+its :class:`~hystctl.loop.compiled.CompiledController`: a pure feedforward) does not run here:
+its run is two passes, every command first (:mod:`hystctl.loop.commands_pass`), then the plant
+over them (:mod:`hystctl.loop.plant_pass`), with the samples of this loop bit for bit.
 """
 
 from __future__ import annotations
@@ -51,7 +46,7 @@ from hystctl.loop.nulls import null_output as plant_output  # PARTS
 from hystctl.loop.nulls import null_step as controller_step  # PARTS
 from hystctl.loop.nulls import null_update as plant_update  # PARTS
 
-__all__ = ["run", "run_open"]
+__all__ = ["run"]
 
 
 @njit(cache=True)
@@ -135,62 +130,3 @@ def run(ref, exo, noise, cmd_to_in, lo, hi, slew, u_last, ps, pp, cs, cp, sizes,
         u_out[i] = ul[i]
     return us, ys, ps, cs, u_out
 
-
-@njit(cache=True)
-def run_open(ref, exo, noise, cmd_to_in, lo, hi, slew, u_last, ps, pp, cs, cp, sizes, us, ys):
-    """:func:`run` for a controller whose commands do not depend on the plant's outputs (a
-    pure feedforward, or no controller): every command first, then the plant over them; the
-    same arguments and returns, the same samples (module docstring).
-
-    The controller is handed outputs of NaN. The applied inputs go to ``us`` in the first
-    pass and are read back from it in the second.
-    """
-    n = ref.shape[0]
-    n_in = len(sizes[0])
-    n_out = len(sizes[1])
-    n_cmd = len(sizes[2])
-    ps = ps.copy()
-    cs = cs.copy()
-    y = local_array(sizes[1])
-    for i in range(n_out):
-        y[i] = np.nan  # never read by such a controller: wrong commands if it did
-    c = local_array(sizes[2])
-    u = local_array(sizes[0])
-    ul = local_array(sizes[0])
-    lol = local_array(sizes[0])
-    hil = local_array(sizes[0])
-    sll = local_array(sizes[0])
-    for i in range(n_in):
-        ul[i] = u_last[i]
-        lol[i] = lo[i]
-        hil[i] = hi[i]
-        sll[i] = slew[i]
-    psb, csb = borrow(ps), borrow(cs)
-    refb, noiseb = borrow(ref), borrow(noise)
-    ppb, cpb = borrow_tuple(pp), borrow_tuple(cp)
-    for k in range(n):
-        controller_step(refb, k, y, csb, cpb, c)
-        for i in range(n_in):
-            commanded = False
-            for j in range(n_cmd):
-                if cmd_to_in[j] == i:
-                    u[i] = c[j]
-                    commanded = True
-            if not commanded:
-                u[i] = exo[k, i]
-        slew_and_clip(u, ul, lol, hil, sll)
-        for i in range(n_in):
-            us[k, i] = u[i]
-    # the plant over the applied inputs
-    usb = borrow(us)
-    for k in range(n):
-        plant_output(psb, ppb, noiseb, k, y)
-        for i in range(n_out):
-            ys[k, i] = y[i]
-        for i in range(n_in):
-            u[i] = usb[k, i]
-        plant_update(u, psb, ppb)
-    u_out = np.empty(n_in)
-    for i in range(n_in):
-        u_out[i] = ul[i]
-    return us, ys, ps, cs, u_out

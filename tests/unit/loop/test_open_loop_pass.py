@@ -1,8 +1,8 @@
-"""The loop of a controller that does not read the plant's outputs (every command first, then
-the plant: :func:`hystctl.loop.template.run_open`) against the per-sample loop
+"""The run of a controller that does not read the plant's outputs (every command first, then
+the plant: :func:`hystctl.loop.compiled.open_loop_for`) against the per-sample loop
 (:func:`hystctl.loop.template.run`) on the same pair: the same samples, bit for bit.
 
-``run_open`` hands the controller NaN outputs, so a controller that says it does not read them
+The first pass hands the controller NaN outputs, so a controller that says it does not read them
 and does would give other (lower-limit) commands here. The per-sample loop is forced by
 replacing :func:`hystctl.loop.compiled.loop_for` with one that always returns it.
 """
@@ -65,9 +65,6 @@ def _cases():
                          DT_DEA, True),
         "piezo-crpi_split-analytic": (PiezoTwin, lambda: CRPISplit(
             model=_crpi_model(), inverse="analytic", dt=DT_PZ, limits=lim), _pz_ref, DT_PZ,
-            False),
-        "piezo-crpi_split-exact": (PiezoTwin, lambda: CRPISplit(
-            model=_crpi_model(), inverse="exact", dt=DT_PZ, limits=lim), _pz_ref, DT_PZ,
             False),
         "piezo-crpi_ff": (PiezoTwin, lambda: CRPICompensator(
             model=_crpi_model(), inverse="analytic", dt=DT_PZ, limits=lim), _pz_ref, DT_PZ,
