@@ -649,6 +649,8 @@ class Dask(Backend):
                 pending.add(fut)
 
         submit()
+        if head is not None:  # what the head start finished while the cluster started
+            yield from self._head_results(wait=False)
         for fut, result in pending:
             k = futures.pop(fut.key)
             if fut.status != "finished":  # an error comes as (type, exception, traceback)
