@@ -24,6 +24,7 @@ import numpy as np
 from numba import njit
 
 from hystctl.loop.borrow import borrow, borrow_tuple
+from hystctl.loop.inputs import plant_inputs
 from hystctl.loop.limits import slew_and_clip
 from hystctl.loop.local import local_array
 from hystctl.loop.nulls import null_step as controller_step  # PARTS
@@ -46,7 +47,6 @@ def commands(ref, exo, cmd_to_in, lo, hi, slew, u_last, cs, cp, sizes, us):
     n = ref.shape[0]
     n_in = len(sizes[0])
     n_out = len(sizes[1])
-    n_cmd = len(sizes[2])
     cs = cs.copy()
     y = local_array(sizes[1])
     for i in range(n_out):
@@ -66,14 +66,7 @@ def commands(ref, exo, cmd_to_in, lo, hi, slew, u_last, cs, cp, sizes, us):
     cpb = borrow_tuple(cp)
     for k in range(n):
         controller_step(refb, k, y, csb, cpb, c)
-        for i in range(n_in):
-            commanded = False
-            for j in range(n_cmd):
-                if cmd_to_in[j] == i:
-                    u[i] = c[j]
-                    commanded = True
-            if not commanded:
-                u[i] = exo[k, i]
+        plant_inputs(u, c, exo, k, cmd_to_in)
         slew_and_clip(u, ul, lol, hil, sll)
         for i in range(n_in):
             us[k, i] = u[i]

@@ -40,6 +40,7 @@ import numpy as np
 from numba import njit
 
 from hystctl.loop.borrow import borrow, borrow_tuple
+from hystctl.loop.inputs import plant_inputs
 from hystctl.loop.limits import slew_and_clip
 from hystctl.loop.local import local_array
 from hystctl.loop.nulls import null_output as plant_output  # PARTS
@@ -85,7 +86,6 @@ def run(ref, exo, noise, cmd_to_in, lo, hi, slew, u_last, ps, pp, cs, cp, sizes,
     n = ref.shape[0]
     n_in = len(sizes[0])
     n_out = len(sizes[1])
-    n_cmd = len(sizes[2])
     ps = ps.copy()
     cs = cs.copy()
     # inputs, outputs, commands, limits: in the loop's frame, indexed by constants only
@@ -109,14 +109,7 @@ def run(ref, exo, noise, cmd_to_in, lo, hi, slew, u_last, ps, pp, cs, cp, sizes,
         controller_step(refb, k, y, csb, cpb, c)
         # every input: its command if commanded, else its exogenous signal (a commanded
         # input's column of exo is left unfilled by the loop's caller and never read)
-        for i in range(n_in):
-            commanded = False
-            for j in range(n_cmd):
-                if cmd_to_in[j] == i:
-                    u[i] = c[j]
-                    commanded = True
-            if not commanded:
-                u[i] = exo[k, i]
+        plant_inputs(u, c, exo, k, cmd_to_in)
         # slew first, range last (the one compiled clip of every loop, hystctl.loop.limits)
         slew_and_clip(u, ul, lol, hil, sll)
         for i in range(n_in):
